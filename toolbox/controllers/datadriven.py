@@ -1,0 +1,119 @@
+"""Shared parts of the data-driven controllers: estimator parameters, validation,
+output saturation and the per-step skeleton of their runs."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import warnings
+
+import numpy as np
+
+from ..errors import ParameterError, TheoremConditionWarning
+from ..validation import check_real, set_field
+from .base import Controller, ControllerRun
+from .estimation import PPDEstimator
+
+__all__ = ["DataDrivenController", "DataDrivenRun", "PAPER_PARAMETERS"]
+
+#: Section 4.1 of the paper (SPEC §2).
+PAPER_PARAMETERS = dict(
+    eps=1e-3, lam=18.0, mu=1e-4, eta=1.0, delta=0.5, M=10.0, phi0=1.5, theta0=(0.3, 0.3, 0.3), N=5, Nu=1, n_p=3
+)
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class DataDrivenController(Controller):
+    """Parameters every member of the MFAC family shares.
+
+    Parameters
+    ----------
+    eta : float
+        Step size of the PPD update (16), in (0, 1].
+    mu : float
+        Weight on the PPD change in (15), > 0.
+    lam : float
+        Weight on the input change, > 0.
+    eps : float
+        Reset threshold of (17), > 0.
+    phi0 : float
+        Initial PPD estimate ``phi_hat(1)``, nonzero; its sign is kept by the resets.
+    rho : float
+        Step factor on the input increment, in (0, 1] (1 gives law (22) as printed).
+    u_min, u_max : float
+        Plain saturation of the output (the naive way to respect input bounds);
+        default unbounded.
+    receiver : Receiver
+        Compensation and decoding in front of the law.
+    """
+
+    eta: float = 1.0
+    mu: float = 1.0
+    lam: float = 1.0
+    eps: float = 1e-5
+    phi0: float = 1.0
+    rho: float = 1.0
+    u_min: float = -math.inf
+    u_max: float = math.inf
+
+    def __post_init__(self):
+        set_field(self, "eta", check_real("eta", self.eta, low=0.0, high=1.0, low_open=True))
+        set_field(self, "mu", check_real("mu", self.mu, low=0.0, low_open=True))
+        set_field(self, "lam", check_real("lam", self.lam, low=0.0, low_open=True))
+        set_field(self, "eps", check_real("eps", self.eps, low=0.0, low_open=True))
+        set_field(self, "phi0", check_real("phi0", self.phi0, nonzero=True))
+        set_field(self, "rho", check_real("rho", self.rho, low=0.0, high=1.0, low_open=True))
+        set_field(self, "u_min", check_real("u_min", self.u_min, allow_inf=True))
+        set_field(self, "u_max", check_real("u_max", self.u_max, allow_inf=True))
+        if self.u_min >= self.u_max:
+            raise ParameterError("u_min", self.u_min, f"< u_max = {self.u_max}")
+        from ..receivers import Receiver
+
+        if not isinstance(self.receiver, Receiver):
+            raise ParameterError("receiver", self.receiver, "a toolbox.receivers.Receiver")
+
+    def _warn_theorem2(self) -> None:
+        """Warn when Theorem 2's sufficient condition mu > eta**2 / 16 is broken."""
+        if not self.mu > self.eta**2 / 16:
+            warnings.warn(
+                f"{self.label}: mu={self.mu:g} <= eta^2/16={self.eta**2 / 16:g} breaks Theorem 2's condition "
+                "mu > eta^2/16; the paper's boundedness guarantee does not apply (the run proceeds)",
+                TheoremConditionWarning,
+                stacklevel=4,
+            )
+
+    def _estimator(self, batch: int) -> PPDEstimator:
+        return PPDEstimator(batch, eta=self.eta, mu=self.mu, eps=self.eps, phi0=self.phi0)
+
+    @property
+    def saturated(self) -> bool:
+        """True if the output is clipped into ``[u_min, u_max]``."""
+        return not (math.isinf(self.u_min) and math.isinf(self.u_max))
+
+
+class DataDrivenRun(ControllerRun):
+    """Per-step skeleton: estimate the PPD, take the law's increment, saturate, record.
+
+    Subclasses implement :meth:`increment`.
+    """
+
+    def __init__(self, config: DataDrivenController, batch: int, steps: int):
+        self.config = config
+        self.estimator = config._estimator(batch)
+        self.phi_log = np.full((steps + 1, batch), np.nan)
+
+    def increment(self, t: int, phi: np.ndarray, y_hat_t: np.ndarray, y_star: np.ndarray) -> np.ndarray:
+        """The input increment ``u(t) - u(t-1)`` before the step factor and saturation."""
+        raise NotImplementedError
+
+    def step(self, t, y_hat, dy_hat, u, y_star):
+        cfg = self.config
+        phi = self.estimator.update(dy_hat[t], u[t - 1] - u[t - 2])
+        self.phi_log[t] = phi
+        u_t = u[t - 1] + cfg.rho * self.increment(t, phi, y_hat[t], y_star)
+        if cfg.saturated:
+            u_t = np.clip(u_t, cfg.u_min, cfg.u_max)
+        return u_t
+
+    def signals(self):
+        return {"phi": self.phi_log}

@@ -1,0 +1,146 @@
+"""Model-free adaptive predictive control, law (22), and its networked presets.
+
+* :class:`MFAPC` — the predictive law with the naive receiver by default;
+* :class:`QDDMFAPC` — the paper's comparison: the same law fed ``y_DoS`` (zero on
+  loss) through the plain quantizer (SPEC §3 [reading]);
+* :class:`IMFAPC` — the paper's method: law (22) + hold-last compensation (4) +
+  encoder/decoder on ``y`` and ``Δy`` (10)–(13).
+
+They differ only in their receiver; their parameters and their runs are the same.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import ClassVar
+
+import numpy as np
+
+from ..errors import ParameterError
+from ..receivers import Receiver
+from ..validation import check_int, check_real, check_vector, set_field
+from .datadriven import PAPER_PARAMETERS, DataDrivenController, DataDrivenRun
+from .estimation import ARPredictor
+from .predictive import prediction_matrix, predictive_increments, predictive_step_nu1
+
+__all__ = ["MFAPC", "QDDMFAPC", "IMFAPC", "PredictiveRun"]
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class MFAPC(DataDrivenController):
+    """Law (22): ``u(t) = u(t-1) + rho * g^T (G1^T G1 + lam I)^-1 G1^T (Y*_N(t+1) - 1_N y_hat(t))``.
+
+    Parameters
+    ----------
+    N : int
+        Prediction horizon, >= 1.
+    Nu : int
+        Control horizon, 1 <= Nu <= N. With ``Nu = 1`` the AR predictor does not
+        enter the law and is not run.
+    n_p : int
+        Order of the AR model of the PPD (18)–(21), >= 1.
+    delta : float
+        Regularisation of the AR update, in (0, 1].
+    M : float
+        Reset bound on ``||theta||``, > 0.
+    theta0 : sequence of float
+        Initial AR parameters, length ``n_p`` (default: 1/n_p each).
+    **common
+        ``eta, mu, lam, eps, phi0, rho, u_min, u_max, receiver``: see
+        :class:`~toolbox.controllers.datadriven.DataDrivenController`.
+
+    Warns
+    -----
+    TheoremConditionWarning
+        If ``mu <= eta**2 / 16`` (Theorem 2's sufficient condition fails; the
+        paper's own parameters do).
+    """
+
+    N: int = 5
+    Nu: int = 1
+    n_p: int = 3
+    delta: float = 0.5
+    M: float = 10.0
+    theta0: tuple[float, ...] | None = None
+    receiver: Receiver = dataclasses.field(default_factory=Receiver.naive)
+    label: ClassVar[str] = "MFAPC"
+
+    def __post_init__(self):
+        super().__post_init__()
+        set_field(self, "N", check_int("N", self.N, low=1))
+        set_field(self, "Nu", check_int("Nu", self.Nu, low=1, high=self.N))
+        set_field(self, "n_p", check_int("n_p", self.n_p, low=1))
+        set_field(self, "delta", check_real("delta", self.delta, low=0.0, high=1.0, low_open=True))
+        set_field(self, "M", check_real("M", self.M, low=0.0, low_open=True))
+        theta0 = (1.0 / self.n_p,) * self.n_p if self.theta0 is None else self.theta0
+        theta0 = check_vector("theta0", theta0, length=self.n_p)
+        if not np.linalg.norm(theta0) < self.M:
+            raise ParameterError("theta0", theta0, f"a vector with norm < M = {self.M:g}")
+        set_field(self, "theta0", theta0)
+        self._warn_theorem2()
+
+    @classmethod
+    def paper(cls, **overrides):
+        """The parameters of the paper's Section 4.1 (SPEC §2), with overrides."""
+        return cls(**(PAPER_PARAMETERS | overrides))
+
+    @property
+    def horizon(self) -> int:
+        return self.N
+
+    def start(self, batch, steps):
+        return PredictiveRun(self, batch, steps)
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class QDDMFAPC(MFAPC):
+    """Quantized data-driven MFAPC (the paper's ref. [32], as we read it): law (22)
+    fed ``y_DoS`` (zero on loss, no compensation) through the plain quantizer."""
+
+    receiver: Receiver = dataclasses.field(default_factory=Receiver.naive)
+    label: ClassVar[str] = "QDDMFAPC"
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class IMFAPC(MFAPC):
+    """The paper's improved MFAPC: law (22) + hold-last compensation (4) + the
+    encoder/decoder pair on ``y`` and ``Δy`` (10)–(13), scaling ``1/t`` by default.
+    ``u_min``/``u_max`` saturate the output (the naive way; see
+    ``ConstrainedIMFAPC`` for the constrained step)."""
+
+    receiver: Receiver = dataclasses.field(default_factory=Receiver.imfapc)
+    label: ClassVar[str] = "IMFAPC"
+
+
+class PredictiveRun(DataDrivenRun):
+    """A batched run of law (22) (shared by MFAPC, QDDMFAPC, IMFAPC)."""
+
+    def __init__(self, config: MFAPC, batch: int, steps: int):
+        super().__init__(config, batch, steps)
+        self.predictor = None
+        if config.Nu > 1:
+            self.predictor = ARPredictor(
+                batch, n_p=config.n_p, delta=config.delta, M=config.M, theta0=config.theta0,
+                phi0=config.phi0, eps=config.eps,
+            )
+        self._window_sums = None
+        self._reference = None
+
+    def phi_sequence(self, phi: np.ndarray) -> np.ndarray:
+        """``phi(t), phi(t+1), ..., phi(t+Nu-1)``, shape ``(B, Nu)``: runs the AR update."""
+        if self.predictor is None:
+            return phi[:, None]
+        self.predictor.update(phi)
+        return np.concatenate([phi[:, None], self.predictor.predict(self.config.Nu - 1)], axis=1)
+
+    def increment(self, t, phi, y_hat_t, y_star):
+        cfg = self.config
+        if self.predictor is None:
+            if self._reference is not y_star:  # Σ_{j=1..N} y*(t+j) for every t, once per run
+                c = np.concatenate([[0.0], np.cumsum(y_star)])
+                self._window_sums = c[cfg.N + 1 :] - c[1 : c.size - cfg.N]
+                self._reference = y_star
+            return predictive_step_nu1(phi, self._window_sums[t] - cfg.N * y_hat_t, cfg.N, cfg.lam)
+        G = prediction_matrix(self.phi_sequence(phi), cfg.N)
+        error = y_star[t + 1 : t + cfg.N + 1][None, :] - y_hat_t[:, None]
+        return predictive_increments(G, error, cfg.lam)[:, 0]

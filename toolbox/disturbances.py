@@ -1,0 +1,70 @@
+"""Additive output disturbances ``d(t)``: ``y(t+1) = f(...) + d(t)``."""
+
+from __future__ import annotations
+
+import abc
+import dataclasses
+from typing import Sequence
+
+import numpy as np
+
+from .errors import ParameterError
+from .validation import check_int, check_real, set_field
+
+__all__ = ["Disturbance", "NoDisturbance", "PaperDisturbance"]
+
+
+class Disturbance(abc.ABC):
+    """Produces ``d[b, t]``, shape ``(B, steps + 1)``, from each realization's stream."""
+
+    @abc.abstractmethod
+    def sample(self, rngs: Sequence[np.random.Generator], steps: int) -> np.ndarray:
+        """Return the disturbance for every realization and time ``0 ... steps``."""
+
+
+@dataclasses.dataclass(frozen=True)
+class NoDisturbance(Disturbance):
+    """``d(t) = 0``."""
+
+    def sample(self, rngs, steps):
+        return np.zeros((len(rngs), steps + 1))
+
+
+@dataclasses.dataclass(frozen=True)
+class PaperDisturbance(Disturbance):
+    """The disturbance of the paper's Section 4.2.
+
+    ``d(t) = sin_amplitude * sin(2 pi t / sin_period)`` for ``sin_start <= t <= sin_end``;
+    ``d(t) = noise_amplitude * U(0, 1)``, drawn afresh each step, for
+    ``noise_start < t <= noise_end``; 0 otherwise.
+    """
+
+    sin_amplitude: float = 2.0
+    sin_period: float = 50.0
+    sin_start: int = 300
+    sin_end: int = 400
+    noise_amplitude: float = 2.0
+    noise_start: int = 600
+    noise_end: int = 700
+
+    def __post_init__(self):
+        set_field(self, "sin_amplitude", check_real("sin_amplitude", self.sin_amplitude))
+        set_field(self, "sin_period", check_real("sin_period", self.sin_period, low=0.0, low_open=True))
+        set_field(self, "noise_amplitude", check_real("noise_amplitude", self.noise_amplitude))
+        for name in ("sin_start", "sin_end", "noise_start", "noise_end"):
+            set_field(self, name, check_int(name, getattr(self, name), low=0))
+        if self.sin_end < self.sin_start:
+            raise ParameterError("sin_end", self.sin_end, f">= sin_start = {self.sin_start}")
+        if self.noise_end < self.noise_start:
+            raise ParameterError("noise_end", self.noise_end, f">= noise_start = {self.noise_start}")
+
+    def sample(self, rngs, steps):
+        t = np.arange(steps + 1)
+        d = np.zeros((len(rngs), steps + 1))
+        sin_window = (t >= self.sin_start) & (t <= self.sin_end)
+        d[:, sin_window] = self.sin_amplitude * np.sin(2 * np.pi * t[sin_window] / self.sin_period)
+        noise_window = (t > self.noise_start) & (t <= self.noise_end)
+        n = int(noise_window.sum())
+        if n:
+            d[:, noise_window] = self.noise_amplitude * np.stack([rng.random(n) for rng in rngs])
+        return d

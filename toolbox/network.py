@@ -1,0 +1,281 @@
+"""The network between the plant's sensor and the controller.
+
+Attack models decide, per realization and step, whether the measurement packet
+arrives (``h(t) = 1``) or is dropped by the denial-of-service attacker
+(``h(t) = 0``), SPEC §3 eq. (3). The uniform quantizer (9) limits what one
+packet can carry. :class:`Network` bundles the two for a scenario.
+
+Random attack models draw from the attack stream of each realization (see
+:mod:`toolbox.random`), so seed ``s`` yields the same attack sequence for every
+controller and whatever else in the scenario changes.
+"""
+
+from __future__ import annotations
+
+import abc
+import dataclasses
+import math
+from typing import Sequence
+
+import numpy as np
+
+from .errors import ParameterError
+from .validation import check_int, check_real, set_field
+
+__all__ = [
+    "AttackModel",
+    "NoAttack",
+    "BernoulliDoS",
+    "ScheduleDoS",
+    "GilbertElliottDoS",
+    "PeriodicDoS",
+    "UniformQuantizer",
+    "Network",
+    "bits_for_level",
+]
+
+
+class AttackModel(abc.ABC):
+    """Produces the arrival mask ``h`` of shape ``(B, steps + 1)`` (index = time)."""
+
+    @abc.abstractmethod
+    def sample(self, rngs: Sequence[np.random.Generator], steps: int) -> np.ndarray:
+        """Return a boolean array ``h[b, t]``: True where the packet of time ``t`` arrives."""
+
+
+@dataclasses.dataclass(frozen=True)
+class NoAttack(AttackModel):
+    """An ideal channel: every packet arrives."""
+
+    def sample(self, rngs, steps):
+        return np.ones((len(rngs), steps + 1), dtype=bool)
+
+
+@dataclasses.dataclass(frozen=True)
+class BernoulliDoS(AttackModel):
+    """I.i.d. attack, eq. (3): each packet arrives with probability ``success_prob``.
+
+    Parameters
+    ----------
+    success_prob : float
+        ``h_bar = P(h(t) = 1)``, the probability that the attack *fails*, in [0, 1].
+    """
+
+    success_prob: float = 0.5
+
+    def __post_init__(self):
+        set_field(self, "success_prob", check_real("success_prob", self.success_prob, low=0.0, high=1.0))
+
+    def sample(self, rngs, steps):
+        h = np.empty((len(rngs), steps + 1), dtype=bool)
+        for row, rng in zip(h, rngs):
+            np.less(rng.random(steps + 1), self.success_prob, out=row)
+        return h
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class ScheduleDoS(AttackModel):
+    """An explicit arrival schedule.
+
+    Parameters
+    ----------
+    mask : array_like of 0/1
+        Shape ``(steps + 1,)`` (the same for every realization) or
+        ``(B, steps + 1)``; 1 means the packet arrives.
+    """
+
+    mask: np.ndarray
+
+    def __post_init__(self):
+        arr = np.asarray(self.mask)
+        if arr.ndim not in (1, 2) or arr.size == 0:
+            raise ParameterError("mask", arr.shape, "a non-empty 0/1 array of shape (T+1,) or (B, T+1)")
+        if not np.all((arr == 0) | (arr == 1)):
+            raise ParameterError("mask", "non-binary values", "only 0 and 1")
+        arr = arr.astype(bool)
+        arr.setflags(write=False)
+        set_field(self, "mask", arr)
+
+    def sample(self, rngs, steps):
+        batch = len(rngs)
+        m = self.mask
+        if m.shape[-1] != steps + 1 or (m.ndim == 2 and m.shape[0] != batch):
+            raise ParameterError(
+                "mask", m.shape, f"shape ({steps + 1},) or ({batch}, {steps + 1}) for this run"
+            )
+        return np.array(np.broadcast_to(m, (batch, steps + 1)))
+
+    def __eq__(self, other):
+        return isinstance(other, ScheduleDoS) and np.array_equal(self.mask, other.mask)
+
+    __hash__ = None
+
+
+@dataclasses.dataclass(frozen=True)
+class GilbertElliottDoS(AttackModel):
+    """Bursty attack: a two-state Markov chain (Gilbert–Elliott channel).
+
+    In the *good* state packets arrive with probability ``success_good``, in the
+    *bad* (jammed) state with ``success_bad``. The chain starts in the good state.
+
+    Parameters
+    ----------
+    p_good_to_bad, p_bad_to_good : float
+        Transition probabilities per step, in [0, 1].
+    success_good, success_bad : float
+        Arrival probabilities in each state, in [0, 1].
+    """
+
+    p_good_to_bad: float = 0.1
+    p_bad_to_good: float = 0.3
+    success_good: float = 1.0
+    success_bad: float = 0.0
+
+    def __post_init__(self):
+        for name in ("p_good_to_bad", "p_bad_to_good", "success_good", "success_bad"):
+            set_field(self, name, check_real(name, getattr(self, name), low=0.0, high=1.0))
+
+    def sample(self, rngs, steps):
+        # Two uniforms per step and realization: one for the state move, one for arrival.
+        draws = np.stack([rng.random((2, steps + 1)) for rng in rngs], axis=1)
+        bad = np.zeros(len(rngs), dtype=bool)
+        h = np.empty((len(rngs), steps + 1), dtype=bool)
+        for t in range(steps + 1):
+            if t > 0:
+                flip = draws[0, :, t] < np.where(bad, self.p_bad_to_good, self.p_good_to_bad)
+                bad ^= flip
+            h[:, t] = draws[1, :, t] < np.where(bad, self.success_bad, self.success_good)
+        return h
+
+    @property
+    def stationary_success(self) -> float:
+        """Long-run fraction of packets that arrive."""
+        total = self.p_good_to_bad + self.p_bad_to_good
+        if total == 0.0:
+            return self.success_good
+        pi_bad = self.p_good_to_bad / total
+        return (1 - pi_bad) * self.success_good + pi_bad * self.success_bad
+
+
+@dataclasses.dataclass(frozen=True)
+class PeriodicDoS(AttackModel):
+    """Energy-limited attack: jams for ``duration`` consecutive steps in every ``period``.
+
+    Parameters
+    ----------
+    period : int
+        Length P of each period, >= 1.
+    duration : int
+        Jamming steps D per period, 0 <= D <= P.
+    random_phase : bool
+        If True (default) the jamming burst starts at a uniformly drawn offset in
+        ``[0, P - D]`` in each period, drawn per realization; otherwise it starts
+        at ``phase`` every period.
+    phase : int
+        Fixed offset used when ``random_phase`` is False, 0 <= phase <= P - D.
+    """
+
+    period: int = 20
+    duration: int = 5
+    random_phase: bool = True
+    phase: int = 0
+
+    def __post_init__(self):
+        set_field(self, "period", check_int("period", self.period, low=1))
+        set_field(self, "duration", check_int("duration", self.duration, low=0, high=self.period))
+        set_field(self, "phase", check_int("phase", self.phase, low=0, high=self.period - self.duration))
+        if not isinstance(self.random_phase, bool):
+            raise ParameterError("random_phase", self.random_phase, "True or False")
+
+    def sample(self, rngs, steps):
+        n_periods = math.ceil((steps + 1) / self.period)
+        batch = len(rngs)
+        if self.random_phase:
+            starts = np.stack(
+                [rng.integers(0, self.period - self.duration + 1, n_periods) for rng in rngs]
+            )
+        else:
+            starts = np.full((batch, n_periods), self.phase)
+        offset = np.arange(n_periods * self.period) % self.period
+        start_per_step = np.repeat(starts, self.period, axis=1)
+        jammed = (offset >= start_per_step) & (offset < start_per_step + self.duration)
+        return ~jammed[:, : steps + 1]
+
+
+@dataclasses.dataclass(frozen=True)
+class UniformQuantizer:
+    """The uniform quantizer (9), generalised to a step: ``q(z) = step * i``.
+
+    ``i = sign(z) * floor(|z| / step + 1/2)`` (ties round away from zero, so
+    ``q(-z) = -q(z)``), saturated at ``|i| <= levels``.
+
+    Parameters
+    ----------
+    step : float
+        Quantization step (the paper's quantizer has step 1), > 0.
+    levels : float
+        Largest level ``L_q`` (an integer >= 1) or ``inf`` for an unbounded quantizer.
+    """
+
+    step: float = 1.0
+    levels: float = math.inf
+
+    def __post_init__(self):
+        set_field(self, "step", check_real("step", self.step, low=0.0, low_open=True))
+        levels = check_real("levels", self.levels, low=1.0, allow_inf=True)
+        if not math.isinf(levels) and levels != int(levels):
+            raise ParameterError("levels", self.levels, "an integer >= 1 or inf")
+        set_field(self, "levels", levels)
+
+    @property
+    def bounded(self) -> bool:
+        """True if the quantizer saturates at a finite top level."""
+        return not math.isinf(self.levels)
+
+    def index(self, z: np.ndarray) -> np.ndarray:
+        """The integer level ``i`` of each value (as floats), saturated at ``±levels``."""
+        i = np.floor(np.abs(z) / self.step + 0.5)
+        if self.bounded:
+            np.minimum(i, self.levels, out=i)
+        return np.copysign(i, z)
+
+    def __call__(self, z: np.ndarray) -> np.ndarray:
+        """Quantized value ``step * index(z)``."""
+        return self.step * self.index(z)
+
+    @property
+    def bits(self) -> float:
+        """Bits per sample for a bounded quantizer (``inf`` if unbounded)."""
+        return bits_for_level(self.levels) if self.bounded else math.inf
+
+
+@dataclasses.dataclass(frozen=True)
+class Network:
+    """The sensor-to-controller channel of a scenario.
+
+    Parameters
+    ----------
+    attack : AttackModel
+        Which packets arrive.
+    quantizer : UniformQuantizer or None
+        What one packet can carry; ``None`` sends exact floats (an ideal channel).
+    """
+
+    attack: AttackModel = dataclasses.field(default_factory=NoAttack)
+    quantizer: UniformQuantizer | None = None
+
+    def __post_init__(self):
+        if not isinstance(self.attack, AttackModel):
+            raise ParameterError("network.attack", self.attack, "an AttackModel")
+        if self.quantizer is not None and not isinstance(self.quantizer, UniformQuantizer):
+            raise ParameterError("network.quantizer", self.quantizer, "a UniformQuantizer or None")
+
+    @classmethod
+    def ideal(cls) -> "Network":
+        """No attack, no quantizer."""
+        return cls()
+
+
+def bits_for_level(level):
+    """Bits needed to send an integer in ``[-level, level]``: ``ceil(log2(2 L + 1))``."""
+    return np.ceil(np.log2(2.0 * np.asarray(level, dtype=float) + 1.0))

@@ -1,0 +1,106 @@
+"""Reference trajectories ``y*(k)``, evaluated on the integer time grid."""
+
+from __future__ import annotations
+
+import abc
+import dataclasses
+
+import numpy as np
+
+from .errors import ParameterError
+from .validation import check_real, set_field
+
+__all__ = ["Reference", "SquareWave", "Constant", "Sinusoid", "ArrayReference"]
+
+
+class Reference(abc.ABC):
+    """A reference known in advance over the whole run."""
+
+    @abc.abstractmethod
+    def values(self, length: int) -> np.ndarray:
+        """Return ``y*(0), ..., y*(length - 1)``."""
+
+
+@dataclasses.dataclass(frozen=True)
+class SquareWave(Reference):
+    """The paper's reference: ``y*(t+1) = amplitude * (-1)^round(t / half_period)``.
+
+    ``round`` is MATLAB's (half away from zero), so the sign flips at
+    ``t = 100, 300, 500, ...`` for ``half_period = 200``.
+    """
+
+    amplitude: float = 5.0
+    half_period: float = 200.0
+
+    def __post_init__(self):
+        set_field(self, "amplitude", check_real("amplitude", self.amplitude))
+        set_field(self, "half_period", check_real("half_period", self.half_period, low=0.0, low_open=True))
+
+    def values(self, length):
+        t = np.arange(length, dtype=float) - 1.0  # y*(k) is defined through t = k - 1
+        x = t / self.half_period
+        n = np.copysign(np.floor(np.abs(x) + 0.5), x)
+        return self.amplitude * np.where(n % 2 == 0, 1.0, -1.0)
+
+
+@dataclasses.dataclass(frozen=True)
+class Constant(Reference):
+    """``y*(k) = value``."""
+
+    value: float = 1.0
+
+    def __post_init__(self):
+        set_field(self, "value", check_real("value", self.value))
+
+    def values(self, length):
+        return np.full(length, self.value)
+
+
+@dataclasses.dataclass(frozen=True)
+class Sinusoid(Reference):
+    """``y*(k) = offset + amplitude * sin(2 pi k / period + phase)``."""
+
+    amplitude: float = 1.0
+    period: float = 100.0
+    phase: float = 0.0
+    offset: float = 0.0
+
+    def __post_init__(self):
+        set_field(self, "amplitude", check_real("amplitude", self.amplitude))
+        set_field(self, "period", check_real("period", self.period, low=0.0, low_open=True))
+        set_field(self, "phase", check_real("phase", self.phase))
+        set_field(self, "offset", check_real("offset", self.offset))
+
+    def values(self, length):
+        k = np.arange(length, dtype=float)
+        return self.offset + self.amplitude * np.sin(2 * np.pi * k / self.period + self.phase)
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class ArrayReference(Reference):
+    """A user-given trajectory ``values[k] = y*(k)``.
+
+    Past its end (the look-ahead of a predictive law at the last steps) the last
+    value is held.
+    """
+
+    data: np.ndarray
+
+    def __post_init__(self):
+        arr = np.asarray(self.data, dtype=float)
+        if arr.ndim != 1 or arr.size == 0 or not np.all(np.isfinite(arr)):
+            raise ParameterError("data", arr.shape, "a non-empty 1-D array of finite values")
+        arr.setflags(write=False)
+        set_field(self, "data", arr)
+
+    def values(self, length):
+        out = np.empty(length)
+        n = min(length, self.data.size)
+        out[:n] = self.data[:n]
+        out[n:] = self.data[-1]
+        return out
+
+    def __eq__(self, other):
+        return isinstance(other, ArrayReference) and np.array_equal(self.data, other.data)
+
+    __hash__ = None

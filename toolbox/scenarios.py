@@ -1,0 +1,104 @@
+"""Ready-made scenarios and their TOML form.
+
+:func:`paper` is the experiment of the paper's Section 4 (SPEC §2–3).
+:func:`load` reads a scenario table from TOML (see ``comparisons/paper/``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+from pathlib import Path
+from typing import Any, Mapping
+
+from .config import from_dict, to_dict
+from .disturbances import NoDisturbance, PaperDisturbance
+from .errors import ConfigurationError, ParameterError
+from .network import BernoulliDoS, Network, UniformQuantizer
+from .plants import PaperPlant
+from .references import SquareWave
+from .scenario import Scenario
+
+__all__ = ["Scenario", "paper", "ideal", "from_mapping", "load", "to_dict", "PRESETS"]
+
+
+def paper(disturbance: bool = False) -> Scenario:
+    """The paper's Section 4: switching plant, square reference, T = 1000, DoS with
+    ``h_bar = 0.5`` and the unit-step uniform quantizer (unbounded: the paper gives no
+    ``L_q``); ``disturbance=True`` adds Section 4.2's ``d(t)``."""
+    if not isinstance(disturbance, bool):
+        raise ParameterError("disturbance", disturbance, "True or False")
+    return Scenario(
+        plant=PaperPlant(),
+        reference=SquareWave(5.0, 200.0),
+        disturbance=PaperDisturbance() if disturbance else NoDisturbance(),
+        network=Network(attack=BernoulliDoS(0.5), quantizer=UniformQuantizer(step=1.0)),
+        steps=1000,
+        first_step=5,
+    )
+
+
+def ideal(scenario: Scenario) -> Scenario:
+    """The same scenario on an ideal network (no attack, no quantizer)."""
+    return dataclasses.replace(scenario, network=Network.ideal())
+
+
+#: Named starting points a TOML scenario table may name with ``preset = "..."``.
+PRESETS = {"paper": paper}
+
+
+def from_mapping(data: Mapping[str, Any], where: str = "scenario") -> Scenario:
+    """Build a scenario from a TOML-style table.
+
+    Either a full description (``kind = "Scenario"`` is implied; ``plant``,
+    ``reference`` ... as tables with a ``kind``) or ``preset = "paper"`` with
+    ``disturbance = true|false`` (a bool selects the paper's disturbance) and
+    optional overrides of any other field, e.g. a ``[scenario.network.attack]``
+    table or ``steps = 500``. ``ideal_network = true`` removes attack and quantizer.
+    """
+    data = dict(data)
+    preset = data.pop("preset", None)
+    ideal_network = data.pop("ideal_network", False)
+    if preset is None:
+        data.setdefault("kind", "Scenario")
+        scenario = from_dict(data, where=where)
+    else:
+        if preset not in PRESETS:
+            raise ConfigurationError(f"{where}.preset: unknown preset {preset!r}; allowed: {', '.join(PRESETS)}")
+        disturbance = data.pop("disturbance", False)
+        if isinstance(disturbance, bool):
+            base = PRESETS[preset](disturbance=disturbance)
+        else:
+            base = PRESETS[preset]()
+            data["disturbance"] = disturbance
+        merged = _merge(to_dict(base), data, where)
+        scenario = from_dict(merged, where=where)
+    if not isinstance(scenario, Scenario):
+        raise ConfigurationError(f"{where}: expected a Scenario, got {type(scenario).__name__}")
+    if not isinstance(ideal_network, bool):
+        raise ConfigurationError(f"{where}.ideal_network: expected true or false, got {ideal_network!r}")
+    return ideal(scenario) if ideal_network else scenario
+
+
+def load(path) -> Scenario:
+    """Read the ``[scenario]`` table of a TOML file."""
+    with open(Path(path), "rb") as f:
+        doc = tomllib.load(f)
+    if "scenario" not in doc:
+        raise ConfigurationError(f"{path}: no [scenario] table")
+    return from_mapping(doc["scenario"])
+
+
+def _merge(base: dict, override: Mapping, where: str) -> dict:
+    """Overlay ``override`` on ``base``; a sub-table with a new ``kind`` replaces the old one."""
+    out = dict(base)
+    for key, value in override.items():
+        if key not in out and key != "kind":
+            allowed = ", ".join(sorted(k for k in base if k != "kind"))
+            raise ConfigurationError(f"{where}: unknown key {key!r}; allowed: {allowed}")
+        old = out.get(key)
+        if isinstance(value, Mapping) and isinstance(old, dict) and value.get("kind", old.get("kind")) == old.get("kind"):
+            out[key] = _merge(old, value, f"{where}.{key}")
+        else:
+            out[key] = value
+    return out

@@ -1,0 +1,110 @@
+"""The batched closed loop: one vectorized pass over time for many realizations."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .controllers.base import Controller
+from .errors import ParameterError
+from .random import normalize_seeds, streams
+from .results import Results
+from .scenario import Scenario
+
+__all__ = ["simulate"]
+
+
+def simulate(scenario: Scenario, controller: Controller, seeds=0) -> Results:
+    """Run ``controller`` on ``scenario`` for every seed at once.
+
+    Each seed fixes one realization of the attack and the disturbance (see
+    :mod:`toolbox.random`); every controller meets the same realization for the
+    same seed. The realizations are advanced together, as a batch.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    controller : Controller
+    seeds : int or sequence of int
+        One seed, or one per realization (``range(100)`` for 100 runs).
+
+    Returns
+    -------
+    Results
+        Signals with the realization first, ``(B, steps + 1)``, index = time.
+
+    Notes
+    -----
+    Step ``t`` (``1 <= t <= T``): the measurement ``y(t)`` crosses the network
+    (arrives with ``h(t)``), the receiver compensates and decodes it, the law
+    computes ``u(t)`` (from ``t = first_step`` on), and the plant produces
+    ``y(t+1) = f(...) + d(t)``. A realization that diverges is frozen at NaN
+    from the step it left the bound; the others go on.
+    """
+    if not isinstance(scenario, Scenario):
+        raise ParameterError("scenario", type(scenario).__name__, "a toolbox Scenario")
+    if not isinstance(controller, Controller):
+        raise ParameterError("controller", type(controller).__name__, "a toolbox controller")
+    seeds = normalize_seeds(seeds)
+    batch, steps = seeds.size, scenario.steps
+    h = scenario.network.attack.sample(streams(seeds, "attack"), steps)
+    d = scenario.disturbance.sample(streams(seeds, "disturbance"), steps)
+    y_star = scenario.reference.values(steps + controller.horizon + 2)
+
+    # Time-major histories: row t is contiguous, which keeps the loop cheap.
+    y = np.zeros((steps + 2, batch))
+    u = np.zeros((steps + 2, batch))
+    y_c = np.zeros((steps + 1, batch))
+    y_hat = np.zeros((steps + 1, batch))
+    dy_hat = np.zeros((steps + 1, batch))
+    h_t = np.ascontiguousarray(h.T)
+    d_t = np.ascontiguousarray(d.T)
+    diverged_at = np.full(batch, -1, dtype=np.int64)
+    alive = np.ones(batch, dtype=bool)
+    bound = scenario.divergence_bound
+
+    plant_state = scenario.plant.start(batch)
+    receiver = controller.receiver.start(batch, steps, scenario.network.quantizer)
+    law = controller.start(batch, steps)
+    first = scenario.first_step
+
+    with np.errstate(all="ignore"):  # diverging rows may overflow; they are flagged below
+        for t in range(1, steps + 1):
+            y_c[t], y_hat[t], dy_hat[t] = receiver.receive(t, y[t], h_t[t])
+            if t >= first:
+                u[t] = law.step(t, y_hat, dy_hat, u, y_star)
+                y_next = scenario.plant.step(t, y, u, plant_state) + d_t[t]
+                if not np.abs(y_next).max() <= bound:  # also catches NaN
+                    newly = alive & ~(np.abs(y_next) <= bound)
+                    diverged_at[newly] = t + 1
+                    y_next[~alive] = np.nan  # rows stopped earlier stay stopped
+                    alive &= ~newly
+                y[t + 1] = y_next
+                if not alive.any():
+                    break
+
+    extra = law.signals()
+    _stop_diverged(diverged_at, y, u, y_c, y_hat, dy_hat, *extra.values())
+    return Results.from_run(
+        scenario=scenario,
+        controller=controller,
+        seeds=seeds,
+        y=y[: steps + 1],
+        u=u[: steps + 1],
+        y_star=y_star[: steps + 1],
+        y_compensated=y_c,
+        y_received=y_hat,
+        dy_received=dy_hat,
+        h=h,
+        d=d,
+        bits=receiver.bits(),
+        diverged_at=diverged_at,
+        extra=extra,
+    )
+
+
+def _stop_diverged(diverged_at, *arrays):
+    """Blank every time-major signal after the step at which its realization diverged."""
+    rows = np.flatnonzero(diverged_at >= 0)
+    for arr in (a for a in arrays if a.dtype.kind == "f"):
+        for b in rows:
+            arr[diverged_at[b] + 1 :, b] = np.nan
