@@ -19,7 +19,7 @@ import numpy as np
 
 from .errors import ConfigurationError
 
-__all__ = ["to_dict", "from_dict", "register", "registry"]
+__all__ = ["to_dict", "from_dict", "controller_from_mapping", "register", "registry"]
 
 _REGISTRY: dict[str, type] = {}
 _BUILTINS_LOADED = False
@@ -110,3 +110,40 @@ def _register_builtins() -> None:
             if isinstance(obj, type) and dataclasses.is_dataclass(obj) and not inspect.isabstract(obj):
                 _REGISTRY.setdefault(name, obj)
     _BUILTINS_LOADED = True
+
+
+def controller_from_mapping(data: Mapping[str, Any], *, where: str = "controller"):
+    """Build a controller from a TOML-style table.
+
+    ``kind`` names the controller class; ``preset`` (optional) names one of the
+    class's presets (listed in its ``presets`` class attribute, e.g. ``"paper"``);
+    every other key is a keyword of the class or preset, with nested tables (a
+    ``receiver``) built by :func:`from_dict`. Example::
+
+        [[controllers]]
+        kind = "IMFAPC"
+        preset = "paper"
+        lam = 10.0
+        receiver = { kind = "Receiver", compensation = "zero", coding = "encoder" }
+    """
+    from .controllers import Controller
+
+    reg = registry()
+    data = dict(data)
+    kind = data.pop("kind", None)
+    cls = reg.get(kind)
+    if not (isinstance(cls, type) and issubclass(cls, Controller)):
+        names = sorted(n for n, c in reg.items() if issubclass(c, Controller))
+        raise ConfigurationError(f"{where}.kind: unknown controller {kind!r}; allowed: {', '.join(names)}")
+    preset = data.pop("preset", None)
+    fields = {f.name for f in dataclasses.fields(cls) if f.init}
+    for key in data:
+        if key not in fields:
+            raise ConfigurationError(f"{where}: unknown key {key!r} for {kind}; allowed: {', '.join(sorted(fields))}")
+    kwargs = {k: _value_from_data(v, f"{where}.{k}") for k, v in data.items()}
+    if preset is None:
+        return cls(**kwargs)
+    presets = getattr(cls, "presets", ())
+    if preset not in presets:
+        raise ConfigurationError(f"{where}.preset: unknown preset {preset!r} for {kind}; allowed: {', '.join(presets)}")
+    return getattr(cls, preset)(**kwargs)

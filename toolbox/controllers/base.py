@@ -66,6 +66,8 @@ class Controller(abc.ABC):
 
     #: Short label used in tables and figures (overridden per class).
     label: ClassVar[str] = "controller"
+    #: Names of classmethods that build a preset configuration (for TOML ``preset = ...``).
+    presets: ClassVar[tuple[str, ...]] = ()
 
     @property
     def horizon(self) -> int:

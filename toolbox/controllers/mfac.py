@@ -22,6 +22,7 @@ class MFAC(DataDrivenController):
 
     receiver: Receiver = dataclasses.field(default_factory=Receiver.naive)
     label: ClassVar[str] = "MFAC"
+    presets: ClassVar[tuple[str, ...]] = ("paper",)
 
     @classmethod
     def paper(cls, **overrides) -> "MFAC":

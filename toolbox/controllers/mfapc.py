@@ -64,6 +64,7 @@ class MFAPC(DataDrivenController):
     theta0: tuple[float, ...] | None = None
     receiver: Receiver = dataclasses.field(default_factory=Receiver.naive)
     label: ClassVar[str] = "MFAPC"
+    presets: ClassVar[tuple[str, ...]] = ("paper",)
 
     def __post_init__(self):
         super().__post_init__()

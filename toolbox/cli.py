@@ -1,0 +1,67 @@
+"""Command line: ``python -m toolbox reproduce paper`` and ``python -m toolbox run FILE.toml``."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+import time
+import warnings
+from pathlib import Path
+
+from .errors import ToolboxError
+
+__all__ = ["main"]
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="python -m toolbox", description=__doc__)
+    sub = p.add_subparsers(dest="command", required=True)
+    rep = sub.add_parser("reproduce", help="reproduce a published experiment")
+    rep.add_argument("target", choices=["paper"], help="the paper of SPEC.md (Liu et al., Symmetry 2025)")
+    rep.add_argument("--out", type=Path, default=Path("results/paper"), help="output folder (default results/paper)")
+    rep.add_argument("--seeds", type=int, default=100, help="Monte Carlo realizations K (default 100)")
+    rep.add_argument("--seed", type=int, default=0, help="seed of the realization shown in the figures (default 0)")
+    run = sub.add_parser("run", help="run a study file (comparisons/*/*.toml)")
+    run.add_argument("file", type=Path)
+    run.add_argument("--out", type=Path, default=None, help="output folder (default results/<study name>)")
+    run.add_argument("--no-figures", action="store_true", help="write tables only")
+    for sp in (rep, run):
+        sp.add_argument("--quiet", action="store_true", help="no progress or log output")
+        sp.add_argument("-v", "--verbose", action="store_true", help="log progress")
+    return p
+
+
+def main(argv=None) -> int:
+    """Entry point; returns the process exit code."""
+    args = _parser().parse_args(argv)
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING, format="%(levelname)s %(message)s")
+    if args.quiet:
+        warnings.simplefilter("ignore")
+    start = time.perf_counter()
+    try:
+        if args.command == "reproduce":
+            from .paper import reproduce
+
+            if args.seeds < 1:
+                raise ToolboxError(f"--seeds must be >= 1, got {args.seeds}")
+            output = reproduce(out_dir=args.out, seeds=args.seeds, figure_seed=args.seed)
+            for name, table in output.tables.items():
+                print(f"\n{name}\n")
+                print(table)
+        else:
+            from .experiments import load_study, run_study
+
+            study = load_study(args.file)
+            out = args.out or Path("results") / study.name
+            output = run_study(study, out, figures=not args.no_figures)
+            from .report import to_markdown
+
+            print(f"\n{study.name}: mean ± 95 % interval over {len(study.seeds)} seeds\n")
+            print(to_markdown(output.display))
+            args.out = out
+    except (ToolboxError, FileNotFoundError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(f"wrote {args.out}/ in {time.perf_counter() - start:.1f} s")
+    return 0
