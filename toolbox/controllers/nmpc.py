@@ -1,0 +1,358 @@
+"""Model-based NMPC through CasADi and IPOPT: the toolbox's model-based reference.
+
+Each step ``t`` and each realization, :class:`NMPC` solves
+
+.. math::
+
+    \\min_{u_0 \\dots u_{N-1}} \\; q \\sum_{k=1}^{N} (y^*(t+k) - y_k)^2
+        + w \\sum_{k=0}^{N-1} (u_k - u_{k-1})^2
+
+subject to the model ``y_{k+1} = f(y_k, y_{k-1}, ..., u_k, u_{k-1}, ...)``,
+``u_min <= u_k <= u_max`` and ``|u_k - u_{k-1}| <= du_max``, where ``u_{-1} = u(t-1)``
+and the outputs before ``t+1`` are the *received* measurements ``y_hat`` (what the
+data-driven controllers see). It applies ``u(t) = u_0``.
+
+The NLP is described once per controller with parameters for everything that
+changes per step (output and input history, reference window, per-stage model
+parameters) and built once with ``casadi.nlpsol``; every step warm-starts from
+the previous plan shifted by one step (primal values and the multipliers
+``lam_x``/``lam_g``). When the solver does not succeed, the run applies the next
+input of the last successful plan (while the plan lasts), else holds ``u(t-1)``,
+records which, and goes on.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from typing import Any, ClassVar, Mapping
+
+import casadi
+import numpy as np
+
+from ..errors import ParameterError
+from ..receivers import Receiver
+from ..validation import check_choice, check_int, check_real, set_field
+from .base import Controller, ControllerRun
+from .nmpc_model import FunctionModel, HistoryModel, PaperModel, trace
+
+__all__ = ["NMPC", "NMPCRun", "IPOPT_DEFAULTS", "IPOPT_WARM_START", "STATUSES", "FALLBACK_NONE",
+           "FALLBACK_PLAN", "FALLBACK_HOLD", "PaperModel", "FunctionModel", "HistoryModel"]
+
+#: Options every IPOPT solver gets (quiet); ``solver_options`` override them.
+IPOPT_DEFAULTS: dict[str, Any] = {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False}
+#: Added when ``warm_start=True``: IPOPT starts from the given primal and dual point
+#: instead of pushing it away from the bounds.
+IPOPT_WARM_START: dict[str, Any] = {
+    "ipopt.warm_start_init_point": "yes",
+    "ipopt.warm_start_bound_push": 1e-6,
+    "ipopt.warm_start_mult_bound_push": 1e-6,
+    "ipopt.mu_init": 1e-4,
+}
+#: Solver return statuses recorded in the ``solver_status`` signal by their index;
+#: any other status string is recorded as ``len(STATUSES)`` ("other"), -1 = no solve.
+STATUSES = (
+    "Solve_Succeeded",
+    "Solved_To_Acceptable_Level",
+    "Maximum_Iterations_Exceeded",
+    "Infeasible_Problem_Detected",
+    "Restoration_Failed",
+    "Error_In_Step_Computation",
+    "Invalid_Number_Detected",
+    "Maximum_CpuTime_Exceeded",
+    "Search_Direction_Becomes_Too_Small",
+    "Diverging_Iterates",
+    "NonIpopt_Exception_Thrown",
+)
+_STATUS_CODE = {name: i for i, name in enumerate(STATUSES)}
+#: Values of the ``fallback`` signal.
+FALLBACK_NONE, FALLBACK_PLAN, FALLBACK_HOLD = 0, 1, 2
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class NMPC(Controller):
+    """Nonlinear model predictive control with a known history model.
+
+    Parameters
+    ----------
+    model : HistoryModel
+        The prediction model ``y(t+1) = f(y(t), ..., u(t), ...)``; default the
+        paper plant's first regime (:class:`PaperModel`).
+    N : int
+        Prediction horizon (number of future inputs and outputs), >= 1.
+    q : float
+        Weight on the squared tracking error, > 0.
+    w : float
+        Weight on the squared input change ``Δu``, >= 0.
+    u_min, u_max : float
+        Input bounds, ``u_min < u_max`` (default unbounded).
+    du_max : float
+        Bound on ``|Δu|``, > 0 (default unbounded).
+    shooting : {"multiple", "single"}
+        ``"multiple"``: inputs and predicted outputs are variables, the model an
+        equality constraint per stage; ``"single"``: inputs only, outputs
+        substituted.
+    solver : str
+        A CasADi ``nlpsol`` plugin (default ``"ipopt"``).
+    solver_options : mapping
+        Options for ``casadi.nlpsol`` (IPOPT's prefixed ``"ipopt."``); for IPOPT they
+        override :data:`IPOPT_DEFAULTS` (and :data:`IPOPT_WARM_START`).
+    warm_start : bool
+        Start each solve from the shifted previous plan and its multipliers
+        (``False``: from ``u(t-1)`` and ``y_hat(t)`` held over the horizon).
+    receiver : Receiver
+        What the controller receives; default IMFAPC's (hold-last + encoder/decoder),
+        so that comparisons with IMFAPC are fair.
+
+    Raises
+    ------
+    ParameterError
+        For any invalid parameter, for a model CasADi cannot trace, or when the
+        solver cannot be built from ``solver``/``solver_options``.
+    """
+
+    model: HistoryModel = dataclasses.field(default_factory=PaperModel)
+    N: int = 10
+    q: float = 1.0
+    w: float = 1.0
+    u_min: float = -math.inf
+    u_max: float = math.inf
+    du_max: float = math.inf
+    shooting: str = "multiple"
+    solver: str = "ipopt"
+    solver_options: Mapping[str, Any] = dataclasses.field(default_factory=dict)
+    warm_start: bool = True
+    receiver: Receiver = dataclasses.field(default_factory=Receiver.imfapc)
+    label: ClassVar[str] = "NMPC"
+    presets: ClassVar[tuple[str, ...]] = ("nominal", "oracle")
+
+    def __post_init__(self):
+        set_field(self, "N", check_int("N", self.N, low=1))
+        set_field(self, "q", check_real("q", self.q, low=0.0, low_open=True))
+        set_field(self, "w", check_real("w", self.w, low=0.0))
+        set_field(self, "u_min", check_real("u_min", self.u_min, allow_inf=True))
+        set_field(self, "u_max", check_real("u_max", self.u_max, allow_inf=True))
+        if not self.u_min < self.u_max:
+            raise ParameterError("u_min", self.u_min, f"< u_max = {self.u_max:g}")
+        set_field(self, "du_max", check_real("du_max", self.du_max, low=0.0, low_open=True, allow_inf=True))
+        check_choice("shooting", self.shooting, ("multiple", "single"))
+        if not isinstance(self.warm_start, bool):
+            raise ParameterError("warm_start", self.warm_start, "True or False")
+        if not isinstance(self.receiver, Receiver):
+            raise ParameterError("receiver", self.receiver, "a toolbox.receivers.Receiver")
+        if not (isinstance(self.solver, str) and casadi.has_nlpsol(self.solver)):
+            raise ParameterError("solver", self.solver, "the name of an available casadi.nlpsol plugin, e.g. 'ipopt'")
+        if not isinstance(self.solver_options, Mapping) or not all(isinstance(k, str) for k in self.solver_options):
+            raise ParameterError("solver_options", self.solver_options, "a mapping from option names to values")
+        set_field(self, "solver_options", dict(self.solver_options))
+        # Built once here: validates model and options, reused by every run.
+        object.__setattr__(self, "_nlp", _NLP(self))
+
+    # -- presets -----------------------------------------------------------------------------
+    @classmethod
+    def nominal(cls, **overrides) -> "NMPC":
+        """NMPC for the paper plant knowing only the first regime's equation."""
+        return cls(**({"model": PaperModel(switching=False)} | _PAPER_TUNING | overrides))
+
+    @classmethod
+    def oracle(cls, **overrides) -> "NMPC":
+        """NMPC for the paper plant knowing the true switching model and its switching time."""
+        return cls(**({"model": PaperModel(switching=True)} | _PAPER_TUNING | overrides))
+
+    # -- contract ----------------------------------------------------------------------------
+    @property
+    def horizon(self) -> int:
+        return self.N
+
+    def start(self, batch: int, steps: int) -> "NMPCRun":
+        return NMPCRun(self, self._nlp, batch, steps)
+
+    def __getstate__(self):  # the built solver is not plain data: rebuilt on unpickling
+        state = dict(self.__dict__)
+        state.pop("_nlp", None)
+        return state
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+        object.__setattr__(self, "_nlp", _NLP(self))
+
+
+#: Tuning shared by the paper-plant presets (see docs/model_based.md for how it was chosen).
+_PAPER_TUNING: dict[str, Any] = {"N": 10, "q": 1.0, "w": 0.1, "u_min": -10.0, "u_max": 10.0}
+
+
+class _NLP:
+    """The CasADi description and solver of one NMPC configuration.
+
+    Parameter vector ``p`` = ``[y(t) ... y(t-ny+1), u(t-1) ... u(t-m), y*(t+1) ... y*(t+N),
+    stage parameters of t ... t+N-1]`` with ``m = max(nu - 1, 1)``.
+    Variables ``x`` = ``[u_0 ... u_{N-1}]`` (+ ``[y_1 ... y_N]`` for multiple shooting).
+    Constraints ``g`` = model residuals (multiple shooting) then ``Δu_k`` (if ``du_max`` is finite).
+    """
+
+    def __init__(self, cfg: NMPC):
+        f = trace(cfg.model)
+        m = cfg.model
+        N = cfg.N
+        self.ny, self.nu, self.npar = m.ny, m.nu, m.n_params
+        self.nu_past = max(m.nu - 1, 1)
+        SX = casadi.SX
+        y_past = SX.sym("y_past", self.ny)
+        u_past = SX.sym("u_past", self.nu_past)
+        ref = SX.sym("ref", N)
+        stage = SX.sym("stage", N * self.npar)
+        U = SX.sym("U", N)
+        multiple = cfg.shooting == "multiple"
+        Yv = SX.sym("Y", N) if multiple else SX(0, 1)
+
+        # Histories newest first: y_hist[0] = y(t+k) at stage k.
+        y_hist = [y_past[i] for i in range(self.ny)]
+        u_hist = [u_past[i] for i in range(self.nu_past)]
+        outputs, residuals = [], []
+        for k in range(N):
+            uk = [U[k]] + u_hist[: self.nu - 1]
+            pk = [stage[k * self.npar + i] for i in range(self.npar)]
+            pred = f(casadi.vertcat(*y_hist), casadi.vertcat(*uk), casadi.vertcat(*pk) if pk else SX(0, 1))
+            if multiple:
+                residuals.append(Yv[k] - pred)
+                yk = Yv[k]
+            else:
+                yk = pred
+            outputs.append(yk)
+            y_hist = [yk] + y_hist[:-1]
+            u_hist = [U[k]] + u_hist[:-1]
+        Y = casadi.vertcat(*outputs)
+        dU = U - casadi.vertcat(u_past[0], U[:-1])
+        cost = cfg.q * casadi.sumsqr(ref - Y) + cfg.w * casadi.sumsqr(dU)
+        g = list(residuals)
+        lbg, ubg = [0.0] * len(residuals), [0.0] * len(residuals)
+        if math.isfinite(cfg.du_max):
+            g.append(dU)
+            lbg += [-cfg.du_max] * N
+            ubg += [cfg.du_max] * N
+        x = casadi.vertcat(U, Yv)
+        p = casadi.vertcat(y_past, u_past, ref, stage)
+        nlp = {"x": x, "p": p, "f": cost, "g": casadi.vertcat(*g) if g else SX(0, 1)}
+        options = dict(cfg.solver_options)
+        if cfg.solver == "ipopt":
+            options = IPOPT_DEFAULTS | (IPOPT_WARM_START if cfg.warm_start else {}) | options
+        try:
+            self.solver = casadi.nlpsol("nmpc", cfg.solver, nlp, options)
+        except RuntimeError as exc:
+            raise ParameterError("solver_options", cfg.solver_options, f"options casadi.nlpsol accepts ({exc})") from None
+        self.N, self.multiple, self.n_x, self.n_g = N, multiple, x.numel(), len(lbg)
+        self.lbx = np.concatenate([np.full(N, cfg.u_min), np.full(Yv.numel(), -np.inf)])
+        self.ubx = np.concatenate([np.full(N, cfg.u_max), np.full(Yv.numel(), np.inf)])
+        self.lbg, self.ubg = np.array(lbg), np.array(ubg)
+        self.n_p = p.numel()
+
+
+class NMPCRun(ControllerRun):
+    """One batched NMPC run: one solve per realization and step, warm-started.
+
+    Records (time-major ``(steps + 1, B)``): ``solver_success`` (1.0/0.0, NaN where no
+    solve happened), ``solver_status`` (index into :data:`STATUSES`, -1 = no solve),
+    ``solver_iterations``, ``solve_time`` (wall seconds of the solver call),
+    ``fallback`` (:data:`FALLBACK_NONE`, :data:`FALLBACK_PLAN`, :data:`FALLBACK_HOLD`;
+    -1 = no solve).
+    """
+
+    def __init__(self, config: NMPC, nlp: _NLP, batch: int, steps: int):
+        self.config, self.nlp = config, nlp
+        N = nlp.N
+        self.success = np.full((steps + 1, batch), np.nan)
+        self.status = np.full((steps + 1, batch), -1, dtype=np.int64)
+        self.iterations = np.full((steps + 1, batch), -1, dtype=np.int64)
+        self.solve_time = np.full((steps + 1, batch), np.nan)
+        self.fallback = np.full((steps + 1, batch), -1, dtype=np.int64)
+        # Warm-start state per realization: the last successful solution and its age.
+        self.x_prev = np.zeros((batch, nlp.n_x))
+        self.lam_x = np.zeros((batch, nlp.n_x))
+        self.lam_g = np.zeros((batch, nlp.n_g))
+        self.age = np.full(batch, -1, dtype=np.int64)  # steps since the last good plan; -1 = none
+        self.p = np.empty(nlp.n_p)
+        times = np.arange(steps + N + 1)
+        self.stage = config.model.stage_parameters(times).reshape(times.size, nlp.npar)
+        self._lo, self._hi = config.u_min, config.u_max
+
+    def step(self, t, y_hat, dy_hat, u, y_star):
+        nlp, N = self.nlp, self.nlp.N
+        out = np.array(u[t - 1], dtype=float)
+        y_rows = [max(t - i, 0) for i in range(nlp.ny)]
+        u_rows = [max(t - 1 - i, 0) for i in range(nlp.nu_past)]
+        ref = y_star[t + 1 : t + N + 1]
+        stage = self.stage[t : t + N].reshape(-1)
+        p = self.p
+        a, b_ = nlp.ny, nlp.ny + nlp.nu_past
+        p[b_ : b_ + N] = ref
+        p[b_ + N :] = stage
+        for b in range(out.size):
+            p[:a] = y_hat[y_rows, b]
+            p[a:b_] = u[u_rows, b]
+            if not np.all(np.isfinite(p[:b_])):
+                continue  # a diverged realization: nothing to solve, simulate stops it
+            out[b] = self._solve_one(t, b, p)
+        return out
+
+    def _solve_one(self, t: int, b: int, p: np.ndarray) -> float:
+        nlp, cfg, N = self.nlp, self.config, self.nlp.N
+        u_prev, y_now = p[nlp.ny], p[0]
+        kwargs = dict(p=p, lbx=nlp.lbx, ubx=nlp.ubx, lbg=nlp.lbg, ubg=nlp.ubg)
+        age = self.age[b]
+        if cfg.warm_start and age >= 0:
+            kwargs.update(x0=self._shifted(self.x_prev[b], age + 1), lam_x0=self._shifted(self.lam_x[b], age + 1),
+                          lam_g0=self._shifted_g(self.lam_g[b], age + 1))
+        else:
+            x0 = np.empty(nlp.n_x)
+            x0[:N] = min(max(u_prev, self._lo), self._hi)
+            x0[N:] = y_now
+            kwargs["x0"] = x0
+        start = time.perf_counter()
+        try:
+            sol = nlp.solver(**kwargs)
+            stats = nlp.solver.stats()
+            ok = bool(stats.get("success", False))
+        except RuntimeError:  # CasADi raises on evaluation errors (e.g. NaN in the model)
+            sol, stats, ok = None, {"return_status": "NonIpopt_Exception_Thrown"}, False
+        self.solve_time[t, b] = time.perf_counter() - start
+        self.status[t, b] = _STATUS_CODE.get(stats.get("return_status"), len(STATUSES))
+        self.iterations[t, b] = stats.get("iter_count", -1)
+        x = np.asarray(sol["x"]).reshape(-1) if sol is not None else None
+        ok = ok and np.all(np.isfinite(x))
+        self.success[t, b] = float(ok)
+        if ok:
+            self.x_prev[b] = x
+            self.lam_x[b] = np.asarray(sol["lam_x"]).reshape(-1)
+            self.lam_g[b] = np.asarray(sol["lam_g"]).reshape(-1)
+            self.age[b] = 0
+            self.fallback[t, b] = FALLBACK_NONE
+            return float(x[0])
+        if self.age[b] >= 0:
+            self.age[b] += 1
+        if 0 <= self.age[b] < N:  # the last good plan still has an input for time t
+            self.fallback[t, b] = FALLBACK_PLAN
+            return float(self.x_prev[b, self.age[b]])
+        self.age[b] = -1  # the plan is used up: hold, and cold-start next time
+        self.fallback[t, b] = FALLBACK_HOLD
+        return u_prev
+
+    def _shifted(self, v: np.ndarray, k: int) -> np.ndarray:
+        """A solution vector ``[U, Y]`` moved ``k`` stages ahead, the last stage repeated."""
+        N, out = self.nlp.N, np.empty_like(v)
+        for lo in range(0, v.size, N):
+            block = v[lo : lo + N]
+            out[lo : lo + N] = block[np.minimum(np.arange(k, k + N), N - 1)]
+        return out
+
+    def _shifted_g(self, v: np.ndarray, k: int) -> np.ndarray:
+        return self._shifted(v, k) if v.size else v
+
+    def signals(self):
+        return {
+            "solver_success": self.success,
+            "solver_status": self.status,
+            "solver_iterations": self.iterations,
+            "solve_time": self.solve_time,
+            "fallback": self.fallback,
+        }
