@@ -68,6 +68,8 @@ def mean_interval(values, confidence: float = 0.95) -> tuple[float, float, int]:
     mean = float(x.mean())
     if n < 2:
         return mean, float("nan"), n
+    if x.min() == x.max():  # identical runs (a deterministic scenario): exactly no spread
+        return mean, 0.0, n
     half = float(stats.t.ppf(0.5 + confidence / 2, n - 1) * x.std(ddof=1) / np.sqrt(n))
     return mean, half, n
 

@@ -1,0 +1,131 @@
+import dataclasses
+
+import control
+import numpy as np
+import pandas as pd
+import pytest
+
+import toolbox
+from toolbox.controllers import IMFAPC, MFAC, MFAPC, QDDMFAPC
+from toolbox.errors import ParameterError
+from toolbox.metrics import summarize
+from toolbox.plants import ControlSystemPlant
+from toolbox.references import Constant
+
+SIGNALS = ("y", "u", "y_received", "dy_received", "y_compensated", "h", "d", "phi")
+
+
+def _same(a, b):
+    for name in SIGNALS:
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+    np.testing.assert_array_equal(a.bits, b.bits)
+
+
+@pytest.mark.parametrize("disturbance", [False, True])
+def test_same_seed_same_results_bit_for_bit(disturbance):
+    sc = toolbox.scenarios.paper(disturbance)
+    _same(toolbox.simulate(sc, IMFAPC.paper(), seeds=[3, 7]), toolbox.simulate(sc, IMFAPC.paper(), seeds=[3, 7]))
+
+
+@pytest.mark.parametrize("controller", [IMFAPC.paper(), QDDMFAPC.paper(), MFAC.paper(), IMFAPC.paper(Nu=3)])
+def test_a_batch_equals_its_single_runs(controller):
+    sc = toolbox.scenarios.paper(True)
+    batch = toolbox.simulate(sc, controller, seeds=[0, 5, 11])
+    for i, s in enumerate([0, 5, 11]):
+        single = toolbox.simulate(sc, controller, seeds=s)
+        for name in SIGNALS:
+            np.testing.assert_array_equal(getattr(batch, name)[i], getattr(single, name)[0], err_msg=name)
+
+
+def test_imfapc_equals_mfapc_on_an_ideal_network_without_disturbance(paper_scenario):
+    sc = toolbox.scenarios.ideal(paper_scenario)
+    a = toolbox.simulate(sc, IMFAPC.paper(), seeds=range(2))
+    b = toolbox.simulate(sc, MFAPC.paper(), seeds=range(2))
+    for name in ("y", "u", "y_received", "phi"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+
+
+def test_every_controller_meets_the_same_attack_and_disturbance(paper_scenario):
+    sc = toolbox.scenarios.paper(True)
+    runs = [toolbox.simulate(sc, c, seeds=range(4)) for c in (IMFAPC.paper(), QDDMFAPC.paper(), MFAC.paper())]
+    for r in runs[1:]:
+        np.testing.assert_array_equal(r.h, runs[0].h)
+        np.testing.assert_array_equal(r.d, runs[0].d)
+    assert not np.array_equal(runs[0].h[0], runs[0].h[1])
+    # the attack of a seed does not depend on whether the scenario has a disturbance
+    np.testing.assert_array_equal(toolbox.simulate(paper_scenario, IMFAPC.paper(), seeds=range(4)).h, runs[0].h)
+
+
+def test_signals_follow_the_time_convention(paper_scenario):
+    r = toolbox.simulate(paper_scenario, IMFAPC.paper(), seeds=0)
+    assert r.y.shape == (1, 1001) and r.y_star.shape == (1, 1001)
+    np.testing.assert_array_equal(r.u[0, :5], 0.0)  # u(1..4) = 0 and u(0) unused
+    np.testing.assert_array_equal(r.y[0, :6], 0.0)  # y(1..5) = 0
+    assert r.u[0, 5] != 0.0  # the first computed input is u(5)
+    # y(6) = 1.2 u(5) + 1.4 u(4) from zero initial outputs
+    assert r.y[0, 6] == pytest.approx(1.2 * r.u[0, 5])
+    assert r.y_star[0, 1] == 5.0 and r.y_star[0, 101] == -5.0
+
+
+def test_ideal_network_removes_the_attack_and_the_quantizer(paper_scenario):
+    r = toolbox.simulate(toolbox.scenarios.ideal(paper_scenario), MFAC.paper(), seeds=0)
+    assert r.h.all()
+    np.testing.assert_array_equal(r.y_received, r.y)
+    assert r.bits[0] == 64
+
+
+def test_imfapc_beats_qddmfapc_in_both_paper_scenarios():
+    for disturbance in (False, True):
+        sc = toolbox.scenarios.paper(disturbance)
+        mae = {c.label: toolbox.simulate(sc, c, seeds=range(20)).metrics()["mae"].mean()
+               for c in (IMFAPC.paper(), QDDMFAPC.paper())}
+        assert mae["IMFAPC"] < mae["QDDMFAPC"], (disturbance, mae)
+
+
+def test_imfapc_tracks_the_paper_reference_closely_once_settled(paper_scenario):
+    r = toolbox.simulate(paper_scenario, IMFAPC.paper(), seeds=range(20))
+    e = np.abs(r.error)
+    settled = np.r_[60:100, 160:300, 360:500, 560:700, 760:900, 960:1001]
+    # away from the set-point steps the median error is far below the quantizer step (1)
+    assert np.median(e[:, settled]) < 0.05
+
+
+def _stable_scenario(steps=200):
+    plant = ControlSystemPlant(control.ss(0.5, 1.0, 1.0, 0.0, dt=True))
+    return toolbox.Scenario(plant=plant, reference=Constant(1.0), steps=steps, divergence_bound=1e6)
+
+
+def test_a_diverging_run_is_flagged_stopped_and_kept_in_the_tables():
+    ctrl = MFAC(phi0=-1.0, lam=1.0, eta=0.5, mu=1.0)  # wrong PPD sign (kept by the resets): positive feedback
+    ok = MFAC(phi0=1.0, lam=1.0, eta=0.5, mu=1.0)
+    bad = toolbox.simulate(_stable_scenario(), ctrl, seeds=range(3))
+    assert bad.diverged.all()
+    k = int(bad.diverged_at[0])
+    assert abs(bad.y[0, k]) > 1e6 and np.isnan(bad.y[0, k + 1:]).all() and np.isfinite(bad.y[0, :k]).all()
+    m = bad.metrics()
+    assert m["diverged"].all() and m["mae"].isna().all()
+    good = toolbox.simulate(_stable_scenario(), ok, seeds=range(3)).metrics()
+    assert not good["diverged"].any() and good["mae"].notna().all()
+    summary = summarize(pd.concat([m, good], ignore_index=True))
+    row = summary.set_index("controller").loc["MFAC"]
+    assert row["runs"] == 6 and row["diverged"] == 3
+
+
+def test_simulate_rejects_bad_arguments(paper_scenario):
+    with pytest.raises(ParameterError, match="seeds"):
+        toolbox.simulate(paper_scenario, IMFAPC.paper(), seeds=[-1])
+    with pytest.raises(ParameterError, match="seeds"):
+        toolbox.simulate(paper_scenario, IMFAPC.paper(), seeds=[])
+    with pytest.raises(ParameterError, match="controller"):
+        toolbox.simulate(paper_scenario, "IMFAPC")
+    with pytest.raises(ParameterError, match="scenario"):
+        toolbox.simulate(None, IMFAPC.paper())
+
+
+def test_scenario_validates_its_fields(paper_scenario):
+    with pytest.raises(ParameterError, match="steps"):
+        dataclasses.replace(paper_scenario, steps=0)
+    with pytest.raises(ParameterError, match="first_step"):
+        dataclasses.replace(paper_scenario, first_step=1)
+    with pytest.raises(ParameterError, match="plant"):
+        dataclasses.replace(paper_scenario, plant=None)
