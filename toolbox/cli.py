@@ -26,6 +26,16 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("file", type=Path)
     run.add_argument("--out", type=Path, default=None, help="output folder (default results/<study name>)")
     run.add_argument("--no-figures", action="store_true", help="write tables only")
+    run.add_argument("--backend", choices=["serial", "joblib", "dask"], default="serial",
+                     help="where the chunks run (default serial)")
+    run.add_argument("--workers", type=int, default=None,
+                     help="processes for joblib or a new Dask LocalCluster (default 2)")
+    run.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                     help="Dask scheduler of a running cluster (default: start a LocalCluster)")
+    run.add_argument("--store", type=Path, default=None,
+                     help="results store root (default <out>/store); finished chunks are reused")
+    run.add_argument("--no-resume", action="store_true",
+                     help="recompute every chunk instead of reusing the finished ones")
     for sp in (rep, run):
         sp.add_argument("--quiet", action="store_true", help="no progress or log output")
         sp.add_argument("-v", "--verbose", action="store_true", help="log progress")
@@ -52,13 +62,19 @@ def main(argv=None) -> int:
         else:
             from .experiments import load_study, run_study
 
+            if args.scheduler is not None and args.backend != "dask":
+                raise ToolboxError("--scheduler needs --backend dask")
             study = load_study(args.file)
             out = args.out or Path("results") / study.name
-            output = run_study(study, out, figures=not args.no_figures)
+            output = run_study(
+                study, out, figures=not args.no_figures, backend=args.backend, workers=args.workers,
+                scheduler=args.scheduler, store=args.store, resume=not args.no_resume, progress=not args.quiet,
+            )
             from .report import to_markdown
 
             print(f"\n{study.name}: mean ± 95 % interval over {len(study.seeds)} seeds\n")
             print(to_markdown(output.display))
+            print(f"chunks: {output.computed} computed, {output.reused} reused from {output.store}")
             args.out = out
     except (ToolboxError, FileNotFoundError) as exc:
         print(f"error: {exc}", file=sys.stderr)

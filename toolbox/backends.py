@@ -1,0 +1,116 @@
+"""Where the chunks of a study run: in this process, in local processes, or on Dask.
+
+Every backend calls the same pure function on the same task objects, so the
+results do not depend on the backend: a chunk is a function of its
+configuration and seeds only. Results are yielded as they complete (in any
+order) together with the task's index, so the caller can store each one as
+soon as it exists.
+
+* ``"serial"``: a plain loop in this process.
+* ``"joblib"``: ``workers`` local processes (the loky backend).
+* ``"dask"``: a ``distributed`` cluster, an existing one (``scheduler`` = its
+  address or a ``distributed.Client``) or a ``LocalCluster`` of ``workers``
+  single-threaded worker processes started for the run and closed after it.
+  Tasks lost with a dying worker are rerun by the scheduler on another one.
+
+joblib, dask and distributed come with the ``[distributed]`` extra.
+"""
+
+from __future__ import annotations
+
+import logging
+import uuid
+from typing import Any, Callable, Iterator, Sequence
+
+from .errors import ConfigurationError, ParameterError
+from .validation import check_choice, check_int
+
+__all__ = ["BACKENDS", "run_tasks"]
+
+log = logging.getLogger(__name__)
+
+BACKENDS = ("serial", "joblib", "dask")
+
+
+def run_tasks(fn: Callable[[Any], Any], tasks: Sequence[Any], *, backend: str = "serial", workers: int | None = None,
+              scheduler=None) -> Iterator[tuple[int, Any]]:
+    """Apply ``fn`` to every task; yield ``(index, result)`` pairs as they complete.
+
+    Parameters
+    ----------
+    fn : callable
+        A module-level (importable) function, so other processes can run it.
+    tasks : sequence
+        Picklable arguments, one per call.
+    backend : {"serial", "joblib", "dask"}
+    workers : int, optional
+        Processes for ``joblib`` and for a new Dask ``LocalCluster`` (default 2).
+    scheduler : str or distributed.Client, optional
+        Dask only: the address of a running scheduler (``tcp://host:8786``) or a
+        connected client; without it a ``LocalCluster`` is started.
+
+    Yields
+    ------
+    (int, object)
+        The task's index in ``tasks`` and ``fn(task)``.
+    """
+    check_choice("backend", backend, BACKENDS)
+    workers = 2 if workers is None else check_int("workers", workers, low=1)
+    if scheduler is not None and backend != "dask":
+        raise ParameterError("scheduler", scheduler, "only with backend='dask'")
+    if not tasks:
+        return iter(())
+    if backend == "serial":
+        return _serial(fn, tasks)
+    if backend == "joblib":
+        return _joblib(fn, tasks, workers)
+    return _dask(fn, tasks, workers, scheduler)
+
+
+def _serial(fn, tasks):
+    for i, task in enumerate(tasks):
+        yield i, fn(task)
+
+
+def _indexed(fn, i, task):
+    return i, fn(task)
+
+
+def _joblib(fn, tasks, workers):
+    try:
+        from joblib import Parallel, delayed
+    except ImportError as exc:  # pragma: no cover - depends on the installation
+        raise ConfigurationError("backend 'joblib' needs joblib: pip install 'toolbox[distributed]'") from exc
+    parallel = Parallel(n_jobs=workers, backend="loky", return_as="generator_unordered")
+    yield from parallel(delayed(_indexed)(fn, i, task) for i, task in enumerate(tasks))
+
+
+def _dask(fn, tasks, workers, scheduler):
+    try:
+        from distributed import Client, LocalCluster, as_completed
+    except ImportError as exc:  # pragma: no cover - depends on the installation
+        raise ConfigurationError("backend 'dask' needs distributed: pip install 'toolbox[distributed]'") from exc
+    cluster = None
+    own_client = not isinstance(scheduler, Client)
+    if scheduler is None:
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
+        client = Client(cluster)
+        log.info("dask: started a LocalCluster with %d workers at %s", workers, cluster.scheduler_address)
+    elif isinstance(scheduler, str):
+        client = Client(scheduler)
+    elif own_client:
+        raise ParameterError("scheduler", scheduler, "a scheduler address (str) or a distributed.Client")
+    else:
+        client = scheduler
+    try:
+        # Unique keys: a long-lived scheduler must not hand back another run's results.
+        run = uuid.uuid4().hex[:12]
+        futures = client.map(fn, tasks, key=[f"toolbox-chunk-{run}-{i}" for i in range(len(tasks))], pure=False)
+        index = {f.key: i for i, f in enumerate(futures)}
+        for future in as_completed(futures):
+            yield index[future.key], future.result()
+    finally:
+        if own_client:
+            client.close()
+        if cluster is not None:
+            cluster.close()
