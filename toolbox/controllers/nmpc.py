@@ -37,11 +37,14 @@ from ..validation import check_choice, check_int, check_real, set_field
 from .base import Controller, ControllerRun
 from .nmpc_model import FunctionModel, HistoryModel, PaperModel, trace
 
-__all__ = ["NMPC", "NMPCRun", "IPOPT_DEFAULTS", "IPOPT_WARM_START", "STATUSES", "FALLBACK_NONE",
+__all__ = ["NMPC", "NMPCRun", "SOLVER_DEFAULTS", "IPOPT_DEFAULTS", "IPOPT_WARM_START", "STATUSES", "FALLBACK_NONE",
            "FALLBACK_PLAN", "FALLBACK_HOLD", "PaperModel", "FunctionModel", "HistoryModel"]
 
-#: Options every IPOPT solver gets (quiet); ``solver_options`` override them.
-IPOPT_DEFAULTS: dict[str, Any] = {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False}
+#: Options every solver gets (quiet: no timing table, no evaluation warnings, which the
+#: recorded status covers); ``solver_options`` override them.
+SOLVER_DEFAULTS: dict[str, Any] = {"print_time": False, "show_eval_warnings": False}
+#: Options every IPOPT solver gets in addition (quiet).
+IPOPT_DEFAULTS: dict[str, Any] = {"ipopt.print_level": 0, "ipopt.sb": "yes"}
 #: Added when ``warm_start=True``: IPOPT starts from the given primal and dual point
 #: instead of pushing it away from the bounds.
 IPOPT_WARM_START: dict[str, Any] = {
@@ -234,9 +237,10 @@ class _NLP:
         x = casadi.vertcat(U, Yv)
         p = casadi.vertcat(y_past, u_past, ref, stage)
         nlp = {"x": x, "p": p, "f": cost, "g": casadi.vertcat(*g) if g else SX(0, 1)}
-        options = dict(cfg.solver_options)
+        options = dict(SOLVER_DEFAULTS)
         if cfg.solver == "ipopt":
-            options = IPOPT_DEFAULTS | (IPOPT_WARM_START if cfg.warm_start else {}) | options
+            options |= IPOPT_DEFAULTS | (IPOPT_WARM_START if cfg.warm_start else {})
+        options |= cfg.solver_options
         try:
             self.solver = casadi.nlpsol("nmpc", cfg.solver, nlp, options)
         except RuntimeError as exc:
@@ -327,15 +331,21 @@ class NMPCRun(ControllerRun):
             self.lam_g[b] = np.asarray(sol["lam_g"]).reshape(-1)
             self.age[b] = 0
             self.fallback[t, b] = FALLBACK_NONE
-            return float(x[0])
+            return self._feasible(float(x[0]), u_prev)
         if self.age[b] >= 0:
             self.age[b] += 1
         if 0 <= self.age[b] < N:  # the last good plan still has an input for time t
             self.fallback[t, b] = FALLBACK_PLAN
-            return float(self.x_prev[b, self.age[b]])
+            return self._feasible(float(self.x_prev[b, self.age[b]]), u_prev)
         self.age[b] = -1  # the plan is used up: hold, and cold-start next time
         self.fallback[t, b] = FALLBACK_HOLD
         return u_prev
+
+    def _feasible(self, u_t: float, u_prev: float) -> float:
+        """Clip into the bounds: IPOPT may overstep them by its tolerances (``bound_relax_factor``)."""
+        du = self.config.du_max
+        lo, hi = max(self._lo, u_prev - du), min(self._hi, u_prev + du)
+        return min(max(u_t, lo), hi) if lo <= hi else min(max(u_t, self._lo), self._hi)
 
     def _shifted(self, v: np.ndarray, k: int) -> np.ndarray:
         """A solution vector ``[U, Y]`` moved ``k`` stages ahead, the last stage repeated."""
