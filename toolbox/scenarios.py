@@ -19,7 +19,7 @@ from .plants import PaperPlant
 from .references import SquareWave
 from .scenario import Scenario
 
-__all__ = ["Scenario", "paper", "ideal", "from_mapping", "load", "to_dict", "PRESETS"]
+__all__ = ["paper", "ideal", "from_mapping", "load", "PRESETS"]
 
 
 def paper(disturbance: bool = False) -> Scenario:
