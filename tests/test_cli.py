@@ -2,7 +2,6 @@ import subprocess
 import sys
 
 import pandas as pd
-import pytest
 
 from toolbox.cli import main
 from toolbox.paper import PAPER_REPORTED, reproduce

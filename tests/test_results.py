@@ -60,7 +60,7 @@ def test_signals_are_realization_first_and_unknown_names_fail(short_paper):
     r = toolbox.simulate(short_paper, IMFAPC.paper(), seeds=range(3))
     assert r.y.shape == r.u.shape == r.y_star.shape == r.h.shape == (3, 301)
     with pytest.raises(AttributeError, match="no signal 'z'"):
-        r.z
+        _ = r.z
 
 
 def test_plot_returns_a_figure(short_paper):

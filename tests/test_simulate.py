@@ -129,3 +129,13 @@ def test_scenario_validates_its_fields(paper_scenario):
         dataclasses.replace(paper_scenario, first_step=1)
     with pytest.raises(ParameterError, match="plant"):
         dataclasses.replace(paper_scenario, plant=None)
+
+
+def test_an_array_reference_must_cover_the_run(paper_scenario):
+    from toolbox.references import ArrayReference
+
+    with pytest.raises(ParameterError, match="reference.data"):
+        dataclasses.replace(paper_scenario, reference=ArrayReference(np.ones(500)))
+    sc = dataclasses.replace(paper_scenario, steps=300, reference=ArrayReference(np.full(301, 2.0)))
+    r = toolbox.simulate(sc, IMFAPC.paper(), seeds=0)
+    assert (r.y_star == 2.0).all() and np.isfinite(r.y).all()

@@ -26,7 +26,6 @@ Coding choices (the quantizer itself belongs to the scenario's network):
 from __future__ import annotations
 
 import dataclasses
-import math
 
 import numpy as np
 

@@ -78,10 +78,10 @@ class Sinusoid(Reference):
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class ArrayReference(Reference):
-    """A user-given trajectory ``values[k] = y*(k)``.
+    """A user-given trajectory ``data[k] = y*(k)``.
 
-    Past its end (the look-ahead of a predictive law at the last steps) the last
-    value is held.
+    A scenario needs at least ``steps + 1`` values; past the end (the look-ahead of
+    a predictive law at the last steps) the last value is held.
     """
 
     data: np.ndarray

@@ -8,7 +8,7 @@ from .disturbances import Disturbance, NoDisturbance
 from .errors import ParameterError
 from .network import Network
 from .plants import Plant
-from .references import Reference
+from .references import ArrayReference, Reference
 from .validation import check_int, check_real, set_field
 
 __all__ = ["Scenario"]
@@ -49,6 +49,10 @@ class Scenario:
                 raise ParameterError(name, getattr(self, name), f"a {kind.__module__}.{kind.__name__}")
         set_field(self, "steps", check_int("steps", self.steps, low=1))
         set_field(self, "first_step", check_int("first_step", self.first_step, low=2, high=self.steps))
+        if isinstance(self.reference, ArrayReference) and self.reference.data.size < self.steps + 1:
+            raise ParameterError(
+                "reference.data", f"{self.reference.data.size} values", f"at least steps + 1 = {self.steps + 1} values"
+            )
         set_field(
             self, "divergence_bound", check_real("divergence_bound", self.divergence_bound, low=0.0, low_open=True)
         )
