@@ -108,7 +108,10 @@ def _dask(fn, tasks, workers, scheduler):
         futures = client.map(fn, tasks, key=[f"toolbox-chunk-{run}-{i}" for i in range(len(tasks))], pure=False)
         index = {f.key: i for i, f in enumerate(futures)}
         for future in as_completed(futures):
-            yield index[future.key], future.result()
+            result = future.result()
+            # Let the scheduler forget it: a worker lost later must not cost a recompute.
+            future.release()
+            yield index[future.key], result
     finally:
         if own_client:
             client.close()
