@@ -98,9 +98,10 @@ class ResultStore:
         self.chunks = self.folder / "chunks"
         self.chunks.mkdir(parents=True, exist_ok=True)
         self._remove_temporaries()
+        self.versions = package_versions()  # read once: it costs milliseconds per call
         head = self.folder / "study.json"
         if not head.exists():
-            doc = {"format": _FORMAT, "hash": self.key, "config": self.config, "versions": package_versions()}
+            doc = {"format": _FORMAT, "hash": self.key, "config": self.config, "versions": self.versions}
             _atomic_write(head, json.dumps(doc, indent=1).encode("utf-8"))
 
     def _remove_temporaries(self) -> None:
@@ -141,7 +142,7 @@ class ResultStore:
             "seeds": [int(s) for s in seeds],
             "rows": int(len(frame)),
             "sha256": hashlib.sha256(payload).hexdigest(),
-            "versions": package_versions(),
+            "versions": self.versions,
             "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
         }
         meta_path.unlink(missing_ok=True)  # the old mark must not vouch for the new data

@@ -32,7 +32,7 @@ def _check_columns(summary: pd.DataFrame, columns: Sequence[str]) -> None:
 
 
 def plot_metric_sweep(summary: pd.DataFrame, key: str, metric: str, *, by: str = "controller",
-                      numeric: bool = True, title: str | None = None) -> Figure:
+                      numeric: bool = True, logy: bool | None = None, title: str | None = None) -> Figure:
     """Mean of ``metric`` against the swept ``key``, one line per ``by`` group, with the
     95 % interval as a band.
 
@@ -47,12 +47,20 @@ def plot_metric_sweep(summary: pd.DataFrame, key: str, metric: str, *, by: str =
         Column that tells the lines apart.
     numeric : bool
         Numeric axis (values as they are) or categorical (labels in grid order).
+    logy : bool, optional
+        Logarithmic vertical axis; by default chosen when every mean is positive and
+        they span more than two decades (bands are then cut at the smallest mean / 10).
     title : str, optional
     """
     _check_columns(summary, [key, by, f"{metric}_mean", f"{metric}_ci"])
     fig = Figure(figsize=(7.0, 3.8), layout="constrained")
     ax = fig.subplots()
     categories = list(dict.fromkeys(summary[key]))
+    means = summary[f"{metric}_mean"].to_numpy(float)
+    means = means[np.isfinite(means)]
+    if logy is None:
+        logy = bool(means.size) and means.min() > 0 and means.max() > 100 * means.min()
+    floor = means.min() / 10 if logy and means.size and means.min() > 0 else -np.inf
     for name, group in summary.groupby(by, sort=False):
         x = group[key].to_numpy(float) if numeric else np.array([categories.index(v) for v in group[key]], float)
         order = np.argsort(x, kind="stable")
@@ -60,9 +68,11 @@ def plot_metric_sweep(summary: pd.DataFrame, key: str, metric: str, *, by: str =
         mean = group[f"{metric}_mean"].to_numpy(float)[order]
         half = np.nan_to_num(group[f"{metric}_ci"].to_numpy(float)[order])
         (line,) = ax.plot(x, mean, marker="o", ms=3.5, lw=1.2, label=str(name))
-        ax.fill_between(x, mean - half, mean + half, color=line.get_color(), alpha=0.2, lw=0)
+        ax.fill_between(x, np.maximum(mean - half, floor), mean + half, color=line.get_color(), alpha=0.2, lw=0)
     if not numeric:
         ax.set_xticks(range(len(categories)), [str(c) for c in categories], rotation=20, ha="right")
+    if logy:
+        ax.set_yscale("log")
     ax.set_xlabel(key)
     ax.set_ylabel(f"{metric} (mean, 95 % band)")
     ax.grid(alpha=0.3)
@@ -98,8 +108,9 @@ def plot_heatmap(summary: pd.DataFrame, keys: tuple[str, str], metric: str, *, b
         ax.set_xticks(range(len(cols)), [str(c) for c in cols], rotation=30, ha="right", fontsize="small")
         ax.set_yticks(range(len(rows)), [str(r) for r in rows], fontsize="small")
         for (i, j), v in np.ndenumerate(grid):
-            if np.isfinite(v):
-                ax.text(j, i, f"{v:.3g}", ha="center", va="center", fontsize=6, color="w")
+            if np.isfinite(v):  # dark text on the bright end of viridis
+                bright = vmax > vmin and (v - vmin) / (vmax - vmin) > 0.6
+                ax.text(j, i, f"{v:.3g}", ha="center", va="center", fontsize=6, color="k" if bright else "w")
         ax.set_title(str(name), fontsize="medium")
         ax.set_xlabel(k1)
     axes[0].set_ylabel(k0)

@@ -1,0 +1,156 @@
+"""Benchmark: a 10-point x 100-seed sweep of the four data-driven controllers.
+
+Measures, side by side in one run, the wall time of the same study
+
+* serial, all in memory (no results store): the reference;
+* serial with the results store (Parquet chunks, atomic writes, checksums);
+* joblib, 2 local processes, with the store;
+* Dask, a LocalCluster of 2 single-threaded worker processes, with the store
+  (cluster start-up timed separately);
+* a rerun that finds every chunk finished (the cost of resuming).
+
+Each figure is the median of ``--repeats`` runs (a fresh store folder each time).
+Every mode must give the same rows bit for bit; the script checks it.
+
+Usage::
+
+    python comparisons/benchmarks/bench_sweep.py [--out DIR] [--quick] [--repeats R]
+
+Writes ``sweep.json`` to ``results/benchmarks/`` (or ``--out DIR``) and prints a table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import os
+import platform
+import statistics
+import tempfile
+import time
+import warnings
+from pathlib import Path
+
+import pandas as pd
+
+import toolbox
+from toolbox.controllers import IMFAPC, MFAC, MFAPC, QDDMFAPC
+from toolbox.errors import TheoremConditionWarning
+from toolbox.experiments import Study, StudyEntry, run_study
+from toolbox.results import package_versions
+
+
+def make_study(points: int, seeds: int, chunk_seeds: int, steps: int) -> Study:
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", TheoremConditionWarning)
+        controllers = (MFAC.paper(), MFAPC.paper(), QDDMFAPC.paper(), IMFAPC.paper())
+    base = dataclasses.replace(toolbox.scenarios.paper(), steps=steps)
+    entries = tuple(StudyEntry(c, c.name, ("paper",)) for c in controllers)
+    h = [round(0.45 + 0.05 * i, 4) for i in range(points)]
+    return Study("bench_sweep", {"paper": base}, entries, tuple(range(seeds)), chunk_seeds=chunk_seeds,
+                 grid={"network.attack.success_prob": h})
+
+
+def timed(fn):
+    start = time.perf_counter()
+    out = fn()
+    return time.perf_counter() - start, out
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--out", type=Path, default=Path("results/benchmarks"))
+    p.add_argument("--quick", action="store_true", help="4 points x 20 seeds x 300 steps")
+    p.add_argument("--repeats", type=int, default=3, help="runs per mode (median reported, default 3)")
+    args = p.parse_args(argv)
+    if args.repeats < 1:
+        p.error("--repeats must be >= 1")
+    points, seeds, steps = (4, 20, 300) if args.quick else (10, 100, 1000)
+    chunk_seeds = 25 if not args.quick else 10
+    study = make_study(points, seeds, chunk_seeds, steps)
+    n_chunks = len(study.chunks())
+
+    from distributed import Client, LocalCluster
+
+    times: dict[str, list[float]] = {k: [] for k in ("memory", "store", "joblib", "dask", "resume")}
+    reference = None
+    identical = True
+    with tempfile.TemporaryDirectory(prefix="bench_sweep_") as tmp:
+        root = Path(tmp)
+        cluster_start, (cluster, client) = timed(lambda: _cluster(LocalCluster, Client))
+        try:
+            # Warm-up: imports, the loky pool and the Dask workers' imports are not part of the figures.
+            run_study(study, store=False, backend="joblib", workers=2)
+            run_study(study, store=False, backend="dask", scheduler=client)
+            for r in range(args.repeats):
+                t, out = timed(lambda: run_study(study, store=False))
+                times["memory"].append(t)
+                reference = out.runs if reference is None else reference
+                modes = (("store", dict(backend="serial")), ("joblib", dict(backend="joblib", workers=2)),
+                         ("dask", dict(backend="dask", scheduler=client)))
+                for name, kw in modes:
+                    t, out = timed(lambda: run_study(study, store=root / f"{name}{r}", **kw))
+                    times[name].append(t)
+                    identical &= out.computed == n_chunks and out.runs.equals(reference)
+                t, out = timed(lambda: run_study(study, store=root / f"store{r}"))
+                times["resume"].append(t)
+                identical &= out.reused == n_chunks and out.runs.equals(reference)
+            store_bytes = sum(f.stat().st_size for f in (root / "store0").rglob("*") if f.is_file())
+        finally:
+            client.close()
+            cluster.close()
+
+    med = {k: statistics.median(v) for k, v in times.items()}
+    rows = [
+        ("serial, in memory", "memory", "reference"),
+        ("serial + store", "store", f"{med['store'] / med['memory']:.3f} x memory"),
+        ("joblib, 2 processes + store", "joblib", f"{med['store'] / med['joblib']:.2f} x speed-up vs serial+store"),
+        ("dask LocalCluster, 2 workers + store", "dask", f"{med['store'] / med['dask']:.2f} x speed-up vs serial+store"),
+        ("rerun, every chunk finished", "resume", f"{med['resume'] / med['memory']:.3f} x memory"),
+    ]
+    overhead = med["store"] - med["memory"]
+    table = pd.DataFrame(
+        [(label, f"{med[k]:.3f}", f"{min(times[k]):.3f}", f"{max(times[k]):.3f}", note) for label, k, note in rows],
+        columns=["mode", "median s", "min s", "max s", "ratio"],
+    )
+    print(f"\nbench_sweep: {points} points x {seeds} seeds x 4 controllers, T = {steps}, "
+          f"{n_chunks} chunks of {chunk_seeds} seeds; median of {args.repeats} runs; "
+          f"{os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f}\n")
+    print(table.to_string(index=False))
+    print(f"\nstore overhead: {overhead:+.3f} s total ({100 * overhead / med['memory']:+.1f} %), "
+          f"{1e3 * overhead / n_chunks:+.2f} ms per chunk; store size {store_bytes / 1024:.0f} KiB")
+    print(f"Dask LocalCluster start-up: {cluster_start:.2f} s (not in the figures above)")
+    print(f"identical rows across modes: {identical}")
+
+    doc = {
+        "benchmark": "sweep",
+        "config": {"points": points, "seeds": seeds, "controllers": 4, "steps": steps,
+                   "chunks": n_chunks, "chunk_seeds": chunk_seeds, "repeats": args.repeats},
+        "times_s": times,
+        "median_s": med,
+        "store_overhead_s": overhead,
+        "store_overhead_fraction": overhead / med["memory"],
+        "store_overhead_ms_per_chunk": 1e3 * overhead / n_chunks,
+        "store_bytes": store_bytes,
+        "speedup_joblib_vs_serial_store": med["store"] / med["joblib"],
+        "speedup_dask_vs_serial_store": med["store"] / med["dask"],
+        "dask_cluster_start_s": cluster_start,
+        "identical_rows": bool(identical),
+        "machine": {"cpus": os.cpu_count(), "load_average_1min": os.getloadavg()[0], "platform": platform.platform()},
+        "versions": package_versions(),
+    }
+    args.out.mkdir(parents=True, exist_ok=True)
+    path = args.out / "sweep.json"
+    path.write_text(json.dumps(doc, indent=1))
+    print(f"wrote {path}")
+    return 0 if identical else 1
+
+
+def _cluster(LocalCluster, Client):
+    cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None)
+    return cluster, Client(cluster)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
