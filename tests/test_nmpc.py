@@ -194,6 +194,7 @@ def _branching(y, u, xp):
         (dict(solver="no_such_solver"), "solver"),
         (dict(solver_options={"ipopt.no_such_option": 1}), "solver_options"),
         (dict(solver_options=[("ipopt.max_iter", 5)]), "solver_options"),
+        (dict(solver_options={"ipopt.tol": -1.0}), "solver_options"),
         (dict(warm_start="yes"), "warm_start"),
         (dict(receiver="hold"), "receiver"),
         (dict(model=lambda y, u, xp: u[0]), "model"),
@@ -207,6 +208,18 @@ def test_invalid_configuration_names_the_parameter(kwargs, name):
     with pytest.raises(ParameterError) as info:
         NMPC(**kwargs)
     assert info.value.name == name
+
+
+def test_linear_solver_is_usable_or_rejected_at_construction():
+    # MA27 needs the HSL library: without it IPOPT returns Invalid_Option at every solve,
+    # which the construction-time probe turns into a ParameterError; with it, it solves.
+    try:
+        ctrl = NMPC.oracle(solver_options={"ipopt.linear_solver": "ma27"})
+    except ParameterError as err:
+        assert err.name == "solver_options" and "Invalid_Option" in str(err)
+    else:
+        res = toolbox.simulate(short(scenarios.ideal(scenarios.paper()), 20), ctrl, seeds=0)
+        assert np.all(res.signals["solver_success"][:, 5:] == 1.0)
 
 
 @pytest.mark.parametrize(

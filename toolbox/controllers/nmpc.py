@@ -41,8 +41,15 @@ __all__ = ["NMPC", "NMPCRun", "SOLVER_DEFAULTS", "IPOPT_DEFAULTS", "IPOPT_WARM_S
            "FALLBACK_PLAN", "FALLBACK_HOLD", "PaperModel", "FunctionModel", "HistoryModel"]
 
 #: Options every solver gets (quiet: no timing table, no evaluation warnings, which the
-#: recorded status covers); ``solver_options`` override them.
-SOLVER_DEFAULTS: dict[str, Any] = {"print_time": False, "show_eval_warnings": False}
+#: recorded status covers; and no outputs the controller does not read: the objective,
+#: the constraint values and the parameter multipliers); ``solver_options`` override them.
+SOLVER_DEFAULTS: dict[str, Any] = {
+    "print_time": False,
+    "show_eval_warnings": False,
+    "calc_f": False,
+    "calc_g": False,
+    "calc_lam_p": False,
+}
 #: Options every IPOPT solver gets in addition (quiet).
 IPOPT_DEFAULTS: dict[str, Any] = {"ipopt.print_level": 0, "ipopt.sb": "yes"}
 #: Added when ``warm_start=True``: IPOPT starts from the given primal and dual point
@@ -67,6 +74,7 @@ STATUSES = (
     "Search_Direction_Becomes_Too_Small",
     "Diverging_Iterates",
     "NonIpopt_Exception_Thrown",
+    "Invalid_Option",
 )
 _STATUS_CODE = {name: i for i, name in enumerate(STATUSES)}
 #: Values of the ``fallback`` signal.
@@ -250,6 +258,30 @@ class _NLP:
         self.ubx = np.concatenate([np.full(N, cfg.u_max), np.full(Yv.numel(), np.inf)])
         self.lbg, self.ubg = np.array(lbg), np.array(ubg)
         self.n_p = p.numel()
+        # Converted once: the bounds are the same every call.
+        self.bounds = {k: casadi.DM(getattr(self, k)) for k in ("lbx", "ubx", "lbg", "ubg")}
+        # shift_x[k]: indices that move every block of N stages k stages ahead, repeating
+        # the last stage (the warm start after k steps); the same for the constraints.
+        self.shift_x = _shift_indices(self.n_x, N)
+        self.shift_g = _shift_indices(self.n_g, N)
+        self._probe(cfg)
+
+    def _probe(self, cfg: NMPC) -> None:
+        """One solve at zero: an option IPOPT rejects only when solving (a bad value, a
+        missing linear solver) fails at construction instead of at every step."""
+        try:
+            self.solver(x0=np.zeros(self.n_x), p=np.zeros(self.n_p), **self.bounds)
+        except RuntimeError:
+            return  # an evaluation error of the model at zero is a per-step matter
+        if self.solver.stats().get("return_status") == "Invalid_Option":
+            raise ParameterError("solver_options", cfg.solver_options, "option values the solver accepts (it "
+                                 "returned Invalid_Option; e.g. a linear solver that is not installed)")
+
+
+def _shift_indices(size: int, N: int) -> list[np.ndarray]:
+    steps = np.minimum(np.arange(N)[None, :] + np.arange(N + 1)[:, None], N - 1)  # (N + 1, N)
+    return [np.concatenate([lo + steps[k] for lo in range(0, size, N)]).astype(np.intp) if size else
+            np.zeros(0, dtype=np.intp) for k in range(N + 1)]
 
 
 class NMPCRun(ControllerRun):
@@ -279,6 +311,7 @@ class NMPCRun(ControllerRun):
         times = np.arange(steps + N + 1)
         self.stage = config.model.stage_parameters(times).reshape(times.size, nlp.npar)
         self._lo, self._hi = config.u_min, config.u_max
+        self._zeros_x, self._zeros_g = np.zeros(nlp.n_x), np.zeros(nlp.n_g)
 
     def step(self, t, y_hat, dy_hat, u, y_star):
         nlp, N = self.nlp, self.nlp.N
@@ -300,43 +333,42 @@ class NMPCRun(ControllerRun):
         return out
 
     def _solve_one(self, t: int, b: int, p: np.ndarray) -> float:
-        nlp, cfg, N = self.nlp, self.config, self.nlp.N
-        u_prev, y_now = p[nlp.ny], p[0]
-        kwargs = dict(p=p, lbx=nlp.lbx, ubx=nlp.ubx, lbg=nlp.lbg, ubg=nlp.ubg)
+        nlp, N = self.nlp, self.nlp.N
+        u_prev = p[nlp.ny]
         age = self.age[b]
-        if cfg.warm_start and age >= 0:
-            kwargs.update(x0=self._shifted(self.x_prev[b], age + 1), lam_x0=self._shifted(self.lam_x[b], age + 1),
-                          lam_g0=self._shifted_g(self.lam_g[b], age + 1))
+        if self.config.warm_start and age >= 0:
+            k = min(age + 1, N)  # the previous plan, moved to start at time t
+            x0, lam_x0, lam_g0 = self.x_prev[b, nlp.shift_x[k]], self.lam_x[b, nlp.shift_x[k]], self.lam_g[b, nlp.shift_g[k]]
         else:
             x0 = np.empty(nlp.n_x)
             x0[:N] = min(max(u_prev, self._lo), self._hi)
-            x0[N:] = y_now
-            kwargs["x0"] = x0
+            x0[N:] = p[0]  # y_hat(t) held over the horizon
+            lam_x0, lam_g0 = self._zeros_x, self._zeros_g
         start = time.perf_counter()
         try:
-            sol = nlp.solver(**kwargs)
+            sol = nlp.solver(x0=x0, p=p, lam_x0=lam_x0, lam_g0=lam_g0, **nlp.bounds)
             stats = nlp.solver.stats()
-            ok = bool(stats.get("success", False))
-        except RuntimeError:  # CasADi raises on evaluation errors (e.g. NaN in the model)
-            sol, stats, ok = None, {"return_status": "NonIpopt_Exception_Thrown"}, False
+        except RuntimeError:  # CasADi raises on some evaluation errors
+            sol, stats = None, {"return_status": "NonIpopt_Exception_Thrown"}
         self.solve_time[t, b] = time.perf_counter() - start
         self.status[t, b] = _STATUS_CODE.get(stats.get("return_status"), len(STATUSES))
-        self.iterations[t, b] = stats.get("iter_count", -1)
-        x = np.asarray(sol["x"]).reshape(-1) if sol is not None else None
-        ok = ok and np.all(np.isfinite(x))
+        # IPOPT leaves iter_count unset when it never started (e.g. an invalid option value).
+        self.iterations[t, b] = stats.get("iter_count", -1) if stats.get("n_call_nlp_f", 0) > 0 else -1
+        x = sol["x"].full().reshape(-1) if sol is not None else None
+        ok = bool(stats.get("success", False)) and bool(np.isfinite(x).all())
         self.success[t, b] = float(ok)
         if ok:
             self.x_prev[b] = x
-            self.lam_x[b] = np.asarray(sol["lam_x"]).reshape(-1)
-            self.lam_g[b] = np.asarray(sol["lam_g"]).reshape(-1)
+            self.lam_x[b] = sol["lam_x"].full().reshape(-1)
+            self.lam_g[b] = sol["lam_g"].full().reshape(-1)
             self.age[b] = 0
             self.fallback[t, b] = FALLBACK_NONE
             return self._feasible(float(x[0]), u_prev)
-        if self.age[b] >= 0:
-            self.age[b] += 1
-        if 0 <= self.age[b] < N:  # the last good plan still has an input for time t
+        if age >= 0:
+            self.age[b] = age = age + 1
+        if 0 <= age < N:  # the last good plan still has an input for time t
             self.fallback[t, b] = FALLBACK_PLAN
-            return self._feasible(float(self.x_prev[b, self.age[b]]), u_prev)
+            return self._feasible(float(self.x_prev[b, age]), u_prev)
         self.age[b] = -1  # the plan is used up: hold, and cold-start next time
         self.fallback[t, b] = FALLBACK_HOLD
         return u_prev
@@ -346,17 +378,6 @@ class NMPCRun(ControllerRun):
         du = self.config.du_max
         lo, hi = max(self._lo, u_prev - du), min(self._hi, u_prev + du)
         return min(max(u_t, lo), hi) if lo <= hi else min(max(u_t, self._lo), self._hi)
-
-    def _shifted(self, v: np.ndarray, k: int) -> np.ndarray:
-        """A solution vector ``[U, Y]`` moved ``k`` stages ahead, the last stage repeated."""
-        N, out = self.nlp.N, np.empty_like(v)
-        for lo in range(0, v.size, N):
-            block = v[lo : lo + N]
-            out[lo : lo + N] = block[np.minimum(np.arange(k, k + N), N - 1)]
-        return out
-
-    def _shifted_g(self, v: np.ndarray, k: int) -> np.ndarray:
-        return self._shifted(v, k) if v.size else v
 
     def signals(self):
         return {
