@@ -1,0 +1,433 @@
+"""The constrained predictive step (SPEC §4) as a quadratic program in cvxpy.
+
+Law (22) is the minimiser of ``||E - G1 ΔU||^2 + lam ||ΔU||^2`` with
+``E = Y*_N(t+1) - 1_N y_hat(t)``; the constrained step minimises the same cost
+subject to
+
+* ``u_min <= u(t-1) + ΔU_0 + ... + ΔU_j <= u_max`` for ``j < Nu`` (hard),
+* ``|ΔU_j| <= du_max`` (hard),
+* ``y_min - s <= 1_N y_hat(t) + G1 ΔU <= y_max + s``, ``s >= 0``, with the
+  exact (L1) penalty ``slack_weight * sum(s)`` added to the cost (soft),
+
+and applies ``u(t) = u(t-1) + ΔU_0``.
+
+:class:`PredictiveQP` is that problem, built once as a DPP-compliant cvxpy
+``Problem`` whose :class:`cvxpy.Parameter` s (``G1``, ``E``, ``u(t-1)``,
+``y_hat(t)``) are the only things that change per step. :class:`ConstrainedIMFAPC`
+runs it in closed loop with IMFAPC's estimator, AR predictor and receiver, one
+``Problem`` per realization so that warm starts follow each realization's own
+trajectory.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+import time
+import warnings
+from typing import ClassVar, NamedTuple
+
+import numpy as np
+
+from ..errors import ParameterError, SolverError
+from ..validation import check_choice, check_int, check_real, set_field
+from .mfapc import IMFAPC, PredictiveRun
+from .predictive import prediction_matrix, predictive_increments
+
+__all__ = [
+    "ConstrainedIMFAPC",
+    "ConstrainedRun",
+    "PredictiveQP",
+    "QPResult",
+    "SOLVERS",
+    "STATUS_CODES",
+    "FALLBACK_CODES",
+    "feasible_interval",
+    "clipped_law_step",
+]
+
+log = logging.getLogger(__name__)
+
+#: Solvers the step may use (both ship with cvxpy's default install).
+SOLVERS = ("CLARABEL", "OSQP")
+
+#: Recorded per step in the ``qp_status`` signal (int8).
+STATUS_CODES = {
+    0: "not solved (before the first step)",
+    1: "optimal",
+    2: "optimal_inaccurate",
+    3: "infeasible",
+    4: "infeasible_inaccurate",
+    5: "unbounded",
+    6: "user_limit (iteration or time limit)",
+    7: "solver_error",
+    8: "skipped (non-finite data)",
+}
+_STATUS_OF = {
+    "optimal": 1,
+    "optimal_inaccurate": 2,
+    "infeasible": 3,
+    "infeasible_inaccurate": 4,
+    "unbounded": 5,
+    "unbounded_inaccurate": 5,
+    "user_limit": 6,
+    "solver_error": 7,
+}
+
+#: Recorded per step in the ``qp_fallback`` signal (int8): what was applied.
+FALLBACK_CODES = {
+    0: "none: the raw QP move u(t-1) + ΔU_0",
+    1: "projected: the QP move broke a hard bound by more than the tolerance and was clipped into it",
+    2: "law (22): the QP failed or was infeasible; (22)'s step clipped into the bounds",
+    3: "hold: non-finite data, u(t) = u(t-1)",
+}
+
+#: A QP move is applied raw when it breaks no hard bound by more than this (absolute).
+BOUND_TOLERANCE = 1e-6
+
+
+class QPResult(NamedTuple):
+    """One solve of :class:`PredictiveQP`.
+
+    Attributes
+    ----------
+    du : ndarray, shape (Nu,)
+        The increments ``ΔU`` (NaN unless ``status`` is optimal or optimal_inaccurate).
+    status : str
+        cvxpy's status string (``"solver_error"`` if the solver raised).
+    solve_time : float
+        The solver's own time as cvxpy reports it (``solver_stats.solve_time``), s.
+    compile_time : float
+        cvxpy's time to apply the parameters (``problem.compilation_time``), s.
+    iterations : int
+        Solver iterations (-1 if unknown).
+    slack : float
+        ``sum(s)`` of the output slack (0 without output bounds; NaN if unsolved).
+    """
+
+    du: np.ndarray
+    status: str
+    solve_time: float
+    compile_time: float
+    iterations: int
+    slack: float
+
+    @property
+    def solved(self) -> bool:
+        """True if the status is optimal or optimal_inaccurate and ``du`` is finite."""
+        return self.status in ("optimal", "optimal_inaccurate") and bool(np.all(np.isfinite(self.du)))
+
+
+class PredictiveQP:
+    """The constrained step of SPEC §4, built once as a DPP-compliant cvxpy problem.
+
+    Parameters
+    ----------
+    N, Nu : int
+        Prediction and control horizons (``1 <= Nu <= N``).
+    lam : float
+        Weight on ``||ΔU||^2``, > 0.
+    u_min, u_max : float
+        Hard bounds on ``u(t-1) + cumsum(ΔU)`` (infinite: that side is left out).
+    du_max : float
+        Hard bound on ``|ΔU_j|``, > 0 (infinite: left out).
+    y_min, y_max : float
+        Soft bounds on the predicted outputs ``1_N y_hat + G1 ΔU`` (infinite: left out).
+    slack_weight : float
+        Weight of the L1 slack penalty, > 0.
+    solver : {"CLARABEL", "OSQP"}
+        The cvxpy solver. Clarabel (interior point, tolerances 1e-8) is the
+        default; its presolve is switched off so that cvxpy updates the solver's
+        data in place instead of rebuilding it every step. OSQP (ADMM, cvxpy's
+        eps 1e-5, solution polishing) warm-starts from the previous solution.
+    max_iter : int, optional
+        Solver iteration limit (default: the solver's own, 200 for Clarabel and
+        cvxpy's 10000 for OSQP). Hitting it gives status ``user_limit``.
+
+    Notes
+    -----
+    The problem is checked with ``enforce_dpp=True`` on every solve, so a
+    reformulation that breaks DPP fails loudly instead of silently recompiling.
+    Clarabel 0.11's reported ``solve_time`` grows with every in-place data
+    update (it keeps counting from the solver's setup; Clarabel.rs issue 233),
+    so for Clarabel the solver-reported time is an upper bound, not the cost
+    of one solve.
+    """
+
+    def __init__(
+        self,
+        N: int,
+        Nu: int,
+        lam: float,
+        *,
+        u_min: float = -math.inf,
+        u_max: float = math.inf,
+        du_max: float = math.inf,
+        y_min: float = -math.inf,
+        y_max: float = math.inf,
+        slack_weight: float = 1e4,
+        solver: str = "CLARABEL",
+        max_iter: int | None = None,
+    ):
+        import cvxpy as cp
+
+        self.N, self.Nu, self.lam = N, Nu, lam
+        self.solver = solver
+        self.output_bounds = not (math.isinf(y_min) and math.isinf(y_max))
+        self.G = cp.Parameter((N, Nu), name="G1")
+        self.E = cp.Parameter(N, name="E")
+        self.u_prev = cp.Parameter(name="u_prev")
+        self.y_hat = cp.Parameter(name="y_hat")
+        self.du = cp.Variable(Nu, name="dU")
+        cost = cp.sum_squares(self.E - self.G @ self.du) + lam * cp.sum_squares(self.du)
+        cons = []
+        lower = np.tril(np.ones((Nu, Nu)))  # lower @ ΔU = cumsum(ΔU)
+        if math.isfinite(u_max):
+            cons.append(lower @ self.du <= u_max - self.u_prev)
+        if math.isfinite(u_min):
+            cons.append(lower @ self.du >= u_min - self.u_prev)
+        if math.isfinite(du_max):
+            cons += [self.du <= du_max, self.du >= -du_max]
+        self.slack = None
+        if self.output_bounds:
+            self.slack = cp.Variable(N, nonneg=True, name="s")
+            predicted = self.y_hat + self.G @ self.du
+            if math.isfinite(y_max):
+                cons.append(predicted <= y_max + self.slack)
+            if math.isfinite(y_min):
+                cons.append(predicted >= y_min - self.slack)
+            cost = cost + slack_weight * cp.sum(self.slack)
+        self.problem = cp.Problem(cp.Minimize(cost), cons)
+        if not self.problem.is_dpp():  # pragma: no cover - guards future edits of the form above
+            raise SolverError("the constrained step is not DPP-compliant")
+        self._options = {"max_iter": max_iter} if max_iter is not None else {}
+        if solver == "CLARABEL":
+            # Presolve forbids in-place data updates: cvxpy would rebuild the solver every step.
+            self._options["presolve_enable"] = False
+        else:
+            # With OSQP's default scaling, cvxpy's warm path may pass a new upper bound without the
+            # lower one; OSQP then compares it with the *scaled* stored bound, rejects the update
+            # ("osqp_update_data_vec: Problem data validation") and silently solves the previous
+            # bounds (cvxpy issue 2235). Without scaling the stored bounds are the user's.
+            self._options["scaling"] = 0
+        self._nan = np.full(Nu, np.nan)
+        # y_hat only enters with output bounds, but every Parameter needs a value.
+        self.y_hat.value = 0.0
+
+    def solve(self, G1: np.ndarray, error: np.ndarray, u_prev: float, y_hat: float = 0.0) -> QPResult:
+        """Solve the step for one realization.
+
+        Parameters
+        ----------
+        G1 : ndarray, shape (N, Nu)
+        error : ndarray, shape (N,)
+            ``Y*_N(t+1) - 1_N y_hat(t)``.
+        u_prev : float
+            ``u(t-1)``.
+        y_hat : float
+            ``y_hat(t)`` (used by the output bounds only).
+
+        Returns
+        -------
+        QPResult
+            Never raises on a solver failure: the status says what happened.
+        """
+        import cvxpy as cp
+
+        self.G.value = G1
+        self.E.value = error
+        self.u_prev.value = u_prev
+        self.y_hat.value = y_hat
+        prob = self.problem
+        try:
+            with warnings.catch_warnings():  # an inaccurate or limited solve is recorded in the status
+                warnings.filterwarnings("ignore", message="Solution may be inaccurate", category=UserWarning)
+                prob.solve(solver=self.solver, enforce_dpp=True, warm_start=True, verbose=False, **self._options)
+            status = prob.status
+        except cp.error.SolverError as exc:
+            log.debug("QP solver %s failed: %s", self.solver, exc)
+            status = "solver_error"
+        stats = prob.solver_stats
+        solve_time = stats.solve_time if stats is not None and stats.solve_time is not None else math.nan
+        iterations = stats.num_iters if stats is not None and stats.num_iters is not None else -1
+        compile_time = prob.compilation_time if prob.compilation_time is not None else math.nan
+        ok = status in ("optimal", "optimal_inaccurate") and self.du.value is not None
+        du = np.array(self.du.value, dtype=float) if ok else self._nan
+        slack = (float(np.sum(self.slack.value)) if self.slack is not None else 0.0) if ok else math.nan
+        return QPResult(du, status, float(solve_time), float(compile_time), int(iterations), slack)
+
+
+def feasible_interval(u_prev, u_min: float, u_max: float, du_max: float):
+    """The inputs ``u(t)`` the hard bounds allow: ``[max(u_min, u_prev - du_max), min(u_max, u_prev + du_max)]``.
+
+    Empty (low > high) only when ``u_prev`` lies further than ``du_max`` outside
+    ``[u_min, u_max]``.
+    """
+    return np.maximum(u_min, u_prev - du_max), np.minimum(u_max, u_prev + du_max)
+
+
+def clipped_law_step(u_prev, law_increment, u_min: float, u_max: float, du_max: float):
+    """Law (22)'s input ``u(t-1) + ΔU_0`` clipped into the feasible interval.
+
+    When the interval is empty the absolute bounds win (the actuator's range is
+    physical): the result is clipped into ``[u_min, u_max]`` and breaks the
+    ``du_max`` bound, which the run records as a violation.
+    """
+    low, high = feasible_interval(u_prev, u_min, u_max, du_max)
+    u = u_prev + law_increment
+    return np.where(low <= high, np.clip(u, low, np.maximum(low, high)), np.clip(u, u_min, u_max))
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class ConstrainedIMFAPC(IMFAPC):
+    """IMFAPC with the constrained step of SPEC §4 in place of law (22).
+
+    The estimator (16)–(17), the AR predictor (18)–(21), ``G1`` and the receiver
+    (hold-last compensation + encoder/decoder) are IMFAPC's; the increment is
+    the QP's (see :mod:`toolbox.controllers.qp`) and the input is **not**
+    clipped afterwards: the run applies the raw QP move and records any bound
+    it breaks.
+
+    Parameters
+    ----------
+    u_min, u_max : float
+        Hard bounds on the input over the control horizon (``u_min < u_max``);
+        default unbounded.
+    du_max : float
+        Hard bound on every increment ``|ΔU_j|``, > 0; default unbounded.
+    y_min, y_max : float
+        Soft bounds on the ``N`` predicted outputs (``y_min < y_max``); default none.
+    slack_weight : float
+        Weight of the L1 penalty on the output slack, > 0.
+    solver : {"CLARABEL", "OSQP"}
+        See :class:`PredictiveQP` (Clarabel is the default: faster per step
+        through cvxpy here and accurate to 1e-8; see ``docs/constraints.md``).
+    max_iter : int, optional
+        Solver iteration limit (default: the solver's).
+    **imfapc
+        ``N, Nu, n_p, delta, M, theta0, eta, mu, lam, eps, phi0, receiver``:
+        see :class:`~toolbox.controllers.mfapc.MFAPC`. ``rho`` must be 1: the
+        QP has no step factor.
+
+    Notes
+    -----
+    Per-step records (``Results.signals``, realization first): ``qp_status``
+    (:data:`STATUS_CODES`), ``qp_fallback`` (:data:`FALLBACK_CODES`),
+    ``qp_iterations``, ``qp_solve_time`` (solver-reported), ``qp_compile_time``
+    (cvxpy's parameter application), ``qp_step_time`` (wall time of this
+    realization's share of the step: parameters, solve, fallback), and
+    ``qp_violation`` (by how much the applied input breaks a hard bound, 0 if
+    none); ``qp_slack`` too when output bounds are set.
+    """
+
+    du_max: float = math.inf
+    y_min: float = -math.inf
+    y_max: float = math.inf
+    slack_weight: float = 1e4
+    solver: str = "CLARABEL"
+    max_iter: int | None = None
+    label: ClassVar[str] = "ConstrainedIMFAPC"
+    presets: ClassVar[tuple[str, ...]] = ("paper",)
+
+    def __post_init__(self):
+        super().__post_init__()
+        if self.rho != 1.0:
+            raise ParameterError("rho", self.rho, "1 (the constrained step has no step factor)")
+        set_field(self, "du_max", check_real("du_max", self.du_max, low=0.0, low_open=True, allow_inf=True))
+        set_field(self, "y_min", check_real("y_min", self.y_min, allow_inf=True))
+        set_field(self, "y_max", check_real("y_max", self.y_max, allow_inf=True))
+        if self.y_min >= self.y_max or self.y_min == math.inf or self.y_max == -math.inf:
+            raise ParameterError("y_min", self.y_min, f"< y_max = {self.y_max}")
+        set_field(self, "slack_weight", check_real("slack_weight", self.slack_weight, low=0.0, low_open=True))
+        set_field(self, "solver", check_choice("solver", self.solver, SOLVERS))
+        if self.max_iter is not None:
+            set_field(self, "max_iter", check_int("max_iter", self.max_iter, low=1))
+
+    def qp(self) -> PredictiveQP:
+        """A fresh :class:`PredictiveQP` with this controller's horizons, weight and bounds."""
+        return PredictiveQP(
+            self.N, self.Nu, self.lam, u_min=self.u_min, u_max=self.u_max, du_max=self.du_max,
+            y_min=self.y_min, y_max=self.y_max, slack_weight=self.slack_weight, solver=self.solver,
+            max_iter=self.max_iter,
+        )
+
+    def start(self, batch, steps):
+        import cvxpy as cp
+
+        if self.solver not in cp.installed_solvers():
+            raise SolverError(f"cvxpy solver {self.solver} is not installed; installed: {cp.installed_solvers()}")
+        return ConstrainedRun(self, batch, steps)
+
+
+class ConstrainedRun(PredictiveRun):
+    """A batched closed-loop run of the constrained step: one QP solve per realization per step."""
+
+    def __init__(self, config: ConstrainedIMFAPC, batch: int, steps: int):
+        super().__init__(config, batch, steps)
+        self.qps = [config.qp() for _ in range(batch)]
+        shape = (steps + 1, batch)
+        self.status = np.zeros(shape, dtype=np.int8)
+        self.fallback = np.zeros(shape, dtype=np.int8)
+        self.iterations = np.full(shape, -1, dtype=np.int32)
+        self.solve_time = np.full(shape, np.nan)
+        self.compile_time = np.full(shape, np.nan)
+        self.step_time = np.full(shape, np.nan)
+        self.violation = np.full(shape, np.nan)
+        self.slack = np.full(shape, np.nan) if config.y_min > -math.inf or config.y_max < math.inf else None
+        self._out = np.empty(batch)
+
+    def step(self, t, y_hat, dy_hat, u, y_star):
+        cfg = self.config
+        u_prev = u[t - 1]
+        phi = self.estimator.update(dy_hat[t], u_prev - u[t - 2])
+        self.phi_log[t] = phi
+        G = prediction_matrix(self.phi_sequence(phi), cfg.N)
+        yh = y_hat[t]
+        E = y_star[t + 1 : t + cfg.N + 1][None, :] - yh[:, None]
+        out = self._out
+        for b, qp in enumerate(self.qps):
+            start = time.perf_counter()
+            out[b] = self._solve_one(t, b, qp, G[b], E[b], u_prev[b], yh[b])
+            self.step_time[t, b] = time.perf_counter() - start
+        return out.copy()
+
+    def _solve_one(self, t, b, qp, G, E, u_prev, y_hat):
+        cfg = self.config
+        if not (np.isfinite(G).all() and np.isfinite(E).all() and math.isfinite(u_prev) and math.isfinite(y_hat)):
+            self.status[t, b], self.fallback[t, b] = 8, 3
+            return u_prev
+        res = qp.solve(G, E, u_prev, y_hat)
+        self.status[t, b] = _STATUS_OF.get(res.status, 7)
+        self.solve_time[t, b], self.compile_time[t, b] = res.solve_time, res.compile_time
+        self.iterations[t, b] = res.iterations
+        if self.slack is not None:
+            self.slack[t, b] = res.slack
+        low, high = feasible_interval(u_prev, cfg.u_min, cfg.u_max, cfg.du_max)
+        if res.solved:
+            u_t = u_prev + res.du[0]
+            if low <= high and not (low - BOUND_TOLERANCE <= u_t <= high + BOUND_TOLERANCE):
+                u_t = min(max(u_t, low), high)
+                self.fallback[t, b] = 1
+        else:
+            law = predictive_increments(G[None], E[None], cfg.lam)[0, 0]
+            u_t = float(clipped_law_step(u_prev, law, cfg.u_min, cfg.u_max, cfg.du_max))
+            self.fallback[t, b] = 2
+            log.info("t=%d realization %d: QP %s, fell back to law (22) clipped", t, b, res.status)
+        self.violation[t, b] = max(0.0, u_t - cfg.u_max, cfg.u_min - u_t, abs(u_t - u_prev) - cfg.du_max)
+        return u_t
+
+    def signals(self):
+        out = {
+            "phi": self.phi_log,
+            "qp_status": self.status,
+            "qp_fallback": self.fallback,
+            "qp_iterations": self.iterations,
+            "qp_solve_time": self.solve_time,
+            "qp_compile_time": self.compile_time,
+            "qp_step_time": self.step_time,
+            "qp_violation": self.violation,
+        }
+        if self.slack is not None:
+            out["qp_slack"] = self.slack
+        return out
