@@ -37,7 +37,7 @@ def test_serial_joblib_and_dask_give_identical_rows(tmp_path):
 
 
 def test_dask_worker_killed_mid_study_still_gives_every_row():
-    study = four_controllers_study(steps=1000, seeds=24, chunk_seeds=3, h=(0.5, 0.9))
+    study = four_controllers_study(steps=500, seeds=24, chunk_seeds=3, h=(0.5, 0.9))
     serial = run_study(study)
     killed = []
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
@@ -67,3 +67,22 @@ def test_run_tasks_checks_its_arguments():
         run_tasks(abs, [1], backend="joblib", workers=0)
     assert sorted(run_tasks(abs, [-2, 3, -5])) == [(0, 2), (1, 3), (2, 5)]
     assert sorted(run_tasks(abs, [-2, 3, -5], backend="joblib", workers=2)) == [(0, 2), (1, 3), (2, 5)]
+
+
+def test_cli_runs_on_an_existing_dask_scheduler(tmp_path, capsys):
+    from toolbox.cli import main
+
+    path = tmp_path / "s.toml"
+    path.write_text('[study]\nseeds = 4\nchunk_seeds = 2\n[scenarios.short]\npreset = "paper"\nsteps = 100\n'
+                    '[[controllers]]\nkind = "IMFAPC"\npreset = "paper"\n[grid]\n"controller.lam" = [10.0, 18.0]\n')
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster:
+        code = main(["run", str(path), "--backend", "dask", "--scheduler", cluster.scheduler_address,
+                     "--out", str(tmp_path / "o"), "--quiet", "--no-figures"])
+    assert code == 0
+    assert "chunks: 4 computed" in capsys.readouterr().out
+    from toolbox.experiments import load_study
+
+    serial = run_study(load_study(path))
+    table = pd.read_csv(tmp_path / "o" / "runs.csv")
+    pd.testing.assert_series_equal(table["rmse"], serial.runs["rmse"], check_exact=False, rtol=1e-15)

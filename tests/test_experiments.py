@@ -167,3 +167,18 @@ def test_grid_axis_checks_its_values():
         GridAxis("controller.lam", (1.0, 2.0), ("a", "a"))
     with pytest.raises(ConfigurationError, match="dotted"):
         GridAxis("network..step", (1.0,))
+
+
+def test_cli_progress_bar_over_chunks_is_off_with_quiet(tmp_path, capsys):
+    path = write(tmp_path, '[study]\nseeds = 4\nchunk_seeds = 2\n' + SHORT + TWO_CONTROLLERS +
+                 '[grid]\n"controller.lam" = [10.0, 18.0]\n')
+    assert main(["run", str(path), "--out", str(tmp_path / "a"), "--no-figures"]) == 0
+    captured = capsys.readouterr()
+    assert "4/4" in captured.err and "chunk" in captured.err
+    assert "chunks: 4 computed, 0 reused" in captured.out
+    assert main(["run", str(path), "--out", str(tmp_path / "a"), "--no-figures", "--quiet"]) == 0
+    captured = capsys.readouterr()
+    assert "chunk/s" not in captured.err and "4/4" not in captured.err
+    assert "chunks: 0 computed, 4 reused" in captured.out
+    assert main(["run", str(path), "--scheduler", "tcp://127.0.0.1:1", "--quiet"]) == 2
+    assert "--backend dask" in capsys.readouterr().err
