@@ -47,7 +47,7 @@ def test_dask_worker_killed_mid_study_still_gives_every_row():
 
         def kill_one_worker(chunk, rows):
             if not killed:  # after the first result: the other chunks are running or queued
-                address, pid = sorted(client.run(os.getpid).items())[0]
+                _, pid = min(client.run(os.getpid).items())
                 os.kill(pid, signal.SIGKILL)
                 killed.append(pid)
 

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import logging
 import uuid
-from typing import Any, Callable, Iterator, Sequence
+from typing import Any, Callable, Generator, Sequence
 
 from .errors import ConfigurationError, ParameterError
 from .validation import check_choice, check_int
@@ -33,7 +33,7 @@ BACKENDS = ("serial", "joblib", "dask")
 
 
 def run_tasks(fn: Callable[[Any], Any], tasks: Sequence[Any], *, backend: str = "serial", workers: int | None = None,
-              scheduler=None) -> Iterator[tuple[int, Any]]:
+              scheduler=None) -> Generator[tuple[int, Any], None, None]:
     """Apply ``fn`` to every task; yield ``(index, result)`` pairs as they complete.
 
     Parameters
@@ -49,18 +49,19 @@ def run_tasks(fn: Callable[[Any], Any], tasks: Sequence[Any], *, backend: str = 
         Dask only: the address of a running scheduler (``tcp://host:8786``) or a
         connected client; without it a ``LocalCluster`` is started.
 
-    Yields
-    ------
-    (int, object)
-        The task's index in ``tasks`` and ``fn(task)``.
+    Returns
+    -------
+    generator of (int, object)
+        The task's index in ``tasks`` and ``fn(task)``. Close it (or exhaust it) to
+        stop the workers and a cluster it started.
     """
     check_choice("backend", backend, BACKENDS)
     workers = 2 if workers is None else check_int("workers", workers, low=1)
     if scheduler is not None and backend != "dask":
         raise ParameterError("scheduler", scheduler, "only with backend='dask'")
-    if not tasks:
-        return iter(())
-    if backend == "serial":
+    if not (scheduler is None or isinstance(scheduler, str) or hasattr(scheduler, "map")):
+        raise ParameterError("scheduler", scheduler, "a scheduler address (str) or a distributed.Client")
+    if backend == "serial" or not tasks:
         return _serial(fn, tasks)
     if backend == "joblib":
         return _joblib(fn, tasks, workers)
@@ -98,8 +99,6 @@ def _dask(fn, tasks, workers, scheduler):
         log.info("dask: started a LocalCluster with %d workers at %s", workers, cluster.scheduler_address)
     elif isinstance(scheduler, str):
         client = Client(scheduler)
-    elif own_client:
-        raise ParameterError("scheduler", scheduler, "a scheduler address (str) or a distributed.Client")
     else:
         client = scheduler
     try:

@@ -50,6 +50,7 @@ with interval bands; with a two-key grid, heat maps (:mod:`toolbox.sweep_plots`)
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import itertools
 import logging
@@ -542,14 +543,16 @@ def run_study(study: Study, out_dir=None, *, figures: bool = True, backend: str 
     log.info("study %s: %d chunks, %d from the store, %d to run on %s", study.name, len(chunks), reused,
              len(pending), backend)
     with tqdm(total=len(chunks), initial=reused, disable=not progress, unit="chunk", desc=study.name) as bar:
-        for i, frame in run_tasks(run_chunk, pending, backend=backend, workers=workers, scheduler=scheduler):
-            chunk = pending[i]
-            if rs is not None:
-                rs.save(chunk.id, frame, config=chunk.config(), seeds=chunk.seeds)
-            done[chunk.id] = frame
-            bar.update(1)
-            if on_chunk is not None:
-                on_chunk(chunk, frame)
+        results = run_tasks(run_chunk, pending, backend=backend, workers=workers, scheduler=scheduler)
+        with contextlib.closing(results):  # an error here must still stop the workers
+            for i, frame in results:
+                chunk = pending[i]
+                if rs is not None:
+                    rs.save(chunk.id, frame, config=chunk.config(), seeds=chunk.seeds)
+                done[chunk.id] = frame
+                bar.update(1)
+                if on_chunk is not None:
+                    on_chunk(chunk, frame)
     runs = _assemble(study, [done[c.id] for c in chunks])
     summary, display = _summaries(study, runs)
     files: list[Path] = []

@@ -87,13 +87,14 @@ def main(argv=None) -> int:
                 t, out = timed(lambda: run_study(study, store=False))
                 times["memory"].append(t)
                 reference = out.runs if reference is None else reference
-                modes = (("store", dict(backend="serial")), ("joblib", dict(backend="joblib", workers=2)),
-                         ("dask", dict(backend="dask", scheduler=client)))
+                modes = (("store", {"backend": "serial"}), ("joblib", {"backend": "joblib", "workers": 2}),
+                         ("dask", {"backend": "dask", "scheduler": client}))
                 for name, kw in modes:
-                    t, out = timed(lambda: run_study(study, store=root / f"{name}{r}", **kw))
+                    folder = root / f"{name}{r}"  # a fresh store: every chunk is computed and written
+                    t, out = timed(lambda folder=folder, kw=kw: run_study(study, store=folder, **kw))
                     times[name].append(t)
                     identical &= out.computed == n_chunks and out.runs.equals(reference)
-                t, out = timed(lambda: run_study(study, store=root / f"store{r}"))
+                t, out = timed(lambda folder=root / f"store{r}": run_study(study, store=folder))
                 times["resume"].append(t)
                 identical &= out.reused == n_chunks and out.runs.equals(reference)
             store_bytes = sum(f.stat().st_size for f in (root / "store0").rglob("*") if f.is_file())
