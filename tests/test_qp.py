@@ -327,3 +327,20 @@ def test_saturated_imfapc_is_the_naive_comparison():
     sat = toolbox.simulate(short(paper(), 300), IMFAPC.paper(u_min=-4.0, u_max=4.0), seeds=[0])
     assert np.abs(sat.u).max() == pytest.approx(4.0)
     assert np.abs(np.diff(sat.u, axis=1)).max() > 1.0
+
+
+# -- constraint metrics (toolbox.constraint_metrics) -----------------------------------------------
+def test_constraint_metrics_count_time_at_bound_and_violations():
+    from toolbox.constraint_metrics import constraint_metrics
+
+    u = np.array([[0.0, 1.0, 2.0, 2.0, 4.5, 4.0],  # Δu: 1, 1, 0, 2.5, 0.5
+                  [0.0, 0.5, 0.5, 0.5, 0.5, 0.5]])
+    m = constraint_metrics(u, u_min=-4.0, u_max=4.0, du_max=1.0)
+    # row 0 over t = 1..5: at/beyond a bound at t = 1 (Δu = 1), 2 (Δu = 1), 4 (u = 4.5, Δu = 2.5), 5 (u = 4)
+    assert m["time_at_bound"][0] == pytest.approx(4 / 5)
+    assert m["violations"][0] == 1 and m["max_violation"][0] == pytest.approx(1.5)
+    assert m["time_at_bound"][1] == 0 and m["violations"][1] == 0 and m["max_violation"][1] == 0
+    u[1, 3] = np.nan
+    assert np.isnan(constraint_metrics(u, u_max=4.0)["violations"][1])
+    with pytest.raises(ParameterError):
+        constraint_metrics(u, u_min=1.0, u_max=0.0)
