@@ -7,7 +7,10 @@ Measures, side by side in one run, the wall time of the same study
 * joblib, 2 local processes, with the store;
 * Dask, a LocalCluster of 2 single-threaded worker processes, with the store
   (cluster start-up timed separately);
-* a rerun that finds every chunk finished (the cost of resuming).
+* a rerun that finds every chunk finished (the cost of resuming);
+* the store's own work alone: writing every chunk of the sweep to a fresh store
+  and reading them all back with their checks (independent of the simulation
+  time, so it stays meaningful on a loaded machine).
 
 Each figure is the median of ``--repeats`` runs (a fresh store folder each time).
 Every mode must give the same rows bit for bit; the script checks it.
@@ -37,8 +40,9 @@ import pandas as pd
 import toolbox
 from toolbox.controllers import IMFAPC, MFAC, MFAPC, QDDMFAPC
 from toolbox.errors import TheoremConditionWarning
-from toolbox.experiments import Study, StudyEntry, run_study
+from toolbox.experiments import Study, StudyEntry, run_chunk, run_study
 from toolbox.results import package_versions
+from toolbox.store import ResultStore
 
 
 def make_study(points: int, seeds: int, chunk_seeds: int, steps: int) -> Study:
@@ -73,7 +77,9 @@ def main(argv=None) -> int:
 
     from distributed import Client, LocalCluster
 
-    times: dict[str, list[float]] = {k: [] for k in ("memory", "store", "joblib", "dask", "resume")}
+    times: dict[str, list[float]] = {k: [] for k in ("memory", "store", "joblib", "dask", "resume", "write", "read")}
+    chunks = study.chunks()
+    frames = [run_chunk(c) for c in chunks]
     reference = None
     identical = True
     with tempfile.TemporaryDirectory(prefix="bench_sweep_") as tmp:
@@ -97,6 +103,11 @@ def main(argv=None) -> int:
                 t, out = timed(lambda folder=root / f"store{r}": run_study(study, store=folder))
                 times["resume"].append(t)
                 identical &= out.reused == n_chunks and out.runs.equals(reference)
+                t, store = timed(lambda r=r: _write_all(root / f"direct{r}", study, chunks, frames))
+                times["write"].append(t)
+                t, back = timed(lambda store=store: [store.load(c.id, seeds=c.seeds, rows=c.rows) for c in chunks])
+                times["read"].append(t)
+                identical &= all(b is not None and b.equals(f) for b, f in zip(back, frames))
             store_bytes = sum(f.stat().st_size for f in (root / "store0").rglob("*") if f.is_file())
         finally:
             client.close()
@@ -109,6 +120,8 @@ def main(argv=None) -> int:
         ("joblib, 2 processes + store", "joblib", f"{med['store'] / med['joblib']:.2f} x speed-up vs serial+store"),
         ("dask LocalCluster, 2 workers + store", "dask", f"{med['store'] / med['dask']:.2f} x speed-up vs serial+store"),
         ("rerun, every chunk finished", "resume", f"{med['resume'] / med['memory']:.3f} x memory"),
+        ("store alone: write every chunk", "write", f"{med['write'] / med['memory']:.3f} x memory"),
+        ("store alone: read + check every chunk", "read", f"{med['read'] / med['memory']:.3f} x memory"),
     ]
     overhead = med["store"] - med["memory"]
     table = pd.DataFrame(
@@ -119,8 +132,12 @@ def main(argv=None) -> int:
           f"{n_chunks} chunks of {chunk_seeds} seeds; median of {args.repeats} runs; "
           f"{os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f}\n")
     print(table.to_string(index=False))
-    print(f"\nstore overhead: {overhead:+.3f} s total ({100 * overhead / med['memory']:+.1f} %), "
-          f"{1e3 * overhead / n_chunks:+.2f} ms per chunk; store size {store_bytes / 1024:.0f} KiB")
+    print(f"\nstore overhead, end to end (serial + store - in memory): {overhead:+.3f} s "
+          f"({100 * overhead / med['memory']:+.1f} %)")
+    print(f"store overhead, its own work (write + read): {med['write'] + med['read']:.3f} s "
+          f"({100 * (med['write'] + med['read']) / med['memory']:.1f} % of the in-memory run), "
+          f"{1e3 * med['write'] / n_chunks:.2f} ms per chunk written, {1e3 * med['read'] / n_chunks:.2f} ms read; "
+          f"store size {store_bytes / 1024:.0f} KiB")
     print(f"Dask LocalCluster start-up: {cluster_start:.2f} s (not in the figures above)")
     print(f"identical rows across modes: {identical}")
 
@@ -132,7 +149,9 @@ def main(argv=None) -> int:
         "median_s": med,
         "store_overhead_s": overhead,
         "store_overhead_fraction": overhead / med["memory"],
-        "store_overhead_ms_per_chunk": 1e3 * overhead / n_chunks,
+        "store_write_ms_per_chunk": 1e3 * med["write"] / n_chunks,
+        "store_read_ms_per_chunk": 1e3 * med["read"] / n_chunks,
+        "store_own_work_fraction": (med["write"] + med["read"]) / med["memory"],
         "store_bytes": store_bytes,
         "speedup_joblib_vs_serial_store": med["store"] / med["joblib"],
         "speedup_dask_vs_serial_store": med["store"] / med["dask"],
@@ -146,6 +165,13 @@ def main(argv=None) -> int:
     path.write_text(json.dumps(doc, indent=1))
     print(f"wrote {path}")
     return 0 if identical else 1
+
+
+def _write_all(folder, study, chunks, frames) -> ResultStore:
+    store = ResultStore(folder, study.name, study.config())
+    for chunk, frame in zip(chunks, frames):
+        store.save(chunk.id, frame, config=chunk.config(), seeds=chunk.seeds)
+    return store
 
 
 def _cluster(LocalCluster, Client):
