@@ -107,8 +107,9 @@ class NMPC(Controller):
     solver : str
         A CasADi ``nlpsol`` plugin (default ``"ipopt"``).
     solver_options : mapping
-        Options for ``casadi.nlpsol`` (IPOPT's prefixed ``"ipopt."``); for IPOPT they
-        override :data:`IPOPT_DEFAULTS` (and :data:`IPOPT_WARM_START`).
+        Options for ``casadi.nlpsol`` (IPOPT's prefixed ``"ipopt."``); they override
+        :data:`SOLVER_DEFAULTS` and, for IPOPT, :data:`IPOPT_DEFAULTS` (and
+        :data:`IPOPT_WARM_START` when ``warm_start``).
     warm_start : bool
         Start each solve from the shifted previous plan and its multipliers
         (``False``: from ``u(t-1)`` and ``y_hat(t)`` held over the horizon).
@@ -279,6 +280,8 @@ class _NLP:
 
 
 def _shift_indices(size: int, N: int) -> list[np.ndarray]:
+    """For ``k = 0 ... N``: indices into a vector of ``size / N`` blocks of ``N`` stages
+    that start every block ``k`` stages later, the last stage repeated."""
     steps = np.minimum(np.arange(N)[None, :] + np.arange(N + 1)[:, None], N - 1)  # (N + 1, N)
     return [np.concatenate([lo + steps[k] for lo in range(0, size, N)]).astype(np.intp) if size else
             np.zeros(0, dtype=np.intp) for k in range(N + 1)]
@@ -286,6 +289,9 @@ def _shift_indices(size: int, N: int) -> list[np.ndarray]:
 
 class NMPCRun(ControllerRun):
     """One batched NMPC run: one solve per realization and step, warm-started.
+
+    The solver is shared by every run of one configuration and is not thread-safe:
+    run configurations in separate processes (pickling rebuilds it), not threads.
 
     Records (time-major ``(steps + 1, B)``): ``solver_success`` (1.0/0.0, NaN where no
     solve happened), ``solver_status`` (index into :data:`STATUSES`, -1 = no solve),
