@@ -53,6 +53,8 @@ def to_dict(obj: Any) -> Any:
         return {k: to_dict(v) for k, v in obj.items()}
     if isinstance(obj, np.generic):
         return obj.item()
+    if callable(obj):  # e.g. a user model function: recorded by name, never executed on load
+        return f"<callable {getattr(obj, '__module__', '?')}.{getattr(obj, '__qualname__', type(obj).__name__)}>"
     return obj
 
 

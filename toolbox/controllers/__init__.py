@@ -1,4 +1,5 @@
-"""Controllers: the MFAC family (data-driven) and the model-based references.
+"""Controllers: the MFAC family (data-driven), the constrained QP step and the
+model-based NMPC reference.
 
 All are frozen configuration dataclasses with a ``start(batch, steps)`` method
 (see :mod:`toolbox.controllers.base`).
@@ -8,6 +9,8 @@ from .base import Controller, ControllerRun
 from .datadriven import PAPER_PARAMETERS, DataDrivenController
 from .mfac import MFAC
 from .mfapc import IMFAPC, MFAPC, QDDMFAPC
+from .nmpc import NMPC
+from .qp import ConstrainedIMFAPC
 
 __all__ = [
     "Controller",
@@ -18,17 +21,7 @@ __all__ = [
     "MFAPC",
     "QDDMFAPC",
     "IMFAPC",
+    "ConstrainedIMFAPC",
+    "NMPC",
 ]
 
-try:  # optional modules added by later work (model-based and constrained controllers)
-    from .qp import ConstrainedIMFAPC  # noqa: F401
-
-    __all__.append("ConstrainedIMFAPC")
-except ImportError:  # pragma: no cover - module not present yet
-    pass
-try:
-    from .nmpc import NMPC  # noqa: F401
-
-    __all__.append("NMPC")
-except ImportError:  # pragma: no cover
-    pass
