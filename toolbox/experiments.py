@@ -507,7 +507,8 @@ def run_study(study: Study, out_dir=None, *, figures: bool = True, backend: str 
         Dask only: an existing cluster.
     store : path or bool, optional
         Root of the results store. ``None`` (default): ``out_dir / "store"`` when
-        ``out_dir`` is given, else no store; ``False``: no store (all in memory).
+        ``out_dir`` is given, else no store; ``True``: ``out_dir / "store"``;
+        ``False``: no store (all in memory).
     resume : bool
         Reuse the finished chunks of the store (default); ``False`` recomputes them all.
     progress : bool
@@ -525,9 +526,11 @@ def run_study(study: Study, out_dir=None, *, figures: bool = True, backend: str 
     from .store import ResultStore
 
     chunks = study.chunks()
-    if store is None and out_dir is not None:
-        store = Path(out_dir) / "store"
-    rs = ResultStore(store, study.name, study.config()) if store not in (None, False) else None
+    if store is None or store is True:
+        if store is True and out_dir is None:
+            raise ParameterError("store", store, "a folder, or True/None together with out_dir")
+        store = None if out_dir is None else Path(out_dir) / "store"
+    rs = None if store is None or store is False else ResultStore(store, study.name, study.config())
     done: dict[str, pd.DataFrame] = {}
     if rs is not None:
         for chunk in chunks:
