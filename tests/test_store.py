@@ -76,11 +76,15 @@ def test_damaged_chunk_is_detected_and_recomputed(tmp_path, damage):
         doc = json.loads(meta.read_text())
         doc["seeds"] = [0, 1, 7]
         meta.write_text(json.dumps(doc))
-    (clean.store / "chunks" / ".s00-p0000-b0000.parquet.x1.tmp").write_bytes(b"PAR1 partial")
+    stale = clean.store / "chunks" / ".s00-p0000-b0000.parquet.x1.tmp"  # a write cut short long ago
+    stale.write_bytes(b"PAR1 partial")
+    os.utime(stale, (time.time() - 3600, time.time() - 3600))
+    young = clean.store / "chunks" / ".s00-p0000-b0001.parquet.x2.tmp"  # maybe another writer's
+    young.write_bytes(b"PAR1 partial")
     rerun = run_study(study, store=tmp_path)
     assert (rerun.computed, rerun.reused) == (1, 3)
     pd.testing.assert_frame_equal(rerun.runs, clean.runs, check_exact=True)
-    assert not list((clean.store / "chunks").glob("*.tmp"))
+    assert not stale.exists() and young.exists()  # never read either way
     assert run_study(study, store=tmp_path).computed == 0  # repaired for good
 
 

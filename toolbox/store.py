@@ -28,6 +28,7 @@ import json
 import logging
 import os
 import tempfile
+import time
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -104,10 +105,16 @@ class ResultStore:
             doc = {"format": _FORMAT, "hash": self.key, "config": self.config, "versions": self.versions}
             _atomic_write(head, json.dumps(doc, indent=1).encode("utf-8"))
 
-    def _remove_temporaries(self) -> None:
-        # Left by a process killed mid-write; never complete, never read.
+    def _remove_temporaries(self, min_age: float = 600.0) -> None:
+        # Left by a process killed mid-write: never complete, never read. Young ones may
+        # belong to another process writing right now, so only old ones are removed.
+        now = time.time()
         for tmp in self.chunks.glob(".*.tmp"):
-            tmp.unlink(missing_ok=True)
+            try:
+                if now - tmp.stat().st_mtime > min_age:
+                    tmp.unlink()
+            except FileNotFoundError:
+                pass
 
     def _paths(self, chunk_id: str) -> tuple[Path, Path]:
         return self.chunks / f"{chunk_id}.parquet", self.chunks / f"{chunk_id}.json"
