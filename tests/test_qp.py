@@ -344,3 +344,15 @@ def test_constraint_metrics_count_time_at_bound_and_violations():
     assert np.isnan(constraint_metrics(u, u_max=4.0)["violations"][1])
     with pytest.raises(ParameterError):
         constraint_metrics(u, u_min=1.0, u_max=0.0)
+
+
+@pytest.mark.parametrize(
+    "kwargs, name",
+    [(dict(Nu=6), "Nu"), (dict(lam=0.0), "lam"), (dict(u_min=2.0, u_max=1.0), "u_min"), (dict(du_max=0.0), "du_max"),
+     (dict(y_min=1.0, y_max=1.0), "y_min"), (dict(slack_weight=-1.0), "slack_weight"), (dict(solver="ECOS"), "solver")],
+)
+def test_predictive_qp_validates_its_arguments(kwargs, name):
+    args = dict(N=5, Nu=1, lam=1.0) | kwargs
+    with pytest.raises(ParameterError) as info:
+        PredictiveQP(args.pop("N"), args.pop("Nu"), args.pop("lam"), **args)
+    assert info.value.name == name

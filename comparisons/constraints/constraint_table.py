@@ -11,7 +11,9 @@ row, the unconstrained ones included), and writes to DIR (default
 * ``constraint_table.{md,csv,tex}``: mean ± 95 % interval per scenario and controller;
 * ``constraint_runs.csv``: one row per realization;
 * ``peaks.md``: the unconstrained input peaks the bounds were chosen from;
-* ``<scenario>_u_nu3.png`` and ``<scenario>_u_zoom.png``: inputs of the Nu = 3 rows.
+* ``paired.md``: per-seed differences constrained - saturated / unconstrained (same realizations);
+* ``<scenario>_u_nu3.png`` and ``<scenario>_u_zoom.png``: inputs of the Nu = 3 rows
+  (first seed), the zoom around the unconstrained run's largest input.
 """
 
 from __future__ import annotations
@@ -30,7 +32,7 @@ from toolbox.constraint_metrics import CONSTRAINT_METRICS, constraint_metrics
 from toolbox.controllers import ConstrainedIMFAPC
 from toolbox.errors import TheoremConditionWarning
 from toolbox.experiments import load_study
-from toolbox.metrics import summarize
+from toolbox.metrics import mean_interval, summarize
 from toolbox.report import interval_table, plot_signal_comparison, save_figure, to_markdown, write_tables
 from toolbox.simulate import simulate
 
@@ -61,6 +63,26 @@ def peaks(res) -> dict:
         "max |du| (median over seeds)": np.median(du.max(axis=1)),
         "99th pct |du|": np.percentile(du, 99),
     }
+
+
+#: Paired comparisons (same seeds, so the same attack and disturbance realizations).
+PAIRS = (("ConstrainedIMFAPC", "IMFAPC saturated"), ("ConstrainedIMFAPC Nu=3", "IMFAPC Nu=3 saturated"),
+         ("ConstrainedIMFAPC", "IMFAPC (unconstrained)"), ("ConstrainedIMFAPC Nu=3", "IMFAPC Nu=3 (unconstrained)"))
+
+
+def paired(runs: pd.DataFrame, metrics=("mae", "rmse", "itae")) -> pd.DataFrame:
+    """Mean and 95 % interval of the per-seed difference ``a - b`` for each pair of :data:`PAIRS`."""
+    rows = []
+    for sname, group in runs.groupby("scenario", sort=False):
+        by = {c: g.set_index("seed") for c, g in group.groupby("controller")}
+        for a, b in PAIRS:
+            if a in by and b in by:
+                row = {"scenario": sname, "difference": f"{a} - {b}"}
+                for m in metrics:
+                    mean, half, _ = mean_interval((by[a][m] - by[b][m]).to_numpy())
+                    row[m] = f"{mean:.3g} ± {half:.2g}"
+                rows.append(row)
+    return pd.DataFrame(rows)
 
 
 def main(argv=None) -> int:
@@ -108,6 +130,8 @@ def main(argv=None) -> int:
     runs.to_csv(out / "constraint_runs.csv", index=False)
     peak_frame = pd.DataFrame(peak_rows).round(3)
     (out / "peaks.md").write_text(to_markdown(peak_frame), encoding="utf-8")
+    pairs = paired(runs)
+    (out / "paired.md").write_text(to_markdown(pairs), encoding="utf-8")
     for sname, results in by_scenario.items():
         nu3 = [r for r in results if "Nu=3" in r.controller]
         if nu3:
@@ -116,13 +140,17 @@ def main(argv=None) -> int:
                 for b in (bounds["u_min"], bounds["u_max"]):
                     ax.axhline(b, color="grey", lw=0.6, ls=":")
             save_figure(fig, out / f"{sname}_u_nu3.png")
-            fig.axes[0].set_xlim(380, 480)
-            fig.axes[0].set_title(f"{sname}: input u around the switch at t = 400, Nu = 3")
+            # Zoom on the unconstrained run's largest input (first seed): where the bounds matter.
+            peak = int(np.nanargmax(np.abs(nu3[0].u[0])))
+            fig.axes[0].set_xlim(peak - 20, peak + 40)
+            fig.axes[0].set_title(f"{sname}: input u around the unconstrained peak (t = {peak}), Nu = 3")
             save_figure(fig, out / f"{sname}_u_zoom.png")
     print("\nunconstrained input peaks\n")
     print(to_markdown(peak_frame))
     print(f"\n{caption}\n")
     print(to_markdown(display))
+    print("\npaired differences (same seeds), mean ± 95 % interval\n")
+    print(to_markdown(pairs))
     print(f"wrote {out}/")
     return 0
 

@@ -172,6 +172,13 @@ class PredictiveQP:
     ):
         import cvxpy as cp
 
+        N = check_int("N", N, low=1)
+        Nu = check_int("Nu", Nu, low=1, high=N)
+        lam = check_real("lam", lam, low=0.0, low_open=True)
+        _check_bounds(u_min, u_max, du_max, y_min, y_max, slack_weight)
+        check_choice("solver", solver, SOLVERS)
+        if max_iter is not None:
+            check_int("max_iter", max_iter, low=1)
         self.N, self.Nu, self.lam = N, Nu, lam
         self.solver = solver
         self.output_bounds = not (math.isinf(y_min) and math.isinf(y_max))
@@ -245,10 +252,10 @@ class PredictiveQP:
                 warnings.filterwarnings("ignore", message="Solution may be inaccurate", category=UserWarning)
                 prob.solve(solver=self.solver, enforce_dpp=True, warm_start=True, verbose=False, **self._options)
             status = prob.status
+            stats = prob.solver_stats
         except cp.error.SolverError as exc:
             log.debug("QP solver %s failed: %s", self.solver, exc)
-            status = "solver_error"
-        stats = prob.solver_stats
+            status, stats = "solver_error", None  # solver_stats would still be the previous solve's
         solve_time = stats.solve_time if stats is not None and stats.solve_time is not None else math.nan
         iterations = stats.num_iters if stats is not None and stats.num_iters is not None else -1
         compile_time = prob.compilation_time if prob.compilation_time is not None else math.nan
@@ -256,6 +263,20 @@ class PredictiveQP:
         du = np.array(self.du.value, dtype=float) if ok else self._nan
         slack = (float(np.sum(self.slack.value)) if self.slack is not None else 0.0) if ok else math.nan
         return QPResult(du, status, float(solve_time), float(compile_time), int(iterations), slack)
+
+
+def _check_bounds(u_min, u_max, du_max, y_min, y_max, slack_weight) -> None:
+    """Raise ParameterError for contradictory or invalid bounds."""
+    u_min = check_real("u_min", u_min, allow_inf=True)
+    u_max = check_real("u_max", u_max, allow_inf=True)
+    if not u_min < u_max or u_min == math.inf or u_max == -math.inf:
+        raise ParameterError("u_min", u_min, f"< u_max = {u_max}")
+    check_real("du_max", du_max, low=0.0, low_open=True, allow_inf=True)
+    y_min = check_real("y_min", y_min, allow_inf=True)
+    y_max = check_real("y_max", y_max, allow_inf=True)
+    if not y_min < y_max or y_min == math.inf or y_max == -math.inf:
+        raise ParameterError("y_min", y_min, f"< y_max = {y_max}")
+    check_real("slack_weight", slack_weight, low=0.0, low_open=True)
 
 
 def feasible_interval(u_prev, u_min: float, u_max: float, du_max: float):
@@ -334,12 +355,10 @@ class ConstrainedIMFAPC(IMFAPC):
         super().__post_init__()
         if self.rho != 1.0:
             raise ParameterError("rho", self.rho, "1 (the constrained step has no step factor)")
-        set_field(self, "du_max", check_real("du_max", self.du_max, low=0.0, low_open=True, allow_inf=True))
-        set_field(self, "y_min", check_real("y_min", self.y_min, allow_inf=True))
-        set_field(self, "y_max", check_real("y_max", self.y_max, allow_inf=True))
-        if self.y_min >= self.y_max or self.y_min == math.inf or self.y_max == -math.inf:
-            raise ParameterError("y_min", self.y_min, f"< y_max = {self.y_max}")
+        for name in ("du_max", "y_min", "y_max"):
+            set_field(self, name, check_real(name, getattr(self, name), allow_inf=True))
         set_field(self, "slack_weight", check_real("slack_weight", self.slack_weight, low=0.0, low_open=True))
+        _check_bounds(self.u_min, self.u_max, self.du_max, self.y_min, self.y_max, self.slack_weight)
         set_field(self, "solver", check_choice("solver", self.solver, SOLVERS))
         if self.max_iter is not None:
             set_field(self, "max_iter", check_int("max_iter", self.max_iter, low=1))
