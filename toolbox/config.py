@@ -19,7 +19,7 @@ import numpy as np
 
 from .errors import ConfigurationError
 
-__all__ = ["to_dict", "from_dict", "controller_from_mapping", "register", "registry"]
+__all__ = ["to_dict", "from_dict", "value_from_data", "controller_from_mapping", "register", "registry"]
 
 _REGISTRY: dict[str, type] = {}
 _BUILTINS_LOADED = False
@@ -84,15 +84,17 @@ def from_dict(data: Mapping[str, Any], *, where: str = "config") -> Any:
             raise ConfigurationError(
                 f"{where}: unknown key {key!r} for {kind}; allowed: {', '.join(sorted(fields)) or '(none)'}"
             )
-        kwargs[key] = _value_from_data(value, f"{where}.{key}")
+        kwargs[key] = value_from_data(value, f"{where}.{key}")
     return cls(**kwargs)
 
 
-def _value_from_data(value, where):
+def value_from_data(value, where: str = "value"):
+    """Turn one TOML value into a configuration value: a table with ``kind`` is built
+    with :func:`from_dict`, lists become tuples, ``"inf"``/``"-inf"`` become floats."""
     if isinstance(value, Mapping) and "kind" in value:
         return from_dict(value, where=where)
     if isinstance(value, list):
-        return tuple(_value_from_data(v, f"{where}[{i}]") for i, v in enumerate(value))
+        return tuple(value_from_data(v, f"{where}[{i}]") for i, v in enumerate(value))
     if isinstance(value, str) and value in ("inf", "-inf"):
         return math.inf if value == "inf" else -math.inf
     return value
@@ -142,7 +144,7 @@ def controller_from_mapping(data: Mapping[str, Any], *, where: str = "controller
     for key in data:
         if key not in fields:
             raise ConfigurationError(f"{where}: unknown key {key!r} for {kind}; allowed: {', '.join(sorted(fields))}")
-    kwargs = {k: _value_from_data(v, f"{where}.{k}") for k, v in data.items()}
+    kwargs = {k: value_from_data(v, f"{where}.{k}") for k, v in data.items()}
     if preset is None:
         return cls(**kwargs)
     presets = getattr(cls, "presets", ())

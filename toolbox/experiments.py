@@ -63,7 +63,7 @@ import numpy as np
 import pandas as pd
 
 from .backends import run_tasks
-from .config import _value_from_data, controller_from_mapping, to_dict
+from .config import controller_from_mapping, to_dict, value_from_data
 from .controllers.base import Controller
 from .errors import ConfigurationError, ParameterError
 from .metrics import METRICS, summarize
@@ -156,7 +156,7 @@ class GridAxis:
             if isinstance(v, Mapping):
                 v = dict(v)
                 label = v.pop("label", None)
-            value = _value_from_data(v, f"grid.{key}[{i}]")
+            value = value_from_data(v, f"grid.{key}[{i}]")
             if isinstance(value, Mapping):
                 raise ConfigurationError(f"grid.{key}[{i}]: a table value needs a 'kind' key, got {v!r}")
             built.append(value)
