@@ -33,7 +33,15 @@ LAW_TOL = 1e-6  # QP vs law (22) when no bound is active (SPEC: "within 1e-6")
 #: its cost is accurate to ~1e-8; so costs are compared to COST_TOL (relative, 1e-7 absolute)
 #: and ΔU through strong convexity: lam ||ΔU - ΔU*||^2 <= cost gap.
 COST_TOL = 1e-7
-DU_TOL = 1e-4  # the Nu = 1 clip check: sqrt(1e-8)
+
+
+def assert_minimiser(inst, du, du_star):
+    """``du`` solves the QP whose exact minimiser is ``du_star`` (no output bounds), to solver
+    tolerance: equal cost to COST_TOL, and ``du`` within the distance strong convexity allows."""
+    cost, best = qp_cost(inst, du, 0.0), qp_cost(inst, du_star, 0.0)
+    assert cost == pytest.approx(best, rel=COST_TOL, abs=1e-8)
+    gap = abs(cost - best) + 1e-8 * (1 + abs(best))
+    assert np.linalg.norm(du - du_star) <= math.sqrt(gap / inst["lam"]) + 1e-9
 BOUND_TOL = 1e-7  # how far a solution may sit outside a hard bound
 
 
@@ -105,15 +113,33 @@ def scipy_reference(inst):
         Hinv_At = np.linalg.solve(H, A.T)
         Q = A @ Hinv_At
         c = b + A @ np.linalg.solve(H, f)
-        res = optimize.minimize(lambda m: (0.5 * m @ Q @ m + c @ m, Q @ m + c), np.zeros(len(b)), jac=True,
-                                method="L-BFGS-B", bounds=list(zip(np.zeros(len(b)), ub)),
-                                options=dict(ftol=1e-16, gtol=1e-13, maxiter=20000, maxcor=30))
-        # The reference must have converged: the projected gradient of the dual vanishes (L-BFGS-B
-        # may stop with "ABNORMAL" in its line search once it is already at machine precision).
-        g, mu, top = Q @ res.x + c, res.x, np.array(ub)
-        pg = np.where(mu <= 0, np.minimum(g, 0), np.where(mu >= top, np.maximum(g, 0), g))
-        assert np.abs(pg).max() <= 1e-8 * (1 + np.abs(c).max()), res.message
-        x = -np.linalg.solve(H, f + A.T @ res.x)
+        top = np.array(ub)
+        tol = 1e-8 * (1 + np.abs(c).max())
+
+        def projected_gradient(mu):
+            g = Q @ mu + c
+            return np.abs(np.where(mu <= 0, np.minimum(g, 0), np.where(mu >= top, np.maximum(g, 0), g))).max()
+
+        mu = np.zeros(len(b))
+        for _ in range(20):  # L-BFGS-B may stop early on this degenerate dual: restart it
+            res = optimize.minimize(lambda m: (0.5 * m @ Q @ m + c @ m, Q @ m + c), mu, jac=True, method="L-BFGS-B",
+                                    bounds=list(zip(np.zeros(len(b)), ub)),
+                                    options=dict(ftol=1e-16, gtol=1e-13, maxiter=20000, maxcor=30))
+            mu = res.x
+            if projected_gradient(mu) <= tol:
+                break
+        # Polish: with the active set L-BFGS-B found, solve the reduced stationarity equations exactly.
+        at_top = mu >= top - 1e-9
+        free = (mu > 1e-9) & ~at_top
+        exact = np.where(at_top, top, 0.0)
+        fixed = ~free
+        exact[free] = np.linalg.lstsq(Q[np.ix_(free, free)], -(c[free] + Q[np.ix_(free, fixed)] @ exact[fixed]),
+                                      rcond=None)[0]
+        if np.all(exact >= 0) and np.all(exact <= top) and projected_gradient(exact) <= projected_gradient(mu):
+            mu = exact
+        # The reference must have converged: the projected gradient of the dual vanishes.
+        assert projected_gradient(mu) <= tol, res.message
+        x = -np.linalg.solve(H, f + A.T @ mu)
     p = inst["y_hat"] + G @ x
     slack = np.maximum(0.0, np.maximum(p - inst["y_max"], inst["y_min"] - p)).sum()
     return x, qp_cost(inst, x, slack)
@@ -178,7 +204,7 @@ def test_nu1_is_law_22_clipped_into_the_feasible_interval(inst):
     res = build(inst).solve(inst["G"], inst["E"], inst["u_prev"])
     expected = clipped_law_step(inst["u_prev"], law, inst["u_min"], inst["u_max"], inst["du_max"])
     assert res.status == "optimal"
-    assert inst["u_prev"] + res.du[0] == pytest.approx(float(expected), abs=DU_TOL)
+    assert_minimiser(inst, res.du, np.array([float(expected) - inst["u_prev"]]))
 
 
 def test_bounds_bind_in_the_nu1_check():

@@ -12,8 +12,8 @@ subject to
 and applies ``u(t) = u(t-1) + ΔU_0``.
 
 :class:`PredictiveQP` is that problem, built once as a DPP-compliant cvxpy
-``Problem`` whose :class:`cvxpy.Parameter` s (``G1``, ``E``, ``u(t-1)``,
-``y_hat(t)``) are the only things that change per step. :class:`ConstrainedIMFAPC`
+``Problem`` whose :class:`cvxpy.Parameter` (``G1``, ``E``, ``u(t-1)`` and
+``y_hat(t)``, packed in one vector) is the only thing that changes per step. :class:`ConstrainedIMFAPC`
 runs it in closed loop with IMFAPC's estimator, AR predictor and receiver, one
 ``Problem`` per realization so that warm starts follow each realization's own
 trajectory.
@@ -137,10 +137,11 @@ class PredictiveQP:
     slack_weight : float
         Weight of the L1 slack penalty, > 0.
     solver : {"CLARABEL", "OSQP"}
-        The cvxpy solver. Clarabel (interior point, tolerances 1e-8) is the
-        default; its presolve is switched off so that cvxpy updates the solver's
-        data in place instead of rebuilding it every step. OSQP (ADMM, cvxpy's
-        eps 1e-5, solution polishing) warm-starts from the previous solution.
+        The cvxpy solver. Clarabel (interior point) is the default, with
+        tolerances 1e-10, equilibration off and presolve off (so that cvxpy
+        updates the solver's data in place instead of rebuilding it every
+        step). OSQP (ADMM, cvxpy's eps 1e-5, solution polishing, scaling off)
+        warm-starts from the previous solution.
     max_iter : int, optional
         Solver iteration limit (default: the solver's own, 200 for Clarabel and
         cvxpy's 10000 for OSQP). Hitting it gives status ``user_limit``.
@@ -182,24 +183,28 @@ class PredictiveQP:
         self.N, self.Nu, self.lam = N, Nu, lam
         self.solver = solver
         self.output_bounds = not (math.isinf(y_min) and math.isinf(y_max))
-        self.G = cp.Parameter((N, Nu), name="G1")
-        self.E = cp.Parameter(N, name="E")
-        self.u_prev = cp.Parameter(name="u_prev")
-        self.y_hat = cp.Parameter(name="y_hat")
+        # One Parameter holds every per-step value, [vec(G1) (row-major), E, u(t-1), y_hat(t)]:
+        # cvxpy validates each Parameter assignment, and one assignment costs a third of four.
+        self.theta = cp.Parameter(N * Nu + N + 2, name="theta")
+        self._size = N * Nu
+        G = cp.reshape(self.theta[: N * Nu], (N, Nu), order="C")
+        E = self.theta[N * Nu : N * Nu + N]
+        u_prev = self.theta[N * Nu + N]
+        y_hat = self.theta[N * Nu + N + 1]
         self.du = cp.Variable(Nu, name="dU")
-        cost = cp.sum_squares(self.E - self.G @ self.du) + lam * cp.sum_squares(self.du)
+        cost = cp.sum_squares(E - G @ self.du) + lam * cp.sum_squares(self.du)
         cons = []
         lower = np.tril(np.ones((Nu, Nu)))  # lower @ ΔU = cumsum(ΔU)
         if math.isfinite(u_max):
-            cons.append(lower @ self.du <= u_max - self.u_prev)
+            cons.append(lower @ self.du <= u_max - u_prev)
         if math.isfinite(u_min):
-            cons.append(lower @ self.du >= u_min - self.u_prev)
+            cons.append(lower @ self.du >= u_min - u_prev)
         if math.isfinite(du_max):
             cons += [self.du <= du_max, self.du >= -du_max]
         self.slack = None
         if self.output_bounds:
             self.slack = cp.Variable(N, nonneg=True, name="s")
-            predicted = self.y_hat + self.G @ self.du
+            predicted = y_hat + G @ self.du
             if math.isfinite(y_max):
                 cons.append(predicted <= y_max + self.slack)
             if math.isfinite(y_min):
@@ -212,6 +217,12 @@ class PredictiveQP:
         if solver == "CLARABEL":
             # Presolve forbids in-place data updates: cvxpy would rebuild the solver every step.
             self._options["presolve_enable"] = False
+            # Clarabel 0.11's equilibration stalled at the iteration limit on instances with a wide
+            # soft output bound (a slack row 0 <= 1e3 + s); without it those solve in < 10 iterations.
+            self._options["equilibrate_enable"] = False
+            # Tolerances 1e-10 (default 1e-8) cost about one more iteration and keep the step within
+            # 1e-6 of law (22) when no bound is active, also for small lam (1e-8 missed it by 1e-6).
+            self._options.update(tol_gap_abs=1e-10, tol_gap_rel=1e-10, tol_feas=1e-10)
         else:
             # With OSQP's default scaling, cvxpy's warm path may pass a new upper bound without the
             # lower one; OSQP then compares it with the *scaled* stored bound, rejects the update
@@ -219,8 +230,6 @@ class PredictiveQP:
             # bounds (cvxpy issue 2235). Without scaling the stored bounds are the user's.
             self._options["scaling"] = 0
         self._nan = np.full(Nu, np.nan)
-        # y_hat only enters with output bounds, but every Parameter needs a value.
-        self.y_hat.value = 0.0
 
     def solve(self, G1: np.ndarray, error: np.ndarray, u_prev: float, y_hat: float = 0.0) -> QPResult:
         """Solve the step for one realization.
@@ -242,10 +251,7 @@ class PredictiveQP:
         """
         import cvxpy as cp
 
-        self.G.value = G1
-        self.E.value = error
-        self.u_prev.value = u_prev
-        self.y_hat.value = y_hat
+        self.theta.value = np.concatenate([np.ravel(G1), error, (u_prev, y_hat)])
         prob = self.problem
         try:
             with warnings.catch_warnings():  # an inaccurate or limited solve is recorded in the status
@@ -322,8 +328,8 @@ class ConstrainedIMFAPC(IMFAPC):
     slack_weight : float
         Weight of the L1 penalty on the output slack, > 0.
     solver : {"CLARABEL", "OSQP"}
-        See :class:`PredictiveQP` (Clarabel is the default: faster per step
-        through cvxpy here and accurate to 1e-8; see ``docs/constraints.md``).
+        See :class:`PredictiveQP` (Clarabel is the default: accurate to 1e-10
+        at the same per-step cost through cvxpy; see ``docs/constraints.md``).
     max_iter : int, optional
         Solver iteration limit (default: the solver's).
     **imfapc
