@@ -134,7 +134,8 @@ def main(argv=None) -> int:
     print("-" * len(header))
     for r in rows:
         def f(key, fmt):
-            return format(r[key], fmt) if key in r else "-"
+            width = int(fmt.lstrip(">").split(".")[0])
+            return format(r[key], fmt) if key in r else "-".rjust(width)
         print(f"{r['Nu']:>2} {r['method']:8} {r['solver']:9} {r['median_ms']:>10.3f} {r['p95_ms']:>9.3f} "
               f"{r['steps']:>6} {f('speedup_vs_rebuild', '>10.1f')} {f('slowdown_vs_law22', '>8.1f')} "
               f"{f('median_cvxpy_parameters_ms', '>9.3f')} {f('median_solver_reported_ms', '>10.3f')}")

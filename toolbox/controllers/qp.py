@@ -151,9 +151,9 @@ class PredictiveQP:
     The problem is checked with ``enforce_dpp=True`` on every solve, so a
     reformulation that breaks DPP fails loudly instead of silently recompiling.
     Clarabel 0.11's reported ``solve_time`` grows with every in-place data
-    update (it keeps counting from the solver's setup; Clarabel.rs issue 233),
-    so for Clarabel the solver-reported time is an upper bound, not the cost
-    of one solve.
+    update (from 0.09 ms to 1.4 ms over 3000 updates while one solve took about
+    0.035 ms; Clarabel.rs issue 233), so for Clarabel the solver-reported time
+    is an upper bound, not the cost of one solve.
     """
 
     def __init__(
