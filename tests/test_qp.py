@@ -14,7 +14,7 @@ from scipy import optimize
 
 import toolbox
 from toolbox.config import controller_from_mapping, from_dict, to_dict
-from toolbox.controllers import ConstrainedIMFAPC, IMFAPC
+from toolbox.controllers import IMFAPC, ConstrainedIMFAPC
 from toolbox.controllers.predictive import predictive_increments
 from toolbox.controllers.qp import (
     FALLBACK_CODES,

@@ -34,7 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from toolbox import simulate
-from toolbox.controllers import ConstrainedIMFAPC, IMFAPC
+from toolbox.controllers import IMFAPC, ConstrainedIMFAPC
 from toolbox.controllers.base import Controller, ControllerRun
 from toolbox.controllers.qp import ConstrainedRun
 from toolbox.errors import TheoremConditionWarning
@@ -133,7 +133,7 @@ def main(argv=None) -> int:
     print(header)
     print("-" * len(header))
     for r in rows:
-        def f(key, fmt):
+        def f(key, fmt, r=r):
             width = int(fmt.lstrip(">").split(".")[0])
             return format(r[key], fmt) if key in r else "-".rjust(width)
         print(f"{r['Nu']:>2} {r['method']:8} {r['solver']:9} {r['median_ms']:>10.3f} {r['p95_ms']:>9.3f} "

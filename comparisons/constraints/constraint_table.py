@@ -33,7 +33,13 @@ from toolbox.controllers import ConstrainedIMFAPC
 from toolbox.errors import TheoremConditionWarning
 from toolbox.experiments import load_study
 from toolbox.metrics import mean_interval, summarize
-from toolbox.report import interval_table, plot_signal_comparison, save_figure, to_markdown, write_tables
+from toolbox.report import (
+    interval_table,
+    plot_signal_comparison,
+    save_figure,
+    to_markdown,
+    write_tables,
+)
 from toolbox.simulate import simulate
 
 HERE = Path(__file__).resolve().parent

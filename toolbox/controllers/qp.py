@@ -36,15 +36,15 @@ from .mfapc import IMFAPC, PredictiveRun
 from .predictive import prediction_matrix, predictive_increments
 
 __all__ = [
+    "FALLBACK_CODES",
+    "SOLVERS",
+    "STATUS_CODES",
     "ConstrainedIMFAPC",
     "ConstrainedRun",
     "PredictiveQP",
     "QPResult",
-    "SOLVERS",
-    "STATUS_CODES",
-    "FALLBACK_CODES",
-    "feasible_interval",
     "clipped_law_step",
+    "feasible_interval",
 ]
 
 log = logging.getLogger(__name__)
