@@ -382,3 +382,12 @@ def test_predictive_qp_validates_its_arguments(kwargs, name):
     with pytest.raises(ParameterError) as info:
         PredictiveQP(args.pop("N"), args.pop("Nu"), args.pop("lam"), **args)
     assert info.value.name == name
+
+
+def test_records_survive_save_and_load(tmp_path):
+    res = toolbox.simulate(short(paper(), 30), ConstrainedIMFAPC.paper(Nu=3, **BOUNDS), seeds=[0, 1])
+    back = toolbox.Results.load(res.save(tmp_path / "qp.npz"))
+    for name in ("qp_status", "qp_fallback", "qp_iterations", "qp_step_time", "qp_violation"):
+        np.testing.assert_array_equal(back.signals[name], res.signals[name])
+    assert back.signals["qp_status"].dtype == np.int8
+    assert back.metadata["controller"]["kind"] == "ConstrainedIMFAPC"
