@@ -1,8 +1,13 @@
 import dataclasses
 
 import pytest
+from hypothesis import settings
 
 import toolbox
+
+# Tests write nothing outside tmp_path: no example database in the working tree.
+settings.register_profile("toolbox", database=None)
+settings.load_profile("toolbox")
 
 
 @pytest.fixture

@@ -182,3 +182,56 @@ def test_cli_progress_bar_over_chunks_is_off_with_quiet(tmp_path, capsys):
     assert "chunks: 0 computed, 4 reused" in captured.out
     assert main(["run", str(path), "--scheduler", "tcp://127.0.0.1:1", "--quiet"]) == 2
     assert "--backend dask" in capsys.readouterr().err
+
+
+BOUNDED = """
+[study]
+name = "bounded"
+seeds = 3
+bounds = { u_min = -4.0, u_max = 4.0, du_max = 1.0 }
+[scenarios.short]
+preset = "paper"
+steps = 150
+[[controllers]]
+kind = "IMFAPC"
+preset = "paper"
+u_min = -4.0
+u_max = 4.0
+label = "saturated"
+[[controllers]]
+kind = "ConstrainedIMFAPC"
+preset = "paper"
+u_min = -4.0
+u_max = 4.0
+du_max = 1.0
+"""
+
+
+def test_study_bounds_add_constraint_metrics_to_every_row(tmp_path):
+    from toolbox.constraint_metrics import constraint_metrics
+    from toolbox.controllers import ConstrainedIMFAPC
+
+    study = load_study(write(tmp_path, BOUNDED))
+    out = run_study(study, tmp_path / "out", figures=False, progress=False)
+    runs = out.runs.set_index("controller")
+    for col in ("time_at_bound", "violations", "max_violation", "qp_fallbacks"):
+        assert col in out.runs.columns and f"{col}_mean" in out.summary.columns
+    qp = runs.loc["ConstrainedIMFAPC"]
+    assert (qp["violations"] == 0).all() and qp["qp_fallbacks"].notna().all()
+    assert runs.loc["saturated", "qp_fallbacks"].isna().all()
+    # the same numbers as measuring the simulation directly against the bounds
+    sc = study.scenarios["short"]
+    res = toolbox.simulate(sc, IMFAPC.paper(u_min=-4.0, u_max=4.0), seeds=study.seeds)
+    direct = constraint_metrics(res.u, u_min=-4.0, u_max=4.0, du_max=1.0)
+    np.testing.assert_array_equal(runs.loc["saturated", "violations"].to_numpy(), direct["violations"])
+    assert direct["violations"].sum() > 0  # saturation knows nothing of the du bound
+    assert isinstance(study.entries[1].controller, ConstrainedIMFAPC)
+
+
+def test_bad_study_bounds_fail_before_any_run(tmp_path):
+    with pytest.raises(ConfigurationError, match="'umax'"):
+        load_study(write(tmp_path, BOUNDED.replace("u_max = 4.0, du_max", "umax = 4.0, du_max")))
+    with pytest.raises(ParameterError, match="u_min"):
+        load_study(write(tmp_path, BOUNDED.replace("u_min = -4.0, u_max = 4.0, du", "u_min = 5.0, u_max = 4.0, du")))
+    with pytest.raises(ConfigurationError, match="time_at_bound"):
+        load_study(write(tmp_path, BOUNDED.replace("bounds = {", 'metrics = ["time_at_bound"]\n#')))

@@ -8,6 +8,7 @@ A study file (see ``comparisons/``)::
     seeds = 20                    # K -> seeds 0 ... K-1, or an explicit list
     chunk_seeds = 25              # optional: seeds per chunk (default 25)
     metrics = ["mae", "rmse"]     # optional: table/figure metrics (default: all)
+    bounds = { u_min = -4.0, u_max = 4.0, du_max = 1.0 }   # optional: input-constraint metrics
 
     [scenarios.attacked]          # one table block per named scenario
     preset = "paper"              # see toolbox.scenarios.from_mapping
@@ -41,6 +42,12 @@ function of its configuration and seeds, so it gives the same rows on every
 backend (:mod:`toolbox.backends`), and finished chunks are kept in a results store
 (:mod:`toolbox.store`) from which a rerun after a crash resumes.
 
+With ``bounds`` every controller is also measured against those input bounds (the
+study's, not the controller's, so unconstrained rows show what ignoring them costs):
+``time_at_bound``, ``violations``, ``max_violation``
+(:mod:`toolbox.constraint_metrics`) and ``qp_fallbacks`` (steps at which a QP
+controller fell back; NaN for controllers without a QP).
+
 Running a study writes ``table.md``, ``table.tex``, ``table.csv`` (mean and 95 %
 interval of every metric per scenario, grid point and controller), ``runs.csv``
 (one row per realization) and figures: without a grid, output/input/error of the
@@ -65,6 +72,7 @@ import pandas as pd
 from .backends import run_tasks
 from .config import controller_from_mapping, to_dict, value_from_data
 from .controllers.base import Controller
+from .constraint_metrics import CONSTRAINT_METRICS, constraint_metrics
 from .errors import ConfigurationError, ParameterError
 from .metrics import METRICS, summarize
 from .random import normalize_seeds
@@ -88,7 +96,10 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
-_STUDY_KEYS = {"name", "description", "seeds", "metrics", "chunk_seeds"}
+_STUDY_KEYS = {"name", "description", "seeds", "metrics", "chunk_seeds", "bounds"}
+_BOUND_KEYS = ("u_min", "u_max", "du_max", "tol")
+#: Columns added to every row when a study has ``bounds``.
+BOUND_METRICS = {**CONSTRAINT_METRICS, "qp_fallbacks": "steps at which a QP controller applied a fallback (NaN: no QP)"}
 _TOP_KEYS = {"study", "scenarios", "controllers", "grid"}
 _CONTROLLER_PREFIX = "controller."
 _SCENARIO_PREFIX = "scenario."
@@ -224,6 +235,8 @@ class Chunk:
     entries : tuple of (str, Controller)
         Label and controller (with the point's values applied), in study order.
     seeds : tuple of int
+    bounds : tuple of (str, float)
+        The study's input bounds (empty: no constraint metrics).
     """
 
     id: str
@@ -232,6 +245,7 @@ class Chunk:
     scenario: Scenario
     entries: tuple[tuple[str, Controller], ...]
     seeds: tuple[int, ...]
+    bounds: tuple[tuple[str, float], ...] = ()
 
     @property
     def rows(self) -> int:
@@ -245,6 +259,7 @@ class Chunk:
             "point": self.point,
             "scenario": to_dict(self.scenario),
             "controllers": [{"label": label, "controller": to_dict(c)} for label, c in self.entries],
+            **({"bounds": dict(self.bounds)} if self.bounds else {}),
         }
 
 
@@ -265,6 +280,9 @@ class Study:
         Swept parameters; the study runs every combination (empty: no sweep).
     chunk_seeds : int
         Seeds per chunk (the unit of work, of storage and of resumption).
+    bounds : mapping, optional
+        Input bounds ``u_min``, ``u_max``, ``du_max`` (and tolerance ``tol``) to measure
+        every controller against (adds :data:`BOUND_METRICS` to the rows).
 
     Raises
     ------
@@ -282,6 +300,7 @@ class Study:
     metrics: tuple[str, ...] = tuple(METRICS)
     grid: tuple[GridAxis, ...] = ()
     chunk_seeds: int = 25
+    bounds: Mapping[str, float] = dataclasses.field(default_factory=dict)
     _points: dict = dataclasses.field(init=False, repr=False, compare=False, default=None)
 
     def __post_init__(self):
@@ -299,9 +318,16 @@ class Study:
         dupes = sorted({lb for lb in labels if labels.count(lb) > 1})
         if dupes:
             raise ConfigurationError(f"study: controller labels must be distinct; repeated: {dupes} (set 'label')")
-        unknown = [m for m in self.metrics if m not in METRICS]
+        bounds = dict(self.bounds)
+        bad = sorted(set(bounds) - set(_BOUND_KEYS))
+        if bad:
+            raise ConfigurationError(f"study.bounds: unknown key(s) {bad}; allowed: {', '.join(_BOUND_KEYS)}")
+        constraint_metrics(np.zeros((1, 2)), **bounds)  # validates the values (ParameterError)
+        set_field(self, "bounds", bounds)
+        allowed = list(METRICS) + (list(BOUND_METRICS) if bounds else [])
+        unknown = [m for m in self.metrics if m not in allowed]
         if unknown:
-            raise ConfigurationError(f"study.metrics: unknown {unknown}; allowed: {', '.join(METRICS)}")
+            raise ConfigurationError(f"study.metrics: unknown {unknown}; allowed: {', '.join(allowed)}")
         set_field(self, "seeds", tuple(int(s) for s in normalize_seeds(list(self.seeds))))
         set_field(self, "chunk_seeds", check_int("chunk_seeds", self.chunk_seeds, low=1))
         grid = self.grid
@@ -354,7 +380,8 @@ class Study:
                 if not ctrls:
                     continue
                 for b, block in enumerate(blocks):
-                    out.append(Chunk(f"s{si:02d}-p{p:04d}-b{b:04d}", sname, p, scenario, ctrls, block))
+                    out.append(Chunk(f"s{si:02d}-p{p:04d}-b{b:04d}", sname, p, scenario, ctrls, block,
+                                     tuple(self.bounds.items())))
         return out
 
     def config(self) -> dict[str, Any]:
@@ -366,6 +393,7 @@ class Study:
             "grid": [{"key": a.key, "values": to_dict(list(a.values)), "labels": list(a.labels)} for a in self.grid],
             "seeds": list(self.seeds),
             "chunk_seeds": self.chunk_seeds,
+            **({"bounds": dict(self.bounds)} if self.bounds else {}),
         }
 
 
@@ -434,10 +462,17 @@ def study_from_mapping(doc: Mapping[str, Any], where: str = "study file") -> Stu
         entries=tuple(entries),
         seeds=seeds,
         description=str(head.get("description", "")),
-        metrics=tuple(head.get("metrics", METRICS)),
+        metrics=tuple(head.get("metrics", list(METRICS) + (list(BOUND_METRICS) if head.get("bounds") else []))),
         grid=grid,
         chunk_seeds=head.get("chunk_seeds", 25),
+        bounds=_bounds_from_data(head.get("bounds", {}), where),
     )
+
+
+def _bounds_from_data(table, where: str) -> dict:
+    if not isinstance(table, Mapping):
+        raise ConfigurationError(f"{where} [study] bounds: expected a table like {{ u_min = -4.0, u_max = 4.0 }}")
+    return {k: value_from_data(v, f"study.bounds.{k}") for k, v in table.items()}
 
 
 def load_study(path) -> Study:
@@ -465,7 +500,13 @@ def run_chunk(chunk: Chunk) -> pd.DataFrame:
     for label, controller in chunk.entries:
         res = simulate(chunk.scenario, controller, seeds=chunk.seeds)
         res.controller = label
-        frames.append(res.metrics())
+        frame = res.metrics()
+        if chunk.bounds:
+            for name, values in constraint_metrics(res.u, **dict(chunk.bounds)).items():
+                frame[name] = values
+            fallback = res.signals.get("qp_fallback")
+            frame["qp_fallbacks"] = (fallback > 0).sum(axis=1).astype(float) if fallback is not None else np.nan
+        frames.append(frame)
     table = pd.concat(frames, ignore_index=True)
     table.insert(0, "point", np.int64(chunk.point))
     table.insert(0, "scenario", chunk.scenario_name)
