@@ -1,12 +1,14 @@
 import dataclasses
+import os
 
 import pytest
 from hypothesis import settings
 
 import toolbox
 
-# Tests write nothing outside tmp_path: no example database in the working tree.
-settings.register_profile("toolbox", database=None)
+# Tests write no example database into the working tree; under CI the examples are
+# derandomized so that a run can be repeated exactly.
+settings.register_profile("toolbox", database=None, derandomize=bool(os.environ.get("CI")))
 settings.load_profile("toolbox")
 
 
