@@ -21,7 +21,7 @@ import pandas as pd
 from .controllers import IMFAPC, MFAC, MFAPC, QDDMFAPC
 from .errors import TheoremConditionWarning
 from .metrics import summarize
-from .report import _new_figure, interval_table, save_figure, to_markdown, write_tables
+from .report import new_figure, interval_table, save_figure, to_markdown, write_tables
 from .scenarios import ideal, paper
 from .simulate import simulate
 
@@ -129,17 +129,17 @@ def paper_figures(results: dict, index: int, out: Path) -> list[Path]:
         seed = int(first.seeds[index])
         where = "with disturbance" if name == "table2" else "without disturbance"
         if name == "table2":
-            fig, (ax,) = _new_figure(1, 2.6)
+            fig, (ax,) = new_figure(1, 2.6)
             ax.plot(first.t, first.d[index], lw=1.0)
             ax.set(xlabel="time step t", ylabel="d(t)", title=f"Fig. 6: disturbance (seed {seed})")
             paths.append(save_figure(fig, out / "fig06.png"))
-        fig, (ax,) = _new_figure(1, 2.4)
+        fig, (ax,) = new_figure(1, 2.4)
         ax.step(first.t, first.h[index].astype(float), where="post", lw=0.6)
         ax.set(xlabel="time step t", ylabel="h(t)", yticks=[0, 1],
                title=f"Fig. {f_attack}: DoS attacks {where} (h = 1: packet arrives; seed {seed})")
         paths.append(save_figure(fig, out / f"fig{f_attack:02d}.png"))
 
-        fig, axes = _new_figure(len(compared), 2.8)
+        fig, axes = new_figure(len(compared), 2.8)
         for ax, label in zip(axes, compared):
             r = runs[label]
             ax.plot(r.t, r.y_star[index], "k--", lw=1.0, label="y*")
@@ -153,7 +153,7 @@ def paper_figures(results: dict, index: int, out: Path) -> list[Path]:
         paths.append(save_figure(fig, out / f"fig{f_output:02d}.png"))
 
         for number, signal, ylabel in ((f_input, "u", "u(t)"), (f_error, "error", "e(t) = y*(t) - y(t)")):
-            fig, (ax,) = _new_figure(1, 3.0)
+            fig, (ax,) = new_figure(1, 3.0)
             for label in compared:
                 r = runs[label]
                 data = r.error if signal == "error" else r.u

@@ -22,6 +22,7 @@ __all__ = [
     "write_tables",
     "to_markdown",
     "to_latex",
+    "new_figure",
     "plot_results",
     "plot_signal_comparison",
     "save_figure",
@@ -121,7 +122,8 @@ def _isna(v) -> bool:
         return False
 
 
-def _new_figure(rows: int = 1, height: float = 3.0):
+def new_figure(rows: int = 1, height: float = 3.0):
+    """A figure with ``rows`` stacked axes sharing the time axis; returns ``(fig, axes)``."""
     fig = Figure(figsize=(7.5, height * rows), layout="constrained")
     axes = fig.subplots(rows, 1, sharex=True, squeeze=False)[:, 0]
     return fig, axes
@@ -133,7 +135,7 @@ def plot_results(results, realization: int = 0, signals=("y_star", "y", "y_compe
     others = [s for s in signals if s not in _OUTPUT_SIGNALS]
     n_axes = int(bool(outputs)) + len(others)
     if axes is None:
-        fig, axes = _new_figure(n_axes)
+        fig, axes = new_figure(n_axes)
     else:
         axes = np.atleast_1d(axes)
         fig = axes[0].figure
@@ -160,7 +162,7 @@ def plot_results(results, realization: int = 0, signals=("y_star", "y", "y_compe
 def plot_signal_comparison(results_list, signal: str, realization: int = 0, title: str | None = None,
                            reference: bool = False, ylabel: str | None = None) -> Figure:
     """One signal of several controllers on common axes (same seed index)."""
-    fig, (ax,) = _new_figure(1, 3.2)
+    fig, (ax,) = new_figure(1, 3.2)
     first = results_list[0]
     if reference:
         ax.plot(first.t, first.y_star[realization], color="k", ls="--", lw=1.0, label="y*")
