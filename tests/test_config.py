@@ -78,17 +78,17 @@ def test_study_files_in_comparisons_load():
         assert study.entries and study.scenarios and len(study.seeds) == 100
 
 
-def test_bad_study_files_fail_before_running(tmp_path):
+_ONE_SCENARIO = '[study]\nseeds = 2\n[scenarios.a]\npreset = "paper"\n'
+
+
+@pytest.mark.parametrize("text, message", [
+    (_ONE_SCENARIO.replace("seeds = 2", "seeds = 2\nfoo = 1") + '[[controllers]]\nkind = "MFAC"\n', "'foo'"),
+    (_ONE_SCENARIO + '[[controllers]]\nkind = "MFAC"\nscenarios = ["b"]\n', "unknown scenario 'b'"),
+    (_ONE_SCENARIO, "no controllers"),
+    ("[study\nseeds = 2\n", "not valid TOML"),
+])
+def test_bad_study_files_fail_before_running(tmp_path, text, message):
     bad = tmp_path / "bad.toml"
-    bad.write_text('[study]\nseeds = 2\nfoo = 1\n[scenarios.a]\npreset = "paper"\n[[controllers]]\nkind = "MFAC"\n')
-    with pytest.raises(ConfigurationError, match="'foo'"):
-        load_study(bad)
-    bad.write_text('[study]\nseeds = 2\n[scenarios.a]\npreset = "paper"\n[[controllers]]\nkind = "MFAC"\nscenarios = ["b"]\n')
-    with pytest.raises(ConfigurationError, match="unknown scenario 'b'"):
-        load_study(bad)
-    bad.write_text('[study]\nseeds = 2\n[scenarios.a]\npreset = "paper"\n')
-    with pytest.raises(ConfigurationError, match="no controllers"):
-        load_study(bad)
-    bad.write_text('[study\nseeds = 2\n')
-    with pytest.raises(ConfigurationError, match="not valid TOML"):
+    bad.write_text(text)
+    with pytest.raises(ConfigurationError, match=message):
         load_study(bad)

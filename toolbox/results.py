@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import datetime as _dt
+import functools
 import json
 import platform
 from importlib import metadata as _md
@@ -21,7 +22,13 @@ _VERSIONED = ("toolbox", "numpy", "scipy", "pandas", "control", "casadi", "cvxpy
 
 
 def package_versions() -> dict[str, str]:
-    """Versions of Python and the packages a result depends on."""
+    """Versions of Python and the packages a result depends on (a fresh copy)."""
+    return dict(_read_versions())
+
+
+@functools.lru_cache(maxsize=1)
+def _read_versions() -> dict[str, str]:
+    # Reading package metadata costs milliseconds; versions cannot change within a process.
     out = {"python": platform.python_version()}
     for name in _VERSIONED:
         try:

@@ -99,7 +99,7 @@ class ResultStore:
         self.chunks = self.folder / "chunks"
         self.chunks.mkdir(parents=True, exist_ok=True)
         self._remove_temporaries()
-        self.versions = package_versions()  # read once: it costs milliseconds per call
+        self.versions = package_versions()
         head = self.folder / "study.json"
         if not head.exists():
             doc = {"format": _FORMAT, "hash": self.key, "config": self.config, "versions": self.versions}

@@ -101,6 +101,7 @@ class DataDrivenRun(ControllerRun):
         self.config = config
         self.estimator = config._estimator(batch)
         self.phi_log = np.full((steps + 1, batch), np.nan)
+        self._clip = (config.u_min, config.u_max) if config.saturated else None  # decided once, not per step
 
     def increment(self, t: int, phi: np.ndarray, y_hat_t: np.ndarray, y_star: np.ndarray) -> np.ndarray:
         """The input increment ``u(t) - u(t-1)`` before the step factor and saturation."""
@@ -111,8 +112,8 @@ class DataDrivenRun(ControllerRun):
         phi = self.estimator.update(dy_hat[t], u[t - 1] - u[t - 2])
         self.phi_log[t] = phi
         u_t = u[t - 1] + cfg.rho * self.increment(t, phi, y_hat[t], y_star)
-        if cfg.saturated:
-            u_t = np.clip(u_t, cfg.u_min, cfg.u_max)
+        if self._clip is not None:
+            u_t = np.clip(u_t, *self._clip)
         return u_t
 
     def signals(self):
