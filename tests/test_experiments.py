@@ -217,11 +217,11 @@ def test_study_bounds_add_constraint_metrics_to_every_row(tmp_path):
     study = load_study(write(tmp_path, BOUNDED))
     out = run_study(study, tmp_path / "out", figures=False, progress=False)
     runs = out.runs.set_index("controller")
-    for col in ("time_at_bound", "violations", "max_violation", "qp_fallbacks"):
+    for col in ("time_at_bound", "violations", "max_violation", "fallbacks"):
         assert col in out.runs.columns and f"{col}_mean" in out.summary.columns
     qp = runs.loc["ConstrainedIMFAPC"]
-    assert (qp["violations"] == 0).all() and qp["qp_fallbacks"].notna().all()
-    assert runs.loc["saturated", "qp_fallbacks"].isna().all()
+    assert (qp["violations"] == 0).all() and qp["fallbacks"].notna().all()
+    assert runs.loc["saturated", "fallbacks"].isna().all()
     # the same numbers as measuring the simulation directly against the bounds
     sc = study.scenarios["short"]
     res = toolbox.simulate(sc, IMFAPC.paper(u_min=-4.0, u_max=4.0), seeds=study.seeds)

@@ -15,13 +15,9 @@ from scipy import optimize
 import toolbox
 from toolbox.config import from_dict, to_dict
 from toolbox.controllers import IMFAPC, ConstrainedIMFAPC, ConstrainedPredictiveLaw, controller_from_mapping
-from toolbox.controllers.optimizer import clip_to_feasible
+from toolbox.controllers.optimizer import Fallback, SolverStatus, clip_to_feasible
 from toolbox.controllers.predictive import predictive_increments
-from toolbox.controllers.qp import (
-    FALLBACK_CODES,
-    STATUS_CODES,
-    PredictiveQP,
-)
+from toolbox.controllers.qp import PredictiveQP
 from toolbox.errors import ParameterError
 from toolbox.scenarios import paper
 
@@ -289,8 +285,8 @@ def test_closed_loop_never_breaks_a_hard_bound(disturbance, Nu):
     first = scenario.first_step
     s = res.signals
     assert not res.diverged.any()
-    assert np.all(s["qp_status"][:, first:] == 1)  # optimal every step
-    assert np.all(s["qp_fallback"][:, first:] == 0)  # the raw QP move was applied every step
+    assert np.all(s["solver_status"][:, first:] == SolverStatus.OPTIMAL)  # every step
+    assert np.all(s["fallback"][:, first:] == Fallback.NONE)  # the raw QP move was applied every step
     u = res.u
     du = np.diff(u, axis=1)
     assert u.max() <= BOUNDS["u_max"] + BOUND_TOL and u.min() >= BOUNDS["u_min"] - BOUND_TOL
@@ -301,7 +297,7 @@ def test_closed_loop_never_breaks_a_hard_bound(disturbance, Nu):
     # ... and unconstrained IMFAPC breaks both bounds on the same realizations.
     free = toolbox.simulate(scenario, IMFAPC.paper(Nu=Nu), seeds=[0, 1])
     assert np.abs(free.u).max() > BOUNDS["u_max"] and np.abs(np.diff(free.u, axis=1)).max() > BOUNDS["du_max"]
-    for name in ("qp_solve_time", "qp_step_time", "qp_compile_time", "qp_iterations"):
+    for name in ("solve_time", "qp_step_time", "qp_compile_time", "solver_iterations"):
         assert s[name].shape == res.y.shape
         assert np.all(s[name][:, first:] > 0)
 
@@ -316,11 +312,11 @@ def test_infeasible_start_is_recorded_with_its_fallback():
     res = toolbox.simulate(short(paper()), ctrl, seeds=[0])
     t0 = 5
     s = res.signals
-    assert STATUS_CODES[s["qp_status"][0, t0]] == "infeasible"
-    assert s["qp_fallback"][0, t0] == 2
+    assert s["solver_status"][0, t0] == SolverStatus.INFEASIBLE
+    assert s["fallback"][0, t0] == Fallback.LAW
     assert 0.5 <= res.u[0, t0] <= 4.0  # the absolute bounds win ...
     assert s["qp_violation"][0, t0] == pytest.approx(res.u[0, t0] - 0.1)  # ... and the Δu breach is recorded
-    assert np.all(s["qp_status"][0, t0 + 1 :] == 1)  # feasible again from then on
+    assert np.all(s["solver_status"][0, t0 + 1 :] == SolverStatus.OPTIMAL)  # feasible again from then on
     assert np.all(np.isfinite(res.y))
 
 
@@ -329,11 +325,11 @@ def test_failing_solves_fall_back_to_the_clipped_law(solver):
     ctrl = ConstrainedIMFAPC.paper(Nu=3, solver=solver, max_iter=1, **BOUNDS)
     res = toolbox.simulate(short(paper()), ctrl, seeds=[0, 1])
     s = res.signals
-    status, fb = s["qp_status"][:, 5:], s["qp_fallback"][:, 5:]
-    failed = status == 6  # user_limit
+    status, fb = s["solver_status"][:, 5:], s["fallback"][:, 5:]
+    failed = status == SolverStatus.ITERATION_LIMIT
     assert failed.any()
-    assert np.all(fb[failed] == 2)
-    assert np.all(fb[status == 1] != 2)
+    assert np.all(fb[failed] == Fallback.LAW)
+    assert np.all(fb[status == SolverStatus.OPTIMAL] != Fallback.LAW)
     u, du = res.u, np.diff(res.u, axis=1)
     assert u.max() <= 4.0 + BOUND_TOL and u.min() >= -4.0 - BOUND_TOL and np.abs(du).max() <= 1.0 + BOUND_TOL
 
@@ -347,9 +343,9 @@ def test_non_finite_data_holds_the_input():
     u[4] = [0.3, 0.7]
     out = run.step(5, y_hat, np.zeros((11, 2)), u, np.full(20, 5.0))
     s = run.signals()
-    assert s["qp_status"][5, 1] == 8 and s["qp_fallback"][5, 1] == 3 and out[1] == 0.7
-    assert s["qp_status"][5, 0] == 1 and s["qp_fallback"][5, 0] == 0
-    assert set(FALLBACK_CODES) == {0, 1, 2, 3}
+    assert s["solver_status"][5, 1] == SolverStatus.SKIPPED and s["fallback"][5, 1] == Fallback.HOLD
+    assert out[1] == 0.7
+    assert s["solver_status"][5, 0] == SolverStatus.OPTIMAL and s["fallback"][5, 0] == Fallback.NONE
 
 
 def test_saturated_imfapc_is_the_naive_comparison():
@@ -392,8 +388,8 @@ def test_predictive_qp_validates_its_arguments(kwargs, name):
 def test_records_survive_save_and_load(tmp_path):
     res = toolbox.simulate(short(paper(), 30), ConstrainedIMFAPC.paper(Nu=3, **BOUNDS), seeds=[0, 1])
     back = toolbox.Results.load(res.save(tmp_path / "qp.npz"))
-    for name in ("qp_status", "qp_fallback", "qp_iterations", "qp_step_time", "qp_violation"):
+    for name in ("solver_status", "fallback", "solver_iterations", "qp_step_time", "qp_violation"):
         np.testing.assert_array_equal(back.signals[name], res.signals[name])
-    assert back.signals["qp_status"].dtype == np.int8
+    assert back.signals["solver_status"].dtype == np.int8
     assert back.metadata["controller"]["label"] == "ConstrainedIMFAPC"
     assert back.metadata["controller"]["law"]["kind"] == "ConstrainedPredictiveLaw"

@@ -5,6 +5,8 @@
 * :func:`constraint_metrics` — time at an input bound and constraint violations,
   measured against a study's bounds (an unconstrained controller is measured against
   the same bounds, so its violations show what ignoring them costs);
+* :func:`fallback_counts` — steps at which an optimizer-based controller applied a
+  fallback (the shared ``fallback`` record);
 * :func:`summarize` and :func:`mean_interval` — mean and 95 % interval over runs.
 """
 
@@ -19,7 +21,7 @@ from .errors import ParameterError
 from .validation import check_real
 
 __all__ = ["METRICS", "CONSTRAINT_METRICS", "tracking_metrics", "constraint_metrics", "constraint_table",
-           "summarize", "mean_interval"]
+           "fallback_counts", "summarize", "mean_interval"]
 
 #: Metric columns, in table order, with a short description.
 METRICS = {
@@ -126,6 +128,19 @@ def constraint_metrics(
     for v in out.values():
         v[bad] = np.nan
     return out
+
+
+def fallback_counts(results) -> np.ndarray:
+    """Per realization, the steps at which an optimizer-based controller applied anything
+    but its solution as it was (``fallback`` > 0: projected, the last plan, law (22),
+    hold; :class:`toolbox.controllers.optimizer.Fallback`), as floats.
+
+    All NaN for a controller without the ``fallback`` record (no optimizer).
+    """
+    fallback = results.signals.get("fallback")
+    if fallback is None:
+        return np.full(len(results.seeds), np.nan)
+    return (np.asarray(fallback) > 0).sum(axis=1).astype(float)
 
 
 def constraint_table(results, **bounds) -> pd.DataFrame:

@@ -30,7 +30,7 @@ import pandas as pd
 
 from toolbox.controllers import ConstrainedPredictiveLaw
 from toolbox.errors import TheoremConditionWarning
-from toolbox.metrics import CONSTRAINT_METRICS, constraint_metrics, mean_interval, summarize
+from toolbox.metrics import CONSTRAINT_METRICS, constraint_metrics, fallback_counts, mean_interval, summarize
 from toolbox.simulate import simulate
 from toolbox.studies import load_study
 from toolbox.studies.figures import plot_signal_comparison, save_figure
@@ -38,7 +38,7 @@ from toolbox.studies.tables import interval_table, to_markdown, write_tables
 
 HERE = Path(__file__).resolve().parent
 TRACKING = ["mae", "rmse", "itae", "max_abs_error", "tv_u"]
-COLUMNS = TRACKING + list(CONSTRAINT_METRICS) + ["qp_fallbacks"]
+COLUMNS = TRACKING + list(CONSTRAINT_METRICS) + ["fallbacks"]
 
 
 def study_bounds(study) -> dict:
@@ -111,8 +111,7 @@ def main(argv=None) -> int:
             table = res.metrics()
             for name, values in constraint_metrics(res.u, **bounds).items():
                 table[name] = values
-            fb = res.signals.get("qp_fallback")
-            table["qp_fallbacks"] = (fb > 0).sum(axis=1) if fb is not None else np.nan
+            table["fallbacks"] = fallback_counts(res)
             table.insert(0, "scenario", sname)
             frames.append(table)
             by_scenario.setdefault(sname, []).append(res)

@@ -8,15 +8,19 @@ them the same way for every such controller:
 ``solver_status``
     :class:`SolverStatus` (int8);
 ``solver_iterations``
-    iterations of the solve (int32; -1: no solve);
+    iterations of the solve (int32; -1: no solve, or a solver that reports none for
+    a batched call, e.g. NMPC's mapped SQP);
 ``solve_time``
-    wall seconds of this realization's solve (float; NaN: no solve);
+    wall seconds of this realization's solve, its share of a batched solve (float;
+    NaN: no solve);
 ``fallback``
     :class:`Fallback`: what was applied when the solution was not (int8).
 
 Whatever a law applies goes through :func:`clip_to_feasible`, the fallbacks
 included: an input that respects ``u_min <= u(t) <= u_max`` and
-``|u(t) - u(t-1)| <= du_max`` whenever that set is not empty.
+``|u(t) - u(t-1)| <= du_max`` whenever that set is not empty. A solution that
+breaks a bound by more than :data:`BOUND_TOLERANCE` is recorded as
+:attr:`Fallback.PROJECTED` (:func:`project`).
 """
 
 from __future__ import annotations
@@ -25,10 +29,15 @@ import enum
 
 import numpy as np
 
-__all__ = ["SolverStatus", "Fallback", "SIGNALS", "SolverRecords", "feasible_interval", "clip_to_feasible"]
+__all__ = ["SolverStatus", "Fallback", "SIGNALS", "BOUND_TOLERANCE", "SolverRecords", "feasible_interval",
+           "clip_to_feasible", "project"]
 
 #: The names of the per-step records every optimizer-based law keeps.
 SIGNALS = ("solver_status", "solver_iterations", "solve_time", "fallback")
+
+#: A solution breaks a hard bound when it lies further than this (absolute) outside it;
+#: within it (a solver's own tolerance) it counts as keeping the bound.
+BOUND_TOLERANCE = 1e-6
 
 
 class SolverStatus(enum.IntEnum):
@@ -111,3 +120,24 @@ def clip_to_feasible(u, u_prev, u_min: float, u_max: float, du_max: float):
     """
     low, high = feasible_interval(u_prev, u_min, u_max, du_max)
     return np.where(low <= high, np.clip(u, low, np.maximum(low, high)), np.clip(u, u_min, u_max))
+
+
+def project(u, u_prev, u_min: float, u_max: float, du_max: float, *, clip_always: bool = False):
+    """A solution's input as applied, and where it had to be projected.
+
+    Returns ``(applied, projected)``: ``projected`` (bool, per entry) marks the inputs
+    that break the feasible interval of :func:`feasible_interval` by more than
+    :data:`BOUND_TOLERANCE`; they are applied clipped (:func:`clip_to_feasible`).
+    The others are applied as they are, or, with ``clip_always``, clipped too (which
+    moves them by at most the tolerance: an interior-point solver's bound relaxation).
+    Where the interval is empty every input counts as projected.
+    """
+    u = np.asarray(u, dtype=float)
+    low, high = feasible_interval(u_prev, u_min, u_max, du_max)
+    projected = ~((low - BOUND_TOLERANCE <= u) & (u <= high + BOUND_TOLERANCE))
+    if clip_always or projected.any():
+        clipped = clip_to_feasible(u, u_prev, u_min, u_max, du_max)
+        applied = clipped if clip_always else np.where(projected, clipped, u)
+    else:
+        applied = u
+    return applied, projected

@@ -11,13 +11,14 @@ subject to
 
 and applies ``u(t) = u(t-1) + ΔU_0``.
 
-:class:`PredictiveQP` is that problem, built once as a DPP-compliant cvxpy
-``Problem`` whose :class:`cvxpy.Parameter` (``G1``, ``E``, ``u(t-1)`` and
-``y_hat(t)``, packed in one vector) is the only thing that changes per step.
-:class:`ConstrainedPredictiveLaw` runs it in closed loop with law (22)'s estimator
-and AR predictor (the ``ConstrainedIMFAPC`` preset adds IMFAPC's receiver), one
-``Problem`` per realization so that warm starts follow each realization's own
-trajectory.
+:class:`PredictiveQP` is that problem for one realization, built once as a
+DPP-compliant cvxpy ``Problem`` whose :class:`cvxpy.Parameter` (``G1``, ``E``,
+``u(t-1)`` and ``y_hat(t)``, packed in one vector) is the only thing that changes
+per step. :class:`ConstrainedPredictiveLaw` runs the step in closed loop with law
+(22)'s estimator and AR predictor (the ``ConstrainedIMFAPC`` preset adds IMFAPC's
+receiver); its run solves the whole batch as one stacked problem per step
+(:mod:`toolbox.controllers.qp_batch`). Status, fallback and the clip into the
+bounds are the shared ones of :mod:`toolbox.controllers.optimizer`.
 """
 
 from __future__ import annotations
@@ -34,16 +35,13 @@ import numpy as np
 from ..errors import ParameterError, SolverError
 from ..registry import register
 from ..validation import check_choice, check_int, check_real, set_field
-from .mfapc import PredictionParameters, PredictiveRun
-from .optimizer import clip_to_feasible, feasible_interval
-from .predictive import prediction_matrix, predictive_increments
+from .mfapc import PredictionParameters
+from .optimizer import BOUND_TOLERANCE
 
 __all__ = [
-    "FALLBACK_CODES",
+    "BOUND_TOLERANCE",
     "SOLVERS",
-    "STATUS_CODES",
     "ConstrainedPredictiveLaw",
-    "ConstrainedRun",
     "PredictiveQP",
     "QPResult",
 ]
@@ -52,40 +50,6 @@ log = logging.getLogger(__name__)
 
 #: Solvers the step may use (both ship with cvxpy's default install).
 SOLVERS = ("CLARABEL", "OSQP")
-
-#: Recorded per step in the ``qp_status`` signal (int8).
-STATUS_CODES = {
-    0: "not solved (before the first step)",
-    1: "optimal",
-    2: "optimal_inaccurate",
-    3: "infeasible",
-    4: "infeasible_inaccurate",
-    5: "unbounded",
-    6: "user_limit (iteration or time limit)",
-    7: "solver_error",
-    8: "skipped (non-finite data)",
-}
-_STATUS_OF = {
-    "optimal": 1,
-    "optimal_inaccurate": 2,
-    "infeasible": 3,
-    "infeasible_inaccurate": 4,
-    "unbounded": 5,
-    "unbounded_inaccurate": 5,
-    "user_limit": 6,
-    "solver_error": 7,
-}
-
-#: Recorded per step in the ``qp_fallback`` signal (int8): what was applied.
-FALLBACK_CODES = {
-    0: "none: the raw QP move u(t-1) + ΔU_0",
-    1: "projected: the QP move broke a hard bound by more than the tolerance and was clipped into it",
-    2: "law (22): the QP failed or was infeasible; (22)'s step clipped into the bounds",
-    3: "hold: non-finite data, u(t) = u(t-1)",
-}
-
-#: A QP move is applied raw when it breaks no hard bound by more than this (absolute).
-BOUND_TOLERANCE = 1e-6
 
 
 class QPResult(NamedTuple):
@@ -105,6 +69,8 @@ class QPResult(NamedTuple):
         Solver iterations (-1 if unknown).
     slack : float
         ``sum(s)`` of the output slack (0 without output bounds; NaN if unsolved).
+    wall_time : float
+        Wall seconds of the ``Problem.solve`` call, s.
     """
 
     du: np.ndarray
@@ -113,6 +79,7 @@ class QPResult(NamedTuple):
     compile_time: float
     iterations: int
     slack: float
+    wall_time: float = math.nan
 
     @property
     def solved(self) -> bool:
@@ -182,6 +149,8 @@ class PredictiveQP:
         if max_iter is not None:
             check_int("max_iter", max_iter, low=1)
         self.N, self.Nu, self.lam = N, Nu, lam
+        self.u_min, self.u_max, self.du_max = float(u_min), float(u_max), float(du_max)
+        self.y_min, self.y_max, self.slack_weight = float(y_min), float(y_max), float(slack_weight)
         self.solver = solver
         self.output_bounds = not (math.isinf(y_min) and math.isinf(y_max))
         # One Parameter holds every per-step value, [vec(G1) (row-major), E, u(t-1), y_hat(t)]:
@@ -214,22 +183,22 @@ class PredictiveQP:
         self.problem = cp.Problem(cp.Minimize(cost), cons)
         if not self.problem.is_dpp():  # pragma: no cover - guards future edits of the form above
             raise SolverError("the constrained step is not DPP-compliant")
-        self._options = {"max_iter": max_iter} if max_iter is not None else {}
+        self.options = {"max_iter": max_iter} if max_iter is not None else {}
         if solver == "CLARABEL":
             # Presolve forbids in-place data updates: cvxpy would rebuild the solver every step.
-            self._options["presolve_enable"] = False
+            self.options["presolve_enable"] = False
             # Clarabel 0.11's equilibration stalled at the iteration limit on instances with a wide
             # soft output bound (a slack row 0 <= 1e3 + s); without it those solve in < 10 iterations.
-            self._options["equilibrate_enable"] = False
+            self.options["equilibrate_enable"] = False
             # Tolerances 1e-10 (default 1e-8) cost about one more iteration and keep the step within
             # 1e-6 of law (22) when no bound is active, also for small lam (1e-8 missed it by 1e-6).
-            self._options.update(tol_gap_abs=1e-10, tol_gap_rel=1e-10, tol_feas=1e-10)
+            self.options.update(tol_gap_abs=1e-10, tol_gap_rel=1e-10, tol_feas=1e-10)
         else:
             # With OSQP's default scaling, cvxpy's warm path may pass a new upper bound without the
             # lower one; OSQP then compares it with the *scaled* stored bound, rejects the update
             # ("osqp_update_data_vec: Problem data validation") and silently solves the previous
             # bounds (cvxpy issue 2235). Without scaling the stored bounds are the user's.
-            self._options["scaling"] = 0
+            self.options["scaling"] = 0
         self._nan = np.full(Nu, np.nan)
 
     def solve(self, G1: np.ndarray, error: np.ndarray, u_prev: float, y_hat: float = 0.0) -> QPResult:
@@ -254,22 +223,24 @@ class PredictiveQP:
 
         self.theta.value = np.concatenate([np.ravel(G1), error, (u_prev, y_hat)])
         prob = self.problem
+        start = time.perf_counter()
         try:
             with warnings.catch_warnings():  # an inaccurate or limited solve is recorded in the status
                 warnings.filterwarnings("ignore", message="Solution may be inaccurate", category=UserWarning)
-                prob.solve(solver=self.solver, enforce_dpp=True, warm_start=True, verbose=False, **self._options)
+                prob.solve(solver=self.solver, enforce_dpp=True, warm_start=True, verbose=False, **self.options)
             status = prob.status
             stats = prob.solver_stats
         except cp.error.SolverError as exc:
             log.debug("QP solver %s failed: %s", self.solver, exc)
             status, stats = "solver_error", None  # solver_stats would still be the previous solve's
+        wall_time = time.perf_counter() - start
         solve_time = stats.solve_time if stats is not None and stats.solve_time is not None else math.nan
         iterations = stats.num_iters if stats is not None and stats.num_iters is not None else -1
         compile_time = prob.compilation_time if prob.compilation_time is not None else math.nan
         ok = status in ("optimal", "optimal_inaccurate") and self.du.value is not None
         du = np.array(self.du.value, dtype=float) if ok else self._nan
         slack = (float(np.sum(self.slack.value)) if self.slack is not None else 0.0) if ok else math.nan
-        return QPResult(du, status, float(solve_time), float(compile_time), int(iterations), slack)
+        return QPResult(du, status, float(solve_time), float(compile_time), int(iterations), slack, wall_time)
 
 
 def _check_bounds(u_min, u_max, du_max, y_min, y_max, slack_weight) -> None:
@@ -318,13 +289,13 @@ class ConstrainedPredictiveLaw(PredictionParameters):
 
     Notes
     -----
-    Per-step records (``Results.signals``, realization first): ``qp_status``
-    (:data:`STATUS_CODES`), ``qp_fallback`` (:data:`FALLBACK_CODES`),
-    ``qp_iterations``, ``qp_solve_time`` (solver-reported), ``qp_compile_time``
-    (cvxpy's parameter application), ``qp_step_time`` (wall time of this
-    realization's share of the step: parameters, solve, fallback), and
-    ``qp_violation`` (by how much the applied input breaks a hard bound, 0 if
-    none); ``qp_slack`` too when output bounds are set.
+    Per-step records (``Results.signals``, realization first): the shared
+    ``solver_status``, ``solver_iterations``, ``solve_time`` and ``fallback`` of
+    :mod:`~toolbox.controllers.optimizer` (fallbacks: ``PROJECTED``, ``LAW`` for a
+    failed or infeasible QP, ``HOLD`` for non-finite data), and ``qp_compile_time``,
+    ``qp_step_time``, ``qp_violation`` and, with output bounds, ``qp_slack``
+    (:class:`~toolbox.controllers.qp_batch.ConstrainedRun`). The batch is solved as
+    one stacked problem per step.
     """
 
     u_min: float = -math.inf
@@ -359,76 +330,7 @@ class ConstrainedPredictiveLaw(PredictionParameters):
 
         if self.solver not in cp.installed_solvers():
             raise SolverError(f"cvxpy solver {self.solver} is not installed; installed: {cp.installed_solvers()}")
+        from .qp_batch import ConstrainedRun
+
         return ConstrainedRun(self, batch, steps)
 
-
-class ConstrainedRun(PredictiveRun):
-    """A batched closed-loop run of the constrained step: one QP solve per realization per step."""
-
-    def __init__(self, config: ConstrainedPredictiveLaw, batch: int, steps: int):
-        super().__init__(config, batch, steps)
-        self.qps = [config.qp() for _ in range(batch)]
-        shape = (steps + 1, batch)
-        self.status = np.zeros(shape, dtype=np.int8)
-        self.fallback = np.zeros(shape, dtype=np.int8)
-        self.iterations = np.full(shape, -1, dtype=np.int32)
-        self.solve_time = np.full(shape, np.nan)
-        self.compile_time = np.full(shape, np.nan)
-        self.step_time = np.full(shape, np.nan)
-        self.violation = np.full(shape, np.nan)
-        self.slack = np.full(shape, np.nan) if config.y_min > -math.inf or config.y_max < math.inf else None
-        self._out = np.empty(batch)
-
-    def step(self, t, y_hat, dy_hat, u, y_star):
-        cfg = self.config
-        u_prev = u[t - 1]
-        phi = self.estimate(t, dy_hat, u)
-        G = prediction_matrix(self.phi_sequence(phi), cfg.N)
-        yh = y_hat[t]
-        E = y_star[t + 1 : t + cfg.N + 1][None, :] - yh[:, None]
-        out = self._out
-        for b, qp in enumerate(self.qps):
-            start = time.perf_counter()
-            out[b] = self._solve_one(t, b, qp, G[b], E[b], u_prev[b], yh[b])
-            self.step_time[t, b] = time.perf_counter() - start
-        return out.copy()
-
-    def _solve_one(self, t, b, qp, G, E, u_prev, y_hat):
-        cfg = self.config
-        if not (np.isfinite(G).all() and np.isfinite(E).all() and math.isfinite(u_prev) and math.isfinite(y_hat)):
-            self.status[t, b], self.fallback[t, b] = 8, 3
-            return u_prev
-        res = qp.solve(G, E, u_prev, y_hat)
-        self.status[t, b] = _STATUS_OF.get(res.status, 7)
-        self.solve_time[t, b], self.compile_time[t, b] = res.solve_time, res.compile_time
-        self.iterations[t, b] = res.iterations
-        if self.slack is not None:
-            self.slack[t, b] = res.slack
-        low, high = feasible_interval(u_prev, cfg.u_min, cfg.u_max, cfg.du_max)
-        if res.solved:
-            u_t = u_prev + res.du[0]
-            if low <= high and not (low - BOUND_TOLERANCE <= u_t <= high + BOUND_TOLERANCE):
-                u_t = min(max(u_t, low), high)
-                self.fallback[t, b] = 1
-        else:
-            law = predictive_increments(G[None], E[None], cfg.lam)[0, 0]
-            u_t = float(clip_to_feasible(u_prev + law, u_prev, cfg.u_min, cfg.u_max, cfg.du_max))
-            self.fallback[t, b] = 2
-            log.info("t=%d realization %d: QP %s, fell back to law (22) clipped", t, b, res.status)
-        self.violation[t, b] = max(0.0, u_t - cfg.u_max, cfg.u_min - u_t, abs(u_t - u_prev) - cfg.du_max)
-        return u_t
-
-    def signals(self):
-        out = {
-            "phi": self.phi_log,
-            "qp_status": self.status,
-            "qp_fallback": self.fallback,
-            "qp_iterations": self.iterations,
-            "qp_solve_time": self.solve_time,
-            "qp_compile_time": self.compile_time,
-            "qp_step_time": self.step_time,
-            "qp_violation": self.violation,
-        }
-        if self.slack is not None:
-            out["qp_slack"] = self.slack
-        return out

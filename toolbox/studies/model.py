@@ -10,8 +10,9 @@ store (:mod:`toolbox.studies.store`) from which a rerun after a crash resumes.
 With ``bounds`` every controller is also measured against those input bounds (the
 study's, not the controller's, so unconstrained rows show what ignoring them costs):
 ``time_at_bound``, ``violations``, ``max_violation`` (:func:`toolbox.metrics.constraint_metrics`)
-and ``qp_fallbacks`` (steps at which a QP controller fell back; NaN for controllers
-without a QP).
+and ``fallbacks`` (steps at which an optimizer-based controller — NMPC, the QP step —
+applied anything but its solution as it was, read from the shared ``fallback`` record
+of :mod:`toolbox.controllers.optimizer`; NaN for controllers without an optimizer).
 """
 
 from __future__ import annotations
@@ -37,7 +38,8 @@ __all__ = ["StudyEntry", "Chunk", "Study", "BOUND_METRICS", "BOUND_KEYS"]
 #: Keys of a study's ``bounds``.
 BOUND_KEYS = ("u_min", "u_max", "du_max", "tol")
 #: Columns added to every row when a study has ``bounds``.
-BOUND_METRICS = {**CONSTRAINT_METRICS, "qp_fallbacks": "steps at which a QP controller applied a fallback (NaN: no QP)"}
+BOUND_METRICS = {**CONSTRAINT_METRICS,
+                 "fallbacks": "steps at which an optimizer-based controller applied a fallback (NaN: no optimizer)"}
 _CONTROLLER_PREFIX = "controller."
 _SCENARIO_PREFIX = "scenario."
 

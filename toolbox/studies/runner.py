@@ -20,7 +20,7 @@ import numpy as np
 import pandas as pd
 
 from ..errors import ParameterError
-from ..metrics import constraint_metrics, summarize
+from ..metrics import constraint_metrics, fallback_counts, summarize
 from ..simulate import simulate
 from .backends import run_tasks
 from .model import Chunk, Study
@@ -73,8 +73,7 @@ def run_chunk(chunk: Chunk) -> pd.DataFrame:
         if chunk.bounds:
             for name, values in constraint_metrics(res.u, **dict(chunk.bounds)).items():
                 frame[name] = values
-            fallback = res.signals.get("qp_fallback")
-            frame["qp_fallbacks"] = (fallback > 0).sum(axis=1).astype(float) if fallback is not None else np.nan
+            frame["fallbacks"] = fallback_counts(res)
         frames.append(frame)
     table = pd.concat(frames, ignore_index=True)
     table.insert(0, "point", np.int64(chunk.point))
