@@ -12,14 +12,8 @@ import toolbox
 from toolbox import scenarios
 from toolbox.config import from_dict, to_dict
 from toolbox.controllers import NMPC, controller_from_mapping
-from toolbox.controllers.nmpc import (
-    FALLBACK_HOLD,
-    FALLBACK_NONE,
-    FALLBACK_PLAN,
-    STATUSES,
-    FunctionModel,
-    PaperModel,
-)
+from toolbox.controllers.nmpc import FunctionModel, PaperModel
+from toolbox.controllers.optimizer import Fallback, SolverStatus
 from toolbox.errors import ParameterError
 from toolbox.network import Receiver
 
@@ -54,13 +48,12 @@ def test_oracle_tracks_the_paper_reference(oracle_run, ideal_full):
 def test_every_step_solved_and_recorded(oracle_run):
     s = oracle_run.signals
     first = 5
-    assert np.all(s["solver_success"][:, first:] == 1.0)
-    assert np.all(s["solver_status"][:, first:] == STATUSES.index("Solve_Succeeded"))
-    assert np.all(s["fallback"][:, first:] == FALLBACK_NONE)
-    assert np.all(s["solver_iterations"][:, first:] >= 0)
+    assert np.all(s["solver_status"][:, first:] == SolverStatus.OPTIMAL)
+    assert np.all(s["fallback"][:, first:] == Fallback.NONE)
     assert np.all(np.isfinite(s["solve_time"][:, first:])) and np.all(s["solve_time"][:, first:] > 0)
     # Before the first computed input nothing is solved.
-    assert np.all(s["solver_status"][:, :first] == -1) and np.all(np.isnan(s["solve_time"][:, :first]))
+    assert np.all(s["solver_status"][:, :first] == SolverStatus.NOT_SOLVED)
+    assert np.all(np.isnan(s["solve_time"][:, :first])) and np.all(s["solver_iterations"][:, :first] == -1)
 
 
 def test_inputs_stay_within_active_bounds():
@@ -98,37 +91,48 @@ def test_model_sees_received_measurements():
     assert not np.allclose(res.u, ideal.u)
 
 
-def test_warm_start_cuts_median_iterations():
+@pytest.mark.parametrize("solver, batch", [("ipopt", "map"), ("sqp", "loop")])
+def test_warm_start_cuts_iterations(solver, batch):
     sc = short(scenarios.ideal(scenarios.paper()))
-    warm = toolbox.simulate(sc, NMPC.oracle(), seeds=0).signals["solver_iterations"][0, 5:]
-    cold = toolbox.simulate(sc, NMPC.oracle(warm_start=False), seeds=0).signals["solver_iterations"][0, 5:]
-    assert np.median(warm) < np.median(cold)  # measured 2 against 5
+    kw = dict(solver=solver, batch=batch)
+    warm = toolbox.simulate(sc, NMPC.oracle(**kw), seeds=0).signals["solver_iterations"][0, 5:]
+    cold = toolbox.simulate(sc, NMPC.oracle(warm_start=False, **kw), seeds=0).signals["solver_iterations"][0, 5:]
+    assert np.all(warm >= 0) and np.all(cold >= 0)
+    # Measured means: IPOPT 2.2 against 5.3, SQP 0.46 against 0.90 (in steady state the cold
+    # guess, u(t-1) and y(t) held, is optimal too: SQP then stops at once either way).
+    assert np.mean(warm) < 0.75 * np.mean(cold)
 
 
-def test_single_and_multiple_shooting_agree():
+@pytest.mark.parametrize("solver", ["ipopt", "sqp"])
+def test_single_and_multiple_shooting_agree(solver):
     sc = short(scenarios.ideal(scenarios.paper()))
-    ms = toolbox.simulate(sc, NMPC.oracle(shooting="multiple"), seeds=0)
-    ss = toolbox.simulate(sc, NMPC.oracle(shooting="single"), seeds=0)
-    # Same NLP optimum to IPOPT's tolerance (tol 1e-8), propagated through the loop.
+    ms = toolbox.simulate(sc, NMPC.oracle(shooting="multiple", solver=solver), seeds=0)
+    ss = toolbox.simulate(sc, NMPC.oracle(shooting="single", solver=solver), seeds=0)
+    # Same NLP optimum to the solvers' tolerances (IPOPT 1e-8, SQP 1e-6), through the loop.
     np.testing.assert_allclose(ss.u, ms.u, atol=1e-5)
+
+
+_NAN_MODEL = FunctionModel(lambda y, u, xp: xp.log(-1.0 - y[0] ** 2) + u[0])
 
 
 @pytest.mark.parametrize(
     "ctrl, status",
     [
-        (NMPC.oracle(solver_options={"ipopt.max_iter": 1}), "Maximum_Iterations_Exceeded"),
-        (NMPC(model=FunctionModel(lambda y, u, xp: xp.log(-1.0 - y[0] ** 2) + u[0])), "Invalid_Number_Detected"),
+        (NMPC.oracle(solver="ipopt", solver_options={"ipopt.max_iter": 1}), SolverStatus.ITERATION_LIMIT),
+        (NMPC(model=_NAN_MODEL, solver="ipopt"), SolverStatus.NUMERICAL_ERROR),
+        (NMPC(model=_NAN_MODEL, solver="sqp"), SolverStatus.NUMERICAL_ERROR),  # IPOPT fails too
+        (NMPC(model=_NAN_MODEL, solver="rti"), SolverStatus.NUMERICAL_ERROR),
     ],
-    ids=["iteration-limit", "nan-model"],
+    ids=["iteration-limit", "nan-model", "nan-model-sqp", "nan-model-rti"],
 )
 def test_forced_failure_is_recorded_and_held(ctrl, status):
     res = toolbox.simulate(short(scenarios.paper(), 60), ctrl, seeds=[0, 1])
     s = res.signals
     assert not res.diverged.any()
-    assert np.all(s["solver_success"][:, 5:] == 0.0)
-    assert np.all(s["solver_status"][:, 5:] == STATUSES.index(status))
+    assert np.all(s["solver_status"][:, 5:] == status)
+    assert np.all(s["solver_method"][:, 5:] == -1)  # no plan from any solver
     # No plan ever succeeded, so every fallback holds u(t-1); nothing is missing.
-    assert np.all(s["fallback"][:, 5:] == FALLBACK_HOLD)
+    assert np.all(s["fallback"][:, 5:] == Fallback.HOLD)
     assert np.all(np.isfinite(res.u)) and np.all(np.isfinite(res.y))
     np.testing.assert_array_equal(res.u[:, 5:], res.u[:, 4:-1])
     assert len(res.metrics()) == 2 and res.metrics()[["mae", "rmse"]].notna().all().all()
@@ -137,7 +141,7 @@ def test_forced_failure_is_recorded_and_held(ctrl, status):
 def test_fallback_uses_the_previous_plan_then_holds():
     # Drive one run by hand: a NaN in the reference makes every window that sees it fail.
     N, steps, bad = 3, 30, 20
-    ctrl = NMPC.oracle(N=N)
+    ctrl = NMPC.oracle(N=N, solver="ipopt")
     run = ctrl.start(1, steps)
     y_star = np.full(steps + N + 2, 1.0)
     y_star[bad] = np.nan
@@ -147,17 +151,17 @@ def test_fallback_uses_the_previous_plan_then_holds():
     for t in range(5, steps + 1):
         u[t] = run.step(t, y[: steps + 1], np.zeros((steps + 1, 1)), u, y_star)
         if t == bad - N - 1:
-            plan = run.x_prev[0, :N].copy()  # the last good plan before the failures
+            plan = run.plans[0, :N].copy()  # the last good plan before the failures
         y[t + 1] = _plant_step(t, y, u)
     fb = run.signals()["fallback"][:, 0]
-    ok = run.signals()["solver_success"][:, 0]
+    ok = run.signals()["solver_status"][:, 0] == SolverStatus.OPTIMAL
     failing = range(bad - N, bad)  # windows y*(t+1..t+N) that contain index `bad`
-    assert all(ok[t] == 0.0 for t in failing) and ok[bad] == 1.0 and ok[bad - N - 1] == 1.0
-    assert [fb[t] for t in failing] == [FALLBACK_PLAN, FALLBACK_PLAN, FALLBACK_HOLD]
+    assert not any(ok[t] for t in failing) and ok[bad] and ok[bad - N - 1]
+    assert [fb[t] for t in failing] == [Fallback.PLAN, Fallback.PLAN, Fallback.HOLD]
     assert u[bad - N, 0] == pytest.approx(plan[1], abs=1e-12)
     assert u[bad - N + 1, 0] == pytest.approx(plan[2], abs=1e-12)
     assert u[bad - 1, 0] == u[bad - 2, 0]
-    assert fb[bad] == FALLBACK_NONE
+    assert fb[bad] == Fallback.NONE
 
 
 def _plant_step(t, y, u):
@@ -197,9 +201,15 @@ def _branching(y, u, xp):
         (dict(du_max=-1.0), "du_max"),
         (dict(shooting="collocation"), "shooting"),
         (dict(solver="no_such_solver"), "solver"),
-        (dict(solver_options={"ipopt.no_such_option": 1}), "solver_options"),
+        (dict(solver="ipopt", solver_options={"ipopt.no_such_option": 1}), "solver_options"),
+        (dict(solver="sqp", solver_options={"no_such_option": 1}), "solver_options"),
         (dict(solver_options=[("ipopt.max_iter", 5)]), "solver_options"),
-        (dict(solver_options={"ipopt.tol": -1.0}), "solver_options"),
+        (dict(solver="ipopt", solver_options={"ipopt.tol": -1.0}), "solver_options"),
+        (dict(qpsol="no_such_qp"), "qpsol"),
+        (dict(tol=0.0), "tol"),
+        (dict(batch="stacked"), "batch"),
+        (dict(threads=0), "threads"),
+        (dict(ipopt_fallback="yes"), "ipopt_fallback"),
         (dict(warm_start="yes"), "warm_start"),
         (dict(receiver="hold"), "receiver"),
         (dict(model=lambda y, u, xp: u[0]), "model"),
@@ -219,12 +229,12 @@ def test_linear_solver_is_usable_or_rejected_at_construction():
     # MA27 needs the HSL library: without it IPOPT returns Invalid_Option at every solve,
     # which the construction-time probe turns into a ParameterError; with it, it solves.
     try:
-        ctrl = NMPC.oracle(solver_options={"ipopt.linear_solver": "ma27"})
+        ctrl = NMPC.oracle(solver="ipopt", solver_options={"ipopt.linear_solver": "ma27"})
     except ParameterError as err:
         assert err.name == "solver_options" and "Invalid_Option" in str(err)
     else:
         res = toolbox.simulate(short(scenarios.ideal(scenarios.paper()), 20), ctrl, seeds=0)
-        assert np.all(res.signals["solver_success"][:, 5:] == 1.0)
+        assert np.all(res.signals["solver_status"][:, 5:] == SolverStatus.OPTIMAL)
 
 
 @pytest.mark.parametrize(
