@@ -63,7 +63,9 @@ class StateSpaceModel(PredictionModel):
     ----------
     transition : callable or str
         ``f(x, u, xp)`` with ``x = [x_1, ..., x_nx]`` and ``u`` the input that acts,
-        ``u(t-d)``; returns the ``nx`` next states (a list or a CasADi vector). Use
+        ``u(t-d)``; returns the ``nx`` next states (a list or a CasADi vector); the
+        relative degree may exceed one (the input must reach the output within
+        ``nx`` steps). Use
         ``xp``'s functions (``xp.sin`` ...; ``xp = casadi`` when traced). A string
         names a function registered with :func:`toolbox.register`.
     output : callable or str
@@ -126,8 +128,8 @@ def trace_state_space(model: StateSpaceModel) -> tuple[Any, Any]:
     ------
     ParameterError
         ``model``: CasADi cannot trace it, ``f`` does not return ``nx`` values, ``g``
-        no scalar, or ``g(f(x, u))`` does not depend on ``u`` (declare a longer
-        delay if the input acts later).
+        no scalar, or no output of the next ``nx`` steps depends on the input (the
+        input never reaches the output).
     """
     import casadi
 
@@ -147,9 +149,12 @@ def trace_state_space(model: StateSpaceModel) -> tuple[Any, Any]:
         raise ParameterError("model.output", model.output, f"a scalar expression (got shape {out.shape})")
     f = casadi.Function("f", [x, u], [nxt])
     g = casadi.Function("g", [x], [out])
-    if not casadi.depends_on(g(f(x, u)), u):
-        raise ParameterError("model", model, "a model whose g(f(x, u)) depends on u (declare a longer input "
-                                             "delay if the input acts later)")
+    state, reaches = f(x, u), False
+    for k in range(model.nx):  # the relative degree may exceed one: look nx steps ahead
+        reaches = reaches or casadi.depends_on(g(state), u)
+        state = f(state, casadi.SX.sym(f"v{k}"))
+    if not reaches:
+        raise ParameterError("model", model, f"a model whose input reaches its output within nx = {model.nx} steps")
     return f, g
 
 
@@ -173,8 +178,10 @@ class KalmanRun:
         P = SX.sym("P", n, n)
         Q, R = casadi.DM(model.matrix("process_noise")), float(model.measurement_noise)
 
+        H_of = casadi.Function("H", [x], [casadi.jacobian(g(x), x)])
+
         def correct(xp, Pp):
-            H = casadi.jacobian(g(xp), xp)
+            H = H_of(xp)
             S = casadi.mtimes([H, Pp, H.T]) + R
             K = casadi.mtimes(Pp, H.T) / S
             innov = y - g(xp)
