@@ -17,7 +17,7 @@ import platform
 import tempfile
 from importlib import metadata as _md
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
@@ -25,6 +25,9 @@ import pandas as pd
 from .config import to_dict
 from .errors import FingerprintError, ResultsFileError
 from .metrics import tracking_metrics
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 __all__ = ["Results", "RESULTS_FORMAT", "package_versions"]
 
@@ -174,7 +177,7 @@ class Results:
         table["diverged_at"] = self.diverged_at
         return table
 
-    def plot(self, realization: int = 0, signals=("y_star", "y", "y_compensated", "u"), axes=None):
+    def plot(self, realization: int = 0, signals=("y_star", "y", "y_compensated", "u"), axes=None) -> Figure:
         """Plot signals of one realization over time; returns the matplotlib figure.
 
         Outputs (``y_star``, ``y``, ``y_compensated``, ``y_received``) share the top

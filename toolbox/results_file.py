@@ -23,7 +23,8 @@ __all__ = ["read_results"]
 _NOT_READABLE = (zipfile.BadZipFile, zlib.error, EOFError, ValueError, OSError, KeyError)
 
 
-def read_results(path: Path, newest: int, shared: tuple[str, ...]):
+def read_results(path: Path, newest: int, shared: tuple[str, ...]
+                 ) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray, np.ndarray, dict]:
     """``(signals, seeds, bits, diverged_at, header)`` of a results file, checked.
 
     Parameters

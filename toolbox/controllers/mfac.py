@@ -31,7 +31,7 @@ class MFACLaw(StaleDataOptions, OutputLimits, EstimatorLaw):
         printed); see :mod:`toolbox.controllers.stale`.
     """
 
-    def start(self, batch, steps):
+    def start(self, batch, steps) -> _MFACRun:
         return _MFACRun(self, batch, steps)
 
 

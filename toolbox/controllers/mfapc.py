@@ -113,7 +113,7 @@ class PredictiveLaw(StaleDataOptions, OutputLimits, PredictionParameters):
         over the gap (False: as printed).
     """
 
-    def start(self, batch, steps):
+    def start(self, batch, steps) -> PredictiveRun:
         return PredictiveRun(self, batch, steps)
 
 
@@ -138,7 +138,7 @@ class PredictiveRun(DataDrivenRun):
         self.predictor.update(phi, where=self.advancing)
         return np.concatenate([phi[:, None], self.predictor.predict(self.config.Nu - 1)], axis=1)
 
-    def increment(self, t, phi, y_hat_t, y_star):
+    def increment(self, t, phi, y_hat_t, y_star) -> np.ndarray:
         cfg = self.config
         if self.predictor is None:
             if self._reference is not y_star:  # Σ_{j=1..N} y*(t+j) for every t, once per run

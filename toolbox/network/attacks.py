@@ -43,7 +43,7 @@ class AttackModel(abc.ABC):
 class NoAttack(AttackModel):
     """An ideal channel: every packet arrives."""
 
-    def sample(self, rngs, steps):
+    def sample(self, rngs, steps) -> np.ndarray:
         return np.ones((len(rngs), steps + 1), dtype=bool)
 
 
@@ -63,7 +63,7 @@ class BernoulliDoS(AttackModel):
     def __post_init__(self):
         set_field(self, "success_prob", check_real("success_prob", self.success_prob, low=0.0, high=1.0))
 
-    def sample(self, rngs, steps):
+    def sample(self, rngs, steps) -> np.ndarray:
         h = np.empty((len(rngs), steps + 1), dtype=bool)
         for row, rng in zip(h, rngs):
             np.less(rng.random(steps + 1), self.success_prob, out=row)
@@ -94,7 +94,7 @@ class ScheduleDoS(AttackModel):
         arr.setflags(write=False)
         set_field(self, "mask", arr)
 
-    def sample(self, rngs, steps):
+    def sample(self, rngs, steps) -> np.ndarray:
         batch = len(rngs)
         m = self.mask
         if m.shape[-1] != steps + 1 or (m.ndim == 2 and m.shape[0] != batch):
@@ -134,7 +134,7 @@ class GilbertElliottDoS(AttackModel):
         for name in ("p_good_to_bad", "p_bad_to_good", "success_good", "success_bad"):
             set_field(self, name, check_real(name, getattr(self, name), low=0.0, high=1.0))
 
-    def sample(self, rngs, steps):
+    def sample(self, rngs, steps) -> np.ndarray:
         # Two uniforms per step and realization: one for the state move, one for arrival.
         draws = np.stack([rng.random((2, steps + 1)) for rng in rngs], axis=1)
         bad = np.zeros(len(rngs), dtype=bool)
@@ -187,7 +187,7 @@ class PeriodicDoS(AttackModel):
         if not isinstance(self.random_phase, bool):
             raise ParameterError("random_phase", self.random_phase, "True or False")
 
-    def sample(self, rngs, steps):
+    def sample(self, rngs, steps) -> np.ndarray:
         n_periods = math.ceil((steps + 1) / self.period)
         batch = len(rngs)
         if self.random_phase:

@@ -47,7 +47,7 @@ class InverseTimeScaling(ScalingSchedule):
     """``upsilon(t) = 1 / t`` (the default reading of the paper's "t^-1"), capped at 1 so
     ``upsilon(0) = 1``."""
 
-    def values(self, steps):
+    def values(self, steps) -> np.ndarray:
         t = np.arange(steps + 1, dtype=float)
         return 1.0 / np.maximum(t, 1.0)
 
@@ -68,7 +68,7 @@ class ConstantScaling(ScalingSchedule):
     def __post_init__(self):
         set_field(self, "value", check_real("value", self.value, low=0.0, high=1.0, low_open=True))
 
-    def values(self, steps):
+    def values(self, steps) -> np.ndarray:
         return np.full(steps + 1, self.value)
 
 
@@ -96,7 +96,7 @@ class GeometricScaling(ScalingSchedule):
         set_field(self, "ratio", check_real("ratio", self.ratio, low=0.0, high=1.0, low_open=True))
         set_field(self, "floor", check_real("floor", self.floor, low=0.0, high=self.initial))
 
-    def values(self, steps):
+    def values(self, steps) -> np.ndarray:
         t = np.arange(steps + 1, dtype=float)
         v = self.initial * self.ratio**t
         v = np.maximum(v, self.floor)

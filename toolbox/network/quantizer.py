@@ -84,6 +84,6 @@ class UniformQuantizer:
         return bits_for_level(self.levels) if self.bounded else math.inf
 
 
-def bits_for_level(level):
+def bits_for_level(level) -> np.ndarray:
     """Bits needed to send an integer in ``[-level, level]``: ``ceil(log2(2 L + 1))``."""
     return np.ceil(np.log2(2.0 * np.asarray(level, dtype=float) + 1.0))

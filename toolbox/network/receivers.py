@@ -111,7 +111,7 @@ class ReceiverRun:
             self.encoders = (Encoder(quantizer, batch), Encoder(quantizer, batch))
             self.decoders = (Decoder(batch), Decoder(batch))
 
-    def receive(self, t: int, y: np.ndarray, h: np.ndarray):
+    def receive(self, t: int, y: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Process the measurement of time ``t`` (``t >= 1``).
 
         Returns

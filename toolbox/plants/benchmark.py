@@ -51,7 +51,7 @@ class PaperPlant(Plant):
         """Second regime, from ``y(t), y(t-1), y(t-3), u(t), u(t-1), u(t-2)``."""
         return -0.1 * y0 - 0.2 * y1 - 0.3 * y3 + 1.1 * u0 + 1.4 * u1 + 0.01 * u2
 
-    def step(self, t, y, u, state):
+    def step(self, t, y, u, state) -> np.ndarray:
         if t <= self.switch_time:
             return self.regime_one(y[t], y[t - 1], u[t], u[t - 1])
         return self.regime_two(y[t], y[t - 1], y[max(t - 3, 0)], u[t], u[t - 1], u[max(t - 2, 0)])
@@ -67,5 +67,5 @@ class CubicPlant(Plant):
         """``y(t) / (1 + y(t)^2) + u(t)^3``."""
         return y0 / (1.0 + y0 * y0) + u0 * u0 * u0
 
-    def step(self, t, y, u, state):
+    def step(self, t, y, u, state) -> np.ndarray:
         return self.equation(y[t], u[t])

@@ -31,7 +31,7 @@ class Disturbance(abc.ABC):
 class NoDisturbance(Disturbance):
     """``d(t) = 0``."""
 
-    def sample(self, rngs, steps):
+    def sample(self, rngs, steps) -> np.ndarray:
         return np.zeros((len(rngs), steps + 1))
 
 
@@ -75,7 +75,7 @@ class PaperDisturbance(Disturbance):
         if self.noise_end < self.noise_start:
             raise ParameterError("noise_end", self.noise_end, f">= noise_start = {self.noise_start}")
 
-    def sample(self, rngs, steps):
+    def sample(self, rngs, steps) -> np.ndarray:
         t = np.arange(steps + 1)
         d = np.zeros((len(rngs), steps + 1))
         sin_window = (t >= self.sin_start) & (t <= self.sin_end)

@@ -48,7 +48,7 @@ class SquareWave(Reference):
         set_field(self, "amplitude", check_real("amplitude", self.amplitude))
         set_field(self, "half_period", check_real("half_period", self.half_period, low=0.0, low_open=True))
 
-    def values(self, length):
+    def values(self, length) -> np.ndarray:
         t = np.arange(length, dtype=float) - 1.0  # y*(k) is defined through t = k - 1
         x = t / self.half_period
         n = np.copysign(np.floor(np.abs(x) + 0.5), x)
@@ -71,7 +71,7 @@ class Constant(Reference):
     def __post_init__(self):
         set_field(self, "value", check_real("value", self.value))
 
-    def values(self, length):
+    def values(self, length) -> np.ndarray:
         return np.full(length, self.value)
 
 
@@ -99,7 +99,7 @@ class Sinusoid(Reference):
         set_field(self, "phase", check_real("phase", self.phase))
         set_field(self, "offset", check_real("offset", self.offset))
 
-    def values(self, length):
+    def values(self, length) -> np.ndarray:
         k = np.arange(length, dtype=float)
         return self.offset + self.amplitude * np.sin(2 * np.pi * k / self.period + self.phase)
 
@@ -127,7 +127,7 @@ class ArrayReference(Reference):
         arr.setflags(write=False)
         set_field(self, "data", arr)
 
-    def values(self, length):
+    def values(self, length) -> np.ndarray:
         out = np.empty(length)
         n = min(length, self.data.size)
         out[:n] = self.data[:n]

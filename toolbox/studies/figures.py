@@ -26,7 +26,7 @@ _SIGNAL_LABELS = {
 }
 
 
-def new_figure(rows: int = 1, height: float = 3.0):
+def new_figure(rows: int = 1, height: float = 3.0) -> tuple[Figure, np.ndarray]:
     """A figure with ``rows`` stacked axes sharing the time axis; returns ``(fig, axes)``."""
     fig = Figure(figsize=(7.5, height * rows), layout="constrained")
     axes = fig.subplots(rows, 1, sharex=True, squeeze=False)[:, 0]

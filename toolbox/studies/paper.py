@@ -21,6 +21,7 @@ import pandas as pd
 from ..controllers import IMFAPC, MFAC, MFAPC, QDDMFAPC
 from ..errors import TheoremConditionWarning
 from ..metrics import summarize
+from ..results import Results
 from ..scenarios import ideal, paper
 from ..simulate import simulate
 from .figures import new_figure, save_figure
@@ -55,7 +56,7 @@ class ReproduceOutput:
     files: list[Path]
 
 
-def paper_runs(disturbance: bool, seeds):
+def paper_runs(disturbance: bool, seeds) -> dict[str, Results]:
     """Simulate the four rows of one of the paper's tables; returns ``{label: Results}``."""
     scenario = paper(disturbance=disturbance)
     with warnings.catch_warnings():
