@@ -30,7 +30,7 @@ def ideal_full():
 
 @pytest.fixture(scope="module")
 def oracle_run(ideal_full):
-    return toolbox.simulate(ideal_full, NMPC.oracle(), seeds=0)
+    return toolbox.simulate(ideal_full, NMPC.oracle(), seeds=[0])
 
 
 def test_oracle_tracks_the_paper_reference(oracle_run, ideal_full):
@@ -41,7 +41,7 @@ def test_oracle_tracks_the_paper_reference(oracle_run, ideal_full):
     assert m.mae[0] < 0.1
     # What a model buys and what a wrong one costs: the nominal model (first regime only)
     # on the same run is at least five times worse (measured: about 1.0 against 0.05).
-    nominal = toolbox.simulate(ideal_full, NMPC.nominal(), seeds=0).metrics()
+    nominal = toolbox.simulate(ideal_full, NMPC.nominal(), seeds=[0]).metrics()
     assert nominal.mae[0] > 5 * m.mae[0]
 
 
@@ -85,8 +85,8 @@ def test_model_sees_received_measurements():
     # Under DoS with hold-last compensation the received output differs from y, and
     # NMPC's inputs differ from the ideal network's: it uses y_hat, not y.
     sc = short(scenarios.paper())
-    res = toolbox.simulate(sc, NMPC.oracle(), seeds=0)
-    ideal = toolbox.simulate(scenarios.ideal(sc), NMPC.oracle(), seeds=0)
+    res = toolbox.simulate(sc, NMPC.oracle(), seeds=[0])
+    ideal = toolbox.simulate(scenarios.ideal(sc), NMPC.oracle(), seeds=[0])
     assert np.any(res.y_received != res.y)
     assert not np.allclose(res.u, ideal.u)
 
@@ -95,8 +95,8 @@ def test_model_sees_received_measurements():
 def test_warm_start_cuts_iterations(solver, batch):
     sc = short(scenarios.ideal(scenarios.paper()))
     kw = dict(solver=solver, batch=batch)
-    warm = toolbox.simulate(sc, NMPC.oracle(**kw), seeds=0).signals["solver_iterations"][0, 5:]
-    cold = toolbox.simulate(sc, NMPC.oracle(warm_start=False, **kw), seeds=0).signals["solver_iterations"][0, 5:]
+    warm = toolbox.simulate(sc, NMPC.oracle(**kw), seeds=[0]).signals["solver_iterations"][0, 5:]
+    cold = toolbox.simulate(sc, NMPC.oracle(warm_start=False, **kw), seeds=[0]).signals["solver_iterations"][0, 5:]
     assert np.all(warm >= 0) and np.all(cold >= 0)
     # Measured means: IPOPT 2.2 against 5.3, SQP 0.46 against 0.90 (in steady state the cold
     # guess, u(t-1) and y(t) held, is optimal too: SQP then stops at once either way).
@@ -106,8 +106,8 @@ def test_warm_start_cuts_iterations(solver, batch):
 @pytest.mark.parametrize("solver", ["ipopt", "sqp"])
 def test_single_and_multiple_shooting_agree(solver):
     sc = short(scenarios.ideal(scenarios.paper()))
-    ms = toolbox.simulate(sc, NMPC.oracle(shooting="multiple", solver=solver), seeds=0)
-    ss = toolbox.simulate(sc, NMPC.oracle(shooting="single", solver=solver), seeds=0)
+    ms = toolbox.simulate(sc, NMPC.oracle(shooting="multiple", solver=solver), seeds=[0])
+    ss = toolbox.simulate(sc, NMPC.oracle(shooting="single", solver=solver), seeds=[0])
     # Same NLP optimum to the solvers' tolerances (IPOPT 1e-8, SQP 1e-6), through the loop.
     np.testing.assert_allclose(ss.u, ms.u, atol=1e-5)
 
@@ -233,7 +233,7 @@ def test_linear_solver_is_usable_or_rejected_at_construction():
     except ParameterError as err:
         assert err.name == "solver_options" and "Invalid_Option" in str(err)
     else:
-        res = toolbox.simulate(short(scenarios.ideal(scenarios.paper()), 20), ctrl, seeds=0)
+        res = toolbox.simulate(short(scenarios.ideal(scenarios.paper()), 20), ctrl, seeds=[0])
         assert np.all(res.signals["solver_status"][:, 5:] == SolverStatus.OPTIMAL)
 
 

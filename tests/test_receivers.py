@@ -1,5 +1,7 @@
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from toolbox.errors import ParameterError
 from toolbox.network import ConstantScaling, Receiver, UniformQuantizer
@@ -75,3 +77,60 @@ def test_without_quantizer_every_coding_passes_values_through():
 def test_receiver_rejects_bad_choices(kwargs, name):
     with pytest.raises(ParameterError, match=name):
         Receiver(**kwargs)
+
+
+ABLATION = {  # preset name: (compensation, coding) its name stands for
+    "QDDMFAPC": ("zero", "plain"),
+    "MFAPC": ("hold", "plain"),
+    "EncodedMFAPC": ("zero", "encoder"),
+    "IMFAPC": ("hold", "encoder"),
+}
+
+
+@pytest.mark.parametrize("name", ABLATION)
+def test_each_ablation_preset_compensates_as_its_name_says(name):
+    import warnings
+
+    from toolbox.controllers import presets
+    from toolbox.errors import TheoremConditionWarning
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", TheoremConditionWarning)
+        receiver = getattr(presets, name).paper().receiver
+    compensation, coding = ABLATION[name]
+    y = np.arange(1.0, 7.0)[:, None]
+    h = np.array([1, 0, 1, 0, 0, 1], dtype=bool)[:, None]
+    (y_c, y_hat, _), _ = _feed(receiver, y, h, UniformQuantizer())
+    expect = [1, 1, 3, 3, 3, 6] if compensation == "hold" else [1, 0, 3, 0, 0, 6]
+    np.testing.assert_array_equal(y_c[:, 0], expect)
+    if coding == "plain":  # integers pass the unit quantizer unchanged
+        np.testing.assert_array_equal(y_hat[:, 0], expect)
+    # bits on a known signal: y = 3 throughout, every packet arriving. The plain quantizer
+    # sends q(3) = 3 (3 bits); each encoder channel sends level 3 once (y: 3/upsilon(0);
+    # Δy: the first increment 3), then 0: 3 + 3 bits.
+    _, run = _feed(receiver, np.full((50, 1), 3.0), np.ones((50, 1), bool), UniformQuantizer())
+    assert run.bits()[0] == (3 if coding == "plain" else 6)
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), levels=st.sampled_from([1, 3, 7, 127]),
+       compensation=st.sampled_from(["hold", "zero"]), coding=st.sampled_from(["plain", "encoder"]),
+       scale=st.sampled_from([0.1, 10.0, 1e4]))
+def test_a_bounded_quantizer_never_sends_a_level_beyond_its_top_and_reports_its_bits(
+        seed, levels, compensation, coding, scale):
+    rng = np.random.default_rng(seed)
+    y = scale * np.cumsum(rng.normal(size=(300, 3)), axis=0)  # fast enough to saturate small L_q
+    h = rng.random((300, 3)) < 0.6
+    receiver = Receiver(compensation, coding)
+    sent = []
+
+    class Spy(UniformQuantizer):  # records every level the receiver's coders send
+        def index(self, z):
+            level = super().index(z)
+            sent.append(level)
+            return level
+
+    _, run = _feed(receiver, y, h, Spy(step=0.5, levels=levels))
+    sent = np.concatenate(sent)
+    assert np.all(np.abs(sent) <= levels) and np.all(sent == np.round(sent))
+    assert np.all(run.bits() == receiver.channels * np.ceil(np.log2(2 * levels + 1)))

@@ -14,16 +14,28 @@ soon as it exists.
   Tasks lost with a dying worker are rerun by the scheduler on another one.
 
 joblib, dask and distributed come with the ``[distributed]`` extra.
+
+A joblib worker watches its parent process: if the parent dies (``SIGKILL``, a
+crashed session), the worker exits within a second instead of living on. A Dask
+scheduler address is checked before anything is sent: a malformed address or one
+nothing listens on is a :class:`~toolbox.errors.ConfigurationError` within seconds.
 """
 
 from __future__ import annotations
 
+import functools
 import logging
+import os
+import pickle
+import socket
+import threading
+import time
 import uuid
 from collections.abc import Callable, Generator, Sequence
 from typing import Any
 
 from ..errors import ConfigurationError, ParameterError
+from ..plugins import imported_plugins, load_plugins
 from ..validation import check_choice, check_int
 
 __all__ = ["BACKENDS", "run_tasks"]
@@ -64,9 +76,32 @@ def run_tasks(fn: Callable[[Any], Any], tasks: Sequence[Any], *, backend: str = 
         raise ParameterError("scheduler", scheduler, "a scheduler address (str) or a distributed.Client")
     if backend == "serial" or not tasks:
         return _serial(fn, tasks)
+    plugins = imported_plugins()
+    if plugins:  # the tasks hold a user's parts: the workers import the same modules first
+        dumps = _cloudpickle().dumps  # as the backends pickle (python-control systems hold lambdas)
+        fn, tasks = functools.partial(_with_plugins, fn, plugins), [dumps(t) for t in tasks]
     if backend == "joblib":
         return _joblib(fn, tasks, workers)
     return _dask(fn, tasks, workers, scheduler)
+
+
+def _cloudpickle():
+    try:
+        import cloudpickle
+    except ImportError:  # pragma: no cover - joblib vendors it
+        from joblib.externals import cloudpickle
+    return cloudpickle
+
+
+def _with_plugins(fn, plugins, payload):
+    """In a worker: import the modules given to ``--import``, then unpickle and run the task.
+
+    A task that holds a class of a module imported from a file (``--import parts.py``)
+    cannot be unpickled in a process that has not imported it; so the task travels
+    pickled and is unpickled only after the worker has imported the same modules.
+    """
+    load_plugins(plugins)
+    return fn(pickle.loads(payload))
 
 
 def _serial(fn, tasks):
@@ -74,15 +109,70 @@ def _serial(fn, tasks):
         yield i, fn(task)
 
 
+#: Seconds to wait for a Dask scheduler to answer once its port accepts connections.
+CONNECT_TIMEOUT = 10.0
+_watching = False
+
+
 def _indexed(fn, i, task):
+    _watch_parent()
     return i, fn(task)
+
+
+def _watch_parent(period: float = 0.5) -> None:
+    """In a worker process: exit as soon as the process that started it is gone.
+
+    A worker whose parent was killed would otherwise go on computing (and holding
+    memory and a core) until the pool's idle timeout; when the parent dies the worker
+    is re-parented, so a change of ``os.getppid()`` tells.
+    """
+    global _watching
+    if _watching:
+        return
+    _watching = True
+    parent = os.getppid()
+
+    def watch():
+        while True:
+            time.sleep(period)
+            if os.getppid() != parent:
+                os._exit(1)
+
+    threading.Thread(target=watch, name="toolbox-parent-watch", daemon=True).start()
+
+
+def check_scheduler(address: str, timeout: float = 5.0) -> str:
+    """``address`` if it is a well-formed Dask scheduler address whose port accepts a
+    connection (TCP and TLS; other transports are left to Dask).
+
+    Raises
+    ------
+    ConfigurationError
+        Malformed, or nothing listens there (refused, unreachable, timed out).
+    """
+    try:
+        from distributed.comm import parse_address, parse_host_port
+    except ImportError:  # pragma: no cover - depends on the installation
+        raise ConfigurationError("backend 'dask' needs distributed: pip install 'mfapc-toolbox[distributed]'") from None
+    try:
+        scheme, location = parse_address(address)
+        host, port = parse_host_port(location) if scheme in ("tcp", "tls") else (None, None)
+    except (ValueError, TypeError) as exc:
+        raise ConfigurationError(
+            f"scheduler {address!r}: not a scheduler address like tcp://host:8786 ({exc})") from None
+    if host is not None:
+        try:
+            socket.create_connection((host, int(port)), timeout=timeout).close()
+        except OSError as exc:
+            raise ConfigurationError(f"scheduler {address}: cannot connect ({exc.strerror or exc})") from None
+    return address
 
 
 def _joblib(fn, tasks, workers):
     try:
         from joblib import Parallel, delayed
     except ImportError as exc:  # pragma: no cover - depends on the installation
-        raise ConfigurationError("backend 'joblib' needs joblib: pip install 'toolbox[distributed]'") from exc
+        raise ConfigurationError("backend 'joblib' needs joblib: pip install 'mfapc-toolbox[distributed]'") from exc
     parallel = Parallel(n_jobs=workers, backend="loky", return_as="generator_unordered")
     yield from parallel(delayed(_indexed)(fn, i, task) for i, task in enumerate(tasks))
 
@@ -91,7 +181,7 @@ def _dask(fn, tasks, workers, scheduler):
     try:
         from distributed import Client, LocalCluster, as_completed
     except ImportError as exc:  # pragma: no cover - depends on the installation
-        raise ConfigurationError("backend 'dask' needs distributed: pip install 'toolbox[distributed]'") from exc
+        raise ConfigurationError("backend 'dask' needs distributed: pip install 'mfapc-toolbox[distributed]'") from exc
     cluster = None
     own_client = not isinstance(scheduler, Client)
     if scheduler is None:
@@ -99,7 +189,10 @@ def _dask(fn, tasks, workers, scheduler):
         client = Client(cluster)
         log.info("dask: started a LocalCluster with %d workers at %s", workers, cluster.scheduler_address)
     elif isinstance(scheduler, str):
-        client = Client(scheduler)
+        try:
+            client = Client(check_scheduler(scheduler), timeout=CONNECT_TIMEOUT)
+        except (OSError, TimeoutError) as exc:
+            raise ConfigurationError(f"scheduler {scheduler}: no Dask scheduler answered ({exc})") from None
     else:
         client = scheduler
     try:

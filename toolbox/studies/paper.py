@@ -21,9 +21,11 @@ import pandas as pd
 from ..controllers import IMFAPC, MFAC, MFAPC, QDDMFAPC
 from ..errors import TheoremConditionWarning
 from ..metrics import summarize
+from ..results import Results
 from ..scenarios import ideal, paper
 from ..simulate import simulate
 from .figures import new_figure, save_figure
+from .folders import output_folder
 from .tables import interval_table, to_markdown, write_tables
 
 __all__ = ["PAPER_REPORTED", "ReproduceOutput", "paper_runs", "reproduce"]
@@ -54,7 +56,7 @@ class ReproduceOutput:
     files: list[Path]
 
 
-def paper_runs(disturbance: bool, seeds):
+def paper_runs(disturbance: bool, seeds) -> dict[str, Results]:
     """Simulate the four rows of one of the paper's tables; returns ``{label: Results}``."""
     scenario = paper(disturbance=disturbance)
     with warnings.catch_warnings():
@@ -77,7 +79,7 @@ def reproduce(out_dir="results/paper", seeds: int = 100, figure_seed: int = 0) -
     ``runs.csv`` (one row per realization) and ``fig02.png`` ... ``fig10.png``
     drawn from the realization with seed ``figure_seed``.
     """
-    out = Path(out_dir)
+    out = output_folder(out_dir)  # a file or read-only folder fails now, not after the runs
     seed_list = np.arange(seeds)
     if figure_seed not in seed_list:
         seed_list = np.append(seed_list, figure_seed)
