@@ -88,7 +88,8 @@ def _literal(text):
         return ast.literal_eval(text.strip())
 
 
-ESTIMATOR_DEFAULTS = {"eta", "mu", "lam", "eps", "phi0", "rho", "u_min", "u_max", "stale", "gate_estimator"}
+ESTIMATOR_DEFAULTS = {"eta", "mu", "lam", "eps", "phi0", "rho", "u_min", "u_max", "du_max", "stale",
+                      "gate_estimator"}
 
 
 @pytest.mark.parametrize("law, names", [

@@ -1,5 +1,5 @@
-"""Shared parts of the data-driven laws: the estimator's parameters, the step factor
-and output saturation, and the per-step skeleton of their runs."""
+"""Shared parts of the data-driven laws: the estimator's parameters, the step factor,
+output saturation and rate bound, and the per-step skeleton of their runs."""
 
 from __future__ import annotations
 
@@ -12,6 +12,7 @@ from ..errors import ParameterError
 from ..validation import check_real, set_field
 from .base import Law, LawRun
 from .estimation import PPDEstimator
+from .optimizer import clip_to_feasible
 from .stale import LastFresh, fresh_data_step
 
 __all__ = ["EstimatorLaw", "OutputLimits", "DataDrivenRun", "PAPER_PARAMETERS"]
@@ -60,7 +61,7 @@ class EstimatorLaw(Law):
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class OutputLimits:
-    """The step factor on the input increment and plain saturation of the output.
+    """The step factor on the input increment, plain saturation and a rate bound of the output.
 
     Parameters
     ----------
@@ -69,11 +70,19 @@ class OutputLimits:
     u_min, u_max : float, default -inf, inf
         Plain saturation of the output (the naive way to respect input bounds);
         default unbounded.
+    du_max : float or None, default None
+        Rate bound on the applied input, > 0: the law's ``u(t)`` is clipped into
+        ``[u(t-1) - du_max, u(t-1) + du_max]`` as well as into ``[u_min, u_max]``
+        (the interval of :func:`~toolbox.controllers.optimizer.clip_to_feasible`,
+        where the absolute bounds win if the two do not meet). Like the
+        saturation it acts after the law: the estimator sees the input applied.
+        ``None`` (or ``inf``): no rate bound, the law as printed.
     """
 
     rho: float = 1.0
     u_min: float = -math.inf
     u_max: float = math.inf
+    du_max: float | None = None
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -82,15 +91,23 @@ class OutputLimits:
         set_field(self, "u_max", check_real("u_max", self.u_max, allow_inf=True))
         if self.u_min >= self.u_max:
             raise ParameterError("u_min", self.u_min, f"< u_max = {self.u_max}")
+        if self.du_max is not None:
+            set_field(self, "du_max", check_real("du_max", self.du_max, low=0.0, low_open=True, allow_inf=True))
 
     @property
     def saturated(self) -> bool:
         """True if the output is clipped into ``[u_min, u_max]``."""
         return not (math.isinf(self.u_min) and math.isinf(self.u_max))
 
+    @property
+    def rate_bounded(self) -> bool:
+        """True if ``|u(t) - u(t-1)|`` is bounded by a finite ``du_max``."""
+        return self.du_max is not None and math.isfinite(self.du_max)
+
 
 class DataDrivenRun(LawRun):
-    """Per-step skeleton: estimate the PPD, take the law's increment, scale, saturate, record.
+    """Per-step skeleton: estimate the PPD, take the law's increment, scale, saturate
+    (and rate-bound), record.
 
     Subclasses implement :meth:`increment`; the law must combine
     :class:`EstimatorLaw` and :class:`OutputLimits`. A law that also has
@@ -109,8 +126,9 @@ class DataDrivenRun(LawRun):
         self.config = law
         self.estimator = law._estimator(batch)
         self.phi_log = np.full((steps + 1, batch), np.nan)
-        saturated = isinstance(law, OutputLimits) and law.saturated
-        self._clip = (law.u_min, law.u_max) if saturated else None  # decided once, not per step
+        limits = isinstance(law, OutputLimits)
+        self._clip = (law.u_min, law.u_max) if limits and law.saturated else None  # decided once, not per step
+        self._rate = (law.u_min, law.u_max, law.du_max) if limits and law.rate_bounded else None
         self.reads_arrivals = bool(getattr(law, "reads_arrivals", False))
         self.last_fresh = LastFresh(batch) if self.reads_arrivals else None
         self.advancing = None
@@ -134,7 +152,9 @@ class DataDrivenRun(LawRun):
         else:
             phi = self.estimate(t, dy_hat, u)
             u_t = u[t - 1] + cfg.rho * self.increment(t, phi, y_hat[t], y_star)
-        if self._clip is not None:
+        if self._rate is not None:
+            u_t = clip_to_feasible(u_t, u[t - 1], *self._rate)
+        elif self._clip is not None:
             u_t = np.clip(u_t, *self._clip)
         return u_t
 

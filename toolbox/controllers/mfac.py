@@ -26,6 +26,9 @@ class MFACLaw(StaleDataOptions, OutputLimits, EstimatorLaw):
     rho, u_min, u_max : float
         Step factor and output saturation (see
         :class:`~toolbox.controllers.datadriven.OutputLimits`).
+    du_max : float or None
+        Rate bound on the applied input (default None: none); see
+        :class:`~toolbox.controllers.datadriven.OutputLimits`.
     stale, gate_estimator
         What the law does when a packet is lost (default: nothing special, as
         printed); see :mod:`toolbox.controllers.stale`.

@@ -105,6 +105,9 @@ class PredictiveLaw(StaleDataOptions, OutputLimits, PredictionParameters):
     rho, u_min, u_max : float
         Step factor and output saturation: see
         :class:`~toolbox.controllers.datadriven.OutputLimits`.
+    du_max : float or None
+        Rate bound on the applied input (default None: none); see
+        :class:`~toolbox.controllers.datadriven.OutputLimits`.
     stale : {None, "hold", "predict"}, default None
         The law at a step whose packet did not arrive; ``None`` is (22) as printed.
         See :mod:`toolbox.controllers.stale`.
