@@ -84,10 +84,13 @@ class NMPCLaw(Law):
         ``"multiple"``: inputs and predicted outputs (or states) are variables, the
         model an equality constraint per stage; ``"single"``: inputs only.
     solver : str
-        ``"ipopt"`` (default) — IPOPT, one call per realization; ``"sqp"`` —
-        CasADi's sqpmethod with the exact Hessian and the QP solver ``qpsol``,
-        the batch in one mapped call; ``"rti"`` — the real-time iteration, one QP
-        per step. Any other ``casadi.nlpsol`` plugin is called like IPOPT.
+        ``"sqp"`` (default) — CasADi's sqpmethod with the exact Hessian and the QP
+        solver ``qpsol``, the batch in one mapped call (chosen by measurement: the
+        fastest path whose closed-loop cost stays within 1 % of IPOPT's on the
+        model-based study, there within 4e-6 % per seed; see docs/model_based.md);
+        ``"ipopt"`` — IPOPT, one call per realization; ``"rti"`` — the real-time
+        iteration, one QP per step. Any other ``casadi.nlpsol`` plugin is called
+        like IPOPT.
     qpsol : str
         The CasADi QP plugin of ``"sqp"`` and ``"rti"``, default ``"daqp"``
         (measured fastest here, ``"qrqp"`` within a few per cent; see
@@ -126,7 +129,7 @@ class NMPCLaw(Law):
     u_max: float = math.inf
     du_max: float = math.inf
     shooting: str = "multiple"
-    solver: str = "ipopt"
+    solver: str = "sqp"
     qpsol: str = "daqp"
     tol: float = 1e-6
     solver_options: Mapping[str, Any] = dataclasses.field(default_factory=dict)
