@@ -1,68 +1,79 @@
-"""Per-step solve time of the toolbox's NMPC against do-mpc, same problem, one run.
+"""NMPC against do-mpc, and the optimizer-based controllers per realization-step at B = 1, 20, 100.
 
-Both controllers get the paper plant's first regime as their model *and* as the
-plant, the paper's square reference, horizon N = 10 and 20, the same cost
-``q Σ (y* - y)² + w Σ Δu²``, the same bounds on ``u`` and ``Δu`` and the same
-IPOPT options; do-mpc (a benchmark-only extra, ``pip install .[bench]``) is set
-up as a discrete model with state ``[y(t), y(t-1), u(t-1)]`` (its cost differs
-from ours by the constant ``(y*(t) - y(t))²``, so the argmin is the same).
+    python comparisons/benchmarks/bench_nmpc.py [--part dompc|batch|all] [--quick] [--out DIR]
 
-Measured per closed-loop step: the wall time of the whole controller step
-(``NMPCRun.step`` / ``MPC.make_step``) and of IPOPT alone (``t_wall_total``);
-reported as median and 95th percentile over the steps (median over repeats),
-with the closed-loop cost ``Σ_t q (y*(t+1) - y(t+1))² + w Δu(t)²`` of each run.
-do-mpc runs twice: with our IPOPT options (the comparison) and with its own
-defaults (only quieted), so the ratio is not an artefact of the options.
-Writes ``results/benchmarks/nmpc.json`` (or ``--out DIR``).
+**dompc** — the same problem for both: the paper plant's first regime as model *and*
+plant, the paper's square reference, horizons N = 10 and 20, the cost
+``q Σ (y* - y)² + w Σ Δu²`` with q = 1, w = 0.1, |u| <= 10, |Δu| <= 2. The
+toolbox's NMPC runs with ``solver="ipopt"``, ``"sqp"`` (the default) and ``"rti"``;
+do-mpc (a benchmark-only extra, ``pip install -e ".[bench]"``) is set up as a
+discrete model with state ``[y(t), y(t-1), u(t-1)]`` and runs with the toolbox's
+IPOPT options (the comparison) and with its own defaults. Every controller runs
+the closed loop ``--steps`` steps, the repeats interleaved so load changes hit
+every row alike; the table gives the median (and 95th percentile) over the steps
+of the whole controller step, in wall and in CPU time (``time.process_time``),
+median over the repeats, with each row's closed-loop cost against do-mpc's
+(same options) and do-mpc's step time over the row's.
 
-Usage: ``python comparisons/benchmarks/bench_nmpc.py [--out DIR] [--quick]``
+**batch** — per realization-step time of the toolbox's batched runs: NMPC (the same
+controller, ``"sqp"`` and ``"rti"``) and ConstrainedIMFAPC (Clarabel, Nu = 1 and 3,
+|u| <= 4, |Δu| <= 1) on the paper scenario (DoS + quantizer, seeds 0 ... B-1) at
+B = 1, 20, 100: the median over the steps of one ``LawRun.step`` for the whole
+batch (the first two computed steps left out: cvxpy compiles the stacked problem at
+the first), divided by B; the ratio to B = 1 and, for NMPC, do-mpc's median step
+(N = 10, same options, measured in the same run) over it.
+
+Figures go to ``results/benchmarks/nmpc.json`` (or ``--out DIR``).
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
+import os
 import platform
 import statistics
 import time
+import warnings
 from pathlib import Path
 
 import casadi
 import numpy as np
 
-from toolbox.controllers import NMPC
-from toolbox.controllers.nmpc import IPOPT_DEFAULTS, IPOPT_WARM_START, SOLVER_DEFAULTS, PaperModel
+import toolbox
+from toolbox.controllers import ConstrainedIMFAPC, Controller, Law, LawRun
+from toolbox.controllers.nmpc import IPOPT_DEFAULTS, IPOPT_WARM_START, SOLVER_DEFAULTS, NMPCLaw, PaperModel
+from toolbox.errors import TheoremConditionWarning
 from toolbox.plants import PaperPlant, SquareWave
 
 Q, W, U_MIN, U_MAX, DU_MAX = 1.0, 0.1, -10.0, 10.0, 2.0
 FIRST = 5  # the paper's first computed input is u(5)
-# record_time: CasADi keeps IPOPT's own wall time (t_wall_total) with print_time off.
-QUIET = {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False, "record_time": True}
-OURS = SOLVER_DEFAULTS | IPOPT_DEFAULTS | IPOPT_WARM_START | {"record_time": True}
+QUIET = {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False}
+OURS = SOLVER_DEFAULTS | IPOPT_DEFAULTS | IPOPT_WARM_START
+SOLVERS = ("ipopt", "sqp", "rti")
+
+
+def nmpc_law(N: int, solver: str) -> NMPCLaw:
+    return NMPCLaw(model=PaperModel(), N=N, q=Q, w=W, u_min=U_MIN, u_max=U_MAX, du_max=DU_MAX, solver=solver)
 
 
 def plant(y, u, t):
     return PaperPlant.regime_one(y[t], y[t - 1], u[t], u[t - 1])
 
 
-def run_toolbox(N, steps, y_star):
-    ctrl = NMPC(model=PaperModel(), N=N, q=Q, w=W, u_min=U_MIN, u_max=U_MAX, du_max=DU_MAX,
-                solver_options={"record_time": True})
-    solver = ctrl.law._nlp.solver
-    run = ctrl.start(1, steps)
+def run_toolbox(N, steps, y_star, solver):
+    run = nmpc_law(N, solver).start(1, steps)
     y, u = np.zeros((steps + 2, 1)), np.zeros((steps + 2, 1))
     dy = np.zeros((steps + 1, 1))
-    wall, ipopt = [], []
-    for t in range(FIRST, steps + 1):
-        start = time.perf_counter()
+    wall, cpu = np.empty(steps + 1 - FIRST), np.empty(steps + 1 - FIRST)
+    for i, t in enumerate(range(FIRST, steps + 1)):
+        w0, c0 = time.perf_counter(), time.process_time()
         u[t] = run.step(t, y[: steps + 1], dy, u, y_star)
-        wall.append(time.perf_counter() - start)
-        ipopt.append(solver.stats()["t_wall_total"])
-        y[t + 1] = plant(y, u, t)
-    sig = run.signals()
-    return dict(y=y[:, 0], u=u[:, 0], wall=wall, ipopt=ipopt,
-                iterations=sig["solver_iterations"][FIRST:, 0].tolist(),
-                failures=int((sig["solver_success"][FIRST:, 0] == 0).sum()))
+        wall[i], cpu[i] = time.perf_counter() - w0, time.process_time() - c0
+        y[t + 1] = plant(y[:, 0], u[:, 0], t)
+    fallback = run.signals()["fallback"][FIRST:, 0]
+    return dict(y=y[:, 0], u=u[:, 0], wall=wall, cpu=cpu, failures=int((fallback >= 2).sum()))
 
 
 def run_dompc(N, steps, y_star, options):
@@ -101,19 +112,16 @@ def run_dompc(N, steps, y_star, options):
     mpc.x0 = np.zeros(3)
     mpc.set_initial_guess()
     y, u = np.zeros(steps + 2), np.zeros(steps + 2)
-    wall, ipopt, iterations, failures = [], [], [], 0
-    for t in range(FIRST, steps + 1):
+    wall, cpu, failures = np.empty(steps + 1 - FIRST), np.empty(steps + 1 - FIRST), 0
+    for i, t in enumerate(range(FIRST, steps + 1)):
         now["t"] = t
         x0 = np.array([y[t], y[t - 1], u[t - 1]])
-        start = time.perf_counter()
+        w0, c0 = time.perf_counter(), time.process_time()
         u[t] = float(mpc.make_step(x0)[0, 0])
-        wall.append(time.perf_counter() - start)
-        stats = mpc.solver_stats
-        ipopt.append(stats["t_wall_total"])
-        iterations.append(stats["iter_count"])
-        failures += not stats["success"]
-        y[t + 1] = PaperPlant.regime_one(y[t], y[t - 1], u[t], u[t - 1])
-    return dict(y=y, u=u, wall=wall, ipopt=ipopt, iterations=iterations, failures=failures)
+        wall[i], cpu[i] = time.perf_counter() - w0, time.process_time() - c0
+        failures += not mpc.solver_stats["success"]
+        y[t + 1] = plant(y, u, t)
+    return dict(y=y, u=u, wall=wall, cpu=cpu, failures=failures)
 
 
 def closed_loop_cost(res, y_star, steps):
@@ -123,66 +131,153 @@ def closed_loop_cost(res, y_star, steps):
     return float(Q * (e @ e) + W * (du @ du))
 
 
-def summary(runs, steps, y_star):
-    """Median over repeats of each run's per-step median and 95th percentile."""
-    def stat(key, fn):
-        return statistics.median(fn(np.asarray(r[key])) for r in runs)
-
-    r0 = runs[0]
-    return {
-        "wall_median_ms": 1e3 * stat("wall", np.median),
-        "wall_p95_ms": 1e3 * stat("wall", lambda a: np.percentile(a, 95)),
-        "ipopt_median_ms": 1e3 * stat("ipopt", np.median),
-        "ipopt_p95_ms": 1e3 * stat("ipopt", lambda a: np.percentile(a, 95)),
-        "iterations_median": float(np.median(r0["iterations"])),
-        "failures": r0["failures"],
-        "closed_loop_cost": closed_loop_cost(r0, y_star, steps),
-    }
+def _median_of(runs, key, fn=np.median):
+    return statistics.median(float(fn(r[key])) for r in runs)
 
 
-def main(argv=None):
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--out", type=Path, default=Path("results/benchmarks"))
-    p.add_argument("--quick", action="store_true", help="150 steps, one repeat")
-    args = p.parse_args(argv)
-    steps, repeats = (150, 1) if args.quick else (400, 3)
-    horizons = (10, 20)
-    ours = OURS
-    # do-mpc gets exactly our solver options in the comparison row.
-    variants = {"toolbox NMPC": None, "do-mpc (same options)": ours, "do-mpc (own defaults)": QUIET}
+def bench_dompc(steps, repeats, horizons=(10, 20)):
+    variants = {f"toolbox {s}": s for s in SOLVERS} | {"do-mpc (same options)": OURS, "do-mpc (own defaults)": QUIET}
     y_star = SquareWave(5.0, 200.0).values(steps + max(horizons) + 2)
-    table = []
+    rows = []
     for N in horizons:
         runs = {name: [] for name in variants}
-        for _ in range(repeats):  # interleaved, so load changes hit every variant alike
-            for name, opts in variants.items():
-                runs[name].append(run_toolbox(N, steps, y_star) if opts is None else run_dompc(N, steps, y_star, opts))
-        base = summary(runs["toolbox NMPC"], steps, y_star)
-        for name in variants:
-            row = {"N": N, "controller": name} | summary(runs[name], steps, y_star)
-            row["speedup_wall"] = row["wall_median_ms"] / base["wall_median_ms"]
-            row["cost_vs_toolbox"] = row["closed_loop_cost"] / base["closed_loop_cost"] - 1.0
-            table.append(row)
+        for _ in range(repeats):  # interleaved
+            for name, how in variants.items():
+                runs[name].append(run_toolbox(N, steps, y_star, how) if isinstance(how, str)
+                                  else run_dompc(N, steps, y_star, how))
+        base = runs["do-mpc (same options)"]
+        base_wall, base_cpu = _median_of(base, "wall"), _median_of(base, "cpu")
+        base_cost = closed_loop_cost(base[0], y_star, steps)
+        for name, rr in runs.items():
+            row = {"N": N, "controller": name, "wall_median_ms": 1e3 * _median_of(rr, "wall"),
+                   "wall_p95_ms": 1e3 * _median_of(rr, "wall", lambda a: np.percentile(a, 95)),
+                   "cpu_median_ms": 1e3 * _median_of(rr, "cpu"), "failures": rr[0]["failures"],
+                   "cost": closed_loop_cost(rr[0], y_star, steps)}
+            row["cost_vs_dompc_pct"] = 100 * (row["cost"] / base_cost - 1)
+            row["dompc_over_this_wall"] = 1e3 * base_wall / row["wall_median_ms"]
+            row["dompc_over_this_cpu"] = 1e3 * base_cpu / row["cpu_median_ms"]
+            rows.append(row)
+    print(f"\nNMPC per closed-loop step against do-mpc, paper plant regime one, {steps} steps, median of "
+          f"{repeats} repeat(s)")
+    head = (f"{'N':>3} {'controller':22} {'wall med ms':>11} {'wall p95 ms':>11} {'CPU med ms':>10} {'fail':>4} "
+            f"{'cost':>9} {'vs do-mpc':>9} {'do-mpc/this wall':>16} {'CPU':>7}")
+    print(head + "\n" + "-" * len(head))
+    for r in rows:
+        print(f"{r['N']:>3} {r['controller']:22} {r['wall_median_ms']:11.3f} {r['wall_p95_ms']:11.3f} "
+              f"{r['cpu_median_ms']:10.3f} {r['failures']:4d} {r['cost']:9.3f} {r['cost_vs_dompc_pct']:+8.3f}% "
+              f"{r['dompc_over_this_wall']:15.1f}x {r['dompc_over_this_cpu']:6.1f}x")
+    print("vs do-mpc: closed-loop cost against do-mpc with the same options; target: >= 10x faster within 1 %.")
+    return rows
 
-    print(f"NMPC per-step time, paper plant regime one, {steps} steps, median of {repeats} repeat(s); "
-          f"machine: {platform.machine()}, Python {platform.python_version()}")
-    head = (f"{'N':>3} {'controller':24} {'step med ms':>11} {'step p95 ms':>11} {'ipopt med ms':>12} "
-            f"{'ipopt p95 ms':>12} {'iter':>5} {'fail':>4} {'cost':>10} {'cost vs ours':>12} {'time / ours':>11}")
-    print(head)
-    print("-" * len(head))
-    for r in table:
-        print(f"{r['N']:>3} {r['controller']:24} {r['wall_median_ms']:11.3f} {r['wall_p95_ms']:11.3f} "
-              f"{r['ipopt_median_ms']:12.3f} {r['ipopt_p95_ms']:12.3f} {r['iterations_median']:5.0f} "
-              f"{r['failures']:4d} {r['closed_loop_cost']:10.3f} {100 * r['cost_vs_toolbox']:+11.3f}% "
-              f"{r['speedup_wall']:10.2f}x")
-    print("time / ours: do-mpc's median per-step wall time over the toolbox's (target >= 3x with the same options); "
-          "cost vs ours: relative closed-loop cost (target within 1 %).")
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class Timed(Law):
+    """Wraps a law; its run records the wall and CPU time of every batched step."""
+
+    inner: Law
+
+    @property
+    def horizon(self) -> int:
+        return self.inner.horizon
+
+    def start(self, batch: int, steps: int) -> LawRun:
+        return TimedRun(self.inner.start(batch, steps), steps)
+
+
+class TimedRun(LawRun):
+    def __init__(self, inner: LawRun, steps: int):
+        self.inner = inner
+        self.reads_arrivals = getattr(inner, "reads_arrivals", False)
+        self.wall, self.cpu = np.full(steps + 1, np.nan), np.full(steps + 1, np.nan)
+
+    def step(self, t, *args, **kwargs):
+        w0, c0 = time.perf_counter(), time.process_time()
+        out = self.inner.step(t, *args, **kwargs)
+        self.wall[t], self.cpu[t] = time.perf_counter() - w0, time.process_time() - c0
+        return out
+
+    def signals(self):
+        return {**self.inner.signals(), "bench_wall": self.wall[:, None], "bench_cpu": self.cpu[:, None]}
+
+
+def per_realization_step(controller: Controller, batch: int, steps: int, repeats: int) -> tuple[float, float]:
+    """Median (over repeats) of the median batched step over the computed steps, divided by B (ms)."""
+    scenario = dataclasses.replace(toolbox.scenarios.paper(), steps=steps)
+    timed = dataclasses.replace(controller, law=Timed(inner=controller.law))
+    walls, cpus = [], []
+    for _ in range(repeats):
+        res = toolbox.simulate(scenario, timed, seeds=batch)
+        keep = slice(scenario.first_step + 2, None)
+        walls.append(np.nanmedian(res.signals["bench_wall"][0, keep]))
+        cpus.append(np.nanmedian(res.signals["bench_cpu"][0, keep]))
+    return 1e3 * statistics.median(walls) / batch, 1e3 * statistics.median(cpus) / batch
+
+
+def bench_batch(steps, repeats, dompc_ms, batches=(1, 20, 100)):
+    def nmpc(solver):
+        return Controller(law=nmpc_law(10, solver), label=f"NMPC {solver}")
+
+    def qp(Nu):
+        return ConstrainedIMFAPC.paper(Nu=Nu, u_min=-4.0, u_max=4.0, du_max=1.0, label=f"ConstrainedIMFAPC Nu={Nu}")
+
+    controllers = [nmpc("sqp"), nmpc("rti"), qp(1), qp(3)]
+    rows = []
+    for ctrl in controllers:
+        base = None
+        for B in batches:
+            wall, cpu = per_realization_step(ctrl, B, steps, repeats)
+            base = base or (wall, cpu)
+            row = {"controller": ctrl.label, "B": B, "wall_ms": wall, "cpu_ms": cpu,
+                   "b1_over_this_wall": base[0] / wall, "b1_over_this_cpu": base[1] / cpu}
+            if ctrl.label.startswith("NMPC") and dompc_ms:
+                row["dompc_over_this_wall"] = dompc_ms[0] / wall
+                row["dompc_over_this_cpu"] = dompc_ms[1] / cpu
+            rows.append(row)
+    print(f"\nPer realization-step time of the batched runs (paper scenario, {steps} steps, median over steps and "
+          f"{repeats} repeat(s))")
+    head = (f"{'controller':24} {'B':>4} {'wall ms':>8} {'CPU ms':>8} {'B=1/this wall':>13} {'CPU':>6} "
+            f"{'do-mpc/this wall':>16} {'CPU':>7}")
+    print(head + "\n" + "-" * len(head))
+    for r in rows:
+        extra = (f"{r['dompc_over_this_wall']:15.1f}x {r['dompc_over_this_cpu']:6.1f}x"
+                 if "dompc_over_this_wall" in r else "")
+        print(f"{r['controller']:24} {r['B']:4d} {r['wall_ms']:8.4f} {r['cpu_ms']:8.4f} "
+              f"{r['b1_over_this_wall']:12.1f}x {r['b1_over_this_cpu']:5.1f}x {extra}")
+    print("targets: the QP at B = 100 >= 10x less per realization than at B = 1; NMPC at B = 20 >= 20x faster per "
+          "realization-step than do-mpc's step (N = 10, same options, this run).")
+    return rows
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--part", choices=("dompc", "batch", "all"), default="all")
+    p.add_argument("--steps", type=int, default=400, help="closed-loop steps of the do-mpc part (default 400)")
+    p.add_argument("--batch-steps", type=int, default=150, help="steps of the batch part (default 150)")
+    p.add_argument("--repeats", type=int, default=3)
+    p.add_argument("--quick", action="store_true", help="100 steps, one repeat")
+    p.add_argument("--out", type=Path, default=Path("results/benchmarks"))
+    args = p.parse_args(argv)
+    warnings.simplefilter("ignore", TheoremConditionWarning)
+    warnings.filterwarnings("ignore", module="do_mpc")
+    steps, batch_steps, repeats = (100, 60, 1) if args.quick else (args.steps, args.batch_steps, args.repeats)
+    print(f"machine: {platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}, "
+          f"load average {os.getloadavg()[0]:.1f} at the start")
+    out = {"steps": steps, "batch_steps": batch_steps, "repeats": repeats, "q": Q, "w": W, "u_min": U_MIN,
+           "u_max": U_MAX, "du_max": DU_MAX, "ipopt_options": OURS}
+    dompc_ms = None
+    if args.part in ("dompc", "all"):
+        out["dompc"] = bench_dompc(steps, repeats)
+        ref = next(r for r in out["dompc"] if r["N"] == 10 and r["controller"] == "do-mpc (same options)")
+        dompc_ms = (ref["wall_median_ms"], ref["cpu_median_ms"])
+    if args.part in ("batch", "all"):
+        out["batch"] = bench_batch(batch_steps, repeats, dompc_ms)
+    print(f"load average {os.getloadavg()[0]:.1f} at the end")
     args.out.mkdir(parents=True, exist_ok=True)
     path = args.out / "nmpc.json"
-    path.write_text(json.dumps({"steps": steps, "repeats": repeats, "q": Q, "w": W, "u_min": U_MIN, "u_max": U_MAX,
-                                "du_max": DU_MAX, "ipopt_options": ours, "rows": table}, indent=2))
+    path.write_text(json.dumps(out, indent=2))
     print(f"wrote {path}")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())
