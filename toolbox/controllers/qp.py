@@ -44,6 +44,7 @@ __all__ = [
     "ConstrainedPredictiveLaw",
     "PredictiveQP",
     "QPResult",
+    "solve_problem",
 ]
 
 log = logging.getLogger(__name__)
@@ -219,28 +220,56 @@ class PredictiveQP:
         QPResult
             Never raises on a solver failure: the status says what happened.
         """
-        import cvxpy as cp
-
         self.theta.value = np.concatenate([np.ravel(G1), error, (u_prev, y_hat)])
-        prob = self.problem
-        start = time.perf_counter()
-        try:
-            with warnings.catch_warnings():  # an inaccurate or limited solve is recorded in the status
-                warnings.filterwarnings("ignore", message="Solution may be inaccurate", category=UserWarning)
-                prob.solve(solver=self.solver, enforce_dpp=True, warm_start=True, verbose=False, **self.options)
-            status = prob.status
-            stats = prob.solver_stats
-        except cp.error.SolverError as exc:
-            log.debug("QP solver %s failed: %s", self.solver, exc)
-            status, stats = "solver_error", None  # solver_stats would still be the previous solve's
-        wall_time = time.perf_counter() - start
+        status, stats, wall_time, iterations, compile_time = solve_problem(self.problem, self.solver, self.options)
         solve_time = stats.solve_time if stats is not None and stats.solve_time is not None else math.nan
-        iterations = stats.num_iters if stats is not None and stats.num_iters is not None else -1
-        compile_time = prob.compilation_time if prob.compilation_time is not None else math.nan
         ok = status in ("optimal", "optimal_inaccurate") and self.du.value is not None
         du = np.array(self.du.value, dtype=float) if ok else self._nan
         slack = (float(np.sum(self.slack.value)) if self.slack is not None else 0.0) if ok else math.nan
-        return QPResult(du, status, float(solve_time), float(compile_time), int(iterations), slack, wall_time)
+        return QPResult(du, status, float(solve_time), compile_time, iterations, slack, wall_time)
+
+
+def solve_problem(problem, solver: str, options) -> tuple[str, object, float, int, float]:
+    """One quiet, warm-started DPP solve of a cvxpy problem that never raises on a solver failure.
+
+    Parameters
+    ----------
+    problem : cvxpy.Problem
+        The problem, its Parameters already set.
+    solver : str
+        The cvxpy solver name.
+    options : mapping
+        The solver's options.
+
+    Returns
+    -------
+    status : str
+        cvxpy's status, or ``"solver_error"`` when the solver raised.
+    stats : cvxpy.problems.problem.SolverStats or None
+        The solve's statistics (``None`` when the solver raised: cvxpy's would still be
+        the previous solve's).
+    wall_time : float
+        Wall seconds of the solve call.
+    iterations : int
+        The solver's iterations, -1 if unknown.
+    compile_time : float
+        cvxpy's parameter application, s (NaN if unknown).
+    """
+    import cvxpy as cp
+
+    start = time.perf_counter()
+    try:
+        with warnings.catch_warnings():  # an inaccurate or limited solve is recorded in the status
+            warnings.filterwarnings("ignore", message="Solution may be inaccurate", category=UserWarning)
+            problem.solve(solver=solver, enforce_dpp=True, warm_start=True, verbose=False, **options)
+        status, stats = problem.status, problem.solver_stats
+    except cp.error.SolverError as exc:
+        log.debug("QP solver %s failed: %s", solver, exc)
+        status, stats = "solver_error", None
+    wall_time = time.perf_counter() - start
+    iterations = stats.num_iters if stats is not None and stats.num_iters is not None else -1
+    compile_time = problem.compilation_time if problem.compilation_time is not None else math.nan
+    return status, stats, wall_time, int(iterations), float(compile_time)
 
 
 def _check_bounds(u_min, u_max, du_max, y_min, y_max, slack_weight) -> None:

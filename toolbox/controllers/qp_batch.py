@@ -32,13 +32,13 @@ from __future__ import annotations
 import logging
 import math
 import time
-import warnings
 
 import numpy as np
 
 from .mfapc import PredictiveRun
 from .optimizer import Fallback, SolverRecords, SolverStatus, clip_to_feasible, feasible_interval, project
 from .predictive import prediction_matrix, predictive_increments
+from .qp import solve_problem
 
 __all__ = ["BatchedPredictiveQP", "ConstrainedRun", "STATUS_OF"]
 
@@ -136,7 +136,6 @@ class BatchedPredictiveQP:
         slack : ndarray, shape (B,), or None
             ``sum(s)`` per block (zeros without output bounds).
         """
-        import cvxpy as cp
 
         N, Nu, th = self.N, self.Nu, self._theta
         th[:, :N * Nu] = G.transpose(0, 2, 1).reshape(self.B, N * Nu)  # columns j N ... (j + 1) N - 1: G[:, :, j]
@@ -147,25 +146,13 @@ class BatchedPredictiveQP:
             th[~use] = 0.0
             th[~use, N * Nu + N] = self._dummy_u
         self.theta.value = th
-        prob = self.problem
-        start = time.perf_counter()
-        try:
-            with warnings.catch_warnings():  # an inaccurate or limited solve is recorded in the status
-                warnings.filterwarnings("ignore", message="Solution may be inaccurate", category=UserWarning)
-                prob.solve(solver=self.solver, enforce_dpp=True, warm_start=True, verbose=False, **self._options)
-            status, stats = prob.status, prob.solver_stats
-        except cp.error.SolverError as exc:
-            log.debug("stacked QP (%s) failed: %s", self.solver, exc)
-            status, stats = "solver_error", None
-        solve_time = time.perf_counter() - start
+        status, _, solve_time, iterations, compile_time = solve_problem(self.problem, self.solver, self._options)
         ok = status in ("optimal", "optimal_inaccurate") and self.du.value is not None
         du = np.array(self.du.value, dtype=float) if ok else None
         slack = None
         if ok:
             slack = self.slack.value.sum(axis=1) if self.slack is not None else np.zeros(self.B)
-        iterations = stats.num_iters if stats is not None and stats.num_iters is not None else -1
-        compile_time = prob.compilation_time if prob.compilation_time is not None else math.nan
-        return du, status, solve_time, float(compile_time), int(iterations), slack
+        return du, status, solve_time, compile_time, iterations, slack
 
 
 class ConstrainedRun(PredictiveRun):
