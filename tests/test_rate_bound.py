@@ -59,3 +59,16 @@ def test_du_max_in_a_study_file_round_trips():
     ctrl = controller_from_mapping({"kind": "MFAC", "preset": "paper", "du_max": 0.5})
     assert ctrl.law.du_max == 0.5
     assert from_dict(to_dict(ctrl)) == ctrl
+
+
+def test_at_nu_1_the_rate_bounded_saturated_law_is_the_constrained_qp_step():
+    """ConstrainedIMFAPC at Nu = 1 is law (22) clipped into the feasible interval: the saturated
+    law with du_max gives the same closed loop without a QP (to the QP's tolerance)."""
+    pytest.importorskip("cvxpy")
+    from toolbox.controllers import ConstrainedIMFAPC
+
+    sc, bounds = _attacked(150), dict(u_min=-4.0, u_max=4.0, du_max=1.0)
+    clipped = toolbox.simulate(sc, IMFAPC.paper(**bounds), seeds=[0, 1, 2])
+    qp = toolbox.simulate(sc, ConstrainedIMFAPC.paper(**bounds), seeds=[0, 1, 2])
+    np.testing.assert_allclose(clipped.u, qp.u, atol=1e-6)
+    assert np.abs(np.diff(clipped.u, axis=1)).max() == pytest.approx(1.0)  # the rate bound is active
