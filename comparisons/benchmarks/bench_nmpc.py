@@ -131,6 +131,13 @@ def closed_loop_cost(res, y_star, steps):
     return float(Q * (e @ e) + W * (du @ du))
 
 
+def show(title: str, head: str, lines, note: str) -> None:
+    """Print one table: title, header, rule, rows, note."""
+    print(f"\n{title}\n{head}\n" + "-" * len(head))
+    print("\n".join(lines))
+    print(note)
+
+
 def _median_of(runs, key, fn=np.median):
     return statistics.median(float(fn(r[key])) for r in runs)
 
@@ -157,16 +164,14 @@ def bench_dompc(steps, repeats, horizons=(10, 20)):
             row["dompc_over_this_wall"] = 1e3 * base_wall / row["wall_median_ms"]
             row["dompc_over_this_cpu"] = 1e3 * base_cpu / row["cpu_median_ms"]
             rows.append(row)
-    print(f"\nNMPC per closed-loop step against do-mpc, paper plant regime one, {steps} steps, median of "
-          f"{repeats} repeat(s)")
-    head = (f"{'N':>3} {'controller':22} {'wall med ms':>11} {'wall p95 ms':>11} {'CPU med ms':>10} {'fail':>4} "
-            f"{'cost':>9} {'vs do-mpc':>9} {'do-mpc/this wall':>16} {'CPU':>7}")
-    print(head + "\n" + "-" * len(head))
-    for r in rows:
-        print(f"{r['N']:>3} {r['controller']:22} {r['wall_median_ms']:11.3f} {r['wall_p95_ms']:11.3f} "
-              f"{r['cpu_median_ms']:10.3f} {r['failures']:4d} {r['cost']:9.3f} {r['cost_vs_dompc_pct']:+8.3f}% "
-              f"{r['dompc_over_this_wall']:15.1f}x {r['dompc_over_this_cpu']:6.1f}x")
-    print("vs do-mpc: closed-loop cost against do-mpc with the same options; target: >= 10x faster within 1 %.")
+    show(f"NMPC per closed-loop step against do-mpc, paper plant regime one, {steps} steps, median of "
+         f"{repeats} repeat(s)",
+         f"{'N':>3} {'controller':22} {'wall med ms':>11} {'wall p95 ms':>11} {'CPU med ms':>10} {'fail':>4} "
+         f"{'cost':>9} {'vs do-mpc':>9} {'do-mpc/this wall':>16} {'CPU':>7}",
+         [f"{r['N']:>3} {r['controller']:22} {r['wall_median_ms']:11.3f} {r['wall_p95_ms']:11.3f} "
+          f"{r['cpu_median_ms']:10.3f} {r['failures']:4d} {r['cost']:9.3f} {r['cost_vs_dompc_pct']:+8.3f}% "
+          f"{r['dompc_over_this_wall']:15.1f}x {r['dompc_over_this_cpu']:6.1f}x" for r in rows],
+         "vs do-mpc: closed-loop cost against do-mpc with the same options; target: >= 10x faster within 1 %.")
     return rows
 
 
@@ -233,18 +238,19 @@ def bench_batch(steps, repeats, dompc_ms, batches=(1, 20, 100)):
                 row["dompc_over_this_wall"] = dompc_ms[0] / wall
                 row["dompc_over_this_cpu"] = dompc_ms[1] / cpu
             rows.append(row)
-    print(f"\nPer realization-step time of the batched runs (paper scenario, {steps} steps, median over steps and "
-          f"{repeats} repeat(s))")
-    head = (f"{'controller':24} {'B':>4} {'wall ms':>8} {'CPU ms':>8} {'B=1/this wall':>13} {'CPU':>6} "
-            f"{'do-mpc/this wall':>16} {'CPU':>7}")
-    print(head + "\n" + "-" * len(head))
-    for r in rows:
+    def line(r):
         extra = (f"{r['dompc_over_this_wall']:15.1f}x {r['dompc_over_this_cpu']:6.1f}x"
                  if "dompc_over_this_wall" in r else "")
-        print(f"{r['controller']:24} {r['B']:4d} {r['wall_ms']:8.4f} {r['cpu_ms']:8.4f} "
-              f"{r['b1_over_this_wall']:12.1f}x {r['b1_over_this_cpu']:5.1f}x {extra}")
-    print("targets: the QP at B = 100 >= 10x less per realization than at B = 1; NMPC at B = 20 >= 20x faster per "
-          "realization-step than do-mpc's step (N = 10, same options, this run).")
+        return (f"{r['controller']:24} {r['B']:4d} {r['wall_ms']:8.4f} {r['cpu_ms']:8.4f} "
+                f"{r['b1_over_this_wall']:12.1f}x {r['b1_over_this_cpu']:5.1f}x {extra}")
+
+    show(f"Per realization-step time of the batched runs (paper scenario, {steps} steps, median over steps and "
+         f"{repeats} repeat(s))",
+         f"{'controller':24} {'B':>4} {'wall ms':>8} {'CPU ms':>8} {'B=1/this wall':>13} {'CPU':>6} "
+         f"{'do-mpc/this wall':>16} {'CPU':>7}",
+         [line(r) for r in rows],
+         "targets: the QP at B = 100 >= 10x less per realization than at B = 1; NMPC at B = 20 >= 20x faster per "
+         "realization-step than do-mpc's step (N = 10, same options, this run).")
     return rows
 
 

@@ -15,8 +15,10 @@ The time of every ``LawRun.step`` call (estimator, AR predictor, G1 and the
 step itself) is measured; the table gives the median and the 95th percentile per
 step and the ratios measured side by side in this run. For ``param`` it also gives
 the medians of the records the run keeps: cvxpy's parameter application
-(``qp_compile_time``) and the solver's own reported time (``qp_solve_time``;
-Clarabel's drifts upward with in-place updates, see docs/constraints.md).
+(``qp_compile_time``) and the wall time of the solve call (``solve_time``; the
+solver's own reported time is not used: Clarabel's drifts upward with in-place
+updates, see docs/constraints.md). ``param`` is one stacked problem for the batch
+(here B = 1); ``rebuild`` builds that problem anew before every step.
 Figures go to ``results/benchmarks/qp.json`` (or ``--out DIR``).
 """
 
@@ -35,7 +37,8 @@ import numpy as np
 
 from toolbox import simulate
 from toolbox.controllers import IMFAPC, ConstrainedIMFAPC, ConstrainedPredictiveLaw, Controller, Law, LawRun
-from toolbox.controllers.qp import ConstrainedRun
+from toolbox.controllers.optimizer import SolverStatus
+from toolbox.controllers.qp_batch import BatchedPredictiveQP, ConstrainedRun
 from toolbox.errors import TheoremConditionWarning
 from toolbox.scenarios import paper
 
@@ -44,22 +47,18 @@ TARGET_MS = 1.0  # median per step at Nu = 3
 TARGET_RATIO = 5.0  # at least this much faster than rebuilding
 
 
-class _RebuildQP:
-    """Stands in for PredictiveQP: builds the same problem anew for every solve."""
+class _RebuildingRun(ConstrainedRun):
+    """The same run, its (stacked) cvxpy problem built anew before every step."""
 
-    def __init__(self, config):
-        self.config = config
-
-    def solve(self, G1, error, u_prev, y_hat=0.0):
-        return self.config.qp().solve(G1, error, u_prev, y_hat)
+    def step(self, t, *args, **kwargs):
+        self.stacked = BatchedPredictiveQP(self.stacked.B, self.config.qp())
+        return super().step(t, *args, **kwargs)
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class _RebuildingLaw(ConstrainedPredictiveLaw):
     def start(self, batch, steps):
-        run = ConstrainedRun(self, batch, steps)
-        run.qps = [_RebuildQP(self) for _ in range(batch)]
-        return run
+        return _RebuildingRun(self, batch, steps)
 
 
 def rebuilding(controller: Controller) -> Controller:
@@ -109,8 +108,8 @@ def measure(controller, steps: int) -> dict:
     if "qp_compile_time" in s:
         first = scenario.first_step
         out["median_cvxpy_parameters_ms"] = float(np.nanmedian(s["qp_compile_time"][0, first:]) * 1e3)
-        out["median_solver_reported_ms"] = float(np.nanmedian(s["qp_solve_time"][0, first:]) * 1e3)
-        out["non_optimal_steps"] = int((s["qp_status"][0, first:] != 1).sum())
+        out["median_solve_call_ms"] = float(np.nanmedian(s["solve_time"][0, first:]) * 1e3)
+        out["non_optimal_steps"] = int((s["solver_status"][0, first:] != SolverStatus.OPTIMAL).sum())
     return out
 
 
@@ -144,7 +143,7 @@ def main(argv=None) -> int:
             return format(r[key], fmt) if key in r else "-".rjust(width)
         print(f"{r['Nu']:>2} {r['method']:8} {r['solver']:9} {r['median_ms']:>10.3f} {r['p95_ms']:>9.3f} "
               f"{r['steps']:>6} {f('speedup_vs_rebuild', '>10.1f')} {f('slowdown_vs_law22', '>8.1f')} "
-              f"{f('median_cvxpy_parameters_ms', '>9.3f')} {f('median_solver_reported_ms', '>10.3f')}")
+              f"{f('median_cvxpy_parameters_ms', '>9.3f')} {f('median_solve_call_ms', '>10.3f')}")
     targets = {}
     for solver in ("CLARABEL", "OSQP"):
         r = next(r for r in rows if r["Nu"] == 3 and r["method"] == "param" and r["solver"] == solver)

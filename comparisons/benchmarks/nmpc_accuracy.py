@@ -1,6 +1,6 @@
 """NMPC's solver paths against the converged solution, on a study's own scenarios.
 
-    python comparisons/benchmarks/nmpc_accuracy.py [--study FILE] [--seeds K] [--out DIR]
+    python comparisons/benchmarks/nmpc_accuracy.py [--study FILE] [--seeds K] [--quick] [--out DIR]
 
 Every NMPC row of the study file (default ``comparisons/model_based/model_based.toml``)
 is run on each of its scenarios with ``solver="ipopt"`` (the converged reference),
@@ -85,9 +85,14 @@ def main(argv=None) -> int:
     p.add_argument("--study", type=Path, default=Path("comparisons/model_based/model_based.toml"))
     p.add_argument("--seeds", type=int, default=10)
     p.add_argument("--out", type=Path, default=Path("results/benchmarks"))
+    p.add_argument("--quick", action="store_true", help="2 seeds and 200 steps")
     args = p.parse_args(argv)
     warnings.simplefilter("ignore", TheoremConditionWarning)
     study = load_study(args.study)
+    if args.quick:
+        args.seeds = 2
+        study = dataclasses.replace(study, scenarios={k: dataclasses.replace(v, steps=200)
+                                                      for k, v in study.scenarios.items()})
     rows = measure(study, list(range(args.seeds)))
     head = (f"{'controller':14} {'scenario':10} {'solver':6} {'seeds':>5} {'cost':>12} {'vs ipopt':>9} "
             f"{'worst seed':>10} {'max|du|':>8} {'failed':>7} {'starts':>6} {'plan/hold':>9} {'ms/step':>8}")
