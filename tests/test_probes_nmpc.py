@@ -2,9 +2,8 @@
 
 NMPC.nominal(u_min=1, u_max=2, du_max=0.1, N=3) applied u = 0 for the whole run: the
 hold fallback returned u(t-1) unclipped, with no warning. The NMPC/optimizer rewrite
-(issue 9) owns the fix ("one clip into the feasible input range; the hold fallback must
-respect the bounds too"); until it lands this test is expected to fail. ``strict=True``
-turns the fix into a failure of this mark: remove the mark when issue 9 is merged.
+(issue 9) fixed it: every applied input, the hold fallback's too, goes through the one
+clip into the feasible input range.
 """
 
 import dataclasses
@@ -18,8 +17,6 @@ from toolbox.controllers import NMPC
 pytest.importorskip("casadi")
 
 
-@pytest.mark.xfail(strict=True, reason="issue 9: NMPC's hold fallback returns u(t-1) unclipped; remove this mark "
-                                       "when the NMPC rewrite lands")
 def test_nmpc_applies_only_inputs_inside_its_bounds():
     scenario = dataclasses.replace(toolbox.scenarios.ideal(toolbox.scenarios.paper()), steps=30)
     res = toolbox.simulate(scenario, NMPC.nominal(u_min=1.0, u_max=2.0, du_max=0.1, N=3), seeds=[0])
