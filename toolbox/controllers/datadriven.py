@@ -143,7 +143,7 @@ class DataDrivenRun(LawRun):
         self.phi_log[t] = phi
         return phi
 
-    def step(self, t, y_hat, dy_hat, u, y_star, arrived=None):
+    def step(self, t, y_hat, dy_hat, u, y_star, arrived=None) -> np.ndarray:
         cfg = self.config
         if self.reads_arrivals:
             if arrived is None:
@@ -158,5 +158,5 @@ class DataDrivenRun(LawRun):
             u_t = np.clip(u_t, *self._clip)
         return u_t
 
-    def signals(self):
+    def signals(self) -> dict[str, np.ndarray]:
         return {"phi": self.phi_log}

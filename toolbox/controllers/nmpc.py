@@ -38,7 +38,7 @@ import numpy as np
 from ..errors import ParameterError
 from ..registry import register
 from ..validation import check_choice, check_int, check_real, set_field
-from .base import Law
+from .base import Law, LawRun
 from .nmpc_model import FunctionModel, HistoryModel, LTIModel, PaperModel, PredictionModel
 from .nmpc_problem import build_problem
 from .nmpc_solver import IPOPT_DEFAULTS, IPOPT_WARM_START, SOLVER_DEFAULTS, Solvers
@@ -197,7 +197,7 @@ class NMPCLaw(Law):
     def horizon(self) -> int:
         return self.N + self.model.delay
 
-    def start(self, batch: int, steps: int):
+    def start(self, batch: int, steps: int) -> LawRun:
         from .nmpc_run import NMPCRun
 
         return NMPCRun(self, self._solvers, batch, steps)

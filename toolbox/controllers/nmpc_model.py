@@ -71,7 +71,7 @@ class HistoryModel(PredictionModel):
     nu: int
 
     @abc.abstractmethod
-    def equation(self, y, u, p, xp):
+    def equation(self, y, u, p, xp) -> Any:
         """``y(t+1)`` from ``y = [y(t), y(t-1), ...]``, ``u = [u(t-d), u(t-d-1), ...]``
         and the stage parameters ``p`` (a sequence of length :attr:`n_params`);
         ``xp`` is the math namespace (``casadi`` when the NLP is built)."""
@@ -113,7 +113,7 @@ class PaperModel(HistoryModel):
     def n_params(self) -> int:
         return 1 if self.switching else 0
 
-    def equation(self, y, u, p, xp):
+    def equation(self, y, u, p, xp) -> Any:
         first = PaperPlant.regime_one(y[0], y[1], u[0], u[1], xp=xp)
         if not self.switching:
             return first
@@ -121,7 +121,7 @@ class PaperModel(HistoryModel):
         # A convex blend with a 0/1 stage parameter keeps one NLP for both regimes.
         return (1.0 - p[0]) * first + p[0] * second
 
-    def stage_parameters(self, times):
+    def stage_parameters(self, times) -> np.ndarray:
         times = np.asarray(times)
         if not self.switching:
             return np.zeros((times.size, 0))
@@ -167,7 +167,7 @@ class FunctionModel(HistoryModel):
         set_field(self, "nu", check_int("model.nu", self.nu, low=1))
         set_field(self, "delay", check_int("model.delay", self.delay, low=0))
 
-    def equation(self, y, u, p, xp):
+    def equation(self, y, u, p, xp) -> Any:
         return self.function(y, u, xp)
 
 
@@ -271,7 +271,7 @@ class LTIModel(HistoryModel):
     def nu(self) -> int:
         return self._b.size
 
-    def equation(self, y, u, p, xp):
+    def equation(self, y, u, p, xp) -> Any:
         out = 0.0
         for i, ai in enumerate(self._a):
             out = out - float(ai) * y[i]

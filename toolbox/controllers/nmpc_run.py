@@ -87,7 +87,7 @@ class NMPCRun(LawRun):
             self.innovation = np.full((steps + 1, batch), np.nan)
         self._bounds = (config.u_min, config.u_max, config.du_max)
 
-    def step(self, t, y_hat, dy_hat, u, y_star):
+    def step(self, t, y_hat, dy_hat, u, y_star) -> np.ndarray:
         pb, sv, rec = self.pb, self.sv, self.records
         N, d = pb.N, pb.delay
         P = sv.P
@@ -190,7 +190,7 @@ class NMPCRun(LawRun):
         fn(*args)
         return time.perf_counter() - start
 
-    def signals(self):
+    def signals(self) -> dict[str, np.ndarray]:
         out = {**self.records.signals(), "solver_method": self.method}
         if self.kalman is not None:
             out["ekf_innovation"] = self.innovation

@@ -242,7 +242,7 @@ class SingleSolver:
         for i, a in ((0, self.x), (3, self.lam_x), (4, self.lam_g)):
             self.buf.set_res(i, memoryview(a))
 
-    def solve(self, x0: np.ndarray, p: np.ndarray, lam_x0: np.ndarray, lam_g0: np.ndarray):
+    def solve(self, x0: np.ndarray, p: np.ndarray, lam_x0: np.ndarray, lam_g0: np.ndarray) -> tuple[bool, int, int]:
         """Solve one realization from the given start; returns ``(ok, status, iterations)``,
         the solution in :attr:`x`, :attr:`lam_x`, :attr:`lam_g`. Never raises on a failure."""
         for dst, src in zip(self._in, (x0, p, lam_x0, lam_g0)):

@@ -100,7 +100,7 @@ class SolverRecords:
         return dict(zip(SIGNALS, (self.status, self.iterations, self.solve_time, self.fallback)))
 
 
-def feasible_interval(u_prev, u_min: float, u_max: float, du_max: float):
+def feasible_interval(u_prev, u_min: float, u_max: float, du_max: float) -> tuple[np.ndarray, np.ndarray]:
     """The inputs ``u(t)`` the hard bounds allow:
     ``[max(u_min, u_prev - du_max), min(u_max, u_prev + du_max)]``.
 
@@ -110,7 +110,7 @@ def feasible_interval(u_prev, u_min: float, u_max: float, du_max: float):
     return np.maximum(u_min, u_prev - du_max), np.minimum(u_max, u_prev + du_max)
 
 
-def clip_to_feasible(u, u_prev, u_min: float, u_max: float, du_max: float):
+def clip_to_feasible(u, u_prev, u_min: float, u_max: float, du_max: float) -> np.ndarray:
     """``u`` clipped into the feasible interval of :func:`feasible_interval`.
 
     When the interval is empty the absolute bounds win (the actuator's range is
@@ -122,7 +122,8 @@ def clip_to_feasible(u, u_prev, u_min: float, u_max: float, du_max: float):
     return np.where(low <= high, np.clip(u, low, np.maximum(low, high)), np.clip(u, u_min, u_max))
 
 
-def project(u, u_prev, u_min: float, u_max: float, du_max: float, *, clip_always: bool = False):
+def project(u, u_prev, u_min: float, u_max: float, du_max: float, *,
+            clip_always: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """A solution's input as applied, and where it had to be projected.
 
     Returns ``(applied, projected)``: ``projected`` (bool, per entry) marks the inputs

@@ -35,6 +35,7 @@ import numpy as np
 from ..errors import ParameterError, SolverError
 from ..registry import register
 from ..validation import check_choice, check_int, check_real, set_field
+from .base import LawRun
 from .mfapc import PredictionParameters
 from .optimizer import BOUND_TOLERANCE
 
@@ -354,7 +355,7 @@ class ConstrainedPredictiveLaw(PredictionParameters):
             max_iter=self.max_iter,
         )
 
-    def start(self, batch, steps):
+    def start(self, batch, steps) -> LawRun:
         import cvxpy as cp
 
         if self.solver not in cp.installed_solvers():

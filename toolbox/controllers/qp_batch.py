@@ -109,7 +109,8 @@ class BatchedPredictiveQP:
         self._dummy_u = min(max(0.0, qp.u_min), qp.u_max)
 
     def solve(self, G: np.ndarray, E: np.ndarray, u_prev: np.ndarray, y_hat: np.ndarray,
-              use: np.ndarray | None = None):
+              use: np.ndarray | None = None
+              ) -> tuple[np.ndarray | None, str, float, float, int, np.ndarray | None]:
         """Solve every block.
 
         Parameters
@@ -178,7 +179,7 @@ class ConstrainedRun(PredictiveRun):
         self.stacked = BatchedPredictiveQP(batch, config.qp())
         self._singles = None  # per-realization problems, built only if a stacked solve fails
 
-    def step(self, t, y_hat, dy_hat, u, y_star):
+    def step(self, t, y_hat, dy_hat, u, y_star) -> np.ndarray:
         cfg, rec = self.config, self.records
         start = time.perf_counter()
         u_prev = np.asarray(u[t - 1], dtype=float)
@@ -249,7 +250,7 @@ class ConstrainedRun(PredictiveRun):
         law = predictive_increments(G[None], E[None], cfg.lam)[0, 0]
         return float(clip_to_feasible(u_prev + law, u_prev, cfg.u_min, cfg.u_max, cfg.du_max))
 
-    def signals(self):
+    def signals(self) -> dict[str, np.ndarray]:
         out = {"phi": self.phi_log, **self.records.signals(), "qp_compile_time": self.compile_time,
                "qp_step_time": self.step_time, "qp_violation": self.violation}
         if self.slack is not None:
