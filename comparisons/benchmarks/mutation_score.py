@@ -1,0 +1,530 @@
+#!/usr/bin/env python3
+"""Mutation score of the toolbox's math modules, measured with mutmut 3.
+
+Usage (from any directory; needs a venv with the toolbox's test dependencies and
+``mutmut==3.8.*``; do not run it in the project's own venv if that is shared)::
+
+    pip install -e ".[test,mutation]"     # in a venv of its own
+    nice -n 19 python comparisons/benchmarks/mutation_score.py
+    nice -n 19 python comparisons/benchmarks/mutation_score.py --modules mfapc,attacks
+    nice -n 19 python comparisons/benchmarks/mutation_score.py --modules estimation,coding --quick
+    python comparisons/benchmarks/mutation_score.py --report-only   # re-read the work dirs
+
+Work dirs go to ``results/mutation/work/<module>`` and the report to
+``results/mutation/`` (``results/`` is git-ignored); see MUTATION.md beside this
+script for the measured scores.
+
+For each target module below the script makes a private copy of ``toolbox/``,
+``tests/`` and ``pyproject.toml`` of ``--source`` in ``--workdir/<target>``
+(the source tree is never touched), appends a ``[tool.mutmut]`` section that
+mutates only that module and collects test coverage only from that module's
+test files, runs ``mutmut run --max-children 1`` there, and reads mutmut's
+per-file ``.meta`` results. The report (``mutation_report.md`` and
+``mutation_report.json`` in ``--out``) gives per module killed / survived /
+timeout / explained / other / total and the score, and lists every survivor
+with its diff. Survivors listed in the equivalents file (file, line, mutation,
+reason) are marked *explained* instead of *surviving*.
+
+Score = (killed + timeout) / (total - explained - no_tests - skipped).
+(A timeout counts as detected, as mutmut and the literature do; the report keeps
+the count separate.) ``no tests`` (a mutated function no selected test calls)
+counts as a survivor in the score: nothing would notice the change.
+
+mutmut 3 mutates only code inside functions and methods; module-level constants
+and class-level dataclass defaults (e.g. ``PAPER_PARAMETERS``, ``MFAPC.N = 5``)
+are not mutated, so they are outside this score.
+
+``--quick`` tests only the first 3 mutants of every function (mutmut's
+``*__mutmut_[1-3]`` name filter) with the ``quick`` test selection of a target
+where it has one: a smoke run of the set-up (minutes), not a score.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import datetime as _dt
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+import time
+import tomllib
+from pathlib import Path
+
+# =====================================================================================
+# TARGETS: module under mutation -> the test files that concern it.
+# THIS IS THE ONE TABLE TO EDIT WHEN MODULES MOVE. Paths are relative to the repository root.
+#   path      the module to mutate
+#   tests     test files (or node ids) whose coverage decides which tests run per mutant
+#   deselect  node ids (prefixes) never run (too slow per mutant); said in the report
+#   skip      functions ("Class.method" or "function") left out of mutation: the
+#             private copy gets mutmut's `# pragma: no mutate block` on their header
+#   quick     test selection used with --quick (default: tests)
+#   sample    optional mutmut name filter: test only the matching mutants (e.g.
+#             "*__mutmut_*[147]": numbers ending in 1, 4 or 7, ~30 % of every function);
+#             the report marks the module as sampled. --full ignores it.
+# =====================================================================================
+HAND = "tests/test_hand_worked.py"  # hand-worked steps of (16)-(22), encoder/decoder, hold-last
+GOLDEN = "tests/test_golden.py"  # y, u, phi of the preset runs against the stored fixtures
+#: 11 s per run (the paper's two tables over all seeds); the per-run goldens cover the same paths.
+GOLDEN_TABLES = "tests/test_golden.py::test_reproduced_paper_tables_equal_the_golden_tables"
+TARGETS: dict[str, dict] = {
+    "estimation": dict(  # PPD estimator (16)-(17), AR predictor (18)-(21)
+        path="toolbox/controllers/estimation.py",
+        tests=["tests/test_estimation.py", HAND, "tests/test_controllers.py", GOLDEN],
+        deselect=[GOLDEN_TABLES],
+        quick=["tests/test_estimation.py", HAND],
+    ),
+    "predictive": dict(  # the unconstrained step of law (22)
+        path="toolbox/controllers/predictive.py",
+        tests=["tests/test_estimation.py", HAND, GOLDEN],
+        deselect=[GOLDEN_TABLES],
+        quick=["tests/test_estimation.py", HAND],
+    ),
+    "mfac": dict(  # compact-form MFAC
+        path="toolbox/controllers/mfac.py",
+        tests=["tests/test_controllers.py", HAND, GOLDEN],
+        deselect=[GOLDEN_TABLES],
+    ),
+    "mfapc": dict(  # law (22) run: window sums, G1, error vector, AR predictor for Nu > 1
+        path="toolbox/controllers/mfapc.py",
+        tests=["tests/test_controllers.py", "tests/test_estimation.py", HAND, GOLDEN, "tests/test_defaults.py"],
+        deselect=[GOLDEN_TABLES],
+    ),
+    "datadriven": dict(  # shared parameters, validation, per-step skeleton, saturation
+        path="toolbox/controllers/datadriven.py",
+        tests=["tests/test_controllers.py", HAND, GOLDEN, "tests/test_stale.py"],
+        deselect=[GOLDEN_TABLES],
+        # Measured on a deterministic sample, as before: mutants numbered ...1 or ...5 (~20 %).
+        sample="*__mutmut_*[15]",
+    ),
+    "receivers": dict(  # compensation (3)/(4) and the three codings
+        path="toolbox/network/receivers.py",
+        tests=["tests/test_receivers.py", HAND, GOLDEN, "tests/test_defaults.py"],
+        deselect=[GOLDEN_TABLES],
+        quick=["tests/test_receivers.py"],
+    ),
+    "coding": dict(  # encoder/decoder (10)-(13) and scaling schedules
+        path="toolbox/network/coding.py",
+        tests=["tests/test_coding.py", "tests/test_receivers.py", HAND, "tests/test_defaults.py"],
+        quick=["tests/test_coding.py"],
+    ),
+    "quantizer": dict(  # UniformQuantizer (9), bits per level
+        path="toolbox/network/quantizer.py",
+        tests=["tests/test_network.py", "tests/test_coding.py", HAND],
+        quick=["tests/test_network.py"],
+    ),
+    "attacks": dict(  # the DoS attack models (arrival masks)
+        path="toolbox/network/attacks.py",
+        tests=["tests/test_network.py", "tests/test_attack_masks.py"],
+        quick=["tests/test_attack_masks.py"],
+    ),
+    "channel": dict(  # Network: attack + quantizer, validated
+        path="toolbox/network/channel.py",
+        tests=["tests/test_network.py", "tests/test_receivers.py"],
+    ),
+    "metrics": dict(  # tracking / constraint metrics, Student-t summary
+        path="toolbox/metrics.py",
+        tests=["tests/test_results.py", "tests/test_summary.py"],
+        quick=["tests/test_summary.py"],
+    ),
+    # qp and nmpc: not re-measured after the re-layout (another branch rewrites them);
+    # the entries are kept so that `--modules qp,nmpc` measures them when it is done.
+    "qp": dict(  # the constrained QP step (cvxpy)
+        path="toolbox/controllers/qp.py",
+        tests=["tests/test_qp.py"],
+        # Hypothesis closed loops with real cvxpy solves: 17-34 s each, ~100 s per mutant.
+        deselect=["tests/test_qp.py::test_closed_loop_never_breaks_a_hard_bound"],
+        # Only the step: argument validation and the record/pickling helpers are left out.
+        skip=["_check_bounds", "ConstrainedPredictiveLaw.__post_init__", "ConstrainedRun.signals"],
+        # ~30 % sample, as in the before run.
+        sample="*__mutmut_*[147]",
+    ),
+    "nmpc": dict(  # the NMPC step (CasADi/IPOPT): NLP build, warm start, fallback, clip
+        path="toolbox/controllers/nmpc.py",
+        tests=["tests/test_nmpc.py"],
+        # Full paper runs with IPOPT (module fixture 17 s + 12 s, and 7 s).
+        deselect=[
+            "tests/test_nmpc.py::test_oracle_tracks_the_paper_reference",
+            "tests/test_nmpc.py::test_every_step_solved_and_recorded",
+            "tests/test_nmpc.py::test_same_seed_same_results_and_batch_is_per_realization",
+        ],
+        # Only the step (per-step parameter vector, warm start, fallback, clip, shift
+        # indices). Left out: the NLP build, validation, presets, pickling, records.
+        skip=["NMPCLaw.__post_init__", "NMPCLaw.horizon", "NMPCLaw.start", "NMPCLaw.__getstate__",
+              "NMPCLaw.__setstate__", "_NLP.__init__", "_NLP._probe", "NMPCRun.__init__", "NMPCRun.signals"],
+        # ~10 % sample, as in the before run.
+        sample="*__mutmut_*1",
+    ),
+}
+# =====================================================================================
+
+HERE = Path(__file__).resolve().parent
+DEFAULT_EQUIVALENTS = HERE / "mutation_equivalents.toml"
+MUTMUT_ADDOPTS = ["-p", "no:cacheprovider", "-q", "-W", "ignore::DeprecationWarning"]
+QUICK_FILTER = "*__mutmut_[1-3]"
+
+#: mutmut's exit-code -> status table (mutmut/stats.py), folded into our columns.
+STATUS = {1: "killed", 3: "killed", 0: "survived", 5: "no_tests", 33: "no_tests", 34: "skipped",
+          36: "timeout", 24: "timeout", -24: "timeout", 152: "timeout", 255: "timeout",
+          37: "killed",  # caught by type check (unused here)
+          None: "not_checked"}
+
+
+def status_of(code):
+    return STATUS.get(code, "suspicious")
+
+
+# ---------------------------------------------------------------------- equivalents
+@dataclasses.dataclass
+class Equivalent:
+    file: str
+    line: int
+    before: str
+    after: str
+    reason: str
+    klass: str = ""
+
+    def matches(self, file: str, before: str, after: str) -> bool:
+        return self.file == file and _norm(self.before) == _norm(before) and _norm(self.after) == _norm(after)
+
+
+def _norm(s: str) -> str:
+    return " ".join(s.split())
+
+
+def load_equivalents(path: Path) -> list[Equivalent]:
+    if not path or not path.exists():
+        return []
+    data = tomllib.loads(path.read_text())
+    return [Equivalent(e["file"], int(e.get("line", 0)), e["before"], e["after"], e["reason"],
+                       e.get("class", "")) for e in data.get("equivalent", [])]
+
+
+# ---------------------------------------------------------------------- work dirs
+def prepare_workdir(source: Path, work: Path, name: str, target: dict, quick: bool) -> Path:
+    d = work / name
+    ignore = shutil.ignore_patterns("__pycache__", "*.pyc", ".hypothesis", "mutants")
+    stamp = d / ".source"
+    if d.exists() and stamp.exists() and stamp.read_text() != str(source):
+        shutil.rmtree(d)
+    d.mkdir(parents=True, exist_ok=True)
+    for sub in ("toolbox", "tests"):
+        if (d / sub).exists():
+            shutil.rmtree(d / sub)
+        shutil.copytree(source / sub, d / sub, ignore=ignore)
+    stamp.write_text(str(source))
+    if target.get("skip"):
+        mod = d / target["path"]
+        mod.write_text(mark_no_mutate(mod.read_text(), target["skip"]))
+    py = (source / "pyproject.toml").read_text()
+    py = re.sub(r"(?ms)^\[tool\.mutmut\].*?(?=^\[|\Z)", "", py)
+    tests = list(target.get("quick", target["tests"]) if quick else target["tests"])
+    sel = tests + [a for node in target.get("deselect", []) for a in ("--deselect", node)]
+    cfg = {
+        "source_paths": ["toolbox/"],
+        "only_mutate": [target["path"]],
+        "pytest_add_cli_args_test_selection": sel,
+        "pytest_add_cli_args": MUTMUT_ADDOPTS,
+        "use_git_change_detection": False,
+    }
+    lines = ["", "[tool.mutmut]"] + [f"{k} = {json.dumps(v)}" for k, v in cfg.items()]
+    (d / "pyproject.toml").write_text(py.rstrip() + "\n" + "\n".join(lines) + "\n")
+    return d
+
+
+def mark_no_mutate(text: str, qualnames: list[str]) -> str:
+    """Put ``# pragma: no mutate block`` on the header line of each named function."""
+    import ast
+    import io
+    import tokenize
+
+    tree = ast.parse(text)
+    found: dict[str, ast.AST] = {}
+    for node in tree.body:
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            found[node.name] = node
+        elif isinstance(node, ast.ClassDef):
+            for sub in node.body:
+                if isinstance(sub, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                    found[f"{node.name}.{sub.name}"] = sub
+    missing = [q for q in qualnames if q not in found]
+    if missing:
+        raise SystemExit(f"skip: no function {missing} in the module (update TARGETS)")
+    lines = text.splitlines(keepends=True)
+    toks = list(tokenize.generate_tokens(io.StringIO(text).readline))
+    for q in qualnames:
+        node = found[q]
+        depth, seen_def, header_end = 0, False, None
+        for tok in toks:
+            if tok.start[0] < node.lineno:
+                continue
+            if tok.type == tokenize.NAME and tok.string == "def":
+                seen_def = True
+            elif seen_def and tok.type == tokenize.OP:
+                depth += tok.string in "([{"
+                depth -= tok.string in ")]}"
+                if tok.string == ":" and depth == 0:
+                    header_end = tok.start[0]
+                    break
+        i = header_end - 1
+        code, hash_, comment = lines[i].rstrip("\n").partition("#")
+        lines[i] = code.rstrip() + "  # pragma: no mutate block" + (" -- " + comment.strip() if hash_ else "") + "\n"
+    return "".join(lines)
+
+
+def run_mutmut(d: Path, quick: bool, sample: str | None) -> tuple[int, float]:
+    cmd = ["nice", "-n", "19", sys.executable, "-m", "mutmut", "run", "--max-children", "1"]
+    if quick:
+        cmd.append(QUICK_FILTER)
+    elif sample:
+        cmd.append(sample)
+    env = dict(os.environ, PYTHONDONTWRITEBYTECODE="1", MPLBACKEND="Agg")
+    t0 = time.monotonic()
+    with open(d / "mutmut-run.log", "wb") as fh:
+        rc = subprocess.call(cmd, cwd=d, stdout=fh, stderr=subprocess.STDOUT, env=env)
+    return rc, time.monotonic() - t0
+
+
+DIFF_HELPER = r"""
+import json, sys
+from mutmut.mutation.diff_apply import get_diff_for_mutant
+names = json.load(sys.stdin)
+out = {}
+for n in names:
+    try:
+        out[n] = get_diff_for_mutant(n, path=sys.argv[1])
+    except Exception as exc:
+        out[n] = f"(no diff: {exc!r})"
+json.dump(out, sys.stdout)
+"""
+
+
+def diffs_for(d: Path, path: str, names: list[str]) -> dict[str, str]:
+    if not names:
+        return {}
+    p = subprocess.run([sys.executable, "-c", DIFF_HELPER, path], cwd=d, input=json.dumps(names),
+                       capture_output=True, text=True, check=True)
+    return json.loads(p.stdout)
+
+
+# ---------------------------------------------------------------------- diff -> file line
+_MANGLED = re.compile(r"^(?P<mod>.*?)\.(?:xǁ(?P<cls>[^ǁ]+)ǁ(?P<m>.+?)|x_(?P<f>.+?))__mutmut_(?P<n>\d+)$")
+
+
+def function_of(name: str) -> tuple[str | None, str]:
+    m = _MANGLED.match(name)
+    if not m:
+        return None, name
+    return m["cls"], (m["m"] or m["f"])
+
+
+def locate(source_text: str, name: str, diff: str) -> tuple[int, str, str]:
+    """File line, original line and mutated line of a mutant (first changed line)."""
+    import ast
+
+    cls, func = function_of(name)
+    start = None
+    for node in ast.walk(ast.parse(source_text)):
+        if isinstance(node, ast.ClassDef) and node.name == cls:
+            for sub in node.body:
+                if isinstance(sub, (ast.FunctionDef, ast.AsyncFunctionDef)) and sub.name == func:
+                    start = sub.lineno
+        elif cls is None and isinstance(node, ast.Module):
+            for sub in node.body:
+                if isinstance(sub, (ast.FunctionDef, ast.AsyncFunctionDef)) and sub.name == func:
+                    start = sub.lineno
+    minus = [ln[1:] for ln in diff.splitlines() if ln.startswith("-") and not ln.startswith("---")]
+    plus = [ln[1:] for ln in diff.splitlines() if ln.startswith("+") and not ln.startswith("+++")]
+    before, after = (minus[0] if minus else ""), (plus[0] if plus else "")
+    lines = source_text.splitlines()
+    line = 0
+    if before:
+        cands = [i + 1 for i, ln in enumerate(lines) if ln.strip() == before.strip()]
+        if start is not None:
+            after_start = [c for c in cands if c >= start]
+            cands = after_start or cands
+        line = cands[0] if cands else (start or 0)
+        hunk = re.search(r"@@ -(\d+)", diff)
+        if start is not None and hunk and len(cands) > 1:  # several identical lines: use the hunk
+            rel = [i for i, ln in enumerate(diff.splitlines()[3:]) if ln.startswith("-")]
+            guess = start + int(hunk[1]) - 1 + (rel[0] if rel else 0)
+            line = min(cands, key=lambda c: abs(c - guess))
+    return line, before.strip(), after.strip()
+
+
+# ---------------------------------------------------------------------- collect one target
+def collect(d: Path, name: str, target: dict, equivalents: list[Equivalent], sample: str | None = None) -> dict:
+    path = target["path"]
+    meta = d / "mutants" / (path + ".meta")
+    if not meta.exists():
+        return {"module": name, "path": path, "error": f"no mutmut results ({meta} missing); see {d}/mutmut-run.log"}
+    data = json.loads(meta.read_text())
+    codes = data["exit_code_by_key"]
+    generated = len(codes)
+    if sample:  # count exactly the sample (results of other mutants from earlier runs are left out)
+        import fnmatch
+
+        codes = {n: c for n, c in codes.items() if fnmatch.fnmatch(n, sample)}
+    durations = data.get("durations_by_key", {})
+    source_text = (d / path).read_text()
+    counts = dict(killed=0, survived=0, timeout=0, explained=0, no_tests=0, skipped=0, suspicious=0,
+                  not_checked=0)
+    undetected = [n for n, c in codes.items() if status_of(c) in ("survived", "no_tests", "suspicious")]
+    diffs = diffs_for(d, path, undetected)
+    survivors = []
+    for n, c in codes.items():
+        st = status_of(c)
+        if n in diffs:
+            line, before, after = locate(source_text, n, diffs[n])
+            eq = next((e for e in equivalents if e.matches(path, before, after)), None)
+            entry = dict(name=n, status=st, file=path, line=line, before=before, after=after,
+                         diff=diffs[n], duration=durations.get(n))
+            if eq is not None and st == "survived":
+                st = "explained"
+                entry.update(status="explained", reason=eq.reason, klass=eq.klass,
+                             equivalent_line=eq.line)
+            survivors.append(entry)
+        counts[st] = counts.get(st, 0) + 1
+    total = sum(v for k, v in counts.items() if k != "not_checked")
+    detected = counts["killed"] + counts["timeout"]
+    denom = total - counts["explained"] - counts["skipped"]
+    score = detected / denom if denom else float("nan")
+    raw = detected / (total - counts["skipped"]) if total - counts["skipped"] else float("nan")
+    return dict(module=name, path=path, tests=target["tests"], deselect=target.get("deselect", []),
+                skip=target.get("skip", []), counts=counts, total=total, score=score, raw_score=raw,
+                generated=generated,
+                survivors=sorted(survivors, key=lambda s: (s["line"], s["name"])))
+
+
+# ---------------------------------------------------------------------- report
+def write_report(results: list[dict], out: Path, meta: dict) -> None:
+    out.mkdir(parents=True, exist_ok=True)
+    tot = {k: 0 for k in ("killed", "survived", "timeout", "explained", "no_tests", "skipped", "suspicious")}
+    for r in results:
+        for k in tot:
+            tot[k] += r.get("counts", {}).get(k, 0)
+    total = sum(r.get("total", 0) for r in results)
+    denom = total - tot["explained"] - tot["skipped"]
+    overall = (tot["killed"] + tot["timeout"]) / denom if denom else float("nan")
+    raw = (tot["killed"] + tot["timeout"]) / (total - tot["skipped"]) if total - tot["skipped"] else float("nan")
+    meta = dict(meta, overall=dict(tot, total=total, score=overall, raw_score=raw))
+    (out / "mutation_report.json").write_text(json.dumps(dict(meta=meta, modules=results), indent=1))
+
+    md = [f"# Mutation score ({meta['label'] or meta['commit']})", "",
+          f"- source: `{meta['source']}` at `{meta['commit']}`",
+          f"- tool: mutmut {meta['mutmut']} (`mutmut run --max-children 1` under `nice -n 19`), "
+          f"Python {meta['python']}",
+          (f"- report re-read from the work dirs on {meta['started']}; sum of the per-module mutmut times "
+           f"{meta['wall_seconds'] / 60:.1f} min" if meta.get("report_only") else
+           f"- started {meta['started']}, wall time {meta['wall_seconds'] / 60:.1f} min")
+          + (" — **quick run: first 3 mutants per function, not a score**" if meta["quick"] else ""),
+          "- score = (killed + timeout) / (total − explained − skipped); *no tests* counts as undetected; "
+          "raw = the same without the equivalents list (explained counted as survivors)",
+          "- mutmut 3 mutates function and method bodies only (no module constants, no dataclass defaults)",
+          *([f"- {meta['note']}"] if meta.get("note") else []),
+          "", "| module | file | killed | survived | timeout | explained | no tests | other | total | score | raw "
+          "| minutes |",
+          "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    for r in results:
+        if "error" in r:
+            md.append(f"| {r['module']} | `{r['path']}` | error: {r['error']} |||||||||")
+            continue
+        c = r["counts"]
+        nc = c.get("not_checked", 0)
+        sampled = (f" (sample: {r['total']} tested of {r['total'] + nc} sampled, {r['generated']} generated)"
+                   if r.get("sample") else (f" ({nc} of {r['generated']} not tested)" if nc else ""))
+        md.append(f"| {r['module']}{sampled} | `{r['path']}` | {c['killed']} | {c['survived']} | {c['timeout']} | "
+                  f"{c['explained']} | {c['no_tests']} | {c['skipped'] + c['suspicious']} | {r['total']} | "
+                  f"{100 * r['score']:.1f} % | {100 * r['raw_score']:.1f} % | {r.get('wall_seconds', 0) / 60:.1f} |")
+    md.append(f"| **all** | | {tot['killed']} | {tot['survived']} | {tot['timeout']} | {tot['explained']} | "
+              f"{tot['no_tests']} | {tot['skipped'] + tot['suspicious']} | {total} | **{100 * overall:.1f} %** | "
+              f"{100 * raw:.1f} % | {meta['wall_seconds'] / 60:.1f} |")
+    md += ["", "## Test selection per module", ""]
+    for r in results:
+        if "error" in r:
+            continue
+        md.append(f"- **{r['module']}**: " + ", ".join(f"`{t}`" for t in r["tests"])
+                  + ("; not run: " + ", ".join(f"`{t}`" for t in r["deselect"]) if r["deselect"] else "")
+                  + ("; functions not mutated: " + ", ".join(f"`{s}`" for s in r["skip"]) if r["skip"] else "")
+                  + (f"; **sampled**: only mutants matching `{r['sample']}` ({r['total'] + r['counts']['not_checked']}"
+                     f" of {r['generated']}), {r['total']} of them tested" if r.get("sample") else ""))
+    md += ["", "## Surviving mutants", ""]
+    for r in results:
+        surv = [s for s in r.get("survivors", []) if s["status"] != "explained"]
+        if not surv:
+            continue
+        md += [f"### {r['module']} (`{r['path']}`): {len(surv)}", ""]
+        for s in surv:
+            md += [f"- `{s['file']}:{s['line']}` {s['status']} — `{s['name']}`", "", "  ```diff"]
+            md += ["  " + ln for ln in s["diff"].splitlines()[2:]] + ["  ```", ""]
+    expl = [s for r in results for s in r.get("survivors", []) if s["status"] == "explained"]
+    if expl:
+        md += ["## Explained (equivalent) mutants", "", "| file:line | mutation | reason |", "|---|---|---|"]
+        for s in expl:
+            md.append(f"| `{s['file']}:{s['line']}` | `{s['before']}` → `{s['after']}` | {s['reason']} |")
+    (out / "mutation_report.md").write_text("\n".join(md) + "\n")
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--source", type=Path, default=HERE.parents[1],
+                    help="repository root to mutate (a copy is made; default: the repo holding this script)")
+    ap.add_argument("--workdir", type=Path, default=Path("results/mutation/work"), help="scratch directory")
+    ap.add_argument("--out", type=Path, default=Path("results/mutation"), help="where the reports go")
+    ap.add_argument("--modules", default="", help="comma-separated subset of: " + ",".join(TARGETS))
+    ap.add_argument("--quick", action="store_true", help="first 3 mutants per function, quick tests")
+    ap.add_argument("--full", action="store_true", help="ignore the per-module sample filters")
+    ap.add_argument("--equivalents", type=Path, default=DEFAULT_EQUIVALENTS)
+    ap.add_argument("--report-only", action="store_true", help="re-read existing results, do not run")
+    ap.add_argument("--label", default="")
+    ap.add_argument("--note", default="", help="a paragraph added under the report's header")
+    args = ap.parse_args(argv)
+
+    names = [m.strip() for m in args.modules.split(",") if m.strip()] or list(TARGETS)
+    unknown = [m for m in names if m not in TARGETS]
+    if unknown:
+        ap.error(f"unknown modules {unknown}; known: {list(TARGETS)}")
+    source = args.source.resolve()
+    work = args.workdir.resolve()
+    equivalents = load_equivalents(args.equivalents)
+    import importlib.metadata as md
+
+    commit = subprocess.run(["git", "-C", str(source), "rev-parse", "--short", "HEAD"], capture_output=True,
+                            text=True).stdout.strip() or "?"
+    started = _dt.datetime.now().isoformat(timespec="seconds")
+    t0 = time.monotonic()
+    results = []
+    for name in names:
+        target = TARGETS[name]
+        d = work / name
+        secs = 0.0
+        if not args.report_only:
+            d = prepare_workdir(source, work, name, target, args.quick)
+            print(f"[{time.strftime('%H:%M:%S')}] {name}: mutmut run ({target['path']})", flush=True)
+            sample = None if args.full else target.get("sample")
+            rc, secs = run_mutmut(d, args.quick, sample)
+            print(f"[{time.strftime('%H:%M:%S')}] {name}: exit {rc} after {secs:.0f} s", flush=True)
+            (d / ".wall_seconds").write_text(f"{secs}")
+        elif (d / ".wall_seconds").exists():
+            secs = float((d / ".wall_seconds").read_text())
+        sample = None if args.full or args.quick else target.get("sample")
+        r = collect(d, name, target, equivalents, sample)
+        r["wall_seconds"] = secs
+        r["sample"] = sample
+        results.append(r)
+        if "counts" in r:
+            print(f"    {r['counts']} score {100 * r['score']:.1f} %", flush=True)
+    wall = time.monotonic() - t0 if not args.report_only else sum(r["wall_seconds"] for r in results)
+    meta = dict(label=args.label, source=str(source), commit=commit, started=started, wall_seconds=wall,
+                quick=args.quick, mutmut=md.version("mutmut"), python=sys.version.split()[0],
+                modules=names, note=args.note, report_only=args.report_only)
+    write_report(results, args.out, meta)
+    print(f"report: {args.out / 'mutation_report.md'}  (wall {wall / 60:.1f} min)")
+
+
+if __name__ == "__main__":
+    main()
