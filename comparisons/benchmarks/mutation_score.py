@@ -86,17 +86,18 @@ TARGETS: dict[str, dict] = {
     ),
     "mfac": dict(  # compact-form MFAC
         path="toolbox/controllers/mfac.py",
-        tests=["tests/test_controllers.py", HAND, GOLDEN],
+        tests=["tests/test_controllers.py", HAND, GOLDEN, "tests/test_law_validation.py"],
         deselect=[GOLDEN_TABLES],
     ),
     "mfapc": dict(  # law (22) run: window sums, G1, error vector, AR predictor for Nu > 1
         path="toolbox/controllers/mfapc.py",
-        tests=["tests/test_controllers.py", "tests/test_estimation.py", HAND, GOLDEN, "tests/test_defaults.py"],
+        tests=["tests/test_controllers.py", "tests/test_estimation.py", HAND, GOLDEN, "tests/test_defaults.py",
+               "tests/test_gated_predictor.py", "tests/test_theorem_condition.py", "tests/test_law_validation.py"],
         deselect=[GOLDEN_TABLES],
     ),
     "datadriven": dict(  # shared parameters, validation, per-step skeleton, saturation
         path="toolbox/controllers/datadriven.py",
-        tests=["tests/test_controllers.py", HAND, GOLDEN, "tests/test_stale.py"],
+        tests=["tests/test_controllers.py", HAND, GOLDEN, "tests/test_stale.py", "tests/test_law_validation.py"],
         deselect=[GOLDEN_TABLES],
         # Measured on a deterministic sample, as before: mutants numbered ...1 or ...5 (~20 %).
         sample="*__mutmut_*[15]",

@@ -1,0 +1,79 @@
+"""Which parameter values the data-driven laws accept, and the exact error for the rest.
+
+test_controllers.py checks that a bad value raises a ParameterError whose text
+contains the parameter's name; a name such as ``N`` is also found in ``None`` or
+``XXNXX``, and no test sits on the accepted side of a bound. These tests pin the whole
+message and the accepted boundary values. Guards the validation-message and
+validation-bound mutant classes of the mutation run (comparisons/benchmarks/MUTATION.md).
+"""
+
+import re
+import warnings
+
+import pytest
+
+from toolbox.controllers import MFACLaw, PredictiveLaw
+from toolbox.errors import ParameterError
+
+ESTIMATOR = [  # (name, value, the message): EstimatorLaw / OutputLimits, shared by every law
+    ("eta", 0.0, "invalid eta=0.0: expected in (0, 1]"),
+    ("eta", 1.5, "invalid eta=1.5: expected in (0, 1]"),
+    ("mu", 0.0, "invalid mu=0.0: expected > 0"),
+    ("lam", 0.0, "invalid lam=0.0: expected > 0"),
+    ("eps", 0.0, "invalid eps=0.0: expected > 0"),
+    ("phi0", 0.0, "invalid phi0=0.0: expected any real number and nonzero"),
+    ("rho", 0.0, "invalid rho=0.0: expected in (0, 1]"),
+    ("rho", 1.01, "invalid rho=1.01: expected in (0, 1]"),
+]
+PREDICTION = [  # PredictionParameters of law (22)
+    ("N", 0, "invalid N=0: expected an integer >= 1"),
+    ("Nu", 0, "invalid Nu=0: expected an integer >= 1 <= 5"),
+    ("Nu", 6, "invalid Nu=6: expected an integer >= 1 <= 5"),
+    ("n_p", 0, "invalid n_p=0: expected an integer >= 1"),
+    ("delta", 0.0, "invalid delta=0.0: expected in (0, 1]"),
+    ("delta", 1.5, "invalid delta=1.5: expected in (0, 1]"),
+    ("M", 0.0, "invalid M=0.0: expected > 0"),
+    ("M", -1.0, "invalid M=-1.0: expected > 0"),
+    ("theta0", (0.3, 0.3), "invalid theta0=(0.3, 0.3): expected a sequence of length 3"),
+    ("theta0", (10.0, 0.0, 0.0), "invalid theta0=(10.0, 0.0, 0.0): expected a vector with norm < M = 10"),
+]
+
+
+def build(law, **kw):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # Theorem 2's warning is not the point here
+        return law(**kw)
+
+
+@pytest.mark.parametrize("law", [MFACLaw, PredictiveLaw])
+@pytest.mark.parametrize("name, value, message", ESTIMATOR)
+def test_estimator_parameters_are_rejected_with_their_exact_message(law, name, value, message):
+    with pytest.raises(ParameterError, match="^" + re.escape(message) + "$"):
+        build(law, **{name: value})
+
+
+@pytest.mark.parametrize("name, value, message", PREDICTION)
+def test_prediction_parameters_are_rejected_with_their_exact_message(name, value, message):
+    with pytest.raises(ParameterError, match="^" + re.escape(message) + "$"):
+        build(PredictiveLaw, **{name: value})
+
+
+@pytest.mark.parametrize("kw", [
+    dict(N=1, Nu=1),              # N >= 1: 1 is allowed
+    dict(N=5, Nu=5),              # Nu <= N
+    dict(n_p=1, theta0=(0.5,)),
+    dict(delta=1.0),              # delta in (0, 1]: 1 is allowed
+    dict(M=0.5, theta0=(0.1, 0.1, 0.1)),  # M > 0: below 1 is allowed
+    dict(M=1.0, theta0=(0.99, 0.0, 0.0)),  # norm just below M
+    dict(eta=1.0, rho=1.0),
+])
+def test_boundary_values_are_accepted(kw):
+    law = build(PredictiveLaw, **kw)
+    for name, value in kw.items():
+        assert getattr(law, name) == value
+
+
+def test_theta0_with_norm_exactly_m_is_rejected():
+    with pytest.raises(ParameterError, match=re.escape("invalid theta0=(1.0, 0.0, 0.0): expected a vector "
+                                                       "with norm < M = 1")):
+        build(PredictiveLaw, M=1.0, theta0=(1.0, 0.0, 0.0))
