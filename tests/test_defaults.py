@@ -2,14 +2,18 @@
 
 Every preset passes its parameters explicitly, so a default that only a bare
 construction uses (``PredictiveLaw(Nu=3)``, ``Receiver.naive()``, a factory's
-argument) is invisible to the closed-loop tests. These pin them. Each test says which
+argument) is invisible to the closed-loop tests. These pin them, and the receiver's
+bits and error messages for an unquantized channel / a bad field. Each test says which
 mutant class of the mutation run (comparisons/benchmarks/MUTATION.md) it guards.
 """
+
+import re
 
 import numpy as np
 import pytest
 
 from toolbox.controllers import PredictiveLaw
+from toolbox.errors import ParameterError
 from toolbox.network import ConstantScaling, GeometricScaling, InverseTimeScaling, Receiver, UniformQuantizer
 
 
@@ -57,3 +61,22 @@ def test_imfapc_receiver_keeps_the_scaling_it_is_given(scaling):
 def test_imfapc_receiver_defaults_to_inverse_time_scaling():
     assert Receiver.imfapc() == Receiver("hold", "encoder", InverseTimeScaling())
     np.testing.assert_array_equal(Receiver.imfapc().scaling.values(4), [1.0, 1.0, 0.5, 1 / 3, 0.25])
+
+
+# Guards: reported-only (the bits of an unquantized channel: 64, one IEEE double, as a float array).
+@pytest.mark.parametrize("coding", ["encoder", "plain", "none"])
+def test_an_unquantized_channel_reports_64_bits_per_sample(coding):
+    bits = Receiver("hold", coding).start(3, 5, None).bits()
+    assert bits.dtype == np.float64
+    np.testing.assert_array_equal(bits, [64.0, 64.0, 64.0])
+
+
+# Guards: validation-message (the receiver's errors name the field, the value and what is allowed).
+@pytest.mark.parametrize("kw, message", [
+    (dict(compensation="x"), "invalid receiver.compensation='x': expected one of 'hold', 'zero'"),
+    (dict(coding="y"), "invalid receiver.coding='y': expected one of 'encoder', 'plain', 'none'"),
+    (dict(scaling=0.5), "invalid receiver.scaling=0.5: expected a ScalingSchedule"),
+])
+def test_receiver_errors_give_the_field_the_value_and_the_choices(kw, message):
+    with pytest.raises(ParameterError, match="^" + re.escape(message) + "$"):
+        Receiver(**kw)

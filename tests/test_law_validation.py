@@ -10,6 +10,7 @@ validation-bound mutant classes of the mutation run (comparisons/benchmarks/MUTA
 import re
 import warnings
 
+import numpy as np
 import pytest
 
 from toolbox.controllers import MFACLaw, PredictiveLaw
@@ -24,6 +25,8 @@ ESTIMATOR = [  # (name, value, the message): EstimatorLaw / OutputLimits, shared
     ("phi0", 0.0, "invalid phi0=0.0: expected any real number and nonzero"),
     ("rho", 0.0, "invalid rho=0.0: expected in (0, 1]"),
     ("rho", 1.01, "invalid rho=1.01: expected in (0, 1]"),
+    ("u_min", float("nan"), "invalid u_min=nan: expected a finite real number any real number"),
+    ("u_max", float("nan"), "invalid u_max=nan: expected a finite real number any real number"),
 ]
 PREDICTION = [  # PredictionParameters of law (22)
     ("N", 0, "invalid N=0: expected an integer >= 1"),
@@ -77,3 +80,19 @@ def test_theta0_with_norm_exactly_m_is_rejected():
     with pytest.raises(ParameterError, match=re.escape("invalid theta0=(1.0, 0.0, 0.0): expected a vector "
                                                        "with norm < M = 1")):
         build(PredictiveLaw, M=1.0, theta0=(1.0, 0.0, 0.0))
+
+
+@pytest.mark.parametrize("law", [MFACLaw, PredictiveLaw])
+@pytest.mark.parametrize("u_min, u_max", [(2.0, 1.0), (1.0, 1.0)])
+def test_input_bounds_must_be_strictly_ordered(law, u_min, u_max):
+    message = f"invalid u_min={u_min}: expected < u_max = {u_max}"
+    with pytest.raises(ParameterError, match="^" + re.escape(message) + "$"):
+        build(law, u_min=u_min, u_max=u_max)
+
+
+def test_a_law_with_stale_data_options_needs_the_arrival_history():
+    run = build(PredictiveLaw, stale="hold").start(1, 5)
+    z = np.zeros((6, 1))
+    message = "invalid arrived=None: expected the arrival history: this law's stale-data options read it"
+    with pytest.raises(ParameterError, match="^" + re.escape(message) + "$"):
+        run.step(2, z, z, np.zeros((7, 1)), np.zeros(12))

@@ -57,3 +57,34 @@ def test_summary_half_width_is_student_t_at_the_confidence_level(confidence):
     np.testing.assert_allclose(s.loc["B", "rmse_ci"], expected, rtol=1e-12)
     np.testing.assert_allclose(s.loc["A", "rmse_ci"], stats.t.ppf(0.5 + level / 2, 1) * math.sqrt(0.5) / math.sqrt(2),
                                rtol=1e-12)
+
+
+# Guards: the time step in the integral metrics (iae, ise, itae are sums times dt).
+def test_integral_metrics_scale_with_the_time_step():
+    from toolbox.metrics import tracking_metrics
+
+    dt = 0.5
+    t = dt * np.arange(4)
+    y_star = np.array([0.0, 1.0, 1.0, 1.0])
+    y = np.array([[0.0, 0.0, 0.5, 2.0]])  # errors 1, 0.5, -1 at t = 0.5, 1.0, 1.5
+    m = tracking_metrics(t, y, y_star, np.zeros((1, 4)), np.array([8.0]), dt=dt)
+    assert m["iae"][0] == (1 + 0.5 + 1) * dt
+    assert m["ise"][0] == (1 + 0.25 + 1) * dt
+    assert m["itae"][0] == (0.5 * 1 + 1.0 * 0.5 + 1.5 * 1) * dt
+    assert m["mae"][0] == 2.5 / 3  # the means do not depend on dt
+
+
+# Guards: summary-edge (groups in order of first appearance, a NaN key kept as a group,
+# a table without a diverged column, a diverged column read back as 0/1 integers).
+def test_summary_groups_keep_their_order_and_nan_keys():
+    t = pd.DataFrame({"controller": ["B", "A", "B", None], "rmse": [1.0, 2.0, 3.0, 4.0]})
+    s = summarize(t, metrics=["rmse"])
+    assert s["controller"].iloc[:2].tolist() == ["B", "A"] and pd.isna(s["controller"].iloc[2])
+    assert s["rmse_mean"].tolist() == [2.0, 2.0, 4.0]
+    assert s["runs"].tolist() == [2, 1, 1] and s["diverged"].tolist() == [0, 0, 0]
+
+
+def test_summary_reads_a_diverged_column_of_zeros_and_ones():
+    t = table().assign(diverged=[0, 0, 1, 0, 0])
+    s = summarize(t, metrics=["rmse"]).set_index("controller")
+    assert s.loc["A", "rmse_mean"] == 1.5 and s.loc["A", "diverged"] == 1

@@ -74,7 +74,8 @@ GOLDEN_TABLES = "tests/test_golden.py::test_reproduced_paper_tables_equal_the_go
 TARGETS: dict[str, dict] = {
     "estimation": dict(  # PPD estimator (16)-(17), AR predictor (18)-(21)
         path="toolbox/controllers/estimation.py",
-        tests=["tests/test_estimation.py", HAND, "tests/test_controllers.py", GOLDEN],
+        tests=["tests/test_estimation.py", HAND, "tests/test_estimator_edges.py", "tests/test_controllers.py",
+               GOLDEN, "tests/test_stale.py", "tests/test_gated_predictor.py"],
         deselect=[GOLDEN_TABLES],
         quick=["tests/test_estimation.py", HAND],
     ),
@@ -120,7 +121,7 @@ TARGETS: dict[str, dict] = {
     ),
     "attacks": dict(  # the DoS attack models (arrival masks)
         path="toolbox/network/attacks.py",
-        tests=["tests/test_network.py", "tests/test_attack_masks.py"],
+        tests=["tests/test_network.py", "tests/test_attack_masks.py", "tests/test_attack_validation.py"],
         quick=["tests/test_attack_masks.py"],
     ),
     "channel": dict(  # Network: attack + quantizer, validated
@@ -129,7 +130,8 @@ TARGETS: dict[str, dict] = {
     ),
     "metrics": dict(  # tracking / constraint metrics, Student-t summary
         path="toolbox/metrics.py",
-        tests=["tests/test_results.py", "tests/test_summary.py"],
+        tests=["tests/test_results.py", "tests/test_summary.py",
+               "tests/test_qp.py::test_constraint_metrics_count_time_at_bound_and_violations"],
         quick=["tests/test_summary.py"],
     ),
     # qp and nmpc: not re-measured after the re-layout (another branch rewrites them);
