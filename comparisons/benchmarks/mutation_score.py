@@ -111,12 +111,13 @@ TARGETS: dict[str, dict] = {
     ),
     "coding": dict(  # encoder/decoder (10)-(13) and scaling schedules
         path="toolbox/network/coding.py",
-        tests=["tests/test_coding.py", "tests/test_receivers.py", HAND, "tests/test_defaults.py"],
+        tests=["tests/test_coding.py", "tests/test_receivers.py", HAND, "tests/test_defaults.py",
+               "tests/test_scaling_validation.py"],
         quick=["tests/test_coding.py"],
     ),
     "quantizer": dict(  # UniformQuantizer (9), bits per level
         path="toolbox/network/quantizer.py",
-        tests=["tests/test_network.py", "tests/test_coding.py", HAND],
+        tests=["tests/test_network.py", "tests/test_coding.py", HAND, "tests/test_quantizer_validation.py"],
         quick=["tests/test_network.py"],
     ),
     "attacks": dict(  # the DoS attack models (arrival masks)
@@ -126,7 +127,7 @@ TARGETS: dict[str, dict] = {
     ),
     "channel": dict(  # Network: attack + quantizer, validated
         path="toolbox/network/channel.py",
-        tests=["tests/test_network.py", "tests/test_receivers.py"],
+        tests=["tests/test_network.py", "tests/test_receivers.py", "tests/test_channel.py"],
     ),
     "metrics": dict(  # tracking / constraint metrics, Student-t summary
         path="toolbox/metrics.py",
