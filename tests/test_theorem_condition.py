@@ -34,8 +34,8 @@ def test_condition_at_eta_one_half(mu, warns):
 
 def test_message_gives_mu_and_the_bound():
     (msg,) = theorem_warnings(eta=0.5, mu=0.015)
-    assert msg.startswith("PredictiveLaw: mu=0.015 <= eta^2/16=0.015625 ")
-    assert "Theorem 2" in msg and "mu > eta^2/16" in msg
+    assert msg == ("PredictiveLaw: mu=0.015 <= eta^2/16=0.015625 breaks Theorem 2's condition mu > eta^2/16; "
+                   "the paper's boundedness guarantee does not apply (the run proceeds)")
 
 
 def test_condition_at_eta_one_tenth():

@@ -98,7 +98,8 @@ TARGETS: dict[str, dict] = {
     ),
     "datadriven": dict(  # shared parameters, validation, per-step skeleton, saturation
         path="toolbox/controllers/datadriven.py",
-        tests=["tests/test_controllers.py", HAND, GOLDEN, "tests/test_stale.py", "tests/test_law_validation.py"],
+        tests=["tests/test_controllers.py", HAND, GOLDEN, "tests/test_stale.py", "tests/test_law_validation.py",
+               "tests/test_custom_law.py"],
         deselect=[GOLDEN_TABLES],
         # Measured on a deterministic sample, as before: mutants numbered ...1 or ...5 (~20 %).
         sample="*__mutmut_*[15]",
