@@ -132,8 +132,7 @@ TARGETS: dict[str, dict] = {
     ),
     "metrics": dict(  # tracking / constraint metrics, Student-t summary
         path="toolbox/metrics.py",
-        tests=["tests/test_results.py", "tests/test_summary.py",
-               "tests/test_qp.py::test_constraint_metrics_count_time_at_bound_and_violations"],
+        tests=["tests/test_results.py", "tests/test_summary.py", "tests/test_constraint_metrics.py"],
         quick=["tests/test_summary.py"],
     ),
     # qp and nmpc: not re-measured after the re-layout (another branch rewrites them);
