@@ -76,9 +76,12 @@ def test_ar_prediction_equal_to_eps_is_replaced_by_phi0():
 
 
 def test_ar_rows_held_back_keep_theta_and_history_and_report_no_reset():
-    pred = ar(batch=2)
-    pred.theta = np.array([[3.0, 4.0, 0.0], [3.0, 4.0, 0.0]])  # both would reset with phi = 7
-    pred.update(np.array([7.0, 7.0]), where=np.array([False, True]))
-    np.testing.assert_array_equal(pred.theta, [[3.0, 4.0, 0.0], [0.125, 0.125, 0.125]])
-    np.testing.assert_array_equal(pred.history, [[1.0, 1.0, 1.0], [7.0, 1.0, 1.0]])
-    assert pred.reset.tolist() == [False, True]
+    pred = ar(batch=3)
+    # rows 0 and 1 would reset with phi = 7 (theta (3, 4, 0), see above); row 2 starts from theta0
+    pred.theta = np.array([[3.0, 4.0, 0.0], [3.0, 4.0, 0.0], [0.125, 0.125, 0.125]])
+    pred.update(np.array([7.0, 7.0, 7.0]), where=np.array([False, True, True]))
+    # row 2, (18): theta + hist / (delta + |hist|^2) * (phi - hist . theta) = 0.125 + (7 - 0.375) / 3.5
+    np.testing.assert_array_equal(pred.theta[:2], [[3.0, 4.0, 0.0], [0.125, 0.125, 0.125]])
+    np.testing.assert_allclose(pred.theta[2], np.full(3, 0.125 + 6.625 / 3.5), rtol=1e-15)
+    np.testing.assert_array_equal(pred.history, [[1.0, 1.0, 1.0], [7.0, 1.0, 1.0], [7.0, 1.0, 1.0]])
+    assert pred.reset.tolist() == [False, True, False]  # row 2 advanced without a reset
