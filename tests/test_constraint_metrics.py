@@ -18,14 +18,16 @@ from toolbox.metrics import constraint_metrics
 
 
 def test_lower_bound_and_du_bound_by_hand():
-    # u_min = -1, u_max = 1, du_max = 0.5, tol = 0.125; t = 1..4:
-    # u = -0.5 (du -0.5: at du bound), -1.25 (below u_min by 0.25, du 0.75: beyond by 0.25),
-    #     -0.875 (= u_min + tol: at), -0.75 (inside, du 0.125)
-    u = np.array([[0.0, -0.5, -1.25, -0.875, -0.75]])
-    m = constraint_metrics(u, u_min=-1.0, u_max=1.0, du_max=0.5, tol=0.125)
-    assert m["time_at_bound"][0] == 3 / 4
+    # u_min = -1, u_max = 1, du_max = 0.625, tol = 0.125 (at: u <= -0.875 or |du| >= 0.5); t = 1..5:
+    #   u = -0.25, -0.5 (inside, |du| = 0.25)
+    #       -0.875 (= u_min + tol: at by u alone, |du| = 0.375)
+    #       -1.5   (below u_min by 0.5: the one violation; |du| = 0.625 = du_max: not beyond it)
+    #       -1.0   (= u_min: at, excess 0)
+    u = np.array([[0.0, -0.25, -0.5, -0.875, -1.5, -1.0]])
+    m = constraint_metrics(u, u_min=-1.0, u_max=1.0, du_max=0.625, tol=0.125)
+    assert m["time_at_bound"][0] == 3 / 5
     assert m["violations"][0] == 1.0 and m["violations"].dtype == np.float64
-    assert m["max_violation"][0] == 0.25
+    assert m["max_violation"][0] == 0.5
 
 
 def test_tolerance_is_inclusive_at_and_exclusive_beyond():
