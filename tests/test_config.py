@@ -77,7 +77,13 @@ def test_study_files_in_comparisons_load():
         assert study.entries and study.scenarios and len(study.seeds) == 100
 
 
-@pytest.mark.parametrize("path", sorted((ROOT / "comparisons").glob("*/*.toml")), ids=lambda p: p.stem)
+#: TOML files under comparisons/ that are not study files (the mutation runner's config).
+NOT_STUDIES = {"benchmarks/mutation_equivalents.toml"}
+STUDY_FILES = [p for p in sorted((ROOT / "comparisons").glob("*/*.toml"))
+               if p.relative_to(ROOT / "comparisons").as_posix() not in NOT_STUDIES]
+
+
+@pytest.mark.parametrize("path", STUDY_FILES, ids=lambda p: p.stem)
 def test_every_study_file_in_comparisons_builds(path):
     study = load_study(path)  # every grid point resolved and validated
     assert study.entries and study.scenarios and study.chunks()
