@@ -1,9 +1,11 @@
 """Theorem 2's sufficient condition ``mu > eta**2 / 16`` at eta != 1.
 
 The other warning tests use the paper's eta = 1, where eta**2 = eta**3 = eta: they
-cannot tell the condition's exponent, and they sit far from its boundary. Guards the
-theorem-warning mutant class of the mutation run (comparisons/benchmarks/MUTATION.md):
-the condition (exponent, divisor, strictness) and the numbers in the message.
+cannot tell the condition's exponent, and they sit far from its boundary; the
+once-per-configuration test runs in a subprocess, which mutmut's copy does not reach.
+Guards the theorem-warning mutant class of the mutation run
+(comparisons/benchmarks/MUTATION.md): the condition (exponent, divisor, strictness), the
+numbers in the message, and the shared registry (``once=True``).
 """
 
 import warnings
@@ -42,3 +44,17 @@ def test_condition_at_eta_one_tenth():
     # bound 0.01 / 16 = 6.25e-4 (eta**3 / 16 would be 6.25e-5)
     assert len(theorem_warnings(eta=0.1, mu=6e-4)) == 1
     assert theorem_warnings(eta=0.1, mu=7e-4) == []
+
+
+# Guards: the warning's shared registry (warn_caller(..., once=True)): the same
+# configuration built from two modules warns once, not once per module.
+def test_the_same_configuration_from_two_modules_warns_once():
+    mu = 1.2345e-5  # a message no other test produces
+    other_module = {"__name__": "another_users_module", "PredictiveLaw": PredictiveLaw, "mu": mu}
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.filterwarnings("once", category=TheoremConditionWarning)  # the toolbox's default action
+        PredictiveLaw(mu=mu)
+        exec(compile("PredictiveLaw(mu=mu)", "another_users_module.py", "exec"), other_module)
+        PredictiveLaw(mu=mu)
+    shown = [w for w in caught if issubclass(w.category, TheoremConditionWarning) and f"mu={mu:g}" in str(w.message)]
+    assert len(shown) == 1, [str(w.message) for w in shown]
