@@ -10,7 +10,7 @@ Usage (from any directory; needs a venv with the toolbox's test dependencies and
     nice -n 19 python comparisons/benchmarks/mutation_score.py --modules estimation,coding --quick
     python comparisons/benchmarks/mutation_score.py --report-only   # re-read the work dirs
 
-Work dirs go to ``results/mutation/work/<module>`` and the report to
+Work dirs go to ``results/mutation/runs/<module>`` and the report to
 ``results/mutation/`` (``results/`` is git-ignored); see MUTATION.md beside this
 script for the measured scores.
 
@@ -477,7 +477,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--source", type=Path, default=HERE.parents[1],
                     help="repository root to mutate (a copy is made; default: the repo holding this script)")
-    ap.add_argument("--workdir", type=Path, default=Path("results/mutation/work"), help="scratch directory")
+    ap.add_argument("--workdir", type=Path, default=Path("results/mutation/runs"), help="scratch directory")
     ap.add_argument("--out", type=Path, default=Path("results/mutation"), help="where the reports go")
     ap.add_argument("--modules", default="", help="comma-separated subset of: " + ",".join(TARGETS))
     ap.add_argument("--quick", action="store_true", help="first 3 mutants per function, quick tests")
