@@ -11,8 +11,9 @@ Usage (from any directory; needs a venv with the toolbox's test dependencies and
     python comparisons/benchmarks/mutation_score.py --report-only   # re-read the work dirs
 
 Work dirs go to ``results/mutation/runs/<module>`` and the report to
-``results/mutation/`` (``results/`` is git-ignored); see MUTATION.md beside this
-script for the measured scores.
+``results/mutation/`` under the source tree (``results/`` is git-ignored) unless
+``--workdir`` / ``--out`` say otherwise; see MUTATION.md beside this script for the
+measured scores.
 
 For each target module below the script makes a private copy of ``toolbox/``,
 ``tests/`` and ``pyproject.toml`` of ``--source`` in ``--workdir/<target>``
@@ -25,13 +26,13 @@ timeout / explained / other / total and the score, and lists every survivor
 with its diff. Survivors listed in the equivalents file (file, line, mutation,
 reason) are marked *explained* instead of *surviving*.
 
-Score = (killed + timeout) / (total - explained - no_tests - skipped).
+Score = (killed + timeout) / (total - explained - skipped).
 (A timeout counts as detected, as mutmut and the literature do; the report keeps
 the count separate.) ``no tests`` (a mutated function no selected test calls)
 counts as a survivor in the score: nothing would notice the change.
 
 mutmut 3 mutates only code inside functions and methods; module-level constants
-and class-level dataclass defaults (e.g. ``PAPER_PARAMETERS``, ``MFAPC.N = 5``)
+and class-level dataclass defaults (e.g. ``PAPER_PARAMETERS``, ``PredictiveLaw.N = 5``)
 are not mutated, so they are outside this score.
 
 ``--quick`` tests only the first 3 mutants of every function (mutmut's
@@ -477,8 +478,9 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--source", type=Path, default=HERE.parents[1],
                     help="repository root to mutate (a copy is made; default: the repo holding this script)")
-    ap.add_argument("--workdir", type=Path, default=Path("results/mutation/runs"), help="scratch directory")
-    ap.add_argument("--out", type=Path, default=Path("results/mutation"), help="where the reports go")
+    ap.add_argument("--workdir", type=Path, default=None,
+                    help="scratch directory (default: SOURCE/results/mutation/runs)")
+    ap.add_argument("--out", type=Path, default=None, help="where the reports go (default: SOURCE/results/mutation)")
     ap.add_argument("--modules", default="", help="comma-separated subset of: " + ",".join(TARGETS))
     ap.add_argument("--quick", action="store_true", help="first 3 mutants per function, quick tests")
     ap.add_argument("--full", action="store_true", help="ignore the per-module sample filters")
@@ -493,7 +495,8 @@ def main(argv=None):
     if unknown:
         ap.error(f"unknown modules {unknown}; known: {list(TARGETS)}")
     source = args.source.resolve()
-    work = args.workdir.resolve()
+    work = (args.workdir or source / "results" / "mutation" / "runs").resolve()
+    args.out = args.out or source / "results" / "mutation"
     equivalents = load_equivalents(args.equivalents)
     import importlib.metadata as md
 
