@@ -88,7 +88,8 @@ TARGETS: dict[str, dict] = {
     ),
     "mfac": dict(  # compact-form MFAC
         path="toolbox/controllers/mfac.py",
-        tests=["tests/test_controllers.py", HAND, GOLDEN, "tests/test_law_validation.py"],
+        tests=["tests/test_controllers.py", HAND, GOLDEN, "tests/test_law_validation.py",
+               "tests/test_reference_index.py"],
         deselect=[GOLDEN_TABLES],
     ),
     "mfapc": dict(  # law (22) run: window sums, G1, error vector, AR predictor for Nu > 1
