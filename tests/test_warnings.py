@@ -26,6 +26,15 @@ def test_theorem_warning_once_per_configuration_at_the_users_line(tmp_path):
     assert "mfapc.py" not in proc.stderr
 
 
+
+def test_the_warning_from_a_command_line_script(tmp_path):
+    # `python -c`: __main__ has no source file and a loader that cannot give one; the warning is shown at
+    # <string>:N like warnings.warn's, not an ImportError from the source-line lookup.
+    proc = subprocess.run([sys.executable, "-c", SCRIPT], capture_output=True, text=True, timeout=120, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    lines = [line for line in proc.stderr.splitlines() if "TheoremConditionWarning" in line]
+    assert [line.split(": ")[0] for line in lines] == ["<string>:4", "<string>:5"], proc.stderr
+
 def test_a_users_filter_still_wins(tmp_path):
     script = tmp_path / "always.py"
     script.write_text("import warnings\nwarnings.simplefilter('always')\n" + SCRIPT)

@@ -7,6 +7,7 @@ allows, so a bad study fails before any simulation starts.
 
 from __future__ import annotations
 
+import importlib.machinery
 import os
 import pickle
 import sys
@@ -115,6 +116,9 @@ warnings.filterwarnings("once", category=TheoremConditionWarning, append=True)
 #: would warn twice.
 _ONCE_REGISTRY: dict = {}
 
+#: Loaders that cannot give a module's source (the source-line lookup must not ask them).
+_NO_SOURCE_LOADERS = (importlib.machinery.BuiltinImporter, importlib.machinery.FrozenImporter)
+
 
 def warn_caller(message: str, category: type[Warning], *, once: bool = False) -> None:
     """Warn at the first frame outside the toolbox: the user's line that made the object.
@@ -138,6 +142,10 @@ def warn_caller(message: str, category: type[Warning], *, once: bool = False) ->
         registry = module_globals.setdefault("__warningregistry__", {})
     else:
         registry = None
+    if module_globals is not None and module_globals.get("__loader__") in _NO_SOURCE_LOADERS:
+        # ``python -c``: __main__'s loader is BuiltinImporter, whose get_source raises
+        # ImportError inside the warning machinery's source-line lookup.
+        module_globals = None
     warnings.warn_explicit(message, category, filename, lineno, registry=registry, module_globals=module_globals)
 
 
