@@ -8,19 +8,24 @@ receiver and named parameter sets:
   (:class:`~toolbox.controllers.mfapc.PredictiveLaw`) behind different receivers;
 * ``ConstrainedIMFAPC`` — the constrained QP step
   (:class:`~toolbox.controllers.qp.ConstrainedPredictiveLaw`);
-* ``NMPC`` — model-based NMPC in CasADi (:class:`~toolbox.controllers.nmpc.NMPCLaw`).
+* ``NMPC`` — model-based NMPC in CasADi (:class:`~toolbox.controllers.nmpc.NMPCLaw`);
+* ``PFDLMFAC``, ``FFDLMFAC`` — the partial and full forms of MFAC
+  (:mod:`~toolbox.controllers.mfac_forms`).
 """
 
 from .base import Controller, Law, LawRun
 from .datadriven import PAPER_PARAMETERS, DataDrivenRun, EstimatorLaw, OutputLimits
 from .mfac import MFACLaw
+from .mfac_forms import FormLaw, FullFormLaw, PartialFormLaw, PseudoGradientEstimator
 from .mfapc import PredictionParameters, PredictiveLaw
 from .nmpc import NMPCLaw
 from .presets import (
+    FFDLMFAC,
     IMFAPC,
     MFAC,
     MFAPC,
     NMPC,
+    PFDLMFAC,
     QDDMFAPC,
     ConstrainedIMFAPC,
     ControllerPreset,
@@ -49,4 +54,10 @@ __all__ = [
     "IMFAPC",
     "ConstrainedIMFAPC",
     "NMPC",
+    "FormLaw",
+    "PartialFormLaw",
+    "FullFormLaw",
+    "PseudoGradientEstimator",
+    "PFDLMFAC",
+    "FFDLMFAC",
 ]

@@ -33,13 +33,14 @@ from ..registry import kinds, register
 from .base import Controller, Law
 from .datadriven import PAPER_PARAMETERS
 from .mfac import MFACLaw
+from .mfac_forms import FullFormLaw, PartialFormLaw
 from .mfapc import PredictiveLaw
 from .nmpc import PAPER_TUNING, NMPCLaw
 from .nmpc_model import PaperModel
 from .qp import ConstrainedPredictiveLaw
 
 __all__ = ["ControllerPreset", "controller_from_mapping", "MFAC", "MFAPC", "QDDMFAPC", "IMFAPC",
-           "ConstrainedIMFAPC", "NMPC"]
+           "ConstrainedIMFAPC", "NMPC", "PFDLMFAC", "FFDLMFAC"]
 
 _CONTROLLER_KEYS = ("receiver", "label")
 
@@ -190,3 +191,29 @@ NMPC = register(ControllerPreset(
      "oracle": {"model": PaperModel(switching=True)} | PAPER_TUNING},
     "NMPC (CasADi) behind IMFAPC's receiver; 'nominal': the paper plant's first regime as the model; "
     "'oracle': the true switching model"))
+
+# --- issue 12: the rest of the MFAC family (partial and full form) -------------------------------------------
+# The book examples' parameters as published in their example code (docs/baselines.md says which example each
+# variant reproduces, and to what tolerance). "paper": Section 4.1's estimator parameters and lambda, as MFAC's,
+# with the book's usual orders (L = 3; Ly = 1, Lu = 2): the paper itself has no partial or full form.
+_HOU_CODE_RESET = {"eps": 1e-5, "reset": "component", "phi_reset": 0.5}
+PFDLMFAC = register(ControllerPreset(
+    "PFDLMFAC", PartialFormLaw, _NAIVE,
+    {"paper": _MFAC_PAPER | {"L": 3},
+     "hou_4_4": {"L": 3, "eta": 0.75, "mu": 0.9, "rho": 0.5, "lam": 0.01, "phi0": 1.0} | _HOU_CODE_RESET,
+     "hou_4_5": {"L": 3, "eta": 0.75, "mu": 0.9, "rho": 0.4, "lam": 0.01, "phi0": 1.0} | _HOU_CODE_RESET,
+     "hou_4_6": {"L": 3, "eta": 0.5, "mu": 1.0, "rho": 0.5, "lam": 0.01, "phi0": 1.0} | _HOU_CODE_RESET,
+     "pang_8_2": {"L": 3, "eta": 0.5, "mu": 1.0, "rho": (0.5, 0.5, 0.5), "lam": 0.01, "eps": 1e-5, "phi0": 2.0}},
+    "partial-form MFAC (length L) behind MFAC's receiver; 'paper': Section 4.1's estimator parameters, L = 3; "
+    "'hou_4_4', 'hou_4_5', 'hou_4_6', 'pang_8_2': the book examples' code"))
+FFDLMFAC = register(ControllerPreset(
+    "FFDLMFAC", FullFormLaw, _NAIVE,
+    {"paper": _MFAC_PAPER | {"Ly": 1, "Lu": 2},
+     "hou_4_7": {"Ly": 1, "Lu": 2, "eta": 0.2, "mu": 1.0, "rho": 0.7, "lam": 10.0, "phi0": (-2.0, 0.5, 0.2)}
+     | _HOU_CODE_RESET,
+     "hou_4_8": {"Ly": 1, "Lu": 2, "eta": 0.2, "mu": 1.0, "rho": 0.7, "lam": 0.1, "phi0": (2.0, 0.5, 0.2)}
+     | _HOU_CODE_RESET,
+     "pang_8_3": {"Ly": 1, "Lu": 1, "eta": 0.2, "mu": 1.0, "rho": (0.7, 0.7), "lam": 0.001, "eps": 1e-5,
+                  "phi0": (1.0, 1.0)}},
+    "full-form MFAC (pseudo-orders Ly, Lu) behind MFAC's receiver; 'paper': Section 4.1's estimator parameters, "
+    "Ly = 1, Lu = 2; 'hou_4_7', 'hou_4_8', 'pang_8_3': the book examples' code"))
