@@ -10,22 +10,28 @@ receiver and named parameter sets:
   (:class:`~toolbox.controllers.qp.ConstrainedPredictiveLaw`);
 * ``NMPC`` — model-based NMPC in CasADi (:class:`~toolbox.controllers.nmpc.NMPCLaw`);
 * ``PFDLMFAC``, ``FFDLMFAC`` — the partial and full forms of MFAC
-  (:mod:`~toolbox.controllers.mfac_forms`).
+  (:mod:`~toolbox.controllers.mfac_forms`);
+* ``PID``, ``LQI`` — the classic baselines through python-control
+  (:mod:`~toolbox.controllers.pid`, :mod:`~toolbox.controllers.lqi`).
 """
 
 from .base import Controller, Law, LawRun
 from .datadriven import PAPER_PARAMETERS, DataDrivenRun, EstimatorLaw, OutputLimits
+from .lqi import LQILaw
 from .mfac import MFACLaw
 from .mfac_forms import FormLaw, FullFormLaw, PartialFormLaw, PseudoGradientEstimator
 from .mfapc import PredictionParameters, PredictiveLaw
 from .nmpc import NMPCLaw
+from .pid import PIDLaw
 from .presets import (
     FFDLMFAC,
     IMFAPC,
+    LQI,
     MFAC,
     MFAPC,
     NMPC,
     PFDLMFAC,
+    PID,
     QDDMFAPC,
     ConstrainedIMFAPC,
     ControllerPreset,
@@ -60,4 +66,8 @@ __all__ = [
     "PseudoGradientEstimator",
     "PFDLMFAC",
     "FFDLMFAC",
+    "PIDLaw",
+    "LQILaw",
+    "PID",
+    "LQI",
 ]

@@ -32,15 +32,18 @@ from ..network.receivers import Receiver
 from ..registry import kinds, register
 from .base import Controller, Law
 from .datadriven import PAPER_PARAMETERS
+from .lqi import LQILaw
+from .lti import PAPER_LINEARIZATION
 from .mfac import MFACLaw
 from .mfac_forms import FullFormLaw, PartialFormLaw
 from .mfapc import PredictiveLaw
 from .nmpc import PAPER_TUNING, NMPCLaw
 from .nmpc_model import PaperModel
+from .pid import PIDLaw
 from .qp import ConstrainedPredictiveLaw
 
 __all__ = ["ControllerPreset", "controller_from_mapping", "MFAC", "MFAPC", "QDDMFAPC", "IMFAPC",
-           "ConstrainedIMFAPC", "NMPC", "PFDLMFAC", "FFDLMFAC"]
+           "ConstrainedIMFAPC", "NMPC", "PFDLMFAC", "FFDLMFAC", "PID", "LQI"]
 
 _CONTROLLER_KEYS = ("receiver", "label")
 
@@ -217,3 +220,17 @@ FFDLMFAC = register(ControllerPreset(
                   "phi0": (1.0, 1.0)}},
     "full-form MFAC (pseudo-orders Ly, Lu) behind MFAC's receiver; 'paper': Section 4.1's estimator parameters, "
     "Ly = 1, Lu = 2; 'hou_4_7', 'hou_4_8', 'pang_8_3': the book examples' code"))
+
+# --- issue 12: classic baselines through python-control (PID, LQI) -----------------------------------------
+# Behind IMFAPC's receiver, as the model-based controllers. "paper": designed on the paper plant's first regime
+# linearized at the origin (lti.PAPER_LINEARIZATION): PID by the AMIGO rule, LQI by Bryson's rule (y scaled by
+# the reference's amplitude 5, u by the 3 that holds the plant at +-5, the integral state by 3 y_max).
+PID = register(ControllerPreset(
+    "PID", PIDLaw, _IMFAPC_RECEIVER, {"paper": {"model": PAPER_LINEARIZATION, "rule": "amigo_pid"}},
+    "discrete PID (derivative filter, back-calculation anti-windup) behind IMFAPC's receiver; 'paper': AMIGO "
+    "gains from the paper plant's linearization at the origin"))
+LQI = register(ControllerPreset(
+    "LQI", LQILaw, _IMFAPC_RECEIVER,
+    {"paper": {"model": PAPER_LINEARIZATION, "q_y": 1.0, "q_i": 0.1, "r": (5.0 / 3.0) ** 2}},
+    "LQR with integral action (control.dlqr) and a Kalman observer (control.dlqe) behind IMFAPC's receiver; "
+    "'paper': Bryson's weights on the paper plant's linearization at the origin"))

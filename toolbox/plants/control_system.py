@@ -169,7 +169,7 @@ class StateSpace(SystemData):
 
 
 @register
-@dataclasses.dataclass(frozen=True, eq=False)
+@dataclasses.dataclass(frozen=True)  # compared by value: its fields are tuples of floats and dt
 class TransferFunction(SystemData):
     """A discrete-time SISO transfer function as data (coefficients in descending powers of z).
 
