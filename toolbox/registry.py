@@ -48,6 +48,7 @@ SLOTS: dict[str, str] = {
     "controller": "controller",
     "model": "prediction model",
     "system": "python-control system",
+    "data": "offline data set",
     "function": "function",
 }
 

@@ -12,11 +12,14 @@ receiver and named parameter sets:
 * ``PFDLMFAC``, ``FFDLMFAC`` — the partial and full forms of MFAC
   (:mod:`~toolbox.controllers.mfac_forms`);
 * ``PID``, ``LQI`` — the classic baselines through python-control
-  (:mod:`~toolbox.controllers.pid`, :mod:`~toolbox.controllers.lqi`).
+  (:mod:`~toolbox.controllers.pid`, :mod:`~toolbox.controllers.lqi`);
+* ``DeePC`` — data-enabled predictive control in cvxpy (:mod:`~toolbox.controllers.deepc`).
 """
 
 from .base import Controller, Law, LawRun
 from .datadriven import PAPER_PARAMETERS, DataDrivenRun, EstimatorLaw, OutputLimits
+from .deepc import DeePCLaw
+from .deepc_data import Experiment, RecordedData
 from .lqi import LQILaw
 from .mfac import MFACLaw
 from .mfac_forms import FormLaw, FullFormLaw, PartialFormLaw, PseudoGradientEstimator
@@ -35,6 +38,7 @@ from .presets import (
     QDDMFAPC,
     ConstrainedIMFAPC,
     ControllerPreset,
+    DeePC,
     controller_from_mapping,
 )
 from .qp import ConstrainedPredictiveLaw
@@ -70,4 +74,8 @@ __all__ = [
     "LQILaw",
     "PID",
     "LQI",
+    "DeePCLaw",
+    "Experiment",
+    "RecordedData",
+    "DeePC",
 ]

@@ -29,9 +29,12 @@ from typing import Any, ClassVar
 from ..config import field_slot, from_dict, value_from_data
 from ..errors import ConfigurationError
 from ..network.receivers import Receiver
+from ..plants.benchmark import PaperPlant
 from ..registry import kinds, register
 from .base import Controller, Law
 from .datadriven import PAPER_PARAMETERS
+from .deepc import DeePCLaw
+from .deepc_data import Experiment
 from .lqi import LQILaw
 from .lti import PAPER_LINEARIZATION
 from .mfac import MFACLaw
@@ -43,7 +46,7 @@ from .pid import PIDLaw
 from .qp import ConstrainedPredictiveLaw
 
 __all__ = ["ControllerPreset", "controller_from_mapping", "MFAC", "MFAPC", "QDDMFAPC", "IMFAPC",
-           "ConstrainedIMFAPC", "NMPC", "PFDLMFAC", "FFDLMFAC", "PID", "LQI"]
+           "ConstrainedIMFAPC", "NMPC", "PFDLMFAC", "FFDLMFAC", "PID", "LQI", "DeePC"]
 
 _CONTROLLER_KEYS = ("receiver", "label")
 
@@ -234,3 +237,14 @@ LQI = register(ControllerPreset(
     {"paper": {"model": PAPER_LINEARIZATION, "q_y": 1.0, "q_i": 0.1, "r": (5.0 / 3.0) ** 2}},
     "LQR with integral action (control.dlqr) and a Kalman observer (control.dlqe) behind IMFAPC's receiver; "
     "'paper': Bryson's weights on the paper plant's linearization at the origin"))
+
+# --- issue 12: DeePC (cvxpy) ----------------------------------------------------------------------------------
+# "paper": an experiment on the paper plant during its first regime (t = 1 ... 400, i.i.d. uniform input in
+# [-3, 3]: the +-5 steady states need |u| <= 3.2), the NMPC presets' horizon, weights and bounds, and the
+# incremental form with lambda_g = 100 (offset-free with a linear data model; see docs/baselines.md).
+DeePC = register(ControllerPreset(
+    "DeePC", DeePCLaw, _IMFAPC_RECEIVER,
+    {"paper": {"data": Experiment(plant=PaperPlant(), signal="uniform", length=400, amplitude=3.0, seed=0),
+               "T_ini": 4, "incremental": True, "lambda_g": 100.0} | PAPER_TUNING},
+    "DeePC (reduced DPP problem in cvxpy, one solve per step for the batch) behind IMFAPC's receiver; 'paper': "
+    "data from the paper plant's first regime, NMPC's tuning, incremental form"))
