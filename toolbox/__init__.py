@@ -39,6 +39,7 @@ __all__ = [
     "network",
     "plants",
     "studies",
+    "compare",
     "ParameterError",
     "ConfigurationError",
     "TheoremConditionWarning",
@@ -51,4 +52,8 @@ def __getattr__(name: str):
         import importlib
 
         return importlib.import_module(".studies", __name__)
+    if name == "compare":  # a paired comparison of controllers (toolbox.studies.compare)
+        from .studies.compare import compare
+
+        return compare
     raise AttributeError(f"module 'toolbox' has no attribute {name!r}")

@@ -11,7 +11,8 @@ row, the unconstrained ones included), and writes to DIR (default
 * ``constraint_table.{md,csv,tex}``: mean ± 95 % interval per scenario and controller;
 * ``constraint_runs.csv``: one row per realization;
 * ``peaks.md``: the unconstrained input peaks the bounds were chosen from;
-* ``paired.md``: per-seed differences constrained - saturated / unconstrained (same realizations);
+* ``paired.md``: per-seed differences constrained - saturated / unconstrained (same realizations), with the
+  paired t-test's p-value (:func:`toolbox.studies.compare.paired_differences`);
 * ``<scenario>_u_nu3.png`` and ``<scenario>_u_zoom.png``: inputs of the Nu = 3 rows
   (first seed), the zoom around the unconstrained run's largest input.
 """
@@ -30,9 +31,10 @@ import pandas as pd
 
 from toolbox.controllers import ConstrainedPredictiveLaw
 from toolbox.errors import TheoremConditionWarning
-from toolbox.metrics import CONSTRAINT_METRICS, constraint_metrics, mean_interval, summarize
+from toolbox.metrics import CONSTRAINT_METRICS, constraint_metrics, summarize
 from toolbox.simulate import simulate
 from toolbox.studies import load_study
+from toolbox.studies.compare import paired_differences
 from toolbox.studies.figures import plot_signal_comparison, save_figure
 from toolbox.studies.tables import interval_table, to_markdown, write_tables
 
@@ -71,16 +73,19 @@ PAIRS = (("ConstrainedIMFAPC", "IMFAPC saturated"), ("ConstrainedIMFAPC Nu=3", "
 
 
 def paired(runs: pd.DataFrame, metrics=("mae", "rmse", "itae")) -> pd.DataFrame:
-    """Mean and 95 % interval of the per-seed difference ``a - b`` for each pair of :data:`PAIRS`."""
+    """Mean and 95 % interval of the per-seed difference ``a - b`` for each pair of :data:`PAIRS`, and the
+    paired t-test's p-value (:func:`toolbox.studies.compare.paired_differences`)."""
     rows = []
     for sname, group in runs.groupby("scenario", sort=False):
-        by = {c: g.set_index("seed") for c, g in group.groupby("controller")}
+        names = set(group["controller"])
         for a, b in PAIRS:
-            if a in by and b in by:
+            if a in names and b in names:
+                diff = paired_differences(group, baseline=b, metrics=metrics, controllers=[a]).set_index("metric")
                 row = {"scenario": sname, "difference": f"{a} - {b}"}
                 for m in metrics:
-                    mean, half, _ = mean_interval((by[a][m] - by[b][m]).to_numpy())
-                    row[m] = f"{mean:.3g} ± {half:.2g}"
+                    row[m] = f"{diff.loc[m, 'difference']:.3g} ± {diff.loc[m, 'ci']:.2g}"
+                    row[f"p ({m})"] = f"{diff.loc[m, 'p_t']:.2g}"
+                row["pairs"] = int(diff["pairs"].min())
                 rows.append(row)
     return pd.DataFrame(rows)
 

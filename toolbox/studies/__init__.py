@@ -8,9 +8,12 @@
 * :mod:`~toolbox.studies.backends` — serial, joblib and Dask execution;
 * :mod:`~toolbox.studies.tables`, :mod:`~toolbox.studies.figures`,
   :mod:`~toolbox.studies.sweep_figures` — tables and figures;
-* :mod:`~toolbox.studies.paper` — the paper's Section 4 in one call.
+* :mod:`~toolbox.studies.paper` — the paper's Section 4 in one call;
+* :mod:`~toolbox.studies.compare` — a paired comparison of controllers in one call
+  (``toolbox.compare``).
 """
 
+from .compare import Comparison, compare, paired_differences
 from .files import load_study, study_from_mapping
 from .grid import GridAxis
 from .model import BOUND_METRICS, Chunk, Study, StudyEntry
@@ -27,4 +30,7 @@ __all__ = [
     "study_from_mapping",
     "run_chunk",
     "run_study",
+    "compare",
+    "Comparison",
+    "paired_differences",
 ]

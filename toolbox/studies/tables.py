@@ -50,13 +50,16 @@ def to_markdown(frame: pd.DataFrame) -> str:
     return "\n".join(lines) + "\n"
 
 
+#: LaTeX's special characters and what a table cell writes for them (``±`` as ``$\\pm$``).
+_LATEX = {"\\": r"\textbackslash{}", "&": r"\&", "%": r"\%", "_": r"\_", "#": r"\#", "$": r"\$", "{": r"\{",
+          "}": r"\}", "~": r"\textasciitilde{}", "^": r"\textasciicircum{}", "<": r"\textless{}",
+          ">": r"\textgreater{}", "±": r"$\pm$"}
+
+
 def to_latex(frame: pd.DataFrame, caption: str | None = None) -> str:
-    """A booktabs LaTeX table (``±`` written as ``$\\pm$``)."""
+    """A booktabs LaTeX table; every cell's text is escaped (``±`` written as ``$\\pm$``)."""
     def cell(v):
-        s = "" if _isna(v) else str(v)
-        for a, b in (("\\", r"\textbackslash{}"), ("&", r"\&"), ("%", r"\%"), ("_", r"\_"), ("#", r"\#")):
-            s = s.replace(a, b)
-        return s.replace("±", r"$\pm$")
+        return "".join(_LATEX.get(ch, ch) for ch in ("" if _isna(v) else str(v)))
 
     cols = list(frame.columns)
     lines = [r"\begin{table}[ht]", r"\centering"]

@@ -1,0 +1,333 @@
+"""A paired comparison in one call: every controller on the same realizations, against a baseline.
+
+:func:`compare` runs each controller on the same scenario and seeds (so on the same
+attack and disturbance realizations: the comparison is paired by construction) and
+returns a :class:`Comparison`:
+
+* ``rows`` — one row per controller and seed (:meth:`toolbox.Results.metrics`);
+* ``summary`` — mean and 95 % interval of each metric per controller
+  (:func:`toolbox.metrics.summarize`; diverged runs excluded and counted);
+* ``paired`` — per controller and metric, the per-seed difference
+  ``controller - baseline``: its mean, interval, and two paired tests
+  (:func:`paired_differences`).
+
+Each writes Markdown, LaTeX and CSV (:meth:`Comparison.write`) and plots
+(:meth:`Comparison.plot`, :meth:`Comparison.plot_differences`)::
+
+    cmp = toolbox.compare(scenario, {"IMFAPC": IMFAPC.paper(), "PID": PID.paper()}, seeds=range(100),
+                          baseline="IMFAPC")
+    cmp.paired            # PID - IMFAPC, per metric
+    cmp.write("results/cmp")
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from ..controllers.base import Controller
+from ..errors import ConfigurationError, ParameterError
+from ..metrics import METRICS, mean_interval, summarize
+from ..random import normalize_seeds
+from ..results import Results
+from ..scenario import Scenario
+from ..simulate import simulate
+from ..validation import check_real
+from .tables import interval_table, to_latex, to_markdown
+
+__all__ = ["compare", "Comparison", "paired_differences", "PAIRED_COLUMNS"]
+
+#: Columns of :func:`paired_differences`, with what they hold.
+PAIRED_COLUMNS = {
+    "controller": "the controller compared",
+    "baseline": "the controller it is compared with",
+    "metric": "the metric",
+    "pairs": "seeds where both runs are finite (a diverged run leaves its seed out)",
+    "excluded": "seeds left out",
+    "baseline_mean": "the baseline's mean over the pairs",
+    "difference": "mean of (controller - baseline) over the pairs",
+    "ci": "half-width of its confidence interval (Student t)",
+    "ci_low": "difference - ci",
+    "ci_high": "difference + ci",
+    "relative": "difference / |baseline_mean|",
+    "p_t": "two-sided paired t-test (scipy.stats.ttest_rel); NaN if every difference is the same",
+    "p_wilcoxon": "two-sided Wilcoxon signed-rank test (scipy.stats.wilcoxon); NaN if every difference is 0",
+}
+
+
+def paired_differences(rows: pd.DataFrame, baseline: str, metrics: Sequence[str] | None = None,
+                       controllers: Sequence[str] | None = None, confidence: float = 0.95) -> pd.DataFrame:
+    """Per-seed differences ``controller - baseline`` of each metric, their interval and paired tests.
+
+    Parameters
+    ----------
+    rows : DataFrame
+        One row per controller and seed, with columns ``controller``, ``seed``, the metrics
+        and optionally ``diverged`` (a diverged run's seed is left out of its pairs).
+    baseline : str
+        The controller every other one is compared with.
+    metrics : sequence of str, optional
+        Default: the columns of :data:`toolbox.metrics.METRICS` that ``rows`` has.
+    controllers : sequence of str, optional
+        Default: every controller of ``rows`` but the baseline, in order.
+    confidence : float
+        Level of the interval, in (0, 1).
+
+    Returns
+    -------
+    DataFrame
+        One row per controller and metric, the columns of :data:`PAIRED_COLUMNS`.
+
+    Raises
+    ------
+    ConfigurationError
+        An unknown baseline, controller or metric, or a seed repeated within a controller.
+    """
+    confidence = check_real("confidence", confidence, low=0.0, high=1.0, low_open=True, high_open=True)
+    names = list(dict.fromkeys(rows["controller"]))
+    if baseline not in names:
+        raise ConfigurationError(f"baseline {baseline!r} is not one of the controllers: {', '.join(names)}")
+    controllers = [c for c in names if c != baseline] if controllers is None else list(controllers)
+    unknown = [c for c in controllers if c not in names]
+    metrics = [m for m in METRICS if m in rows.columns] if metrics is None else list(metrics)
+    unknown += [m for m in metrics if m not in rows.columns]
+    if unknown:
+        raise ConfigurationError(f"paired_differences: unknown controller(s) or metric(s) {unknown}")
+    by = {}
+    for name in [baseline, *controllers]:
+        group = rows[rows["controller"] == name]
+        if group["seed"].duplicated().any():
+            raise ConfigurationError(f"paired_differences: controller {name!r} has a seed twice")
+        group = group.set_index("seed")
+        if "diverged" in group:
+            group = group.copy()
+            group.loc[group["diverged"].astype(bool), metrics] = np.nan
+        by[name] = group
+    base = by[baseline]
+    out = []
+    for name in controllers:
+        other = by[name]
+        seeds = base.index.intersection(other.index)
+        for m in metrics:
+            a, b = other.loc[seeds, m].to_numpy(float), base.loc[seeds, m].to_numpy(float)
+            ok = np.isfinite(a) & np.isfinite(b)
+            d = a[ok] - b[ok]
+            mean, half, n = mean_interval(d, confidence)
+            base_mean = float(b[ok].mean()) if n else math.nan
+            p_t, p_w = _paired_tests(a[ok], b[ok])
+            out.append({"controller": name, "baseline": baseline, "metric": m, "pairs": n,
+                        "excluded": int(len(seeds) - n), "baseline_mean": base_mean, "difference": mean, "ci": half,
+                        "ci_low": mean - half, "ci_high": mean + half,
+                        "relative": mean / abs(base_mean) if n and base_mean != 0 else math.nan,
+                        "p_t": p_t, "p_wilcoxon": p_w})
+    return pd.DataFrame(out, columns=list(PAIRED_COLUMNS))
+
+
+def _paired_tests(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
+    """Two-sided p-values of the paired t-test and of the Wilcoxon signed-rank test of ``a`` against ``b``."""
+    d = a - b
+    if d.size < 2:
+        return math.nan, math.nan
+    from scipy import stats  # scipy.stats is slow to import: only when a comparison is made
+
+    p_t = math.nan if np.all(d == d[0]) else float(stats.ttest_rel(a, b).pvalue)
+    p_w = math.nan if np.all(d == 0) else float(stats.wilcoxon(a, b).pvalue)
+    return p_t, p_w
+
+
+@dataclasses.dataclass
+class Comparison:
+    """What :func:`compare` returns.
+
+    Attributes
+    ----------
+    scenario : Scenario
+    baseline : str
+    seeds : ndarray
+    results : dict of str to Results
+        Each controller's run, by label (empty with ``keep_results=False``).
+    rows : DataFrame
+        One row per controller and seed.
+    summary : DataFrame
+        Mean and half-width of each metric per controller.
+    paired : DataFrame
+        :func:`paired_differences` against the baseline.
+    metrics : tuple of str
+        The metrics of the tables.
+    confidence : float
+    """
+
+    scenario: Scenario
+    baseline: str
+    seeds: np.ndarray
+    results: dict[str, Results]
+    rows: pd.DataFrame
+    summary: pd.DataFrame
+    paired: pd.DataFrame
+    metrics: tuple[str, ...]
+    confidence: float = 0.95
+
+    @property
+    def labels(self) -> list[str]:
+        """The controllers, in the order given."""
+        return list(self.summary["controller"])
+
+    # -- display tables ----------------------------------------------------------------------
+    def summary_table(self, digits: int = 4) -> pd.DataFrame:
+        """``mean ± half-width`` per controller and metric, with ``runs`` and ``diverged``."""
+        return interval_table(self.summary, ("controller",), self.metrics, digits=digits)
+
+    def paired_table(self, digits: int = 3) -> pd.DataFrame:
+        """One row per controller and metric: difference ``± ci``, relative, the two p-values, pairs."""
+        p = self.paired
+        return pd.DataFrame({
+            "controller - baseline": [f"{c} - {b}" for c, b in zip(p["controller"], p["baseline"])],
+            "metric": p["metric"],
+            "difference": [_interval(m, h, digits) for m, h in zip(p["difference"], p["ci"])],
+            "relative": [f"{r:+.1%}" if np.isfinite(r) else "n/a" for r in p["relative"]],
+            "p (paired t)": [_p(v) for v in p["p_t"]],
+            "p (Wilcoxon)": [_p(v) for v in p["p_wilcoxon"]],
+            "pairs": p["pairs"],
+        })
+
+    def caption(self) -> str:
+        """One line saying what the tables hold."""
+        level = f"{self.confidence:.0%}"
+        return (f"{len(self.seeds)} seeds (the same realizations for every controller); mean ± {level} interval; "
+                f"differences paired by seed against {self.baseline}")
+
+    def to_markdown(self) -> str:
+        """Both tables as Markdown, with the caption."""
+        return (f"{self.caption()}\n\n" + to_markdown(self.summary_table())
+                + f"\npaired differences against {self.baseline}\n\n" + to_markdown(self.paired_table()))
+
+    def to_latex(self) -> str:
+        """Both tables as LaTeX (booktabs; text escaped)."""
+        return (to_latex(self.summary_table(), caption=self.caption())
+                + to_latex(self.paired_table(), caption=f"Paired differences against {self.baseline}"))
+
+    def write(self, out_dir, stem: str = "comparison", formats=("md", "tex", "csv")) -> dict[str, Path]:
+        """Write ``stem.md`` and ``stem.tex`` (both tables), and ``stem_summary.csv``, ``stem_paired.csv``,
+        ``stem_runs.csv`` (numbers, for further processing); returns the paths by name."""
+        out = Path(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        paths = {}
+        for fmt in formats:
+            if fmt == "md":
+                paths["md"] = out / f"{stem}.md"
+                paths["md"].write_text(self.to_markdown(), encoding="utf-8")
+            elif fmt == "tex":
+                paths["tex"] = out / f"{stem}.tex"
+                paths["tex"].write_text(self.to_latex(), encoding="utf-8")
+            elif fmt == "csv":
+                for part in ("summary", "paired", "runs"):
+                    paths[f"{part}.csv"] = out / f"{stem}_{part}.csv"
+                    (self.rows if part == "runs" else getattr(self, part)).to_csv(paths[f"{part}.csv"], index=False)
+            else:
+                raise ConfigurationError(f"unknown table format {fmt!r}; allowed: md, tex, csv")
+        return paths
+
+    # -- figures -----------------------------------------------------------------------------
+    def plot(self, signal: str = "y", realization: int = 0, title: str | None = None):
+        """One signal of every controller over time (the same seed; ``"error"`` for ``y* - y``)."""
+        from .figures import plot_signal_comparison
+
+        if not self.results:
+            raise ConfigurationError("this comparison kept no results (keep_results=False): nothing to plot")
+        return plot_signal_comparison(list(self.results.values()), signal, realization=realization,
+                                      reference=signal == "y", title=title)
+
+    def plot_differences(self, metric: str = "mae"):
+        """Each controller's mean difference from the baseline with its interval, for one metric."""
+        from .figures import new_figure
+
+        rows = self.paired[self.paired["metric"] == metric]
+        if rows.empty:
+            raise ConfigurationError(f"no paired differences of metric {metric!r}; metrics: {', '.join(self.metrics)}")
+        fig, (ax,) = new_figure(1, 0.45 * len(rows) + 1.2)
+        y = np.arange(len(rows))
+        ax.errorbar(rows["difference"], y, xerr=rows["ci"], fmt="o", capsize=3, lw=1.0)
+        ax.axvline(0.0, color="k", lw=0.8, ls="--")
+        ax.set_yticks(y, list(rows["controller"]))
+        ax.invert_yaxis()
+        ax.set_xlabel(f"{metric}: controller - {self.baseline} (mean, {self.confidence:.0%} interval)")
+        return fig
+
+
+def compare(scenario: Scenario, controllers: Mapping[str, Controller] | Sequence[Controller], seeds=range(20),
+            baseline: str | None = None, *, metrics: Sequence[str] | None = None, confidence: float = 0.95,
+            keep_results: bool = True) -> Comparison:
+    """Run every controller on the same realizations and compare them with a baseline.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    controllers : mapping of label to Controller, or sequence of Controller
+        The keys (or each controller's ``label``) name the rows; they must be distinct.
+    seeds : int or sequence of int
+        The realizations, the same for every controller.
+    baseline : str, optional
+        The label the others are compared with (default: the first).
+    metrics : sequence of str, optional
+        Metrics of the tables (default :data:`toolbox.metrics.METRICS`; every metric is in ``rows``).
+    confidence : float
+        Level of the intervals, in (0, 1).
+    keep_results : bool
+        Keep each controller's :class:`~toolbox.Results` (for :meth:`Comparison.plot`).
+
+    Returns
+    -------
+    Comparison
+    """
+    if not isinstance(scenario, Scenario):
+        raise ParameterError("scenario", type(scenario).__name__, "a toolbox Scenario")
+    if isinstance(controllers, Mapping):
+        items = list(controllers.items())
+    else:
+        items = [(getattr(c, "label", None), c) for c in controllers]
+    if not items:
+        raise ConfigurationError("compare: no controllers")
+    labelled: dict[str, Controller] = {}
+    for label, ctl in items:
+        if not isinstance(ctl, Controller):
+            raise ParameterError(f"controllers[{label!r}]", type(ctl).__name__, "a toolbox Controller")
+        if not isinstance(label, str) or not label:
+            raise ConfigurationError(f"compare: labels must be non-empty strings, got {label!r}")
+        if label in labelled:
+            raise ConfigurationError(f"compare: the label {label!r} is given twice")
+        labelled[label] = ctl if ctl.label == label else ctl.replace(label=label)
+    baseline = items[0][0] if baseline is None else baseline
+    if baseline not in labelled:
+        raise ConfigurationError(f"compare: baseline {baseline!r} is not one of {', '.join(labelled)}")
+    metrics = tuple(METRICS) if metrics is None else tuple(metrics)
+    bad = [m for m in metrics if m not in METRICS]
+    if bad:
+        raise ConfigurationError(f"compare: unknown metric(s) {bad}; allowed: {', '.join(METRICS)}")
+    seeds = normalize_seeds(seeds)
+    results, frames = {}, []
+    for label, ctl in labelled.items():
+        res = simulate(scenario, ctl, seeds=seeds)
+        frames.append(res.metrics())
+        if keep_results:
+            results[label] = res
+    rows = pd.concat(frames, ignore_index=True)
+    summary = summarize(rows, metrics=metrics, confidence=confidence)
+    paired = paired_differences(rows, baseline, metrics, confidence=confidence)
+    return Comparison(scenario, baseline, seeds, results, rows, summary, paired, metrics, confidence)
+
+
+def _interval(mean: float, half: float, digits: int) -> str:
+    if not np.isfinite(mean):
+        return "n/a"
+    return f"{mean:+.{digits}g}" if not np.isfinite(half) else f"{mean:+.{digits}g} ± {half:.2g}"
+
+
+def _p(value: float) -> str:
+    if not np.isfinite(value):
+        return "n/a"
+    return "< 1e-4" if value < 1e-4 else f"{value:.2g}"
