@@ -347,3 +347,34 @@ def test_paper_preset_tracks_both_regimes(short_paper):
     assert np.all(res.solver_status[0, 5:] == SolverStatus.OPTIMAL)
     assert res.metrics().mae[0] < 0.2
     assert math.isfinite(res.metrics().tv_u[0])
+
+
+def test_the_reduced_problem_matches_the_literal_one_and_solves_where_it_is_degenerate():
+    # The textbook problem with g and lambda_g = lambda_y = 0: with T_ini = n it agrees with the reduced problem
+    # (3e-12 at Clarabel tolerance 1e-12). With T_ini > n, H g = w has rank-deficient rows that are consistent only
+    # to rounding; Clarabel 0.11 stops with a solver error there (measured at tolerances 1e-8 and 1e-12) while the
+    # reduced problem solves. A solver that does solve it must agree.
+    import cvxpy as cp
+
+    A, B, C, D = state_space(SYS3)
+    x, us, ys = np.zeros(3), np.r_[np.zeros(5), 0.3 * np.ones(20)], []
+    for v in us:
+        x = A @ x + B[:, 0] * v
+        ys.append(C[0] @ x + D[0, 0] * v)
+    outcome = {}
+    for T_ini in (3, 6):
+        law = DeePCLaw(data=experiment(SYS3), T_ini=T_ini, N=10, polish=True, **BOUNDS)
+        ui, yi = us[-T_ini:], np.array(ys[-T_ini:])
+        reduced = law.problem(1).solve(np.concatenate([ui, yi, np.ones(10), [us[-1]]])[None, :])
+        g, u, y = cp.Variable(law.hankel.H.shape[1]), cp.Variable(10), cp.Variable(10)
+        du = cp.hstack([u[0] - us[-1], u[1:] - u[:-1]])
+        cons = [law.hankel.H @ g == cp.hstack([ui, yi, u, y]), cp.abs(u) <= 0.4, cp.abs(du) <= 0.15]
+        literal = cp.Problem(cp.Minimize(cp.sum_squares(1.0 - y) + 0.1 * cp.sum_squares(du)), cons)
+        try:
+            literal.solve(solver="CLARABEL", tol_gap_abs=1e-12, tol_gap_rel=1e-12, tol_feas=1e-12)
+            outcome[T_ini] = (literal.status, float(np.max(np.abs(u.value - reduced.u[0]))))
+        except cp.error.SolverError:
+            outcome[T_ini] = ("solver_error", math.nan)
+        assert reduced.solved
+    assert outcome[3][0] == "optimal" and outcome[3][1] < 1e-10
+    assert outcome[6][0] != "optimal" or outcome[6][1] < 1e-6
