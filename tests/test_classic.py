@@ -115,8 +115,8 @@ def test_anti_windup_helps_when_the_input_saturates():
     scenario = lti_scenario()
     gains = amigo_gains(LTI)
     common = dict(kp=gains["kp"], ki=gains["ki"], kd=gains["kd"], u_min=-0.8, u_max=0.8)
-    with_aw = toolbox.simulate(scenario, Controller(law=PIDLaw(**common), receiver=Receiver()), 0)
-    without = toolbox.simulate(scenario, Controller(law=PIDLaw(kt=0.0, **common), receiver=Receiver()), 0)
+    with_aw = toolbox.simulate(scenario, Controller(law=PIDLaw(**common), receiver=Receiver()), [0])
+    without = toolbox.simulate(scenario, Controller(law=PIDLaw(kt=0.0, **common), receiver=Receiver()), [0])
     assert np.all(np.abs(with_aw.u) <= 0.8 + 1e-12)
     overshoot = [np.max(r.y[0, 100:200]) - 1.0 for r in (with_aw, without)]  # the step from -1 to +1 at t = 100
     assert overshoot[0] < 0.7 * overshoot[1], overshoot  # measured 0.11 against 0.20
@@ -144,7 +144,7 @@ def test_pid_bad_parameters(kw, name):
 
 
 def test_pid_tracks_the_lti_plant_without_offset():
-    res = toolbox.simulate(lti_scenario(), PID(model=LTI), seeds=0)
+    res = toolbox.simulate(lti_scenario(), PID(model=LTI), seeds=[0])
     e = res.error[0]
     for end in (99, 199, 299, 399):  # the last step of each half period (measured |e| <= 3e-5)
         assert abs(e[end]) < 1e-3, (end, e[end])
@@ -180,7 +180,7 @@ def test_lqi_observer_recovers_an_unknown_initial_state():
     scenario = toolbox.Scenario(plant=ControlSystemPlant(system, x0=[2.0, -1.0]), reference=SquareWave(1.0, 100),
                                 network=Network(), steps=300)
     law = LQILaw(model=system, q_i=0.5)
-    res = toolbox.simulate(scenario, Controller(law=law, receiver=Receiver()), seeds=0)
+    res = toolbox.simulate(scenario, Controller(law=law, receiver=Receiver()), seeds=[0])
     e = res.error[0]
     assert abs(e[5]) > 0.1  # the start is off ...
     for end in (99, 199, 299):
@@ -188,7 +188,7 @@ def test_lqi_observer_recovers_an_unknown_initial_state():
 
 
 def test_lqi_tracks_the_lti_plant_without_offset():
-    res = toolbox.simulate(lti_scenario(), LQI(model=LTI, q_i=1.0), seeds=0)
+    res = toolbox.simulate(lti_scenario(), LQI(model=LTI, q_i=1.0), seeds=[0])
     e = res.error[0]
     for end in (99, 199, 299, 399):
         assert abs(e[end]) < 1e-6, (end, e[end])
@@ -197,10 +197,10 @@ def test_lqi_tracks_the_lti_plant_without_offset():
 
 def test_lqi_saturation_holds_the_integrator():
     scenario = lti_scenario()
-    bounded = toolbox.simulate(scenario, LQI(model=LTI, q_i=1.0, u_min=-0.75, u_max=0.75), seeds=0)
+    bounded = toolbox.simulate(scenario, LQI(model=LTI, q_i=1.0, u_min=-0.75, u_max=0.75), seeds=[0])
     assert np.all(np.abs(bounded.u) <= 0.75 + 1e-12)
     z = bounded.signals["lqi_integral"][0]
-    free = toolbox.simulate(scenario, LQI(model=LTI, q_i=1.0), seeds=0).signals["lqi_integral"][0]
+    free = toolbox.simulate(scenario, LQI(model=LTI, q_i=1.0), seeds=[0]).signals["lqi_integral"][0]
     assert np.nanmax(np.abs(z)) < 2.0 * np.nanmax(np.abs(free))  # no wind-up beyond what the free loop needs
     assert abs(bounded.error[0][199]) < 1e-4  # and it still settles (u = 0.667 is inside the bounds)
 
@@ -235,7 +235,7 @@ def test_lqi_rejects_a_continuous_model():
 def test_batch_equals_single_runs(short_paper, controller):
     batch = toolbox.simulate(short_paper, controller, seeds=[1, 4, 9])
     for i, s in enumerate([1, 4, 9]):
-        one = toolbox.simulate(short_paper, controller, seeds=s)
+        one = toolbox.simulate(short_paper, controller, seeds=[s])
         assert np.array_equal(batch.u[i], one.u[0], equal_nan=True)
     assert np.ptp(batch.u[:, 100]) > 0  # the realizations differ (the attack), so the check is not trivial
 
@@ -244,7 +244,7 @@ def test_batch_equals_single_runs(short_paper, controller):
 def test_paper_plant_ideal_network(controller, bound):
     # Measured over T = 1000 (deterministic): PID 0.19, LQI 0.52 (the linear model misses the plant's
     # 2.5 y y1 / (1 + y^2 + y1^2) gain at +-5 and the switch at t = 500).
-    m = toolbox.simulate(ideal(toolbox.scenarios.paper()), controller, seeds=0).metrics()
+    m = toolbox.simulate(ideal(toolbox.scenarios.paper()), controller, seeds=[0]).metrics()
     assert not m.diverged[0] and m.mae[0] < bound, m.mae[0]
 
 

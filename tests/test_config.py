@@ -1,5 +1,6 @@
 import dataclasses
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -10,6 +11,7 @@ from toolbox.config import from_dict, to_dict
 from toolbox.controllers import IMFAPC, MFAC, QDDMFAPC, controller_from_mapping
 from toolbox.errors import ConfigurationError, ParameterError
 from toolbox.network import GeometricScaling, Receiver, ScheduleDoS
+from toolbox.plugins import import_plugin
 from toolbox.scenarios import from_mapping
 from toolbox.studies import load_study
 
@@ -75,6 +77,15 @@ def test_study_files_in_comparisons_load():
     for path in sorted((ROOT / "comparisons" / "paper").glob("*.toml")):
         study = load_study(path)
         assert study.entries and study.scenarios and len(study.seeds) == 100
+
+
+@pytest.mark.parametrize("path", sorted((ROOT / "comparisons").glob("*/*.toml")), ids=lambda p: p.stem)
+def test_every_study_file_in_comparisons_builds(path):
+    # a file whose parts live in a module says so in its run command (`--import MODULE`): import it first
+    for module in re.findall(r"--import (\S+\.py)", path.read_text()):
+        import_plugin(str(ROOT / module))
+    study = load_study(path)  # every grid point resolved and validated
+    assert study.entries and study.scenarios and study.chunks()
 
 
 _ONE_SCENARIO = '[study]\nseeds = 2\n[scenarios.a]\npreset = "paper"\n'

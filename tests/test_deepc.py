@@ -156,8 +156,8 @@ CASES = [(SYS3, 3), (SYS3, 6), (SYS2D, 2), (SYS2D, 5)]  # T_ini = n, and T_ini >
 def test_deepc_equals_exact_model_mpc(system, T_ini, bounds, how, tol):
     options = dict(solver_options=TIGHT) if how == "tight" else dict(polish=True)
     sc = scenario(system)
-    d = toolbox.simulate(sc, deepc(system, T_ini=T_ini, N=10, q=1.0, w=0.1, **options, **bounds), seeds=0)
-    m = toolbox.simulate(sc, exact(system, T_ini=T_ini, N=10, q=1.0, w=0.1, **bounds), seeds=0)
+    d = toolbox.simulate(sc, deepc(system, T_ini=T_ini, N=10, q=1.0, w=0.1, **options, **bounds), seeds=[0])
+    m = toolbox.simulate(sc, exact(system, T_ini=T_ini, N=10, q=1.0, w=0.1, **bounds), seeds=[0])
     assert np.all(d.solver_status[0, 5:] == SolverStatus.OPTIMAL) and np.all(m.mpc_success[0, 5:] == 1)
     if bounds:  # the bounds really act
         assert np.sum(np.isclose(np.abs(np.diff(m.u[0])), 0.15, atol=1e-12)) >= 5
@@ -175,24 +175,24 @@ def test_deepc_equals_nmpc_with_the_exact_difference_equation(bounds, tol):
                                           solver_options={"ipopt.tol": 1e-12, "ipopt.bound_relax_factor": 0.0},
                                           **bounds), receiver=RECEIVER)
     sc = scenario(SYS3)
-    d = toolbox.simulate(sc, deepc(SYS3, T_ini=3, N=10, polish=True, **bounds), seeds=0)
-    n = toolbox.simulate(sc, nmpc, seeds=0)
+    d = toolbox.simulate(sc, deepc(SYS3, T_ini=3, N=10, polish=True, **bounds), seeds=[0])
+    n = toolbox.simulate(sc, nmpc, seeds=[0])
     assert np.max(np.abs(d.u - n.u)) < tol
 
 
 def test_incremental_deepc_equals_exact_model_mpc():
     sc = scenario(SYS3)
-    d = toolbox.simulate(sc, deepc(SYS3, T_ini=4, N=10, incremental=True, polish=True, **BOUNDS), seeds=0)
-    m = toolbox.simulate(sc, exact(SYS3, T_ini=4, N=10, **BOUNDS), seeds=0)
+    d = toolbox.simulate(sc, deepc(SYS3, T_ini=4, N=10, incremental=True, polish=True, **BOUNDS), seeds=[0])
+    m = toolbox.simulate(sc, exact(SYS3, T_ini=4, N=10, **BOUNDS), seeds=[0])
     assert np.max(np.abs(d.u - m.u)) < 1e-11
 
 
 def test_projection_regularizer_vanishes_on_exact_data_but_the_norm_does_not():
     sc = scenario(SYS3, steps=80)
-    m = toolbox.simulate(sc, exact(SYS3, T_ini=4, N=10, **BOUNDS), seeds=0)
+    m = toolbox.simulate(sc, exact(SYS3, T_ini=4, N=10, **BOUNDS), seeds=[0])
     common = dict(T_ini=4, N=10, lambda_g=10.0, polish=True, **BOUNDS)
-    proj = toolbox.simulate(sc, deepc(SYS3, regularizer="projection", **common), seeds=0)
-    norm = toolbox.simulate(sc, deepc(SYS3, regularizer="norm", **common), seeds=0)
+    proj = toolbox.simulate(sc, deepc(SYS3, regularizer="projection", **common), seeds=[0])
+    norm = toolbox.simulate(sc, deepc(SYS3, regularizer="norm", **common), seeds=[0])
     assert np.max(np.abs(proj.u - m.u)) < 1e-11
     assert np.max(np.abs(norm.u - m.u)) > 1e-3  # ||g||^2 pulls the prediction towards 0
 
@@ -201,9 +201,9 @@ def test_misaligned_data_break_the_equivalence():
     # The classic bug: pairing u(k) with y(k) while y_ini ends at y_hat(t).
     u_d, y_d = experiment(SYS3).samples()
     sc = scenario(SYS3, steps=80)
-    m = toolbox.simulate(sc, exact(SYS3, T_ini=5, N=10), seeds=0)
-    bad = toolbox.simulate(sc, deepc(SYS3, data=RecordedData(u=u_d[1:], y=y_d[:-1]), T_ini=5, N=10), seeds=0)
-    good = toolbox.simulate(sc, deepc(SYS3, data=RecordedData(u=u_d, y=y_d), T_ini=5, N=10), seeds=0)
+    m = toolbox.simulate(sc, exact(SYS3, T_ini=5, N=10), seeds=[0])
+    bad = toolbox.simulate(sc, deepc(SYS3, data=RecordedData(u=u_d[1:], y=y_d[:-1]), T_ini=5, N=10), seeds=[0])
+    good = toolbox.simulate(sc, deepc(SYS3, data=RecordedData(u=u_d, y=y_d), T_ini=5, N=10), seeds=[0])
     assert np.max(np.abs(bad.u - m.u)) > 1e-2 and np.nanmax(bad.deepc_consistency) > 1e-3
     assert np.max(np.abs(good.u - m.u)) < 1e-13 and np.nanmax(good.deepc_consistency) < 1e-10
 
@@ -264,10 +264,10 @@ def test_polish_recovers_the_vertex_when_two_bounds_coincide():
     # u(t) = u_max and u(t) - u(t-1) = du_max active together at the reference steps.
     sc = scenario(SYS2D, steps=70)
     b = dict(u_min=-0.6014, u_max=0.6014, du_max=0.448)
-    m = toolbox.simulate(sc, exact(SYS2D, T_ini=2, N=10, **b), seeds=0)
+    m = toolbox.simulate(sc, exact(SYS2D, T_ini=2, N=10, **b), seeds=[0])
     loose = dict(tol_gap_abs=1e-10, tol_gap_rel=1e-10, tol_feas=1e-10)
-    raw = toolbox.simulate(sc, deepc(SYS2D, T_ini=2, solver_options=loose, **b), seeds=0)
-    pol = toolbox.simulate(sc, deepc(SYS2D, T_ini=2, solver_options=loose, polish=True, **b), seeds=0)
+    raw = toolbox.simulate(sc, deepc(SYS2D, T_ini=2, solver_options=loose, **b), seeds=[0])
+    pol = toolbox.simulate(sc, deepc(SYS2D, T_ini=2, solver_options=loose, polish=True, **b), seeds=[0])
     assert np.max(np.abs(raw.u - m.u)) > 1e-12
     assert np.all(pol.deepc_polished[0, 5:] == 1)
     assert np.max(np.abs(pol.u - m.u)) < 1e-13
@@ -335,15 +335,15 @@ def test_pickling_redoes_the_offline_work(short_paper):
     back = pickle.loads(pickle.dumps(law))
     np.testing.assert_array_equal(back.reduced.R_x, law.reduced.R_x)
     sc = toolbox.scenarios.ideal(dataclasses.replace(short_paper, steps=40))
-    a = toolbox.simulate(sc, toolbox.Controller(law=law), 0)
-    b = toolbox.simulate(sc, toolbox.Controller(law=back), 0)
+    a = toolbox.simulate(sc, toolbox.Controller(law=law), [0])
+    b = toolbox.simulate(sc, toolbox.Controller(law=back), [0])
     assert np.array_equal(a.u, b.u) and np.ptp(a.u) > 1.0
 
 
 def test_paper_preset_tracks_both_regimes(short_paper):
     # Data from regime one only; the incremental form tracks without offset. Measured over 300 steps of the
     # ideal network: MAE 0.136. (T = 1000: ideal 0.124, attacked 0.153 over 5 seeds; docs/baselines.md.)
-    res = toolbox.simulate(toolbox.scenarios.ideal(short_paper), DeePC.paper(), seeds=0)
+    res = toolbox.simulate(toolbox.scenarios.ideal(short_paper), DeePC.paper(), seeds=[0])
     assert np.all(res.solver_status[0, 5:] == SolverStatus.OPTIMAL)
     assert res.metrics().mae[0] < 0.2
     assert math.isfinite(res.metrics().tv_u[0])

@@ -67,7 +67,7 @@ def test_batch_equals_single_runs_and_is_deterministic(short_paper):
     ctl = FFDLMFAC.paper(mu=1.0, receiver=Receiver())
     batch = toolbox.simulate(short_paper, ctl, seeds=[3, 8, 11])
     for i, s in enumerate([3, 8, 11]):
-        one = toolbox.simulate(short_paper, ctl, seeds=s)
+        one = toolbox.simulate(short_paper, ctl, seeds=[s])
         assert np.array_equal(batch.u[i], one.u[0], equal_nan=True)
     again = toolbox.simulate(short_paper, ctl, seeds=[3, 8, 11])
     assert np.array_equal(batch.u, again.u, equal_nan=True)
@@ -239,7 +239,7 @@ def test_forms_on_the_paper_plant_behind_imfapcs_receiver(short_paper):
     # Measured (300 steps): PFDL L = 3 MAE 0.33, FFDL (1, 2) 0.42 with mu = 1e-4; bound 0.6.
     scenario = ideal(short_paper)
     for ctl in (PFDLMFAC.paper(receiver=Receiver()), FFDLMFAC.paper(receiver=Receiver())):
-        m = toolbox.simulate(scenario, ctl, seeds=0).metrics()
+        m = toolbox.simulate(scenario, ctl, seeds=[0]).metrics()
         assert not m.diverged[0] and m.mae[0] < 0.6, (ctl.law, m.mae[0])
 
 

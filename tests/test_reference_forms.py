@@ -95,7 +95,7 @@ def pang_8_03(t, Y, U):
 def run(controller, plant, reference, steps, first):
     scenario = toolbox.Scenario(plant=plant, reference=ArrayReference(reference), network=Network(), steps=steps,
                                 first_step=first)
-    return toolbox.simulate(scenario, controller, seeds=0)
+    return toolbox.simulate(scenario, controller, seeds=[0])
 
 
 def hou_reference(fx):
