@@ -1,4 +1,4 @@
-"""toolbox.compare: one call for a paired comparison; paired_differences against hand-made rows."""
+"""toolbox.compare: one call for a paired comparison (its paired differences: tests/test_paired.py)."""
 
 from __future__ import annotations
 
@@ -9,64 +9,12 @@ import sys
 import numpy as np
 import pandas as pd
 import pytest
-from scipy import stats
 
 import toolbox
 from toolbox.controllers import IMFAPC, MFAC, PID
 from toolbox.errors import ConfigurationError, ParameterError
-from toolbox.studies.compare import PAIRED_COLUMNS, Comparison, paired_differences
-
-
-def _rows():
-    rng = np.random.default_rng(0)
-    base = rng.uniform(1.0, 2.0, 12)
-    other = base - 0.3 + 0.1 * rng.standard_normal(12)
-    rows = pd.DataFrame({"controller": ["A"] * 12 + ["B"] * 12, "seed": list(range(12)) * 2,
-                         "mae": np.r_[base, other], "rmse": np.r_[2 * base, 2 * base],
-                         "diverged": [False] * 24})
-    return rows, base, other
-
-
-def test_paired_differences_by_hand():
-    rows, base, other = _rows()
-    rows.loc[(rows.controller == "B") & (rows.seed == 3), "diverged"] = True  # seed 3 leaves the pairs
-    out = paired_differences(rows, "A", ["mae", "rmse"])
-    assert list(out.columns) == list(PAIRED_COLUMNS)
-    mae = out[out.metric == "mae"].iloc[0]
-    keep = np.arange(12) != 3
-    d = other[keep] - base[keep]
-    assert mae["pairs"] == 11 and mae["excluded"] == 1
-    assert mae["difference"] == pytest.approx(d.mean(), rel=1e-12)
-    half = stats.t.ppf(0.975, 10) * d.std(ddof=1) / np.sqrt(11)
-    assert mae["ci"] == pytest.approx(half, rel=1e-12)
-    assert (mae["ci_low"], mae["ci_high"]) == pytest.approx((d.mean() - half, d.mean() + half))
-    assert mae["p_t"] == pytest.approx(stats.ttest_rel(other[keep], base[keep]).pvalue, rel=1e-12)
-    assert mae["p_wilcoxon"] == pytest.approx(stats.wilcoxon(other[keep], base[keep]).pvalue, rel=1e-12)
-    assert mae["relative"] == pytest.approx(d.mean() / base[keep].mean())
-    assert mae["p_t"] < 1e-4  # B is better by 0.3 on every seed: the test sees it
-    rmse = out[out.metric == "rmse"].iloc[0]  # identical runs: no difference, no test
-    assert rmse["difference"] == 0.0 and rmse["ci"] == 0.0 and np.isnan(rmse["p_t"]) and np.isnan(rmse["p_wilcoxon"])
-
-
-def test_pairs_are_matched_by_seed_not_by_order():
-    rows, base, other = _rows()
-    shuffled = pd.concat([rows[rows.controller == "A"], rows[rows.controller == "B"].iloc[::-1]])
-    a = paired_differences(rows, "A", ["mae"])
-    b = paired_differences(shuffled, "A", ["mae"])
-    assert a["difference"].iloc[0] == pytest.approx(b["difference"].iloc[0], rel=1e-12)
-    assert a["p_t"].iloc[0] == pytest.approx(b["p_t"].iloc[0], rel=1e-12)
-
-
-def test_paired_differences_errors():
-    rows, _, _ = _rows()
-    with pytest.raises(ConfigurationError, match="baseline"):
-        paired_differences(rows, "C")
-    with pytest.raises(ConfigurationError, match="unknown"):
-        paired_differences(rows, "A", ["itae"])
-    with pytest.raises(ConfigurationError, match="twice"):
-        paired_differences(pd.concat([rows, rows.iloc[:1]]), "A", ["mae"])
-    with pytest.raises(ParameterError):
-        paired_differences(rows, "A", confidence=1.0)
+from toolbox.studies.compare import Comparison
+from toolbox.studies.paired import PAIRED_COLUMNS
 
 
 @pytest.fixture(scope="module")

@@ -1,9 +1,10 @@
 import numpy as np
 import pandas as pd
 import pytest
+from scipy import stats
 
 from toolbox.errors import ParameterError
-from toolbox.studies.paired import paired_differences, paired_table
+from toolbox.studies.paired import PAIRED_COLUMNS, paired_differences, paired_table
 
 
 def _runs():
@@ -46,3 +47,71 @@ def test_bad_arguments_name_the_problem():
         paired_differences(_runs(), "nobody", ["mae"])
     with pytest.raises(ParameterError, match="rmse"):
         paired_differences(_runs(), "base", ["rmse"])
+
+
+def _two_controllers():
+    rng = np.random.default_rng(0)
+    base = rng.uniform(1.0, 2.0, 12)
+    other = base - 0.3 + 0.1 * rng.standard_normal(12)
+    rows = pd.DataFrame({"controller": ["A"] * 12 + ["B"] * 12, "seed": list(range(12)) * 2,
+                         "mae": np.r_[base, other], "rmse": np.r_[2 * base, 2 * base],
+                         "diverged": [False] * 24})
+    return rows, base, other
+
+
+def test_long_layout_by_hand():
+    rows, base, other = _two_controllers()
+    rows.loc[(rows.controller == "B") & (rows.seed == 3), "diverged"] = True  # seed 3 leaves the pairs
+    out = paired_differences(rows, "A", ["mae", "rmse"], by=(), layout="long")
+    assert list(out.columns) == list(PAIRED_COLUMNS)
+    mae = out[out.metric == "mae"].iloc[0]
+    keep = np.arange(12) != 3
+    d = other[keep] - base[keep]
+    assert mae["pairs"] == 11 and mae["excluded"] == 1
+    assert mae["difference"] == pytest.approx(d.mean(), rel=1e-12)
+    half = stats.t.ppf(0.975, 10) * d.std(ddof=1) / np.sqrt(11)
+    assert mae["ci"] == pytest.approx(half, rel=1e-12)
+    assert (mae["ci_low"], mae["ci_high"]) == pytest.approx((d.mean() - half, d.mean() + half))
+    assert mae["p_t"] == pytest.approx(stats.ttest_rel(other[keep], base[keep]).pvalue, rel=1e-12)
+    assert mae["p_wilcoxon"] == pytest.approx(stats.wilcoxon(other[keep], base[keep]).pvalue, rel=1e-12)
+    assert mae["relative"] == pytest.approx(d.mean() / base[keep].mean())
+    assert mae["p_t"] < 1e-4  # B is better by 0.3 on every seed: the test sees it
+    rmse = out[out.metric == "rmse"].iloc[0]  # identical runs: no difference, no test
+    assert rmse["difference"] == 0.0 and rmse["ci"] == 0.0 and np.isnan(rmse["p_t"]) and np.isnan(rmse["p_wilcoxon"])
+
+
+def test_pairs_are_matched_by_seed_not_by_order():
+    rows, base, other = _two_controllers()
+    shuffled = pd.concat([rows[rows.controller == "A"], rows[rows.controller == "B"].iloc[::-1]])
+    a = paired_differences(rows, "A", ["mae"], by=(), layout="long")
+    b = paired_differences(shuffled, "A", ["mae"], by=(), layout="long")
+    assert a["difference"].iloc[0] == pytest.approx(b["difference"].iloc[0], rel=1e-12)
+    assert a["p_t"].iloc[0] == pytest.approx(b["p_t"].iloc[0], rel=1e-12)
+
+
+def test_more_bad_arguments_name_the_problem():
+    rows, _, _ = _two_controllers()
+    with pytest.raises(ParameterError, match="twice"):
+        paired_differences(pd.concat([rows, rows.iloc[:1]]), "A", ["mae"], by=())
+    with pytest.raises(ParameterError, match="confidence"):
+        paired_differences(rows, "A", ["mae"], by=(), confidence=1.0)
+    with pytest.raises(ParameterError, match="controllers"):
+        paired_differences(rows, "A", ["mae"], by=(), controllers=["C"])
+    with pytest.raises(ParameterError, match="layout"):
+        paired_differences(rows, "A", ["mae"], by=(), layout="tall")
+
+
+def test_wide_and_long_layouts_hold_the_same_numbers():
+    runs = _runs()
+    wide = paired_differences(runs, "base", ["mae"]).set_index("scenario")
+    long = paired_differences(runs, "base", ["mae"], layout="long").set_index("scenario")
+    for column, name in (("difference", "mae_diff"), ("ci", "mae_ci"), ("p_t", "mae_t_p"),
+                         ("p_wilcoxon", "mae_wilcoxon_p"), ("pairs", "pairs"), ("excluded", "excluded")):
+        np.testing.assert_array_equal(long[column], wide[name])
+    assert list(long.columns) == ["controller", *list(PAIRED_COLUMNS)[1:]] and (long.metric == "mae").all()
+
+
+def test_a_missing_diverged_column_means_no_run_diverged():
+    rows, _, _ = _two_controllers()
+    out = paired_differences(rows.drop(columns="diverged"), "A", ["mae"], by=(), layout="long")
+    assert out["pairs"].iloc[0] == 12 and out["excluded"].iloc[0] == 0

@@ -9,7 +9,7 @@ on each, resumable from their results stores) and writes to DIR (default
 * ``<plant>/table.{md,tex,csv}``, ``<plant>/runs.csv`` and figures (as ``toolbox run``);
 * ``<plant>/paired.{md,tex,csv}``: per scenario, each controller's per-seed difference
   from IMFAPC (mean, 95 % interval, paired t-test, Wilcoxon signed-rank test;
-  :func:`toolbox.studies.compare.paired_differences`);
+  :func:`toolbox.studies.paired.paired_differences`);
 
 and ``baselines.md``: the MAE table of both plants, both networks, with the paired
 difference from IMFAPC beside each row (what README.md shows).
@@ -29,7 +29,7 @@ import pandas as pd
 from toolbox.errors import TheoremConditionWarning
 from toolbox.plugins import import_plugin
 from toolbox.studies import load_study, run_study
-from toolbox.studies.compare import paired_differences
+from toolbox.studies.paired import paired_differences
 from toolbox.studies.tables import to_latex, to_markdown
 
 HERE = Path(__file__).resolve().parent
@@ -38,12 +38,7 @@ BASELINE = "IMFAPC"
 
 def paired_tables(runs: pd.DataFrame, metrics) -> tuple[pd.DataFrame, pd.DataFrame]:
     """Numbers and display of the paired differences against IMFAPC, per scenario."""
-    frames = []
-    for sname, group in runs.groupby("scenario", sort=False):
-        frame = paired_differences(group, BASELINE, metrics)
-        frame.insert(0, "scenario", sname)
-        frames.append(frame)
-    numbers = pd.concat(frames, ignore_index=True)
+    numbers = paired_differences(runs, BASELINE, metrics, by=("scenario",), layout="long")
     display = pd.DataFrame({
         "scenario": numbers["scenario"], "controller - IMFAPC": numbers["controller"], "metric": numbers["metric"],
         "difference": [f"{d:+.3g} ± {c:.2g}" for d, c in zip(numbers["difference"], numbers["ci"])],

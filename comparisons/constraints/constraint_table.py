@@ -12,7 +12,7 @@ row, the unconstrained ones included), and writes to DIR (default
 * ``constraint_runs.csv``: one row per realization;
 * ``peaks.md``: the unconstrained input peaks the bounds were chosen from;
 * ``paired.md``: per-seed differences constrained - saturated / unconstrained (same realizations), with the
-  paired t-test's p-value (:func:`toolbox.studies.compare.paired_differences`);
+  paired t-test's p-value (:func:`toolbox.studies.paired.paired_differences`);
 * ``<scenario>_u_nu3.png`` and ``<scenario>_u_zoom.png``: inputs of the Nu = 3 rows
   (first seed), the zoom around the unconstrained run's largest input.
 """
@@ -34,8 +34,8 @@ from toolbox.errors import TheoremConditionWarning
 from toolbox.metrics import CONSTRAINT_METRICS, constraint_metrics, summarize
 from toolbox.simulate import simulate
 from toolbox.studies import load_study
-from toolbox.studies.compare import paired_differences
 from toolbox.studies.figures import plot_signal_comparison, save_figure
+from toolbox.studies.paired import paired_differences
 from toolbox.studies.tables import interval_table, to_markdown, write_tables
 
 HERE = Path(__file__).resolve().parent
@@ -74,13 +74,14 @@ PAIRS = (("ConstrainedIMFAPC", "IMFAPC saturated"), ("ConstrainedIMFAPC Nu=3", "
 
 def paired(runs: pd.DataFrame, metrics=("mae", "rmse", "itae")) -> pd.DataFrame:
     """Mean and 95 % interval of the per-seed difference ``a - b`` for each pair of :data:`PAIRS`, and the
-    paired t-test's p-value (:func:`toolbox.studies.compare.paired_differences`)."""
+    paired t-test's p-value (:func:`toolbox.studies.paired.paired_differences`)."""
     rows = []
     for sname, group in runs.groupby("scenario", sort=False):
         names = set(group["controller"])
         for a, b in PAIRS:
             if a in names and b in names:
-                diff = paired_differences(group, baseline=b, metrics=metrics, controllers=[a]).set_index("metric")
+                diff = paired_differences(group, b, metrics, by=(), controllers=[a],
+                                          layout="long").set_index("metric")
                 row = {"scenario": sname, "difference": f"{a} - {b}"}
                 for m in metrics:
                     row[m] = f"{diff.loc[m, 'difference']:.3g} ± {diff.loc[m, 'ci']:.2g}"

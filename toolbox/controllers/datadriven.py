@@ -14,12 +14,31 @@ from .base import Law, LawRun
 from .estimation import PPDEstimator
 from .stale import LastFresh, fresh_data_step
 
-__all__ = ["EstimatorLaw", "OutputLimits", "DataDrivenRun", "PAPER_PARAMETERS"]
+__all__ = ["EstimatorLaw", "OutputLimits", "DataDrivenRun", "PAPER_PARAMETERS", "check_estimator_constants"]
 
 #: Section 4.1 of the paper (see the reproducing page).
 PAPER_PARAMETERS = dict(
     eps=1e-3, lam=18.0, mu=1e-4, eta=1.0, delta=0.5, M=10.0, phi0=1.5, theta0=(0.3, 0.3, 0.3), N=5, Nu=1, n_p=3
 )
+
+
+def check_estimator_constants(law: Law) -> None:
+    """Check and normalize a law's ``eta`` in (0, 1] and ``mu``, ``lam``, ``eps`` > 0 (every
+    estimator of the family: the CFDL laws and :mod:`~toolbox.controllers.mfac_forms`).
+
+    Parameters
+    ----------
+    law : Law
+        A frozen law with those four fields; they are set to their float values.
+
+    Raises
+    ------
+    ParameterError
+        A value outside its range, or not a real number.
+    """
+    set_field(law, "eta", check_real("eta", law.eta, low=0.0, high=1.0, low_open=True))
+    for name in ("mu", "lam", "eps"):
+        set_field(law, name, check_real(name, getattr(law, name), low=0.0, low_open=True))
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -48,10 +67,7 @@ class EstimatorLaw(Law):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        set_field(self, "eta", check_real("eta", self.eta, low=0.0, high=1.0, low_open=True))
-        set_field(self, "mu", check_real("mu", self.mu, low=0.0, low_open=True))
-        set_field(self, "lam", check_real("lam", self.lam, low=0.0, low_open=True))
-        set_field(self, "eps", check_real("eps", self.eps, low=0.0, low_open=True))
+        check_estimator_constants(self)
         set_field(self, "phi0", check_real("phi0", self.phi0, nonzero=True))
 
     def _estimator(self, batch: int) -> PPDEstimator:

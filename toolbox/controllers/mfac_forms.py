@@ -47,6 +47,7 @@ from ..errors import ParameterError
 from ..registry import register
 from ..validation import check_choice, check_int, check_real, check_vector, set_field
 from .base import Law, LawRun
+from .datadriven import check_estimator_constants
 
 __all__ = ["RESETS", "PseudoGradientEstimator", "FormLaw", "FullFormLaw", "PartialFormLaw", "FormRun"]
 
@@ -155,10 +156,7 @@ class FormLaw(Law):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        set_field(self, "eta", check_real("eta", self.eta, low=0.0, high=1.0, low_open=True))
-        set_field(self, "mu", check_real("mu", self.mu, low=0.0, low_open=True))
-        set_field(self, "lam", check_real("lam", self.lam, low=0.0, low_open=True))
-        set_field(self, "eps", check_real("eps", self.eps, low=0.0, low_open=True))
+        check_estimator_constants(self)
         key = self.key
         phi0 = self._vector("phi0", self.phi0, scalar_fills="key")
         if phi0[key] == 0.0:

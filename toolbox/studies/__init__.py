@@ -14,10 +14,11 @@
   (``toolbox.compare``).
 """
 
-from .compare import Comparison, compare, paired_differences
+from .compare import Comparison, compare
 from .files import load_study, study_from_mapping
 from .grid import GridAxis
 from .model import BOUND_METRICS, Chunk, Study, StudyEntry
+from .paired import paired_differences
 from .runner import StudyOutput, run_chunk, run_study
 
 __all__ = [

@@ -9,7 +9,7 @@ returns a :class:`Comparison`:
   (:func:`toolbox.metrics.summarize`; diverged runs excluded and counted);
 * ``paired`` — per controller and metric, the per-seed difference
   ``controller - baseline``: its mean, interval, and two paired tests
-  (:func:`paired_differences`).
+  (:func:`toolbox.studies.paired.paired_differences`, ``layout="long"``).
 
 Each writes Markdown, LaTeX and CSV (:meth:`Comparison.write`) and plots
 (:meth:`Comparison.plot`, :meth:`Comparison.plot_differences`)::
@@ -23,7 +23,6 @@ Each writes Markdown, LaTeX and CSV (:meth:`Comparison.write`) and plots
 from __future__ import annotations
 
 import dataclasses
-import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
@@ -32,112 +31,15 @@ import pandas as pd
 
 from ..controllers.base import Controller
 from ..errors import ConfigurationError, ParameterError
-from ..metrics import METRICS, mean_interval, summarize
+from ..metrics import METRICS, summarize
 from ..random import normalize_seeds
 from ..results import Results
 from ..scenario import Scenario
 from ..simulate import simulate
-from ..validation import check_real
+from .paired import paired_differences
 from .tables import interval_table, to_latex, to_markdown
 
-__all__ = ["compare", "Comparison", "paired_differences", "PAIRED_COLUMNS"]
-
-#: Columns of :func:`paired_differences`, with what they hold.
-PAIRED_COLUMNS = {
-    "controller": "the controller compared",
-    "baseline": "the controller it is compared with",
-    "metric": "the metric",
-    "pairs": "seeds where both runs are finite (a diverged run leaves its seed out)",
-    "excluded": "seeds left out",
-    "baseline_mean": "the baseline's mean over the pairs",
-    "difference": "mean of (controller - baseline) over the pairs",
-    "ci": "half-width of its confidence interval (Student t)",
-    "ci_low": "difference - ci",
-    "ci_high": "difference + ci",
-    "relative": "difference / |baseline_mean|",
-    "p_t": "two-sided paired t-test (scipy.stats.ttest_rel); NaN if every difference is the same",
-    "p_wilcoxon": "two-sided Wilcoxon signed-rank test (scipy.stats.wilcoxon); NaN if every difference is 0",
-}
-
-
-def paired_differences(rows: pd.DataFrame, baseline: str, metrics: Sequence[str] | None = None,
-                       controllers: Sequence[str] | None = None, confidence: float = 0.95) -> pd.DataFrame:
-    """Per-seed differences ``controller - baseline`` of each metric, their interval and paired tests.
-
-    Parameters
-    ----------
-    rows : DataFrame
-        One row per controller and seed, with columns ``controller``, ``seed``, the metrics
-        and optionally ``diverged`` (a diverged run's seed is left out of its pairs).
-    baseline : str
-        The controller every other one is compared with.
-    metrics : sequence of str, optional
-        Default: the columns of :data:`toolbox.metrics.METRICS` that ``rows`` has.
-    controllers : sequence of str, optional
-        Default: every controller of ``rows`` but the baseline, in order.
-    confidence : float
-        Level of the interval, in (0, 1).
-
-    Returns
-    -------
-    DataFrame
-        One row per controller and metric, the columns of :data:`PAIRED_COLUMNS`.
-
-    Raises
-    ------
-    ConfigurationError
-        An unknown baseline, controller or metric, or a seed repeated within a controller.
-    """
-    confidence = check_real("confidence", confidence, low=0.0, high=1.0, low_open=True, high_open=True)
-    names = list(dict.fromkeys(rows["controller"]))
-    if baseline not in names:
-        raise ConfigurationError(f"baseline {baseline!r} is not one of the controllers: {', '.join(names)}")
-    controllers = [c for c in names if c != baseline] if controllers is None else list(controllers)
-    unknown = [c for c in controllers if c not in names]
-    metrics = [m for m in METRICS if m in rows.columns] if metrics is None else list(metrics)
-    unknown += [m for m in metrics if m not in rows.columns]
-    if unknown:
-        raise ConfigurationError(f"paired_differences: unknown controller(s) or metric(s) {unknown}")
-    by = {}
-    for name in [baseline, *controllers]:
-        group = rows[rows["controller"] == name]
-        if group["seed"].duplicated().any():
-            raise ConfigurationError(f"paired_differences: controller {name!r} has a seed twice")
-        group = group.set_index("seed")
-        if "diverged" in group:
-            group = group.copy()
-            group.loc[group["diverged"].astype(bool), metrics] = np.nan
-        by[name] = group
-    base = by[baseline]
-    out = []
-    for name in controllers:
-        other = by[name]
-        seeds = base.index.intersection(other.index)
-        for m in metrics:
-            a, b = other.loc[seeds, m].to_numpy(float), base.loc[seeds, m].to_numpy(float)
-            ok = np.isfinite(a) & np.isfinite(b)
-            d = a[ok] - b[ok]
-            mean, half, n = mean_interval(d, confidence)
-            base_mean = float(b[ok].mean()) if n else math.nan
-            p_t, p_w = _paired_tests(a[ok], b[ok])
-            out.append({"controller": name, "baseline": baseline, "metric": m, "pairs": n,
-                        "excluded": int(len(seeds) - n), "baseline_mean": base_mean, "difference": mean, "ci": half,
-                        "ci_low": mean - half, "ci_high": mean + half,
-                        "relative": mean / abs(base_mean) if n and base_mean != 0 else math.nan,
-                        "p_t": p_t, "p_wilcoxon": p_w})
-    return pd.DataFrame(out, columns=list(PAIRED_COLUMNS))
-
-
-def _paired_tests(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
-    """Two-sided p-values of the paired t-test and of the Wilcoxon signed-rank test of ``a`` against ``b``."""
-    d = a - b
-    if d.size < 2:
-        return math.nan, math.nan
-    from scipy import stats  # scipy.stats is slow to import: only when a comparison is made
-
-    p_t = math.nan if np.all(d == d[0]) else float(stats.ttest_rel(a, b).pvalue)
-    p_w = math.nan if np.all(d == 0) else float(stats.wilcoxon(a, b).pvalue)
-    return p_t, p_w
+__all__ = ["compare", "Comparison"]
 
 
 @dataclasses.dataclass
@@ -156,7 +58,8 @@ class Comparison:
     summary : DataFrame
         Mean and half-width of each metric per controller.
     paired : DataFrame
-        :func:`paired_differences` against the baseline.
+        :func:`~toolbox.studies.paired.paired_differences` against the baseline
+        (``layout="long"``: one row per controller and metric).
     metrics : tuple of str
         The metrics of the tables.
     confidence : float
@@ -317,7 +220,7 @@ def compare(scenario: Scenario, controllers: Mapping[str, Controller] | Sequence
             results[label] = res
     rows = pd.concat(frames, ignore_index=True)
     summary = summarize(rows, metrics=metrics, confidence=confidence)
-    paired = paired_differences(rows, baseline, metrics, confidence=confidence)
+    paired = paired_differences(rows, baseline, metrics, by=(), confidence=confidence, layout="long")
     return Comparison(scenario, baseline, seeds, results, rows, summary, paired, metrics, confidence)
 
 
