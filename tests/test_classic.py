@@ -133,6 +133,7 @@ def test_anti_windup_helps_when_the_input_saturates():
     ({"kp": 1.0, "kt": -1.0}, "kt"),
     ({"kp": 1.0, "u_min": 2.0, "u_max": 1.0}, "u_min"),
     ({"kp": 1.0, "model": LTI}, "kp"),
+    ({"kp": math.nan}, "kp"),
     ({"model": LTI, "rule": "ziegler"}, "rule"),
     ({"model": TransferFunction(num=(1.0,), den=(1.0, -1.5))}, "model"),  # unstable: no step-response fit
     ({"model": "a string"}, "model"),

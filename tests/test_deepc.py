@@ -291,6 +291,15 @@ def test_polish_recovers_the_vertex_when_two_bounds_coincide():
     ({"solver": "SCS"}, "solver"),
     ({"polish": True, "lambda_y": 1.0, "slack_norm": "l1"}, "polish"),
     ({"rank": 0}, "rank"),
+    ({"rank": 10**6}, "rank"),  # above the data matrix's numerical rank: not a truncation
+    ({"rank_tol": 0.0}, "rank_tol"),
+    ({"row_tol": -1.0}, "row_tol"),
+    ({"order": 0}, "order"),
+    ({"T_ini": 2.5}, "T_ini"),
+    ({"u_max": math.nan}, "u_max"),
+    ({"polish": 2}, "polish"),
+    ({"batched": "yes"}, "batched"),
+    ({"solver_options": 3}, "solver_options"),
     ({"T_ini": 100, "N": 100}, "data"),  # 300 samples are too few for L = 200
 ])
 def test_bad_parameters(kw, name):
@@ -306,6 +315,10 @@ def test_bad_parameters(kw, name):
     ({"amplitude": 0.0}, "data.amplitude"),
     ({"seed": -1}, "data.seed"),
     ({"plant": 3}, "data.plant"),
+    ({"offset": math.inf}, "data.offset"),
+    ({"hold": 0}, "data.hold"),
+    ({"noise_std": -1.0}, "data.noise_std"),
+    ({"t0": 0}, "data.t0"),
 ])
 def test_bad_experiments(kw, name):
     with pytest.raises(ParameterError) as err:

@@ -35,3 +35,17 @@ def test_a_worker_side_parameter_error_reaches_the_caller_on_joblib():
     fail = functools.partial(check_int, "workers", low=1)
     with pytest.raises(ParameterError, match=r"invalid workers=0: expected an integer >= 1"):
         list(run_tasks(fail, [3, 0], backend="joblib", workers=2))
+
+
+def test_an_unbounded_real_says_only_what_it_expects():
+    from toolbox.validation import check_real
+
+    with pytest.raises(ParameterError) as err:
+        check_real("offset", float("nan"))
+    assert err.value.allowed == "a finite real number"
+    with pytest.raises(ParameterError) as err:
+        check_real("offset", "x")
+    assert err.value.allowed == "a real number"
+    with pytest.raises(ParameterError) as err:
+        check_real("mu", float("nan"), low=0.0, low_open=True)
+    assert err.value.allowed == "a finite real number > 0"

@@ -46,11 +46,12 @@ def check_real(
         Reject exactly zero.
     """
     allowed = _interval_text(low, high, low_open, high_open, nonzero)
+    qualifier = "" if allowed == "any real number" else " " + allowed  # not "a real number any real number"
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise ParameterError(name, value, "a real number " + allowed)
+        raise ParameterError(name, value, "a real number" + qualifier)
     x = float(value)
     if math.isnan(x) or (math.isinf(x) and not allow_inf):
-        raise ParameterError(name, value, "a finite real number " + allowed)
+        raise ParameterError(name, value, "a finite real number" + qualifier)
     if low is not None and (x < low or (low_open and x == low)):
         raise ParameterError(name, value, allowed)
     if high is not None and (x > high or (high_open and x == high)):

@@ -81,8 +81,8 @@ class DeePCLaw(Law):
     slack_norm : {"l2", "l1"}, default "l2"
         Squared 2-norm or 1-norm of the slack.
     rank : int, optional
-        Truncate the data matrix to this rank (a low-rank approximation); default its
-        numerical rank.
+        Truncate the data matrix to this rank (a low-rank approximation), >= 1 and at
+        most its numerical rank; default its numerical rank.
     rank_tol, row_tol : float, default 1e-10
         Thresholds of the numerical rank and of the dropped rows.
     order : int, optional

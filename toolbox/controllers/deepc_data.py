@@ -303,7 +303,8 @@ def reduce_formulation(data: HankelData, *, regularizer: str = "norm", slack: bo
     slack : bool
         Whether ``y_ini`` gets a slack ``sigma``.
     rank : int, optional
-        Truncate ``H`` (norm) or ``Z`` (projection) to this rank; default the numerical rank.
+        Truncate ``H`` (norm) or ``Z`` (projection) to this rank, at most the numerical
+        rank; default the numerical rank.
     rank_tol : float
         Relative threshold of the numerical rank.
     row_tol : float
@@ -315,9 +316,10 @@ def reduce_formulation(data: HankelData, *, regularizer: str = "norm", slack: bo
     S_x, S_t = _selection(T_ini, N, slack)
 
     def numerical_rank(s):
-        if rank is not None:
-            return min(int(rank), s.size)
-        return int(np.sum(s > rank_tol * s[0])) if s.size and s[0] > 0 else 0
+        found = int(np.sum(s > rank_tol * s[0])) if s.size and s[0] > 0 else 0
+        if rank is not None and rank > found:
+            raise ParameterError("rank", rank, f"at most the data matrix's numerical rank {found} (a truncation)")
+        return found if rank is None else int(rank)
 
     if regularizer == "norm":
         U, s, _ = np.linalg.svd(H, full_matrices=True)
