@@ -86,6 +86,7 @@ def test_every_study_file_in_comparisons_builds(path):
         import_plugin(str(ROOT / module))
     study = load_study(path)  # every grid point resolved and validated
     assert study.entries and study.scenarios and study.chunks()
+    assert study.config(strict=True)  # and fingerprinted, as the results store needs
 
 
 _ONE_SCENARIO = '[study]\nseeds = 2\n[scenarios.a]\npreset = "paper"\n'

@@ -9,7 +9,7 @@ A study file cannot hold code, so the model function is registered here and name
 import toolbox
 
 
-@toolbox.register
+@toolbox.register(fingerprint="baselines-lti-1")  # change it whenever the equation changes: the store keys on it
 def baselines_lti(y, u, xp):
     """The difference equation of ``(0.2 z + 0.1) / (z^2 - 1.1 z + 0.3)`` (exact: the plant is this system)."""
     return 1.1 * y[0] - 0.3 * y[1] + 0.2 * u[0] + 0.1 * u[1]
