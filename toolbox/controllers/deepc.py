@@ -41,12 +41,9 @@ from ..validation import check_choice, check_int, check_real, set_field
 from .base import Law, LawRun
 from .deepc_data import HankelData, OfflineData, Reduced, persistency_of_excitation, reduce_formulation
 from .deepc_qp import SOLVERS, BatchedDeePC
-from .optimizer import Fallback, SolverRecords, SolverStatus, clip_to_feasible, feasible_interval
+from .optimizer import Fallback, SolverRecords, SolverStatus, clip_to_feasible, project
 
-__all__ = ["DeePCLaw", "DeePCRun", "BOUND_TOLERANCE"]
-
-#: A planned input is applied as it is when it breaks no hard bound by more than this (as the QP step).
-BOUND_TOLERANCE = 1e-6
+__all__ = ["DeePCLaw", "DeePCRun"]
 
 _STATUS = {"optimal": SolverStatus.OPTIMAL, "optimal_inaccurate": SolverStatus.INACCURATE,
            "infeasible": SolverStatus.INFEASIBLE, "infeasible_inaccurate": SolverStatus.INFEASIBLE,
@@ -246,7 +243,7 @@ class DeePCRun(LawRun):
         T = red.T_ini
         self._ku, self._ky = np.arange(-T, 0), np.arange(-T + 1, 1)
 
-    def step(self, t, y_hat, dy_hat, u, y_star):
+    def step(self, t, y_hat, dy_hat, u, y_star) -> np.ndarray:
         law, red, sl, th = self.law, self.red, self.sl, self.theta
         u_prev = np.array(u[t - 1], dtype=float)
         ku, ky = np.maximum(t + self._ku, 0), np.maximum(t + self._ky, 0)  # before time 0 the histories are 0
@@ -295,16 +292,16 @@ class DeePCRun(LawRun):
         wanted = np.where(solved, plans[:, 0], u_prev)
         rows = np.flatnonzero(use_plan)
         wanted[rows] = self.plan[rows, self.age[rows]]
-        low, high = feasible_interval(u_prev, law.u_min, law.u_max, law.du_max)
-        outside = (low <= high) & ((wanted < low - BOUND_TOLERANCE) | (wanted > high + BOUND_TOLERANCE))
-        clipped = clip_to_feasible(wanted, u_prev, law.u_min, law.u_max, law.du_max)
-        out = np.where(solved & ~outside, wanted, clipped)
-        rec.fallback[t] = np.where(solved, np.where(outside, Fallback.PROJECTED, Fallback.NONE),
+        # a solution that breaks a hard bound by more than the optimizer base's tolerance is projected; a plan or
+        # the held input is always clipped into the bounds
+        applied, projected = project(wanted, u_prev, law.u_min, law.u_max, law.du_max)
+        out = np.where(solved, applied, clip_to_feasible(wanted, u_prev, law.u_min, law.u_max, law.du_max))
+        rec.fallback[t] = np.where(solved, np.where(projected, Fallback.PROJECTED, Fallback.NONE),
                                    np.where(use_plan, Fallback.PLAN, Fallback.HOLD))
         rec.status[t, ~finite] = SolverStatus.SKIPPED
         self.age[~solved & (self.age >= N)] = -1
         return out
 
-    def signals(self):
+    def signals(self) -> dict[str, np.ndarray]:
         return self.records.signals() | {"deepc_slack": self.slack, "deepc_consistency": self.consistency,
                                          "deepc_polished": self.polished}

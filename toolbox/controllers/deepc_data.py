@@ -128,7 +128,7 @@ class Experiment(OfflineData):
             base = rng.standard_normal(n)
         return self.offset + self.amplitude * base
 
-    def samples(self):
+    def samples(self) -> tuple[np.ndarray, np.ndarray]:
         """Run the experiment: ``u_d[k] = u(t0 + k)``, ``y_d[k] = y(t0 + k + 1)``."""
         n, t0 = self.length, self.t0
         u = np.zeros((t0 + n + 1, 1))
@@ -178,7 +178,7 @@ class RecordedData(OfflineData):
         if arrays[0].size != arrays[1].size:
             raise ParameterError("data.y", f"{arrays[1].size} values", f"as many as u ({arrays[0].size})")
 
-    def samples(self):
+    def samples(self) -> tuple[np.ndarray, np.ndarray]:
         return self.u.copy(), self.y.copy()
 
     def __eq__(self, other):

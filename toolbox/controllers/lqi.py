@@ -45,7 +45,8 @@ from .lti import PAPER_LINEARIZATION, state_space
 __all__ = ["LQILaw", "LQIRun", "lqi_design", "PAPER_LINEARIZATION"]
 
 
-def lqi_design(A, B, C, *, q_y: float, q_i: float, r: float, process_noise: float, measurement_noise: float):
+def lqi_design(A, B, C, *, q_y: float, q_i: float, r: float, process_noise: float,
+               measurement_noise: float) -> tuple[np.ndarray, float, np.ndarray, np.ndarray]:
     """The LQI gains and the observer gain of a model ``(A, B, C)``.
 
     Returns
@@ -153,7 +154,7 @@ class LQIRun(LawRun):
         self.z = np.zeros(batch)
         self.z_log = np.full((steps + 1, batch), np.nan)
 
-    def step(self, t, y_hat, dy_hat, u, y_star):
+    def step(self, t, y_hat, dy_hat, u, y_star) -> np.ndarray:
         y = y_hat[t]
         x = self.x + (y - _dot(self.x, self.c))[:, None] * self.M  # x_hat(t|t)
         v = -_dot(x, self.K_x) - self.K_z * self.z
@@ -168,7 +169,7 @@ class LQIRun(LawRun):
         self.x = _rows_times(x, self.A_T) + u_t[:, None] * self.b
         return u_t
 
-    def signals(self):
+    def signals(self) -> dict[str, np.ndarray]:
         return {"lqi_integral": self.z_log}
 
 

@@ -315,7 +315,7 @@ class FormRun(LawRun):
         self.phi_log = np.full((steps + 1, law.size, batch), np.nan)
         self._clip = (law.u_min, law.u_max) if law.saturated else None
 
-    def step(self, t, y_hat, dy_hat, u, y_star):
+    def step(self, t, y_hat, dy_hat, u, y_star) -> np.ndarray:
         # Before time 0 every history is 0 (the loop's row 0 is 0): clamp the indices to it.
         u_past = u[np.maximum(t - self._u_lags, 0)]  # (lu + 1, B)
         du = u_past[:-1] - u_past[1:]  # Δu(t-1) ... Δu(t-lu)
@@ -332,7 +332,7 @@ class FormRun(LawRun):
             u_t = np.clip(u_t, *self._clip)
         return u_t
 
-    def signals(self):
+    def signals(self) -> dict[str, np.ndarray]:
         out = {"phi": self.phi_log[:, self.key, :]}
         if self.law.size > 1:
             out |= {f"phi_{i + 1}": self.phi_log[:, i, :] for i in range(self.law.size)}

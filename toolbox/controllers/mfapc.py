@@ -105,6 +105,9 @@ class PredictiveLaw(StaleDataOptions, OutputLimits, PredictionParameters):
     rho, u_min, u_max : float
         Step factor and output saturation: see
         :class:`~toolbox.controllers.datadriven.OutputLimits`.
+    du_max : float or None
+        Rate bound on the applied input (default None: none); see
+        :class:`~toolbox.controllers.datadriven.OutputLimits`.
     stale : {None, "hold", "predict"}, default None
         The law at a step whose packet did not arrive; ``None`` is (22) as printed.
         See :mod:`toolbox.controllers.stale`.
@@ -113,7 +116,7 @@ class PredictiveLaw(StaleDataOptions, OutputLimits, PredictionParameters):
         over the gap (False: as printed).
     """
 
-    def start(self, batch, steps):
+    def start(self, batch, steps) -> PredictiveRun:
         return PredictiveRun(self, batch, steps)
 
 
@@ -138,7 +141,7 @@ class PredictiveRun(DataDrivenRun):
         self.predictor.update(phi, where=self.advancing)
         return np.concatenate([phi[:, None], self.predictor.predict(self.config.Nu - 1)], axis=1)
 
-    def increment(self, t, phi, y_hat_t, y_star):
+    def increment(self, t, phi, y_hat_t, y_star) -> np.ndarray:
         cfg = self.config
         if self.predictor is None:
             if self._reference is not y_star:  # Σ_{j=1..N} y*(t+j) for every t, once per run

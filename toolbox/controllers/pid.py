@@ -190,7 +190,7 @@ class PIDRun(LawRun):
         self.derivative = np.zeros(batch)
         self.integral_log = np.full((steps + 1, batch), np.nan)
 
-    def step(self, t, y_hat, dy_hat, u, y_star):
+    def step(self, t, y_hat, dy_hat, u, y_star) -> np.ndarray:
         y, r = y_hat[t], y_star[t + 1]
         self.derivative = self.ad * self.derivative - self.bd * (y - y_hat[t - 1])
         v = self.kp * (self.b * r - y) + self.integral + self.derivative
@@ -199,5 +199,5 @@ class PIDRun(LawRun):
         self.integral = self.integral + self.ki * (r - y) + self.kt * (u_t - v)
         return u_t
 
-    def signals(self):
+    def signals(self) -> dict[str, np.ndarray]:
         return {"pid_integral": self.integral_log}

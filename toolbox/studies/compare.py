@@ -25,6 +25,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
@@ -38,6 +39,9 @@ from ..scenario import Scenario
 from ..simulate import simulate
 from .paired import paired_differences
 from .tables import interval_table, to_latex, to_markdown
+
+if TYPE_CHECKING:  # matplotlib is imported only when a figure is drawn
+    from matplotlib.figure import Figure
 
 __all__ = ["compare", "Comparison"]
 
@@ -136,7 +140,7 @@ class Comparison:
         return paths
 
     # -- figures -----------------------------------------------------------------------------
-    def plot(self, signal: str = "y", realization: int = 0, title: str | None = None):
+    def plot(self, signal: str = "y", realization: int = 0, title: str | None = None) -> Figure:
         """One signal of every controller over time (the same seed; ``"error"`` for ``y* - y``)."""
         from .figures import plot_signal_comparison
 
@@ -145,7 +149,7 @@ class Comparison:
         return plot_signal_comparison(list(self.results.values()), signal, realization=realization,
                                       reference=signal == "y", title=title)
 
-    def plot_differences(self, metric: str = "mae"):
+    def plot_differences(self, metric: str = "mae") -> Figure:
         """Each controller's mean difference from the baseline with its interval, for one metric."""
         from .figures import new_figure
 
