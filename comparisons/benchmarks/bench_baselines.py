@@ -4,10 +4,10 @@
   closed-loop steps per second (realizations x steps / wall time of ``toolbox.simulate``)
   at B = 1 and B = 1000 on the paper scenario, the median of repeats in which the
   controllers take turns, and the ratio to IMFAPC's.
-* Optimizer-based (DeePC, one cvxpy problem for the batch, against ConstrainedIMFAPC, one
-  QP per realization): wall time per realization-step, both of the whole run (problem
-  build and compilation included) and the median over steps of the step itself (DeePC:
-  the batch's solve divided by B; ConstrainedIMFAPC: ``qp_step_time``).
+* Optimizer-based (DeePC and ConstrainedIMFAPC, each one stacked cvxpy problem per step
+  for the batch): wall time per realization-step, both of the whole run (problem build
+  and compilation included) and the median over steps of the step itself (the
+  ``solve_time`` record: the batch's solve divided by B, or a realization's own solve).
 
 Writes ``results/benchmarks/baselines.json`` (or ``--out DIR``).
 
@@ -77,12 +77,12 @@ def bench_optimizers(scenario, batches):
             wall = time.perf_counter() - start
             first = scenario.first_step
             acting = scenario.steps - first + 1
-            per_step = res.signals["solve_time" if "solve_time" in res.signals else "qp_step_time"][:, first + 1:]
+            per_step = res.signals["solve_time"][:, first + 1:]
             if name.startswith("DeePC"):
                 step_ms = float(np.median(per_step[0])) * 1e3  # the batch's solve / B, the same for every row
-            else:
+            else:  # a realization the stacked QP left to its own solve records its own time
                 step_ms = float(np.median(per_step)) * 1e3
-            status = res.signals.get("solver_status", res.signals.get("qp_status"))[:, first:]
+            status = res.signals["solver_status"][:, first:]
             rows.append({"controller": name, "batch": b, "steps": scenario.steps, "wall_s": wall,
                          "ms_per_realization_step_run": wall / (b * acting) * 1e3,
                          "ms_per_realization_step_solve": step_ms,
