@@ -1,5 +1,6 @@
 import dataclasses
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -10,6 +11,7 @@ from toolbox.config import from_dict, to_dict
 from toolbox.controllers import IMFAPC, MFAC, QDDMFAPC, controller_from_mapping
 from toolbox.errors import ConfigurationError, ParameterError
 from toolbox.network import GeometricScaling, Receiver, ScheduleDoS
+from toolbox.plugins import import_plugin
 from toolbox.scenarios import from_mapping
 from toolbox.studies import load_study
 
@@ -85,8 +87,12 @@ STUDY_FILES = [p for p in sorted((ROOT / "comparisons").glob("*/*.toml"))
 
 @pytest.mark.parametrize("path", STUDY_FILES, ids=lambda p: p.stem)
 def test_every_study_file_in_comparisons_builds(path):
+    # a file whose parts live in a module says so in its run command (`--import MODULE`): import it first
+    for module in re.findall(r"--import (\S+\.py)", path.read_text()):
+        import_plugin(str(ROOT / module))
     study = load_study(path)  # every grid point resolved and validated
     assert study.entries and study.scenarios and study.chunks()
+    assert study.config(strict=True)  # and fingerprinted, as the results store needs
 
 
 _ONE_SCENARIO = '[study]\nseeds = 2\n[scenarios.a]\npreset = "paper"\n'

@@ -11,23 +11,38 @@ receiver and named parameter sets:
   (:mod:`~toolbox.controllers.stale`) that keep it bounded under heavy attack;
 * ``ConstrainedIMFAPC`` — the constrained QP step
   (:class:`~toolbox.controllers.qp.ConstrainedPredictiveLaw`);
-* ``NMPC`` — model-based NMPC in CasADi (:class:`~toolbox.controllers.nmpc.NMPCLaw`).
+* ``NMPC`` — model-based NMPC in CasADi (:class:`~toolbox.controllers.nmpc.NMPCLaw`);
+* ``PFDLMFAC``, ``FFDLMFAC`` — the partial and full forms of MFAC
+  (:mod:`~toolbox.controllers.mfac_forms`);
+* ``PID``, ``LQI`` — the classic baselines through python-control
+  (:mod:`~toolbox.controllers.pid`, :mod:`~toolbox.controllers.lqi`);
+* ``DeePC`` — data-enabled predictive control in cvxpy (:mod:`~toolbox.controllers.deepc`).
 """
 
 from .base import Controller, Law, LawRun
 from .datadriven import PAPER_PARAMETERS, DataDrivenRun, EstimatorLaw, OutputLimits
+from .deepc import DeePCLaw
+from .deepc_data import Experiment, RecordedData
+from .lqi import LQILaw
 from .mfac import MFACLaw
+from .mfac_forms import FormLaw, FullFormLaw, PartialFormLaw, PseudoGradientEstimator
 from .mfapc import PredictionParameters, PredictiveLaw
 from .nmpc import NMPCLaw
+from .pid import PIDLaw
 from .presets import (
+    FFDLMFAC,
     IMFAPC,
+    LQI,
     MFAC,
     MFAPC,
     NMPC,
+    PFDLMFAC,
+    PID,
     QDDMFAPC,
     ROBUST_PARAMETERS,
     ConstrainedIMFAPC,
     ControllerPreset,
+    DeePC,
     EncodedMFAPC,
     controller_from_mapping,
 )
@@ -59,4 +74,18 @@ __all__ = [
     "IMFAPC",
     "ConstrainedIMFAPC",
     "NMPC",
+    "FormLaw",
+    "PartialFormLaw",
+    "FullFormLaw",
+    "PseudoGradientEstimator",
+    "PFDLMFAC",
+    "FFDLMFAC",
+    "PIDLaw",
+    "LQILaw",
+    "PID",
+    "LQI",
+    "DeePCLaw",
+    "Experiment",
+    "RecordedData",
+    "DeePC",
 ]

@@ -30,17 +30,24 @@ from typing import Any, ClassVar
 from ..config import field_slot, from_dict, value_from_data
 from ..errors import ConfigurationError
 from ..network.receivers import Receiver
+from ..plants.benchmark import PaperPlant
 from ..registry import kinds, register
 from .base import Controller, Law
 from .datadriven import PAPER_PARAMETERS
+from .deepc import DeePCLaw
+from .deepc_data import Experiment
+from .lqi import LQILaw
+from .lti import PAPER_LINEARIZATION
 from .mfac import MFACLaw
+from .mfac_forms import FullFormLaw, PartialFormLaw
 from .mfapc import PredictiveLaw
 from .nmpc import PAPER_TUNING, NMPCLaw
 from .nmpc_model import PaperModel
+from .pid import PIDLaw
 from .qp import ConstrainedPredictiveLaw
 
 __all__ = ["ControllerPreset", "controller_from_mapping", "MFAC", "MFAPC", "QDDMFAPC", "EncodedMFAPC", "IMFAPC",
-           "ConstrainedIMFAPC", "NMPC", "ROBUST_PARAMETERS"]
+           "ConstrainedIMFAPC", "NMPC", "ROBUST_PARAMETERS", "PFDLMFAC", "FFDLMFAC", "PID", "LQI", "DeePC"]
 
 _CONTROLLER_KEYS = ("receiver", "label")
 
@@ -203,3 +210,54 @@ NMPC = register(ControllerPreset(
      "oracle": {"model": PaperModel(switching=True)} | PAPER_TUNING},
     "NMPC (CasADi) behind IMFAPC's receiver; 'nominal': the paper plant's first regime as the model; "
     "'oracle': the true switching model"))
+
+# --- issue 12: the rest of the MFAC family (partial and full form) -------------------------------------------
+# The book examples' parameters as published in their example code (docs/baselines.md says which example each
+# variant reproduces, and to what tolerance). "paper": Section 4.1's estimator parameters and lambda, as MFAC's,
+# with the book's usual orders (L = 3; Ly = 1, Lu = 2): the paper itself has no partial or full form.
+_HOU_CODE_RESET = {"eps": 1e-5, "reset": "component", "phi_reset": 0.5}
+PFDLMFAC = register(ControllerPreset(
+    "PFDLMFAC", PartialFormLaw, _NAIVE,
+    {"paper": _MFAC_PAPER | {"L": 3},
+     "hou_4_4": {"L": 3, "eta": 0.75, "mu": 0.9, "rho": 0.5, "lam": 0.01, "phi0": 1.0} | _HOU_CODE_RESET,
+     "hou_4_5": {"L": 3, "eta": 0.75, "mu": 0.9, "rho": 0.4, "lam": 0.01, "phi0": 1.0} | _HOU_CODE_RESET,
+     "hou_4_6": {"L": 3, "eta": 0.5, "mu": 1.0, "rho": 0.5, "lam": 0.01, "phi0": 1.0} | _HOU_CODE_RESET,
+     "pang_8_2": {"L": 3, "eta": 0.5, "mu": 1.0, "rho": (0.5, 0.5, 0.5), "lam": 0.01, "eps": 1e-5, "phi0": 2.0}},
+    "partial-form MFAC (length L) behind MFAC's receiver; 'paper': Section 4.1's estimator parameters, L = 3; "
+    "'hou_4_4', 'hou_4_5', 'hou_4_6', 'pang_8_2': the book examples' code"))
+FFDLMFAC = register(ControllerPreset(
+    "FFDLMFAC", FullFormLaw, _NAIVE,
+    {"paper": _MFAC_PAPER | {"Ly": 1, "Lu": 2},
+     "hou_4_7": {"Ly": 1, "Lu": 2, "eta": 0.2, "mu": 1.0, "rho": 0.7, "lam": 10.0, "phi0": (-2.0, 0.5, 0.2)}
+     | _HOU_CODE_RESET,
+     "hou_4_8": {"Ly": 1, "Lu": 2, "eta": 0.2, "mu": 1.0, "rho": 0.7, "lam": 0.1, "phi0": (2.0, 0.5, 0.2)}
+     | _HOU_CODE_RESET,
+     "pang_8_3": {"Ly": 1, "Lu": 1, "eta": 0.2, "mu": 1.0, "rho": (0.7, 0.7), "lam": 0.001, "eps": 1e-5,
+                  "phi0": (1.0, 1.0)}},
+    "full-form MFAC (pseudo-orders Ly, Lu) behind MFAC's receiver; 'paper': Section 4.1's estimator parameters, "
+    "Ly = 1, Lu = 2; 'hou_4_7', 'hou_4_8', 'pang_8_3': the book examples' code"))
+
+# --- issue 12: classic baselines through python-control (PID, LQI) -----------------------------------------
+# Behind IMFAPC's receiver, as the model-based controllers. "paper": designed on the paper plant's first regime
+# linearized at the origin (lti.PAPER_LINEARIZATION): PID by the AMIGO rule, LQI by Bryson's rule (y scaled by
+# the reference's amplitude 5, u by the 3 that holds the plant at +-5, the integral state by 3 y_max).
+PID = register(ControllerPreset(
+    "PID", PIDLaw, _IMFAPC_RECEIVER, {"paper": {"model": PAPER_LINEARIZATION, "rule": "amigo_pid"}},
+    "discrete PID (derivative filter, back-calculation anti-windup) behind IMFAPC's receiver; 'paper': AMIGO "
+    "gains from the paper plant's linearization at the origin"))
+LQI = register(ControllerPreset(
+    "LQI", LQILaw, _IMFAPC_RECEIVER,
+    {"paper": {"model": PAPER_LINEARIZATION, "q_y": 1.0, "q_i": 0.1, "r": (5.0 / 3.0) ** 2}},
+    "LQR with integral action (control.dlqr) and a Kalman observer (control.dlqe) behind IMFAPC's receiver; "
+    "'paper': Bryson's weights on the paper plant's linearization at the origin"))
+
+# --- issue 12: DeePC (cvxpy) ----------------------------------------------------------------------------------
+# "paper": an experiment on the paper plant during its first regime (t = 1 ... 400, i.i.d. uniform input in
+# [-3, 3]: the +-5 steady states need |u| <= 3.2), the NMPC presets' horizon, weights and bounds, and the
+# incremental form with lambda_g = 100 (offset-free with a linear data model; see docs/baselines.md).
+DeePC = register(ControllerPreset(
+    "DeePC", DeePCLaw, _IMFAPC_RECEIVER,
+    {"paper": {"data": Experiment(plant=PaperPlant(), signal="uniform", length=400, amplitude=3.0, seed=0),
+               "T_ini": 4, "incremental": True, "lambda_g": 100.0} | PAPER_TUNING},
+    "DeePC (reduced DPP problem in cvxpy, one solve per step for the batch) behind IMFAPC's receiver; 'paper': "
+    "data from the paper plant's first regime, NMPC's tuning, incremental form"))

@@ -9,12 +9,16 @@
 * :mod:`~toolbox.studies.tables`, :mod:`~toolbox.studies.figures`,
   :mod:`~toolbox.studies.sweep_figures` — tables and figures;
 * :mod:`~toolbox.studies.paired` — per-seed differences against a baseline controller;
-* :mod:`~toolbox.studies.paper` — the paper's Section 4 in one call.
+* :mod:`~toolbox.studies.paper` — the paper's Section 4 in one call;
+* :mod:`~toolbox.studies.compare` — a paired comparison of controllers in one call
+  (``toolbox.compare``).
 """
 
+from .compare import Comparison, compare
 from .files import load_study, study_from_mapping
 from .grid import GridAxis
 from .model import BOUND_METRICS, Chunk, Study, StudyEntry
+from .paired import paired_differences
 from .runner import StudyOutput, run_chunk, run_study
 
 __all__ = [
@@ -28,4 +32,7 @@ __all__ = [
     "study_from_mapping",
     "run_chunk",
     "run_study",
+    "compare",
+    "Comparison",
+    "paired_differences",
 ]
