@@ -57,8 +57,8 @@ def test_no_bounds_and_the_shortest_run():
 
 
 @pytest.mark.parametrize("u, kw, message", [
-    (np.zeros((1, 3)), dict(u_min=float("nan")), "invalid u_min=nan: expected a finite real number any real number"),
-    (np.zeros((1, 3)), dict(u_max=float("nan")), "invalid u_max=nan: expected a finite real number any real number"),
+    (np.zeros((1, 3)), dict(u_min=float("nan")), "invalid u_min=nan: expected a finite real number"),
+    (np.zeros((1, 3)), dict(u_max=float("nan")), "invalid u_max=nan: expected a finite real number"),
     (np.zeros((1, 3)), dict(du_max=0.0), "invalid du_max=0.0: expected > 0"),
     (np.zeros((1, 3)), dict(tol=-1.0), "invalid tol=-1.0: expected >= 0"),
     (np.zeros((1, 3)), dict(u_min=1.0, u_max=1.0), "invalid u_min=1.0: expected < u_max = 1.0"),

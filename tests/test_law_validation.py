@@ -22,11 +22,11 @@ ESTIMATOR = [  # (name, value, the message): EstimatorLaw / OutputLimits, shared
     ("mu", 0.0, "invalid mu=0.0: expected > 0"),
     ("lam", 0.0, "invalid lam=0.0: expected > 0"),
     ("eps", 0.0, "invalid eps=0.0: expected > 0"),
-    ("phi0", 0.0, "invalid phi0=0.0: expected any real number and nonzero"),
+    ("phi0", 0.0, "invalid phi0=0.0: expected a nonzero real number"),
     ("rho", 0.0, "invalid rho=0.0: expected in (0, 1]"),
     ("rho", 1.01, "invalid rho=1.01: expected in (0, 1]"),
-    ("u_min", float("nan"), "invalid u_min=nan: expected a finite real number any real number"),
-    ("u_max", float("nan"), "invalid u_max=nan: expected a finite real number any real number"),
+    ("u_min", float("nan"), "invalid u_min=nan: expected a finite real number"),
+    ("u_max", float("nan"), "invalid u_max=nan: expected a finite real number"),
 ]
 PREDICTION = [  # PredictionParameters of law (22)
     ("N", 0, "invalid N=0: expected an integer >= 1"),

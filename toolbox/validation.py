@@ -46,12 +46,17 @@ def check_real(
         Reject exactly zero.
     """
     allowed = _interval_text(low, high, low_open, high_open, nonzero)
-    qualifier = "" if allowed == "any real number" else " " + allowed  # not "a real number any real number"
+    if allowed == "any real number":  # not "a real number any real number"
+        real, finite = "a real number", "a finite real number"
+    elif allowed == "a nonzero real number":
+        real, finite = allowed, "a finite nonzero real number"
+    else:
+        real, finite = f"a real number {allowed}", f"a finite real number {allowed}"
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise ParameterError(name, value, "a real number" + qualifier)
+        raise ParameterError(name, value, real)
     x = float(value)
     if math.isnan(x) or (math.isinf(x) and not allow_inf):
-        raise ParameterError(name, value, "a finite real number" + qualifier)
+        raise ParameterError(name, value, finite)
     if low is not None and (x < low or (low_open and x == low)):
         raise ParameterError(name, value, allowed)
     if high is not None and (x > high or (high_open and x == high)):
@@ -103,8 +108,8 @@ def set_field(obj: object, name: str, value: object) -> None:
 
 def _interval_text(low, high, low_open, high_open, nonzero) -> str:
     if low is None and high is None:
-        text = "any real number"
-    elif high is None:
+        return "a nonzero real number" if nonzero else "any real number"
+    if high is None:
         text = f"{'>' if low_open else '>='} {low:g}"
     elif low is None:
         text = f"{'<' if high_open else '<='} {high:g}"

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
@@ -18,6 +18,9 @@ from ..errors import ParameterError
 from ..registry import register
 from ..validation import set_field
 from .base import Plant
+
+if TYPE_CHECKING:
+    import control
 
 __all__ = ["ControlSystemPlant", "StateSpace", "TransferFunction", "system_to_data"]
 
@@ -78,7 +81,7 @@ class ControlSystemPlant(Plant):
         """The system's sample time ``dt`` (1 for ``dt = True``)."""
         return 1.0 if self.system.dt is True else float(self.system.dt)
 
-    def initial_output(self, t, state):
+    def initial_output(self, t, state) -> np.ndarray:
         """``y = G(t dt, x0, u = 0)`` for every realization, shape ``(B,)``."""
         if state.a is not None:
             return state.x @ state.c[0]
@@ -86,7 +89,7 @@ class ControlSystemPlant(Plant):
         return np.array([np.asarray(self.system.output(t * dt, x, zero), dtype=float).reshape(-1)[0]
                          for x in state.x])
 
-    def start(self, batch):
+    def start(self, batch) -> _LinearState:
         import control
 
         x = np.tile(self.x0, (batch, 1))
@@ -96,7 +99,7 @@ class ControlSystemPlant(Plant):
             return _LinearState(x, *mats)
         return _LinearState(x, None, None, None, None)
 
-    def step(self, t, y, u, state):
+    def step(self, t, y, u, state) -> np.ndarray:
         u_t = u[t]
         if state.a is not None:
             state.x = state.x @ state.a.T + np.outer(u_t, state.b[:, 0])
@@ -174,7 +177,7 @@ class StateSpace(SystemData):
             set_field(self, name, _matrix(name, getattr(self, name)))
         set_field(self, "dt", _timebase(self.dt))
 
-    def build(self):
+    def build(self) -> control.StateSpace:
         import control
 
         return control.ss(self.A, self.B, self.C, self.D, self.dt)
@@ -208,7 +211,7 @@ class TransferFunction(SystemData):
             set_field(self, name, tuple(float(v) for v in _matrix(name, getattr(self, name)).reshape(-1)))
         set_field(self, "dt", _timebase(self.dt))
 
-    def build(self):
+    def build(self) -> control.TransferFunction:
         import control
 
         return control.tf(list(self.num), list(self.den), self.dt)
