@@ -95,7 +95,9 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--out", type=Path, default=Path("results/constraints"))
     p.add_argument("--seeds", type=int, default=None, help="override the study's seed count")
-    p.add_argument("--quick", action="store_true", help="3 seeds, 300 steps (a smoke run)")
+    p.add_argument("--quick", action="store_true",
+                   help="3 seeds, 300 steps (a smoke run: it ends before the disturbance window and the regime "
+                        "switch, so the attacked and disturbed rows, and NMPC nominal and oracle, coincide)")
     args = p.parse_args(argv)
     warnings.simplefilter("ignore", TheoremConditionWarning)
     study = load_study(HERE / "constraints.toml")
