@@ -72,6 +72,14 @@ HAND = "tests/test_hand_worked.py"  # hand-worked steps of (16)-(22), encoder/de
 GOLDEN = "tests/test_golden.py"  # y, u, phi of the preset runs against the stored fixtures
 #: 11 s per run (the paper's two tables over all seeds); the per-run goldens cover the same paths.
 GOLDEN_TABLES = "tests/test_golden.py::test_reproduced_paper_tables_equal_the_golden_tables"
+#: The Hypothesis closed loops of the QP (real cvxpy solves, ~6.5 s each).
+QP_CLOSED_LOOP = "tests/test_qp.py::test_closed_loop_never_breaks_a_hard_bound"
+#: Full paper runs with IPOPT (module fixtures of 10-30 s).
+NMPC_SLOW = [
+    "tests/test_nmpc.py::test_oracle_tracks_the_paper_reference",
+    "tests/test_nmpc.py::test_every_step_solved_and_recorded",
+    "tests/test_nmpc.py::test_same_seed_same_results_and_batch_is_per_realization",
+]
 TARGETS: dict[str, dict] = {
     "estimation": dict(  # PPD estimator (16)-(17), AR predictor (18)-(21)
         path="toolbox/controllers/estimation.py",
@@ -137,32 +145,54 @@ TARGETS: dict[str, dict] = {
         tests=["tests/test_results.py", "tests/test_summary.py", "tests/test_constraint_metrics.py"],
         quick=["tests/test_summary.py"],
     ),
-    # qp and nmpc: not re-measured after the re-layout (another branch rewrites them);
-    # the entries are kept so that `--modules qp,nmpc` measures them when it is done.
-    "qp": dict(  # the constrained QP step (cvxpy)
+    # The optimizer-based modules (after the rewrite: shared records/clip, the QP step and its
+    # batched run, NMPC's law / run / problem / solver).
+    "optimizer": dict(  # status/fallback codes, SolverRecords, the clip into the feasible interval
+        path="toolbox/controllers/optimizer.py",
+        tests=["tests/test_optimizer.py", "tests/test_optimizer_edges.py", "tests/test_qp_batch.py",
+               "tests/test_rate_bound.py", "tests/test_qp.py"],
+        deselect=[QP_CLOSED_LOOP],
+    ),
+    "qp": dict(  # the constrained QP step (cvxpy): PredictiveQP, solve_problem, ConstrainedPredictiveLaw
         path="toolbox/controllers/qp.py",
-        tests=["tests/test_qp.py"],
-        # Hypothesis closed loops with real cvxpy solves: 17-34 s each, ~100 s per mutant.
-        deselect=["tests/test_qp.py::test_closed_loop_never_breaks_a_hard_bound"],
-        # Only the step: argument validation and the record/pickling helpers are left out.
-        skip=["_check_bounds", "ConstrainedPredictiveLaw.__post_init__", "ConstrainedRun.signals"],
+        tests=["tests/test_qp.py", "tests/test_qp_records.py", "tests/test_qp_batch.py", "tests/test_rate_bound.py"],
+        # Hypothesis closed loops with real cvxpy solves: ~6.5 s each, 26 s per mutant that reaches them.
+        deselect=[QP_CLOSED_LOOP],
+        # Argument validation is left out (test_qp.py checks its messages; not a closed-loop path).
+        skip=["_check_bounds", "ConstrainedPredictiveLaw.__post_init__"],
         # ~30 % sample, as in the before run.
         sample="*__mutmut_*[147]",
     ),
-    "nmpc": dict(  # the NMPC step (CasADi/IPOPT): NLP build, warm start, fallback, clip
+    "qp_batch": dict(  # the stacked QP and the closed-loop run (fallbacks, records)
+        path="toolbox/controllers/qp_batch.py",
+        tests=["tests/test_qp_batch.py", "tests/test_qp_records.py", "tests/test_qp.py", "tests/test_rate_bound.py"],
+        deselect=[QP_CLOSED_LOOP],
+        # ~10 % sample (mutants numbered ...1): the run's tests solve real QPs, ~10 s per mutant.
+        sample="*__mutmut_*1",
+    ),
+    "nmpc": dict(  # NMPCLaw: validation, building the solvers, pickling
         path="toolbox/controllers/nmpc.py",
-        tests=["tests/test_nmpc.py"],
-        # Full paper runs with IPOPT (module fixture 17 s + 12 s, and 7 s).
-        deselect=[
-            "tests/test_nmpc.py::test_oracle_tracks_the_paper_reference",
-            "tests/test_nmpc.py::test_every_step_solved_and_recorded",
-            "tests/test_nmpc.py::test_same_seed_same_results_and_batch_is_per_realization",
-        ],
-        # Only the step (per-step parameter vector, warm start, fallback, clip, shift
-        # indices). Left out: the NLP build, validation, presets, pickling, records.
-        skip=["NMPCLaw.__post_init__", "NMPCLaw.horizon", "NMPCLaw.start", "NMPCLaw.__getstate__",
-              "NMPCLaw.__setstate__", "_NLP.__init__", "_NLP._probe", "NMPCRun.__init__", "NMPCRun.signals"],
-        # ~10 % sample, as in the before run.
+        tests=["tests/test_nmpc.py", "tests/test_nmpc_fast.py", "tests/test_probes_nmpc.py"],
+        deselect=NMPC_SLOW,
+        skip=["NMPCLaw.__post_init__"],
+        sample="*__mutmut_*1",
+    ),
+    "nmpc_run": dict(  # the NMPC step: parameters, warm start, fallback, clip, records
+        path="toolbox/controllers/nmpc_run.py",
+        tests=["tests/test_nmpc_fast.py", "tests/test_nmpc.py", "tests/test_probes_nmpc.py"],
+        deselect=NMPC_SLOW,
+        sample="*__mutmut_*1",
+    ),
+    "nmpc_problem": dict(  # the NLP (multiple / single shooting), cold start, shift indices
+        path="toolbox/controllers/nmpc_problem.py",
+        tests=["tests/test_nmpc_fast.py", "tests/test_nmpc.py", "tests/test_nmpc_models.py"],
+        deselect=NMPC_SLOW,
+        sample="*__mutmut_*1",
+    ),
+    "nmpc_solver": dict(  # IPOPT / SQP / RTI solvers, status map, batched solve
+        path="toolbox/controllers/nmpc_solver.py",
+        tests=["tests/test_nmpc_fast.py", "tests/test_nmpc.py"],
+        deselect=NMPC_SLOW,
         sample="*__mutmut_*1",
     ),
 }
