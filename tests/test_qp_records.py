@@ -1,0 +1,158 @@
+"""The constrained QP step's settings and records, by hand.
+
+What the law hands on to its QP (every bound, the solver and its options: the before run's
+``ConstrainedIMFAPC(solver="OSQP")`` was solved with the default solver), what one solve
+returns (a soft output bound worked by hand, the slack, the unsolved result) and what the
+closed-loop run records per step (mutation classes: setting not passed on, record value,
+record shape).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import warnings
+
+import numpy as np
+import pytest
+
+import toolbox
+from toolbox.controllers import ConstrainedIMFAPC
+from toolbox.controllers.optimizer import Fallback, SolverStatus
+from toolbox.controllers.qp import PredictiveQP
+from toolbox.controllers.qp_batch import BatchedPredictiveQP
+from toolbox.errors import TheoremConditionWarning
+from toolbox.scenarios import paper
+
+CLARABEL_OPTIONS = dict(presolve_enable=False, equilibrate_enable=False, tol_gap_abs=1e-10, tol_gap_rel=1e-10,
+                        tol_feas=1e-10)
+
+
+@pytest.fixture(autouse=True)
+def _quiet():
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", TheoremConditionWarning)  # the paper's mu breaks Theorem 2
+        yield
+
+
+@pytest.mark.parametrize("solver, max_iter, options", [
+    ("OSQP", 77, dict(max_iter=77, scaling=0)),
+    ("CLARABEL", None, CLARABEL_OPTIONS),
+    ("CLARABEL", 9, dict(max_iter=9, **CLARABEL_OPTIONS)),
+])
+def test_the_law_hands_every_setting_on_to_its_qp(solver, max_iter, options):
+    law = ConstrainedIMFAPC.paper(Nu=3, u_min=-4.0, u_max=3.0, du_max=0.5, y_min=-6.0, y_max=7.0,
+                                  slack_weight=50.0, solver=solver, max_iter=max_iter).law
+    qp = law.qp()
+    assert (qp.N, qp.Nu, qp.lam) == (5, 3, 18.0)
+    assert (qp.u_min, qp.u_max, qp.du_max, qp.y_min, qp.y_max) == (-4.0, 3.0, 0.5, -6.0, 7.0)
+    assert qp.slack_weight == 50.0 and qp.output_bounds
+    assert qp.solver == solver and qp.options == options
+    batched = BatchedPredictiveQP(2, qp)  # the run's stacked problem: the same solver and options
+    assert batched.solver == solver and batched._options == options
+    run = ConstrainedIMFAPC.paper(Nu=3, solver=solver, max_iter=max_iter).start(batch=2, steps=5)
+    assert run.stacked.solver == solver and run.stacked._options == (options | {} if max_iter else options)
+
+
+def test_a_soft_output_bound_by_hand():
+    # N = 2, Nu = 1, G1 = (1, 1), E = (1, 1), lam = 1, y_hat = 0, y <= 0.5 with weight 0.1:
+    # for du > 0.5 the cost is 2 (1 - du)^2 + du^2 + 0.1 * 2 (du - 0.5), least at du = 3.8 / 6 = 19/30,
+    # where each slack is 19/30 - 1/2 = 2/15 (sum 4/15); law (22) alone gives du = 2/3.
+    qp = PredictiveQP(2, 1, 1.0, y_max=0.5, slack_weight=0.1)
+    res = qp.solve(np.ones((2, 1)), np.ones(2), 0.0, y_hat=0.0)
+    assert res.status == "optimal" and res.solved
+    assert res.du == pytest.approx([19 / 30], abs=1e-7)
+    assert res.slack == pytest.approx(4 / 15, abs=1e-7)
+    assert res.iterations > 0 and isinstance(res.iterations, int)
+    assert math.isfinite(res.solve_time) and res.wall_time > 0 and math.isfinite(res.compile_time)
+    # y_hat moves the bound: with y_hat = 0.5 the predicted outputs are 0.5 + du
+    res = qp.solve(np.ones((2, 1)), np.ones(2), 0.0, y_hat=0.5)
+    # 2 (1 - du)^2 + du^2 + 0.2 du for du > 0: du = 3.8 / 6 again, slack 2 (19/30)
+    assert res.du == pytest.approx([19 / 30], abs=1e-7) and res.slack == pytest.approx(38 / 30, abs=1e-7)
+    # y_hat defaults to 0
+    res = qp.solve(np.ones((2, 1)), np.ones(2), 0.0)
+    assert res.du == pytest.approx([19 / 30], abs=1e-7) and res.slack == pytest.approx(4 / 15, abs=1e-7)
+
+
+def test_no_output_bound_no_slack_and_an_unsolved_result_is_nan():
+    qp = PredictiveQP(2, 1, 1.0, u_max=0.5)
+    res = qp.solve(np.ones((2, 1)), np.ones(2), 0.0)
+    assert res.du == pytest.approx([0.5], abs=1e-7) and res.slack == 0.0 and qp.slack is None
+    res = PredictiveQP(5, 3, 1.0, u_min=-1.0, u_max=1.0, du_max=0.25, max_iter=1).solve(
+        np.tril(np.ones((5, 3))), np.full(5, 5.0), 0.9)
+    assert res.status == "user_limit" and not res.solved
+    assert np.isnan(res.du).all() and res.du.shape == (3,) and math.isnan(res.slack)
+
+
+def short(steps=30):
+    return dataclasses.replace(paper(), steps=steps)
+
+
+def test_run_records_the_slack_only_with_output_bounds_and_no_violation_when_the_bounds_hold():
+    bounds = dict(u_min=-4.0, u_max=4.0, du_max=1.0)
+    res = toolbox.simulate(short(), ConstrainedIMFAPC.paper(Nu=3, **bounds), seeds=[0, 1])
+    assert "qp_slack" not in res.signals
+    first = paper().first_step
+    v = res.signals["qp_violation"]
+    assert np.all(v[:, first:] == 0.0) and np.all(np.isnan(v[:, :first]))
+    assert np.all(res.signals["fallback"][:, first:] == Fallback.NONE)
+    for y_bound in (dict(y_max=0.8), dict(y_min=-0.8)):
+        res = toolbox.simulate(short(), ConstrainedIMFAPC.paper(Nu=3, slack_weight=50.0, **bounds, **y_bound),
+                               seeds=[0, 1])
+        s = res.signals["qp_slack"]
+        assert s.shape == res.y.shape and np.all(np.isnan(s[:, :first]))
+        assert np.all(s[:, first:] >= -1e-9) and np.all(np.isfinite(s[:, first:]))
+    assert np.nanmax(res.signals["qp_slack"]) >= 0.0
+
+
+def test_run_step_shares_and_violation_by_hand():
+    """One step of a batch of two: the shared solve's time split between the two, the violation
+    recorded as max(0, u - u_max, u_min - u, |u - u(t-1)| - du_max)."""
+    ctrl = ConstrainedIMFAPC.paper(Nu=1, u_min=0.5, u_max=1.0, du_max=0.1)
+    run = ctrl.start(batch=2, steps=10)
+    y_hat = np.zeros((11, 2))
+    u = np.zeros((12, 2))
+    u[4] = [0.45, 0.0]  # row 0: feasible (0.5 is within 0.1); row 1: infeasible (0 is 0.5 below u_min)
+    out = run.step(5, y_hat, np.zeros((11, 2)), u, np.full(20, 5.0))
+    s = run.signals()
+    assert s["solver_status"][5, 0] == SolverStatus.OPTIMAL and s["fallback"][5, 0] == Fallback.NONE
+    assert out[0] == pytest.approx(0.55, abs=1e-7)  # law (22) wants more: the rate bound binds
+    assert s["solver_status"][5, 1] == SolverStatus.INFEASIBLE and s["fallback"][5, 1] == Fallback.LAW
+    assert out[1] == 1.0  # law (22) clipped into the absolute bounds, breaking du_max by 0.9
+    assert s["qp_violation"][5, 0] == pytest.approx(0.0, abs=1e-7)
+    assert s["qp_violation"][5, 1] == pytest.approx(0.9)
+    # only row 0 was solved: it gets the whole solve's time; row 1 none
+    assert s["solve_time"][5, 0] > 0 and math.isnan(s["solve_time"][5, 1])
+    assert s["solver_iterations"][5, 0] > 0 and s["solver_iterations"][5, 1] == -1
+    assert s["qp_step_time"][5].shape == (2,) and np.all(s["qp_step_time"][5] > 0)
+
+
+def test_an_inaccurate_solve_counts_as_solved(monkeypatch):
+    """cvxpy's optimal_inaccurate is a solution (QPResult: du is NaN unless optimal or optimal_inaccurate)."""
+    import toolbox.controllers.qp as qp_module
+
+    real = qp_module.solve_problem
+
+    def inaccurate(problem, solver, options):
+        status, *rest = real(problem, solver, options)
+        return ("optimal_inaccurate", *rest)
+
+    monkeypatch.setattr(qp_module, "solve_problem", inaccurate)
+    res = PredictiveQP(2, 1, 1.0, u_max=0.5).solve(np.ones((2, 1)), np.ones(2), 0.0)
+    assert res.status == "optimal_inaccurate" and res.solved
+    assert res.du == pytest.approx([0.5], abs=1e-7)
+
+
+def test_a_solver_that_raises_gives_a_solver_error_result():
+    import cvxpy as cp
+
+    qp = PredictiveQP(2, 1, 1.0, u_max=0.5)
+
+    def fail(*args, **kwargs):
+        raise cp.error.SolverError("forced")
+
+    qp.problem.solve = fail
+    res = qp.solve(np.ones((2, 1)), np.ones(2), 0.0)
+    assert res.status == "solver_error" and not res.solved
+    assert np.isnan(res.du).all() and math.isnan(res.slack) and math.isnan(res.solve_time)
+    assert res.iterations == -1 and res.wall_time >= 0
