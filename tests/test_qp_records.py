@@ -10,6 +10,7 @@ record shape).
 from __future__ import annotations
 
 import dataclasses
+import logging
 import math
 import warnings
 
@@ -51,7 +52,7 @@ def test_the_law_hands_every_setting_on_to_its_qp(solver, max_iter, options):
     batched = BatchedPredictiveQP(2, qp)  # the run's stacked problem: the same solver and options
     assert batched.solver == solver and batched._options == options
     run = ConstrainedIMFAPC.paper(Nu=3, solver=solver, max_iter=max_iter).start(batch=2, steps=5)
-    assert run.stacked.solver == solver and run.stacked._options == (options | {} if max_iter else options)
+    assert run.stacked.solver == solver and run.stacked._options == options
 
 
 def test_a_soft_output_bound_by_hand():
@@ -143,7 +144,7 @@ def test_an_inaccurate_solve_counts_as_solved(monkeypatch):
     assert res.du == pytest.approx([0.5], abs=1e-7)
 
 
-def test_a_solver_that_raises_gives_a_solver_error_result():
+def test_a_solver_that_raises_gives_a_solver_error_result(caplog):
     import cvxpy as cp
 
     qp = PredictiveQP(2, 1, 1.0, u_max=0.5)
@@ -152,7 +153,34 @@ def test_a_solver_that_raises_gives_a_solver_error_result():
         raise cp.error.SolverError("forced")
 
     qp.problem.solve = fail
-    res = qp.solve(np.ones((2, 1)), np.ones(2), 0.0)
+    with caplog.at_level(logging.DEBUG, logger="toolbox.controllers.qp"):
+        res = qp.solve(np.ones((2, 1)), np.ones(2), 0.0)
+    assert [r.getMessage() for r in caplog.records] == ["QP solver CLARABEL failed: forced"]
     assert res.status == "solver_error" and not res.solved
     assert np.isnan(res.du).all() and math.isnan(res.slack) and math.isnan(res.solve_time)
     assert res.iterations == -1 and res.wall_time >= 0
+
+
+def test_a_solve_is_quiet(capfd):
+    """verbose=False: neither cvxpy nor the solver prints (a batch runs thousands of solves)."""
+    PredictiveQP(2, 1, 1.0, u_max=0.5).solve(np.ones((2, 1)), np.ones(2), 0.0)
+    PredictiveQP(2, 1, 1.0, u_max=0.5, solver="OSQP").solve(np.ones((2, 1)), np.ones(2), 0.0)
+    out, err = capfd.readouterr()
+    assert out == "" and err == ""
+
+
+def test_cvxpys_inaccurate_solution_warning_is_not_shown():
+    """An inaccurate solve is recorded in the status; cvxpy's warning about it is filtered."""
+    qp = PredictiveQP(2, 1, 1.0, u_max=0.5)
+    real = qp.problem.solve
+
+    def solve_with_warning(*args, **kwargs):
+        warnings.warn("Solution may be inaccurate. Try another solver, adjusting the solver settings, "
+                      "or solve with verbose=True for more information.", UserWarning, stacklevel=2)
+        return real(*args, **kwargs)
+
+    qp.problem.solve = solve_with_warning
+    with warnings.catch_warnings(record=True) as seen:
+        warnings.simplefilter("always")
+        res = qp.solve(np.ones((2, 1)), np.ones(2), 0.0)
+    assert res.solved and [str(w.message) for w in seen] == []
