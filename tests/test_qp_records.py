@@ -184,3 +184,16 @@ def test_cvxpys_inaccurate_solution_warning_is_not_shown():
         warnings.simplefilter("always")
         res = qp.solve(np.ones((2, 1)), np.ones(2), 0.0)
     assert res.solved and [str(w.message) for w in seen] == []
+
+
+def test_predictive_qp_defaults_are_the_laws():
+    """PredictiveQP's defaults (no bounds, slack weight 1e4, Clarabel, the solver's own iteration limit)
+    are ConstrainedPredictiveLaw's documented ones."""
+    from toolbox.controllers.qp import ConstrainedPredictiveLaw
+
+    qp = PredictiveQP(5, 1, 1.0)
+    assert (qp.u_min, qp.u_max, qp.du_max, qp.y_min, qp.y_max) == (-math.inf, math.inf, math.inf, -math.inf, math.inf)
+    assert qp.slack_weight == 1e4 and qp.solver == "CLARABEL" and qp.options == CLARABEL_OPTIONS
+    assert not qp.output_bounds and qp.slack is None
+    law = ConstrainedPredictiveLaw()
+    assert (law.slack_weight, law.solver, law.max_iter) == (1e4, "CLARABEL", None)
