@@ -197,3 +197,12 @@ def test_predictive_qp_defaults_are_the_laws():
     assert not qp.output_bounds and qp.slack is None
     law = ConstrainedPredictiveLaw()
     assert (law.slack_weight, law.solver, law.max_iter) == (1e4, "CLARABEL", None)
+
+
+@pytest.mark.parametrize("N, Nu, name", [(0, 1, "N"), (5, 0, "Nu"), (2, 3, "Nu")])
+def test_predictive_qp_rejects_horizons_by_name(N, Nu, name):
+    from toolbox.errors import ParameterError
+
+    with pytest.raises(ParameterError) as info:
+        PredictiveQP(N, Nu, 1.0)
+    assert info.value.name == name
