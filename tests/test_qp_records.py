@@ -206,3 +206,16 @@ def test_predictive_qp_rejects_horizons_by_name(N, Nu, name):
     with pytest.raises(ParameterError) as info:
         PredictiveQP(N, Nu, 1.0)
     assert info.value.name == name
+
+
+def test_the_step_time_is_the_steps_wall_time_shared_by_the_realizations(monkeypatch):
+    import types
+
+    import toolbox.controllers.qp_batch as qp_batch
+
+    clock = iter([10.0, 13.0])  # the step reads the clock twice: at its start and at its end
+    monkeypatch.setattr(qp_batch, "time", types.SimpleNamespace(perf_counter=lambda: next(clock)))
+    run = ConstrainedIMFAPC.paper(Nu=1, u_min=-4.0, u_max=4.0).start(batch=2, steps=10)
+    u = np.zeros((12, 2))
+    run.step(5, np.zeros((11, 2)), np.zeros((11, 2)), u, np.full(20, 5.0))
+    np.testing.assert_array_equal(run.signals()["qp_step_time"][5], [1.5, 1.5])  # 3 s over 2 realizations
