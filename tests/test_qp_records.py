@@ -219,3 +219,29 @@ def test_the_step_time_is_the_steps_wall_time_shared_by_the_realizations(monkeyp
     u = np.zeros((12, 2))
     run.step(5, np.zeros((11, 2)), np.zeros((11, 2)), u, np.full(20, 5.0))
     np.testing.assert_array_equal(run.signals()["qp_step_time"][5], [1.5, 1.5])  # 3 s over 2 realizations
+
+
+def test_a_failed_stacked_solve_is_solved_row_by_row_and_each_failure_falls_back_to_the_law(caplog):
+    from toolbox.controllers.optimizer import clip_to_feasible
+    from toolbox.controllers.predictive import prediction_matrix, predictive_increments
+
+    ctrl = ConstrainedIMFAPC.paper(Nu=1, u_min=-1.0, u_max=1.0, du_max=0.25, max_iter=1)
+    run = ctrl.start(batch=2, steps=10)
+    u = np.zeros((12, 2))
+    u[4] = [0.9, -0.9]
+    y_hat = np.zeros((11, 2))
+    with caplog.at_level(logging.INFO, logger="toolbox.controllers.qp_batch"):
+        out = run.step(5, y_hat, np.zeros((11, 2)), u, np.full(20, 5.0))
+    assert [r.getMessage() for r in caplog.records] == [
+        "t=5: stacked QP user_limit; solving realization by realization",
+        "t=5 realization 0: QP user_limit, fell back to law (22) clipped",
+        "t=5 realization 1: QP user_limit, fell back to law (22) clipped",
+    ]
+    s = run.signals()
+    assert np.all(s["solver_status"][5] == SolverStatus.ITERATION_LIMIT) and np.all(s["fallback"][5] == Fallback.LAW)
+    # law (22) from the run's own phi, clipped into [max(-1, u - 0.25), min(1, u + 0.25)]
+    G = prediction_matrix(run.phi_sequence(run.phi_log[5]), 5)
+    E = np.full((2, 5), 5.0)
+    law = predictive_increments(G, E, 18.0)[:, 0]
+    np.testing.assert_array_equal(out, clip_to_feasible(u[4] + law, u[4], -1.0, 1.0, 0.25))
+    assert np.all(s["solver_iterations"][5] >= 0) and np.all(s["solve_time"][5] > 0)
