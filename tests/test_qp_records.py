@@ -245,3 +245,21 @@ def test_a_failed_stacked_solve_is_solved_row_by_row_and_each_failure_falls_back
     law = predictive_increments(G, E, 18.0)[:, 0]
     np.testing.assert_array_equal(out, clip_to_feasible(u[4] + law, u[4], -1.0, 1.0, 0.25))
     assert np.all(s["solver_iterations"][5] >= 0) and np.all(s["solve_time"][5] > 0)
+
+
+@pytest.mark.parametrize("y_max", [math.inf, 50.0])
+def test_after_a_failed_stacked_solve_each_row_gets_its_own_qps_move(y_max):
+    ctrl = ConstrainedIMFAPC.paper(Nu=1, u_min=-1.0, u_max=1.0, du_max=0.25, y_max=y_max)
+    run = ctrl.start(batch=2, steps=10)
+    run.stacked.solve = lambda *args, **kwargs: (None, "solver_error", 0.0, 0.0, -1, None)
+    u = np.zeros((12, 2))
+    u[4] = [0.9, -0.9]
+    out = run.step(5, np.zeros((11, 2)), np.zeros((11, 2)), u, np.full(20, 5.0))
+    s = run.signals()
+    # law (22) wants a large positive move: the QP's is up to u_max = 1 and up to du_max from -0.9
+    np.testing.assert_allclose(out, [1.0, -0.65], atol=1e-7)
+    assert np.all(s["solver_status"][5] == SolverStatus.OPTIMAL) and np.all(s["fallback"][5] == Fallback.NONE)
+    assert np.all(s["solver_iterations"][5] > 0) and np.all(s["solve_time"][5] > 0)
+    assert np.all(np.isfinite(s["qp_compile_time"][5]))
+    if math.isfinite(y_max):
+        np.testing.assert_allclose(s["qp_slack"][5], 0.0, atol=1e-7)  # the output bound does not bind
