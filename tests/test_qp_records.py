@@ -263,3 +263,25 @@ def test_after_a_failed_stacked_solve_each_row_gets_its_own_qps_move(y_max):
     assert np.all(np.isfinite(s["qp_compile_time"][5]))
     if math.isfinite(y_max):
         np.testing.assert_allclose(s["qp_slack"][5], 0.0, atol=1e-7)  # the output bound does not bind
+
+
+def test_a_single_solution_outside_the_bounds_is_projected_and_recorded():
+    """A solver's move that breaks du_max by more than the tolerance: applied clipped, recorded PROJECTED."""
+    from toolbox.controllers.qp import QPResult
+
+    class Solved:  # a solver reporting optimal with a move of +2 (du_max is 0.25)
+        def solve(self, G, E, u_prev, y_hat):
+            return QPResult(np.array([2.0]), "optimal", 1e-3, 1e-4, 3, 0.0, 2e-3)
+
+    run = ConstrainedIMFAPC.paper(Nu=1, u_min=-1.0, u_max=1.0, du_max=0.25).start(batch=2, steps=10)
+    run.stacked.solve = lambda *args, **kwargs: (None, "solver_error", 0.0, 0.0, -1, None)
+    run._singles = [Solved(), Solved()]
+    u = np.zeros((12, 2))
+    u[4] = [0.9, -0.9]
+    out = run.step(5, np.zeros((11, 2)), np.zeros((11, 2)), u, np.full(20, 5.0))
+    s = run.signals()
+    np.testing.assert_array_equal(out, [1.0, -0.65])
+    assert np.all(s["fallback"][5] == Fallback.PROJECTED) and np.all(s["solver_status"][5] == SolverStatus.OPTIMAL)
+    np.testing.assert_array_equal(s["solver_iterations"][5], [3, 3])
+    np.testing.assert_array_equal(s["solve_time"][5], [2e-3, 2e-3])  # the wall time of each own solve
+    np.testing.assert_array_equal(s["qp_compile_time"][5], [1e-4, 1e-4])
