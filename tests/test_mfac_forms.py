@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from same_results import assert_same_results
 
 import toolbox
 from toolbox.config import from_dict, to_dict
@@ -22,8 +23,7 @@ RECEIVERS = [Receiver("zero", "plain"), Receiver("hold", "encoder")]
 
 
 def _same(a, b):
-    for name in ("y", "u", "y_received", "phi"):
-        assert np.array_equal(getattr(a, name), getattr(b, name), equal_nan=True), name
+    assert_same_results(a, b, ("y", "u", "y_received", "phi"), bits=False)
 
 
 # --------------------------------------------------------------------------- equivalences

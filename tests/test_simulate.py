@@ -4,6 +4,7 @@ import control
 import numpy as np
 import pandas as pd
 import pytest
+from same_results import assert_same_results
 
 import toolbox
 from toolbox.controllers import IMFAPC, MFAC, MFAPC, QDDMFAPC
@@ -15,9 +16,7 @@ SIGNALS = ("y", "u", "y_received", "dy_received", "y_compensated", "h", "d", "ph
 
 
 def _same(a, b):
-    for name in SIGNALS:
-        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
-    np.testing.assert_array_equal(a.bits, b.bits)
+    assert_same_results(a, b, SIGNALS)
 
 
 @pytest.mark.parametrize("disturbance", [False, True])

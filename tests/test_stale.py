@@ -5,6 +5,7 @@ import warnings
 
 import numpy as np
 import pytest
+from same_results import assert_same_results
 
 import toolbox
 from toolbox.controllers import IMFAPC, MFAC, Controller, Law, LawRun, MFACLaw, PredictiveLaw
@@ -29,9 +30,7 @@ def _with_attack(scenario, attack, steps=None):
 
 
 def _same(a, b):
-    for name in SIGNALS:
-        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
-    np.testing.assert_array_equal(a.bits, b.bits)
+    assert_same_results(a, b, SIGNALS)
 
 
 @pytest.mark.parametrize("disturbance", [False, True])
