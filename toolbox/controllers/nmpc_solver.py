@@ -33,7 +33,8 @@ from .nmpc_problem import Problem
 from .optimizer import SolverStatus
 
 __all__ = ["SOLVER_DEFAULTS", "IPOPT_DEFAULTS", "IPOPT_WARM_START", "SQP_DEFAULTS", "QP_OPTIONS", "status_of",
-           "build_nlpsol", "kkt_function", "rti_step", "Solvers", "SingleSolver", "BatchSolver"]
+           "build_nlpsol", "kkt_function", "rti_step", "RTI_STATE_REGULARIZATION", "Solvers", "SingleSolver",
+           "BatchSolver"]
 
 #: Options every nlpsol gets (quiet; no outputs the controller does not read).
 SOLVER_DEFAULTS: dict[str, Any] = {
@@ -134,10 +135,19 @@ def kkt_function(pb: Problem) -> Any:
     return casadi.Function("kkt", [pb.x, pb.p, lam_x, lam_g], [casadi.mmax(viol), casadi.norm_inf(grad)])
 
 
+#: Levenberg-Marquardt term added to the real-time iteration's Hessian on the lifted states of
+#: a state-space model (multiple shooting). The Gauss-Newton Hessian ``2 J_r' J_r`` weighs the
+#: states only through the output, so it is singular along the states the output does not
+#: see; CasADi's QP interface needs a positive definite Hessian, and daqp failed every such
+#: QP (each step then went to the IPOPT rescue). 1e-8 moves the step by about 1e-9.
+RTI_STATE_REGULARIZATION = 1e-8
+
+
 def rti_step(pb: Problem, qpsol: str) -> Any:
     """One Gauss-Newton SQP step ``(x, p, lam_x, lam_g) -> (x+, lam_x+, lam_g+, qp_res)``.
 
-    The QP in ``dx``: ``min 0.5 dx' H dx + grad f' dx`` with ``H = 2 J_r' J_r``, subject to
+    The QP in ``dx``: ``min 0.5 dx' H dx + grad f' dx`` with ``H = 2 J_r' J_r`` (plus
+    :data:`RTI_STATE_REGULARIZATION` on a state-space model's lifted states), subject to
     the bounds and the linearized constraints, warm-started with the given multipliers
     (they become the QP's, as in sqpmethod). ``qp_res`` is the QP's own KKT residual
     (inf-norm), the success test of a mapped call, where a QP has no status output.
@@ -151,7 +161,11 @@ def rti_step(pb: Problem, qpsol: str) -> Any:
     jac = casadi.Function("jac_fg", [pb.x, pb.p],
                           [casadi.gradient(pb.f, pb.x), pb.g, casadi.jacobian(pb.g, pb.x)])
     Jr = casadi.jacobian(pb.r, pb.x)
-    hess = casadi.Function("hess_gn", [pb.x, pb.p], [2 * casadi.mtimes(Jr.T, Jr)])
+    H_gn = 2 * casadi.mtimes(Jr.T, Jr)
+    if pb.state_space and pb.n_z:
+        lifted = np.concatenate([np.zeros(pb.N), np.ones(pb.n_z * pb.N)])
+        H_gn = H_gn + RTI_STATE_REGULARIZATION * casadi.diag(casadi.DM(lifted))
+    hess = casadi.Function("hess_gn", [pb.x, pb.p], [H_gn])
     x, p = MX.sym("x", pb.n_x), MX.sym("p", pb.n_p)
     lam_x, lam_g = MX.sym("lam_x", pb.n_x), MX.sym("lam_g", pb.n_g)
     gf, g, J = jac(x, p)
