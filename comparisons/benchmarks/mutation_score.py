@@ -74,12 +74,11 @@ GOLDEN = "tests/test_golden.py"  # y, u, phi of the preset runs against the stor
 GOLDEN_TABLES = "tests/test_golden.py::test_reproduced_paper_tables_equal_the_golden_tables"
 #: The Hypothesis closed loops of the QP (real cvxpy solves, ~6.5 s each).
 QP_CLOSED_LOOP = "tests/test_qp.py::test_closed_loop_never_breaks_a_hard_bound"
-#: Full paper runs with IPOPT (module fixtures of 10-30 s).
-NMPC_SLOW = [
-    "tests/test_nmpc.py::test_oracle_tracks_the_paper_reference",
-    "tests/test_nmpc.py::test_every_step_solved_and_recorded",
-    "tests/test_nmpc.py::test_same_seed_same_results_and_batch_is_per_realization",
-]
+#: Every NMPC test (about 15 s in all).
+NMPC_TESTS = ["tests/test_nmpc.py", "tests/test_nmpc_fast.py", "tests/test_probes_nmpc.py",
+              "tests/test_nmpc_models.py", "tests/test_nmpc_reference.py", "tests/test_nmpc_bookkeeping.py",
+              "tests/test_nmpc_solvers.py",
+              "tests/test_deepc.py::test_deepc_equals_nmpc_with_the_exact_difference_equation"]
 TARGETS: dict[str, dict] = {
     "estimation": dict(  # PPD estimator (16)-(17), AR predictor (18)-(21)
         path="toolbox/controllers/estimation.py",
@@ -170,30 +169,33 @@ TARGETS: dict[str, dict] = {
         # ~10 % sample (mutants numbered ...1): the run's tests solve real QPs, ~10 s per mutant.
         sample="*__mutmut_*1",
     ),
+    # NMPC: every NMPC test file (together about 15 s; the IPOPT paper runs are fast since
+    # the SQP rewrite), the user-model tests, the DeePC-against-NMPC equivalence and the
+    # independent references of tests/test_nmpc_reference.py.
     "nmpc": dict(  # NMPCLaw: validation, building the solvers, pickling
         path="toolbox/controllers/nmpc.py",
-        tests=["tests/test_nmpc.py", "tests/test_nmpc_fast.py", "tests/test_probes_nmpc.py"],
-        deselect=NMPC_SLOW,
+        tests=NMPC_TESTS,
         skip=["NMPCLaw.__post_init__"],
-        sample="*__mutmut_*1",
     ),
     "nmpc_run": dict(  # the NMPC step: parameters, warm start, fallback, clip, records
         path="toolbox/controllers/nmpc_run.py",
-        tests=["tests/test_nmpc_fast.py", "tests/test_nmpc.py", "tests/test_probes_nmpc.py"],
-        deselect=NMPC_SLOW,
-        sample="*__mutmut_*1",
+        tests=NMPC_TESTS,
     ),
     "nmpc_problem": dict(  # the NLP (multiple / single shooting), cold start, shift indices
         path="toolbox/controllers/nmpc_problem.py",
-        tests=["tests/test_nmpc_fast.py", "tests/test_nmpc.py", "tests/test_nmpc_models.py"],
-        deselect=NMPC_SLOW,
-        sample="*__mutmut_*1",
+        tests=NMPC_TESTS,
     ),
     "nmpc_solver": dict(  # IPOPT / SQP / RTI solvers, status map, batched solve
         path="toolbox/controllers/nmpc_solver.py",
-        tests=["tests/test_nmpc_fast.py", "tests/test_nmpc.py"],
-        deselect=NMPC_SLOW,
-        sample="*__mutmut_*1",
+        tests=NMPC_TESTS,
+    ),
+    "nmpc_model": dict(  # history models: the paper plant, user functions, LTI difference equations
+        path="toolbox/controllers/nmpc_model.py",
+        tests=NMPC_TESTS,
+    ),
+    "nmpc_statespace": dict(  # state-space models and their extended Kalman filter
+        path="toolbox/controllers/nmpc_statespace.py",
+        tests=NMPC_TESTS,
     ),
 }
 # =====================================================================================
