@@ -193,30 +193,38 @@ def _shifted(v, k):
     return blocks[:, np.minimum(np.arange(N) + k, N - 1)].reshape(-1)
 
 
-def test_each_row_starts_from_its_own_plan_and_multipliers_shifted_by_its_own_age():
+@pytest.mark.parametrize("solver", ["ipopt", "rti"])
+def test_each_row_starts_from_its_own_plan_and_multipliers_shifted_by_its_own_age(solver):
     """Two rows; after t = 10 row 1's previous input is pushed to u = 5 (outside u_max = 0.9 by
     more than du_max) for four steps, so its NLPs are infeasible: plan, plan, hold, then cold
     starts, while row 0 keeps solving. Every start point (primal and both multipliers) is the
     row's last plan shifted by its age + 1, or the cold start (u(t-1) clipped, y_hat(t) held,
-    multipliers 0)."""
+    multipliers 0); rti solves the cold rows to convergence while row 0 keeps its one-QP steps, and
+    row 0's inputs are bit for bit those of a run of row 0 alone."""
     lo, hi, du = -0.9, 0.9, 0.3
-    ctrl = NMPC(model=MODELS["second-order"], N=N, q=2.0, w=0.3, u_min=lo, u_max=hi, du_max=du, solver="ipopt",
+    ctrl = NMPC(model=MODELS["second-order"], N=N, q=2.0, w=0.3, u_min=lo, u_max=hi, du_max=du, solver=solver,
                 ipopt_fallback=False)
     steps = 20
-    y_star = np.where(np.arange(steps + N + 3) < 8, 1.0, -1.0)
-    run = ctrl.start(2, steps)
-    sv = run.sv
-    y_hat, u, y = np.zeros((steps + 1, 2)), np.zeros((steps + 2, 2)), np.zeros(2)
-    seen = {}
-    for t in range(5, steps + 1):
-        y_hat[t] = y
-        age_before = run.age.copy()
-        u[t] = run.step(t, y_hat, np.zeros_like(y_hat), u, y_star)
-        seen[t] = dict(age=age_before, X0=sv.X0.copy(), LX0=sv.LX0.copy(), LG0=sv.LG0.copy(),
-                       plans=run.plans.copy(), lam_x=run.lam_x.copy(), lam_g=run.lam_g.copy())
-        y = 0.8 * y + 0.1 * u[t]
-        if 10 <= t <= 13:
-            u[t, 1] = 5.0
+    y_star = np.where(np.arange(steps + N + 3) < 8, 3.0, -3.0)  # out of reach: the input bounds bind
+
+    def drive(rows):
+        run = ctrl.start(rows, steps)
+        sv = run.sv
+        y_hat, u, y = np.zeros((steps + 1, rows)), np.zeros((steps + 2, rows)), np.zeros(rows)
+        seen = {}
+        for t in range(5, steps + 1):
+            y_hat[t] = y
+            age_before = run.age.copy()
+            u[t] = run.step(t, y_hat, np.zeros_like(y_hat), u, y_star)
+            seen[t] = dict(age=age_before, X0=sv.X0.copy(), LX0=sv.LX0.copy(), LG0=sv.LG0.copy(),
+                           plans=run.plans.copy(), lam_x=run.lam_x.copy(), lam_g=run.lam_g.copy())
+            y = 0.8 * y + 0.1 * u[t]
+            if rows > 1 and 10 <= t <= 13:
+                u[t, 1] = 5.0
+        return run, sv, y_hat, u, seen
+
+    run, sv, y_hat, u, seen = drive(2)
+    np.testing.assert_array_equal(u[:, 0], drive(1)[3][:, 0])
     fb = run.signals()["fallback"]
     assert list(fb[11:16, 1]) == [Fallback.PLAN, Fallback.PLAN, Fallback.HOLD, Fallback.HOLD, Fallback.NONE]
     assert np.all(fb[5:, 0] == Fallback.NONE)
@@ -237,7 +245,8 @@ def test_each_row_starts_from_its_own_plan_and_multipliers_shifted_by_its_own_ag
             np.testing.assert_array_equal(seen[t]["LX0"][b], np.broadcast_to(expected[1], sv.LX0[b].shape))
             np.testing.assert_array_equal(seen[t]["LG0"][b], np.broadcast_to(expected[2], sv.LG0[b].shape))
     assert n_starts["cold"] == 2 and seen[12]["age"].tolist() == [0, 1]  # mixed ages and cold rows were met
-    assert np.abs(seen[9]["LX0"]).max() > 0 and np.abs(seen[9]["LG0"]).max() > 0  # multipliers do move
+    for name in ("LX0", "LG0"):  # the multipliers handed on are those of binding bounds
+        assert max(np.abs(seen[t][name][0]).max() for t in seen) > 1e-3
 
 
 def test_the_records_have_their_documented_types_and_shapes():
@@ -255,3 +264,32 @@ def test_the_records_have_their_documented_types_and_shapes():
             "solve_time": np.float64, "ekf_innovation": np.float64}
         assert all(v.shape == (10, 2) for v in s.values())
     assert np.isnan(s["ekf_innovation"][:5]).all() and np.isfinite(s["ekf_innovation"][5:]).all()
+
+
+def test_the_ipopt_rescue_starts_where_the_failed_solve_started():
+    """The rescue gets the failed solve's start: its primal point, parameters and both shifted
+    multipliers (warm-starting IPOPT's bound multipliers matters when bounds are active)."""
+    ctrl = NMPC.nominal(N=N, u_min=-1.0, u_max=1.0, du_max=0.5, solver="sqp", solver_options={"max_iter": 1})
+    run = ctrl.start(2, 12)
+    calls = []
+    solve = run.rescue.solve
+
+    def spy(x0, p, lam_x0, lam_g0):
+        calls.append((x0.copy(), p.copy(), np.array(lam_x0, dtype=float), np.array(lam_g0, dtype=float),
+                      run.sv.X0.copy(), run.sv.P.copy(), run.sv.LX0.copy(), run.sv.LG0.copy()))
+        return solve(x0, p, lam_x0, lam_g0)
+
+    run.rescue.solve = spy
+    y_hat, u = np.zeros((13, 2)), np.zeros((14, 2))
+    y_star = np.full(12 + N + 3, 3.0)
+    for t in range(5, 13):
+        y_hat[t] = [0.1 * t, -0.1 * t]
+        u[t] = run.step(t, y_hat, np.zeros_like(y_hat), u, y_star)
+    assert len(calls) == 2 * 8  # every row, every step (one sqp iteration never converges here)
+    for i, (x0, p, lx, lg, X0, P, LX0, LG0) in enumerate(calls):
+        b = i % 2
+        np.testing.assert_array_equal(x0, X0[b])
+        np.testing.assert_array_equal(p, P[b])
+        np.testing.assert_array_equal(lx, LX0[b])
+        np.testing.assert_array_equal(lg, LG0[b])
+    assert np.abs(calls[-1][6]).max() > 0  # the bound multipliers it hands on are not all zero

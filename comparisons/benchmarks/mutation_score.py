@@ -517,6 +517,9 @@ def main(argv=None):
     ap.add_argument("--modules", default="", help="comma-separated subset of: " + ",".join(TARGETS))
     ap.add_argument("--quick", action="store_true", help="first 3 mutants per function, quick tests")
     ap.add_argument("--full", action="store_true", help="ignore the per-module sample filters")
+    ap.add_argument("--sample", default=None, metavar="PATTERN",
+                    help="test only the mutants whose mutmut name matches PATTERN (e.g. '*__mutmut_*[147]'), "
+                         "in place of the targets' own sample filters")
     ap.add_argument("--equivalents", type=Path, default=DEFAULT_EQUIVALENTS)
     ap.add_argument("--report-only", action="store_true", help="re-read existing results, do not run")
     ap.add_argument("--label", default="")
@@ -545,13 +548,13 @@ def main(argv=None):
         if not args.report_only:
             d = prepare_workdir(source, work, name, target, args.quick)
             print(f"[{time.strftime('%H:%M:%S')}] {name}: mutmut run ({target['path']})", flush=True)
-            sample = None if args.full else target.get("sample")
+            sample = args.sample or (None if args.full else target.get("sample"))
             rc, secs = run_mutmut(d, args.quick, sample)
             print(f"[{time.strftime('%H:%M:%S')}] {name}: exit {rc} after {secs:.0f} s", flush=True)
             (d / ".wall_seconds").write_text(f"{secs}")
         elif (d / ".wall_seconds").exists():
             secs = float((d / ".wall_seconds").read_text())
-        sample = None if args.full or args.quick else target.get("sample")
+        sample = args.sample or (None if args.full or args.quick else target.get("sample"))
         r = collect(d, name, target, equivalents, sample)
         r["wall_seconds"] = secs
         r["sample"] = sample

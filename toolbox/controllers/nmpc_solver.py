@@ -66,6 +66,7 @@ QP_OPTIONS: dict[str, dict[str, Any]] = {
     "qrqp": {"print_iter": False, "print_header": False, "print_info": False, "error_on_fail": False,
              "min_lam": 1e-6},
     "daqp": {"error_on_fail": False},
+    "ipqp": {"print_iter": False, "print_header": False, "print_info": False, "error_on_fail": False},
     "osqp": {"osqp": {"verbose": False, "eps_abs": 1e-9, "eps_rel": 1e-9, "polish": True, "max_iter": 4000},
              "error_on_fail": False},
     "qpoases": {"printLevel": "none", "error_on_fail": False},
