@@ -184,35 +184,55 @@ def test_the_first_steps_read_zeros_before_time_zero():
 
 
 class _TimeVaryingDelayed(HistoryModel):
-    """y(t+1) = a(t) y(t) + 0.5 u(t-1) with a(t) = 0.6 + 0.3 sin(0.7 t): stage parameters and a delay."""
+    """y(t+1) = a(t) y(t) + c(t) u(t-1), a(t) = 0.6 + 0.3 sin(0.7 t), c(t) = 0.5 + 0.2 cos(0.5 t):
+    two stage parameters and a delay."""
 
-    ny = nu = n_params = delay = 1
+    ny = nu = delay = 1
+    n_params = 2
 
     def equation(self, y, u, p, xp):
-        return p[0] * y[0] + 0.5 * u[0]
+        return p[0] * y[0] + p[1] * u[0]
 
     def stage_parameters(self, times):
-        return self.a(np.asarray(times, dtype=float)).reshape(-1, 1)
+        times = np.asarray(times, dtype=float)
+        return np.column_stack([self.a(times), self.c(times)])
 
     @staticmethod
     def a(t):
         return 0.6 + 0.3 * np.sin(0.7 * t)
 
+    @staticmethod
+    def c(t):
+        return 0.5 + 0.2 * np.cos(0.5 * t)
+
 
 @pytest.mark.parametrize("shooting", ["multiple", "single"])
 def test_stage_parameters_of_a_delayed_model_follow_the_predicted_time(shooting):
-    """Stage k of the prediction from t uses the parameters of time t + k, also for the d stages
-    that only known inputs reach."""
+    """Stage k of the prediction from t uses the parameters of time t + k (each of them, in
+    order), also for the d stages that only known inputs reach."""
     model = _TimeVaryingDelayed()
     sc = _scenario(ControlSystemPlant(_history_system(1)), 40)
     ctrl = NMPC(model=model, N=HORIZON, q=Q_W, w=W_W, shooting=shooting, solver="ipopt")
     res = toolbox.simulate(sc, ctrl, seeds=SEEDS)
     y_star = sc.reference.values(sc.steps + ctrl.horizon + 2)
+
+    def next_output(tau, y, u):
+        return model.a(tau) * y(tau) + model.c(tau) * u(tau - 1)
+
     for b in range(len(SEEDS)):
         y_hat, u = res.signals["y_received"][b], res.u[b]
         for t in _checked_steps(res, sc.first_step):
-            move = _history_move(y_hat, u, y_star, t, 1, lambda tau, y, u: model.a(tau) * y(tau) + 0.5 * u(tau - 1))
-            assert u[t] == pytest.approx(move[0], abs=1e-11)
+            assert u[t] == pytest.approx(_history_move(y_hat, u, y_star, t, 1, next_output)[0], abs=1e-11)
+
+
+def test_a_prediction_model_of_neither_kind_is_rejected():
+    class Neither(toolbox.controllers.nmpc.PredictionModel):
+        pass
+
+    with pytest.raises(toolbox.errors.ParameterError, match=r"=.*Neither.*: expected a HistoryModel or a "
+                                                            r"StateSpaceModel$") as info:
+        NMPC(model=Neither())
+    assert info.value.name == "model"
 
 
 # -- state-space models: a Kalman filter written out, then the least-squares move -----------------

@@ -209,6 +209,7 @@ QUICK_FILTER = "*__mutmut_[1-3]"
 STATUS = {1: "killed", 3: "killed", 0: "survived", 5: "no_tests", 33: "no_tests", 34: "skipped",
           36: "timeout", 24: "timeout", -24: "timeout", 152: "timeout", 255: "timeout",
           37: "killed",  # caught by type check (unused here)
+          -11: "killed",  # the test process crashed (SIGSEGV, e.g. a CasADi buffer given a wrong slot): noticed
           None: "not_checked"}
 
 
