@@ -13,6 +13,7 @@ from toolbox.controllers.nmpc import LTIModel
 from toolbox.controllers.nmpc_run import SolvedBy
 from toolbox.controllers.nmpc_solver import BatchSolver, SingleSolver, kkt_function, status_of
 from toolbox.controllers.optimizer import SolverStatus
+from toolbox.errors import ParameterError
 
 BOUNDS = dict(u_min=-4.0, u_max=4.0, du_max=1.0)
 
@@ -214,3 +215,28 @@ def test_a_single_solve_that_raises_is_a_numerical_error_without_iterations():
     pb = law._solvers.pb
     ok, status, iterations = single.solve(np.zeros(pb.n_x), np.zeros(pb.n_p), np.zeros(pb.n_x), np.zeros(pb.n_g))
     assert (ok, status, iterations) == (False, SolverStatus.NUMERICAL_ERROR, -1)
+
+
+def test_options_casadi_rejects_are_named_with_its_reason():
+    with pytest.raises(ParameterError) as info:
+        NMPC.oracle(solver="sqp", solver_options={"no_such_option": 1})
+    message = str(info.value)
+    assert info.value.name == "solver_options"
+    assert message.startswith("invalid solver_options={'no_such_option': 1}: expected options casadi.nlpsol "
+                              "accepts (")
+    assert "Unknown option: no_such_option" in message and message.endswith(")")
+
+
+def test_an_option_value_ipopt_rejects_only_when_solving_is_named_at_construction():
+    """IPOPT accepts linear_solver="ma27" when it is built and returns Invalid_Option at every
+    solve when the HSL library is missing (as with the pip wheels): the construction-time solve
+    at zero says so once, by name."""
+    options = {"ipopt.linear_solver": "ma27"}
+    try:
+        NMPC.oracle(solver="ipopt", solver_options=options)
+    except ParameterError as err:
+        assert err.name == "solver_options"
+        assert str(err) == ("invalid solver_options={'ipopt.linear_solver': 'ma27'}: expected option values the "
+                            "solver accepts (it returned Invalid_Option; e.g. a linear solver that is not installed)")
+    else:
+        pytest.skip("this machine has the HSL library: ma27 solves")
