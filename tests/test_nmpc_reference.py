@@ -114,6 +114,8 @@ def _assert_solved_by_the_primary_solver(res, first, solver):
         assert np.all(method[:, 0] == SolvedBy.START) and np.all(method[:, 1:] == SolvedBy.PRIMARY)
     else:
         assert np.all(method == SolvedBy.PRIMARY)
+    if solver == "sqp":  # the mapped call's own solutions: no row was solved again on its own
+        assert np.all(s["solver_iterations"][:, first:] == -1)
 
 
 def _checked_steps(res, first):
@@ -233,6 +235,21 @@ def test_a_prediction_model_of_neither_kind_is_rejected():
                                                             r"StateSpaceModel$") as info:
         NMPC(model=Neither())
     assert info.value.name == "model"
+
+
+def test_a_tighter_tol_makes_sqp_exact():
+    """tol is sqpmethod's stop test (and the mapped call's success test): at 1e-9 its moves are
+    the least-squares ones to 1e-9 (measured 1e-10), where the default 1e-6 leaves up to 4e-7."""
+    system = _history_system(0)
+    sc = _scenario(ControlSystemPlant(system), 40)
+    ctrl = NMPC(model=LTIModel(system), N=HORIZON, q=Q_W, w=W_W, solver="sqp", tol=1e-9)
+    res = toolbox.simulate(sc, ctrl, seeds=SEEDS)
+    y_star = sc.reference.values(sc.steps + ctrl.horizon + 2)
+    y_hat = res.signals["y_received"]
+    worst = max(abs(res.u[b, t] - _history_move(y_hat[b], res.u[b], y_star, t, 0, _second_order(0))[0])
+                for b in range(len(SEEDS)) for t in _checked_steps(res, sc.first_step))
+    assert worst < 1e-9
+    _assert_solved_by_the_primary_solver(res, sc.first_step, "sqp")
 
 
 # -- state-space models: a Kalman filter written out, then the least-squares move -----------------
