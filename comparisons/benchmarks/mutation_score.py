@@ -77,7 +77,7 @@ QP_CLOSED_LOOP = "tests/test_qp.py::test_closed_loop_never_breaks_a_hard_bound"
 #: Every NMPC test (about 15 s in all).
 NMPC_TESTS = ["tests/test_nmpc.py", "tests/test_nmpc_fast.py", "tests/test_probes_nmpc.py",
               "tests/test_nmpc_models.py", "tests/test_nmpc_reference.py", "tests/test_nmpc_bookkeeping.py",
-              "tests/test_nmpc_solvers.py", "tests/test_nmpc_statespace.py",
+              "tests/test_nmpc_solvers.py", "tests/test_nmpc_statespace.py", "tests/test_nmpc_model_checks.py",
               "tests/test_deepc.py::test_deepc_equals_nmpc_with_the_exact_difference_equation"]
 TARGETS: dict[str, dict] = {
     "estimation": dict(  # PPD estimator (16)-(17), AR predictor (18)-(21)

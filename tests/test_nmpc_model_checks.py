@@ -1,0 +1,59 @@
+"""NMPC's history models: every validation message, stored types, registered functions, and
+which python-control systems LTIModel accepts."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import toolbox
+from toolbox.controllers.nmpc import FunctionModel, LTIModel, PaperModel
+from toolbox.errors import ConfigurationError, ParameterError
+
+control = pytest.importorskip("control")
+
+
+@pytest.mark.parametrize("make, message", [
+    (lambda: PaperModel(switching=1), "invalid model.switching=1: expected True or False"),
+    (lambda: PaperModel(switch_time=-1), "invalid model.switch_time=-1: expected an integer >= 0"),
+    (lambda: FunctionModel(function=3.0), "invalid model.function=3.0: expected a callable f(y, u, xp)"),
+    (lambda: FunctionModel(function=abs, ny=0), "invalid model.ny=0: expected an integer >= 1"),
+    (lambda: FunctionModel(function=abs, nu=0), "invalid model.nu=0: expected an integer >= 1"),
+    (lambda: FunctionModel(function=abs, delay=-1), "invalid model.delay=-1: expected an integer >= 0"),
+    (lambda: LTIModel(control.tf([1.0], [1.0, 0.5])),  # continuous time
+     "invalid model.system='StateSpace': expected a discrete-time SISO python-control LTI system"),
+    (lambda: LTIModel(control.tf([1.0], [1.0, 0.5], None)),  # time base not specified
+     "invalid model.system='StateSpace': expected a discrete-time SISO python-control LTI system"),
+    (lambda: LTIModel(control.ss(0.5 * np.eye(2), np.eye(2), np.eye(2), 0.0, True)),  # two inputs
+     "invalid model.system='StateSpace': expected a discrete-time SISO python-control LTI system"),
+    (lambda: LTIModel(control.ss(0.5 * np.eye(2), [[1.0], [0.0]], np.eye(2), 0.0, True)),  # two outputs
+     "invalid model.system='StateSpace': expected a discrete-time SISO python-control LTI system"),
+    (lambda: LTIModel(3.0), "invalid model.system='float': expected a discrete-time SISO python-control LTI system"),
+    (lambda: LTIModel(control.ss([[0.5]], [[0.0]], [[1.0]], [[0.0]], True)),
+     "invalid model.system='no path from u to y': expected a system whose input reaches its output"),
+])
+def test_each_invalid_model_gets_its_whole_message(make, message):
+    with pytest.raises(ParameterError) as info:
+        make()
+    assert str(info.value) == message
+
+
+def test_an_unknown_function_name_is_reported_under_its_field():
+    with pytest.raises(ConfigurationError) as info:
+        FunctionModel(function="no_such_function")
+    assert str(info.value).startswith("model.function")
+
+
+def test_a_registered_function_name_is_resolved_and_sizes_are_plain_ints():
+    def first_order(y, u, xp):
+        return 0.5 * y[0] + u[0]
+
+    toolbox.register(first_order, name="_test_first_order")
+    try:
+        model = FunctionModel(function="_test_first_order", ny=np.int64(2), nu=np.int64(1), delay=np.int64(1))
+    finally:
+        toolbox.registry.unregister("function", "_test_first_order")
+    assert model.function is first_order
+    assert (type(model.ny), type(model.nu), type(model.delay)) == (int, int, int)
+    assert (model.ny, model.nu, model.delay) == (2, 1, 1)
+    assert type(PaperModel(switch_time=np.int64(300)).switch_time) is int
