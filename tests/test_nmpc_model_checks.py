@@ -57,3 +57,49 @@ def test_a_registered_function_name_is_resolved_and_sizes_are_plain_ints():
     assert (type(model.ny), type(model.nu), type(model.delay)) == (int, int, int)
     assert (model.ny, model.nu, model.delay) == (2, 1, 1)
     assert type(PaperModel(switch_time=np.int64(300)).switch_time) is int
+
+
+@pytest.mark.parametrize("switching", [False, True])
+def test_the_paper_model_predicts_the_paper_plant(switching):
+    """PaperModel's one-step prediction, evaluated numerically and as the traced CasADi
+    function, is the plant's next output: the first regime up to the switch time and (with
+    ``switching``) the second after it, from random histories."""
+    from toolbox.controllers.nmpc_model import trace
+    from toolbox.plants import PaperPlant
+
+    switch, T = 20, 40
+    model, plant = PaperModel(switching=switching, switch_time=switch), PaperPlant(switch_time=switch)
+    f = trace(model)
+    rng = np.random.default_rng(3)
+    y, u = rng.uniform(-1.5, 1.5, (T + 2, 1)), rng.uniform(-1.0, 1.0, (T + 2, 1))
+    for t in range(3, T + 1):
+        ys, us = [y[t - i, 0] for i in range(model.ny)], [u[t - i, 0] for i in range(model.nu)]
+        p = model.stage_parameters(np.array([t]))[0]
+        expected = plant.step(t, y, u, None)[0] if switching or t <= switch else \
+            PaperPlant.regime_one(y[t, 0], y[t - 1, 0], u[t, 0], u[t - 1, 0])
+        assert model.equation(ys, us, list(p), np) == pytest.approx(expected, abs=1e-12)
+        assert float(f(ys, us, p)) == pytest.approx(expected, abs=1e-12)
+
+
+def test_a_static_gain_is_a_model_without_history():
+    model = LTIModel(control.ss([], [], [], [[2.0]], True))
+    a, b = model.coefficients
+    assert a.size == 0 and b.tolist() == [2.0] and model.delay == 0
+    assert model.equation([0.7], [0.25], [], np) == 0.5
+
+
+def test_what_trace_rejects_is_named():
+    from toolbox.controllers.nmpc_model import trace
+    from toolbox.controllers.nmpc_statespace import StateSpaceModel
+
+    ss = StateSpaceModel(transition=lambda x, u, xp: [x[0] + u], output=lambda x, xp: x[0], nx=1)
+    with pytest.raises(ParameterError, match=r": expected a toolbox\.controllers\.nmpc_model\.HistoryModel$"):
+        trace(ss)
+    with pytest.raises(ParameterError, match=r": expected a scalar expression \(got shape \(2, 1\)\)$"):
+        trace(FunctionModel(lambda y, u, xp: xp.vertcat(y[0], u[0])))
+    for delay, first in [(0, "u(t)"), (2, "u(t-2)")]:
+        with pytest.raises(ParameterError) as info:
+            trace(FunctionModel(lambda y, u, xp: 0.5 * y[0] + 0.0 * u[0] + u[1], ny=1, nu=2, delay=delay))
+        assert str(info.value).endswith(f": expected a model whose y(t+1) depends on {first} (declare a longer "
+                                        "input delay if the input acts later)")
+        assert info.value.name == "model" and "FunctionModel" in str(info.value)
