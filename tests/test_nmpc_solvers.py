@@ -240,3 +240,39 @@ def test_an_option_value_ipopt_rejects_only_when_solving_is_named_at_constructio
                             "solver accepts (it returned Invalid_Option; e.g. a linear solver that is not installed)")
     else:
         pytest.skip("this machine has the HSL library: ma27 solves")
+
+
+class _Buffer:
+    """Stands in for a CasADi function buffer: the statistics and the return flag of one call."""
+
+    def __init__(self, stats, flag=0):
+        self._stats, self._flag = stats, flag
+
+    def stats(self):
+        return self._stats
+
+    def ret(self):
+        return self._flag
+
+
+@pytest.mark.parametrize("stats, flag, x, expected", [
+    # a flagged evaluation is a numerical error whatever the statistics claim
+    ({"return_status": "Solve_Succeeded", "success": True, "iter_count": 4}, 1, 0.0,
+     (False, SolverStatus.NUMERICAL_ERROR, 4)),
+    # "succeeded" with a non-finite solution
+    ({"return_status": "Solve_Succeeded", "success": True, "iter_count": 3}, 0, np.nan,
+     (False, SolverStatus.NUMERICAL_ERROR, 3)),
+    # IPOPT that never started (an option it rejects only when solving): no iteration count
+    ({"return_status": "Invalid_Option", "success": False, "iter_count": 0, "n_call_nlp_f": 0}, 0, 0.0,
+     (False, SolverStatus.OTHER, -1)),
+    # statistics without a success flag are no success (and a "solved" status then an error)
+    ({"return_status": "Solve_Succeeded", "iter_count": 2}, 0, 0.0, (False, SolverStatus.NUMERICAL_ERROR, 2)),
+])
+def test_a_single_solve_reads_its_statistics(stats, flag, x, expected):
+    law, _ = _batch("ipopt", B=1)
+    pb = law._solvers.pb
+    single = SingleSolver(law._solvers.nlpsol, pb)
+    single.buf = _Buffer(stats, flag)
+    single.call = lambda: single.x.fill(x)
+    result = single.solve(np.zeros(pb.n_x), np.zeros(pb.n_p), np.zeros(pb.n_x), np.zeros(pb.n_g))
+    assert result == expected
