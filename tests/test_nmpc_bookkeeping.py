@@ -293,3 +293,32 @@ def test_the_ipopt_rescue_starts_where_the_failed_solve_started():
         np.testing.assert_array_equal(lx, LX0[b])
         np.testing.assert_array_equal(lg, LG0[b])
     assert np.abs(calls[-1][6]).max() > 0  # the bound multipliers it hands on are not all zero
+
+
+@pytest.mark.parametrize("warm_start", [True, False])
+def test_the_ipopt_rescue_is_ipopt_with_the_laws_warm_start_setting(warm_start):
+    """Each rescued plan is, bit for bit, what IPOPT built with the toolbox's options for the law's
+    warm_start setting returns from the same start (with warm_start: IPOPT_WARM_START's
+    warm_start_init_point, bound pushes and mu_init)."""
+    from toolbox.controllers.nmpc_solver import SingleSolver, build_nlpsol
+
+    ctrl = NMPC.nominal(N=N, u_min=-1.0, u_max=1.0, du_max=0.5, solver="sqp", solver_options={"max_iter": 1},
+                        warm_start=warm_start)
+    pb = ctrl.law._solvers.pb
+    reference = SingleSolver(build_nlpsol(pb, "ipopt", qpsol="daqp", tol=1e-6, warm_start=warm_start, options={}), pb)
+    run = ctrl.start(1, 10)
+    rescued = []
+    solve = run.rescue.solve
+
+    def check(x0, p, lam_x0, lam_g0):
+        out = solve(x0, p, lam_x0, lam_g0)
+        reference.solve(x0, p, lam_x0, lam_g0)
+        rescued.append(np.array_equal(run.rescue.x, reference.x))
+        return out
+
+    run.rescue.solve = check
+    y_hat, u = np.zeros((11, 1)), np.zeros((12, 1))
+    for t in range(5, 11):
+        y_hat[t] = 0.1 * t
+        u[t] = run.step(t, y_hat, np.zeros_like(y_hat), u, np.full(10 + N + 3, 3.0))
+    assert len(rescued) == 6 and all(rescued)
