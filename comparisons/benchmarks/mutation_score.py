@@ -226,9 +226,11 @@ class Equivalent:
     after: str
     reason: str
     klass: str = ""
+    exact_line: bool = False  # the same line text occurs twice in the function: match its line too
 
-    def matches(self, file: str, before: str, after: str) -> bool:
-        return self.file == file and _norm(self.before) == _norm(before) and _norm(self.after) == _norm(after)
+    def matches(self, file: str, before: str, after: str, line: int = 0) -> bool:
+        return (self.file == file and _norm(self.before) == _norm(before) and _norm(self.after) == _norm(after)
+                and (not self.exact_line or self.line == line))
 
 
 def _norm(s: str) -> str:
@@ -240,7 +242,7 @@ def load_equivalents(path: Path) -> list[Equivalent]:
         return []
     data = tomllib.loads(path.read_text())
     return [Equivalent(e["file"], int(e.get("line", 0)), e["before"], e["after"], e["reason"],
-                       e.get("class", "")) for e in data.get("equivalent", [])]
+                       e.get("class", ""), bool(e.get("exact_line", False))) for e in data.get("equivalent", [])]
 
 
 # ---------------------------------------------------------------------- work dirs
@@ -419,7 +421,7 @@ def collect(d: Path, name: str, target: dict, equivalents: list[Equivalent], sam
         st = status_of(c)
         if n in diffs:
             line, before, after = locate(source_text, n, diffs[n])
-            eq = next((e for e in equivalents if e.matches(path, before, after)), None)
+            eq = next((e for e in equivalents if e.matches(path, before, after, line)), None)
             entry = dict(name=n, status=st, file=path, line=line, before=before, after=after,
                          diff=diffs[n], duration=durations.get(n))
             if eq is not None and st == "survived":
