@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import toolbox
-from toolbox.controllers.nmpc import FunctionModel, LTIModel, PaperModel
+from toolbox.controllers.nmpc import FunctionModel, LTIModel, PaperModel, StateSpaceModel
 from toolbox.errors import ConfigurationError, ParameterError
 
 control = pytest.importorskip("control")
@@ -38,10 +38,15 @@ def test_each_invalid_model_gets_its_whole_message(make, message):
     assert str(info.value) == message
 
 
-def test_an_unknown_function_name_is_reported_under_its_field():
+@pytest.mark.parametrize("make, field", [
+    (lambda: FunctionModel(function="no_such_function"), "model.function"),
+    (lambda: StateSpaceModel(transition="no_such_function", output=lambda x, xp: x[0]), "model.transition"),
+    (lambda: StateSpaceModel(transition=lambda x, u, xp: [u], output="no_such_function"), "model.output"),
+])
+def test_an_unknown_function_name_is_reported_under_its_field(make, field):
     with pytest.raises(ConfigurationError) as info:
-        FunctionModel(function="no_such_function")
-    assert str(info.value).startswith("model.function")
+        make()
+    assert str(info.value).startswith(field)
 
 
 def test_a_registered_function_name_is_resolved_and_sizes_are_plain_ints():
@@ -90,7 +95,6 @@ def test_a_static_gain_is_a_model_without_history():
 
 def test_what_trace_rejects_is_named():
     from toolbox.controllers.nmpc_model import trace
-    from toolbox.controllers.nmpc_statespace import StateSpaceModel
 
     ss = StateSpaceModel(transition=lambda x, u, xp: [x[0] + u], output=lambda x, xp: x[0], nx=1)
     with pytest.raises(ParameterError, match=r": expected a toolbox\.controllers\.nmpc_model\.HistoryModel$"):

@@ -8,7 +8,7 @@ import pytest
 
 from toolbox.controllers.nmpc import StateSpaceModel
 from toolbox.controllers.nmpc_statespace import KalmanRun, trace_state_space
-from toolbox.errors import ConfigurationError, ParameterError
+from toolbox.errors import ParameterError
 
 
 def _f(x, u, xp):
@@ -46,12 +46,6 @@ def test_each_invalid_parameter_gets_its_whole_message(kw, message):
     with pytest.raises(ParameterError) as info:
         _model(**kw)
     assert str(info.value) == message
-
-
-def test_an_unknown_function_name_is_reported_under_its_field():
-    with pytest.raises(ConfigurationError) as info:
-        _model(transition="no_such_function")
-    assert str(info.value).startswith("model.transition")
 
 
 def test_stored_values_are_plain_numbers_and_a_flat_state():
