@@ -74,12 +74,11 @@ GOLDEN = "tests/test_golden.py"  # y, u, phi of the preset runs against the stor
 GOLDEN_TABLES = "tests/test_golden.py::test_reproduced_paper_tables_equal_the_golden_tables"
 #: The Hypothesis closed loops of the QP (real cvxpy solves, ~6.5 s each).
 QP_CLOSED_LOOP = "tests/test_qp.py::test_closed_loop_never_breaks_a_hard_bound"
-#: Full paper runs with IPOPT (module fixtures of 10-30 s).
-NMPC_SLOW = [
-    "tests/test_nmpc.py::test_oracle_tracks_the_paper_reference",
-    "tests/test_nmpc.py::test_every_step_solved_and_recorded",
-    "tests/test_nmpc.py::test_same_seed_same_results_and_batch_is_per_realization",
-]
+#: Every NMPC test (about 15 s in all).
+NMPC_TESTS = ["tests/test_nmpc.py", "tests/test_nmpc_fast.py", "tests/test_probes_nmpc.py",
+              "tests/test_nmpc_models.py", "tests/test_nmpc_reference.py", "tests/test_nmpc_bookkeeping.py",
+              "tests/test_nmpc_solvers.py", "tests/test_nmpc_statespace.py", "tests/test_nmpc_model_checks.py",
+              "tests/test_deepc.py::test_deepc_equals_nmpc_with_the_exact_difference_equation"]
 TARGETS: dict[str, dict] = {
     "estimation": dict(  # PPD estimator (16)-(17), AR predictor (18)-(21)
         path="toolbox/controllers/estimation.py",
@@ -170,30 +169,33 @@ TARGETS: dict[str, dict] = {
         # ~10 % sample (mutants numbered ...1): the run's tests solve real QPs, ~10 s per mutant.
         sample="*__mutmut_*1",
     ),
+    # NMPC: every NMPC test file (together about 15 s; the IPOPT paper runs are fast since
+    # the SQP rewrite), the user-model tests, the DeePC-against-NMPC equivalence and the
+    # independent references of tests/test_nmpc_reference.py.
     "nmpc": dict(  # NMPCLaw: validation, building the solvers, pickling
         path="toolbox/controllers/nmpc.py",
-        tests=["tests/test_nmpc.py", "tests/test_nmpc_fast.py", "tests/test_probes_nmpc.py"],
-        deselect=NMPC_SLOW,
+        tests=NMPC_TESTS,
         skip=["NMPCLaw.__post_init__"],
-        sample="*__mutmut_*1",
     ),
     "nmpc_run": dict(  # the NMPC step: parameters, warm start, fallback, clip, records
         path="toolbox/controllers/nmpc_run.py",
-        tests=["tests/test_nmpc_fast.py", "tests/test_nmpc.py", "tests/test_probes_nmpc.py"],
-        deselect=NMPC_SLOW,
-        sample="*__mutmut_*1",
+        tests=NMPC_TESTS,
     ),
     "nmpc_problem": dict(  # the NLP (multiple / single shooting), cold start, shift indices
         path="toolbox/controllers/nmpc_problem.py",
-        tests=["tests/test_nmpc_fast.py", "tests/test_nmpc.py", "tests/test_nmpc_models.py"],
-        deselect=NMPC_SLOW,
-        sample="*__mutmut_*1",
+        tests=NMPC_TESTS,
     ),
     "nmpc_solver": dict(  # IPOPT / SQP / RTI solvers, status map, batched solve
         path="toolbox/controllers/nmpc_solver.py",
-        tests=["tests/test_nmpc_fast.py", "tests/test_nmpc.py"],
-        deselect=NMPC_SLOW,
-        sample="*__mutmut_*1",
+        tests=NMPC_TESTS,
+    ),
+    "nmpc_model": dict(  # history models: the paper plant, user functions, LTI difference equations
+        path="toolbox/controllers/nmpc_model.py",
+        tests=NMPC_TESTS,
+    ),
+    "nmpc_statespace": dict(  # state-space models and their extended Kalman filter
+        path="toolbox/controllers/nmpc_statespace.py",
+        tests=NMPC_TESTS,
     ),
 }
 # =====================================================================================
@@ -207,6 +209,7 @@ QUICK_FILTER = "*__mutmut_[1-3]"
 STATUS = {1: "killed", 3: "killed", 0: "survived", 5: "no_tests", 33: "no_tests", 34: "skipped",
           36: "timeout", 24: "timeout", -24: "timeout", 152: "timeout", 255: "timeout",
           37: "killed",  # caught by type check (unused here)
+          -11: "killed",  # the test process crashed (SIGSEGV, e.g. a CasADi buffer given a wrong slot): noticed
           None: "not_checked"}
 
 
@@ -223,9 +226,11 @@ class Equivalent:
     after: str
     reason: str
     klass: str = ""
+    exact_line: bool = False  # the same line text occurs twice in the function: match its line too
 
-    def matches(self, file: str, before: str, after: str) -> bool:
-        return self.file == file and _norm(self.before) == _norm(before) and _norm(self.after) == _norm(after)
+    def matches(self, file: str, before: str, after: str, line: int = 0) -> bool:
+        return (self.file == file and _norm(self.before) == _norm(before) and _norm(self.after) == _norm(after)
+                and (not self.exact_line or self.line == line))
 
 
 def _norm(s: str) -> str:
@@ -237,7 +242,7 @@ def load_equivalents(path: Path) -> list[Equivalent]:
         return []
     data = tomllib.loads(path.read_text())
     return [Equivalent(e["file"], int(e.get("line", 0)), e["before"], e["after"], e["reason"],
-                       e.get("class", "")) for e in data.get("equivalent", [])]
+                       e.get("class", ""), bool(e.get("exact_line", False))) for e in data.get("equivalent", [])]
 
 
 # ---------------------------------------------------------------------- work dirs
@@ -416,7 +421,7 @@ def collect(d: Path, name: str, target: dict, equivalents: list[Equivalent], sam
         st = status_of(c)
         if n in diffs:
             line, before, after = locate(source_text, n, diffs[n])
-            eq = next((e for e in equivalents if e.matches(path, before, after)), None)
+            eq = next((e for e in equivalents if e.matches(path, before, after, line)), None)
             entry = dict(name=n, status=st, file=path, line=line, before=before, after=after,
                          diff=diffs[n], duration=durations.get(n))
             if eq is not None and st == "survived":
@@ -515,6 +520,9 @@ def main(argv=None):
     ap.add_argument("--modules", default="", help="comma-separated subset of: " + ",".join(TARGETS))
     ap.add_argument("--quick", action="store_true", help="first 3 mutants per function, quick tests")
     ap.add_argument("--full", action="store_true", help="ignore the per-module sample filters")
+    ap.add_argument("--sample", default=None, metavar="PATTERN",
+                    help="test only the mutants whose mutmut name matches PATTERN (e.g. '*__mutmut_*[147]'), "
+                         "in place of the targets' own sample filters")
     ap.add_argument("--equivalents", type=Path, default=DEFAULT_EQUIVALENTS)
     ap.add_argument("--report-only", action="store_true", help="re-read existing results, do not run")
     ap.add_argument("--label", default="")
@@ -543,13 +551,13 @@ def main(argv=None):
         if not args.report_only:
             d = prepare_workdir(source, work, name, target, args.quick)
             print(f"[{time.strftime('%H:%M:%S')}] {name}: mutmut run ({target['path']})", flush=True)
-            sample = None if args.full else target.get("sample")
+            sample = args.sample or (None if args.full else target.get("sample"))
             rc, secs = run_mutmut(d, args.quick, sample)
             print(f"[{time.strftime('%H:%M:%S')}] {name}: exit {rc} after {secs:.0f} s", flush=True)
             (d / ".wall_seconds").write_text(f"{secs}")
         elif (d / ".wall_seconds").exists():
             secs = float((d / ".wall_seconds").read_text())
-        sample = None if args.full or args.quick else target.get("sample")
+        sample = args.sample or (None if args.full or args.quick else target.get("sample"))
         r = collect(d, name, target, equivalents, sample)
         r["wall_seconds"] = secs
         r["sample"] = sample

@@ -1,0 +1,109 @@
+"""NMPC's history models: every validation message, stored types, registered functions, and
+which python-control systems LTIModel accepts."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import toolbox
+from toolbox.controllers.nmpc import FunctionModel, LTIModel, PaperModel, StateSpaceModel
+from toolbox.errors import ConfigurationError, ParameterError
+
+control = pytest.importorskip("control")
+
+
+@pytest.mark.parametrize("make, message", [
+    (lambda: PaperModel(switching=1), "invalid model.switching=1: expected True or False"),
+    (lambda: PaperModel(switch_time=-1), "invalid model.switch_time=-1: expected an integer >= 0"),
+    (lambda: FunctionModel(function=3.0), "invalid model.function=3.0: expected a callable f(y, u, xp)"),
+    (lambda: FunctionModel(function=abs, ny=0), "invalid model.ny=0: expected an integer >= 1"),
+    (lambda: FunctionModel(function=abs, nu=0), "invalid model.nu=0: expected an integer >= 1"),
+    (lambda: FunctionModel(function=abs, delay=-1), "invalid model.delay=-1: expected an integer >= 0"),
+    (lambda: LTIModel(control.tf([1.0], [1.0, 0.5])),  # continuous time
+     "invalid model.system='StateSpace': expected a discrete-time SISO python-control LTI system"),
+    (lambda: LTIModel(control.tf([1.0], [1.0, 0.5], None)),  # time base not specified
+     "invalid model.system='StateSpace': expected a discrete-time SISO python-control LTI system"),
+    (lambda: LTIModel(control.ss(0.5 * np.eye(2), np.eye(2), np.eye(2), 0.0, True)),  # two inputs
+     "invalid model.system='StateSpace': expected a discrete-time SISO python-control LTI system"),
+    (lambda: LTIModel(control.ss(0.5 * np.eye(2), [[1.0], [0.0]], np.eye(2), 0.0, True)),  # two outputs
+     "invalid model.system='StateSpace': expected a discrete-time SISO python-control LTI system"),
+    (lambda: LTIModel(3.0), "invalid model.system='float': expected a discrete-time SISO python-control LTI system"),
+    (lambda: LTIModel(control.ss([[0.5]], [[0.0]], [[1.0]], [[0.0]], True)),
+     "invalid model.system='no path from u to y': expected a system whose input reaches its output"),
+])
+def test_each_invalid_model_gets_its_whole_message(make, message):
+    with pytest.raises(ParameterError) as info:
+        make()
+    assert str(info.value) == message
+
+
+@pytest.mark.parametrize("make, field", [
+    (lambda: FunctionModel(function="no_such_function"), "model.function"),
+    (lambda: StateSpaceModel(transition="no_such_function", output=lambda x, xp: x[0]), "model.transition"),
+    (lambda: StateSpaceModel(transition=lambda x, u, xp: [u], output="no_such_function"), "model.output"),
+])
+def test_an_unknown_function_name_is_reported_under_its_field(make, field):
+    with pytest.raises(ConfigurationError) as info:
+        make()
+    assert str(info.value).startswith(field)
+
+
+def test_a_registered_function_name_is_resolved_and_sizes_are_plain_ints():
+    def first_order(y, u, xp):
+        return 0.5 * y[0] + u[0]
+
+    toolbox.register(first_order, name="_test_first_order")
+    try:
+        model = FunctionModel(function="_test_first_order", ny=np.int64(2), nu=np.int64(1), delay=np.int64(1))
+    finally:
+        toolbox.registry.unregister("function", "_test_first_order")
+    assert model.function is first_order
+    assert (type(model.ny), type(model.nu), type(model.delay)) == (int, int, int)
+    assert (model.ny, model.nu, model.delay) == (2, 1, 1)
+    assert type(PaperModel(switch_time=np.int64(300)).switch_time) is int
+
+
+@pytest.mark.parametrize("switching", [False, True])
+def test_the_paper_model_predicts_the_paper_plant(switching):
+    """PaperModel's one-step prediction, evaluated numerically and as the traced CasADi
+    function, is the plant's next output: the first regime up to the switch time and (with
+    ``switching``) the second after it, from random histories."""
+    from toolbox.controllers.nmpc_model import trace
+    from toolbox.plants import PaperPlant
+
+    switch, T = 20, 40
+    model, plant = PaperModel(switching=switching, switch_time=switch), PaperPlant(switch_time=switch)
+    f = trace(model)
+    rng = np.random.default_rng(3)
+    y, u = rng.uniform(-1.5, 1.5, (T + 2, 1)), rng.uniform(-1.0, 1.0, (T + 2, 1))
+    for t in range(3, T + 1):
+        ys, us = [y[t - i, 0] for i in range(model.ny)], [u[t - i, 0] for i in range(model.nu)]
+        p = model.stage_parameters(np.array([t]))[0]
+        expected = plant.step(t, y, u, None)[0] if switching or t <= switch else \
+            PaperPlant.regime_one(y[t, 0], y[t - 1, 0], u[t, 0], u[t - 1, 0])
+        assert model.equation(ys, us, list(p), np) == pytest.approx(expected, abs=1e-12)
+        assert float(f(ys, us, p)) == pytest.approx(expected, abs=1e-12)
+
+
+def test_a_static_gain_is_a_model_without_history():
+    model = LTIModel(control.ss([], [], [], [[2.0]], True))
+    a, b = model.coefficients
+    assert a.size == 0 and b.tolist() == [2.0] and model.delay == 0
+    assert model.equation([0.7], [0.25], [], np) == 0.5
+
+
+def test_what_trace_rejects_is_named():
+    from toolbox.controllers.nmpc_model import trace
+
+    ss = StateSpaceModel(transition=lambda x, u, xp: [x[0] + u], output=lambda x, xp: x[0], nx=1)
+    with pytest.raises(ParameterError, match=r": expected a toolbox\.controllers\.nmpc_model\.HistoryModel$"):
+        trace(ss)
+    with pytest.raises(ParameterError, match=r": expected a scalar expression \(got shape \(2, 1\)\)$"):
+        trace(FunctionModel(lambda y, u, xp: xp.vertcat(y[0], u[0])))
+    for delay, first in [(0, "u(t)"), (2, "u(t-2)")]:
+        with pytest.raises(ParameterError) as info:
+            trace(FunctionModel(lambda y, u, xp: 0.5 * y[0] + 0.0 * u[0] + u[1], ny=1, nu=2, delay=delay))
+        assert str(info.value).endswith(f": expected a model whose y(t+1) depends on {first} (declare a longer "
+                                        "input delay if the input acts later)")
+        assert info.value.name == "model" and "FunctionModel" in str(info.value)
