@@ -164,17 +164,13 @@ def test_a_solution_outside_the_bounds_is_projected_and_recorded():
     ctrl = NMPC(model=MODELS["second-order"], N=N, q=2.0, w=0.3, u_min=lo, u_max=hi, solver="ipopt",
                 solver_options={"ipopt.bound_relax_factor": 0.05})
     y_star = np.where(np.arange(30 + N + 3) < 18, 3.0, 0.0)  # saturating, then inside the bounds
-    raw = {}
-
-    def record(t, run):
-        raw[t] = run.plans[0, 0]
-
+    raw = {}  # the first planned input as solved, before the clip
     run = ctrl.start(1, 30)
     y_hat, u, y = np.zeros((31, 1)), np.zeros((32, 1)), np.zeros(1)
     for t in range(5, 31):
         y_hat[t] = y
         u[t] = run.step(t, y_hat, np.zeros_like(y_hat), u, y_star)
-        record(t, run)
+        raw[t] = run.plans[0, 0]
         y = 0.8 * y + 0.1 * u[t]
     fb = run.signals()["fallback"][:, 0]
     outside = {t for t in raw if raw[t] > hi + 1e-6 or raw[t] < lo - 1e-6}

@@ -140,7 +140,8 @@ def kkt_function(pb: Problem) -> Any:
 #: a state-space model (multiple shooting). The Gauss-Newton Hessian ``2 J_r' J_r`` weighs the
 #: states only through the output, so it is singular along the states the output does not
 #: see; CasADi's QP interface needs a positive definite Hessian, and daqp failed every such
-#: QP (each step then went to the IPOPT rescue). 1e-8 moves the step by about 1e-9.
+#: QP (each step then went to the IPOPT rescue). 1e-8 moves a linear model's step by about 1e-8
+#: (measured; 1e-10 and 1e-6 moved it more: 7.5e-7 and 1.6e-7).
 RTI_STATE_REGULARIZATION = 1e-8
 
 
