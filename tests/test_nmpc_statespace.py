@@ -116,3 +116,41 @@ def test_a_failed_evaluation_keeps_every_estimate_and_reports_no_innovation():
     np.testing.assert_array_equal(out, before)
     np.testing.assert_array_equal(ekf.P, covariance)
     assert np.isnan(ekf.innovation).all()
+
+
+def test_a_row_with_non_finite_data_keeps_its_estimate():
+    """A NaN output (or input) of one row: that row's estimate and covariance stay, its
+    innovation is NaN; the other row is filtered as usual."""
+    model = _model()
+    ekf = KalmanRun(model, *trace_state_space(model), batch=2)
+    ekf.correct(np.zeros(2), np.array([0.3, -0.2]))
+    before, covariance = ekf.x.copy(), ekf.P.copy()
+    for u, y in [(np.zeros(2), np.array([0.4, np.nan])), (np.array([0.0, np.nan]), np.array([0.5, 0.1]))]:
+        ekf.correct(u, y)
+        np.testing.assert_array_equal(ekf.x[1], before[1])
+        np.testing.assert_array_equal(ekf.P[1], covariance[1])
+        assert np.isnan(ekf.innovation[1]) and np.isfinite(ekf.innovation[0])
+    assert not np.array_equal(ekf.x[0], before[0])
+
+
+def test_a_positive_semidefinite_covariance_may_be_singular_and_a_scalar_stays_a_number():
+    model = _model(process_noise=[[1e-3, 0.0], [0.0, 0.0]], initial_covariance=0.5, nx=np.int64(2))
+    assert model.process_noise == ((1e-3, 0.0), (0.0, 0.0))
+    assert type(model.initial_covariance) is float and model.initial_covariance == 0.5
+    assert type(model.nx) is int
+
+
+@pytest.mark.parametrize("kw, message", [
+    (dict(transition=lambda x, u, xp: [x[0]]), "a function returning 2 values (got shape (1, 1))"),
+    (dict(transition=lambda x, u, xp: [0.5 * x[0], 0.5 * x[1]]), "a model whose input reaches its output within "
+     "nx = 2 steps"),
+    (dict(output=lambda x, xp: xp.vertcat(x[0], x[1])), "a scalar expression (got shape (2, 1))"),
+    (dict(transition=lambda x, u, xp: [x[0] / "a", u]), "a model CasADi can trace (tracing failed: "),
+])
+def test_a_rejected_model_shows_what_was_given(kw, message):
+    """The message names the offending object (the model, its transition or its output)."""
+    with pytest.raises(ParameterError) as info:
+        trace_state_space(_model(**kw))
+    text = str(info.value)
+    assert message in text and "=None:" not in text
+    assert ("lambda" in text) or ("StateSpaceModel" in text)
