@@ -54,7 +54,9 @@ def test_joblib_workers_exit_when_their_parent_is_killed(tmp_path):
         while time.monotonic() < deadline and proc.poll() is None:
             workers = [p for p in _children(proc.pid) if "loky" in _cmdline(p) and "resource_tracker" not in
                        _cmdline(p)]
-            if len(workers) == 2 and list(out.glob("store/*/chunks/*.json")):
+            # Kill once both workers are at work (several chunks written), not while one is still
+            # starting: a loky worker killed mid-start-up never runs a task, so never watches.
+            if len(workers) == 2 and len(list(out.glob("store/*/chunks/*.json"))) >= 4:
                 break
             time.sleep(0.05)
         assert proc.poll() is None and len(workers) == 2, proc.stderr.read().decode()
