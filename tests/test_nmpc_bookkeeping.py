@@ -26,10 +26,10 @@ MODELS = {
 }
 
 
-def _drive(ctrl, rows, steps, y_star, received=lambda t, y: y):
+def _drive(ctrl, rows, steps, y_star, received=lambda t, y: y, after=None):
     """Drive a run by hand from t = 5. The received output follows y(t+1) = 0.8 y(t) + 0.1 u(t)
-    per row, then ``received(t, y)`` may change it. Returns the run, the inputs, the received
-    outputs and the start point of every step."""
+    per row, then ``received(t, y)`` may change it; ``after(t, run)`` is called after each step.
+    Returns the run, the inputs, the received outputs and the start point of every step."""
     run = ctrl.start(rows, steps)
     y_hat, u, y = np.zeros((steps + 1, rows)), np.zeros((steps + 2, rows)), np.zeros(rows)
     starts = {}
@@ -37,6 +37,8 @@ def _drive(ctrl, rows, steps, y_star, received=lambda t, y: y):
         y_hat[t] = received(t, y.copy())
         u[t] = run.step(t, y_hat, np.zeros_like(y_hat), u, y_star)
         starts[t] = run.start_point.copy()
+        if after is not None:
+            after(t, run)
         y = 0.8 * y + 0.1 * u[t]
     return run, u, y_hat, starts
 
@@ -79,13 +81,9 @@ def test_a_start_without_a_plan_is_the_clipped_input_and_the_measurement_held(sh
     y_star = np.full(steps + N + 3, 0.5)
     y_star[bad] = np.nan
     plans = {}
-    run = ctrl.start(1, steps)
-    y_hat, u = np.zeros((steps + 1, 1)), np.zeros((steps + 2, 1))
-    starts = {}
-    for t in range(5, steps + 1):
-        y_hat[t] = 0.3 + 0.01 * t
-        u[t] = run.step(t, y_hat, np.zeros_like(y_hat), u, y_star)
-        starts[t], plans[t] = run.start_point[0].copy(), run.plans[0, :N].copy()
+    run, u, y_hat, starts = _drive(ctrl, 1, steps, y_star, received=lambda t, y: np.full(1, 0.3 + 0.01 * t),
+                                   after=lambda t, run: plans.__setitem__(t, run.plans[0, :N].copy()))
+    starts = {t: start[0] for t, start in starts.items()}
     fb = run.signals()["fallback"][:, 0]
     assert [fb[t] for t in range(bad - N, bad)] == [Fallback.PLAN] * (N - 1) + [Fallback.HOLD]
     last_plan = plans[bad - N - 1]
@@ -165,13 +163,7 @@ def test_a_solution_outside_the_bounds_is_projected_and_recorded():
                 solver_options={"ipopt.bound_relax_factor": 0.05})
     y_star = np.where(np.arange(30 + N + 3) < 18, 3.0, 0.0)  # saturating, then inside the bounds
     raw = {}  # the first planned input as solved, before the clip
-    run = ctrl.start(1, 30)
-    y_hat, u, y = np.zeros((31, 1)), np.zeros((32, 1)), np.zeros(1)
-    for t in range(5, 31):
-        y_hat[t] = y
-        u[t] = run.step(t, y_hat, np.zeros_like(y_hat), u, y_star)
-        raw[t] = run.plans[0, 0]
-        y = 0.8 * y + 0.1 * u[t]
+    run, u, *_ = _drive(ctrl, 1, 30, y_star, after=lambda t, run: raw.__setitem__(t, run.plans[0, 0]))
     fb = run.signals()["fallback"][:, 0]
     outside = {t for t in raw if raw[t] > hi + 1e-6 or raw[t] < lo - 1e-6}
     assert outside and len(outside) < len(raw)
