@@ -18,6 +18,7 @@ single shooting, ipopt with du_max); a nonlinear state-space model with its EKF 
 delay 1 with single shooting). ``compare`` prints one verdict: ``CLOSED-LOOP`` (y or u moved
 by more than 1e-9, with the cases), ``RAISES`` (a case raised), ``records`` (only the solver
 records or the EKF innovations changed) or ``no-change``. Solve times are not compared.
+``mutation_probe_qp.py`` uses the same ``record`` / ``compare`` with the QP step's cases.
 """
 
 from __future__ import annotations
@@ -28,6 +29,9 @@ import sys
 import warnings
 
 import numpy as np
+
+#: Wall-clock records: they differ between any two runs, so they are never compared.
+TIMING = ("solve_time", "qp_compile_time", "qp_step_time")
 
 
 def _cases() -> dict:
@@ -93,16 +97,20 @@ def _cases() -> dict:
     }
 
 
-def record(path: str) -> None:
+def record(path: str, cases=None) -> None:
+    """Simulate every case (default: this file's NMPC cases) on seeds 0 and 1 and pickle y, u, records.
+
+    ``cases`` maps a name to ``(scenario, make)``, ``make()`` building a fresh controller.
+    """
     import toolbox
 
     warnings.simplefilter("ignore")
     out = {}
-    for name, (scenario, make) in _cases().items():
+    for name, (scenario, make) in (_cases() if cases is None else cases).items():
         try:
             res = toolbox.simulate(scenario, make(), seeds=[0, 1])
             out[name] = dict(y=res.y, u=res.u, signals={k: np.asarray(v) for k, v in res.signals.items()
-                                                        if k != "solve_time"})
+                                                        if k not in TIMING})
         except Exception as exc:  # a raising mutant is a verdict, not a crash of the probe
             out[name] = f"raised {type(exc).__name__}: {str(exc)[:200]}"
     with open(path, "wb") as fh:
