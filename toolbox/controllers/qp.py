@@ -158,7 +158,6 @@ class PredictiveQP:
         # One Parameter holds every per-step value, [vec(G1) (row-major), E, u(t-1), y_hat(t)]:
         # cvxpy validates each Parameter assignment, and one assignment costs a third of four.
         self.theta = cp.Parameter(N * Nu + N + 2, name="theta")
-        self._size = N * Nu
         G = cp.reshape(self.theta[: N * Nu], (N, Nu), order="C")
         E = self.theta[N * Nu : N * Nu + N]
         u_prev = self.theta[N * Nu + N]
