@@ -97,13 +97,46 @@ def test_what_trace_rejects_is_named():
     from toolbox.controllers.nmpc_model import trace
 
     ss = StateSpaceModel(transition=lambda x, u, xp: [x[0] + u], output=lambda x, xp: x[0], nx=1)
-    with pytest.raises(ParameterError, match=r": expected a toolbox\.controllers\.nmpc_model\.HistoryModel$"):
-        trace(ss)
-    with pytest.raises(ParameterError, match=r": expected a scalar expression \(got shape \(2, 1\)\)$"):
-        trace(FunctionModel(lambda y, u, xp: xp.vertcat(y[0], u[0])))
+    vector = FunctionModel(lambda y, u, xp: xp.vertcat(y[0], u[0]))
+    untraceable = FunctionModel(lambda y, u, xp: xp.no_such_function(y[0]) + u[0])  # raises while tracing
+    for model, allowed in [(ss, "a toolbox.controllers.nmpc_model.HistoryModel"),
+                           (vector, "a scalar expression (got shape (2, 1))"),
+                           (untraceable, "a model CasADi can trace (tracing failed: ")]:
+        with pytest.raises(ParameterError) as info:
+            trace(model)
+        assert info.value.name == "model" and info.value.value is model
+        assert info.value.allowed.startswith(allowed) and str(info.value).startswith("invalid model=")
     for delay, first in [(0, "u(t)"), (2, "u(t-2)")]:
         with pytest.raises(ParameterError) as info:
             trace(FunctionModel(lambda y, u, xp: 0.5 * y[0] + 0.0 * u[0] + u[1], ny=1, nu=2, delay=delay))
         assert str(info.value).endswith(f": expected a model whose y(t+1) depends on {first} (declare a longer "
                                         "input delay if the input acts later)")
         assert info.value.name == "model" and "FunctionModel" in str(info.value)
+
+
+def test_stage_parameters_have_one_row_per_time():
+    """The base contract: shape (len(times), n_params), also for a model without parameters."""
+    model = LTIModel(control.tf([0.5], [1.0, -0.9], True))
+    assert model.stage_parameters(np.arange(4)).shape == (4, 0)
+    assert PaperModel().stage_parameters(np.arange(3)).shape == (3, 0)
+    switching = PaperModel(switching=True, switch_time=1).stage_parameters(np.arange(4))
+    assert switching.dtype == float and switching.tolist() == [[0.0], [0.0], [1.0], [1.0]]  # regime two after t = 1
+
+
+def test_a_high_gain_system_keeps_its_delay():
+    """The numerator's round-off (9e-16 here) is judged against its largest coefficient (1e6),
+    not an absolute 1e-12: y(t+1) depends on u(t-1), not on a round-off term in u(t)."""
+    model = LTIModel(control.tf([1e6], [1.0, -0.5, 0.06], True))
+    a, b = model.coefficients
+    assert model.delay == 1
+    np.testing.assert_allclose(a, [-0.5, 0.06], rtol=1e-12)
+    np.testing.assert_allclose(b, [1e6], rtol=1e-12)
+
+
+def test_lti_models_are_equal_only_with_the_same_delay_and_coefficients():
+    base = LTIModel(control.tf([0.5], [1.0, -0.9], True))
+    assert base == LTIModel(control.tf([0.5], [1.0, -0.9], True))
+    for other in (control.tf([0.5], [1.0, -0.8], True),       # another a
+                  control.tf([0.4], [1.0, -0.9], True),       # another b
+                  control.tf([0.5], [1.0, -0.9, 0.0], True)):  # one more step of delay
+        assert base != LTIModel(other)
