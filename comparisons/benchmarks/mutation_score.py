@@ -78,6 +78,7 @@ QP_CLOSED_LOOP = "tests/test_qp.py::test_closed_loop_never_breaks_a_hard_bound"
 NMPC_TESTS = ["tests/test_nmpc.py", "tests/test_nmpc_fast.py", "tests/test_probes_nmpc.py",
               "tests/test_nmpc_models.py", "tests/test_nmpc_reference.py", "tests/test_nmpc_bookkeeping.py",
               "tests/test_nmpc_solvers.py", "tests/test_nmpc_statespace.py", "tests/test_nmpc_model_checks.py",
+              "tests/test_nmpc_problem_layout.py",
               "tests/test_deepc.py::test_deepc_equals_nmpc_with_the_exact_difference_equation"]
 TARGETS: dict[str, dict] = {
     "estimation": dict(  # PPD estimator (16)-(17), AR predictor (18)-(21)
@@ -154,20 +155,20 @@ TARGETS: dict[str, dict] = {
     ),
     "qp": dict(  # the constrained QP step (cvxpy): PredictiveQP, solve_problem, ConstrainedPredictiveLaw
         path="toolbox/controllers/qp.py",
-        tests=["tests/test_qp.py", "tests/test_qp_records.py", "tests/test_qp_batch.py", "tests/test_rate_bound.py"],
+        tests=["tests/test_qp.py", "tests/test_qp_records.py", "tests/test_qp_stacked.py", "tests/test_qp_batch.py",
+               "tests/test_rate_bound.py"],
         # Hypothesis closed loops with real cvxpy solves: ~6.5 s each, 26 s per mutant that reaches them.
         deselect=[QP_CLOSED_LOOP],
         # Argument validation is left out (test_qp.py checks its messages; not a closed-loop path).
         skip=["_check_bounds", "ConstrainedPredictiveLaw.__post_init__"],
-        # ~30 % sample, as in the before run.
-        sample="*__mutmut_*[147]",
+        # No sample: all 359 mutants take about 10 min of one core (the first run took a 30 % sample).
     ),
     "qp_batch": dict(  # the stacked QP and the closed-loop run (fallbacks, records)
         path="toolbox/controllers/qp_batch.py",
-        tests=["tests/test_qp_batch.py", "tests/test_qp_records.py", "tests/test_qp.py", "tests/test_rate_bound.py"],
+        tests=["tests/test_qp_batch.py", "tests/test_qp_records.py", "tests/test_qp_stacked.py", "tests/test_qp.py",
+               "tests/test_rate_bound.py"],
         deselect=[QP_CLOSED_LOOP],
-        # ~10 % sample (mutants numbered ...1): the run's tests solve real QPs, ~10 s per mutant.
-        sample="*__mutmut_*1",
+        # No sample: all 527 mutants take about 9 min of one core (the first run took a 10 % sample).
     ),
     # NMPC: every NMPC test file (together about 15 s; the IPOPT paper runs are fast since
     # the SQP rewrite), the user-model tests, the DeePC-against-NMPC equivalence and the
