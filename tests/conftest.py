@@ -21,3 +21,20 @@ def paper_scenario():
 def short_paper():
     """The paper scenario cut to 300 steps (fast closed-loop tests)."""
     return dataclasses.replace(toolbox.scenarios.paper(), steps=300)
+
+
+@pytest.fixture
+def solves_reported_inaccurate(monkeypatch):
+    """``patch(module)``: the module's cvxpy solves (``solve_problem``) report ``optimal_inaccurate``
+    with the solution they found."""
+
+    def patch(module):
+        real = module.solve_problem
+
+        def inaccurate(problem, solver, options):
+            status, *rest = real(problem, solver, options)
+            return ("optimal_inaccurate", *rest)
+
+        monkeypatch.setattr(module, "solve_problem", inaccurate)
+
+    return patch

@@ -128,17 +128,11 @@ def test_run_step_shares_and_violation_by_hand():
     assert s["qp_step_time"][5].shape == (2,) and np.all(s["qp_step_time"][5] > 0)
 
 
-def test_an_inaccurate_solve_counts_as_solved(monkeypatch):
+def test_an_inaccurate_solve_counts_as_solved(solves_reported_inaccurate):
     """cvxpy's optimal_inaccurate is a solution (QPResult: du is NaN unless optimal or optimal_inaccurate)."""
     import toolbox.controllers.qp as qp_module
 
-    real = qp_module.solve_problem
-
-    def inaccurate(problem, solver, options):
-        status, *rest = real(problem, solver, options)
-        return ("optimal_inaccurate", *rest)
-
-    monkeypatch.setattr(qp_module, "solve_problem", inaccurate)
+    solves_reported_inaccurate(qp_module)
     res = PredictiveQP(2, 1, 1.0, u_max=0.5).solve(np.ones((2, 1)), np.ones(2), 0.0)
     assert res.status == "optimal_inaccurate" and res.solved
     assert res.du == pytest.approx([0.5], abs=1e-7)

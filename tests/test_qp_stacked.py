@@ -85,16 +85,10 @@ def test_the_stacked_slack_is_each_blocks_own():
     np.testing.assert_allclose(slack, [4 / 15, 0.0], atol=1e-7)
 
 
-def test_an_inaccurate_stacked_solve_is_applied_without_single_solves(monkeypatch):
+def test_an_inaccurate_stacked_solve_is_applied_without_single_solves(solves_reported_inaccurate):
     import toolbox.controllers.qp_batch as qp_batch
 
-    real = qp_batch.solve_problem
-
-    def inaccurate(problem, solver, options):
-        status, *rest = real(problem, solver, options)
-        return ("optimal_inaccurate", *rest)
-
-    monkeypatch.setattr(qp_batch, "solve_problem", inaccurate)
+    solves_reported_inaccurate(qp_batch)
     run = ConstrainedIMFAPC.paper(Nu=1, u_min=-1.0, u_max=1.0, du_max=0.25).start(batch=2, steps=10)
     out, s = _step(run, [0.9, -0.9])
     np.testing.assert_allclose(out, [1.0, -0.65], atol=1e-7)  # u_max binds on row 0, du_max on row 1

@@ -34,6 +34,20 @@ import numpy as np
 TIMING = ("solve_time", "qp_compile_time", "qp_step_time")
 
 
+def nan_square_wave(amplitude: float, half_period: int, nan_at: int):
+    """A square wave (+amplitude first) with one NaN at ``nan_at``: the steps whose reference
+    window holds it take the fallback paths."""
+    from toolbox.plants.references import Reference
+
+    class NanReference(Reference):
+        def values(self, length):
+            v = np.where((np.arange(length) // half_period) % 2, -amplitude, amplitude)
+            v[nan_at] = np.nan
+            return v
+
+    return NanReference()
+
+
 def _cases() -> dict:
     import control
 
@@ -42,15 +56,6 @@ def _cases() -> dict:
     from toolbox.controllers.nmpc import LTIModel, StateSpaceModel
     from toolbox.network import BernoulliDoS, Network, UniformQuantizer
     from toolbox.plants import ControlSystemPlant, NoDisturbance, SquareWave
-    from toolbox.plants.references import Reference
-
-    class NanReference(Reference):
-        """A square wave with one NaN at t = 22: the windows that contain it fail."""
-
-        def values(self, length):
-            v = np.where((np.arange(length) // 12) % 2, -3.0, 3.0)
-            v[22] = np.nan
-            return v
 
     def pendulum(x, u, xp):
         return [x[0] + 0.2 * x[1], x[1] - 0.2 * xp.sin(x[0]) - 0.1 * x[1] + 0.2 * u]
@@ -60,7 +65,7 @@ def _cases() -> dict:
 
     paper = dataclasses.replace(toolbox.scenarios.paper(), steps=40)
     ideal = toolbox.scenarios.ideal(paper)
-    nan_ref = dataclasses.replace(paper, reference=NanReference())
+    nan_ref = dataclasses.replace(paper, reference=nan_square_wave(3.0, 12, 22))  # its windows fail
     lti2 = control.tf([0.5, 0.25], [1.0, -1.1, 0.3, 0.0, 0.0], True)  # input delay 2
     lti = dataclasses.replace(paper, plant=ControlSystemPlant(lti2), reference=SquareWave(1.0, 12.0),
                               disturbance=NoDisturbance(),

@@ -25,27 +25,17 @@ from __future__ import annotations
 import dataclasses
 import sys
 
-import numpy as np
-from mutation_probe_nmpc import compare, record  # beside this file: its directory is on sys.path
+from mutation_probe_nmpc import compare, nan_square_wave, record  # beside this file: its directory is on sys.path
 
 
 def _cases() -> dict:
     import toolbox
     from toolbox.controllers import ConstrainedIMFAPC
-    from toolbox.plants.references import Reference
-
-    class NanReference(Reference):
-        """The paper's square wave with one NaN at t = 30: the windows that contain it are skipped."""
-
-        def values(self, length):
-            v = np.where((np.arange(length) // 50) % 2, -5.0, 5.0)
-            v[30] = np.nan
-            return v
 
     paper = dataclasses.replace(toolbox.scenarios.paper(), steps=120)
     short = dataclasses.replace(paper, steps=40)
     disturbed = dataclasses.replace(toolbox.scenarios.paper(disturbance=True), steps=120)
-    nan_ref = dataclasses.replace(short, reference=NanReference())
+    nan_ref = dataclasses.replace(short, reference=nan_square_wave(5.0, 50, 30))  # the paper's, one NaN
     b = dict(u_min=-2.0, u_max=1.5, du_max=0.5)  # all three bind on the paper scenario
 
     def c(**kw):
