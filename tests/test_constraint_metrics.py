@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from toolbox.errors import ParameterError
-from toolbox.metrics import constraint_metrics
+from toolbox.metrics import constraint_metrics, fallback_counts
 
 
 def test_lower_bound_and_du_bound_by_hand():
@@ -85,3 +85,16 @@ def test_constraint_table_has_one_row_per_realization(short_paper):
     direct = constraint_metrics(res.u, u_min=-4.0, u_max=4.0, du_max=1.0)
     for name, values in direct.items():
         np.testing.assert_array_equal(t[name].to_numpy(), values)
+
+
+def test_fallback_counts_count_every_step_that_was_not_the_solution_as_it_was():
+    import types
+
+    from toolbox.controllers.optimizer import Fallback
+
+    fb = np.array([[Fallback.NONE, Fallback.PROJECTED, Fallback.PLAN, Fallback.NONE, Fallback.LAW, Fallback.HOLD],
+                   [Fallback.NONE] * 6])
+    counts = fallback_counts(types.SimpleNamespace(signals={"fallback": fb}, seeds=[3, 4]))
+    assert counts.dtype == float and counts.tolist() == [4.0, 0.0]
+    none = fallback_counts(types.SimpleNamespace(signals={"phi": fb}, seeds=[3, 4, 5]))  # no optimizer
+    assert none.shape == (3,) and np.isnan(none).all()

@@ -8,7 +8,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 from scipy import optimize
 
@@ -154,11 +154,23 @@ def check_hard_bounds(inst, du):
 
 
 # -- the step against its references --------------------------------------------------------
+# Found by Hypothesis: a soft lower bound 3e-9 below y_hat, on an output no input reaches.
+# Clarabel's primal residual stalls at 6.6e-10 (its tolerance is 1e-10): "AlmostSolved",
+# optimal_inaccurate, with the move 3.5e-9 from the reference. The step applies inaccurate
+# solutions (see test_qp_records.py), so the check is the move's, not the status string's.
+DEGENERATE_SOFT_BOUND = {
+    "G": np.array([[0.0], [0.0], [0.0], [1.0], [-2.0]]), "E": np.array([0.0, 0.0, 0.0, -1.0, 0.0]), "lam": 1.0,
+    "u_prev": 0.0, "u_min": -math.inf, "u_max": math.inf, "du_max": math.inf, "y_hat": 0.0,
+    "y_min": -2.9360611551985095e-09, "y_max": 1.0, "w": 3.0,
+}
+
+
 @HYPO
 @given(instances())
+@example(DEGENERATE_SOFT_BOUND)
 def test_qp_matches_scipy_reference_and_respects_hard_bounds(inst):
     res = build(inst).solve(inst["G"], inst["E"], inst["u_prev"], inst["y_hat"])
-    assert res.status == "optimal"
+    assert res.solved and res.status in ("optimal", "optimal_inaccurate")
     check_hard_bounds(inst, res.du)
     ref_du, ref_cost = scipy_reference(inst)
     cost = qp_cost(inst, res.du, res.slack)

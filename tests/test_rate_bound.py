@@ -55,6 +55,12 @@ def test_bad_du_max_is_a_parameter_error(bad):
     assert info.value.name == "du_max"
 
 
+def test_du_max_is_stored_as_the_float_it_was_checked_as():
+    law = IMFAPC.paper(du_max=1).law
+    assert type(law.du_max) is float and law.du_max == 1.0
+    assert type(MFAC.paper(du_max=np.float32(0.25)).law.du_max) is float
+
+
 def test_du_max_in_a_study_file_round_trips():
     ctrl = controller_from_mapping({"kind": "MFAC", "preset": "paper", "du_max": 0.5})
     assert ctrl.law.du_max == 0.5

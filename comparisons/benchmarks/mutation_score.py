@@ -109,7 +109,7 @@ TARGETS: dict[str, dict] = {
     "datadriven": dict(  # shared parameters, validation, per-step skeleton, saturation
         path="toolbox/controllers/datadriven.py",
         tests=["tests/test_controllers.py", HAND, GOLDEN, "tests/test_stale.py", "tests/test_law_validation.py",
-               "tests/test_custom_law.py"],
+               "tests/test_custom_law.py", "tests/test_rate_bound.py"],
         deselect=[GOLDEN_TABLES],
         # No sample: all 271 mutants take about 4 min (the before run took mutants numbered ...1 or ...5).
     ),
