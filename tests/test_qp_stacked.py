@@ -30,14 +30,12 @@ def _quiet():
         yield
 
 
-def _step(run, u_prev, t=5, y_hat=None, dy_hat=None):
-    """One step of ``run`` at ``t`` from ``u(t-1) = u_prev`` (zero history) toward y* = 5."""
+def _step(run, u_prev, t=5):
+    """One step of ``run`` at ``t`` from ``u(t-1) = u_prev`` (zero outputs and history) toward y* = 5."""
     batch = len(u_prev)
     u = np.zeros((12, batch))
     u[t - 1] = u_prev
-    y_hat = np.zeros((11, batch)) if y_hat is None else y_hat
-    dy_hat = np.zeros((11, batch)) if dy_hat is None else dy_hat
-    out = run.step(t, y_hat, dy_hat, u, np.full(20, 5.0))
+    out = run.step(t, np.zeros((11, batch)), np.zeros((11, batch)), u, np.full(20, 5.0))
     return out, run.signals()
 
 

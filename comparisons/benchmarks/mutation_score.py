@@ -111,7 +111,7 @@ TARGETS: dict[str, dict] = {
         tests=["tests/test_controllers.py", HAND, GOLDEN, "tests/test_stale.py", "tests/test_law_validation.py",
                "tests/test_custom_law.py", "tests/test_rate_bound.py"],
         deselect=[GOLDEN_TABLES],
-        # No sample: all 271 mutants take about 4 min (the before run took mutants numbered ...1 or ...5).
+        # No sample: all 275 mutants take 2-5 min (the before run took mutants numbered ...1 or ...5).
     ),
     "receivers": dict(  # compensation (3)/(4) and the three codings
         path="toolbox/network/receivers.py",
