@@ -35,7 +35,7 @@ def _cases() -> dict:
     paper = dataclasses.replace(toolbox.scenarios.paper(), steps=120)
     short = dataclasses.replace(paper, steps=40)
     disturbed = dataclasses.replace(toolbox.scenarios.paper(disturbance=True), steps=120)
-    nan_ref = dataclasses.replace(short, reference=nan_square_wave(5.0, 50, 30))  # the paper's, one NaN
+    nan_ref = dataclasses.replace(short, reference=nan_square_wave(5.0, 50, 30))  # +5 over 40 steps, NaN at 30
     b = dict(u_min=-2.0, u_max=1.5, du_max=0.5)  # all three bind on the paper scenario
 
     def c(**kw):
