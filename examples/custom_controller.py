@@ -9,8 +9,8 @@ time-major arrays and returns ``u(t)`` for every realization at once. Wrapped in
 ``Controller`` with a receiver and a label, it meets the same plant, attack and
 quantizer as every other controller.
 
-``HoldingPI`` shows a law that reads the arrival flags: its run declares
-``reads_arrivals = True`` and gets ``arrived`` (``h(k)`` for ``k <= t``) as a keyword.
+``HoldingPI`` shows a law that reads the arrival flags ``arrived`` (``h(k)`` for
+``k <= t``), the last argument every run's ``step`` is handed.
 """
 
 import dataclasses
@@ -43,10 +43,8 @@ class HoldingPI(DiscretePI):
 
 
 class _HoldingPIRun(_PIRun):
-    reads_arrivals = True
-
-    def step(self, t, y_hat, dy_hat, u, y_star, arrived):
-        u_t = super().step(t, y_hat, dy_hat, u, y_star)
+    def step(self, t, y_hat, dy_hat, u, y_star, arrived=None):
+        u_t = super().step(t, y_hat, dy_hat, u, y_star, arrived)
         return np.where(arrived[t], u_t, u[t - 1])  # no new input without new data
 
 

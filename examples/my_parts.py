@@ -22,12 +22,12 @@ import toolbox
 from toolbox.controllers import Law, LawRun
 from toolbox.errors import ParameterError
 from toolbox.network import AttackModel
-from toolbox.plants import Plant
+from toolbox.plants import HistoryPlant
 
 
 @toolbox.register(fingerprint="tank-1")
 @dataclasses.dataclass(frozen=True)
-class TankPlant(Plant):
+class TankPlant(HistoryPlant):
     """A leaky tank: ``y(t+1) = y(t) - leak * sqrt(max(y(t), 0)) + gain * u(t)``.
 
     Parameters
@@ -47,8 +47,9 @@ class TankPlant(Plant):
         if not self.gain > 0:
             raise ParameterError("gain", self.gain, "> 0")
 
-    def step(self, t, y, u, state):
+    def step(self, t, y, u):
         # y and u are time-major histories (index = time, one column per realization).
+        # A history plant holds no state: it is its own run (start(batch) returns it).
         return y[t] - self.leak * np.sqrt(np.maximum(y[t], 0.0)) + self.gain * u[t]
 
 
@@ -86,7 +87,7 @@ class _PIRun(LawRun):
         self.law = law
         self.previous_error = np.zeros(batch)
 
-    def step(self, t, y_hat, dy_hat, u, y_star):
+    def step(self, t, y_hat, dy_hat, u, y_star, arrived=None):
         error = y_star[t] - y_hat[t]
         u_t = u[t - 1] + self.law.kp * (error - self.previous_error) + self.law.ki * error
         self.previous_error = error

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from toolbox.controllers import Law, LawRun
-from toolbox.controllers.lti import state_space
+from toolbox.controllers.classic.lti import state_space
 
 
 def window_observer(A, B, C, D, T_ini):
@@ -97,7 +97,7 @@ class _ExactMPCRun(LawRun):
         self._ku, self._ky = np.arange(-law.T_ini, 0), np.arange(-law.T_ini + 1, 1)
         self.success = np.full((steps + 1, batch), np.nan)
 
-    def step(self, t, y_hat, dy_hat, u, y_star):
+    def step(self, t, y_hat, dy_hat, u, y_star, arrived=None):
         import casadi
 
         law, m, N = self.law, self.m, self.law.N

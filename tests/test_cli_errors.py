@@ -111,9 +111,9 @@ def test_a_refused_scheduler_address_fails_in_seconds(tmp_path, capsys):
 
 def test_a_part_without_a_fingerprint_is_an_error_line_and_runs_with_no_store(tmp_path, capsys):
     parts = tmp_path / "parts_nofp.py"
-    parts.write_text("import dataclasses, toolbox\nfrom toolbox.plants import Plant\n\n"
-                     "@toolbox.register\n@dataclasses.dataclass(frozen=True)\nclass NoFpPlant(Plant):\n"
-                     "    def step(self, t, y, u, state):\n        return 0.5 * y[t] + u[t]\n")
+    parts.write_text("import dataclasses, toolbox\nfrom toolbox.plants import HistoryPlant\n\n"
+                     "@toolbox.register\n@dataclasses.dataclass(frozen=True)\nclass NoFpPlant(HistoryPlant):\n"
+                     "    def step(self, t, y, u):\n        return 0.5 * y[t] + u[t]\n")
     study = tmp_path / "s.toml"
     study.write_text('[study]\nseeds = 1\n[scenarios.a]\nplant = { kind = "NoFpPlant" }\n'
                      'reference = { kind = "Constant", value = 1.0 }\nsteps = 20\n' + CONTROLLER)

@@ -14,23 +14,23 @@ import numpy as np
 import pytest
 
 import toolbox
-from toolbox.config import from_dict, to_dict
 from toolbox.controllers import IMFAPC, MFAC
 from toolbox.errors import ConfigurationError, FingerprintError
 from toolbox.network import Network, ScheduleDoS
-from toolbox.plants import Constant, ControlSystemPlant, Plant
+from toolbox.plants import Constant, ControlSystemPlant, HistoryPlant
+from toolbox.serialization import from_dict, to_dict
 from toolbox.studies import Study, StudyEntry, run_study
 
 PLANT_SOURCE = '''
 import dataclasses
-from toolbox.plants import Plant
+from toolbox.plants import HistoryPlant
 
 @dataclasses.dataclass(frozen=True)
-class LeakyPlant(Plant):
+class LeakyPlant(HistoryPlant):
     gain: float = 0.5
     __fingerprint__ = "{fingerprint}"
 
-    def step(self, t, y, u, state):
+    def step(self, t, y, u):
         return {a} * y[t] + self.gain * u[t]
 '''
 
@@ -81,8 +81,8 @@ def test_a_changed_declared_fingerprint_recomputes(tmp_path):
 
 
 @dataclasses.dataclass(frozen=True)
-class Undeclared(Plant):
-    def step(self, t, y, u, state):
+class Undeclared(HistoryPlant):
+    def step(self, t, y, u):
         return 0.5 * y[t] + u[t]
 
 
@@ -99,15 +99,15 @@ def test_a_user_class_without_a_fingerprint_is_refused_by_the_store_and_runs_wit
 
 def test_an_inherited_fingerprint_does_not_count():
     @dataclasses.dataclass(frozen=True)
-    class Base(Plant):
+    class Base(HistoryPlant):
         __fingerprint__ = "base-1"
 
-        def step(self, t, y, u, state):
+        def step(self, t, y, u):
             return y[t] + u[t]
 
     @dataclasses.dataclass(frozen=True)
     class Child(Base):
-        def step(self, t, y, u, state):
+        def step(self, t, y, u):
             return 2 * y[t] + u[t]
 
     toolbox.fingerprint.fingerprint(Base())
@@ -125,7 +125,7 @@ def _model_b(y, u, xp):
 
 def test_nmpc_model_functions_are_known_by_their_declared_fingerprint():
     from toolbox.controllers import NMPC
-    from toolbox.controllers.nmpc_model import FunctionModel
+    from toolbox.controllers.nmpc.models import FunctionModel
     from toolbox.fingerprint import fingerprint
 
     with pytest.raises(FingerprintError, match=r"controller.law.model.function.*_model_a"):
@@ -230,20 +230,20 @@ def test_from_dict_checks_the_module_and_fingerprint_of_a_users_class(tmp_path):
 
 def test_register_takes_a_fingerprint_and_refuses_bad_ones_and_reserved_field_names():
     @dataclasses.dataclass(frozen=True)
-    class Gain(Plant):
+    class Gain(HistoryPlant):
         k: float = 1.0
 
-        def step(self, t, y, u, state):
+        def step(self, t, y, u):
             return self.k * u[t]
 
     with pytest.raises(ConfigurationError, match="non-empty string"):
         toolbox.register(Gain, name="GainX", fingerprint="")
 
     @dataclasses.dataclass(frozen=True)
-    class Clash(Plant):
+    class Clash(HistoryPlant):
         module: str = "x"
 
-        def step(self, t, y, u, state):
+        def step(self, t, y, u):
             return u[t]
 
     with pytest.raises(ConfigurationError, match="field named 'module'"):

@@ -53,7 +53,7 @@ def test_save_and_load_round_trip(tmp_path, short_paper):
     assert back.metadata["scenario"] == r.metadata["scenario"]
     assert back.metadata["controller"]["label"] == "IMFAPC" and back.metadata["versions"]["numpy"]
     pd.testing.assert_frame_equal(back.metrics(), r.metrics())
-    assert toolbox.config.from_dict(back.metadata["scenario"]) == short_paper
+    assert toolbox.serialization.from_dict(back.metadata["scenario"]) == short_paper
 
 
 def test_signals_are_realization_first_and_unknown_names_fail(short_paper):

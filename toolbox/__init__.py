@@ -15,11 +15,19 @@ The core (scenarios, the network, controllers, simulation and results) loads wit
 
 from . import controllers, network, plants, scenarios
 from ._version import __version__
+from .checks import check_law, check_plant
 from .controllers import Controller
-from .errors import ConfigurationError, FingerprintError, ParameterError, ResultsFileError, TheoremConditionWarning
+from .errors import (
+    ConfigurationError,
+    ContractError,
+    FingerprintError,
+    ParameterError,
+    ResultsFileError,
+    TheoremConditionWarning,
+)
 from .registry import register
 from .results import Results
-from .scenario import Scenario
+from .scenarios import Scenario
 from .simulate import simulate
 
 __all__ = [
@@ -28,6 +36,8 @@ __all__ = [
     "Scenario",
     "Controller",
     "register",
+    "check_plant",
+    "check_law",
     "scenarios",
     "controllers",
     "network",
@@ -38,6 +48,7 @@ __all__ = [
     "ConfigurationError",
     "FingerprintError",
     "ResultsFileError",
+    "ContractError",
     "TheoremConditionWarning",
     "__version__",
 ]

@@ -21,6 +21,7 @@ __all__ = [
     "ResultsFileError",
     "StoreError",
     "SolverError",
+    "ContractError",
     "TheoremConditionWarning",
     "warn_caller",
 ]
@@ -92,6 +93,26 @@ class StoreError(ToolboxError):
 class SolverError(ToolboxError, RuntimeError):
     """An optimizer could not be built or called at all (not a per-step failure,
     which is recorded in the results instead)."""
+
+
+class ContractError(ToolboxError, TypeError):
+    """A plant or a control law breaks the per-step contract
+    (:func:`toolbox.check_plant`, :func:`toolbox.check_law`).
+
+    Attributes
+    ----------
+    violations : list of str
+        Every breach found, one sentence each.
+    """
+
+    def __init__(self, part: str, violations: list[str]):
+        self.part = part
+        self.violations = list(violations)
+        lines = "\n".join(f"  - {v}" for v in self.violations)
+        super().__init__(f"{part} breaks the contract in {len(self.violations)} place(s):\n{lines}")
+
+    def __reduce__(self):
+        return type(self), (self.part, self.violations)
 
 
 class TheoremConditionWarning(UserWarning):

@@ -27,7 +27,7 @@ import json
 from typing import Any
 
 from ._version import __version__
-from .config import _to_data
+from .serialization import _to_data
 
 __all__ = ["canonical_json", "digest", "fingerprint_data", "fingerprint"]
 

@@ -136,7 +136,7 @@ def constraint_metrics(
 def fallback_counts(results) -> np.ndarray:
     """Per realization, the steps at which an optimizer-based controller applied anything
     but its solution as it was (``fallback`` > 0: projected, the last plan, law (22),
-    hold; :class:`toolbox.controllers.optimizer.Fallback`), as floats.
+    hold; :class:`toolbox.controllers.solvers.Fallback`), as floats.
 
     All NaN for a controller without the ``fallback`` record (no optimizer).
     """

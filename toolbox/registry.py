@@ -61,7 +61,7 @@ SLOTS: dict[str, str] = {
 }
 
 #: Packages whose import registers the toolbox's own parts.
-_BUILTIN_PACKAGES = ("toolbox.network", "toolbox.plants", "toolbox.scenario", "toolbox.scenarios",
+_BUILTIN_PACKAGES = ("toolbox.network", "toolbox.plants", "toolbox.scenarios",
                      "toolbox.controllers")
 
 _ENTRIES: dict[str, dict[str, Any]] = {slot: {} for slot in SLOTS}

@@ -11,10 +11,7 @@ from __future__ import annotations
 
 import datetime as _dt
 import functools
-import json
-import os
 import platform
-import tempfile
 from importlib import metadata as _md
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -22,9 +19,10 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pandas as pd
 
-from .config import to_dict
-from .errors import FingerprintError, ResultsFileError
+from .errors import FingerprintError
 from .metrics import tracking_metrics
+from .results_io import read_results, write_results
+from .serialization import to_dict
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -183,7 +181,7 @@ class Results:
         Outputs (``y_star``, ``y``, ``y_compensated``, ``y_received``) share the top
         axes; ``u`` and other signals go on the axes below.
         """
-        from .studies.figures import plot_results
+        from .plotting import plot_results
 
         return plot_results(self, realization=realization, signals=signals, axes=axes)
 
@@ -196,30 +194,12 @@ class Results:
         nothing of the name is replaced). The file is written whole or not at all.
         Returns the path written.
         """
-        path = Path(path)
-        if path.suffix != ".npz":
-            path = path.with_name(path.name + ".npz")
-        if path.is_dir():
-            raise ResultsFileError(f"{path}: is a folder; give a file name")
-        try:
-            path.parent.mkdir(parents=True, exist_ok=True)
-        except OSError as exc:
-            raise ResultsFileError(f"{path}: cannot create its folder ({exc.strerror or exc})") from None
         self.fingerprint  # noqa: B018 - computed into the metadata before it is written
         b, n = self.signals["y"].shape
         header = {"format": RESULTS_FORMAT, "controller": self.controller, "metadata": self.metadata,
                   "signals": list(self.signals), "realizations": b, "steps": n - 1, "sample_time": self.dt}
         arrays = {f"signal__{k}": v for k, v in self.signals.items()}
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-        try:
-            with os.fdopen(fd, "wb") as f:
-                np.savez_compressed(f, metadata=np.array(json.dumps(header)), seeds=self.seeds, bits=self.bits,
-                                    diverged_at=self.diverged_at, **arrays)
-            os.replace(tmp, path)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
-        return path
+        return write_results(path, header, seeds=self.seeds, bits=self.bits, diverged_at=self.diverged_at, **arrays)
 
     @classmethod
     def load(cls, path) -> Results:
@@ -232,8 +212,6 @@ class Results:
             results file, written in a newer format, or an array has the wrong shape;
             the message says which.
         """
-        from .results_file import read_results
-
         signals, seeds, bits, diverged_at, header = read_results(Path(path), RESULTS_FORMAT, _SHARED_SIGNALS)
         meta = header["metadata"]
         dt = header.get("sample_time", meta.get("sample_time", 1.0))

@@ -2,15 +2,14 @@
 
 from __future__ import annotations
 
-import functools
-
 import numpy as np
 
-from .controllers.base import Controller
+from .controllers.base import Controller, start_law
 from .errors import ParameterError
+from .plants.base import start_plant
 from .random import normalize_seeds, streams
 from .results import Results
-from .scenario import Scenario
+from .scenarios import Scenario
 
 __all__ = ["simulate"]
 
@@ -43,12 +42,10 @@ def simulate(scenario: Scenario, controller: Controller, seeds=1) -> Results:
     computes ``u(t)`` (from ``t = first_step`` on), and the plant produces
     ``y(t+1) = f(...) + d(t)``. A realization that diverges is frozen at NaN
     from the step it left the bound; the others go on. Until the first step the
-    output is the plant's :meth:`~toolbox.plants.Plant.initial_output`.
+    output is the plant's :meth:`~toolbox.plants.PlantRun.initial_output`.
 
-    A law run that declares ``reads_arrivals = True`` (see
-    :mod:`toolbox.controllers.base`) is also handed ``arrived``, the time-major
-    history of the arrival flags ``h(k)`` filled for ``k <= t``; the choice is
-    made once per run, before the loop.
+    Every law run is handed ``arrived``, the time-major history of the arrival flags
+    ``h(k)`` filled for ``k <= t`` (see :mod:`toolbox.controllers.base`).
 
     Raises
     ------
@@ -79,13 +76,11 @@ def simulate(scenario: Scenario, controller: Controller, seeds=1) -> Results:
     alive = np.ones(batch, dtype=bool)
     bound = scenario.divergence_bound
 
-    plant_state = scenario.plant.start(batch)
+    plant = start_plant(scenario.plant, batch)
     receiver = controller.receiver.start(batch, steps, scenario.network.quantizer)
-    law = controller.start(batch, steps)
-    # Decided once: laws written against the five-argument step keep working unchanged.
-    law_step = functools.partial(law.step, arrived=arrived) if getattr(law, "reads_arrivals", False) else law.step
+    law = start_law(controller, batch, steps)
     first = scenario.first_step
-    y[: first + 1] = _per_realization(scenario.plant.initial_output(first, plant_state), batch,
+    y[: first + 1] = _per_realization(plant.initial_output(first), batch,
                                       "plant.initial_output", allow_scalar=True)
 
     with np.errstate(all="ignore"):  # diverging rows may overflow; they are flagged below
@@ -93,11 +88,11 @@ def simulate(scenario: Scenario, controller: Controller, seeds=1) -> Results:
             arrived[t] = h_t[t]
             y_c[t], y_hat[t], dy_hat[t] = receiver.receive(t, y[t], h_t[t])
             if t >= first:
-                u_t = law_step(t, y_hat, dy_hat, u, y_star)
+                u_t = law.step(t, y_hat, dy_hat, u, y_star, arrived)
                 if getattr(u_t, "shape", None) != (batch,):
                     _per_realization(u_t, batch, "law.step")
                 u[t] = u_t
-                y_next = scenario.plant.step(t, y, u, plant_state)
+                y_next = plant.step(t, y, u)
                 if getattr(y_next, "shape", None) != (batch,):  # a (1,) or scalar would broadcast
                     y_next = _per_realization(y_next, batch, "plant.step")
                 y_next = y_next + d_t[t]

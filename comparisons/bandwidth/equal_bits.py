@@ -40,8 +40,8 @@ import pandas as pd
 import toolbox
 from toolbox.errors import TheoremConditionWarning
 from toolbox.metrics import summarize
+from toolbox.plotting import save_figure
 from toolbox.studies import Study, StudyEntry, load_study, run_study
-from toolbox.studies.figures import save_figure
 from toolbox.studies.paired import paired_differences
 from toolbox.studies.sweep_figures import plot_metric_sweep
 from toolbox.studies.tables import to_markdown

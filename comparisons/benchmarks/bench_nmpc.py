@@ -43,7 +43,7 @@ import numpy as np
 
 import toolbox
 from toolbox.controllers import ConstrainedIMFAPC, Controller, Law, LawRun
-from toolbox.controllers.nmpc import IPOPT_DEFAULTS, IPOPT_WARM_START, SOLVER_DEFAULTS, NMPCLaw, PaperModel
+from toolbox.controllers.nmpc.law import IPOPT_DEFAULTS, IPOPT_WARM_START, SOLVER_DEFAULTS, NMPCLaw, PaperModel
 from toolbox.errors import TheoremConditionWarning
 from toolbox.plants import PaperPlant, SquareWave
 
@@ -192,7 +192,6 @@ class Timed(Law):
 class TimedRun(LawRun):
     def __init__(self, inner: LawRun, steps: int):
         self.inner = inner
-        self.reads_arrivals = getattr(inner, "reads_arrivals", False)
         self.wall, self.cpu = np.full(steps + 1, np.nan), np.full(steps + 1, np.nan)
 
     def step(self, t, *args, **kwargs):

@@ -37,8 +37,8 @@ import numpy as np
 
 from toolbox import simulate
 from toolbox.controllers import IMFAPC, ConstrainedIMFAPC, ConstrainedPredictiveLaw, Controller, Law, LawRun
-from toolbox.controllers.optimizer import SolverStatus
-from toolbox.controllers.qp_batch import BatchedPredictiveQP, ConstrainedRun
+from toolbox.controllers.mfac.qp_batch import BatchedPredictiveQP, ConstrainedRun
+from toolbox.controllers.solvers import SolverStatus
 from toolbox.errors import TheoremConditionWarning
 from toolbox.scenarios import paper
 
@@ -87,7 +87,7 @@ class _TimedRun(LawRun):
         self.inner = inner
         self.times = np.full(steps + 1, np.nan)
 
-    def step(self, t, y_hat, dy_hat, u, y_star):
+    def step(self, t, y_hat, dy_hat, u, y_star, arrived=None):
         start = time.perf_counter()
         out = self.inner.step(t, y_hat, dy_hat, u, y_star)
         self.times[t] = time.perf_counter() - start

@@ -53,7 +53,7 @@ def _cases() -> dict:
 
     import toolbox
     from toolbox.controllers import NMPC
-    from toolbox.controllers.nmpc import LTIModel, StateSpaceModel
+    from toolbox.controllers.nmpc.law import LTIModel, StateSpaceModel
     from toolbox.network import BernoulliDoS, Network, UniformQuantizer
     from toolbox.plants import ControlSystemPlant, NoDisturbance, SquareWave
 

@@ -17,7 +17,7 @@ the step: no bounds; input bounds that bind with ``Nu`` 1 and 3; each input boun
 QPs, then law (22)); an OSQP limit under which some stacked solves fail and some single QPs
 succeed; a reference with a NaN (hold); a small ``lam``; the disturbance. Steps where only
 some realizations are solved, which these closed loops do not reach, are tested in
-``tests/test_qp_stacked.py``. ``check`` prints how often the ``stack-fails`` case took its path.
+``tests/controllers/mfac/test_qp_stacked.py``. ``check`` prints how often the ``stack-fails`` case took its path.
 """
 
 from __future__ import annotations
@@ -81,7 +81,7 @@ def check() -> None:
         def emit(self, rec):
             messages.append(rec.getMessage())
 
-    logger = logging.getLogger("toolbox.controllers.qp_batch")
+    logger = logging.getLogger("toolbox.controllers.mfac.qp_batch")
     logger.addHandler(Collect())
     logger.setLevel(logging.INFO)
     scenario, make = _cases()["stack-fails"]

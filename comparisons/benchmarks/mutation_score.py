@@ -68,94 +68,153 @@ from pathlib import Path
 #             "*__mutmut_*[147]": numbers ending in 1, 4 or 7, ~30 % of every function);
 #             the report marks the module as sampled. --full ignores it.
 # =====================================================================================
-HAND = "tests/test_hand_worked.py"  # hand-worked steps of (16)-(22), encoder/decoder, hold-last
-GOLDEN = "tests/test_golden.py"  # y, u, phi of the preset runs against the stored fixtures
+HAND = "tests/controllers/mfac/test_hand_worked.py"  # hand-worked steps of (16)-(22), encoder/decoder, hold-last
+GOLDEN = "tests/contracts/test_golden.py"  # y, u, phi of the preset runs against the stored fixtures
 #: 11 s per run (the paper's two tables over all seeds); the per-run goldens cover the same paths.
-GOLDEN_TABLES = "tests/test_golden.py::test_reproduced_paper_tables_equal_the_golden_tables"
+GOLDEN_TABLES = "tests/contracts/test_golden.py::test_reproduced_paper_tables_equal_the_golden_tables"
 #: The Hypothesis closed loops of the QP (real cvxpy solves, ~6.5 s each).
-QP_CLOSED_LOOP = "tests/test_qp.py::test_closed_loop_never_breaks_a_hard_bound"
+QP_CLOSED_LOOP = "tests/controllers/mfac/test_qp.py::test_closed_loop_never_breaks_a_hard_bound"
 #: Every NMPC test (about 15 s in all).
-NMPC_TESTS = ["tests/test_nmpc.py", "tests/test_nmpc_fast.py", "tests/test_probes_nmpc.py",
-              "tests/test_nmpc_models.py", "tests/test_nmpc_reference.py", "tests/test_nmpc_bookkeeping.py",
-              "tests/test_nmpc_solvers.py", "tests/test_nmpc_statespace.py", "tests/test_nmpc_model_checks.py",
-              "tests/test_nmpc_problem_layout.py",
-              "tests/test_deepc.py::test_deepc_equals_nmpc_with_the_exact_difference_equation"]
+NMPC_TESTS = [
+    "tests/controllers/nmpc/test_nmpc.py",
+    "tests/controllers/nmpc/test_nmpc_fast.py",
+    "tests/controllers/nmpc/test_nmpc_outside_bounds.py",
+    "tests/controllers/nmpc/test_nmpc_models.py",
+    "tests/reference/test_nmpc_reference.py",
+    "tests/controllers/nmpc/test_nmpc_bookkeeping.py",
+    "tests/controllers/nmpc/test_nmpc_solvers.py",
+    "tests/controllers/nmpc/test_nmpc_statespace.py",
+    "tests/controllers/nmpc/test_nmpc_model_checks.py",
+    "tests/controllers/nmpc/test_nmpc_problem_layout.py",
+    "tests/controllers/deepc/test_deepc.py::test_deepc_equals_nmpc_with_the_exact_difference_equation",
+]
 TARGETS: dict[str, dict] = {
     "estimation": dict(  # PPD estimator (16)-(17), AR predictor (18)-(21)
-        path="toolbox/controllers/estimation.py",
-        tests=["tests/test_estimation.py", HAND, "tests/test_estimator_edges.py", "tests/test_controllers.py",
-               GOLDEN, "tests/test_stale.py", "tests/test_gated_predictor.py"],
+        path="toolbox/controllers/mfac/estimation.py",
+        tests=[
+            "tests/controllers/mfac/test_estimation.py",
+            HAND,
+            "tests/controllers/mfac/test_estimator_edges.py",
+            "tests/controllers/test_controllers.py",
+            GOLDEN,
+            "tests/controllers/mfac/test_stale.py",
+            "tests/controllers/mfac/test_gated_predictor.py",
+        ],
         deselect=[GOLDEN_TABLES],
-        quick=["tests/test_estimation.py", HAND],
+        quick=["tests/controllers/mfac/test_estimation.py", HAND],
     ),
     "predictive": dict(  # the unconstrained step of law (22)
-        path="toolbox/controllers/predictive.py",
-        tests=["tests/test_estimation.py", HAND, GOLDEN],
+        path="toolbox/controllers/mfac/prediction.py",
+        tests=["tests/controllers/mfac/test_estimation.py", HAND, GOLDEN],
         deselect=[GOLDEN_TABLES],
-        quick=["tests/test_estimation.py", HAND],
+        quick=["tests/controllers/mfac/test_estimation.py", HAND],
     ),
     "mfac": dict(  # compact-form MFAC
-        path="toolbox/controllers/mfac.py",
-        tests=["tests/test_controllers.py", HAND, GOLDEN, "tests/test_law_validation.py",
-               "tests/test_reference_index.py"],
+        path="toolbox/controllers/mfac/compact.py",
+        tests=[
+            "tests/controllers/test_controllers.py",
+            HAND,
+            GOLDEN,
+            "tests/controllers/test_law_validation.py",
+            "tests/reference/test_reference_index.py",
+        ],
         deselect=[GOLDEN_TABLES],
     ),
     "mfapc": dict(  # law (22) run: window sums, G1, error vector, AR predictor for Nu > 1
-        path="toolbox/controllers/mfapc.py",
-        tests=["tests/test_controllers.py", "tests/test_estimation.py", HAND, GOLDEN, "tests/test_defaults.py",
-               "tests/test_gated_predictor.py", "tests/test_theorem_condition.py", "tests/test_law_validation.py"],
+        path="toolbox/controllers/mfac/predictive.py",
+        tests=[
+            "tests/controllers/test_controllers.py",
+            "tests/controllers/mfac/test_estimation.py",
+            HAND,
+            GOLDEN,
+            "tests/controllers/test_defaults.py",
+            "tests/controllers/mfac/test_gated_predictor.py",
+            "tests/controllers/mfac/test_theorem_condition.py",
+            "tests/controllers/test_law_validation.py",
+        ],
         deselect=[GOLDEN_TABLES],
     ),
     "datadriven": dict(  # shared parameters, validation, per-step skeleton, saturation
-        path="toolbox/controllers/datadriven.py",
-        tests=["tests/test_controllers.py", HAND, GOLDEN, "tests/test_stale.py", "tests/test_law_validation.py",
-               "tests/test_custom_law.py", "tests/test_rate_bound.py"],
+        path="toolbox/controllers/mfac/law.py",
+        tests=[
+            "tests/controllers/test_controllers.py",
+            HAND,
+            GOLDEN,
+            "tests/controllers/mfac/test_stale.py",
+            "tests/controllers/test_law_validation.py",
+            "tests/controllers/test_custom_law.py",
+            "tests/controllers/mfac/test_rate_bound.py",
+        ],
         deselect=[GOLDEN_TABLES],
         # No sample: all 275 mutants take 2-5 min (the before run took mutants numbered ...1 or ...5).
     ),
     "receivers": dict(  # compensation (3)/(4) and the three codings
         path="toolbox/network/receivers.py",
-        tests=["tests/test_receivers.py", HAND, GOLDEN, "tests/test_defaults.py"],
+        tests=["tests/network/test_receivers.py", HAND, GOLDEN, "tests/controllers/test_defaults.py"],
         deselect=[GOLDEN_TABLES],
-        quick=["tests/test_receivers.py"],
+        quick=["tests/network/test_receivers.py"],
     ),
     "coding": dict(  # encoder/decoder (10)-(13) and scaling schedules
         path="toolbox/network/coding.py",
-        tests=["tests/test_coding.py", "tests/test_receivers.py", HAND, "tests/test_defaults.py",
-               "tests/test_scaling_validation.py"],
-        quick=["tests/test_coding.py"],
+        tests=[
+            "tests/network/test_coding.py",
+            "tests/network/test_receivers.py",
+            HAND,
+            "tests/controllers/test_defaults.py",
+            "tests/network/test_scaling_validation.py",
+        ],
+        quick=["tests/network/test_coding.py"],
     ),
     "quantizer": dict(  # UniformQuantizer (9), bits per level
         path="toolbox/network/quantizer.py",
-        tests=["tests/test_network.py", "tests/test_coding.py", HAND, "tests/test_quantizer_validation.py"],
-        quick=["tests/test_network.py"],
+        tests=[
+            "tests/network/test_network.py",
+            "tests/network/test_coding.py",
+            HAND,
+            "tests/network/test_quantizer_validation.py",
+        ],
+        quick=["tests/network/test_network.py"],
     ),
     "attacks": dict(  # the DoS attack models (arrival masks)
         path="toolbox/network/attacks.py",
-        tests=["tests/test_network.py", "tests/test_attack_masks.py", "tests/test_attack_validation.py"],
-        quick=["tests/test_attack_masks.py"],
+        tests=[
+            "tests/network/test_network.py",
+            "tests/network/test_attack_masks.py",
+            "tests/network/test_attack_validation.py",
+        ],
+        quick=["tests/network/test_attack_masks.py"],
     ),
     "channel": dict(  # Network: attack + quantizer, validated
         path="toolbox/network/channel.py",
-        tests=["tests/test_network.py", "tests/test_receivers.py", "tests/test_channel.py"],
+        tests=["tests/network/test_network.py", "tests/network/test_receivers.py", "tests/network/test_channel.py"],
     ),
     "metrics": dict(  # tracking / constraint metrics, Student-t summary
         path="toolbox/metrics.py",
-        tests=["tests/test_results.py", "tests/test_summary.py", "tests/test_constraint_metrics.py"],
-        quick=["tests/test_summary.py"],
+        tests=["tests/test_results.py", "tests/studies/test_summary.py", "tests/test_metrics_constraints.py"],
+        quick=["tests/studies/test_summary.py"],
     ),
     # The optimizer-based modules (after the rewrite: shared records/clip, the QP step and its
     # batched run, NMPC's law / run / problem / solver).
     "optimizer": dict(  # status/fallback codes, SolverRecords, the clip into the feasible interval
-        path="toolbox/controllers/optimizer.py",
-        tests=["tests/test_optimizer.py", "tests/test_optimizer_edges.py", "tests/test_qp_batch.py",
-               "tests/test_rate_bound.py", "tests/test_qp.py"],
+        path="toolbox/controllers/solvers.py",
+        tests=[
+            "tests/controllers/test_solvers.py",
+            "tests/controllers/test_solvers_edges.py",
+            "tests/controllers/mfac/test_qp_batch.py",
+            "tests/controllers/mfac/test_rate_bound.py",
+            "tests/controllers/mfac/test_qp.py",
+        ],
         deselect=[QP_CLOSED_LOOP],
     ),
     "qp": dict(  # the constrained QP step (cvxpy): PredictiveQP, solve_problem, ConstrainedPredictiveLaw
-        path="toolbox/controllers/qp.py",
-        tests=["tests/test_qp.py", "tests/test_qp_records.py", "tests/test_qp_stacked.py", "tests/test_qp_batch.py",
-               "tests/test_rate_bound.py"],
+        path="toolbox/controllers/mfac/qp.py",
+        tests=[
+            "tests/controllers/mfac/test_qp.py",
+            "tests/controllers/mfac/test_qp_records.py",
+            "tests/controllers/mfac/test_qp_stacked.py",
+            "tests/controllers/mfac/test_qp_batch.py",
+            "tests/controllers/mfac/test_rate_bound.py",
+        ],
         # Hypothesis closed loops with real cvxpy solves: ~6.5 s each, 26 s per mutant that reaches them.
         deselect=[QP_CLOSED_LOOP],
         # Argument validation is left out (test_qp.py checks its messages; not a closed-loop path).
@@ -163,38 +222,43 @@ TARGETS: dict[str, dict] = {
         # No sample: all 359 mutants take about 10 min of one core (the first run took a 30 % sample).
     ),
     "qp_batch": dict(  # the stacked QP and the closed-loop run (fallbacks, records)
-        path="toolbox/controllers/qp_batch.py",
-        tests=["tests/test_qp_batch.py", "tests/test_qp_records.py", "tests/test_qp_stacked.py", "tests/test_qp.py",
-               "tests/test_rate_bound.py"],
+        path="toolbox/controllers/mfac/qp_batch.py",
+        tests=[
+            "tests/controllers/mfac/test_qp_batch.py",
+            "tests/controllers/mfac/test_qp_records.py",
+            "tests/controllers/mfac/test_qp_stacked.py",
+            "tests/controllers/mfac/test_qp.py",
+            "tests/controllers/mfac/test_rate_bound.py",
+        ],
         deselect=[QP_CLOSED_LOOP],
         # No sample: all 527 mutants take about 9 min of one core (the first run took a 10 % sample).
     ),
     # NMPC: every NMPC test file (together about 15 s; the IPOPT paper runs are fast since
     # the SQP rewrite), the user-model tests, the DeePC-against-NMPC equivalence and the
-    # independent references of tests/test_nmpc_reference.py.
+    # independent references of tests/reference/test_nmpc_reference.py.
     "nmpc": dict(  # NMPCLaw: validation, building the solvers, pickling
-        path="toolbox/controllers/nmpc.py",
+        path="toolbox/controllers/nmpc/law.py",
         tests=NMPC_TESTS,
         skip=["NMPCLaw.__post_init__"],
     ),
     "nmpc_run": dict(  # the NMPC step: parameters, warm start, fallback, clip, records
-        path="toolbox/controllers/nmpc_run.py",
+        path="toolbox/controllers/nmpc/run.py",
         tests=NMPC_TESTS,
     ),
     "nmpc_problem": dict(  # the NLP (multiple / single shooting), cold start, shift indices
-        path="toolbox/controllers/nmpc_problem.py",
+        path="toolbox/controllers/nmpc/problem.py",
         tests=NMPC_TESTS,
     ),
     "nmpc_solver": dict(  # IPOPT / SQP / RTI solvers, status map, batched solve
-        path="toolbox/controllers/nmpc_solver.py",
+        path="toolbox/controllers/nmpc/solver.py",
         tests=NMPC_TESTS,
     ),
     "nmpc_model": dict(  # history models: the paper plant, user functions, LTI difference equations
-        path="toolbox/controllers/nmpc_model.py",
+        path="toolbox/controllers/nmpc/models.py",
         tests=NMPC_TESTS,
     ),
     "nmpc_statespace": dict(  # state-space models and their extended Kalman filter
-        path="toolbox/controllers/nmpc_statespace.py",
+        path="toolbox/controllers/nmpc/statespace.py",
         tests=NMPC_TESTS,
     ),
 }
@@ -206,11 +270,22 @@ MUTMUT_ADDOPTS = ["-p", "no:cacheprovider", "-q", "-W", "ignore::DeprecationWarn
 QUICK_FILTER = "*__mutmut_[1-3]"
 
 #: mutmut's exit-code -> status table (mutmut/stats.py), folded into our columns.
-STATUS = {1: "killed", 3: "killed", 0: "survived", 5: "no_tests", 33: "no_tests", 34: "skipped",
-          36: "timeout", 24: "timeout", -24: "timeout", 152: "timeout", 255: "timeout",
-          37: "killed",  # caught by type check (unused here)
-          -11: "killed",  # the test process crashed (SIGSEGV, e.g. a CasADi buffer given a wrong slot): noticed
-          None: "not_checked"}
+STATUS = {
+    1: "killed",
+    3: "killed",
+    0: "survived",
+    5: "no_tests",
+    33: "no_tests",
+    34: "skipped",
+    36: "timeout",
+    24: "timeout",
+    -24: "timeout",
+    152: "timeout",
+    255: "timeout",
+    37: "killed",  # caught by type check (unused here)
+    -11: "killed",  # the test process crashed (SIGSEGV, e.g. a CasADi buffer given a wrong slot): noticed
+    None: "not_checked",
+}
 
 
 def status_of(code):
@@ -229,8 +304,12 @@ class Equivalent:
     exact_line: bool = False  # the same line text occurs twice in the function: match its line too
 
     def matches(self, file: str, before: str, after: str, line: int = 0) -> bool:
-        return (self.file == file and _norm(self.before) == _norm(before) and _norm(self.after) == _norm(after)
-                and (not self.exact_line or self.line == line))
+        return (
+            self.file == file
+            and _norm(self.before) == _norm(before)
+            and _norm(self.after) == _norm(after)
+            and (not self.exact_line or self.line == line)
+        )
 
 
 def _norm(s: str) -> str:
@@ -241,8 +320,18 @@ def load_equivalents(path: Path) -> list[Equivalent]:
     if not path or not path.exists():
         return []
     data = tomllib.loads(path.read_text())
-    return [Equivalent(e["file"], int(e.get("line", 0)), e["before"], e["after"], e["reason"],
-                       e.get("class", ""), bool(e.get("exact_line", False))) for e in data.get("equivalent", [])]
+    return [
+        Equivalent(
+            e["file"],
+            int(e.get("line", 0)),
+            e["before"],
+            e["after"],
+            e["reason"],
+            e.get("class", ""),
+            bool(e.get("exact_line", False)),
+        )
+        for e in data.get("equivalent", [])
+    ]
 
 
 # ---------------------------------------------------------------------- work dirs
@@ -347,8 +436,14 @@ json.dump(out, sys.stdout)
 def diffs_for(d: Path, path: str, names: list[str]) -> dict[str, str]:
     if not names:
         return {}
-    p = subprocess.run([sys.executable, "-c", DIFF_HELPER, path], cwd=d, input=json.dumps(names),
-                       capture_output=True, text=True, check=True)
+    p = subprocess.run(
+        [sys.executable, "-c", DIFF_HELPER, path],
+        cwd=d,
+        input=json.dumps(names),
+        capture_output=True,
+        text=True,
+        check=True,
+    )
     return json.loads(p.stdout)
 
 
@@ -412,8 +507,7 @@ def collect(d: Path, name: str, target: dict, equivalents: list[Equivalent], sam
         codes = {n: c for n, c in codes.items() if fnmatch.fnmatch(n, sample)}
     durations = data.get("durations_by_key", {})
     source_text = (d / path).read_text()
-    counts = dict(killed=0, survived=0, timeout=0, explained=0, no_tests=0, skipped=0, suspicious=0,
-                  not_checked=0)
+    counts = dict(killed=0, survived=0, timeout=0, explained=0, no_tests=0, skipped=0, suspicious=0, not_checked=0)
     undetected = [n for n, c in codes.items() if status_of(c) in ("survived", "no_tests", "suspicious")]
     diffs = diffs_for(d, path, undetected)
     survivors = []
@@ -422,12 +516,19 @@ def collect(d: Path, name: str, target: dict, equivalents: list[Equivalent], sam
         if n in diffs:
             line, before, after = locate(source_text, n, diffs[n])
             eq = next((e for e in equivalents if e.matches(path, before, after, line)), None)
-            entry = dict(name=n, status=st, file=path, line=line, before=before, after=after,
-                         diff=diffs[n], duration=durations.get(n))
+            entry = dict(
+                name=n,
+                status=st,
+                file=path,
+                line=line,
+                before=before,
+                after=after,
+                diff=diffs[n],
+                duration=durations.get(n),
+            )
             if eq is not None and st == "survived":
                 st = "explained"
-                entry.update(status="explained", reason=eq.reason, klass=eq.klass,
-                             equivalent_line=eq.line)
+                entry.update(status="explained", reason=eq.reason, klass=eq.klass, equivalent_line=eq.line)
             survivors.append(entry)
         counts[st] = counts.get(st, 0) + 1
     total = sum(v for k, v in counts.items() if k != "not_checked")
@@ -435,10 +536,19 @@ def collect(d: Path, name: str, target: dict, equivalents: list[Equivalent], sam
     denom = total - counts["explained"] - counts["skipped"]
     score = detected / denom if denom else float("nan")
     raw = detected / (total - counts["skipped"]) if total - counts["skipped"] else float("nan")
-    return dict(module=name, path=path, tests=target["tests"], deselect=target.get("deselect", []),
-                skip=target.get("skip", []), counts=counts, total=total, score=score, raw_score=raw,
-                generated=generated,
-                survivors=sorted(survivors, key=lambda s: (s["line"], s["name"])))
+    return dict(
+        module=name,
+        path=path,
+        tests=target["tests"],
+        deselect=target.get("deselect", []),
+        skip=target.get("skip", []),
+        counts=counts,
+        total=total,
+        score=score,
+        raw_score=raw,
+        generated=generated,
+        survivors=sorted(survivors, key=lambda s: (s["line"], s["name"])),
+    )
 
 
 # ---------------------------------------------------------------------- report
@@ -455,44 +565,64 @@ def write_report(results: list[dict], out: Path, meta: dict) -> None:
     meta = dict(meta, overall=dict(tot, total=total, score=overall, raw_score=raw))
     (out / "mutation_report.json").write_text(json.dumps(dict(meta=meta, modules=results), indent=1))
 
-    md = [f"# Mutation score ({meta['label'] or meta['commit']})", "",
-          f"- source: `{meta['source']}` at `{meta['commit']}`",
-          f"- tool: mutmut {meta['mutmut']} (`mutmut run --max-children 1` under `nice -n 19`), "
-          f"Python {meta['python']}",
-          (f"- report re-read from the work dirs on {meta['started']}; sum of the per-module mutmut times "
-           f"{meta['wall_seconds'] / 60:.1f} min" if meta.get("report_only") else
-           f"- started {meta['started']}, wall time {meta['wall_seconds'] / 60:.1f} min")
-          + (" — **quick run: first 3 mutants per function, not a score**" if meta["quick"] else ""),
-          "- score = (killed + timeout) / (total − explained − skipped); *no tests* counts as undetected; "
-          "raw = the same without the equivalents list (explained counted as survivors)",
-          "- mutmut 3 mutates function and method bodies only (no module constants, no dataclass defaults)",
-          *([f"- {meta['note']}"] if meta.get("note") else []),
-          "", "| module | file | killed | survived | timeout | explained | no tests | other | total | score | raw "
-          "| minutes |",
-          "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    md = [
+        f"# Mutation score ({meta['label'] or meta['commit']})",
+        "",
+        f"- source: `{meta['source']}` at `{meta['commit']}`",
+        f"- tool: mutmut {meta['mutmut']} (`mutmut run --max-children 1` under `nice -n 19`), Python {meta['python']}",
+        (
+            f"- report re-read from the work dirs on {meta['started']}; sum of the per-module mutmut times "
+            f"{meta['wall_seconds'] / 60:.1f} min"
+            if meta.get("report_only")
+            else f"- started {meta['started']}, wall time {meta['wall_seconds'] / 60:.1f} min"
+        )
+        + (" — **quick run: first 3 mutants per function, not a score**" if meta["quick"] else ""),
+        "- score = (killed + timeout) / (total − explained − skipped); *no tests* counts as undetected; "
+        "raw = the same without the equivalents list (explained counted as survivors)",
+        "- mutmut 3 mutates function and method bodies only (no module constants, no dataclass defaults)",
+        *([f"- {meta['note']}"] if meta.get("note") else []),
+        "",
+        "| module | file | killed | survived | timeout | explained | no tests | other | total | score | raw "
+        "| minutes |",
+        "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]
     for r in results:
         if "error" in r:
             md.append(f"| {r['module']} | `{r['path']}` | error: {r['error']} |||||||||")
             continue
         c = r["counts"]
         nc = c.get("not_checked", 0)
-        sampled = (f" (sample: {r['total']} tested of {r['total'] + nc} sampled, {r['generated']} generated)"
-                   if r.get("sample") else (f" ({nc} of {r['generated']} not tested)" if nc else ""))
-        md.append(f"| {r['module']}{sampled} | `{r['path']}` | {c['killed']} | {c['survived']} | {c['timeout']} | "
-                  f"{c['explained']} | {c['no_tests']} | {c['skipped'] + c['suspicious']} | {r['total']} | "
-                  f"{100 * r['score']:.1f} % | {100 * r['raw_score']:.1f} % | {r.get('wall_seconds', 0) / 60:.1f} |")
-    md.append(f"| **all** | | {tot['killed']} | {tot['survived']} | {tot['timeout']} | {tot['explained']} | "
-              f"{tot['no_tests']} | {tot['skipped'] + tot['suspicious']} | {total} | **{100 * overall:.1f} %** | "
-              f"{100 * raw:.1f} % | {meta['wall_seconds'] / 60:.1f} |")
+        sampled = (
+            f" (sample: {r['total']} tested of {r['total'] + nc} sampled, {r['generated']} generated)"
+            if r.get("sample")
+            else (f" ({nc} of {r['generated']} not tested)" if nc else "")
+        )
+        md.append(
+            f"| {r['module']}{sampled} | `{r['path']}` | {c['killed']} | {c['survived']} | {c['timeout']} | "
+            f"{c['explained']} | {c['no_tests']} | {c['skipped'] + c['suspicious']} | {r['total']} | "
+            f"{100 * r['score']:.1f} % | {100 * r['raw_score']:.1f} % | {r.get('wall_seconds', 0) / 60:.1f} |"
+        )
+    md.append(
+        f"| **all** | | {tot['killed']} | {tot['survived']} | {tot['timeout']} | {tot['explained']} | "
+        f"{tot['no_tests']} | {tot['skipped'] + tot['suspicious']} | {total} | **{100 * overall:.1f} %** | "
+        f"{100 * raw:.1f} % | {meta['wall_seconds'] / 60:.1f} |"
+    )
     md += ["", "## Test selection per module", ""]
     for r in results:
         if "error" in r:
             continue
-        md.append(f"- **{r['module']}**: " + ", ".join(f"`{t}`" for t in r["tests"])
-                  + ("; not run: " + ", ".join(f"`{t}`" for t in r["deselect"]) if r["deselect"] else "")
-                  + ("; functions not mutated: " + ", ".join(f"`{s}`" for s in r["skip"]) if r["skip"] else "")
-                  + (f"; **sampled**: only mutants matching `{r['sample']}` ({r['total'] + r['counts']['not_checked']}"
-                     f" of {r['generated']}), {r['total']} of them tested" if r.get("sample") else ""))
+        md.append(
+            f"- **{r['module']}**: "
+            + ", ".join(f"`{t}`" for t in r["tests"])
+            + ("; not run: " + ", ".join(f"`{t}`" for t in r["deselect"]) if r["deselect"] else "")
+            + ("; functions not mutated: " + ", ".join(f"`{s}`" for s in r["skip"]) if r["skip"] else "")
+            + (
+                f"; **sampled**: only mutants matching `{r['sample']}` ({r['total'] + r['counts']['not_checked']}"
+                f" of {r['generated']}), {r['total']} of them tested"
+                if r.get("sample")
+                else ""
+            )
+        )
     md += ["", "## Surviving mutants", ""]
     for r in results:
         surv = [s for s in r.get("survivors", []) if s["status"] != "explained"]
@@ -512,17 +642,26 @@ def write_report(results: list[dict], out: Path, meta: dict) -> None:
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--source", type=Path, default=HERE.parents[1],
-                    help="repository root to mutate (a copy is made; default: the repo holding this script)")
-    ap.add_argument("--workdir", type=Path, default=None,
-                    help="scratch directory (default: SOURCE/results/mutation/runs)")
+    ap.add_argument(
+        "--source",
+        type=Path,
+        default=HERE.parents[1],
+        help="repository root to mutate (a copy is made; default: the repo holding this script)",
+    )
+    ap.add_argument(
+        "--workdir", type=Path, default=None, help="scratch directory (default: SOURCE/results/mutation/runs)"
+    )
     ap.add_argument("--out", type=Path, default=None, help="where the reports go (default: SOURCE/results/mutation)")
     ap.add_argument("--modules", default="", help="comma-separated subset of: " + ",".join(TARGETS))
     ap.add_argument("--quick", action="store_true", help="first 3 mutants per function, quick tests")
     ap.add_argument("--full", action="store_true", help="ignore the per-module sample filters")
-    ap.add_argument("--sample", default=None, metavar="PATTERN",
-                    help="test only the mutants whose mutmut name matches PATTERN (e.g. '*__mutmut_*[147]'), "
-                         "in place of the targets' own sample filters")
+    ap.add_argument(
+        "--sample",
+        default=None,
+        metavar="PATTERN",
+        help="test only the mutants whose mutmut name matches PATTERN (e.g. '*__mutmut_*[147]'), "
+        "in place of the targets' own sample filters",
+    )
     ap.add_argument("--equivalents", type=Path, default=DEFAULT_EQUIVALENTS)
     ap.add_argument("--report-only", action="store_true", help="re-read existing results, do not run")
     ap.add_argument("--label", default="")
@@ -539,8 +678,12 @@ def main(argv=None):
     equivalents = load_equivalents(args.equivalents)
     import importlib.metadata as md
 
-    commit = subprocess.run(["git", "-C", str(source), "rev-parse", "--short", "HEAD"], capture_output=True,
-                            text=True).stdout.strip() or "?"
+    commit = (
+        subprocess.run(
+            ["git", "-C", str(source), "rev-parse", "--short", "HEAD"], capture_output=True, text=True
+        ).stdout.strip()
+        or "?"
+    )
     started = _dt.datetime.now().isoformat(timespec="seconds")
     t0 = time.monotonic()
     results = []
@@ -565,9 +708,19 @@ def main(argv=None):
         if "counts" in r:
             print(f"    {r['counts']} score {100 * r['score']:.1f} %", flush=True)
     wall = time.monotonic() - t0 if not args.report_only else sum(r["wall_seconds"] for r in results)
-    meta = dict(label=args.label, source=str(source), commit=commit, started=started, wall_seconds=wall,
-                quick=args.quick, mutmut=md.version("mutmut"), python=sys.version.split()[0],
-                modules=names, note=args.note, report_only=args.report_only)
+    meta = dict(
+        label=args.label,
+        source=str(source),
+        commit=commit,
+        started=started,
+        wall_seconds=wall,
+        quick=args.quick,
+        mutmut=md.version("mutmut"),
+        python=sys.version.split()[0],
+        modules=names,
+        note=args.note,
+        report_only=args.report_only,
+    )
     write_report(results, args.out, meta)
     print(f"report: {args.out / 'mutation_report.md'}  (wall {wall / 60:.1f} min)")
 

@@ -27,8 +27,8 @@ from pathlib import Path
 import numpy as np
 
 import toolbox
-from toolbox.controllers.nmpc_run import SolvedBy
-from toolbox.controllers.optimizer import Fallback
+from toolbox.controllers.nmpc.run import SolvedBy
+from toolbox.controllers.solvers import Fallback
 from toolbox.errors import TheoremConditionWarning
 from toolbox.network import Network
 from toolbox.plants import NoDisturbance

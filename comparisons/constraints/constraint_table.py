@@ -32,9 +32,9 @@ import pandas as pd
 from toolbox.controllers import ConstrainedPredictiveLaw
 from toolbox.errors import TheoremConditionWarning
 from toolbox.metrics import CONSTRAINT_METRICS, constraint_metrics, fallback_counts, summarize
+from toolbox.plotting import plot_signal_comparison, save_figure
 from toolbox.simulate import simulate
 from toolbox.studies import load_study
-from toolbox.studies.figures import plot_signal_comparison, save_figure
 from toolbox.studies.paired import paired_differences
 from toolbox.studies.tables import interval_table, to_markdown, write_tables
 

@@ -35,7 +35,7 @@ import toolbox
 from toolbox.controllers import IMFAPC
 from toolbox.errors import TheoremConditionWarning
 from toolbox.network import BernoulliDoS, ScheduleDoS
-from toolbox.studies.figures import save_figure
+from toolbox.plotting import save_figure
 from toolbox.studies.tables import to_markdown
 
 

@@ -3,32 +3,34 @@
 Named presets (:mod:`~toolbox.controllers.presets`), each a law with a default
 receiver and named parameter sets:
 
-* ``MFAC`` — compact-form MFAC (:class:`~toolbox.controllers.mfac.MFACLaw`);
+* ``MFAC`` — compact-form MFAC (:class:`~toolbox.controllers.mfac.compact.MFACLaw`);
 * ``QDDMFAPC``, ``MFAPC``, ``EncodedMFAPC``, ``IMFAPC`` — law (22)
-  (:class:`~toolbox.controllers.mfapc.PredictiveLaw`) behind the four receivers of the
+  (:class:`~toolbox.controllers.mfac.predictive.PredictiveLaw`) behind the four receivers of the
   ablation: zero on loss or hold-last, plain quantizer or encoder/decoder;
   ``IMFAPC.robust()`` — law (22) with the stale-data options
-  (:mod:`~toolbox.controllers.stale`) that keep it bounded under heavy attack;
+  (:mod:`~toolbox.controllers.mfac.stale`) that keep it bounded under heavy attack;
 * ``ConstrainedIMFAPC`` — the constrained QP step
-  (:class:`~toolbox.controllers.qp.ConstrainedPredictiveLaw`);
-* ``NMPC`` — model-based NMPC in CasADi (:class:`~toolbox.controllers.nmpc.NMPCLaw`);
+  (:class:`~toolbox.controllers.mfac.qp.ConstrainedPredictiveLaw`);
+* ``NMPC`` — model-based NMPC in CasADi (:class:`~toolbox.controllers.nmpc.law.NMPCLaw`);
 * ``PFDLMFAC``, ``FFDLMFAC`` — the partial and full forms of MFAC
-  (:mod:`~toolbox.controllers.mfac_forms`);
+  (:mod:`~toolbox.controllers.mfac.forms`);
 * ``PID``, ``LQI`` — the classic baselines through python-control
-  (:mod:`~toolbox.controllers.pid`, :mod:`~toolbox.controllers.lqi`);
-* ``DeePC`` — data-enabled predictive control in cvxpy (:mod:`~toolbox.controllers.deepc`).
+  (:mod:`~toolbox.controllers.classic.pid`, :mod:`~toolbox.controllers.classic.lqi`);
+* ``DeePC`` — data-enabled predictive control in cvxpy (:mod:`~toolbox.controllers.deepc.law`).
 """
 
 from .base import Controller, Law, LawRun
-from .datadriven import PAPER_PARAMETERS, DataDrivenRun, EstimatorLaw, OutputLimits
-from .deepc import DeePCLaw
-from .deepc_data import Experiment, RecordedData
-from .lqi import LQILaw
-from .mfac import MFACLaw
-from .mfac_forms import FormLaw, FullFormLaw, PartialFormLaw, PseudoGradientEstimator
-from .mfapc import PredictionParameters, PredictiveLaw
-from .nmpc import NMPCLaw
-from .pid import PIDLaw
+from .classic.lqi import LQILaw
+from .classic.pid import PIDLaw
+from .deepc.data import Experiment, RecordedData
+from .deepc.law import DeePCLaw
+from .mfac.compact import MFACLaw
+from .mfac.forms import FormLaw, FullFormLaw, PartialFormLaw, PseudoGradientEstimator
+from .mfac.law import PAPER_PARAMETERS, DataDrivenRun, EstimatorLaw, OutputLimits
+from .mfac.predictive import PredictionParameters, PredictiveLaw
+from .mfac.qp import ConstrainedPredictiveLaw
+from .mfac.stale import STALE_CHOICES, StaleDataOptions
+from .nmpc.law import NMPCLaw
 from .presets import (
     FFDLMFAC,
     IMFAPC,
@@ -44,16 +46,24 @@ from .presets import (
     ControllerPreset,
     DeePC,
     EncodedMFAPC,
+    FullFormPreset,
+    IMFAPCPreset,
+    NMPCPreset,
+    PaperPreset,
+    PartialFormPreset,
     controller_from_mapping,
 )
-from .qp import ConstrainedPredictiveLaw
-from .stale import STALE_CHOICES, StaleDataOptions
 
 __all__ = [
     "Controller",
     "Law",
     "LawRun",
     "ControllerPreset",
+    "PaperPreset",
+    "IMFAPCPreset",
+    "NMPCPreset",
+    "PartialFormPreset",
+    "FullFormPreset",
     "controller_from_mapping",
     "PAPER_PARAMETERS",
     "EstimatorLaw",

@@ -23,47 +23,39 @@ touches at step ``t`` (``y_hat[t]``) is contiguous in memory:
 * ``y_star[k]``: the reference ``y*(k)`` for ``k = 0 ... steps + horizon + 1``,
   shape ``(steps + horizon + 2,)``, shared by the batch.
 
-**Arrivals.** A law that must know whether the packet of time ``t`` arrived (the
-receiver knows it: hold-last compensation uses it) declares so with
-``reads_arrivals = True`` on its run (a class attribute, or an instance attribute set
-in ``__init__``). The loop then calls ``step(t, y_hat, dy_hat, u, y_star,
-arrived=arrived)`` with
-
 * ``arrived[k]``: the arrival flag ``h(k)`` (bool, True = the packet of time ``k``
-  arrived), filled for ``k <= t`` like ``y_hat``, shape ``(steps + 1, B)``.
+  arrived), filled for ``k <= t`` like ``y_hat``, shape ``(steps + 1, B)``. The
+  receiver already compensates lost packets; a law reads the flags only when it acts
+  on them (the data-driven laws' ``stale`` and ``gate_estimator`` options,
+  :mod:`toolbox.controllers.mfac.stale`).
 
-The loop decides this once per run, before the first step; a run that does not
-declare it is called with the five arguments above, so laws written without it
-work unchanged. The data-driven laws read it only when configured to act on stale
-data (``stale``, ``gate_estimator``: :mod:`toolbox.controllers.stale`).
+``y_hat`` is what :class:`toolbox.Results` calls ``y_received`` and ``arrived`` what it
+calls ``h``: the run sees them as histories filled through ``t``, the results keep
+them whole. A plant follows the same pattern (:mod:`toolbox.plants.base`), and
+:func:`toolbox.check_law` names every breach of this contract.
+
+Runs written for the earlier contract, whose ``step`` takes five arguments, still run
+(:func:`start_law` adapts them, with a :class:`DeprecationWarning`).
 """
 
 from __future__ import annotations
 
 import abc
 import dataclasses
+import inspect
 from typing import Any, ClassVar
 
 import numpy as np
 
-from ..errors import ParameterError
+from ..errors import ParameterError, warn_caller
 from ..network.receivers import Receiver
 from ..registry import register
 
-__all__ = ["Law", "LawRun", "Controller"]
+__all__ = ["Law", "LawRun", "Controller", "start_law"]
 
 
 class LawRun(abc.ABC):
-    """The mutable state of one control law over one batch of realizations.
-
-    Attributes
-    ----------
-    reads_arrivals : bool
-        True if :meth:`step` takes the keyword ``arrived`` (see the module docs);
-        default False.
-    """
-
-    reads_arrivals: bool = False
+    """The mutable state of one control law over one batch of realizations."""
 
     @abc.abstractmethod
     def step(
@@ -73,10 +65,24 @@ class LawRun(abc.ABC):
         dy_hat: np.ndarray,
         u: np.ndarray,
         y_star: np.ndarray,
+        arrived: np.ndarray | None = None,
     ) -> np.ndarray:
         """Return the input ``u(t)`` for every realization, shape ``(B,)``.
 
-        A run with ``reads_arrivals = True`` also receives ``arrived=`` (keyword).
+        Parameters
+        ----------
+        t : int
+            Current time.
+        y_hat, dy_hat : ndarray, shape (steps + 1, B)
+            What the receiver delivered (``y`` and ``Δy``), filled for ``k <= t``.
+        u : ndarray, shape (steps + 2, B)
+            The inputs applied so far, filled for ``k <= t - 1``.
+        y_star : ndarray, shape (steps + horizon + 2,)
+            The reference, shared by the batch.
+        arrived : ndarray of bool, shape (steps + 1, B)
+            The arrival flags ``h(k)``, filled for ``k <= t``. The loop always passes
+            them; ``None`` (a direct call) reads as "every packet arrived" for the
+            laws that use them.
         """
 
     def signals(self) -> dict[str, np.ndarray]:
@@ -174,7 +180,7 @@ class Controller:
 
     def parameters(self) -> dict[str, Any]:
         """The configuration as plain data (for metadata and tables)."""
-        from ..config import to_dict
+        from ..serialization import to_dict
 
         return to_dict(self)
 
@@ -187,3 +193,39 @@ class Controller:
             return getattr(law, name)
         raise AttributeError(f"controller {self.label!r} has no attribute {name!r} (nor has its law "
                              f"{type(law).__name__})")
+
+
+class _FiveArgumentRun(LawRun):
+    """A run of the earlier contract (``step`` without ``arrived``) under the current one."""
+
+    def __init__(self, run: Any):
+        self.run = run
+
+    def step(self, t, y_hat, dy_hat, u, y_star, arrived=None) -> np.ndarray:
+        return self.run.step(t, y_hat, dy_hat, u, y_star)
+
+    def signals(self) -> dict[str, np.ndarray]:
+        return self.run.signals() if callable(getattr(self.run, "signals", None)) else {}
+
+
+def start_law(controller: Controller | Law, batch: int, steps: int) -> LawRun:
+    """``controller.start(batch, steps)``, its ``step`` taking the six arguments of the contract.
+
+    A run whose ``step`` cannot take ``arrived`` (the earlier five-argument contract)
+    is adapted, with a :class:`DeprecationWarning` naming its class.
+    """
+    run = controller.start(batch, steps)
+    step = getattr(run, "step", None)
+    if not callable(step):
+        raise ParameterError("law.start", type(run).__name__, "a run with a step(t, y_hat, dy_hat, u, y_star, arrived) "
+                             "method (toolbox.controllers.LawRun)")
+    try:
+        inspect.signature(step).bind(0, None, None, None, None, None)
+    except TypeError:
+        warn_caller(f"{type(run).__name__}.step takes no 'arrived' argument (the earlier five-argument contract); "
+                      "add it: step(t, y_hat, dy_hat, u, y_star, arrived=None) (see the Extending page)",
+                      DeprecationWarning, once=True)
+        return _FiveArgumentRun(run)
+    except ValueError:  # no signature to read (a builtin): take it as it is
+        pass
+    return run

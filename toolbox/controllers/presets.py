@@ -23,30 +23,30 @@ its parameter set. In a study file the same reads::
 from __future__ import annotations
 
 import dataclasses
-import functools
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from typing import Any, ClassVar
 
-from ..config import field_slot, from_dict, value_from_data
-from ..errors import ConfigurationError
+from ..errors import ConfigurationError, ParameterError
 from ..network.receivers import Receiver
 from ..plants.benchmark import PaperPlant
 from ..registry import kinds, register
+from ..serialization import field_slot, from_dict, value_from_data
 from .base import Controller, Law
-from .datadriven import PAPER_PARAMETERS
-from .deepc import DeePCLaw
-from .deepc_data import Experiment
-from .lqi import LQILaw
-from .lti import PAPER_LINEARIZATION
-from .mfac import MFACLaw
-from .mfac_forms import FullFormLaw, PartialFormLaw
-from .mfapc import PredictiveLaw
-from .nmpc import PAPER_TUNING, NMPCLaw
-from .nmpc_model import PaperModel
-from .pid import PIDLaw
-from .qp import ConstrainedPredictiveLaw
+from .classic.lqi import LQILaw
+from .classic.lti import PAPER_LINEARIZATION
+from .classic.pid import PIDLaw
+from .deepc.data import Experiment
+from .deepc.law import DeePCLaw
+from .mfac.compact import MFACLaw
+from .mfac.forms import FullFormLaw, PartialFormLaw
+from .mfac.law import PAPER_PARAMETERS
+from .mfac.predictive import PredictiveLaw
+from .mfac.qp import ConstrainedPredictiveLaw
+from .nmpc.law import PAPER_TUNING, NMPCLaw
+from .nmpc.models import PaperModel
 
-__all__ = ["ControllerPreset", "controller_from_mapping", "MFAC", "MFAPC", "QDDMFAPC", "EncodedMFAPC", "IMFAPC",
+__all__ = ["ControllerPreset", "PaperPreset", "IMFAPCPreset", "NMPCPreset", "PartialFormPreset",
+           "FullFormPreset", "controller_from_mapping", "MFAC", "MFAPC", "QDDMFAPC", "EncodedMFAPC", "IMFAPC",
            "ConstrainedIMFAPC", "NMPC", "ROBUST_PARAMETERS", "PFDLMFAC", "FFDLMFAC", "PID", "LQI", "DeePC"]
 
 _CONTROLLER_KEYS = ("receiver", "label")
@@ -65,8 +65,9 @@ class ControllerPreset:
     receiver : Receiver
         The receiver a controller of this name has unless told otherwise.
     variants : mapping of str to mapping
-        Named parameter sets of the law (``"paper"``: the paper's Section 4.1);
-        each is reachable as a method, ``IMFAPC.paper(**overrides)``.
+        Named parameter sets of the law (``"paper"``: the paper's Section 4.1).
+        Each is a documented method of the preset's class, ``IMFAPC.paper(**overrides)``
+        (the subclasses below), so ``help()`` and an IDE list them.
     summary : str
         One line on what the preset is.
     """
@@ -83,6 +84,10 @@ class ControllerPreset:
         if not (isinstance(self.law, type) and issubclass(self.law, Law)):
             raise ConfigurationError(f"preset {self.name!r}: law must be a Law subclass, got {self.law!r}")
         object.__setattr__(self, "variants", {k: dict(v) for k, v in self.variants.items()})
+        unreachable = [v for v in self.variants if not callable(getattr(type(self), v, None))]
+        if unreachable:
+            raise ConfigurationError(f"preset {self.name!r}: variants {unreachable} have no method of the same name "
+                                     f"on {type(self).__name__}")
 
     def __call__(self, **keywords: Any) -> Controller:
         """A controller of this preset with the law's own defaults and ``keywords``."""
@@ -117,24 +122,86 @@ class ControllerPreset:
         return self.variant(variant, **keywords)
 
     def _build(self, base: Mapping[str, Any], keywords: Mapping[str, Any]) -> Controller:
+        allowed = self.keywords()
+        for key in keywords:
+            if key not in allowed:
+                raise ParameterError(key, keywords[key],
+                                     f"a keyword of {self.name}: one of {', '.join(sorted(allowed))}")
         params = dict(base) | dict(keywords)
         receiver = params.pop("receiver", self.receiver)
         label = params.pop("label", self.name)
         return Controller(law=self.law(**params), receiver=receiver, label=label)
 
-    def __getattr__(self, name: str) -> Callable[..., Controller]:
-        variants = self.__dict__.get("variants", {})
-        if name in variants:
-            method = functools.partial(self.variant, name)
-            method.__doc__ = f"{self.name} with the {name!r} parameters {variants[name]}, and overrides."
-            return method
-        raise AttributeError(f"preset {self.__dict__.get('name')!r} has no attribute or variant {name!r}")
-
-    def __dir__(self) -> list[str]:
-        return sorted(set(super().__dir__()) | set(self.variants))
-
     def __repr__(self) -> str:
         return f"<controller preset {self.name}: {self.law.__name__}, variants {list(self.variants)}>"
+
+
+class PaperPreset(ControllerPreset):
+    """A preset with the paper's parameter set as :meth:`paper`."""
+
+    def paper(self, **overrides: Any) -> Controller:
+        """The controller with the ``"paper"`` parameters (``self.variants["paper"]``),
+        ``overrides`` on top (law parameters, ``receiver``, ``label``)."""
+        return self.variant("paper", **overrides)
+
+
+class IMFAPCPreset(PaperPreset):
+    """IMFAPC's preset: :meth:`paper` and :meth:`robust`."""
+
+    def robust(self, **overrides: Any) -> Controller:
+        """The variant that stays bounded under heavy attack: the paper's parameters with
+        ``stale="hold"`` and the gated estimator (:data:`ROBUST_PARAMETERS`), ``overrides``
+        on top."""
+        return self.variant("robust", **overrides)
+
+
+class NMPCPreset(ControllerPreset):
+    """NMPC's preset: :meth:`nominal` and :meth:`oracle` prediction models."""
+
+    def nominal(self, **overrides: Any) -> Controller:
+        """NMPC whose model is the paper plant's first regime (the nominal model),
+        ``overrides`` on top."""
+        return self.variant("nominal", **overrides)
+
+    def oracle(self, **overrides: Any) -> Controller:
+        """NMPC whose model is the true switching plant (the oracle), ``overrides`` on top."""
+        return self.variant("oracle", **overrides)
+
+
+class PartialFormPreset(PaperPreset):
+    """PFDL-MFAC's preset: :meth:`paper` and the MFAC book examples' code."""
+
+    def hou_4_4(self, **overrides: Any) -> Controller:
+        """The parameters of the book's Example 4.4 code, ``overrides`` on top."""
+        return self.variant("hou_4_4", **overrides)
+
+    def hou_4_5(self, **overrides: Any) -> Controller:
+        """The parameters of the book's Example 4.5 code, ``overrides`` on top."""
+        return self.variant("hou_4_5", **overrides)
+
+    def hou_4_6(self, **overrides: Any) -> Controller:
+        """The parameters of the book's Example 4.6 code, ``overrides`` on top."""
+        return self.variant("hou_4_6", **overrides)
+
+    def pang_8_2(self, **overrides: Any) -> Controller:
+        """The parameters of the chapter-8 collection's PFDL program, ``overrides`` on top."""
+        return self.variant("pang_8_2", **overrides)
+
+
+class FullFormPreset(PaperPreset):
+    """FFDL-MFAC's preset: :meth:`paper` and the MFAC book examples' code."""
+
+    def hou_4_7(self, **overrides: Any) -> Controller:
+        """The parameters of the book's Example 4.7 code, ``overrides`` on top."""
+        return self.variant("hou_4_7", **overrides)
+
+    def hou_4_8(self, **overrides: Any) -> Controller:
+        """The parameters of the book's Example 4.8 code, ``overrides`` on top."""
+        return self.variant("hou_4_8", **overrides)
+
+    def pang_8_3(self, **overrides: Any) -> Controller:
+        """The parameters of the chapter-8 collection's FFDL program, ``overrides`` on top."""
+        return self.variant("pang_8_3", **overrides)
 
 
 def _slot(law: type, key: str) -> str | None:
@@ -181,42 +248,42 @@ _MFAC_PAPER = {k: PAPER_PARAMETERS[k] for k in ("eps", "lam", "mu", "eta", "phi0
 #: input without new data, the estimator run on fresh data only (the robustness page).
 ROBUST_PARAMETERS = PAPER_PARAMETERS | {"stale": "hold", "gate_estimator": True}
 
-MFAC = register(ControllerPreset(
+MFAC = register(PaperPreset(
     "MFAC", MFACLaw, _NAIVE, {"paper": _MFAC_PAPER},
     "compact-form MFAC behind the naive receiver (zero on loss, plain quantizer); 'paper': Section 4.1's "
     "estimator parameters and lambda"))
-MFAPC = register(ControllerPreset(
+MFAPC = register(PaperPreset(
     "MFAPC", PredictiveLaw, _HOLD_PLAIN, {"paper": PAPER_PARAMETERS},
     "law (22) behind hold-last compensation and the plain quantizer (IMFAPC without its encoder/decoder); "
     "'paper': Section 4.1"))
-QDDMFAPC = register(ControllerPreset(
+QDDMFAPC = register(PaperPreset(
     "QDDMFAPC", PredictiveLaw, _NAIVE, {"paper": PAPER_PARAMETERS},
     "the paper's comparison (its ref. [32], as we read it): law (22) fed y_DoS (zero on loss) through the "
     "plain quantizer"))
-EncodedMFAPC = register(ControllerPreset(
+EncodedMFAPC = register(PaperPreset(
     "EncodedMFAPC", PredictiveLaw, _ZERO_ENCODER, {"paper": PAPER_PARAMETERS},
     "law (22) behind IMFAPC's encoder/decoder on y and Δy but no compensation (a lost packet reads as 0; "
     "IMFAPC without hold-last)"))
-IMFAPC = register(ControllerPreset(
+IMFAPC = register(IMFAPCPreset(
     "IMFAPC", PredictiveLaw, _IMFAPC_RECEIVER, {"paper": PAPER_PARAMETERS, "robust": ROBUST_PARAMETERS},
     "the paper's method: law (22) + hold-last compensation + encoder/decoder on y and Δy (u_min/u_max "
     "saturate the output); 'robust': the paper's parameters with stale='hold' and the gated estimator"))
-ConstrainedIMFAPC = register(ControllerPreset(
+ConstrainedIMFAPC = register(PaperPreset(
     "ConstrainedIMFAPC", ConstrainedPredictiveLaw, _IMFAPC_RECEIVER, {"paper": PAPER_PARAMETERS},
     "IMFAPC with the constrained QP step in place of law (22) (u_min/u_max/du_max are hard bounds)"))
-NMPC = register(ControllerPreset(
+NMPC = register(NMPCPreset(
     "NMPC", NMPCLaw, _IMFAPC_RECEIVER,
     {"nominal": {"model": PaperModel(switching=False)} | PAPER_TUNING,
      "oracle": {"model": PaperModel(switching=True)} | PAPER_TUNING},
     "NMPC (CasADi) behind IMFAPC's receiver; 'nominal': the paper plant's first regime as the model; "
     "'oracle': the true switching model"))
 
-# --- issue 12: the rest of the MFAC family (partial and full form) -------------------------------------------
+# --- the rest of the MFAC family (partial and full form) -------------------------------------------------------
 # The book examples' parameters as published in their example code (docs/baselines.md says which example each
 # variant reproduces, and to what tolerance). "paper": Section 4.1's estimator parameters and lambda, as MFAC's,
 # with the book's usual orders (L = 3; Ly = 1, Lu = 2): the paper itself has no partial or full form.
 _HOU_CODE_RESET = {"eps": 1e-5, "reset": "component", "phi_reset": 0.5}
-PFDLMFAC = register(ControllerPreset(
+PFDLMFAC = register(PartialFormPreset(
     "PFDLMFAC", PartialFormLaw, _NAIVE,
     {"paper": _MFAC_PAPER | {"L": 3},
      "hou_4_4": {"L": 3, "eta": 0.75, "mu": 0.9, "rho": 0.5, "lam": 0.01, "phi0": 1.0} | _HOU_CODE_RESET,
@@ -225,7 +292,7 @@ PFDLMFAC = register(ControllerPreset(
      "pang_8_2": {"L": 3, "eta": 0.5, "mu": 1.0, "rho": (0.5, 0.5, 0.5), "lam": 0.01, "eps": 1e-5, "phi0": 2.0}},
     "partial-form MFAC (length L) behind MFAC's receiver; 'paper': Section 4.1's estimator parameters, L = 3; "
     "'hou_4_4', 'hou_4_5', 'hou_4_6', 'pang_8_2': the book examples' code"))
-FFDLMFAC = register(ControllerPreset(
+FFDLMFAC = register(FullFormPreset(
     "FFDLMFAC", FullFormLaw, _NAIVE,
     {"paper": _MFAC_PAPER | {"Ly": 1, "Lu": 2},
      "hou_4_7": {"Ly": 1, "Lu": 2, "eta": 0.2, "mu": 1.0, "rho": 0.7, "lam": 10.0, "phi0": (-2.0, 0.5, 0.2)}
@@ -237,25 +304,25 @@ FFDLMFAC = register(ControllerPreset(
     "full-form MFAC (pseudo-orders Ly, Lu) behind MFAC's receiver; 'paper': Section 4.1's estimator parameters, "
     "Ly = 1, Lu = 2; 'hou_4_7', 'hou_4_8', 'pang_8_3': the book examples' code"))
 
-# --- issue 12: classic baselines through python-control (PID, LQI) -----------------------------------------
+# --- classic baselines through python-control (PID, LQI) --------------------------------------------------------
 # Behind IMFAPC's receiver, as the model-based controllers. "paper": designed on the paper plant's first regime
 # linearized at the origin (lti.PAPER_LINEARIZATION): PID by the AMIGO rule, LQI by Bryson's rule (y scaled by
 # the reference's amplitude 5, u by the 3 that holds the plant at +-5, the integral state by 3 y_max).
-PID = register(ControllerPreset(
+PID = register(PaperPreset(
     "PID", PIDLaw, _IMFAPC_RECEIVER, {"paper": {"model": PAPER_LINEARIZATION, "rule": "amigo_pid"}},
     "discrete PID (derivative filter, back-calculation anti-windup) behind IMFAPC's receiver; 'paper': AMIGO "
     "gains from the paper plant's linearization at the origin"))
-LQI = register(ControllerPreset(
+LQI = register(PaperPreset(
     "LQI", LQILaw, _IMFAPC_RECEIVER,
     {"paper": {"model": PAPER_LINEARIZATION, "q_y": 1.0, "q_i": 0.1, "r": (5.0 / 3.0) ** 2}},
     "LQR with integral action (control.dlqr) and a Kalman observer (control.dlqe) behind IMFAPC's receiver; "
     "'paper': Bryson's weights on the paper plant's linearization at the origin"))
 
-# --- issue 12: DeePC (cvxpy) ----------------------------------------------------------------------------------
+# --- DeePC (cvxpy) ------------------------------------------------------------------------------------------------
 # "paper": an experiment on the paper plant during its first regime (t = 1 ... 400, i.i.d. uniform input in
 # [-3, 3]: the +-5 steady states need |u| <= 3.2), the NMPC presets' horizon, weights and bounds, and the
 # incremental form with lambda_g = 100 (offset-free with a linear data model; see docs/baselines.md).
-DeePC = register(ControllerPreset(
+DeePC = register(PaperPreset(
     "DeePC", DeePCLaw, _IMFAPC_RECEIVER,
     {"paper": {"data": Experiment(plant=PaperPlant(), signal="uniform", length=400, amplitude=3.0, seed=0),
                "T_ini": 4, "incremental": True, "lambda_g": 100.0} | PAPER_TUNING},

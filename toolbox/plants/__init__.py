@@ -7,7 +7,7 @@
 * :mod:`~toolbox.plants.disturbances` — additive output disturbances ``d(t)``.
 """
 
-from .base import Plant
+from .base import HistoryPlant, Plant, PlantRun, start_plant
 from .benchmark import CubicPlant, PaperPlant
 from .control_system import ControlSystemPlant, StateSpace, TransferFunction
 from .disturbances import Disturbance, NoDisturbance, PaperDisturbance
@@ -15,6 +15,9 @@ from .references import ArrayReference, Constant, Reference, Sinusoid, SquareWav
 
 __all__ = [
     "Plant",
+    "PlantRun",
+    "HistoryPlant",
+    "start_plant",
     "PaperPlant",
     "CubicPlant",
     "ControlSystemPlant",

@@ -1,11 +1,23 @@
-"""The plant contract: ``y(t+1) = f(t, y(t), y(t-1), ..., u(t), u(t-1), ...)``, batched.
+"""The plant contract: ``start(batch)`` returns a run whose ``step(t, y, u)`` is ``y(t+1)``.
 
-Every plant advances a whole batch of realizations at once. The simulation loop
-keeps time-major histories ``y[k]`` and ``u[k]`` (shape ``(steps + 2, B)``) and
-calls :meth:`Plant.step` with them filled through time ``t``; the plant returns
-``y(t+1)`` *without* the disturbance, which the loop adds, as an array of shape
-``(B,)`` (anything else is an error, never broadcast). Until the scenario's first
-step the output history holds :meth:`Plant.initial_output` (0 by default).
+Every plant advances a whole batch of realizations at once, with the same per-step
+contract as a control law (:mod:`toolbox.controllers.base`): a frozen description
+(:class:`Plant`, its fields the parameters) whose :meth:`Plant.start` returns the
+mutable run of one batch (:class:`PlantRun`). The simulation loop keeps time-major
+histories ``y[k]`` and ``u[k]`` (shape ``(steps + 2, B)``) and calls
+:meth:`PlantRun.step` with them filled through time ``t``; the run returns ``y(t+1)``
+*without* the disturbance, which the loop adds, as an array of shape ``(B,)``
+(anything else is an error, never broadcast). Until the scenario's first step the
+output history holds :meth:`PlantRun.initial_output` (0 by default).
+
+A plant whose next output is a function of the input/output history alone is its own
+run: subclass :class:`HistoryPlant` and write :meth:`PlantRun.step`. A plant with
+internal state (a state-space model, say) returns a new :class:`PlantRun` from
+:meth:`Plant.start`. :func:`toolbox.check_plant` names every breach of this contract.
+
+Plants written for the earlier contract (``step(t, y, u, state)`` on the plant, with
+``start`` returning the state) still run, through :func:`start_plant`, with a
+:class:`DeprecationWarning`.
 """
 
 from __future__ import annotations
@@ -15,15 +27,39 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-__all__ = ["Plant"]
+from ..errors import ParameterError, warn_caller
+
+__all__ = ["Plant", "PlantRun", "HistoryPlant", "start_plant"]
 
 
-class Plant(abc.ABC):
-    """Base class: a batched discrete-time SISO plant.
+class PlantRun(abc.ABC):
+    """The mutable state of one plant over one batch of realizations."""
+
+    def initial_output(self, t: int) -> np.ndarray | float:
+        """The output before the controller acts, ``y(0) ... y(t)`` with ``t`` the
+        scenario's first step: a scalar or shape ``(B,)`` (default 0)."""
+        return 0.0
+
+    @abc.abstractmethod
+    def step(self, t: int, y: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """Return ``y(t+1)`` (without disturbance), shape ``(B,)``.
+
+        Parameters
+        ----------
+        t : int
+            Current time; ``y[t]`` and ``u[t]`` are the latest entries.
+        y, u : ndarray, shape (steps + 2, B)
+            Time-major histories (index = time). Entries up to the first step hold
+            :meth:`initial_output`; inputs before it are 0.
+        """
+
+
+class Plant:
+    """Base class: a batched discrete-time SISO plant, described by its parameters.
 
     Subclass it (a frozen dataclass whose fields are the plant's parameters) and
-    implement :meth:`step`; stateful plants also implement :meth:`start`.
-    :func:`toolbox.register` makes it a ``kind`` study files can name.
+    implement :meth:`start`, or subclass :class:`HistoryPlant` for a plant without
+    internal state. :func:`toolbox.register` makes it a ``kind`` study files can name.
     """
 
     registry_slot: ClassVar[str] = "plant"
@@ -34,28 +70,61 @@ class Plant(abc.ABC):
         time is the step index). Integrals such as IAE are sums times this."""
         return 1.0
 
-    def initial_output(self, t: int, state: Any) -> np.ndarray | float:
-        """The output before the controller acts, ``y(0) ... y(t)`` with ``t`` the
-        scenario's first step: a scalar or shape ``(B,)`` (default 0). ``state`` is
-        what :meth:`start` returned."""
-        return 0.0
+    def start(self, batch: int) -> PlantRun | Any:
+        """Return the :class:`PlantRun` of a new batch of ``batch`` realizations.
 
-    def start(self, batch: int) -> Any:
-        """Return the plant's internal state for a new batch (``None`` for plants that
-        are functions of the input/output history alone)."""
+        The base returns ``None``, the earlier contract's "no internal state"
+        (see :func:`start_plant`); a plant of the current contract overrides it.
+        """
         return None
 
-    @abc.abstractmethod
-    def step(self, t: int, y: np.ndarray, u: np.ndarray, state: Any) -> np.ndarray:
-        """Return ``y(t+1)`` (without disturbance), shape ``(B,)``.
 
-        Parameters
-        ----------
-        t : int
-            Current time; ``y[t]`` and ``u[t]`` are the latest entries.
-        y, u : ndarray, shape (steps + 2, B)
-            Time-major histories (index = time). Entries up to the first step hold
-            :meth:`initial_output`; inputs before it are 0.
-        state : object
-            What :meth:`start` returned; stateful plants update it in place.
-        """
+class HistoryPlant(Plant, PlantRun):
+    """A plant whose next output is a function of the input/output history alone.
+
+    It holds no state of its own, so it is its own run: :meth:`start` returns the
+    plant, and a subclass implements :meth:`PlantRun.step` (and, if it is not 0,
+    :meth:`PlantRun.initial_output`).
+    """
+
+    def start(self, batch: int) -> HistoryPlant:
+        """The plant itself: a history plant carries no state between steps."""
+        return self
+
+
+class _EarlierContractRun(PlantRun):
+    """A plant of the earlier contract (``plant.step(t, y, u, state)``) as a run."""
+
+    def __init__(self, plant: Plant, state: Any):
+        self.plant, self.state = plant, state
+
+    def initial_output(self, t: int) -> np.ndarray | float:
+        initial = getattr(self.plant, "initial_output", None)
+        return 0.0 if initial is None else initial(t, self.state)
+
+    def step(self, t: int, y: np.ndarray, u: np.ndarray) -> np.ndarray:
+        return self.plant.step(t, y, u, self.state)
+
+
+def start_plant(plant: Plant, batch: int) -> PlantRun:
+    """``plant.start(batch)`` as a :class:`PlantRun`, whatever contract the plant follows.
+
+    A plant whose ``start`` returns something else (its state, or ``None``) and that
+    has ``step(t, y, u, state)`` follows the earlier contract: it runs through an
+    adapter, with a :class:`DeprecationWarning` naming the plant.
+
+    Raises
+    ------
+    ParameterError
+        ``start`` returns no run and the plant has no earlier-contract ``step``.
+    """
+    run = plant.start(batch)
+    if isinstance(run, PlantRun):
+        return run
+    if not callable(getattr(plant, "step", None)):
+        raise ParameterError("plant.start", type(run).__name__,
+                             f"a toolbox.plants.PlantRun from {type(plant).__name__}.start(batch)")
+    warn_caller(f"{type(plant).__name__} follows the earlier plant contract (step(t, y, u, state) on the plant); "
+                  "return a PlantRun from start(batch), or subclass HistoryPlant (see the Extending page)",
+                  DeprecationWarning, once=True)
+    return _EarlierContractRun(plant, run)

@@ -13,14 +13,14 @@ import numpy as np
 
 from ..registry import register
 from ..validation import check_int, set_field
-from .base import Plant
+from .base import HistoryPlant
 
 __all__ = ["PaperPlant", "CubicPlant"]
 
 
 @register
 @dataclasses.dataclass(frozen=True)
-class PaperPlant(Plant):
+class PaperPlant(HistoryPlant):
     """The switching plant of the paper's Section 4 (see the theory page).
 
     ``t <= switch_time``: ``y(t+1) = 2.5 y(t) y(t-1) / (1 + y(t)^2 + y(t-1)^2)
@@ -51,7 +51,7 @@ class PaperPlant(Plant):
         """Second regime, from ``y(t), y(t-1), y(t-3), u(t), u(t-1), u(t-2)``."""
         return -0.1 * y0 - 0.2 * y1 - 0.3 * y3 + 1.1 * u0 + 1.4 * u1 + 0.01 * u2
 
-    def step(self, t, y, u, state) -> np.ndarray:
+    def step(self, t, y, u) -> np.ndarray:
         if t <= self.switch_time:
             return self.regime_one(y[t], y[t - 1], u[t], u[t - 1])
         return self.regime_two(y[t], y[t - 1], y[max(t - 3, 0)], u[t], u[t - 1], u[max(t - 2, 0)])
@@ -59,7 +59,7 @@ class PaperPlant(Plant):
 
 @register
 @dataclasses.dataclass(frozen=True)
-class CubicPlant(Plant):
+class CubicPlant(HistoryPlant):
     """A benchmark from the MFAC literature: ``y(t+1) = y(t) / (1 + y(t)^2) + u(t)^3``."""
 
     @staticmethod
@@ -67,5 +67,5 @@ class CubicPlant(Plant):
         """``y(t) / (1 + y(t)^2) + u(t)^3``."""
         return y0 / (1.0 + y0 * y0) + u0 * u0 * u0
 
-    def step(self, t, y, u, state) -> np.ndarray:
+    def step(self, t, y, u) -> np.ndarray:
         return self.equation(y[t], u[t])

@@ -17,7 +17,7 @@ import numpy as np
 from ..errors import ParameterError
 from ..registry import register
 from ..validation import set_field
-from .base import Plant
+from .base import Plant, PlantRun
 
 if TYPE_CHECKING:
     import control
@@ -81,47 +81,48 @@ class ControlSystemPlant(Plant):
         """The system's sample time ``dt`` (1 for ``dt = True``)."""
         return 1.0 if self.system.dt is True else float(self.system.dt)
 
-    def initial_output(self, t, state) -> np.ndarray:
-        """``y = G(t dt, x0, u = 0)`` for every realization, shape ``(B,)``."""
-        if state.a is not None:
-            return state.x @ state.c[0]
-        dt, zero = self.sample_time, np.zeros(1)
-        return np.array([np.asarray(self.system.output(t * dt, x, zero), dtype=float).reshape(-1)[0]
-                         for x in state.x])
-
-    def start(self, batch) -> _LinearState:
+    def start(self, batch) -> _SystemRun:
+        """A run from ``x0`` for every realization (LTI systems step as matrix products)."""
         import control
 
         x = np.tile(self.x0, (batch, 1))
         if isinstance(self.system, control.StateSpace):
             sys = self.system
             mats = tuple(np.asarray(m, dtype=float) for m in (sys.A, sys.B, sys.C, sys.D))
-            return _LinearState(x, *mats)
-        return _LinearState(x, None, None, None, None)
-
-    def step(self, t, y, u, state) -> np.ndarray:
-        u_t = u[t]
-        if state.a is not None:
-            state.x = state.x @ state.a.T + np.outer(u_t, state.b[:, 0])
-            return state.x @ state.c[0] + state.d[0, 0] * u_t
-        sys, dt = self.system, self.sample_time
-        y_next = np.empty(u_t.shape)
-        for b, ub in enumerate(u_t):
-            ub = np.array([ub])
-            state.x[b] = np.asarray(sys.dynamics(t * dt, state.x[b], ub), dtype=float).reshape(-1)
-            y_next[b] = np.asarray(sys.output((t + 1) * dt, state.x[b], ub), dtype=float).reshape(-1)[0]
-        return y_next
+            return _SystemRun(self, x, *mats)
+        return _SystemRun(self, x, None, None, None, None)
 
 
 @dataclasses.dataclass
-class _LinearState:
-    """State of a :class:`ControlSystemPlant` run (matrices set for LTI systems only)."""
+class _SystemRun(PlantRun):
+    """A :class:`ControlSystemPlant` over one batch: the states (matrices set for LTI systems only)."""
 
+    plant: ControlSystemPlant
     x: np.ndarray
     a: np.ndarray | None
     b: np.ndarray | None
     c: np.ndarray | None
     d: np.ndarray | None
+
+    def initial_output(self, t) -> np.ndarray:
+        """``y = G(t dt, x0, u = 0)`` for every realization, shape ``(B,)``."""
+        if self.a is not None:
+            return self.x @ self.c[0]
+        dt, zero, sys = self.plant.sample_time, np.zeros(1), self.plant.system
+        return np.array([np.asarray(sys.output(t * dt, x, zero), dtype=float).reshape(-1)[0] for x in self.x])
+
+    def step(self, t, y, u) -> np.ndarray:
+        u_t = u[t]
+        if self.a is not None:
+            self.x = self.x @ self.a.T + np.outer(u_t, self.b[:, 0])
+            return self.x @ self.c[0] + self.d[0, 0] * u_t
+        sys, dt = self.plant.system, self.plant.sample_time
+        y_next = np.empty(u_t.shape)
+        for b, ub in enumerate(u_t):
+            ub = np.array([ub])
+            self.x[b] = np.asarray(sys.dynamics(t * dt, self.x[b], ub), dtype=float).reshape(-1)
+            y_next[b] = np.asarray(sys.output((t + 1) * dt, self.x[b], ub), dtype=float).reshape(-1)[0]
+        return y_next
 
 
 class SystemData:

@@ -1,12 +1,12 @@
 """Studies: scenarios × controllers × a parameter grid × seeds, from Python or TOML.
 
 * :mod:`~toolbox.studies.grid` — swept dotted keys and their values;
-* :mod:`~toolbox.studies.model` — :class:`Study`, its entries and chunks;
+* :mod:`~toolbox.studies.study` — :class:`Study`, its entries and chunks;
 * :mod:`~toolbox.studies.files` — study files (TOML) and what they may hold;
 * :mod:`~toolbox.studies.runner` — running chunks, resuming, tables and figures;
 * :mod:`~toolbox.studies.store` — the results store (one file per finished chunk);
 * :mod:`~toolbox.studies.backends` — serial, joblib and Dask execution;
-* :mod:`~toolbox.studies.tables`, :mod:`~toolbox.studies.figures`,
+* :mod:`~toolbox.studies.tables`, :mod:`~toolbox.plotting`,
   :mod:`~toolbox.studies.sweep_figures` — tables and figures;
 * :mod:`~toolbox.studies.paired` — per-seed differences against a baseline controller;
 * :mod:`~toolbox.studies.paper` — the paper's Section 4 in one call;
@@ -17,9 +17,9 @@
 from .compare import Comparison, compare
 from .files import load_study, study_from_mapping
 from .grid import GridAxis
-from .model import BOUND_METRICS, Chunk, Study, StudyEntry
 from .paired import paired_differences
 from .runner import StudyOutput, run_chunk, run_study
+from .study import BOUND_METRICS, Chunk, Study, StudyEntry
 
 __all__ = [
     "GridAxis",

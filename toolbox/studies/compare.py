@@ -35,7 +35,7 @@ from ..errors import ConfigurationError, ParameterError
 from ..metrics import METRICS, summarize
 from ..random import normalize_seeds
 from ..results import Results
-from ..scenario import Scenario
+from ..scenarios import Scenario
 from ..simulate import simulate
 from .paired import paired_differences
 from .tables import interval_table, to_latex, to_markdown
@@ -142,7 +142,7 @@ class Comparison:
     # -- figures -----------------------------------------------------------------------------
     def plot(self, signal: str = "y", realization: int = 0, title: str | None = None) -> Figure:
         """One signal of every controller over time (the same seed; ``"error"`` for ``y* - y``)."""
-        from .figures import plot_signal_comparison
+        from ..plotting import plot_signal_comparison
 
         if not self.results:
             raise ConfigurationError("this comparison kept no results (keep_results=False): nothing to plot")
@@ -151,7 +151,7 @@ class Comparison:
 
     def plot_differences(self, metric: str = "mae") -> Figure:
         """Each controller's mean difference from the baseline with its interval, for one metric."""
-        from .figures import new_figure
+        from ..plotting import new_figure
 
         rows = self.paired[self.paired["metric"] == metric]
         if rows.empty:

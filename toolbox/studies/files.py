@@ -28,7 +28,7 @@ Grid keys are dotted names of a parameter of the scenario (``network.quantizer.s
 ``steps``, ``disturbance``; a leading ``scenario.`` is allowed) or, after
 ``controller.``, of every controller of the study (``controller.lam``,
 ``controller.receiver.scaling``). Values are numbers, strings, or tables with a
-``kind`` (built with :func:`toolbox.config.from_dict`; an optional ``label`` names
+``kind`` (built with :func:`toolbox.serialization.from_dict`; an optional ``label`` names
 them in tables). Each grid point is made with nested :func:`dataclasses.replace`, so
 the classes validate it: a key that names no parameter, an empty grid or a value out
 of range fails when the study is built, before anything runs.
@@ -47,14 +47,14 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from ..config import value_from_data
 from ..controllers.presets import controller_from_mapping
 from ..errors import ConfigurationError
 from ..metrics import METRICS
 from ..random import normalize_seeds
 from ..scenarios import from_mapping as scenario_from_mapping
+from ..serialization import value_from_data
 from .grid import GridAxis, flatten_grid
-from .model import BOUND_METRICS, Study, StudyEntry
+from .study import BOUND_METRICS, Study, StudyEntry
 
 __all__ = ["study_from_mapping", "load_study"]
 

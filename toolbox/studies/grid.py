@@ -14,9 +14,9 @@ import numbers
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from ..config import to_dict, value_from_data
 from ..controllers.base import Controller
 from ..errors import ConfigurationError, ParameterError
+from ..serialization import to_dict, value_from_data
 from ..validation import set_field
 
 __all__ = ["GridAxis", "flatten_grid", "replace_path", "parameter_path", "check_distinct_parameters"]

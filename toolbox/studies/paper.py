@@ -21,10 +21,10 @@ import pandas as pd
 from ..controllers import IMFAPC, MFAC, MFAPC, QDDMFAPC
 from ..errors import TheoremConditionWarning
 from ..metrics import summarize
+from ..plotting import new_figure, save_figure
 from ..results import Results
 from ..scenarios import ideal, paper
 from ..simulate import simulate
-from .figures import new_figure, save_figure
 from .folders import output_folder
 from .tables import interval_table, to_markdown, write_tables
 

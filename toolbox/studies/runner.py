@@ -24,7 +24,7 @@ from ..metrics import constraint_metrics, fallback_counts, summarize
 from ..simulate import simulate
 from .backends import run_tasks
 from .folders import output_folder
-from .model import Chunk, Study
+from .study import Chunk, Study
 from .tables import interval_table, write_tables
 
 __all__ = ["StudyOutput", "run_chunk", "run_study"]
@@ -235,7 +235,7 @@ def _study_figures(study: Study, summary: pd.DataFrame, out: Path) -> list[Path]
         from .sweep_figures import sweep_figures
 
         return sweep_figures(summary, study.grid, study.metrics, out)
-    from .figures import plot_signal_comparison, save_figure
+    from ..plotting import plot_signal_comparison, save_figure
 
     # Without a grid: the signals of the first seed, simulated again (the store keeps metrics only).
     paths = []

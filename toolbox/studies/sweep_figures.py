@@ -18,7 +18,7 @@ from matplotlib.figure import Figure
 
 from ..errors import ParameterError
 from ..metrics import METRICS
-from .figures import save_figure
+from ..plotting import save_figure
 
 __all__ = ["plot_metric_sweep", "plot_heatmap", "sweep_figures"]
 

@@ -1,0 +1,259 @@
+"""PID and LQI through python-control: hand-worked steps, the tuning rule, the design, closed loops."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import toolbox
+from toolbox.controllers import LQI, PID, Controller, LQILaw, PIDLaw
+from toolbox.controllers.classic.lti import PAPER_LINEARIZATION, first_order_fit, state_space, step_response
+from toolbox.controllers.classic.pid import amigo_gains
+from toolbox.errors import ParameterError
+from toolbox.network import Network, Receiver
+from toolbox.plants import ControlSystemPlant, SquareWave, StateSpace, TransferFunction
+from toolbox.scenarios import ideal
+from toolbox.serialization import from_dict, to_dict
+
+LTI = TransferFunction(num=(0.2, 0.1), den=(1.0, -1.1, 0.3), dt=1)  # poles 0.6, 0.5; DC gain 1.5
+
+
+def lti_scenario(steps=400, **kw):
+    return toolbox.Scenario(plant=ControlSystemPlant(LTI, **kw), reference=SquareWave(1.0, 100), network=Network(),
+                            steps=steps)
+
+
+def run_law(law, y, y_star, t_range):
+    """Drive a law open loop on given received outputs; returns its inputs and the run."""
+    T = len(y) - 1
+    y_hat = np.asarray(y, float)[:, None]
+    dy_hat = np.diff(y_hat, axis=0, prepend=0.0)
+    u = np.zeros((T + 2, 1))
+    run = law.start(1, T)
+    for t in t_range:
+        u[t] = run.step(t, y_hat, dy_hat, u, np.asarray(y_star, float))
+    return u[:, 0], run
+
+
+# --------------------------------------------------------------------------- PID
+def test_pid_steps_by_hand():
+    law = PIDLaw(kp=0.5, ki=0.2, kd=0.3, tf=1.0, b=0.8, kt=0.5, u_min=-1.0, u_max=1.0)
+    y = [0.0, 0.0, 0.0, 0.5, 0.6, 0.6]
+    y_star = [0.0, 0.0, 0.0, 1.0, 1.0, 4.0, 4.0]  # r(t) = y*(t + 1)
+    u, run = run_law(law, y, y_star, range(2, 6))
+    # t=2: P = 0.5 (0.8 - 0) = 0.4, D = 0, I = 0 -> u = 0.4; I <- 0 + 0.2 * 1 = 0.2
+    # t=3: D = 0.5 * 0 - 0.15 * 0.5 = -0.075; P = 0.15 -> u = 0.275; I <- 0.3
+    # t=4: D = -0.0375 - 0.015 = -0.0525; P = 0.5 (3.2 - 0.6) = 1.3 -> v = 1.5475, u = 1 (saturated);
+    #      I <- 0.3 + 0.2 * 3.4 + 0.5 (1 - 1.5475) = 0.70625
+    # t=5: D = -0.02625; v = 1.3 + 0.70625 - 0.02625 = 1.98 -> u = 1
+    np.testing.assert_allclose(u[2:6], [0.4, 0.275, 1.0, 1.0], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(run.integral_log[2:6, 0], [0.0, 0.2, 0.3, 0.70625], rtol=0, atol=1e-15)
+    # without back-calculation the integrator winds up: I(5) = 0.3 + 0.68 = 0.98
+    plain_law = PIDLaw(kp=0.5, ki=0.2, kd=0.3, tf=1.0, b=0.8, kt=0.0, u_min=-1.0, u_max=1.0)
+    _, plain = run_law(plain_law, y, y_star, range(2, 6))
+    assert plain.integral_log[5, 0] == pytest.approx(0.98, abs=1e-15)
+
+
+def test_pid_defaults_follow_the_documented_rules():
+    g = PIDLaw(kp=2.0, ki=0.5, kd=1.0).gains
+    assert g["tf"] == pytest.approx(1.0 / (2.0 * 10))  # T_d / N, T_d = kd / kp
+    assert g["kt"] == pytest.approx(1.0 / math.sqrt(4.0 * 0.5))  # 1 / sqrt(T_i T_d), T_i = kp / ki
+    assert PIDLaw(kp=2.0, ki=0.5).gains["kt"] == pytest.approx(0.25)  # PI: 1 / T_i
+    assert PIDLaw(kp=2.0).gains["kt"] == 0.0 and PIDLaw(kp=2.0).gains["ki"] == 0.0
+
+
+def test_first_order_fit_by_hand():
+    # y(k+1) = 0.5 y(k) + 0.5 K u(k): step response K (1 - 0.5^k); A0 = K (1 + 0.5 + ...) = 2K -> T_ar = 2;
+    # A1 = y(0) + y(1) = K / 2 -> T = e / 2, L = 2 - e / 2.
+    K = 3.0
+    sys = StateSpace(A=[[0.5]], B=[[1.0]], C=[[0.5 * K]], D=[[0.0]])
+    k, T, L = first_order_fit(*state_space(sys))
+    assert k == pytest.approx(K, rel=1e-12)
+    assert T == pytest.approx(math.e / 2, rel=1e-9)
+    assert L == pytest.approx(2 - math.e / 2, rel=1e-9)
+
+
+def test_a_pure_delay_adds_to_the_fitted_dead_time_only():
+    base = first_order_fit(*state_space(LTI))
+    delayed = first_order_fit(*state_space(TransferFunction(num=(0.2, 0.1), den=(1.0, -1.1, 0.3, 0.0, 0.0))))
+    assert delayed[0] == pytest.approx(base[0], rel=1e-12)
+    assert delayed[1] == pytest.approx(base[1], rel=1e-9)
+    assert delayed[2] == pytest.approx(base[2] + 2.0, rel=1e-9)
+
+
+def test_amigo_gains_are_the_published_formulas():
+    K, T, L = first_order_fit(*state_space(PAPER_LINEARIZATION))
+    g = amigo_gains(PAPER_LINEARIZATION)
+    kc = (0.2 + 0.45 * T / L) / K
+    ti = (0.4 * L + 0.8 * T) / (L + 0.1 * T) * L
+    td = 0.5 * L * T / (0.3 * L + T)
+    assert (g["kp"], g["ki"], g["kd"], g["tf"]) == pytest.approx((kc, kc / ti, kc * td, td / 10), rel=1e-12)
+    pi = amigo_gains(LTI, "amigo_pi")
+    K, T, L = first_order_fit(*state_space(LTI))
+    kc = 0.15 / K + (0.35 - L * T / (L + T) ** 2) * T / (K * L)
+    ti = 0.35 * L + 13 * L * T**2 / (T**2 + 12 * L * T + 7 * L**2)
+    assert (pi["kp"], pi["ki"], pi["kd"]) == pytest.approx((kc, kc / ti, 0.0), rel=1e-12)
+    assert PID.paper().law.gains["kp"] == pytest.approx(amigo_gains(PAPER_LINEARIZATION)["kp"])
+
+
+def test_the_paper_linearization_is_the_first_regimes_gradient_at_the_origin():
+    from toolbox.plants import PaperPlant
+
+    h = 1e-6
+    grads = [(PaperPlant.regime_one(*(h * np.eye(4)[i])) - PaperPlant.regime_one(*(-h * np.eye(4)[i]))) / (2 * h)
+             for i in range(4)]  # d/dy(t), d/dy(t-1), d/du(t), d/du(t-1)
+    np.testing.assert_allclose(grads, [0.35, 0.35, 1.2, 1.4], atol=1e-9)
+    A, B, C, D = state_space(PAPER_LINEARIZATION)
+    y = step_response(A, B, C, D, 3)
+    # y(1) = 1.2, y(2) = 0.35 * 1.2 + 1.2 + 1.4, y(3) = 0.35 y(2) + 0.35 y(1) + 2.6
+    np.testing.assert_allclose(y, [0.0, 1.2, 3.02, 0.35 * 3.02 + 0.35 * 1.2 + 2.6], atol=1e-12)
+
+
+def test_anti_windup_helps_when_the_input_saturates():
+    scenario = lti_scenario()
+    gains = amigo_gains(LTI)
+    common = dict(kp=gains["kp"], ki=gains["ki"], kd=gains["kd"], u_min=-0.8, u_max=0.8)
+    with_aw = toolbox.simulate(scenario, Controller(law=PIDLaw(**common), receiver=Receiver()), [0])
+    without = toolbox.simulate(scenario, Controller(law=PIDLaw(kt=0.0, **common), receiver=Receiver()), [0])
+    assert np.all(np.abs(with_aw.u) <= 0.8 + 1e-12)
+    overshoot = [np.max(r.y[0, 100:200]) - 1.0 for r in (with_aw, without)]  # the step from -1 to +1 at t = 100
+    assert overshoot[0] < 0.7 * overshoot[1], overshoot  # measured 0.11 against 0.20
+    assert with_aw.metrics().mae[0] < without.metrics().mae[0]
+
+
+@pytest.mark.parametrize("kw, name", [
+    ({}, "kp"),
+    ({"kp": -1.0}, "kp"),
+    ({"kp": 1.0, "ki": -0.1}, "ki"),
+    ({"kp": 1.0, "kd": -0.1}, "kd"),
+    ({"kp": 1.0, "tf": -1.0}, "tf"),
+    ({"kp": 1.0, "b": 1.5}, "b"),
+    ({"kp": 1.0, "kt": -1.0}, "kt"),
+    ({"kp": 1.0, "u_min": 2.0, "u_max": 1.0}, "u_min"),
+    ({"kp": 1.0, "model": LTI}, "kp"),
+    ({"kp": math.nan}, "kp"),
+    ({"model": LTI, "rule": "ziegler"}, "rule"),
+    ({"model": TransferFunction(num=(1.0,), den=(1.0, -1.5))}, "model"),  # unstable: no step-response fit
+    ({"model": "a string"}, "model"),
+])
+def test_pid_bad_parameters(kw, name):
+    with pytest.raises(ParameterError) as err:
+        PIDLaw(**kw)
+    assert err.value.name == name
+
+
+def test_pid_tracks_the_lti_plant_without_offset():
+    res = toolbox.simulate(lti_scenario(), PID(model=LTI), seeds=[0])
+    e = res.error[0]
+    for end in (99, 199, 299, 399):  # the last step of each half period (measured |e| <= 3e-5)
+        assert abs(e[end]) < 1e-3, (end, e[end])
+    assert res.metrics().mae[0] < 0.1  # measured 0.081
+
+
+# --------------------------------------------------------------------------- LQI
+def test_lqi_gains_solve_the_riccati_equations():
+    from scipy.linalg import solve_discrete_are
+
+    law = LQI.paper()
+    d = law.design
+    A, B, C = d["A"], d["B"][:, None], d["C"][None, :]
+    n = A.shape[0]
+    A_a = np.block([[A, np.zeros((n, 1))], [-C, np.ones((1, 1))]])
+    B_a = np.vstack([B, [[0.0]]])
+    Q_a = np.diag(np.r_[np.zeros(n), law.q_i]) + np.pad(law.q_y * C.T @ C, ((0, 1), (0, 1)))
+    R = np.array([[law.r]])
+    P = solve_discrete_are(A_a, B_a, Q_a, R)
+    K = np.linalg.solve(R + B_a.T @ P @ B_a, B_a.T @ P @ A_a).reshape(-1)
+    np.testing.assert_allclose(np.r_[d["K_x"], d["K_z"]], K, rtol=1e-9)
+    assert np.max(np.abs(np.linalg.eigvals(A_a - B_a @ K[None, :]))) < 1.0
+    # observer: the current-estimate gain M and dlqe's predictor gain L = A M
+    Pe = solve_discrete_are(A.T, C.T, law.process_noise * B @ B.T, np.array([[law.measurement_noise]]))
+    M = (Pe @ C.T / (C @ Pe @ C.T + law.measurement_noise)).reshape(-1)
+    np.testing.assert_allclose(d["M"], M, rtol=1e-9)
+    np.testing.assert_allclose(d["L"], A @ M, rtol=1e-9)
+
+
+def test_lqi_observer_recovers_an_unknown_initial_state():
+    # The plant starts away from rest (x0), the observer at 0: the innovation must die out.
+    system = StateSpace(A=[[1.1, -0.3], [1.0, 0.0]], B=[[1.0], [0.0]], C=[[0.2, 0.1]], D=[[0.0]])
+    scenario = toolbox.Scenario(plant=ControlSystemPlant(system, x0=[2.0, -1.0]), reference=SquareWave(1.0, 100),
+                                network=Network(), steps=300)
+    law = LQILaw(model=system, q_i=0.5)
+    res = toolbox.simulate(scenario, Controller(law=law, receiver=Receiver()), seeds=[0])
+    e = res.error[0]
+    assert abs(e[5]) > 0.1  # the start is off ...
+    for end in (99, 199, 299):
+        assert abs(e[end]) < 1e-6  # ... and the integral action and the observer remove it
+
+
+def test_lqi_tracks_the_lti_plant_without_offset():
+    res = toolbox.simulate(lti_scenario(), LQI(model=LTI, q_i=1.0), seeds=[0])
+    e = res.error[0]
+    for end in (99, 199, 299, 399):
+        assert abs(e[end]) < 1e-6, (end, e[end])
+    assert res.metrics().mae[0] < 0.11  # measured 0.0815
+
+
+def test_lqi_saturation_holds_the_integrator():
+    scenario = lti_scenario()
+    bounded = toolbox.simulate(scenario, LQI(model=LTI, q_i=1.0, u_min=-0.75, u_max=0.75), seeds=[0])
+    assert np.all(np.abs(bounded.u) <= 0.75 + 1e-12)
+    z = bounded.signals["lqi_integral"][0]
+    free = toolbox.simulate(scenario, LQI(model=LTI, q_i=1.0), seeds=[0]).signals["lqi_integral"][0]
+    assert np.nanmax(np.abs(z)) < 2.0 * np.nanmax(np.abs(free))  # no wind-up beyond what the free loop needs
+    assert abs(bounded.error[0][199]) < 1e-4  # and it still settles (u = 0.667 is inside the bounds)
+
+
+@pytest.mark.parametrize("kw, name", [
+    ({"q_y": -1.0}, "q_y"),
+    ({"q_i": 0.0}, "q_i"),
+    ({"r": 0.0}, "r"),
+    ({"process_noise": 0.0}, "process_noise"),
+    ({"measurement_noise": -1.0}, "measurement_noise"),
+    ({"u_min": 1.0, "u_max": 0.0}, "u_min"),
+    ({"model": StateSpace(A=[[0.5]], B=[[1.0]], C=[[1.0]], D=[[0.3]])}, "model.D"),
+    ({"model": StateSpace(A=[[0.5]], B=[[1.0, 1.0]], C=[[1.0]], D=[[0.0, 0.0]])}, "model"),
+    ({"model": 3.0}, "model"),
+])
+def test_lqi_bad_parameters(kw, name):
+    with pytest.raises(ParameterError) as err:
+        LQILaw(**kw)
+    assert err.value.name == name
+
+
+def test_lqi_rejects_a_continuous_model():
+    import control
+
+    with pytest.raises(ParameterError) as err:
+        LQILaw(model=control.tf([1.0], [1.0, 1.0]))
+    assert err.value.name == "model.dt"
+
+
+# --------------------------------------------------------------------------- both
+@pytest.mark.parametrize("controller", [PID.paper(), LQI.paper()], ids=["PID", "LQI"])
+def test_batch_equals_single_runs(short_paper, controller):
+    batch = toolbox.simulate(short_paper, controller, seeds=[1, 4, 9])
+    for i, s in enumerate([1, 4, 9]):
+        one = toolbox.simulate(short_paper, controller, seeds=[s])
+        assert np.array_equal(batch.u[i], one.u[0], equal_nan=True)
+    assert np.ptp(batch.u[:, 100]) > 0  # the realizations differ (the attack), so the check is not trivial
+
+
+@pytest.mark.parametrize("controller, bound", [(PID.paper(), 0.25), (LQI.paper(), 0.6)], ids=["PID", "LQI"])
+def test_paper_plant_ideal_network(controller, bound):
+    # Measured over T = 1000 (deterministic): PID 0.19, LQI 0.52 (the linear model misses the plant's
+    # 2.5 y y1 / (1 + y^2 + y1^2) gain at +-5 and the switch at t = 500).
+    m = toolbox.simulate(ideal(toolbox.scenarios.paper()), controller, seeds=[0]).metrics()
+    assert not m.diverged[0] and m.mae[0] < bound, m.mae[0]
+
+
+@pytest.mark.parametrize("controller", [PID.paper(), LQI.paper(), PID(kp=0.3, ki=0.1), LQI(model=LTI, r=2.0)])
+def test_round_trip_through_files(controller):
+    back = from_dict(to_dict(controller))
+    assert back == controller
+    if isinstance(controller.law, PIDLaw):
+        assert back.law.gains == controller.law.gains
+    else:
+        np.testing.assert_array_equal(back.law.design["K_x"], controller.law.design["K_x"])

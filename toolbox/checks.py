@@ -1,0 +1,247 @@
+"""Contract checks a user runs on their own plant or law: every breach named at once.
+
+:func:`check_plant` and :func:`check_law` drive a part through a few steps of a small
+batch with made-up signals, the way :func:`toolbox.simulate` would, and collect every
+way it breaks the per-step contract (:mod:`toolbox.plants.base`,
+:mod:`toolbox.controllers.base`) into one :class:`~toolbox.errors.ContractError`,
+instead of the first failure somewhere inside a long run. They check what the loop
+relies on: the types, the shapes, finite values for sane inputs, histories left as
+they were handed over, a law that reads nothing past time ``t``, and a batch whose
+rows do not depend on each other (a realization's result must not depend on what else
+is in its batch or chunk).
+"""
+
+from __future__ import annotations
+
+import inspect
+from typing import Any
+
+import numpy as np
+
+from .controllers.base import Controller, Law
+from .errors import ContractError
+from .plants.base import Plant, PlantRun
+
+__all__ = ["check_plant", "check_law"]
+
+#: The made-up signals are drawn from this seed: a check is reproducible.
+_SEED = 20_251_223
+
+
+def check_plant(plant: Plant, *, batch: int = 3, steps: int = 12, amplitude: float = 0.5,
+                rtol: float = 0.0) -> None:
+    """Run ``plant`` for a few steps and raise if it breaks the plant contract.
+
+    Parameters
+    ----------
+    plant : Plant
+        The plant to check.
+    batch, steps : int
+        Size of the trial batch (>= 2, so that rows can be compared) and its length.
+    amplitude : float
+        The trial inputs are uniform in ``[-amplitude, amplitude]``: small enough that a
+        sane plant stays finite.
+    rtol : float
+        How far a row of the batch may be from the same realization run alone
+        (0: bit for bit, as the elementwise parts of the toolbox are).
+
+    Raises
+    ------
+    ContractError
+        Every breach found, each named (:attr:`ContractError.violations`).
+    """
+    name = type(plant).__name__
+    found: list[str] = []
+    if not isinstance(plant, Plant):
+        raise ContractError(name, [f"is a {name}, not a toolbox.plants.Plant"])
+    dt = plant.sample_time
+    if not (isinstance(dt, (int, float)) and np.isfinite(dt) and dt > 0):
+        found.append(f"sample_time is {dt!r}: expected a finite number > 0")
+    u = np.random.default_rng(_SEED).uniform(-amplitude, amplitude, (steps + 2, batch))
+    u[:2] = 0.0
+    together = _drive_plant(plant, batch, steps, u, found, "the batch")
+    if together is not None and not found:
+        for b in range(batch):
+            alone = _drive_plant(plant, 1, steps, u[:, b : b + 1], found, f"realization {b} alone")
+            if alone is not None and not _close(alone[:, 0], together[:, b], rtol):
+                found.append(f"realization {b} gives other outputs in a batch of {batch} than alone "
+                             f"(max difference {_gap(alone[:, 0], together[:, b]):.3g}): a row must not depend "
+                             "on the other rows")
+                break
+    if found:
+        raise ContractError(name, found)
+
+
+def _drive_plant(plant, batch, steps, u, found, what):
+    """The outputs of a run over ``u``, or None after recording why there are none."""
+    try:
+        run = plant.start(batch)
+    except Exception as exc:  # the check reports any failure of the user's code
+        found.append(f"start({batch}) raised {type(exc).__name__}: {exc}")
+        return None
+    if not isinstance(run, PlantRun):
+        earlier = callable(getattr(plant, "step", None))
+        found.append(f"start({batch}) returned a {type(run).__name__}, not a toolbox.plants.PlantRun"
+                     + (" (the earlier step(t, y, u, state) contract: subclass HistoryPlant or return a PlantRun)"
+                        if earlier else ""))
+        return None
+    y = np.zeros((steps + 2, batch))
+    try:
+        y0 = np.asarray(run.initial_output(1), dtype=float)
+    except Exception as exc:
+        found.append(f"initial_output(1) raised {type(exc).__name__}: {exc}")
+        return None
+    if y0.shape not in ((), (batch,)) or not np.all(np.isfinite(y0)):
+        found.append(f"initial_output(1) for {what} is {y0!r}: expected a finite scalar or shape ({batch},)")
+        return None
+    y[:2] = y0
+    for t in range(1, steps + 1):
+        y_seen, u_seen = y.copy(), u.copy()
+        try:
+            out = run.step(t, y, u)
+        except Exception as exc:
+            found.append(f"step({t}, y, u) raised {type(exc).__name__}: {exc}")
+            return None
+        problem = _per_row(out, batch, f"step({t}, y, u) for {what}")
+        if problem:
+            found.append(problem)
+            return None
+        if not (np.array_equal(y, y_seen, equal_nan=True) and np.array_equal(u, u_seen)):
+            found.append(f"step({t}, y, u) changed the histories it was handed: a run keeps its state itself")
+            return None
+        y[t + 1] = out
+    return y
+
+
+def check_law(law: Law | Controller, *, batch: int = 3, steps: int = 20, rtol: float = 0.0) -> None:
+    """Run a law for a few steps on made-up signals and raise if it breaks the law contract.
+
+    Parameters
+    ----------
+    law : Law or Controller
+        The law to check (a controller's law is checked).
+    batch, steps : int
+        Size of the trial batch (>= 2) and its length.
+    rtol : float
+        How far a row of the batch may be from the same realization run alone: 0 (bit
+        for bit) for elementwise laws; an optimizer-based law has a solver tolerance.
+
+    Raises
+    ------
+    ContractError
+        Every breach found, each named (:attr:`ContractError.violations`).
+    """
+    if isinstance(law, Controller):
+        law = law.law
+    name = type(law).__name__
+    found: list[str] = []
+    if not isinstance(law, Law):
+        raise ContractError(name, [f"is a {name}, not a toolbox.controllers.Law"])
+    horizon = law.horizon
+    if not (isinstance(horizon, (int, np.integer)) and horizon >= 1):
+        found.append(f"horizon is {horizon!r}: expected an integer >= 1")
+        raise ContractError(name, found)
+    rng = np.random.default_rng(_SEED)
+    y_hat = rng.uniform(-1.0, 1.0, (steps + 1, batch))
+    signals = {"y_hat": y_hat, "dy_hat": np.diff(y_hat, axis=0, prepend=0.0),
+               "arrived": rng.random((steps + 1, batch)) < 0.8,
+               "y_star": np.where(np.arange(steps + horizon + 2) % 10 < 5, 1.0, -1.0)}
+    together = _drive_law(law, batch, steps, signals, found, "the batch")
+    if together is not None and not found:
+        for b in range(batch):
+            row = {k: (v if k == "y_star" else v[:, b : b + 1]) for k, v in signals.items()}
+            alone = _drive_law(law, 1, steps, row, found, f"realization {b} alone")
+            if alone is not None and not _close(alone[:, 0], together[:, b], rtol):
+                found.append(f"realization {b} gets other inputs in a batch of {batch} than alone "
+                             f"(max difference {_gap(alone[:, 0], together[:, b]):.3g}): a row must not depend "
+                             "on the other rows")
+                break
+    if found:
+        raise ContractError(name, found)
+
+
+def _drive_law(law, batch, steps, signals, found, what):
+    """The inputs a run computes on ``signals`` (the future blanked at NaN), or None after
+    recording why there are none."""
+    try:
+        run = law.start(batch, steps)
+    except Exception as exc:
+        found.append(f"start({batch}, {steps}) raised {type(exc).__name__}: {exc}")
+        return None
+    step = getattr(run, "step", None)
+    if not callable(step):
+        found.append(f"start({batch}, {steps}) returned a {type(run).__name__} without a step method")
+        return None
+    if not _takes_arrivals(step):
+        found.append(f"{type(run).__name__}.step takes no 'arrived' argument: the contract is "
+                     "step(t, y_hat, dy_hat, u, y_star, arrived)")
+        return None
+    u = np.zeros((steps + 2, batch))
+    first = 2
+    for t in range(first, steps + 1):
+        # What the loop has not yet filled is NaN here: a law that reads past t shows it.
+        seen = {k: (v.copy() if k == "y_star" else _blank_after(v, t)) for k, v in signals.items()}
+        u_seen = _blank_after(u, t - 1)
+        handed = {k: v.copy() for k, v in seen.items()}
+        try:
+            out = step(t, seen["y_hat"], seen["dy_hat"], u_seen, seen["y_star"], seen["arrived"])
+        except Exception as exc:
+            found.append(f"step({t}, ...) raised {type(exc).__name__}: {exc}")
+            return None
+        problem = _per_row(out, batch, f"step({t}, ...) for {what}")
+        if problem:
+            found.append(problem + ("; it may read y_hat, dy_hat or u past time t (NaN there in this check)"
+                                    if np.shape(out) == (batch,) else ""))
+            return None
+        if any(not np.array_equal(seen[k], handed[k], equal_nan=True) for k in seen):
+            found.append(f"step({t}, ...) changed the histories it was handed (y_hat, dy_hat, y_star or arrived)")
+            return None
+        u[t] = out
+    try:
+        records = run.signals() if callable(getattr(run, "signals", None)) else {}
+    except Exception as exc:
+        found.append(f"signals() raised {type(exc).__name__}: {exc}")
+        return None
+    for key, value in dict(records).items():
+        shape = np.shape(value)
+        if len(shape) < 2 or shape[:2] != (steps + 1, batch):
+            found.append(f"signals()[{key!r}] has shape {shape}: expected ({steps + 1}, {batch}, ...) time-major")
+    return u
+
+
+def _takes_arrivals(step) -> bool:
+    try:
+        inspect.signature(step).bind(0, None, None, None, None, None)
+    except TypeError:
+        return False
+    except ValueError:  # no signature to read: assume it does
+        return True
+    return True
+
+
+def _blank_after(history: np.ndarray, t: int) -> np.ndarray:
+    out = history.astype(float, copy=True) if history.dtype != bool else history.copy()
+    if out.dtype != bool:
+        out[t + 1 :] = np.nan
+    return out
+
+
+def _per_row(value: Any, batch: int, where: str) -> str | None:
+    shape = getattr(value, "shape", None)
+    if shape != (batch,):
+        return f"{where} returned shape {shape if shape is not None else type(value).__name__}: expected ({batch},)"
+    if not np.issubdtype(np.asarray(value).dtype, np.number):
+        return f"{where} returned dtype {np.asarray(value).dtype}: expected real numbers"
+    if not np.all(np.isfinite(value)):
+        return f"{where} returned non-finite values {np.asarray(value)!r} for finite, small inputs"
+    return None
+
+
+def _close(a: np.ndarray, b: np.ndarray, rtol: float) -> bool:
+    return bool(np.array_equal(a, b, equal_nan=True) if rtol == 0 else np.allclose(a, b, rtol=rtol, atol=0.0,
+                                                                                     equal_nan=True))
+
+
+def _gap(a: np.ndarray, b: np.ndarray) -> float:
+    with np.errstate(invalid="ignore"):
+        return float(np.nanmax(np.abs(a - b)))

@@ -1,0 +1,307 @@
+"""DeePC, data-enabled predictive control (Coulson, Lygeros and Dörfler, ECC 2019).
+
+Each step the law plans ``u(t) ... u(t+N-1)`` with the NMPC's cost and bounds,
+
+.. math::
+
+    \\min_{g, u, y, \\sigma} \\; q \\sum_{k=1}^{N} (y^*(t+k) - y_k)^2 + w \\sum_{k=0}^{N-1} (u_k - u_{k-1})^2
+    + \\lambda_g r(g) + \\lambda_y \\|\\sigma\\|^2
+    \\quad \\text{s.t.} \\quad H g = [u_{ini}; y_{ini} + \\sigma; u; y],
+
+``u_min <= u_k <= u_max``, ``|u_k - u_{k-1}| <= du_max`` (``u_{-1} = u(t-1)``), where ``H`` is
+the block-Hankel matrix of an offline experiment and ``(u_ini, y_ini)`` the last ``T_ini``
+applied inputs and received outputs; it applies ``u_0``. ``lambda_g = 0`` means *no*
+regularizer (the behaviour constraint is hard) and ``lambda_y = 0`` *no* slack
+(``y_ini`` is matched exactly); neither means a free variable.
+
+The problem is solved in its reduced form (:mod:`~toolbox.controllers.deepc.data`: ``g``
+and the redundant rows eliminated exactly), for the whole batch at once
+(:mod:`~toolbox.controllers.deepc.qp`). On noise-free data of an LTI plant with
+persistently exciting input and ``lambda_g = lambda_y = 0`` this is the exact-model
+MPC; the tests check the applied inputs against it.
+
+The data are part of the configuration (``data``): an :class:`~toolbox.controllers.deepc.data.Experiment`
+(plant, input, length, seed: plain data, recorded and fingerprinted like any
+parameter; :meth:`~toolbox.controllers.deepc.data.Experiment.from_scenario` builds one on
+a scenario's plant) or :class:`~toolbox.controllers.deepc.data.RecordedData`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from ...errors import ParameterError, warn_caller
+from ...registry import register
+from ...validation import check_choice, check_int, check_real, set_field
+from ..base import Law, LawRun
+from ..solvers import Fallback, SolverRecords, SolverStatus, clip_to_feasible, project
+from .data import HankelData, OfflineData, Reduced, persistency_of_excitation, reduce_formulation
+from .qp import SOLVERS, BatchedDeePC
+
+__all__ = ["DeePCLaw", "DeePCRun"]
+
+_STATUS = {"optimal": SolverStatus.OPTIMAL, "optimal_inaccurate": SolverStatus.INACCURATE,
+           "infeasible": SolverStatus.INFEASIBLE, "infeasible_inaccurate": SolverStatus.INFEASIBLE,
+           "unbounded": SolverStatus.OTHER, "unbounded_inaccurate": SolverStatus.OTHER,
+           "user_limit": SolverStatus.ITERATION_LIMIT, "solver_error": SolverStatus.NUMERICAL_ERROR}
+
+
+@register
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class DeePCLaw(Law):
+    """DeePC in closed loop (see the module docs).
+
+    Parameters
+    ----------
+    data : Experiment or RecordedData
+        The offline data (run once, when the law is made).
+    T_ini : int, default 4
+        Samples of the past that fix the initial condition, >= 1 (at least the plant's lag).
+    N : int, default 10
+        Prediction horizon, >= 1.
+    q : float, default 1.0
+        Weight on the squared tracking error, > 0.
+    w : float, default 0.1
+        Weight on the squared input change, >= 0.
+    lambda_g : float, default 0.0
+        Weight of the regularizer on ``g``, >= 0 (0: none).
+    regularizer : {"norm", "projection"}, default "norm"
+        ``||g||^2`` or ``||(I - Pi) g||^2`` (zero on exact LTI data; see
+        :func:`~toolbox.controllers.deepc.data.reduce_formulation`).
+    lambda_y : float, default 0.0
+        Weight of the slack on ``y_ini``, >= 0 (0: no slack).
+    slack_norm : {"l2", "l1"}, default "l2"
+        Squared 2-norm or 1-norm of the slack.
+    rank : int, optional
+        Truncate the data matrix to this rank (a low-rank approximation), >= 1 and at
+        most its numerical rank; default its numerical rank.
+    rank_tol, row_tol : float, default 1e-10
+        Thresholds of the numerical rank and of the dropped rows.
+    order : int, optional
+        An upper bound on the plant's order ``n``: checks that the data's input is
+        persistently exciting of order ``T_ini + N + n`` and warns if not.
+    u_min, u_max : float, default -inf, inf
+        Hard input bounds.
+    du_max : float, default inf
+        Hard bound on ``|Δu|``, > 0.
+    incremental : bool, default False
+        Use the differenced data ``(Δu(k), Δy(k+1))`` and plan increments: offset-free on
+        piecewise-constant references even when the data's static gain is wrong.
+    polish : bool, default False
+        An active-set polish of each realization's solution (the exact vertex at active
+        bounds; :class:`~toolbox.controllers.deepc.qp.DenseQP`). l2 slack only.
+    batched : bool, default True
+        One cvxpy problem for the whole batch (``False``: one per realization).
+    solver : {"CLARABEL", "OSQP"}, default "CLARABEL"
+        The cvxpy solver.
+    solver_options : mapping
+        Overrides of :data:`~toolbox.controllers.deepc.qp.CLARABEL_DEFAULTS` /
+        :data:`~toolbox.controllers.deepc.qp.OSQP_DEFAULTS`.
+    """
+
+    data: OfflineData | None = None
+    T_ini: int = 4
+    N: int = 10
+    q: float = 1.0
+    w: float = 0.1
+    lambda_g: float = 0.0
+    regularizer: str = "norm"
+    lambda_y: float = 0.0
+    slack_norm: str = "l2"
+    rank: int | None = None
+    rank_tol: float = 1e-10
+    row_tol: float = 1e-10
+    order: int | None = None
+    u_min: float = -math.inf
+    u_max: float = math.inf
+    du_max: float = math.inf
+    incremental: bool = False
+    polish: bool = False
+    batched: bool = True
+    solver: str = "CLARABEL"
+    solver_options: Mapping[str, Any] = dataclasses.field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if not isinstance(self.data, OfflineData):
+            raise ParameterError("data", self.data, "an Experiment or RecordedData (Experiment.from_scenario builds an "
+                                                    "experiment on a scenario's plant)")
+        set_field(self, "T_ini", check_int("T_ini", self.T_ini, low=1))
+        set_field(self, "N", check_int("N", self.N, low=1))
+        set_field(self, "q", check_real("q", self.q, low=0.0, low_open=True))
+        for name in ("w", "lambda_g", "lambda_y"):
+            set_field(self, name, check_real(name, getattr(self, name), low=0.0))
+        set_field(self, "regularizer", check_choice("regularizer", self.regularizer, ("norm", "projection")))
+        set_field(self, "slack_norm", check_choice("slack_norm", self.slack_norm, ("l2", "l1")))
+        if self.rank is not None:
+            set_field(self, "rank", check_int("rank", self.rank, low=1))
+        for name in ("rank_tol", "row_tol"):
+            set_field(self, name, check_real(name, getattr(self, name), low=0.0, low_open=True))
+        for name in ("u_min", "u_max"):
+            set_field(self, name, check_real(name, getattr(self, name), allow_inf=True))
+        if not self.u_min < self.u_max:
+            raise ParameterError("u_min", self.u_min, f"< u_max = {self.u_max:g}")
+        set_field(self, "du_max", check_real("du_max", self.du_max, low=0.0, low_open=True, allow_inf=True))
+        for name in ("incremental", "polish", "batched"):
+            if not isinstance(getattr(self, name), bool):
+                raise ParameterError(name, getattr(self, name), "True or False")
+        if self.polish and self.slack_norm == "l1" and self.lambda_y > 0:
+            raise ParameterError("polish", self.polish, "False with slack_norm='l1' (the polish needs a QP)")
+        set_field(self, "solver", check_choice("solver", self.solver, SOLVERS))
+        if not isinstance(self.solver_options, Mapping) or not all(isinstance(k, str) for k in self.solver_options):
+            raise ParameterError("solver_options", self.solver_options, "a mapping from option names to values")
+        set_field(self, "solver_options", dict(self.solver_options))
+        if self.order is not None:
+            set_field(self, "order", check_int("order", self.order, low=1))
+        self._prepare()
+
+    def _prepare(self) -> None:
+        """The offline work, once: run the experiment, build H, reduce (as NMPC builds its NLP)."""
+        u_d, y_d = self.data.samples()
+        if self.incremental:  # (Δu(k), Δy(k+1)) keeps the pairing of (u(k), y(k+1))
+            u_d, y_d = np.diff(u_d), np.diff(y_d)
+        hankel = HankelData.from_data(u_d, y_d, self.T_ini, self.N)
+        pe = None
+        if self.order is not None:
+            pe = persistency_of_excitation(u_d, self.T_ini + self.N + self.order)
+            if not pe[1]:
+                warn_caller(f"DeePCLaw: the data's input is not persistently exciting of order "
+                            f"{self.T_ini + self.N + self.order} (rank {pe[0]}); the data may not describe "
+                            "every trajectory of the plant", UserWarning)
+        reduced = reduce_formulation(hankel, regularizer=self.regularizer, slack=self.lambda_y > 0, rank=self.rank,
+                                     rank_tol=self.rank_tol, row_tol=self.row_tol)
+        object.__setattr__(self, "_hankel", hankel)
+        object.__setattr__(self, "_reduced", reduced)
+        object.__setattr__(self, "_pe", pe)
+
+    @property
+    def horizon(self) -> int:
+        return self.N
+
+    @property
+    def hankel(self) -> HankelData:
+        """The data's block-Hankel matrix."""
+        return self._hankel
+
+    @property
+    def reduced(self) -> Reduced:
+        """The reduced problem (``g`` and the redundant rows eliminated)."""
+        return self._reduced
+
+    @property
+    def excitation(self) -> tuple[int, bool] | None:
+        """``(rank, ok)`` of the persistency-of-excitation check (``None`` without ``order``)."""
+        return self._pe
+
+    def problem(self, batch: int) -> BatchedDeePC:
+        """A fresh batched problem for ``batch`` realizations."""
+        return BatchedDeePC(self._reduced, batch, q=self.q, w=self.w, lambda_g=self.lambda_g, lambda_y=self.lambda_y,
+                            slack_norm=self.slack_norm, u_min=self.u_min, u_max=self.u_max, du_max=self.du_max,
+                            solver=self.solver, solver_options=self.solver_options, incremental=self.incremental,
+                            polish=self.polish)
+
+    def start(self, batch: int, steps: int) -> DeePCRun:
+        return DeePCRun(self, batch, steps)
+
+    def __getstate__(self):  # the offline work is not plain data: redone on unpickling
+        return {k: v for k, v in self.__dict__.items() if k not in ("_hankel", "_reduced", "_pe")}
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+        self._prepare()
+
+
+class DeePCRun(LawRun):
+    """A batched closed-loop run: one solve per step for the batch (or per realization).
+
+    Records the optimizer signals (:mod:`~toolbox.controllers.solvers`; ``solve_time`` is
+    a realization's share of the batch's wall time) and ``deepc_slack`` (``||sigma||``),
+    ``deepc_consistency`` (largest dropped row of ``(u_ini, y_ini)``: 0 for data that are a
+    trajectory of the data's system), ``deepc_polished`` (1: the polish was accepted).
+    When a solve fails the run applies the next input of the last successful plan while it
+    lasts (``Fallback.PLAN``), else holds ``u(t-1)`` (``HOLD``), clipped into the bounds.
+    """
+
+    def __init__(self, law: DeePCLaw, batch: int, steps: int):
+        self.law, self.batch = law, batch
+        self.red = red = law.reduced
+        self.sl = red.slices()
+        self.problems = [law.problem(batch)] if law.batched else [law.problem(1) for _ in range(batch)]
+        self.records = SolverRecords(batch, steps)
+        shape = (steps + 1, batch)
+        self.slack = np.full(shape, np.nan)
+        self.consistency = np.full(shape, np.nan)
+        self.polished = np.zeros(shape, dtype=np.int8)
+        self.theta = np.zeros((batch, red.n_theta))
+        self.plan = np.full((batch, red.N), np.nan)  # the last successful plan of u(t) ... u(t+N-1)
+        self.age = np.full(batch, -1, dtype=np.int64)  # steps since it was made; -1: none
+        T = red.T_ini
+        self._ku, self._ky = np.arange(-T, 0), np.arange(-T + 1, 1)
+
+    def step(self, t, y_hat, dy_hat, u, y_star, arrived=None) -> np.ndarray:
+        law, red, sl, th = self.law, self.red, self.sl, self.theta
+        u_prev = np.array(u[t - 1], dtype=float)
+        ku, ky = np.maximum(t + self._ku, 0), np.maximum(t + self._ky, 0)  # before time 0 the histories are 0
+        ref = y_star[t + 1 : t + red.N + 1][None, :]
+        if law.incremental:
+            th[:, sl["u_ini"]] = (u[ku] - u[np.maximum(ku - 1, 0)]).T
+            th[:, sl["y_ini"]] = (y_hat[ky] - y_hat[np.maximum(ky - 1, 0)]).T
+            th[:, sl["ref"]] = ref - y_hat[t][:, None]
+        else:
+            th[:, sl["u_ini"]] = u[ku].T
+            th[:, sl["y_ini"]] = y_hat[ky].T
+            th[:, sl["ref"]] = ref
+        th[:, sl["u_prev"]] = u_prev
+        finite = np.all(np.isfinite(th), axis=1)
+        theta = np.where(finite[:, None], th, 0.0)  # a diverged realization must not poison the batch
+        self.consistency[t] = np.max(np.abs(theta @ red.consistency.T), axis=1, initial=0.0)
+        plans = np.full((self.batch, red.N), np.nan)
+        solved = np.zeros(self.batch, dtype=bool)
+        rec = self.records
+        if law.batched:
+            groups = [(slice(None), self.problems[0], theta)]
+        else:
+            groups = [(slice(b, b + 1), p, theta[b : b + 1]) for b, p in enumerate(self.problems) if finite[b]]
+        for rows, problem, values in groups:
+            sol = problem.solve(values)
+            rec.status[t, rows] = _STATUS.get(sol.status, SolverStatus.OTHER)
+            rec.iterations[t, rows] = sol.iterations
+            rec.solve_time[t, rows] = sol.wall_time / (self.batch if law.batched else 1)
+            self.slack[t, rows] = np.linalg.norm(sol.sigma, axis=1) if sol.sigma.shape[1] else 0.0
+            if sol.polished is not None:
+                self.polished[t, rows] = sol.polished
+            if sol.solved:
+                plans[rows] = sol.u
+                solved[rows] = True
+        if law.incremental:
+            plans = u_prev[:, None] + np.cumsum(plans, axis=1)
+        solved &= finite & np.all(np.isfinite(plans), axis=1)
+        return self._apply(t, plans, solved, finite, u_prev)
+
+    def _apply(self, t, plans, solved, finite, u_prev):
+        law, rec, N = self.law, self.records, self.red.N
+        self.plan[solved] = plans[solved]
+        self.age[solved] = 0
+        self.age[~solved & (self.age >= 0)] += 1
+        use_plan = ~solved & (self.age >= 1) & (self.age < N)
+        wanted = np.where(solved, plans[:, 0], u_prev)
+        rows = np.flatnonzero(use_plan)
+        wanted[rows] = self.plan[rows, self.age[rows]]
+        # a solution that breaks a hard bound by more than the optimizer base's tolerance is projected; a plan or
+        # the held input is always clipped into the bounds
+        applied, projected = project(wanted, u_prev, law.u_min, law.u_max, law.du_max)
+        out = np.where(solved, applied, clip_to_feasible(wanted, u_prev, law.u_min, law.u_max, law.du_max))
+        rec.fallback[t] = np.where(solved, np.where(projected, Fallback.PROJECTED, Fallback.NONE),
+                                   np.where(use_plan, Fallback.PLAN, Fallback.HOLD))
+        rec.status[t, ~finite] = SolverStatus.SKIPPED
+        self.age[~solved & (self.age >= N)] = -1
+        return out
+
+    def signals(self) -> dict[str, np.ndarray]:
+        return self.records.signals() | {"deepc_slack": self.slack, "deepc_consistency": self.consistency,
+                                         "deepc_polished": self.polished}

@@ -1,0 +1,257 @@
+"""DeePC's quadratic program: one DPP cvxpy problem for a batch, and an active-set polish.
+
+:class:`BatchedDeePC` holds ``B`` independent copies of the reduced problem
+(:func:`~toolbox.controllers.deepc.data.reduce_formulation`) in one cvxpy
+``Problem``, built once: the variable ``X`` is ``B × n_x`` and the one packed
+``Parameter`` ``theta`` is ``B × n_theta`` (row ``b``: ``[u_ini, y_ini, y*, u(t-1)]``), as
+in the constrained QP step (:mod:`toolbox.controllers.mfac.qp`). Every expression is
+``X @ constant + theta @ constant``, which is DPP, so a step only assigns ``theta``.
+The blocks share no variable: the batch's optimum is every realization's own (up to
+the solver's tolerance, which applies to the whole problem).
+
+:class:`DenseQP` is one realization's problem in numpy, for the optional polish: an
+interior-point method stops a distance of the order of its tolerance inside the
+active bounds; the polish guesses the active set, solves the KKT system of that guess
+and keeps the result only if it is feasible with non-negative multipliers (OSQP's
+"polishing", applied to Clarabel's point).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import NamedTuple
+
+import numpy as np
+
+from ...errors import SolverError
+from ..solvers import solve_problem
+from .data import Reduced
+
+__all__ = ["SOLVERS", "CLARABEL_DEFAULTS", "OSQP_DEFAULTS", "BatchedDeePC", "DenseQP", "BatchSolution"]
+
+
+#: Solvers the problem may use (both ship with cvxpy).
+SOLVERS = ("CLARABEL", "OSQP")
+#: Clarabel unless overridden: tight tolerances (the equivalence with exact-model MPC needs them), presolve off
+#: (cvxpy then updates the solver's data in place instead of rebuilding it), equilibration off (as in qp.py).
+CLARABEL_DEFAULTS = {"tol_gap_abs": 1e-12, "tol_gap_rel": 1e-12, "tol_feas": 1e-12, "presolve_enable": False,
+                     "equilibrate_enable": False}
+#: OSQP unless overridden: scaling off (cvxpy issue 2235, see qp.py) and polishing asked for explicitly (cvxpy's
+#: warm path passes polishing = factorizing, which turns it off once only the vectors change).
+OSQP_DEFAULTS = {"scaling": 0, "polishing": True, "eps_abs": 1e-8, "eps_rel": 1e-8, "max_iter": 20000}
+
+
+class BatchSolution(NamedTuple):
+    """One solve of :class:`BatchedDeePC`; arrays have the realization first.
+
+    Attributes
+    ----------
+    u, y, sigma : ndarray
+        Planned inputs ``(B, N)`` and outputs, the slack ``(B, n_sigma)``; NaN if unsolved
+        (increments in the incremental form).
+    status : str
+        cvxpy's status (``"solver_error"`` if the solver raised).
+    iterations : int
+        Solver iterations (-1 if unknown).
+    wall_time : float
+        Wall seconds of the solve (parameters, solver, unpacking, polish).
+    polished : ndarray or None
+        ``(B,)`` bool: the polish was accepted (``None`` without polish).
+    """
+
+    u: np.ndarray
+    y: np.ndarray
+    sigma: np.ndarray
+    status: str
+    iterations: int
+    wall_time: float
+    polished: np.ndarray | None
+
+    @property
+    def solved(self) -> bool:
+        """True for an optimal or optimal_inaccurate status."""
+        return self.status in ("optimal", "optimal_inaccurate")
+
+
+def _difference_maps(red: Reduced) -> tuple[np.ndarray, np.ndarray]:
+    """``Δu = U Dx^T + theta Dt^T``: ``Δu_0 = u_0 - u(t-1)``, ``Δu_k = u_k - u_{k-1}``."""
+    N = red.N
+    Dt = np.zeros((N, red.n_theta))
+    Dt[0, red.slices()["u_prev"]] = -1.0
+    return np.eye(N) - np.eye(N, k=-1), Dt
+
+
+class BatchedDeePC:
+    """The reduced DeePC problem for ``B`` realizations as one DPP-compliant cvxpy problem.
+
+    Cost per realization: ``q ||y* - y||^2 + w ||Δu||^2 + lambda_g ||R_x x + R_theta theta||^2
+    + lambda_y ||sigma||`` (squared 2-norm, or 1-norm with ``slack_norm="l1"``); constraints:
+    the kept hard rows, ``u_min <= u <= u_max``, ``|Δu| <= du_max``. With ``incremental``,
+    ``x`` holds increments: ``u = u(t-1) + cumsum(Δu)``, ``y = y_hat(t) + cumsum(Δy)`` and the
+    reference slot of ``theta`` holds ``y* - y_hat(t)``.
+
+    Parameters
+    ----------
+    red : Reduced
+    batch : int
+    q, w, lambda_g, lambda_y : float
+    slack_norm : {"l2", "l1"}
+    u_min, u_max, du_max : float
+    solver : {"CLARABEL", "OSQP"}
+    solver_options : mapping, optional
+        Overrides of :data:`CLARABEL_DEFAULTS` / :data:`OSQP_DEFAULTS`.
+    incremental, polish : bool
+    """
+
+    def __init__(self, red: Reduced, batch: int, *, q: float, w: float, lambda_g: float, lambda_y: float,
+                 slack_norm: str, u_min: float, u_max: float, du_max: float, solver: str, solver_options=None,
+                 incremental: bool = False, polish: bool = False):
+        import cvxpy as cp
+
+        if solver not in cp.installed_solvers():
+            raise SolverError(f"cvxpy solver {solver} is not installed; installed: {cp.installed_solvers()}")
+        self.red, self.batch, self.solver = red, batch, solver
+        sl = red.slices()
+        self.X = X = cp.Variable((batch, red.n_x), name="x")
+        self.theta = th = cp.Parameter((batch, red.n_theta), name="theta")
+        N = red.N
+        if incremental:
+            lower = np.tril(np.ones((N, N)))
+            dU = X[:, sl["u"]]
+            U = dU @ lower.T + th[:, sl["u_prev"] : sl["u_prev"] + 1] @ np.ones((1, N))
+            error = th[:, sl["ref"]] - X[:, sl["y"]] @ lower.T
+        else:
+            U = X[:, sl["u"]]
+            Dx, Dt = _difference_maps(red)
+            dU = U @ Dx.T + th @ Dt.T
+            error = th[:, sl["ref"]] - X[:, sl["y"]]
+        cost = q * cp.sum_squares(error) + w * cp.sum_squares(dU)
+        if lambda_g > 0 and red.R_x is not None:
+            cost = cost + lambda_g * cp.sum_squares(X @ red.R_x.T + th @ red.R_theta.T)
+        if red.n_sigma:
+            sigma = X[:, sl["sigma"]]
+            cost = cost + lambda_y * (cp.sum_squares(sigma) if slack_norm == "l2" else cp.sum(cp.abs(sigma)))
+        cons = []
+        if red.A_x.shape[0]:
+            cons.append(X @ red.A_x.T + th @ red.A_theta.T == 0)
+        if math.isfinite(u_max):
+            cons.append(U <= u_max)
+        if math.isfinite(u_min):
+            cons.append(U >= u_min)
+        if math.isfinite(du_max):
+            cons += [dU <= du_max, dU >= -du_max]
+        self.problem = cp.Problem(cp.Minimize(cost), cons)
+        if not self.problem.is_dpp():  # pragma: no cover - guards future edits of the form above
+            raise SolverError("the DeePC problem is not DPP-compliant")
+        base = CLARABEL_DEFAULTS if solver == "CLARABEL" else OSQP_DEFAULTS
+        self.options = dict(base) | dict(solver_options or {})
+        self.dense = DenseQP(red, q=q, w=w, lambda_g=lambda_g, lambda_y=lambda_y, u_min=u_min, u_max=u_max,
+                             du_max=du_max, incremental=incremental) if polish else None
+
+    def solve(self, theta: np.ndarray) -> BatchSolution:
+        """Solve for ``theta`` (``(B, n_theta)``, finite); never raises on a solver failure."""
+
+        red, sl = self.red, self.red.slices()
+        start = time.perf_counter()
+        self.theta.value = theta
+        status, stats, _, iterations, _ = solve_problem(self.problem, self.solver, self.options)
+        ok = status in ("optimal", "optimal_inaccurate") and self.X.value is not None
+        X = np.asarray(self.X.value, dtype=float).reshape(self.batch, -1) if ok else np.full((self.batch, red.n_x),
+                                                                                           np.nan)
+        polished = None
+        if ok and self.dense is not None:
+            X, polished = self.dense.polish(X, theta)
+        return BatchSolution(X[:, sl["u"]], X[:, sl["y"]], X[:, sl["sigma"]], status, iterations,
+                             time.perf_counter() - start, polished)
+
+
+class DenseQP:
+    """One realization's reduced QP in numpy, for the active-set polish.
+
+    ``min x'Px + 2 (C theta)'x`` s.t. ``A x = Bq theta``, ``G x <= h0 + Ht theta`` (the
+    problem :class:`BatchedDeePC` hands cvxpy). ``act_tol``: inequalities with slack
+    below it are guessed active; ``check_tol``: feasibility and multiplier tolerance.
+    """
+
+    def __init__(self, red: Reduced, *, q, w, lambda_g, lambda_y, u_min, u_max, du_max, incremental,
+                 act_tol=1e-7, check_tol=1e-9):
+        n, nt, N = red.n_x, red.n_theta, red.N
+        sl = red.slices()
+        eye = np.eye(n)
+        sel_u, sel_y, sel_s = eye[sl["u"]], eye[sl["y"]], eye[sl["sigma"]]
+        sel_ref = np.eye(nt)[sl["ref"]]
+        Dx, Dt = _difference_maps(red)
+        if incremental:
+            lower = np.tril(np.ones((N, N)))
+            Ysel, Dsel, Dth = lower @ sel_y, sel_u, np.zeros((N, nt))
+            Usel, Uth = lower @ sel_u, np.outer(np.ones(N), np.eye(nt)[sl["u_prev"]])
+        else:
+            Ysel, Dsel, Dth = sel_y, Dx @ sel_u, Dt
+            Usel, Uth = sel_u, np.zeros((N, nt))
+        P = q * Ysel.T @ Ysel + w * Dsel.T @ Dsel
+        C = -q * Ysel.T @ sel_ref + w * Dsel.T @ Dth
+        if lambda_g > 0 and red.R_x is not None:
+            P = P + lambda_g * red.R_x.T @ red.R_x
+            C = C + lambda_g * red.R_x.T @ red.R_theta
+        if red.n_sigma:
+            P = P + lambda_y * sel_s.T @ sel_s
+        G, h0, Ht = [], [], []
+        if math.isfinite(u_max):
+            G.append(Usel), h0.append(np.full(N, u_max)), Ht.append(-Uth)
+        if math.isfinite(u_min):
+            G.append(-Usel), h0.append(np.full(N, -u_min)), Ht.append(Uth)
+        if math.isfinite(du_max):
+            G += [Dsel, -Dsel]
+            h0 += [np.full(N, du_max)] * 2
+            Ht += [-Dth, Dth]
+        self.P, self.C, self.A, self.Bq = P, C, red.A_x, -red.A_theta
+        self.G = np.vstack(G) if G else np.zeros((0, n))
+        self.h0 = np.concatenate(h0) if h0 else np.zeros(0)
+        self.Ht = np.vstack(Ht) if Ht else np.zeros((0, nt))
+        self.act_tol, self.check_tol = act_tol, check_tol
+
+    def polish(self, X: np.ndarray, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Polish every row of ``X`` (``B × n_x``); returns the new ``X`` and which rows were accepted."""
+        X = np.array(X, dtype=float)
+        accepted = np.zeros(X.shape[0], dtype=bool)
+        n, me = self.P.shape[0], self.A.shape[0]
+        for b in range(X.shape[0]):
+            th = theta[b]
+            h = self.h0 + self.Ht @ th
+            active = self._independent(np.flatnonzero(h - self.G @ X[b] < self.act_tol * np.maximum(1.0, np.abs(h))))
+            Ga = self.G[active]
+            m = n + me + active.size
+            K = np.zeros((m, m))
+            K[:n, :n] = 2.0 * self.P
+            K[:n, n : n + me], K[n : n + me, :n] = self.A.T, self.A
+            K[:n, n + me :], K[n + me :, :n] = Ga.T, Ga
+            rhs = np.concatenate([-2.0 * self.C @ th, self.Bq @ th, h[active]])
+            try:
+                sol = np.linalg.solve(K, rhs)
+            except np.linalg.LinAlgError:
+                continue  # e.g. more active rows than degrees of freedom: keep the solver's point
+            x, mult = sol[:n], sol[n + me :]
+            scale = max(1.0, float(np.max(np.abs(h)))) if h.size else 1.0
+            # A KKT point of the guessed active set is the QP's optimum if it is feasible, its multipliers are
+            # non-negative and the linear solve was accurate (a nearly singular K fails the residual test).
+            residual = np.max(np.abs(K @ sol - rhs), initial=0.0)
+            if (np.all(np.isfinite(sol)) and residual <= 1e-9 * max(1.0, float(np.max(np.abs(rhs), initial=0.0)))
+                    and np.all(self.G @ x <= h + self.check_tol * scale) and np.all(mult >= -self.check_tol * scale)):
+                X[b], accepted[b] = x, True
+        return X, accepted
+
+    def _independent(self, rows: np.ndarray) -> np.ndarray:
+        """The active rows independent of the equality rows and of each other (Gram-Schmidt in order):
+        ``u_0 <= u_max`` and ``u_0 - u(t-1) <= du_max`` can be active together with the same
+        coefficients; keeping both would make the KKT matrix singular, one gives the same vertex."""
+        basis = list(self.A)  # orthonormal rows
+        keep = []
+        for i in rows:
+            g = self.G[i]
+            r = g - sum((v @ g) * v for v in basis) if basis else g.copy()
+            norm = float(np.linalg.norm(r))
+            if norm > 1e-9 * max(float(np.linalg.norm(g)), 1e-300):
+                basis.append(r / norm)
+                keep.append(i)
+        return np.array(keep, dtype=np.intp)

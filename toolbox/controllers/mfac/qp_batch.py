@@ -1,0 +1,257 @@
+"""The constrained step for a whole batch: one cvxpy problem per step, one block per realization.
+
+:class:`BatchedPredictiveQP` holds the ``B`` realizations' QPs of
+:class:`~toolbox.controllers.mfac.qp.PredictiveQP` as independent blocks of one
+DPP-compliant ``cvxpy.Problem``, written with vectorized atoms so that its
+expression tree, and cvxpy's compile time, do not grow node by node with ``B``:
+
+* variables ``DU`` ``(B, Nu)`` and, with output bounds, the slack ``S`` ``(B, N) >= 0``;
+* one Parameter ``theta`` ``(B, N Nu + N + 2)``; row ``b`` is
+  ``[G1_b by columns, E_b, u(t-1)_b, y_hat(t)_b]`` (one Parameter: cvxpy validates
+  each assignment, and one costs less than four);
+* the prediction ``G1_b ΔU_b`` of every block at once,
+  ``sum_j multiply(theta[:, jN:(j+1)N], DU[:, j] 1_N^T)`` (parameter times affine: DPP);
+* the cost is the sum of the blocks' costs and every constraint is row-wise, so the
+  blocks share nothing and the stacked minimiser is the blockwise one.
+
+The solver sees one block-diagonal QP; its stopping test is joint (relative to the
+sum of the blocks' objectives), so a block's solution equals the per-realization
+one within the solver's tolerance, not bit for bit (the tests check 1e-6 with
+Clarabel's 1e-10 tolerances).
+
+:class:`ConstrainedRun` runs it in closed loop. A realization whose data are not
+finite, or whose hard bounds cannot be met this step (``u(t-1)`` further than
+``du_max`` outside ``[u_min, u_max]``: the QP is infeasible), gets a harmless dummy
+block, so that it cannot make the others fail; if the stacked solve fails all the
+same, that step is solved realization by realization with
+:class:`~toolbox.controllers.mfac.qp.PredictiveQP` (built only then).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+
+import numpy as np
+
+from ..solvers import Fallback, SolverRecords, SolverStatus, clip_to_feasible, feasible_interval, project, solve_problem
+from .prediction import prediction_matrix, predictive_increments
+from .predictive import PredictiveRun
+
+__all__ = ["BatchedPredictiveQP", "ConstrainedRun", "STATUS_OF"]
+
+log = logging.getLogger(__name__)
+
+#: cvxpy's status strings as :class:`~toolbox.controllers.solvers.SolverStatus`.
+STATUS_OF = {
+    "optimal": SolverStatus.OPTIMAL,
+    "optimal_inaccurate": SolverStatus.INACCURATE,
+    "infeasible": SolverStatus.INFEASIBLE,
+    "infeasible_inaccurate": SolverStatus.INFEASIBLE,
+    "unbounded": SolverStatus.OTHER,
+    "unbounded_inaccurate": SolverStatus.OTHER,
+    "user_limit": SolverStatus.ITERATION_LIMIT,
+    "solver_error": SolverStatus.NUMERICAL_ERROR,
+}
+
+
+class BatchedPredictiveQP:
+    """``B`` constrained steps as the blocks of one DPP-compliant cvxpy problem.
+
+    Parameters
+    ----------
+    batch : int
+        Number of blocks ``B``.
+    qp : PredictiveQP
+        The per-realization problem whose horizons, weight, bounds, solver and
+        solver options every block takes.
+    """
+
+    def __init__(self, batch: int, qp):
+        import cvxpy as cp
+
+        N, Nu, lam = qp.N, qp.Nu, qp.lam
+        self.B, self.N, self.Nu, self.solver = batch, N, Nu, qp.solver
+        self.u_min, self.u_max = qp.u_min, qp.u_max
+        width = N * Nu + N + 2
+        self.theta = cp.Parameter((batch, width), name="theta")
+        E = self.theta[:, N * Nu:N * Nu + N]
+        u_prev = self.theta[:, N * Nu + N:N * Nu + N + 1]     # (B, 1)
+        y_hat = self.theta[:, N * Nu + N + 1:N * Nu + N + 2]  # (B, 1)
+        self.du = cp.Variable((batch, Nu), name="dU")
+        ones_n, ones_nu = np.ones((1, N)), np.ones((1, Nu))
+        pred = sum(cp.multiply(self.theta[:, j * N:(j + 1) * N], self.du[:, j:j + 1] @ ones_n) for j in range(Nu))
+        cost = cp.sum_squares(E - pred) + lam * cp.sum_squares(self.du)
+        cons = []
+        cum = self.du @ np.triu(np.ones((Nu, Nu)))  # row b: cumsum(ΔU_b)
+        if math.isfinite(qp.u_max):
+            cons.append(cum <= qp.u_max - u_prev @ ones_nu)
+        if math.isfinite(qp.u_min):
+            cons.append(cum >= qp.u_min - u_prev @ ones_nu)
+        if math.isfinite(qp.du_max):
+            cons += [self.du <= qp.du_max, self.du >= -qp.du_max]
+        self.slack = None
+        if qp.output_bounds:
+            self.slack = cp.Variable((batch, N), nonneg=True, name="s")
+            predicted = y_hat @ ones_n + pred
+            if math.isfinite(qp.y_max):
+                cons.append(predicted <= qp.y_max + self.slack)
+            if math.isfinite(qp.y_min):
+                cons.append(predicted >= qp.y_min - self.slack)
+            cost = cost + qp.slack_weight * cp.sum(self.slack)
+        self.problem = cp.Problem(cp.Minimize(cost), cons)
+        if not self.problem.is_dpp():  # pragma: no cover - guards future edits of the form above
+            raise RuntimeError("the batched constrained step is not DPP-compliant")
+        self._options = dict(qp.options)  # the per-realization problem's solver settings
+        self._theta = np.zeros((batch, width))
+        self._dummy_u = min(max(0.0, qp.u_min), qp.u_max)
+
+    def solve(self, G: np.ndarray, E: np.ndarray, u_prev: np.ndarray, y_hat: np.ndarray,
+              use: np.ndarray | None = None
+              ) -> tuple[np.ndarray | None, str, float, float, int, np.ndarray | None]:
+        """Solve every block.
+
+        Parameters
+        ----------
+        G : ndarray, shape (B, N, Nu)
+        E : ndarray, shape (B, N)
+        u_prev, y_hat : ndarray, shape (B,)
+        use : ndarray of bool, shape (B,), optional
+            Rows with False get a dummy block (``G = 0``, ``E = 0``, ``u(t-1)``
+            inside the bounds); their results are meaningless.
+
+        Returns
+        -------
+        du : ndarray, shape (B, Nu), or None
+            ``None`` unless the stacked problem was solved.
+        status : str
+            cvxpy's status of the stack.
+        solve_time : float
+            Wall seconds of the solve call (the whole stack).
+        compile_time : float
+            cvxpy's parameter application (``problem.compilation_time``), s.
+        iterations : int
+            The solver's iterations on the stack (-1 if unknown).
+        slack : ndarray, shape (B,), or None
+            ``sum(s)`` per block (zeros without output bounds).
+        """
+
+        N, Nu, th = self.N, self.Nu, self._theta
+        th[:, :N * Nu] = G.transpose(0, 2, 1).reshape(self.B, N * Nu)  # columns j N ... (j + 1) N - 1: G[:, :, j]
+        th[:, N * Nu:N * Nu + N] = E
+        th[:, N * Nu + N] = u_prev
+        th[:, N * Nu + N + 1] = y_hat
+        if use is not None and not use.all():
+            th[~use] = 0.0
+            th[~use, N * Nu + N] = self._dummy_u
+        self.theta.value = th
+        status, _, solve_time, iterations, compile_time = solve_problem(self.problem, self.solver, self._options)
+        ok = status in ("optimal", "optimal_inaccurate") and self.du.value is not None
+        du = np.array(self.du.value, dtype=float) if ok else None
+        slack = None
+        if ok:
+            slack = self.slack.value.sum(axis=1) if self.slack is not None else np.zeros(self.B)
+        return du, status, solve_time, compile_time, iterations, slack
+
+
+class ConstrainedRun(PredictiveRun):
+    """A batched closed-loop run of the constrained step: one stacked QP per step.
+
+    Records (``(steps + 1, B)``, time-major): the shared ``solver_status``,
+    ``solver_iterations`` (the stacked solve's), ``solve_time`` (this realization's
+    share of the solve's wall time) and ``fallback``
+    (:mod:`~toolbox.controllers.solvers`), and ``qp_compile_time`` (share of cvxpy's
+    parameter application), ``qp_step_time`` (share of the whole step's wall time:
+    estimator, parameters, solve, fallbacks), ``qp_violation`` (by how much the
+    applied input breaks a hard bound, 0 if none), ``qp_slack`` with output bounds.
+    """
+
+    def __init__(self, config, batch: int, steps: int):
+        super().__init__(config, batch, steps)
+        self.records = SolverRecords(batch, steps)
+        shape = (steps + 1, batch)
+        self.compile_time = np.full(shape, np.nan)
+        self.step_time = np.full(shape, np.nan)
+        self.violation = np.full(shape, np.nan)
+        self.slack = np.full(shape, np.nan) if config.y_min > -math.inf or config.y_max < math.inf else None
+        self.stacked = BatchedPredictiveQP(batch, config.qp())
+        self._singles = None  # per-realization problems, built only if a stacked solve fails
+
+    def step(self, t, y_hat, dy_hat, u, y_star, arrived=None) -> np.ndarray:
+        cfg, rec = self.config, self.records
+        start = time.perf_counter()
+        u_prev = np.asarray(u[t - 1], dtype=float)
+        phi = self.estimate(t, dy_hat, u)
+        G = prediction_matrix(self.phi_sequence(phi), cfg.N)
+        yh = y_hat[t]
+        E = y_star[t + 1:t + cfg.N + 1][None, :] - yh[:, None]
+        valid = np.isfinite(G).all(axis=(1, 2)) & np.isfinite(E).all(axis=1) & np.isfinite(u_prev) & np.isfinite(yh)
+        low, high = feasible_interval(u_prev, cfg.u_min, cfg.u_max, cfg.du_max)
+        infeasible = valid & ~(low <= high)  # no ΔU_0 keeps both hard bounds: the QP has no solution
+        use = valid & ~infeasible
+        out = np.array(u_prev)
+        n = max(int(use.sum()), 1)
+        if use.any():
+            du, status, solve_time, compile_time, iterations, slack = self.stacked.solve(G, E, u_prev, yh, use)
+            if du is not None:
+                rows = np.flatnonzero(use)
+                applied, projected = project(u_prev[rows] + du[rows, 0], u_prev[rows], cfg.u_min, cfg.u_max,
+                                             cfg.du_max)
+                out[rows] = applied
+                rec.status[t, rows] = STATUS_OF[status]
+                rec.iterations[t, rows] = iterations
+                rec.solve_time[t, rows] = solve_time / n
+                rec.fallback[t, rows] = np.where(projected, Fallback.PROJECTED, Fallback.NONE)
+                self.compile_time[t, rows] = compile_time / n
+                if self.slack is not None:
+                    self.slack[t, rows] = slack[rows]
+            else:
+                log.info("t=%d: stacked QP %s; solving realization by realization", t, status)
+                for b in np.flatnonzero(use):
+                    out[b] = self._solve_alone(t, b, G[b], E[b], u_prev[b], yh[b])
+        for b in np.flatnonzero(infeasible):
+            rec.status[t, b] = SolverStatus.INFEASIBLE
+            out[b] = self._law_step(t, b, G[b], E[b], u_prev[b])
+        skipped = ~valid
+        if skipped.any():  # non-finite data: hold u(t-1), clipped into the bounds
+            rec.status[t, skipped], rec.fallback[t, skipped] = SolverStatus.SKIPPED, Fallback.HOLD
+            out[skipped] = clip_to_feasible(u_prev[skipped], u_prev[skipped], cfg.u_min, cfg.u_max, cfg.du_max)
+        self.violation[t] = np.maximum.reduce([np.zeros_like(out), out - cfg.u_max, cfg.u_min - out,
+                                               np.abs(out - u_prev) - cfg.du_max])
+        self.step_time[t] = (time.perf_counter() - start) / max(out.size, 1)
+        return out
+
+    def _solve_alone(self, t, b, G, E, u_prev, y_hat) -> float:
+        """One realization's QP on its own (after a failed stacked solve)."""
+        cfg, rec = self.config, self.records
+        if self._singles is None:
+            self._singles = [None] * self.stacked.B
+        if self._singles[b] is None:
+            self._singles[b] = cfg.qp()
+        res = self._singles[b].solve(G, E, u_prev, y_hat)
+        rec.status[t, b] = STATUS_OF.get(res.status, SolverStatus.OTHER)
+        rec.iterations[t, b], rec.solve_time[t, b] = res.iterations, res.wall_time
+        self.compile_time[t, b] = res.compile_time
+        if self.slack is not None:
+            self.slack[t, b] = res.slack
+        if not res.solved:
+            log.info("t=%d realization %d: QP %s, fell back to law (22) clipped", t, b, res.status)
+            return self._law_step(t, b, G, E, u_prev)
+        applied, projected = project(u_prev + res.du[0], u_prev, cfg.u_min, cfg.u_max, cfg.du_max)
+        rec.fallback[t, b] = Fallback.PROJECTED if projected else Fallback.NONE
+        return float(applied)
+
+    def _law_step(self, t, b, G, E, u_prev) -> float:
+        """Law (22)'s step clipped into the bounds: the fallback of a failed or infeasible QP."""
+        cfg = self.config
+        self.records.fallback[t, b] = Fallback.LAW
+        law = predictive_increments(G[None], E[None], cfg.lam)[0, 0]
+        return float(clip_to_feasible(u_prev + law, u_prev, cfg.u_min, cfg.u_max, cfg.du_max))
+
+    def signals(self) -> dict[str, np.ndarray]:
+        out = {"phi": self.phi_log, **self.records.signals(), "qp_compile_time": self.compile_time,
+               "qp_step_time": self.step_time, "qp_violation": self.violation}
+        if self.slack is not None:
+            out["qp_slack"] = self.slack
+        return out

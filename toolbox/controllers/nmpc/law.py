@@ -1,0 +1,212 @@
+"""Model-based NMPC through CasADi: the toolbox's model-based reference.
+
+Each step ``t`` and each realization, :class:`NMPCLaw` solves
+
+.. math::
+
+    \\min_{u_0 \\dots u_{N-1}} \\; q \\sum_{k=1}^{N} (y^*(t+d+k) - y_{d+k})^2
+        + w \\sum_{k=0}^{N-1} (u_k - u_{k-1})^2
+
+subject to the prediction model, ``u_min <= u_k <= u_max`` and
+``|u_k - u_{k-1}| <= du_max``, where ``u_{-1} = u(t-1)``, ``d`` is the model's input
+delay (0: ``u(t)`` reaches ``y(t+1)``) and the model starts from the *received*
+measurements ``y_hat`` (what the data-driven controllers see) or, for a
+state-space model, from the state its extended Kalman filter estimates from them.
+It applies ``u(t) = u_0``.
+
+The NLP (:mod:`~toolbox.controllers.nmpc.problem`) is described once per
+controller with parameters for everything that changes per step, and its solvers
+(:mod:`~toolbox.controllers.nmpc.solver`) are built once; every step starts from
+the previous plan shifted by one stage (primal values and multipliers) and the
+whole batch is solved in one call (:mod:`~toolbox.controllers.nmpc.run`). When a
+solve does not succeed, IPOPT tries from the same start (for ``solver="sqp"`` and
+``"rti"``); if that fails too, the run applies the next input of the last
+successful plan while it lasts, else holds ``u(t-1)`` — always clipped into the
+bounds (:func:`~toolbox.controllers.solvers.clip_to_feasible`) — records which,
+and goes on.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from ...errors import ParameterError
+from ...registry import register
+from ...validation import check_choice, check_int, check_real, set_field
+from ..base import Law, LawRun
+from .models import FunctionModel, HistoryModel, LTIModel, PaperModel, PredictionModel
+from .problem import build_problem
+from .solver import IPOPT_DEFAULTS, IPOPT_WARM_START, SOLVER_DEFAULTS, Solvers
+from .statespace import StateSpaceModel
+
+__all__ = ["NMPCLaw", "PAPER_TUNING", "METHODS", "BATCH_MODES", "SOLVER_DEFAULTS", "IPOPT_DEFAULTS",
+           "IPOPT_WARM_START", "PredictionModel", "PaperModel", "FunctionModel", "HistoryModel", "LTIModel",
+           "StateSpaceModel"]
+
+#: The solvers by their ``solver`` name (any other ``casadi.nlpsol`` plugin works like "ipopt").
+METHODS = ("sqp", "rti", "ipopt")
+#: How a batch is solved: one mapped call, or one call per realization (with statistics).
+BATCH_MODES = ("map", "loop")
+
+#: Tuning shared by the paper-plant presets ``NMPC.nominal`` and ``NMPC.oracle`` (see
+#: docs/model_based.md for how it was chosen).
+PAPER_TUNING: dict[str, Any] = {"N": 10, "q": 1.0, "w": 0.1, "u_min": -10.0, "u_max": 10.0}
+
+
+@register
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class NMPCLaw(Law):
+    """Nonlinear model predictive control with a known prediction model.
+
+    Parameters
+    ----------
+    model : PredictionModel
+        A :class:`~toolbox.controllers.nmpc.models.HistoryModel` (``PaperModel``,
+        ``FunctionModel``, ``LTIModel``) or a
+        :class:`~toolbox.controllers.nmpc.statespace.StateSpaceModel`; default the
+        paper plant's first regime (:class:`PaperModel`).
+    N : int
+        Prediction horizon (number of future inputs and weighted outputs), >= 1.
+    q : float
+        Weight on the squared tracking error, > 0.
+    w : float
+        Weight on the squared input change ``Δu``, >= 0.
+    u_min, u_max : float
+        Input bounds, ``u_min < u_max`` (default unbounded).
+    du_max : float
+        Bound on ``|Δu|``, > 0 (default unbounded).
+    shooting : {"multiple", "single"}
+        ``"multiple"``: inputs and predicted outputs (or states) are variables, the
+        model an equality constraint per stage; ``"single"``: inputs only.
+    solver : str
+        ``"sqp"`` (default) — CasADi's sqpmethod with the exact Hessian and the QP
+        solver ``qpsol``, the batch in one mapped call (chosen by measurement: the
+        fastest path whose closed-loop cost stays within 1 % of IPOPT's on the
+        model-based study, there within 4e-6 % per seed; see docs/model_based.md);
+        ``"ipopt"`` — IPOPT, one call per realization; ``"rti"`` — the real-time
+        iteration, one QP per step. Any other ``casadi.nlpsol`` plugin is called
+        like IPOPT.
+    qpsol : str
+        The CasADi QP plugin of ``"sqp"`` and ``"rti"``, default ``"daqp"``
+        (measured fastest here, ``"qrqp"`` within a few per cent; see
+        docs/model_based.md).
+    tol : float
+        Success test of ``"sqp"`` (bound/constraint violation and Lagrangian
+        gradient, inf-norms, unscaled) and of the QP of ``"rti"``, > 0; default 1e-6.
+    solver_options : mapping
+        Options of the nlpsol of ``solver`` (IPOPT's prefixed ``"ipopt."``,
+        sqpmethod's flat, e.g. ``{"max_iter": 5}``; for ``"rti"`` the sqpmethod of
+        its converged starts); they override the toolbox's defaults.
+    warm_start : bool
+        Start each solve from the shifted previous plan and its multipliers
+        (``False``: from ``u(t-1)`` and the measurement held over the horizon).
+    ipopt_fallback : bool
+        ``"sqp"`` and ``"rti"``: solve a realization whose solve failed again with
+        IPOPT from the same start before falling back to the plan; default True.
+    batch : {"map", "loop"}
+        ``"sqp"``: one mapped call for the batch (default; iterations are not
+        reported, -1) or one call per realization with the solver's statistics.
+    threads : int
+        Threads of the mapped call (CasADi's thread map), >= 1; default 1.
+
+    Raises
+    ------
+    ParameterError
+        For any invalid parameter, for a model CasADi cannot trace, or when the
+        solver cannot be built from ``solver``/``solver_options``.
+    """
+
+    model: PredictionModel = dataclasses.field(default_factory=PaperModel)
+    N: int = 10
+    q: float = 1.0
+    w: float = 1.0
+    u_min: float = -math.inf
+    u_max: float = math.inf
+    du_max: float = math.inf
+    shooting: str = "multiple"
+    solver: str = "sqp"
+    qpsol: str = "daqp"
+    tol: float = 1e-6
+    solver_options: Mapping[str, Any] = dataclasses.field(default_factory=dict)
+    warm_start: bool = True
+    ipopt_fallback: bool = True
+    batch: str = "map"
+    threads: int = 1
+
+    def __post_init__(self):
+        import casadi
+
+        super().__post_init__()
+        if not isinstance(self.model, PredictionModel):
+            raise ParameterError("model", self.model, "a HistoryModel or a StateSpaceModel of "
+                                                      "toolbox.controllers.nmpc.law")
+        set_field(self, "N", check_int("N", self.N, low=1))
+        set_field(self, "q", check_real("q", self.q, low=0.0, low_open=True))
+        set_field(self, "w", check_real("w", self.w, low=0.0))
+        set_field(self, "u_min", check_real("u_min", self.u_min, allow_inf=True))
+        set_field(self, "u_max", check_real("u_max", self.u_max, allow_inf=True))
+        if not self.u_min < self.u_max:
+            raise ParameterError("u_min", self.u_min, f"< u_max = {self.u_max:g}")
+        set_field(self, "du_max", check_real("du_max", self.du_max, low=0.0, low_open=True, allow_inf=True))
+        check_choice("shooting", self.shooting, ("multiple", "single"))
+        check_choice("batch", self.batch, BATCH_MODES)
+        for name in ("warm_start", "ipopt_fallback"):
+            if not isinstance(getattr(self, name), bool):
+                raise ParameterError(name, getattr(self, name), "True or False")
+        if not (isinstance(self.solver, str) and (self.solver in ("sqp", "rti") or casadi.has_nlpsol(self.solver))):
+            raise ParameterError("solver", self.solver, "'sqp', 'rti', 'ipopt' or another available casadi.nlpsol "
+                                                        "plugin")
+        if not (isinstance(self.qpsol, str) and casadi.has_conic(self.qpsol)):
+            raise ParameterError("qpsol", self.qpsol, "an available casadi conic plugin, e.g. 'daqp' or 'qrqp'")
+        set_field(self, "tol", check_real("tol", self.tol, low=0.0, low_open=True))
+        set_field(self, "threads", check_int("threads", self.threads, low=1))
+        if not isinstance(self.solver_options, Mapping) or not all(isinstance(k, str) for k in self.solver_options):
+            raise ParameterError("solver_options", self.solver_options, "a mapping from option names to values")
+        set_field(self, "solver_options", dict(self.solver_options))
+        # Built once here: validates model and options, reused by every run.
+        object.__setattr__(self, "_solvers", self._build())
+
+    def _build(self) -> Solvers:
+        pb = build_problem(self.model, N=self.N, q=self.q, w=self.w, u_min=self.u_min, u_max=self.u_max,
+                           du_max=self.du_max, multiple=self.shooting == "multiple")
+        try:
+            solvers = Solvers(pb, self.solver, qpsol=self.qpsol, tol=self.tol, options=self.solver_options,
+                              warm_start=self.warm_start, ipopt_fallback=self.ipopt_fallback)
+        except RuntimeError as exc:
+            raise ParameterError("solver_options", self.solver_options,
+                                 f"options casadi.nlpsol accepts ({exc})") from None
+        # One solve at zero: an option IPOPT rejects only when solving (a bad value, a missing
+        # linear solver) fails here instead of at every step.
+        try:
+            solvers.nlpsol(x0=np.zeros(pb.n_x), p=np.zeros(pb.n_p), lbx=pb.lbx, ubx=pb.ubx, lbg=pb.lbg, ubg=pb.ubg)
+            status = solvers.nlpsol.stats().get("return_status")
+        except RuntimeError:
+            status = None  # an evaluation error of the model at zero is a per-step matter
+        if status == "Invalid_Option":
+            raise ParameterError("solver_options", self.solver_options, "option values the solver accepts (it "
+                                 "returned Invalid_Option; e.g. a linear solver that is not installed)")
+        return solvers
+
+    # -- contract ----------------------------------------------------------------------------
+    @property
+    def horizon(self) -> int:
+        return self.N + self.model.delay
+
+    def start(self, batch: int, steps: int) -> LawRun:
+        from .run import NMPCRun
+
+        return NMPCRun(self, self._solvers, batch, steps)
+
+    def __getstate__(self):  # the built solvers are not plain data: rebuilt on unpickling
+        state = dict(self.__dict__)
+        state.pop("_solvers", None)
+        return state
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+        object.__setattr__(self, "_solvers", self._build())

@@ -1,0 +1,212 @@
+"""NMPC's nonlinear program, described once with CasADi symbols.
+
+For a model with input delay ``d`` the decisions are ``U = [u(t), ..., u(t+N-1)]``;
+stage ``k = 0 ... N+d-1`` predicts the model one step from time ``t+k`` with the
+input ``u(t+k-d)`` (a known past input for ``k < d``, the decision ``U[k-d]``
+after). The first ``d`` predictions depend on known data only; the cost weighs the
+``N`` after them,
+
+.. math::
+
+    q \\sum_{k=1}^{N} (y^*(t+d+k) - y_{d+k})^2 + w \\sum_{k=0}^{N-1} (U_k - U_{k-1})^2,
+    \\qquad U_{-1} = u(t-1),
+
+subject to ``u_min <= U_k <= u_max`` and ``|U_k - U_{k-1}| <= du_max``.
+
+* **Variables** ``x = [U (N); Z]``: with multiple shooting ``Z`` holds the ``N``
+  predicted outputs (history models) or states (state-space models, component
+  by component: ``Z[i N + k]`` = state ``i`` at stage ``d + k + 1``), and the
+  model is an equality constraint per stage; single shooting substitutes them.
+* **Constraints** ``g = [model residuals (as Z); ΔU (if du_max is finite)]``.
+* **Parameters** ``p = [measurement; u(t-1), u(t-2), ...; y*(t+d+1 ... t+d+N);
+  stage parameters]``: the measurement is ``y(t), ..., y(t-ny+1)`` (history
+  models) or the state estimate ``x_hat(t)`` (state-space models).
+
+Every vector in ``x`` and ``g`` is a sequence of blocks of ``N`` stages, so a plan
+moves ``k`` stages ahead by the same index map (:func:`shift_indices`): the warm
+start of the next step. The Gauss-Newton residuals ``r`` (``f = r' r``) serve the
+real-time iteration's Hessian.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+import numpy as np
+
+from ...errors import ParameterError
+from .models import HistoryModel, PredictionModel, trace
+
+__all__ = ["Problem", "build_problem", "shift_indices"]
+
+
+@dataclasses.dataclass
+class Problem:
+    """The symbolic NLP of one NMPC configuration (see the module docs for the layout).
+
+    Attributes
+    ----------
+    x, p, f, g, r : casadi.SX
+        Variables, parameters, cost, constraints, least-squares residuals (``f = r' r``).
+    lbx, ubx, lbg, ubg : ndarray
+        Bounds of ``x`` and ``g``.
+    N, delay : int
+        Horizon and input delay.
+    n_meas, nu_past, n_stage : int
+        Sizes of the parameter sections: measurement, past inputs, stage parameters
+        per stage (the reference section has ``N`` entries).
+    n_z : int
+        Lifted variables per stage (0 for single shooting).
+    state_space : bool
+        The measurement section is a state estimate.
+    """
+
+    x: Any
+    p: Any
+    f: Any
+    g: Any
+    r: Any
+    lbx: np.ndarray
+    ubx: np.ndarray
+    lbg: np.ndarray
+    ubg: np.ndarray
+    N: int
+    delay: int
+    n_meas: int
+    nu_past: int
+    n_stage: int
+    n_z: int
+    state_space: bool
+
+    @property
+    def n_x(self) -> int:
+        """Number of variables."""
+        return int(self.x.numel())
+
+    @property
+    def n_g(self) -> int:
+        """Number of constraints."""
+        return int(self.g.numel())
+
+    @property
+    def n_p(self) -> int:
+        """Number of parameters."""
+        return int(self.p.numel())
+
+    @property
+    def ref_slice(self) -> slice:
+        """Where ``y*(t+d+1 ... t+d+N)`` sits in ``p``."""
+        start = self.n_meas + self.nu_past
+        return slice(start, start + self.N)
+
+    def nlp(self) -> dict:
+        """The ``{"x", "p", "f", "g"}`` dict of ``casadi.nlpsol``."""
+        return {"x": self.x, "p": self.p, "f": self.f, "g": self.g}
+
+    def cold_start(self, u_start: np.ndarray, p: np.ndarray) -> np.ndarray:
+        """Start points of solves without a previous plan, one row per realization: every
+        input ``u_start``, every lifted variable its measured value (``y(t)`` or
+        ``x_hat(t)``) held over the horizon. ``p``: the rows' parameter vectors."""
+        N = self.N
+        out = np.empty((p.shape[0], self.n_x))
+        out[:, :N] = u_start[:, None]
+        for i in range(self.n_z):
+            out[:, N + i * N:N + (i + 1) * N] = p[:, i:i + 1]
+        return out
+
+
+def build_problem(model: PredictionModel, *, N: int, q: float, w: float, u_min: float, u_max: float,
+                  du_max: float, multiple: bool) -> Problem:
+    """The NLP of a model and a tuning (see the module docs).
+
+    Raises
+    ------
+    ParameterError
+        For a model CasADi cannot trace (see :func:`~toolbox.controllers.nmpc.models.trace`).
+    """
+    import casadi
+
+    from .statespace import StateSpaceModel, trace_state_space
+
+    SX = casadi.SX
+    d, npar = model.delay, model.n_params
+    K = N + d  # stages
+    U = SX.sym("U", N)
+    ref = SX.sym("ref", N)
+    stage = SX.sym("stage", K * npar)
+    stage_p = [casadi.vertcat(*[stage[k * npar + i] for i in range(npar)]) if npar else SX(0, 1) for k in range(K)]
+    if isinstance(model, HistoryModel):
+        f = trace(model)
+        n_meas, nu_past, n_z = model.ny, max(d + model.nu - 1, 1), 1 if multiple else 0
+    elif isinstance(model, StateSpaceModel):
+        f, g_out = trace_state_space(model)
+        n_meas, nu_past, n_z = model.nx, max(d, 1), model.nx if multiple else 0
+    else:
+        raise ParameterError("model", model, "a HistoryModel or a StateSpaceModel")
+    meas = SX.sym("meas", n_meas)
+    u_past = SX.sym("u_past", nu_past)
+    Z = SX.sym("Z", n_z * N)
+
+    def u_at(j):  # u(t + j)
+        return U[j] if j >= 0 else u_past[-j - 1]
+
+    residuals = [[] for _ in range(n_z)]
+    outputs = []
+    if isinstance(model, HistoryModel):
+        y_known = {-i: meas[i] for i in range(model.ny)}  # y(t - i)
+
+        def y_at(j):
+            return y_known[j]
+
+        for k in range(K):
+            pred = f(casadi.vertcat(*[y_at(k - i) for i in range(model.ny)]),
+                     casadi.vertcat(*[u_at(k - d - i) for i in range(model.nu)]), stage_p[k])
+            if k >= d and multiple:
+                residuals[0].append(Z[k - d] - pred)
+                pred = Z[k - d]
+            y_known[k + 1] = pred
+            if k >= d:
+                outputs.append(pred)
+    else:
+        state = meas
+        for k in range(K):
+            state = f(state, u_at(k - d))
+            if k >= d and multiple:
+                lifted = casadi.vertcat(*[Z[i * N + k - d] for i in range(model.nx)])
+                for i in range(model.nx):
+                    residuals[i].append(lifted[i] - state[i])
+                state = lifted
+            if k >= d:
+                outputs.append(g_out(state))
+    Y = casadi.vertcat(*outputs)
+    dU = U - casadi.vertcat(u_past[0], U[:-1])
+    cost = q * casadi.sumsqr(ref - Y) + w * casadi.sumsqr(dU)
+    r = casadi.vertcat(math.sqrt(q) * (ref - Y), math.sqrt(w) * dU)
+    g = [e for block in residuals for e in block]
+    lbg = [0.0] * len(g)
+    ubg = [0.0] * len(g)
+    if math.isfinite(du_max):
+        g.append(dU)
+        lbg += [-du_max] * N
+        ubg += [du_max] * N
+    x = casadi.vertcat(U, Z)
+    p = casadi.vertcat(meas, u_past, ref, stage)
+    return Problem(
+        x=x, p=p, f=cost, g=casadi.vertcat(*g) if g else SX(0, 1), r=r,
+        lbx=np.concatenate([np.full(N, u_min), np.full(n_z * N, -np.inf)]),
+        ubx=np.concatenate([np.full(N, u_max), np.full(n_z * N, np.inf)]),
+        lbg=np.array(lbg, dtype=float), ubg=np.array(ubg, dtype=float),
+        N=N, delay=d, n_meas=n_meas, nu_past=nu_past, n_stage=npar, n_z=n_z,
+        state_space=not isinstance(model, HistoryModel),
+    )
+
+
+def shift_indices(size: int, N: int) -> list[np.ndarray]:
+    """For ``k = 0 ... N``: indices into a vector of ``size / N`` blocks of ``N`` stages
+    that start every block ``k`` stages later, the last stage repeated (the warm start
+    after ``k`` steps)."""
+    steps = np.minimum(np.arange(N)[None, :] + np.arange(N + 1)[:, None], N - 1)  # (N + 1, N)
+    return [np.concatenate([lo + steps[k] for lo in range(0, size, N)]).astype(np.intp) if size else
+            np.zeros(0, dtype=np.intp) for k in range(N + 1)]

@@ -1,0 +1,234 @@
+"""State-space prediction models for NMPC, and the extended Kalman filter that estimates their state.
+
+:class:`StateSpaceModel` is ``x(t+1) = f(x(t), u(t-d))``, ``y(t) = g(x(t))`` with an
+initial state ``x0``. The controller cannot measure ``x``: :class:`KalmanRun`
+estimates it from the outputs the receiver delivers, one extended Kalman filter
+per realization, on the Jacobians CasADi derives from ``f`` and ``g``; the B
+filters are one mapped CasADi call per step. NMPC then plans from the estimate
+``x_hat(t)`` (:mod:`toolbox.controllers.nmpc.problem`).
+
+Timing: ``x0`` is the state at the first computed step ``t0``; at ``t0`` the
+filter starts from ``x0`` with covariance ``P0`` and corrects it with the
+received ``y_hat(t0)``; from then on every step predicts with the input that
+acted, ``u(t-1-d)``, and corrects with ``y_hat(t)``. The received output is
+whatever the receiver delivers (a held value after a lost packet is corrected
+with as if it were new).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from ...errors import ParameterError
+from ...registry import lookup, register
+from ...validation import check_int, check_real, set_field
+from .models import PredictionModel
+
+__all__ = ["StateSpaceModel", "KalmanRun", "trace_state_space"]
+
+
+def _function(name: str, value: Any) -> Callable[..., Any]:
+    if isinstance(value, str):
+        value = lookup("function", value, name)
+    if not callable(value):
+        raise ParameterError(name, value, "a callable (or the name of a registered function)")
+    return value
+
+
+def _covariance(name: str, value: Any, n: int) -> np.ndarray:
+    """A scalar (times the identity) or an n x n symmetric positive semidefinite matrix."""
+    if np.ndim(value) == 0:
+        v = check_real(name, value, low=0.0)
+        return v * np.eye(n)
+    try:
+        m = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ParameterError(name, value, f"a number >= 0 or a {n} x {n} matrix") from None
+    if m.shape != (n, n) or not np.all(np.isfinite(m)) or not np.allclose(m, m.T) \
+            or np.linalg.eigvalsh(m).min() < -1e-12:
+        raise ParameterError(name, value, f"a number >= 0 or a symmetric positive semidefinite {n} x {n} matrix")
+    return m
+
+
+@register
+@dataclasses.dataclass(frozen=True, eq=False)
+class StateSpaceModel(PredictionModel):
+    """A discrete state-space model ``x(t+1) = f(x, u)``, ``y = g(x)``, its state estimated by an EKF.
+
+    Parameters
+    ----------
+    transition : callable or str
+        ``f(x, u, xp)`` with ``x = [x_1, ..., x_nx]`` and ``u`` the input that acts,
+        ``u(t-d)``; returns the ``nx`` next states (a list or a CasADi vector); the
+        relative degree may exceed one (the input must reach the output within
+        ``nx`` steps). Use
+        ``xp``'s functions (``xp.sin`` ...; ``xp = casadi`` when traced). A string
+        names a function registered with :func:`toolbox.register`.
+    output : callable or str
+        ``g(x, xp)``: the output, a scalar.
+    nx : int
+        State dimension, >= 1.
+    x0 : sequence of float
+        The state at the first computed step (the filter's initial estimate);
+        default zeros.
+    delay : int
+        Input delay ``d >= 0``: ``u(t)`` first moves ``x(t+1+d)``; default 0.
+    process_noise : float or matrix
+        ``Q`` of the filter: a number (times the identity) or ``nx x nx``; >= 0,
+        default 1e-4.
+    measurement_noise : float
+        ``R`` of the filter, > 0; default 1e-2.
+    initial_covariance : float or matrix
+        ``P0``, the covariance of ``x0``: a number (times the identity) or
+        ``nx x nx``; >= 0, default 1.
+
+    Notes
+    -----
+    Functions are not plain data: registered ones are written to files by name.
+    """
+
+    transition: Callable[..., Any]
+    output: Callable[..., Any]
+    nx: int = 1
+    x0: Any = None
+    delay: int = 0
+    process_noise: Any = 1e-4
+    measurement_noise: float = 1e-2
+    initial_covariance: Any = 1.0
+
+    def __post_init__(self):
+        set_field(self, "transition", _function("model.transition", self.transition))
+        set_field(self, "output", _function("model.output", self.output))
+        set_field(self, "nx", check_int("model.nx", self.nx, low=1))
+        x0 = np.zeros(self.nx) if self.x0 is None else np.asarray(self.x0, dtype=float).reshape(-1)
+        if x0.shape != (self.nx,) or not np.all(np.isfinite(x0)):
+            raise ParameterError("model.x0", self.x0, f"{self.nx} finite numbers")
+        set_field(self, "x0", tuple(float(v) for v in x0))
+        set_field(self, "delay", check_int("model.delay", self.delay, low=0))
+        set_field(self, "measurement_noise",
+                  check_real("model.measurement_noise", self.measurement_noise, low=0.0, low_open=True))
+        for name in ("process_noise", "initial_covariance"):
+            value = getattr(self, name)
+            m = _covariance(f"model.{name}", value, self.nx)
+            set_field(self, name, float(value) if np.ndim(value) == 0 else tuple(map(tuple, m.tolist())))
+
+    def matrix(self, name: str) -> np.ndarray:
+        """``Q`` (``"process_noise"``) or ``P0`` (``"initial_covariance"``) as an ``nx x nx`` array."""
+        return _covariance(name, getattr(self, name), self.nx)
+
+
+def trace_state_space(model: StateSpaceModel) -> tuple[Any, Any]:
+    """Trace ``model``: CasADi Functions ``f(x, u) -> x+`` and ``g(x) -> y``.
+
+    Raises
+    ------
+    ParameterError
+        ``model``: CasADi cannot trace it, ``f`` does not return ``nx`` values, ``g``
+        no scalar, or no output of the next ``nx`` steps depends on the input (the
+        input never reaches the output).
+    """
+    import casadi
+
+    x = casadi.SX.sym("x", model.nx)
+    u = casadi.SX.sym("u")
+    xs = [x[i] for i in range(model.nx)]
+    try:
+        nxt = model.transition(xs, u, casadi)
+        nxt = casadi.vertcat(*nxt) if isinstance(nxt, (list, tuple)) else casadi.SX(nxt)
+        out = casadi.SX(model.output(xs, casadi))
+    except Exception as exc:  # any failure to build the expressions is a bad model
+        raise ParameterError("model", model, f"a model CasADi can trace (tracing failed: {exc})") from None
+    if nxt.shape != (model.nx, 1):
+        raise ParameterError("model.transition", model.transition, f"a function returning {model.nx} values "
+                                                                    f"(got shape {nxt.shape})")
+    if out.shape != (1, 1):
+        raise ParameterError("model.output", model.output, f"a scalar expression (got shape {out.shape})")
+    f = casadi.Function("f", [x, u], [nxt])
+    g = casadi.Function("g", [x], [out])
+    state, reaches = f(x, u), False
+    for k in range(model.nx):  # the relative degree may exceed one: look nx steps ahead
+        reaches = reaches or casadi.depends_on(g(state), u)
+        state = f(state, casadi.SX.sym(f"v{k}"))
+    if not reaches:
+        raise ParameterError("model", model, f"a model whose input reaches its output within nx = {model.nx} steps")
+    return f, g
+
+
+class KalmanRun:
+    """B extended Kalman filters of one :class:`StateSpaceModel`, one mapped call per step.
+
+    Attributes
+    ----------
+    x : ndarray, shape (B, nx)
+        The estimates ``x_hat(t|t)`` after :meth:`correct`.
+    innovation : ndarray, shape (B,)
+        ``y_hat(t) - g(x_hat(t|t-1))`` of the last step.
+    """
+
+    def __init__(self, model: StateSpaceModel, f: Any, g: Any, batch: int):
+        import casadi
+
+        n = model.nx
+        SX = casadi.SX
+        x, u, y = SX.sym("x", n), SX.sym("u"), SX.sym("y")
+        P = SX.sym("P", n, n)
+        Q, R = casadi.DM(model.matrix("process_noise")), float(model.measurement_noise)
+
+        H_of = casadi.Function("H", [x], [casadi.jacobian(g(x), x)])
+
+        def correct(xp, Pp):
+            H = H_of(xp)
+            S = casadi.mtimes([H, Pp, H.T]) + R
+            K = casadi.mtimes(Pp, H.T) / S
+            innov = y - g(xp)
+            A = SX.eye(n) - casadi.mtimes(K, H)
+            P_new = casadi.mtimes([A, Pp, A.T]) + R * casadi.mtimes(K, K.T)  # Joseph form: stays symmetric PSD
+            return xp + K * innov, 0.5 * (P_new + P_new.T), innov
+
+        x_pred = f(x, u)
+        F = casadi.jacobian(x_pred, x)
+        P_pred = casadi.mtimes([F, P, F.T]) + Q
+        xs, Ps, innov = correct(x_pred, P_pred)
+        step = casadi.Function("ekf_step", [x, casadi.vec(P), u, y], [xs, casadi.vec(Ps), innov])
+        x0, P0 = SX.sym("x0", n), SX.sym("P0", n, n)
+        xs0, Ps0, innov0 = correct(x0, P0)  # the first step: correct the prior only
+        first = casadi.Function("ekf_first", [x0, casadi.vec(P0), u, y], [xs0, casadi.vec(Ps0), innov0])
+        self.B, self.n = batch, n
+        self.x = np.tile(np.asarray(model.x0, dtype=float), (batch, 1))
+        self.P = np.tile(model.matrix("initial_covariance").reshape(-1, order="F"), (batch, 1))
+        self.u, self.y = np.zeros(batch), np.zeros(batch)
+        self.innovation = np.zeros(batch)
+        self._out_x, self._out_P = np.zeros_like(self.x), np.zeros_like(self.P)
+        self._calls = []
+        for fn in (first, step):
+            mapped = fn.map(batch, "serial") if batch > 1 else fn
+            buf, call = mapped.buffer()
+            for i, a in enumerate((self.x, self.P, self.u, self.y)):
+                buf.set_arg(i, memoryview(a))
+            for i, a in enumerate((self._out_x, self._out_P, self.innovation)):
+                buf.set_res(i, memoryview(a))
+            self._calls.append((buf, call))
+        self.started = False
+
+    def correct(self, u_acted: np.ndarray, y_hat: np.ndarray) -> np.ndarray:
+        """One filter step for every realization: predict with ``u_acted`` (not on the first
+        call), correct with ``y_hat``; rows with non-finite data keep their estimate.
+        Returns :attr:`x`."""
+        self.u[:] = u_acted
+        self.y[:] = y_hat
+        ok = np.isfinite(self.u) & np.isfinite(self.y)
+        self.u[~ok], self.y[~ok] = 0.0, 0.0
+        buf, call = self._calls[1 if self.started else 0]
+        call()
+        self.started = True
+        if buf.ret() == 0:
+            good = ok & np.isfinite(self._out_x).all(axis=1) & np.isfinite(self._out_P).all(axis=1)
+        else:  # an evaluation error: trust no row of this call
+            good = np.zeros(self.B, dtype=bool)
+        self.x[good], self.P[good] = self._out_x[good], self._out_P[good]
+        self.innovation[~good] = np.nan
+        return self.x
