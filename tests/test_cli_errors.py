@@ -1,7 +1,8 @@
 """Every malformed study, path and address gives exit 2, one ``error:`` line and no traceback.
 
-Probe 6 of the trust issue (and 5, 8, 10 where they reach the command line): these
-gave Python tracebacks instead.
+The cases: a malformed study file, a bad path or option, a refused scheduler address,
+a part without a fingerprint, an incomplete read-only store; Ctrl-C ends the same way,
+with exit code 130.
 """
 
 import os

@@ -1,5 +1,5 @@
-"""Errors cross process boundaries intact (probe: a worker's ParameterError arrived as
-BrokenProcessPool on the joblib backend)."""
+"""Errors cross process boundaries intact: a worker's ParameterError reaches the caller
+as itself, not as joblib's BrokenProcessPool."""
 
 import functools
 import pickle

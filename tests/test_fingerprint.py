@@ -1,8 +1,9 @@
 """Fingerprints: a stored result is reused only when everything that made it is the same.
 
-Probe 1 of the trust issue: two studies with different python-control plants, two NMPC
-model functions or two user plant classes hashed the same, so the second study computed
-nothing and returned the first one's rows; Results.save lost the plant the same way.
+Two studies with different python-control plants, two NMPC model functions or two user
+plant classes must hash differently: with one fingerprint the second study would compute
+nothing and return the first one's rows, with no error. A results file carries the
+plant and the fingerprint too.
 """
 
 import dataclasses

@@ -2,10 +2,9 @@
 rows, infinite bounds, and the exact errors.
 
 test_qp.py's check uses one upper-bound case; these cover the lower bound, a value
-exactly at ``bound -/+ tol``, a row with NaN next to a clean row, and the validation.
-Guards the constraint_metrics mutants (threshold-boundary, validation-bound,
-validation-message, NaN handling) of the mutation run (comparisons/benchmarks/MUTATION.md).
-The values are dyadic, so every comparison below is exact.
+exactly at ``bound -/+ tol``, a row with NaN next to a clean row, and the validation
+(the accepted bounds, the whole messages). The values are dyadic, so every comparison
+below is exact and tells ``<=`` from ``<``.
 """
 
 import re

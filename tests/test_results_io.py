@@ -1,9 +1,9 @@
 """Results files: names never collide, the format is versioned, and a bad file is named.
 
-Probes 2 and 6 of the trust issue: save("imfapc_h0.3") and save("imfapc_h0.5") both
-wrote imfapc_h0.npz; a truncated, foreign or future-format file gave raw
-BadZipFile/KeyError/JSONDecodeError, and a file with a truncated y loaded and failed
-later inside metrics().
+save("imfapc_h0.3") and save("imfapc_h0.5") write two files, not both imfapc_h0.npz; a
+truncated, foreign or future-format file raises a ResultsFileError naming what is wrong,
+not a raw BadZipFile/KeyError/JSONDecodeError; and a file with a truncated y is refused
+when it is loaded, not later inside metrics().
 """
 
 import json

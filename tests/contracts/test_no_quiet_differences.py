@@ -1,10 +1,12 @@
-"""Studies never differ quietly from what was asked (probes 4, 5 and 9 of the trust issue).
+"""Studies never differ quietly from what was asked.
 
-Two grid keys naming one parameter dropped one; seeds = [3, 3, 3, 3] reported 4 runs
-with a ± 0 interval; a plant returning shape (1,) for a batch of 2 was broadcast;
-simulate(seeds=5) ran seed 5 while seeds = 5 in a file ran seeds 0-4; a study named by
-an absolute path wrote outside results/; the python-control adapter hid x0's output
-and fed a time-varying system the step index instead of t * dt.
+Each of these runs without an error unless it is checked: two grid keys naming one
+parameter (one would be dropped); seeds = [3, 3, 3, 3] (4 runs with a ± 0 interval); a
+plant returning shape (1,) for a batch of 2 (broadcast); simulate(seeds=5), which runs
+seeds 0-4 as seeds = 5 in a file does, not seed 5; a study named by an absolute path
+(it would write outside results/); the python-control adapter, which must show x0's
+output before the first step and call a time-varying system with t * dt, not the step
+index.
 """
 
 import dataclasses

@@ -1,8 +1,7 @@
 """The project stands alone: no file in it cites a document outside the repository.
 
 The equations and the readings live in docs/theory.md and docs/reproducing.md; code,
-docs, studies and tests cite those (the trust issue counted 31 citations of files
-outside the repository, and the CLI help named one).
+docs, studies, tests and the CLI help cite those, never a file outside the repository.
 """
 
 import re

@@ -3,8 +3,8 @@
 Every preset passes its parameters explicitly, so a default that only a bare
 construction uses (``PredictiveLaw(Nu=3)``, ``Receiver.naive()``, a factory's
 argument) is invisible to the closed-loop tests. These pin them, and the receiver's
-bits and error messages for an unquantized channel / a bad field. Each test says which
-mutant class of the mutation run (comparisons/benchmarks/MUTATION.md) it guards.
+bits and error messages for an unquantized channel / a bad field. The comment above
+each test says what it catches.
 """
 
 import re
@@ -17,8 +17,8 @@ from toolbox.errors import ParameterError
 from toolbox.network import ConstantScaling, GeometricScaling, InverseTimeScaling, Receiver, UniformQuantizer
 
 
-# Guards: default-value (theta0 = (1/n_p, ..., 1/n_p) when None: the 1.0 / n_p, the
-# "is None" test) and set_field-target (the normalised theta0 stored in the field).
+# theta0 = (1/n_p, ..., 1/n_p) when None (the 1.0 / n_p, the "is None" test), and the
+# normalised theta0 is the one stored in the field.
 @pytest.mark.parametrize("n_p", [1, 3, 4])
 def test_default_theta0_is_one_over_n_p_per_entry(n_p):
     law = PredictiveLaw(Nu=3, n_p=n_p)
@@ -33,7 +33,7 @@ def test_given_theta0_is_stored_as_a_tuple_of_floats():
     assert type(law.theta0) is tuple and all(type(v) is float for v in law.theta0)
 
 
-# Guards: the AR predictor of a Nu > 1 run built from the law's theta0 (default or given).
+# The AR predictor of a Nu > 1 run starts from the law's theta0 (default or given).
 @pytest.mark.parametrize("theta0", [None, (0.5, 0.25, 0.125)])
 def test_a_nu_3_run_starts_its_ar_predictor_from_theta0(theta0):
     law = PredictiveLaw(Nu=3, theta0=theta0)
@@ -43,8 +43,8 @@ def test_a_nu_3_run_starts_its_ar_predictor_from_theta0(theta0):
     assert PredictiveLaw(Nu=1).start(2, 10).predictor is None  # Nu = 1: the closed form, no predictor
 
 
-# Guards: default-value of the receiver factories (an argument dropped so the class
-# default applies).
+# The receiver factories pass on every argument (one dropped would let the class
+# default apply).
 def test_naive_receiver_is_zero_on_loss_with_the_plain_quantizer():
     assert Receiver.naive() == Receiver("zero", "plain")
     assert Receiver.naive().coding == "plain" and Receiver.naive().channels == 1
@@ -63,7 +63,7 @@ def test_imfapc_receiver_defaults_to_inverse_time_scaling():
     np.testing.assert_array_equal(Receiver.imfapc().scaling.values(4), [1.0, 1.0, 0.5, 1 / 3, 0.25])
 
 
-# Guards: reported-only (the bits of an unquantized channel: 64, one IEEE double, as a float array).
+# Reported only: the bits of an unquantized channel (64, one IEEE double, as a float array).
 @pytest.mark.parametrize("coding", ["encoder", "plain", "none"])
 def test_an_unquantized_channel_reports_64_bits_per_sample(coding):
     bits = Receiver("hold", coding).start(3, 5, None).bits()
@@ -71,7 +71,7 @@ def test_an_unquantized_channel_reports_64_bits_per_sample(coding):
     np.testing.assert_array_equal(bits, [64.0, 64.0, 64.0])
 
 
-# Guards: validation-message (the receiver's errors name the field, the value and what is allowed).
+# The receiver's errors name the field, the value and what is allowed, word for word.
 @pytest.mark.parametrize("kw, message", [
     (dict(compensation="x"), "invalid receiver.compensation='x': expected one of 'hold', 'zero'"),
     (dict(coding="y"), "invalid receiver.coding='y': expected one of 'encoder', 'plain', 'none'"),

@@ -3,8 +3,8 @@
 test_controllers.py checks that a bad value raises a ParameterError whose text
 contains the parameter's name; a name such as ``N`` is also found in ``None`` or
 ``XXNXX``, and no test sits on the accepted side of a bound. These tests pin the whole
-message and the accepted boundary values. Guards the validation-message and
-validation-bound mutant classes of the mutation run (comparisons/benchmarks/MUTATION.md).
+message and the accepted boundary values, so a changed message or a comparison off at
+its boundary (``>`` for ``>=``) fails.
 """
 
 import re

@@ -2,8 +2,8 @@
 
 ``project`` decides what an NMPC or QP step applies when its solution breaks a hard bound;
 the suite's closed loops rarely take that branch (the solvers keep the bounds), so these
-cases check it directly (mutation classes: tolerance comparison, clip argument, default of
-``clip_always``, the where-mix of clipped and raw entries). The offsets are the tolerance
+cases check it directly (the tolerance comparison, each argument of the clip, the default of
+``clip_always``, the mix of clipped and raw entries). The offsets are the tolerance
 itself, computed the same way as in the module, so the comparisons are exact.
 """
 

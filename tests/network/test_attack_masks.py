@@ -3,8 +3,7 @@
 The statistical tests in test_network.py (rates, burst lengths, "at most D jammed
 steps per period") cannot tell an off-by-one in a mask's length, a stream read in the
 wrong order or a burst offset that never reaches 0 or P - D from the correct model.
-These tests pin the masks themselves. Each test says which mutant class of the
-mutation run (comparisons/benchmarks/MUTATION.md) it guards.
+These tests pin the masks themselves; the comment above each says what it catches.
 """
 
 import numpy as np
@@ -23,8 +22,8 @@ MODELS = [
 ]
 
 
-# Guards: mask length (steps + 1 -> steps + 2 in np.ones / np.empty / the final slice;
-# ceil((steps + 1) / P) -> ceil((steps - 1) / P) periods).
+# The mask's length: steps + 1 entries (not steps + 2 from np.ones / np.empty / the final
+# slice), from ceil((steps + 1) / P) periods (ceil((steps - 1) / P) would fall short).
 @pytest.mark.parametrize("model", MODELS, ids=lambda m: type(m).__name__)
 @pytest.mark.parametrize("steps", [0, 3, 4, 9, 11])
 def test_every_model_gives_one_entry_per_time_step(model, steps):
@@ -33,8 +32,8 @@ def test_every_model_gives_one_entry_per_time_step(model, steps):
     assert h.dtype == bool
 
 
-# Guards: the Gilbert-Elliott chain (which of the two uniforms moves the state, which
-# decides arrival; every column filled, not np.empty garbage).
+# The Gilbert-Elliott chain: which of the two uniforms moves the state, which decides
+# arrival; every column filled, none left as np.empty garbage.
 def gilbert_elliott_by_hand(model, seed, steps):
     """The documented model for one realization: two uniforms per step from the attack
     stream, row 0 moves the state (from t = 1 on), row 1 decides arrival."""
@@ -64,7 +63,7 @@ def test_gilbert_elliott_that_switches_every_step_alternates_from_the_good_state
     np.testing.assert_array_equal(h, np.tile([True, False], (2, 5)))
 
 
-# Guards: PeriodicDoS with a fixed phase (offsets, duration, number of periods).
+# PeriodicDoS with a fixed phase: offsets, duration, number of periods.
 def test_periodic_dos_with_fixed_phase_by_hand():
     # P = 5, D = 2, phase 3: steps 3, 4 of every period jammed; 12 steps -> 3 periods, cut.
     h = PeriodicDoS(period=5, duration=2, random_phase=False, phase=3).sample(streams([0], "attack"), 11)
@@ -73,7 +72,7 @@ def test_periodic_dos_with_fixed_phase_by_hand():
     np.testing.assert_array_equal(h0[0].astype(int), [0, 1, 1, 1, 0, 1, 1])  # default phase 0
 
 
-# Guards: the range of the random burst offset (integers(0, P - D + 1): 0 and P - D included).
+# The range of the random burst offset, integers(0, P - D + 1): 0 and P - D both occur.
 def test_periodic_dos_random_offsets_take_every_value_from_0_to_p_minus_d():
     period, duration, n = 6, 2, 400
     h = PeriodicDoS(period=period, duration=duration).sample(streams(range(2), "attack"), n * period - 1)
@@ -96,7 +95,7 @@ def test_periodic_dos_random_offsets_are_the_attack_streams_integers():
         np.testing.assert_array_equal(row, expected)
 
 
-# Guards: validation bounds of the phase (low=0 -> low=1; high=P - D).
+# The phase's accepted range: from 0 (not 1) to P - D.
 def test_periodic_dos_accepts_phase_from_0_to_p_minus_d():
     assert PeriodicDoS().phase == 0  # the documented default constructs
     assert PeriodicDoS(period=5, duration=2, phase=0).phase == 0

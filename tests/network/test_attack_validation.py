@@ -2,9 +2,7 @@
 
 test_network.py checks that bad values raise with the parameter's name somewhere in the
 text; these pin the whole message, the accepted boundary values, the normalised stored
-types and ScheduleDoS's frozen boolean mask. Guards the validation-message,
-validation-bound, set_field-target and read-only-flag mutant classes of the mutation
-run (comparisons/benchmarks/MUTATION.md).
+types and ScheduleDoS's frozen boolean mask.
 """
 
 import re

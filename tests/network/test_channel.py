@@ -1,10 +1,9 @@
 """The Network (attack + quantizer) accepts its parts and names the bad one exactly.
 
 test_network.py checks only the rejections, with the field's name somewhere in the
-text; no test there builds a Network with a quantizer inside a test body. Guards the
-validation-bound (``and`` -> ``or`` rejecting every quantizer) and validation-message
-mutant classes of the mutation run (comparisons/benchmarks/MUTATION.md) in
-toolbox/network/channel.py.
+text; no test there builds a Network with a quantizer inside a test body, so a check
+in toolbox/network/channel.py that rejected every quantizer (``or`` for ``and``) would
+pass them. These build one and pin the whole message.
 """
 
 import re

@@ -1,8 +1,7 @@
 """The quantizer's documented defaults, stored types and exact errors.
 
-Guards the default-value (``for_bits``'s step 1), validation-message and
-set_field-target mutant classes of the mutation run (comparisons/benchmarks/MUTATION.md)
-in toolbox/network/quantizer.py.
+From toolbox/network/quantizer.py: ``for_bits``'s default step 1, the parameters
+stored as plain floats, and the whole text of each error.
 """
 
 import re

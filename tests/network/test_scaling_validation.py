@@ -1,10 +1,9 @@
 """What the encoder's scaling schedules accept, how they store it, and the exact error
 for the rest.
 
-Guards the validation-message, validation-bound and set_field-target mutant classes of
-the mutation run (comparisons/benchmarks/MUTATION.md) in toolbox/network/coding.py:
-the schedules' parameters are checked in (0, 1] (floor in [0, initial]) and stored as
-plain floats.
+In toolbox/network/coding.py the schedules' parameters are checked in (0, 1] (floor in
+[0, initial]) and stored as plain floats; these pin the whole message, both ends of
+each range and the stored type.
 """
 
 import re

@@ -1,10 +1,8 @@
 """MFAC reads y*(t+1) at odd steps too.
 
 The hand-worked MFAC step in test_hand_worked.py is at t = 4, where ``t | 1 == t + 1``:
-cosmic-ray's ``+`` -> ``|`` mutant (``y_star[t | 1]``, reading y*(t) at every odd t)
-passes it and the selected golden runs. Found by the tool comparison in
-comparisons/benchmarks/MUTATION.md (mutmut has no such operator); guards the
-time-index mutant class there.
+an index ``y_star[t | 1]`` (reading y*(t) at every odd t) passes it and the selected
+golden runs. This step is at t = 3, where y*(3) and y*(4) differ.
 """
 
 import numpy as np

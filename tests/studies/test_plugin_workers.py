@@ -1,7 +1,8 @@
 """A study on a user's parts (``--import FILE.py``) runs on the process backends too.
 
-Found while probing the trust issue: the workers could not unpickle a chunk holding a
-class of a module imported from a file, and joblib reported BrokenProcessPool.
+The workers must import the same modules before they unpickle a chunk: one holding a
+class of a module imported from a file is otherwise unreadable to them, and joblib
+reports BrokenProcessPool. The serial backend runs in this process and cannot show it.
 """
 
 import sys

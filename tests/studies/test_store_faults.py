@@ -1,5 +1,5 @@
-"""After a SIGKILL nothing is left running or lying about (probe 10 of the trust issue):
-the joblib workers of a killed run stayed alive, and stale temporary files stayed behind."""
+"""After a SIGKILL nothing is left running or lying about: the joblib workers of a killed
+run exit, and the temporary files of a writer that is gone are removed."""
 
 import os
 import signal

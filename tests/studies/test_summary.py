@@ -2,8 +2,7 @@
 diverged count, the confidence level.
 
 The closed-loop tests summarise many seeds of well-behaved runs, where none of these
-edge cases occurs. Each test says which mutant class of the mutation run
-(comparisons/benchmarks/MUTATION.md) it guards.
+edge cases occurs. The comment above each test says what it catches.
 """
 
 import math
@@ -16,7 +15,7 @@ from scipy import stats
 from toolbox.metrics import mean_interval, summarize
 
 
-# Guards: summary-edge (the n == 0 branch; a single value has a mean but no interval).
+# No finite value (the n == 0 branch), and a single one: a mean but no interval.
 def test_mean_interval_of_one_value_and_of_none():
     assert mean_interval([5.0])[0] == 5.0 and mean_interval([5.0])[2] == 1
     assert math.isnan(mean_interval([5.0])[1])
@@ -38,7 +37,7 @@ def table():
     })
 
 
-# Guards: summary-edge (the diverged count, runs, the diverged rows left out of the means).
+# The diverged count and runs, and the diverged rows left out of the means.
 def test_summary_counts_the_diverged_runs_and_leaves_them_out():
     s = summarize(table(), metrics=["rmse"]).set_index("controller")
     assert s.loc["A", "runs"] == 3 and s.loc["A", "diverged"] == 1
@@ -46,7 +45,7 @@ def test_summary_counts_the_diverged_runs_and_leaves_them_out():
     assert s.loc["A", "rmse_mean"] == 1.5 and s.loc["B", "rmse_mean"] == 2.0
 
 
-# Guards: the confidence level (default 0.95, and the one passed reaches mean_interval).
+# The confidence level: default 0.95, and the one passed reaches mean_interval.
 @pytest.mark.parametrize("confidence", [None, 0.9, 0.5])
 def test_summary_half_width_is_student_t_at_the_confidence_level(confidence):
     kw = {} if confidence is None else {"confidence": confidence}
@@ -59,7 +58,7 @@ def test_summary_half_width_is_student_t_at_the_confidence_level(confidence):
                                rtol=1e-12)
 
 
-# Guards: the time step in the integral metrics (iae, ise, itae are sums times dt).
+# The time step in the integral metrics: iae, ise, itae are sums times dt.
 def test_integral_metrics_scale_with_the_time_step():
     from toolbox.metrics import tracking_metrics
 
@@ -74,8 +73,8 @@ def test_integral_metrics_scale_with_the_time_step():
     assert m["mae"][0] == 2.5 / 3  # the means do not depend on dt
 
 
-# Guards: summary-edge (groups in order of first appearance, a NaN key kept as a group,
-# a table without a diverged column, a diverged column read back as 0/1 integers).
+# Groups in order of first appearance, a NaN key kept as a group, a table without a
+# diverged column, a diverged column read back as 0/1 integers.
 def test_summary_groups_keep_their_order_and_nan_keys():
     t = pd.DataFrame({"controller": ["B", "A", "B", None], "rmse": [1.0, 2.0, 3.0, 4.0]})
     s = summarize(t, metrics=["rmse"])

@@ -3,9 +3,9 @@ thresholds, and with some rows held back (``where``).
 
 The hand-worked steps in test_hand_worked.py stay clear of the thresholds, and the
 gated updates are checked only through whole runs. Values here are dyadic, so every
-sum is exact and ``|phi| = eps`` / ``||theta|| = M`` hold bit for bit. Guards the
-threshold-boundary mutant class (``<=`` vs ``<``, ``>=`` vs ``>``) and the gated-update
-paths of the mutation run (comparisons/benchmarks/MUTATION.md).
+sum is exact and ``|phi| = eps`` / ``||theta|| = M`` hold bit for bit: each reset test
+tells ``<=`` from ``<`` and ``>=`` from ``>``, and the rows held back check the gated
+updates row by row.
 """
 
 import numpy as np

@@ -3,9 +3,9 @@ the packet arrived.
 
 test_stale.py checks the gated PPD estimate (Nu = 1); with Nu > 1 the AR predictor
 (18)-(21) is further estimator state that ``gate_estimator=True`` must freeze at a
-stale step. Guards the predictor-path mutant class of the mutation run
-(comparisons/benchmarks/MUTATION.md): ``predictor.update(phi, where=self.advancing)``
-with the gate dropped.
+stale step. Catches ``predictor.update(phi, where=self.advancing)`` with the gate
+dropped: the predictor's theta and history are compared bit for bit, row by row,
+across one lost packet.
 """
 
 import numpy as np

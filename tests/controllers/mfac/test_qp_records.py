@@ -1,10 +1,10 @@
 """The constrained QP step's settings and records, by hand.
 
-What the law hands on to its QP (every bound, the solver and its options: the before run's
-``ConstrainedIMFAPC(solver="OSQP")`` was solved with the default solver), what one solve
-returns (a soft output bound worked by hand, the slack, the unsolved result) and what the
-closed-loop run records per step (mutation classes: setting not passed on, record value,
-record shape).
+What the law hands on to its QP (every bound, the solver and its options: a
+``ConstrainedIMFAPC(solver="OSQP")`` solved by the default solver would track the same
+to solver tolerance), what one solve returns (a soft output bound worked by hand, the
+slack, the unsolved result) and what the closed-loop run records per step (every
+setting passed on, each record's value and shape).
 """
 
 from __future__ import annotations

@@ -2,10 +2,9 @@
 
 The other warning tests use the paper's eta = 1, where eta**2 = eta**3 = eta: they
 cannot tell the condition's exponent, and they sit far from its boundary; the
-once-per-configuration test runs in a subprocess, which mutmut's copy does not reach.
-Guards the theorem-warning mutant class of the mutation run
-(comparisons/benchmarks/MUTATION.md): the condition (exponent, divisor, strictness), the
-numbers in the message, and the shared registry (``once=True``).
+once-per-configuration test runs in a subprocess, so nothing in the test process
+checks the registry. These pin the condition (exponent, divisor, strictness), the
+numbers in the message, and the shared registry (``once=True``) in-process.
 """
 
 import warnings
@@ -46,7 +45,7 @@ def test_condition_at_eta_one_tenth():
     assert theorem_warnings(eta=0.1, mu=7e-4) == []
 
 
-# Guards: the warning's shared registry (warn_caller(..., once=True)): the same
+# The warning's shared registry (warn_caller(..., once=True)): the same
 # configuration built from two modules warns once, not once per module.
 def test_the_same_configuration_from_two_modules_warns_once():
     mu = 1.2345e-5  # a message no other test produces

@@ -1,9 +1,9 @@
-"""Probe 7 of the trust issue: NMPC outside its own bounds.
+"""NMPC applies only inputs inside its own bounds, the hold fallback's too.
 
-NMPC.nominal(u_min=1, u_max=2, du_max=0.1, N=3) applied u = 0 for the whole run: the
-hold fallback returned u(t-1) unclipped, with no warning. The NMPC/optimizer rewrite
-(issue 9) fixed it: every applied input, the hold fallback's too, goes through the one
-clip into the feasible input range.
+NMPC.nominal(u_min=1, u_max=2, du_max=0.1, N=3) starts from u = 0, outside its bounds: a
+hold fallback that returned u(t-1) unclipped would apply u = 0 for the whole run, with
+no warning. Every applied input, the hold fallback's too, goes through the one clip into
+the feasible input range.
 """
 
 import dataclasses
