@@ -38,9 +38,14 @@ def test_reproduce_writes_both_tables_and_figures_2_to_10(tmp_path):
         # the printed table shows both in the same row
         rows = _markdown_rows(out.tables[name])
         for controller, value in PRINTED[name].items():
-            assert rows[controller]["paper: mean tracking error"] == f"{value:g}"
-            assert rows[controller]["mean_error"].startswith(f"{ours[controller]:.4g}")
-        assert rows["MFAC (ideal network)"]["paper: mean tracking error"] == ""
+            assert rows[controller]["paper: mean tracking error †"] == f"{value:g}"
+            mean, half = rows[controller]["mean_error"].split(" ± ")
+            decimals = len(mean.partition(".")[2])
+            assert len(half.partition(".")[2]) == decimals  # the same decimals for a mean and its interval
+            assert abs(float(mean) - ours[controller]) <= 0.5 * 10.0 ** -decimals
+        assert rows["MFAC (ideal network)"]["paper: mean tracking error †"] == ""
+        # ... and the printed table says that the paper's column is another metric
+        assert "† The paper's printed figure for its 'mean tracking error'" in out.tables[name]
     for k in range(2, 11):
         assert (tmp_path / f"fig{k:02d}.png").stat().st_size > 10_000
     assert len(out.runs) == 2 * 4 * 3

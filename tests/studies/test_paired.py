@@ -39,7 +39,8 @@ def test_identical_controllers_differ_by_exactly_zero():
     assert (twins.mae_diff == 0.0).all() and (twins.mae_ci == 0.0).all()
     assert twins.mae_wilcoxon_p.isna().all() and twins.mae_t_p.isna().all()
     table = paired_table(out, ["mae"])
-    assert (table.loc[out.controller == "twin", "Δmae"] == "0 ± 0").all()
+    # A difference with no spread is shown as the number it is, never "0 ± 0".
+    assert (table.loc[out.controller == "twin", "Δmae"] == "0.000").all()
 
 
 def test_bad_arguments_name_the_problem():

@@ -22,6 +22,7 @@ import pandas as pd
 from ..errors import ParameterError
 from ..metrics import mean_interval
 from ..validation import check_real
+from .tables import format_intervals
 
 __all__ = ["paired_differences", "paired_table", "PAIRED_COLUMNS"]
 
@@ -161,20 +162,13 @@ def paired_table(paired: pd.DataFrame, metrics: Sequence[str] = ("mae",), tests:
     two p-values for the metrics in ``tests``."""
     out = paired[[*by, "controller"]].copy()
     for m in metrics:
-        out[f"Δ{m}"] = [_pm(a, b) for a, b in zip(paired[f"{m}_diff"], paired[f"{m}_ci"])]
+        out[f"Δ{m}"] = format_intervals(paired[f"{m}_diff"], paired[f"{m}_ci"], digits=3, signed=True)
         if m in tests:
             out[f"{m} t p"] = [_p(p) for p in paired[f"{m}_t_p"]]
             out[f"{m} Wilcoxon p"] = [_p(p) for p in paired[f"{m}_wilcoxon_p"]]
     out["pairs"] = paired["pairs"]
     out["excluded"] = paired["excluded"]
     return out
-
-
-def _pm(mean: float, half: float) -> str:
-    if not np.isfinite(mean):
-        return "n/a"
-    sign = "+" if mean > 0 else ""
-    return f"{sign}{mean:.3g} ± {half:.2g}" if np.isfinite(half) else f"{sign}{mean:.3g}"
 
 
 def _p(p: float) -> str:

@@ -21,7 +21,7 @@ import pandas as pd
 from ..controllers import IMFAPC, MFAC, MFAPC, QDDMFAPC
 from ..errors import TheoremConditionWarning
 from ..metrics import summarize
-from ..plotting import new_figure, save_figure
+from ..plotting import legend_outside, new_figure, plot_arrivals, save_figure
 from ..results import Results
 from ..scenarios import ideal, paper
 from ..simulate import simulate
@@ -37,6 +37,12 @@ PAPER_REPORTED = {
     "table1": {"IMFAPC": 0.0002, "QDDMFAPC": 0.0025},
     "table2": {"IMFAPC": 0.0004, "QDDMFAPC": 0.0016},
 }
+
+#: The paper's own column, marked: it holds another metric than the columns beside it.
+_PAPER_COLUMN = "paper: mean tracking error †"
+_PAPER_NOTE = ("† The paper's printed figure for its 'mean tracking error', which it does not define: not the same "
+               "metric as our columns (mean_error is the signed mean of e = y* - y over the run; mae its mean "
+               "absolute value), so the two are not comparable digit for digit.")
 
 _CAPTIONS = {
     "table1": "Table 1 (paper Section 4.1, no disturbance)",
@@ -96,17 +102,15 @@ def reproduce(out_dir="results/paper", seeds: int = 100, figure_seed: int = 0) -
         summary = summarize(table, by=("controller",))
         summary.insert(1, "paper_mean_tracking_error", summary["controller"].map(PAPER_REPORTED[name]))
         display = interval_table(summary, ("controller",), extra=("paper_mean_tracking_error",))
-        display = display.rename(columns={"paper_mean_tracking_error": "paper: mean tracking error"})
-        display["paper: mean tracking error"] = display["paper: mean tracking error"].map(
-            lambda v: "" if pd.isna(v) else f"{v:g}"
-        )
+        display = display.rename(columns={"paper_mean_tracking_error": _PAPER_COLUMN})
+        display[_PAPER_COLUMN] = display[_PAPER_COLUMN].map(lambda v: "" if pd.isna(v) else f"{v:g}")
         caption = (
             f"{_CAPTIONS[name]}: mean ± 95 % interval over {seeds} seeds. 'mean_error' is the signed mean of "
             "e = y* - y, our reading of the paper's undefined 'mean tracking error', which is shown in its own column. "
             "The paper's mu = 1e-4 breaks Theorem 2's condition mu > eta^2/16."
         )
-        files += write_tables(summary, display, out, name, caption=caption).values()
-        tables[name] = to_markdown(display)
+        files += write_tables(summary, display, out, name, caption=caption, notes=(_PAPER_NOTE,)).values()
+        tables[name] = to_markdown(display, notes=(_PAPER_NOTE,))
         summaries[name] = summary
     runs_all = pd.concat(frames, ignore_index=True)
     out.mkdir(parents=True, exist_ok=True)
@@ -131,10 +135,9 @@ def paper_figures(results: dict, index: int, out: Path) -> list[Path]:
             ax.plot(first.t, first.d[index], lw=1.0)
             ax.set(xlabel="time step t", ylabel="d(t)", title=f"Fig. 6: disturbance (seed {seed})")
             paths.append(save_figure(fig, out / "fig06.png"))
-        fig, (ax,) = new_figure(1, 2.4)
-        ax.step(first.t, first.h[index].astype(float), where="post", lw=0.6)
-        ax.set(xlabel="time step t", ylabel="h(t)", yticks=[0, 1],
-               title=f"Fig. {f_attack}: DoS attacks {where} (h = 1: packet arrives; seed {seed})")
+        fig, (ax,) = new_figure(1, 2.6)
+        plot_arrivals(ax, first.t, first.h[index])
+        ax.set(xlabel="time step t", title=f"Fig. {f_attack}: DoS attacks {where} (seed {seed})")
         paths.append(save_figure(fig, out / f"fig{f_attack:02d}.png"))
 
         fig, axes = new_figure(len(compared), 2.8)
@@ -144,9 +147,10 @@ def paper_figures(results: dict, index: int, out: Path) -> list[Path]:
             ax.plot(r.t, r.y[index], lw=1.0, label="y")
             received = "y_c (hold-last compensation)" if label == "IMFAPC" else "y_DoS = h·y (zero on loss)"
             ax.plot(r.t, r.y_compensated[index], lw=0.8, alpha=0.8, label=received)
-            ax.set_ylabel(label)
-            ax.legend(loc="upper right", fontsize="small")
-        axes[0].set_title(f"Fig. {f_output}: output tracking {where} (seed {seed})")
+            ax.set_ylabel("output y")
+            ax.set_title(label, fontsize="medium", loc="left")
+            legend_outside(ax)
+        fig.suptitle(f"Fig. {f_output}: output tracking {where} (seed {seed})")
         axes[-1].set_xlabel("time step t")
         paths.append(save_figure(fig, out / f"fig{f_output:02d}.png"))
 
@@ -158,6 +162,6 @@ def paper_figures(results: dict, index: int, out: Path) -> list[Path]:
                 ax.plot(r.t, data[index], lw=0.9, label=label)
             what = "control input" if signal == "u" else "tracking error"
             ax.set(xlabel="time step t", ylabel=ylabel, title=f"Fig. {number}: {what} {where} (seed {seed})")
-            ax.legend(loc="upper right", fontsize="small")
+            legend_outside(ax)
             paths.append(save_figure(fig, out / f"fig{number:02d}.png"))
     return paths

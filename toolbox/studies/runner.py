@@ -245,8 +245,7 @@ def _study_figures(study: Study, summary: pd.DataFrame, out: Path) -> list[Path]
         results = [simulate(scenario, controller, seeds=[seed]) for controller in ctrls]
         if not results:
             continue
-        for signal, kwargs in (("y", dict(reference=True, ylabel="output y")), ("u", {}),
-                               ("error", dict(ylabel="tracking error e = y* - y"))):
+        for signal, kwargs in (("y", dict(reference=True)), ("u", {}), ("error", {})):
             fig = plot_signal_comparison(results, signal, title=f"{sname}: {signal}", **kwargs)
             paths.append(save_figure(fig, out / f"{sname}_{signal}.png"))
     return paths
