@@ -1,12 +1,19 @@
-"""Regenerate the golden fixtures (see ``golden_cases.py``). Run from the repository root:
+"""Regenerate the golden fixtures (see ``golden_cases.py``) and their tolerances. Run from
+the repository root:
 
-    python tests/make_golden.py
+    python tests/make_golden.py                    # fixtures and tolerances
+    python tests/make_golden.py --tolerances-only  # tolerances only
 
-Only on purpose: a change that moves a golden number must say so in its commit.
+Only on purpose: a change that moves a golden number must say so in its commit. The
+tolerances (``fixtures/golden_tolerances.json``, see ``golden_sensitivity.py``) are a
+measurement of the runs' sensitivity to rounding on the machine that runs this script;
+``--tolerances-only`` measures them again and leaves the fixtures as they are, so that
+fixtures made on one machine keep being compared, on any other, at a derived tolerance.
 """
 
 from __future__ import annotations
 
+import argparse
 import datetime
 import json
 import subprocess
@@ -16,17 +23,20 @@ from pathlib import Path
 import numpy as np
 
 HERE = Path(__file__).resolve().parent
-sys.path.insert(0, str(HERE))
+# The toolbox beside these tests, not whichever one an editable install points at.
+sys.path[:0] = [str(HERE.parent), str(HERE)]
 
 import golden_cases  # noqa: E402
+import golden_sensitivity  # noqa: E402
 
 from toolbox.studies.paper import reproduce  # noqa: E402
 
 FIXTURES = HERE / "fixtures"
-PAPER_SEEDS = 100
+PAPER_SEEDS = golden_sensitivity.PAPER_SEEDS
 
 
-def main() -> int:
+def write_fixtures() -> None:
+    """Run every golden case and the paper tables; write them and ``provenance.json``."""
     FIXTURES.mkdir(exist_ok=True)
     arrays = {}
     for name, case in golden_cases.cases().items():
@@ -52,7 +62,23 @@ def main() -> int:
         "cases": sorted(golden_cases.cases()),
     }
     (FIXTURES / "provenance.json").write_text(json.dumps(provenance, indent=1) + "\n")
-    print(f"wrote {FIXTURES}")
+
+
+def write_tolerances() -> None:
+    """Measure the sensitivities and write ``golden_tolerances.json``."""
+    data = golden_sensitivity.measure(PAPER_SEEDS)
+    golden_sensitivity.TOLERANCES_FILE.write_text(json.dumps(data, indent=1) + "\n")
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--tolerances-only", action="store_true",
+                        help="measure and write the tolerances; leave golden.npz and the paper tables as they are")
+    args = parser.parse_args(argv)
+    if not args.tolerances_only:
+        write_fixtures()
+    write_tolerances()
+    print(f"wrote {FIXTURES}" + (" (tolerances only)" if args.tolerances_only else ""))
     return 0
 
 
