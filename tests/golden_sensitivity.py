@@ -360,7 +360,9 @@ def provenance() -> dict[str, Any]:
                 cpu = line.split(":", 1)[1].strip()
     blas = np.show_config(mode="dicts").get("Build Dependencies", {}).get("blas", {})
     commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, cwd=HERE).stdout.strip()
-    dirty = bool(subprocess.run(["git", "status", "--porcelain", "--", "../toolbox", "."], capture_output=True,
+    # What the measurement depends on: the library, the cases and this module.
+    measured = ["../toolbox", "golden_cases.py", "golden_sensitivity.py"]
+    dirty = bool(subprocess.run(["git", "status", "--porcelain", "--", *measured], capture_output=True,
                                 text=True, cwd=HERE).stdout.strip())
     return {
         "made_by": "tests/make_golden.py --tolerances-only (tests/golden_sensitivity.py)",
@@ -372,7 +374,7 @@ def provenance() -> dict[str, Any]:
         "blas": f"{blas.get('name', '?')} {blas.get('version', '?')}",
         "toolbox": toolbox.__version__,
         "date": datetime.date.today().isoformat(),
-        "commit": commit + (" (with uncommitted changes to toolbox/ or tests/)" if dirty else ""),
+        "commit": commit + (" (with uncommitted changes to what it measures)" if dirty else ""),
     }
 
 
