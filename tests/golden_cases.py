@@ -8,6 +8,9 @@ that moves any of them must say so in its commit and regenerate the fixtures on 
 
 The fixtures live in ``tests/fixtures/`` (``golden.npz`` and the paper tables
 ``paper_table1.csv``, ``paper_table2.csv``); ``provenance.json`` says which commit made them.
+They are compared at the tolerances of ``golden_tolerances.json``, measured per case and
+signal by ``golden_sensitivity.py`` (``python tests/make_golden.py --tolerances-only``
+measures them again without touching the fixtures).
 """
 
 from __future__ import annotations
@@ -21,9 +24,6 @@ from toolbox.errors import TheoremConditionWarning
 
 #: Signals kept per case.
 SIGNALS = ("y", "u", "phi")
-#: Relative and absolute tolerance of the comparison (the runs are deterministic; the
-#: margin only absorbs a different BLAS summation order on another machine).
-RTOL, ATOL = 1e-12, 1e-12
 
 
 def _paper(disturbance=False, steps=None):
