@@ -54,6 +54,7 @@ from __future__ import annotations
 import dataclasses
 import datetime
 import platform
+import re
 import shutil
 import subprocess
 import sys
@@ -90,6 +91,11 @@ JITTER_SEEDS = tuple(range(8))
 #: Seeds of the paper tables (as ``make_golden.PAPER_SEEDS``).
 PAPER_SEEDS = 100
 TOLERANCES_FILE = HERE / "fixtures" / "golden_tolerances.json"
+#: The Octave comparisons' tolerances are at least this times max(1, the signal's scale):
+#: the bound they had, which the Octave-against-toolbox differences (another evaluation
+#: order at every step, another BLAS) use at most 2.3 % of on this machine.
+OCTAVE_FLOOR = 1e-12
+OCTAVE_TOLERANCES_FILE = HERE / "fixtures" / "octave_tolerances.json"
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -207,9 +213,9 @@ def perturbations(controller: Controller) -> dict[str, Perturbation]:
     out: dict[str, Perturbation] = {}
     for sign, mark in ((1.0, "+"), (-1.0, "-")):
         scale = 1.0 + sign * RELATIVE
-        out[f"phi0{mark}"] = lambda s, c, k=scale: (s, c.replace(phi0=c.law.phi0 * k))
+        out[f"phi0{mark}"] = lambda s, c, k=scale: (s, c.replace(phi0=_scaled(c.law.phi0, k)))
         if getattr(law, "Nu", 1) > 1:
-            out[f"theta0{mark}"] = lambda s, c, k=scale: (s, c.replace(theta0=tuple(np.asarray(c.law.theta0) * k)))
+            out[f"theta0{mark}"] = lambda s, c, k=scale: (s, c.replace(theta0=_scaled(c.law.theta0, k)))
         out[f"lam{mark}"] = lambda s, c, k=scale: (s, c.replace(lam=c.law.lam * k))
         out[f"y0{mark}"] = lambda s, c, k=sign: (
             dataclasses.replace(s, plant=PerturbedPlant(s.plant, offset=k * RELATIVE)), c)
@@ -222,9 +228,15 @@ def perturbations(controller: Controller) -> dict[str, Perturbation]:
     return out
 
 
-def tolerance(sensitivity: float, scale: float) -> tuple[float, float]:
-    """``(floor, tolerance)``: ``FACTOR * sensitivity``, at least ``FLOOR_ULPS`` ulps of ``scale``."""
-    floor = FLOOR_ULPS * float(np.spacing(scale))
+def _scaled(value, k: float):
+    """``value * k`` for a number, element by element (as a tuple) for a vector."""
+    return value * k if np.ndim(value) == 0 else tuple(float(v) * k for v in np.ravel(value))
+
+
+def tolerance(sensitivity: float, scale: float, floor: float | None = None) -> tuple[float, float]:
+    """``(floor, tolerance)``: ``FACTOR * sensitivity``, at least ``floor`` (default
+    ``FLOOR_ULPS`` ulps of ``scale``)."""
+    floor = FLOOR_ULPS * float(np.spacing(scale)) if floor is None else floor
     return floor, max(FACTOR * sensitivity, floor)
 
 
@@ -237,9 +249,10 @@ def _deviation(perturbed: np.ndarray, base: np.ndarray, where: str) -> float:
     return float(np.nanmax(diff)) if np.isfinite(diff).any() else 0.0
 
 
-def _entry(by_perturbation: dict[str, float], scale: float, detail: bool = True) -> dict[str, Any]:
+def _entry(by_perturbation: dict[str, float], scale: float, detail: bool = True,
+           floor: float | None = None) -> dict[str, Any]:
     sensitivity = max(by_perturbation.values())
-    floor, tol = tolerance(sensitivity, scale)
+    floor, tol = tolerance(sensitivity, scale, floor)
     entry = {
         "sensitivity": sensitivity,
         "scale": scale,
@@ -349,8 +362,9 @@ def _numeric(summary: pd.DataFrame) -> list[str]:
     return [c for c in summary.columns if c != "controller"]
 
 
-def provenance() -> dict[str, Any]:
-    """Where the tolerances were measured: machine, versions, date and commit."""
+def provenance(measured=("golden_cases.py",)) -> dict[str, Any]:
+    """Where the tolerances were measured: machine, versions, date and commit (marked if
+    the library, this module or the ``measured`` test files have uncommitted changes)."""
     import scipy
 
     cpu = platform.processor()
@@ -361,7 +375,7 @@ def provenance() -> dict[str, Any]:
     blas = np.show_config(mode="dicts").get("Build Dependencies", {}).get("blas", {})
     commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, cwd=HERE).stdout.strip()
     # What the measurement depends on: the library, the cases and this module.
-    measured = ["../toolbox", "golden_cases.py", "golden_sensitivity.py"]
+    measured = ["../toolbox", "golden_sensitivity.py", *measured]
     dirty = bool(subprocess.run(["git", "status", "--porcelain", "--", *measured], capture_output=True,
                                 text=True, cwd=HERE).stdout.strip())
     return {
@@ -375,6 +389,51 @@ def provenance() -> dict[str, Any]:
         "toolbox": toolbox.__version__,
         "date": datetime.date.today().isoformat(),
         "commit": commit + (" (with uncommitted changes to what it measures)" if dirty else ""),
+    }
+
+
+def octave_sensitivity(scenario, controller) -> dict[str, dict[str, Any]]:
+    """Per signal (``y``, ``u``, ``phi`` or ``phi_1 ... phi_L``) of one Octave closed-loop case.
+
+    As :func:`case_sensitivity`, with the floor ``OCTAVE_FLOOR * max(1, scale)``.
+
+    Parameters
+    ----------
+    scenario, controller
+        The case as the test builds it (``closed_loop_cases()`` of
+        ``test_reference_code`` and ``test_reference_forms``), run for seed 0.
+    """
+    base = toolbox.simulate(scenario, controller, seeds=[0]).signals
+    names = [name for name in base if re.fullmatch(r"y|u|phi(_\d+)?", name)]
+    deviations: dict[str, dict[str, float]] = {name: {} for name in names}
+    for pname, perturb in perturbations(controller).items():
+        got = toolbox.simulate(*perturb(scenario, controller), seeds=[0]).signals
+        for name in names:
+            deviations[name][pname] = _deviation(got[name], base[name], f"{pname} on {name}")
+    out = {}
+    for name in names:
+        scale = float(np.nanmax(np.abs(base[name])))
+        out[name] = _entry(deviations[name], scale, detail=False, floor=OCTAVE_FLOOR * max(1.0, scale))
+    return out
+
+
+def measure_octave() -> dict[str, Any]:
+    """Everything ``octave_tolerances.json`` holds: method, provenance and cases."""
+    import test_reference_code
+    import test_reference_forms
+
+    cases = test_reference_code.closed_loop_cases() | test_reference_forms.closed_loop_cases()
+    return {
+        "method": {
+            "relative_perturbation": RELATIVE,
+            "factor": FACTOR,
+            "floor": f"{OCTAVE_FLOOR:g} * max(1, scale)",
+            "jitter_seeds": list(JITTER_SEEDS),
+            "sensitivity": "largest |perturbed - unperturbed| over the run and the perturbations, on this machine",
+            "tolerance": "max(factor * sensitivity, floor), absolute, scale = largest |value| of the run",
+        },
+        "provenance": provenance(("test_reference_code.py", "test_reference_forms.py")),
+        "cases": {name: octave_sensitivity(*case) for name, case in cases.items()},
     }
 
 

@@ -5,8 +5,9 @@ the repository root:
     python tests/make_golden.py --tolerances-only  # tolerances only
 
 Only on purpose: a change that moves a golden number must say so in its commit. The
-tolerances (``fixtures/golden_tolerances.json``, see ``golden_sensitivity.py``) are a
-measurement of the runs' sensitivity to rounding on the machine that runs this script;
+tolerances (``fixtures/golden_tolerances.json``, and ``fixtures/octave_tolerances.json``
+for the closed loops compared with the GNU Octave runs; see ``golden_sensitivity.py``)
+are a measurement of the runs' sensitivity to rounding on the machine that runs this script;
 ``--tolerances-only`` measures them again and leaves the fixtures as they are, so that
 fixtures made on one machine keep being compared, on any other, at a derived tolerance.
 """
@@ -65,9 +66,11 @@ def write_fixtures() -> None:
 
 
 def write_tolerances() -> None:
-    """Measure the sensitivities and write ``golden_tolerances.json``."""
+    """Measure the sensitivities; write ``golden_tolerances.json`` and ``octave_tolerances.json``."""
     data = golden_sensitivity.measure(PAPER_SEEDS)
     golden_sensitivity.TOLERANCES_FILE.write_text(json.dumps(data, indent=1) + "\n")
+    data = golden_sensitivity.measure_octave()
+    golden_sensitivity.OCTAVE_TOLERANCES_FILE.write_text(json.dumps(data, indent=1) + "\n")
 
 
 def main(argv=None) -> int:

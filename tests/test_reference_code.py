@@ -24,14 +24,22 @@ Tolerance: the scripts evaluate the same equations in another order (e.g.
 ``eta du / (mu + du^2) (dy - phi du)``, ``fai^2`` by ``pow``, MFAPC's ``inv(A'A + lam I)``
 against ``numpy.linalg.solve``), so each step may differ in the last bits and the
 closed loop carries that forward. Measured maxima over these runs: 9e-16 (CFDL, |u| <= 1.7)
-and 7.5e-14 (MFAPC, on u, where |u| reaches 53). The bound is ``ATOL = 1e-12`` times the
-signal's largest magnitude (at least 1): a factor of 100 or more above what is measured,
-for another BLAS or libm, while every wrong equation we tried moves these runs by far
-more (> 1e-3). The open-loop replay of single steps is held to 1e-13 on the same scale.
+and 7.5e-14 (MFAPC, on u, where |u| reaches 53). A closed loop's bound is derived per
+fixture and signal (``fixtures/octave_tolerances.json``, written by ``python
+tests/make_golden.py --tolerances-only``, see ``golden_sensitivity.py``): 100 times the
+largest deviation of the toolbox's own run under relative 1e-15 perturbations of its inputs
+and of every step, and at least ``ATOL = 1e-12`` times the signal's largest magnitude (at
+least 1). Without a quantizer a plant's rounding reaches the law unchanged, and the PFDL
+and FFDL runs of ``test_reference_forms.py`` carry it far enough to need more than the
+1e-12 floor (up to 40 times more); the runs here stay on the floor. Every wrong equation
+we tried moves these runs by far more (> 1e-3). The open-loop replay of single steps, which
+carries nothing forward, is held to 1e-13 on the same scale.
 """
 
 from __future__ import annotations
 
+import functools
+import json
 import math
 from pathlib import Path
 
@@ -45,6 +53,7 @@ from toolbox.plants import ArrayReference, Plant
 
 FIXTURES = Path(__file__).parent / "fixtures" / "octave"
 ATOL = 1e-12
+TOLERANCES_FILE = FIXTURES.parent / "octave_tolerances.json"
 
 
 def fixture(name):
@@ -111,9 +120,15 @@ def pang_8_07(t, Y, U):
     return -0.1 * Y(t) - 0.2 * Y(t - 1) - 0.3 * Y(t - 3) + 0.1 * U(t) + 0.02 * U(t - 1) + 0.03 * U(t - 2)
 
 
-def simulate(controller, plant, reference, steps):
-    scenario = toolbox.Scenario(plant=plant, reference=ArrayReference(reference), network=toolbox.network.Network(),
-                                steps=steps, first_step=2)
+def script_scenario(plant, reference, steps, first_step=2):
+    """The script's run as a toolbox scenario: ideal network, the reference as data."""
+    return toolbox.Scenario(plant=plant, reference=ArrayReference(reference), network=toolbox.network.Network(),
+                            steps=steps, first_step=first_step)
+
+
+def simulate(name):
+    """``y, u, phi`` (realization 0) of the closed-loop case ``name`` of :func:`closed_loop_cases`."""
+    scenario, controller = CLOSED_LOOP[name]()
     res = toolbox.simulate(scenario, controller, seeds=[0])
     return res.y[0], res.u[0], res.phi[0]
 
@@ -124,26 +139,45 @@ def pang_reference(fx):
     return np.concatenate([[yr[0], yr[0]], yr])
 
 
-def assert_close(got, expected, what, atol=ATOL):
-    """``|got - expected| <= atol * max(1, max |expected|)`` at every step."""
+def assert_close(got, expected, what, atol=ATOL, tolerance=None):
+    """``|got - expected| <= atol * max(1, max |expected|)`` at every step, or ``<= tolerance``
+    if one is given (a closed loop's derived tolerance, :func:`derived_tolerance`)."""
     diff = np.abs(got - expected)
     assert np.all(np.isfinite(got)), what
-    bound = atol * max(1.0, float(np.abs(expected).max()))
+    bound = atol * max(1.0, float(np.abs(expected).max())) if tolerance is None else tolerance
     assert diff.max() <= bound, f"{what}: max |diff| {diff.max():.3g} > {bound:.3g} at index {int(diff.argmax())}"
+
+
+@functools.cache
+def _tolerances():
+    # Read when first needed: the script that writes the file imports this module.
+    return json.loads(TOLERANCES_FILE.read_text())
+
+
+def derived_tolerance(name, signal):
+    """The tolerance of a closed-loop comparison, from ``fixtures/octave_tolerances.json``."""
+    return _tolerances()["cases"][name][signal]["tolerance"]
 
 
 # --------------------------------------------------------------------------- Pang chap8_01 (CFDL-MFAC)
 PANG_01 = dict(eta=1.0, mu=1.0, rho=0.6, lam=1.0, eps=1e-5, phi0=0.5)
 
 
-def test_pang_chap8_01_cfdl_mfac_closed_loop():
+def _pang_chap8_01():
     fx = fixture("pang_chap8_01_cfdl")
     K = len(fx["k"]) - 2  # rows k = 1 .. K + 1 (yr(K + 1) is read at k = K)
-    y, u, phi = simulate(MFAC(**PANG_01), ScriptPlant(pang_8_01), pang_reference(fx), K + 1)
+    return script_scenario(ScriptPlant(pang_8_01), pang_reference(fx), K + 1), MFAC(**PANG_01)
+
+
+def test_pang_chap8_01_cfdl_mfac_closed_loop():
+    name = "pang_chap8_01_cfdl"
+    fx = fixture(name)
+    K = len(fx["k"]) - 2
+    y, u, phi = simulate(name)
     k = np.arange(1, K + 1)
-    assert_close(y[k + 1], fx["y"][k], "y")
-    assert_close(u[k + 1], fx["u"][k], "u")
-    assert_close(phi[k + 1], fx["phi"][k], "phi")
+    assert_close(y[k + 1], fx["y"][k], "y", tolerance=derived_tolerance(name, "y"))
+    assert_close(u[k + 1], fx["u"][k], "u", tolerance=derived_tolerance(name, "u"))
+    assert_close(phi[k + 1], fx["phi"][k], "phi", tolerance=derived_tolerance(name, "phi"))
     assert np.ptp(u[k + 1]) > 0.5 and np.any(k[fx["phi"][k] != PANG_01["phi0"]])  # not a trivial run
 
 
@@ -152,14 +186,21 @@ PANG_07 = dict(N=5, Nu=2, n_p=3, eta=1.0, mu=2.0, rho=0.3, lam=0.01, delta=1.0, 
                theta0=(1.0, 1.0, 1.0))
 
 
-def test_pang_chap8_07_cfdl_mfapc_closed_loop():
+def _pang_chap8_07():
     fx = fixture("pang_chap8_07_cfdl_mfapc")
     K = len(fx["k"]) - 6  # rows k = 1 .. K + 5 (yr(K + 1 .. K + 5) are read at k = K)
-    y, u, phi = simulate(MFAPC(**PANG_07), ScriptPlant(pang_8_07), pang_reference(fx), K + 1)
+    return script_scenario(ScriptPlant(pang_8_07), pang_reference(fx), K + 1), MFAPC(**PANG_07)
+
+
+def test_pang_chap8_07_cfdl_mfapc_closed_loop():
+    name = "pang_chap8_07_cfdl_mfapc"
+    fx = fixture(name)
+    K = len(fx["k"]) - 6
+    y, u, phi = simulate(name)
     k = np.arange(1, K + 1)
-    assert_close(y[k + 1], fx["y"][k], "y")
-    assert_close(u[k + 1], fx["u"][k], "u")
-    assert_close(phi[k + 1], fx["phi"][k], "phi")
+    assert_close(y[k + 1], fx["y"][k], "y", tolerance=derived_tolerance(name, "y"))
+    assert_close(u[k + 1], fx["u"][k], "u", tolerance=derived_tolerance(name, "u"))
+    assert_close(phi[k + 1], fx["phi"][k], "phi", tolerance=derived_tolerance(name, "phi"))
 
 
 def test_pang_chap8_07_theta_recursion_from_the_scripts_phi():
@@ -177,21 +218,43 @@ def test_pang_chap8_07_theta_recursion_from_the_scripts_phi():
 
 
 # --------------------------------------------------------------------------- Hou & Jin Example 4.1 (CFDL-MFAC)
-@pytest.mark.parametrize("name, lam", [("hou_ex4_1_cfdl_lambda0.1", 0.1), ("hou_ex4_1_cfdl_lambda2", 2.0)])
-def test_hou_example_4_1_cfdl_mfac_closed_loop(name, lam):
+def _hou_example_4_1(name, lam):
     fx = fixture(name)
     K = len(fx["k"]) - 2  # rows k = 1 .. K + 1 (yd(K + 1) is read at k = K)
     reference = fx["y_star"].copy()
     reference[0] = reference[1]
     reference[3] = 0.0  # = y_tb(2), so that u(2) = 0 as in the script (see the module docs)
     plant = ScriptPlant(hou_4_1, initial={1: -1.0, 2: 1.0, 3: 0.5})
-    controller = MFAC(eta=1.0, mu=1.0, rho=0.6, lam=lam, eps=1e-5, phi0=0.5)
-    y, u, phi = simulate(controller, plant, reference, K)
+    return script_scenario(plant, reference, K), MFAC(eta=1.0, mu=1.0, rho=0.6, lam=lam, eps=1e-5, phi0=0.5)
+
+
+@pytest.mark.parametrize("name", ["hou_ex4_1_cfdl_lambda0.1", "hou_ex4_1_cfdl_lambda2"])
+def test_hou_example_4_1_cfdl_mfac_closed_loop(name):
+    fx = fixture(name)
+    K = len(fx["k"]) - 2
+    y, u, phi = simulate(name)
     k = np.arange(3, K + 1)
-    assert_close(y[k], fx["y"][k], "y")
-    assert_close(u[k], fx["u"][k], "u")
-    assert_close(phi[k], fx["phi"][k], "phi")
+    assert_close(y[k], fx["y"][k], "y", tolerance=derived_tolerance(name, "y"))
+    assert_close(u[k], fx["u"][k], "u", tolerance=derived_tolerance(name, "u"))
+    assert_close(phi[k], fx["phi"][k], "phi", tolerance=derived_tolerance(name, "phi"))
     assert K > 550  # covers the reference change at 300 and the plant's at 500
+
+
+def closed_loop_cases():
+    """This module's closed-loop comparisons: ``{fixture name: (scenario, controller)}``.
+
+    ``golden_sensitivity.octave_sensitivity`` runs them perturbed to derive their
+    tolerances (``fixtures/octave_tolerances.json``).
+    """
+    return {name: build() for name, build in CLOSED_LOOP.items()}
+
+
+CLOSED_LOOP = {
+    "pang_chap8_01_cfdl": _pang_chap8_01,
+    "pang_chap8_07_cfdl_mfapc": _pang_chap8_07,
+    "hou_ex4_1_cfdl_lambda0.1": lambda: _hou_example_4_1("hou_ex4_1_cfdl_lambda0.1", 0.1),
+    "hou_ex4_1_cfdl_lambda2": lambda: _hou_example_4_1("hou_ex4_1_cfdl_lambda2", 2.0),
+}
 
 
 # --------------------------------------------------------------------------- one step at a time

@@ -25,20 +25,32 @@ example holds that example's parameters as its code has them.
   is checked for tracking instead.
 
 Measured maxima of |toolbox - script| (closed loop): 5.5e-13 on u for Example 4.4
-(|u| reaches 53), <= 2.3e-13 elsewhere; replays <= 1.8e-15. The bound is
-``ATOL = 1e-12`` times the signal's largest magnitude, as for the compact form.
+(|u| reaches 53), <= 2.3e-13 elsewhere; replays <= 1.8e-15. The closed loops' bounds are
+derived as for the compact form (``fixtures/octave_tolerances.json``): 100 times the run's
+sensitivity to last-bit perturbations, at least 1e-12 of the signal's scale. Examples 4.4
+and 4.6 and Pang's chap8_02 and chap8_03 need more than that floor (up to 40 times); the
+replays are held to ``1e-13`` of the scale.
 """
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
-from test_reference_code import ScriptPlant, assert_close, cos, fixture, mround, pang_reference, pw, sin
+from test_reference_code import (
+    ScriptPlant,
+    assert_close,
+    cos,
+    derived_tolerance,
+    fixture,
+    mround,
+    pang_reference,
+    pw,
+    script_scenario,
+    sin,
+)
 
 import toolbox
 from toolbox.controllers import FFDLMFAC, PFDLMFAC
-from toolbox.network import Network
-from toolbox.plants import ArrayReference
 
 
 # The plants in y(t+1) form, as the scripts write them (Hou: t = k; Pang: t = k + 1).
@@ -93,9 +105,7 @@ def pang_8_03(t, Y, U):
 
 
 def run(controller, plant, reference, steps, first):
-    scenario = toolbox.Scenario(plant=plant, reference=ArrayReference(reference), network=Network(), steps=steps,
-                                first_step=first)
-    return toolbox.simulate(scenario, controller, seeds=[0])
+    return toolbox.simulate(script_scenario(plant, reference, steps, first), controller, seeds=[0])
 
 
 def hou_reference(fx):
@@ -116,18 +126,24 @@ HOU_CASES = [
 ]
 
 
+def _hou_case(name, controller, f, initial):
+    fx = fixture(name)
+    K = len(fx["k"]) - 2  # rows k = 1 .. K + 1
+    return script_scenario(ScriptPlant(f, initial), hou_reference(fx), K, 6), controller
+
+
 @pytest.mark.parametrize("name, controller, f, initial", HOU_CASES, ids=[c[0] for c in HOU_CASES])
 def test_hou_pfdl_examples_closed_loop(name, controller, f, initial):
     fx = fixture(name)
-    K = len(fx["k"]) - 2  # rows k = 1 .. K + 1
-    res = run(controller, ScriptPlant(f, initial), hou_reference(fx), K, 6)
+    K = len(fx["k"]) - 2
+    res = toolbox.simulate(*_hou_case(name, controller, f, initial), seeds=[0])
     k = np.arange(6, K + 1)
-    assert_close(res.y[0][k], fx["y"][k], "y")
-    assert_close(res.u[0][k], fx["u"][k], "u")
+    assert_close(res.y[0][k], fx["y"][k], "y", tolerance=derived_tolerance(name, "y"))
+    assert_close(res.u[0][k], fx["u"][k], "u", tolerance=derived_tolerance(name, "u"))
     n = controller.law.size
     columns = ["phi"] if n == 1 else [f"phi_{i}" for i in range(1, n + 1)]
     for got, col in zip(components(res, n), columns):
-        assert_close(got[0][k], fx[col][k], col)
+        assert_close(got[0][k], fx[col][k], col, tolerance=derived_tolerance(name, col))
     # Where the script's reset fires, the reset rule is what makes the match: the textbook rule of the
     # whole vector gives another run (Example 4.6's PFDL run never resets, so both rules agree there).
     other = run(controller.replace(reset="vector", phi_reset=None), ScriptPlant(f, initial), hou_reference(fx), K, 6)
@@ -141,16 +157,33 @@ PANG_CASES = [
 ]
 
 
+def _pang_case(name, controller, f):
+    fx = fixture(name)
+    K = len(fx["k"]) - 2
+    return script_scenario(ScriptPlant(f), pang_reference(fx), K + 1, 2), controller
+
+
 @pytest.mark.parametrize("name, controller, f", PANG_CASES, ids=[c[0] for c in PANG_CASES])
 def test_pang_forms_closed_loop(name, controller, f):
     fx = fixture(name)
     K = len(fx["k"]) - 2
-    res = run(controller, ScriptPlant(f), pang_reference(fx), K + 1, 2)
+    res = toolbox.simulate(*_pang_case(name, controller, f), seeds=[0])
     k = np.arange(1, K + 1)
-    assert_close(res.y[0][k + 1], fx["y"][k], "y")
-    assert_close(res.u[0][k + 1], fx["u"][k], "u")
+    assert_close(res.y[0][k + 1], fx["y"][k], "y", tolerance=derived_tolerance(name, "y"))
+    assert_close(res.u[0][k + 1], fx["u"][k], "u", tolerance=derived_tolerance(name, "u"))
     for i, got in enumerate(components(res, controller.law.size), start=1):
-        assert_close(got[0][k + 1], fx[f"phi_{i}"][k], f"phi_{i}")
+        col = f"phi_{i}"
+        assert_close(got[0][k + 1], fx[col][k], col, tolerance=derived_tolerance(name, col))
+
+
+def closed_loop_cases():
+    """This module's closed-loop comparisons: ``{fixture name: (scenario, controller)}``.
+
+    ``golden_sensitivity.octave_sensitivity`` runs them perturbed to derive their
+    tolerances (``fixtures/octave_tolerances.json``).
+    """
+    cases = {name: _hou_case(name, controller, f, initial) for name, controller, f, initial in HOU_CASES}
+    return cases | {name: _pang_case(name, controller, f) for name, controller, f in PANG_CASES}
 
 
 @pytest.mark.parametrize("name, controller", [("hou_ex4_7_ffdl_Ly1_Lu2", FFDLMFAC.hou_4_7()),
