@@ -25,6 +25,8 @@ from .results_io import read_results, write_results
 from .serialization import to_dict
 
 if TYPE_CHECKING:
+    import control
+    import xarray
     from matplotlib.figure import Figure
 
 __all__ = ["Results", "RESULTS_FORMAT", "package_versions"]
@@ -220,3 +222,84 @@ class Results:
     def config(self) -> dict[str, Any]:
         """The scenario and controller configuration as plain data."""
         return {"scenario": self.metadata.get("scenario"), "controller": self.metadata.get("controller")}
+
+    # -- other libraries' forms ----------------------------------------------------------------
+    def to_xarray(self) -> xarray.Dataset:
+        """The result as an ``xarray.Dataset`` (xarray is the optional extra ``xarray``).
+
+        Every signal is a data variable over the dimensions ``realization`` and ``time``
+        (a multi-channel signal adds ``channel``: :data:`toolbox.export.SIGNAL_DIMS`);
+        ``y_star`` is broadcast over the realizations. ``bits`` and ``diverged_at`` are
+        variables over ``realization``.
+
+        Returns
+        -------
+        xarray.Dataset
+            Coordinates ``seed`` (per realization), ``time`` (``k * dt``, the plant's
+            time unit) and the step index ``k`` (both along ``time``). Attributes:
+            ``controller``, ``sample_time``, ``config`` (the metadata, scenario and
+            controller configuration and package versions, as one JSON string:
+            netCDF attributes hold plain strings and numbers only), ``fingerprint``
+            (or ``fingerprint_error`` when there is none) and ``toolbox_version``.
+
+        Raises
+        ------
+        ImportError
+            xarray is not installed; the message names the extra to install.
+
+        Examples
+        --------
+        >>> ds = res.to_xarray()                                # doctest: +SKIP
+        >>> ds["y"].sel(time=slice(100, 200)).mean("realization")  # doctest: +SKIP
+        >>> ds.to_netcdf("run.nc")                              # doctest: +SKIP
+        """
+        from .export import results_to_xarray
+
+        return results_to_xarray(self)
+
+    def to_dataframe(self) -> pd.DataFrame:
+        """The signals as a long table: one row per realization and time step.
+
+        Returns
+        -------
+        DataFrame
+            Columns ``controller``, ``seed``, ``k``, ``time`` (``k * dt``) and one column
+            per signal (``y``, ``u``, ``y_star``, ...; a multi-channel signal gives one
+            column per channel, ``name[c]``). Rows run through the time steps of the
+            first realization, then of the next.
+        """
+        from .export import results_to_dataframe
+
+        return results_to_dataframe(self)
+
+    def response(self, realization: int = 0, *, outputs=("y",), inputs=("u",)) -> control.TimeResponseData:
+        """One realization as a python-control ``TimeResponseData``.
+
+        python-control's plotting (``control.time_response_plot`` or the response's
+        ``plot()``) and its analysis of responses work on it.
+
+        Parameters
+        ----------
+        realization : int, default 0
+            Index of the realization (not its seed; ``-1`` is the last).
+        outputs : sequence of str, default ("y",)
+            Signals given as the response's outputs, e.g. ``("y", "y_star")`` to plot
+            the reference with the output.
+        inputs : sequence of str, default ("u",)
+            Signals given as the response's inputs.
+
+        Returns
+        -------
+        control.TimeResponseData
+            Time ``t`` (``k * dt``); with one output and one input a SISO response
+            (1-D ``outputs`` and ``inputs``), else one row per signal, labelled by its
+            name.
+
+        Raises
+        ------
+        ParameterError
+            An index outside the batch, or an unknown signal name.
+        """
+        from .export import results_response
+
+        return results_response(self, realization, outputs, inputs)

@@ -40,7 +40,8 @@ from ..simulate import simulate
 from .paired import paired_differences
 from .tables import interval_table, to_latex, to_markdown
 
-if TYPE_CHECKING:  # matplotlib is imported only when a figure is drawn
+if TYPE_CHECKING:  # matplotlib and xarray are imported only when used
+    import xarray
     from matplotlib.figure import Figure
 
 __all__ = ["compare", "Comparison"]
@@ -138,6 +139,50 @@ class Comparison:
             else:
                 raise ConfigurationError(f"unknown table format {fmt!r}; allowed: md, tex, csv")
         return paths
+
+    # -- other libraries' forms ---------------------------------------------------------------
+    def to_xarray(self) -> xarray.Dataset:
+        """Every controller's signals in one ``xarray.Dataset`` (the optional extra ``xarray``).
+
+        As :meth:`toolbox.Results.to_xarray` with a leading ``controller`` dimension
+        (coordinate: the labels, in the order given): the controllers share seeds and
+        time. A signal only some controllers record (``phi``, a solver's records) is
+        NaN for the others.
+
+        Returns
+        -------
+        xarray.Dataset
+            Attributes ``controllers``, ``config`` (each controller's metadata by label)
+            and ``fingerprints`` (by label) as JSON strings, and ``sample_time``.
+
+        Raises
+        ------
+        ConfigurationError
+            The comparison kept no results (``keep_results=False``).
+        ImportError
+            xarray is not installed; the message names the extra to install.
+        """
+        from ..export import comparison_to_xarray
+
+        return comparison_to_xarray(self.results)
+
+    def to_dataframe(self) -> pd.DataFrame:
+        """Every controller's signals as one long table (:meth:`toolbox.Results.to_dataframe`, stacked).
+
+        Returns
+        -------
+        DataFrame
+            Columns ``controller``, ``seed``, ``k``, ``time`` and one per signal; a
+            signal a controller does not record is NaN in its rows.
+
+        Raises
+        ------
+        ConfigurationError
+            The comparison kept no results (``keep_results=False``).
+        """
+        from ..export import comparison_to_dataframe
+
+        return comparison_to_dataframe(self.results)
 
     # -- figures -----------------------------------------------------------------------------
     def plot(self, signal: str = "y", realization: int = 0, title: str | None = None) -> Figure:
