@@ -43,7 +43,7 @@ from __future__ import annotations
 import abc
 import dataclasses
 import inspect
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
@@ -51,11 +51,26 @@ from ..errors import ParameterError, warn_caller
 from ..network.receivers import Receiver
 from ..registry import register
 
+if TYPE_CHECKING:
+    import control
+
 __all__ = ["Law", "LawRun", "Controller", "start_law"]
 
 
 class LawRun(abc.ABC):
-    """The mutable state of one control law over one batch of realizations."""
+    """The mutable state of one control law over one batch of realizations.
+
+    Attributes
+    ----------
+    carried : tuple of str or None
+        Dotted paths of the attributes that carry the run's state from one step to the
+        next (``"estimator.phi"``; a path through an attribute that is ``None`` is
+        skipped), per-step records excluded. :meth:`Controller.to_iosys` makes them the
+        state of a python-control system; ``None`` (the default) declares nothing, and
+        such a law cannot become one.
+    """
+
+    carried: ClassVar[tuple[str, ...] | None] = None
 
     @abc.abstractmethod
     def step(
@@ -115,6 +130,13 @@ class Law(abc.ABC):
         """How many future reference values ``y*(t+1) ... y*(t+horizon)`` the law reads."""
         return 1
 
+    @property
+    def lookback(self) -> int | None:
+        """How many samples before ``t`` of ``y_hat``, ``dy_hat``, ``u`` and ``arrived`` the run reads
+        (``u[t - 2]``: 2), or ``None`` if the law does not say (the default); with its run's
+        :attr:`LawRun.carried`, what :meth:`Controller.to_iosys` needs."""
+        return None
+
     @abc.abstractmethod
     def start(self, batch: int, steps: int) -> LawRun:
         """Allocate the state for ``batch`` realizations of ``steps`` steps."""
@@ -170,6 +192,59 @@ class Controller:
     def start(self, batch: int, steps: int) -> LawRun:
         """Start the law for one batched run (the receiver is started by the loop)."""
         return self.law.start(batch, steps)
+
+    def to_iosys(self, dt: Any = 1, *, first_step: int = 5, name: str | None = None) -> control.NonlinearIOSystem:
+        """The law as a discrete-time python-control ``NonlinearIOSystem`` (ideal network only).
+
+        Inputs ``y`` (the measurement ``y(k)``) and ``y_star[0] ... y_star[N]``, the
+        reference preview ``y*(k + j)`` with ``N`` = :attr:`horizon`
+        (:func:`~toolbox.controllers.iosys.reference_preview` builds it); output ``u``,
+        with direct feed-through from ``y``. The state is the law's own (estimates,
+        integrators, observer), its last ``lookback`` inputs and received outputs, and
+        the step count; start from the zero state. See :mod:`toolbox.controllers.iosys`
+        and the interoperability page.
+
+        Parameters
+        ----------
+        dt : float or True, default 1
+            The system's sample time (the plant's, for ``control.interconnect``).
+        first_step : int, default 5
+            The first sample at which the law acts (``Scenario.first_step``, whose
+            default is 5); before it ``u = 0``.
+        name : str, optional
+            The system's name (default: the label).
+
+        Returns
+        -------
+        control.NonlinearIOSystem
+
+        Raises
+        ------
+        NotImplementedError
+            The law's state cannot be carried as a vector: it declares no
+            :attr:`Law.lookback` or its run no :attr:`LawRun.carried` (NMPC: the message
+            says what is missing).
+
+        Notes
+        -----
+        The network is not modelled: the law receives the measurement itself, as with
+        every packet arriving and no quantizer (the receiver's compensation is then the
+        identity), so the system equals :func:`toolbox.simulate` on
+        :func:`toolbox.scenarios.ideal`. The receiver of the controller is not used.
+        The law's per-step records (``phi``, solver statistics) are not outputs.
+        """
+        from .iosys import LawSystem
+
+        law = self.law
+        lookback = law.lookback
+        if lookback is None:
+            missing = getattr(law, "iosys_missing", None) or (
+                f"{type(law).__name__} declares no lookback (how many past samples its run reads) and its run no "
+                "carried state; declare both to make it an I/O system (see the interoperability page)")
+            raise NotImplementedError(f"{self.label}: {missing}")
+        system = LawSystem(lambda batch, steps: start_law(self, batch, steps), self.label, lookback, self.horizon,
+                           first_step)
+        return system.system(dt, self.label if name is None else name)
 
     def replace(self, **changes: Any) -> Controller:
         """A copy with law parameters, ``receiver`` or ``label`` changed (validated)."""

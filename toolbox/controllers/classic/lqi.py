@@ -138,12 +138,20 @@ class LQILaw(Law):
         """The model's ``A``, ``B``, ``C`` and the gains ``K_x``, ``K_z``, ``M``, ``L`` (copies)."""
         return {k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in self._design.items()}
 
+    @property
+    def lookback(self) -> int:
+        """0: the law reads ``y_hat(t)`` and its own state only."""
+        return 0
+
     def start(self, batch: int, steps: int) -> LQIRun:
         return LQIRun(self, batch, steps)
 
 
 class LQIRun(LawRun):
     """One batched LQI run; records ``lqi_integral`` (``z(t)``), ``(steps + 1, B)``."""
+
+    #: The observer's prediction ``x_hat(t|t-1)`` and the integral ``z``.
+    carried = ("x", "z")
 
     def __init__(self, law: LQILaw, batch: int, steps: int):
         d = law._design

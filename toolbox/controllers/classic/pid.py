@@ -173,12 +173,20 @@ class PIDLaw(Law):
         """The gains the law runs with: ``kp, ki, kd, tf, b, kt`` (tuned or given, defaults filled)."""
         return dict(self._gains)
 
+    @property
+    def lookback(self) -> int:
+        """1: the derivative reads ``y_hat(t-1)``."""
+        return 1
+
     def start(self, batch: int, steps: int) -> PIDRun:
         return PIDRun(self, batch, steps)
 
 
 class PIDRun(LawRun):
     """One batched PID run; records the integral state ``pid_integral`` ``(steps + 1, B)``."""
+
+    #: The integral and the filtered derivative.
+    carried = ("integral", "derivative")
 
     def __init__(self, law: PIDLaw, batch: int, steps: int):
         g = law.gains

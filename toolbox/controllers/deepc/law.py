@@ -205,6 +205,11 @@ class DeePCLaw(Law):
                             solver=self.solver, solver_options=self.solver_options, incremental=self.incremental,
                             polish=self.polish)
 
+    @property
+    def lookback(self) -> int:
+        """``T_ini + 1``: the initial window and, in incremental form, one sample before it."""
+        return self.T_ini + 1
+
     def start(self, batch: int, steps: int) -> DeePCRun:
         return DeePCRun(self, batch, steps)
 
@@ -226,6 +231,9 @@ class DeePCRun(LawRun):
     When a solve fails the run applies the next input of the last successful plan while it
     lasts (``Fallback.PLAN``), else holds ``u(t-1)`` (``HOLD``), clipped into the bounds.
     """
+
+    #: The last successful plan and its age (the fallback's memory; ``theta`` is refilled every step).
+    carried = ("plan", "age")
 
     def __init__(self, law: DeePCLaw, batch: int, steps: int):
         self.law, self.batch = law, batch

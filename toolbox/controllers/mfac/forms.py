@@ -188,6 +188,12 @@ class FormLaw(Law):
         raise NotImplementedError
 
     @property
+    def lookback(self) -> int:
+        """``max(Lu + 1, Ly)``: the regressor reads ``u(t-1) ... u(t-Lu-1)`` and ``Δy(t) ... Δy(t-Ly)``."""
+        ly, lu = self.orders
+        return max(lu + 1, ly)
+
+    @property
     def size(self) -> int:
         """Length of the pseudo-gradient, ``Ly + Lu``."""
         return sum(self.orders)
@@ -298,6 +304,9 @@ class FormRun(LawRun):
     form's PPD when ``n = 1``) and, when ``n > 1``, ``phi_1 ... phi_n``, each
     ``(steps + 1, B)``.
     """
+
+    #: The pseudo-gradient estimate (the histories it reads are the loop's).
+    carried = ("estimator.phi",)
 
     def __init__(self, law: FormLaw, batch: int, steps: int):
         self.law = law

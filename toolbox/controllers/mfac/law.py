@@ -71,6 +71,11 @@ class EstimatorLaw(Law):
         check_estimator_constants(self)
         set_field(self, "phi0", check_real("phi0", self.phi0, nonzero=True))
 
+    @property
+    def lookback(self) -> int:
+        """2: the estimator reads ``Δu(t-1) = u(t-1) - u(t-2)``."""
+        return 2
+
     def _estimator(self, batch: int) -> PPDEstimator:
         return PPDEstimator(batch, eta=self.eta, mu=self.mu, eps=self.eps, phi0=self.phi0)
 
@@ -137,6 +142,9 @@ class DataDrivenRun(LawRun):
         The rows whose estimator state advances at this step (``None``: all); a
         subclass with more estimator state (the AR predictor) gates it with this.
     """
+
+    #: The PPD estimate and, with the stale-data options, the memory of the last fresh step.
+    carried = ("estimator.phi", "last_fresh.started", "last_fresh.y", "last_fresh.u_before")
 
     def __init__(self, law: EstimatorLaw, batch: int, steps: int):
         self.config = law

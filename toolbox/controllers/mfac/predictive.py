@@ -123,6 +123,9 @@ class PredictiveLaw(StaleDataOptions, OutputLimits, PredictionParameters):
 class PredictiveRun(DataDrivenRun):
     """A batched run of law (22) (MFAPC, QDDMFAPC, IMFAPC; the QP step builds on it)."""
 
+    #: The estimator's state and, with ``Nu > 1``, the AR predictor's.
+    carried = (*DataDrivenRun.carried, "predictor.theta", "predictor.history")
+
     def __init__(self, config: PredictiveLaw, batch: int, steps: int):
         super().__init__(config, batch, steps)
         self.predictor = None

@@ -31,7 +31,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Mapping
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -137,6 +137,13 @@ class NMPCLaw(Law):
     ipopt_fallback: bool = True
     batch: str = "map"
     threads: int = 1
+
+    #: Why :meth:`~toolbox.controllers.Controller.to_iosys` refuses the law (it declares no lookback).
+    iosys_missing: ClassVar[str] = (
+        "NMPC cannot become a python-control I/O system yet: its run keeps the warm start (the last plan and its "
+        "multipliers) and, with a state-space model, the Kalman filter inside CasADi solver objects, and reads its "
+        "stage parameters at the absolute time t; neither is carried as a state vector. Run it with toolbox.simulate "
+        "(or wrap control.create_mpc_iosystem for a linear model)")
 
     def __post_init__(self):
         import casadi
