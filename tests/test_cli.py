@@ -1,7 +1,9 @@
+import re
 import subprocess
 import sys
 
 import pandas as pd
+import pytest
 
 from toolbox.cli import main
 from toolbox.studies.paper import reproduce
@@ -74,3 +76,61 @@ def test_cli_reports_bad_input_with_exit_code_2(tmp_path, capsys):
     assert "lam" in capsys.readouterr().err
     assert main(["run", str(tmp_path / "missing.toml")]) == 2
     assert main(["reproduce", "paper", "--seeds", "0", "--out", str(tmp_path)]) == 2
+
+
+_TWELVE_CHUNKS = ('[study]\nname = "s"\nseeds = 12\nchunk_seeds = 1\n[scenarios.short]\npreset = "paper"\nsteps = 40\n'
+                  '[[controllers]]\nkind = "MFAC"\npreset = "paper"\n')
+
+
+def _progress_lines(text):
+    return [line for line in text.splitlines() if re.match(r"s: +\d+ % \(", line)]
+
+
+def test_cli_progress_to_a_file_is_a_plain_line_per_tenth(tmp_path):
+    study = tmp_path / "s.toml"
+    study.write_text(_TWELVE_CHUNKS)
+    err = tmp_path / "stderr.txt"
+    with open(err, "w") as stderr:  # a file, not a terminal: no carriage-return updates
+        proc = subprocess.run([sys.executable, "-m", "toolbox", "run", str(study), "--out", str(tmp_path / "o"),
+                               "--no-store", "--no-figures"], stdout=subprocess.PIPE, stderr=stderr, text=True,
+                              timeout=120)
+    assert proc.returncode == 0, err.read_text()
+    text = err.read_text()
+    assert "\r" not in text
+    lines = _progress_lines(text)
+    assert 9 <= len(lines) <= 11, text
+    assert lines[-1].startswith("s: 100 % (12/12 chunks")
+    quiet = subprocess.run([sys.executable, "-m", "toolbox", "run", str(study), "--out", str(tmp_path / "q"),
+                            "--no-store", "--no-figures", "--quiet"], capture_output=True, text=True, timeout=120)
+    assert quiet.returncode == 0 and not _progress_lines(quiet.stderr)
+
+
+def test_cli_progress_on_a_terminal_is_a_tqdm_bar(tmp_path):
+    pty = pytest.importorskip("pty")
+    import os
+
+    study = tmp_path / "s.toml"
+    study.write_text(_TWELVE_CHUNKS)
+    import fcntl
+    import struct
+    import termios
+
+    leader, follower = pty.openpty()
+    fcntl.ioctl(follower, termios.TIOCSWINSZ, struct.pack("HHHH", 24, 100, 0, 0))  # a new pty is 0 columns wide
+    proc = subprocess.Popen([sys.executable, "-m", "toolbox", "run", str(study), "--out", str(tmp_path / "o"),
+                             "--no-store", "--no-figures"], stdout=subprocess.DEVNULL, stderr=follower)
+    os.close(follower)
+    chunks = []
+    while True:
+        try:
+            data = os.read(leader, 4096)
+        except OSError:  # the terminal closed with the process (EIO on Linux)
+            break
+        if not data:
+            break
+        chunks.append(data)
+    os.close(leader)
+    assert proc.wait(timeout=120) == 0
+    text = b"".join(chunks).decode(errors="replace")
+    assert "\r" in text and "12/12" in text  # tqdm redraws in place
+    assert not _progress_lines(text.replace("\r", "\n"))  # and writes no plain lines

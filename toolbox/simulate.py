@@ -7,6 +7,7 @@ import numpy as np
 from .controllers.base import Controller, start_law
 from .errors import ParameterError
 from .plants.base import start_plant
+from .progress import Progress
 from .random import normalize_seeds, streams
 from .results import Results
 from .scenarios import Scenario
@@ -14,7 +15,7 @@ from .scenarios import Scenario
 __all__ = ["simulate"]
 
 
-def simulate(scenario: Scenario, controller: Controller, seeds=1) -> Results:
+def simulate(scenario: Scenario, controller: Controller, seeds=1, *, progress=False) -> Results:
     """Run ``controller`` on ``scenario`` for every seed at once.
 
     Each seed fixes one realization of the attack and the disturbance (see
@@ -29,6 +30,9 @@ def simulate(scenario: Scenario, controller: Controller, seeds=1) -> Results:
         The seeds, one per realization (``[7]`` for the seed 7 alone), or their
         number ``K`` for the seeds ``0 ... K-1`` (as ``seeds = K`` in a study file
         and ``--seeds K`` on the command line). Seeds must be distinct.
+    progress : bool or {"bar", "lines"}, default False
+        Show the steps done: ``True`` a tqdm bar when standard error is a terminal,
+        else a plain line per 10 % (:mod:`toolbox.progress`).
 
     Returns
     -------
@@ -58,6 +62,13 @@ def simulate(scenario: Scenario, controller: Controller, seeds=1) -> Results:
     if not isinstance(controller, Controller):
         raise ParameterError("controller", type(controller).__name__, "a toolbox controller")
     seeds = normalize_seeds(seeds)
+    with Progress(scenario.steps, progress, desc=controller.name, unit="step") as bar:
+        return run_loop(scenario, controller, seeds, bar)
+
+
+def run_loop(scenario: Scenario, controller: Controller, seeds: np.ndarray, bar: Progress) -> Results:
+    """:func:`simulate` on checked arguments, reporting each step to ``bar`` (``compare``
+    shares one bar between its controllers)."""
     batch, steps = seeds.size, scenario.steps
     h = scenario.network.attack.sample(streams(seeds, "attack"), steps)
     d = scenario.disturbance.sample(streams(seeds, "disturbance"), steps)
@@ -85,6 +96,8 @@ def simulate(scenario: Scenario, controller: Controller, seeds=1) -> Results:
 
     with np.errstate(all="ignore"):  # diverging rows may overflow; they are flagged below
         for t in range(1, steps + 1):
+            if bar.mode is not None:
+                bar.update(1)
             arrived[t] = h_t[t]
             y_c[t], y_hat[t], dy_hat[t] = receiver.receive(t, y[t], h_t[t])
             if t >= first:
@@ -104,6 +117,8 @@ def simulate(scenario: Scenario, controller: Controller, seeds=1) -> Results:
                 y[t + 1] = y_next
                 if not alive.any():
                     break
+    if bar.mode is not None and t < steps:  # every realization diverged: the steps left count as done
+        bar.update(steps - t)
 
     extra = law.signals()
     _stop_diverged(diverged_at, y, u, y_c, y_hat, dy_hat, *extra.values())

@@ -33,10 +33,11 @@ import pandas as pd
 from ..controllers.base import Controller
 from ..errors import ConfigurationError, ParameterError
 from ..metrics import METRICS, summarize
+from ..progress import Progress
 from ..random import normalize_seeds
 from ..results import Results
 from ..scenarios import Scenario
-from ..simulate import simulate
+from ..simulate import run_loop
 from .paired import paired_differences
 from .tables import interval_table, to_latex, to_markdown
 
@@ -213,7 +214,7 @@ class Comparison:
 
 def compare(scenario: Scenario, controllers: Mapping[str, Controller] | Sequence[Controller], seeds=range(20),
             baseline: str | None = None, *, metrics: Sequence[str] | None = None, confidence: float = 0.95,
-            keep_results: bool = True) -> Comparison:
+            keep_results: bool = True, progress=False) -> Comparison:
     """Run every controller on the same realizations and compare them with a baseline.
 
     Parameters
@@ -231,6 +232,9 @@ def compare(scenario: Scenario, controllers: Mapping[str, Controller] | Sequence
         Level of the intervals, in (0, 1).
     keep_results : bool
         Keep each controller's :class:`~toolbox.Results` (for :meth:`Comparison.plot`).
+    progress : bool or {"bar", "lines"}, default False
+        Show the steps done over all controllers: ``True`` a tqdm bar when standard
+        error is a terminal, else a plain line per 10 % (:mod:`toolbox.progress`).
 
     Returns
     -------
@@ -262,11 +266,12 @@ def compare(scenario: Scenario, controllers: Mapping[str, Controller] | Sequence
         raise ConfigurationError(f"compare: unknown metric(s) {bad}; allowed: {', '.join(METRICS)}")
     seeds = normalize_seeds(seeds)
     results, frames = {}, []
-    for label, ctl in labelled.items():
-        res = simulate(scenario, ctl, seeds=seeds)
-        frames.append(res.metrics())
-        if keep_results:
-            results[label] = res
+    with Progress(len(labelled) * scenario.steps, progress, desc="compare", unit="step") as bar:
+        for label, ctl in labelled.items():
+            res = run_loop(scenario, ctl, seeds, bar)
+            frames.append(res.metrics())
+            if keep_results:
+                results[label] = res
     rows = pd.concat(frames, ignore_index=True)
     summary = summarize(rows, metrics=metrics, confidence=confidence)
     paired = paired_differences(rows, baseline, metrics, by=(), confidence=confidence, layout="long")

@@ -21,6 +21,7 @@ import pandas as pd
 
 from ..errors import ParameterError, StoreError
 from ..metrics import constraint_metrics, fallback_counts, summarize
+from ..progress import Progress, progress_mode
 from ..simulate import simulate
 from .backends import run_tasks
 from .folders import output_folder
@@ -99,7 +100,7 @@ def _rows_match(frame: pd.DataFrame, chunk: Chunk) -> bool:
 
 def run_study(study: Study, out_dir: str | Path | None = None, *, figures: bool = True, backend: str = "serial",
               workers: int | None = None, scheduler=None, store=None, resume: bool = True,
-              progress: bool = False, on_chunk: Callable[[Chunk, pd.DataFrame], None] | None = None) -> StudyOutput:
+              progress=False, on_chunk: Callable[[Chunk, pd.DataFrame], None] | None = None) -> StudyOutput:
     """Run a study (resuming from its results store) and write tables and figures.
 
     Parameters
@@ -122,8 +123,10 @@ def run_study(study: Study, out_dir: str | Path | None = None, *, figures: bool 
         study's fingerprint (:mod:`toolbox.fingerprint`) is the same.
     resume : bool
         Reuse the finished chunks of the store (default); ``False`` recomputes them all.
-    progress : bool
-        Show a tqdm progress bar over chunks.
+    progress : bool or {"bar", "lines"}, default False
+        Show the chunks done: ``True`` a tqdm bar when standard error is a terminal,
+        else a plain line per 10 % (:mod:`toolbox.progress`; the command line passes
+        ``True`` unless ``--quiet``).
     on_chunk : callable, optional
         Called as ``on_chunk(chunk, rows)`` in this process after each computed chunk
         is stored.
@@ -142,10 +145,9 @@ def run_study(study: Study, out_dir: str | Path | None = None, *, figures: bool 
     ConfigurationError
         ``out_dir`` is a file or cannot be written (checked before anything runs).
     """
-    from tqdm.auto import tqdm
-
     from .store import ResultStore
 
+    progress_mode(progress)  # a bad value is refused before anything runs
     chunks = study.chunks()
     if out_dir is not None:
         output_folder(out_dir)
@@ -173,7 +175,7 @@ def run_study(study: Study, out_dir: str | Path | None = None, *, figures: bool 
                          "missing; give a writable --store, or run without a store")
     log.info("study %s: %d chunks, %d from the store, %d to run on %s", study.name, len(chunks), reused,
              len(pending), backend)
-    with tqdm(total=len(chunks), initial=reused, disable=not progress, unit="chunk", desc=study.name) as bar:
+    with Progress(len(chunks), progress, initial=reused, unit="chunk", desc=study.name) as bar:
         results = run_tasks(run_chunk, pending, backend=backend, workers=workers, scheduler=scheduler)
         with contextlib.closing(results):  # an error here must still stop the workers
             for i, frame in results:
