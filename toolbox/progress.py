@@ -1,7 +1,7 @@
 """Progress of a long run: a tqdm bar on a terminal, a plain line per 10 % elsewhere.
 
-:func:`toolbox.simulate`, :func:`toolbox.compare` and
-:func:`toolbox.studies.run_study` take ``progress=``:
+:func:`toolbox.simulate`, :func:`toolbox.compare <toolbox.studies.compare.compare>` and
+:func:`toolbox.studies.run_study <toolbox.studies.runner.run_study>` take ``progress=``:
 
 ``False`` (the default in Python)
     nothing is shown;

@@ -58,18 +58,12 @@ __all__ = ["Law", "LawRun", "Controller", "start_law"]
 
 
 class LawRun(abc.ABC):
-    """The mutable state of one control law over one batch of realizations.
+    """The mutable state of one control law over one batch of realizations."""
 
-    Attributes
-    ----------
-    carried : tuple of str or None
-        Dotted paths of the attributes that carry the run's state from one step to the
-        next (``"estimator.phi"``; a path through an attribute that is ``None`` is
-        skipped), per-step records excluded. :meth:`Controller.to_iosys` makes them the
-        state of a python-control system; ``None`` (the default) declares nothing, and
-        such a law cannot become one.
-    """
-
+    #: Dotted paths of the attributes that carry the run's state from one step to the next
+    #: (``"estimator.phi"``; a path through an attribute that is ``None`` is skipped), per-step
+    #: records excluded. :meth:`Controller.to_iosys` makes them the state of a python-control
+    #: system; ``None`` (the default) declares nothing, and such a law cannot become one.
     carried: ClassVar[tuple[str, ...] | None] = None
 
     @abc.abstractmethod

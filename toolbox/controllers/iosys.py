@@ -3,7 +3,7 @@
 The system at sample ``k``
 --------------------------
 Inputs: ``y`` (the measurement ``y(k)``) and the reference preview ``y_star[j] = y*(k + j)``
-for ``j = 0 ... N``, ``N`` the law's :attr:`~toolbox.controllers.Law.horizon` (1 for the
+for ``j = 0 ... N``, ``N`` the law's :attr:`~toolbox.controllers.base.Law.horizon` (1 for the
 laws that aim at ``y*(k+1)`` alone: MFAC, PID, LQI; ``N`` for law (22) and DeePC). The
 toolbox's laws read ``j >= 1`` (they aim at the next output); ``y_star[0]`` is there so that
 an index is the offset. :func:`reference_preview` builds these rows from a reference
@@ -14,9 +14,9 @@ State: everything the law carries from one step to the next, as one vector:
 
 * ``k`` — the steps taken (0: not started);
 * the last ``W`` inputs ``u(k-W) ... u(k-1)``, received outputs ``y_hat`` and their
-  increments ``dy_hat`` (``W`` the law's :attr:`~toolbox.controllers.Law.lookback`, at least
+  increments ``dy_hat`` (``W`` the law's :attr:`~toolbox.controllers.base.Law.lookback`, at least
   2), zero before the start;
-* the arrays of the law's run listed in its :attr:`~toolbox.controllers.LawRun.carried`
+* the arrays of the law's run listed in its :attr:`~toolbox.controllers.base.LawRun.carried`
   (the PPD estimate, the AR predictor, the integrator, the observer state, ...), flattened.
 
 Each call of the update or output function loads that vector into one scratch run of the
@@ -70,7 +70,7 @@ def reference_preview(values, horizon: int) -> np.ndarray:
         The reference ``y*(0) ... y*(T + horizon)`` (e.g.
         ``scenario.reference.values(steps + horizon + 1)``).
     horizon : int
-        The law's horizon ``N`` (:attr:`toolbox.controllers.Controller.horizon`).
+        The law's horizon ``N`` (:attr:`toolbox.controllers.base.Controller.horizon`).
 
     Returns
     -------
@@ -98,7 +98,7 @@ def _resolve(run: Any, path: str) -> tuple[Any, str] | None:
 
 
 def carried_state(run: Any) -> dict[str, np.ndarray]:
-    """The arrays a run carries between steps (its :attr:`~toolbox.controllers.LawRun.carried`), as floats.
+    """The arrays a run carries between steps (its :attr:`~toolbox.controllers.base.LawRun.carried`), as floats.
 
     A path through an attribute that is ``None`` (an AR predictor a law with ``Nu = 1``
     does not run) is left out. Each value is flattened: with a batch of one, ``(1, n)``
@@ -138,16 +138,16 @@ class LawSystem:
     label : str
         The controller's label (the law's name in messages).
     lookback : int
-        How many past samples the run reads (:attr:`toolbox.controllers.Law.lookback`).
+        How many past samples the run reads (:attr:`toolbox.controllers.base.Law.lookback`).
     horizon : int
-        How many future references it reads (:attr:`toolbox.controllers.Law.horizon`).
+        How many future references it reads (:attr:`toolbox.controllers.base.Law.horizon`).
     first_step : int
         The first sample at which the law acts, >= 2.
 
     Raises
     ------
     NotImplementedError
-        The run declares no :attr:`~toolbox.controllers.LawRun.carried` state.
+        The run declares no :attr:`~toolbox.controllers.base.LawRun.carried` state.
     """
 
     def __init__(self, start: Callable[[int, int], Any], label: str, lookback: int, horizon: int, first_step: int):
