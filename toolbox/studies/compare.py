@@ -33,14 +33,16 @@ import pandas as pd
 from ..controllers.base import Controller
 from ..errors import ConfigurationError, ParameterError
 from ..metrics import METRICS, summarize
+from ..progress import Progress
 from ..random import normalize_seeds
 from ..results import Results
 from ..scenarios import Scenario
-from ..simulate import simulate
+from ..simulate import run_loop
 from .paired import paired_differences
 from .tables import interval_table, to_latex, to_markdown
 
-if TYPE_CHECKING:  # matplotlib is imported only when a figure is drawn
+if TYPE_CHECKING:  # matplotlib and xarray are imported only when used
+    import xarray
     from matplotlib.figure import Figure
 
 __all__ = ["compare", "Comparison"]
@@ -139,6 +141,50 @@ class Comparison:
                 raise ConfigurationError(f"unknown table format {fmt!r}; allowed: md, tex, csv")
         return paths
 
+    # -- other libraries' forms ---------------------------------------------------------------
+    def to_xarray(self) -> xarray.Dataset:
+        """Every controller's signals in one ``xarray.Dataset`` (the optional extra ``xarray``).
+
+        As :meth:`toolbox.Results.to_xarray` with a leading ``controller`` dimension
+        (coordinate: the labels, in the order given): the controllers share seeds and
+        time. A signal only some controllers record (``phi``, a solver's records) is
+        NaN for the others.
+
+        Returns
+        -------
+        xarray.Dataset
+            Attributes ``controllers``, ``config`` (each controller's metadata by label)
+            and ``fingerprints`` (by label) as JSON strings, and ``sample_time``.
+
+        Raises
+        ------
+        ConfigurationError
+            The comparison kept no results (``keep_results=False``).
+        ImportError
+            xarray is not installed; the message names the extra to install.
+        """
+        from ..export import comparison_to_xarray
+
+        return comparison_to_xarray(self.results)
+
+    def to_dataframe(self) -> pd.DataFrame:
+        """Every controller's signals as one long table (:meth:`toolbox.Results.to_dataframe`, stacked).
+
+        Returns
+        -------
+        DataFrame
+            Columns ``controller``, ``seed``, ``k``, ``time`` and one per signal; a
+            signal a controller does not record is NaN in its rows.
+
+        Raises
+        ------
+        ConfigurationError
+            The comparison kept no results (``keep_results=False``).
+        """
+        from ..export import comparison_to_dataframe
+
+        return comparison_to_dataframe(self.results)
+
     # -- figures -----------------------------------------------------------------------------
     def plot(self, signal: str = "y", realization: int = 0, title: str | None = None) -> Figure:
         """One signal of every controller over time (the same seed; ``"error"`` for ``y* - y``)."""
@@ -168,7 +214,7 @@ class Comparison:
 
 def compare(scenario: Scenario, controllers: Mapping[str, Controller] | Sequence[Controller], seeds=range(20),
             baseline: str | None = None, *, metrics: Sequence[str] | None = None, confidence: float = 0.95,
-            keep_results: bool = True) -> Comparison:
+            keep_results: bool = True, progress=False) -> Comparison:
     """Run every controller on the same realizations and compare them with a baseline.
 
     Parameters
@@ -186,6 +232,9 @@ def compare(scenario: Scenario, controllers: Mapping[str, Controller] | Sequence
         Level of the intervals, in (0, 1).
     keep_results : bool
         Keep each controller's :class:`~toolbox.Results` (for :meth:`Comparison.plot`).
+    progress : bool or {"bar", "lines"}, default False
+        Show the steps done over all controllers: ``True`` a tqdm bar when standard
+        error is a terminal, else a plain line per 10 % (:mod:`toolbox.progress`).
 
     Returns
     -------
@@ -217,11 +266,12 @@ def compare(scenario: Scenario, controllers: Mapping[str, Controller] | Sequence
         raise ConfigurationError(f"compare: unknown metric(s) {bad}; allowed: {', '.join(METRICS)}")
     seeds = normalize_seeds(seeds)
     results, frames = {}, []
-    for label, ctl in labelled.items():
-        res = simulate(scenario, ctl, seeds=seeds)
-        frames.append(res.metrics())
-        if keep_results:
-            results[label] = res
+    with Progress(len(labelled) * scenario.steps, progress, desc="compare", unit="step") as bar:
+        for label, ctl in labelled.items():
+            res = run_loop(scenario, ctl, seeds, bar)
+            frames.append(res.metrics())
+            if keep_results:
+                results[label] = res
     rows = pd.concat(frames, ignore_index=True)
     summary = summarize(rows, metrics=metrics, confidence=confidence)
     paired = paired_differences(rows, baseline, metrics, by=(), confidence=confidence, layout="long")
