@@ -11,6 +11,7 @@ from .base import HistoryPlant, Plant, PlantRun, start_plant
 from .benchmark import CubicPlant, PaperPlant
 from .control_system import ControlSystemPlant, StateSpace, TransferFunction
 from .disturbances import Disturbance, NoDisturbance, PaperDisturbance
+from .ode import ODEPlant
 from .references import ArrayReference, Constant, Reference, Sinusoid, SquareWave
 
 __all__ = [
@@ -21,6 +22,7 @@ __all__ = [
     "PaperPlant",
     "CubicPlant",
     "ControlSystemPlant",
+    "ODEPlant",
     "StateSpace",
     "TransferFunction",
     "Reference",

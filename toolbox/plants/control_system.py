@@ -16,8 +16,9 @@ import numpy as np
 
 from ..errors import ParameterError
 from ..registry import register
-from ..validation import set_field
+from ..validation import check_int, check_real, set_field
 from .base import Plant, PlantRun
+from .ode import rk4_step
 
 if TYPE_CHECKING:
     import control
@@ -42,18 +43,33 @@ class ControlSystemPlant(Plant):
     vectorized over the batch; nonlinear ones call the system's update
     function once per realization.
 
+    A continuous-time system (``dt = 0``) needs a sample time ``dt``: an LTI system
+    is sampled with a zero-order hold (:func:`control.sample_system`, exact for an
+    input held over each sample); a nonlinear one is integrated over each sample with
+    the input held (fourth-order Runge-Kutta on ``substeps`` sub-intervals, as
+    :class:`~toolbox.plants.ode.ODEPlant`).
+
     Parameters
     ----------
     system : control.InputOutputSystem, StateSpace or TransferFunction
-        Discrete-time SISO system (``dt`` True or a positive number); the data
-        forms :class:`StateSpace` and :class:`TransferFunction` (what study files
-        hold) are built into python-control systems.
+        SISO system, discrete-time (``dt`` True or a positive number) or
+        continuous-time (``dt = 0``, with ``dt=`` given here); the data forms
+        :class:`StateSpace` and :class:`TransferFunction` (what study files hold) are
+        built into python-control systems.
     x0 : array_like, optional
         Initial state (default zeros).
+    dt : float, optional
+        The sample time of a continuous-time system, > 0 (required for one; for a
+        discrete-time system it may be given and must equal the system's).
+    substeps : int
+        Runge-Kutta steps per sample of a continuous-time nonlinear system, >= 1
+        (default 10; unused otherwise).
     """
 
     system: Any
     x0: Any = None
+    dt: float | None = None
+    substeps: int = 10
 
     #: The ``system`` field holds a python-control system (its data form in files).
     config_slots: ClassVar[dict[str, str]] = {"system": "system"}
@@ -66,8 +82,20 @@ class ControlSystemPlant(Plant):
             sys = control.ss(sys)
         if not isinstance(sys, control.InputOutputSystem):
             raise ParameterError("system", type(sys).__name__, "a python-control system")
-        if not sys.isdtime(strict=True):
-            raise ParameterError("system.dt", sys.dt, "a discrete-time system (dt True or > 0)")
+        set_field(self, "substeps", check_int("substeps", self.substeps, low=1))
+        if self.dt is not None:
+            set_field(self, "dt", check_real("dt", self.dt, low=0.0, low_open=True))
+        if sys.isctime(strict=True):
+            if self.dt is None:
+                raise ParameterError("dt", None, "the sample time of this continuous-time system, > 0 (an LTI "
+                                     "system is sampled with a zero-order hold, a nonlinear one integrated over dt)")
+            if isinstance(sys, control.StateSpace):
+                sys = control.sample_system(sys, self.dt, method="zoh")
+        elif not sys.isdtime(strict=True):
+            raise ParameterError("system.dt", sys.dt, "a discrete-time system (dt True or > 0), or a "
+                                 "continuous-time one (dt = 0) with the plant's dt=")
+        elif self.dt is not None and self.dt != (1.0 if sys.dt is True else float(sys.dt)):
+            raise ParameterError("dt", self.dt, f"the discrete-time system's own sample time {sys.dt} (or None)")
         if sys.ninputs != 1 or sys.noutputs != 1:
             raise ParameterError("system", f"{sys.ninputs} inputs, {sys.noutputs} outputs", "a SISO system")
         x0 = np.zeros(sys.nstates) if self.x0 is None else np.asarray(self.x0, dtype=float).reshape(-1)
@@ -77,8 +105,15 @@ class ControlSystemPlant(Plant):
         set_field(self, "x0", x0)
 
     @property
+    def continuous(self) -> bool:
+        """True for a continuous-time nonlinear system, integrated over each sample."""
+        return bool(self.system.isctime(strict=True))
+
+    @property
     def sample_time(self) -> float:
-        """The system's sample time ``dt`` (1 for ``dt = True``)."""
+        """The sample time: ``dt`` of a continuous-time system, else the system's own (1 for ``dt = True``)."""
+        if self.continuous:
+            return float(self.dt)
         return 1.0 if self.system.dt is True else float(self.system.dt)
 
     def start(self, batch) -> _SystemRun:
@@ -86,6 +121,8 @@ class ControlSystemPlant(Plant):
         import control
 
         x = np.tile(self.x0, (batch, 1))
+        if self.continuous:
+            return _IntegratedRun(self, x)
         if isinstance(self.system, control.StateSpace):
             sys = self.system
             mats = tuple(np.asarray(m, dtype=float) for m in (sys.A, sys.B, sys.C, sys.D))
@@ -121,6 +158,32 @@ class _SystemRun(PlantRun):
         for b, ub in enumerate(u_t):
             ub = np.array([ub])
             self.x[b] = np.asarray(sys.dynamics(t * dt, self.x[b], ub), dtype=float).reshape(-1)
+            y_next[b] = np.asarray(sys.output((t + 1) * dt, self.x[b], ub), dtype=float).reshape(-1)[0]
+        return y_next
+
+
+class _IntegratedRun(PlantRun):
+    """A continuous-time nonlinear :class:`ControlSystemPlant` over one batch, integrated
+    per realization (python-control's update function takes one state vector)."""
+
+    def __init__(self, plant: ControlSystemPlant, x: np.ndarray):
+        self.plant, self.x = plant, x
+        self._h = plant.sample_time / plant.substeps
+
+    def initial_output(self, t) -> np.ndarray:
+        zero, sys, dt = np.zeros(1), self.plant.system, self.plant.sample_time
+        return np.array([np.asarray(sys.output(t * dt, x, zero), dtype=float).reshape(-1)[0] for x in self.x])
+
+    def step(self, t, y, u) -> np.ndarray:
+        sys, dt, n = self.plant.system, self.plant.sample_time, self.plant.substeps
+        y_next = np.empty(u[t].shape)
+        for b, ub in enumerate(u[t]):
+            ub = np.array([ub])
+
+            def rhs(time, x, ub=ub):
+                return np.asarray(sys.dynamics(time, x, ub), dtype=float).reshape(-1)
+
+            self.x[b] = rk4_step(rhs, self.x[b], self._h, n, t0=t * dt)
             y_next[b] = np.asarray(sys.output((t + 1) * dt, self.x[b], ub), dtype=float).reshape(-1)[0]
         return y_next
 

@@ -1,0 +1,156 @@
+"""Continuous-time plants: RK4 over each sample against a tight adaptive reference, its
+fourth order, the batch kept apart, python-control's continuous systems sampled or
+integrated, and every bad input named."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import control
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+from scipy.signal import cont2discrete
+
+import toolbox
+from toolbox.controllers import MFAC
+from toolbox.errors import ParameterError
+from toolbox.plants import Constant, ControlSystemPlant, ODEPlant
+
+TANK = {"k": 3.3, "a": 0.07, "A": 28.0, "g": 981.0}
+
+
+def tank(x, u, p, xp):
+    """One tank of Johansson's quadruple tank: A dh/dt = k u - a sqrt(2 g h)."""
+    return [(p["k"] * u - p["a"] * xp.sqrt(2.0 * p["g"] * xp.fmax(x[0], 0.0))) / p["A"]]
+
+
+def level(x, p, xp):
+    return x[0]
+
+
+def pendulum(x, u, p, xp):
+    return [x[1], -p["w2"] * xp.sin(x[0]) - p["c"] * x[1] + u]
+
+
+def angle(x, p, xp):
+    return x[0]
+
+
+def _reference(rhs, x0, u_seq, dt, params):
+    """y(k + 1) after each held input, from solve_ivp at rtol = atol = 1e-12."""
+    x, out = np.asarray(x0, float), []
+    for u in u_seq:
+        def held(t, s, u=u):
+            return np.asarray(rhs(list(s), u, params, np), dtype=float)
+
+        sol = solve_ivp(held, (0.0, dt), x, method="DOP853", rtol=1e-12, atol=1e-12)
+        x = sol.y[:, -1]
+        out.append(x[0])
+    return np.array(out)
+
+
+def _plant_outputs(plant, u_seq):
+    run = plant.start(1)
+    u = np.zeros((len(u_seq) + 2, 1))
+    u[1:-1, 0] = u_seq
+    return np.array([run.step(t, None, u)[0] for t in range(1, len(u_seq) + 1)])
+
+
+U_SEQ = np.random.default_rng(3).uniform(-1.0, 1.0, 40)
+
+
+@pytest.mark.parametrize("substeps, bound", [(10, 1.5e-7), (40, 6e-10)])
+def test_rk4_matches_a_tight_adaptive_reference(substeps, bound):
+    params = {"w2": 4.0, "c": 0.3}
+    plant = ODEPlant(rhs=pendulum, output=angle, x0=[0.5, 0.0], dt=0.2, params=params, substeps=substeps)
+    error = np.abs(_plant_outputs(plant, U_SEQ) - _reference(pendulum, [0.5, 0.0], U_SEQ, 0.2, params)).max()
+    # Truncation error, not round-off, so it is the same on every machine: measured 6.2e-8 at
+    # 10 substeps and 2.4e-10 at 40 (256 = 4**4 apart); the bounds are 2.5 times those.
+    assert error < bound
+
+
+def test_rk4_is_fourth_order():
+    params = {"w2": 4.0, "c": 0.3}
+    reference = _reference(pendulum, [0.5, 0.0], U_SEQ, 0.2, params)
+    errors = [np.abs(_plant_outputs(ODEPlant(rhs=pendulum, output=angle, x0=[0.5, 0.0], dt=0.2, params=params,
+                                              substeps=n), U_SEQ) - reference).max() for n in (2, 4)]
+    assert 11.0 < errors[0] / errors[1] < 23.0  # halving the step divides the error by about 2**4
+
+
+def test_each_realization_is_integrated_on_its_own():
+    toolbox.check_plant(ODEPlant(rhs=tank, output=level, x0=[12.0], dt=1.0, params=TANK))
+    toolbox.check_plant(ODEPlant(rhs=pendulum, output=angle, x0=[0.2, 0.0], dt=0.1, params={"w2": 4.0, "c": 0.3}))
+
+
+def _tank_scenario(plant, steps=200):
+    base = toolbox.scenarios.ideal(toolbox.scenarios.paper())
+    return dataclasses.replace(base, plant=plant, reference=Constant(14.0), steps=steps)
+
+
+def test_a_closed_loop_on_an_ode_plant_reports_time_in_the_plant_unit():
+    plant = ODEPlant(rhs=tank, output=level, x0=[12.0], dt=2.0, params=TANK)
+    res = toolbox.simulate(_tank_scenario(plant), MFAC(eta=0.5, mu=1.0, lam=1.0, rho=0.5, phi0=0.2, eps=1e-5),
+                           seeds=[0, 1])
+    np.testing.assert_array_equal(res.t, 2.0 * np.arange(201))
+    assert res.y[0, 0] == 12.0 and not res.diverged.any()
+    m = res.metrics()
+    e = np.abs(res.y_star - res.y)[:, 1:]  # k = 1 ... T
+    np.testing.assert_allclose(m["iae"], 2.0 * e.sum(axis=1), rtol=1e-12)
+
+
+def test_a_state_that_blows_up_mid_run_is_a_diverged_realization():
+    def explosive(x, u, p, xp):
+        return [x[0] * x[0] + u]
+
+    plant = ODEPlant(rhs=explosive, output=level, x0=[0.0], dt=1.0)
+    res = toolbox.simulate(_tank_scenario(plant, steps=60), MFAC(eta=0.5, mu=1.0, lam=0.1, rho=1.0, phi0=1.0,
+                                                                  eps=1e-5), seeds=[0])
+    assert res.diverged.all()
+
+
+def test_a_continuous_lti_system_is_sampled_with_a_zero_order_hold():
+    A, B, C, D = [[0.0, 1.0], [-2.0, -0.5]], [[0.0], [1.0]], [[1.0, 0.0]], [[0.0]]
+    plant = ControlSystemPlant(control.ss(A, B, C, D), dt=0.25, x0=[0.3, 0.0])
+    Ad, Bd, Cd, Dd, _ = cont2discrete((np.array(A), np.array(B), np.array(C), np.array(D)), 0.25, method="zoh")
+    np.testing.assert_allclose(plant.system.A, Ad, rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(plant.system.B, Bd, rtol=1e-12, atol=1e-14)
+    assert plant.sample_time == 0.25
+
+
+def test_a_continuous_nonlinear_system_is_integrated_like_the_same_ode():
+    params = {"w2": 4.0, "c": 0.3}
+    sys = control.nlsys(lambda t, x, u, p: np.asarray(pendulum(list(x), u[0], params, np)),
+                        lambda t, x, u, p: x[:1], states=2, inputs=1, outputs=1, dt=0)
+    ode = ODEPlant(rhs=pendulum, output=angle, x0=[0.5, 0.0], dt=0.2, params=params)
+    adapter = ControlSystemPlant(sys, dt=0.2, x0=[0.5, 0.0])
+    np.testing.assert_allclose(_plant_outputs(adapter, U_SEQ), _plant_outputs(ode, U_SEQ), rtol=1e-13, atol=1e-15)
+    assert adapter.sample_time == 0.2
+
+
+@pytest.mark.parametrize("make, name", [
+    (lambda: ControlSystemPlant(control.tf([1.0], [1.0, 1.0])), "dt"),
+    (lambda: ControlSystemPlant(control.tf([1.0], [1.0, 1.0]), dt=-0.1), "dt"),
+    (lambda: ControlSystemPlant(control.tf([1.0], [1.0, -0.5], dt=0.1), dt=0.2), "dt"),
+    (lambda: ODEPlant(rhs=tank, output=level, x0=[1.0], dt=0.0, params=TANK), "dt"),
+    (lambda: ODEPlant(rhs=tank, output=level, x0=[1.0], dt=1.0, params=TANK, substeps=0), "substeps"),
+    (lambda: ODEPlant(rhs=tank, output=level, x0=[], dt=1.0, params=TANK), "x0"),
+    (lambda: ODEPlant(rhs=tank, output=level, x0=[np.nan], dt=1.0, params=TANK), "x0"),
+    (lambda: ODEPlant(rhs=3.0, output=level, x0=[1.0], dt=1.0), "rhs"),
+    (lambda: ODEPlant(rhs=lambda x, u, p, xp: [x[0], x[0]], output=level, x0=[1.0], dt=1.0), "rhs result"),
+    (lambda: ODEPlant(rhs=tank, output=lambda x, p, xp: [x[0], x[0]], x0=[1.0], dt=1.0, params=TANK),
+     "output result"),
+    (lambda: ODEPlant(rhs=lambda x, u, p, xp: [xp.log(x[0] - 1.0)], output=level, x0=[0.5], dt=1.0), "rhs"),
+    (lambda: ODEPlant(rhs=tank, output=level, x0=[1.0], dt=1.0, params=[1, 2]), "params"),
+])
+def test_bad_input_is_named(make, name):
+    with pytest.raises(ParameterError) as info:
+        make()
+    assert info.value.name == name or info.value.name.startswith(name), info.value
+
+
+def test_an_unknown_function_name_is_a_configuration_error():
+    from toolbox.errors import ConfigurationError
+
+    with pytest.raises(ConfigurationError, match="unknown function 'no_such_function'"):
+        ODEPlant(rhs="no_such_function", output=level, x0=[1.0], dt=1.0)

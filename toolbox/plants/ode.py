@@ -1,0 +1,193 @@
+"""Continuous-time plants: ``dx/dt = f(x, u, p)``, ``y = g(x, p)``, sampled every ``dt``.
+
+:class:`ODEPlant` integrates the ODE over each sample time for the whole batch at
+once, with the classical fourth-order Runge-Kutta method on ``substeps`` equal
+sub-intervals, the input held over the sample (zero-order hold, as a DAC holds it):
+``u(t)`` acts on ``[t dt, (t + 1) dt)`` and ``y(t + 1) = g(x((t + 1) dt))``. The
+right-hand side is evaluated on arrays whose components are the batch's rows, one
+elementwise operation at a time, so each realization's trajectory is the same bits
+whatever else is in its batch.
+
+The functions are written once with a math namespace argument ``xp`` (``numpy`` for
+the plant; ``casadi`` where a model traces them), as the toolbox's other model
+functions are, so that the same ODE can serve as a prediction model:
+
+    def tank(x, u, p, xp):              # x = [level]; u the pump's input
+        return [(p["k"] * u - p["a"] * xp.sqrt(xp.fmax(x[0], 0.0))) / p["A"]]
+
+    def level(x, p, xp):
+        return x[0]
+
+    plant = ODEPlant(rhs=tank, output=level, x0=[1.0], dt=1.0, params={"k": 3.3, "a": 0.07, "A": 28.0})
+
+Accuracy: RK4's global error over one sample falls as ``(dt / substeps)**4``;
+``tests/plants/test_ode.py`` measures it against a tight adaptive reference
+(:func:`scipy.integrate.solve_ivp`) and checks the fourth order.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable, Mapping
+from typing import Any
+
+import numpy as np
+
+from ..errors import ParameterError
+from ..registry import lookup, register
+from ..validation import check_int, check_real, set_field
+from .base import Plant, PlantRun
+
+__all__ = ["ODEPlant", "rk4_step"]
+
+
+def rk4_step(rhs: Callable[[float, np.ndarray], np.ndarray], x: np.ndarray, h: float, n: int,
+             t0: float = 0.0) -> np.ndarray:
+    """``n`` classical Runge-Kutta steps of length ``h`` of ``dx/dt = rhs(t, x)`` from ``x`` at ``t0``.
+
+    ``rhs`` maps a time and an array of states (any shape) to their derivatives; the
+    update is elementwise, so nothing here mixes the entries of different realizations.
+    """
+    for k in range(n):
+        t = t0 + k * h
+        k1 = rhs(t, x)
+        k2 = rhs(t + 0.5 * h, x + (0.5 * h) * k1)
+        k3 = rhs(t + 0.5 * h, x + (0.5 * h) * k2)
+        k4 = rhs(t + h, x + h * k3)
+        x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    return x
+
+
+def _callable(name: str, value: Any) -> Callable[..., Any]:
+    if isinstance(value, str):
+        value = lookup("function", value, name)
+    if not callable(value):
+        raise ParameterError(name, value, "a callable (or the name of a registered function)")
+    return value
+
+
+@register
+@dataclasses.dataclass(frozen=True, eq=False)
+class ODEPlant(Plant):
+    """A continuous-time plant ``dx/dt = rhs(x, u, p)``, ``y = output(x, p)``, sampled every ``dt``.
+
+    Parameters
+    ----------
+    rhs : callable or str
+        ``rhs(x, u, p, xp)`` with ``x = [x_1, ..., x_nx]`` (each component an array
+        over the batch, or a CasADi symbol when traced), ``u`` the held input, ``p``
+        the ``params`` mapping and ``xp`` the math namespace (``numpy`` here):
+        returns the ``nx`` derivatives (a list, or an array of ``nx`` rows). Use
+        ``xp``'s functions and no Python branching on ``x``. A string names a
+        function registered with :func:`toolbox.register`.
+    output : callable or str
+        ``output(x, p, xp)``: the measured output, a scalar per realization.
+    x0 : sequence of float
+        The state at the scenario's first step; until then the output is
+        ``output(x0)``.
+    dt : float
+        Sample time, > 0, in the plant's time unit (results report time as ``k dt``).
+    params : mapping, optional
+        Parameters handed to ``rhs`` and ``output`` as ``p`` (numbers, by name).
+    substeps : int
+        RK4 steps per sample, >= 1 (default 10).
+
+    Raises
+    ------
+    ParameterError
+        A function that is not callable; ``rhs`` or ``output`` returning the wrong
+        shape or a non-finite value at ``x0`` with ``u = 0``; a bad ``dt``,
+        ``substeps`` or ``x0``. A state that turns non-finite during a run is not an
+        error: the realization is flagged as diverged (:func:`toolbox.simulate`).
+    """
+
+    rhs: Callable[..., Any]
+    output: Callable[..., Any]
+    x0: Any
+    dt: float
+    params: Mapping[str, Any] = dataclasses.field(default_factory=dict)
+    substeps: int = 10
+
+    def __post_init__(self):
+        set_field(self, "rhs", _callable("rhs", self.rhs))
+        set_field(self, "output", _callable("output", self.output))
+        set_field(self, "dt", check_real("dt", self.dt, low=0.0, low_open=True))
+        set_field(self, "substeps", check_int("substeps", self.substeps, low=1))
+        try:
+            x0 = np.asarray(self.x0, dtype=float).reshape(-1)
+        except (TypeError, ValueError):
+            raise ParameterError("x0", self.x0, "a sequence of real numbers (the initial state)") from None
+        if x0.size == 0 or not np.all(np.isfinite(x0)):
+            raise ParameterError("x0", self.x0, "a non-empty sequence of finite numbers")
+        set_field(self, "x0", tuple(float(v) for v in x0))
+        if not isinstance(self.params, Mapping):
+            raise ParameterError("params", self.params, "a mapping of parameter names to values")
+        set_field(self, "params", dict(self.params))
+        # One trial evaluation: a wrong shape or a NaN at the initial state is a mistake in
+        # the model, named now rather than as a silent NaN trajectory.
+        x = np.asarray(self.x0).reshape(-1, 1)
+        for name, value in (("rhs", self.derivative(x, np.zeros(1))), ("output", self.measure(x))):
+            if not np.all(np.isfinite(value)):
+                raise ParameterError(name, f"{value.ravel().tolist()} at x0 = {list(self.x0)}, u = 0",
+                                     "finite values at the initial state")
+
+    @property
+    def nx(self) -> int:
+        """The state dimension."""
+        return len(self.x0)
+
+    @property
+    def sample_time(self) -> float:
+        """The sample time ``dt``."""
+        return self.dt
+
+    def derivative(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """``rhs`` on the states ``x`` (shape ``(nx, B)``) and inputs ``u`` (``(B,)``), shape ``(nx, B)``."""
+        with np.errstate(all="ignore"):
+            out = self.rhs(list(x), u, self.params, np)
+        return self._checked("rhs", out, (self.nx, x.shape[1]))
+
+    def measure(self, x: np.ndarray) -> np.ndarray:
+        """``output`` on the states ``x`` (shape ``(nx, B)``), shape ``(B,)``."""
+        with np.errstate(all="ignore"):
+            out = self.output(list(x), self.params, np)
+        return self._checked("output", out, (x.shape[1],))
+
+    def _checked(self, name: str, value: Any, shape: tuple[int, ...]) -> np.ndarray:
+        """``value`` as a float array of ``shape`` (scalar components broadcast over the batch)."""
+        try:
+            if name == "rhs" and isinstance(value, (list, tuple)):
+                if len(value) != shape[0]:
+                    raise ParameterError("rhs result", f"{len(value)} derivatives", f"{shape[0]}, one per state")
+                value = [np.broadcast_to(np.asarray(c, dtype=float), shape[1:]) for c in value]
+            arr = np.asarray(value, dtype=float)
+            if name == "output":
+                arr = np.broadcast_to(arr, shape)
+        except (TypeError, ValueError):
+            raise ParameterError(f"{name} result", type(value).__name__, f"real numbers of shape {shape}") from None
+        if arr.shape != shape:
+            what = f"{shape[0]} derivatives" if name == "rhs" else "one output"
+            raise ParameterError(f"{name} result shape", arr.shape, f"{shape}: {what} per realization")
+        return arr
+
+    def start(self, batch: int) -> ODERun:
+        """A run from ``x0`` for every realization."""
+        return ODERun(self, np.tile(np.asarray(self.x0).reshape(-1, 1), (1, batch)))
+
+
+class ODERun(PlantRun):
+    """An :class:`ODEPlant` over one batch: the states, shape ``(nx, B)``."""
+
+    def __init__(self, plant: ODEPlant, x: np.ndarray):
+        self.plant, self.x = plant, x
+        self._h = plant.dt / plant.substeps
+
+    def initial_output(self, t: int) -> np.ndarray:
+        return self.plant.measure(self.x)
+
+    def step(self, t: int, y: np.ndarray, u: np.ndarray) -> np.ndarray:
+        u_t = u[t]
+        with np.errstate(all="ignore"):  # a diverging realization is flagged by the loop
+            self.x = rk4_step(lambda _, x: self.plant.derivative(x, u_t), self.x, self._h, self.plant.substeps)
+        return self.plant.measure(self.x)
+
