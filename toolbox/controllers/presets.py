@@ -169,7 +169,39 @@ class NMPCPreset(ControllerPreset):
 
 
 class PartialFormPreset(PaperPreset):
-    """PFDL-MFAC's preset: :meth:`paper` and the MFAC book examples' code."""
+    """PFDL-MFAC's preset: :meth:`paper`, :meth:`paper_literal` and the MFAC book examples' code."""
+
+    def paper(self, **overrides: Any) -> Controller:
+        """Section 4.1's estimator parameters and lambda with ``L = 3`` and ``mu = 10`` in place
+        of the paper's ``1e-4`` (tuned), ``overrides`` on top.
+
+        ``mu = 10`` was chosen by ``comparisons/tuning/paper_presets.py``: over the decades
+        ``mu`` = 1e-4 ... 10, the value with no diverged run and the lowest MAE on the design
+        seeds 1000-1049 of both paper scenarios, behind this preset's receiver. ``eta = 1``,
+        ``lam = 18``, ``eps = 1e-3``, ``phi0 = 1.5`` (the key component; zeros elsewhere) and
+        ``rho = 1`` are unchanged. On seeds 0-99 it diverges on none of them (MAE 5.0 and
+        4.97 without and with the disturbance: the zero-on-loss receiver limits it, as
+        ``MFAC.paper()``). The paper has no partial form; :meth:`paper_literal` has its
+        ``mu = 1e-4``, which diverges.
+        """
+        return self.variant("paper", **overrides)
+
+    def paper_literal(self, **overrides: Any) -> Controller:
+        """Section 4.1's estimator parameters and lambda as the paper gives them (those of
+        ``MFAC.paper()``, ``mu = 1e-4``) with ``L = 3``, ``overrides`` on top.
+
+        This variant diverges on the paper scenarios: on 99 and 100 of 100 seeds of
+        ``scenarios.paper()`` without and with the disturbance (seeds 0-99), and on some
+        seeds of the ideal network too (``comparisons/tuning/``). ``mu = 1e-4`` breaks
+        Theorem 2's ``mu > eta**2 / 16`` (stated for law (22), not for this form), and
+        with it each update makes the estimate fit the last increment exactly,
+        ``Phi(t)^T ΔH(t-1) = Δy_hat(t)``. The components that do not multiply ``Δu(t)``
+        are then free to take any value; behind the zero-on-loss receiver, where a lost
+        packet reads as a jump to 0, they grow until the law's sum over the past input
+        changes feeds back unstably. It is kept for studies that need the literal
+        numbers; :meth:`paper` is the tuned variant.
+        """
+        return self.variant("paper_literal", **overrides)
 
     def hou_4_4(self, **overrides: Any) -> Controller:
         """The parameters of the book's Example 4.4 code, ``overrides`` on top."""
@@ -189,7 +221,39 @@ class PartialFormPreset(PaperPreset):
 
 
 class FullFormPreset(PaperPreset):
-    """FFDL-MFAC's preset: :meth:`paper` and the MFAC book examples' code."""
+    """FFDL-MFAC's preset: :meth:`paper`, :meth:`paper_literal` and the MFAC book examples' code."""
+
+    def paper(self, **overrides: Any) -> Controller:
+        """Section 4.1's estimator parameters and lambda with ``Ly = 1``, ``Lu = 2`` and
+        ``mu = 10`` in place of the paper's ``1e-4`` (tuned), ``overrides`` on top.
+
+        ``mu = 10`` was chosen by ``comparisons/tuning/paper_presets.py``: over the decades
+        ``mu`` = 1e-4 ... 10, the value with no diverged run and the lowest MAE on the design
+        seeds 1000-1049 of both paper scenarios, behind this preset's receiver. ``eta = 1``,
+        ``lam = 18``, ``eps = 1e-3``, ``phi0 = 1.5`` (the key component; zeros elsewhere) and
+        ``rho = 1`` are unchanged. On seeds 0-99 it diverges on none of them (MAE 4.72 and
+        4.69 without and with the disturbance: the zero-on-loss receiver limits it, as
+        ``MFAC.paper()``). The paper has no full form; :meth:`paper_literal` has its
+        ``mu = 1e-4``, which diverges.
+        """
+        return self.variant("paper", **overrides)
+
+    def paper_literal(self, **overrides: Any) -> Controller:
+        """Section 4.1's estimator parameters and lambda as the paper gives them (those of
+        ``MFAC.paper()``, ``mu = 1e-4``) with ``Ly = 1``, ``Lu = 2``, ``overrides`` on top.
+
+        This variant diverges on the paper scenarios: on 97 of 100 seeds of
+        ``scenarios.paper()`` both without and with the disturbance (seeds 0-99)
+        (``comparisons/tuning/``). ``mu = 1e-4`` breaks Theorem 2's ``mu > eta**2 / 16``
+        (stated for law (22), not for this form), and with it each update makes the
+        estimate fit the last increment exactly, ``Phi(t)^T ΔH(t-1) = Δy_hat(t)``. The
+        components that do not multiply ``Δu(t)`` are then free to take any value;
+        behind the zero-on-loss receiver, where a lost packet reads as a jump to 0 (and
+        enters ``ΔH`` itself through ``Δy_hat``), they grow until the law's sums over
+        the past changes feed back unstably. It is kept for studies that need the
+        literal numbers; :meth:`paper` is the tuned variant.
+        """
+        return self.variant("paper_literal", **overrides)
 
     def hou_4_7(self, **overrides: Any) -> Controller:
         """The parameters of the book's Example 4.7 code, ``overrides`` on top."""
@@ -280,29 +344,36 @@ NMPC = register(NMPCPreset(
 
 # --- the rest of the MFAC family (partial and full form) -------------------------------------------------------
 # The book examples' parameters as published in their example code (docs/baselines.md says which example each
-# variant reproduces, and to what tolerance). "paper": Section 4.1's estimator parameters and lambda, as MFAC's,
-# with the book's usual orders (L = 3; Ly = 1, Lu = 2): the paper itself has no partial or full form.
+# variant reproduces, and to what tolerance). "paper_literal": Section 4.1's estimator parameters and lambda, as
+# MFAC's, with the book's usual orders (L = 3; Ly = 1, Lu = 2): the paper itself has no partial or full form.
+# Its mu = 1e-4 diverges on the paper scenarios, so "paper" has the mu that comparisons/tuning/paper_presets.py
+# selects on its design seeds (its README has the grid, the criterion and the measured tables).
 _HOU_CODE_RESET = {"eps": 1e-5, "reset": "component", "phi_reset": 0.5}
+_FORMS_TUNED = {"mu": 10.0}
 PFDLMFAC = register(PartialFormPreset(
     "PFDLMFAC", PartialFormLaw, _NAIVE,
-    {"paper": _MFAC_PAPER | {"L": 3},
+    {"paper": _MFAC_PAPER | {"L": 3} | _FORMS_TUNED,
+     "paper_literal": _MFAC_PAPER | {"L": 3},
      "hou_4_4": {"L": 3, "eta": 0.75, "mu": 0.9, "rho": 0.5, "lam": 0.01, "phi0": 1.0} | _HOU_CODE_RESET,
      "hou_4_5": {"L": 3, "eta": 0.75, "mu": 0.9, "rho": 0.4, "lam": 0.01, "phi0": 1.0} | _HOU_CODE_RESET,
      "hou_4_6": {"L": 3, "eta": 0.5, "mu": 1.0, "rho": 0.5, "lam": 0.01, "phi0": 1.0} | _HOU_CODE_RESET,
      "pang_8_2": {"L": 3, "eta": 0.5, "mu": 1.0, "rho": (0.5, 0.5, 0.5), "lam": 0.01, "eps": 1e-5, "phi0": 2.0}},
-    "partial-form MFAC (length L) behind MFAC's receiver; 'paper': Section 4.1's estimator parameters, L = 3; "
-    "'hou_4_4', 'hou_4_5', 'hou_4_6', 'pang_8_2': the book examples' code"))
+    "partial-form MFAC (length L) behind MFAC's receiver; 'paper': Section 4.1's estimator parameters with mu "
+    "tuned (10 for 1e-4), L = 3; 'paper_literal': with the paper's mu (diverges); 'hou_4_4', 'hou_4_5', 'hou_4_6', "
+    "'pang_8_2': the book examples' code"))
 FFDLMFAC = register(FullFormPreset(
     "FFDLMFAC", FullFormLaw, _NAIVE,
-    {"paper": _MFAC_PAPER | {"Ly": 1, "Lu": 2},
+    {"paper": _MFAC_PAPER | {"Ly": 1, "Lu": 2} | _FORMS_TUNED,
+     "paper_literal": _MFAC_PAPER | {"Ly": 1, "Lu": 2},
      "hou_4_7": {"Ly": 1, "Lu": 2, "eta": 0.2, "mu": 1.0, "rho": 0.7, "lam": 10.0, "phi0": (-2.0, 0.5, 0.2)}
      | _HOU_CODE_RESET,
      "hou_4_8": {"Ly": 1, "Lu": 2, "eta": 0.2, "mu": 1.0, "rho": 0.7, "lam": 0.1, "phi0": (2.0, 0.5, 0.2)}
      | _HOU_CODE_RESET,
      "pang_8_3": {"Ly": 1, "Lu": 1, "eta": 0.2, "mu": 1.0, "rho": (0.7, 0.7), "lam": 0.001, "eps": 1e-5,
                   "phi0": (1.0, 1.0)}},
-    "full-form MFAC (pseudo-orders Ly, Lu) behind MFAC's receiver; 'paper': Section 4.1's estimator parameters, "
-    "Ly = 1, Lu = 2; 'hou_4_7', 'hou_4_8', 'pang_8_3': the book examples' code"))
+    "full-form MFAC (pseudo-orders Ly, Lu) behind MFAC's receiver; 'paper': Section 4.1's estimator parameters "
+    "with mu tuned (10 for 1e-4), Ly = 1, Lu = 2; 'paper_literal': with the paper's mu (diverges); 'hou_4_7', "
+    "'hou_4_8', 'pang_8_3': the book examples' code"))
 
 # --- classic baselines through python-control (PID, LQI) --------------------------------------------------------
 # Behind IMFAPC's receiver, as the model-based controllers. "paper": designed on the paper plant's first regime
