@@ -224,13 +224,16 @@ def test_presets_are_data_and_round_trip_through_files():
     assert ctl.law.lam == 5.0 and ctl.law.phi0 == (-2.0, 0.5, 0.2) and ctl.label == "F"
 
 
-def test_paper_variant_shares_the_compact_forms_parameters():
-    cfdl, pfdl, ffdl = MFAC.paper().law, PFDLMFAC.paper().law, FFDLMFAC.paper().law
-    for law in (pfdl, ffdl):
-        for key in ("eta", "mu", "lam", "eps"):
-            assert getattr(law, key) == getattr(cfdl, key)
-        assert law.initial_estimate[law.key] == cfdl.phi0
-    assert (pfdl.L, ffdl.Ly, ffdl.Lu) == (3, 1, 2)
+def test_paper_variants_share_the_compact_forms_parameters():
+    # paper_literal: all of MFAC.paper()'s; paper: the same but mu (tuned, comparisons/tuning/).
+    cfdl = MFAC.paper().law
+    for variant, mu in (("paper_literal", cfdl.mu), ("paper", 10.0)):
+        pfdl, ffdl = PFDLMFAC.variant(variant).law, FFDLMFAC.variant(variant).law
+        for law in (pfdl, ffdl):
+            for key in ("eta", "lam", "eps"):
+                assert getattr(law, key) == getattr(cfdl, key)
+            assert law.mu == mu and law.initial_estimate[law.key] == cfdl.phi0
+        assert (pfdl.L, ffdl.Ly, ffdl.Lu) == (3, 1, 2)
     assert isinstance(cfdl, MFACLaw)
 
 
@@ -238,7 +241,7 @@ def test_forms_on_the_paper_plant_behind_imfapcs_receiver(short_paper):
     # Closed loop on the paper's plant, ideal network (deterministic): both forms track the square wave.
     # Measured (300 steps): PFDL L = 3 MAE 0.33, FFDL (1, 2) 0.42 with mu = 1e-4; bound 0.6.
     scenario = ideal(short_paper)
-    for ctl in (PFDLMFAC.paper(receiver=Receiver()), FFDLMFAC.paper(receiver=Receiver())):
+    for ctl in (PFDLMFAC.paper_literal(receiver=Receiver()), FFDLMFAC.paper_literal(receiver=Receiver())):
         m = toolbox.simulate(scenario, ctl, seeds=[0]).metrics()
         assert not m.diverged[0] and m.mae[0] < 0.6, (ctl.law, m.mae[0])
 
