@@ -65,7 +65,8 @@ class ControllerPreset:
     receiver : Receiver
         The receiver a controller of this name has unless told otherwise.
     variants : mapping of str to mapping
-        Named parameter sets of the law (``"paper"``: the paper's Section 4.1).
+        Named parameter sets of the law (``"paper"``: the paper's Section 4.1, with what a
+        preset changes to work on the paper scenarios said in its method's docstring).
         Each is a documented method of the preset's class, ``IMFAPC.paper(**overrides)``
         (the subclasses below), so ``help()`` and an IDE list them.
     summary : str
