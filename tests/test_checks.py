@@ -186,8 +186,10 @@ def test_each_breach_of_the_law_contract_is_named(law, says):
 @pytest.mark.xfail(strict=True, reason=_BLAS_ROWS)
 def test_the_partial_and_full_forms_keep_each_row_to_itself():
     # PFDL / FFDL keep each realization's numbers apart (window sums, not batched BLAS).
-    toolbox.check_law(PFDLMFAC.paper())
-    toolbox.check_law(FFDLMFAC.paper())
+    # paper_literal: its mu = 1e-4 brings the last-bit differences out within the check's
+    # 20 steps; with the tuned paper()'s mu = 10 they happen not to show there.
+    toolbox.check_law(PFDLMFAC.paper_literal())
+    toolbox.check_law(FFDLMFAC.paper_literal())
 
 
 def test_a_contract_error_lists_every_breach_and_survives_pickling():
