@@ -15,7 +15,6 @@ The core (scenarios, the network, controllers, simulation and results) loads wit
 
 from . import controllers, network, plants, scenarios
 from ._version import __version__
-from .checks import check_law, check_plant
 from .controllers import Controller
 from .errors import (
     ConfigurationError,
@@ -60,6 +59,10 @@ def __getattr__(name: str):
         import importlib
 
         return importlib.import_module(".studies", __name__)
+    if name in ("check_plant", "check_law"):  # the contract checks: loaded when a user runs one
+        from . import checks
+
+        return getattr(checks, name)
     if name == "compare":  # a paired comparison of controllers (toolbox.studies.compare)
         from .studies.compare import compare
 
