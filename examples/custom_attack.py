@@ -1,4 +1,5 @@
 """Your own attack model: bursts of lost packets, compared with i.i.d. losses of the same rate.
+============================================================================================
 
     python examples/custom_attack.py
 
@@ -9,16 +10,12 @@ same seed gives the same attack whatever else changes.
 """
 
 import dataclasses
-import pathlib
-import sys
 
-sys.path.insert(0, str(pathlib.Path(__file__).parent))
+from my_parts import BurstDoS  # examples/my_parts.py, beside this script (on sys.path when it runs)
 
-from my_parts import BurstDoS  # noqa: E402
-
-import toolbox  # noqa: E402
-from toolbox.controllers import IMFAPC  # noqa: E402
-from toolbox.network import BernoulliDoS  # noqa: E402
+import toolbox
+from toolbox.controllers import IMFAPC
+from toolbox.network import BernoulliDoS
 
 base = toolbox.scenarios.paper()
 bursts = BurstDoS(every=50, length=10, chance=0.5)

@@ -1,4 +1,5 @@
 """Your own controller against the public base class: a discrete PI law beside IMFAPC.
+===================================================================================
 
     python examples/custom_controller.py
 
@@ -14,18 +15,13 @@ quantizer as every other controller.
 """
 
 import dataclasses
-import pathlib
-import sys
 
 import numpy as np
+from my_parts import DiscretePI, _PIRun  # beside this script; the law is registered for study files too
 
-sys.path.insert(0, str(pathlib.Path(__file__).parent))
-
-from my_parts import DiscretePI, _PIRun  # noqa: E402  (the law, registered for study files too)
-
-import toolbox  # noqa: E402
-from toolbox.controllers import IMFAPC, Controller  # noqa: E402
-from toolbox.network import Receiver  # noqa: E402
+import toolbox
+from toolbox.controllers import IMFAPC, Controller
+from toolbox.network import Receiver
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)

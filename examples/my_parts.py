@@ -1,4 +1,5 @@
 """A user's own parts: a plant, a control law and an attack model, registered for study files.
+===========================================================================================
 
 Import it before a study file names them::
 

@@ -1,4 +1,5 @@
 """Your own python-control plant: IMFAPC and MFAC on a second-order LTI system under DoS.
+======================================================================================
 
     python examples/python_control_plant.py
 

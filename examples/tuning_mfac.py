@@ -1,4 +1,5 @@
 """Tuning the MFAC family on a new plant: what lambda, rho and phi0 do, measured.
+==============================================================================
 
     python examples/tuning_mfac.py [--seeds K]
 
@@ -51,4 +52,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    main()  # not SystemExit(main()): the docs' gallery runs this file in the Sphinx process

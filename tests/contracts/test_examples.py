@@ -19,6 +19,7 @@ SCRIPTS = ["python_control_plant.py", "custom_controller.py", "custom_attack.py"
 @pytest.mark.parametrize("name", SCRIPTS)
 def test_example_script_runs(name, capsys, monkeypatch):
     monkeypatch.setattr(sys, "argv", [name, "--seeds", "3"] if name == "tuning_mfac.py" else [name])
+    monkeypatch.syspath_prepend(str(EXAMPLES))  # as `python examples/NAME.py` does: my_parts.py beside it
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the examples use the paper's mu, which warns
         try:
