@@ -37,6 +37,7 @@ print(out.tables["table1"])
 # ---------------------------------------------------------------------------
 
 without = [figures[f"fig{n:02d}"] for n in (2, 3, 4, 5)]
+# sphinx_gallery_thumbnail_number = 2
 
 # %%
 # Table 2: with disturbance
