@@ -42,6 +42,11 @@ MALFORMED = {
     "bad_toml": ("[study\n", "not valid TOML"),
     "unknown_table": (GOOD + "[extra]\nx = 1\n", "unknown table"),
     "bad_value": (GOOD + "lam = -1\n", "lam"),
+    "seeds_beyond_memory": ("[study]\nseeds = 1000000000000\n" + SCENARIO + CONTROLLER,
+                            "invalid seeds=1000000000000: expected a size that fits in memory: 1000000000000 rows"),
+    "steps_beyond_memory": ('[study]\nseeds = 2\n[scenarios.a]\npreset = "paper"\nsteps = 1000000000000\n' + CONTROLLER,
+                            "invalid scenarios.a.steps=1000000000000: expected a size that fits in memory: 2 "
+                            "realization(s) × 1000000000001 steps"),
 }
 
 

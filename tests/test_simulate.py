@@ -141,6 +141,45 @@ def test_scenario_validates_its_fields(paper_scenario):
         dataclasses.replace(paper_scenario, plant=None)
 
 
+@pytest.mark.parametrize("changes", [dict(steps=1), dict(steps=4), dict(first_step=50, steps=20)])
+def test_a_horizon_shorter_than_the_first_step_blames_steps(paper_scenario, changes):
+    # It used to blame first_step with the empty range ">= 2 <= 1".
+    with pytest.raises(ParameterError) as err:
+        dataclasses.replace(paper_scenario, **changes)
+    first = changes.get("first_step", 5)
+    assert err.value.name == "steps" and err.value.value == changes["steps"]
+    assert str(err.value) == (f"invalid steps={changes['steps']}: expected an integer >= first_step = {first} (the "
+                              "step at which the controller starts; lower first_step for a shorter run)")
+    assert dataclasses.replace(paper_scenario, steps=5).steps == 5  # the first step itself is enough
+
+
+def test_a_run_that_would_not_fit_in_memory_is_refused_before_any_array(paper_scenario):
+    # 10**12: were the check gone, numpy would fail at once instead of filling the machine's memory.
+    huge = dataclasses.replace(paper_scenario, steps=10**12)
+    with pytest.raises(ParameterError) as err:
+        toolbox.simulate(huge, IMFAPC.paper(), seeds=2)
+    assert err.value.name == "steps" and err.value.value == 10**12
+    assert ("expected a size that fits in memory: 2 realization(s) × 1000000000001 steps (99 bytes per realization "
+            "and step) would take at least 187.4 TiB, more than this machine's") in str(err.value)
+    assert str(err.value).endswith("; lower steps or seeds")
+    with pytest.raises(ParameterError) as err:  # many seeds: the array of seeds alone is too large
+        toolbox.simulate(paper_scenario, IMFAPC.paper(), seeds=10**12)
+    assert err.value.name == "seeds"
+    assert "the array of 1000000000000 seeds would take at least 7.3 TiB" in str(err.value)
+
+
+def test_the_size_check_blames_the_seeds_when_they_are_the_larger_size(monkeypatch, paper_scenario):
+    import toolbox.validation
+
+    monkeypatch.setattr(toolbox.validation, "machine_memory", lambda: 2**20)  # 1 MiB
+    short = dataclasses.replace(paper_scenario, steps=10)
+    with pytest.raises(ParameterError) as err:
+        toolbox.simulate(short, IMFAPC.paper(), seeds=2000)
+    assert err.value.name == "seeds" and err.value.value == 2000
+    assert "2000 realization(s) × 11 steps" in str(err.value)
+    assert toolbox.simulate(short, IMFAPC.paper(), seeds=2).y.shape == (2, 11)  # a small run still runs
+
+
 def test_an_array_reference_must_cover_the_run(paper_scenario):
     from toolbox.plants import ArrayReference
 

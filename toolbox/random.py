@@ -14,6 +14,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from .errors import ParameterError
+from .validation import check_memory
 
 __all__ = ["ROLES", "streams", "normalize_seeds"]
 
@@ -36,13 +37,15 @@ def normalize_seeds(seeds) -> np.ndarray:
     Raises
     ------
     ParameterError
-        Not a count >= 1 nor a non-empty 1-D sequence of non-negative integers, or a
-        seed repeated (a repeated seed is the same realization counted twice).
+        Not a count >= 1 nor a non-empty 1-D sequence of non-negative integers, a
+        seed repeated (a repeated seed is the same realization counted twice), or a
+        count whose seeds alone would not fit in memory.
     """
     if isinstance(seeds, (int, np.integer)) and not isinstance(seeds, bool):
         if seeds < 1:
             raise ParameterError("seeds", seeds, "a number of realizations K >= 1 (seeds 0 ... K-1), or a "
                                                  "non-empty sequence of seeds")
+        check_memory("seeds", int(seeds), 8 * int(seeds), f"the array of {int(seeds)} seeds", "seeds")
         return np.arange(int(seeds), dtype=np.int64)
     arr = np.asarray(seeds) if not isinstance(seeds, (str, bytes, bool)) else np.asarray(object())
     if arr.ndim != 1 or arr.size == 0 or arr.dtype.kind not in "iu" or np.any(arr < 0):

@@ -42,10 +42,10 @@ class Scenario:
     network : Network
         Attack model and quantizer between sensor and controller.
     steps : int
-        Horizon ``T``: the run covers ``t = 1 ... T``.
+        Horizon ``T``: the run covers ``t = 1 ... T``; at least ``first_step``.
     first_step : int
-        The first time at which the controller acts (the paper: ``u(5)``); before it
-        the input is 0 and the output stays at its initial value 0.
+        The first time at which the controller acts (the paper: ``u(5)``), >= 2; before
+        it the input is 0 and the output stays at its initial value 0.
     divergence_bound : float
         A realization whose output leaves ``|y| <= divergence_bound`` (or turns
         non-finite) is flagged as diverged and stopped.
@@ -66,8 +66,15 @@ class Scenario:
         for name, kind in parts:
             if not isinstance(getattr(self, name), kind):
                 raise ParameterError(name, getattr(self, name), f"a {kind.__module__}.{kind.__name__}")
-        set_field(self, "steps", check_int("steps", self.steps, low=1))
-        set_field(self, "first_step", check_int("first_step", self.first_step, low=2, high=self.steps))
+        first = check_int("first_step", self.first_step, low=2)
+        try:
+            steps = check_int("steps", self.steps, low=first)
+        except ParameterError:  # the horizon must reach the controller's first step: say so
+            allowed = (f"an integer >= first_step = {first} (the step at which the controller starts; lower "
+                       "first_step for a shorter run)")
+            raise ParameterError("steps", self.steps, allowed) from None
+        set_field(self, "steps", steps)
+        set_field(self, "first_step", first)
         if isinstance(self.reference, ArrayReference) and self.reference.data.size < self.steps + 1:
             raise ParameterError(
                 "reference.data", f"{self.reference.data.size} values", f"at least steps + 1 = {self.steps + 1} values"

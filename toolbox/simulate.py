@@ -10,8 +10,35 @@ from .plants.base import start_plant
 from .random import normalize_seeds, streams
 from .results import Results
 from .scenarios import Scenario
+from .validation import check_memory
 
-__all__ = ["simulate"]
+__all__ = ["simulate", "run_bytes", "check_run_size", "BYTES_PER_STEP"]
+
+#: Bytes a run holds per realization and step before the law's own records: the loop's
+#: histories (y, u, y_c, y_hat, dy_hat, d and its copy: 7 float64; h, its copy and the
+#: arrival flags: 3 bool) and the realization-first copies Results keeps (5 float64).
+BYTES_PER_STEP = 12 * 8 + 3
+
+
+def run_bytes(steps: int, batch: int, horizon: int = 0) -> int:
+    """A lower bound of the bytes :func:`simulate` allocates for ``batch`` realizations
+    over ``steps`` steps (a law's records come on top)."""
+    return (steps + 2) * batch * BYTES_PER_STEP + (steps + horizon + 2) * 8
+
+
+def check_run_size(steps: int, batch: int, horizon: int = 0, *, steps_name: str = "steps",
+                   seeds_name: str = "seeds") -> None:
+    """Refuse a run whose arrays would not fit in memory, blaming the larger of its two sizes.
+
+    Raises
+    ------
+    ParameterError
+        Naming ``steps_name`` or ``seeds_name``, with the bytes needed and the machine's memory.
+    """
+    name, value = (steps_name, steps) if steps >= batch else (seeds_name, batch)
+    check_memory(name, value, run_bytes(steps, batch, horizon),
+                 f"{batch} realization(s) × {steps + 1} steps ({BYTES_PER_STEP} bytes per realization and step)",
+                 f"{steps_name} or {seeds_name}")
 
 
 def simulate(scenario: Scenario, controller: Controller, seeds=1) -> Results:
@@ -50,8 +77,9 @@ def simulate(scenario: Scenario, controller: Controller, seeds=1) -> Results:
     Raises
     ------
     ParameterError
-        A bad argument, or a plant or law that returns something other than one
-        value per realization, shape ``(B,)`` (never broadcast).
+        A bad argument, a run whose arrays would not fit in the machine's memory
+        (checked before any is allocated), or a plant or law that returns something
+        other than one value per realization, shape ``(B,)`` (never broadcast).
     """
     if not isinstance(scenario, Scenario):
         raise ParameterError("scenario", type(scenario).__name__, "a toolbox Scenario")
@@ -59,6 +87,7 @@ def simulate(scenario: Scenario, controller: Controller, seeds=1) -> Results:
         raise ParameterError("controller", type(controller).__name__, "a toolbox controller")
     seeds = normalize_seeds(seeds)
     batch, steps = seeds.size, scenario.steps
+    check_run_size(steps, batch, controller.horizon)
     h = scenario.network.attack.sample(streams(seeds, "attack"), steps)
     d = scenario.disturbance.sample(streams(seeds, "disturbance"), steps)
     y_star = scenario.reference.values(steps + controller.horizon + 2)

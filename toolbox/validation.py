@@ -7,14 +7,23 @@ They return the value converted to the expected Python type so dataclass
 
 from __future__ import annotations
 
+import functools
 import math
 import numbers
+import os
 
 import numpy as np
 
 from .errors import ParameterError
 
-__all__ = ["check_real", "check_int", "check_choice", "check_vector", "set_field"]
+__all__ = ["check_real", "check_int", "check_choice", "check_vector", "set_field", "check_window", "MAX_WINDOW",
+           "machine_memory", "check_memory", "format_bytes"]
+
+#: The largest window length a law accepts (a linearization length, a prediction
+#: horizon, an AR order): a law keeps vectors of it per realization, and records or
+#: matrices of it per step, so a mistyped exponent (``L = 10**9``) would exhaust the
+#: memory before the first step instead of failing here.
+MAX_WINDOW = 1000
 
 
 def check_real(
@@ -67,10 +76,23 @@ def check_real(
 
 
 def check_int(name: str, value: object, *, low: int | None = None, high: int | None = None) -> int:
-    """Return ``value`` as an int after checking ``low <= value <= high``."""
-    allowed = "an integer" + (f" >= {low}" if low is not None else "") + (
-        f" <= {high}" if high is not None else ""
-    )
+    """Return ``value`` as an int after checking ``low <= value <= high``.
+
+    Raises
+    ------
+    ParameterError
+        ``value`` is not an integer in the range (the message gives the range).
+    ValueError
+        ``low > high``: no value could pass, and the message could only print an empty
+        range; a caller whose bound comes from another parameter checks that one first.
+    """
+    if low is not None and high is not None and low > high:
+        raise ValueError(f"check_int({name!r}): the range [{low}, {high}] is empty; check the parameter that "
+                         "sets the bound first")
+    if low is not None and high is not None:
+        allowed = f"an integer in [{low}, {high}]"
+    else:
+        allowed = "an integer" + (f" >= {low}" if low is not None else "") + (f" <= {high}" if high is not None else "")
     if isinstance(value, bool) or not isinstance(value, numbers.Integral):
         raise ParameterError(name, value, allowed)
     v = int(value)
@@ -104,6 +126,75 @@ def check_vector(name: str, value: object, *, length: int | None = None) -> tupl
 def set_field(obj: object, name: str, value: object) -> None:
     """Assign a normalised value to a field of a frozen dataclass in ``__post_init__``."""
     object.__setattr__(obj, name, value)
+
+
+def check_window(name: str, value: object, *, low: int = 1, per_step: str | None = None) -> int:
+    """Return ``value`` as an int after checking ``low <= value <= MAX_WINDOW``.
+
+    ``per_step`` names what the law keeps of this length for every realization and
+    step (``"the pseudo-gradient estimate it records"``); the message of a value above
+    :data:`MAX_WINDOW` then gives the memory that takes.
+    """
+    v = check_int(name, value, low=low)
+    if v > MAX_WINDOW:
+        why = (f"{per_step} has this length: at {name} = {v} that is {format_bytes(8 * v)} per realization and step"
+               if per_step else "a window length; a longer one would exhaust the memory")
+        raise ParameterError(name, value, f"an integer in [{low}, {MAX_WINDOW}] ({why})")
+    return v
+
+
+@functools.cache
+def machine_memory() -> int | None:
+    """The memory this process may use, in bytes: the physical memory, or a smaller
+    control-group limit (a container); ``None`` where neither can be read."""
+    try:
+        total = os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (AttributeError, ValueError, OSError):  # not a POSIX system
+        total = None
+    for path in ("/sys/fs/cgroup/memory.max", "/sys/fs/cgroup/memory/memory.limit_in_bytes"):
+        try:
+            with open(path) as f:
+                limit = int(f.read().strip())
+        except (OSError, ValueError):  # absent, or "max"
+            continue
+        total = limit if total is None else min(total, limit)
+    return total if total and total > 0 else None
+
+
+def check_memory(name: str, value: object, nbytes: float, what: str, change: str) -> None:
+    """Refuse a size whose arrays would not fit in :func:`machine_memory`.
+
+    Parameters
+    ----------
+    name, value : str, object
+        The parameter to blame and its value.
+    nbytes : float
+        The bytes the run would allocate (a lower bound).
+    what : str
+        What needs them (``"2 realizations × 1000001 steps"``).
+    change : str
+        What to lower (``"steps or the number of seeds"``).
+
+    Raises
+    ------
+    ParameterError
+        ``nbytes`` exceeds the machine's memory; the message gives both figures.
+    """
+    limit = machine_memory()
+    if limit is not None and nbytes > limit:
+        raise ParameterError(name, value, f"a size that fits in memory: {what} would take at least "
+                                          f"{format_bytes(nbytes)}, more than this machine's {format_bytes(limit)}; "
+                                          f"lower {change}")
+
+
+def format_bytes(nbytes: float) -> str:
+    """``nbytes`` in binary units (``"7.3 TiB"``)."""
+    units = ("bytes", "KiB", "MiB", "GiB", "TiB", "PiB")
+    i = 0
+    while nbytes >= 1024 and i < len(units) - 1:
+        nbytes /= 1024
+        i += 1
+    return f"{nbytes:.0f} bytes" if i == 0 else f"{nbytes:.1f} {units[i]}"
 
 
 def _interval_text(low, high, low_open, high_open, nonzero) -> str:

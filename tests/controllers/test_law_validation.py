@@ -30,9 +30,13 @@ ESTIMATOR = [  # (name, value, the message): EstimatorLaw / OutputLimits, shared
 ]
 PREDICTION = [  # PredictionParameters of law (22)
     ("N", 0, "invalid N=0: expected an integer >= 1"),
-    ("Nu", 0, "invalid Nu=0: expected an integer >= 1 <= 5"),
-    ("Nu", 6, "invalid Nu=6: expected an integer >= 1 <= 5"),
+    ("Nu", 0, "invalid Nu=0: expected an integer in [1, 5]"),
+    ("Nu", 6, "invalid Nu=6: expected an integer in [1, 5]"),
     ("n_p", 0, "invalid n_p=0: expected an integer >= 1"),
+    ("N", 10**12, "invalid N=1000000000000: expected an integer in [1, 1000] (a window length; a longer one would "
+                  "exhaust the memory)"),
+    ("n_p", 1001, "invalid n_p=1001: expected an integer in [1, 1000] (a window length; a longer one would exhaust "
+                  "the memory)"),
     ("delta", 0.0, "invalid delta=0.0: expected in (0, 1]"),
     ("delta", 1.5, "invalid delta=1.5: expected in (0, 1]"),
     ("M", 0.0, "invalid M=0.0: expected > 0"),
@@ -63,6 +67,7 @@ def test_prediction_parameters_are_rejected_with_their_exact_message(name, value
 
 @pytest.mark.parametrize("kw", [
     dict(N=1, Nu=1),              # N >= 1: 1 is allowed
+    dict(N=1000, n_p=1000),       # the window cap itself
     dict(N=5, Nu=5),              # Nu <= N
     dict(n_p=1, theta0=(0.5,)),
     dict(delta=1.0),              # delta in (0, 1]: 1 is allowed

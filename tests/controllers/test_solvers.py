@@ -38,3 +38,21 @@ def test_records_start_as_no_solve_and_use_the_shared_names():
                                             (SolverStatus.INFEASIBLE, False), (SolverStatus.NOT_SOLVED, False)])
 def test_solved_statuses(status, solved):
     assert status.solved is solved
+
+
+def test_solver_options_are_judged_by_a_trial_solve_whose_output_is_kept_out_of_the_terminal(capfd):
+    from toolbox.controllers.solvers import check_solver_options
+    from toolbox.errors import ParameterError
+
+    check_solver_options("OSQP", {"eps_abs": 1e-6})  # accepted: nothing raised
+    check_solver_options("CLARABEL", {})  # nothing to check
+    with pytest.raises(ParameterError) as err:
+        check_solver_options("OSQP", {"max_iter": 0}, {"eps_abs": 1e-8})
+    assert err.value.name == "solver_options" and err.value.value == {"max_iter": 0}
+    assert "expected options the cvxpy solver OSQP accepts; it refused them" in str(err.value)
+    assert "max_iter must be positive" in str(err.value)  # OSQP's C code says why on stdout: captured
+    with pytest.raises(ParameterError, match=r"unknown: nope; allowed: .*tol_feas") as err:
+        check_solver_options("CLARABEL", {"nope": 1}, name="qp_options")
+    assert err.value.name == "qp_options"
+    out, errors = capfd.readouterr()
+    assert out == "" and errors == ""

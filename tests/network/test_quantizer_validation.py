@@ -30,8 +30,8 @@ def test_parameters_are_stored_as_plain_floats():
     (lambda: UniformQuantizer(step=0.0), "invalid step=0.0: expected > 0"),
     (lambda: UniformQuantizer(levels=0), "invalid levels=0: expected >= 1"),
     (lambda: UniformQuantizer(levels=2.5), "invalid levels=2.5: expected an integer >= 1 or inf"),
-    (lambda: UniformQuantizer.for_bits(1), "invalid bits=1: expected an integer >= 2 <= 52"),
-    (lambda: UniformQuantizer.for_bits(53), "invalid bits=53: expected an integer >= 2 <= 52"),
+    (lambda: UniformQuantizer.for_bits(1), "invalid bits=1: expected an integer in [2, 52]"),
+    (lambda: UniformQuantizer.for_bits(53), "invalid bits=53: expected an integer in [2, 52]"),
 ])
 def test_invalid_parameters_are_rejected_with_their_exact_message(make, message):
     with pytest.raises(ParameterError, match="^" + re.escape(message) + "$"):

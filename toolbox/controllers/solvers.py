@@ -25,9 +25,14 @@ breaks a bound by more than :data:`BOUND_TOLERANCE` is recorded as
 
 from __future__ import annotations
 
+import contextlib
 import enum
+import io
 import logging
 import math
+import os
+import sys
+import tempfile
 import time
 import warnings
 
@@ -35,8 +40,8 @@ import numpy as np
 
 log = logging.getLogger(__name__)
 
-__all__ = ["solve_problem", "SolverStatus", "Fallback", "SIGNALS", "BOUND_TOLERANCE", "SolverRecords",
-           "feasible_interval", "clip_to_feasible", "project"]
+__all__ = ["solve_problem", "check_solver_options", "SolverStatus", "Fallback", "SIGNALS", "BOUND_TOLERANCE",
+           "SolverRecords", "feasible_interval", "clip_to_feasible", "project"]
 
 #: The names of the per-step records every optimizer-based law keeps.
 SIGNALS = ("solver_status", "solver_iterations", "solve_time", "fallback")
@@ -191,3 +196,114 @@ def solve_problem(problem, solver: str, options) -> tuple[str, object, float, in
     iterations = stats.num_iters if stats is not None and stats.num_iters is not None else -1
     compile_time = problem.compilation_time if problem.compilation_time is not None else math.nan
     return status, stats, wall_time, int(iterations), float(compile_time)
+
+
+#: Option sets already accepted by a trial solve, by solver (a grid rebuilds the same law often).
+_ACCEPTED_OPTIONS: set = set()
+
+
+def check_solver_options(solver: str, options, defaults=None, *, name: str = "solver_options") -> None:
+    """Refuse options the cvxpy solver does not accept, before any run.
+
+    The options (over ``defaults``) go to one solve of a two-variable QP with the same
+    call as :func:`solve_problem`: cvxpy and the solver then judge every name and value
+    as they will at run time, where a bad one would raise from inside the solver (or,
+    for OSQP, fail every step). Nothing is checked for empty ``options`` (the
+    defaults are the toolbox's own); an accepted set is remembered.
+
+    Raises
+    ------
+    ParameterError
+        Naming ``name``, the options, the solver's reason and, for an unknown name,
+        the names the solver accepts.
+    """
+    from ..errors import ParameterError
+
+    if not options:
+        return
+    merged = dict(defaults or {}) | dict(options)
+    try:
+        key = (solver, tuple(sorted(merged.items())))
+        hash(key)
+    except TypeError:
+        key = None
+    if key is not None and key in _ACCEPTED_OPTIONS:
+        return
+    names = _option_names(solver)
+    unknown = sorted(k for k in options if k not in names) if names else []
+    if unknown:
+        raise ParameterError(name, dict(options), f"option names the cvxpy solver {solver} accepts; unknown: "
+                                                  f"{', '.join(unknown)}; allowed: {', '.join(sorted(names))}")
+    import cvxpy as cp
+
+    x = cp.Variable(2)
+    trial = cp.Problem(cp.Minimize(cp.sum_squares(x - 1.0)), [x <= 2.0, x >= -2.0])
+    with _solver_output() as output:
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                trial.solve(solver=solver, enforce_dpp=True, warm_start=True, verbose=False, **merged)
+            reason = None
+        except Exception as exc:  # the solver's own exception types differ: anything it raises is a refusal
+            reason = f"{type(exc).__name__}: {exc}"
+    if reason is not None:
+        said = " ".join(line.strip() for line in output() if line.strip())
+        raise ParameterError(name, dict(options), f"options the cvxpy solver {solver} accepts; it refused them "
+                                                  f"({reason}{'; ' + said if said else ''})")
+    if key is not None:
+        _ACCEPTED_OPTIONS.add(key)
+
+
+def _option_names(solver: str) -> set[str] | None:
+    """The option names a solver accepts, where its Python interface lists them (else ``None``)."""
+    # cvxpy's own keyword arguments that a solver's options may hold
+    extra = {"use_quad_obj", "accept_unknown"}
+    try:
+        if solver == "CLARABEL":
+            import clarabel
+
+            settings = clarabel.DefaultSettings()
+            return {n for n in dir(settings) if not n.startswith("_") and not callable(getattr(settings, n))
+                    and n != "verbose"} | extra
+    except Exception:  # pragma: no cover - an interface without the listing: the trial solve decides
+        return None
+    return None
+
+
+@contextlib.contextmanager
+def _solver_output():
+    """Capture what a solver prints while it runs (OSQP explains a refused setting only
+    there), through Python's streams and the process's descriptors 1 and 2 alike;
+    yields a function returning the lines."""
+    lines: list[str] = []
+    text = io.StringIO()
+    try:
+        saved = [(fd, os.dup(fd)) for fd in (1, 2)]
+    except OSError:  # pragma: no cover - no such descriptors (an embedded interpreter)
+        saved = []
+    with tempfile.TemporaryFile(mode="w+b") as sink:
+        for stream in (sys.stdout, sys.stderr):
+            with contextlib.suppress(Exception):
+                stream.flush()
+        for fd, _ in saved:
+            os.dup2(sink.fileno(), fd)
+        try:
+            with contextlib.redirect_stdout(text), contextlib.redirect_stderr(text):
+                yield lambda: lines
+        finally:
+            _flush_c_streams()  # C stdio buffers a pipe or file: flushed now, it lands in the sink
+            for fd, copy in saved:
+                os.dup2(copy, fd)
+                os.close(copy)
+            sink.seek(0)
+            lines.extend(text.getvalue().splitlines())
+            lines.extend(sink.read().decode(errors="replace").splitlines())
+
+
+def _flush_c_streams() -> None:
+    try:
+        import ctypes
+
+        ctypes.CDLL(None).fflush(None)
+    except Exception:  # pragma: no cover - no C library to ask (the lines are then lost or printed)
+        pass

@@ -88,7 +88,9 @@ def study_from_mapping(doc: Mapping[str, Any], where: str = "study file") -> Stu
     for key in ("name", "description"):
         if key in head and not isinstance(head[key], str):
             raise ConfigurationError(f"{where} [study] {key}: expected a string, got {head[key]!r}")
-    seeds = tuple(int(s) for s in normalize_seeds(head.get("seeds", 10)))
+    seeds = head.get("seeds", 10)
+    if not isinstance(seeds, int):  # a count is checked by the Study, before its seeds are made
+        seeds = tuple(int(s) for s in normalize_seeds(seeds))
     scen_tables = doc.get("scenarios", {})
     if not isinstance(scen_tables, Mapping) or not scen_tables:
         raise ConfigurationError(f"{where}: needs at least one [scenarios.NAME] table")

@@ -31,7 +31,8 @@ from ..metrics import CONSTRAINT_METRICS, METRICS, constraint_metrics
 from ..random import normalize_seeds
 from ..scenarios import Scenario
 from ..serialization import to_dict
-from ..validation import check_int, set_field
+from ..simulate import check_run_size
+from ..validation import check_int, check_memory, set_field
 from .grid import GridAxis, check_distinct_parameters, replace_path
 
 __all__ = ["StudyEntry", "Chunk", "Study", "BOUND_METRICS", "BOUND_KEYS"]
@@ -41,6 +42,11 @@ BOUND_KEYS = ("u_min", "u_max", "du_max", "tol")
 #: Columns added to every row when a study has ``bounds``.
 BOUND_METRICS = {**CONSTRAINT_METRICS,
                  "fallbacks": "steps at which an optimizer-based controller applied a fallback (NaN: no optimizer)"}
+#: Bytes a row of the runs table takes while a study is assembled, per column: the
+#: chunks' frames, the concatenated table and its copy in the summaries (a lower bound).
+_ROW_BYTES_PER_COLUMN = 3 * 8
+#: Bytes per seed of the study's own seeds (a tuple of Python ints and its array).
+_SEED_BYTES = 8 + 32 + 8
 _CONTROLLER_PREFIX = "controller."
 _SCENARIO_PREFIX = "scenario."
 
@@ -206,7 +212,6 @@ class Study:
         unknown = [m for m in self.metrics if m not in allowed]
         if unknown:
             raise ConfigurationError(f"study.metrics: unknown {unknown}; allowed: {', '.join(allowed)}")
-        set_field(self, "seeds", tuple(int(s) for s in normalize_seeds(self.seeds)))
         set_field(self, "chunk_seeds", check_int("chunk_seeds", self.chunk_seeds, low=1))
         grid = self.grid
         if isinstance(grid, Mapping):
@@ -216,7 +221,34 @@ class Study:
             raise ConfigurationError(f"study.grid: expected GridAxis objects or a mapping, got {grid!r}")
         check_distinct_parameters([a.key for a in grid])
         set_field(self, "grid", grid)
+        count = self.seeds
+        if isinstance(count, (int, np.integer)) and not isinstance(count, bool) and count >= 1:
+            self._check_table_size(int(count))  # before the seeds are made (a count can be huge)
+        set_field(self, "seeds", tuple(int(s) for s in normalize_seeds(self.seeds)))
+        self._check_table_size(len(self.seeds))
         set_field(self, "_points", self._resolve())
+        self._check_chunk_sizes()
+
+    # -- sizes, checked before anything is allocated for them
+    def _check_table_size(self, seeds: int) -> None:
+        """Refuse a study whose runs table would not fit in memory (naming ``seeds``)."""
+        points = int(np.prod([len(a.values) for a in self.grid], dtype=float)) if self.grid else 1
+        per_point = sum(len(e.scenarios) for e in self.entries)
+        rows = seeds * points * per_point
+        columns = 4 + len(self.grid) + len(METRICS) + (len(BOUND_METRICS) if self.bounds else 0)
+        check_memory("seeds", seeds, rows * columns * _ROW_BYTES_PER_COLUMN + seeds * _SEED_BYTES,
+                     f"{rows} rows ({seeds} seeds × {points} grid point(s) × {per_point} controller-scenario "
+                     f"pair(s)) of {columns} columns", "seeds (or the grid)")
+
+    def _check_chunk_sizes(self) -> None:
+        """Refuse a chunk whose simulations would not fit in memory (naming the steps or ``chunk_seeds``)."""
+        batch = min(self.chunk_seeds, len(self.seeds))
+        for (sname, _), (scenario, ctrls) in self._points.items():
+            if not ctrls:  # a scenario no controller runs on allocates nothing
+                continue
+            horizon = max(c.horizon for c in ctrls)
+            check_run_size(scenario.steps, batch, horizon, steps_name=f"scenarios.{sname}.steps",
+                           seeds_name="chunk_seeds")
 
     # -- grid points, resolved once so that every error comes before any run
     def _resolve(self) -> dict:

@@ -296,6 +296,8 @@ def test_polish_recovers_the_vertex_when_two_bounds_coincide():
     ({"row_tol": -1.0}, "row_tol"),
     ({"order": 0}, "order"),
     ({"T_ini": 2.5}, "T_ini"),
+    ({"T_ini": 10**12}, "T_ini"),  # above the window cap
+    ({"N": 1001}, "N"),
     ({"u_max": math.nan}, "u_max"),
     ({"polish": 2}, "polish"),
     ({"batched": "yes"}, "batched"),
@@ -309,6 +311,31 @@ def test_bad_parameters(kw, name):
     assert err.value.name == name
 
 
+@pytest.mark.parametrize("solver, options, reason", [
+    ("CLARABEL", {"nope_option": 1}, "unknown: nope_option; allowed: "),
+    ("CLARABEL", {"max_iter": "a"}, "Incorrect type for setting 'max_iter'"),
+    ("CLARABEL", {"max_iter": -1}, "out of range"),
+    ("OSQP", {"nope_option": 1}, "Unrecognized settings ['nope_option']"),
+    ("OSQP", {"max_iter": 0}, "max_iter must be positive"),  # printed by OSQP's C code, captured
+])
+def test_solver_options_the_solver_refuses_fail_when_the_law_is_made(solver, options, reason):
+    with pytest.raises(ParameterError) as err:
+        DeePCLaw(data=experiment(SYS3), solver=solver, solver_options=options)
+    assert err.value.name == "solver_options" and err.value.value == options
+    assert f"expected option names the cvxpy solver {solver} accepts" in str(err.value) or \
+        f"expected options the cvxpy solver {solver} accepts" in str(err.value)
+    assert reason in str(err.value)
+
+
+def test_the_paper_preset_refuses_an_unknown_solver_option_and_accepts_known_ones():
+    with pytest.raises(ParameterError, match=r"invalid solver_options=\{'nope_option': 1\}: expected option names "
+                                             r"the cvxpy solver CLARABEL accepts; unknown: nope_option; allowed: .*"
+                                             r"max_iter"):
+        DeePC.paper(solver_options={"nope_option": 1})
+    assert DeePC.paper(solver_options={"max_iter": 50}).law.solver_options == {"max_iter": 50}
+    assert DeePC.paper(solver="OSQP", solver_options={"eps_abs": 1e-6}).law.solver == "OSQP"
+
+
 @pytest.mark.parametrize("kw, name", [
     ({"signal": "chirp"}, "data.signal"),
     ({"length": 1}, "data.length"),
@@ -319,6 +346,8 @@ def test_bad_parameters(kw, name):
     ({"hold": 0}, "data.hold"),
     ({"noise_std": -1.0}, "data.noise_std"),
     ({"t0": 0}, "data.t0"),
+    ({"length": 10**13}, "data.length"),  # more memory than any machine: refused before the experiment runs
+    ({"t0": 10**13}, "data.t0"),
 ])
 def test_bad_experiments(kw, name):
     with pytest.raises(ParameterError) as err:
@@ -327,6 +356,29 @@ def test_bad_experiments(kw, name):
     with pytest.raises(ParameterError) as err:
         RecordedData(u=[1.0, 2.0, 3.0], y=[1.0, 2.0])
     assert err.value.name == "data.y"
+
+
+def test_window_and_data_sizes_say_the_cap_or_the_memory():
+    with pytest.raises(ParameterError, match=r"^invalid N=1001: expected an integer in \[1, 1000\] \(a window"):
+        DeePCLaw(data=experiment(SYS3), N=1001)
+    with pytest.raises(ParameterError) as err:
+        Experiment(plant=ControlSystemPlant(SYS3), length=10**13)
+    assert err.value.name == "data.length" and err.value.value == 10**13
+    assert "expected a size that fits in memory: an experiment of 10000000000000 samples" in str(err.value)
+    assert "more than this machine's" in str(err.value) and str(err.value).endswith("lower data.length")
+
+
+def test_a_data_matrix_whose_reduction_would_not_fit_is_refused(monkeypatch):
+    import toolbox.validation
+
+    # The reduction's SVD forms a square factor of the data matrix's column count (here 400 - (T_ini + N) + 1 = 387):
+    # on a machine of 1 MiB that does not fit.
+    monkeypatch.setattr(toolbox.validation, "machine_memory", lambda: 2**20)
+    with pytest.raises(ParameterError) as err:
+        DeePCLaw(data=RecordedData(u=np.ones(400), y=np.ones(400)))
+    assert err.value.name == "data" and err.value.value == "400 samples"
+    assert "the reduction of a data matrix with 387 columns (its SVD) would take at least" in str(err.value)
+    assert "more than this machine's 1.0 MiB; lower the data's length" in str(err.value)
 
 
 def test_study_files_name_it_and_it_round_trips():

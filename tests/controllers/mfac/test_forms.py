@@ -203,6 +203,23 @@ def test_bad_parameters_name_themselves(law, kw, name):
     assert "expected" in str(err.value) and name in str(err.value)
 
 
+@pytest.mark.parametrize("make, name", [
+    (lambda: PFDLMFAC.paper(L=10**12), "L"),  # 10**12, not 10**9: were the cap gone, this fails fast, not slowly
+    (lambda: PartialFormLaw(L=1001), "L"),
+    (lambda: FullFormLaw(Ly=10**12), "Ly"),
+    (lambda: FFDLMFAC.paper(Lu=1001), "Lu"),
+])
+def test_a_linearization_length_above_the_cap_is_refused_before_any_vector_is_built(make, name):
+    with pytest.raises(ParameterError) as err:
+        make()
+    low = 0 if name == "Ly" else 1
+    assert err.value.name == name
+    assert str(err.value).startswith(f"invalid {name}={err.value.value}: expected an integer in [{low}, 1000] "
+                                     "(the pseudo-gradient estimate it records has this length: at ")
+    assert "per realization and step" in str(err.value)
+    assert PartialFormLaw(L=1000).size == 1000  # the cap itself is allowed
+
+
 def test_scalar_phi0_fills_the_key_component_and_scalar_rho_all():
     law = FullFormLaw(Ly=2, Lu=2, phi0=0.7, rho=0.4)
     np.testing.assert_array_equal(law.initial_estimate, [0.0, 0.0, 0.7, 0.0])

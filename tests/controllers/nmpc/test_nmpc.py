@@ -192,6 +192,7 @@ def _branching(y, u, xp):
     [
         (dict(N=0), "N"),
         (dict(N=2.5), "N"),
+        (dict(N=10**12), "N"),  # above the window cap: refused before the NLP is built
         (dict(q=0.0), "q"),
         (dict(q=-1.0), "q"),
         (dict(w=-0.1), "w"),

@@ -39,7 +39,7 @@ import numpy as np
 from ...errors import ParameterError
 from ...plants.base import Plant, start_plant
 from ...registry import register
-from ...validation import check_choice, check_int, check_real, set_field
+from ...validation import check_choice, check_int, check_memory, check_real, set_field
 
 __all__ = ["SIGNALS", "OfflineData", "Experiment", "RecordedData", "hankel", "persistency_of_excitation",
            "HankelData", "Reduced", "reduce_formulation"]
@@ -110,6 +110,11 @@ class Experiment(OfflineData):
         set_field(self, "seed", check_int("data.seed", self.seed, low=0))
         set_field(self, "noise_std", check_real("data.noise_std", self.noise_std, low=0.0))
         set_field(self, "t0", check_int("data.t0", self.t0, low=1))
+        # The run holds u and y from time 0 to t0 + length, the input signal and the paired copies.
+        n, t0 = self.length, self.t0
+        name, value = ("data.t0", t0) if t0 > n else ("data.length", n)
+        check_memory(name, value, 8 * (2 * (t0 + n + 1) + 5 * n), f"an experiment of {n} samples from t0 = {t0}",
+                     "data.length" if name == "data.length" else "data.t0")
 
     @classmethod
     def from_scenario(cls, scenario: Any, **keywords: Any) -> Experiment:

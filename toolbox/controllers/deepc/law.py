@@ -37,11 +37,11 @@ import numpy as np
 
 from ...errors import ParameterError, warn_caller
 from ...registry import register
-from ...validation import check_choice, check_int, check_real, set_field
+from ...validation import check_choice, check_int, check_memory, check_real, check_window, set_field
 from ..base import Law, LawRun
-from ..solvers import Fallback, SolverRecords, SolverStatus, clip_to_feasible, project
+from ..solvers import Fallback, SolverRecords, SolverStatus, check_solver_options, clip_to_feasible, project
 from .data import HankelData, OfflineData, Reduced, persistency_of_excitation, reduce_formulation
-from .qp import SOLVERS, BatchedDeePC
+from .qp import CLARABEL_DEFAULTS, OSQP_DEFAULTS, SOLVERS, BatchedDeePC
 
 __all__ = ["DeePCLaw", "DeePCRun"]
 
@@ -61,9 +61,9 @@ class DeePCLaw(Law):
     data : Experiment or RecordedData
         The offline data (run once, when the law is made).
     T_ini : int, default 4
-        Samples of the past that fix the initial condition, >= 1 (at least the plant's lag).
+        Samples of the past that fix the initial condition, in [1, 1000] (at least the plant's lag).
     N : int, default 10
-        Prediction horizon, >= 1.
+        Prediction horizon, in [1, 1000].
     q : float, default 1.0
         Weight on the squared tracking error, > 0.
     w : float, default 0.1
@@ -101,7 +101,13 @@ class DeePCLaw(Law):
         The cvxpy solver.
     solver_options : mapping
         Overrides of :data:`~toolbox.controllers.deepc.qp.CLARABEL_DEFAULTS` /
-        :data:`~toolbox.controllers.deepc.qp.OSQP_DEFAULTS`.
+        :data:`~toolbox.controllers.deepc.qp.OSQP_DEFAULTS`, checked by one trial solve
+        when the law is made (:func:`~toolbox.controllers.solvers.check_solver_options`).
+
+    Raises
+    ------
+    ParameterError
+        A parameter outside its range, or options the solver refuses.
     """
 
     data: OfflineData | None = None
@@ -131,8 +137,8 @@ class DeePCLaw(Law):
         if not isinstance(self.data, OfflineData):
             raise ParameterError("data", self.data, "an Experiment or RecordedData (Experiment.from_scenario builds an "
                                                     "experiment on a scenario's plant)")
-        set_field(self, "T_ini", check_int("T_ini", self.T_ini, low=1))
-        set_field(self, "N", check_int("N", self.N, low=1))
+        set_field(self, "T_ini", check_window("T_ini", self.T_ini, low=1))
+        set_field(self, "N", check_window("N", self.N, low=1))
         set_field(self, "q", check_real("q", self.q, low=0.0, low_open=True))
         for name in ("w", "lambda_g", "lambda_y"):
             set_field(self, name, check_real(name, getattr(self, name), low=0.0))
@@ -156,6 +162,9 @@ class DeePCLaw(Law):
         if not isinstance(self.solver_options, Mapping) or not all(isinstance(k, str) for k in self.solver_options):
             raise ParameterError("solver_options", self.solver_options, "a mapping from option names to values")
         set_field(self, "solver_options", dict(self.solver_options))
+        # A name or value the solver refuses would otherwise raise from inside it at the first step.
+        check_solver_options(self.solver, self.solver_options,
+                             CLARABEL_DEFAULTS if self.solver == "CLARABEL" else OSQP_DEFAULTS)
         if self.order is not None:
             set_field(self, "order", check_int("order", self.order, low=1))
         self._prepare()
@@ -166,6 +175,10 @@ class DeePCLaw(Law):
         if self.incremental:  # (Δu(k), Δy(k+1)) keeps the pairing of (u(k), y(k+1))
             u_d, y_d = np.diff(u_d), np.diff(y_d)
         hankel = HankelData.from_data(u_d, y_d, self.T_ini, self.N)
+        # The reduction's SVD of the data matrix forms a square factor of its column count.
+        cols = hankel.H.shape[1]
+        check_memory("data", f"{u_d.size} samples", 8.0 * cols * (cols + 3 * hankel.H.shape[0]),
+                     f"the reduction of a data matrix with {cols} columns (its SVD)", "the data's length")
         pe = None
         if self.order is not None:
             pe = persistency_of_excitation(u_d, self.T_ini + self.N + self.order)

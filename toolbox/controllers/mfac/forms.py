@@ -45,7 +45,7 @@ import numpy as np
 
 from ...errors import ParameterError
 from ...registry import register
-from ...validation import check_choice, check_int, check_real, check_vector, set_field
+from ...validation import check_choice, check_real, check_vector, check_window, set_field
 from ..base import Law, LawRun
 from .law import check_estimator_constants
 
@@ -53,6 +53,8 @@ __all__ = ["RESETS", "PseudoGradientEstimator", "FormLaw", "FullFormLaw", "Parti
 
 #: Reset rules of the pseudo-gradient estimate (see :class:`FormLaw`).
 RESETS = ("vector", "component")
+#: What a run keeps per component of the pseudo-gradient (the orders are capped for it).
+_RECORDS = "the pseudo-gradient estimate it records"
 
 
 class PseudoGradientEstimator:
@@ -237,9 +239,9 @@ class FullFormLaw(FormLaw):
     Parameters
     ----------
     Ly : int, default 1
-        Output changes in the linearization, >= 0 (0 gives the partial form).
+        Output changes in the linearization, in [0, 1000] (0 gives the partial form).
     Lu : int, default 1
-        Input changes in the linearization, >= 1.
+        Input changes in the linearization, in [1, 1000].
     eta, mu, lam, eps, phi0, rho, reset, phi_reset, u_min, u_max
         See :class:`FormLaw`; ``phi0`` and ``rho`` vectors have length ``Ly + Lu``
         and their component ``Ly + 1`` belongs to ``Δu(t)``.
@@ -249,8 +251,8 @@ class FullFormLaw(FormLaw):
     Lu: int = 1
 
     def __post_init__(self) -> None:
-        set_field(self, "Ly", check_int("Ly", self.Ly, low=0))
-        set_field(self, "Lu", check_int("Lu", self.Lu, low=1))
+        set_field(self, "Ly", check_window("Ly", self.Ly, low=0, per_step=_RECORDS))
+        set_field(self, "Lu", check_window("Lu", self.Lu, low=1, per_step=_RECORDS))
         super().__post_init__()
 
     @property
@@ -270,7 +272,7 @@ class PartialFormLaw(FormLaw):
     Parameters
     ----------
     L : int, default 3
-        Input changes in the linearization (control-input linearization length), >= 1.
+        Input changes in the linearization (control-input linearization length), in [1, 1000].
     eta, mu, lam, eps, phi0, rho, reset, phi_reset, u_min, u_max
         See :class:`FormLaw`; ``phi0`` and ``rho`` vectors have length ``L``.
     """
@@ -278,7 +280,7 @@ class PartialFormLaw(FormLaw):
     L: int = 3
 
     def __post_init__(self) -> None:
-        set_field(self, "L", check_int("L", self.L, low=1))
+        set_field(self, "L", check_window("L", self.L, low=1, per_step=_RECORDS))
         super().__post_init__()
 
     @property

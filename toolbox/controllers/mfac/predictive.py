@@ -17,7 +17,7 @@ import numpy as np
 
 from ...errors import ParameterError, TheoremConditionWarning, warn_caller
 from ...registry import register
-from ...validation import check_int, check_real, check_vector, set_field
+from ...validation import check_int, check_real, check_vector, check_window, set_field
 from .estimation import ARPredictor
 from .law import DataDrivenRun, EstimatorLaw, OutputLimits
 from .prediction import prediction_matrix, predictive_increments, predictive_step_nu1
@@ -33,12 +33,12 @@ class PredictionParameters(EstimatorLaw):
     Parameters
     ----------
     N : int, default 5
-        Prediction horizon, >= 1.
+        Prediction horizon, in [1, 1000].
     Nu : int, default 1
         Control horizon, 1 <= Nu <= N. With ``Nu = 1`` the AR predictor does not
         enter the law and is not run.
     n_p : int, default 3
-        Order of the AR model of the PPD (18)–(21), >= 1.
+        Order of the AR model of the PPD (18)–(21), in [1, 1000].
     delta : float, default 0.5
         Regularisation of the AR update, in (0, 1].
     M : float, default 10.0
@@ -64,9 +64,9 @@ class PredictionParameters(EstimatorLaw):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        set_field(self, "N", check_int("N", self.N, low=1))
+        set_field(self, "N", check_window("N", self.N, low=1))
         set_field(self, "Nu", check_int("Nu", self.Nu, low=1, high=self.N))
-        set_field(self, "n_p", check_int("n_p", self.n_p, low=1))
+        set_field(self, "n_p", check_window("n_p", self.n_p, low=1))
         set_field(self, "delta", check_real("delta", self.delta, low=0.0, high=1.0, low_open=True))
         set_field(self, "M", check_real("M", self.M, low=0.0, low_open=True))
         theta0 = (1.0 / self.n_p,) * self.n_p if self.theta0 is None else self.theta0

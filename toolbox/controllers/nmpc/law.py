@@ -37,7 +37,7 @@ import numpy as np
 
 from ...errors import ParameterError
 from ...registry import register
-from ...validation import check_choice, check_int, check_real, set_field
+from ...validation import check_choice, check_int, check_real, check_window, set_field
 from ..base import Law, LawRun
 from .models import FunctionModel, HistoryModel, LTIModel, PaperModel, PredictionModel
 from .problem import build_problem
@@ -71,7 +71,7 @@ class NMPCLaw(Law):
         :class:`~toolbox.controllers.nmpc.statespace.StateSpaceModel`; default the
         paper plant's first regime (:class:`PaperModel`).
     N : int
-        Prediction horizon (number of future inputs and weighted outputs), >= 1.
+        Prediction horizon (number of future inputs and weighted outputs), in [1, 1000].
     q : float
         Weight on the squared tracking error, > 0.
     w : float
@@ -145,7 +145,7 @@ class NMPCLaw(Law):
         if not isinstance(self.model, PredictionModel):
             raise ParameterError("model", self.model, "a HistoryModel or a StateSpaceModel of "
                                                       "toolbox.controllers.nmpc.law")
-        set_field(self, "N", check_int("N", self.N, low=1))
+        set_field(self, "N", check_window("N", self.N, low=1))
         set_field(self, "q", check_real("q", self.q, low=0.0, low_open=True))
         set_field(self, "w", check_real("w", self.w, low=0.0))
         set_field(self, "u_min", check_real("u_min", self.u_min, allow_inf=True))
