@@ -91,6 +91,41 @@ def test_a_bad_path_or_option_is_one_error_line(tmp_path, capsys, case):
     assert not (tmp_path / "o" / "table.csv").exists()
 
 
+@pytest.mark.parametrize("how, call", [("file", "sys.exit(3)"), ("name", "sys.exit('no thanks')"),
+                                       ("file", "sys.exit()")])
+def test_an_imported_module_that_exits_is_one_error_line_and_exit_2(tmp_path, capsys, monkeypatch, how, call):
+    module = tmp_path / f"exits_{how}_{abs(hash(call))}.py"
+    module.write_text(f"import sys\n{call}\n")
+    good = tmp_path / "good.toml"
+    good.write_text(GOOD)
+    monkeypatch.chdir(tmp_path)
+    spec = str(module) if how == "file" else module.stem
+    assert main(["run", str(good), "--import", spec, "--out", str(tmp_path / "o"), "--quiet"]) == 2
+    line = one_error_line(capsys.readouterr().err)
+    assert line.startswith(f"error: --import {spec}: the module called {call} while being imported")
+    assert module.stem not in sys.modules and f"toolbox_plugin_{module.stem}" not in sys.modules
+
+
+@pytest.mark.parametrize("args, line", [
+    (["run", "s.toml", "--seeds", "abc"],
+     "error: argument --seeds: expected an integer, got 'abc'; see python -m toolbox run --help"),
+    (["run", "s.toml", "--steps", "abc"],
+     "error: argument --steps: expected an integer, got 'abc'; see python -m toolbox run --help"),
+    (["run", "s.toml", "--backend", "nope"],
+     "error: argument --backend: invalid choice: 'nope' (choose from 'serial', 'joblib', 'dask'); see python -m "
+     "toolbox run --help"),
+    (["reproduce", "paper", "--seeds", "1.5"],
+     "error: argument --seeds: expected an integer, got '1.5'; see python -m toolbox reproduce --help"),
+    (["run"], "error: the following arguments are required: file; see python -m toolbox run --help"),
+    (["frobnicate"], "error: argument command: invalid choice: 'frobnicate' (choose from 'reproduce', 'run'); see "
+                     "python -m toolbox --help"),
+])
+def test_a_malformed_command_line_is_one_error_line_not_the_usage_block(capsys, args, line):
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert one_error_line(err) == line and "usage:" not in err and len(err.strip().splitlines()) == 1
+
+
 def test_reproduce_into_a_file_fails_before_running(tmp_path, capsys):
     target = tmp_path / "table.md"
     target.write_text("x")

@@ -21,30 +21,48 @@ from .errors import ToolboxError
 __all__ = ["main"]
 
 
+class _UsageError(Exception):
+    """A malformed command line (``--seeds abc``, an unknown ``--backend``)."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose mistakes are one ``error:`` line, like every other bad input."""
+
+    def error(self, message: str):  # argparse's own prints the usage block and exits
+        raise _UsageError(f"{message}; see {self.prog} --help")
+
+
+def _integer(text: str) -> int:
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+
+
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="python -m toolbox", description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = _Parser(prog="python -m toolbox", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--version", action="version", version=_version())
     sub = p.add_subparsers(dest="command", required=True)
     rep = sub.add_parser("reproduce", help="reproduce a published experiment")
     rep.add_argument("target", choices=["paper"],
                      help="the paper's Section 4 (Liu, Zhu, Wang, Wang, Symmetry 17(3):471, 2025)")
     rep.add_argument("--out", type=Path, default=Path("results/paper"), help="output folder (default results/paper)")
-    rep.add_argument("--seeds", type=int, default=100, help="Monte Carlo realizations K (default 100)")
-    rep.add_argument("--seed", type=int, default=0, help="seed of the realization shown in the figures (default 0)")
+    rep.add_argument("--seeds", type=_integer, default=100, help="Monte Carlo realizations K (default 100)")
+    rep.add_argument("--seed", type=_integer, default=0,
+                     help="seed of the realization shown in the figures (default 0)")
     run = sub.add_parser("run", help="run a study file (comparisons/*/*.toml)")
     run.add_argument("file", type=Path)
     run.add_argument("--import", dest="imports", action="append", default=[], metavar="MODULE",
                      help="import a module (name or .py file) that registers your own parts first; repeatable")
-    run.add_argument("--seeds", type=int, default=None, metavar="K",
+    run.add_argument("--seeds", type=_integer, default=None, metavar="K",
                      help="run seeds 0 ... K-1 instead of the file's seeds")
-    run.add_argument("--steps", type=int, default=None, metavar="T",
+    run.add_argument("--steps", type=_integer, default=None, metavar="T",
                      help="set every scenario's horizon to T steps")
     run.add_argument("--out", type=Path, default=None, help="output folder (default results/<study name>)")
     run.add_argument("--no-figures", action="store_true", help="write tables only")
     run.add_argument("--backend", choices=["serial", "joblib", "dask"], default="serial",
                      help="where the chunks run (default serial)")
-    run.add_argument("--workers", type=int, default=None,
+    run.add_argument("--workers", type=_integer, default=None,
                      help="processes for joblib or a new Dask LocalCluster (default 2)")
     run.add_argument("--scheduler", default=None, metavar="ADDRESS",
                      help="Dask scheduler of a running cluster (default: start a LocalCluster)")
@@ -62,7 +80,11 @@ def _parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     """Entry point; returns the process exit code."""
-    args = _parser().parse_args(argv)
+    try:
+        args = _parser().parse_args(argv)
+    except _UsageError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING, format="%(levelname)s %(message)s")
     with warnings.catch_warnings():
         if args.quiet:
@@ -79,11 +101,25 @@ def main(argv=None) -> int:
             return 2
         finally:
             warnings.showwarning = shown
+            _set_source(None)
+
+
+def _set_source(path: Path | None) -> None:
+    global _source
+    _source = path
+
+
+#: The study file being run: where a warning without a line of the user's comes from.
+_source: Path | None = None
 
 
 def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
-    # One line per warning; the toolbox's warnings point at the user's line already.
-    where = "" if filename in ("sys", "<string>") else f" ({filename}:{lineno})"
+    # One line per warning; the toolbox's warnings point at the user's line already (a user's --import
+    # module). One made by the toolbox alone, reading the study file, is attributed to that file.
+    if filename in ("sys", "<string>") or filename.startswith("<frozen "):
+        where = f" ({_source})" if _source is not None else ""
+    else:
+        where = f" ({filename}:{lineno})"
     print(f"warning: {message}{where}", file=sys.stderr if file is None else file)
 
 
@@ -123,6 +159,7 @@ def _main(args) -> int:
             check_scheduler(args.scheduler)
         for module in args.imports:
             import_plugin(module)
+        _set_source(args.file)
         study = _override(load_study(args.file), args.seeds, args.steps)
         out = output_folder(args.out or Path("results") / study.name, "--out")
         if args.store is not None:

@@ -144,6 +144,7 @@ _NO_SOURCE_LOADERS = (importlib.machinery.BuiltinImporter, importlib.machinery.F
 def warn_caller(message: str, category: type[Warning], *, once: bool = False) -> None:
     """Warn at the first frame outside the toolbox: the user's line that made the object.
 
+    Frames of Python's frozen modules (``runpy``, the import system) are skipped too.
     With ``once=True`` the warning shares one registry wherever it is raised from, so
     under the "once" action (the default for :class:`TheoremConditionWarning`) it is
     shown once per message, i.e. per configuration. Without a frame outside the
@@ -163,15 +164,28 @@ def warn_caller(message: str, category: type[Warning], *, once: bool = False) ->
         registry = module_globals.setdefault("__warningregistry__", {})
     else:
         registry = None
-    if module_globals is not None and module_globals.get("__loader__") in _NO_SOURCE_LOADERS:
-        # ``python -c``: __main__'s loader is BuiltinImporter, whose get_source raises
-        # ImportError inside the warning machinery's source-line lookup.
-        module_globals = None
+    if module_globals is not None and _source_lookup_fails(module_globals):
+        module_globals = None  # the source line is then read from the file by its name
     warnings.warn_explicit(message, category, filename, lineno, registry=registry, module_globals=module_globals)
 
 
+def _source_lookup_fails(module_globals: dict) -> bool:
+    """Whether the warning machinery's source-line lookup through the module's loader
+    would raise ImportError instead of finding the line."""
+    loader = module_globals.get("__loader__")
+    # ``python -c``: __main__'s loader is BuiltinImporter, which has no source.
+    if loader in _NO_SOURCE_LOADERS:
+        return True
+    # ``python -m module``: __main__'s loader is the module's own, which refuses the name "__main__".
+    name = getattr(loader, "name", None)
+    return isinstance(name, str) and name != module_globals.get("__name__")
+
+
 def _internal(code) -> bool:
-    # The toolbox's own frames, and the __init__ that dataclasses generates (file "<string>").
+    # The toolbox's own frames, the __init__ that dataclasses generates (file "<string>"), and Python's
+    # frozen modules (runpy under ``python -m toolbox``, the import system): never the user's line.
     if code.co_filename == "<string>" and code.co_name == "__init__":
+        return True
+    if code.co_filename.startswith("<frozen "):
         return True
     return os.path.abspath(code.co_filename).startswith(_PACKAGE_DIR + os.sep)

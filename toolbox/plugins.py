@@ -48,7 +48,8 @@ def import_plugin(spec: str) -> ModuleType:
     Raises
     ------
     ConfigurationError
-        The module cannot be found, or importing it raised (the message says what).
+        The module cannot be found, importing it raised (the message says what), or it
+        called ``sys.exit`` while being imported.
     """
     if not isinstance(spec, str) or not spec:
         raise ConfigurationError(f"--import: expected a module name or a .py file, got {spec!r}")
@@ -68,6 +69,11 @@ def import_plugin(spec: str) -> ModuleType:
         raise
     except ModuleNotFoundError as exc:
         raise ConfigurationError(f"--import {spec}: no such module ({exc})") from None
+    except SystemExit as exc:  # a script's exit call, run by the import: not the toolbox's exit status
+        call = "sys.exit()" if exc.code is None else f"sys.exit({exc.code!r})"
+        raise ConfigurationError(f"--import {spec}: the module called {call} while being imported (a module of "
+                                 "parts registers them and returns; guard a script's code with "
+                                 "if __name__ == '__main__':)") from None
     except Exception as exc:  # the user's module failed while importing: say what it raised
         raise ConfigurationError(f"--import {spec}: importing it raised {type(exc).__name__}: {exc}") from None
 

@@ -1,8 +1,11 @@
 """TheoremConditionWarning: once per configuration, at the user's line (not at mfapc.py)."""
 
+import os
 import subprocess
 import sys
 import textwrap
+
+from paths import ROOT
 
 SCRIPT = textwrap.dedent("""
     from toolbox.controllers import IMFAPC
@@ -52,3 +55,18 @@ def test_a_study_file_with_a_grid_warns_once_on_the_command_line(tmp_path):
     assert proc.returncode == 0, proc.stderr
     warned = [line for line in proc.stderr.splitlines() if line.startswith("warning:")]
     assert len(warned) == 1 and "Theorem 2" in warned[0], proc.stderr
+    # Made by the toolbox alone while it read the file: attributed to the file, not to a frame of runpy.
+    assert warned[0].endswith(f"(the run proceeds) ({study})") and "<frozen" not in proc.stderr
+
+
+def test_a_warning_from_python_m_is_never_placed_at_a_frozen_frame(tmp_path):
+    # `python -m user_module`: the user's module is found; below it runpy's frozen frames are skipped.
+    (tmp_path / "user_module.py").write_text(SCRIPT)
+    # The module runs as __main__ with its own loader, which refused the source lookup (an ImportError).
+    env = dict(os.environ, PYTHONPATH=str(ROOT))  # this checkout's toolbox, whatever is installed
+    proc = subprocess.run([sys.executable, "-m", "user_module"], capture_output=True, text=True, timeout=120,
+                          cwd=tmp_path, env=env)
+    assert proc.returncode == 0, proc.stderr
+    lines = [line for line in proc.stderr.splitlines() if "TheoremConditionWarning" in line]
+    assert [line.split(": ")[0].rsplit("/", 1)[-1] for line in lines] == ["user_module.py:4", "user_module.py:5"]
+    assert "<frozen" not in proc.stderr
