@@ -6,6 +6,7 @@ BadZipFile/KeyError/JSONDecodeError, and a file with a truncated y loaded and fa
 later inside metrics().
 """
 
+import dataclasses
 import json
 import zipfile
 
@@ -14,13 +15,12 @@ import pytest
 
 import toolbox
 from toolbox.controllers import IMFAPC
-from toolbox.errors import ResultsFileError
+from toolbox.errors import ParameterError, ResultsFileError
 from toolbox.results import RESULTS_FORMAT, Results
 
 
 @pytest.fixture(scope="module")
 def run():
-    import dataclasses
 
     return toolbox.simulate(dataclasses.replace(toolbox.scenarios.paper(), steps=40), IMFAPC.paper(), seeds=2)
 
@@ -31,10 +31,25 @@ def run():
     (("run", "run.npz"), ("run.npz", "run.npz")),
 ])
 def test_save_keeps_the_whole_name(tmp_path, run, names, files):
-    paths = [run.save(tmp_path / n) for n in names]
+    paths = [run.save(tmp_path / n, overwrite=True) for n in names]  # "run" and "run.npz": the same file
     assert [p.name for p in paths] == list(files)
     for p in paths:
         assert Results.load(p).seeds.tolist() == [0, 1]
+
+
+def test_save_over_an_existing_file_is_refused_unless_asked(tmp_path, run):
+    path = run.save(tmp_path / "exists.npz")
+    before = path.read_bytes()
+    other = toolbox.simulate(dataclasses.replace(toolbox.scenarios.paper(), steps=40), IMFAPC.paper(), seeds=[5])
+    for name in ("exists.npz", "exists"):  # also when ".npz" is appended
+        with pytest.raises(ResultsFileError) as err:
+            other.save(tmp_path / name)
+        assert str(err.value) == f"{path}: exists; pass overwrite=True to replace it"
+    assert path.read_bytes() == before and not list(tmp_path.glob(".*.tmp"))
+    assert other.save(path, overwrite=True) == path
+    assert Results.load(path).seeds.tolist() == [5]
+    with pytest.raises(ParameterError, match=r"invalid overwrite='yes': expected True or False"):
+        other.save(tmp_path / "new", overwrite="yes")
 
 
 def test_save_into_a_folder_name_is_an_error(tmp_path, run):

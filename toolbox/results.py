@@ -186,20 +186,27 @@ class Results:
         return plot_results(self, realization=realization, signals=signals, axes=axes)
 
     # -- files ------------------------------------------------------------------------------
-    def save(self, path) -> Path:
+    def save(self, path, *, overwrite: bool = False) -> Path:
         """Write an ``.npz`` file (no pickles): every signal, and a JSON header with the
         format version, the metadata and the fingerprint.
 
         ``".npz"`` is appended to a name without it (``"h0.3"`` becomes ``"h0.3.npz"``;
         nothing of the name is replaced). The file is written whole or not at all.
         Returns the path written.
+
+        Raises
+        ------
+        ResultsFileError
+            The file exists (pass ``overwrite=True`` to replace it), or the path is a
+            folder or its folder cannot be made.
         """
         self.fingerprint  # noqa: B018 - computed into the metadata before it is written
         b, n = self.signals["y"].shape
         header = {"format": RESULTS_FORMAT, "controller": self.controller, "metadata": self.metadata,
                   "signals": list(self.signals), "realizations": b, "steps": n - 1, "sample_time": self.dt}
         arrays = {f"signal__{k}": v for k, v in self.signals.items()}
-        return write_results(path, header, seeds=self.seeds, bits=self.bits, diverged_at=self.diverged_at, **arrays)
+        return write_results(path, header, overwrite=overwrite, seeds=self.seeds, bits=self.bits,
+                             diverged_at=self.diverged_at, **arrays)
 
     @classmethod
     def load(cls, path) -> Results:

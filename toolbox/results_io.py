@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import ResultsFileError
+from .errors import ParameterError, ResultsFileError
 
 __all__ = ["read_results", "write_results"]
 
@@ -104,18 +104,28 @@ def _check_shapes(path, header, seeds, bits, diverged_at, signals, shared) -> No
             raise ResultsFileError(f"{path}: incomplete: no signal {name!r}")
 
 
-def write_results(path, header: dict, **arrays: np.ndarray) -> Path:
+def write_results(path, header: dict, *, overwrite: bool = False, **arrays: np.ndarray) -> Path:
     """Write ``arrays`` and the JSON ``header`` as one ``.npz`` file, atomically.
 
     ``".npz"`` is appended to a name without it. The archive goes to a temporary file
     beside ``path`` and replaces it in one rename, so a reader never sees half a file.
-    Returns the path written.
+    An existing file is replaced only with ``overwrite=True``. Returns the path written.
+
+    Raises
+    ------
+    ResultsFileError
+        The path is a folder, its folder cannot be made, or the file exists and
+        ``overwrite`` is False (naming the file and the keyword).
     """
+    if not isinstance(overwrite, bool):
+        raise ParameterError("overwrite", overwrite, "True or False")
     path = Path(path)
     if path.suffix != ".npz":
         path = path.with_name(path.name + ".npz")
     if path.is_dir():
         raise ResultsFileError(f"{path}: is a folder; give a file name")
+    if not overwrite and path.exists():
+        raise ResultsFileError(f"{path}: exists; pass overwrite=True to replace it")
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
