@@ -32,6 +32,8 @@ MALFORMED = {
     "scenario_is_a_number": ("[scenarios]\npaper = 5\n" + CONTROLLER, "scenarios.paper must be a [scenarios.paper]"),
     "no_scenarios_for_a_controller": (SCENARIO + CONTROLLER + "scenarios = []\n", "scenarios = [] runs it on no"),
     "scenarios_a_string": (SCENARIO + CONTROLLER + 'scenarios = "a"\n', "must be a list of scenario names"),
+    "metrics_empty": ('[study]\nmetrics = []\n' + SCENARIO + CONTROLLER,
+                      "study.metrics: [] names no metric; give at least one of mean_error, "),
     "metrics_a_string": ('[study]\nmetrics = "mae"\n' + SCENARIO + CONTROLLER, "expected a list of metric names"),
     "name_a_number": ("[study]\nname = 5\n" + SCENARIO + CONTROLLER, "name: expected a string"),
     "name_a_path": ('[study]\nname = "/tmp/x"\n' + SCENARIO + CONTROLLER, "study.name"),

@@ -70,6 +70,16 @@ def test_compare_checks_its_arguments(short_paper):
         toolbox.compare(short_paper, {}, seeds=1)
 
 
+def test_no_metric_is_refused_listing_the_metrics(short_paper):
+    from toolbox.metrics import METRICS
+
+    for empty in ([], ()):
+        with pytest.raises(ConfigurationError) as err:
+            toolbox.compare(short_paper, {"a": MFAC.paper()}, seeds=1, metrics=empty)
+        assert str(err.value) == (f"compare: metrics=[] names no metric; give at least one of {', '.join(METRICS)} "
+                                  "(or leave metrics out for all)")
+
+
 def test_a_controller_against_itself_differs_by_nothing(short_paper):
     cmp = toolbox.compare(short_paper, {"a": MFAC.paper(), "b": MFAC.paper()}, seeds=range(4), keep_results=False)
     assert cmp.baseline == "a" and not cmp.results

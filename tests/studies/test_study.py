@@ -7,8 +7,10 @@ import pytest
 import toolbox
 import toolbox.validation
 from toolbox.controllers import IMFAPC, MFAC
-from toolbox.errors import ParameterError
-from toolbox.studies import Study, StudyEntry
+from toolbox.errors import ConfigurationError, ParameterError
+from toolbox.metrics import METRICS
+from toolbox.studies import Study, StudyEntry, load_study
+from toolbox.studies.study import BOUND_METRICS
 
 
 @pytest.fixture
@@ -48,3 +50,18 @@ def test_the_chunk_size_is_the_chunk_seeds_not_every_seed(short, monkeypatch):
         study(short, seeds=500, chunk_seeds=500)
     assert err.value.name == "chunk_seeds" and err.value.value == 500
     assert str(err.value).endswith("; lower scenarios.a.steps or chunk_seeds")
+
+
+def test_no_metric_is_refused_listing_the_metrics_the_study_has(short, tmp_path):
+    with pytest.raises(ConfigurationError) as err:
+        study(short, metrics=[])
+    assert str(err.value) == (f"study.metrics: [] names no metric; give at least one of {', '.join(METRICS)} "
+                              "(or leave the key out for all)")
+    with pytest.raises(ConfigurationError, match="fallbacks"):  # with bounds, the bound metrics too
+        study(short, metrics=(), bounds={"u_max": 5.0})
+    path = tmp_path / "s.toml"
+    path.write_text('[study]\nmetrics = []\n[scenarios.a]\npreset = "paper"\nsteps = 30\n[[controllers]]\n'
+                    'kind = "MFAC"\n')
+    with pytest.raises(ConfigurationError, match=r"^study.metrics: \[\] names no metric; give at least one of mean"):
+        load_study(path)
+    assert set(BOUND_METRICS) <= set(study(short, bounds={"u_max": 5.0}, metrics=tuple(BOUND_METRICS)).metrics)

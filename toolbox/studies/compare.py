@@ -181,7 +181,8 @@ def compare(scenario: Scenario, controllers: Mapping[str, Controller] | Sequence
     baseline : str, optional
         The label the others are compared with (default: the first).
     metrics : sequence of str, optional
-        Metrics of the tables (default :data:`toolbox.metrics.METRICS`; every metric is in ``rows``).
+        Metrics of the tables, at least one (default :data:`toolbox.metrics.METRICS`; every metric is in
+        ``rows``).
     confidence : float
         Level of the intervals, in (0, 1).
     keep_results : bool
@@ -212,6 +213,9 @@ def compare(scenario: Scenario, controllers: Mapping[str, Controller] | Sequence
     if baseline not in labelled:
         raise ConfigurationError(f"compare: baseline {baseline!r} is not one of {', '.join(labelled)}")
     metrics = tuple(METRICS) if metrics is None else tuple(metrics)
+    if not metrics:  # tables without a metric column
+        raise ConfigurationError(f"compare: metrics=[] names no metric; give at least one of {', '.join(METRICS)} "
+                                 "(or leave metrics out for all)")
     bad = [m for m in metrics if m not in METRICS]
     if bad:
         raise ConfigurationError(f"compare: unknown metric(s) {bad}; allowed: {', '.join(METRICS)}")

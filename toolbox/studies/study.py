@@ -151,7 +151,7 @@ class Study:
     seeds : tuple of int
     description : str
     metrics : tuple of str
-        Metrics shown in tables and figures (every metric is computed and kept).
+        Metrics shown in tables and figures, at least one (every metric is computed and kept).
     grid : tuple of GridAxis, or mapping of key to values
         Swept parameters; the study runs every combination (empty: no sweep).
     chunk_seeds : int
@@ -209,6 +209,9 @@ class Study:
         if isinstance(self.metrics, str) or not isinstance(self.metrics, (list, tuple)):
             raise ConfigurationError(f"study.metrics: expected a list of metric names, got {self.metrics!r}")
         set_field(self, "metrics", tuple(self.metrics))
+        if not self.metrics:  # tables and figures without a metric
+            raise ConfigurationError(f"study.metrics: [] names no metric; give at least one of {', '.join(allowed)} "
+                                     "(or leave the key out for all)")
         unknown = [m for m in self.metrics if m not in allowed]
         if unknown:
             raise ConfigurationError(f"study.metrics: unknown {unknown}; allowed: {', '.join(allowed)}")
