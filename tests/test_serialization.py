@@ -141,6 +141,50 @@ def test_an_unknown_kind_lists_the_kinds_of_its_slot_only(build, noun, member, o
     assert outsider not in message.split("allowed")[-1]
 
 
+HINT = ("('Nope' is no toolbox name: if a module of yours registers it, import that module first, with "
+        "--import MODULE on the command line)")
+
+
+@pytest.mark.parametrize("slot", sorted(toolbox.registry.SLOTS))
+def test_an_unknown_name_of_any_slot_says_it_may_need_its_module_imported(slot):
+    with pytest.raises(ConfigurationError) as info:
+        toolbox.registry.lookup(slot, "Nope", "x")
+    assert str(info.value).startswith(f"x.kind: unknown {toolbox.registry.SLOTS[slot]} 'Nope'; allowed ")
+    assert str(info.value).endswith(HINT)
+
+
+@pytest.mark.parametrize("build", [
+    lambda: controller_from_mapping({"kind": "Nope"}),
+    lambda: from_mapping({"preset": "Nope"}),
+    lambda: toolbox.registry.lookup_any("Nope", "x"),
+    lambda: from_mapping({"preset": "paper", "network": {"attack": {"kind": "Nope"}}}),
+])
+def test_controller_kinds_scenario_presets_and_untyped_tables_say_it_too(build):
+    with pytest.raises(ConfigurationError) as info:
+        build()
+    assert str(info.value).endswith(HINT)
+
+
+def test_a_name_of_another_slot_gets_no_import_hint():
+    # "PaperPlant" is the toolbox's own plant: as an attack model the list of attack models is the answer.
+    with pytest.raises(ConfigurationError) as info:
+        from_mapping({"preset": "paper", "network": {"attack": {"kind": "PaperPlant"}}})
+    assert "unknown attack model 'PaperPlant'" in str(info.value) and "--import" not in str(info.value)
+
+
+def test_a_study_file_whose_function_lives_in_a_module_says_to_import_it(tmp_path, capsys, monkeypatch):
+    from toolbox.cli import main
+
+    # As in a fresh process: an earlier test may have imported the module that registers it.
+    toolbox.registry.kinds("function")
+    monkeypatch.delitem(toolbox.registry._ENTRIES["function"], "baselines_lti", raising=False)
+    assert main(["run", str(ROOT / "comparisons/baselines/lti.toml"), "--out", str(tmp_path / "o"), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and len(err.strip().splitlines()) == 1
+    assert "unknown function 'baselines_lti'; allowed functions: (none registered) ('baselines_lti' is no toolbox " \
+           "name: if a module of yours registers it, import that module first, with --import MODULE" in err
+
+
 def test_a_name_is_taken_once_per_slot():
     from toolbox.plants import HistoryPlant
     from toolbox.registry import kinds, register, unregister

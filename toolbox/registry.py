@@ -38,7 +38,8 @@ from typing import Any, TypeVar
 
 from .errors import ConfigurationError
 
-__all__ = ["SLOTS", "register", "unregister", "kinds", "lookup", "lookup_any", "name_of", "declared_fingerprint"]
+__all__ = ["SLOTS", "register", "unregister", "kinds", "lookup", "lookup_any", "name_of", "declared_fingerprint",
+           "import_hint"]
 
 #: The slots and the noun used for their entries in messages.
 SLOTS: dict[str, str] = {
@@ -169,7 +170,7 @@ def lookup(slot: str, kind: object, where: str) -> Any:
         return entries[kind]
     noun = SLOTS[slot]
     allowed = ", ".join(sorted(entries)) or "(none registered)"
-    raise ConfigurationError(f"{where}.kind: unknown {noun} {kind!r}; allowed {noun}s: {allowed}")
+    raise ConfigurationError(f"{where}.kind: unknown {noun} {kind!r}; allowed {noun}s: {allowed}{import_hint(kind)}")
 
 
 def lookup_any(kind: object, where: str) -> Any:
@@ -179,7 +180,17 @@ def lookup_any(kind: object, where: str) -> Any:
     if found:
         return found[0]
     allowed = sorted({k for entries in _ENTRIES.values() for k in entries})
-    raise ConfigurationError(f"{where}.kind: unknown kind {kind!r}; allowed: {', '.join(allowed)}")
+    raise ConfigurationError(f"{where}.kind: unknown kind {kind!r}; allowed: {', '.join(allowed)}{import_hint(kind)}")
+
+
+def import_hint(kind: object) -> str:
+    """The end of an unknown-kind message for a name registered nowhere (a part of the
+    user's own module that was not imported); empty for a name of another slot."""
+    _load_builtins()
+    if not isinstance(kind, str) or any(kind in entries for entries in _ENTRIES.values()):
+        return ""  # not a name, or a name of another slot: the kinds listed are the answer
+    return (f" ({kind!r} is no toolbox name: if a module of yours registers it, import that module first, "
+            "with --import MODULE on the command line)")
 
 
 def name_of(obj: Any) -> str | None:

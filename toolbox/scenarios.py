@@ -22,7 +22,7 @@ from .plants import NoDisturbance, PaperDisturbance, PaperPlant, SquareWave
 from .plants.base import Plant
 from .plants.disturbances import Disturbance
 from .plants.references import ArrayReference, Reference
-from .registry import kinds, register
+from .registry import import_hint, kinds, register
 from .serialization import from_dict, to_dict
 from .validation import check_int, check_real, set_field
 
@@ -125,7 +125,8 @@ def from_mapping(data: Mapping[str, Any], where: str = "scenario") -> Scenario:
         presets = kinds("scenario_preset")
         if not isinstance(preset, str) or preset not in presets:
             raise ConfigurationError(
-                f"{where}.preset: unknown scenario preset {preset!r}; allowed: {', '.join(presets)}")
+                f"{where}.preset: unknown scenario preset {preset!r}; allowed: {', '.join(presets)}"
+                f"{import_hint(preset)}")
         # A bool ``disturbance`` is the preset's own switch (the paper's d(t) on or off);
         # a table replaces the disturbance like any other field.
         if isinstance(data.get("disturbance"), bool):

@@ -29,7 +29,7 @@ from typing import Any, ClassVar
 from ..errors import ConfigurationError, ParameterError
 from ..network.receivers import Receiver
 from ..plants.benchmark import PaperPlant
-from ..registry import kinds, register
+from ..registry import import_hint, kinds, register
 from ..serialization import field_slot, from_dict, value_from_data
 from .base import Controller, Law
 from .classic.lqi import LQILaw
@@ -234,7 +234,8 @@ def controller_from_mapping(data: Mapping[str, Any], *, where: str = "controller
             raise ConfigurationError(f"{where}.preset: the law {kind} has no presets; give its parameters")
         return ControllerPreset(kind, laws[kind], Receiver()).from_data(body, where=where)
     allowed = sorted(presets) + sorted(laws)
-    raise ConfigurationError(f"{where}.kind: unknown controller {kind!r}; allowed controllers: {', '.join(allowed)}")
+    raise ConfigurationError(f"{where}.kind: unknown controller {kind!r}; allowed controllers: {', '.join(allowed)}"
+                             f"{import_hint(kind)}")
 
 
 # The four receivers of the ablation: compensation (zero on loss / hold-last) × coding
