@@ -9,7 +9,17 @@ import numpy as np
 import pytest
 from numpydoc.docscrape import NumpyDocString
 
-from toolbox.controllers import IMFAPC, MFAC, MFAPC, PAPER_PARAMETERS, QDDMFAPC, EncodedMFAPC, MFACLaw, PredictiveLaw
+from toolbox.controllers import (
+    IMFAPC,
+    MFAC,
+    MFAPC,
+    PAPER_PARAMETERS,
+    QDDMFAPC,
+    Controller,
+    EncodedMFAPC,
+    MFACLaw,
+    PredictiveLaw,
+)
 from toolbox.errors import ParameterError, TheoremConditionWarning
 from toolbox.network import Receiver
 
@@ -167,3 +177,51 @@ def test_saturation_clips_the_output():
     y_star = np.full(20, 5.0)
     out = run.step(5, y_hat, y_hat, u, y_star)
     np.testing.assert_array_equal(out, [0.1, 0.1])
+
+
+PREDICTIVE_KEYWORDS = ("M, N, Nu, delta, du_max, eps, eta, gate_estimator, lam, mu, n_p, phi0, rho, stale, theta0, "
+                       "u_max, u_min")
+
+
+@pytest.mark.parametrize("call, name, allowed", [
+    (lambda: PredictiveLaw(lamda=5), "lamda", f"a keyword of PredictiveLaw: one of {PREDICTIVE_KEYWORDS}"),
+    (lambda: IMFAPC.paper().replace(lamda=5), "lamda", f"a keyword of PredictiveLaw: one of {PREDICTIVE_KEYWORDS}"),
+    (lambda: Controller(law=MFACLaw(), bogus=1.0), "bogus",
+     "a keyword of Controller: one of label, law, receiver"),
+])
+def test_a_law_or_controller_built_by_hand_names_an_unknown_keyword_and_the_allowed_ones(call, name, allowed):
+    # The generated __init__ raised a TypeError naming the stray keyword only.
+    with pytest.raises(ParameterError) as info:
+        call()
+    assert info.value.name == name and info.value.allowed == allowed
+
+
+def test_a_registered_law_as_a_controller_kind_lists_its_keywords_for_an_unknown_one():
+    from toolbox.controllers.presets import controller_from_mapping
+    from toolbox.errors import ConfigurationError
+
+    with pytest.raises(ConfigurationError) as info:
+        controller_from_mapping({"kind": "PredictiveLaw", "lamda": 5.0})
+    assert str(info.value).startswith("controller: unknown key 'lamda' for PredictiveLaw; allowed: M, N, Nu, ")
+    assert "label, lam, mu" in str(info.value) and "receiver" in str(info.value)
+
+
+def test_a_law_with_its_own_init_takes_its_own_keywords():
+    from toolbox.controllers import Law
+
+    class Scaled(MFACLaw):  # not a dataclass of its own: the generated __init__ of MFACLaw is checked
+        pass
+
+    with pytest.raises(ParameterError, match="a keyword of Scaled: one of "):
+        Scaled(lamda=1.0)
+
+    class OwnInit(Law):
+        def __init__(self, gain):  # a hand-written __init__: Python's own TypeError, nothing refused early
+            object.__setattr__(self, "gain", gain)
+
+        def start(self, batch, steps):
+            raise NotImplementedError
+
+    assert OwnInit(gain=2.0).gain == 2.0
+    with pytest.raises(TypeError):
+        OwnInit(bogus=1.0)

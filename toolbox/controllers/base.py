@@ -43,6 +43,7 @@ from __future__ import annotations
 import abc
 import dataclasses
 import inspect
+import weakref
 from typing import Any, ClassVar
 
 import numpy as np
@@ -95,14 +96,51 @@ class LawRun(abc.ABC):
         return {}
 
 
+#: The generated keywords by class (empty: a hand-written ``__init__``, not checked).
+_KEYWORDS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+class _NamedKeywords:
+    """Refuses an unknown keyword with a :class:`~toolbox.errors.ParameterError` that lists
+    the class's keywords, where the dataclass's generated ``__init__`` would raise a bare
+    TypeError naming only the stray keyword. A hand-written ``__init__`` is left alone."""
+
+    def __new__(cls, *args: Any, **kwargs: Any):
+        if kwargs:
+            names = _generated_keywords(cls)
+            unknown = [k for k in kwargs if names is not None and k not in names]
+            if unknown:
+                raise ParameterError(unknown[0], kwargs[unknown[0]],
+                                     f"a keyword of {cls.__name__}: one of {', '.join(sorted(names))}")
+        return super().__new__(cls)
+
+
+def _generated_keywords(cls: type) -> frozenset[str] | None:
+    """The keywords of ``cls``'s dataclass-generated ``__init__``; ``None`` if it has its own."""
+    cached = _KEYWORDS.get(cls)
+    if cached is not None:
+        return cached or None
+    init = cls.__init__
+    code = getattr(init, "__code__", None)
+    owner = next((c for c in cls.__mro__ if "__init__" in c.__dict__), None)
+    # dataclasses compile the generated __init__ from a string: its file is "<string>"
+    if code is None or code.co_filename != "<string>" or owner is None or not dataclasses.is_dataclass(owner):
+        names = frozenset()
+    else:
+        names = frozenset(f.name for f in dataclasses.fields(owner) if f.init)
+    _KEYWORDS[cls] = names
+    return names or None
+
+
 @dataclasses.dataclass(frozen=True, kw_only=True)
-class Law(abc.ABC):
+class Law(_NamedKeywords, abc.ABC):
     """Base of every control law: a frozen, keyword-only dataclass of parameters.
 
     Subclasses validate their fields in ``__post_init__`` (raising
     :class:`~toolbox.errors.ParameterError`; call ``super().__post_init__()``) and
     implement :meth:`start`. :func:`toolbox.register` makes a law a ``kind`` study
-    files can name; wrap it in a :class:`Controller` to simulate it.
+    files can name; wrap it in a :class:`Controller` to simulate it. An unknown
+    keyword raises a ParameterError listing the law's keywords.
     """
 
     registry_slot: ClassVar[str] = "law"
@@ -122,7 +160,7 @@ class Law(abc.ABC):
 
 @register
 @dataclasses.dataclass(frozen=True)
-class Controller:
+class Controller(_NamedKeywords):
     """A control law, the receiver in front of it, and the label it is shown under.
 
     Parameters
