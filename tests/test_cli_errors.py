@@ -225,8 +225,13 @@ def test_an_incomplete_read_only_store_is_an_error_line(tmp_path, capsys, monkey
 
 @pytest.mark.skipif(os.name != "posix", reason="signals")
 def test_ctrl_c_is_one_error_line_and_exit_130(tmp_path):
+    # Scenario a's chunks are short: the first is stored within a second, and the signal follows it. Scenario b's
+    # 20 chunks of 100 000 steps take minutes even on a quiet machine, so on a loaded one the study cannot finish
+    # before the signal lands (40 seeds of 1000 steps sometimes did: exit 0).
     study = tmp_path / "long.toml"
-    study.write_text("[study]\nseeds = 40\nchunk_seeds = 2\n[scenarios.a]\npreset = \"paper\"\n"
+    study.write_text("[study]\nseeds = 40\nchunk_seeds = 2\n"
+                     "[scenarios.a]\npreset = \"paper\"\nsteps = 30\n"
+                     "[scenarios.b]\npreset = \"paper\"\nsteps = 100000\n"
                      "[[controllers]]\nkind = \"IMFAPC\"\npreset = \"paper\"\n")
     out = tmp_path / "out"
     proc = subprocess.Popen([sys.executable, "-m", "toolbox", "run", str(study), "--out", str(out), "--quiet",
