@@ -6,6 +6,11 @@ from hypothesis import settings
 
 import toolbox
 
+# A test's subprocesses (a script in a temporary folder, a driver) import this checkout's toolbox, not the one an
+# editable install of another checkout would give them.
+_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+os.environ["PYTHONPATH"] = os.pathsep.join([_ROOT, *filter(None, [os.environ.get("PYTHONPATH")])])
+
 # Tests write no example database into the working tree; under CI the examples are
 # derandomized so that a run can be repeated exactly.
 settings.register_profile("toolbox", database=None, derandomize=bool(os.environ.get("CI")))

@@ -74,3 +74,25 @@ def test_cli_reports_bad_input_with_exit_code_2(tmp_path, capsys):
     assert "lam" in capsys.readouterr().err
     assert main(["run", str(tmp_path / "missing.toml")]) == 2
     assert main(["reproduce", "paper", "--seeds", "0", "--out", str(tmp_path)]) == 2
+
+
+def test_an_old_parameter_name_in_a_study_file_runs_and_says_so_once(tmp_path, capsys):
+    study = tmp_path / "old.toml"
+    study.write_text('[study]\nseeds = 2\n[scenarios.a]\npreset = "paper"\nsteps = 30\n'
+                     'network.attack = { kind = "BernoulliDoS", success_prob = 0.4 }\n[[controllers]]\nkind = "MFAC"\n'
+                     '[grid]\n"network.attack.success_prob" = [0.3, 0.6]\n')
+    assert main(["run", str(study), "--out", str(tmp_path / "o"), "--no-figures", "--no-store"]) == 0
+    captured = capsys.readouterr()
+    # One line each, once (not once per grid point); in a process of its own they end with "({study})"
+    # (tests/controllers/test_warnings.py), here with this test's line, the first frame outside the toolbox.
+    warned = [line.rsplit(" (", 1)[0] for line in captured.err.splitlines() if line.startswith("warning:")]
+    assert warned == [
+        "warning: BernoulliDoS: 'success_prob' is the old name of 'arrival_prob' (the probability that a packet "
+        "arrives, h_bar); use arrival_prob",
+        "warning: grid key 'network.attack.success_prob': 'success_prob' is the old name of BernoulliDoS's "
+        "'arrival_prob'; use arrival_prob",
+    ]
+    runs = pd.read_csv(tmp_path / "o" / "runs.csv")
+    assert "network.attack.success_prob" in runs.columns  # an old file's columns keep its key
+    assert main(["run", str(study), "--out", str(tmp_path / "q"), "--no-figures", "--no-store", "--quiet"]) == 0
+    assert "warning" not in capsys.readouterr().err

@@ -38,7 +38,7 @@ def test_schedule_attack_round_trips():
 
 
 def test_unknown_keys_fail_naming_the_key_and_the_allowed_ones():
-    with pytest.raises(ConfigurationError, match=r"'succes_prob'.*allowed: success_prob"):
+    with pytest.raises(ConfigurationError, match=r"'succes_prob'.*allowed: arrival_prob"):
         from_dict({"kind": "BernoulliDoS", "succes_prob": 0.5})
     with pytest.raises(ConfigurationError, match=r"unknown kind 'Bernouli'"):
         from_dict({"kind": "Bernouli"})
@@ -53,16 +53,16 @@ def test_unknown_keys_fail_naming_the_key_and_the_allowed_ones():
 
 
 def test_values_are_validated_when_read():
-    with pytest.raises(ParameterError, match="success_prob"):
-        from_mapping({"preset": "paper", "network": {"attack": {"kind": "BernoulliDoS", "success_prob": 2.0}}})
+    with pytest.raises(ParameterError, match="arrival_prob"):
+        from_mapping({"preset": "paper", "network": {"attack": {"kind": "BernoulliDoS", "arrival_prob": 2.0}}})
     with pytest.raises(ParameterError, match="lam"):
         controller_from_mapping({"kind": "IMFAPC", "preset": "paper", "lam": -1.0})
 
 
 def test_scenario_presets_and_overrides():
     sc = from_mapping({"preset": "paper", "disturbance": True, "steps": 300,
-                       "network": {"attack": {"success_prob": 0.8}}})
-    assert sc.steps == 300 and sc.network.attack.success_prob == 0.8
+                       "network": {"attack": {"arrival_prob": 0.8}}})
+    assert sc.steps == 300 and sc.network.attack.arrival_prob == 0.8
     assert sc.network.quantizer == toolbox.network.UniformQuantizer(1.0)
     assert isinstance(sc.disturbance, toolbox.plants.PaperDisturbance)
     ideal = from_mapping({"preset": "paper", "ideal_network": True})

@@ -16,7 +16,7 @@ import time
 import warnings
 from pathlib import Path
 
-from .errors import ToolboxError
+from .errors import DeprecatedNameWarning, ToolboxError
 
 __all__ = ["main"]
 
@@ -87,6 +87,8 @@ def main(argv=None) -> int:
         return 2
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING, format="%(levelname)s %(message)s")
     with warnings.catch_warnings():
+        # An old parameter name in a study file: Python hides a DeprecationWarning not raised by __main__.
+        warnings.simplefilter("default", DeprecatedNameWarning)
         if args.quiet:
             warnings.simplefilter("ignore")
         shown, warnings.showwarning = warnings.showwarning, _show_warning

@@ -23,6 +23,7 @@ __all__ = [
     "SolverError",
     "ContractError",
     "TheoremConditionWarning",
+    "DeprecatedNameWarning",
     "warn_caller",
 ]
 
@@ -126,6 +127,15 @@ class TheoremConditionWarning(UserWarning):
     """
 
 
+class DeprecatedNameWarning(DeprecationWarning):
+    """A parameter was given by its old name (``BernoulliDoS(success_prob=...)``).
+
+    The old name still works, with the same meaning, and will be removed; the message
+    names the new one. As for every DeprecationWarning, Python shows it for code run
+    as ``__main__`` (a script) and hides it elsewhere; the command line shows it.
+    """
+
+
 # Once per message, i.e. per configuration: a grid of 50 points or a loop over seeds that
 # builds the same law again says it once. Appended, so that every filter a user sets wins.
 warnings.filterwarnings("once", category=TheoremConditionWarning, append=True)
@@ -164,9 +174,15 @@ def warn_caller(message: str, category: type[Warning], *, once: bool = False) ->
         registry = module_globals.setdefault("__warningregistry__", {})
     else:
         registry = None
+    # The module's name, as warnings.warn gives it: filters by module (Python's own
+    # "default::DeprecationWarning:__main__") match the user's module, not its file name.
+    # Never module=None: C's warn_explicit then shows nothing, whatever the filters say.
+    named = module_globals.get("__name__") if module_globals is not None else None
+    module = {"module": named} if isinstance(named, str) else {}
     if module_globals is not None and _source_lookup_fails(module_globals):
         module_globals = None  # the source line is then read from the file by its name
-    warnings.warn_explicit(message, category, filename, lineno, registry=registry, module_globals=module_globals)
+    warnings.warn_explicit(message, category, filename, lineno, registry=registry, module_globals=module_globals,
+                           **module)
 
 
 def _source_lookup_fails(module_globals: dict) -> bool:

@@ -22,7 +22,7 @@ from .plants import NoDisturbance, PaperDisturbance, PaperPlant, SquareWave
 from .plants.base import Plant
 from .plants.disturbances import Disturbance
 from .plants.references import ArrayReference, Reference
-from .registry import import_hint, kinds, register
+from .registry import import_hint, kinds, lookup_any, register
 from .serialization import from_dict, to_dict
 from .validation import check_int, check_real, set_field
 
@@ -154,7 +154,14 @@ def load(path) -> Scenario:
 def _merge(base: dict, override: Mapping, where: str) -> dict:
     """Overlay ``override`` on ``base``; a sub-table with a new ``kind`` replaces the old one."""
     out = dict(base)
+    renamed = getattr(lookup_any(base["kind"], where), "renamed", {}) if "kind" in base else {}
     for key, value in override.items():
+        if key not in out and key in renamed:  # an old name: the class takes (and warns about) it
+            if renamed[key] in override:
+                raise ConfigurationError(f"{where}: {key!r} is the old name of {renamed[key]!r}; give one of them")
+            out.pop(renamed[key], None)
+            out[key] = value
+            continue
         if key not in out and key != "kind":
             allowed = ", ".join(sorted(k for k in base if k != "kind"))
             raise ConfigurationError(f"{where}: unknown key {key!r}; allowed: {allowed}")

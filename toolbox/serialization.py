@@ -150,8 +150,12 @@ def from_dict(data: Mapping[str, Any], *, where: str = "config", slot: str | Non
     if not isinstance(entry, type):  # a controller preset builds itself from its keywords
         return entry.from_data(body, where=where)
     fields = {f.name: f for f in dataclasses.fields(entry) if f.init} if dataclasses.is_dataclass(entry) else {}
+    renamed = getattr(entry, "renamed", {})  # old names the class still takes (and warns about)
     kwargs = {}
     for key, value in body.items():
+        if key not in fields and key in renamed:
+            kwargs[key] = value_from_data(value, f"{where}.{key}", slot=field_slot(entry, renamed[key]))
+            continue
         if key not in fields:
             raise ConfigurationError(
                 f"{where}: unknown key {key!r} for {kind}; allowed: {', '.join(sorted(fields)) or '(none)'}"

@@ -53,7 +53,7 @@ def make_study(points: int, seeds: int, chunk_seeds: int, steps: int) -> Study:
     entries = tuple(StudyEntry(c, ("paper",)) for c in controllers)
     h = [round(0.45 + 0.05 * i, 4) for i in range(points)]
     return Study("bench_sweep", {"paper": base}, entries, tuple(range(seeds)), chunk_seeds=chunk_seeds,
-                 grid={"network.attack.success_prob": h})
+                 grid={"network.attack.arrival_prob": h})
 
 
 def timed(fn):

@@ -25,7 +25,7 @@ from toolbox.studies.paired import paired_differences
 from toolbox.studies.tables import to_markdown
 
 STUDY = Path(__file__).resolve().parents[1] / "sweeps" / "attack_rate_robust.toml"
-KEY = "network.attack.success_prob"
+KEY = "network.attack.arrival_prob"
 VARIANTS = ("IMFAPC robust", "IMFAPC robust (predict)")
 
 

@@ -30,9 +30,9 @@ def study(**kw):
 
 
 @pytest.mark.parametrize("grid", [
-    {"network.attack.success_prob": [0.1], "scenario.network.attack.success_prob": [0.9]},
+    {"network.attack.arrival_prob": [0.1], "scenario.network.attack.arrival_prob": [0.9]},
     {"controller.lam": [1.0], "controller.law.lam": [2.0]},
-    {"network.attack": [toolbox.network.BernoulliDoS(0.2)], "network.attack.success_prob": [0.9]},
+    {"network.attack": [toolbox.network.BernoulliDoS(0.2)], "network.attack.arrival_prob": [0.9]},
 ])
 def test_two_grid_keys_naming_one_parameter_are_an_error(grid):
     a, b = grid
@@ -42,13 +42,13 @@ def test_two_grid_keys_naming_one_parameter_are_an_error(grid):
 
 def test_a_grid_key_given_quoted_and_dotted_in_a_file_is_an_error():
     doc = {"scenarios": {"a": {"preset": "paper", "steps": 30}}, "controllers": [{"kind": "MFAC"}],
-           "grid": {"network.attack.success_prob": [0.1], "network": {"attack": {"success_prob": [0.9]}}}}
+           "grid": {"network.attack.arrival_prob": [0.1], "network": {"attack": {"arrival_prob": [0.9]}}}}
     with pytest.raises(ConfigurationError, match="given twice"):
         study_from_mapping(doc)
 
 
 def test_distinct_grid_keys_still_work():
-    s = study(grid={"network.attack.success_prob": [0.1, 0.9], "controller.lam": [1.0, 2.0]})
+    s = study(grid={"network.attack.arrival_prob": [0.1, 0.9], "controller.lam": [1.0, 2.0]})
     assert len(s.point_values()) == 4
 
 

@@ -1,6 +1,5 @@
 """TheoremConditionWarning: once per configuration, at the user's line (not at mfapc.py)."""
 
-import os
 import subprocess
 import sys
 import textwrap
@@ -49,7 +48,7 @@ def test_a_study_file_with_a_grid_warns_once_on_the_command_line(tmp_path):
     study = tmp_path / "s.toml"
     study.write_text('[study]\nseeds = 1\n[scenarios.a]\npreset = "paper"\nsteps = 20\n'
                      '[[controllers]]\nkind = "IMFAPC"\npreset = "paper"\n'
-                     '[grid]\n"network.attack.success_prob" = [0.2, 0.5, 0.8]\n"controller.rho" = [0.5, 1.0]\n')
+                     '[grid]\n"network.attack.arrival_prob" = [0.2, 0.5, 0.8]\n"controller.rho" = [0.5, 1.0]\n')
     proc = subprocess.run([sys.executable, "-m", "toolbox", "run", str(study), "--out", str(tmp_path / "o"),
                            "--no-figures", "--no-store"], capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
@@ -63,10 +62,22 @@ def test_a_warning_from_python_m_is_never_placed_at_a_frozen_frame(tmp_path):
     # `python -m user_module`: the user's module is found; below it runpy's frozen frames are skipped.
     (tmp_path / "user_module.py").write_text(SCRIPT)
     # The module runs as __main__ with its own loader, which refused the source lookup (an ImportError).
-    env = dict(os.environ, PYTHONPATH=str(ROOT))  # this checkout's toolbox, whatever is installed
     proc = subprocess.run([sys.executable, "-m", "user_module"], capture_output=True, text=True, timeout=120,
-                          cwd=tmp_path, env=env)
+                          cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     lines = [line for line in proc.stderr.splitlines() if "TheoremConditionWarning" in line]
     assert [line.split(": ")[0].rsplit("/", 1)[-1] for line in lines] == ["user_module.py:4", "user_module.py:5"]
     assert "<frozen" not in proc.stderr
+
+
+def test_an_old_parameter_name_in_a_study_file_is_a_warning_line_attributed_to_the_file(tmp_path):
+    study = tmp_path / "old.toml"
+    study.write_text('[study]\nseeds = 1\n[scenarios.a]\npreset = "paper"\nsteps = 20\n'
+                     'network.attack = { kind = "BernoulliDoS", success_prob = 0.4 }\n'
+                     '[[controllers]]\nkind = "MFAC"\n')
+    proc = subprocess.run([sys.executable, "-m", "toolbox", "run", str(study), "--out", str(tmp_path / "o"),
+                           "--no-figures", "--no-store"], capture_output=True, text=True, timeout=300, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr
+    warned = [line for line in proc.stderr.splitlines() if line.startswith("warning:")]
+    assert warned == ["warning: BernoulliDoS: 'success_prob' is the old name of 'arrival_prob' (the probability "
+                      f"that a packet arrives, h_bar); use arrival_prob ({study})"], proc.stderr

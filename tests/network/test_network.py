@@ -86,7 +86,7 @@ def test_bernoulli_extremes():
 
 @pytest.mark.parametrize("p", [-0.1, 1.1, float("nan"), "0.5", True])
 def test_bernoulli_rejects_bad_probability(p):
-    with pytest.raises(ParameterError, match="success_prob"):
+    with pytest.raises(ParameterError, match="arrival_prob"):
         BernoulliDoS(p)
 
 

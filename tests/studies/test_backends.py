@@ -22,7 +22,7 @@ def four_controllers_study(steps=200, seeds=8, chunk_seeds=4, h=(0.3, 0.6, 0.9))
     entries = tuple(StudyEntry(c, ("short",)) for c in
                     (MFAC.paper(), MFAPC.paper(), QDDMFAPC.paper(), IMFAPC.paper(Nu=2)))
     return Study("backends", {"short": base}, entries, tuple(range(seeds)), chunk_seeds=chunk_seeds,
-                 grid={"network.attack.success_prob": list(h)})
+                 grid={"network.attack.arrival_prob": list(h)})
 
 
 def test_serial_joblib_and_dask_give_identical_rows(tmp_path):

@@ -27,9 +27,9 @@ def write(tmp_path, text, name="s.toml"):
 def test_grid_from_toml_resolves_dotted_keys_on_scenario_and_controllers(tmp_path):
     # Unquoted dotted keys (nested TOML tables) and quoted ones mean the same.
     path = write(tmp_path, '[study]\nseeds = 3\n' + SHORT + TWO_CONTROLLERS +
-                 '[grid]\nnetwork.attack.success_prob = [0.2, 0.8]\n"controller.lam" = [5.0, 18.0, 30.0]\n')
+                 '[grid]\nnetwork.attack.arrival_prob = [0.2, 0.8]\n"controller.lam" = [5.0, 18.0, 30.0]\n')
     study = load_study(path)
-    assert [a.key for a in study.grid] == ["network.attack.success_prob", "controller.lam"]
+    assert [a.key for a in study.grid] == ["network.attack.arrival_prob", "controller.lam"]
     assert len(study.point_values()) == 6 and len(study.chunks()) == 6
     for p, (h, lam) in enumerate(study.point_values()):
         scenario, ctrls = study.resolved("short", p)
@@ -57,12 +57,12 @@ def test_grid_values_can_be_configuration_tables_with_labels(tmp_path):
 @pytest.mark.parametrize(
     "grid, error, words",
     [
-        ('"network.attack.nope" = [0.1]', ConfigurationError, ["network.attack.nope", "nope", "success_prob"]),
+        ('"network.attack.nope" = [0.1]', ConfigurationError, ["network.attack.nope", "nope", "arrival_prob"]),
         ('"plant.gain" = [1.0]', ConfigurationError, ["plant.gain", "PaperPlant"]),
         ('"controller.N" = [3]', ConfigurationError, ["controller.N", "'MFAC'"]),
-        ('"network.attack.success_prob" = []', ConfigurationError, ["network.attack.success_prob", "non-empty"]),
-        ('"network.attack.success_prob" = [0.5, 1.5]', ParameterError,
-         ["network.attack.success_prob", "1.5", "[0, 1]"]),
+        ('"network.attack.arrival_prob" = []', ConfigurationError, ["network.attack.arrival_prob", "non-empty"]),
+        ('"network.attack.arrival_prob" = [0.5, 1.5]', ParameterError,
+         ["network.attack.arrival_prob", "1.5", "[0, 1]"]),
         ('"controller.lam" = [-1.0]', ParameterError, ["controller.lam", "-1"]),
         ('"network.quantizer.step" = [0.0]', ParameterError, ["network.quantizer.step", "> 0"]),
         ('"controller.receiver.scaling" = [{ kind = "ConstantScaling", value = 2.0 }]', ParameterError, ["value", "2"]),
@@ -87,10 +87,10 @@ def test_empty_grid_table_and_unknown_study_key_fail(tmp_path):
 
 def test_bad_study_file_fails_in_the_cli_before_any_run(tmp_path, capsys):
     path = write(tmp_path, '[study]\nseeds = 2\n' + SHORT + TWO_CONTROLLERS +
-                 '[grid]\n"network.attack.success_prob" = [0.5, 2.0]\n')
+                 '[grid]\n"network.attack.arrival_prob" = [0.5, 2.0]\n')
     out = tmp_path / "out"
     assert main(["run", str(path), "--out", str(out), "--quiet"]) == 2
-    assert "network.attack.success_prob" in capsys.readouterr().err
+    assert "network.attack.arrival_prob" in capsys.readouterr().err
     assert not out.exists()  # nothing ran, nothing was written
 
 
@@ -106,19 +106,19 @@ def test_grid_rows_equal_direct_simulation_in_study_order():
     study = Study(
         "direct", {"short": base},
         (StudyEntry(MFAC.paper(), ("short",)), StudyEntry(IMFAPC.paper(), ("short",))),
-        seeds=tuple(range(5)), grid={"network.attack.success_prob": [0.3, 0.9]}, chunk_seeds=2,
+        seeds=tuple(range(5)), grid={"network.attack.arrival_prob": [0.3, 0.9]}, chunk_seeds=2,
     )
     out = run_study(study)
     runs = out.runs
     assert len(runs) == 2 * 2 * 5 and out.computed == 2 * 3 and out.reused == 0 and out.store is None
-    assert list(runs.columns[:4]) == ["scenario", "point", "network.attack.success_prob", "controller"]
+    assert list(runs.columns[:4]) == ["scenario", "point", "network.attack.arrival_prob", "controller"]
     for p, h in enumerate((0.3, 0.9)):
         scenario = dataclasses.replace(base, network=dataclasses.replace(base.network, attack=BernoulliDoS(h)))
         for ctrl in (MFAC.paper(), IMFAPC.paper()):
             expected = toolbox.simulate(scenario, ctrl, seeds=range(5)).metrics()
             rows = runs[(runs["point"] == p) & (runs["controller"] == ctrl.name)]
             assert list(rows["seed"]) == [0, 1, 2, 3, 4]
-            assert (rows["network.attack.success_prob"] == h).all()
+            assert (rows["network.attack.arrival_prob"] == h).all()
             for col in ("mean_error", "rmse", "iae", "tv_u", "bits", "diverged_at"):
                 np.testing.assert_array_equal(rows[col].to_numpy(), expected[col].to_numpy())
 
@@ -143,7 +143,7 @@ def test_sweep_tables_and_figures(tmp_path):
     assert np.all(np.diff(bits) <= 0) and bits[0] > bits[-1]
 
     two = Study("two", {"short": base}, entries, tuple(range(3)), metrics=("mae",),
-                grid={"network.attack.success_prob": [0.5, 0.9], "controller.lam": [10.0, 18.0]})
+                grid={"network.attack.arrival_prob": [0.5, 0.9], "controller.lam": [10.0, 18.0]})
     run_study(two, tmp_path / "two", store=False)
     assert (tmp_path / "two" / "short_mae_heatmap.png").stat().st_size > 5_000
     assert len(pd.read_csv(tmp_path / "two" / "table.csv")) == 4 * 2

@@ -20,7 +20,7 @@ from toolbox.studies.store import STORE_FORMAT, ResultStore, canonical_json, con
 def small_study(seeds=6, steps=150, **kw):
     base = dataclasses.replace(toolbox.scenarios.paper(), steps=steps)
     entries = (StudyEntry(MFAC.paper(), ("short",)), StudyEntry(IMFAPC.paper(), ("short",)))
-    kw.setdefault("grid", {"network.attack.success_prob": [0.4, 0.8]})
+    kw.setdefault("grid", {"network.attack.arrival_prob": [0.4, 0.8]})
     return Study("small", {"short": base}, entries, tuple(range(seeds)), chunk_seeds=3, **kw)
 
 
@@ -37,7 +37,7 @@ def test_rerun_reuses_every_chunk_and_gives_the_same_rows(tmp_path):
     assert len(files) == 8 and all(n.endswith((".json", ".npz")) for n in files)
     meta = json.loads((first.store / "chunks" / "s00-p0001-b0001.json").read_text())
     assert meta["seeds"] == [3, 4, 5] and meta["rows"] == 6 and meta["config"]["point"] == 1
-    assert meta["config"]["scenario"]["network"]["attack"] == {"kind": "BernoulliDoS", "success_prob": 0.8}
+    assert meta["config"]["scenario"]["network"]["attack"] == {"kind": "BernoulliDoS", "arrival_prob": 0.8}
     assert meta["versions"]["numpy"] and meta["versions"]["python"]
     head = json.loads((first.store / "study.json").read_text())
     assert head["hash"] == config_hash({"store_format": STORE_FORMAT, "toolbox": toolbox.__version__,
@@ -52,7 +52,7 @@ def test_rerun_reuses_every_chunk_and_gives_the_same_rows(tmp_path):
 
 def test_changed_configuration_gets_a_new_folder(tmp_path):
     a = run_study(small_study(), store=tmp_path)
-    b = run_study(small_study(grid={"network.attack.success_prob": [0.4, 0.9]}), store=tmp_path)
+    b = run_study(small_study(grid={"network.attack.arrival_prob": [0.4, 0.9]}), store=tmp_path)
     c = run_study(small_study(seeds=3), store=tmp_path)
     assert len({a.store, b.store, c.store}) == 3 and b.computed == 4 and c.computed == 2
     assert run_study(small_study(), store=tmp_path).store == a.store
@@ -111,7 +111,7 @@ preset = "paper"
 kind = "IMFAPC"
 preset = "paper"
 [grid]
-"network.attack.success_prob" = [0.5, 0.7, 0.9]
+"network.attack.arrival_prob" = [0.5, 0.7, 0.9]
 """
 
 

@@ -17,7 +17,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from ..errors import ParameterError
+from ..errors import DeprecatedNameWarning, ParameterError, warn_caller
 from ..registry import register
 from ..validation import check_int, check_real, set_field
 
@@ -48,26 +48,58 @@ class NoAttack(AttackModel):
 
 
 @register
-@dataclasses.dataclass(frozen=True)
+@dataclasses.dataclass(frozen=True, init=False)
 class BernoulliDoS(AttackModel):
-    """I.i.d. attack, eq. (3): each packet arrives with probability ``success_prob``.
+    """I.i.d. attack, eq. (3): each packet arrives with probability ``arrival_prob``.
+
+    ``arrival_prob`` is the paper's ``h_bar = P(h(t) = 1)``: ``h(t) = 1`` means the
+    packet of time ``t`` arrives, so 1 is an ideal channel and 0 drops every packet.
+    The paper calls ``h_bar`` the *success probability* (of the transmission); read as
+    the attack's success it would mean the opposite, hence the name here.
 
     Parameters
     ----------
-    success_prob : float
-        ``h_bar = P(h(t) = 1)``, the probability that the attack *fails*, in [0, 1].
+    arrival_prob : float, default 0.5
+        ``h_bar = P(h(t) = 1)``, the probability that a packet arrives (the attack
+        fails), in [0, 1].
+    success_prob : float, optional
+        The old name of ``arrival_prob``, with the same meaning (deprecated: a
+        :class:`~toolbox.errors.DeprecatedNameWarning`); also accepted in study files
+        and grid keys (``network.attack.success_prob``).
     """
 
-    success_prob: float = 0.5
+    arrival_prob: float = 0.5
 
-    def __post_init__(self):
-        set_field(self, "success_prob", check_real("success_prob", self.success_prob, low=0.0, high=1.0))
+    #: Old parameter names, still accepted (study files, grid keys): old name -> new name.
+    renamed: ClassVar[dict[str, str]] = {"success_prob": "arrival_prob"}
+
+    def __init__(self, arrival_prob: float | None = None, *, success_prob: float | None = None):
+        if success_prob is not None:
+            if arrival_prob is not None:
+                raise ParameterError("success_prob", success_prob, "None when arrival_prob is given (success_prob is "
+                                                                   "its old name)")
+            _renamed("success_prob", "arrival_prob")
+            value = check_real("success_prob", success_prob, low=0.0, high=1.0)
+        else:
+            value = check_real("arrival_prob", 0.5 if arrival_prob is None else arrival_prob, low=0.0, high=1.0)
+        set_field(self, "arrival_prob", value)
+
+    @property
+    def success_prob(self) -> float:
+        """The old name of :attr:`arrival_prob` (deprecated)."""
+        _renamed("success_prob", "arrival_prob")
+        return self.arrival_prob
 
     def sample(self, rngs, steps) -> np.ndarray:
         h = np.empty((len(rngs), steps + 1), dtype=bool)
         for row, rng in zip(h, rngs):
-            np.less(rng.random(steps + 1), self.success_prob, out=row)
+            np.less(rng.random(steps + 1), self.arrival_prob, out=row)
         return h
+
+
+def _renamed(old: str, new: str) -> None:
+    warn_caller(f"BernoulliDoS: {old!r} is the old name of {new!r} (the probability that a packet arrives, h_bar); "
+                f"use {new}", DeprecatedNameWarning, once=True)
 
 
 @register

@@ -18,7 +18,7 @@
     scenarios = ["attacked"]      # optional subset (default: every scenario)
 
     [grid]                        # optional: every combination of these values
-    "network.attack.success_prob" = [0.1, 0.5, 0.9]
+    "network.attack.arrival_prob" = [0.1, 0.5, 0.9]
     "controller.receiver.scaling" = [
         { kind = "InverseTimeScaling", label = "1/t" },
         { kind = "ConstantScaling", value = 0.5 },

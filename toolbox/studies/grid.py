@@ -15,7 +15,8 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 from ..controllers.base import Controller
-from ..errors import ConfigurationError, ParameterError
+from ..errors import ConfigurationError, DeprecatedNameWarning, ParameterError, warn_caller
+from ..registry import SLOTS, kinds
 from ..serialization import to_dict, value_from_data
 from ..validation import set_field
 
@@ -118,8 +119,10 @@ def parameter_path(key: str, controller_fields=frozenset(_CONTROLLER_FIELDS)) ->
     """The parameter a grid key names, spelled one way: ``("scenario", ...)`` or
     ``("controller", ...)`` with the law's parameters under ``"law"``
     (``controller.lam`` and ``controller.law.lam`` are the same parameter;
-    ``network.x`` and ``scenario.network.x`` too)."""
-    parts = key.split(".")
+    ``network.x`` and ``scenario.network.x`` too, and a parameter's old name and its
+    new one: ``network.attack.success_prob`` and ``network.attack.arrival_prob``)."""
+    renamed = _renamed_parameters()
+    parts = [renamed.get(p, p) for p in key.split(".")]  # an old name is the parameter of its new one
     if parts[0] == "controller":
         rest = parts[1:]
         if rest and rest[0] not in controller_fields:
@@ -130,9 +133,18 @@ def parameter_path(key: str, controller_fields=frozenset(_CONTROLLER_FIELDS)) ->
     return ("scenario", *parts)
 
 
+def _renamed_parameters() -> dict[str, str]:
+    """Old parameter names of every registered class (its ``renamed`` mapping): old -> new."""
+    out: dict[str, str] = {}
+    for slot in SLOTS:
+        for entry in kinds(slot).values():
+            out.update(getattr(entry, "renamed", None) or {})
+    return out
+
+
 def check_distinct_parameters(keys: Sequence[str], controller_fields=frozenset(_CONTROLLER_FIELDS)) -> None:
     """Every grid key names its own parameter: no two keys name the same one, and none
-    names a part of another's (``network.attack`` with ``network.attack.success_prob``),
+    names a part of another's (``network.attack`` with ``network.attack.arrival_prob``),
     since one would silently override the other.
 
     Raises
@@ -161,6 +173,11 @@ def replace_path(obj: Any, parts: Sequence[str], value: Any, key: str, where: st
         parts = ("law", *parts)
         name = "law"
     fields = {f.name for f in dataclasses.fields(obj) if f.init} if dataclasses.is_dataclass(obj) else set()
+    renamed = getattr(obj, "renamed", {})
+    if name not in fields and name in renamed:  # an old name: the key still works, said once
+        warn_caller(f"grid key {key!r}: {name!r} is the old name of {type(obj).__name__}'s {renamed[name]!r}; "
+                    f"use {renamed[name]}", DeprecatedNameWarning, once=True)
+        name = renamed[name]
     if name not in fields:
         allowed = ", ".join(sorted(fields)) or "(none: it has no parameters)"
         raise ConfigurationError(
