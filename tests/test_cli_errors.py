@@ -108,6 +108,20 @@ def test_an_imported_module_that_exits_is_one_error_line_and_exit_2(tmp_path, ca
     assert module.stem not in sys.modules and f"toolbox_plugin_{module.stem}" not in sys.modules
 
 
+def test_a_seed_count_beyond_memory_on_the_command_line_is_one_error_line(tmp_path, capsys):
+    good = tmp_path / "good.toml"
+    good.write_text(GOOD)
+    start = time.perf_counter()
+    assert main(["run", str(good), "--seeds", "1000000000000", "--out", str(tmp_path / "o"), "--quiet"]) == 2
+    assert one_error_line(capsys.readouterr().err).startswith(
+        "error: invalid seeds=1000000000000: expected a size that fits in memory: 1000000000000 rows")
+    assert time.perf_counter() - start < 30  # refused before any seed was made
+    assert main(["reproduce", "paper", "--seeds", "1000000000000", "--out", str(tmp_path / "p"), "--quiet"]) == 2
+    assert one_error_line(capsys.readouterr().err).startswith(
+        "error: invalid seeds=1000000000000: expected a size that fits in memory: 1000000000000 realization(s) × "
+        "1001 steps")
+
+
 @pytest.mark.parametrize("args, line", [
     (["run", "s.toml", "--seeds", "abc"],
      "error: argument --seeds: expected an integer, got 'abc'; see python -m toolbox run --help"),

@@ -196,7 +196,7 @@ def _override(study, seeds: int | None, steps: int | None):
     if seeds is not None:
         if seeds < 1:
             raise ToolboxError(f"--seeds must be >= 1, got {seeds}")
-        changes["seeds"] = tuple(range(seeds))
+        changes["seeds"] = seeds  # a count: the study checks its size before it makes the seeds 0 ... K-1
     if steps is not None:
         if steps < 2:
             raise ToolboxError(f"--steps must be >= 2, got {steps}")

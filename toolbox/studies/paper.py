@@ -24,7 +24,7 @@ from ..metrics import summarize
 from ..plotting import new_figure, save_figure
 from ..results import Results
 from ..scenarios import ideal, paper
-from ..simulate import simulate
+from ..simulate import check_run_size, simulate
 from .folders import output_folder
 from .tables import interval_table, to_markdown, write_tables
 
@@ -80,6 +80,7 @@ def reproduce(out_dir="results/paper", seeds: int = 100, figure_seed: int = 0) -
     drawn from the realization with seed ``figure_seed``.
     """
     out = output_folder(out_dir)  # a file or read-only folder fails now, not after the runs
+    check_run_size(paper().steps, int(seeds), seeds_name="seeds")  # before the seeds are made
     seed_list = np.arange(seeds)
     if figure_seed not in seed_list:
         seed_list = np.append(seed_list, figure_seed)
