@@ -21,6 +21,9 @@ included: an input that respects ``u_min <= u(t) <= u_max`` and
 ``|u(t) - u(t-1)| <= du_max`` whenever that set is not empty. A solution that
 breaks a bound by more than :data:`BOUND_TOLERANCE` is recorded as
 :attr:`Fallback.PROJECTED` (:func:`project`).
+
+A law that takes a cvxpy solver's options checks them when it is made
+(:func:`check_solver_options`), so a bad one fails before any run.
 """
 
 from __future__ import annotations
