@@ -33,6 +33,8 @@ MALFORMED = {
     "scenario_is_a_number": ("[scenarios]\npaper = 5\n" + CONTROLLER, "scenarios.paper must be a [scenarios.paper]"),
     "no_scenarios_for_a_controller": (SCENARIO + CONTROLLER + "scenarios = []\n", "scenarios = [] runs it on no"),
     "scenarios_a_string": (SCENARIO + CONTROLLER + 'scenarios = "a"\n', "must be a list of scenario names"),
+    "metrics_empty": ('[study]\nmetrics = []\n' + SCENARIO + CONTROLLER,
+                      "study.metrics: [] names no metric; give at least one of mean_error, "),
     "metrics_a_string": ('[study]\nmetrics = "mae"\n' + SCENARIO + CONTROLLER, "expected a list of metric names"),
     "name_a_number": ("[study]\nname = 5\n" + SCENARIO + CONTROLLER, "name: expected a string"),
     "name_a_path": ('[study]\nname = "/tmp/x"\n' + SCENARIO + CONTROLLER, "study.name"),
@@ -43,6 +45,11 @@ MALFORMED = {
     "bad_toml": ("[study\n", "not valid TOML"),
     "unknown_table": (GOOD + "[extra]\nx = 1\n", "unknown table"),
     "bad_value": (GOOD + "lam = -1\n", "lam"),
+    "seeds_beyond_memory": ("[study]\nseeds = 1000000000000\n" + SCENARIO + CONTROLLER,
+                            "invalid seeds=1000000000000: expected a size that fits in memory: 1000000000000 rows"),
+    "steps_beyond_memory": ('[study]\nseeds = 2\n[scenarios.a]\npreset = "paper"\nsteps = 1000000000000\n' + CONTROLLER,
+                            "invalid scenarios.a.steps=1000000000000: expected a size that fits in memory: 2 "
+                            "realization(s) × 1000000000001 steps"),
 }
 
 
@@ -85,6 +92,55 @@ def test_a_bad_path_or_option_is_one_error_line(tmp_path, capsys, case):
     if case in ("out_is_a_file", "store_is_a_file"):
         assert "is a file, not a folder" in line
     assert not (tmp_path / "o" / "table.csv").exists()
+
+
+@pytest.mark.parametrize("how, call", [("file", "sys.exit(3)"), ("name", "sys.exit('no thanks')"),
+                                       ("file", "sys.exit()")])
+def test_an_imported_module_that_exits_is_one_error_line_and_exit_2(tmp_path, capsys, monkeypatch, how, call):
+    module = tmp_path / f"exits_{how}_{abs(hash(call))}.py"
+    module.write_text(f"import sys\n{call}\n")
+    good = tmp_path / "good.toml"
+    good.write_text(GOOD)
+    monkeypatch.chdir(tmp_path)
+    spec = str(module) if how == "file" else module.stem
+    assert main(["run", str(good), "--import", spec, "--out", str(tmp_path / "o"), "--quiet"]) == 2
+    line = one_error_line(capsys.readouterr().err)
+    assert line.startswith(f"error: --import {spec}: the module called {call} while being imported")
+    assert module.stem not in sys.modules and f"toolbox_plugin_{module.stem}" not in sys.modules
+
+
+def test_a_seed_count_beyond_memory_on_the_command_line_is_one_error_line(tmp_path, capsys):
+    good = tmp_path / "good.toml"
+    good.write_text(GOOD)
+    start = time.perf_counter()
+    assert main(["run", str(good), "--seeds", "1000000000000", "--out", str(tmp_path / "o"), "--quiet"]) == 2
+    assert one_error_line(capsys.readouterr().err).startswith(
+        "error: invalid seeds=1000000000000: expected a size that fits in memory: 1000000000000 rows")
+    assert time.perf_counter() - start < 30  # refused before any seed was made
+    assert main(["reproduce", "paper", "--seeds", "1000000000000", "--out", str(tmp_path / "p"), "--quiet"]) == 2
+    assert one_error_line(capsys.readouterr().err).startswith(
+        "error: invalid seeds=1000000000000: expected a size that fits in memory: 1000000000000 realization(s) × "
+        "1001 steps")
+
+
+@pytest.mark.parametrize("args, line", [
+    (["run", "s.toml", "--seeds", "abc"],
+     "error: argument --seeds: expected an integer, got 'abc'; see python -m toolbox run --help"),
+    (["run", "s.toml", "--steps", "abc"],
+     "error: argument --steps: expected an integer, got 'abc'; see python -m toolbox run --help"),
+    (["run", "s.toml", "--backend", "nope"],
+     "error: argument --backend: invalid choice: 'nope' (choose from 'serial', 'joblib', 'dask'); see python -m "
+     "toolbox run --help"),
+    (["reproduce", "paper", "--seeds", "1.5"],
+     "error: argument --seeds: expected an integer, got '1.5'; see python -m toolbox reproduce --help"),
+    (["run"], "error: the following arguments are required: file; see python -m toolbox run --help"),
+    (["frobnicate"], "error: argument command: invalid choice: 'frobnicate' (choose from 'reproduce', 'run'); see "
+                     "python -m toolbox --help"),
+])
+def test_a_malformed_command_line_is_one_error_line_not_the_usage_block(capsys, args, line):
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert one_error_line(err) == line and "usage:" not in err and len(err.strip().splitlines()) == 1
 
 
 def test_reproduce_into_a_file_fails_before_running(tmp_path, capsys):
@@ -184,8 +240,13 @@ def test_an_incomplete_read_only_store_is_an_error_line(tmp_path, capsys, monkey
 
 @pytest.mark.skipif(os.name != "posix", reason="signals")
 def test_ctrl_c_is_one_error_line_and_exit_130(tmp_path):
+    # Scenario a's chunks are short: the first is stored within a second, and the signal follows it. Scenario b's
+    # 20 chunks of 100 000 steps take minutes even on a quiet machine, so on a loaded one the study cannot finish
+    # before the signal lands (40 seeds of 1000 steps sometimes did: exit 0).
     study = tmp_path / "long.toml"
-    study.write_text("[study]\nseeds = 40\nchunk_seeds = 2\n[scenarios.a]\npreset = \"paper\"\n"
+    study.write_text("[study]\nseeds = 40\nchunk_seeds = 2\n"
+                     "[scenarios.a]\npreset = \"paper\"\nsteps = 30\n"
+                     "[scenarios.b]\npreset = \"paper\"\nsteps = 100000\n"
                      "[[controllers]]\nkind = \"IMFAPC\"\npreset = \"paper\"\n")
     out = tmp_path / "out"
     proc = subprocess.Popen([sys.executable, "-m", "toolbox", "run", str(study), "--out", str(out), "--quiet",

@@ -38,7 +38,7 @@ def test_schedule_attack_round_trips():
 
 
 def test_unknown_keys_fail_naming_the_key_and_the_allowed_ones():
-    with pytest.raises(ConfigurationError, match=r"'succes_prob'.*allowed: success_prob"):
+    with pytest.raises(ConfigurationError, match=r"'succes_prob'.*allowed: arrival_prob"):
         from_dict({"kind": "BernoulliDoS", "succes_prob": 0.5})
     with pytest.raises(ConfigurationError, match=r"unknown kind 'Bernouli'"):
         from_dict({"kind": "Bernouli"})
@@ -53,16 +53,16 @@ def test_unknown_keys_fail_naming_the_key_and_the_allowed_ones():
 
 
 def test_values_are_validated_when_read():
-    with pytest.raises(ParameterError, match="success_prob"):
-        from_mapping({"preset": "paper", "network": {"attack": {"kind": "BernoulliDoS", "success_prob": 2.0}}})
+    with pytest.raises(ParameterError, match="arrival_prob"):
+        from_mapping({"preset": "paper", "network": {"attack": {"kind": "BernoulliDoS", "arrival_prob": 2.0}}})
     with pytest.raises(ParameterError, match="lam"):
         controller_from_mapping({"kind": "IMFAPC", "preset": "paper", "lam": -1.0})
 
 
 def test_scenario_presets_and_overrides():
     sc = from_mapping({"preset": "paper", "disturbance": True, "steps": 300,
-                       "network": {"attack": {"success_prob": 0.8}}})
-    assert sc.steps == 300 and sc.network.attack.success_prob == 0.8
+                       "network": {"attack": {"arrival_prob": 0.8}}})
+    assert sc.steps == 300 and sc.network.attack.arrival_prob == 0.8
     assert sc.network.quantizer == toolbox.network.UniformQuantizer(1.0)
     assert isinstance(sc.disturbance, toolbox.plants.PaperDisturbance)
     ideal = from_mapping({"preset": "paper", "ideal_network": True})
@@ -139,6 +139,50 @@ def test_an_unknown_kind_lists_the_kinds_of_its_slot_only(build, noun, member, o
     message = str(info.value)
     assert f"unknown {noun} 'Nope'" in message and member in message
     assert outsider not in message.split("allowed")[-1]
+
+
+HINT = ("('Nope' is no toolbox name: if a module of yours registers it, import that module first, with "
+        "--import MODULE on the command line)")
+
+
+@pytest.mark.parametrize("slot", sorted(toolbox.registry.SLOTS))
+def test_an_unknown_name_of_any_slot_says_it_may_need_its_module_imported(slot):
+    with pytest.raises(ConfigurationError) as info:
+        toolbox.registry.lookup(slot, "Nope", "x")
+    assert str(info.value).startswith(f"x.kind: unknown {toolbox.registry.SLOTS[slot]} 'Nope'; allowed ")
+    assert str(info.value).endswith(HINT)
+
+
+@pytest.mark.parametrize("build", [
+    lambda: controller_from_mapping({"kind": "Nope"}),
+    lambda: from_mapping({"preset": "Nope"}),
+    lambda: toolbox.registry.lookup_any("Nope", "x"),
+    lambda: from_mapping({"preset": "paper", "network": {"attack": {"kind": "Nope"}}}),
+])
+def test_controller_kinds_scenario_presets_and_untyped_tables_say_it_too(build):
+    with pytest.raises(ConfigurationError) as info:
+        build()
+    assert str(info.value).endswith(HINT)
+
+
+def test_a_name_of_another_slot_gets_no_import_hint():
+    # "PaperPlant" is the toolbox's own plant: as an attack model the list of attack models is the answer.
+    with pytest.raises(ConfigurationError) as info:
+        from_mapping({"preset": "paper", "network": {"attack": {"kind": "PaperPlant"}}})
+    assert "unknown attack model 'PaperPlant'" in str(info.value) and "--import" not in str(info.value)
+
+
+def test_a_study_file_whose_function_lives_in_a_module_says_to_import_it(tmp_path, capsys, monkeypatch):
+    from toolbox.cli import main
+
+    # As in a fresh process: an earlier test may have imported the module that registers it.
+    toolbox.registry.kinds("function")
+    monkeypatch.delitem(toolbox.registry._ENTRIES["function"], "baselines_lti", raising=False)
+    assert main(["run", str(ROOT / "comparisons/baselines/lti.toml"), "--out", str(tmp_path / "o"), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and len(err.strip().splitlines()) == 1
+    assert "unknown function 'baselines_lti'; allowed functions: (none registered) ('baselines_lti' is no toolbox " \
+           "name: if a module of yours registers it, import that module first, with --import MODULE" in err
 
 
 def test_a_name_is_taken_once_per_slot():

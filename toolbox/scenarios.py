@@ -22,7 +22,7 @@ from .plants import NoDisturbance, PaperDisturbance, PaperPlant, SquareWave
 from .plants.base import Plant
 from .plants.disturbances import Disturbance
 from .plants.references import ArrayReference, Reference
-from .registry import kinds, register
+from .registry import import_hint, kinds, lookup_any, register
 from .serialization import from_dict, to_dict
 from .validation import check_int, check_real, set_field
 
@@ -42,10 +42,10 @@ class Scenario:
     network : Network
         Attack model and quantizer between sensor and controller.
     steps : int
-        Horizon ``T``: the run covers ``t = 1 ... T``.
+        Horizon ``T``: the run covers ``t = 1 ... T``; at least ``first_step``.
     first_step : int
-        The first time at which the controller acts (the paper: ``u(5)``); before it
-        the input is 0 and the output stays at its initial value 0.
+        The first time at which the controller acts (the paper: ``u(5)``), >= 2; before
+        it the input is 0 and the output stays at its initial value 0.
     divergence_bound : float
         A realization whose output leaves ``|y| <= divergence_bound`` (or turns
         non-finite) is flagged as diverged and stopped.
@@ -66,8 +66,15 @@ class Scenario:
         for name, kind in parts:
             if not isinstance(getattr(self, name), kind):
                 raise ParameterError(name, getattr(self, name), f"a {kind.__module__}.{kind.__name__}")
-        set_field(self, "steps", check_int("steps", self.steps, low=1))
-        set_field(self, "first_step", check_int("first_step", self.first_step, low=2, high=self.steps))
+        first = check_int("first_step", self.first_step, low=2)
+        try:
+            steps = check_int("steps", self.steps, low=first)
+        except ParameterError:  # the horizon must reach the controller's first step: say so
+            allowed = (f"an integer >= first_step = {first} (the step at which the controller starts; lower "
+                       "first_step for a shorter run)")
+            raise ParameterError("steps", self.steps, allowed) from None
+        set_field(self, "steps", steps)
+        set_field(self, "first_step", first)
         if isinstance(self.reference, ArrayReference) and self.reference.data.size < self.steps + 1:
             raise ParameterError(
                 "reference.data", f"{self.reference.data.size} values", f"at least steps + 1 = {self.steps + 1} values"
@@ -118,7 +125,8 @@ def from_mapping(data: Mapping[str, Any], where: str = "scenario") -> Scenario:
         presets = kinds("scenario_preset")
         if not isinstance(preset, str) or preset not in presets:
             raise ConfigurationError(
-                f"{where}.preset: unknown scenario preset {preset!r}; allowed: {', '.join(presets)}")
+                f"{where}.preset: unknown scenario preset {preset!r}; allowed: {', '.join(presets)}"
+                f"{import_hint(preset)}")
         # A bool ``disturbance`` is the preset's own switch (the paper's d(t) on or off);
         # a table replaces the disturbance like any other field.
         if isinstance(data.get("disturbance"), bool):
@@ -146,7 +154,14 @@ def load(path) -> Scenario:
 def _merge(base: dict, override: Mapping, where: str) -> dict:
     """Overlay ``override`` on ``base``; a sub-table with a new ``kind`` replaces the old one."""
     out = dict(base)
+    renamed = getattr(lookup_any(base["kind"], where), "renamed", {}) if "kind" in base else {}
     for key, value in override.items():
+        if key not in out and key in renamed:  # an old name: the class takes (and warns about) it
+            if renamed[key] in override:
+                raise ConfigurationError(f"{where}: {key!r} is the old name of {renamed[key]!r}; give one of them")
+            out.pop(renamed[key], None)
+            out[key] = value
+            continue
         if key not in out and key != "kind":
             allowed = ", ".join(sorted(k for k in base if k != "kind"))
             raise ConfigurationError(f"{where}: unknown key {key!r}; allowed: {allowed}")
