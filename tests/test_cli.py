@@ -161,3 +161,37 @@ def test_an_old_parameter_name_in_a_study_file_runs_and_says_so_once(tmp_path, c
     assert "network.attack.success_prob" in runs.columns  # an old file's columns keep its key
     assert main(["run", str(study), "--out", str(tmp_path / "q"), "--no-figures", "--no-store", "--quiet"]) == 0
     assert "warning" not in capsys.readouterr().err
+
+
+def _parsers(parser):
+    """Every parser of the command line, the sub-commands' included."""
+    import argparse
+
+    found = [parser]
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for sub in action.choices.values():
+                found += _parsers(sub)
+    return found
+
+
+def test_every_argument_of_every_command_has_plain_help():
+    from toolbox.cli import _parser
+
+    for parser in _parsers(_parser()):
+        for action in parser._actions:
+            assert action.help, f"{parser.prog}: {action.dest} has no help"
+        text = parser.format_help()
+        assert "``" not in text and ":func:" not in text and ":class:" not in text, parser.prog
+
+
+def test_reproduce_paper_help_says_what_it_writes(capsys):
+    with pytest.raises(SystemExit) as info:
+        main(["reproduce", "paper", "--help"])
+    assert info.value.code == 0
+    text = capsys.readouterr().out
+    for name in ("table1.md", "table2.tex", "runs.csv", "fig02.png", "fig10.png", "--seeds K"):
+        assert name in text, name
+    with pytest.raises(SystemExit):
+        main(["reproduce", "--help"])
+    assert "fig02.png" not in capsys.readouterr().out  # the parent's help is the parent's

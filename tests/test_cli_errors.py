@@ -132,8 +132,8 @@ def test_a_seed_count_beyond_memory_on_the_command_line_is_one_error_line(tmp_pa
      "error: argument --backend: invalid choice: 'nope' (choose from 'serial', 'joblib', 'dask'); see python -m "
      "toolbox run --help"),
     (["reproduce", "paper", "--seeds", "1.5"],
-     "error: argument --seeds: expected an integer, got '1.5'; see python -m toolbox reproduce --help"),
-    (["run"], "error: the following arguments are required: file; see python -m toolbox run --help"),
+     "error: argument --seeds: expected an integer, got '1.5'; see python -m toolbox reproduce paper --help"),
+    (["run"], "error: the following arguments are required: FILE.toml; see python -m toolbox run --help"),
     (["frobnicate"], "error: argument command: invalid choice: 'frobnicate' (choose from 'reproduce', 'run'); see "
                      "python -m toolbox --help"),
 ])

@@ -39,40 +39,83 @@ def _integer(text: str) -> int:
         raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
 
 
+#: The command line's own help: plain text (the module docstring is written for the docs).
+_DESCRIPTION = """\
+Reproduce the paper's Section 4, or run a study file of your own.
+
+  python -m toolbox reproduce paper [--out DIR] [--seeds K]
+  python -m toolbox run FILE.toml [--out DIR] [--seeds K] [--steps T] [--import MODULE]
+
+Exit codes: 0 done; 2 a bad input (one "error:" line naming it); 130 interrupted
+(Ctrl-C; finished chunks stay in the results store, and the same command resumes).
+"""
+
+_PAPER_DESCRIPTION = """\
+The paper's Section 4 (Liu, Zhu, Wang, Wang, Symmetry 17(3):471, 2025): both scenarios,
+without and with disturbance, each with IMFAPC and QDDMFAPC on the attacked, quantized
+network and MFAC and MFAPC on an ideal network, over K seeds.
+
+Writes to --out:
+  table1.md, table1.csv, table1.tex   Table 1 (no disturbance): mean and 95 % interval
+                                       of every metric, the paper's own figure beside ours
+  table2.md, table2.csv, table2.tex   Table 2 (with disturbance), likewise
+  runs.csv                             one row per controller, table and seed
+  fig02.png ... fig10.png              the paper's Figures 2-10, from the realization
+                                       with seed --seed
+and prints both tables.
+"""
+
+_RUN_DESCRIPTION = """\
+Run a study file: scenarios x controllers x seeds (x a parameter grid), in chunks kept
+in a results store, so an interrupted study resumes where it stopped.
+
+Writes to --out: table.md, table.csv, table.tex (mean and 95 % interval per scenario and
+controller), runs.csv (one row per realization), and figures (unless --no-figures).
+"""
+
+
 def _parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="python -m toolbox", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--version", action="version", version=_version())
-    sub = p.add_subparsers(dest="command", required=True)
-    rep = sub.add_parser("reproduce", help="reproduce a published experiment")
-    rep.add_argument("target", choices=["paper"],
-                     help="the paper's Section 4 (Liu, Zhu, Wang, Wang, Symmetry 17(3):471, 2025)")
-    rep.add_argument("--out", type=Path, default=Path("results/paper"), help="output folder (default results/paper)")
-    rep.add_argument("--seeds", type=_integer, default=100, help="Monte Carlo realizations K (default 100)")
-    rep.add_argument("--seed", type=_integer, default=0,
-                     help="seed of the realization shown in the figures (default 0)")
-    run = sub.add_parser("run", help="run a study file (comparisons/*/*.toml)")
-    run.add_argument("file", type=Path)
+    raw = argparse.RawDescriptionHelpFormatter
+    p = _Parser(prog="python -m toolbox", description=_DESCRIPTION, formatter_class=raw)
+    p.add_argument("--version", action="version", version=_version(), help="print the version and exit")
+    sub = p.add_subparsers(dest="command", required=True, help="what to do (COMMAND --help for each)")
+    rep = sub.add_parser("reproduce", help="reproduce a published experiment (reproduce paper --help: what it writes)",
+                         description="Reproduce a published experiment.", formatter_class=raw)
+    targets = rep.add_subparsers(dest="target", required=True, help="the experiment")
+    paper = targets.add_parser("paper", help="the paper's Section 4: Tables 1-2 and Figures 2-10",
+                               description=_PAPER_DESCRIPTION, formatter_class=raw)
+    paper.add_argument("--out", type=Path, default=Path("results/paper"), metavar="DIR",
+                       help="output folder (default results/paper)")
+    paper.add_argument("--seeds", type=_integer, default=100, metavar="K",
+                       help="Monte Carlo realizations: seeds 0 ... K-1 (default 100)")
+    paper.add_argument("--seed", type=_integer, default=0, metavar="S",
+                       help="seed of the realization drawn in the figures (default 0)")
+    run = sub.add_parser("run", help="run a study file (comparisons/*/*.toml, or your own)",
+                         description=_RUN_DESCRIPTION, formatter_class=raw)
+    run.add_argument("file", type=Path, metavar="FILE.toml",
+                     help="the study file: its scenarios, controllers, seeds and grid (see comparisons/)")
     run.add_argument("--import", dest="imports", action="append", default=[], metavar="MODULE",
                      help="import a module (name or .py file) that registers your own parts first; repeatable")
     run.add_argument("--seeds", type=_integer, default=None, metavar="K",
                      help="run seeds 0 ... K-1 instead of the file's seeds")
     run.add_argument("--steps", type=_integer, default=None, metavar="T",
                      help="set every scenario's horizon to T steps")
-    run.add_argument("--out", type=Path, default=None, help="output folder (default results/<study name>)")
+    run.add_argument("--out", type=Path, default=None, metavar="DIR",
+                     help="output folder (default results/<study name>)")
     run.add_argument("--no-figures", action="store_true", help="write tables only")
     run.add_argument("--backend", choices=["serial", "joblib", "dask"], default="serial",
                      help="where the chunks run (default serial)")
-    run.add_argument("--workers", type=_integer, default=None,
+    run.add_argument("--workers", type=_integer, default=None, metavar="N",
                      help="processes for joblib or a new Dask LocalCluster (default 2)")
     run.add_argument("--scheduler", default=None, metavar="ADDRESS",
                      help="Dask scheduler of a running cluster (default: start a LocalCluster)")
-    run.add_argument("--store", type=Path, default=None,
+    run.add_argument("--store", type=Path, default=None, metavar="DIR",
                      help="results store root (default <out>/store); finished chunks are reused")
     run.add_argument("--no-store", action="store_true",
                      help="keep nothing between runs (needed for parts that declare no fingerprint)")
     run.add_argument("--no-resume", action="store_true",
                      help="recompute every chunk instead of reusing the finished ones")
-    for sp in (rep, run):
+    for sp in (paper, run):
         sp.add_argument("--quiet", action="store_true", help="no progress or log output")
         sp.add_argument("-v", "--verbose", action="store_true", help="log progress")
     return p
