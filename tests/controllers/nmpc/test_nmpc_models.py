@@ -242,3 +242,57 @@ def test_state_space_model_validation_and_study_files():
         with pytest.raises(ParameterError) as info:
             NMPC(model=StateSpaceModel(transition=bad, output=_output, nx=2))
         assert info.value.name == name
+
+
+def _ode_pendulum(x, u, p, xp):
+    return [x[1], -p["w2"] * xp.sin(x[0]) - p["c"] * x[1] + u]
+
+
+def _ode_angle(x, p, xp):
+    return x[0]
+
+
+def _ode_plant():
+    return toolbox.plants.ODEPlant(rhs=_ode_pendulum, output=_ode_angle, x0=[0.0, 0.0], dt=0.2,
+                                   params={"w2": 4.0, "c": 0.3}, substeps=4)
+
+
+def test_the_model_of_an_ode_plant_steps_as_the_plant_does():
+    """One ODE, two uses: the traced RK4 map equals the plant's numpy one to round-off."""
+    plant = _ode_plant()
+    f, g = trace_state_space(StateSpaceModel.from_ode(plant))
+    run = plant.start(1)
+    u = np.zeros((42, 1))
+    u[1:41, 0] = np.sin(0.7 * np.arange(40))
+    for t in range(1, 41):
+        x_before = run.x[:, 0].copy()
+        y_next = run.step(t, None, u)
+        np.testing.assert_allclose(np.asarray(f(x_before, u[t, 0])).ravel(), run.x[:, 0], rtol=1e-13, atol=1e-15)
+        assert float(g(run.x[:, 0])) == pytest.approx(y_next[0], abs=1e-15)
+
+
+def test_nmpc_with_the_exact_ode_model_tracks_the_continuous_plant():
+    """The exact model: the filter's innovations stay 0, and the output settles on each level
+    (measured 2.5e-5 in the steps before the next jump, which NMPC anticipates N = 10 steps ahead)."""
+    plant = _ode_plant()
+    model = StateSpaceModel.from_ode(plant, measurement_noise=1e-4)
+    sc = _ideal(plant, toolbox.plants.SquareWave(0.5, 60.0), 150)
+    res = toolbox.simulate(sc, NMPC(model=model, N=10, w=0.05, u_min=-3, u_max=3, solver="sqp"), seeds=[0])
+    e = np.abs(res.error[0])
+    assert np.all(res.signals["solver_status"][0, 5:] == SolverStatus.OPTIMAL)
+    assert max(e[70:79].max(), e[130:139].max()) < 1e-4
+    assert np.nanmax(np.abs(res.signals["ekf_innovation"][0, 5:])) < 1e-9
+    np.testing.assert_array_equal(res.t, 0.2 * np.arange(151))
+
+
+def test_a_model_from_an_ode_carries_a_fingerprint_only_when_its_functions_declare_one():
+    plant = _ode_plant()
+    assert not hasattr(StateSpaceModel.from_ode(plant).transition, "__fingerprint__")
+    _ode_pendulum.__fingerprint__, _ode_angle.__fingerprint__ = "pendulum-1", "angle-1"
+    try:
+        model = StateSpaceModel.from_ode(plant)
+        assert "pendulum-1" in model.transition.__fingerprint__ and "dt=0.2" in model.output.__fingerprint__
+    finally:
+        del _ode_pendulum.__fingerprint__, _ode_angle.__fingerprint__
+    with pytest.raises(ParameterError, match="ODEPlant"):
+        StateSpaceModel.from_ode(_pendulum_plant())

@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from ...errors import ParameterError
-from ...registry import lookup, register
+from ...registry import declared_fingerprint, lookup, register
 from ...validation import check_int, check_real, set_field
 from .models import PredictionModel
 
@@ -115,6 +115,56 @@ class StateSpaceModel(PredictionModel):
             value = getattr(self, name)
             m = _covariance(f"model.{name}", value, self.nx)
             set_field(self, name, float(value) if np.ndim(value) == 0 else tuple(map(tuple, m.tolist())))
+
+    @classmethod
+    def from_ode(cls, plant: Any, **options: Any) -> StateSpaceModel:
+        """The prediction model of a continuous-time plant: its ODE, discretized as the plant is.
+
+        ``x(t+1)`` is the same classical Runge-Kutta integration of ``plant.rhs`` over one
+        sample ``dt`` with the input held (``plant.substeps`` steps), traced by CasADi;
+        ``y = plant.output(x)``. So NMPC predicts with exactly the plant's discrete-time
+        map (the exact model); a mismatched model is an :class:`~toolbox.plants.ODEPlant`
+        with other parameters.
+
+        Parameters
+        ----------
+        plant : toolbox.plants.ODEPlant
+            The continuous-time plant (its ``rhs``, ``output``, ``params``, ``dt``,
+            ``substeps`` and ``x0``).
+        **options
+            Other fields of the model (``delay``, ``process_noise``,
+            ``initial_covariance``, ``x0`` to start the filter elsewhere).
+
+        Notes
+        -----
+        The two functions carry a fingerprint made of the plant's functions' declared
+        fingerprints and its numbers, so the results store tells two such models apart;
+        a plant whose functions declare none gives a model the store refuses, as it
+        refuses those functions.
+        """
+        from ...plants.ode import ODEPlant, rk4_step
+
+        if not isinstance(plant, ODEPlant):
+            raise ParameterError("plant", type(plant).__name__, "a toolbox.plants.ODEPlant")
+        rhs, out, params, n = plant.rhs, plant.output, dict(plant.params), plant.substeps
+        h = plant.dt / n
+
+        def transition(x, u, xp):
+            # The plant's own RK4 (rk4_step) on one CasADi vector: the same operations as the plant's.
+            def f(_, state):
+                return xp.vertcat(*rhs([state[i] for i in range(len(x))], u, params, xp))
+
+            nxt = rk4_step(f, xp.vertcat(*x), h, n)
+            return [nxt[i] for i in range(len(x))]
+
+        def output(x, xp):
+            return out(x, params, xp)
+
+        prints = (declared_fingerprint(rhs), declared_fingerprint(out))
+        if all(prints):
+            tag = f"rk4({prints[0]}, {prints[1]}, params={sorted(params.items())}, dt={plant.dt!r}, substeps={n})"
+            transition.__fingerprint__ = output.__fingerprint__ = tag
+        return cls(transition=transition, output=output, nx=plant.nx, x0=options.pop("x0", plant.x0), **options)
 
     def matrix(self, name: str) -> np.ndarray:
         """``Q`` (``"process_noise"``) or ``P0`` (``"initial_covariance"``) as an ``nx x nx`` array."""
