@@ -107,7 +107,7 @@ class _BadSampleTime(HistoryPlant):
 @pytest.mark.parametrize("plant, says", [
     (_Broadcasting(), "returned shape (1,): expected (3,)"),
     (_Writer(), "changed the histories"),
-    (_Mixer(), "realization 0 gives other outputs in a batch of 3 than alone"),
+    (_Mixer(), "realization 0 gets other outputs in a batch of 3 than alone"),
     (_Exploding(), "non-finite"),
     (_EarlierContract(), "the earlier step(t, y, u, state) contract"),
     (_BadSampleTime(), "sample_time is -1.0"),

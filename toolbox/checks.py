@@ -61,13 +61,8 @@ def check_plant(plant: Plant, *, batch: int = 3, steps: int = 12, amplitude: flo
     u[:2] = 0.0
     together = _drive_plant(plant, batch, steps, u, found, "the batch")
     if together is not None and not found:
-        for b in range(batch):
-            alone = _drive_plant(plant, 1, steps, u[:, b : b + 1], found, f"realization {b} alone")
-            if alone is not None and not _close(alone[:, 0], together[:, b], rtol):
-                found.append(f"realization {b} gives other outputs in a batch of {batch} than alone "
-                             f"(max difference {_gap(alone[:, 0], together[:, b]):.3g}): a row must not depend "
-                             "on the other rows")
-                break
+        _compare_rows(together, lambda b: _drive_plant(plant, 1, steps, u[:, b : b + 1], found,
+                                                       f"realization {b} alone"), "outputs", rtol, found)
     if found:
         raise ContractError(name, found)
 
@@ -148,14 +143,11 @@ def check_law(law: Law | Controller, *, batch: int = 3, steps: int = 20, rtol: f
                "y_star": np.where(np.arange(steps + horizon + 2) % 10 < 5, 1.0, -1.0)}
     together = _drive_law(law, batch, steps, signals, found, "the batch")
     if together is not None and not found:
-        for b in range(batch):
+        def alone(b):
             row = {k: (v if k == "y_star" else v[:, b : b + 1]) for k, v in signals.items()}
-            alone = _drive_law(law, 1, steps, row, found, f"realization {b} alone")
-            if alone is not None and not _close(alone[:, 0], together[:, b], rtol):
-                found.append(f"realization {b} gets other inputs in a batch of {batch} than alone "
-                             f"(max difference {_gap(alone[:, 0], together[:, b]):.3g}): a row must not depend "
-                             "on the other rows")
-                break
+            return _drive_law(law, 1, steps, row, found, f"realization {b} alone")
+
+        _compare_rows(together, alone, "inputs", rtol, found)
     if found:
         raise ContractError(name, found)
 
@@ -207,6 +199,18 @@ def _drive_law(law, batch, steps, signals, found, what):
         if len(shape) < 2 or shape[:2] != (steps + 1, batch):
             found.append(f"signals()[{key!r}] has shape {shape}: expected ({steps + 1}, {batch}, ...) time-major")
     return u
+
+
+def _compare_rows(together: np.ndarray, alone, what: str, rtol: float, found: list[str]) -> None:
+    """Record the first realization whose run alone (``alone(b)``, one column) differs from
+    its column of the batch run ``together``."""
+    for b in range(together.shape[1]):
+        single = alone(b)
+        if single is not None and not _close(single[:, 0], together[:, b], rtol):
+            found.append(f"realization {b} gets other {what} in a batch of {together.shape[1]} than alone "
+                         f"(max difference {_gap(single[:, 0], together[:, b]):.3g}): a row must not depend "
+                         "on the other rows")
+            return
 
 
 def _takes_arrivals(step) -> bool:

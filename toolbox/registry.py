@@ -38,7 +38,8 @@ from typing import Any, TypeVar
 
 from .errors import ConfigurationError
 
-__all__ = ["SLOTS", "register", "unregister", "kinds", "lookup", "lookup_any", "name_of", "declared_fingerprint",
+__all__ = ["SLOTS", "register", "unregister", "kinds", "lookup", "lookup_any", "resolve_function", "name_of",
+           "declared_fingerprint",
            "import_hint"]
 
 #: The slots and the noun used for their entries in messages.
@@ -171,6 +172,25 @@ def lookup(slot: str, kind: object, where: str) -> Any:
     noun = SLOTS[slot]
     allowed = ", ".join(sorted(entries)) or "(none registered)"
     raise ConfigurationError(f"{where}.kind: unknown {noun} {kind!r}; allowed {noun}s: {allowed}{import_hint(kind)}")
+
+
+def resolve_function(where: str, value: Any) -> Callable[..., Any]:
+    """``value`` if it is callable, the function registered under it if it is a name.
+
+    Raises
+    ------
+    ParameterError
+        Neither a callable nor a string.
+    ConfigurationError
+        A name no function is registered under (the message lists the registered ones).
+    """
+    from .errors import ParameterError
+
+    if isinstance(value, str):
+        value = lookup("function", value, where)
+    if not callable(value):
+        raise ParameterError(where, value, "a callable (or the name of a registered function)")
+    return value
 
 
 def lookup_any(kind: object, where: str) -> Any:

@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import ParameterError
-from ..registry import lookup, register
+from ..registry import register, resolve_function
 from ..validation import check_int, check_real, set_field
 from .base import Plant, PlantRun
 
@@ -56,14 +56,6 @@ def rk4_step(rhs: Callable[[float, np.ndarray], np.ndarray], x: np.ndarray, h: f
         k4 = rhs(t + h, x + h * k3)
         x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
     return x
-
-
-def _callable(name: str, value: Any) -> Callable[..., Any]:
-    if isinstance(value, str):
-        value = lookup("function", value, name)
-    if not callable(value):
-        raise ParameterError(name, value, "a callable (or the name of a registered function)")
-    return value
 
 
 @register
@@ -109,8 +101,8 @@ class ODEPlant(Plant):
     substeps: int = 10
 
     def __post_init__(self):
-        set_field(self, "rhs", _callable("rhs", self.rhs))
-        set_field(self, "output", _callable("output", self.output))
+        set_field(self, "rhs", resolve_function("rhs", self.rhs))
+        set_field(self, "output", resolve_function("output", self.output))
         set_field(self, "dt", check_real("dt", self.dt, low=0.0, low_open=True))
         set_field(self, "substeps", check_int("substeps", self.substeps, low=1))
         try:

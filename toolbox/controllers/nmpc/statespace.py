@@ -24,19 +24,11 @@ from typing import Any
 import numpy as np
 
 from ...errors import ParameterError
-from ...registry import declared_fingerprint, lookup, register
+from ...registry import declared_fingerprint, register, resolve_function
 from ...validation import check_int, check_real, set_field
 from .models import PredictionModel
 
 __all__ = ["StateSpaceModel", "KalmanRun", "trace_state_space"]
-
-
-def _function(name: str, value: Any) -> Callable[..., Any]:
-    if isinstance(value, str):
-        value = lookup("function", value, name)
-    if not callable(value):
-        raise ParameterError(name, value, "a callable (or the name of a registered function)")
-    return value
 
 
 def _covariance(name: str, value: Any, n: int) -> np.ndarray:
@@ -101,8 +93,8 @@ class StateSpaceModel(PredictionModel):
     initial_covariance: Any = 1.0
 
     def __post_init__(self):
-        set_field(self, "transition", _function("model.transition", self.transition))
-        set_field(self, "output", _function("model.output", self.output))
+        set_field(self, "transition", resolve_function("model.transition", self.transition))
+        set_field(self, "output", resolve_function("model.output", self.output))
         set_field(self, "nx", check_int("model.nx", self.nx, low=1))
         x0 = np.zeros(self.nx) if self.x0 is None else np.asarray(self.x0, dtype=float).reshape(-1)
         if x0.shape != (self.nx,) or not np.all(np.isfinite(x0)):
