@@ -183,7 +183,6 @@ def test_each_breach_of_the_law_contract_is_named(law, says):
     assert any(says in v for v in info.value.violations), info.value.violations
 
 
-@pytest.mark.xfail(strict=True, reason=_BLAS_ROWS)
 def test_the_partial_and_full_forms_keep_each_row_to_itself():
     # PFDL / FFDL keep each realization's numbers apart (window sums, not batched BLAS).
     toolbox.check_law(PFDLMFAC.paper())

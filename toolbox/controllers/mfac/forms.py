@@ -87,21 +87,23 @@ class PseudoGradientEstimator:
         self.phi0 = np.asarray(phi0, dtype=float)
         self._sign0 = np.sign(self.phi0[key])
         self.phi_reset = self.phi0[key] if phi_reset is None else phi_reset
-        self.phi = np.tile(self.phi0, (batch, 1))
+        # Component-major memory: the column sums below read contiguous rows.
+        self.phi = np.tile(self.phi0[:, None], (1, batch)).T
         self.reset = np.zeros(batch, dtype=bool)  # which rows reset at the last update
 
     def update(self, dy: np.ndarray, dh: np.ndarray) -> np.ndarray:
         """Advance with ``dy = Δy_hat(t)`` (shape ``(B,)``) and ``dh = ΔH(t-1)`` (``(B, n)``).
 
         Returns the new estimate, shape ``(B, n)`` (the array the estimator keeps; do
-        not modify).
+        not modify). Each realization's numbers are its own: the sums over the ``n``
+        components are taken in component order, whatever the batch size.
         """
-        denominator = self.mu + np.einsum("bi,bi->b", dh, dh)
-        innovation = dy - np.einsum("bi,bi->b", self.phi, dh)
+        dh_squared = _row_sums(dh * dh)
+        denominator = self.mu + dh_squared
+        innovation = dy - _row_sums(self.phi * dh)
         phi = self.phi + self.eta * dh / denominator[:, None] * innovation[:, None]
         if self.rule == "vector":
-            small = (np.sqrt(np.einsum("bi,bi->b", phi, phi)) <= self.eps) | (
-                np.sqrt(np.einsum("bi,bi->b", dh, dh)) <= self.eps)
+            small = (np.sqrt(_row_sums(phi * phi)) <= self.eps) | (np.sqrt(dh_squared) <= self.eps)
             self.reset = small | (np.sign(phi[:, self.key]) != self._sign0)
             phi[self.reset] = self.phi0
         else:
@@ -109,6 +111,24 @@ class PseudoGradientEstimator:
             phi[self.reset, self.key] = self.phi_reset
         self.phi = phi
         return phi
+
+
+def _row_sums(x: np.ndarray) -> np.ndarray:
+    """``x.sum(axis=1)`` for ``x`` of shape ``(B, n)``, added up in column order.
+
+    A row's sum is then the same in a batch of any size. A reduction or a BLAS
+    product over the batch may pick its summation order (pairwise, vectorized,
+    blocked) by the batch size and the memory layout, so one realization's last bits
+    would depend on the others in its batch. The ``n`` columns are few (a window
+    length): the Python loop costs less than the products it replaces.
+    """
+    n = x.shape[1]
+    if n == 1:
+        return x[:, 0].copy()
+    out = x[:, 0] + x[:, 1]
+    for i in range(2, n):
+        out += x[:, i]
+    return out
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -308,8 +328,8 @@ class FormRun(LawRun):
                                                  phi_reset=law.phi_reset)
         rho = law.step_factors
         self.rho_key = float(rho[law.key])
-        others = np.r_[0:ly, ly + 1:ly + lu]  # the components of the history terms, in law order
-        self._others, self._rho_others = others, rho[others]
+        self._others = [*range(ly), *range(ly + 1, ly + lu)]  # the components of the history terms, in law order
+        self._rho = rho
         self._u_lags = np.arange(1, lu + 2)  # u(t-1) ... u(t-lu-1)
         self._y_lags = np.arange(0, ly + 1)  # dy(t) ... dy(t-ly)
         self.phi_log = np.full((steps + 1, law.size, batch), np.nan)
@@ -320,14 +340,23 @@ class FormRun(LawRun):
         u_past = u[np.maximum(t - self._u_lags, 0)]  # (lu + 1, B)
         du = u_past[:-1] - u_past[1:]  # Δu(t-1) ... Δu(t-lu)
         dy = dy_hat[np.maximum(t - self._y_lags, 0)]  # Δy(t) ... Δy(t-ly)
-        regressor = np.concatenate([dy[1:], du]).T  # ΔH(t-1), (B, n)
-        phi = self.estimator.update(dy_hat[t], regressor)
-        self.phi_log[t] = phi.T
-        history = np.concatenate([dy[:-1], du[:-1]]).T  # Δy(t) ... Δy(t-ly+1), Δu(t-1) ... Δu(t-lu+1)
-        pk = phi[:, self.key]
+        # Row j + 1 is component j of ΔH(t-1); row j (j != key) is the law's history term of phi_j:
+        # Δy(t) ... Δy(t-ly+1) for j < ly, Δu(t-1) ... Δu(t-lu+1) for j > ly.
+        changes = np.concatenate([dy, du])  # (n + 1, B)
+        phi = self.estimator.update(dy_hat[t], changes[1:].T)
+        phi_rows = phi.T  # (n, B)
+        self.phi_log[t] = phi_rows
+        pk = phi_rows[self.key]
         a = pk / (self.law.lam + pk * pk)
-        terms = np.einsum("bi,bi->b", phi[:, self._others] * self._rho_others, history)
-        u_t = u[t - 1] + (self.rho_key * (a * (y_star[t + 1] - y_hat[t])) - a * terms)
+        change = self.rho_key * (a * (y_star[t + 1] - y_hat[t]))
+        if self._others:
+            # The history terms rho_j phi_j ΔH_j added up in law order: the same in a batch of any size.
+            weighted = phi_rows * self._rho[:, None] * changes[:-1]
+            terms = weighted[self._others[0]]  # a row of a temporary: adding into it in place is safe
+            for j in self._others[1:]:
+                terms += weighted[j]
+            change = change - a * terms
+        u_t = u[t - 1] + change
         if self._clip is not None:
             u_t = np.clip(u_t, *self._clip)
         return u_t
