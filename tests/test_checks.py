@@ -29,16 +29,11 @@ from toolbox.controllers import (
 from toolbox.errors import ContractError
 from toolbox.plants import ControlSystemPlant, CubicPlant, HistoryPlant, PaperPlant, Plant, PlantRun
 
-#: Batched matrix products (BLAS) may sum a row in another order for another batch size.
-_BLAS_ROWS = "rows computed by batched BLAS products depend on the batch size"
-
 
 @pytest.mark.parametrize("plant", [PaperPlant(), PaperPlant(switch_time=5), CubicPlant(),
                                    ControlSystemPlant(control.tf([0.5], [1, -0.8], dt=True)),
-                                   pytest.param(ControlSystemPlant(control.ss([[0.5, 0.1], [0.0, 0.3]], [[1.0], [0.5]],
-                                                                              [[1.0, 0.0]], [[0.0]], dt=True),
-                                                                   x0=[0.2, -0.1]),
-                                                marks=pytest.mark.xfail(strict=True, reason=_BLAS_ROWS))],
+                                   ControlSystemPlant(control.ss([[0.5, 0.1], [0.0, 0.3]], [[1.0], [0.5]], [[1.0, 0.0]],
+                                                                 [[0.0]], dt=True), x0=[0.2, -0.1])],
                          ids=["paper", "paper-switched", "cubic", "tf", "ss-x0"])
 def test_the_shipped_plants_keep_the_contract(plant):
     toolbox.check_plant(plant)

@@ -39,8 +39,9 @@ class ControlSystemPlant(Plant):
     (:meth:`initial_output`). A time-varying system is called with the time
     ``t * dt`` (``dt`` its sample time; ``dt = True`` counts as 1), and results
     measure time in the same unit (:attr:`sample_time`). LTI systems run
-    vectorized over the batch; nonlinear ones call the system's update
-    function once per realization.
+    vectorized over the batch, each realization's products summed state by
+    state in a fixed order (its numbers do not depend on the batch); nonlinear
+    ones call the system's update function once per realization.
 
     Parameters
     ----------
@@ -82,7 +83,7 @@ class ControlSystemPlant(Plant):
         return 1.0 if self.system.dt is True else float(self.system.dt)
 
     def start(self, batch) -> _SystemRun:
-        """A run from ``x0`` for every realization (LTI systems step as matrix products)."""
+        """A run from ``x0`` for every realization (LTI systems step as products over the states)."""
         import control
 
         x = np.tile(self.x0, (batch, 1))
@@ -95,7 +96,14 @@ class ControlSystemPlant(Plant):
 
 @dataclasses.dataclass
 class _SystemRun(PlantRun):
-    """A :class:`ControlSystemPlant` over one batch: the states (matrices set for LTI systems only)."""
+    """A :class:`ControlSystemPlant` over one batch: the states (matrices set for LTI systems only).
+
+    An LTI run adds up its products over the states one state at a time, in a fixed
+    order (``x(t+1) = sum_i A[:, i] x_i(t) + B u(t)``, ``y = sum_i C_i x_i + D u``):
+    a realization's numbers do not depend on how many others share its batch, as
+    they would with a BLAS product, whose summation order may change with the batch
+    size. Its states are kept component-major (``x[:, i]`` contiguous) for those sums.
+    """
 
     plant: ControlSystemPlant
     x: np.ndarray
@@ -104,18 +112,32 @@ class _SystemRun(PlantRun):
     c: np.ndarray | None
     d: np.ndarray | None
 
+    def __post_init__(self) -> None:
+        if self.a is not None:
+            self.x = np.ascontiguousarray(self.x.T).T
+            self._a_columns = [self.a[:, i : i + 1] for i in range(self.a.shape[1])]  # each (n, 1)
+            self._c, self._d = [float(v) for v in self.c[0]], float(self.d[0, 0])
+
     def initial_output(self, t) -> np.ndarray:
         """``y = G(t dt, x0, u = 0)`` for every realization, shape ``(B,)``."""
         if self.a is not None:
-            return self.x @ self.c[0]
+            return self._output(self.x.T)
         dt, zero, sys = self.plant.sample_time, np.zeros(1), self.plant.system
         return np.array([np.asarray(sys.output(t * dt, x, zero), dtype=float).reshape(-1)[0] for x in self.x])
 
     def step(self, t, y, u) -> np.ndarray:
         u_t = u[t]
         if self.a is not None:
-            self.x = self.x @ self.a.T + np.outer(u_t, self.b[:, 0])
-            return self.x @ self.c[0] + self.d[0, 0] * u_t
+            x = self.x.T  # (n, B)
+            if self._a_columns:
+                x_next = self._a_columns[0] * x[0]
+                for column, x_i in zip(self._a_columns[1:], x[1:], strict=True):
+                    x_next += column * x_i
+                x_next += self.b * u_t
+            else:  # a static gain: no states
+                x_next = np.zeros(x.shape)
+            self.x = x_next.T
+            return self._output(x_next) + self._d * u_t
         sys, dt = self.plant.system, self.plant.sample_time
         y_next = np.empty(u_t.shape)
         for b, ub in enumerate(u_t):
@@ -123,6 +145,15 @@ class _SystemRun(PlantRun):
             self.x[b] = np.asarray(sys.dynamics(t * dt, self.x[b], ub), dtype=float).reshape(-1)
             y_next[b] = np.asarray(sys.output((t + 1) * dt, self.x[b], ub), dtype=float).reshape(-1)[0]
         return y_next
+
+    def _output(self, x: np.ndarray) -> np.ndarray:
+        """``C x`` for the states ``x`` of shape ``(n, B)``, summed state by state."""
+        if not self._c:
+            return np.zeros(x.shape[1])
+        out = self._c[0] * x[0]
+        for c_i, x_i in zip(self._c[1:], x[1:], strict=True):
+            out += c_i * x_i
+        return out
 
 
 class SystemData:
