@@ -115,29 +115,25 @@ class _SystemRun(PlantRun):
     def __post_init__(self) -> None:
         if self.a is not None:
             self.x = np.ascontiguousarray(self.x.T).T
-            self._a_columns = [self.a[:, i : i + 1] for i in range(self.a.shape[1])]  # each (n, 1)
-            self._c, self._d = [float(v) for v in self.c[0]], float(self.d[0, 0])
+            # Every product A[k, i] x_i of a step in one operation (the fewest calls for a small batch); the
+            # sums over i then run in order.
+            self._a = self.a[:, :, None]  # (n, n, 1)
+            self._c, self._d = self.c[0][:, None], float(self.d[0, 0])  # (n, 1), D
 
     def initial_output(self, t) -> np.ndarray:
         """``y = G(t dt, x0, u = 0)`` for every realization, shape ``(B,)``."""
         if self.a is not None:
-            return self._output(self.x.T)
+            return _added_up(self._c * self.x.T, np.zeros(self.x.shape[0]))
         dt, zero, sys = self.plant.sample_time, np.zeros(1), self.plant.system
         return np.array([np.asarray(sys.output(t * dt, x, zero), dtype=float).reshape(-1)[0] for x in self.x])
 
     def step(self, t, y, u) -> np.ndarray:
         u_t = u[t]
         if self.a is not None:
-            x = self.x.T  # (n, B)
-            if self._a_columns:
-                x_next = self._a_columns[0] * x[0]
-                for column, x_i in zip(self._a_columns[1:], x[1:], strict=True):
-                    x_next += column * x_i
-                x_next += self.b * u_t
-            else:  # a static gain: no states
-                x_next = np.zeros(x.shape)
+            products = self._a * self.x.T  # products[k, i] = A[k, i] x_i(t), shape (n, n, B)
+            x_next = _added_up(products.transpose(1, 0, 2), self.b * u_t)  # (n, B)
             self.x = x_next.T
-            return self._output(x_next) + self._d * u_t
+            return _added_up(self._c * x_next, self._d * u_t)
         sys, dt = self.plant.system, self.plant.sample_time
         y_next = np.empty(u_t.shape)
         for b, ub in enumerate(u_t):
@@ -146,14 +142,18 @@ class _SystemRun(PlantRun):
             y_next[b] = np.asarray(sys.output((t + 1) * dt, self.x[b], ub), dtype=float).reshape(-1)[0]
         return y_next
 
-    def _output(self, x: np.ndarray) -> np.ndarray:
-        """``C x`` for the states ``x`` of shape ``(n, B)``, summed state by state."""
-        if not self._c:
-            return np.zeros(x.shape[1])
-        out = self._c[0] * x[0]
-        for c_i, x_i in zip(self._c[1:], x[1:], strict=True):
-            out += c_i * x_i
-        return out
+
+def _added_up(terms: np.ndarray, last: np.ndarray) -> np.ndarray:
+    """``terms[0] + terms[1] + ... + last``, added up in that order (``last`` itself if there are no terms)."""
+    n = terms.shape[0]
+    if n == 0:
+        return last
+    out = terms[0] + (terms[1] if n > 1 else last)
+    for i in range(2, n):
+        out += terms[i]
+    if n > 1:
+        out += last
+    return out
 
 
 class SystemData:
