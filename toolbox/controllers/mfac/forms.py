@@ -350,7 +350,7 @@ class FormRun(LawRun):
         a = pk / (self.law.lam + pk * pk)
         change = self.rho_key * (a * (y_star[t + 1] - y_hat[t]))
         if self._others:
-            # The history terms rho_j phi_j ΔH_j added up in law order: the same in a batch of any size.
+            # The history terms rho_j phi_j (row j of changes) added up in law order: the same in any batch.
             weighted = phi_rows * self._rho[:, None] * changes[:-1]
             terms = weighted[self._others[0]]  # a row of a temporary: adding into it in place is safe
             for j in self._others[1:]:
