@@ -29,16 +29,11 @@ from toolbox.controllers import (
 from toolbox.errors import ContractError
 from toolbox.plants import ControlSystemPlant, CubicPlant, HistoryPlant, PaperPlant, Plant, PlantRun
 
-#: Batched matrix products (BLAS) may sum a row in another order for another batch size.
-_BLAS_ROWS = "rows computed by batched BLAS products depend on the batch size"
-
 
 @pytest.mark.parametrize("plant", [PaperPlant(), PaperPlant(switch_time=5), CubicPlant(),
                                    ControlSystemPlant(control.tf([0.5], [1, -0.8], dt=True)),
-                                   pytest.param(ControlSystemPlant(control.ss([[0.5, 0.1], [0.0, 0.3]], [[1.0], [0.5]],
-                                                                              [[1.0, 0.0]], [[0.0]], dt=True),
-                                                                   x0=[0.2, -0.1]),
-                                                marks=pytest.mark.xfail(strict=True, reason=_BLAS_ROWS))],
+                                   ControlSystemPlant(control.ss([[0.5, 0.1], [0.0, 0.3]], [[1.0], [0.5]], [[1.0, 0.0]],
+                                                                 [[0.0]], dt=True), x0=[0.2, -0.1])],
                          ids=["paper", "paper-switched", "cubic", "tf", "ss-x0"])
 def test_the_shipped_plants_keep_the_contract(plant):
     toolbox.check_plant(plant)
@@ -183,7 +178,6 @@ def test_each_breach_of_the_law_contract_is_named(law, says):
     assert any(says in v for v in info.value.violations), info.value.violations
 
 
-@pytest.mark.xfail(strict=True, reason=_BLAS_ROWS)
 def test_the_partial_and_full_forms_keep_each_row_to_itself():
     # PFDL / FFDL keep each realization's numbers apart (window sums, not batched BLAS).
     # paper_literal: its mu = 1e-4 brings the last-bit differences out within the check's

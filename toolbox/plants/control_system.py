@@ -40,8 +40,9 @@ class ControlSystemPlant(Plant):
     (:meth:`initial_output`). A time-varying system is called with the time
     ``t * dt`` (``dt`` its sample time; ``dt = True`` counts as 1), and results
     measure time in the same unit (:attr:`sample_time`). LTI systems run
-    vectorized over the batch; nonlinear ones call the system's update
-    function once per realization.
+    vectorized over the batch, each realization's products summed state by
+    state in a fixed order (its numbers do not depend on the batch); nonlinear
+    ones call the system's update function once per realization.
 
     A continuous-time system (``dt = 0``) needs a sample time ``dt``: an LTI system
     is sampled with a zero-order hold (:func:`control.sample_system`, exact for an
@@ -117,7 +118,7 @@ class ControlSystemPlant(Plant):
         return 1.0 if self.system.dt is True else float(self.system.dt)
 
     def start(self, batch) -> _SystemRun:
-        """A run from ``x0`` for every realization (LTI systems step as matrix products)."""
+        """A run from ``x0`` for every realization (LTI systems step as products over the states)."""
         import control
 
         x = np.tile(self.x0, (batch, 1))
@@ -132,7 +133,14 @@ class ControlSystemPlant(Plant):
 
 @dataclasses.dataclass
 class _SystemRun(PlantRun):
-    """A :class:`ControlSystemPlant` over one batch: the states (matrices set for LTI systems only)."""
+    """A :class:`ControlSystemPlant` over one batch: the states (matrices set for LTI systems only).
+
+    An LTI run adds up its products over the states one state at a time, in a fixed
+    order (``x(t+1) = sum_i A[:, i] x_i(t) + B u(t)``, ``y = sum_i C_i x_i + D u``):
+    a realization's numbers do not depend on how many others share its batch, as
+    they would with a BLAS product, whose summation order may change with the batch
+    size. Its states are kept component-major (``x[:, i]`` contiguous) for those sums.
+    """
 
     plant: ControlSystemPlant
     x: np.ndarray
@@ -141,18 +149,28 @@ class _SystemRun(PlantRun):
     c: np.ndarray | None
     d: np.ndarray | None
 
+    def __post_init__(self) -> None:
+        if self.a is not None:
+            self.x = np.ascontiguousarray(self.x.T).T
+            # Every product A[k, i] x_i of a step in one operation (the fewest calls for a small batch); the
+            # sums over i then run in order.
+            self._a = self.a[:, :, None]  # (n, n, 1)
+            self._c, self._d = self.c[0][:, None], float(self.d[0, 0])  # (n, 1), D
+
     def initial_output(self, t) -> np.ndarray:
         """``y = G(t dt, x0, u = 0)`` for every realization, shape ``(B,)``."""
         if self.a is not None:
-            return self.x @ self.c[0]
+            return _added_up(self._c * self.x.T, np.zeros(self.x.shape[0]))
         dt, zero, sys = self.plant.sample_time, np.zeros(1), self.plant.system
         return np.array([np.asarray(sys.output(t * dt, x, zero), dtype=float).reshape(-1)[0] for x in self.x])
 
     def step(self, t, y, u) -> np.ndarray:
         u_t = u[t]
         if self.a is not None:
-            self.x = self.x @ self.a.T + np.outer(u_t, self.b[:, 0])
-            return self.x @ self.c[0] + self.d[0, 0] * u_t
+            products = self._a * self.x.T  # products[k, i] = A[k, i] x_i(t), shape (n, n, B)
+            x_next = _added_up(products.transpose(1, 0, 2), self.b * u_t)  # (n, B)
+            self.x = x_next.T
+            return _added_up(self._c * x_next, self._d * u_t)
         sys, dt = self.plant.system, self.plant.sample_time
         y_next = np.empty(u_t.shape)
         for b, ub in enumerate(u_t):
@@ -186,6 +204,19 @@ class _IntegratedRun(PlantRun):
             self.x[b] = rk4_step(rhs, self.x[b], self._h, n, t0=t * dt)
             y_next[b] = np.asarray(sys.output((t + 1) * dt, self.x[b], ub), dtype=float).reshape(-1)[0]
         return y_next
+
+
+def _added_up(terms: np.ndarray, last: np.ndarray) -> np.ndarray:
+    """``terms[0] + terms[1] + ... + last``, added up in that order (``last`` itself if there are no terms)."""
+    n = terms.shape[0]
+    if n == 0:
+        return last
+    out = terms[0] + (terms[1] if n > 1 else last)
+    for i in range(2, n):
+        out += terms[i]
+    if n > 1:
+        out += last
+    return out
 
 
 class SystemData:
