@@ -181,9 +181,19 @@ def _per_realization(value, batch: int, name: str, allow_scalar: bool = False) -
                          f"({batch},): one value per realization (a result is never broadcast over the batch)")
 
 
-def _stop_diverged(diverged_at, *arrays):
-    """Blank every time-major signal after the step at which its realization diverged."""
+def _stop_diverged(diverged_at, y, *arrays):
+    """Blank every time-major signal from the step at which its realization diverged on.
+
+    The output keeps the value that left the bound (``y[diverged_at]``); every other
+    signal is NaN from that step on, because a realization stops there: the loop does
+    not receive, decide or record for it any more. A batch whose other rows go on
+    computes that step for the stopped row too, and a run of the row alone (which ends
+    the loop) does not, so both are blanked alike: a seed's result does not depend on
+    its batch.
+    """
     rows = np.flatnonzero(diverged_at >= 0)
+    for b in rows:
+        y[diverged_at[b] + 1 :, b] = np.nan
     for arr in (a for a in arrays if a.dtype.kind == "f"):
         for b in rows:
-            arr[diverged_at[b] + 1 :, b] = np.nan
+            arr[diverged_at[b] :, b] = np.nan

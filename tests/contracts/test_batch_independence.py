@@ -27,9 +27,9 @@ SEEDS = (0, 1, 2, 3)
 #: were batched BLAS products); fewer for the optimizer-based laws, whose steps are solves.
 STEPS, OPTIMIZER_STEPS = 200, 100
 
-#: Parameters a registered variant runs with here: PFDL / FFDL at mu = 1 (their paper mu = 1e-4 diverges on
+#: Parameters a registered variant runs with here: PFDL / FFDL paper_literal at mu = 1 (mu = 1e-4 diverges on
 #: the paper plant), the constrained step with an upper bound the loop reaches (so that the bound is active).
-OVERRIDES = {("PFDLMFAC", "paper"): {"mu": 1.0}, ("FFDLMFAC", "paper"): {"mu": 1.0},
+OVERRIDES = {("PFDLMFAC", "paper_literal"): {"mu": 1.0}, ("FFDLMFAC", "paper_literal"): {"mu": 1.0},
              ("ConstrainedIMFAPC", "paper"): {"u_max": 2.0}}
 #: Cases beyond the registered variants.
 EXTRA = {"IMFAPC-paper-Nu3": lambda: IMFAPC.paper(Nu=3)}
@@ -193,10 +193,8 @@ def test_an_lti_plant_gives_each_seed_the_same_numbers_in_any_batch(plant):
     _assert_same(together, alone, np.testing.assert_array_equal)
 
 
-@pytest.mark.xfail(strict=True, reason="toolbox.simulate stops once every realization of its batch has left the "
-                                       "bound: a lone diverging seed lacks the step at which it left, which a "
-                                       "batch with a bounded seed still computes for it")
 def test_a_diverging_seed_ends_the_same_in_any_batch():
+    """A realization stops at the step its output left the bound, whether its batch goes on or not."""
     # PFDL at mu = 1 leaves the bound on seed 10 at step 182 of the paper scenario; seed 0 stays bounded.
     scenario, controller = _paper(STEPS), PFDLMFAC.paper(mu=1.0)
     together = toolbox.simulate(scenario, controller, seeds=[10, 0])
