@@ -6,9 +6,10 @@ given the exact model, with the same N, weights and bounds. Two references:
 
 * ``ExactMPCLaw`` (``tests/exact_mpc.py``): the condensed QP of the true ``(A, B, C, D)``
   solved by an active-set method (DAQP), exact at the vertex. Measured over 120 steps
-  with 24 to 34 steps at an active bound: without bounds <= 9e-15; with bounds 4.5e-11
-  at Clarabel's default tolerance 1e-12, 4.5e-13 at 1e-14, 5.7e-15 with the active-set
-  polish. Bounds: 1e-13 unbounded or polished, 1e-11 at tolerance 1e-14.
+  with 24 to 34 steps at an active bound: without bounds <= 9e-15 on both paths; with
+  bounds 1.2e-14 on the dense path (the default), and on the cvxpy path 4.5e-11 at
+  Clarabel's default tolerance 1e-12, 4.5e-13 at 1e-14, 5.7e-15 with the active-set
+  polish. Bounds: 1e-13 unbounded, dense or polished, 1e-11 at tolerance 1e-14.
 * ``NMPC`` with a :class:`~toolbox.controllers.nmpc.models.FunctionModel` (the plant's
   difference equation) solved by IPOPT: 4.7e-15 without bounds; with bounds 3.4e-6 at
   IPOPT's defaults, 1.8e-10 with ``tol = 1e-12`` and ``bound_relax_factor = 0`` (IPOPT
@@ -152,9 +153,10 @@ CASES = [(SYS3, 3), (SYS3, 6), (SYS2D, 2), (SYS2D, 5)]  # T_ini = n, and T_ini >
 
 @pytest.mark.parametrize("system, T_ini", CASES, ids=["n3-T3", "n3-T6", "n2D-T2", "n2D-T5"])
 @pytest.mark.parametrize("bounds", [{}, BOUNDS], ids=["free", "bounded"])
-@pytest.mark.parametrize("how, tol", [("tight", 1e-11), ("polish", 1e-13)])
+@pytest.mark.parametrize("how, tol", [("dense", 1e-13), ("tight", 1e-11), ("polish", 1e-13)])
 def test_deepc_equals_exact_model_mpc(system, T_ini, bounds, how, tol):
-    options = dict(solver_options=TIGHT) if how == "tight" else dict(polish=True)
+    options = {"dense": dict(qp="dense"), "tight": dict(qp="cvxpy", solver_options=TIGHT),
+               "polish": dict(qp="cvxpy", polish=True)}[how]
     sc = scenario(system)
     d = toolbox.simulate(sc, deepc(system, T_ini=T_ini, N=10, q=1.0, w=0.1, **options, **bounds), seeds=[0])
     m = toolbox.simulate(sc, exact(system, T_ini=T_ini, N=10, q=1.0, w=0.1, **bounds), seeds=[0])
@@ -212,7 +214,7 @@ def test_misaligned_data_break_the_equivalence():
 def test_batched_equals_one_problem_per_realization():
     sc = scenario(SYS3, steps=60, network=Network(attack=BernoulliDoS(0.7)))  # hold-last: y_ini inconsistent
     common = dict(data=experiment(SYS3, noise_std=0.01), T_ini=4, N=10, lambda_g=1.0, lambda_y=100.0,
-                  solver_options=TIGHT, **BOUNDS)
+                  solver_options=TIGHT, qp="cvxpy", **BOUNDS)
     rb = toolbox.simulate(sc, deepc(SYS3, batched=True, **common), seeds=range(4))
     rl = toolbox.simulate(sc, deepc(SYS3, batched=False, **common), seeds=range(4))
     assert not np.allclose(rb.u[0], rb.u[1])
@@ -220,19 +222,23 @@ def test_batched_equals_one_problem_per_realization():
     assert np.all(rb.deepc_slack[:, 5:] > 0)  # the slack is used
 
 
-def test_records_follow_the_optimizer_conventions():
-    res = toolbox.simulate(scenario(SYS3, steps=30), deepc(SYS3, T_ini=3, **BOUNDS), seeds=range(2))
+@pytest.mark.parametrize("qp", ["dense", "cvxpy"])
+def test_records_follow_the_optimizer_conventions(qp):
+    res = toolbox.simulate(scenario(SYS3, steps=30), deepc(SYS3, T_ini=3, qp=qp, **BOUNDS), seeds=range(2))
     s = res.signals
     assert s["solver_status"].dtype == np.int8 and s["fallback"].dtype == np.int8
     assert np.all(s["solver_status"][:, :5] == SolverStatus.NOT_SOLVED) and np.all(s["solver_iterations"][:, :5] == -1)
     assert np.all(s["solver_status"][:, 5:] == SolverStatus.OPTIMAL)
     assert np.all(np.isfinite(s["solve_time"][:, 5:])) and np.all(np.isnan(s["solve_time"][:, :5]))
     assert np.all(s["fallback"] == Fallback.NONE)
+    assert np.all(s["solver_iterations"][:, 5:] >= 0) and s["solver_iterations"].dtype == np.int32
+    if qp == "dense":  # DAQP where the working set changed (here the first steps), 0 where it was confirmed
+        assert np.any(s["solver_iterations"][:, 5:] > 0) and np.any(s["solver_iterations"][:, 5:] == 0)
 
 
 def test_a_failed_solve_falls_back_to_the_plan_then_holds():
     # One interior-point iteration cannot solve the problem: every step fails after the first good one.
-    law = DeePCLaw(data=experiment(SYS3), T_ini=3, **BOUNDS)
+    law = DeePCLaw(data=experiment(SYS3), T_ini=3, qp="cvxpy", **BOUNDS)
     run = law.start(1, 40)
     y_hat, u = np.zeros((41, 1)), np.zeros((42, 1))
     y_star = np.ones(60)
@@ -249,7 +255,7 @@ def test_a_failed_solve_falls_back_to_the_plan_then_holds():
 
 
 def test_the_problem_is_dpp_and_compiled_once():
-    law = DeePCLaw(data=experiment(SYS3), T_ini=4, lambda_g=1.0, lambda_y=10.0, **BOUNDS)
+    law = DeePCLaw(data=experiment(SYS3), T_ini=4, lambda_g=1.0, lambda_y=10.0, qp="cvxpy", **BOUNDS)
     prob = law.problem(5)
     assert prob.problem.is_dpp()
     theta = np.zeros((5, law.reduced.n_theta))
@@ -266,11 +272,13 @@ def test_polish_recovers_the_vertex_when_two_bounds_coincide():
     b = dict(u_min=-0.6014, u_max=0.6014, du_max=0.448)
     m = toolbox.simulate(sc, exact(SYS2D, T_ini=2, N=10, **b), seeds=[0])
     loose = dict(tol_gap_abs=1e-10, tol_gap_rel=1e-10, tol_feas=1e-10)
-    raw = toolbox.simulate(sc, deepc(SYS2D, T_ini=2, solver_options=loose, **b), seeds=[0])
-    pol = toolbox.simulate(sc, deepc(SYS2D, T_ini=2, solver_options=loose, polish=True, **b), seeds=[0])
+    raw = toolbox.simulate(sc, deepc(SYS2D, T_ini=2, solver_options=loose, qp="cvxpy", **b), seeds=[0])
+    pol = toolbox.simulate(sc, deepc(SYS2D, T_ini=2, solver_options=loose, polish=True, qp="cvxpy", **b), seeds=[0])
+    dense = toolbox.simulate(sc, deepc(SYS2D, T_ini=2, **b), seeds=[0])  # DAQP keeps one of the two rows
     assert np.max(np.abs(raw.u - m.u)) > 1e-12
     assert np.all(pol.deepc_polished[0, 5:] == 1)
     assert np.max(np.abs(pol.u - m.u)) < 1e-13
+    assert np.max(np.abs(dense.u - m.u)) < 1e-13 and np.all(dense.deepc_polished == 0)
 
 
 # --------------------------------------------------------------------------- configuration
@@ -300,6 +308,9 @@ def test_polish_recovers_the_vertex_when_two_bounds_coincide():
     ({"polish": 2}, "polish"),
     ({"batched": "yes"}, "batched"),
     ({"solver_options": 3}, "solver_options"),
+    ({"qp": "daqp"}, "qp"),
+    ({"qp": "dense", "lambda_y": 1.0, "slack_norm": "l1"}, "qp"),  # not a QP
+    ({"qp": "dense", "w": 0.0, "data": experiment(SYS3, noise_std=0.01)}, "qp"),  # u in no term of the cost
     ({"T_ini": 100, "N": 100}, "data"),  # 300 samples are too few for L = 200
 ])
 def test_bad_parameters(kw, name):

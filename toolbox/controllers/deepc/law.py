@@ -15,8 +15,17 @@ regularizer (the behaviour constraint is hard) and ``lambda_y = 0`` *no* slack
 (``y_ini`` is matched exactly); neither means a free variable.
 
 The problem is solved in its reduced form (:mod:`~toolbox.controllers.deepc.data`: ``g``
-and the redundant rows eliminated exactly), for the whole batch at once
-(:mod:`~toolbox.controllers.deepc.qp`). On noise-free data of an LTI plant with
+and the redundant rows eliminated exactly). Its Hessian is the same at every step and for
+every realization (the data are fixed); only the linear term and the bounds' right-hand
+sides depend on the step's ``theta``. By default (``qp="auto"``) it is factored once and
+every realization's QP is solved by the dual active-set solver DAQP, warm-started from its
+previous working set (:class:`~toolbox.controllers.deepc.qp.DenseDeePC`): exact at the
+vertex, and about 0.01 ms per realization-step on the paper scenario where the cvxpy
+problem takes 0.7 ms at B = 100 and 6 ms at B = 1 (``comparisons/benchmarks/bench_deepc.py``,
+docs/baselines.md). ``qp="cvxpy"`` solves the batch as one cvxpy problem
+(:class:`~toolbox.controllers.deepc.qp.BatchedDeePC`, Clarabel or OSQP): the reference, and
+the path for what DAQP does not cover (a 1-norm slack, a Hessian that is only
+semidefinite, e.g. ``w = 0``), which ``"auto"`` then takes. On noise-free data of an LTI plant with
 persistently exciting input and ``lambda_g = lambda_y = 0`` this is the exact-model
 MPC; the tests check the applied inputs against it.
 
@@ -41,7 +50,7 @@ from ...validation import check_choice, check_int, check_real, set_field
 from ..base import Law, LawRun
 from ..solvers import Fallback, SolverRecords, SolverStatus, clip_to_feasible, project
 from .data import HankelData, OfflineData, Reduced, persistency_of_excitation, reduce_formulation
-from .qp import SOLVERS, BatchedDeePC
+from .qp import SOLVERS, BatchedDeePC, DenseDeePC, dense_applies
 
 __all__ = ["DeePCLaw", "DeePCRun"]
 
@@ -92,11 +101,19 @@ class DeePCLaw(Law):
     incremental : bool, default False
         Use the differenced data ``(Δu(k), Δy(k+1))`` and plan increments: offset-free on
         piecewise-constant references even when the data's static gain is wrong.
+    qp : {"auto", "dense", "cvxpy"}, default "auto"
+        How the QP is solved. ``"dense"``: factored once, DAQP per realization
+        (:class:`~toolbox.controllers.deepc.qp.DenseDeePC`; needs an l2 or no slack and a
+        positive definite reduced Hessian, which ``w > 0`` ensures). ``"cvxpy"``: one cvxpy
+        problem (:class:`~toolbox.controllers.deepc.qp.BatchedDeePC`; ``polish``,
+        ``batched``, ``solver`` and ``solver_options`` apply to it alone). ``"auto"``:
+        ``"dense"`` where it applies, else ``"cvxpy"`` (:attr:`qp_path` tells which).
     polish : bool, default False
         An active-set polish of each realization's solution (the exact vertex at active
-        bounds; :class:`~toolbox.controllers.deepc.qp.DenseQP`). l2 slack only.
+        bounds; :class:`~toolbox.controllers.deepc.qp.DenseQP`). l2 slack only; cvxpy path
+        (the dense path's solution is a vertex already).
     batched : bool, default True
-        One cvxpy problem for the whole batch (``False``: one per realization).
+        One cvxpy problem for the whole batch (``False``: one per realization); cvxpy path.
     solver : {"CLARABEL", "OSQP"}, default "CLARABEL"
         The cvxpy solver.
     solver_options : mapping
@@ -121,6 +138,7 @@ class DeePCLaw(Law):
     u_max: float = math.inf
     du_max: float = math.inf
     incremental: bool = False
+    qp: str = "auto"
     polish: bool = False
     batched: bool = True
     solver: str = "CLARABEL"
@@ -152,6 +170,7 @@ class DeePCLaw(Law):
                 raise ParameterError(name, getattr(self, name), "True or False")
         if self.polish and self.slack_norm == "l1" and self.lambda_y > 0:
             raise ParameterError("polish", self.polish, "False with slack_norm='l1' (the polish needs a QP)")
+        set_field(self, "qp", check_choice("qp", self.qp, ("auto", "dense", "cvxpy")))
         set_field(self, "solver", check_choice("solver", self.solver, SOLVERS))
         if not isinstance(self.solver_options, Mapping) or not all(isinstance(k, str) for k in self.solver_options):
             raise ParameterError("solver_options", self.solver_options, "a mapping from option names to values")
@@ -175,6 +194,14 @@ class DeePCLaw(Law):
                             "every trajectory of the plant", UserWarning)
         reduced = reduce_formulation(hankel, regularizer=self.regularizer, slack=self.lambda_y > 0, rank=self.rank,
                                      rank_tol=self.rank_tol, row_tol=self.row_tol)
+        path = self.qp
+        if path != "cvxpy":
+            why = dense_applies(reduced, q=self.q, w=self.w, lambda_g=self.lambda_g, lambda_y=self.lambda_y,
+                                slack_norm=self.slack_norm, incremental=self.incremental)
+            if why is not None and path == "dense":
+                raise ParameterError("qp", path, f"'auto' or 'cvxpy' for this problem (the dense path needs {why})")
+            path = "dense" if why is None else "cvxpy"
+        object.__setattr__(self, "_path", path)
         object.__setattr__(self, "_hankel", hankel)
         object.__setattr__(self, "_reduced", reduced)
         object.__setattr__(self, "_pe", pe)
@@ -182,6 +209,11 @@ class DeePCLaw(Law):
     @property
     def horizon(self) -> int:
         return self.N
+
+    @property
+    def qp_path(self) -> str:
+        """``"dense"`` or ``"cvxpy"``: the path ``qp`` chose for this problem."""
+        return self._path
 
     @property
     def hankel(self) -> HankelData:
@@ -198,8 +230,11 @@ class DeePCLaw(Law):
         """``(rank, ok)`` of the persistency-of-excitation check (``None`` without ``order``)."""
         return self._pe
 
-    def problem(self, batch: int) -> BatchedDeePC:
-        """A fresh batched problem for ``batch`` realizations."""
+    def problem(self, batch: int) -> DenseDeePC | BatchedDeePC:
+        """A fresh problem for ``batch`` realizations, on the path of :attr:`qp_path`."""
+        if self._path == "dense":
+            return DenseDeePC(self._reduced, batch, q=self.q, w=self.w, lambda_g=self.lambda_g, lambda_y=self.lambda_y,
+                              u_min=self.u_min, u_max=self.u_max, du_max=self.du_max, incremental=self.incremental)
         return BatchedDeePC(self._reduced, batch, q=self.q, w=self.w, lambda_g=self.lambda_g, lambda_y=self.lambda_y,
                             slack_norm=self.slack_norm, u_min=self.u_min, u_max=self.u_max, du_max=self.du_max,
                             solver=self.solver, solver_options=self.solver_options, incremental=self.incremental,
@@ -209,7 +244,7 @@ class DeePCLaw(Law):
         return DeePCRun(self, batch, steps)
 
     def __getstate__(self):  # the offline work is not plain data: redone on unpickling
-        return {k: v for k, v in self.__dict__.items() if k not in ("_hankel", "_reduced", "_pe")}
+        return {k: v for k, v in self.__dict__.items() if k not in ("_hankel", "_reduced", "_pe", "_path")}
 
     def __setstate__(self, state):
         self.__dict__.update(state)
@@ -220,9 +255,10 @@ class DeePCRun(LawRun):
     """A batched closed-loop run: one solve per step for the batch (or per realization).
 
     Records the optimizer signals (:mod:`~toolbox.controllers.solvers`; ``solve_time`` is
-    a realization's share of the batch's wall time) and ``deepc_slack`` (``||sigma||``),
-    ``deepc_consistency`` (largest dropped row of ``(u_ini, y_ini)``: 0 for data that are a
-    trajectory of the data's system), ``deepc_polished`` (1: the polish was accepted).
+    the realization's own solve on the dense path, its share of the batch's wall time on the
+    cvxpy path) and ``deepc_slack`` (``||sigma||``), ``deepc_consistency`` (largest dropped
+    row of ``(u_ini, y_ini)``: 0 for data that are a trajectory of the data's system),
+    ``deepc_polished`` (1: the polish was accepted; always 0 on the dense path).
     When a solve fails the run applies the next input of the last successful plan while it
     lasts (``Fallback.PLAN``), else holds ``u(t-1)`` (``HOLD``), clipped into the bounds.
     """
@@ -231,7 +267,9 @@ class DeePCRun(LawRun):
         self.law, self.batch = law, batch
         self.red = red = law.reduced
         self.sl = red.slices()
-        self.problems = [law.problem(batch)] if law.batched else [law.problem(1) for _ in range(batch)]
+        self.dense = law.qp_path == "dense"
+        one = law.batched or self.dense  # the dense problem solves each realization on its own anyway
+        self.problems = [law.problem(batch)] if one else [law.problem(1) for _ in range(batch)]
         self.records = SolverRecords(batch, steps)
         shape = (steps + 1, batch)
         self.slack = np.full(shape, np.nan)
@@ -263,7 +301,13 @@ class DeePCRun(LawRun):
         plans = np.full((self.batch, red.N), np.nan)
         solved = np.zeros(self.batch, dtype=bool)
         rec = self.records
-        if law.batched:
+        if self.dense:
+            sol = self.problems[0].solve(theta, np.flatnonzero(finite))
+            rec.status[t], rec.iterations[t], rec.solve_time[t] = sol.status, sol.iterations, sol.solve_time
+            self.slack[t] = np.linalg.norm(sol.sigma, axis=1) if sol.sigma.shape[1] else 0.0
+            plans, solved = sol.u, sol.solved
+            groups = []
+        elif law.batched:
             groups = [(slice(None), self.problems[0], theta)]
         else:
             groups = [(slice(b, b + 1), p, theta[b : b + 1]) for b, p in enumerate(self.problems) if finite[b]]

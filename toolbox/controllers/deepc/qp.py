@@ -25,10 +25,11 @@ from typing import NamedTuple
 import numpy as np
 
 from ...errors import SolverError
-from ..solvers import solve_problem
+from ..solvers import SolverStatus, solve_problem
 from .data import Reduced
 
-__all__ = ["SOLVERS", "CLARABEL_DEFAULTS", "OSQP_DEFAULTS", "BatchedDeePC", "DenseQP", "BatchSolution"]
+__all__ = ["SOLVERS", "CLARABEL_DEFAULTS", "OSQP_DEFAULTS", "DAQP_DEFAULTS", "BatchedDeePC", "DenseQP", "BatchSolution",
+           "DenseDeePC", "DenseSolution", "dense_form", "dense_hessian", "dense_applies"]
 
 
 #: Solvers the problem may use (both ship with cvxpy).
@@ -80,6 +81,37 @@ def _difference_maps(red: Reduced) -> tuple[np.ndarray, np.ndarray]:
     Dt = np.zeros((N, red.n_theta))
     Dt[0, red.slices()["u_prev"]] = -1.0
     return np.eye(N) - np.eye(N, k=-1), Dt
+
+
+def dense_form(red: Reduced, *, q: float, w: float, lambda_g: float, lambda_y: float,
+               incremental: bool) -> tuple[np.ndarray, np.ndarray, tuple, tuple]:
+    """The reduced problem's cost and input maps as matrices.
+
+    Returns ``(P, C, (U_x, U_theta), (D_x, D_theta))``: the cost is ``x'Px + 2 (C theta)'x``
+    (up to a constant in ``theta``), the planned inputs are ``u = U_x x + U_theta theta`` and
+    their increments ``Δu = D_x x + D_theta theta`` (``Δu_0 = u_0 - u(t-1)``).
+    """
+    n, nt, N = red.n_x, red.n_theta, red.N
+    sl = red.slices()
+    eye = np.eye(n)
+    sel_u, sel_y, sel_s = eye[sl["u"]], eye[sl["y"]], eye[sl["sigma"]]
+    sel_ref = np.eye(nt)[sl["ref"]]
+    Dx, Dt = _difference_maps(red)
+    if incremental:
+        lower = np.tril(np.ones((N, N)))
+        Ysel, Dsel, Dth = lower @ sel_y, sel_u, np.zeros((N, nt))
+        Usel, Uth = lower @ sel_u, np.outer(np.ones(N), np.eye(nt)[sl["u_prev"]])
+    else:
+        Ysel, Dsel, Dth = sel_y, Dx @ sel_u, Dt
+        Usel, Uth = sel_u, np.zeros((N, nt))
+    P = q * Ysel.T @ Ysel + w * Dsel.T @ Dsel
+    C = -q * Ysel.T @ sel_ref + w * Dsel.T @ Dth
+    if lambda_g > 0 and red.R_x is not None:
+        P = P + lambda_g * red.R_x.T @ red.R_x
+        C = C + lambda_g * red.R_x.T @ red.R_theta
+    if red.n_sigma:
+        P = P + lambda_y * sel_s.T @ sel_s
+    return P, C, (Usel, Uth), (Dsel, Dth)
 
 
 class BatchedDeePC:
@@ -177,25 +209,8 @@ class DenseQP:
     def __init__(self, red: Reduced, *, q, w, lambda_g, lambda_y, u_min, u_max, du_max, incremental,
                  act_tol=1e-7, check_tol=1e-9):
         n, nt, N = red.n_x, red.n_theta, red.N
-        sl = red.slices()
-        eye = np.eye(n)
-        sel_u, sel_y, sel_s = eye[sl["u"]], eye[sl["y"]], eye[sl["sigma"]]
-        sel_ref = np.eye(nt)[sl["ref"]]
-        Dx, Dt = _difference_maps(red)
-        if incremental:
-            lower = np.tril(np.ones((N, N)))
-            Ysel, Dsel, Dth = lower @ sel_y, sel_u, np.zeros((N, nt))
-            Usel, Uth = lower @ sel_u, np.outer(np.ones(N), np.eye(nt)[sl["u_prev"]])
-        else:
-            Ysel, Dsel, Dth = sel_y, Dx @ sel_u, Dt
-            Usel, Uth = sel_u, np.zeros((N, nt))
-        P = q * Ysel.T @ Ysel + w * Dsel.T @ Dsel
-        C = -q * Ysel.T @ sel_ref + w * Dsel.T @ Dth
-        if lambda_g > 0 and red.R_x is not None:
-            P = P + lambda_g * red.R_x.T @ red.R_x
-            C = C + lambda_g * red.R_x.T @ red.R_theta
-        if red.n_sigma:
-            P = P + lambda_y * sel_s.T @ sel_s
+        P, C, (Usel, Uth), (Dsel, Dth) = dense_form(red, q=q, w=w, lambda_g=lambda_g, lambda_y=lambda_y,
+                                                    incremental=incremental)
         G, h0, Ht = [], [], []
         if math.isfinite(u_max):
             G.append(Usel), h0.append(np.full(N, u_max)), Ht.append(-Uth)
@@ -255,3 +270,284 @@ class DenseQP:
                 basis.append(r / norm)
                 keep.append(i)
         return np.array(keep, dtype=np.intp)
+
+
+#: DAQP's settings for :class:`DenseDeePC`: feasibility and multiplier tolerances far below the 1e-8 to which
+#: the solution must match the cvxpy path (DAQP's defaults, 1e-6, would accept a point that breaks an inactive
+#: bound by up to 1e-6), no proximal regularization (the Hessian is positive definite, checked at set-up; the
+#: proximal iterations would only approximate the vertex), and an iteration limit far above the number of
+#: constraints (a warm-started solve takes one or two iterations, a cold one about one per active bound).
+DAQP_DEFAULTS = {"primal_tol": 1e-12, "dual_tol": 1e-12, "eps_prox": 0.0, "iter_limit": 1000}
+
+_DAQP_STATUS = {-1: SolverStatus.INFEASIBLE, -2: SolverStatus.NUMERICAL_ERROR, -3: SolverStatus.OTHER,
+                -4: SolverStatus.ITERATION_LIMIT, -5: SolverStatus.NUMERICAL_ERROR,
+                -6: SolverStatus.NUMERICAL_ERROR, -7: SolverStatus.ITERATION_LIMIT}
+
+
+class DenseSolution(NamedTuple):
+    """One solve of :class:`DenseDeePC`; every array has the realization first.
+
+    Attributes
+    ----------
+    u, y, sigma : ndarray
+        Planned inputs ``(B, N)`` and outputs, the slack ``(B, n_sigma)``; NaN where not
+        solved (increments in the incremental form).
+    status : ndarray of int8
+        :class:`~toolbox.controllers.solvers.SolverStatus` per realization
+        (``NOT_SOLVED`` where nothing was solved).
+    iterations : ndarray of int32
+        DAQP's iterations (0 for the closed form of a problem without bounds, -1 where
+        nothing was solved).
+    solve_time : ndarray
+        Wall seconds of each realization's solve (its products and its DAQP call; NaN where
+        nothing was solved).
+    """
+
+    u: np.ndarray
+    y: np.ndarray
+    sigma: np.ndarray
+    status: np.ndarray
+    iterations: np.ndarray
+    solve_time: np.ndarray
+
+    @property
+    def solved(self) -> np.ndarray:
+        """``(B,)`` bool: the realization's problem was solved."""
+        return (self.status == SolverStatus.OPTIMAL) | (self.status == SolverStatus.INACCURATE)
+
+
+def dense_hessian(red: Reduced, *, q: float, w: float, lambda_g: float, lambda_y: float,
+                  incremental: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(H, Z, X_p)``: the Hessian of the reduced problem on its equality constraints' null space.
+
+    ``x = X_p theta + Z z`` solves the hard rows ``A_x x + A_theta theta = 0`` for every ``z``
+    (``A_x`` has orthonormal rows, so ``X_p = -A_x^T A_theta`` and ``Z`` is an orthonormal basis of
+    its null space), and the cost in ``z`` is ``z'Hz / 2 + ...`` with ``H = 2 Z'PZ``.
+    """
+    P = dense_form(red, q=q, w=w, lambda_g=lambda_g, lambda_y=lambda_y, incremental=incremental)[0]
+    k, n = red.A_x.shape
+    Z = np.linalg.svd(red.A_x, full_matrices=True)[2][k:].T if k else np.eye(n)
+    H = 2.0 * Z.T @ P @ Z
+    return 0.5 * (H + H.T), Z, -red.A_x.T @ red.A_theta
+
+
+def dense_applies(red: Reduced, *, q: float, w: float, lambda_g: float, lambda_y: float, slack_norm: str,
+                  incremental: bool, rtol: float = 1e-10) -> str | None:
+    """Why :class:`DenseDeePC` cannot solve this problem, or ``None`` if it can.
+
+    It needs a QP (no 1-norm slack) whose Hessian on the equality constraints' null space is
+    positive definite (smallest eigenvalue above ``rtol`` times the largest): true whenever
+    ``w > 0``; with ``w = 0`` an input that no planned output depends on is free.
+    """
+    if slack_norm == "l1" and lambda_y > 0 and red.n_sigma:
+        return "a quadratic program (slack_norm='l1' is not one)"
+    H = dense_hessian(red, q=q, w=w, lambda_g=lambda_g, lambda_y=lambda_y, incremental=incremental)[0]
+    if H.size:
+        ev = np.linalg.eigvalsh(H)
+        if not ev[0] > rtol * ev[-1]:
+            return "a strictly convex problem (its Hessian is singular here; w > 0 makes it positive definite)"
+    return None
+
+
+class DenseDeePC:
+    """The reduced DeePC problem for ``B`` realizations, factored once and solved exactly.
+
+    The Hessian does not depend on the step nor on the realization (the data are fixed);
+    only the linear term and the bounds' right-hand sides are affine in ``theta``. The
+    equality rows are eliminated once (:func:`dense_hessian`); what is left is a strictly
+    convex QP in ``z`` with the input bounds as two-sided rows.
+
+    A step first tries, for every realization, the working set (the active bounds, each
+    at its upper or lower side) of its previous step: the solution of a working set is an
+    affine map of ``theta`` (its KKT system solved once and kept, for up to
+    ``cache_size`` working sets), so the realizations that share one cost one product
+    with their ``theta``. If the point satisfies every bound and its multipliers have the
+    bounds' signs (within ``check_tol``, relative), it is the QP's optimum: the KKT
+    conditions hold. Otherwise, and only then, that realization's QP is solved by the dual
+    active-set solver DAQP (one ``daqp.Model`` per realization, set up, and so factored, at
+    its first call, warm-started from its own last working set), and DAQP's working set is
+    the one tried at the next step. In closed loop the working set changes at a few steps
+    (a reference jump, a bound reached or left), so most steps need no DAQP call.
+
+    Both ways end at the exact vertex of a working set: the solution is the QP's optimum
+    to rounding, where an interior-point method stops near it. Every realization is
+    computed on its own (its product is a separate one, ``np.matmul`` over a stack, not
+    one matrix product for the batch, whose rows BLAS may round differently with the
+    batch's size; its DAQP workspace is its own): a realization solved in a batch is bit
+    for bit the realization solved alone.
+
+    Parameters
+    ----------
+    red : Reduced
+        The reduced problem (:func:`~toolbox.controllers.deepc.data.reduce_formulation`).
+    batch : int
+        Number of realizations ``B``.
+    q, w, lambda_g, lambda_y : float
+        The weights (as :class:`BatchedDeePC`'s; l2 slack).
+    u_min, u_max, du_max : float
+        The hard bounds (infinite: none).
+    incremental : bool
+        Whether ``x`` holds increments (see :class:`BatchedDeePC`).
+    settings : mapping, optional
+        Overrides of :data:`DAQP_DEFAULTS`.
+    check_tol : float, default 1e-10
+        Tolerance of the working-set check: a bound may be broken by ``check_tol (1 + |bound|)``
+        and a multiplier have the wrong sign by ``check_tol (1 + max |multiplier|)``.
+    cache_size : int, default 256
+        Working sets whose solution map is kept (the oldest is dropped first).
+
+    Raises
+    ------
+    SolverError
+        If the problem is not one this class solves exactly (:func:`dense_applies`).
+    """
+
+    def __init__(self, red: Reduced, batch: int, *, q: float, w: float, lambda_g: float, lambda_y: float,
+                 u_min: float, u_max: float, du_max: float, incremental: bool, settings=None,
+                 check_tol: float = 1e-10, cache_size: int = 256):
+        why = dense_applies(red, q=q, w=w, lambda_g=lambda_g, lambda_y=lambda_y, slack_norm="l2",
+                            incremental=incremental)
+        if why is not None:
+            raise SolverError(f"the dense DeePC path needs {why}")
+        self.red, self.batch = red, batch
+        P, C, (Ux, Ut), (Dx, Dt) = dense_form(red, q=q, w=w, lambda_g=lambda_g, lambda_y=lambda_y,
+                                              incremental=incremental)
+        H, Z, Xp = dense_hessian(red, q=q, w=w, lambda_g=lambda_g, lambda_y=lambda_y, incremental=incremental)
+        rows, offsets, low, high = [np.zeros((0, H.shape[0]))], [np.zeros((0, red.n_theta))], [], []
+        if math.isfinite(u_min) or math.isfinite(u_max):  # u_min <= U_x x + U_theta theta <= u_max
+            rows.append(Ux @ Z), offsets.append(Ux @ Xp + Ut)
+            low.append(np.full(red.N, u_min)), high.append(np.full(red.N, u_max))
+        if math.isfinite(du_max):
+            rows.append(Dx @ Z), offsets.append(Dx @ Xp + Dt)
+            low.append(np.full(red.N, -du_max)), high.append(np.full(red.N, du_max))
+        # the QP in z: min z'Hz/2 + (F theta)'z  s.t.  low <= A z + O theta <= high
+        self.H, self.Z, self.Xp, self.F = H, Z, Xp, 2.0 * Z.T @ (P @ Xp + C)
+        self.A, self.O = np.vstack(rows), np.vstack(offsets)
+        self.low, self.high = np.concatenate(low + [np.zeros(0)]), np.concatenate(high + [np.zeros(0)])
+        self.n_z, self.m = H.shape[0], self.A.shape[0]
+        self.Hinv = np.linalg.inv(H)
+        self.Hinv = 0.5 * (self.Hinv + self.Hinv.T)
+        self.settings = dict(DAQP_DEFAULTS) | dict(settings or {})
+        self.check_tol, self.cache_size = float(check_tol), int(cache_size)
+        self._slices = red.slices()
+        # row i of the shifted working set takes the side of the row of the next stage (the last stage keeps its own)
+        stage = np.minimum(np.arange(red.N) + 1, red.N - 1)
+        self._shift = np.concatenate([stage + j * red.N for j in range(len(rows) - 1)] + [np.zeros(0, np.intp)])
+        with np.errstate(invalid="ignore"):  # an infinite bound stays infinite
+            self._high_tol = self.high + self.check_tol * (1.0 + np.abs(self.high))
+            self._low_tol = self.low - self.check_tol * (1.0 + np.abs(self.low))
+        self.models: list = [None] * batch
+        self.active = np.zeros((batch, self.m), dtype=np.int8)  # +1 / -1: at the upper / lower bound
+        self.laws: dict[bytes, tuple | None] = {}
+
+    def configure(self, **settings) -> None:
+        """Change DAQP settings (e.g. ``iter_limit``), for the workspaces set up and those to come."""
+        self.settings.update(settings)
+        for model in self.models:
+            if model is not None:
+                model.settings = settings
+
+    def law(self, signs: np.ndarray) -> tuple | None:
+        """The solution map of the working set ``signs`` (``(m,)``: +1 upper, -1 lower, 0 inactive).
+
+        Returns ``(L^T, c, side)`` with ``L theta + c = [x; multipliers; A z + O theta]`` (the
+        multipliers of the active rows in order, ``side`` their signs), or ``None`` if the
+        active rows are (nearly) dependent: such a working set is left to DAQP.
+        """
+        key = signs.tobytes()
+        if key not in self.laws:
+            if len(self.laws) >= self.cache_size:
+                self.laws.pop(next(iter(self.laws)))
+            self.laws[key] = self._solution_map(signs)
+        return self.laws[key]
+
+    def _solution_map(self, signs: np.ndarray) -> tuple | None:
+        idx = np.flatnonzero(signs)
+        Aw, HF = self.A[idx], self.Hinv @ self.F
+        U = self.Hinv @ Aw.T
+        S = Aw @ U
+        if idx.size and np.linalg.cond(S) > 1e10:
+            return None
+        # H z + F theta + A_w' mu = 0 and A_w z + O_w theta = bound give mu = M theta + mu0, z = Zt theta + z0
+        bound = np.where(signs[idx] > 0, self.high[idx], self.low[idx])
+        M = np.linalg.solve(S, self.O[idx] - Aw @ HF) if idx.size else np.zeros((0, self.F.shape[1]))
+        mu0 = -np.linalg.solve(S, bound) if idx.size else np.zeros(0)
+        Zt, z0 = -HF - U @ M, -U @ mu0
+        L = np.vstack([self.Xp + self.Z @ Zt, M, self.A @ Zt + self.O])
+        c = np.concatenate([self.Z @ z0, mu0, self.A @ z0])
+        return np.ascontiguousarray(L.T), c, signs[idx].astype(float)
+
+    def solve(self, theta: np.ndarray, rows=None) -> DenseSolution:
+        """Solve for ``theta`` (``(B, n_theta)``) the realizations ``rows`` (default all; their ``theta``
+        finite); never raises on a solver failure."""
+        B, n = self.batch, self.red.n_x
+        rows = np.arange(B) if rows is None else np.asarray(rows, dtype=np.intp)
+        X = np.full((B, n), np.nan)
+        status = np.full(B, SolverStatus.NOT_SOLVED, dtype=np.int8)
+        iterations = np.full(B, -1, dtype=np.int32)
+        times = np.full(B, np.nan)
+        start = time.perf_counter()
+        signs = self.active[rows]
+        left = self._check(theta, rows, signs, X)
+        if left.size and self.m:  # the plan one step on: each bound's side of the next stage
+            shifted = signs[left][:, self._shift]
+            moved = np.any(shifted != signs[left], axis=1)
+            tried = left[moved]
+            still = self._check(theta, rows[tried], shifted[moved], X)
+            accepted = np.setdiff1d(np.arange(tried.size), still)
+            self.active[rows[tried[accepted]]] = shifted[moved][accepted]
+            left = np.union1d(left[~moved], tried[still])
+        found = np.ones(rows.size, dtype=bool)
+        found[left] = False
+        status[rows[found]], iterations[rows[found]] = SolverStatus.OPTIMAL, 0
+        times[rows] = (time.perf_counter() - start) / max(rows.size, 1)
+        for b in rows[left]:
+            begin = time.perf_counter()
+            X[b], status[b], iterations[b] = self._daqp(b, theta[b])
+            times[b] += time.perf_counter() - begin
+        sl = self._slices
+        return DenseSolution(X[:, sl["u"]], X[:, sl["y"]], X[:, sl["sigma"]], status, iterations, times)
+
+    def _check(self, theta: np.ndarray, rows: np.ndarray, signs: np.ndarray, X: np.ndarray) -> np.ndarray:
+        """Try working set ``signs[i]`` for realization ``rows[i]``; fill ``X`` where it is optimal and return
+        the positions ``i`` where it is not."""
+        n, failed = self.red.n_x, []
+        left = np.arange(rows.size)
+        while left.size:  # one group per working set (in closed loop, a few)
+            pattern = signs[left[0]]
+            same = np.all(signs[left] == pattern, axis=1)
+            members, left = left[same], left[~same]
+            law = self.law(pattern)
+            if law is None:
+                failed.append(members)
+                continue
+            LT, c, side = law
+            # a stack of one-row products: each realization's rounding is its own, whatever the batch
+            out = np.matmul(theta[rows[members], None, :], LT)[:, 0] + c
+            k = side.size
+            x, mu, values = out[:, :n], out[:, n : n + k], out[:, n + k :]
+            ok = np.all((values <= self._high_tol) & (values >= self._low_tol), axis=1)
+            if k:
+                scale = 1.0 + np.max(np.abs(mu), axis=1, keepdims=True)
+                ok &= np.all(side * mu >= -self.check_tol * scale, axis=1)
+            X[rows[members[ok]]] = x[ok]
+            failed.append(members[~ok])
+        return np.sort(np.concatenate(failed)) if failed else np.zeros(0, dtype=np.intp)
+
+    def _daqp(self, b: int, theta: np.ndarray) -> tuple[np.ndarray, int, int]:
+        """Realization ``b``'s QP by DAQP: ``(x, status, iterations)``; keeps its working set for the next step."""
+        import daqp
+
+        f, offset = self.F @ theta, self.O @ theta
+        model = self.models[b]
+        if model is None:  # the first call factors H; later ones reuse it and the working set
+            model = self.models[b] = daqp.Model()
+            model.setup(self.H, f, self.A, self.high - offset, self.low - offset)
+            model.settings = self.settings
+        else:
+            model.update(f=f, bupper=self.high - offset, blower=self.low - offset)
+        z, _, flag, info = model.solve()
+        if flag <= 0:
+            return np.nan, _DAQP_STATUS.get(flag, SolverStatus.OTHER), info["iterations"]
+        self.active[b] = np.sign(info["lam"]).astype(np.int8)
+        return self.Xp @ theta + self.Z @ z, SolverStatus.OPTIMAL, info["iterations"]
