@@ -318,7 +318,7 @@ LQI = register(PaperPreset(
     "LQR with integral action (control.dlqr) and a Kalman observer (control.dlqe) behind IMFAPC's receiver; "
     "'paper': Bryson's weights on the paper plant's linearization at the origin"))
 
-# --- DeePC (cvxpy) ------------------------------------------------------------------------------------------------
+# --- DeePC ------------------------------------------------------------------------------------------------------
 # "paper": an experiment on the paper plant during its first regime (t = 1 ... 400, i.i.d. uniform input in
 # [-3, 3]: the +-5 steady states need |u| <= 3.2), the NMPC presets' horizon, weights and bounds, and the
 # incremental form with lambda_g = 100 (offset-free with a linear data model; see docs/baselines.md).
@@ -326,5 +326,6 @@ DeePC = register(PaperPreset(
     "DeePC", DeePCLaw, _IMFAPC_RECEIVER,
     {"paper": {"data": Experiment(plant=PaperPlant(), signal="uniform", length=400, amplitude=3.0, seed=0),
                "T_ini": 4, "incremental": True, "lambda_g": 100.0} | PAPER_TUNING},
-    "DeePC (reduced DPP problem in cvxpy, one solve per step for the batch) behind IMFAPC's receiver; 'paper': "
+    "DeePC (the reduced QP factored once and solved exactly per realization; qp='cvxpy': one cvxpy problem for "
+    "the batch) behind IMFAPC's receiver; 'paper': "
     "data from the paper plant's first regime, NMPC's tuning, incremental form"))

@@ -17,15 +17,17 @@ regularizer (the behaviour constraint is hard) and ``lambda_y = 0`` *no* slack
 The problem is solved in its reduced form (:mod:`~toolbox.controllers.deepc.data`: ``g``
 and the redundant rows eliminated exactly). Its Hessian is the same at every step and for
 every realization (the data are fixed); only the linear term and the bounds' right-hand
-sides depend on the step's ``theta``. By default (``qp="auto"``) it is factored once and
-every realization's QP is solved by the dual active-set solver DAQP, warm-started from its
-previous working set (:class:`~toolbox.controllers.deepc.qp.DenseDeePC`): exact at the
-vertex, and about 0.01 ms per realization-step on the paper scenario where the cvxpy
-problem takes 0.7 ms at B = 100 and 6 ms at B = 1 (``comparisons/benchmarks/bench_deepc.py``,
-docs/baselines.md). ``qp="cvxpy"`` solves the batch as one cvxpy problem
-(:class:`~toolbox.controllers.deepc.qp.BatchedDeePC`, Clarabel or OSQP): the reference, and
-the path for what DAQP does not cover (a 1-norm slack, a Hessian that is only
-semidefinite, e.g. ``w = 0``), which ``"auto"`` then takes. On noise-free data of an LTI plant with
+sides depend on the step's ``theta``. By default (``qp="auto"``) it is factored once
+(:class:`~toolbox.controllers.deepc.qp.DenseDeePC`): each realization's previous working
+set is checked for the whole batch at once, and only where it is no longer optimal does
+the dual active-set solver DAQP solve that realization's QP. The solution is exact at the
+vertex; on the paper scenario a step costs 0.0035 ms per realization at B = 100 and
+0.26 ms at B = 1, where the cvxpy problem takes 1.5 and 6.3 ms (wall;
+``comparisons/benchmarks/bench_deepc.py``, docs/baselines.md). ``qp="cvxpy"`` solves the
+batch as one cvxpy problem (:class:`~toolbox.controllers.deepc.qp.BatchedDeePC`, Clarabel
+or OSQP): the reference, and the path for what the dense one does not cover (a 1-norm
+slack, a Hessian that is only semidefinite, e.g. ``w = 0`` with nothing else weighing
+``u``), which ``"auto"`` then takes. On noise-free data of an LTI plant with
 persistently exciting input and ``lambda_g = lambda_y = 0`` this is the exact-model
 MPC; the tests check the applied inputs against it.
 

@@ -1,4 +1,13 @@
-"""DeePC's quadratic program: one DPP cvxpy problem for a batch, and an active-set polish.
+"""DeePC's quadratic program: factored once and solved exactly, or one DPP cvxpy problem for a batch.
+
+:class:`DenseDeePC` (the default path) uses what the problem's structure gives: its
+Hessian is the same at every step and for every realization (the data are fixed), and
+only the linear term and the bounds' right-hand sides are affine in the step's
+``theta``. The equality rows are eliminated and the Hessian inverted once; a
+realization whose working set (its active bounds) is the previous step's then costs one
+product with its ``theta`` and a check of the KKT conditions, done for the whole batch
+at once; the others are solved by the dual active-set solver DAQP, warm-started. Both
+end at the vertex, where an interior-point method stops near it.
 
 :class:`BatchedDeePC` holds ``B`` independent copies of the reduced problem
 (:func:`~toolbox.controllers.deepc.data.reduce_formulation`) in one cvxpy
@@ -14,6 +23,16 @@ interior-point method stops a distance of the order of its tolerance inside the
 active bounds; the polish guesses the active set, solves the KKT system of that guess
 and keeps the result only if it is feasible with non-negative multipliers (OSQP's
 "polishing", applied to Clarabel's point).
+
+Why this way. The options were measured on the same recorded QPs (every realization's
+``theta`` over a closed-loop run of ``DeePC.paper()`` on the paper scenario, B = 100;
+``comparisons/benchmarks/bench_deepc.py --part options``; CPU ms per realization-step):
+the working-set check with DAQP where it fails 0.0028, DAQP alone per realization
+(factored once, warm-started) 0.019, an OSQP-style ADMM vectorized over the batch in
+numpy 0.021, ProxQP's and PIQP's dense solvers per realization 0.033 and 0.059, the
+cvxpy problem for the batch 0.71. DAQP and the check end at the vertex; the others stop
+near it (up to 1e-7 on these QPs, 3e-6 on a bounded LTI case). docs/baselines.md has
+the tables.
 """
 
 from __future__ import annotations
@@ -296,8 +315,8 @@ class DenseSolution(NamedTuple):
         :class:`~toolbox.controllers.solvers.SolverStatus` per realization
         (``NOT_SOLVED`` where nothing was solved).
     iterations : ndarray of int32
-        DAQP's iterations (0 for the closed form of a problem without bounds, -1 where
-        nothing was solved).
+        DAQP's iterations; 0 where a working set of the previous step was optimal (no
+        DAQP call), -1 where nothing was solved.
     solve_time : ndarray
         Wall seconds of each realization's solve (its products and its DAQP call; NaN where
         nothing was solved).
@@ -430,12 +449,16 @@ class DenseDeePC:
         self.settings = dict(DAQP_DEFAULTS) | dict(settings or {})
         self.check_tol, self.cache_size = float(check_tol), int(cache_size)
         self._slices = red.slices()
-        # row i of the shifted working set takes the side of the row of the next stage (the last stage keeps its own)
+        # the previous plan one step on: row i of a block (u or Δu, N stages) takes the side of the next stage's row,
+        # the last stage keeps its own
         stage = np.minimum(np.arange(red.N) + 1, red.N - 1)
-        self._shift = np.concatenate([stage + j * red.N for j in range(len(rows) - 1)] + [np.zeros(0, np.intp)])
+        self._shift = np.concatenate([stage + j * red.N for j in range(self.m // red.N)] + [np.zeros(0, np.intp)])
         with np.errstate(invalid="ignore"):  # an infinite bound stays infinite
             self._high_tol = self.high + self.check_tol * (1.0 + np.abs(self.high))
             self._low_tol = self.low - self.check_tol * (1.0 + np.abs(self.low))
+        import daqp  # here, not at import: the toolbox imports no solver until a law needs one
+
+        self._model = daqp.Model
         self.models: list = [None] * batch
         self.active = np.zeros((batch, self.m), dtype=np.int8)  # +1 / -1: at the upper / lower bound
         self.laws: dict[bytes, tuple | None] = {}
@@ -483,7 +506,7 @@ class DenseDeePC:
         B, n = self.batch, self.red.n_x
         rows = np.arange(B) if rows is None else np.asarray(rows, dtype=np.intp)
         X = np.full((B, n), np.nan)
-        status = np.full(B, SolverStatus.NOT_SOLVED, dtype=np.int8)
+        status = np.zeros(B, dtype=np.int8)  # SolverStatus.NOT_SOLVED
         iterations = np.full(B, -1, dtype=np.int32)
         times = np.full(B, np.nan)
         start = time.perf_counter()
@@ -536,12 +559,10 @@ class DenseDeePC:
 
     def _daqp(self, b: int, theta: np.ndarray) -> tuple[np.ndarray, int, int]:
         """Realization ``b``'s QP by DAQP: ``(x, status, iterations)``; keeps its working set for the next step."""
-        import daqp
-
         f, offset = self.F @ theta, self.O @ theta
         model = self.models[b]
         if model is None:  # the first call factors H; later ones reuse it and the working set
-            model = self.models[b] = daqp.Model()
+            model = self.models[b] = self._model()
             model.setup(self.H, f, self.A, self.high - offset, self.low - offset)
             model.settings = self.settings
         else:
