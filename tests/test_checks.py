@@ -50,9 +50,12 @@ def _shipped_laws():
         return {"MFAC": (MFAC.paper(), 0.0), "IMFAPC": (IMFAPC.paper(), 0.0), "IMFAPC-Nu3": (IMFAPC.paper(Nu=3), 0.0),
                 "IMFAPC-robust": (IMFAPC.robust(), 0.0), "QDDMFAPC": (QDDMFAPC.paper(), 0.0),
                 "PID": (PID.paper(), 0.0), "LQI": (LQI.paper(), 0.0),
-                # Optimizer-based rows agree to the solvers' tolerances, not bit for bit.
+                # Optimizer-based rows agree to the solvers' tolerances, not bit for bit; DeePC's dense path solves
+                # each row on its own (bounds that act included), so bit for bit.
                 "ConstrainedIMFAPC": (ConstrainedIMFAPC.paper(u_max=2.0), 1e-9),
-                "NMPC": (NMPC.nominal(), 1e-9), "DeePC": (DeePC.paper(), 1e-9)}
+                "NMPC": (NMPC.nominal(), 1e-9), "DeePC": (DeePC.paper(), 0.0),
+                "DeePC-bounded": (DeePC.paper(u_min=-0.5, u_max=0.5, du_max=0.2), 0.0),
+                "DeePC-cvxpy": (DeePC.paper(qp="cvxpy"), 1e-9)}
 
 
 @pytest.mark.parametrize("name", sorted(_shipped_laws()))
