@@ -4,9 +4,9 @@
   closed-loop steps per second (realizations x steps / wall time of ``toolbox.simulate``)
   at B = 1 and B = 1000 on the paper scenario, the median of repeats in which the
   controllers take turns, and the ratio to IMFAPC's.
-* Optimizer-based (DeePC and ConstrainedIMFAPC, each one stacked cvxpy problem per step
-  for the batch): wall time per realization-step, both of the whole run (problem build
-  and compilation included) and the median over steps of the step itself (the
+* Optimizer-based (DeePC on its default dense path and with ``qp="cvxpy"``, and
+  ConstrainedIMFAPC: one stacked cvxpy problem per step for the batch): wall time per
+  realization-step, both of the whole run (problem build and compilation included) and the median over steps of the step itself (the
   ``solve_time`` record: the batch's solve divided by B, or a realization's own solve).
 
 Writes ``results/benchmarks/baselines.json`` (or ``--out DIR``).
@@ -68,7 +68,8 @@ def bench_batched(scenario, batches, repeats):
 
 def bench_optimizers(scenario, batches):
     deepc = DeePC.paper()  # built once (the experiment and the reduction), as a study would
-    laws = {"DeePC (batched)": deepc, "ConstrainedIMFAPC": ConstrainedIMFAPC.paper(u_min=-10.0, u_max=10.0)}
+    laws = {"DeePC": deepc, "DeePC (cvxpy)": DeePC.paper(qp="cvxpy"),
+            "ConstrainedIMFAPC": ConstrainedIMFAPC.paper(u_min=-10.0, u_max=10.0)}
     rows = []
     for b in batches:
         for name, ctl in laws.items():
@@ -78,9 +79,9 @@ def bench_optimizers(scenario, batches):
             first = scenario.first_step
             acting = scenario.steps - first + 1
             per_step = res.signals["solve_time"][:, first + 1:]
-            if name.startswith("DeePC"):
+            if name == "DeePC (cvxpy)":
                 step_ms = float(np.median(per_step[0])) * 1e3  # the batch's solve / B, the same for every row
-            else:  # a realization the stacked QP left to its own solve records its own time
+            else:  # a realization solved on its own (DAQP, or the QP step's own solve) records its own time
                 step_ms = float(np.median(per_step)) * 1e3
             status = res.signals["solver_status"][:, first:]
             rows.append({"controller": name, "batch": b, "steps": scenario.steps, "wall_s": wall,

@@ -104,7 +104,8 @@ class DeePCLaw(Law):
         Use the differenced data ``(Δu(k), Δy(k+1))`` and plan increments: offset-free on
         piecewise-constant references even when the data's static gain is wrong.
     qp : {"auto", "dense", "cvxpy"}, default "auto"
-        How the QP is solved. ``"dense"``: factored once, DAQP per realization
+        How the QP is solved. ``"dense"``: factored once, each realization's previous
+        working set checked for the batch at once, DAQP where it is no longer optimal
         (:class:`~toolbox.controllers.deepc.qp.DenseDeePC`; needs an l2 or no slack and a
         positive definite reduced Hessian, which ``w > 0`` ensures). ``"cvxpy"``: one cvxpy
         problem (:class:`~toolbox.controllers.deepc.qp.BatchedDeePC`; ``polish``,
