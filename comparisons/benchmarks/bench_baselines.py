@@ -6,8 +6,9 @@
   controllers take turns, and the ratio to IMFAPC's.
 * Optimizer-based (DeePC on its default dense path and with ``qp="cvxpy"``, and
   ConstrainedIMFAPC: one stacked cvxpy problem per step for the batch): wall time per
-  realization-step, both of the whole run (problem build and compilation included) and the median over steps of the step itself (the
-  ``solve_time`` record: the batch's solve divided by B, or a realization's own solve).
+  realization-step, both of the whole run (problem build and compilation included) and
+  the median over steps of the step itself (the ``solve_time`` record: the batch's solve
+  divided by B, or a realization's own solve).
 
 Writes ``results/benchmarks/baselines.json`` (or ``--out DIR``).
 
