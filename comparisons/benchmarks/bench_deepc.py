@@ -172,7 +172,7 @@ def record_thetas(scenario, controller, batch):
 
 
 class BatchedADMM:
-    """OSQP's iteration (rho fixed, relaxation 1.6) for the dense problem in z, vectorized over the batch."""
+    """OSQP's iteration (rho fixed, relaxation 1.6) for a ParametricQP's problem in z, vectorized over the batch."""
 
     def __init__(self, dense, rho=0.1, sigma=1e-6, alpha=1.6, eps=1e-9, max_iter=20000):
         self.d, self.rho, self.sigma, self.alpha, self.eps, self.max_iter = dense, rho, sigma, alpha, eps, max_iter
@@ -205,12 +205,10 @@ class BatchedADMM:
         return theta @ d.Xp.T + x @ d.Z.T, it
 
 
-def _per_realization(setup, solve, dense, B):
+def _per_realization(setup, solve, dense, B, pick):
     """A solver called once per realization: ``setup(b, H, f, A, low, high)`` at the first step, then
     ``solve(b, f, low, high)`` returning ``z``; the planned inputs of the batch."""
     ready = [False] * B
-    pick = slice(dense.red.n_sigma, dense.red.n_sigma + dense.red.N)
-
     def run(th):
         plans = []
         for b in range(B):
@@ -225,7 +223,7 @@ def _per_realization(setup, solve, dense, B):
     return run
 
 
-def _piqp(dense, B):
+def _piqp(dense, B, pick):
     import piqp
 
     solvers = [piqp.DenseSolver() for _ in range(B)]
@@ -240,10 +238,10 @@ def _piqp(dense, B):
         solvers[b].solve()
         return solvers[b].result.x
 
-    return _per_realization(setup, solve, dense, B)
+    return _per_realization(setup, solve, dense, B, pick)
 
 
-def _proxqp(dense, B):
+def _proxqp(dense, B, pick):
     import proxsuite
 
     qps = [proxsuite.proxqp.dense.QP(dense.n_z, 0, dense.m) for _ in range(B)]
@@ -258,7 +256,7 @@ def _proxqp(dense, B):
         qps[b].solve()
         return qps[b].results.x
 
-    return _per_realization(setup, solve, dense, B)
+    return _per_realization(setup, solve, dense, B, pick)
 
 
 def options(dense_law, cvx_law, B):
@@ -271,14 +269,14 @@ def options(dense_law, cvx_law, B):
 
     red = dense_law.reduced
     pick = slice(red.n_sigma, red.n_sigma + red.N)
-    check, alone, admm, cvx = fresh(), fresh(), BatchedADMM(fresh()), cvx_law.problem(B)
+    check, alone, admm, cvx = fresh(), fresh().qp, BatchedADMM(fresh().qp), cvx_law.problem(B)
     solvers = {"working-set check + DAQP": lambda th: check.solve(th).u,
                "DAQP per realization": lambda th: np.array([alone._daqp(b, th[b])[0][pick] for b in range(B)]),
                "cvxpy batched (Clarabel)": lambda th: cvx.solve(th).u,
                "ADMM batched (numpy)": lambda th: admm.solve(th)[0][:, pick]}
     for name, make in (("PIQP dense per realization", _piqp), ("ProxQP dense per realization", _proxqp)):
         try:
-            solvers[name] = make(fresh(), B)
+            solvers[name] = make(fresh().qp, B, pick)
         except ImportError:
             pass
     return solvers

@@ -24,15 +24,8 @@ active bounds; the polish guesses the active set, solves the KKT system of that 
 and keeps the result only if it is feasible with non-negative multipliers (OSQP's
 "polishing", applied to Clarabel's point).
 
-Why this way. The options were measured on the same recorded QPs (every realization's
-``theta`` over a closed-loop run of ``DeePC.paper()`` on the paper scenario, B = 100;
-``comparisons/benchmarks/bench_deepc.py --part options``; CPU ms per realization-step):
-the working-set check with DAQP where it fails 0.0028, DAQP alone per realization
-(factored once, warm-started) 0.019, an OSQP-style ADMM vectorized over the batch in
-numpy 0.021, ProxQP's and PIQP's dense solvers per realization 0.033 and 0.059, the
-cvxpy problem for the batch 0.71. DAQP and the check end at the vertex; the others stop
-near it (up to 1e-7 on these QPs, 3e-6 on a bounded LTI case). docs/baselines.md has
-the tables.
+Why this way: :mod:`~toolbox.controllers.parametric_qp` (the options measured) and
+docs/baselines.md.
 """
 
 from __future__ import annotations
@@ -44,11 +37,12 @@ from typing import NamedTuple
 import numpy as np
 
 from ...errors import SolverError
+from ..parametric_qp import ParametricQP, positive_definite
 from ..solvers import SolverStatus, solve_problem
 from .data import Reduced
 
-__all__ = ["SOLVERS", "CLARABEL_DEFAULTS", "OSQP_DEFAULTS", "DAQP_DEFAULTS", "BatchedDeePC", "DenseQP", "BatchSolution",
-           "DenseDeePC", "DenseSolution", "dense_form", "dense_hessian", "dense_applies"]
+__all__ = ["SOLVERS", "CLARABEL_DEFAULTS", "OSQP_DEFAULTS", "BatchedDeePC", "DenseQP", "BatchSolution", "DenseDeePC",
+           "DenseSolution", "dense_form", "dense_hessian", "dense_applies"]
 
 
 #: Solvers the problem may use (both ship with cvxpy).
@@ -291,18 +285,6 @@ class DenseQP:
         return np.array(keep, dtype=np.intp)
 
 
-#: DAQP's settings for :class:`DenseDeePC`: feasibility and multiplier tolerances far below the 1e-8 to which
-#: the solution must match the cvxpy path (DAQP's defaults, 1e-6, would accept a point that breaks an inactive
-#: bound by up to 1e-6), no proximal regularization (the Hessian is positive definite, checked at set-up; the
-#: proximal iterations would only approximate the vertex), and an iteration limit far above the number of
-#: constraints (a warm-started solve takes one or two iterations, a cold one about one per active bound).
-DAQP_DEFAULTS = {"primal_tol": 1e-12, "dual_tol": 1e-12, "eps_prox": 0.0, "iter_limit": 1000}
-
-_DAQP_STATUS = {-1: SolverStatus.INFEASIBLE, -2: SolverStatus.NUMERICAL_ERROR, -3: SolverStatus.OTHER,
-                -4: SolverStatus.ITERATION_LIMIT, -5: SolverStatus.NUMERICAL_ERROR,
-                -6: SolverStatus.NUMERICAL_ERROR, -7: SolverStatus.ITERATION_LIMIT}
-
-
 class DenseSolution(NamedTuple):
     """One solve of :class:`DenseDeePC`; every array has the realization first.
 
@@ -361,39 +343,25 @@ def dense_applies(red: Reduced, *, q: float, w: float, lambda_g: float, lambda_y
     if slack_norm == "l1" and lambda_y > 0 and red.n_sigma:
         return "a quadratic program (slack_norm='l1' is not one)"
     H = dense_hessian(red, q=q, w=w, lambda_g=lambda_g, lambda_y=lambda_y, incremental=incremental)[0]
-    if H.size:
-        ev = np.linalg.eigvalsh(H)
-        if not ev[0] > rtol * ev[-1]:
-            return "a strictly convex problem (its Hessian is singular here; w > 0 makes it positive definite)"
+    if not positive_definite(H, rtol):
+        return "a strictly convex problem (its Hessian is singular here; w > 0 makes it positive definite)"
     return None
 
 
 class DenseDeePC:
     """The reduced DeePC problem for ``B`` realizations, factored once and solved exactly.
 
-    The Hessian does not depend on the step nor on the realization (the data are fixed);
-    only the linear term and the bounds' right-hand sides are affine in ``theta``. The
-    equality rows are eliminated once (:func:`dense_hessian`); what is left is a strictly
-    convex QP in ``z`` with the input bounds as two-sided rows.
-
-    A step first tries, for every realization, the working set (the active bounds, each
-    at its upper or lower side) of its previous step: the solution of a working set is an
-    affine map of ``theta`` (its KKT system solved once and kept, for up to
-    ``cache_size`` working sets), so the realizations that share one cost one product
-    with their ``theta``. If the point satisfies every bound and its multipliers have the
-    bounds' signs (within ``check_tol``, relative), it is the QP's optimum: the KKT
-    conditions hold. Otherwise, and only then, that realization's QP is solved by the dual
-    active-set solver DAQP (one ``daqp.Model`` per realization, set up, and so factored, at
-    its first call, warm-started from its own last working set), and DAQP's working set is
-    the one tried at the next step. In closed loop the working set changes at a few steps
-    (a reference jump, a bound reached or left), so most steps need no DAQP call.
-
-    Both ways end at the exact vertex of a working set: the solution is the QP's optimum
-    to rounding, where an interior-point method stops near it. Every realization is
-    computed on its own (its product is a separate one, ``np.matmul`` over a stack, not
-    one matrix product for the batch, whose rows BLAS may round differently with the
-    batch's size; its DAQP workspace is its own): a realization solved in a batch is bit
-    for bit the realization solved alone.
+    The equality rows are eliminated once (:func:`dense_hessian`); what is left is a
+    strictly convex QP in ``z`` whose Hessian is the same at every step and for every
+    realization, with the input bounds as two-sided rows (``u``'s, then ``Δu``'s, one row
+    per stage) and only the linear term and the rows' offsets affine in ``theta``. It is
+    solved by :class:`~toolbox.controllers.parametric_qp.ParametricQP`: each realization's
+    previous working set (as it was, or moved one stage on) is checked for the whole batch
+    at once, and DAQP solves the realizations where it is no longer optimal. The solution
+    is the QP's optimum to rounding, and a realization solved in a batch is bit for bit
+    the realization solved alone. In closed loop the working set changes at a few steps
+    (a reference jump, a bound reached or left): on the paper scenario DAQP runs at 2 to
+    12 % of the realization-steps when the bounds act, and never when they do not.
 
     Parameters
     ----------
@@ -408,12 +376,10 @@ class DenseDeePC:
     incremental : bool
         Whether ``x`` holds increments (see :class:`BatchedDeePC`).
     settings : mapping, optional
-        Overrides of :data:`DAQP_DEFAULTS`.
+        Overrides of :data:`~toolbox.controllers.parametric_qp.DAQP_DEFAULTS`.
     check_tol : float, default 1e-10
-        Tolerance of the working-set check: a bound may be broken by ``check_tol (1 + |bound|)``
-        and a multiplier have the wrong sign by ``check_tol (1 + max |multiplier|)``.
-    cache_size : int, default 256
-        Working sets whose solution map is kept (the oldest is dropped first).
+        Tolerance of the working-set check
+        (:class:`~toolbox.controllers.parametric_qp.ParametricQP`).
 
     Raises
     ------
@@ -423,7 +389,7 @@ class DenseDeePC:
 
     def __init__(self, red: Reduced, batch: int, *, q: float, w: float, lambda_g: float, lambda_y: float,
                  u_min: float, u_max: float, du_max: float, incremental: bool, settings=None,
-                 check_tol: float = 1e-10, cache_size: int = 256):
+                 check_tol: float = 1e-10):
         why = dense_applies(red, q=q, w=w, lambda_g=lambda_g, lambda_y=lambda_y, slack_norm="l2",
                             incremental=incremental)
         if why is not None:
@@ -439,136 +405,19 @@ class DenseDeePC:
         if math.isfinite(du_max):
             rows.append(Dx @ Z), offsets.append(Dx @ Xp + Dt)
             low.append(np.full(red.N, -du_max)), high.append(np.full(red.N, du_max))
-        # the QP in z: min z'Hz/2 + (F theta)'z  s.t.  low <= A z + O theta <= high
-        self.H, self.Z, self.Xp, self.F = H, Z, Xp, 2.0 * Z.T @ (P @ Xp + C)
-        self.A, self.O = np.vstack(rows), np.vstack(offsets)
-        self.low, self.high = np.concatenate(low + [np.zeros(0)]), np.concatenate(high + [np.zeros(0)])
-        self.n_z, self.m = H.shape[0], self.A.shape[0]
-        self.Hinv = np.linalg.inv(H)
-        self.Hinv = 0.5 * (self.Hinv + self.Hinv.T)
-        self.settings = dict(DAQP_DEFAULTS) | dict(settings or {})
-        self.check_tol, self.cache_size = float(check_tol), int(cache_size)
+        # the QP in z: min z'Hz/2 + (F theta)'z  s.t.  low <= A z + O theta <= high, and x = Xp theta + Z z
+        self.qp = ParametricQP(H, 2.0 * Z.T @ (P @ Xp + C), np.vstack(rows), np.vstack(offsets),
+                               np.concatenate(low + [np.zeros(0)]), np.concatenate(high + [np.zeros(0)]), Xp, Z,
+                               batch=batch, stages=red.N, settings=settings, check_tol=check_tol)
         self._slices = red.slices()
-        # the previous plan one step on: row i of a block (u or Δu, N stages) takes the side of the next stage's row,
-        # the last stage keeps its own
-        stage = np.minimum(np.arange(red.N) + 1, red.N - 1)
-        self._shift = np.concatenate([stage + j * red.N for j in range(self.m // red.N)] + [np.zeros(0, np.intp)])
-        with np.errstate(invalid="ignore"):  # an infinite bound stays infinite
-            self._high_tol = self.high + self.check_tol * (1.0 + np.abs(self.high))
-            self._low_tol = self.low - self.check_tol * (1.0 + np.abs(self.low))
-        import daqp  # here, not at import: the toolbox imports no solver until a law needs one
-
-        self._model = daqp.Model
-        self.models: list = [None] * batch
-        self.active = np.zeros((batch, self.m), dtype=np.int8)  # +1 / -1: at the upper / lower bound
-        self.laws: dict[bytes, tuple | None] = {}
 
     def configure(self, **settings) -> None:
         """Change DAQP settings (e.g. ``iter_limit``), for the workspaces set up and those to come."""
-        self.settings.update(settings)
-        for model in self.models:
-            if model is not None:
-                model.settings = settings
-
-    def law(self, signs: np.ndarray) -> tuple | None:
-        """The solution map of the working set ``signs`` (``(m,)``: +1 upper, -1 lower, 0 inactive).
-
-        Returns ``(L^T, c, side)`` with ``L theta + c = [x; multipliers; A z + O theta]`` (the
-        multipliers of the active rows in order, ``side`` their signs), or ``None`` if the
-        active rows are (nearly) dependent: such a working set is left to DAQP.
-        """
-        key = signs.tobytes()
-        if key not in self.laws:
-            if len(self.laws) >= self.cache_size:
-                self.laws.pop(next(iter(self.laws)))
-            self.laws[key] = self._solution_map(signs)
-        return self.laws[key]
-
-    def _solution_map(self, signs: np.ndarray) -> tuple | None:
-        idx = np.flatnonzero(signs)
-        Aw, HF = self.A[idx], self.Hinv @ self.F
-        U = self.Hinv @ Aw.T
-        S = Aw @ U
-        if idx.size and np.linalg.cond(S) > 1e10:
-            return None
-        # H z + F theta + A_w' mu = 0 and A_w z + O_w theta = bound give mu = M theta + mu0, z = Zt theta + z0
-        bound = np.where(signs[idx] > 0, self.high[idx], self.low[idx])
-        M = np.linalg.solve(S, self.O[idx] - Aw @ HF) if idx.size else np.zeros((0, self.F.shape[1]))
-        mu0 = -np.linalg.solve(S, bound) if idx.size else np.zeros(0)
-        Zt, z0 = -HF - U @ M, -U @ mu0
-        L = np.vstack([self.Xp + self.Z @ Zt, M, self.A @ Zt + self.O])
-        c = np.concatenate([self.Z @ z0, mu0, self.A @ z0])
-        return np.ascontiguousarray(L.T), c, signs[idx].astype(float)
+        self.qp.configure(**settings)
 
     def solve(self, theta: np.ndarray, rows=None) -> DenseSolution:
         """Solve for ``theta`` (``(B, n_theta)``) the realizations ``rows`` (default all; their ``theta``
         finite); never raises on a solver failure."""
-        B, n = self.batch, self.red.n_x
-        rows = np.arange(B) if rows is None else np.asarray(rows, dtype=np.intp)
-        X = np.full((B, n), np.nan)
-        status = np.zeros(B, dtype=np.int8)  # SolverStatus.NOT_SOLVED
-        iterations = np.full(B, -1, dtype=np.int32)
-        times = np.full(B, np.nan)
-        start = time.perf_counter()
-        signs = self.active[rows]
-        left = self._check(theta, rows, signs, X)
-        if left.size and self.m:  # the plan one step on: each bound's side of the next stage
-            shifted = signs[left][:, self._shift]
-            moved = np.any(shifted != signs[left], axis=1)
-            tried = left[moved]
-            still = self._check(theta, rows[tried], shifted[moved], X)
-            accepted = np.setdiff1d(np.arange(tried.size), still)
-            self.active[rows[tried[accepted]]] = shifted[moved][accepted]
-            left = np.union1d(left[~moved], tried[still])
-        found = np.ones(rows.size, dtype=bool)
-        found[left] = False
-        status[rows[found]], iterations[rows[found]] = SolverStatus.OPTIMAL, 0
-        times[rows] = (time.perf_counter() - start) / max(rows.size, 1)
-        for b in rows[left]:
-            begin = time.perf_counter()
-            X[b], status[b], iterations[b] = self._daqp(b, theta[b])
-            times[b] += time.perf_counter() - begin
+        X, status, iterations, times = self.qp.solve(theta, rows)
         sl = self._slices
         return DenseSolution(X[:, sl["u"]], X[:, sl["y"]], X[:, sl["sigma"]], status, iterations, times)
-
-    def _check(self, theta: np.ndarray, rows: np.ndarray, signs: np.ndarray, X: np.ndarray) -> np.ndarray:
-        """Try working set ``signs[i]`` for realization ``rows[i]``; fill ``X`` where it is optimal and return
-        the positions ``i`` where it is not."""
-        n, failed = self.red.n_x, []
-        left = np.arange(rows.size)
-        while left.size:  # one group per working set (in closed loop, a few)
-            pattern = signs[left[0]]
-            same = np.all(signs[left] == pattern, axis=1)
-            members, left = left[same], left[~same]
-            law = self.law(pattern)
-            if law is None:
-                failed.append(members)
-                continue
-            LT, c, side = law
-            # a stack of one-row products: each realization's rounding is its own, whatever the batch
-            out = np.matmul(theta[rows[members], None, :], LT)[:, 0] + c
-            k = side.size
-            x, mu, values = out[:, :n], out[:, n : n + k], out[:, n + k :]
-            ok = np.all((values <= self._high_tol) & (values >= self._low_tol), axis=1)
-            if k:
-                scale = 1.0 + np.max(np.abs(mu), axis=1, keepdims=True)
-                ok &= np.all(side * mu >= -self.check_tol * scale, axis=1)
-            X[rows[members[ok]]] = x[ok]
-            failed.append(members[~ok])
-        return np.sort(np.concatenate(failed)) if failed else np.zeros(0, dtype=np.intp)
-
-    def _daqp(self, b: int, theta: np.ndarray) -> tuple[np.ndarray, int, int]:
-        """Realization ``b``'s QP by DAQP: ``(x, status, iterations)``; keeps its working set for the next step."""
-        f, offset = self.F @ theta, self.O @ theta
-        model = self.models[b]
-        if model is None:  # the first call factors H; later ones reuse it and the working set
-            model = self.models[b] = self._model()
-            model.setup(self.H, f, self.A, self.high - offset, self.low - offset)
-            model.settings = self.settings
-        else:
-            model.update(f=f, bupper=self.high - offset, blower=self.low - offset)
-        z, _, flag, info = model.solve()
-        if flag <= 0:
-            return np.nan, _DAQP_STATUS.get(flag, SolverStatus.OTHER), info["iterations"]
-        self.active[b] = np.sign(info["lam"]).astype(np.int8)
-        return self.Xp @ theta + self.Z @ z, SolverStatus.OPTIMAL, info["iterations"]
