@@ -12,13 +12,16 @@ and step,
 where only ``theta_b`` changes (past inputs and outputs, the reference). :class:`ParametricQP`
 inverts ``H`` once. For a given working set (which rows are active, at which side) the
 solution and its multipliers are an affine map of ``theta``, computed once per working
-set and kept. A step first tries, for every realization, the working set of its previous
-step, and that set moved one stage on (the plan one step later); the realizations that
-share a working set cost one product with their ``theta``, and a check of the KKT
-conditions for all of them at once. Where the check fails, and only there, the dual
-active-set solver DAQP solves that realization's QP (one ``daqp.Model`` per
-realization, set up, and so factored, at its first call, warm-started from its own last
-working set), and its working set is the one tried next.
+set and kept. Each step a realization tries a working set drawn from its own history:
+its previous one if that held at the step before (a steady stretch), else that set
+moved one stage on (the plan one step later: a transient) if such a move predicted its
+last change. The realizations that try the same working set cost one product with their
+``theta``, and a check of the KKT conditions for all of them at once. The others, and
+those whose check fails, are solved by the dual active-set solver DAQP (one
+``daqp.Model`` per realization, set up, and so factored, at its first call,
+warm-started from its own last working set), and DAQP's working set is the one kept.
+So a realization whose working set changes in no pattern goes to DAQP directly (its
+call, 10 to 20 µs, costs what a check of a working set of its own would).
 
 Both ways end at the exact vertex of a working set: the solution is the QP's optimum to
 rounding, where an interior-point method stops near it. Every realization is computed
@@ -89,8 +92,8 @@ class ParametricQP:
     batch : int
         Number of realizations ``B``.
     stages : int
-        Rows per block of ``A``: row ``i`` of a block moved one stage on is row ``i + 1``
-        (the last keeps its own), the working set tried second.
+        Rows per block of ``A`` (a block holds one row per stage of the plan): row ``i`` of
+        a block moved one stage on is row ``i + 1``, the last keeps its own.
     settings : mapping, optional
         Overrides of :data:`DAQP_DEFAULTS`.
     check_tol : float, default 1e-10
@@ -112,14 +115,18 @@ class ParametricQP:
         self.Hinv = 0.5 * (self.Hinv + self.Hinv.T)
         self.settings = dict(DAQP_DEFAULTS) | dict(settings or {})
         self.check_tol, self.cache_size = float(check_tol), int(cache_size)
-        stage = np.minimum(np.arange(stages) + 1, stages - 1)
-        self._shift = np.concatenate([stage + j * stages for j in range(self.m // stages)] + [np.zeros(0, np.intp)])
         with np.errstate(invalid="ignore"):  # an infinite bound stays infinite
             self._high_tol = self.high + self.check_tol * (1.0 + np.abs(self.high))
             self._low_tol = self.low - self.check_tol * (1.0 + np.abs(self.low))
+        stage = np.minimum(np.arange(stages) + 1, stages - 1)
+        self._shift = np.concatenate([stage + j * stages for j in range(self.m // stages)] + [np.zeros(0, np.intp)])
         self._model = daqp.Model
         self.models: list = [None] * batch
         self.active = np.zeros((batch, self.m), dtype=np.int8)  # +1 / -1: at the upper / lower bound
+        # per realization: its working set was the same at its last two steps (without rows there is only one);
+        # its last change was its previous set moved one stage on
+        self.held = np.full(batch, self.m == 0)
+        self.moves = np.zeros(batch, dtype=bool)
         self.laws: dict[bytes, tuple | None] = {}
 
     def configure(self, **settings) -> None:
@@ -148,8 +155,10 @@ class ParametricQP:
         Aw, HF = self.A[idx], self.Hinv @ self.F
         U = self.Hinv @ Aw.T
         S = Aw @ U
-        if idx.size and np.linalg.cond(S) > 1e10:
-            return None
+        if idx.size:
+            d = np.sqrt(np.diag(S))
+            if np.linalg.cond(S / np.outer(d, d)) > 1e10:  # DAQP keeps independent rows; a guard all the same
+                return None
         # H z + F theta + A_w' mu = 0 and A_w z + O_w theta = bound give mu = M theta + mu0, z = Zt theta + z0
         bound = np.where(signs[idx] > 0, self.high[idx], self.low[idx])
         M = np.linalg.solve(S, self.O[idx] - Aw @ HF) if idx.size else np.zeros((0, self.F.shape[1]))
@@ -171,7 +180,7 @@ class ParametricQP:
             :class:`~toolbox.controllers.solvers.SolverStatus` per realization (``NOT_SOLVED``
             outside ``rows``).
         iterations : ndarray of int32
-            DAQP's iterations; 0 where a working set of the previous step was optimal (no DAQP
+            DAQP's iterations; 0 where the previous step's working set was optimal (no DAQP
             call), -1 outside ``rows``.
         solve_time : ndarray
             Wall seconds of each realization's solve: its share of the check for the batch,
@@ -184,21 +193,18 @@ class ParametricQP:
         iterations = np.full(B, -1, dtype=np.int32)
         times = np.full(B, np.nan)
         start = time.perf_counter()
-        signs = self.active[rows]
-        left = self._check(theta, rows, signs, X)
-        if left.size and self.m:  # the plan one step on: each bound's side of the next stage
-            shifted = signs[left][:, self._shift]
-            moved = np.any(shifted != signs[left], axis=1)
-            tried = left[moved]
-            still = self._check(theta, rows[tried], shifted[moved], X)
-            accepted = np.setdiff1d(np.arange(tried.size), still)
-            self.active[rows[tried[accepted]]] = shifted[moved][accepted]
-            left = np.union1d(left[~moved], tried[still])
-        found = np.ones(rows.size, dtype=bool)
-        found[left] = False
-        status[rows[found]], iterations[rows[found]] = SolverStatus.OPTIMAL, 0
+        held, moves = self.held[rows], self.moves[rows] & ~self.held[rows]
+        trial, moved = rows[held], rows[moves]
+        signs = self.active[moved][:, self._shift]
+        missed = self._check(theta, moved, signs, X)
+        kept = np.setdiff1d(np.arange(moved.size), missed)
+        self.active[moved[kept]] = signs[kept]
+        failed = np.concatenate([trial[self._check(theta, trial, self.active[trial], X)], moved[missed]])
+        self.held[failed], self.moves[failed] = False, False
+        todo = np.union1d(rows[~(held | moves)], failed)
+        status[rows], iterations[rows] = SolverStatus.OPTIMAL, 0
         times[rows] = (time.perf_counter() - start) / max(rows.size, 1)
-        for b in rows[left]:
+        for b in todo:
             begin = time.perf_counter()
             X[b], status[b], iterations[b] = self._daqp(b, theta[b])
             times[b] += time.perf_counter() - begin
@@ -242,6 +248,10 @@ class ParametricQP:
             model.update(f=f, bupper=self.high - offset, blower=self.low - offset)
         z, _, flag, info = model.solve()
         if flag <= 0:
+            self.held[b] = False
             return np.nan, _DAQP_STATUS.get(flag, SolverStatus.OTHER), info["iterations"]
-        self.active[b] = np.sign(info["lam"]).astype(np.int8)
+        signs = np.sign(info["lam"]).astype(np.int8)
+        self.held[b] = np.array_equal(signs, self.active[b])
+        self.moves[b] = np.array_equal(signs, self.active[b, self._shift])
+        self.active[b] = signs
         return self.Xp @ theta + self.Z @ z, SolverStatus.OPTIMAL, info["iterations"]

@@ -355,13 +355,13 @@ class DenseDeePC:
     strictly convex QP in ``z`` whose Hessian is the same at every step and for every
     realization, with the input bounds as two-sided rows (``u``'s, then ``Δu``'s, one row
     per stage) and only the linear term and the rows' offsets affine in ``theta``. It is
-    solved by :class:`~toolbox.controllers.parametric_qp.ParametricQP`: each realization's
-    previous working set (as it was, or moved one stage on) is checked for the whole batch
-    at once, and DAQP solves the realizations where it is no longer optimal. The solution
-    is the QP's optimum to rounding, and a realization solved in a batch is bit for bit
-    the realization solved alone. In closed loop the working set changes at a few steps
-    (a reference jump, a bound reached or left): on the paper scenario DAQP runs at 2 to
-    12 % of the realization-steps when the bounds act, and never when they do not.
+    solved by :class:`~toolbox.controllers.parametric_qp.ParametricQP`: a working set from
+    each realization's own history (its previous one, or that set moved one stage on) is
+    checked for the whole batch at once, and DAQP solves the others and those where it is
+    no longer optimal. The solution is
+    the QP's optimum to rounding, and a realization solved in a batch is bit for bit the
+    realization solved alone. In closed loop the working set changes at a few steps (a
+    reference jump, a bound reached or left), so most steps need no DAQP call.
 
     Parameters
     ----------

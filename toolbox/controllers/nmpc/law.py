@@ -49,7 +49,7 @@ __all__ = ["NMPCLaw", "PAPER_TUNING", "METHODS", "BATCH_MODES", "SOLVER_DEFAULTS
            "StateSpaceModel"]
 
 #: The solvers by their ``solver`` name (any other ``casadi.nlpsol`` plugin works like "ipopt").
-METHODS = ("sqp", "rti", "ipopt")
+METHODS = ("sqp", "rti", "ipopt", "dense")
 #: How a batch is solved: one mapped call, or one call per realization (with statistics).
 BATCH_MODES = ("map", "loop")
 
@@ -89,7 +89,13 @@ class NMPCLaw(Law):
         fastest path whose closed-loop cost stays within 1 % of IPOPT's on the
         model-based study, there within 4e-6 % per seed; see docs/model_based.md);
         ``"ipopt"`` — IPOPT, one call per realization; ``"rti"`` — the real-time
-        iteration, one QP per step. Any other ``casadi.nlpsol`` plugin is called
+        iteration, one QP per step; ``"dense"`` — for a linear model (``LTIModel``,
+        a linear ``StateSpaceModel``): the condensed QP (single shooting, whatever
+        ``shooting``) factored once, each realization's previous working set checked
+        for the batch at once, DAQP where it is no longer optimal
+        (:mod:`~toolbox.controllers.nmpc.dense`; exact at the vertex, and a realization
+        in a batch is bit for bit the realization alone; ``qpsol``, ``tol``, ``batch``
+        and ``threads`` do not apply). Any other ``casadi.nlpsol`` plugin is called
         like IPOPT.
     qpsol : str
         The CasADi QP plugin of ``"sqp"`` and ``"rti"``, default ``"daqp"``
@@ -158,9 +164,10 @@ class NMPCLaw(Law):
         for name in ("warm_start", "ipopt_fallback"):
             if not isinstance(getattr(self, name), bool):
                 raise ParameterError(name, getattr(self, name), "True or False")
-        if not (isinstance(self.solver, str) and (self.solver in ("sqp", "rti") or casadi.has_nlpsol(self.solver))):
-            raise ParameterError("solver", self.solver, "'sqp', 'rti', 'ipopt' or another available casadi.nlpsol "
-                                                        "plugin")
+        if not (isinstance(self.solver, str)
+                and (self.solver in ("sqp", "rti", "dense") or casadi.has_nlpsol(self.solver))):
+            raise ParameterError("solver", self.solver, "'sqp', 'rti', 'dense', 'ipopt' or another available "
+                                                        "casadi.nlpsol plugin")
         if not (isinstance(self.qpsol, str) and casadi.has_conic(self.qpsol)):
             raise ParameterError("qpsol", self.qpsol, "an available casadi conic plugin, e.g. 'daqp' or 'qrqp'")
         set_field(self, "tol", check_real("tol", self.tol, low=0.0, low_open=True))
@@ -173,7 +180,7 @@ class NMPCLaw(Law):
 
     def _build(self) -> Solvers:
         pb = build_problem(self.model, N=self.N, q=self.q, w=self.w, u_min=self.u_min, u_max=self.u_max,
-                           du_max=self.du_max, multiple=self.shooting == "multiple")
+                           du_max=self.du_max, multiple=self.shooting == "multiple" and self.solver != "dense")
         try:
             solvers = Solvers(pb, self.solver, qpsol=self.qpsol, tol=self.tol, options=self.solver_options,
                               warm_start=self.warm_start, ipopt_fallback=self.ipopt_fallback)

@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from ..solvers import SolverStatus
+from .dense import condensed_qp
 from .problem import Problem
 
 __all__ = ["SOLVER_DEFAULTS", "IPOPT_DEFAULTS", "IPOPT_WARM_START", "SQP_DEFAULTS", "QP_OPTIONS", "status_of",
@@ -220,24 +221,28 @@ class Solvers:
     ----------
     pb : Problem
     method : str
-        ``"sqp"``, ``"rti"`` or an nlpsol plugin name.
+        ``"sqp"``, ``"rti"``, ``"dense"`` or an nlpsol plugin name.
     nlpsol : casadi.Function
         The method's own nlpsol (for ``"rti"``: the sqpmethod that solves the
-        realizations without a previous plan to convergence).
+        realizations without a previous plan to convergence; for ``"dense"``: sqpmethod,
+        used only to check the options at construction).
     primary : casadi.Function or None
         The per-realization solve that is mapped over a batch (``"sqp"``, ``"rti"``).
+    dense : dict or None
+        ``"dense"``: the condensed QP's matrices (:func:`~toolbox.controllers.nmpc.dense.condensed_qp`).
     ipopt : casadi.Function or None
-        IPOPT, the fallback of ``"sqp"`` and ``"rti"`` (``None``: no fallback).
+        IPOPT, the fallback of ``"sqp"``, ``"rti"`` and ``"dense"`` (``None``: no fallback).
     """
 
     def __init__(self, pb: Problem, method: str, *, qpsol: str, tol: float, options: dict, warm_start: bool,
                  ipopt_fallback: bool):
         self.pb, self.method, self.tol = pb, method, tol
-        own = "sqp" if method == "rti" else method
+        own = "sqp" if method in ("rti", "dense") else method
         self.nlpsol = build_nlpsol(pb, own, qpsol=qpsol, tol=tol, warm_start=warm_start, options=options)
         self.primary = _primary(pb, method, self.nlpsol, qpsol=qpsol, tol=tol) if method in ("sqp", "rti") else None
+        self.dense = condensed_qp(pb) if method == "dense" else None
         self.ipopt = None
-        if ipopt_fallback and method in ("sqp", "rti"):
+        if ipopt_fallback and method in ("sqp", "rti", "dense"):
             self.ipopt = build_nlpsol(pb, "ipopt", qpsol=qpsol, tol=tol, warm_start=warm_start, options={},
                                       name="nmpc_fallback")
 
