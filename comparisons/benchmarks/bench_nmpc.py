@@ -1,6 +1,6 @@
 """NMPC against do-mpc, and the optimizer-based controllers per realization-step at B = 1, 20, 100.
 
-    python comparisons/benchmarks/bench_nmpc.py [--part dompc|batch|all] [--quick] [--out DIR]
+    python comparisons/benchmarks/bench_nmpc.py [--part dompc|batch|lti|all] [--quick] [--out DIR]
 
 **dompc** — the same problem for both: the paper plant's first regime as model *and*
 plant, the paper's square reference, horizons N = 10 and 20, the cost
@@ -22,6 +22,15 @@ B = 1, 20, 100: the median over the steps of one ``LawRun.step`` for the whole
 batch (the first two computed steps left out: cvxpy compiles the stacked problem at
 the first), divided by B; the ratio to B = 1 and, for NMPC, do-mpc's median step
 (N = 10, same options, measured in the same run) over it.
+
+**lti** — NMPC with a linear model on ``comparisons/baselines/lti.toml``'s attacked
+scenario (a second-order LTI plant, DoS 0.5, quantizer 0.2, the disturbance; seeds 0
+... B-1) with its tuning and its model exact (an ``LTIModel``), with |u| <= 5 and also
+|Δu| <= 0.3: ``"sqp"`` against ``"dense"`` (the condensed QP factored once: a
+working-set check over the batch, DAQP where it fails) at B = 1 and 100; per
+realization-step as above, the share of realization-steps that called DAQP, and the
+largest difference of the applied inputs between the two solvers. Target (issue 23):
+<= 0.01 ms at B = 100.
 
 Figures go to ``results/benchmarks/nmpc.json`` (or ``--out DIR``).
 """
@@ -204,9 +213,14 @@ class TimedRun(LawRun):
         return {**self.inner.signals(), "bench_wall": self.wall[:, None], "bench_cpu": self.cpu[:, None]}
 
 
-def per_realization_step(controller: Controller, batch: int, steps: int, repeats: int) -> tuple[float, float]:
+def per_realization_step(controller: Controller, batch: int, steps: int, repeats: int,
+                         scenario=None) -> tuple[float, float]:
     """Median (over repeats) of the median batched step over the computed steps, divided by B (ms)."""
-    scenario = dataclasses.replace(toolbox.scenarios.paper(), steps=steps)
+    return _per_realization_step(controller, batch, steps, repeats, scenario)[:2]
+
+
+def _per_realization_step(controller, batch, steps, repeats, scenario=None):
+    scenario = dataclasses.replace(scenario or toolbox.scenarios.paper(), steps=steps)
     timed = dataclasses.replace(controller, law=Timed(inner=controller.law))
     walls, cpus = [], []
     for _ in range(repeats):
@@ -214,7 +228,7 @@ def per_realization_step(controller: Controller, batch: int, steps: int, repeats
         keep = slice(scenario.first_step + 2, None)
         walls.append(np.nanmedian(res.signals["bench_wall"][0, keep]))
         cpus.append(np.nanmedian(res.signals["bench_cpu"][0, keep]))
-    return 1e3 * statistics.median(walls) / batch, 1e3 * statistics.median(cpus) / batch
+    return 1e3 * statistics.median(walls) / batch, 1e3 * statistics.median(cpus) / batch, res
 
 
 def bench_batch(steps, repeats, dompc_ms, batches=(1, 20, 100)):
@@ -253,9 +267,50 @@ def bench_batch(steps, repeats, dompc_ms, batches=(1, 20, 100)):
     return rows
 
 
+def bench_lti(steps, repeats, batches=(1, 100)):
+    from toolbox.controllers import NMPC
+    from toolbox.controllers.nmpc.models import LTIModel
+    from toolbox.network import BernoulliDoS, Network, UniformQuantizer
+    from toolbox.plants import ControlSystemPlant, PaperDisturbance, TransferFunction
+
+    # comparisons/baselines/lti.toml's attacked scenario and NMPC tuning, the model exact (an LTIModel)
+    system = TransferFunction(num=(0.2, 0.1), den=(1.0, -1.1, 0.3), dt=1)
+    scenario = toolbox.Scenario(plant=ControlSystemPlant(system), reference=SquareWave(1.0, 100.0),
+                                disturbance=PaperDisturbance(sin_amplitude=0.4, sin_period=20.0, sin_start=120,
+                                                             sin_end=160, noise_amplitude=0.4, noise_start=240,
+                                                             noise_end=280),
+                                network=Network(attack=BernoulliDoS(0.5), quantizer=UniformQuantizer(step=0.2)),
+                                steps=steps)
+    cases = {"|u| <= 5": dict(u_min=-5.0, u_max=5.0), "and |Δu| <= 0.3": dict(u_min=-5.0, u_max=5.0, du_max=0.3)}
+    rows = []
+    for case, bounds in cases.items():
+        for B in batches:
+            out = {}
+            for solver in ("sqp", "dense"):
+                ctrl = NMPC(model=LTIModel(system), N=10, q=Q, w=W, solver=solver, **bounds)
+                out[solver] = _per_realization_step(ctrl, B, steps, repeats, scenario)
+            du = float(np.max(np.abs(out["dense"][2].u - out["sqp"][2].u)))
+            calls = float(np.mean(out["dense"][2].solver_iterations[:, scenario.first_step:] > 0))
+            for solver, (wall, cpu, _) in out.items():
+                rows.append({"bounds": case, "B": B, "solver": solver, "wall_ms": wall, "cpu_ms": cpu,
+                             "sqp_over_dense_cpu": out["sqp"][1] / out["dense"][1], "daqp_share": calls,
+                             "max_abs_du_dense_vs_sqp": du})
+    show(f"NMPC with an LTI model per realization-step ({steps} steps, lti.toml's attacked scenario, median over "
+         f"the steps and "
+         f"{repeats} repeat(s))",
+         f"{'bounds':16} {'B':>4} {'solver':6} {'wall ms':>8} {'CPU ms':>8} {'sqp/dense CPU':>13} "
+         f"{'DAQP share':>10} {'max |Δu|':>9}",
+         [f"{r['bounds']:16} {r['B']:4d} {r['solver']:6} {r['wall_ms']:8.4f} {r['cpu_ms']:8.4f} "
+          f"{r['sqp_over_dense_cpu']:12.1f}x {r['daqp_share']:10.2f} {r['max_abs_du_dense_vs_sqp']:9.1e}"
+          for r in rows],
+         "target: dense <= 0.01 ms per realization-step at B = 100; max |Δu| is sqp's tolerance (1e-6), the dense "
+         "path is exact at the vertex.")
+    return rows
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--part", choices=("dompc", "batch", "all"), default="all")
+    p.add_argument("--part", choices=("dompc", "batch", "lti", "all"), default="all")
     p.add_argument("--steps", type=int, default=400, help="closed-loop steps of the do-mpc part (default 400)")
     p.add_argument("--batch-steps", type=int, default=150, help="steps of the batch part (default 150)")
     p.add_argument("--repeats", type=int, default=3)
@@ -276,6 +331,8 @@ def main(argv=None) -> int:
         dompc_ms = (ref["wall_median_ms"], ref["cpu_median_ms"])
     if args.part in ("batch", "all"):
         out["batch"] = bench_batch(batch_steps, repeats, dompc_ms)
+    if args.part in ("lti", "all"):
+        out["lti"] = bench_lti(batch_steps, repeats)
     print(f"load average {os.getloadavg()[0]:.1f} at the end")
     args.out.mkdir(parents=True, exist_ok=True)
     path = args.out / "nmpc.json"
