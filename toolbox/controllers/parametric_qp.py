@@ -33,10 +33,10 @@ realization solved alone.
 Why this way. The options were measured on the same recorded QPs (every realization's
 ``theta`` over a closed-loop run of ``DeePC.paper()`` on the paper scenario, B = 100;
 ``comparisons/benchmarks/bench_deepc.py --part options``; CPU ms per realization-step):
-the working-set check with DAQP where it fails 0.0028, DAQP alone per realization
-(factored once, warm-started) 0.019, an OSQP-style ADMM vectorized over the batch in
-numpy 0.021, ProxQP's and PIQP's dense solvers per realization 0.033 and 0.059, the
-cvxpy problem for the batch 0.71. DAQP and the check end at the vertex; the others stop
+the working-set check with DAQP for the rest 0.0032, DAQP alone per realization
+(factored once, warm-started) 0.029, an OSQP-style ADMM vectorized over the batch in
+numpy 0.019, ProxQP's and PIQP's dense solvers per realization 0.033 and 0.059, the
+cvxpy problem for the batch 0.69. DAQP and the check end at the vertex; the others stop
 near it (up to 1e-7 on these QPs, 3e-6 on a bounded LTI case). docs/baselines.md has the
 tables.
 """

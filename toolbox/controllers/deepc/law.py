@@ -18,12 +18,12 @@ The problem is solved in its reduced form (:mod:`~toolbox.controllers.deepc.data
 and the redundant rows eliminated exactly). Its Hessian is the same at every step and for
 every realization (the data are fixed); only the linear term and the bounds' right-hand
 sides depend on the step's ``theta``. By default (``qp="auto"``) it is factored once
-(:class:`~toolbox.controllers.deepc.qp.DenseDeePC`): each realization's previous working
-set is checked for the whole batch at once, and only where it is no longer optimal does
-the dual active-set solver DAQP solve that realization's QP. The solution is exact at the
+(:class:`~toolbox.controllers.deepc.qp.DenseDeePC`): a working set from each
+realization's own history is checked for the whole batch at once, and the dual
+active-set solver DAQP solves the others. The solution is exact at the
 vertex; on the paper scenario a step costs 0.0035 ms per realization at B = 100 and
-0.26 ms at B = 1, where the cvxpy problem takes 1.5 and 6.3 ms (wall;
-``comparisons/benchmarks/bench_deepc.py``, docs/baselines.md). ``qp="cvxpy"`` solves the
+0.29 ms at B = 1, where the cvxpy problem takes 0.70 and 2.8 ms
+(``comparisons/benchmarks/bench_deepc.py``, docs/baselines.md). ``qp="cvxpy"`` solves the
 batch as one cvxpy problem (:class:`~toolbox.controllers.deepc.qp.BatchedDeePC`, Clarabel
 or OSQP): the reference, and the path for what the dense one does not cover (a 1-norm
 slack, a Hessian that is only semidefinite, e.g. ``w = 0`` with nothing else weighing
@@ -104,8 +104,8 @@ class DeePCLaw(Law):
         Use the differenced data ``(Δu(k), Δy(k+1))`` and plan increments: offset-free on
         piecewise-constant references even when the data's static gain is wrong.
     qp : {"auto", "dense", "cvxpy"}, default "auto"
-        How the QP is solved. ``"dense"``: factored once, each realization's previous
-        working set checked for the batch at once, DAQP where it is no longer optimal
+        How the QP is solved. ``"dense"``: factored once, a working set from each
+        realization's history checked for the batch at once, DAQP for the others
         (:class:`~toolbox.controllers.deepc.qp.DenseDeePC`; needs an l2 or no slack and a
         positive definite reduced Hessian, which ``w > 0`` ensures). ``"cvxpy"``: one cvxpy
         problem (:class:`~toolbox.controllers.deepc.qp.BatchedDeePC`; ``polish``,
