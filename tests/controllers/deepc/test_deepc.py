@@ -6,8 +6,8 @@ given the exact model, with the same N, weights and bounds. Two references:
 
 * ``ExactMPCLaw`` (``tests/exact_mpc.py``): the condensed QP of the true ``(A, B, C, D)``
   solved by an active-set method (DAQP), exact at the vertex. Measured over 120 steps
-  with 24 to 34 steps at an active bound: without bounds <= 9e-15 on both paths; with
-  bounds 1.2e-14 on the dense path (the default), and on the cvxpy path 4.5e-11 at
+  with 24 to 34 steps at an active bound: without bounds <= 1e-14 on both paths; with
+  bounds 1.3e-14 on the dense path (the default), and on the cvxpy path 4.5e-11 at
   Clarabel's default tolerance 1e-12, 4.5e-13 at 1e-14, 5.7e-15 with the active-set
   polish. Bounds: 1e-13 unbounded, dense or polished, 1e-11 at tolerance 1e-14.
 * ``NMPC`` with a :class:`~toolbox.controllers.nmpc.models.FunctionModel` (the plant's

@@ -4,7 +4,7 @@ The dense path must give the cvxpy path's applied inputs (Clarabel at its defaul
 tolerance 1e-12, the reference) within 1e-8. Measured over the closed loops below (the
 paper scenario, 150 steps, 4 seeds in one batch): at most 6.7e-9 with bounds, 3.8e-14
 without; on test_deepc.py's LTI cases 4.5e-11 with bounds and 1.2e-12 without (Clarabel's
-own distance to the vertex: the dense path is within 1.2e-14 of exact-model MPC there).
+own distance to the vertex: the dense path is within 1.6e-14 of exact-model MPC there).
 The random problems of the property test are checked for what makes a point the optimum
 of a strictly convex QP (feasible, no costlier than Clarabel's point at tolerance 1e-14);
 400 examples pass.
