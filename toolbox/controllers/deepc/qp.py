@@ -1,4 +1,13 @@
-"""DeePC's quadratic program: one DPP cvxpy problem for a batch, and an active-set polish.
+"""DeePC's quadratic program: factored once and solved exactly, or one DPP cvxpy problem for a batch.
+
+:class:`DenseDeePC` (the default path) uses what the problem's structure gives: its
+Hessian is the same at every step and for every realization (the data are fixed), and
+only the linear term and the bounds' right-hand sides are affine in the step's
+``theta``. The equality rows are eliminated and the Hessian inverted once; a
+realization whose working set (its active bounds) is the previous step's then costs one
+product with its ``theta`` and a check of the KKT conditions, done for the whole batch
+at once; the others are solved by the dual active-set solver DAQP, warm-started. Both
+end at the vertex, where an interior-point method stops near it.
 
 :class:`BatchedDeePC` holds ``B`` independent copies of the reduced problem
 (:func:`~toolbox.controllers.deepc.data.reduce_formulation`) in one cvxpy
@@ -14,6 +23,9 @@ interior-point method stops a distance of the order of its tolerance inside the
 active bounds; the polish guesses the active set, solves the KKT system of that guess
 and keeps the result only if it is feasible with non-negative multipliers (OSQP's
 "polishing", applied to Clarabel's point).
+
+Why this way: :mod:`~toolbox.controllers.parametric_qp` (the options measured) and
+docs/baselines.md.
 """
 
 from __future__ import annotations
@@ -25,10 +37,12 @@ from typing import NamedTuple
 import numpy as np
 
 from ...errors import SolverError
-from ..solvers import solve_problem
+from ..parametric_qp import ParametricQP, positive_definite
+from ..solvers import SolverStatus, solve_problem
 from .data import Reduced
 
-__all__ = ["SOLVERS", "CLARABEL_DEFAULTS", "OSQP_DEFAULTS", "BatchedDeePC", "DenseQP", "BatchSolution"]
+__all__ = ["SOLVERS", "CLARABEL_DEFAULTS", "OSQP_DEFAULTS", "BatchedDeePC", "DenseQP", "BatchSolution", "DenseDeePC",
+           "DenseSolution", "dense_form", "dense_hessian", "dense_applies"]
 
 
 #: Solvers the problem may use (both ship with cvxpy).
@@ -80,6 +94,37 @@ def _difference_maps(red: Reduced) -> tuple[np.ndarray, np.ndarray]:
     Dt = np.zeros((N, red.n_theta))
     Dt[0, red.slices()["u_prev"]] = -1.0
     return np.eye(N) - np.eye(N, k=-1), Dt
+
+
+def dense_form(red: Reduced, *, q: float, w: float, lambda_g: float, lambda_y: float,
+               incremental: bool) -> tuple[np.ndarray, np.ndarray, tuple, tuple]:
+    """The reduced problem's cost and input maps as matrices.
+
+    Returns ``(P, C, (U_x, U_theta), (D_x, D_theta))``: the cost is ``x'Px + 2 (C theta)'x``
+    (up to a constant in ``theta``), the planned inputs are ``u = U_x x + U_theta theta`` and
+    their increments ``Δu = D_x x + D_theta theta`` (``Δu_0 = u_0 - u(t-1)``).
+    """
+    n, nt, N = red.n_x, red.n_theta, red.N
+    sl = red.slices()
+    eye = np.eye(n)
+    sel_u, sel_y, sel_s = eye[sl["u"]], eye[sl["y"]], eye[sl["sigma"]]
+    sel_ref = np.eye(nt)[sl["ref"]]
+    Dx, Dt = _difference_maps(red)
+    if incremental:
+        lower = np.tril(np.ones((N, N)))
+        Ysel, Dsel, Dth = lower @ sel_y, sel_u, np.zeros((N, nt))
+        Usel, Uth = lower @ sel_u, np.outer(np.ones(N), np.eye(nt)[sl["u_prev"]])
+    else:
+        Ysel, Dsel, Dth = sel_y, Dx @ sel_u, Dt
+        Usel, Uth = sel_u, np.zeros((N, nt))
+    P = q * Ysel.T @ Ysel + w * Dsel.T @ Dsel
+    C = -q * Ysel.T @ sel_ref + w * Dsel.T @ Dth
+    if lambda_g > 0 and red.R_x is not None:
+        P = P + lambda_g * red.R_x.T @ red.R_x
+        C = C + lambda_g * red.R_x.T @ red.R_theta
+    if red.n_sigma:
+        P = P + lambda_y * sel_s.T @ sel_s
+    return P, C, (Usel, Uth), (Dsel, Dth)
 
 
 class BatchedDeePC:
@@ -177,25 +222,8 @@ class DenseQP:
     def __init__(self, red: Reduced, *, q, w, lambda_g, lambda_y, u_min, u_max, du_max, incremental,
                  act_tol=1e-7, check_tol=1e-9):
         n, nt, N = red.n_x, red.n_theta, red.N
-        sl = red.slices()
-        eye = np.eye(n)
-        sel_u, sel_y, sel_s = eye[sl["u"]], eye[sl["y"]], eye[sl["sigma"]]
-        sel_ref = np.eye(nt)[sl["ref"]]
-        Dx, Dt = _difference_maps(red)
-        if incremental:
-            lower = np.tril(np.ones((N, N)))
-            Ysel, Dsel, Dth = lower @ sel_y, sel_u, np.zeros((N, nt))
-            Usel, Uth = lower @ sel_u, np.outer(np.ones(N), np.eye(nt)[sl["u_prev"]])
-        else:
-            Ysel, Dsel, Dth = sel_y, Dx @ sel_u, Dt
-            Usel, Uth = sel_u, np.zeros((N, nt))
-        P = q * Ysel.T @ Ysel + w * Dsel.T @ Dsel
-        C = -q * Ysel.T @ sel_ref + w * Dsel.T @ Dth
-        if lambda_g > 0 and red.R_x is not None:
-            P = P + lambda_g * red.R_x.T @ red.R_x
-            C = C + lambda_g * red.R_x.T @ red.R_theta
-        if red.n_sigma:
-            P = P + lambda_y * sel_s.T @ sel_s
+        P, C, (Usel, Uth), (Dsel, Dth) = dense_form(red, q=q, w=w, lambda_g=lambda_g, lambda_y=lambda_y,
+                                                    incremental=incremental)
         G, h0, Ht = [], [], []
         if math.isfinite(u_max):
             G.append(Usel), h0.append(np.full(N, u_max)), Ht.append(-Uth)
@@ -255,3 +283,141 @@ class DenseQP:
                 basis.append(r / norm)
                 keep.append(i)
         return np.array(keep, dtype=np.intp)
+
+
+class DenseSolution(NamedTuple):
+    """One solve of :class:`DenseDeePC`; every array has the realization first.
+
+    Attributes
+    ----------
+    u, y, sigma : ndarray
+        Planned inputs ``(B, N)`` and outputs, the slack ``(B, n_sigma)``; NaN where not
+        solved (increments in the incremental form).
+    status : ndarray of int8
+        :class:`~toolbox.controllers.solvers.SolverStatus` per realization
+        (``NOT_SOLVED`` where nothing was solved).
+    iterations : ndarray of int32
+        DAQP's iterations; 0 where a working set of the previous step was optimal (no
+        DAQP call), -1 where nothing was solved.
+    solve_time : ndarray
+        Wall seconds of each realization's solve (its products and its DAQP call; NaN where
+        nothing was solved).
+    """
+
+    u: np.ndarray
+    y: np.ndarray
+    sigma: np.ndarray
+    status: np.ndarray
+    iterations: np.ndarray
+    solve_time: np.ndarray
+
+    @property
+    def solved(self) -> np.ndarray:
+        """``(B,)`` bool: the realization's problem was solved."""
+        return (self.status == SolverStatus.OPTIMAL) | (self.status == SolverStatus.INACCURATE)
+
+
+def dense_hessian(red: Reduced, *, q: float, w: float, lambda_g: float, lambda_y: float,
+                  incremental: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(H, Z, X_p)``: the Hessian of the reduced problem on its equality constraints' null space.
+
+    ``x = X_p theta + Z z`` solves the hard rows ``A_x x + A_theta theta = 0`` for every ``z``
+    (``A_x`` has orthonormal rows, so ``X_p = -A_x^T A_theta`` and ``Z`` is an orthonormal basis of
+    its null space), and the cost in ``z`` is ``z'Hz / 2 + ...`` with ``H = 2 Z'PZ``.
+    """
+    P = dense_form(red, q=q, w=w, lambda_g=lambda_g, lambda_y=lambda_y, incremental=incremental)[0]
+    k, n = red.A_x.shape
+    Z = np.linalg.svd(red.A_x, full_matrices=True)[2][k:].T if k else np.eye(n)
+    H = 2.0 * Z.T @ P @ Z
+    return 0.5 * (H + H.T), Z, -red.A_x.T @ red.A_theta
+
+
+def dense_applies(red: Reduced, *, q: float, w: float, lambda_g: float, lambda_y: float, slack_norm: str,
+                  incremental: bool, rtol: float = 1e-10) -> str | None:
+    """Why :class:`DenseDeePC` cannot solve this problem, or ``None`` if it can.
+
+    It needs a QP (no 1-norm slack) whose Hessian on the equality constraints' null space is
+    positive definite (smallest eigenvalue above ``rtol`` times the largest): true whenever
+    ``w > 0``; with ``w = 0`` an input that no planned output depends on is free.
+    """
+    if slack_norm == "l1" and lambda_y > 0 and red.n_sigma:
+        return "a quadratic program (slack_norm='l1' is not one)"
+    H = dense_hessian(red, q=q, w=w, lambda_g=lambda_g, lambda_y=lambda_y, incremental=incremental)[0]
+    if not positive_definite(H, rtol):
+        return "a strictly convex problem (its Hessian is singular here; w > 0 makes it positive definite)"
+    return None
+
+
+class DenseDeePC:
+    """The reduced DeePC problem for ``B`` realizations, factored once and solved exactly.
+
+    The equality rows are eliminated once (:func:`dense_hessian`); what is left is a
+    strictly convex QP in ``z`` whose Hessian is the same at every step and for every
+    realization, with the input bounds as two-sided rows (``u``'s, then ``Δu``'s, one row
+    per stage) and only the linear term and the rows' offsets affine in ``theta``. It is
+    solved by :class:`~toolbox.controllers.parametric_qp.ParametricQP`: a working set from
+    each realization's own history (its previous one, or that set moved one stage on) is
+    checked for the whole batch at once, and DAQP solves the others and those where it is
+    no longer optimal. The solution is
+    the QP's optimum to rounding, and a realization solved in a batch is bit for bit the
+    realization solved alone. In closed loop the working set changes at a few steps (a
+    reference jump, a bound reached or left), so most steps need no DAQP call.
+
+    Parameters
+    ----------
+    red : Reduced
+        The reduced problem (:func:`~toolbox.controllers.deepc.data.reduce_formulation`).
+    batch : int
+        Number of realizations ``B``.
+    q, w, lambda_g, lambda_y : float
+        The weights (as :class:`BatchedDeePC`'s; l2 slack).
+    u_min, u_max, du_max : float
+        The hard bounds (infinite: none).
+    incremental : bool
+        Whether ``x`` holds increments (see :class:`BatchedDeePC`).
+    settings : mapping, optional
+        Overrides of :data:`~toolbox.controllers.parametric_qp.DAQP_DEFAULTS`.
+    check_tol : float, default 1e-10
+        Tolerance of the working-set check
+        (:class:`~toolbox.controllers.parametric_qp.ParametricQP`).
+
+    Raises
+    ------
+    SolverError
+        If the problem is not one this class solves exactly (:func:`dense_applies`).
+    """
+
+    def __init__(self, red: Reduced, batch: int, *, q: float, w: float, lambda_g: float, lambda_y: float,
+                 u_min: float, u_max: float, du_max: float, incremental: bool, settings=None,
+                 check_tol: float = 1e-10):
+        why = dense_applies(red, q=q, w=w, lambda_g=lambda_g, lambda_y=lambda_y, slack_norm="l2",
+                            incremental=incremental)
+        if why is not None:
+            raise SolverError(f"the dense DeePC path needs {why}")
+        self.red, self.batch = red, batch
+        P, C, (Ux, Ut), (Dx, Dt) = dense_form(red, q=q, w=w, lambda_g=lambda_g, lambda_y=lambda_y,
+                                              incremental=incremental)
+        H, Z, Xp = dense_hessian(red, q=q, w=w, lambda_g=lambda_g, lambda_y=lambda_y, incremental=incremental)
+        rows, offsets, low, high = [np.zeros((0, H.shape[0]))], [np.zeros((0, red.n_theta))], [], []
+        if math.isfinite(u_min) or math.isfinite(u_max):  # u_min <= U_x x + U_theta theta <= u_max
+            rows.append(Ux @ Z), offsets.append(Ux @ Xp + Ut)
+            low.append(np.full(red.N, u_min)), high.append(np.full(red.N, u_max))
+        if math.isfinite(du_max):
+            rows.append(Dx @ Z), offsets.append(Dx @ Xp + Dt)
+            low.append(np.full(red.N, -du_max)), high.append(np.full(red.N, du_max))
+        # the QP in z: min z'Hz/2 + (F theta)'z  s.t.  low <= A z + O theta <= high, and x = Xp theta + Z z
+        self.qp = ParametricQP(H, 2.0 * Z.T @ (P @ Xp + C), np.vstack(rows), np.vstack(offsets),
+                               np.concatenate(low + [np.zeros(0)]), np.concatenate(high + [np.zeros(0)]), Xp, Z,
+                               batch=batch, stages=red.N, settings=settings, check_tol=check_tol)
+        self._slices = red.slices()
+
+    def configure(self, **settings) -> None:
+        """Change DAQP settings (e.g. ``iter_limit``), for the workspaces set up and those to come."""
+        self.qp.configure(**settings)
+
+    def solve(self, theta: np.ndarray, rows=None) -> DenseSolution:
+        """Solve for ``theta`` (``(B, n_theta)``) the realizations ``rows`` (default all; their ``theta``
+        finite); never raises on a solver failure."""
+        X, status, iterations, times = self.qp.solve(theta, rows)
+        sl = self._slices
+        return DenseSolution(X[:, sl["u"]], X[:, sl["y"]], X[:, sl["sigma"]], status, iterations, times)
