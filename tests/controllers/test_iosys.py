@@ -4,13 +4,22 @@ The closed loop of python-control (the LTI plant as a ``control.ss`` system, the
 ``control.input_output_response``) must give what :func:`toolbox.simulate` gives on the ideal
 network with the same plant (``ControlSystemPlant`` of the same ``control.ss``).
 
-Tolerance: bit for bit. Both run the same arithmetic: the law's own run code on one realization,
-the plant's ``A x + B u`` and ``C x`` (two-term sums and products, whose rounding does not depend on
-the order here), and interconnect's 0/1 connection matrices, which move values exactly. The one
-exception is law (22) with ``Nu = 1`` on a reference whose partial sums round: its run sums the
-``N`` future references as a difference of prefix sums over the whole reference in the loop, over
-the preview window in the system (about 1e-16 relative per step); 1e-12 there.
+Tolerance: round-off, 1e-12. Both sides run the law's own run code on one realization, and
+interconnect's 0/1 connection matrices move values exactly; what differs is the plant's
+``A x + B u``: python-control's matrix product against the toolbox's sum of the products in a
+fixed order (which keeps a realization's bits independent of its batch), a rounding of an ulp
+or two per step. Measured: at most 1.8e-15 over the runs here (values of order 1); the
+tolerance leaves more than two orders of magnitude for a stable loop to carry it. Law (22) with ``Nu = 1`` on a sinusoid also
+sums the ``N`` future references as a difference of prefix sums, over the whole reference in
+the loop and over the preview window in the system (about 1e-16 relative per step).
 """
+
+#: Round-off of the plant's matrix product, carried by a stable loop (see the module docs).
+TOL = 1e-12
+
+
+def _agree(actual, desired):
+    np.testing.assert_allclose(actual, desired, rtol=TOL, atol=TOL)
 
 import dataclasses
 import math
@@ -79,28 +88,24 @@ CONTROLLERS = {
 
 
 @pytest.mark.parametrize("name", CONTROLLERS)
-def test_interconnect_equals_simulate_bit_for_bit(name):
+def test_interconnect_equals_simulate_to_round_off(name):
     ctl = CONTROLLERS[name]()
     sc = scenario()
     res = toolbox.simulate(sc, ctl, seeds=1)
     y, u = closed_loop(sc, ctl)
     assert np.abs(res.y[0]).max() > 0.5  # the loop tracks: not a trivially zero run
-    np.testing.assert_array_equal(y, res.y[0])
-    np.testing.assert_array_equal(u, res.u[0])
+    _agree(y, res.y[0])
+    _agree(u, res.u[0])
 
 
 @pytest.mark.parametrize("name", CONTROLLERS)
-def test_on_a_sinusoid_only_law_22_with_nu_1_rounds_differently(name):
+def test_on_a_sinusoid_too(name):
     ctl = CONTROLLERS[name]()
     sc = scenario(SINE)
     res = toolbox.simulate(sc, ctl, seeds=1)
     y, u = closed_loop(sc, ctl)
-    if getattr(ctl.law, "Nu", None) == 1:  # prefix sums over other arrays: rounding only
-        np.testing.assert_allclose(y, res.y[0], rtol=0, atol=1e-12)
-        np.testing.assert_allclose(u, res.u[0], rtol=0, atol=1e-12)
-    else:
-        np.testing.assert_array_equal(y, res.y[0])
-        np.testing.assert_array_equal(u, res.u[0])
+    _agree(y, res.y[0])
+    _agree(u, res.u[0])
 
 
 def test_the_optimizer_laws_too():
@@ -111,8 +116,8 @@ def test_the_optimizer_laws_too():
         sc = scenario(steps=60)
         res = toolbox.simulate(sc, ctl, seeds=1)
         y, u = closed_loop(sc, ctl)
-        np.testing.assert_array_equal(y, res.y[0])
-        np.testing.assert_array_equal(u, res.u[0])
+        _agree(y, res.y[0])
+        _agree(u, res.u[0])
 
 
 @pytest.mark.parametrize("first_step", [2, 9])
@@ -121,8 +126,8 @@ def test_the_law_acts_from_first_step_with_u_zero_before(first_step):
     res = toolbox.simulate(sc, IMFAPC.paper(Nu=2), seeds=1)
     y, u = closed_loop(sc, IMFAPC.paper(Nu=2))
     assert (u[:first_step] == 0).all() and u[first_step] != 0
-    np.testing.assert_array_equal(u, res.u[0])
-    np.testing.assert_array_equal(y, res.y[0])
+    _agree(u, res.u[0])
+    _agree(y, res.y[0])
 
 
 def test_a_sample_time_other_than_1():
@@ -130,8 +135,8 @@ def test_a_sample_time_other_than_1():
     sc = scenario(steps=80, plant=plant)
     res = toolbox.simulate(sc, MFAC.paper(), seeds=1)
     y, u = closed_loop(sc, MFAC.paper(), plant=plant)
-    np.testing.assert_array_equal(y, res.y[0])
-    np.testing.assert_array_equal(u, res.u[0])
+    _agree(y, res.y[0])
+    _agree(u, res.u[0])
     assert MFAC.paper().to_iosys(0.25).dt == 0.25
 
 
@@ -237,7 +242,7 @@ def test_a_law_of_ones_own_needs_lookback_and_carried():
         ctl = Controller(law=_DeclaredGain())
         res = toolbox.simulate(sc, ctl, seeds=1)
         y, u = closed_loop(sc, ctl)
-        np.testing.assert_array_equal(u, res.u[0])
+        _agree(u, res.u[0])
         assert not math.isnan(y[-1])
     finally:
         del _GainRun.carried
