@@ -21,7 +21,6 @@ import pandas as pd
 
 from .errors import FingerprintError
 from .metrics import tracking_metrics
-from .results_io import read_results, write_results
 from .serialization import to_dict
 
 if TYPE_CHECKING:
@@ -207,6 +206,8 @@ class Results:
         header = {"format": RESULTS_FORMAT, "controller": self.controller, "metadata": self.metadata,
                   "signals": list(self.signals), "realizations": b, "steps": n - 1, "sample_time": self.dt}
         arrays = {f"signal__{k}": v for k, v in self.signals.items()}
+        from .results_io import write_results  # the file format: loaded when a file is written
+
         return write_results(path, header, overwrite=overwrite, seeds=self.seeds, bits=self.bits,
                              diverged_at=self.diverged_at, **arrays)
 
@@ -221,6 +222,8 @@ class Results:
             results file, written in a newer format, or an array has the wrong shape;
             the message says which.
         """
+        from .results_io import read_results  # the file format: loaded when a file is read
+
         signals, seeds, bits, diverged_at, header = read_results(Path(path), RESULTS_FORMAT, _SHARED_SIGNALS)
         meta = header["metadata"]
         dt = header.get("sample_time", meta.get("sample_time", 1.0))

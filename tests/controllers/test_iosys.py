@@ -9,17 +9,12 @@ interconnect's 0/1 connection matrices move values exactly; what differs is the 
 ``A x + B u``: python-control's matrix product against the toolbox's sum of the products in a
 fixed order (which keeps a realization's bits independent of its batch), a rounding of an ulp
 or two per step. Measured: at most 1.8e-15 over the runs here (values of order 1); the
-tolerance leaves more than two orders of magnitude for a stable loop to carry it. Law (22) with ``Nu = 1`` on a sinusoid also
-sums the ``N`` future references as a difference of prefix sums, over the whole reference in
-the loop and over the preview window in the system (about 1e-16 relative per step).
+tolerance leaves more than two orders of magnitude for a stable loop to carry it. Law (22)
+with ``Nu = 1`` on a sinusoid also sums the ``N`` future references as a difference of prefix
+sums, over the whole reference in the loop and over the preview window in the system (about
+1e-16 relative per step).
 """
 
-#: Round-off of the plant's matrix product, carried by a stable loop (see the module docs).
-TOL = 1e-12
-
-
-def _agree(actual, desired):
-    np.testing.assert_allclose(actual, desired, rtol=TOL, atol=TOL)
 
 import dataclasses
 import math
@@ -47,6 +42,14 @@ from toolbox.controllers import (
 from toolbox.controllers.iosys import reference_preview
 from toolbox.errors import ParameterError
 from toolbox.plants import ControlSystemPlant, Sinusoid, SquareWave
+
+#: Round-off of the plant's matrix product, carried by a stable loop (see the module docs).
+TOL = 1e-12
+
+
+def _agree(actual, desired):
+    np.testing.assert_allclose(actual, desired, rtol=TOL, atol=TOL)
+
 
 # Two states, strictly proper (the toolbox's plant puts u(t) into y(t+1); with D = 0 python-control's
 # y[k] = C x[k] is the same convention), poles 0.6 and 0.5.

@@ -35,7 +35,6 @@ import logging
 import math
 import os
 import sys
-import tempfile
 import time
 import warnings
 
@@ -278,6 +277,8 @@ def _solver_output():
     """Capture what a solver prints while it runs (OSQP explains a refused setting only
     there), through Python's streams and the process's descriptors 1 and 2 alike;
     yields a function returning the lines."""
+    import tempfile  # only when solver options are checked: it pulls in shutil, bz2, lzma, random
+
     lines: list[str] = []
     text = io.StringIO()
     try:

@@ -37,7 +37,6 @@ from typing import NamedTuple
 import numpy as np
 
 from ...errors import SolverError
-from ..parametric_qp import ParametricQP, positive_definite
 from ..solvers import SolverStatus, solve_problem
 from .data import Reduced
 
@@ -343,6 +342,8 @@ def dense_applies(red: Reduced, *, q: float, w: float, lambda_g: float, lambda_y
     if slack_norm == "l1" and lambda_y > 0 and red.n_sigma:
         return "a quadratic program (slack_norm='l1' is not one)"
     H = dense_hessian(red, q=q, w=w, lambda_g=lambda_g, lambda_y=lambda_y, incremental=incremental)[0]
+    from ..parametric_qp import positive_definite  # the dense path: loaded when a law asks for it
+
     if not positive_definite(H, rtol):
         return "a strictly convex problem (its Hessian is singular here; w > 0 makes it positive definite)"
     return None
@@ -405,6 +406,8 @@ class DenseDeePC:
         if math.isfinite(du_max):
             rows.append(Dx @ Z), offsets.append(Dx @ Xp + Dt)
             low.append(np.full(red.N, -du_max)), high.append(np.full(red.N, du_max))
+        from ..parametric_qp import ParametricQP  # loaded with the dense path
+
         # the QP in z: min z'Hz/2 + (F theta)'z  s.t.  low <= A z + O theta <= high, and x = Xp theta + Z z
         self.qp = ParametricQP(H, 2.0 * Z.T @ (P @ Xp + C), np.vstack(rows), np.vstack(offsets),
                                np.concatenate(low + [np.zeros(0)]), np.concatenate(high + [np.zeros(0)]), Xp, Z,

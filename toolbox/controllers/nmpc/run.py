@@ -27,7 +27,6 @@ import numpy as np
 
 from ..base import LawRun
 from ..solvers import Fallback, SolverRecords, SolverStatus, clip_to_feasible, project
-from .dense import DenseBatchSolver
 from .problem import shift_indices
 from .solver import BatchSolver, SingleSolver, Solvers
 
@@ -68,6 +67,8 @@ class NMPCRun(LawRun):
         self.config, self.solvers = config, solvers
         pb = self.pb = solvers.pb
         N, K = pb.N, pb.N + pb.delay
+        from .dense import DenseBatchSolver  # the LTI path's batch QP: loaded when a law uses it
+
         self.sv = DenseBatchSolver(solvers.dense, pb, batch) if solvers.method == "dense" else \
             BatchSolver(solvers, batch, mode=config.batch, threads=config.threads)
         self.rescue = SingleSolver(solvers.ipopt, pb) if solvers.ipopt is not None else None

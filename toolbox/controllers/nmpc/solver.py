@@ -30,7 +30,6 @@ from typing import Any
 import numpy as np
 
 from ..solvers import SolverStatus
-from .dense import condensed_qp
 from .problem import Problem
 
 __all__ = ["SOLVER_DEFAULTS", "IPOPT_DEFAULTS", "IPOPT_WARM_START", "SQP_DEFAULTS", "QP_OPTIONS", "status_of",
@@ -240,6 +239,8 @@ class Solvers:
         own = "sqp" if method in ("rti", "dense") else method
         self.nlpsol = build_nlpsol(pb, own, qpsol=qpsol, tol=tol, warm_start=warm_start, options=options)
         self.primary = _primary(pb, method, self.nlpsol, qpsol=qpsol, tol=tol) if method in ("sqp", "rti") else None
+        from .dense import condensed_qp  # the LTI path: loaded when a law uses it
+
         self.dense = condensed_qp(pb) if method == "dense" else None
         self.ipopt = None
         if ipopt_fallback and method in ("sqp", "rti", "dense"):
