@@ -46,6 +46,7 @@ import warnings
 from pathlib import Path
 
 import numpy as np
+from bench_nmpc import Timed  # the same timing wrapper (this folder is on sys.path for a script)
 
 import toolbox
 from toolbox.controllers import DeePC, Experiment, Law, LawRun
@@ -56,35 +57,6 @@ from toolbox.plants import ControlSystemPlant, SquareWave, TransferFunction
 TARGETS_MS = {1: 0.5, 100: 0.03}
 PATHS = ("dense", "cvxpy")
 SYS3 = TransferFunction(num=(0.2, 0.1, 0.05), den=tuple(np.poly([0.9, 0.6 + 0.3j, 0.6 - 0.3j]).real), dt=1)
-
-
-@dataclasses.dataclass(frozen=True, kw_only=True)
-class Timed(Law):
-    """Wraps a law; its run records the wall and CPU time of every batched step."""
-
-    inner: Law
-
-    @property
-    def horizon(self) -> int:
-        return self.inner.horizon
-
-    def start(self, batch: int, steps: int) -> LawRun:
-        return TimedRun(self.inner.start(batch, steps), steps)
-
-
-class TimedRun(LawRun):
-    def __init__(self, inner: LawRun, steps: int):
-        self.inner = inner
-        self.wall, self.cpu = np.full(steps + 1, np.nan), np.full(steps + 1, np.nan)
-
-    def step(self, t, *args, **kwargs):
-        w0, c0 = time.perf_counter(), time.process_time()
-        out = self.inner.step(t, *args, **kwargs)
-        self.wall[t], self.cpu[t] = time.perf_counter() - w0, time.process_time() - c0
-        return out
-
-    def signals(self):
-        return {**self.inner.signals(), "bench_wall": self.wall[:, None], "bench_cpu": self.cpu[:, None]}
 
 
 def cases(steps: int) -> dict:

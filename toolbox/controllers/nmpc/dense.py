@@ -20,7 +20,7 @@ import numpy as np
 from ...errors import ParameterError
 from ..parametric_qp import ParametricQP, positive_definite
 from ..solvers import SolverStatus
-from .problem import Problem
+from .problem import Problem, allocate_batch
 
 __all__ = ["condensed_qp", "DenseBatchSolver"]
 
@@ -85,12 +85,7 @@ class DenseBatchSolver:
 
     def __init__(self, qp: dict, pb: Problem, batch: int):
         self.pb, self.method, self.B = pb, "dense", batch
-        self.X0, self.P = np.zeros((batch, pb.n_x)), np.zeros((batch, pb.n_p))
-        self.LX0, self.LG0 = np.zeros((batch, pb.n_x)), np.zeros((batch, pb.n_g))
-        self.X, self.LX, self.LG = np.zeros((batch, pb.n_x)), np.zeros((batch, pb.n_x)), np.zeros((batch, pb.n_g))
-        self.ok = np.zeros(batch, dtype=bool)
-        self.status = np.full(batch, SolverStatus.NOT_SOLVED, dtype=np.int8)
-        self.iterations = np.full(batch, -1, dtype=np.int32)
+        allocate_batch(self, pb, batch)
         self.qp = ParametricQP(**qp, batch=batch, stages=pb.N)
 
     def solve(self, rows: np.ndarray | None = None) -> None:

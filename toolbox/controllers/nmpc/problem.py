@@ -210,3 +210,17 @@ def shift_indices(size: int, N: int) -> list[np.ndarray]:
     steps = np.minimum(np.arange(N)[None, :] + np.arange(N + 1)[:, None], N - 1)  # (N + 1, N)
     return [np.concatenate([lo + steps[k] for lo in range(0, size, N)]).astype(np.intp) if size else
             np.zeros(0, dtype=np.intp) for k in range(N + 1)]
+
+
+def allocate_batch(solver: Any, pb: Problem, batch: int) -> None:
+    """Give a batched solver of ``pb`` its per-realization buffers: the warm start
+    (``X0``, ``LX0``, ``LG0``), the parameters ``P``, the solution (``X``, ``LX``, ``LG``)
+    and what each solve reported (``ok``, ``status``, ``iterations``)."""
+    from ..solvers import SolverStatus
+
+    solver.X0, solver.P = np.zeros((batch, pb.n_x)), np.zeros((batch, pb.n_p))
+    solver.LX0, solver.LG0 = np.zeros((batch, pb.n_x)), np.zeros((batch, pb.n_g))
+    solver.X, solver.LX, solver.LG = np.zeros((batch, pb.n_x)), np.zeros((batch, pb.n_x)), np.zeros((batch, pb.n_g))
+    solver.ok = np.zeros(batch, dtype=bool)
+    solver.status = np.full(batch, SolverStatus.NOT_SOLVED, dtype=np.int8)
+    solver.iterations = np.full(batch, -1, dtype=np.int32)

@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 
 from ..solvers import SolverStatus
-from .problem import Problem
+from .problem import Problem, allocate_batch
 
 __all__ = ["SOLVER_DEFAULTS", "IPOPT_DEFAULTS", "IPOPT_WARM_START", "SQP_DEFAULTS", "QP_OPTIONS", "status_of",
            "build_nlpsol", "kkt_function", "rti_step", "RTI_STATE_REGULARIZATION", "Solvers", "SingleSolver",
@@ -295,12 +295,7 @@ class BatchSolver:
         pb = solvers.pb
         self.pb, self.method, self.B = pb, solvers.method, batch
         self.mapped = solvers.primary is not None and (mode == "map" or solvers.method == "rti")
-        self.X0, self.P = np.zeros((batch, pb.n_x)), np.zeros((batch, pb.n_p))
-        self.LX0, self.LG0 = np.zeros((batch, pb.n_x)), np.zeros((batch, pb.n_g))
-        self.X, self.LX, self.LG = np.zeros((batch, pb.n_x)), np.zeros((batch, pb.n_x)), np.zeros((batch, pb.n_g))
-        self.ok = np.zeros(batch, dtype=bool)
-        self.status = np.full(batch, SolverStatus.NOT_SOLVED, dtype=np.int8)
-        self.iterations = np.full(batch, -1, dtype=np.int32)
+        allocate_batch(self, pb, batch)
         self.single = SingleSolver(solvers.nlpsol, pb)
         if not self.mapped:
             return
