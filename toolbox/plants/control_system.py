@@ -16,6 +16,7 @@ import numpy as np
 
 from ..errors import ParameterError
 from ..registry import register
+from ..rowwise import ordered_sum
 from ..validation import check_int, check_real, set_field
 from .base import Plant, PlantRun
 from .ode import rk4_step
@@ -160,7 +161,7 @@ class _SystemRun(PlantRun):
     def initial_output(self, t) -> np.ndarray:
         """``y = G(t dt, x0, u = 0)`` for every realization, shape ``(B,)``."""
         if self.a is not None:
-            return _added_up(self._c * self.x.T, np.zeros(self.x.shape[0]))
+            return ordered_sum([*(self._c * self.x.T), np.zeros(self.x.shape[0])])
         dt, zero, sys = self.plant.sample_time, np.zeros(1), self.plant.system
         return np.array([np.asarray(sys.output(t * dt, x, zero), dtype=float).reshape(-1)[0] for x in self.x])
 
@@ -168,9 +169,9 @@ class _SystemRun(PlantRun):
         u_t = u[t]
         if self.a is not None:
             products = self._a * self.x.T  # products[k, i] = A[k, i] x_i(t), shape (n, n, B)
-            x_next = _added_up(products.transpose(1, 0, 2), self.b * u_t)  # (n, B)
+            x_next = ordered_sum([*products.transpose(1, 0, 2), self.b * u_t])  # (n, B)
             self.x = x_next.T
-            return _added_up(self._c * x_next, self._d * u_t)
+            return ordered_sum([*(self._c * x_next), self._d * u_t])
         sys, dt = self.plant.system, self.plant.sample_time
         y_next = np.empty(u_t.shape)
         for b, ub in enumerate(u_t):
@@ -204,19 +205,6 @@ class _IntegratedRun(PlantRun):
             self.x[b] = rk4_step(rhs, self.x[b], self._h, n, t0=t * dt)
             y_next[b] = np.asarray(sys.output((t + 1) * dt, self.x[b], ub), dtype=float).reshape(-1)[0]
         return y_next
-
-
-def _added_up(terms: np.ndarray, last: np.ndarray) -> np.ndarray:
-    """``terms[0] + terms[1] + ... + last``, added up in that order (``last`` itself if there are no terms)."""
-    n = terms.shape[0]
-    if n == 0:
-        return last
-    out = terms[0] + (terms[1] if n > 1 else last)
-    for i in range(2, n):
-        out += terms[i]
-    if n > 1:
-        out += last
-    return out
 
 
 class SystemData:

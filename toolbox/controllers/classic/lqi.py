@@ -38,6 +38,7 @@ import numpy as np
 
 from ...errors import ParameterError
 from ...registry import register
+from ...rowwise import rows_dot, rows_times
 from ...validation import check_real, set_field
 from ..base import Law, LawRun
 from .lti import PAPER_LINEARIZATION, state_space
@@ -164,8 +165,8 @@ class LQIRun(LawRun):
 
     def step(self, t, y_hat, dy_hat, u, y_star, arrived=None) -> np.ndarray:
         y = y_hat[t]
-        x = self.x + (y - _dot(self.x, self.c))[:, None] * self.M  # x_hat(t|t)
-        v = -_dot(x, self.K_x) - self.K_z * self.z
+        x = self.x + (y - rows_dot(self.x, self.c))[:, None] * self.M  # x_hat(t|t)
+        v = -rows_dot(x, self.K_x) - self.K_z * self.z
         u_t = np.clip(v, self.low, self.high)
         error = y_star[t + 1] - y
         # Conditional integration: hold z where the input saturated and the error would push it further.
@@ -174,26 +175,8 @@ class LQIRun(LawRun):
         held = ((u_t >= self.high) & (push > 0)) | ((u_t <= self.low) & (push < 0))
         self.z_log[t] = self.z
         self.z = np.where(held, self.z, self.z + error)
-        self.x = _rows_times(x, self.A_T) + u_t[:, None] * self.b
+        self.x = rows_times(x, self.A_T) + u_t[:, None] * self.b
         return u_t
 
     def signals(self) -> dict[str, np.ndarray]:
         return {"lqi_integral": self.z_log}
-
-
-# Products over the (small) state dimension as sums of columns, always in the same order: a realization's
-# numbers do not depend on how many others share its batch (a BLAS product's summation order may).
-def _dot(x: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """``x @ v`` for ``x`` of shape ``(B, n)``."""
-    out = x[:, 0] * v[0]
-    for i in range(1, v.size):
-        out = out + x[:, i] * v[i]
-    return out
-
-
-def _rows_times(x: np.ndarray, m: np.ndarray) -> np.ndarray:
-    """``x @ m`` for ``x`` of shape ``(B, n)`` and ``m`` of shape ``(n, k)``."""
-    out = x[:, 0:1] * m[0]
-    for i in range(1, m.shape[0]):
-        out = out + x[:, i : i + 1] * m[i]
-    return out

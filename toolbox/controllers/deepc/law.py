@@ -48,6 +48,7 @@ import numpy as np
 
 from ...errors import ParameterError, warn_caller
 from ...registry import register
+from ...rowwise import rows_times
 from ...validation import check_choice, check_int, check_memory, check_real, check_window, set_field
 from ..base import Law, LawRun
 from ..solvers import Fallback, SolverRecords, SolverStatus, check_solver_options, clip_to_feasible, project
@@ -321,7 +322,7 @@ class DeePCRun(LawRun):
         th[:, sl["u_prev"]] = u_prev
         finite = np.all(np.isfinite(th), axis=1)
         theta = np.where(finite[:, None], th, 0.0)  # a diverged realization must not poison the batch
-        self.consistency[t] = np.max(np.abs(_rows_times(theta, red.consistency.T)), axis=1, initial=0.0)
+        self.consistency[t] = np.max(np.abs(rows_times(theta, red.consistency.T)), axis=1, initial=0.0)
         plans = np.full((self.batch, red.N), np.nan)
         solved = np.zeros(self.batch, dtype=bool)
         rec = self.records
@@ -373,17 +374,3 @@ class DeePCRun(LawRun):
     def signals(self) -> dict[str, np.ndarray]:
         return self.records.signals() | {"deepc_slack": self.slack, "deepc_consistency": self.consistency,
                                          "deepc_polished": self.polished}
-
-
-def _rows_times(x: np.ndarray, m: np.ndarray) -> np.ndarray:
-    """``x @ m`` for ``x`` of shape ``(B, n)`` and ``m`` of shape ``(n, k)``, summed over ``n`` in a fixed order.
-
-    A realization's row is then the same in a batch of any size (a BLAS product may
-    sum in another order for another batch size).
-    """
-    out = np.zeros((x.shape[0], m.shape[1]))
-    if m.shape[1] == 0:
-        return out
-    for i in range(m.shape[0]):
-        out += x[:, i : i + 1] * m[i]
-    return out

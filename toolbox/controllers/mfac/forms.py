@@ -45,6 +45,7 @@ import numpy as np
 
 from ...errors import ParameterError
 from ...registry import register
+from ...rowwise import ordered_sum
 from ...validation import check_choice, check_real, check_vector, check_window, set_field
 from ..base import Law, LawRun
 from .law import check_estimator_constants
@@ -100,12 +101,12 @@ class PseudoGradientEstimator:
         not modify). Each realization's numbers are its own: the sums over the ``n``
         components are taken in component order, whatever the batch size.
         """
-        dh_squared = _row_sums(dh * dh)
+        dh_squared = ordered_sum((dh * dh).T)
         denominator = self.mu + dh_squared
-        innovation = dy - _row_sums(self.phi * dh)
+        innovation = dy - ordered_sum((self.phi * dh).T)
         phi = self.phi + self.eta * dh / denominator[:, None] * innovation[:, None]
         if self.rule == "vector":
-            small = (np.sqrt(_row_sums(phi * phi)) <= self.eps) | (np.sqrt(dh_squared) <= self.eps)
+            small = (np.sqrt(ordered_sum((phi * phi).T)) <= self.eps) | (np.sqrt(dh_squared) <= self.eps)
             self.reset = small | (np.sign(phi[:, self.key]) != self._sign0)
             phi[self.reset] = self.phi0
         else:
@@ -113,24 +114,6 @@ class PseudoGradientEstimator:
             phi[self.reset, self.key] = self.phi_reset
         self.phi = phi
         return phi
-
-
-def _row_sums(x: np.ndarray) -> np.ndarray:
-    """``x.sum(axis=1)`` for ``x`` of shape ``(B, n)``, added up in column order.
-
-    A row's sum is then the same in a batch of any size. A reduction or a BLAS
-    product over the batch may pick its summation order (pairwise, vectorized,
-    blocked) by the batch size and the memory layout, so one realization's last bits
-    would depend on the others in its batch. The ``n`` columns are few (a window
-    length): the Python loop costs less than the products it replaces.
-    """
-    n = x.shape[1]
-    if n == 1:
-        return x[:, 0].copy()
-    out = x[:, 0] + x[:, 1]
-    for i in range(2, n):
-        out += x[:, i]
-    return out
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -363,10 +346,7 @@ class FormRun(LawRun):
         if self._others:
             # The history terms rho_j phi_j (row j of changes) added up in law order: the same in any batch.
             weighted = phi_rows * self._rho[:, None] * changes[:-1]
-            terms = weighted[self._others[0]]  # a row of a temporary: adding into it in place is safe
-            for j in self._others[1:]:
-                terms += weighted[j]
-            change = change - a * terms
+            change = change - a * ordered_sum(weighted[self._others])
         u_t = u[t - 1] + change
         if self._clip is not None:
             u_t = np.clip(u_t, *self._clip)
