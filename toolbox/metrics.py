@@ -20,7 +20,8 @@ import pandas as pd
 from .errors import ParameterError
 from .validation import check_real
 
-__all__ = ["METRICS", "CONSTRAINT_METRICS", "tracking_metrics", "constraint_metrics", "constraint_table",
+__all__ = ["METRICS", "CONSTRAINT_METRICS", "OVERALL", "tracking_metrics", "channel_metrics", "constraint_metrics",
+           "constraint_table",
            "fallback_counts", "summarize", "mean_interval"]
 
 #: Metric columns, in table order, with a short description.
@@ -71,6 +72,63 @@ def tracking_metrics(t: np.ndarray, y: np.ndarray, y_star: np.ndarray, u: np.nda
         "tv_u": np.abs(np.diff(u, axis=1)).sum(axis=1),
         "bits": np.asarray(bits, dtype=float),
     }
+
+
+#: The ``channel`` label of the rows that sum up every channel of a run with several.
+OVERALL = "all"
+
+
+def channel_metrics(t: np.ndarray, y: np.ndarray, y_star: np.ndarray, u: np.ndarray, channel_bits: np.ndarray,
+                    dt: float = 1.0) -> tuple[list[str], dict]:
+    """The metrics of each channel and of all channels together, for a run with several.
+
+    Row ``c`` of each metric is output channel ``c``'s tracking metrics, the total
+    variation of input ``c`` and the bits of output ``c``'s packets (NaN where the plant
+    has no output or input ``c``). The overall column (:data:`OVERALL`) takes every
+    output channel's error together: the means and the maximum over channels and time,
+    the integrals summed over channels, ``tv_u`` summed over the inputs, ``bits`` over
+    the outputs (what one sample of the whole plant costs).
+
+    Parameters
+    ----------
+    t : ndarray, shape (T + 1,)
+    y : ndarray, shape (B, T + 1, ny)
+    y_star : ndarray, shape (T + 1, ny) or (B, T + 1, ny)
+    u : ndarray, shape (B, T + 1, nu)
+    channel_bits : ndarray, shape (B, ny)
+    dt : float
+
+    Returns
+    -------
+    labels : list of str
+        ``"0" ... str(max(ny, nu) - 1)`` and :data:`OVERALL`.
+    metrics : dict of ndarray, each shape (B, len(labels)), keyed as :data:`METRICS`.
+    """
+    b, _, ny = y.shape
+    nu = u.shape[2]
+    width = max(ny, nu)
+    e = (y_star - y)[:, 1:]
+    ae = np.abs(e)
+    tt = t[1:, None]
+    tv = np.abs(np.diff(u, axis=1)).sum(axis=1)
+    per_output = {
+        "mean_error": (e.mean(axis=1), e.mean(axis=(1, 2))),
+        "mae": (ae.mean(axis=1), ae.mean(axis=(1, 2))),
+        "rmse": (np.sqrt((e * e).mean(axis=1)), np.sqrt((e * e).mean(axis=(1, 2)))),
+        "iae": (ae.sum(axis=1) * dt, ae.sum(axis=(1, 2)) * dt),
+        "ise": ((e * e).sum(axis=1) * dt, (e * e).sum(axis=(1, 2)) * dt),
+        "itae": ((tt * ae).sum(axis=1) * dt, (tt * ae).sum(axis=(1, 2)) * dt),
+        "max_abs_error": (ae.max(axis=1), ae.max(axis=(1, 2))),
+        "bits": (channel_bits, channel_bits.sum(axis=1)),
+    }
+    out = {}
+    for name in METRICS:
+        column = np.full((b, width + 1), np.nan)
+        each, overall = (tv, tv.sum(axis=1)) if name == "tv_u" else per_output[name]
+        column[:, : each.shape[1]] = each
+        column[:, width] = overall
+        out[name] = column
+    return [*(str(c) for c in range(width)), OVERALL], out
 
 
 #: Column names, in table order, with a short description (over t = 1 ... T).

@@ -22,10 +22,15 @@ __all__ = ["ROLES", "streams", "normalize_seeds"]
 ROLES = {"attack": 0, "disturbance": 1, "plant": 2, "controller": 3}
 
 
-def streams(seeds: Sequence[int], role: str) -> list[np.random.Generator]:
-    """One generator per seed for the component ``role`` (a key of :data:`ROLES`)."""
-    key = ROLES[role]
-    return [np.random.default_rng(np.random.SeedSequence(int(s), spawn_key=(key,))) for s in seeds]
+def streams(seeds: Sequence[int], role: str, channel: int = 0) -> list[np.random.Generator]:
+    """One generator per seed for the component ``role`` (a key of :data:`ROLES`).
+
+    ``channel`` > 0 gives the stream of that output channel of a component drawn per
+    channel (``SeedSequence(s, spawn_key=(role, channel))``); channel 0 is the
+    component's own stream, the one a single-output scenario uses.
+    """
+    key = (ROLES[role],) if channel == 0 else (ROLES[role], int(channel))
+    return [np.random.default_rng(np.random.SeedSequence(int(s), spawn_key=key)) for s in seeds]
 
 
 def normalize_seeds(seeds) -> np.ndarray:

@@ -20,7 +20,7 @@ import numpy as np
 import pandas as pd
 
 from .errors import FingerprintError
-from .metrics import tracking_metrics
+from .metrics import channel_metrics, tracking_metrics
 from .serialization import to_dict
 
 if TYPE_CHECKING:
@@ -83,24 +83,26 @@ class Results:
     """
 
     def __init__(self, controller: str, seeds, signals: dict, bits, diverged_at, metadata: dict,
-                 dt: float = 1.0, made_of: tuple | None = None):
+                 dt: float = 1.0, made_of: tuple | None = None, channel_bits=None):
         self.controller = controller
         self.seeds = np.asarray(seeds)
         self.signals = dict(signals)
         self.bits = np.asarray(bits, dtype=float)
+        self.channel_bits = None if channel_bits is None else np.asarray(channel_bits, dtype=float)
         self.diverged_at = np.asarray(diverged_at, dtype=np.int64)
         self.metadata = metadata
         self.dt = float(dt)
         self._made_of = made_of  # (scenario, controller) of a fresh run: its fingerprint is made on demand
 
     @classmethod
-    def from_run(cls, *, scenario, controller, seeds, y_star, h, d, bits, diverged_at, extra, **time_major):
+    def from_run(cls, *, scenario, controller, seeds, y_star, h, d, bits, diverged_at, extra, channel_bits=None,
+                 **time_major):
         """Assemble results from the simulation loop's time-major arrays (``h`` and ``d``
         are realization-first already)."""
-        signals = {name: np.ascontiguousarray(arr.T) for name, arr in time_major.items()}
+        signals = {name: np.ascontiguousarray(np.swapaxes(arr, 0, 1)) for name, arr in time_major.items()}
         signals["h"] = h
         signals["d"] = d
-        signals.update({name: np.ascontiguousarray(arr.T) for name, arr in extra.items()})
+        signals.update({name: np.ascontiguousarray(np.swapaxes(arr, 0, 1)) for name, arr in extra.items()})
         signals["y_star"] = np.asarray(y_star)
         dt = float(scenario.plant.sample_time)
         meta = {
@@ -111,15 +113,28 @@ class Results:
             "versions": package_versions(),
             "created": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
         }
-        return cls(controller.name, seeds, signals, bits, diverged_at, meta, dt=dt, made_of=(scenario, controller))
+        return cls(controller.name, seeds, signals, bits, diverged_at, meta, dt=dt, made_of=(scenario, controller),
+                   channel_bits=channel_bits)
 
     # -- signals ---------------------------------------------------------------------------
     def __getattr__(self, name: str) -> np.ndarray:
         signals = self.__dict__.get("signals", {})
         if name in signals:
             arr = signals[name]
-            return np.broadcast_to(arr, (self.seeds.size, arr.size)) if name == "y_star" else arr
+            return np.broadcast_to(arr, (self.seeds.size, *arr.shape)) if name == "y_star" else arr
         raise AttributeError(f"{type(self).__name__} has no signal {name!r}; signals: {', '.join(signals)}")
+
+    @property
+    def ny(self) -> int:
+        """The number of output channels (signals of several carry a last axis of them)."""
+        y = self.signals["y"]
+        return 1 if y.ndim == 2 else y.shape[2]
+
+    @property
+    def nu(self) -> int:
+        """The number of input channels."""
+        u = self.signals["u"]
+        return 1 if u.ndim == 2 else u.shape[2]
 
     @property
     def k(self) -> np.ndarray:
@@ -162,18 +177,36 @@ class Results:
         return self.seeds.size
 
     def __repr__(self) -> str:
-        b, n = self.signals["y"].shape
+        b, n = self.signals["y"].shape[:2]
         return f"Results({self.controller!r}, realizations={b}, steps={n - 1}, diverged={int(self.diverged.sum())})"
 
     # -- metrics and plots ------------------------------------------------------------------
     def metrics(self) -> pd.DataFrame:
         """One row per realization: ``controller``, ``seed``, the metrics of
-        :data:`toolbox.metrics.METRICS`, ``diverged`` and ``diverged_at``."""
-        m = tracking_metrics(self.t, self.signals["y"], self.signals["y_star"], self.signals["u"], self.bits,
-                             dt=self.dt)
-        table = pd.DataFrame({"controller": self.controller, "seed": self.seeds, **m})
-        table["diverged"] = self.diverged
-        table["diverged_at"] = self.diverged_at
+        :data:`toolbox.metrics.METRICS`, ``diverged`` and ``diverged_at``.
+
+        A run with several channels has one row per realization and channel, with a
+        ``channel`` column after ``seed``: ``"0"``, ``"1"``, ... and ``"all"`` for the
+        channels together (:func:`toolbox.metrics.channel_metrics` defines each).
+        """
+        y, u = self.signals["y"], self.signals["u"]
+        if y.ndim == 2 and u.ndim == 2:
+            m = tracking_metrics(self.t, y, self.signals["y_star"], u, self.bits, dt=self.dt)
+            table = pd.DataFrame({"controller": self.controller, "seed": self.seeds, **m})
+            table["diverged"] = self.diverged
+            table["diverged_at"] = self.diverged_at
+            return table
+        y, u = (a if a.ndim == 3 else a[..., None] for a in (y, u))
+        y_star = self.signals["y_star"]
+        y_star = y_star if y_star.ndim == 2 else y_star[:, None]  # (T + 1, ny)
+        bits = self.channel_bits if self.channel_bits is not None else self.bits[:, None]
+        labels, m = channel_metrics(self.t, y, y_star, u, bits, dt=self.dt)
+        rows = len(labels)
+        table = pd.DataFrame({"controller": self.controller, "seed": np.repeat(self.seeds, rows),
+                              "channel": np.tile(labels, self.seeds.size),
+                              **{k: v.reshape(-1) for k, v in m.items()}})
+        table["diverged"] = np.repeat(self.diverged, rows)
+        table["diverged_at"] = np.repeat(self.diverged_at, rows)
         return table
 
     def plot(self, realization: int = 0, signals=("y_star", "y", "y_compensated", "u"), axes=None) -> Figure:
@@ -202,12 +235,14 @@ class Results:
             folder or its folder cannot be made.
         """
         self.fingerprint  # noqa: B018 - computed into the metadata before it is written
-        b, n = self.signals["y"].shape
+        b, n = self.signals["y"].shape[:2]
         header = {"format": RESULTS_FORMAT, "controller": self.controller, "metadata": self.metadata,
                   "signals": list(self.signals), "realizations": b, "steps": n - 1, "sample_time": self.dt}
         arrays = {f"signal__{k}": v for k, v in self.signals.items()}
         from .results_io import write_results  # the file format: loaded when a file is written
 
+        if self.channel_bits is not None:
+            arrays["channel_bits"] = self.channel_bits
         return write_results(path, header, overwrite=overwrite, seeds=self.seeds, bits=self.bits,
                              diverged_at=self.diverged_at, **arrays)
 
@@ -224,10 +259,11 @@ class Results:
         """
         from .results_io import read_results  # the file format: loaded when a file is read
 
-        signals, seeds, bits, diverged_at, header = read_results(Path(path), RESULTS_FORMAT, _SHARED_SIGNALS)
+        signals, seeds, bits, diverged_at, header, channel_bits = read_results(Path(path), RESULTS_FORMAT,
+                                                                               _SHARED_SIGNALS)
         meta = header["metadata"]
         dt = header.get("sample_time", meta.get("sample_time", 1.0))
-        return cls(header["controller"], seeds, signals, bits, diverged_at, meta, dt=dt)
+        return cls(header["controller"], seeds, signals, bits, diverged_at, meta, dt=dt, channel_bits=channel_bits)
 
     def config(self) -> dict[str, Any]:
         """The scenario and controller configuration as plain data."""

@@ -27,8 +27,9 @@ _NOT_READABLE = (zipfile.BadZipFile, zlib.error, EOFError, ValueError, OSError, 
 
 
 def read_results(path: Path, newest: int, shared: tuple[str, ...]
-                 ) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray, np.ndarray, dict]:
-    """``(signals, seeds, bits, diverged_at, header)`` of a results file, checked.
+                 ) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray, np.ndarray, dict, np.ndarray | None]:
+    """``(signals, seeds, bits, diverged_at, header, channel_bits)`` of a results file, checked
+    (``channel_bits`` is ``None`` for a single-output run).
 
     Parameters
     ----------
@@ -54,13 +55,17 @@ def read_results(path: Path, newest: int, shared: tuple[str, ...]
                 raise ResultsFileError(f"{path}: incomplete: no array {', '.join(missing)}")
             seeds, bits, diverged_at = f["seeds"], f["bits"], f["diverged_at"]
             signals = {k: f[f"signal__{k}"] for k in header["signals"]}
+            channel_bits = f["channel_bits"] if "channel_bits" in names else None
     except ResultsFileError:
         raise
     except _NOT_READABLE as exc:
         raise ResultsFileError(f"{path}: not a readable .npz results file (truncated or damaged?): "
                                f"{type(exc).__name__}: {exc}") from None
     _check_shapes(path, header, seeds, bits, diverged_at, signals, shared)
-    return signals, seeds, bits, diverged_at, header
+    if channel_bits is not None and channel_bits.shape != (seeds.size, *signals["y"].shape[2:3]):
+        raise ResultsFileError(f"{path}: channel_bits has shape {channel_bits.shape}, expected "
+                               f"({seeds.size}, {signals['y'].shape[2] if signals['y'].ndim == 3 else 1})")
+    return signals, seeds, bits, diverged_at, header, channel_bits
 
 
 def _header(path: Path, raw, newest: int) -> dict:
@@ -88,17 +93,19 @@ def _check_shapes(path, header, seeds, bits, diverged_at, signals, shared) -> No
         raise ResultsFileError(f"{path}: seeds have shape {seeds.shape}, expected (B,) with B >= 1")
     b = seeds.size
     n = header.get("steps", None)
-    n = n + 1 if isinstance(n, int) else (signals["y"].shape[-1] if "y" in signals else None)
+    n = n + 1 if isinstance(n, int) else (signals["y"].shape[1] if "y" in signals and signals["y"].ndim > 1
+                                          else None)
     if header.get("realizations", b) != b:
         raise ResultsFileError(f"{path}: {b} seeds, but the header says {header['realizations']} realizations")
     for name, arr in (("bits", bits), ("diverged_at", diverged_at)):
         if arr.shape != (b,):
             raise ResultsFileError(f"{path}: {name} has shape {arr.shape}, expected ({b},)")
     for name, arr in signals.items():
+        # a signal of several channels (or a matrix estimate) has axes after these
         expected = (n,) if name in shared else (b, n)
-        if arr.shape != expected:
+        if arr.shape[: len(expected)] != expected:
             raise ResultsFileError(f"{path}: signal {name!r} has shape {arr.shape}, expected {expected} "
-                                   f"({b} realizations of {n - 1 if n else '?'} steps)")
+                                   f"({b} realizations of {n - 1 if n else '?'} steps) before any channel axes")
     for name in ("y", "u"):
         if name not in signals:
             raise ResultsFileError(f"{path}: incomplete: no signal {name!r}")

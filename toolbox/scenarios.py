@@ -38,9 +38,12 @@ class Scenario:
     ----------
     plant : Plant
     reference : Reference
+        One per output channel of the plant (:class:`~toolbox.plants.ChannelReference`
+        for several).
     disturbance : Disturbance
+        On every output channel (:class:`~toolbox.plants.ChannelDisturbance` for several).
     network : Network
-        Attack model and quantizer between sensor and controller.
+        Attack model and quantizer between sensor and controller (per output channel).
     steps : int
         Horizon ``T``: the run covers ``t = 1 ... T``; at least ``first_step``.
     first_step : int
@@ -82,6 +85,25 @@ class Scenario:
         set_field(
             self, "divergence_bound", check_real("divergence_bound", self.divergence_bound, low=0.0, low_open=True)
         )
+        self._check_channels()
+
+    def _check_channels(self) -> None:
+        """The reference, the disturbance and the quantizer steps have one entry per output channel."""
+        ny, nu = self.plant.ny, self.plant.nu
+        for name, value in (("plant.ny", ny), ("plant.nu", nu)):
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ParameterError(name, value, "an integer >= 1 (the plant's number of outputs / inputs)")
+        if self.reference.channels != ny:
+            raise ParameterError("reference", f"{self.reference.channels} channel(s)",
+                                 f"one reference per output channel: {ny} (toolbox.plants.ChannelReference)")
+        if self.disturbance.channels not in (None, ny):
+            raise ParameterError("disturbance", f"{self.disturbance.channels} channel(s)",
+                                 f"one disturbance per output channel: {ny} (toolbox.plants.ChannelDisturbance), "
+                                 "or NoDisturbance()")
+        quantizer = self.network.quantizer
+        if quantizer is not None and quantizer.channels not in (None, ny):
+            raise ParameterError("network.quantizer.step", quantizer.step,
+                                 f"one step, or one per output channel: {ny} values")
 
 
 @register(slot="scenario_preset", name="paper")

@@ -8,7 +8,7 @@ from .controllers.base import Controller, start_law
 from .errors import ParameterError
 from .plants.base import start_plant
 from .progress import Progress
-from .random import normalize_seeds, streams
+from .random import normalize_seeds
 from .results import Results
 from .scenarios import Scenario
 from .validation import check_memory
@@ -98,30 +98,37 @@ def run_loop(scenario: Scenario, controller: Controller, seeds: np.ndarray, bar:
     """:func:`simulate` on checked arguments, reporting each step to ``bar`` (``compare``
     shares one bar between its controllers)."""
     batch, steps = seeds.size, scenario.steps
-    check_run_size(steps, batch, controller.horizon)
-    h = scenario.network.attack.sample(streams(seeds, "attack"), steps)
-    d = scenario.disturbance.sample(streams(seeds, "disturbance"), steps)
-    y_star = scenario.reference.values(steps + controller.horizon + 2)
+    ny, nu = scenario.plant.ny, scenario.plant.nu
+    multi = (ny, nu) != (1, 1)  # channel-last arrays; one output and one input keep today's shapes
+    y_row, u_row = ((batch, ny), (batch, nu)) if multi else ((batch,), (batch,))
+    check_run_size(steps, batch * max(ny, nu), controller.horizon)
+    law = start_law(controller, batch, steps, ny, nu)  # refuses channels the law cannot take, before any step
+    h = _with_channel_axis(scenario.network.arrivals(seeds, steps, ny), multi)
+    d = _with_channel_axis(scenario.disturbance.realize(seeds, steps, ny), multi)
+    y_star = _with_channel_axis(scenario.reference.values(steps + controller.horizon + 2), multi, axis=1)
 
     # Time-major histories: row t is contiguous, which keeps the loop cheap.
-    y = np.zeros((steps + 2, batch))
-    u = np.zeros((steps + 2, batch))
-    y_c = np.zeros((steps + 1, batch))
-    y_hat = np.zeros((steps + 1, batch))
-    dy_hat = np.zeros((steps + 1, batch))
-    arrived = np.zeros((steps + 1, batch), dtype=bool)  # h(k), filled for k <= t like y_hat
-    h_t = np.ascontiguousarray(h.T)
-    d_t = np.ascontiguousarray(d.T)
+    y = np.zeros((steps + 2, *y_row))
+    u = np.zeros((steps + 2, *u_row))
+    y_c = np.zeros((steps + 1, *y_row))
+    y_hat = np.zeros((steps + 1, *y_row))
+    dy_hat = np.zeros((steps + 1, *y_row))
+    arrived = np.zeros((steps + 1, *y_row), dtype=bool)  # h(k), filled for k <= t like y_hat
+    h_t = np.ascontiguousarray(np.swapaxes(h, 0, 1))
+    d_t = np.ascontiguousarray(np.swapaxes(d, 0, 1))
     diverged_at = np.full(batch, -1, dtype=np.int64)
     alive = np.ones(batch, dtype=bool)
     bound = scenario.divergence_bound
 
     plant = start_plant(scenario.plant, batch)
-    receiver = controller.receiver.start(batch, steps, scenario.network.quantizer)
-    law = start_law(controller, batch, steps)
+    receiver = controller.receiver.start(y_row if multi else batch, steps, scenario.network.quantizer)
     first = scenario.first_step
-    y[: first + 1] = _per_realization(plant.initial_output(first), batch,
-                                      "plant.initial_output", allow_scalar=True)
+    y[: first + 1] = _initial_output(plant.initial_output(first), y_row)
+    # A part that takes channel axes with one channel sees (..., B, 1) views of the same arrays.
+    plant_io = _channel_views(plant, multi, y, u)
+    law_io = _channel_views(law, multi, y_hat, dy_hat, u, y_star, arrived)
+    plant_shape = y_row if multi or not getattr(plant, "channel_axis", False) else (batch, 1)
+    law_shape = u_row if multi or not getattr(law, "channel_axis", False) else (batch, 1)
 
     with np.errstate(all="ignore"):  # diverging rows may overflow; they are flagged below
         for t in range(1, steps + 1):
@@ -130,16 +137,17 @@ def run_loop(scenario: Scenario, controller: Controller, seeds: np.ndarray, bar:
             arrived[t] = h_t[t]
             y_c[t], y_hat[t], dy_hat[t] = receiver.receive(t, y[t], h_t[t])
             if t >= first:
-                u_t = law.step(t, y_hat, dy_hat, u, y_star, arrived)
-                if getattr(u_t, "shape", None) != (batch,):
-                    _per_realization(u_t, batch, "law.step")
-                u[t] = u_t
-                y_next = plant.step(t, y, u)
-                if getattr(y_next, "shape", None) != (batch,):  # a (1,) or scalar would broadcast
-                    y_next = _per_realization(y_next, batch, "plant.step")
-                y_next = y_next + d_t[t]
+                u_t = law.step(t, *law_io)
+                if getattr(u_t, "shape", None) != law_shape:
+                    u_t = _per_realization(u_t, law_shape, "law.step")
+                u[t] = u_t.reshape(u_row)
+                y_next = plant.step(t, *plant_io)
+                if getattr(y_next, "shape", None) != plant_shape:  # a (1,) or scalar would broadcast
+                    y_next = _per_realization(y_next, plant_shape, "plant.step")
+                y_next = y_next.reshape(y_row) + d_t[t]
                 if not np.abs(y_next).max() <= bound:  # also catches NaN
-                    newly = alive & ~(np.abs(y_next) <= bound)
+                    inside = np.abs(y_next) <= bound
+                    newly = alive & ~(inside.all(axis=1) if multi else inside)
                     diverged_at[newly] = t + 1
                     y_next[~alive] = np.nan  # rows stopped earlier stay stopped
                     alive &= ~newly
@@ -151,6 +159,7 @@ def run_loop(scenario: Scenario, controller: Controller, seeds: np.ndarray, bar:
 
     extra = law.signals()
     _stop_diverged(diverged_at, y, u, y_c, y_hat, dy_hat, *extra.values())
+    bits = receiver.bits()
     return Results.from_run(
         scenario=scenario,
         controller=controller,
@@ -163,22 +172,57 @@ def run_loop(scenario: Scenario, controller: Controller, seeds: np.ndarray, bar:
         dy_received=dy_hat,
         h=h,
         d=d,
-        bits=receiver.bits(),
+        bits=bits.sum(axis=1) if multi else bits,
+        channel_bits=bits if multi else None,
         diverged_at=diverged_at,
         extra=extra,
     )
 
 
-def _per_realization(value, batch: int, name: str, allow_scalar: bool = False) -> np.ndarray:
-    """``value`` as a float array of shape ``(batch,)``, or a ParameterError naming ``name``."""
+def _with_channel_axis(arr: np.ndarray, multi: bool, axis: int = 2) -> np.ndarray:
+    """``arr`` with its channel axis: a single-output array gains one when the run has channels."""
+    return arr if not multi or arr.ndim > axis else np.expand_dims(arr, axis)
+
+
+def _channel_views(run, multi: bool, *arrays: np.ndarray) -> tuple[np.ndarray, ...]:
+    """The histories a run sees: as they are, or with a channel axis of one for a run that
+    takes channel axes (:attr:`~toolbox.controllers.LawRun.channel_axis`) in a single-channel loop."""
+    if multi or not getattr(run, "channel_axis", False):
+        return arrays
+    return tuple(a[..., None] for a in arrays)
+
+
+def _initial_output(value, y_row: tuple[int, ...]) -> np.ndarray:
+    """The plant's initial output as one row of the output history, or a ParameterError."""
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
-        raise ParameterError(name, type(value).__name__, f"one real number per realization, shape ({batch},)") from None
-    if arr.shape == (batch,) or (allow_scalar and arr.shape == ()):
+        raise ParameterError("plant.initial_output", type(value).__name__, f"real numbers, shape {y_row}") from None
+    allowed = {(), y_row, y_row[1:]} | ({(1,), (y_row[0], 1)} if len(y_row) == 1 else set())
+    if arr.shape not in allowed:
+        raise ParameterError("plant.initial_output result shape", arr.shape,
+                             f"a number or shape {' or '.join(str(s) for s in sorted(allowed - {()}, key=len))}")
+    if arr.shape == (y_row[0], 1) and len(y_row) == 1:
+        arr = arr[:, 0]
+    return np.broadcast_to(arr, y_row)
+
+
+def _per_realization(value, shape: tuple[int, ...], name: str) -> np.ndarray:
+    """``value`` as a float array of ``shape`` (one value per realization and channel), or a
+    ParameterError naming ``name``."""
+    what = "one real number per realization" if len(shape) == 1 else "one real number per realization and channel"
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ParameterError(name, type(value).__name__, f"{what}, shape {_shape_text(shape)}") from None
+    if arr.shape == shape:
         return arr
     raise ParameterError(f"{name} result shape", arr.shape,
-                         f"({batch},): one value per realization (a result is never broadcast over the batch)")
+                         f"{_shape_text(shape)}: {what} (a result is never broadcast over the batch)")
+
+
+def _shape_text(shape: tuple[int, ...]) -> str:
+    return f"({shape[0]},)" if len(shape) == 1 else str(shape)
 
 
 def _stop_diverged(diverged_at, y, *arrays):

@@ -34,6 +34,14 @@ calls ``h``: the run sees them as histories filled through ``t``, the results ke
 them whole. A plant follows the same pattern (:mod:`toolbox.plants.base`), and
 :func:`toolbox.check_law` names every breach of this contract.
 
+**Channels.** With a plant of ``ny`` outputs and ``nu`` inputs the histories carry a
+last axis: ``y_hat`` and ``dy_hat`` ``(steps + 1, B, ny)``, ``u`` ``(steps + 2, B,
+nu)``, ``y_star`` ``(steps + horizon + 2, ny)``, ``arrived`` ``(steps + 1, B, ny)``
+(one flag per channel's packet), and ``step`` returns ``(B, nu)``. A law says which
+channel counts it takes in :meth:`Law.check_channels` (the base: one and one) and is
+started with ``start(batch, steps, ny=ny, nu=nu)`` when they are not 1 and 1. A run
+that sets :attr:`LawRun.channel_axis` gets the channel axis with one channel too.
+
 Runs written for the earlier contract, whose ``step`` takes five arguments, still run
 (:func:`start_law` adapts them, with a :class:`DeprecationWarning`).
 """
@@ -66,6 +74,10 @@ class LawRun(abc.ABC):
     #: records excluded. :meth:`Controller.to_iosys` makes them the state of a python-control
     #: system; ``None`` (the default) declares nothing, and such a law cannot become one.
     carried: ClassVar[tuple[str, ...] | None] = None
+
+    #: True: the run takes channel-last histories and returns ``(B, nu)`` even with one
+    #: input and one output (False: squeezed single-channel arrays then).
+    channel_axis: ClassVar[bool] = False
 
     @abc.abstractmethod
     def step(
@@ -169,9 +181,26 @@ class Law(_NamedKeywords, abc.ABC):
         :attr:`LawRun.carried`, what :meth:`Controller.to_iosys` needs."""
         return None
 
+    def check_channels(self, ny: int, nu: int) -> None:
+        """Refuse a plant of ``ny`` outputs and ``nu`` inputs the law cannot control.
+
+        The base takes one output and one input; a law for several channels overrides
+        it, checking its per-channel parameters against ``ny`` and ``nu`` and that the
+        plant is square if it must be.
+
+        Raises
+        ------
+        ParameterError
+            Naming the plant's channels and what the law takes.
+        """
+        if (ny, nu) != (1, 1):
+            raise ParameterError("plant channels", f"{ny} output(s), {nu} input(s)",
+                                 f"one output and one input: {type(self).__name__} is a single-channel law")
+
     @abc.abstractmethod
     def start(self, batch: int, steps: int) -> LawRun:
-        """Allocate the state for ``batch`` realizations of ``steps`` steps."""
+        """Allocate the state for ``batch`` realizations of ``steps`` steps (a law for
+        several channels also takes ``ny=`` and ``nu=``, the plant's channel counts)."""
 
 
 @register
@@ -221,9 +250,10 @@ class Controller(_NamedKeywords):
         """How many future reference values the law reads (see :attr:`Law.horizon`)."""
         return self.law.horizon
 
-    def start(self, batch: int, steps: int) -> LawRun:
-        """Start the law for one batched run (the receiver is started by the loop)."""
-        return self.law.start(batch, steps)
+    def start(self, batch: int, steps: int, **channels: int) -> LawRun:
+        """Start the law for one batched run (the receiver is started by the loop);
+        ``ny=`` and ``nu=`` reach a law for several channels."""
+        return self.law.start(batch, steps, **channels)
 
     def to_iosys(self, dt: Any = 1, *, first_step: int = 5, name: str | None = None) -> control.NonlinearIOSystem:
         """The law as a discrete-time python-control ``NonlinearIOSystem`` (ideal network only).
@@ -315,13 +345,20 @@ class _FiveArgumentRun(LawRun):
         return self.run.signals() if callable(getattr(self.run, "signals", None)) else {}
 
 
-def start_law(controller: Controller | Law, batch: int, steps: int) -> LawRun:
+def start_law(controller: Controller | Law, batch: int, steps: int, ny: int = 1, nu: int = 1) -> LawRun:
     """``controller.start(batch, steps)``, its ``step`` taking the six arguments of the contract.
 
-    A run whose ``step`` cannot take ``arrived`` (the earlier five-argument contract)
-    is adapted, with a :class:`DeprecationWarning` naming its class.
+    With ``ny`` or ``nu`` other than 1 the law first checks it can take them
+    (:meth:`Law.check_channels`) and is started with ``ny=`` and ``nu=``. A run whose
+    ``step`` cannot take ``arrived`` (the earlier five-argument contract) is adapted,
+    with a :class:`DeprecationWarning` naming its class.
     """
-    run = controller.start(batch, steps)
+    if (ny, nu) != (1, 1):
+        law = controller.law if isinstance(controller, Controller) else controller
+        law.check_channels(ny, nu)
+        run = controller.start(batch, steps, ny=ny, nu=nu)
+    else:
+        run = controller.start(batch, steps)
     step = getattr(run, "step", None)
     if not callable(step):
         raise ParameterError("law.start", type(run).__name__, "a run with a step(t, y_hat, dy_hat, u, y_star, arrived) "

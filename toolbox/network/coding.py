@@ -111,11 +111,12 @@ class Encoder:
     ----------
     quantizer : UniformQuantizer
         The quantizer applied to the scaled innovation.
-    batch : int
-        Number of realizations coded at once.
+    batch : int or tuple of int
+        Number of realizations coded at once, or ``(B, ny)``: one coder per realization
+        and output channel.
     """
 
-    def __init__(self, quantizer: UniformQuantizer, batch: int):
+    def __init__(self, quantizer: UniformQuantizer, batch: int | tuple[int, int]):
         self.quantizer = quantizer
         self.state = np.zeros(batch)  # m(t), m(0) = 0
         self.max_level = np.zeros(batch)  # largest |i| sent so far, for bits per sample
@@ -124,7 +125,7 @@ class Encoder:
         """Code the new value ``z``; return ``sigma`` (a multiple of the quantizer step)."""
         level = self.quantizer.index((z - self.state) / upsilon)
         np.maximum(self.max_level, np.abs(level), out=self.max_level)
-        sigma = self.quantizer.step * level
+        sigma = self.quantizer.value_of(level)
         self.state += upsilon * sigma
         return sigma
 
@@ -132,7 +133,7 @@ class Encoder:
 class Decoder:
     """Controller-side coder, eq. (11): ``y_hat += upsilon * sigma``, ``y_hat(0) = 0``."""
 
-    def __init__(self, batch: int):
+    def __init__(self, batch: int | tuple[int, int]):
         self.value = np.zeros(batch)
 
     def decode(self, sigma: np.ndarray, upsilon: float) -> np.ndarray:

@@ -10,7 +10,7 @@ import numpy as np
 
 from ..errors import ParameterError
 from ..registry import register
-from ..validation import check_int, check_real, set_field
+from ..validation import check_int, check_real, check_vector, set_field
 
 __all__ = ["UniformQuantizer", "bits_for_level"]
 
@@ -25,19 +25,29 @@ class UniformQuantizer:
 
     Parameters
     ----------
-    step : float
-        Quantization step (the paper's quantizer has step 1), > 0.
+    step : float or sequence of float
+        Quantization step (the paper's quantizer has step 1), > 0; on a plant with
+        several outputs a sequence gives each output channel its own step (one per
+        channel, in output order), a single number serves every channel.
     levels : float
         Largest level ``L_q`` (an integer >= 1) or ``inf`` for an unbounded quantizer.
     """
 
-    step: float = 1.0
+    step: float | tuple[float, ...] = 1.0
     levels: float = math.inf
 
     registry_slot: ClassVar[str] = "quantizer"
 
     def __post_init__(self):
-        set_field(self, "step", check_real("step", self.step, low=0.0, low_open=True))
+        if isinstance(self.step, (list, tuple, np.ndarray)):
+            steps = check_vector("step", self.step)
+            for i, value in enumerate(steps):
+                check_real(f"step[{i}]", value, low=0.0, low_open=True)
+            # One number per channel; the array divides a (B, ny) row channel by channel.
+            set_field(self, "step", steps[0] if len(steps) == 1 else steps)
+        else:
+            set_field(self, "step", check_real("step", self.step, low=0.0, low_open=True))
+        object.__setattr__(self, "_step", np.asarray(self.step) if isinstance(self.step, tuple) else self.step)
         levels = check_real("levels", self.levels, low=1.0, allow_inf=True)
         if not math.isinf(levels) and levels != int(levels):
             raise ParameterError("levels", self.levels, "an integer >= 1 or inf")
@@ -63,20 +73,30 @@ class UniformQuantizer:
         return cls(step=step, levels=float(2 ** (bits - 1) - 1))
 
     @property
+    def channels(self) -> int | None:
+        """The number of output channels the steps are given for, ``None`` for one step
+        that serves any number of channels."""
+        return len(self.step) if isinstance(self.step, tuple) else None
+
+    @property
     def bounded(self) -> bool:
         """True if the quantizer saturates at a finite top level."""
         return not math.isinf(self.levels)
 
     def index(self, z: np.ndarray) -> np.ndarray:
         """The integer level ``i`` of each value (as floats), saturated at ``±levels``."""
-        i = np.floor(np.abs(z) / self.step + 0.5)
+        i = np.floor(np.abs(z) / self._step + 0.5)
         if self.bounded:
             np.minimum(i, self.levels, out=i)
         return np.copysign(i, z)
 
     def __call__(self, z: np.ndarray) -> np.ndarray:
         """Quantized value ``step * index(z)``."""
-        return self.step * self.index(z)
+        return self.value_of(self.index(z))
+
+    def value_of(self, level: np.ndarray) -> np.ndarray:
+        """The value a level stands for, ``step * level`` (channel by channel with a step per channel)."""
+        return self._step * level
 
     @property
     def bits(self) -> float:

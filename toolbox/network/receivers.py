@@ -90,15 +90,18 @@ class Receiver:
         """A naive receiver: zero on loss and the plain quantizer (QDDMFAPC's)."""
         return cls("zero", "plain")
 
-    def start(self, batch: int, steps: int, quantizer: UniformQuantizer | None) -> ReceiverRun:
-        """Allocate the receiver state for one batched run."""
+    def start(self, batch: int | tuple[int, int], steps: int, quantizer: UniformQuantizer | None) -> ReceiverRun:
+        """Allocate the receiver state for one batched run: ``batch`` realizations, or
+        ``(batch, ny)`` for a plant with ``ny`` output channels, each channel with its own
+        compensation, encoder/decoder pair and quantizer step."""
         return ReceiverRun(self, batch, steps, quantizer)
 
 
 class ReceiverRun:
     """The mutable state of a :class:`Receiver` over one batch."""
 
-    def __init__(self, config: Receiver, batch: int, steps: int, quantizer: UniformQuantizer | None):
+    def __init__(self, config: Receiver, batch: int | tuple[int, int], steps: int,
+                 quantizer: UniformQuantizer | None):
         self.hold = config.compensation == "hold"
         self.coding = "none" if quantizer is None else config.coding
         self.quantizer = quantizer
@@ -114,9 +117,12 @@ class ReceiverRun:
     def receive(self, t: int, y: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Process the measurement of time ``t`` (``t >= 1``).
 
+        Every operation is channel by channel: ``y`` and ``h`` are ``(B,)``, or
+        ``(B, ny)`` with several output channels.
+
         Returns
         -------
-        y_c, y_hat, dy_hat : ndarray, shape (B,)
+        y_c, y_hat, dy_hat : ndarray, shape (B,) or (B, ny)
             Compensated measurement, decoded output and decoded increment.
         """
         if self.hold:
@@ -131,7 +137,7 @@ class ReceiverRun:
         if self.coding == "plain":
             level = self.quantizer.index(y_c)
             np.maximum(self.max_level, np.abs(level), out=self.max_level)
-            y_hat = self.quantizer.step * level
+            y_hat = self.quantizer.value_of(level)
             dy_hat = y_hat - self.prev_decoded
             self.prev_decoded = y_hat
             return y_c, y_hat, dy_hat
@@ -142,10 +148,12 @@ class ReceiverRun:
         return y_c, y_hat, dy_hat
 
     def bits(self) -> np.ndarray:
-        """Bits per sample actually used per realization, shape ``(B,)``.
+        """Bits per sample actually used per realization (and output channel), shape
+        ``(B,)`` (or ``(B, ny)``).
 
         ``ceil(log2(2 L + 1))`` with ``L`` the largest level sent (or ``L_q`` for a
-        bounded quantizer), summed over the channels; 64 for an unquantized channel.
+        bounded quantizer), summed over the coded signals (``y`` and ``Δy`` for the
+        encoder); 64 for an unquantized channel.
         """
         if self.coding == "none":
             return np.full(self.max_level.shape, UNQUANTIZED_BITS)

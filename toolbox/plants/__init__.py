@@ -10,9 +10,9 @@
 from .base import HistoryPlant, Plant, PlantRun, start_plant
 from .benchmark import CubicPlant, PaperPlant
 from .control_system import ControlSystemPlant, StateSpace, TransferFunction
-from .disturbances import Disturbance, NoDisturbance, PaperDisturbance
+from .disturbances import ChannelDisturbance, Disturbance, NoDisturbance, PaperDisturbance
 from .ode import ODEPlant
-from .references import ArrayReference, Constant, Reference, Sinusoid, SquareWave
+from .references import ArrayReference, ChannelReference, Constant, Reference, Sinusoid, SquareWave
 
 __all__ = [
     "Plant",
@@ -30,7 +30,9 @@ __all__ = [
     "Constant",
     "Sinusoid",
     "ArrayReference",
+    "ChannelReference",
     "Disturbance",
     "NoDisturbance",
     "PaperDisturbance",
+    "ChannelDisturbance",
 ]

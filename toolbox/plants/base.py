@@ -15,6 +15,13 @@ run: subclass :class:`HistoryPlant` and write :meth:`PlantRun.step`. A plant wit
 internal state (a state-space model, say) returns a new :class:`PlantRun` from
 :meth:`Plant.start`. :func:`toolbox.check_plant` names every breach of this contract.
 
+**Channels.** A plant declares its output and input counts, :attr:`Plant.ny` and
+:attr:`Plant.nu` (1 and 1 by default). A single-input single-output plant sees the
+histories and returns ``y(t+1)`` in the shapes above. A plant with several channels
+sees ``y`` of shape ``(steps + 2, B, ny)`` and ``u`` of shape ``(steps + 2, B, nu)``
+and returns ``(B, ny)``; a run that sets :attr:`PlantRun.channel_axis` gets those
+three-dimensional arrays with one channel too (one code for every channel count).
+
 Plants written for the earlier contract (``step(t, y, u, state)`` on the plant, with
 ``start`` returning the state) still run, through :func:`start_plant`, with a
 :class:`DeprecationWarning`.
@@ -35,27 +42,33 @@ __all__ = ["Plant", "PlantRun", "HistoryPlant", "start_plant"]
 class PlantRun(abc.ABC):
     """The mutable state of one plant over one batch of realizations."""
 
+    #: True: the run takes channel-last histories, ``(steps + 2, B, n)``, and returns
+    #: ``(B, ny)`` even with one channel (False: squeezed single-channel arrays then).
+    channel_axis: ClassVar[bool] = False
+
     def initial_output(self, t: int) -> np.ndarray | float:
         """The output before the controller acts, ``y(0) ... y(t)`` with ``t`` the
-        scenario's first step: a scalar or shape ``(B,)`` (default 0)."""
+        scenario's first step: a scalar or shape ``(B,)`` (``(ny,)`` or ``(B, ny)`` with
+        several outputs; default 0)."""
         return 0.0
 
     @abc.abstractmethod
     def step(self, t: int, y: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """Return ``y(t+1)`` (without disturbance), shape ``(B,)``.
+        """Return ``y(t+1)`` (without disturbance), shape ``(B,)`` (``(B, ny)`` with channels).
 
         Parameters
         ----------
         t : int
             Current time; ``y[t]`` and ``u[t]`` are the latest entries.
-        y, u : ndarray, shape (steps + 2, B)
-            Time-major histories (index = time). Entries up to the first step hold
+        y, u : ndarray, shape (steps + 2, B) or (steps + 2, B, n)
+            Time-major histories (index = time), with a last axis of ``ny`` outputs
+            and ``nu`` inputs for a plant with several channels. Entries up to the first step hold
             :meth:`initial_output`; inputs before it are 0.
         """
 
 
 class Plant:
-    """Base class: a batched discrete-time SISO plant, described by its parameters.
+    """Base class: a batched discrete-time plant, described by its parameters.
 
     Subclass it (a frozen dataclass whose fields are the plant's parameters) and
     implement :meth:`start`, or subclass :class:`HistoryPlant` for a plant without
@@ -63,6 +76,16 @@ class Plant:
     """
 
     registry_slot: ClassVar[str] = "plant"
+
+    @property
+    def ny(self) -> int:
+        """The number of outputs (default 1)."""
+        return 1
+
+    @property
+    def nu(self) -> int:
+        """The number of inputs (default 1)."""
+        return 1
 
     @property
     def sample_time(self) -> float:

@@ -10,26 +10,49 @@ from typing import ClassVar
 import numpy as np
 
 from ..errors import ParameterError
+from ..random import streams
 from ..registry import register
 from ..validation import check_int, check_real, set_field
 
-__all__ = ["Disturbance", "NoDisturbance", "PaperDisturbance"]
+__all__ = ["Disturbance", "NoDisturbance", "PaperDisturbance", "ChannelDisturbance"]
 
 
 class Disturbance(abc.ABC):
-    """Produces ``d[b, t]``, shape ``(B, steps + 1)``, from each realization's stream."""
+    """Produces ``d[b, t]``, shape ``(B, steps + 1)``, from each realization's stream.
+
+    A disturbance is on one output channel; :class:`ChannelDisturbance` puts one on
+    each channel of a plant with several outputs.
+    """
 
     registry_slot: ClassVar[str] = "disturbance"
+
+    @property
+    def channels(self) -> int | None:
+        """Output channels the disturbance is for (1; ``None``: any number, as no disturbance)."""
+        return 1
 
     @abc.abstractmethod
     def sample(self, rngs: Sequence[np.random.Generator], steps: int) -> np.ndarray:
         """Return the disturbance for every realization and time ``0 ... steps``."""
 
+    def realize(self, seeds: Sequence[int], steps: int, channels: int = 1) -> np.ndarray:
+        """The disturbance of every seed: ``(B, steps + 1)``, or ``(B, steps + 1, channels)``
+        for several output channels (only a disturbance of that many channels, or none)."""
+        if self.channels not in (None, channels):
+            raise ParameterError("disturbance", f"{self.channels} channel(s)", f"a disturbance of {channels} output "
+                                 "channel(s) (toolbox.plants.ChannelDisturbance: one per channel), or none")
+        d = self.sample(streams(seeds, "disturbance"), steps)
+        return d if channels == 1 else np.zeros((*d.shape, channels))
+
 
 @register
 @dataclasses.dataclass(frozen=True)
 class NoDisturbance(Disturbance):
-    """``d(t) = 0``."""
+    """``d(t) = 0`` (on every output channel)."""
+
+    @property
+    def channels(self) -> None:
+        return None
 
     def sample(self, rngs, steps) -> np.ndarray:
         return np.zeros((len(rngs), steps + 1))
@@ -85,3 +108,44 @@ class PaperDisturbance(Disturbance):
         if n:
             d[:, noise_window] = self.noise_amplitude * np.stack([rng.random(n) for rng in rngs])
         return d
+
+
+@register
+@dataclasses.dataclass(frozen=True)
+class ChannelDisturbance(Disturbance):
+    """One disturbance per output channel of a plant with several outputs.
+
+    Channel ``c`` draws from its own random stream (channel 0 from the stream a
+    single-output scenario uses, see :func:`toolbox.random.streams`), so adding a
+    channel changes no other channel's draws.
+
+    Parameters
+    ----------
+    disturbances : sequence of Disturbance
+        The disturbance of each output channel, in output order (``NoDisturbance()``
+        for a channel without one), each of one channel.
+    """
+
+    disturbances: tuple[Disturbance, ...] = ()
+
+    def __post_init__(self):
+        parts = tuple(self.disturbances) if isinstance(self.disturbances, (list, tuple)) else ()
+        if not parts or not all(isinstance(p, Disturbance) and p.channels in (1, None) for p in parts):
+            raise ParameterError("disturbances", self.disturbances,
+                                 "a non-empty sequence of single-channel Disturbances, one per output channel")
+        object.__setattr__(self, "disturbances", parts)
+
+    @property
+    def channels(self) -> int:
+        """The number of output channels."""
+        return len(self.disturbances)
+
+    def sample(self, rngs, steps) -> np.ndarray:
+        """Channel 0's disturbance (:meth:`realize` draws them all)."""
+        return self.disturbances[0].sample(rngs, steps)
+
+    def realize(self, seeds, steps, channels=1) -> np.ndarray:
+        if channels != self.channels:
+            super().realize(seeds, steps, channels)  # refuses the mismatch
+        return np.stack([part.sample(streams(seeds, "disturbance", channel=c), steps)
+                         for c, part in enumerate(self.disturbances)], axis=2)

@@ -12,17 +12,22 @@ from ..errors import ParameterError
 from ..registry import register
 from ..validation import check_real, set_field
 
-__all__ = ["Reference", "SquareWave", "Constant", "Sinusoid", "ArrayReference"]
+__all__ = ["Reference", "SquareWave", "Constant", "Sinusoid", "ArrayReference", "ChannelReference"]
 
 
 class Reference(abc.ABC):
-    """A reference known in advance over the whole run."""
+    """A reference known in advance over the whole run, for one output channel
+    (:class:`ChannelReference` combines one per channel)."""
 
     registry_slot: ClassVar[str] = "reference"
 
+    #: Output channels the reference is for.
+    channels: ClassVar[int] = 1
+
     @abc.abstractmethod
     def values(self, length: int) -> np.ndarray:
-        """Return ``y*(0), ..., y*(length - 1)``."""
+        """Return ``y*(0), ..., y*(length - 1)``, shape ``(length,)`` (``(length, ny)``
+        for several channels)."""
 
 
 @register
@@ -136,5 +141,42 @@ class ArrayReference(Reference):
 
     def __eq__(self, other):
         return isinstance(other, ArrayReference) and np.array_equal(self.data, other.data)
+
+    __hash__ = None
+
+
+@register
+@dataclasses.dataclass(frozen=True, eq=False)
+class ChannelReference(Reference):
+    """One reference per output channel of a plant with several outputs.
+
+    Parameters
+    ----------
+    references : sequence of Reference
+        The reference of each output channel, in output order (at least two: one
+        channel is the reference itself).
+    """
+
+    references: tuple[Reference, ...] = ()
+
+    def __post_init__(self):
+        parts = tuple(self.references) if isinstance(self.references, (list, tuple)) else ()
+        if len(parts) < 2 or not all(isinstance(p, Reference) and not isinstance(p, ChannelReference)
+                                     for p in parts):
+            raise ParameterError("references", self.references, "a sequence of at least two single-channel References, "
+                                 "one per output channel")
+        object.__setattr__(self, "references", parts)
+
+    @property
+    def channels(self) -> int:
+        """The number of output channels."""
+        return len(self.references)
+
+    def values(self, length) -> np.ndarray:
+        """``y*(k)`` of every channel, shape ``(length, ny)``."""
+        return np.stack([part.values(length) for part in self.references], axis=1)
+
+    def __eq__(self, other):
+        return isinstance(other, ChannelReference) and self.references == other.references
 
     __hash__ = None
