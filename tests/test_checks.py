@@ -239,3 +239,33 @@ def test_a_plant_run_of_its_own_carries_its_state():
     res = toolbox.simulate(sc, Controller(_Law()), seeds=[0, 1])
     assert res.y[0, 0] == 1.0
     np.testing.assert_allclose(res.y[:, 1:], 1.0 + np.cumsum(res.u, axis=1)[:, :-1], rtol=1e-12)
+
+
+def test_a_plant_and_a_law_with_channels_pass_the_checks_for_their_channels():
+    from channel_parts import FirstOrder, Integral, TwoFirstOrder
+
+    toolbox.check_plant(TwoFirstOrder())
+    toolbox.check_plant(FirstOrder())  # a run that takes channel axes, with one channel
+    toolbox.check_law(Integral(), ny=2, nu=2)
+    toolbox.check_law(Integral())
+
+
+def test_a_law_is_checked_against_the_channels_it_refuses():
+    from channel_parts import Integral
+
+    with pytest.raises(ContractError, match=r"check_channels\(2, 3\) refused the channels: .*a square plant"):
+        toolbox.check_law(Integral(), ny=2, nu=3)
+    with pytest.raises(ContractError, match="single-channel law"):
+        toolbox.check_law(toolbox.controllers.MFAC.paper(), ny=2, nu=2)
+
+
+def test_a_plant_with_channels_returning_one_channel_is_named():
+    from channel_parts import TwoFirstOrder
+
+    @dataclasses.dataclass(frozen=True)
+    class OneOut(TwoFirstOrder):
+        def step(self, t, y, u):
+            return y[t, :, 0]
+
+    with pytest.raises(ContractError, match=r"step\(1, y, u\) for the batch returned shape \(3,\): expected \(3, 2\)"):
+        toolbox.check_plant(OneOut())

@@ -63,3 +63,17 @@ def test_the_arrival_rate_is_a_sliding_mean_of_the_flags():
     expected = [h[max(0, k - 19):k + 1].mean() for k in range(300)]
     np.testing.assert_allclose(rate, expected, rtol=0, atol=1e-12)
     assert ax.get_lines()[1].get_ydata()[0] == pytest.approx(h.mean())
+
+
+def test_a_run_with_channels_gets_a_panel_per_channel():
+    from channel_parts import Integral, mimo_scenario
+
+    controllers = {"k=0.3": toolbox.controllers.Controller(Integral()),
+                   "k=0.2": toolbox.controllers.Controller(Integral(k=0.2))}
+    cmp = toolbox.compare(mimo_scenario(), controllers, seeds=2)
+    fig = cmp.results["k=0.3"].plot()
+    assert [ax.get_ylabel() for ax in fig.axes] == ["output y[0]", "output y[1]", "input u[0]", "input u[1]"]
+    np.testing.assert_array_equal(fig.axes[1].lines[1].get_ydata(), cmp.results["k=0.3"].y[0, :, 1])
+    fig = cmp.plot("u")
+    assert [ax.get_ylabel() for ax in fig.axes] == ["input u[0]", "input u[1]"]
+    assert [line.get_label() for line in fig.axes[1].lines] == ["k=0.3", "k=0.2"]

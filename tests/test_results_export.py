@@ -165,3 +165,19 @@ def test_a_comparison_without_results_cannot_export(scenario):
     for method in (cmp.to_xarray, cmp.to_dataframe):
         with pytest.raises(ConfigurationError, match="keep_results"):
             method()
+
+
+def test_a_run_with_channels_names_its_output_and_input_dimensions():
+    from channel_parts import Integral, mimo_scenario
+
+    res = toolbox.simulate(mimo_scenario(), toolbox.controllers.Controller(Integral()), seeds=[4, 9])
+    ds = res.to_xarray()
+    assert ds["y"].dims == ("realization", "time", "output") and ds["u"].dims == ("realization", "time", "input")
+    assert ds["h"].dims == ("realization", "time", "output") and ds.sizes["output"] == 2
+    np.testing.assert_array_equal(ds["y_star"].values[1], res.signals["y_star"])
+    table = res.to_dataframe()
+    np.testing.assert_array_equal(table["u[1]"].to_numpy().reshape(2, -1), res.u[:, :, 1])
+    response = res.response(1, outputs=("y", "y_star"))
+    assert response.output_labels == ["y[0]", "y[1]", "y_star[0]", "y_star[1]"]
+    assert response.input_labels == ["u[0]", "u[1]"]
+    np.testing.assert_array_equal(response.outputs[1], res.y[1, :, 1])

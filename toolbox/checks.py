@@ -8,7 +8,9 @@ instead of the first failure somewhere inside a long run. They check what the lo
 relies on: the types, the shapes, finite values for sane inputs, histories left as
 they were handed over, a law that reads nothing past time ``t``, and a batch whose
 rows do not depend on each other (a realization's result must not depend on what else
-is in its batch or chunk).
+is in its batch or chunk). A plant declares its channels (``ny``, ``nu``); a law is
+checked for the channels given (``check_law(law, ny=2, nu=2)``), with the histories of
+that many channels.
 """
 
 from __future__ import annotations
@@ -57,7 +59,8 @@ def check_plant(plant: Plant, *, batch: int = 3, steps: int = 12, amplitude: flo
     dt = plant.sample_time
     if not (isinstance(dt, (int, float)) and np.isfinite(dt) and dt > 0):
         found.append(f"sample_time is {dt!r}: expected a finite number > 0")
-    u = np.random.default_rng(_SEED).uniform(-amplitude, amplitude, (steps + 2, batch))
+    ny, nu = plant.ny, plant.nu
+    u = np.random.default_rng(_SEED).uniform(-amplitude, amplitude, (steps + 2, batch, *_extra(ny, nu, nu)))
     u[:2] = 0.0
     together = _drive_plant(plant, batch, steps, u, found, "the batch")
     if together is not None and not found:
@@ -80,35 +83,39 @@ def _drive_plant(plant, batch, steps, u, found, what):
                      + (" (the earlier step(t, y, u, state) contract: subclass HistoryPlant or return a PlantRun)"
                         if earlier else ""))
         return None
-    y = np.zeros((steps + 2, batch))
+    ny, nu = plant.ny, plant.nu
+    row = (batch, *_extra(ny, nu, ny))
+    y = np.zeros((steps + 2, *row))
     try:
         y0 = np.asarray(run.initial_output(1), dtype=float)
     except Exception as exc:
         found.append(f"initial_output(1) raised {type(exc).__name__}: {exc}")
         return None
-    if y0.shape not in ((), (batch,)) or not np.all(np.isfinite(y0)):
-        found.append(f"initial_output(1) for {what} is {y0!r}: expected a finite scalar or shape ({batch},)")
+    if y0.shape not in {(), row, row[1:]} or not np.all(np.isfinite(y0)):
+        found.append(f"initial_output(1) for {what} is {y0!r}: expected a finite scalar or shape {_text(row)}")
         return None
     y[:2] = y0
+    seen_y, seen_u, expected = _views(run, row, y, u)
     for t in range(1, steps + 1):
         y_seen, u_seen = y.copy(), u.copy()
         try:
-            out = run.step(t, y, u)
+            out = run.step(t, seen_y, seen_u)
         except Exception as exc:
             found.append(f"step({t}, y, u) raised {type(exc).__name__}: {exc}")
             return None
-        problem = _per_row(out, batch, f"step({t}, y, u) for {what}")
+        problem = _per_row(out, expected, f"step({t}, y, u) for {what}")
         if problem:
             found.append(problem)
             return None
         if not (np.array_equal(y, y_seen, equal_nan=True) and np.array_equal(u, u_seen)):
             found.append(f"step({t}, y, u) changed the histories it was handed: a run keeps its state itself")
             return None
-        y[t + 1] = out
+        y[t + 1] = np.reshape(out, row)
     return y
 
 
-def check_law(law: Law | Controller, *, batch: int = 3, steps: int = 20, rtol: float = 0.0) -> None:
+def check_law(law: Law | Controller, *, batch: int = 3, steps: int = 20, rtol: float = 0.0, ny: int = 1,
+              nu: int = 1) -> None:
     """Run a law for a few steps on made-up signals and raise if it breaks the law contract.
 
     Parameters
@@ -117,6 +124,10 @@ def check_law(law: Law | Controller, *, batch: int = 3, steps: int = 20, rtol: f
         The law to check (a controller's law is checked).
     batch, steps : int
         Size of the trial batch (>= 2) and its length.
+    ny, nu : int
+        The channels of the plant to check the law for (default one and one): the law
+        must accept them (:meth:`~toolbox.controllers.Law.check_channels`) and take and
+        return histories of that many outputs and inputs.
     rtol : float
         How far a row of the batch may be from the same realization run alone: 0 (bit
         for bit) for elementwise laws; an optimizer-based law has a solver tolerance.
@@ -136,27 +147,35 @@ def check_law(law: Law | Controller, *, batch: int = 3, steps: int = 20, rtol: f
     if not (isinstance(horizon, (int, np.integer)) and horizon >= 1):
         found.append(f"horizon is {horizon!r}: expected an integer >= 1")
         raise ContractError(name, found)
+    if (ny, nu) != (1, 1):
+        try:
+            law.check_channels(ny, nu)
+        except Exception as exc:
+            raise ContractError(name, [f"check_channels({ny}, {nu}) refused the channels: {exc}"]) from None
     rng = np.random.default_rng(_SEED)
-    y_hat = rng.uniform(-1.0, 1.0, (steps + 1, batch))
+    extra = _extra(ny, nu, ny)
+    y_hat = rng.uniform(-1.0, 1.0, (steps + 1, batch, *extra))
+    wave = np.where(np.arange(steps + horizon + 2) % 10 < 5, 1.0, -1.0)
     signals = {"y_hat": y_hat, "dy_hat": np.diff(y_hat, axis=0, prepend=0.0),
-               "arrived": rng.random((steps + 1, batch)) < 0.8,
-               "y_star": np.where(np.arange(steps + horizon + 2) % 10 < 5, 1.0, -1.0)}
-    together = _drive_law(law, batch, steps, signals, found, "the batch")
+               "arrived": rng.random((steps + 1, batch, *extra)) < 0.8,
+               "y_star": wave[:, None] * np.arange(1.0, ny + 1.0) if extra else wave}
+    together = _drive_law(law, batch, steps, signals, found, "the batch", (ny, nu))
     if together is not None and not found:
         def alone(b):
             row = {k: (v if k == "y_star" else v[:, b : b + 1]) for k, v in signals.items()}
-            return _drive_law(law, 1, steps, row, found, f"realization {b} alone")
+            return _drive_law(law, 1, steps, row, found, f"realization {b} alone", (ny, nu))
 
         _compare_rows(together, alone, "inputs", rtol, found)
     if found:
         raise ContractError(name, found)
 
 
-def _drive_law(law, batch, steps, signals, found, what):
+def _drive_law(law, batch, steps, signals, found, what, channels=(1, 1)):
     """The inputs a run computes on ``signals`` (the future blanked at NaN), or None after
     recording why there are none."""
+    ny, nu = channels
     try:
-        run = law.start(batch, steps)
+        run = law.start(batch, steps) if channels == (1, 1) else law.start(batch, steps, ny=ny, nu=nu)
     except Exception as exc:
         found.append(f"start({batch}, {steps}) raised {type(exc).__name__}: {exc}")
         return None
@@ -168,27 +187,29 @@ def _drive_law(law, batch, steps, signals, found, what):
         found.append(f"{type(run).__name__}.step takes no 'arrived' argument: the contract is "
                      "step(t, y_hat, dy_hat, u, y_star, arrived)")
         return None
-    u = np.zeros((steps + 2, batch))
+    row = (batch, *_extra(ny, nu, nu))
+    u = np.zeros((steps + 2, *row))
     first = 2
     for t in range(first, steps + 1):
         # What the loop has not yet filled is NaN here: a law that reads past t shows it.
         seen = {k: (v.copy() if k == "y_star" else _blank_after(v, t)) for k, v in signals.items()}
         u_seen = _blank_after(u, t - 1)
         handed = {k: v.copy() for k, v in seen.items()}
+        *views, expected = _views(run, row, seen["y_hat"], seen["dy_hat"], u_seen, seen["y_star"], seen["arrived"])
         try:
-            out = step(t, seen["y_hat"], seen["dy_hat"], u_seen, seen["y_star"], seen["arrived"])
+            out = step(t, *views)
         except Exception as exc:
             found.append(f"step({t}, ...) raised {type(exc).__name__}: {exc}")
             return None
-        problem = _per_row(out, batch, f"step({t}, ...) for {what}")
+        problem = _per_row(out, expected, f"step({t}, ...) for {what}")
         if problem:
             found.append(problem + ("; it may read y_hat, dy_hat or u past time t (NaN there in this check)"
-                                    if np.shape(out) == (batch,) else ""))
+                                    if np.shape(out) == expected else ""))
             return None
         if any(not np.array_equal(seen[k], handed[k], equal_nan=True) for k in seen):
             found.append(f"step({t}, ...) changed the histories it was handed (y_hat, dy_hat, y_star or arrived)")
             return None
-        u[t] = out
+        u[t] = np.reshape(out, row)
     try:
         records = run.signals() if callable(getattr(run, "signals", None)) else {}
     except Exception as exc:
@@ -213,6 +234,25 @@ def _compare_rows(together: np.ndarray, alone, what: str, rtol: float, found: li
             return
 
 
+def _extra(ny: int, nu: int, n: int) -> tuple[int, ...]:
+    """The channel axis of a history of ``n`` channels: none for one output and one input
+    (the single-channel shapes), else ``(n,)``."""
+    return () if (ny, nu) == (1, 1) else (n,)
+
+
+def _views(run, row: tuple[int, ...], *arrays: np.ndarray):
+    """The arrays as the loop hands them to ``run``, and the shape of the result it expects
+    (``row``, one result row of the loop's histories): a run that takes channel axes
+    (``channel_axis``) gets a last axis of one in a single-channel loop, and returns it."""
+    if len(row) == 1 and getattr(run, "channel_axis", False):
+        return (*(a[..., None] for a in arrays), (row[0], 1))
+    return (*arrays, row)
+
+
+def _text(shape: tuple[int, ...]) -> str:
+    return f"({shape[0]},)" if len(shape) == 1 else str(shape)
+
+
 def _takes_arrivals(step) -> bool:
     try:
         inspect.signature(step).bind(0, None, None, None, None, None)
@@ -230,10 +270,11 @@ def _blank_after(history: np.ndarray, t: int) -> np.ndarray:
     return out
 
 
-def _per_row(value: Any, batch: int, where: str) -> str | None:
+def _per_row(value: Any, expected: tuple[int, ...], where: str) -> str | None:
     shape = getattr(value, "shape", None)
-    if shape != (batch,):
-        return f"{where} returned shape {shape if shape is not None else type(value).__name__}: expected ({batch},)"
+    if shape != expected:
+        return (f"{where} returned shape {shape if shape is not None else type(value).__name__}: "
+                f"expected {_text(expected)}")
     if not np.issubdtype(np.asarray(value).dtype, np.number):
         return f"{where} returned dtype {np.asarray(value).dtype}: expected real numbers"
     if not np.all(np.isfinite(value)):

@@ -8,10 +8,12 @@ dependencies.
 
 Layout. A signal of a :class:`~toolbox.Results` is an array ``(B, T + 1)``:
 realization first, then time. Its dimensions are named by :data:`SIGNAL_DIMS`
-(``realization``, ``time``); a multi-channel signal ``(B, T + 1, C)`` takes the
-third name, ``channel``, so the layout extends without renaming anything. Time is
-``k * dt`` (the plant's time unit, :attr:`toolbox.Results.dt`), and the step index
-``k`` is kept beside it.
+(``realization``, ``time``). A run with several channels adds the dimension
+``output`` (``y``, ``y_star``, ``y_received``, ``h``, ... of shape ``(B, T + 1,
+ny)``) or ``input`` (``u``, ``(B, T + 1, nu)``), and a law's matrix record such as the
+pseudo-Jacobian estimate ``phi`` ``(B, T + 1, ny, nu)`` both; an axis of another
+length is ``<signal>_axis<k>``. Time is ``k * dt`` (the plant's time unit,
+:attr:`toolbox.Results.dt`), and the step index ``k`` is kept beside it.
 
 The functions take the results object itself and read only its public attributes
 (``signals``, ``seeds``, ``t``, ``k``, ``dt``, ``metadata``, ``fingerprint``, ...):
@@ -34,11 +36,16 @@ if TYPE_CHECKING:
     import control
     import xarray
 
-__all__ = ["SIGNAL_DIMS", "XARRAY_EXTRA", "require_xarray", "results_to_xarray", "results_to_dataframe",
+__all__ = ["SIGNAL_DIMS", "CHANNEL_DIMS", "XARRAY_EXTRA", "require_xarray", "results_to_xarray", "results_to_dataframe",
            "results_response", "comparison_to_xarray", "comparison_to_dataframe", "config_json"]
 
-#: Dimension names of a signal's axes, in order: ``(B, T + 1)`` now, ``(B, T + 1, C)`` with channels.
-SIGNAL_DIMS = ("realization", "time", "channel")
+#: Dimension names of every signal's first two axes, ``(B, T + 1)``.
+SIGNAL_DIMS = ("realization", "time")
+#: The dimensions of a run's output and input channels (a signal's axes after time).
+CHANNEL_DIMS = ("output", "input")
+#: The standard signals over the input channels, and over the output channels.
+INPUT_SIGNALS = ("u",)
+OUTPUT_SIGNALS = ("y", "y_star", "y_received", "dy_received", "y_compensated", "h", "d")
 #: The optional dependency group that brings xarray.
 XARRAY_EXTRA = "xarray"
 
@@ -90,11 +97,25 @@ def _json_default(value: Any) -> Any:
     return str(value)
 
 
-def _dims(name: str, arr: np.ndarray) -> tuple[str, ...]:
-    if arr.ndim not in (2, 3):
-        raise ParameterError(f"signal {name!r} shape", arr.shape, "(realizations, steps + 1) or (realizations, "
-                                                                  "steps + 1, channels)")
-    return SIGNAL_DIMS[: arr.ndim]
+def _dims(name: str, arr: np.ndarray, ny: int, nu: int) -> tuple[str, ...]:
+    """The dimension names of a signal: realization, time, then its channel axes."""
+    if arr.ndim < 2:
+        raise ParameterError(f"signal {name!r} shape", arr.shape, "(realizations, steps + 1, ...)")
+    rest = arr.shape[2:]
+    if not rest:
+        return SIGNAL_DIMS
+    if name in INPUT_SIGNALS and rest == (nu,):
+        return (*SIGNAL_DIMS, "input")
+    if name in OUTPUT_SIGNALS and rest == (ny,):
+        return (*SIGNAL_DIMS, "output")
+    if rest == (ny, nu):
+        return (*SIGNAL_DIMS, *CHANNEL_DIMS)
+    return (*SIGNAL_DIMS, *(f"{name}_axis{k}" for k in range(2, arr.ndim)))
+
+
+def _channel_counts(results) -> tuple[int, int]:
+    y, u = results.signals["y"], results.signals["u"]
+    return (1 if y.ndim == 2 else y.shape[2]), (1 if u.ndim == 2 else u.shape[2])
 
 
 def _signal(results, name: str) -> np.ndarray:
@@ -141,9 +162,10 @@ def results_to_xarray(results) -> xarray.Dataset:
     """One result as an ``xarray.Dataset`` (see :meth:`toolbox.Results.to_xarray`)."""
     xr = require_xarray()
     data_vars = {}
+    ny, nu = _channel_counts(results)
     for name in results.signals:
         arr = _signal(results, name)
-        data_vars[name] = (_dims(name, arr), arr, {"long_name": _LONG_NAMES.get(name, name)})
+        data_vars[name] = (_dims(name, arr, ny, nu), arr, {"long_name": _LONG_NAMES.get(name, name)})
     data_vars["bits"] = ("realization", results.bits, {"long_name": "bits per sample on the network"})
     data_vars["diverged_at"] = ("realization", results.diverged_at,
                                 {"long_name": "step at which the realization diverged (-1: never)"})
@@ -152,7 +174,7 @@ def results_to_xarray(results) -> xarray.Dataset:
 
 def results_to_dataframe(results) -> pd.DataFrame:
     """One result as a long table (see :meth:`toolbox.Results.to_dataframe`)."""
-    b, n = results.signals["y"].shape
+    b, n = results.signals["y"].shape[:2]
     columns: dict[str, Any] = {
         "controller": np.full(b * n, results.controller, dtype=object),
         "seed": np.repeat(np.asarray(results.seeds, dtype=np.int64), n),
@@ -161,12 +183,11 @@ def results_to_dataframe(results) -> pd.DataFrame:
     }
     for name in results.signals:
         arr = _signal(results, name)
-        dims = _dims(name, arr)
-        if len(dims) == 2:
+        if arr.ndim == 2:
             columns[name] = arr.reshape(b * n)  # realization-major, as the index columns above
-        else:  # one column per channel, "name[c]"
-            for c in range(arr.shape[2]):
-                columns[f"{name}[{c}]"] = arr[:, :, c].reshape(b * n)
+        else:  # one column per channel (or matrix element), "name[c]" ("name[i,j]")
+            for index in np.ndindex(arr.shape[2:]):
+                columns[f"{name}[{','.join(map(str, index))}]"] = arr[(slice(None), slice(None), *index)].reshape(b * n)
     return pd.DataFrame(columns)
 
 
@@ -180,22 +201,38 @@ def results_response(results, realization: int, outputs: Sequence[str], inputs: 
         raise ParameterError("realization", realization, f"an index of one of the {b} realizations, 0 ... {b - 1}")
     outputs, inputs = _check_names(results, outputs, "outputs"), _check_names(results, inputs, "inputs")
     i = int(realization) % b
-    ys = np.array([_signal(results, n)[i] for n in outputs], dtype=float)
-    us = np.array([_signal(results, n)[i] for n in inputs], dtype=float)
-    siso = len(outputs) == 1 and len(inputs) == 1
+    ys, output_labels = _rows(results, outputs, i)
+    us, input_labels = _rows(results, inputs, i)
+    siso = len(ys) == 1 and len(us) == 1
     return control.TimeResponseData(
         np.asarray(results.t, dtype=float), ys[0] if siso else ys, inputs=us[0] if siso else us, issiso=siso,
-        output_labels=outputs, input_labels=inputs, sysname=results.controller,
+        output_labels=output_labels, input_labels=input_labels, sysname=results.controller,
         title=f"{results.controller}, seed {int(results.seeds[i])}")
+
+
+def _rows(results, names: Sequence[str], i: int) -> tuple[np.ndarray, list[str]]:
+    """Realization ``i`` of the named signals as one row per signal and channel (``y[0]``,
+    ``y[1]`` for a signal of several channels), with the rows' labels."""
+    rows, labels = [], []
+    for name in names:
+        arr = np.asarray(_signal(results, name)[i], dtype=float)
+        if arr.ndim == 1:
+            rows.append(arr)
+            labels.append(name)
+        else:
+            flat = arr.reshape(arr.shape[0], -1)
+            rows.extend(flat.T)
+            labels.extend(f"{name}[{','.join(map(str, index))}]" for index in np.ndindex(arr.shape[1:]))
+    return np.array(rows), labels
 
 
 def _same_realizations(results: Mapping[str, Any]) -> tuple[Any, int, int]:
     if not results:
         raise ConfigurationError("this comparison kept no results (keep_results=False): nothing to export")
     first = next(iter(results.values()))
-    b, n = first.signals["y"].shape
+    b, n = first.signals["y"].shape[:2]
     for label, res in results.items():
-        if res.signals["y"].shape != (b, n) or not np.array_equal(res.seeds, first.seeds):
+        if res.signals["y"].shape != first.signals["y"].shape or not np.array_equal(res.seeds, first.seeds):
             raise ConfigurationError(f"controller {label!r}: other realizations or steps than {first.controller!r}; "
                                      "the controllers of one dataset share seeds and steps")
     return first, b, n
@@ -222,7 +259,7 @@ def comparison_to_xarray(results: Mapping[str, Any]) -> xarray.Dataset:
         stacked = np.empty((len(arrays), *shape), dtype=dtype)
         for j, a in enumerate(arrays):
             stacked[j] = math.nan if a is None else a
-        dims = ("controller", *_dims(name, present[0]))
+        dims = ("controller", *_dims(name, present[0], *_channel_counts(first)))
         data_vars[name] = (dims, stacked, {"long_name": _LONG_NAMES.get(name, name)})
     data_vars["bits"] = (("controller", "realization"), np.stack([r.bits for r in results.values()]),
                          {"long_name": "bits per sample on the network"})

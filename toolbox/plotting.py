@@ -76,31 +76,52 @@ def new_figure(rows: int = 1, height: float = 3.0) -> tuple[Figure, np.ndarray]:
     return fig, axes
 
 
+def _channel_count(arrays) -> int:
+    """The channels of a signal of one realization, ``(T + 1,)`` (1) or ``(T + 1, C)``."""
+    return 1 if np.ndim(arrays[0]) == 1 else np.shape(arrays[0])[1]
+
+
+def _channel(data: np.ndarray, c: int) -> np.ndarray:
+    return data if data.ndim == 1 else data[:, c]
+
+
+def _suffix(count: int, c: int) -> str:
+    return "" if count == 1 else f"[{c}]"
+
+
 def plot_results(results, realization: int = 0, signals=("y_star", "y", "y_compensated", "u"), axes=None) -> Figure:
-    """Signals of one realization over time: outputs on the top axes, others below."""
+    """Signals of one realization over time: outputs on the top axes, others below.
+
+    With several channels, a panel per channel: one per output channel for the output
+    signals, then each other signal's channels (``u[0]``, ``u[1]``, ...) one per panel.
+    """
     outputs = [s for s in signals if s in _OUTPUT_SIGNALS]
     others = [s for s in signals if s not in _OUTPUT_SIGNALS]
-    n_axes = int(bool(outputs)) + len(others)
+    data = {s: np.asarray(getattr(results, s)[realization]) for s in signals}
+    ny = _channel_count([data[s] for s in outputs]) if outputs else 0
+    widths = {s: _channel_count([data[s]]) for s in others}
+    n_axes = ny + sum(widths.values())
     if axes is None:
-        fig, axes = new_figure(n_axes)
+        fig, axes = new_figure(n_axes, 3.0 if n_axes <= 2 else 2.2)
     else:
         axes = np.atleast_1d(axes)
         fig = axes[0].figure
     t = results.t
     k = 0
-    if outputs:
+    for c in range(ny):
         for s in outputs:
             style = {"y_star": dict(color="k", ls="--", lw=1.0)}.get(s, dict(lw=1.0))
-            axes[0].plot(t, getattr(results, s)[realization], label=_SIGNAL_LABELS.get(s, s), **style)
-        axes[0].set_ylabel("output y")
-        legend_outside(axes[0])
-        k = 1
-    for s in others:
-        ax = axes[k]
-        data = getattr(results, s)[realization]
-        (ax.step(t, data, where="post", lw=0.8) if s == "h" else ax.plot(t, data, lw=1.0))
-        ax.set_ylabel(_SIGNAL_LABELS.get(s, s))
+            axes[k].plot(t, _channel(data[s], c), label=_SIGNAL_LABELS.get(s, s), **style)
+        axes[k].set_ylabel(f"output y{_suffix(ny, c)}")
+        legend_outside(axes[k])
         k += 1
+    for s in others:
+        for c in range(widths[s]):
+            ax = axes[k]
+            series = _channel(data[s], c)
+            (ax.step(t, series, where="post", lw=0.8) if s == "h" else ax.plot(t, series, lw=1.0))
+            ax.set_ylabel(_SIGNAL_LABELS.get(s, s) + _suffix(widths[s], c))
+            k += 1
     axes[-1].set_xlabel(_time_label(results.dt))
     axes[0].set_title(f"{results.controller}, seed {int(results.seeds[realization])}")
     return fig
@@ -109,28 +130,33 @@ def plot_results(results, realization: int = 0, signals=("y_star", "y", "y_compe
 def plot_signal_comparison(results_list, signal: str, realization: int = 0, title: str | None = None,
                            reference: bool = False, ylabel: str | None = None) -> Figure:
     """One signal of several controllers (same seed index), each in its own colour and
-    line style; more than eight controllers of several families get one panel per family."""
+    line style; more than eight controllers of several families get one panel per family,
+    and a signal of several channels one panel per channel (and family)."""
     groups: dict[str, list] = {}
     many = len(results_list) > _MAX_PER_PANEL
     for res in results_list:
         groups.setdefault(family_of(res) if many else "", []).append(res)
-    fig, axes = new_figure(len(groups), 3.2 if len(groups) == 1 else 2.4)
+    series = {res.controller: np.asarray((res.error if signal == "error" else getattr(res, signal))[realization])
+              for res in results_list}
+    channels = _channel_count(list(series.values()))
+    panels = [(family, members, c) for c in range(channels) for family, members in groups.items()]
+    fig, axes = new_figure(len(panels), 3.2 if len(panels) == 1 else 2.4)
     styles = dict(zip((r.controller for r in results_list), controller_styles(len(results_list))))
     first = results_list[0]
-    for ax, (family, members) in zip(axes, groups.items()):
+    for ax, (family, members, c) in zip(axes, panels):
         if reference:
-            ax.plot(first.t, first.y_star[realization], color="k", ls="--", lw=1.0, label="y*")
-        scale = _robust_scale([(res.error if signal == "error" else getattr(res, signal))[realization]
-                               for res in results_list])
+            ax.plot(first.t, _channel(np.asarray(first.y_star[realization]), c), color="k", ls="--", lw=1.0,
+                    label="y*")
+        scale = _robust_scale([_channel(data, c) for data in series.values()])
         for res in members:
-            data = (res.error if signal == "error" else getattr(res, signal))[realization]
+            data = _channel(series[res.controller], c)
             off = scale is not None and np.nanmax(np.abs(data), initial=0.0) > scale
             ax.plot(res.t, data, lw=0.9, label=res.controller + (" (off scale)" if off else ""),
                     **styles[res.controller])
         if scale is not None:
             low, high = ax.get_ylim()
             ax.set_ylim(max(low, -scale), min(high, scale))
-        ax.set_ylabel(ylabel or _SIGNAL_LABELS.get(signal, signal))
+        ax.set_ylabel((ylabel or _SIGNAL_LABELS.get(signal, signal)) + _suffix(channels, c))
         if family:
             ax.set_title(family, fontsize="medium", loc="left")
         legend_outside(ax)

@@ -274,7 +274,7 @@ class Results:
         """The result as an ``xarray.Dataset`` (xarray is the optional extra ``xarray``).
 
         Every signal is a data variable over the dimensions ``realization`` and ``time``
-        (a multi-channel signal adds ``channel``: :data:`toolbox.export.SIGNAL_DIMS`);
+        (a run with several channels adds ``output`` and ``input``: :data:`toolbox.export.CHANNEL_DIMS`);
         ``y_star`` is broadcast over the realizations. ``bits`` and ``diverged_at`` are
         variables over ``realization``.
 

@@ -93,3 +93,19 @@ def test_toolbox_compare_loads_lazily():
             "f = toolbox.compare; assert 'toolbox.studies.compare' in sys.modules; print(f.__module__)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "toolbox.studies.compare"
+
+
+def test_a_comparison_on_a_plant_with_channels_has_a_table_per_channel_and_one_for_all():
+    from channel_parts import Integral, mimo_scenario
+
+    cmp = toolbox.compare(mimo_scenario(), {"a": toolbox.controllers.Controller(Integral()),
+                                            "b": toolbox.controllers.Controller(Integral(k=0.2))}, seeds=4)
+    assert cmp.channels == ("channel",)
+    assert cmp.summary[["controller", "channel"]].values.tolist() == [
+        ["a", "0"], ["a", "1"], ["a", "all"], ["b", "0"], ["b", "1"], ["b", "all"]]
+    assert set(cmp.paired["channel"]) == {"0", "1", "all"} and (cmp.paired["pairs"] == 4).all()
+    each = cmp.rows[(cmp.rows["channel"] == "1")]
+    diff = each[each["controller"] == "b"]["mae"].to_numpy() - each[each["controller"] == "a"]["mae"].to_numpy()
+    row = cmp.paired[(cmp.paired["channel"] == "1") & (cmp.paired["metric"] == "mae")]
+    np.testing.assert_allclose(row["difference"], diff.mean(), rtol=1e-12)
+    assert "| a | 1 |" in cmp.to_markdown() and cmp.paired_table().columns[0] == "channel"

@@ -87,14 +87,22 @@ class Comparison:
         return list(self.summary["controller"])
 
     # -- display tables ----------------------------------------------------------------------
+    @property
+    def channels(self) -> tuple[str, ...]:
+        """``("channel",)`` for a plant with several channels (the tables have a row per
+        channel and one for all, :func:`toolbox.metrics.channel_metrics`), else ``()``."""
+        return ("channel",) if "channel" in self.rows.columns else ()
+
     def summary_table(self, digits: int = 4) -> pd.DataFrame:
-        """``mean ± half-width`` per controller and metric, with ``runs`` and ``diverged``."""
-        return interval_table(self.summary, ("controller",), self.metrics, digits=digits)
+        """``mean ± half-width`` per controller (and channel) and metric, with ``runs`` and ``diverged``."""
+        return interval_table(self.summary, ("controller", *self.channels), self.metrics, digits=digits)
 
     def paired_table(self, digits: int = 3) -> pd.DataFrame:
-        """One row per controller and metric: difference ``± ci``, relative, the two p-values, pairs."""
+        """One row per controller (and channel) and metric: difference ``± ci``, relative, the two
+        p-values, pairs."""
         p = self.paired
         return pd.DataFrame({
+            **{name: p[name] for name in self.channels},
             "controller - baseline": [f"{c} - {b}" for c, b in zip(p["controller"], p["baseline"])],
             "metric": p["metric"],
             "difference": [_interval(m, h, digits) for m, h in zip(p["difference"], p["ci"])],
@@ -277,8 +285,9 @@ def compare(scenario: Scenario, controllers: Mapping[str, Controller] | Sequence
             if keep_results:
                 results[label] = res
     rows = pd.concat(frames, ignore_index=True)
-    summary = summarize(rows, metrics=metrics, confidence=confidence)
-    paired = paired_differences(rows, baseline, metrics, by=(), confidence=confidence, layout="long")
+    by = ("channel",) if "channel" in rows.columns else ()  # a plant with several channels: a table per channel
+    summary = summarize(rows, by=("controller", *by), metrics=metrics, confidence=confidence)
+    paired = paired_differences(rows, baseline, metrics, by=by, confidence=confidence, layout="long")
     return Comparison(scenario, baseline, seeds, results, rows, summary, paired, metrics, confidence)
 
 
