@@ -20,8 +20,8 @@ import pandas as pd
 from .errors import ParameterError
 from .validation import check_real
 
-__all__ = ["METRICS", "CONSTRAINT_METRICS", "OVERALL", "tracking_metrics", "channel_metrics", "constraint_metrics",
-           "constraint_table",
+__all__ = ["METRICS", "CONSTRAINT_METRICS", "OVERALL", "tracking_metrics", "channel_metrics", "rows_per_run",
+           "constraint_metrics", "channel_constraint_metrics", "constraint_table",
            "fallback_counts", "summarize", "mean_interval"]
 
 #: Metric columns, in table order, with a short description.
@@ -76,6 +76,12 @@ def tracking_metrics(t: np.ndarray, y: np.ndarray, y_star: np.ndarray, u: np.nda
 
 #: The ``channel`` label of the rows that sum up every channel of a run with several.
 OVERALL = "all"
+
+
+def rows_per_run(ny: int, nu: int) -> int:
+    """Rows of a metrics table per realization: 1 for one output and one input, else one
+    per channel and one for all (:func:`channel_metrics`)."""
+    return 1 if (ny, nu) == (1, 1) else max(ny, nu) + 1
 
 
 def channel_metrics(t: np.ndarray, y: np.ndarray, y_star: np.ndarray, u: np.ndarray, channel_bits: np.ndarray,
@@ -188,6 +194,44 @@ def constraint_metrics(
     }
     for v in out.values():
         v[bad] = np.nan
+    return out
+
+
+def channel_constraint_metrics(u: np.ndarray, width: int, **bounds) -> dict[str, np.ndarray]:
+    """:func:`constraint_metrics` of each input of a run with several channels, laid out as
+    :func:`channel_metrics`' rows: column ``c`` input ``c`` (NaN past the last input), the
+    last column all inputs together (the fraction of steps with any input at a bound, the
+    violations summed, the largest violation).
+
+    Parameters
+    ----------
+    u : ndarray, shape (B, T + 1, nu)
+    width : int
+        Channel columns before the overall one (``max(ny, nu)``).
+    **bounds
+        ``u_min``, ``u_max``, ``du_max``, ``tol`` as :func:`constraint_metrics` takes them, the
+        same for every input.
+
+    Returns
+    -------
+    dict of ndarray, each shape (B, width + 1), keyed as :data:`CONSTRAINT_METRICS`.
+    """
+    u = np.asarray(u, dtype=float)
+    each = [constraint_metrics(u[:, :, c], **bounds) for c in range(u.shape[2])]
+    tol = bounds.get("tol", 1e-6)
+    b = u.shape[0]
+    out = {name: np.full((b, width + 1), np.nan) for name in CONSTRAINT_METRICS}
+    for c, metrics in enumerate(each):
+        for name, values in metrics.items():
+            out[name][:, c] = values
+    du = np.abs(np.diff(u, axis=1))
+    uu = u[:, 1:]
+    at = ((uu >= bounds.get("u_max", math.inf) - tol) | (uu <= bounds.get("u_min", -math.inf) + tol)
+          | (du >= bounds.get("du_max", math.inf) - tol)).any(axis=2)
+    bad = np.isnan(uu).any(axis=(1, 2))
+    out["time_at_bound"][:, width] = np.where(bad, np.nan, at.mean(axis=1))
+    out["violations"][:, width] = sum(m["violations"] for m in each)
+    out["max_violation"][:, width] = np.max([m["max_violation"] for m in each], axis=0)
     return out
 
 

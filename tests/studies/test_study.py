@@ -65,3 +65,4 @@ def test_no_metric_is_refused_listing_the_metrics_the_study_has(short, tmp_path)
     with pytest.raises(ConfigurationError, match=r"^study.metrics: \[\] names no metric; give at least one of mean"):
         load_study(path)
     assert set(BOUND_METRICS) <= set(study(short, bounds={"u_max": 5.0}, metrics=tuple(BOUND_METRICS)).metrics)
+

@@ -20,7 +20,7 @@ import numpy as np
 import pandas as pd
 
 from ..errors import ParameterError, StoreError
-from ..metrics import constraint_metrics, fallback_counts, summarize
+from ..metrics import channel_constraint_metrics, constraint_metrics, fallback_counts, summarize
 from ..progress import Progress, progress_mode
 from ..simulate import simulate
 from .backends import run_tasks
@@ -69,13 +69,20 @@ def run_chunk(chunk: Chunk) -> pd.DataFrame:
     in any process.
     """
     frames = []
+    per_run = chunk.rows_per_run
     for controller in chunk.entries:
         res = simulate(chunk.scenario, controller, seeds=chunk.seeds)
         frame = res.metrics()
         if chunk.bounds:
-            for name, values in constraint_metrics(res.u, **dict(chunk.bounds)).items():
+            if per_run == 1:
+                found = constraint_metrics(res.u, **dict(chunk.bounds))
+            else:  # a row per channel and one for all, as the metrics
+                u = res.u if res.u.ndim == 3 else res.u[..., None]
+                found = {k: v.reshape(-1) for k, v in channel_constraint_metrics(u, per_run - 1,
+                                                                                  **dict(chunk.bounds)).items()}
+            for name, values in found.items():
                 frame[name] = values
-            frame["fallbacks"] = fallback_counts(res)
+            frame["fallbacks"] = np.repeat(fallback_counts(res), per_run)
         frames.append(frame)
     table = pd.concat(frames, ignore_index=True)
     table.insert(0, "point", np.int64(chunk.point))
@@ -84,9 +91,10 @@ def run_chunk(chunk: Chunk) -> pd.DataFrame:
 
 
 def _rows_match(frame: pd.DataFrame, chunk: Chunk) -> bool:
-    """The stored rows are exactly the chunk's controllers × seeds, in order."""
-    labels = np.repeat([c.label for c in chunk.entries], len(chunk.seeds))
-    seeds = np.tile(np.asarray(chunk.seeds, dtype=np.int64), len(chunk.entries))
+    """The stored rows are exactly the chunk's controllers × seeds (× channels), in order."""
+    per_run = chunk.rows_per_run
+    labels = np.repeat([c.label for c in chunk.entries], len(chunk.seeds) * per_run)
+    seeds = np.tile(np.repeat(np.asarray(chunk.seeds, dtype=np.int64), per_run), len(chunk.entries))
     try:
         return (
             np.array_equal(frame["controller"].to_numpy(), labels)
@@ -223,12 +231,13 @@ def _insert_grid_columns(study: Study, frame: pd.DataFrame, points: np.ndarray) 
 
 
 def _summaries(study: Study, runs: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
+    channel = ("channel",) if "channel" in runs.columns else ()  # plants with several channels: a row per channel
     if not study.grid:
-        summary = summarize(runs, by=("scenario", "controller"), metrics=study.metrics)
-        return summary, interval_table(summary, ("scenario", "controller"), study.metrics)
-    summary = summarize(runs, by=("scenario", "point", "controller"), metrics=study.metrics)
+        summary = summarize(runs, by=("scenario", "controller", *channel), metrics=study.metrics)
+        return summary, interval_table(summary, ("scenario", "controller", *channel), study.metrics)
+    summary = summarize(runs, by=("scenario", "point", "controller", *channel), metrics=study.metrics)
     _insert_grid_columns(study, summary, summary["point"].to_numpy())
-    keys = ("scenario", *(a.key for a in study.grid), "controller")
+    keys = ("scenario", *(a.key for a in study.grid), "controller", *channel)
     return summary, interval_table(summary, keys, study.metrics)
 
 

@@ -27,7 +27,7 @@ import numpy as np
 from ..controllers.base import Controller
 from ..errors import ConfigurationError
 from ..fingerprint import fingerprint_data
-from ..metrics import CONSTRAINT_METRICS, METRICS, constraint_metrics
+from ..metrics import CONSTRAINT_METRICS, METRICS, constraint_metrics, rows_per_run
 from ..random import normalize_seeds
 from ..scenarios import Scenario
 from ..serialization import to_dict
@@ -124,9 +124,15 @@ class Chunk:
     bounds: tuple[tuple[str, float], ...] = ()
 
     @property
+    def rows_per_run(self) -> int:
+        """Rows per controller and seed: 1, or one per channel and one for all on a plant
+        with several (:func:`toolbox.metrics.rows_per_run`)."""
+        return rows_per_run(self.scenario.plant.ny, self.scenario.plant.nu)
+
+    @property
     def rows(self) -> int:
-        """Rows the chunk yields: one per controller and seed."""
-        return len(self.entries) * len(self.seeds)
+        """Rows the chunk yields: one per controller and seed (and channel)."""
+        return len(self.entries) * len(self.seeds) * self.rows_per_run
 
     def config(self) -> dict[str, Any]:
         """The chunk's configuration as plain data (kept beside its file in the store)."""
