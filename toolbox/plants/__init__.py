@@ -3,6 +3,8 @@
 * :mod:`~toolbox.plants.base` — the :class:`Plant` contract (batched, time-major histories);
 * :mod:`~toolbox.plants.benchmark` — the paper's switching plant and a cubic benchmark;
 * :mod:`~toolbox.plants.control_system` — python-control systems as plants, and their data form;
+* :mod:`~toolbox.plants.ode` — continuous-time plants, an ODE integrated over each sample;
+* :mod:`~toolbox.plants.process` — the quadruple tank and do-mpc's CSTR;
 * :mod:`~toolbox.plants.references` — reference trajectories ``y*(k)``;
 * :mod:`~toolbox.plants.disturbances` — additive output disturbances ``d(t)``.
 """
@@ -12,6 +14,7 @@ from .benchmark import CubicPlant, PaperPlant
 from .control_system import ControlSystemPlant, StateSpace, TransferFunction
 from .disturbances import ChannelDisturbance, Disturbance, NoDisturbance, PaperDisturbance
 from .ode import ODEPlant
+from .process import CSTR, QuadrupleTank
 from .references import ArrayReference, ChannelReference, Constant, Reference, Sinusoid, SquareWave
 
 __all__ = [
@@ -23,6 +26,8 @@ __all__ = [
     "CubicPlant",
     "ControlSystemPlant",
     "ODEPlant",
+    "QuadrupleTank",
+    "CSTR",
     "StateSpace",
     "TransferFunction",
     "Reference",

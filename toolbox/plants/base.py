@@ -63,7 +63,8 @@ class PlantRun(abc.ABC):
         y, u : ndarray, shape (steps + 2, B) or (steps + 2, B, n)
             Time-major histories (index = time), with a last axis of ``ny`` outputs
             and ``nu`` inputs for a plant with several channels. Entries up to the first step hold
-            :meth:`initial_output`; inputs before it are 0.
+            :meth:`initial_output`; inputs before it are :attr:`Plant.initial_input` (0
+            by default).
         """
 
 
@@ -86,6 +87,13 @@ class Plant:
     def nu(self) -> int:
         """The number of inputs (default 1)."""
         return 1
+
+    @property
+    def initial_input(self) -> float | tuple[float, ...]:
+        """The input held before the controller's first step (default 0; one value per
+        input, or one for all): a plant kept at an operating point by a steady input
+        starts from it, and an incremental law ``u(t) = u(t-1) + ...`` steps from there."""
+        return 0.0
 
     @property
     def sample_time(self) -> float:

@@ -73,7 +73,8 @@ class ODEPlant(Plant):
         ``xp``'s functions and no Python branching on ``x``. A string names a
         function registered with :func:`toolbox.register`.
     output : callable or str
-        ``output(x, p, xp)``: the measured output, a scalar per realization.
+        ``output(x, p, xp)``: the measured output, a scalar per realization (a list of
+        ``ny`` with several outputs).
     x0 : sequence of float
         The state at the scenario's first step; until then the output is
         ``output(x0)``.
@@ -83,6 +84,10 @@ class ODEPlant(Plant):
         Parameters handed to ``rhs`` and ``output`` as ``p`` (numbers, by name).
     substeps : int
         RK4 steps per sample, >= 1 (default 10).
+    ny, nu : int
+        Outputs and inputs (default 1 and 1). With ``nu > 1`` the ``u`` handed to ``rhs``
+        is a list of ``nu`` inputs, each an array over the batch like the states; with
+        ``ny > 1`` ``output`` returns a list of ``ny``.
 
     Raises
     ------
@@ -99,8 +104,12 @@ class ODEPlant(Plant):
     dt: float
     params: Mapping[str, Any] = dataclasses.field(default_factory=dict)
     substeps: int = 10
+    ny: int = 1
+    nu: int = 1
 
     def __post_init__(self):
+        set_field(self, "ny", check_int("ny", self.ny, low=1, high=1000))
+        set_field(self, "nu", check_int("nu", self.nu, low=1, high=1000))
         set_field(self, "rhs", resolve_function("rhs", self.rhs))
         set_field(self, "output", resolve_function("output", self.output))
         set_field(self, "dt", check_real("dt", self.dt, low=0.0, low_open=True))
@@ -118,7 +127,8 @@ class ODEPlant(Plant):
         # One trial evaluation: a wrong shape or a NaN at the initial state is a mistake in
         # the model, named now rather than as a silent NaN trajectory.
         x = np.asarray(self.x0).reshape(-1, 1)
-        for name, value in (("rhs", self.derivative(x, np.zeros(1))), ("output", self.measure(x))):
+        u0 = np.zeros(1) if self.nu == 1 else np.zeros((1, self.nu))
+        for name, value in (("rhs", self.derivative(x, u0)), ("output", self.measure(x))):
             if not np.all(np.isfinite(value)):
                 raise ParameterError(name, f"{value.ravel().tolist()} at x0 = {list(self.x0)}, u = 0",
                                      "finite values at the initial state")
@@ -134,31 +144,38 @@ class ODEPlant(Plant):
         return self.dt
 
     def derivative(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """``rhs`` on the states ``x`` (shape ``(nx, B)``) and inputs ``u`` (``(B,)``), shape ``(nx, B)``."""
+        """``rhs`` on the states ``x`` (shape ``(nx, B)``) and inputs ``u`` (``(B,)``, or
+        ``(B, nu)`` with several), shape ``(nx, B)``."""
         with np.errstate(all="ignore"):
-            out = self.rhs(list(x), u, self.params, np)
+            out = self.rhs(list(x), u if self.nu == 1 else list(u.T), self.params, np)
         return self._checked("rhs", out, (self.nx, x.shape[1]))
 
     def measure(self, x: np.ndarray) -> np.ndarray:
-        """``output`` on the states ``x`` (shape ``(nx, B)``), shape ``(B,)``."""
+        """``output`` on the states ``x`` (shape ``(nx, B)``), shape ``(B,)`` (``(B, ny)``
+        with several outputs)."""
         with np.errstate(all="ignore"):
             out = self.output(list(x), self.params, np)
-        return self._checked("output", out, (x.shape[1],))
+        if self.ny == 1:
+            return self._checked("output", out, (x.shape[1],))
+        return self._checked("output", out, (self.ny, x.shape[1])).T
 
     def _checked(self, name: str, value: Any, shape: tuple[int, ...]) -> np.ndarray:
         """``value`` as a float array of ``shape`` (scalar components broadcast over the batch)."""
         try:
-            if name == "rhs" and isinstance(value, (list, tuple)):
+            if len(shape) == 2 and isinstance(value, (list, tuple)):
                 if len(value) != shape[0]:
-                    raise ParameterError("rhs result", f"{len(value)} derivatives", f"{shape[0]}, one per state")
+                    what = "derivatives" if name == "rhs" else "outputs"
+                    raise ParameterError(f"{name} result", f"{len(value)} {what}",
+                                         f"{shape[0]}, one per {'state' if name == 'rhs' else 'output'}")
                 value = [np.broadcast_to(np.asarray(c, dtype=float), shape[1:]) for c in value]
             arr = np.asarray(value, dtype=float)
-            if name == "output":
+            if name == "output" and len(shape) == 1:
                 arr = np.broadcast_to(arr, shape)
         except (TypeError, ValueError):
             raise ParameterError(f"{name} result", type(value).__name__, f"real numbers of shape {shape}") from None
         if arr.shape != shape:
-            what = f"{shape[0]} derivatives" if name == "rhs" else "one output"
+            what = (f"{shape[0]} derivatives" if name == "rhs" else
+                    "one output" if len(shape) == 1 else f"{shape[0]} outputs")
             raise ParameterError(f"{name} result shape", arr.shape, f"{shape}: {what} per realization")
         return arr
 
