@@ -176,3 +176,27 @@ def test_channel_references_and_disturbances_refuse_bad_parts():
         ChannelDisturbance(())
     with pytest.raises(ParameterError, match="invalid network.packets='both'"):
         Network(packets="both")
+
+
+def test_a_plant_held_at_its_operating_input_starts_there_and_an_incremental_law_steps_from_it():
+    from toolbox.plants import QuadrupleTank
+
+    plant = QuadrupleTank()
+    level = ChannelReference((Constant(plant.operating_output[0]), Constant(plant.operating_output[1])))
+    res = toolbox.simulate(toolbox.Scenario(plant=plant, reference=level, steps=60), Controller(Integral(k=0.0)),
+                           seeds=1)
+    np.testing.assert_array_equal(res.u[0], np.tile(plant.initial_input, (61, 1)))
+    assert np.abs(res.y[0] - plant.operating_output).max() < 0.05  # Johansson's point rounded to 0.1 cm
+
+
+@dataclasses.dataclass(frozen=True)
+class ThreeInputs(TwoFirstOrder):
+    @property
+    def initial_input(self):
+        return (1.0, 2.0, 3.0)
+
+
+def test_an_initial_input_of_the_wrong_length_is_refused():
+    sc = dataclasses.replace(mimo_scenario(), plant=ThreeInputs())
+    with pytest.raises(ParameterError, match=r"plant.initial_input result shape=\(3,\)"):
+        toolbox.simulate(sc, Controller(Integral()), seeds=1)
