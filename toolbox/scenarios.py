@@ -26,7 +26,7 @@ from .registry import import_hint, kinds, lookup_any, register
 from .serialization import from_dict, to_dict
 from .validation import check_int, check_real, set_field
 
-__all__ = ["Scenario", "paper", "ideal", "from_mapping", "load"]
+__all__ = ["Scenario", "paper", "quadruple_tank", "cstr", "ideal", "from_mapping", "load"]
 
 
 @register
@@ -123,6 +123,54 @@ def paper(disturbance: bool = False) -> Scenario:
     )
 
 
+def _attacked_network(attacked: bool, steps: tuple[float, ...], packets: str) -> Network:
+    """The process presets' network: ideal, or DoS at 0.8 arrival with a quantizer step per output."""
+    if not isinstance(attacked, bool):
+        raise ParameterError("attacked", attacked, "True or False")
+    if not attacked:
+        return Network.ideal()
+    return Network(attack=BernoulliDoS(0.8), quantizer=UniformQuantizer(step=steps), packets=packets)
+
+
+@register(slot="scenario_preset", name="quadruple_tank")
+def quadruple_tank(operating_point: str = "minimum_phase", attacked: bool = False,
+                   packets: str = "independent") -> Scenario:
+    """Johansson's quadruple tank (:class:`~toolbox.plants.QuadrupleTank`) at one of its
+    operating points, sampled every second for 10 minutes: the level set points step
+    away from the operating point and back (``y1*`` +1 V at 60 s and back at 360 s,
+    ``y2*`` −0.5 V at 180 s and back at 480 s; 1 V is 2 cm of level), so both the
+    direct and the cross-coupled responses show.
+
+    ``attacked=True`` sends the two levels through DoS (each packet arrives with
+    probability 0.8) and a quantizer of 0.02 V (0.04 cm) per level, each level its own
+    packet unless ``packets="joint"``.
+    """
+    from .plants import ChannelReference, QuadrupleTank, Steps
+
+    plant = QuadrupleTank(operating_point=operating_point)
+    y1, y2 = plant.operating_output
+    reference = ChannelReference((Steps(y1, (60, 360), (y1 + 1.0, y1)), Steps(y2, (180, 480), (y2 - 0.5, y2))))
+    return Scenario(plant=plant, reference=reference, network=_attacked_network(attacked, (0.02, 0.02), packets),
+                    steps=600, first_step=5, divergence_bound=1e3)
+
+
+@register(slot="scenario_preset", name="cstr")
+def cstr(attacked: bool = False, packets: str = "independent") -> Scenario:
+    """do-mpc's CSTR (:class:`~toolbox.plants.CSTR`) from its example's initial state,
+    sampled every 0.005 h for 0.5 h: the set points ``C_b* = 0.6`` mol/l (the example's
+    objective) and ``T_R* = 130`` °C, a steady state inside do-mpc's bounds (there
+    ``F = 6.97`` 1/h and ``Q_dot = -2574`` kW). The inputs before the first step are
+    do-mpc's lower flow bound and no cooling, ``(5, 0)``.
+
+    ``attacked=True``: DoS at 0.8 arrival and quantizer steps of 0.005 mol/l and 0.1 °C.
+    """
+    from .plants import CSTR, ChannelReference, Constant
+
+    return Scenario(plant=CSTR(inputs0=(5.0, 0.0)), reference=ChannelReference((Constant(0.6), Constant(130.0))),
+                    network=_attacked_network(attacked, (0.005, 0.1), packets), steps=100, first_step=2,
+                    divergence_bound=1e4)
+
+
 def ideal(scenario: Scenario) -> Scenario:
     """The same scenario on an ideal network (no attack, no quantizer)."""
     return dataclasses.replace(scenario, network=Network.ideal())
@@ -132,10 +180,12 @@ def from_mapping(data: Mapping[str, Any], where: str = "scenario") -> Scenario:
     """Build a scenario from a TOML-style table.
 
     Either a full description (``kind = "Scenario"`` is implied; ``plant``,
-    ``reference`` ... as tables with a ``kind``) or ``preset = "paper"`` with
-    ``disturbance = true|false`` (a bool selects the paper's disturbance) and
-    optional overrides of any other field, e.g. a ``[scenario.network.attack]``
-    table or ``steps = 500``. ``ideal_network = true`` removes attack and quantizer.
+    ``reference`` ... as tables with a ``kind``) or ``preset = "paper"`` with the
+    preset's own keywords (``disturbance = true|false`` for the paper's;
+    ``operating_point = "non_minimum_phase"``, ``attacked = true`` for
+    ``"quadruple_tank"``) and optional overrides of any other field, e.g. a
+    ``[scenario.network.attack]`` table or ``steps = 500``. ``ideal_network = true``
+    removes attack and quantizer.
     """
     data = dict(data)
     preset = data.pop("preset", None)
@@ -149,12 +199,11 @@ def from_mapping(data: Mapping[str, Any], where: str = "scenario") -> Scenario:
             raise ConfigurationError(
                 f"{where}.preset: unknown scenario preset {preset!r}; allowed: {', '.join(presets)}"
                 f"{import_hint(preset)}")
-        # A bool ``disturbance`` is the preset's own switch (the paper's d(t) on or off);
-        # a table replaces the disturbance like any other field.
-        if isinstance(data.get("disturbance"), bool):
-            base = presets[preset](disturbance=data.pop("disturbance"))
-        else:
-            base = presets[preset]()
+        # The preset's own keywords (the paper's bool ``disturbance``, the quadruple tank's
+        # ``operating_point``) go to it; a Scenario field, or a table in place of one
+        # (``disturbance = { kind = ... }``), overrides what the preset made.
+        own = {k: data.pop(k) for k in _preset_keywords(presets[preset], data)}
+        base = presets[preset](**own)
         merged = _merge(to_dict(base), data, where)
         scenario = from_dict(merged, where=where, slot="scenario")
     if not isinstance(scenario, Scenario):
@@ -162,6 +211,15 @@ def from_mapping(data: Mapping[str, Any], where: str = "scenario") -> Scenario:
     if not isinstance(ideal_network, bool):
         raise ConfigurationError(f"{where}.ideal_network: expected true or false, got {ideal_network!r}")
     return ideal(scenario) if ideal_network else scenario
+
+
+def _preset_keywords(preset, data: Mapping[str, Any]) -> list[str]:
+    """The keys of ``data`` that are the preset function's keywords rather than overrides of a field."""
+    import inspect
+
+    fields = {f.name for f in dataclasses.fields(Scenario)}
+    names = set(inspect.signature(preset).parameters)
+    return [k for k in data if k in names and not (k in fields and isinstance(data[k], Mapping))]
 
 
 def load(path) -> Scenario:

@@ -27,3 +27,20 @@ def test_constant_sinusoid_array():
 def test_references_reject_bad_values(factory, name):
     with pytest.raises(ParameterError, match=name):
         factory()
+
+
+def test_steps_hold_each_level_from_its_time_on():
+    from toolbox.plants import Steps
+
+    np.testing.assert_array_equal(Steps(1.0, (3, 5), (2.0, -1.0)).values(7), [1, 1, 1, 2, 2, -1, -1])
+    np.testing.assert_array_equal(Steps(0.5).values(3), [0.5, 0.5, 0.5])
+
+
+@pytest.mark.parametrize("kw, name", [(dict(times=(5, 3), levels=(1.0, 2.0)), "times"),
+                                      (dict(times=(-1,), levels=(1.0,)), "times"),
+                                      (dict(times=(1, 2), levels=(1.0,)), "levels")])
+def test_steps_refuse_times_out_of_order_and_levels_of_another_count(kw, name):
+    from toolbox.plants import Steps
+
+    with pytest.raises(ParameterError, match=f"invalid {name}="):
+        Steps(**kw)

@@ -15,7 +15,7 @@ from .control_system import ControlSystemPlant, StateSpace, TransferFunction
 from .disturbances import ChannelDisturbance, Disturbance, NoDisturbance, PaperDisturbance
 from .ode import ODEPlant
 from .process import CSTR, QuadrupleTank
-from .references import ArrayReference, ChannelReference, Constant, Reference, Sinusoid, SquareWave
+from .references import ArrayReference, ChannelReference, Constant, Reference, Sinusoid, SquareWave, Steps
 
 __all__ = [
     "Plant",
@@ -34,6 +34,7 @@ __all__ = [
     "SquareWave",
     "Constant",
     "Sinusoid",
+    "Steps",
     "ArrayReference",
     "ChannelReference",
     "Disturbance",

@@ -12,7 +12,7 @@ from ..errors import ParameterError
 from ..registry import register
 from ..validation import check_real, set_field
 
-__all__ = ["Reference", "SquareWave", "Constant", "Sinusoid", "ArrayReference", "ChannelReference"]
+__all__ = ["Reference", "SquareWave", "Constant", "Sinusoid", "Steps", "ArrayReference", "ChannelReference"]
 
 
 class Reference(abc.ABC):
@@ -107,6 +107,44 @@ class Sinusoid(Reference):
     def values(self, length) -> np.ndarray:
         k = np.arange(length, dtype=float)
         return self.offset + self.amplitude * np.sin(2 * np.pi * k / self.period + self.phase)
+
+
+@register
+@dataclasses.dataclass(frozen=True)
+class Steps(Reference):
+    """A piecewise-constant set point: ``initial`` until the first change, then each level
+    from its time on.
+
+    Parameters
+    ----------
+    initial : float
+        The set point before the first change.
+    times : sequence of int
+        The steps at which the set point changes, increasing, >= 0.
+    levels : sequence of float
+        The set point from each of those steps on (as many as ``times``).
+    """
+
+    initial: float = 0.0
+    times: tuple[int, ...] = ()
+    levels: tuple[float, ...] = ()
+
+    def __post_init__(self):
+        set_field(self, "initial", check_real("initial", self.initial))
+        times = tuple(self.times) if isinstance(self.times, (list, tuple)) else None
+        if times is None or any(isinstance(t, bool) or not isinstance(t, int) or t < 0 for t in times) \
+                or list(times) != sorted(set(times)):
+            raise ParameterError("times", self.times, "increasing integers >= 0")
+        if not isinstance(self.levels, (list, tuple)) or len(self.levels) != len(times):
+            raise ParameterError("levels", self.levels, f"{len(times)} numbers, one per time")
+        set_field(self, "times", times)
+        set_field(self, "levels", tuple(check_real(f"levels[{i}]", v) for i, v in enumerate(self.levels)))
+
+    def values(self, length) -> np.ndarray:
+        out = np.full(length, self.initial)
+        for t, level in zip(self.times, self.levels):
+            out[t:] = level
+        return out
 
 
 @register
