@@ -2,6 +2,7 @@
 
 * :mod:`~toolbox.plants.base` — the :class:`Plant` contract (batched, time-major histories);
 * :mod:`~toolbox.plants.benchmark` — the paper's switching plant and a cubic benchmark;
+* :mod:`~toolbox.plants.book` — the MFAC book's MISO and MIMO example plants;
 * :mod:`~toolbox.plants.control_system` — python-control systems as plants, and their data form;
 * :mod:`~toolbox.plants.references` — reference trajectories ``y*(k)``;
 * :mod:`~toolbox.plants.disturbances` — additive output disturbances ``d(t)``.
@@ -9,6 +10,7 @@
 
 from .base import HistoryPlant, Plant, PlantRun, start_plant
 from .benchmark import CubicPlant, PaperPlant
+from .book import BookExample51Plant, BookExample52Plant, BookExample53Plant, BookExample54Plant, Chap8MIMOPlant
 from .control_system import ControlSystemPlant, StateSpace, TransferFunction
 from .disturbances import ChannelDisturbance, Disturbance, NoDisturbance, PaperDisturbance
 from .ode import ODEPlant
@@ -21,6 +23,11 @@ __all__ = [
     "start_plant",
     "PaperPlant",
     "CubicPlant",
+    "BookExample51Plant",
+    "BookExample52Plant",
+    "BookExample53Plant",
+    "BookExample54Plant",
+    "Chap8MIMOPlant",
     "ControlSystemPlant",
     "ODEPlant",
     "StateSpace",
