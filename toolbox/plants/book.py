@@ -100,7 +100,7 @@ class _BookHistoryPlant(Plant):
     def nu(self) -> int:
         return self._nu
 
-    def start(self, batch: int) -> _HistoryRun:
+    def start(self, batch: int) -> PlantRun:
         return _HistoryRun(self)
 
     def equation(self, t: int, y, u) -> tuple:
@@ -330,7 +330,7 @@ class BookExample52Plant(Plant):
         phase = 2.0 * math.pi * t / self.period
         return 1.0 + self.amplitude * math.sin(phase), 1.0 + self.amplitude * math.cos(phase)
 
-    def start(self, batch: int) -> _StateRun:
+    def start(self, batch: int) -> PlantRun:
         return _StateRun(self, batch)
 
 
