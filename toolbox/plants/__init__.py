@@ -2,6 +2,7 @@
 
 * :mod:`~toolbox.plants.base` — the :class:`Plant` contract (batched, time-major histories);
 * :mod:`~toolbox.plants.benchmark` — the paper's switching plant and a cubic benchmark;
+* :mod:`~toolbox.plants.book` — the MFAC book's MISO and MIMO example plants;
 * :mod:`~toolbox.plants.control_system` — python-control systems as plants, and their data form;
 * :mod:`~toolbox.plants.ode` — continuous-time plants, an ODE integrated over each sample;
 * :mod:`~toolbox.plants.process` — the quadruple tank and do-mpc's CSTR;
@@ -11,6 +12,7 @@
 
 from .base import HistoryPlant, Plant, PlantRun, start_plant
 from .benchmark import CubicPlant, PaperPlant
+from .book import BookExample51Plant, BookExample52Plant, BookExample53Plant, BookExample54Plant, Chap8MIMOPlant
 from .control_system import ControlSystemPlant, StateSpace, TransferFunction
 from .disturbances import ChannelDisturbance, Disturbance, NoDisturbance, PaperDisturbance
 from .ode import ODEPlant
@@ -24,6 +26,11 @@ __all__ = [
     "start_plant",
     "PaperPlant",
     "CubicPlant",
+    "BookExample51Plant",
+    "BookExample52Plant",
+    "BookExample53Plant",
+    "BookExample54Plant",
+    "Chap8MIMOPlant",
     "ControlSystemPlant",
     "ODEPlant",
     "QuadrupleTank",
