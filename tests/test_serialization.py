@@ -181,7 +181,8 @@ def test_a_study_file_whose_function_lives_in_a_module_says_to_import_it(tmp_pat
     assert main(["run", str(ROOT / "comparisons/baselines/lti.toml"), "--out", str(tmp_path / "o"), "--quiet"]) == 2
     err = capsys.readouterr().err
     assert err.startswith("error: ") and len(err.strip().splitlines()) == 1
-    assert "unknown function 'baselines_lti'; allowed functions: (none registered) ('baselines_lti' is no toolbox " \
+    registered = ", ".join(sorted(toolbox.registry.kinds("function")))  # the toolbox's own (the process plants')
+    assert f"unknown function 'baselines_lti'; allowed functions: {registered} ('baselines_lti' is no toolbox " \
            "name: if a module of yours registers it, import that module first, with --import MODULE" in err
 
 
