@@ -71,11 +71,9 @@ def test_nonlinear_io_system_adapter():
     np.testing.assert_allclose(y[2], np.sin([0.3, -0.7]))
 
 
-def test_adapter_rejects_continuous_and_mimo_systems():
+def test_adapter_rejects_continuous_systems_without_dt_and_bad_states():
     with pytest.raises(ParameterError, match="dt"):
         ControlSystemPlant(control.tf([1], [1, 1]))
-    with pytest.raises(ParameterError, match="SISO"):
-        ControlSystemPlant(control.ss(np.eye(2) * 0.5, np.eye(2), np.eye(2), np.zeros((2, 2)), dt=True))
     with pytest.raises(ParameterError, match="x0"):
         ControlSystemPlant(control.tf([1], [1, -0.5], dt=True), x0=[1.0, 2.0])
     with pytest.raises(ParameterError, match="system"):

@@ -1,6 +1,7 @@
 """Adapter for python-control systems, and their plain-data form for study files.
 
-:class:`ControlSystemPlant` runs a discrete-time python-control system as a plant.
+:class:`ControlSystemPlant` runs a python-control system, of one or several inputs and
+outputs, as a plant.
 In a study file the system is a table, ``{ kind = "TransferFunction", num = [...],
 den = [...], dt = 1 }`` or ``{ kind = "StateSpace", A = [[...]], B = ..., C = ...,
 D = ..., dt = 1 }``; results and stores record it the same way, by its matrices.
@@ -24,7 +25,7 @@ from .ode import rk4_step
 if TYPE_CHECKING:
     import control
 
-__all__ = ["ControlSystemPlant", "StateSpace", "TransferFunction", "system_to_data"]
+__all__ = ["ControlSystemPlant", "StateSpace", "TransferFunction", "state_space_form", "system_to_data"]
 
 
 @register
@@ -33,16 +34,22 @@ class ControlSystemPlant(Plant):
     """Adapter for a discrete-time python-control system.
 
     Accepts an LTI system (``control.ss`` / ``control.tf`` with a timebase
-    ``dt``) or a ``control.NonlinearIOSystem`` with one input and one output.
-    The state moves as ``x(t+1) = F(t, x(t), u(t))``; the output handed to the
-    controller is ``y(t+1) = G(t+1, x(t+1), u(t))``: a direct feed-through term
-    sees ``u(t)``, the latest input known at that time. ``x0`` is the state at
+    ``dt``) or a ``control.NonlinearIOSystem``, with one or several inputs and
+    outputs: the plant's :attr:`ny` and :attr:`nu` are the system's. A plant with
+    several channels takes ``u(t)`` as a vector of ``nu`` inputs and returns ``ny``
+    outputs (the channel-last histories of :mod:`toolbox.plants.base`); one input
+    and one output keep the single-channel shapes. A transfer-function matrix is
+    realized as a state-space system (:func:`state_space_form`). The state
+    moves as ``x(t+1) = F(t, x(t), u(t))``; the output handed to the controller
+    is ``y(t+1) = G(t+1, x(t+1), u(t))``: a direct feed-through term sees
+    ``u(t)``, the latest input known at that time. ``x0`` is the state at
     the scenario's first step, and until then the output is ``G(x0, u = 0)``
     (:meth:`initial_output`). A time-varying system is called with the time
     ``t * dt`` (``dt`` its sample time; ``dt = True`` counts as 1), and results
     measure time in the same unit (:attr:`sample_time`). LTI systems run
     vectorized over the batch, each realization's products summed state by
-    state in a fixed order (its numbers do not depend on the batch); nonlinear
+    state, then input by input, in a fixed order (its numbers do not depend on the
+    batch); nonlinear
     ones call the system's update function once per realization.
 
     A continuous-time system (``dt = 0``) needs a sample time ``dt``: an LTI system
@@ -54,7 +61,7 @@ class ControlSystemPlant(Plant):
     Parameters
     ----------
     system : control.InputOutputSystem, StateSpace or TransferFunction
-        SISO system, discrete-time (``dt`` True or a positive number) or
+        A system of at least one input and one output, discrete-time (``dt`` True or a positive number) or
         continuous-time (``dt = 0``, with ``dt=`` given here); the data forms
         :class:`StateSpace` and :class:`TransferFunction` (what study files hold) are
         built into python-control systems.
@@ -81,7 +88,7 @@ class ControlSystemPlant(Plant):
 
         sys = self.system.build() if isinstance(self.system, SystemData) else self.system
         if isinstance(sys, control.TransferFunction):
-            sys = control.ss(sys)
+            sys = state_space_form(sys)
         if not isinstance(sys, control.InputOutputSystem):
             raise ParameterError("system", type(sys).__name__, "a python-control system")
         set_field(self, "substeps", check_int("substeps", self.substeps, low=1))
@@ -98,13 +105,24 @@ class ControlSystemPlant(Plant):
                                  "continuous-time one (dt = 0) with the plant's dt=")
         elif self.dt is not None and self.dt != (1.0 if sys.dt is True else float(sys.dt)):
             raise ParameterError("dt", self.dt, f"the discrete-time system's own sample time {sys.dt} (or None)")
-        if sys.ninputs != 1 or sys.noutputs != 1:
-            raise ParameterError("system", f"{sys.ninputs} inputs, {sys.noutputs} outputs", "a SISO system")
+        if sys.ninputs < 1 or sys.noutputs < 1:
+            raise ParameterError("system", f"{sys.ninputs} inputs, {sys.noutputs} outputs",
+                                 "a system with at least one input and one output")
         x0 = np.zeros(sys.nstates) if self.x0 is None else np.asarray(self.x0, dtype=float).reshape(-1)
         if x0.shape != (sys.nstates,):
             raise ParameterError("x0", x0.shape, f"a vector of length {sys.nstates}")
         set_field(self, "system", sys)
         set_field(self, "x0", x0)
+
+    @property
+    def ny(self) -> int:
+        """The number of outputs: the system's."""
+        return int(self.system.noutputs)
+
+    @property
+    def nu(self) -> int:
+        """The number of inputs: the system's."""
+        return int(self.system.ninputs)
 
     @property
     def continuous(self) -> bool:
@@ -136,11 +154,17 @@ class ControlSystemPlant(Plant):
 class _SystemRun(PlantRun):
     """A :class:`ControlSystemPlant` over one batch: the states (matrices set for LTI systems only).
 
-    An LTI run adds up its products over the states one state at a time, in a fixed
-    order (``x(t+1) = sum_i A[:, i] x_i(t) + B u(t)``, ``y = sum_i C_i x_i + D u``):
-    a realization's numbers do not depend on how many others share its batch, as
-    they would with a BLAS product, whose summation order may change with the batch
-    size. Its states are kept component-major (``x[:, i]`` contiguous) for those sums.
+    An LTI run adds up its products one state at a time, then one input at a time, in
+    a fixed order (``x(t+1) = sum_i A[:, i] x_i(t) + sum_j B[:, j] u_j(t)``, ``y =
+    sum_i C[:, i] x_i + sum_j D[:, j] u_j``): a realization's numbers do not depend on
+    how many others share its batch, as they would with a BLAS product, whose
+    summation order may change with the batch size. With one input and one output
+    these are the single-channel sums term for term. Its states are kept
+    component-major (``x[:, i]`` contiguous) for those sums.
+
+    A single-channel plant sees and returns the single-channel shapes (``u[t]`` of
+    shape ``(B,)``, ``y(t+1)`` of shape ``(B,)``); with several channels ``u[t]`` is
+    ``(B, nu)`` and ``y(t+1)`` ``(B, ny)``.
     """
 
     plant: ControlSystemPlant
@@ -151,34 +175,49 @@ class _SystemRun(PlantRun):
     d: np.ndarray | None
 
     def __post_init__(self) -> None:
+        self._ny, self._nu = self.plant.ny, self.plant.nu
+        self._single = (self._ny, self._nu) == (1, 1)
         if self.a is not None:
             self.x = np.ascontiguousarray(self.x.T).T
-            # Every product A[k, i] x_i of a step in one operation (the fewest calls for a small batch); the
-            # sums over i then run in order.
-            self._a = self.a[:, :, None]  # (n, n, 1)
-            self._c, self._d = self.c[0][:, None], float(self.d[0, 0])  # (n, 1), D
+            # Every product of a step in one operation per matrix (the fewest calls for a small batch); the sums
+            # over states and inputs then run in order. Term i of a sum is the column of its state or input.
+            self._a = self.a[:, :, None]  # (n, n, 1): [k, i] = A[k, i]
+            self._b = self.b.T[:, :, None]  # (nu, n, 1): [j, k] = B[k, j]
+            self._c = self.c.T[:, :, None]  # (n, ny, 1): [i, l] = C[l, i]
+            self._d = self.d.T[:, :, None]  # (nu, ny, 1): [j, l] = D[l, j]
+
+    def _inputs(self, u_t: np.ndarray) -> np.ndarray:
+        """``u(t)`` as ``(nu, B)`` rows, one per input (a view)."""
+        return u_t.reshape(-1, self._nu).T
+
+    def _outputs(self, y: np.ndarray) -> np.ndarray:
+        """``(B,)`` for a single-channel plant, ``(B, ny)`` otherwise, from ``(ny, B)`` rows."""
+        return y[0] if self._single else y.T
 
     def initial_output(self, t) -> np.ndarray:
-        """``y = G(t dt, x0, u = 0)`` for every realization, shape ``(B,)``."""
+        """``y = G(t dt, x0, u = 0)`` for every realization, shape ``(B,)`` (``(B, ny)`` with channels)."""
+        batch = self.x.shape[0]
         if self.a is not None:
-            return ordered_sum([*(self._c * self.x.T), np.zeros(self.x.shape[0])])
-        dt, zero, sys = self.plant.sample_time, np.zeros(1), self.plant.system
-        return np.array([np.asarray(sys.output(t * dt, x, zero), dtype=float).reshape(-1)[0] for x in self.x])
+            return self._outputs(ordered_sum([*(self._c * self.x.T[:, None, :]), np.zeros((self._ny, batch))]))
+        dt, zero, sys = self.plant.sample_time, np.zeros(self._nu), self.plant.system
+        y0 = np.array([_vector(sys.output(t * dt, x, zero)) for x in self.x])  # (B, ny)
+        return y0[:, 0] if self._single else y0
 
     def step(self, t, y, u) -> np.ndarray:
         u_t = u[t]
         if self.a is not None:
+            u_rows = self._inputs(u_t)  # (nu, B)
             products = self._a * self.x.T  # products[k, i] = A[k, i] x_i(t), shape (n, n, B)
-            x_next = ordered_sum([*products.transpose(1, 0, 2), self.b * u_t])  # (n, B)
+            x_next = ordered_sum([*products.transpose(1, 0, 2), *(self._b * u_rows[:, None, :])])  # (n, B)
             self.x = x_next.T
-            return ordered_sum([*(self._c * x_next), self._d * u_t])
+            return self._outputs(ordered_sum([*(self._c * x_next[:, None, :]), *(self._d * u_rows[:, None, :])]))
         sys, dt = self.plant.system, self.plant.sample_time
-        y_next = np.empty(u_t.shape)
-        for b, ub in enumerate(u_t):
-            ub = np.array([ub])
-            self.x[b] = np.asarray(sys.dynamics(t * dt, self.x[b], ub), dtype=float).reshape(-1)
-            y_next[b] = np.asarray(sys.output((t + 1) * dt, self.x[b], ub), dtype=float).reshape(-1)[0]
-        return y_next
+        u_b = u_t.reshape(-1, self._nu)
+        y_next = np.empty((u_b.shape[0], self._ny))
+        for b, ub in enumerate(np.array(u_b)):  # a copy: the system's functions may keep what they get
+            self.x[b] = _vector(sys.dynamics(t * dt, self.x[b], ub))
+            y_next[b] = _vector(sys.output((t + 1) * dt, self.x[b], ub))
+        return y_next[:, 0] if self._single else y_next
 
 
 class _IntegratedRun(PlantRun):
@@ -188,23 +227,30 @@ class _IntegratedRun(PlantRun):
     def __init__(self, plant: ControlSystemPlant, x: np.ndarray):
         self.plant, self.x = plant, x
         self._h = plant.sample_time / plant.substeps
+        self._single = (plant.ny, plant.nu) == (1, 1)
 
     def initial_output(self, t) -> np.ndarray:
-        zero, sys, dt = np.zeros(1), self.plant.system, self.plant.sample_time
-        return np.array([np.asarray(sys.output(t * dt, x, zero), dtype=float).reshape(-1)[0] for x in self.x])
+        zero, sys, dt = np.zeros(self.plant.nu), self.plant.system, self.plant.sample_time
+        y0 = np.array([_vector(sys.output(t * dt, x, zero)) for x in self.x])
+        return y0[:, 0] if self._single else y0
 
     def step(self, t, y, u) -> np.ndarray:
         sys, dt, n = self.plant.system, self.plant.sample_time, self.plant.substeps
-        y_next = np.empty(u[t].shape)
-        for b, ub in enumerate(u[t]):
-            ub = np.array([ub])
+        u_b = u[t].reshape(-1, self.plant.nu)
+        y_next = np.empty((u_b.shape[0], self.plant.ny))
+        for b, ub in enumerate(np.array(u_b)):
 
             def rhs(time, x, ub=ub):
-                return np.asarray(sys.dynamics(time, x, ub), dtype=float).reshape(-1)
+                return _vector(sys.dynamics(time, x, ub))
 
             self.x[b] = rk4_step(rhs, self.x[b], self._h, n, t0=t * dt)
-            y_next[b] = np.asarray(sys.output((t + 1) * dt, self.x[b], ub), dtype=float).reshape(-1)[0]
-        return y_next
+            y_next[b] = _vector(sys.output((t + 1) * dt, self.x[b], ub))
+        return y_next[:, 0] if self._single else y_next
+
+
+def _vector(value: Any) -> np.ndarray:
+    """A python-control function's result as a flat float vector."""
+    return np.asarray(value, dtype=float).reshape(-1)
 
 
 class SystemData:
@@ -244,7 +290,9 @@ class StateSpace(SystemData):
     Parameters
     ----------
     A, B, C, D : array_like
-        The matrices (``B`` one column, ``C`` one row, ``D`` 1×1 for a SISO plant).
+        The matrices: ``A`` ``n × n``, ``B`` ``n × nu``, ``C`` ``ny × n`` and ``D``
+        ``ny × nu`` (``B`` one column, ``C`` one row, ``D`` 1×1 for a SISO plant);
+        ``D = 0`` (the default) is the zero matrix of any shape.
     dt : float or True
         Sample time (``True``: discrete time, sample time unspecified).
     """
@@ -256,8 +304,21 @@ class StateSpace(SystemData):
     dt: Any = True
 
     def __post_init__(self):
+        scalar_d = np.ndim(self.D) == 0
         for name in ("A", "B", "C", "D"):
             set_field(self, name, _matrix(name, getattr(self, name)))
+        n = self.A.shape[0]
+        if self.A.shape != (n, n):
+            raise ParameterError("A", self.A.shape, "a square matrix, n × n")
+        nu, ny = self.B.shape[1], self.C.shape[0]
+        if self.B.shape[0] != n:
+            raise ParameterError("B", self.B.shape, f"one row per state: shape ({n}, nu)")
+        if self.C.shape[1] != n:
+            raise ParameterError("C", self.C.shape, f"one column per state: shape (ny, {n})")
+        if scalar_d and self.D[0, 0] == 0.0 and (ny, nu) != (1, 1):  # D = 0: no feed-through, as python-control
+            set_field(self, "D", _matrix("D", np.zeros((ny, nu))))
+        if self.D.shape != (ny, nu):
+            raise ParameterError("D", self.D.tolist(), f"outputs × inputs, shape ({ny}, {nu}), or 0 (no feed-through)")
         set_field(self, "dt", _timebase(self.dt))
 
     def build(self) -> control.StateSpace:
@@ -312,7 +373,7 @@ def system_to_data(system: Any, function_data: Callable[[Any, str], Any] | None 
     import control
 
     if isinstance(system, control.TransferFunction):
-        system = control.ss(system)
+        system = state_space_form(system)
     if isinstance(system, control.StateSpace):
         mats = {k: np.asarray(getattr(system, k), dtype=float).tolist() for k in "ABCD"}
         return {"kind": "StateSpace", **mats, "dt": _dt_data(system.dt)}
@@ -323,6 +384,44 @@ def system_to_data(system: Any, function_data: Callable[[Any, str], Any] | None 
                 "dt": _dt_data(system.dt), "nstates": system.nstates, "ninputs": system.ninputs,
                 "noutputs": system.noutputs}
     return None
+
+
+def state_space_form(system: control.TransferFunction) -> control.StateSpace:
+    """A state-space realization of a transfer function (what the plant simulates).
+
+    A SISO transfer function, or any that python-control can convert, is
+    ``control.ss(system)``. A transfer-function matrix that needs the optional Slycot
+    library for that is realized here instead, element by element: each nonzero
+    element ``G[l][j]`` is realized alone (``control.ss``), its states driven by input
+    ``j`` and added into output ``l``, the blocks in row-major order of ``(l, j)``. The
+    realization is exact (same transfer matrix) but not minimal: a common denominator
+    of several elements appears once per element.
+    """
+    import control
+
+    try:
+        return control.ss(system)
+    except control.ControlMIMONotImplemented:
+        pass
+    ny, nu = system.noutputs, system.ninputs
+    blocks = []
+    D = np.zeros((ny, nu))
+    for out in range(ny):
+        for inp in range(nu):
+            element = control.ss(control.tf(system.num[out][inp], system.den[out][inp], system.dt))
+            D[out, inp] = float(np.asarray(element.D).reshape(-1)[0])
+            if element.nstates:
+                blocks.append((out, inp, *(np.asarray(m, dtype=float) for m in (element.A, element.B, element.C))))
+    n = sum(block[2].shape[0] for block in blocks)
+    A, B, C = np.zeros((n, n)), np.zeros((n, nu)), np.zeros((ny, n))
+    at = 0
+    for out, inp, a, b, c in blocks:
+        k = a.shape[0]
+        A[at : at + k, at : at + k] = a
+        B[at : at + k, inp] = b[:, 0]
+        C[out, at : at + k] = c[0]
+        at += k
+    return control.ss(A, B, C, D, system.dt)
 
 
 def _dt_data(dt: Any) -> Any:
