@@ -4,16 +4,20 @@ A law or a network part for a plant with ``ny`` outputs and ``nu`` inputs takes 
 of its parameters either as one number (the same on every channel) or as one value per
 channel; an initial estimate of the pseudo-Jacobian matrix as a number (that number on
 the diagonal of a square plant) or an ``ny × nu`` matrix. These functions check both
-forms once, at the start of a run, and name the parameter and the expected shape.
+forms once, at the start of a run, and name the parameter and the expected shape;
+:func:`channel_field` checks such a parameter when a law is built, before the channel
+count is known.
 """
 
 from __future__ import annotations
+
+from collections.abc import Callable
 
 import numpy as np
 
 from .errors import ParameterError
 
-__all__ = ["channel_values", "channel_matrix", "require_square"]
+__all__ = ["channel_values", "channel_matrix", "require_square", "channel_field"]
 
 
 def channel_values(name: str, value, count: int, *, what: str = "channel") -> np.ndarray:
@@ -82,3 +86,28 @@ def require_square(law: str, ny: int, nu: int) -> None:
     if ny != nu:
         raise ParameterError("plant channels", f"{ny} output(s), {nu} input(s)",
                              f"as many inputs as outputs: {law} needs a square plant")
+
+
+def channel_field(name: str, value, check: Callable[[str, object], float]) -> float | tuple[float, ...]:
+    """A per-channel parameter in its stored form: a float, or a tuple of floats, one per channel.
+
+    Each number goes through ``check(name, number)`` (a :func:`~toolbox.validation.check_real`
+    with its bounds); a sequence (a list, a tuple, an array: what a study file or a
+    caller gives) becomes a tuple, so that a law built from a file equals the law it
+    was written from. How many values there must be is checked against the plant's
+    channels later (:func:`channel_values`).
+
+    Raises
+    ------
+    ParameterError
+        A number ``check`` refuses, or an empty sequence.
+    """
+    try:
+        ndim = 0 if isinstance(value, (str, bytes)) else np.ndim(value)
+    except ValueError:  # a ragged nesting
+        ndim = 2
+    if ndim == 0:
+        return check(name, value)
+    if ndim != 1 or len(value) == 0:
+        raise ParameterError(name, value, "a real number or a non-empty sequence of them (one per channel)")
+    return tuple(check(name, item) for item in value)

@@ -1,7 +1,7 @@
 """Linear models for the classic baselines (PID tuning, LQI): python-control systems as matrices.
 
-* :func:`state_space` — ``(A, B, C, D)`` of a discrete-time SISO python-control system
-  (or its data form, :class:`~toolbox.plants.StateSpace` /
+* :func:`state_space` — ``(A, B, C, D)`` of a discrete-time python-control system (SISO
+  unless asked otherwise; or its data form, :class:`~toolbox.plants.StateSpace` /
   :class:`~toolbox.plants.TransferFunction`), validated;
 * :data:`PAPER_LINEARIZATION` — the paper plant's first regime linearized at the
   origin (see the baselines page of the docs);
@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from ...errors import ParameterError
-from ...plants.control_system import SystemData, TransferFunction
+from ...plants.control_system import SystemData, TransferFunction, state_space_form
 
 __all__ = ["PAPER_LINEARIZATION", "state_space", "dc_gain", "step_response", "first_order_fit"]
 
@@ -33,32 +33,38 @@ __all__ = ["PAPER_LINEARIZATION", "state_space", "dc_gain", "step_response", "fi
 PAPER_LINEARIZATION = TransferFunction(num=(1.2, 1.4), den=(1.0, -0.35, -0.35), dt=1)
 
 
-def state_space(model: Any, name: str = "model") -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """``(A, B, C, D)`` as float arrays (``B`` a column, ``C`` a row, ``D`` 1×1).
+def state_space(model: Any, name: str = "model", *, siso: bool = True
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``(A, B, C, D)`` as float arrays (``B`` ``n × nu``, ``C`` ``ny × n``, ``D`` ``ny × nu``:
+    a column, a row and 1×1 for a SISO model).
 
     Parameters
     ----------
     model : control.StateSpace, control.TransferFunction, StateSpace or TransferFunction
-        A discrete-time SISO LTI system (``dt`` True or > 0) with at least one state.
+        A discrete-time LTI system (``dt`` True or > 0) with at least one state; a
+        transfer-function matrix is realized by
+        :func:`~toolbox.plants.control_system.state_space_form`.
     name : str
         The parameter's name in error messages.
+    siso : bool, default True
+        Refuse a model of several inputs or outputs (False: take any).
 
     Raises
     ------
     ParameterError
-        Not an LTI system, continuous-time, not SISO, or without states.
+        Not an LTI system, continuous-time, not SISO (with ``siso``), or without states.
     """
     import control
 
     sys = model.build() if isinstance(model, SystemData) else model
     if isinstance(sys, control.TransferFunction):
-        sys = control.ss(sys)
+        sys = state_space_form(sys)
     if not isinstance(sys, control.StateSpace):
         raise ParameterError(name, type(model).__name__, "a python-control LTI system (ss or tf) or its data form "
                                                         "(StateSpace, TransferFunction)")
     if not sys.isdtime(strict=True):
         raise ParameterError(f"{name}.dt", sys.dt, "a discrete-time system (dt True or > 0)")
-    if sys.ninputs != 1 or sys.noutputs != 1:
+    if siso and (sys.ninputs != 1 or sys.noutputs != 1):
         raise ParameterError(name, f"{sys.ninputs} inputs, {sys.noutputs} outputs", "a SISO system")
     if sys.nstates < 1:
         raise ParameterError(name, "a static gain", "a system with at least one state")
