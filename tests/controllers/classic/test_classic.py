@@ -214,7 +214,7 @@ def test_lqi_saturation_holds_the_integrator():
     ({"measurement_noise": -1.0}, "measurement_noise"),
     ({"u_min": 1.0, "u_max": 0.0}, "u_min"),
     ({"model": StateSpace(A=[[0.5]], B=[[1.0]], C=[[1.0]], D=[[0.3]])}, "model.D"),
-    ({"model": StateSpace(A=[[0.5]], B=[[1.0, 1.0]], C=[[1.0]], D=[[0.0, 0.0]])}, "model"),
+    ({"model": StateSpace(A=[[0.5]], B=[[1.0]], C=[[1.0], [2.0]], D=[[0.0], [0.0]])}, "model"),  # ny > nu
     ({"model": 3.0}, "model"),
 ])
 def test_lqi_bad_parameters(kw, name):

@@ -26,6 +26,18 @@ in its current-estimate form:
 (``P`` is ``dlqe``'s Riccati solution; its predictor gain is ``L = A M``). With
 bounds the output is saturated, and the integrator is held (conditional
 integration) while the saturated input pushes the same way as the error.
+
+**Several channels.** A model of ``ny`` outputs and ``nu >= ny`` inputs gets one
+integrator per output, ``z(t+1) = z(t) + r(t) - y(t)`` with ``z, r, y`` in ``R^ny``:
+``u(t) = -K_x x(t) - K_z z(t)`` with ``K_x`` ``nu × n`` and ``K_z`` ``nu × ny`` from
+``control.dlqr`` on the augmented model, the cost
+``sum_t y^T Q_y y + z^T Q_i z + u^T R u`` with diagonal weights (``q_y``, ``q_i`` one
+per output, ``r`` one per input, a number meaning the same on every channel), and the
+observer gain ``M = P C^T (C P C^T + R_n)^{-1}`` with diagonal noise variances (input
+noise one per input, measurement noise one per output). Integrator ``z_l`` is held
+while some saturated input ``j`` would be pushed further by it (``-K_z[j, l]`` times
+the error ``l`` pushing ``u_j`` beyond its bound). With one input and one output these
+are the single-channel equations, operation for operation.
 """
 
 from __future__ import annotations
@@ -36,9 +48,10 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from ...channels import channel_field, channel_values
 from ...errors import ParameterError
 from ...registry import register
-from ...rowwise import rows_dot, rows_times
+from ...rowwise import rows_times
 from ...validation import check_real, set_field
 from ..base import Law, LawRun
 from .lti import PAPER_LINEARIZATION, state_space
@@ -46,33 +59,48 @@ from .lti import PAPER_LINEARIZATION, state_space
 __all__ = ["LQILaw", "LQIRun", "lqi_design", "PAPER_LINEARIZATION"]
 
 
-def lqi_design(A, B, C, *, q_y: float, q_i: float, r: float, process_noise: float,
-               measurement_noise: float) -> tuple[np.ndarray, float, np.ndarray, np.ndarray]:
-    """The LQI gains and the observer gain of a model ``(A, B, C)``.
+def lqi_design(A, B, C, *, q_y, q_i, r, process_noise, measurement_noise
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The LQI gains and the observer gain of a model ``(A, B, C)`` of ``ny`` outputs and ``nu`` inputs.
+
+    Parameters
+    ----------
+    A, B, C : ndarray
+        ``n × n``, ``n × nu``, ``ny × n``.
+    q_y, q_i, measurement_noise : float or array_like
+        One per output (a number: the same on every output).
+    r, process_noise : float or array_like
+        One per input.
 
     Returns
     -------
-    K_x : ndarray, shape (n,)
-    K_z : float
-    M : ndarray, shape (n,)
+    K_x : ndarray, shape (nu, n)
+    K_z : ndarray, shape (nu, ny)
+    M : ndarray, shape (n, ny)
         The current-estimate observer gain (see the module docs).
-    L : ndarray, shape (n,)
+    L : ndarray, shape (n, ny)
         ``control.dlqe``'s predictor gain (``A M``).
     """
     import control
 
-    n = A.shape[0]
-    A_a = np.block([[A, np.zeros((n, 1))], [-C, np.ones((1, 1))]])
-    B_a = np.vstack([B, np.zeros((1, 1))])
-    Q_a = np.block([[q_y * C.T @ C, np.zeros((n, 1))], [np.zeros((1, n)), np.full((1, 1), q_i)]])
+    n, ny, nu = A.shape[0], C.shape[0], B.shape[1]
+    q_y, q_i, noise_y = (channel_values(k, v, ny, what="output") for k, v in
+                         (("q_y", q_y), ("q_i", q_i), ("measurement_noise", measurement_noise)))
+    r, noise_u = (channel_values(k, v, nu, what="input") for k, v in (("r", r), ("process_noise", process_noise)))
+    A_a = np.block([[A, np.zeros((n, ny))], [-C, np.eye(ny)]])
+    B_a = np.vstack([B, np.zeros((ny, nu))])
+    Q_a = np.block([[(C.T * q_y) @ C, np.zeros((n, ny))], [np.zeros((ny, n)), np.diag(q_i)]])
+    R_n = np.diag(noise_y)
     try:
-        K, _, _ = control.dlqr(A_a, B_a, Q_a, np.array([[r]]))
-        L, P, _ = control.dlqe(A, B, C, np.array([[process_noise]]), np.array([[measurement_noise]]))
+        K, _, _ = control.dlqr(A_a, B_a, Q_a, np.diag(r))
+        L, P, _ = control.dlqe(A, B, C, np.diag(noise_u), R_n)
     except (ValueError, np.linalg.LinAlgError, control.ControlArgument) as exc:
         raise ParameterError("model", "(A, B, C)", f"a stabilizable, detectable model ({exc})") from None
-    K = np.asarray(K, dtype=float).reshape(-1)
-    M = (P @ C.T / (C @ P @ C.T + measurement_noise)).reshape(-1)
-    return K[:n], float(K[n]), M, np.asarray(L, dtype=float).reshape(-1)
+    K = np.asarray(K, dtype=float).reshape(nu, n + ny)
+    S, PC = C @ P @ C.T + R_n, P @ C.T
+    # S is symmetric: M = P C^T S^-1 = (S^-1 C P)^T; with one output S is a number, divided by.
+    M = PC / S if ny == 1 else np.linalg.solve(S, PC.T).T
+    return K[:, :n], K[:, n:], M, np.asarray(L, dtype=float).reshape(n, ny)
 
 
 @register
@@ -80,103 +108,167 @@ def lqi_design(A, B, C, *, q_y: float, q_i: float, r: float, process_noise: floa
 class LQILaw(Law):
     """LQR with integral action and a Kalman observer on an LTI model (see the module docs).
 
+    The plant must have the model's inputs and outputs. A weight, a noise variance or
+    a bound is a number (the same on every channel) or one value per channel.
+
     Parameters
     ----------
     model : python-control LTI system, StateSpace or TransferFunction
-        Discrete-time, SISO, strictly proper (``D = 0``); default the paper plant's
-        first regime linearized at the origin
+        Discrete-time, strictly proper (``D = 0``), with at least as many inputs as
+        outputs; default the paper plant's first regime linearized at the origin
         (:data:`~toolbox.controllers.classic.lti.PAPER_LINEARIZATION`).
-    q_y : float, default 1.0
-        Weight on ``y^2``, >= 0.
-    q_i : float, default 0.1
-        Weight on the integral state ``z^2``, > 0.
-    r : float, default 1.0
-        Weight on ``u^2``, > 0.
-    process_noise : float, default 1.0
-        Variance of the input noise the observer assumes, > 0.
-    measurement_noise : float, default 1.0
-        Variance of the measurement noise the observer assumes, > 0.
-    u_min, u_max : float, default -inf, inf
-        Saturation of the output (with conditional integration).
+    q_y : float or sequence of float, default 1.0
+        Weight on ``y^2``, >= 0, per output.
+    q_i : float or sequence of float, default 0.1
+        Weight on the integral state ``z^2``, > 0, per output.
+    r : float or sequence of float, default 1.0
+        Weight on ``u^2``, > 0, per input.
+    process_noise : float or sequence of float, default 1.0
+        Variance of the input noise the observer assumes, > 0, per input.
+    measurement_noise : float or sequence of float, default 1.0
+        Variance of the measurement noise the observer assumes, > 0, per output.
+    u_min, u_max : float or sequence of float, default -inf, inf
+        Saturation of each input (with conditional integration).
 
     Raises
     ------
     ParameterError
-        A bad weight, a model that is not a strictly proper discrete SISO LTI system,
-        or one ``dlqr`` / ``dlqe`` cannot design for.
+        A bad weight, one of the wrong length, a model that is not a strictly proper
+        discrete LTI system with ``nu >= ny``, or one ``dlqr`` / ``dlqe`` cannot
+        design for; at the start of a run, a plant of other channels than the model's.
     """
 
     model: Any = PAPER_LINEARIZATION
-    q_y: float = 1.0
-    q_i: float = 0.1
-    r: float = 1.0
-    process_noise: float = 1.0
-    measurement_noise: float = 1.0
-    u_min: float = -math.inf
-    u_max: float = math.inf
+    q_y: float | tuple[float, ...] = 1.0
+    q_i: float | tuple[float, ...] = 0.1
+    r: float | tuple[float, ...] = 1.0
+    process_noise: float | tuple[float, ...] = 1.0
+    measurement_noise: float | tuple[float, ...] = 1.0
+    u_min: float | tuple[float, ...] = -math.inf
+    u_max: float | tuple[float, ...] = math.inf
 
     config_slots: ClassVar[dict[str, str]] = {"model": "system"}
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        set_field(self, "q_y", check_real("q_y", self.q_y, low=0.0))
+        set_field(self, "q_y", channel_field("q_y", self.q_y, lambda n, v: check_real(n, v, low=0.0)))
         for name in ("q_i", "r", "process_noise", "measurement_noise"):
-            set_field(self, name, check_real(name, getattr(self, name), low=0.0, low_open=True))
-        set_field(self, "u_min", check_real("u_min", self.u_min, allow_inf=True))
-        set_field(self, "u_max", check_real("u_max", self.u_max, allow_inf=True))
-        if not self.u_min < self.u_max:
-            raise ParameterError("u_min", self.u_min, f"< u_max = {self.u_max}")
-        A, B, C, D = state_space(self.model)
-        if D[0, 0] != 0.0:
-            raise ParameterError("model.D", float(D[0, 0]), "0 (a strictly proper model)")
+            set_field(self, name, channel_field(name, getattr(self, name),
+                                                lambda n, v: check_real(n, v, low=0.0, low_open=True)))
+        for name in ("u_min", "u_max"):
+            set_field(self, name, channel_field(name, getattr(self, name),
+                                                lambda n, v: check_real(n, v, allow_inf=True)))
+        A, B, C, D = state_space(self.model, siso=False)
+        ny, nu = C.shape[0], B.shape[1]
+        low, high = (channel_values(k, getattr(self, k), nu, what="input") for k in ("u_min", "u_max"))
+        if not np.all(low < high):
+            raise ParameterError("u_min", self.u_min, f"< u_max = {self.u_max} (on every input)")
+        if np.any(D != 0.0):
+            raise ParameterError("model.D", float(D[0, 0]) if D.size == 1 else D.tolist(),
+                                 "0 (a strictly proper model)")
+        if ny > nu:
+            raise ParameterError("model", f"{ny} outputs, {nu} inputs", "at least as many inputs as outputs (an "
+                                 "integrator per output, each driven to 0)")
         K_x, K_z, M, L = lqi_design(A, B, C, q_y=self.q_y, q_i=self.q_i, r=self.r,
                                     process_noise=self.process_noise, measurement_noise=self.measurement_noise)
-        object.__setattr__(self, "_design", {"A": A, "B": B[:, 0], "C": C[0], "K_x": K_x, "K_z": K_z, "M": M,
-                                             "L": L})
+        object.__setattr__(self, "_design", {"A": A, "B": B, "C": C, "K_x": K_x, "K_z": K_z, "M": M, "L": L,
+                                             "u_min": low, "u_max": high})
+
+    @property
+    def channels(self) -> tuple[int, int]:
+        """``(ny, nu)``: the model's outputs and inputs (the plant's must be the same)."""
+        return self._design["C"].shape[0], self._design["B"].shape[1]
 
     @property
     def design(self) -> dict[str, Any]:
-        """The model's ``A``, ``B``, ``C`` and the gains ``K_x``, ``K_z``, ``M``, ``L`` (copies)."""
-        return {k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in self._design.items()}
+        """The model's ``A``, ``B``, ``C`` and the gains ``K_x``, ``K_z``, ``M``, ``L`` (copies).
+
+        Matrices as :func:`lqi_design` gives them; for a SISO model in single-channel
+        form: ``B``, ``C``, ``K_x``, ``M``, ``L`` vectors and ``K_z`` a float.
+        """
+        d = {k: v.copy() for k, v in self._design.items() if k not in ("u_min", "u_max")}
+        if self.channels == (1, 1):
+            d.update(B=d["B"][:, 0], C=d["C"][0], K_x=d["K_x"][0], K_z=float(d["K_z"][0, 0]), M=d["M"][:, 0],
+                     L=d["L"][:, 0])
+        return d
 
     @property
-    def lookback(self) -> int:
-        """0: the law reads ``y_hat(t)`` and its own state only."""
-        return 0
+    def lookback(self) -> int | None:
+        """0: the law reads ``y_hat(t)`` and its own state only; None with several channels
+        (see :attr:`iosys_missing`)."""
+        return 0 if self.channels == (1, 1) else None
 
-    def start(self, batch: int, steps: int) -> LQIRun:
+    @property
+    def iosys_missing(self) -> str:
+        """Why :meth:`~toolbox.controllers.Controller.to_iosys` refuses a model of several channels."""
+        ny, nu = self.channels
+        return (f"LQILaw on a model of {ny} outputs and {nu} inputs: Controller.to_iosys builds a system of one "
+                "measurement and one input (the law of a SISO model); simulate runs this one")
+
+    def check_channels(self, ny: int, nu: int) -> None:
+        """Refuse a plant whose channels are not the model's.
+
+        Raises
+        ------
+        ParameterError
+            Naming the plant's channels and the model's.
+        """
+        if (ny, nu) != self.channels:
+            raise ParameterError("plant channels", f"{ny} output(s), {nu} input(s)",
+                                 f"the model's {self.channels[0]} output(s) and {self.channels[1]} input(s): LQI is "
+                                 "designed on it")
+
+    def start(self, batch: int, steps: int, *, ny: int = 1, nu: int = 1) -> LQIRun:
+        self.check_channels(ny, nu)
         return LQIRun(self, batch, steps)
 
 
 class LQIRun(LawRun):
-    """One batched LQI run; records ``lqi_integral`` (``z(t)``), ``(steps + 1, B)``."""
+    """One batched LQI run; records ``lqi_integral`` (``z(t)``), ``(steps + 1, B)`` for a SISO
+    model, else ``(steps + 1, B, ny)``.
 
-    #: The observer's prediction ``x_hat(t|t-1)`` and the integral ``z``.
+    The run takes channel-last histories (:attr:`~toolbox.controllers.LawRun.channel_axis`);
+    a direct call with single-channel histories, ``(steps + 1, B)``, gets ``(B,)`` back.
+    Every product over states, outputs or inputs is an ordered row-wise sum
+    (:mod:`toolbox.rowwise`): a realization's numbers do not depend on its batch.
+    """
+
+    #: The observer's prediction ``x_hat(t|t-1)`` and the integrals ``z``.
     carried = ("x", "z")
+    channel_axis = True
 
     def __init__(self, law: LQILaw, batch: int, steps: int):
         d = law._design
-        self.A_T, self.b, self.c = d["A"].T, d["B"], d["C"]
-        self.K_x, self.K_z, self.M = d["K_x"], d["K_z"], d["M"]
-        self.low, self.high = law.u_min, law.u_max
+        # Transposed for rows_times: x @ A^T, y @ M^T, ... (one row per realization).
+        self.A_T, self.B_T, self.C_T, self.M_T = d["A"].T, d["B"].T, d["C"].T, d["M"].T
+        self.K_x_T, self.K_z_T, self.K_z = d["K_x"].T, d["K_z"].T, d["K_z"]
+        self.low, self.high = d["u_min"], d["u_max"]
+        ny = d["C"].shape[0]
+        self._single = law.channels == (1, 1)
         self.x = np.zeros((batch, d["A"].shape[0]))  # x_hat(t|t-1)
-        self.z = np.zeros(batch)
-        self.z_log = np.full((steps + 1, batch), np.nan)
+        self.z = np.zeros((batch, ny))
+        self._log = np.full((steps + 1, batch, ny), np.nan)
+        #: ``z(t)`` by step: ``(steps + 1, B)`` for a SISO model, else ``(steps + 1, B, ny)``.
+        self.z_log = self._log[..., 0] if self._single else self._log
 
     def step(self, t, y_hat, dy_hat, u, y_star, arrived=None) -> np.ndarray:
+        squeezed = y_hat.ndim == 2  # single-channel histories without their channel axis (a direct call)
+        if squeezed:
+            y_hat, y_star = y_hat[..., None], np.asarray(y_star)[..., None]
         y = y_hat[t]
-        x = self.x + (y - rows_dot(self.x, self.c))[:, None] * self.M  # x_hat(t|t)
-        v = -rows_dot(x, self.K_x) - self.K_z * self.z
+        x = self.x + rows_times(y - rows_times(self.x, self.C_T), self.M_T)  # x_hat(t|t)
+        v = -rows_times(x, self.K_x_T) - rows_times(self.z, self.K_z_T)
         u_t = np.clip(v, self.low, self.high)
         error = y_star[t + 1] - y
-        # Conditional integration: hold z where the input saturated and the error would push it further.
-        # u = -K_z z, so the error moves u by -K_z * error.
-        push = -self.K_z * error
-        held = ((u_t >= self.high) & (push > 0)) | ((u_t <= self.low) & (push < 0))
-        self.z_log[t] = self.z
+        # Conditional integration: hold z_l where a saturated input u_j would be pushed further by it.
+        # u = -K_z z, so the error l moves u_j by -K_z[j, l] * error_l.
+        push = -self.K_z * error[:, None, :]  # (B, nu, ny)
+        held = (((u_t >= self.high)[:, :, None] & (push > 0)) | ((u_t <= self.low)[:, :, None] & (push < 0)))
+        held = held.any(axis=1)
+        self._log[t] = self.z
         self.z = np.where(held, self.z, self.z + error)
-        self.x = rows_times(x, self.A_T) + u_t[:, None] * self.b
-        return u_t
+        self.x = rows_times(x, self.A_T) + rows_times(u_t, self.B_T)
+        return u_t[:, 0] if squeezed else u_t
 
     def signals(self) -> dict[str, np.ndarray]:
         return {"lqi_integral": self.z_log}
