@@ -4,7 +4,8 @@ Every registered controller preset, each of its variants, runs seeds together an
 at a time on a short paper scenario: the elementwise laws give the same numbers bit for
 bit (``y``, ``u`` and every float signal they record), the optimizer-based ones agree
 to a tolerance derived from their solvers' settings (:func:`_solver_tolerance`). A
-python-control LTI plant in the loop keeps the rows apart bit for bit as well.
+python-control LTI plant in the loop keeps the rows apart bit for bit as well, with one
+channel or several (the classic laws per channel on a coupled plant of two outputs).
 """
 
 from __future__ import annotations
@@ -17,9 +18,10 @@ import numpy as np
 import pytest
 
 import toolbox
-from toolbox.controllers import IMFAPC, PFDLMFAC, ControllerPreset, DeePC, Experiment
+from toolbox.controllers import IMFAPC, LQI, PFDLMFAC, PID, ControllerPreset, DeePC, Experiment
 from toolbox.controllers.deepc.qp import CLARABEL_DEFAULTS, OSQP_DEFAULTS
-from toolbox.plants import ControlSystemPlant, SquareWave
+from toolbox.network import BernoulliDoS, Network, UniformQuantizer
+from toolbox.plants import ChannelReference, ControlSystemPlant, SquareWave
 from toolbox.registry import kinds
 
 SEEDS = (0, 1, 2, 3)
@@ -202,3 +204,31 @@ def test_a_diverging_seed_ends_the_same_in_any_batch():
     assert together.diverged_at[0] == alone.diverged_at[0] > 0
     for key, values in _numbers(together).items():
         np.testing.assert_array_equal(_numbers(alone)[key][0], values[0], err_msg=key)
+
+
+#: A coupled python-control plant of two outputs and two inputs (three states, an initial state), behind a
+#: network that drops each channel's packet on its own and quantizes each channel with its own step.
+_MIMO_PLANT = ControlSystemPlant(control.ss([[0.5, 0.1, 0.0], [0.0, 0.7, 0.2], [0.1, 0.0, 0.4]],
+                                            [[1.0, 0.3], [0.2, 1.0], [0.0, 0.5]], [[1.0, 0.0, 0.5], [0.0, 1.0, 0.0]],
+                                            0, dt=True), x0=[0.1, -0.2, 0.3])
+#: The classic laws with channels: PID per loop (gains per loop, a bound that binds; a crossed pairing, whose
+#: loops act through the plant's weaker off-diagonal elements: saturated, bounded, and busy every step) and
+#: LQI on the plant's model (with bounds that bind).
+_MIMO_LAWS = {
+    "PID-loops": lambda: PID(kp=(0.4, 0.3), ki=(0.2, 0.25), kd=0.05, u_min=-1.5, u_max=1.5),
+    "PID-crossed": lambda: PID(kp=0.1, ki=0.05, pairing=(1, 0), u_min=-2.0, u_max=2.0),
+    "LQI": lambda: LQI(model=_MIMO_PLANT.system, q_i=0.5),
+    "LQI-bounded": lambda: LQI(model=_MIMO_PLANT.system, q_i=0.5, u_min=-1.0, u_max=(1.0, 0.6)),
+}
+
+
+@pytest.mark.parametrize("name", sorted(_MIMO_LAWS))
+def test_a_mimo_plant_and_law_give_each_seed_the_same_numbers_in_any_batch(name):
+    scenario = toolbox.Scenario(plant=_MIMO_PLANT,
+                                reference=ChannelReference((SquareWave(1.0, 50.0), SquareWave(0.5, 30.0))),
+                                network=Network(BernoulliDoS(0.7), UniformQuantizer(step=(0.01, 0.02)),
+                                                packets="independent"), steps=STEPS)
+    together, alone = _together_and_alone(scenario, _MIMO_LAWS[name]())
+    assert together.y.shape == (len(SEEDS), STEPS + 1, 2)
+    assert np.ptp(together.u[:, 100:], axis=0).max() > 0  # the attacks differ, so the runs do
+    _assert_same(together, alone, np.testing.assert_array_equal)
