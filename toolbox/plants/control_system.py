@@ -159,8 +159,10 @@ class _SystemRun(PlantRun):
     sum_i C[:, i] x_i + sum_j D[:, j] u_j``): a realization's numbers do not depend on
     how many others share its batch, as they would with a BLAS product, whose
     summation order may change with the batch size. With one input and one output
-    these are the single-channel sums term for term. Its states are kept
-    component-major (``x[:, i]`` contiguous) for those sums.
+    these are the single-channel sums term for term. It keeps ``[x(t); u(t)]``
+    component-major in one buffer (row ``i`` contiguous), so that each step is two
+    products, ``[A B]`` and ``[C D]`` by that buffer, and their ordered sums;
+    :attr:`x` is a view of its state rows.
 
     A single-channel plant sees and returns the single-channel shapes (``u[t]`` of
     shape ``(B,)``, ``y(t+1)`` of shape ``(B,)``); with several channels ``u[t]`` is
@@ -178,17 +180,17 @@ class _SystemRun(PlantRun):
         self._ny, self._nu = self.plant.ny, self.plant.nu
         self._single = (self._ny, self._nu) == (1, 1)
         if self.a is not None:
-            self.x = np.ascontiguousarray(self.x.T).T
-            # Every product of a step in one operation per matrix (the fewest calls for a small batch); the sums
-            # over states and inputs then run in order. Term i of a sum is the column of its state or input.
-            self._a = self.a[:, :, None]  # (n, n, 1): [k, i] = A[k, i]
-            self._b = self.b.T[:, :, None]  # (nu, n, 1): [j, k] = B[k, j]
-            self._c = self.c.T[:, :, None]  # (n, ny, 1): [i, l] = C[l, i]
-            self._d = self.d.T[:, :, None]  # (nu, ny, 1): [j, l] = D[l, j]
-
-    def _inputs(self, u_t: np.ndarray) -> np.ndarray:
-        """``u(t)`` as ``(nu, B)`` rows, one per input (a view)."""
-        return u_t.reshape(-1, self._nu).T
+            n = self.a.shape[0]
+            self._n = n
+            self._xu = np.zeros((n + self._nu, self.x.shape[0]))  # [x; u], one row per state and input
+            self._xu[:n] = self.x.T
+            self.x = self._xu[:n].T  # (B, n), a view: the state the run moves
+            # Term i of each sum is column i of [A B] (or [C D]) times row i of the buffer.
+            self._ab = np.hstack([self.a, self.b]).T[:, :, None]  # (n + nu, n, 1)
+            self._cd = np.hstack([self.c, self.d]).T[:, :, None]  # (n + nu, ny, 1)
+            self._c = self.c.T[:, :, None]  # (n, ny, 1), for the initial output
+            self._terms = self._xu[:, None, :]  # (n + nu, 1, B): the buffer's rows against each column
+            self._u_in = self._xu[n] if self._single else self._xu[n:].T  # where u(t) goes, in u[t]'s shape
 
     def _outputs(self, y: np.ndarray) -> np.ndarray:
         """``(B,)`` for a single-channel plant, ``(B, ny)`` otherwise, from ``(ny, B)`` rows."""
@@ -198,7 +200,7 @@ class _SystemRun(PlantRun):
         """``y = G(t dt, x0, u = 0)`` for every realization, shape ``(B,)`` (``(B, ny)`` with channels)."""
         batch = self.x.shape[0]
         if self.a is not None:
-            return self._outputs(ordered_sum([*(self._c * self.x.T[:, None, :]), np.zeros((self._ny, batch))]))
+            return self._outputs(ordered_sum([*(self._c * self._xu[: self._n, None, :]), np.zeros((self._ny, batch))]))
         dt, zero, sys = self.plant.sample_time, np.zeros(self._nu), self.plant.system
         y0 = np.array([_vector(sys.output(t * dt, x, zero)) for x in self.x])  # (B, ny)
         return y0[:, 0] if self._single else y0
@@ -206,11 +208,10 @@ class _SystemRun(PlantRun):
     def step(self, t, y, u) -> np.ndarray:
         u_t = u[t]
         if self.a is not None:
-            u_rows = self._inputs(u_t)  # (nu, B)
-            products = self._a * self.x.T  # products[k, i] = A[k, i] x_i(t), shape (n, n, B)
-            x_next = ordered_sum([*products.transpose(1, 0, 2), *(self._b * u_rows[:, None, :])])  # (n, B)
-            self.x = x_next.T
-            return self._outputs(ordered_sum([*(self._c * x_next[:, None, :]), *(self._d * u_rows[:, None, :])]))
+            self._u_in[...] = u_t
+            self._xu[: self._n] = ordered_sum(self._ab * self._terms)  # x(t+1) = sum_i [A B][:, i] [x; u]_i
+            y_next = ordered_sum(self._cd * self._terms)  # C x(t+1) + D u(t), the same way
+            return y_next[0] if self._single else y_next.T
         sys, dt = self.plant.system, self.plant.sample_time
         u_b = u_t.reshape(-1, self._nu)
         y_next = np.empty((u_b.shape[0], self._ny))

@@ -51,7 +51,7 @@ import numpy as np
 from ...channels import channel_field, channel_values
 from ...errors import ParameterError
 from ...registry import register
-from ...rowwise import rows_times
+from ...rowwise import ordered_sum
 from ...validation import check_real, set_field
 from ..base import Law, LawRun
 from .lti import PAPER_LINEARIZATION, state_space
@@ -239,13 +239,17 @@ class LQIRun(LawRun):
 
     def __init__(self, law: LQILaw, batch: int, steps: int):
         d = law._design
-        # Transposed for rows_times: x @ A^T, y @ M^T, ... (one row per realization).
-        self.A_T, self.B_T, self.C_T, self.M_T = d["A"].T, d["B"].T, d["C"].T, d["M"].T
-        self.K_x_T, self.K_z_T, self.K_z = d["K_x"].T, d["K_z"].T, d["K_z"]
+        n, ny, nu = d["A"].shape[0], d["C"].shape[0], d["B"].shape[1]
+        self._n, self._ny, self._nu = n, ny, nu
+        # The coefficient rows of each ordered sum (row i of a matrix transposed: what multiplies state,
+        # output or input i), held in lists, read once per term.
+        self._A_rows, self._B_rows, self._C_rows = list(d["A"].T), list(d["B"].T), list(d["C"].T)
+        self._M_rows, self._K_x_rows, self._K_z_rows = list(d["M"].T), list(d["K_x"].T), list(d["K_z"].T)
+        self._push_rows = list(-d["K_z"])  # how the errors move input j: -K_z[j, l] per output l
         self.low, self.high = d["u_min"], d["u_max"]
-        ny = d["C"].shape[0]
+        self._bounded = bool(np.isfinite(self.low).any() or np.isfinite(self.high).any())
         self._single = law.channels == (1, 1)
-        self.x = np.zeros((batch, d["A"].shape[0]))  # x_hat(t|t-1)
+        self.x = np.zeros((batch, n))  # x_hat(t|t-1)
         self.z = np.zeros((batch, ny))
         self._log = np.full((steps + 1, batch, ny), np.nan)
         #: ``z(t)`` by step: ``(steps + 1, B)`` for a SISO model, else ``(steps + 1, B, ny)``.
@@ -255,19 +259,29 @@ class LQIRun(LawRun):
         squeezed = y_hat.ndim == 2  # single-channel histories without their channel axis (a direct call)
         if squeezed:
             y_hat, y_star = y_hat[..., None], np.asarray(y_star)[..., None]
-        y = y_hat[t]
-        x = self.x + rows_times(y - rows_times(self.x, self.C_T), self.M_T)  # x_hat(t|t)
-        v = -rows_times(x, self.K_x_T) - rows_times(self.z, self.K_z_T)
-        u_t = np.clip(v, self.low, self.high)
+        y, x_prior, z = y_hat[t], self.x, self.z
+        innovation = y - ordered_sum(x_prior[:, i : i + 1] * c for i, c in enumerate(self._C_rows))
+        x = ordered_sum([x_prior, *(innovation[:, k : k + 1] * m for k, m in enumerate(self._M_rows))])  # x_hat(t|t)
+        # u = -K_x x - K_z z (not -(K_x x + K_z z), which differs in the sign of a zero)
+        v = (-ordered_sum(x[:, i : i + 1] * k for i, k in enumerate(self._K_x_rows))
+             - ordered_sum(z[:, k : k + 1] * g for k, g in enumerate(self._K_z_rows)))
         error = y_star[t + 1] - y
-        # Conditional integration: hold z_l where a saturated input u_j would be pushed further by it.
-        # u = -K_z z, so the error l moves u_j by -K_z[j, l] * error_l.
-        push = -self.K_z * error[:, None, :]  # (B, nu, ny)
-        held = (((u_t >= self.high)[:, :, None] & (push > 0)) | ((u_t <= self.low)[:, :, None] & (push < 0)))
-        held = held.any(axis=1)
-        self._log[t] = self.z
-        self.z = np.where(held, self.z, self.z + error)
-        self.x = rows_times(x, self.A_T) + rows_times(u_t, self.B_T)
+        self._log[t] = z
+        if self._bounded:
+            u_t = np.clip(v, self.low, self.high)
+            # Conditional integration: hold z_l where a saturated input u_j would be pushed further by it.
+            held = None
+            for j, gain in enumerate(self._push_rows):
+                push, u_j = gain * error, u_t[:, j : j + 1]  # (B, ny): error l moves u_j by -K_z[j, l] error_l
+                at_bound = ((u_j >= self.high[j]) & (push > 0)) | ((u_j <= self.low[j]) & (push < 0))
+                held = at_bound if held is None else held | at_bound
+            self.z = np.where(held, z, z + error)
+        else:  # no bound: nothing saturates, nothing is held
+            u_t = v
+            self.z = z + error
+        # x_hat(t+1|t) = A x_hat(t|t) + B u(t), the products over states, then inputs, added in order
+        self.x = ordered_sum([*(x[:, i : i + 1] * a for i, a in enumerate(self._A_rows)),
+                              *(u_t[:, j : j + 1] * b for j, b in enumerate(self._B_rows))])
         return u_t[:, 0] if squeezed else u_t
 
     def signals(self) -> dict[str, np.ndarray]:

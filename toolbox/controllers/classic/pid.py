@@ -376,11 +376,16 @@ class PIDRun(LawRun):
                  gains: dict[str, np.ndarray] | None = None, ny: int = 1, nu: int = 1):
         if pairs is None or gains is None:
             pairs, gains = law._loop_setup(ny, nu)
-        self.kp, self.ki, self.b, self.kt = gains["kp"], gains["ki"], gains["b"], gains["kt"]
-        self.ad = np.array([tf / (tf + 1.0) for tf in gains["tf"]])
-        self.bd = np.array([kd / (tf + 1.0) for kd, tf in zip(gains["kd"], gains["tf"], strict=True)])
-        self.low, self.high = gains["u_min"], gains["u_max"]
         loops = len(pairs)
+
+        def per_loop(values):  # one loop: a float (a number times an array is cheaper than a broadcast)
+            return float(values[0]) if loops == 1 else np.asarray(values, dtype=float)
+
+        self.kp, self.ki, self.b, self.kt = (per_loop(gains[k]) for k in ("kp", "ki", "b", "kt"))
+        self.ad = per_loop([tf / (tf + 1.0) for tf in gains["tf"]])
+        self.bd = per_loop([kd / (tf + 1.0) for kd, tf in zip(gains["kd"], gains["tf"], strict=True)])
+        self.low, self.high = per_loop(gains["u_min"]), per_loop(gains["u_max"])
+        self._bounded = bool(np.isfinite(gains["u_min"]).any() or np.isfinite(gains["u_max"]).any())
         self.outputs = [o for o, _ in pairs]
         self.inputs = [i for _, i in pairs]
         # Output k with input k on every channel: the histories are read and u returned as they are.
@@ -401,7 +406,7 @@ class PIDRun(LawRun):
             y, y_prev, r = y[:, self.outputs], y_prev[:, self.outputs], r[self.outputs]
         self.derivative = self.ad * self.derivative - self.bd * (y - y_prev)
         v = self.kp * (self.b * r - y) + self.integral + self.derivative
-        u_loops = np.clip(v, self.low, self.high)
+        u_loops = np.clip(v, self.low, self.high) if self._bounded else v  # unbounded: clip is the identity
         self._log[t] = self.integral
         self.integral = self.integral + self.ki * (r - y) + self.kt * (u_loops - v)
         if self._direct:
