@@ -6,7 +6,8 @@ channel; an initial estimate of the pseudo-Jacobian matrix as a number (that num
 the diagonal of a square plant) or an ``ny × nu`` matrix. These functions check both
 forms once, at the start of a run, and name the parameter and the expected shape;
 :func:`channel_field` checks such a parameter when a law is built, before the channel
-count is known.
+count is known; :func:`loop_pairs` reads which output each loop of a decentralized law
+reads and which input it drives.
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ import numpy as np
 
 from .errors import ParameterError
 
-__all__ = ["channel_values", "channel_matrix", "require_square", "channel_field"]
+__all__ = ["channel_values", "channel_matrix", "require_square", "channel_field", "loop_pairs"]
 
 
 def channel_values(name: str, value, count: int, *, what: str = "channel") -> np.ndarray:
@@ -111,3 +112,51 @@ def channel_field(name: str, value, check: Callable[[str, object], float]) -> fl
     if ndim != 1 or len(value) == 0:
         raise ParameterError(name, value, "a real number or a non-empty sequence of them (one per channel)")
     return tuple(check(name, item) for item in value)
+
+
+def loop_pairs(pairing) -> tuple[list[tuple[int, int]], tuple] | None:
+    """The ``(output, input)`` pairs of a decentralized law's loops, and the pairing's stored form.
+
+    A pairing is one input index per output (``[1, 0]``: output 0 with input 1, output
+    1 with input 0) or one ``(output, input)`` pair per loop (``[[0, 1], [1, 0]]``),
+    each output and each input in at most one loop. The stored form is the same as
+    tuples of ints (what a study file reads back). Whether the indices exist is the
+    plant's to say, later.
+
+    Returns
+    -------
+    tuple or None
+        ``(pairs, stored)``; ``None`` for ``pairing = None`` (none given).
+
+    Raises
+    ------
+    ParameterError
+        Naming ``pairing``: not a non-empty sequence of indices >= 0 or of pairs of
+        them, or an output or an input in two loops.
+    """
+    if pairing is None:
+        return None
+    allowed = ("one input index per output (pairing = [1, 0]) or one (output, input) pair per loop "
+               "(pairing = [[0, 1], [1, 0]]), each output and each input in at most one loop")
+    items = list(pairing) if isinstance(pairing, (list, tuple, np.ndarray)) else None
+    if not items:
+        raise ParameterError("pairing", pairing, allowed)
+
+    def index(value: object) -> int:
+        if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)) or value < 0:
+            raise ParameterError("pairing", pairing, allowed)
+        return int(value)
+
+    if all(isinstance(item, (list, tuple, np.ndarray)) for item in items):
+        if any(len(item) != 2 for item in items):
+            raise ParameterError("pairing", pairing, allowed)
+        pairs = [(index(o), index(i)) for o, i in items]
+        stored: tuple = tuple(pairs)
+    else:
+        pairs = [(k, index(i)) for k, i in enumerate(items)]
+        stored = tuple(i for _, i in pairs)
+    for side in (0, 1):
+        seen = [p[side] for p in pairs]
+        if len(set(seen)) != len(seen):
+            raise ParameterError("pairing", pairing, allowed)
+    return pairs, stored

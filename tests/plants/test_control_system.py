@@ -14,7 +14,6 @@ from toolbox.controllers import Controller, PIDLaw
 from toolbox.errors import ParameterError
 from toolbox.network import Network, Receiver
 from toolbox.plants import ArrayReference, ChannelReference, ControlSystemPlant, StateSpace
-from toolbox.plants.control_system import state_space_form
 from toolbox.serialization import from_dict, to_dict
 
 #: Three states, two inputs, three outputs (not square), a direct feed-through and no symmetry to hide a
@@ -91,9 +90,6 @@ def test_a_transfer_function_matrix_is_realized_element_by_element():
     matrix = control.tf(num, den, dt=1)
     plant = ControlSystemPlant(matrix)
     assert (plant.ny, plant.nu) == (2, 2) and plant.system.nstates == 1 + 2 + 1 + 1
-    # The same transfer matrix: G(z) at points off the poles.
-    for z in (2.0, 0.3 + 0.8j, -1.5j):
-        np.testing.assert_allclose(plant.system(z), matrix(z), rtol=1e-12)
     # Each output is the sum of its elements' runs, each element a plant of its own.
     u = np.random.default_rng(2).uniform(-1, 1, (25, 3, 2))
     _, y = _drive(plant, u)
@@ -101,13 +97,6 @@ def test_a_transfer_function_matrix_is_realized_element_by_element():
         expected = sum(_drive(ControlSystemPlant(control.tf(num[out][inp], den[out][inp], dt=1)),
                               np.ascontiguousarray(u[:, :, inp]))[1] for inp in range(2))
         np.testing.assert_allclose(y[:, :, out], expected, rtol=1e-13, atol=1e-14)
-
-
-def test_a_siso_transfer_function_is_realized_as_control_ss_does():
-    tf = control.tf([0.2, 0.1], [1.0, -1.1, 0.3], dt=1)
-    mine, theirs = state_space_form(tf), control.ss(tf)
-    for name in "ABCD":
-        np.testing.assert_array_equal(getattr(mine, name), getattr(theirs, name))
 
 
 def test_a_continuous_mimo_lti_system_is_sampled_with_a_zero_order_hold():

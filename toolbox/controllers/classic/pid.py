@@ -39,7 +39,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from ...channels import channel_field, channel_values
+from ...channels import channel_field, channel_values, loop_pairs
 from ...errors import ParameterError
 from ...registry import register
 from ...validation import check_choice, check_real, set_field
@@ -167,7 +167,7 @@ class PIDLaw(Law):
     def __post_init__(self) -> None:
         super().__post_init__()
         set_field(self, "rule", check_choice("rule", self.rule, RULES))
-        pairs = _pairs(self.pairing)
+        pairs = loop_pairs(self.pairing)
         if pairs is not None:
             set_field(self, "pairing", pairs[1])
             pairs = pairs[0]
@@ -280,36 +280,6 @@ class PIDLaw(Law):
     def start(self, batch: int, steps: int, *, ny: int = 1, nu: int = 1) -> PIDRun:
         pairs, gains = self._loop_setup(ny, nu)
         return PIDRun(self, batch, steps, pairs=pairs, gains=gains, ny=ny, nu=nu)
-
-
-def _pairs(pairing: Any) -> tuple[list[tuple[int, int]], tuple] | None:
-    """``(pairs, stored form)`` of a pairing (None: none given); the stored form is tuples of ints."""
-    if pairing is None:
-        return None
-    allowed = ("one input index per output (pairing = [1, 0]) or one (output, input) pair per loop "
-               "(pairing = [[0, 1], [1, 0]]), each output and each input in at most one loop")
-    items = list(pairing) if isinstance(pairing, (list, tuple, np.ndarray)) else None
-    if not items:
-        raise ParameterError("pairing", pairing, allowed)
-
-    def index(value: Any) -> int:
-        if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)) or value < 0:
-            raise ParameterError("pairing", pairing, allowed)
-        return int(value)
-
-    if all(isinstance(item, (list, tuple, np.ndarray)) for item in items):
-        if any(len(item) != 2 for item in items):
-            raise ParameterError("pairing", pairing, allowed)
-        pairs = [(index(o), index(i)) for o, i in items]
-        stored: tuple = tuple(pairs)
-    else:
-        pairs = [(k, index(i)) for k, i in enumerate(items)]
-        stored = tuple(i for _, i in pairs)
-    for side in (0, 1):
-        seen = [p[side] for p in pairs]
-        if len(set(seen)) != len(seen):
-            raise ParameterError("pairing", pairing, allowed)
-    return pairs, stored
 
 
 def _tuned(model: Any, rule: str, pairs: list[tuple[int, int]] | None) -> tuple[tuple[int, int], list | None]:
