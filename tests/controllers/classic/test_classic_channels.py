@@ -257,3 +257,11 @@ def test_lqi_refuses_per_channel_values_of_the_wrong_length_or_range(kw, name):
     with pytest.raises(ParameterError) as err:
         LQILaw(**({"model": TANK} | kw))
     assert err.value.name == name
+
+
+def test_the_multi_channel_laws_keep_the_law_contract():
+    from toolbox import check_law
+
+    check_law(PIDLaw(**LOOPS), ny=2, nu=2)  # raises a ContractError naming every breach
+    check_law(PIDLaw(kp=0.5, pairing=((0, 0), (1, 2))), ny=2, nu=3)
+    check_law(LQILaw(model=TANK, q_i=1.0, u_max=0.5), ny=2, nu=2)
