@@ -214,6 +214,7 @@ def test_multi_channel_laws_round_trip_through_files(controller):
     ({"kp": (1.0, 2.0, 3.0), "pairing": (1, 0)}, "kp"),
     ({"model": TANK, "pairing": ((0, 0), (1, 3))}, "pairing"),
     ({"kp": 1.0, "u_min": (0.0, 1.0), "u_max": (1.0, 0.5)}, "u_min"),
+    ({"model": ONE, "u_max": (1.0, 2.0)}, "u_max"),  # a SISO model: one loop
 ])
 def test_pid_refuses_bad_per_loop_values_and_pairings(kw, name):
     with pytest.raises(ParameterError) as err:

@@ -202,6 +202,8 @@ class PIDLaw(Law):
         for name, v in values.items():
             if not isinstance(v, tuple):
                 continue
+            if channels == (1, 1) and len(v) != 1:
+                raise ParameterError(name, v, "a number or one value: the model has one output and one input")
             if loops is None:
                 loops = len(v)
             elif len(v) != loops:
@@ -282,9 +284,9 @@ class PIDLaw(Law):
         return PIDRun(self, batch, steps, pairs=pairs, gains=gains, ny=ny, nu=nu)
 
 
-def _tuned(model: Any, rule: str, pairs: list[tuple[int, int]] | None) -> tuple[tuple[int, int], list | None]:
-    """The model's channels and, for a model of several channels, the AMIGO gains of each loop's
-    element (None for a SISO model without a pairing: its one set of gains, as the single-channel law)."""
+def _tuned(model: Any, rule: str, pairs: list[tuple[int, int]] | None) -> tuple[tuple[int, int], list[dict]]:
+    """The model's channels and the AMIGO gains of each loop, tuned on its element (a SISO model
+    without a pairing: its one set of gains, :func:`amigo_gains` as the single-channel law has it)."""
     A, B, C, D = state_space(model, siso=False)
     ny, nu = C.shape[0], B.shape[1]
     if (ny, nu) == (1, 1) and pairs is None:
