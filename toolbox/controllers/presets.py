@@ -383,13 +383,15 @@ FFDLMFAC = register(FullFormPreset(
 # the reference's amplitude 5, u by the 3 that holds the plant at +-5, the integral state by 3 y_max).
 PID = register(PaperPreset(
     "PID", PIDLaw, _IMFAPC_RECEIVER, {"paper": {"model": PAPER_LINEARIZATION, "rule": "amigo_pid"}},
-    "discrete PID (derivative filter, back-calculation anti-windup) behind IMFAPC's receiver; 'paper': AMIGO "
-    "gains from the paper plant's linearization at the origin"))
+    "discrete PID (derivative filter, back-calculation anti-windup; one loop per output-input pair on a plant of "
+    "several channels) behind IMFAPC's receiver; 'paper': AMIGO gains from the paper plant's linearization at the "
+    "origin"))
 LQI = register(PaperPreset(
     "LQI", LQILaw, _IMFAPC_RECEIVER,
     {"paper": {"model": PAPER_LINEARIZATION, "q_y": 1.0, "q_i": 0.1, "r": (5.0 / 3.0) ** 2}},
-    "LQR with integral action (control.dlqr) and a Kalman observer (control.dlqe) behind IMFAPC's receiver; "
-    "'paper': Bryson's weights on the paper plant's linearization at the origin"))
+    "LQR with integral action (control.dlqr; an integrator per output of a MIMO model) and a Kalman observer "
+    "(control.dlqe) behind IMFAPC's receiver; 'paper': Bryson's weights on the paper plant's linearization at the "
+    "origin"))
 
 # --- DeePC ------------------------------------------------------------------------------------------------------
 # "paper": an experiment on the paper plant during its first regime (t = 1 ... 400, i.i.d. uniform input in
