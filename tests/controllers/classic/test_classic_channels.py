@@ -21,7 +21,7 @@ def quadruple_tank(dt: float = 5.0) -> control.StateSpace:
     zero-order hold every ``dt`` seconds.
 
     K. H. Johansson, "The quadruple-tank process: a multivariable laboratory process with an
-    adjustable zero", IEEE Trans. Control Systems Technology 8(3), 2000, eqs. (3)-(4) and Table I/II:
+    adjustable zero", IEEE Trans. Control Systems Technology 8(3), 2000, the linearized model, Tables I-II:
     tank areas A1 = A3 = 28, A2 = A4 = 32 cm², time constants T = (62, 90, 23, 30) s, pump gains
     k1 = 3.33, k2 = 3.35 cm³/Vs, valve settings γ1 = 0.7, γ2 = 0.6, sensor gain kc = 0.5 V/cm. The
     outputs are the levels of the two lower tanks, each fed by one pump directly and by the other
