@@ -13,8 +13,10 @@ vector over the last ``Ly`` output changes and ``Lu`` input changes:
     \\Delta u(t), \\dots, \\Delta u(t-L_u+1)]^T .
 
 PFDL is FFDL with ``Ly = 0`` and ``Lu = L``; CFDL is PFDL with ``L = 1``. Both
-share one run (:class:`FormRun`): the pseudo-gradient estimate
-(:class:`PseudoGradientEstimator`, the vector form of (16)–(17))
+share one run (:class:`~toolbox.controllers.mfac.form_run.FormRun`): the
+pseudo-gradient estimate
+(:class:`~toolbox.controllers.mfac.pseudo_gradient.PseudoGradientEstimator`, the vector
+form of (16)–(17))
 
 .. math::
 
@@ -33,6 +35,13 @@ then the law, with ``k = Ly + 1`` the component that multiplies ``Δu(t)`` and
 Like the compact form, the laws read only what the receiver delivers
 (``y_hat``, ``dy_hat``) and the inputs applied, and run over a batch of
 realizations at once. Histories before time 0 are zero (the plant at rest).
+
+**Channels.** On a square plant of ``m`` outputs and ``m`` inputs each ``phi_i``
+becomes an ``m × m`` block ``Phi_i`` of the stacked pseudo-gradient (``m × (Ly +
+Lu) m``), each change in ``ΔH`` a vector of ``m``, and the law's ``a`` the matrix
+``Phi_k^T / (lam + ||Phi_k||_F^2)`` (:mod:`~toolbox.controllers.mfac.form_run`). With
+one channel it is the law above, bit for bit. The step factors are per lag; the
+resets keep the signs of the key block's diagonal.
 """
 
 from __future__ import annotations
@@ -43,77 +52,19 @@ import numbers
 
 import numpy as np
 
+from ...channels import channel_values, require_square
 from ...errors import ParameterError
 from ...registry import register
-from ...rowwise import ordered_sum
 from ...validation import check_choice, check_real, check_vector, check_window, set_field
-from ..base import Law, LawRun
+from ..base import Law
+from .form_run import FormRun
 from .law import check_estimator_constants
+from .pseudo_gradient import RESETS, PseudoGradientEstimator  # noqa: F401 - imported from here too
 
-__all__ = ["RESETS", "PseudoGradientEstimator", "FormLaw", "FullFormLaw", "PartialFormLaw", "FormRun"]
+__all__ = ["FormLaw", "FullFormLaw", "PartialFormLaw"]
 
-#: Reset rules of the pseudo-gradient estimate (see :class:`FormLaw`).
-RESETS = ("vector", "component")
 #: What a run keeps per component of the pseudo-gradient (the orders are capped for it).
 _RECORDS = "the pseudo-gradient estimate it records"
-
-
-class PseudoGradientEstimator:
-    """Batched pseudo-gradient estimate ``Phi_hat(t)``, the vector form of (16)–(17).
-
-    Parameters
-    ----------
-    batch : int
-        Number of realizations.
-    eta, mu, eps : float
-        Step size, weight and reset threshold.
-    phi0 : sequence of float
-        ``Phi_hat(1)``, length ``n``.
-    key : int
-        Index (0-based) of the component whose sign the resets keep (the one that
-        multiplies ``Δu(t)``).
-    reset : {"vector", "component"}
-        ``"vector"``: the whole estimate returns to ``phi0`` where
-        ``||Phi|| <= eps``, ``||ΔH(t-1)|| <= eps`` or the key component's sign differs
-        from ``phi0``'s (with ``n = 1`` exactly the rule of the compact form).
-        ``"component"``: only the key component is set to ``phi_reset`` where it fell
-        below ``eps`` in the direction of its initial sign, ``sign(phi0_k) phi_k < eps``
-        (the rule of Hou and Jin's published example code); the regressor is not
-        tested.
-    phi_reset : float
-        Value of the ``"component"`` reset.
-    """
-
-    def __init__(self, batch: int, *, eta: float, mu: float, eps: float, phi0, key: int, reset: str = "vector",
-                 phi_reset: float | None = None):
-        self.eta, self.mu, self.eps, self.key, self.rule = eta, mu, eps, key, reset
-        self.phi0 = np.asarray(phi0, dtype=float)
-        self._sign0 = np.sign(self.phi0[key])
-        self.phi_reset = self.phi0[key] if phi_reset is None else phi_reset
-        # Component-major memory: the column sums below read contiguous rows.
-        self.phi = np.tile(self.phi0[:, None], (1, batch)).T
-        self.reset = np.zeros(batch, dtype=bool)  # which rows reset at the last update
-
-    def update(self, dy: np.ndarray, dh: np.ndarray) -> np.ndarray:
-        """Advance with ``dy = Δy_hat(t)`` (shape ``(B,)``) and ``dh = ΔH(t-1)`` (``(B, n)``).
-
-        Returns the new estimate, shape ``(B, n)`` (the array the estimator keeps; do
-        not modify). Each realization's numbers are its own: the sums over the ``n``
-        components are taken in component order, whatever the batch size.
-        """
-        dh_squared = ordered_sum((dh * dh).T)
-        denominator = self.mu + dh_squared
-        innovation = dy - ordered_sum((self.phi * dh).T)
-        phi = self.phi + self.eta * dh / denominator[:, None] * innovation[:, None]
-        if self.rule == "vector":
-            small = (np.sqrt(ordered_sum((phi * phi).T)) <= self.eps) | (np.sqrt(dh_squared) <= self.eps)
-            self.reset = small | (np.sign(phi[:, self.key]) != self._sign0)
-            phi[self.reset] = self.phi0
-        else:
-            self.reset = self._sign0 * phi[:, self.key] < self.eps
-            phi[self.reset, self.key] = self.phi_reset
-        self.phi = phi
-        return phi
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -130,20 +81,28 @@ class FormLaw(Law):
         Weight on the input change, > 0.
     eps : float, default 1e-5
         Reset threshold, > 0.
-    phi0 : float or sequence of float, default 1.0
-        Initial estimate ``Phi_hat(1)``: a vector of the form's length, or one number
-        for the key component (the one multiplying ``Δu(t)``) with zeros elsewhere.
-        The key component must be nonzero; its sign is kept by the resets.
+    phi0 : float, sequence of float or matrix, default 1.0
+        Initial estimate ``Phi_hat(1)``: a vector of the form's length (one value per
+        lag), or one number for the key component (the one multiplying ``Δu(t)``)
+        with zeros elsewhere. With ``m`` channels each value fills the diagonal of its
+        lag's ``m × m`` block, or ``phi0`` is the stacked matrix itself, ``m`` rows of
+        ``(Ly + Lu) m`` numbers (block by block: ``[Phi^y_1 ... Phi^u_Lu]``). The key
+        component (every diagonal element of the key block) must be nonzero; its sign
+        is kept by the resets.
     rho : float or sequence of float, default 1.0
-        Step factors ``rho_i`` in (0, 1]: a vector of the form's length, or one number
-        for all.
+        Step factors ``rho_i`` in (0, 1]: a vector of the form's length (one per lag,
+        the same on every channel), or one number for all.
     reset : {"vector", "component"}, default "vector"
-        The reset rule (:class:`PseudoGradientEstimator`): ``"vector"`` generalizes the
-        compact form's rule (17) and is the textbook one; ``"component"`` is the rule
-        of Hou and Jin's example code.
-    phi_reset : float, optional
+        The reset rule
+        (:class:`~toolbox.controllers.mfac.pseudo_gradient.PseudoGradientEstimator`):
+        ``"vector"`` generalizes the compact form's rule (17) and is the textbook one
+        (the whole stack is reset);
+        ``"component"`` is the rule of Hou and Jin's example code (each diagonal
+        element of the key block on its own).
+    phi_reset : float or sequence of float, optional
         Value the ``"component"`` rule resets the key component to (default: its
-        initial value; Hou and Jin's code: 0.5). Only with ``reset="component"``.
+        initial value; Hou and Jin's code: 0.5), one number or one per channel. Only
+        with ``reset="component"``.
     u_min, u_max : float, default -inf, inf
         Plain saturation of the output.
     """
@@ -152,10 +111,10 @@ class FormLaw(Law):
     mu: float = 1.0
     lam: float = 1.0
     eps: float = 1e-5
-    phi0: float | tuple[float, ...] = 1.0
+    phi0: float | tuple[float, ...] | tuple[tuple[float, ...], ...] = 1.0
     rho: float | tuple[float, ...] = 1.0
     reset: str = "vector"
-    phi_reset: float | None = None
+    phi_reset: float | tuple[float, ...] | None = None
     u_min: float = -math.inf
     u_max: float = math.inf
 
@@ -163,11 +122,17 @@ class FormLaw(Law):
         super().__post_init__()
         check_estimator_constants(self)
         key = self.key
-        phi0 = self._vector("phi0", self.phi0, scalar_fills="key")
-        if phi0[key] == 0.0:
-            raise ParameterError("phi0", self.phi0, f"a value whose component {key + 1} (the Δu(t) coefficient) is "
-                                                    "nonzero")
-        set_field(self, "phi0", _normalized(self.phi0, phi0))
+        if _is_matrix(self.phi0):
+            matrix = self._matrix_phi0()
+            set_field(self, "phi0", tuple(tuple(float(v) for v in row) for row in matrix))
+            diagonal = self._key_diagonal(matrix)
+        else:
+            phi0 = self._vector("phi0", self.phi0, scalar_fills="key")
+            if phi0[key] == 0.0:
+                raise ParameterError("phi0", self.phi0, f"a value whose component {key + 1} (the Δu(t) coefficient) "
+                                                        "is nonzero")
+            set_field(self, "phi0", _normalized(self.phi0, phi0))
+            diagonal = np.array([phi0[key]])
         rho = self._vector("rho", self.rho, scalar_fills="all")
         one = isinstance(self.rho, numbers.Real)
         for i, r in enumerate(rho[:1] if one else rho):
@@ -177,9 +142,17 @@ class FormLaw(Law):
         if self.phi_reset is not None:
             if self.reset != "component":
                 raise ParameterError("phi_reset", self.phi_reset, "None unless reset='component'")
-            value = check_real("phi_reset", self.phi_reset, nonzero=True)
-            if np.sign(value) != np.sign(phi0[key]):
-                raise ParameterError("phi_reset", self.phi_reset, f"a value of the sign of phi0's component {key + 1}")
+            if isinstance(self.phi_reset, numbers.Real) and not isinstance(self.phi_reset, bool):
+                value = check_real("phi_reset", self.phi_reset, nonzero=True)
+                values = np.array([value])
+            else:
+                value = check_vector("phi_reset", self.phi_reset)
+                values = np.array(value)
+            if values.size > 1 and values.size != diagonal.size and diagonal.size > 1:
+                raise ParameterError("phi_reset", self.phi_reset, f"a number or one per channel ({diagonal.size})")
+            if np.any(values == 0.0) or np.any(np.sign(values) != np.sign(diagonal)):
+                raise ParameterError("phi_reset", self.phi_reset, "nonzero values of the signs of phi0's component "
+                                                                  f"{key + 1} (the key block's diagonal)")
             set_field(self, "phi_reset", value)
         set_field(self, "u_min", check_real("u_min", self.u_min, allow_inf=True))
         set_field(self, "u_max", check_real("u_max", self.u_max, allow_inf=True))
@@ -210,8 +183,33 @@ class FormLaw(Law):
 
     @property
     def initial_estimate(self) -> np.ndarray:
-        """``Phi_hat(1)`` as a vector of length :attr:`size`."""
+        """``Phi_hat(1)`` as a vector of length :attr:`size` (one channel), or the stacked
+        matrix ``phi0`` as given."""
+        if _is_matrix(self.phi0):
+            return np.array(self.phi0, dtype=float)
         return np.asarray(self._vector("phi0", self.phi0, scalar_fills="key"))
+
+    def stacked_estimate(self, channels: int) -> np.ndarray:
+        """``Phi_hat(1)`` for ``channels`` outputs and inputs: the ``(m, size m)`` stacked matrix.
+
+        A number or a vector fills each lag block's diagonal (with one channel, the
+        vector itself as one row).
+
+        Raises
+        ------
+        ParameterError
+            A matrix ``phi0`` with another number of rows.
+        """
+        m, n = channels, self.size
+        if _is_matrix(self.phi0):
+            matrix = np.array(self.phi0, dtype=float)
+            if matrix.shape[0] != m:
+                raise ParameterError("phi0", self.phi0, f"a number, {n} numbers (one per lag) or a {m} × {n * m} "
+                                                        f"matrix for {m} channel(s), shape ({m}, {n * m}); got shape "
+                                                        f"{matrix.shape}")
+            return matrix
+        vector = self.initial_estimate
+        return np.concatenate([v * np.eye(m) for v in vector], axis=1)
 
     @property
     def step_factors(self) -> np.ndarray:
@@ -236,8 +234,45 @@ class FormLaw(Law):
             return tuple(out)
         return check_vector(name, value, length=n)
 
-    def start(self, batch: int, steps: int) -> FormRun:
-        return FormRun(self, batch, steps)
+    def _matrix_phi0(self) -> np.ndarray:
+        """A matrix ``phi0`` checked: finite, ``m × (size m)``, its key block's diagonal nonzero."""
+        n = self.size
+        try:
+            matrix = np.asarray(self.phi0, dtype=float)
+        except (TypeError, ValueError):
+            raise ParameterError("phi0", self.phi0, f"a real number, {n} real numbers or a stacked matrix") from None
+        m = matrix.shape[0]
+        if matrix.ndim != 2 or matrix.shape[1] != n * m or not np.all(np.isfinite(matrix)):
+            raise ParameterError("phi0", self.phi0, f"a stacked matrix of finite numbers with {n} blocks of m × m "
+                                                    f"(lags {n}, m channels): shape (m, {n} m); got shape "
+                                                    f"{matrix.shape}")
+        if np.any(self._key_diagonal(matrix) == 0.0):
+            raise ParameterError("phi0", self.phi0, f"a matrix whose block {self.key + 1} (the Δu(t) coefficients) "
+                                                    "has a nonzero diagonal")
+        return matrix
+
+    def _key_diagonal(self, matrix: np.ndarray) -> np.ndarray:
+        m = matrix.shape[0]
+        return np.array([matrix[i, self.key * m + i] for i in range(m)])
+
+    def check_channels(self, ny: int, nu: int) -> None:
+        """Take a square plant whose channel count fits ``phi0`` and ``phi_reset``.
+
+        Raises
+        ------
+        ParameterError
+            A non-square plant (the resets keep the signs of the key block's diagonal,
+            and the history terms add output and input changes lag by lag), a matrix
+            ``phi0`` or a ``phi_reset`` sequence for another number of channels.
+        """
+        require_square(type(self).__name__, ny, nu)
+        self.stacked_estimate(ny)
+        if self.phi_reset is not None:
+            channel_values("phi_reset", self.phi_reset, ny, what="channel")
+
+    def start(self, batch: int, steps: int, ny: int = 1, nu: int = 1) -> FormRun:
+        self.check_channels(ny, nu)
+        return FormRun(self, batch, steps, ny)
 
 
 @register
@@ -297,63 +332,11 @@ class PartialFormLaw(FormLaw):
         return 0, self.L
 
 
+def _is_matrix(value) -> bool:
+    """True for a nested sequence (a stacked matrix ``phi0``), not for a number or a flat vector."""
+    return isinstance(value, (list, tuple, np.ndarray)) and np.ndim(value) == 2
+
+
 def _normalized(given, vector: tuple[float, ...]) -> float | tuple[float, ...]:
     """One number stays one number (a float); a sequence becomes a tuple of floats."""
     return float(given) if isinstance(given, numbers.Real) else vector
-
-
-class FormRun(LawRun):
-    """A batched run of the partial or full form.
-
-    Records ``phi`` (the key component, the one multiplying ``Δu(t)``: the compact
-    form's PPD when ``n = 1``) and, when ``n > 1``, ``phi_1 ... phi_n``, each
-    ``(steps + 1, B)``.
-    """
-
-    #: The pseudo-gradient estimate (the histories it reads are the loop's).
-    carried = ("estimator.phi",)
-
-    def __init__(self, law: FormLaw, batch: int, steps: int):
-        self.law = law
-        ly, lu = law.orders
-        self.ly, self.lu, self.key = ly, lu, law.key
-        self.estimator = PseudoGradientEstimator(batch, eta=law.eta, mu=law.mu, eps=law.eps,
-                                                 phi0=law.initial_estimate, key=law.key, reset=law.reset,
-                                                 phi_reset=law.phi_reset)
-        rho = law.step_factors
-        self.rho_key = float(rho[law.key])
-        self._others = [*range(ly), *range(ly + 1, ly + lu)]  # the components of the history terms, in law order
-        self._rho = rho
-        self._u_lags = np.arange(1, lu + 2)  # u(t-1) ... u(t-lu-1)
-        self._y_lags = np.arange(0, ly + 1)  # dy(t) ... dy(t-ly)
-        self.phi_log = np.full((steps + 1, law.size, batch), np.nan)
-        self._clip = (law.u_min, law.u_max) if law.saturated else None
-
-    def step(self, t, y_hat, dy_hat, u, y_star, arrived=None) -> np.ndarray:
-        # Before time 0 every history is 0 (the loop's row 0 is 0): clamp the indices to it.
-        u_past = u[np.maximum(t - self._u_lags, 0)]  # (lu + 1, B)
-        du = u_past[:-1] - u_past[1:]  # Δu(t-1) ... Δu(t-lu)
-        dy = dy_hat[np.maximum(t - self._y_lags, 0)]  # Δy(t) ... Δy(t-ly)
-        # Row j + 1 is component j of ΔH(t-1); row j (j != key) is the law's history term of phi_j:
-        # Δy(t) ... Δy(t-ly+1) for j < ly, Δu(t-1) ... Δu(t-lu+1) for j > ly.
-        changes = np.concatenate([dy, du])  # (n + 1, B)
-        phi = self.estimator.update(dy_hat[t], changes[1:].T)
-        phi_rows = phi.T  # (n, B)
-        self.phi_log[t] = phi_rows
-        pk = phi_rows[self.key]
-        a = pk / (self.law.lam + pk * pk)
-        change = self.rho_key * (a * (y_star[t + 1] - y_hat[t]))
-        if self._others:
-            # The history terms rho_j phi_j (row j of changes) added up in law order: the same in any batch.
-            weighted = phi_rows * self._rho[:, None] * changes[:-1]
-            change = change - a * ordered_sum(weighted[self._others])
-        u_t = u[t - 1] + change
-        if self._clip is not None:
-            u_t = np.clip(u_t, *self._clip)
-        return u_t
-
-    def signals(self) -> dict[str, np.ndarray]:
-        out = {"phi": self.phi_log[:, self.key, :]}
-        if self.law.size > 1:
-            out |= {f"phi_{i + 1}": self.phi_log[:, i, :] for i in range(self.law.size)}
-        return out
