@@ -202,3 +202,50 @@ def test_a_diverging_seed_ends_the_same_in_any_batch():
     assert together.diverged_at[0] == alone.diverged_at[0] > 0
     for key, values in _numbers(together).items():
         np.testing.assert_array_equal(_numbers(alone)[key][0], values[0], err_msg=key)
+
+
+# --------------------------------------------------------------------------- laws with several channels
+@dataclasses.dataclass(frozen=True)
+class _Coupled2x2(toolbox.plants.HistoryPlant):
+    """A coupled nonlinear plant of two outputs and two inputs."""
+
+    @property
+    def ny(self):
+        return 2
+
+    @property
+    def nu(self):
+        return 2
+
+    def step(self, t, y, u):
+        y1, y2, u1, u2 = y[t, :, 0], y[t, :, 1], u[t, :, 0], u[t, :, 1]
+        return np.stack([0.6 * y1 + 0.1 * np.sin(y2) + u1 + 0.3 * u2 + 0.2 * u[t - 1, :, 0],
+                         0.5 * y2 - 0.1 * y1 + 0.2 * u1 + 0.8 * u2], axis=1)
+
+
+def _mimo_scenario(packets):
+    from toolbox.network import BernoulliDoS, Network, UniformQuantizer
+    from toolbox.plants import ChannelReference, Constant
+
+    return toolbox.Scenario(plant=_Coupled2x2(), reference=ChannelReference((SquareWave(1.0, 50), Constant(0.5))),
+                            network=Network(BernoulliDoS(0.7), UniformQuantizer(step=(0.05, 0.02)), packets=packets),
+                            steps=STEPS)
+
+
+MIMO_CASES = {
+    "PFDL-L3": lambda: toolbox.controllers.Controller(toolbox.controllers.PartialFormLaw(
+        L=3, phi0=1.0, mu=1.0, lam=1.0, eta=0.5, rho=(1.0, 0.7, 0.5))),
+    "PFDL-L2-component": lambda: toolbox.controllers.Controller(toolbox.controllers.PartialFormLaw(
+        L=2, phi0=1.0, mu=1.0, lam=1.0, eta=0.5, reset="component", phi_reset=(0.5, 0.4))),
+    "FFDL-Ly2-Lu2": lambda: toolbox.controllers.Controller(toolbox.controllers.FullFormLaw(
+        Ly=2, Lu=2, phi0=(0.1, 0.0, 1.0, 0.1), mu=1.0, lam=1.0, eta=0.5)),
+}
+
+
+@pytest.mark.parametrize("packets", ["independent", "joint"])
+@pytest.mark.parametrize("name", sorted(MIMO_CASES))
+def test_a_law_with_channels_gives_each_seed_the_same_numbers_in_any_batch(name, packets):
+    together, alone = _together_and_alone(_mimo_scenario(packets), MIMO_CASES[name]())
+    assert together.y.shape == (len(SEEDS), STEPS + 1, 2)
+    assert np.ptp(np.nan_to_num(together.signals["phi"][..., 1])) > 1e-3  # an off-diagonal element moved
+    _assert_same(together, alone, np.testing.assert_array_equal)
