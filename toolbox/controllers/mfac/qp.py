@@ -29,13 +29,14 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ...errors import ParameterError, SolverError
+from ...errors import SolverError
 from ...registry import register
 from ...validation import check_choice, check_int, check_real, set_field
 from ..base import LawRun
 from ..solvers import BOUND_TOLERANCE, solve_problem
 from .predictive import PredictionParameters
 from .qp_batch import ConstrainedRun
+from .qp_bounds import ChannelBounds, bound_field, channel_bounds, check_bounds
 
 __all__ = [
     "BOUND_TOLERANCE",
@@ -94,12 +95,14 @@ class PredictiveQP:
         Prediction and control horizons (``1 <= Nu <= N``).
     lam : float
         Weight on ``||ΔU||^2``, > 0.
-    u_min, u_max : float
-        Hard bounds on ``u(t-1) + cumsum(ΔU)`` (infinite: that side is left out).
-    du_max : float
-        Hard bound on ``|ΔU_j|``, > 0 (infinite: left out).
-    y_min, y_max : float
-        Soft bounds on the predicted outputs ``1_N y_hat + G1 ΔU`` (infinite: left out).
+    u_min, u_max : float or sequence of float
+        Hard bounds on ``u(t-1) + cumsum(ΔU)`` (infinite: that side is left out), one
+        number for every input or one per input.
+    du_max : float or sequence of float
+        Hard bound on ``|ΔU_j|``, > 0 (infinite: left out), one number or one per input.
+    y_min, y_max : float or sequence of float
+        Soft bounds on the predicted outputs ``1_N y_hat + G1 ΔU`` (infinite: left out),
+        one number or one per output.
     slack_weight : float
         Weight of the L1 slack penalty, > 0.
     solver : {"CLARABEL", "OSQP"}
@@ -111,6 +114,11 @@ class PredictiveQP:
     max_iter : int, optional
         Solver iteration limit (default: the solver's own, 200 for Clarabel and
         cvxpy's 10000 for OSQP). Hitting it gives status ``user_limit``.
+    ny, nu : int, default 1
+        Output and input channels. ``G1`` is then ``N ny × Nu nu``, its rows by step
+        then output, its columns by move then input (the layout of
+        :func:`~toolbox.controllers.mfac.prediction.prediction_matrix`), and ``ΔU``
+        holds ``Nu`` moves of ``nu`` inputs, move by move.
 
     Notes
     -----
@@ -119,7 +127,8 @@ class PredictiveQP:
     Clarabel 0.11's reported ``solve_time`` grows with every in-place data
     update (from 0.09 ms to 1.4 ms over 3000 updates while one solve took about
     0.035 ms; Clarabel.rs issue 233), so for Clarabel the solver-reported time
-    is an upper bound, not the cost of one solve.
+    is an upper bound, not the cost of one solve. A bound infinite on some
+    inputs only leaves out those inputs' rows.
     """
 
     def __init__(
@@ -128,54 +137,62 @@ class PredictiveQP:
         Nu: int,
         lam: float,
         *,
-        u_min: float = -math.inf,
-        u_max: float = math.inf,
-        du_max: float = math.inf,
-        y_min: float = -math.inf,
-        y_max: float = math.inf,
+        u_min=-math.inf,
+        u_max=math.inf,
+        du_max=math.inf,
+        y_min=-math.inf,
+        y_max=math.inf,
         slack_weight: float = 1e4,
         solver: str = "CLARABEL",
         max_iter: int | None = None,
+        ny: int = 1,
+        nu: int = 1,
     ):
         import cvxpy as cp
 
         N = check_int("N", N, low=1)
         Nu = check_int("Nu", Nu, low=1, high=N)
         lam = check_real("lam", lam, low=0.0, low_open=True)
-        _check_bounds(u_min, u_max, du_max, y_min, y_max, slack_weight)
+        ny, nu = check_int("ny", ny, low=1), check_int("nu", nu, low=1)
+        bounds = channel_bounds(u_min, u_max, du_max, y_min, y_max, ny, nu)
+        check_real("slack_weight", slack_weight, low=0.0, low_open=True)
         check_choice("solver", solver, SOLVERS)
         if max_iter is not None:
             check_int("max_iter", max_iter, low=1)
-        self.N, self.Nu, self.lam = N, Nu, lam
-        self.u_min, self.u_max, self.du_max = float(u_min), float(u_max), float(du_max)
-        self.y_min, self.y_max, self.slack_weight = float(y_min), float(y_max), float(slack_weight)
+        self.N, self.Nu, self.lam, self.ny, self.nu = N, Nu, lam, ny, nu
+        self.bounds = bounds
+        self.u_min, self.u_max, self.du_max = (_given(v) for v in (u_min, u_max, du_max))
+        self.y_min, self.y_max, self.slack_weight = _given(y_min), _given(y_max), float(slack_weight)
         self.solver = solver
-        self.output_bounds = not (math.isinf(y_min) and math.isinf(y_max))
+        self.output_bounds = bounds.output_bounds
+        R, C = N * ny, Nu * nu  # rows of G1 (step, output), columns (move, input)
         # One Parameter holds every per-step value, [vec(G1) (row-major), E, u(t-1), y_hat(t)]:
         # cvxpy validates each Parameter assignment, and one assignment costs a third of four.
-        self.theta = cp.Parameter(N * Nu + N + 2, name="theta")
-        G = cp.reshape(self.theta[: N * Nu], (N, Nu), order="C")
-        E = self.theta[N * Nu : N * Nu + N]
-        u_prev = self.theta[N * Nu + N]
-        y_hat = self.theta[N * Nu + N + 1]
-        self.du = cp.Variable(Nu, name="dU")
+        self.theta = cp.Parameter(R * C + R + nu + ny, name="theta")
+        G = cp.reshape(self.theta[: R * C], (R, C), order="C")
+        E = self.theta[R * C : R * C + R]
+        self.du = cp.Variable(C, name="dU")
         cost = cp.sum_squares(E - G @ self.du) + lam * cp.sum_squares(self.du)
         cons = []
-        lower = np.tril(np.ones((Nu, Nu)))  # lower @ ΔU = cumsum(ΔU)
-        if math.isfinite(u_max):
-            cons.append(lower @ self.du <= u_max - u_prev)
-        if math.isfinite(u_min):
-            cons.append(lower @ self.du >= u_min - u_prev)
-        if math.isfinite(du_max):
-            cons += [self.du <= du_max, self.du >= -du_max]
+        if nu == 1:  # one input: u(t-1) a scalar, as the single-channel problem is written
+            u_prev = self.theta[R * C + R]
+        else:  # u(t-1) repeated for every move, (Nu nu,)
+            u_prev = np.kron(np.ones((Nu, 1)), np.eye(nu)) @ self.theta[R * C + R : R * C + R + nu]
+        lower = np.kron(np.tril(np.ones((Nu, Nu))), np.eye(nu))  # lower @ ΔU = cumsum(ΔU), input by input
+        cons += _rows(lower @ self.du, "<=", bounds.columns(bounds.u_max, Nu), u_prev)
+        cons += _rows(lower @ self.du, ">=", bounds.columns(bounds.u_min, Nu), u_prev)
+        du_max = bounds.columns(bounds.du_max, Nu)
+        cons += _rows(self.du, "<=", du_max) + _rows(self.du, ">=", None if du_max is None else -du_max)
         self.slack = None
         if self.output_bounds:
-            self.slack = cp.Variable(N, nonneg=True, name="s")
+            self.slack = cp.Variable(R, nonneg=True, name="s")
+            if ny == 1:
+                y_hat = self.theta[R * C + R + nu]
+            else:
+                y_hat = np.kron(np.ones((N, 1)), np.eye(ny)) @ self.theta[R * C + R + nu :]
             predicted = y_hat + G @ self.du
-            if math.isfinite(y_max):
-                cons.append(predicted <= y_max + self.slack)
-            if math.isfinite(y_min):
-                cons.append(predicted >= y_min - self.slack)
+            cons += _rows(predicted, "<=", bounds.columns(bounds.y_max, N), slack=self.slack)
+            cons += _rows(predicted, ">=", bounds.columns(bounds.y_min, N), slack=self.slack)
             cost = cost + slack_weight * cp.sum(self.slack)
         self.problem = cp.Problem(cp.Minimize(cost), cons)
         if not self.problem.is_dpp():  # pragma: no cover - guards future edits of the form above
@@ -196,19 +213,19 @@ class PredictiveQP:
             # ("osqp_update_data_vec: Problem data validation") and silently solves the previous
             # bounds (cvxpy issue 2235). Without scaling the stored bounds are the user's.
             self.options["scaling"] = 0
-        self._nan = np.full(Nu, np.nan)
+        self._nan = np.full(C, np.nan)
 
-    def solve(self, G1: np.ndarray, error: np.ndarray, u_prev: float, y_hat: float = 0.0) -> QPResult:
+    def solve(self, G1: np.ndarray, error: np.ndarray, u_prev, y_hat=0.0) -> QPResult:
         """Solve the step for one realization.
 
         Parameters
         ----------
-        G1 : ndarray, shape (N, Nu)
-        error : ndarray, shape (N,)
-            ``Y*_N(t+1) - 1_N y_hat(t)``.
-        u_prev : float
+        G1 : ndarray, shape (N ny, Nu nu)
+        error : ndarray, shape (N ny,)
+            ``Y*_N(t+1) - 1_N y_hat(t)``, step by step, output by output.
+        u_prev : float or ndarray, shape (nu,)
             ``u(t-1)``.
-        y_hat : float
+        y_hat : float or ndarray, shape (ny,)
             ``y_hat(t)`` (used by the output bounds only).
 
         Returns
@@ -216,7 +233,8 @@ class PredictiveQP:
         QPResult
             Never raises on a solver failure: the status says what happened.
         """
-        self.theta.value = np.concatenate([np.ravel(G1), error, (u_prev, y_hat)])
+        y_hat = np.broadcast_to(np.asarray(y_hat, dtype=float), (self.ny,))
+        self.theta.value = np.concatenate([np.ravel(G1), error, np.ravel(u_prev), y_hat])
         status, stats, wall_time, iterations, compile_time = solve_problem(self.problem, self.solver, self.options)
         solve_time = stats.solve_time if stats is not None and stats.solve_time is not None else math.nan
         ok = status in ("optimal", "optimal_inaccurate") and self.du.value is not None
@@ -225,18 +243,29 @@ class PredictiveQP:
         return QPResult(du, status, float(solve_time), compile_time, iterations, slack, wall_time)
 
 
-def _check_bounds(u_min, u_max, du_max, y_min, y_max, slack_weight) -> None:
-    """Raise ParameterError for contradictory or invalid bounds."""
-    u_min = check_real("u_min", u_min, allow_inf=True)
-    u_max = check_real("u_max", u_max, allow_inf=True)
-    if not u_min < u_max or u_min == math.inf or u_max == -math.inf:
-        raise ParameterError("u_min", u_min, f"< u_max = {u_max}")
-    check_real("du_max", du_max, low=0.0, low_open=True, allow_inf=True)
-    y_min = check_real("y_min", y_min, allow_inf=True)
-    y_max = check_real("y_max", y_max, allow_inf=True)
-    if not y_min < y_max or y_min == math.inf or y_max == -math.inf:
-        raise ParameterError("y_min", y_min, f"< y_max = {y_max}")
-    check_real("slack_weight", slack_weight, low=0.0, low_open=True)
+def _given(value):
+    """A bound as the user gave it: a float, or a tuple of floats (one per channel)."""
+    return float(value) if np.ndim(value) == 0 else tuple(float(v) for v in value)
+
+
+def _rows(expr, sense: str, bound, offset=None, slack=None) -> list:
+    """``expr <= bound - offset`` (``>=`` alike), or with a slack ``expr <= bound + slack``
+    (``expr >= bound - slack``), on the rows where ``bound`` is finite; none if ``bound`` is
+    None (infinite everywhere). With every row finite the vectors are whole, as the
+    single-channel problem is written."""
+    if bound is None:
+        return []
+    finite = np.isfinite(bound)
+    if not finite.all():
+        rows = np.flatnonzero(finite)
+        expr, bound = expr[rows], bound[rows]
+        offset = None if offset is None or np.ndim(offset) == 0 else offset[rows]
+        slack = None if slack is None else slack[rows]
+    bound = float(bound[0]) if np.all(bound == bound[0]) else bound
+    if slack is not None:
+        return [expr <= bound + slack] if sense == "<=" else [expr >= bound - slack]
+    rhs = bound if offset is None else bound - offset
+    return [expr <= rhs] if sense == "<=" else [expr >= rhs]
 
 
 @register
@@ -280,11 +309,11 @@ class ConstrainedPredictiveLaw(PredictionParameters):
     one stacked problem per step.
     """
 
-    u_min: float = -math.inf
-    u_max: float = math.inf
-    du_max: float = math.inf
-    y_min: float = -math.inf
-    y_max: float = math.inf
+    u_min: float | tuple[float, ...] = -math.inf
+    u_max: float | tuple[float, ...] = math.inf
+    du_max: float | tuple[float, ...] = math.inf
+    y_min: float | tuple[float, ...] = -math.inf
+    y_max: float | tuple[float, ...] = math.inf
     slack_weight: float = 1e4
     solver: str = "CLARABEL"
     max_iter: int | None = None
@@ -292,20 +321,26 @@ class ConstrainedPredictiveLaw(PredictionParameters):
     def __post_init__(self):
         super().__post_init__()
         for name in ("u_min", "u_max", "du_max", "y_min", "y_max"):
-            set_field(self, name, check_real(name, getattr(self, name), allow_inf=True))
+            set_field(self, name, bound_field(name, getattr(self, name), allow_inf=True))
         set_field(self, "slack_weight", check_real("slack_weight", self.slack_weight, low=0.0, low_open=True))
-        _check_bounds(self.u_min, self.u_max, self.du_max, self.y_min, self.y_max, self.slack_weight)
+        check_bounds(self.u_min, self.u_max, self.du_max, self.y_min, self.y_max, self.slack_weight)
         set_field(self, "solver", check_choice("solver", self.solver, SOLVERS))
         if self.max_iter is not None:
             set_field(self, "max_iter", check_int("max_iter", self.max_iter, low=1))
 
-    def qp(self) -> PredictiveQP:
-        """A fresh :class:`PredictiveQP` with this controller's horizons, weight and bounds."""
+    def qp(self, ny: int = 1, nu: int = 1) -> PredictiveQP:
+        """A fresh :class:`PredictiveQP` with this controller's horizons, weight and bounds
+        (for ``ny`` outputs and ``nu`` inputs)."""
         return PredictiveQP(
             self.N, self.Nu, self.lam, u_min=self.u_min, u_max=self.u_max, du_max=self.du_max,
             y_min=self.y_min, y_max=self.y_max, slack_weight=self.slack_weight, solver=self.solver,
-            max_iter=self.max_iter,
+            max_iter=self.max_iter, ny=ny, nu=nu,
         )
+
+    def channel_bounds(self, ny: int = 1, nu: int = 1) -> ChannelBounds:
+        """The bounds as arrays, one entry per input (``u_min``, ``u_max``, ``du_max``) or output
+        (``y_min``, ``y_max``); a ParameterError names a sequence of another length."""
+        return channel_bounds(self.u_min, self.u_max, self.du_max, self.y_min, self.y_max, ny, nu)
 
     def start(self, batch, steps) -> LawRun:
         import cvxpy as cp

@@ -71,41 +71,41 @@ class BatchedPredictiveQP:
     def __init__(self, batch: int, qp):
         import cvxpy as cp
 
-        N, Nu, lam = qp.N, qp.Nu, qp.lam
-        self.B, self.N, self.Nu, self.solver = batch, N, Nu, qp.solver
+        N, Nu, lam, ny, nu = qp.N, qp.Nu, qp.lam, qp.ny, qp.nu
+        R, C = N * ny, Nu * nu  # rows of G1 (step, output), columns (move, input)
+        self.B, self.N, self.Nu, self.ny, self.nu, self.solver = batch, N, Nu, ny, nu, qp.solver
         self.u_min, self.u_max = qp.u_min, qp.u_max
-        width = N * Nu + N + 2
+        bounds = qp.bounds
+        width = R * C + R + nu + ny
         self.theta = cp.Parameter((batch, width), name="theta")
-        E = self.theta[:, N * Nu:N * Nu + N]
-        u_prev = self.theta[:, N * Nu + N:N * Nu + N + 1]     # (B, 1)
-        y_hat = self.theta[:, N * Nu + N + 1:N * Nu + N + 2]  # (B, 1)
-        self.du = cp.Variable((batch, Nu), name="dU")
-        ones_n, ones_nu = np.ones((1, N)), np.ones((1, Nu))
-        pred = sum(cp.multiply(self.theta[:, j * N:(j + 1) * N], self.du[:, j:j + 1] @ ones_n) for j in range(Nu))
+        E = self.theta[:, R * C:R * C + R]
+        u_prev = self.theta[:, R * C + R:R * C + R + nu]  # (B, nu)
+        y_hat = self.theta[:, R * C + R + nu:R * C + R + nu + ny]  # (B, ny)
+        self.du = cp.Variable((batch, C), name="dU")
+        ones_r = np.ones((1, R))
+        pred = sum(cp.multiply(self.theta[:, j * R:(j + 1) * R], self.du[:, j:j + 1] @ ones_r) for j in range(C))
         cost = cp.sum_squares(E - pred) + lam * cp.sum_squares(self.du)
         cons = []
-        cum = self.du @ np.triu(np.ones((Nu, Nu)))  # row b: cumsum(ΔU_b)
-        if math.isfinite(qp.u_max):
-            cons.append(cum <= qp.u_max - u_prev @ ones_nu)
-        if math.isfinite(qp.u_min):
-            cons.append(cum >= qp.u_min - u_prev @ ones_nu)
-        if math.isfinite(qp.du_max):
-            cons += [self.du <= qp.du_max, self.du >= -qp.du_max]
+        cum = self.du @ np.kron(np.triu(np.ones((Nu, Nu))), np.eye(nu))  # row b: cumsum(ΔU_b), input by input
+        repeat_u = np.kron(np.ones((1, Nu)), np.eye(nu))  # u(t-1) @ repeat_u: u(t-1) for every move
+        cons += _columns(cum, "<=", bounds.columns(bounds.u_max, Nu), u_prev @ repeat_u)
+        cons += _columns(cum, ">=", bounds.columns(bounds.u_min, Nu), u_prev @ repeat_u)
+        du_max = bounds.columns(bounds.du_max, Nu)
+        cons += _columns(self.du, "<=", du_max) + _columns(self.du, ">=", None if du_max is None else -du_max)
         self.slack = None
         if qp.output_bounds:
-            self.slack = cp.Variable((batch, N), nonneg=True, name="s")
-            predicted = y_hat @ ones_n + pred
-            if math.isfinite(qp.y_max):
-                cons.append(predicted <= qp.y_max + self.slack)
-            if math.isfinite(qp.y_min):
-                cons.append(predicted >= qp.y_min - self.slack)
+            self.slack = cp.Variable((batch, R), nonneg=True, name="s")
+            predicted = y_hat @ np.kron(np.ones((1, N)), np.eye(ny)) + pred
+            cons += _columns(predicted, "<=", bounds.columns(bounds.y_max, N), slack=self.slack)
+            cons += _columns(predicted, ">=", bounds.columns(bounds.y_min, N), slack=self.slack)
             cost = cost + qp.slack_weight * cp.sum(self.slack)
         self.problem = cp.Problem(cp.Minimize(cost), cons)
         if not self.problem.is_dpp():  # pragma: no cover - guards future edits of the form above
             raise RuntimeError("the batched constrained step is not DPP-compliant")
         self._options = dict(qp.options)  # the per-realization problem's solver settings
         self._theta = np.zeros((batch, width))
-        self._dummy_u = min(max(0.0, qp.u_min), qp.u_max)
+        # A dummy block's u(t-1): inside every input's bounds.
+        self._dummy_u = np.minimum(np.maximum(0.0, bounds.u_min), bounds.u_max)
 
     def solve(self, G: np.ndarray, E: np.ndarray, u_prev: np.ndarray, y_hat: np.ndarray,
               use: np.ndarray | None = None
@@ -114,16 +114,17 @@ class BatchedPredictiveQP:
 
         Parameters
         ----------
-        G : ndarray, shape (B, N, Nu)
-        E : ndarray, shape (B, N)
-        u_prev, y_hat : ndarray, shape (B,)
+        G : ndarray, shape (B, N ny, Nu nu)
+        E : ndarray, shape (B, N ny)
+        u_prev : ndarray, shape (B,) or (B, nu)
+        y_hat : ndarray, shape (B,) or (B, ny)
         use : ndarray of bool, shape (B,), optional
             Rows with False get a dummy block (``G = 0``, ``E = 0``, ``u(t-1)``
             inside the bounds); their results are meaningless.
 
         Returns
         -------
-        du : ndarray, shape (B, Nu), or None
+        du : ndarray, shape (B, Nu nu), or None
             ``None`` unless the stacked problem was solved.
         status : str
             cvxpy's status of the stack.
@@ -137,14 +138,14 @@ class BatchedPredictiveQP:
             ``sum(s)`` per block (zeros without output bounds).
         """
 
-        N, Nu, th = self.N, self.Nu, self._theta
-        th[:, :N * Nu] = G.transpose(0, 2, 1).reshape(self.B, N * Nu)  # columns j N ... (j + 1) N - 1: G[:, :, j]
-        th[:, N * Nu:N * Nu + N] = E
-        th[:, N * Nu + N] = u_prev
-        th[:, N * Nu + N + 1] = y_hat
+        R, C, nu, th = self.N * self.ny, self.Nu * self.nu, self.nu, self._theta
+        th[:, :R * C] = G.transpose(0, 2, 1).reshape(self.B, R * C)  # columns j R ... (j + 1) R - 1: G[:, :, j]
+        th[:, R * C:R * C + R] = E
+        th[:, R * C + R:R * C + R + nu] = u_prev.reshape(self.B, nu)
+        th[:, R * C + R + nu:] = y_hat.reshape(self.B, self.ny)
         if use is not None and not use.all():
             th[~use] = 0.0
-            th[~use, N * Nu + N] = self._dummy_u
+            th[np.ix_(~use, np.arange(R * C + R, R * C + R + nu))] = self._dummy_u
         self.theta.value = th
         status, _, solve_time, iterations, compile_time = solve_problem(self.problem, self.solver, self._options)
         ok = status in ("optimal", "optimal_inaccurate") and self.du.value is not None
@@ -153,6 +154,26 @@ class BatchedPredictiveQP:
         if ok:
             slack = self.slack.value.sum(axis=1) if self.slack is not None else np.zeros(self.B)
         return du, status, solve_time, compile_time, iterations, slack
+
+
+def _columns(expr, sense: str, bound, offset=None, slack=None) -> list:
+    """Row-wise ``expr <= bound - offset`` (``>=`` alike), or with a slack ``expr <= bound + slack``
+    (``expr >= bound - slack``), on the columns where ``bound`` (one value per column) is finite;
+    none if ``bound`` is None. With one value for every column (one channel) the bound is that
+    number, as the single-channel problem is written."""
+    if bound is None:
+        return []
+    finite = np.isfinite(bound)
+    if not finite.all():
+        cols = np.flatnonzero(finite)
+        expr, bound = expr[:, cols], bound[cols]
+        offset = None if offset is None else offset[:, cols]
+        slack = None if slack is None else slack[:, cols]
+    value = float(bound[0]) if np.all(bound == bound[0]) else bound[None, :]
+    if slack is not None:
+        return [expr <= value + slack] if sense == "<=" else [expr >= value - slack]
+    rhs = value if offset is None else value - offset
+    return [expr <= rhs] if sense == "<=" else [expr >= rhs]
 
 
 class ConstrainedRun(PredictiveRun):
