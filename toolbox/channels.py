@@ -12,8 +12,9 @@ from __future__ import annotations
 import numpy as np
 
 from .errors import ParameterError
+from .validation import check_real
 
-__all__ = ["channel_values", "channel_matrix", "require_square"]
+__all__ = ["channel_values", "channel_matrix", "require_square", "per_channel_field"]
 
 
 def channel_values(name: str, value, count: int, *, what: str = "channel") -> np.ndarray:
@@ -82,3 +83,40 @@ def require_square(law: str, ny: int, nu: int) -> None:
     if ny != nu:
         raise ParameterError("plant channels", f"{ny} output(s), {nu} input(s)",
                              f"as many inputs as outputs: {law} needs a square plant")
+
+
+def per_channel_field(name: str, value, **bounds) -> float | tuple[float, ...]:
+    """Check a parameter given as one number or one per channel, before the channel count
+    is known (a law's ``__post_init__``); :func:`channel_values` checks the length at the start.
+
+    Parameters
+    ----------
+    name : str
+        The parameter, for the message.
+    value : float or sequence of float
+    **bounds
+        The range of every entry, as :func:`toolbox.validation.check_real` takes it
+        (``low=0.0, low_open=True``, ``allow_inf=True``, ...).
+
+    Returns
+    -------
+    float or tuple of float
+        A number stays a number (a single-channel law's field keeps its type); a
+        sequence becomes a tuple (a frozen dataclass's field stays hashable).
+
+    Raises
+    ------
+    ParameterError
+        Not a number nor a flat sequence of numbers, an empty sequence, or an entry out of range.
+    """
+    if np.ndim(value) == 0:
+        return check_real(name, value, **bounds)
+    try:
+        entries = [float(v) for v in value]
+    except (TypeError, ValueError):
+        raise ParameterError(name, value, "a real number or a flat sequence of them (one per channel)") from None
+    if not entries:
+        raise ParameterError(name, value, "a real number or a non-empty sequence of them (one per channel)")
+    for i, v in enumerate(entries):
+        check_real(f"{name}[{i}]", v, **bounds)
+    return tuple(entries)
