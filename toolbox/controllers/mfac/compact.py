@@ -1,14 +1,22 @@
-"""Compact-form model-free adaptive control (Hou & Jin): the MFAC law."""
+"""Compact-form model-free adaptive control (Hou & Jin): the MFAC law, with one channel or several."""
 
 from __future__ import annotations
 
 import dataclasses
 
+import numpy as np
+
 from ...registry import register
+from ...validation import check_choice
+from ...rowwise import ordered_sum
+from .estimation import _input_sum
 from .law import DataDrivenRun, EstimatorLaw, OutputLimits
 from .stale import StaleDataOptions
 
-__all__ = ["MFACLaw"]
+__all__ = ["MFACLaw", "NORMS"]
+
+#: The values of :class:`MFACLaw`'s ``norm``.
+NORMS = ("frobenius", "spectral")
 
 
 @register
@@ -16,13 +24,25 @@ __all__ = ["MFACLaw"]
 class MFACLaw(StaleDataOptions, OutputLimits, EstimatorLaw):
     """``u(t) = u(t-1) + rho * phi / (lam + phi^2) * (y*(t+1) - y_hat(t))``.
 
-    Uses the shared PPD estimator (16)–(17).
+    Uses the shared PPD estimator (16)–(17). On a plant with several channels ``phi`` is
+    the pseudo-Jacobian matrix ``Φ`` (``ny × nu``) and the law
+    ``u(t) = u(t-1) + rho * Φ^T (y*(t+1) - y_hat(t)) / (lam + ||Φ||^2)``, with ``rho`` and
+    ``lam`` per input if given so (input ``j`` divides by ``lam_j + ||Φ||^2``). Any channel
+    counts are taken (one output and several inputs too); ``coupling="diagonal"`` makes a
+    square plant ``ny`` single-channel MFAC loops.
 
     Parameters
     ----------
     eta, mu, lam, eps, phi0 : float
         The estimator's parameters and the weight on the input change (see
         :class:`~toolbox.controllers.mfac.law.EstimatorLaw`).
+    coupling, reset, b1, b2, alpha
+        How channels are grouped and the reset rule (see
+        :class:`~toolbox.controllers.mfac.law.EstimatorLaw`).
+    norm : {"frobenius", "spectral"}, default "frobenius"
+        The matrix norm in ``lam + ||Φ||^2`` (the same number with one channel):
+        Frobenius (the sum of the squared elements) or spectral (the largest singular
+        value, as the MFAC book's MIMO example code has it).
     rho, u_min, u_max : float
         Step factor and output saturation (see
         :class:`~toolbox.controllers.mfac.law.OutputLimits`).
@@ -34,10 +54,40 @@ class MFACLaw(StaleDataOptions, OutputLimits, EstimatorLaw):
         printed); see :mod:`toolbox.controllers.mfac.stale`.
     """
 
-    def start(self, batch, steps) -> _MFACRun:
-        return _MFACRun(self, batch, steps)
+    norm: str = "frobenius"
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        check_choice("norm", self.norm, NORMS)
+
+    def start(self, batch, steps, ny: int = 1, nu: int = 1) -> _MFACRun:
+        return _MFACRun(self, batch, steps, ny, nu)
+
+
+def squared_norm(phi: np.ndarray, norm: str = "frobenius") -> np.ndarray:
+    """``||Φ||^2`` of every block ``(..., p, q)``: shape ``(...)``.
+
+    Frobenius: the squared elements added row by row in a fixed order (one element:
+    ``phi * phi``); spectral: the largest singular value squared (one element: the same
+    ``phi * phi``).
+    """
+    if norm == "spectral" and phi.shape[-2:] != (1, 1):
+        s = np.linalg.norm(phi, ord=2, axis=(-2, -1))
+        return s * s
+    return ordered_sum(_input_sum(phi[..., i, :] * phi[..., i, :]) for i in range(phi.shape[-2]))
 
 
 class _MFACRun(DataDrivenRun):
     def increment(self, t, phi, y_hat_t, y_star):
-        return phi / (self.config.lam + phi * phi) * (y_star[t + 1] - y_hat_t)
+        L = self.layout
+        error = L.outputs(y_star[t + 1][None]) - y_hat_t  # (B, K, p)
+        weight = self._lam + squared_norm(phi, self.config.norm)[..., None]  # (B, K, q)
+        scaled = phi / weight[..., None, :]
+        # Φ^T e, the outputs added in order (one output: the term itself)
+        return ordered_rows(scaled, error)
+
+
+def ordered_rows(matrix: np.ndarray, vector: np.ndarray) -> np.ndarray:
+    """``M^T v`` for blocks ``M`` ``(..., p, q)`` and ``v`` ``(..., p)``: ``(..., q)``, the ``p``
+    terms added in order."""
+    return ordered_sum(matrix[..., i, :] * vector[..., i, None] for i in range(matrix.shape[-2]))

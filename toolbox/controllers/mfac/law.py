@@ -1,5 +1,9 @@
 """Shared parts of the data-driven laws: the estimator's parameters, the step factor,
-output saturation and rate bound, and the per-step skeleton of their runs."""
+output saturation and rate bound, and the per-step skeleton of their runs.
+
+Every law here takes one output and one input, or several: see :meth:`EstimatorLaw.check_channels`
+for what a plant with channels needs, and :mod:`.coupling` for how a run groups them.
+"""
 
 from __future__ import annotations
 
@@ -8,11 +12,13 @@ import math
 
 import numpy as np
 
+from ...channels import channel_matrix, channel_values, per_channel_field, require_square
 from ...errors import ParameterError
-from ...validation import check_real, set_field
+from ...validation import check_choice, check_real, set_field
 from ..base import Law, LawRun
 from ..solvers import clip_to_feasible
-from .estimation import PPDEstimator
+from .coupling import COUPLINGS, ChannelLayout
+from .estimation import RESETS, PPDEstimator
 from .stale import LastFresh, fresh_data_step
 
 __all__ = ["EstimatorLaw", "OutputLimits", "DataDrivenRun", "PAPER_PARAMETERS", "check_estimator_constants"]
@@ -23,7 +29,7 @@ PAPER_PARAMETERS = dict(
 )
 
 
-def check_estimator_constants(law: Law) -> None:
+def check_estimator_constants(law: Law, *, lam_per_input: bool = False) -> None:
     """Check and normalize a law's ``eta`` in (0, 1] and ``mu``, ``lam``, ``eps`` > 0 (every
     estimator of the family: the CFDL laws and :mod:`~toolbox.controllers.mfac.forms`).
 
@@ -31,6 +37,8 @@ def check_estimator_constants(law: Law) -> None:
     ----------
     law : Law
         A frozen law with those four fields; they are set to their float values.
+    lam_per_input : bool, default False
+        Accept ``lam`` as one value per input too (a tuple, each > 0).
 
     Raises
     ------
@@ -38,8 +46,26 @@ def check_estimator_constants(law: Law) -> None:
         A value outside its range, or not a real number.
     """
     set_field(law, "eta", check_real("eta", law.eta, low=0.0, high=1.0, low_open=True))
-    for name in ("mu", "lam", "eps"):
+    for name in ("mu", "eps"):
         set_field(law, name, check_real(name, getattr(law, name), low=0.0, low_open=True))
+    check = per_channel_field if lam_per_input else check_real
+    set_field(law, "lam", check("lam", law.lam, low=0.0, low_open=True))
+
+
+def _check_phi0(value) -> float | tuple[tuple[float, ...], ...]:
+    """A nonzero number, or a matrix (outputs × inputs) of finite numbers, not all zero."""
+    if np.ndim(value) == 0:
+        return check_real("phi0", value, nonzero=True)
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        arr = None
+    if arr is None or arr.ndim != 2 or arr.size == 0 or not np.all(np.isfinite(arr)):
+        raise ParameterError("phi0", value, "a nonzero real number or a matrix of finite real numbers "
+                                            "(one row per output, one column per input)")
+    if not np.any(arr):
+        raise ParameterError("phi0", value, "a matrix with a nonzero element")
+    return tuple(tuple(float(v) for v in row) for row in arr)
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -52,46 +78,133 @@ class EstimatorLaw(Law):
         Step size of the PPD update (16), in (0, 1].
     mu : float, default 1.0
         Weight on the PPD change in (15), > 0.
-    lam : float, default 1.0
-        Weight on the input change, > 0.
+    lam : float or sequence of float, default 1.0
+        Weight on the input change, > 0; on a plant with several inputs one number for
+        all or one per input.
     eps : float, default 1e-5
         Reset threshold of (17), > 0.
-    phi0 : float, default 1.0
-        Initial PPD estimate ``phi_hat(1)``, nonzero; its sign is kept by the resets.
+    phi0 : float or matrix, default 1.0
+        Initial PPD estimate ``phi_hat(1)``, nonzero; its sign is kept by the resets. On
+        a plant with several channels a number fills the diagonal of a square plant's
+        pseudo-Jacobian (zeros elsewhere), or give the ``ny × nu`` matrix.
+    coupling : {"full", "diagonal"}, default "full"
+        ``"full"``: one pseudo-Jacobian matrix of every channel; ``"diagonal"``: a square
+        plant as ``ny`` single-channel loops, output ``c`` with input ``c``, each with its
+        own estimate and law (``phi0`` must then be diagonal). See :mod:`.coupling`.
+    reset : {"sign", "dominance"}, default "sign"
+        The estimator's reset rule: ``"sign"`` is (17), element by element;
+        ``"dominance"`` the textbook's diagonal-dominance rule for square plants, with
+        ``b1``, ``b2`` and ``alpha``. See :class:`~toolbox.controllers.mfac.estimation.PPDEstimator`.
+    b1, b2 : float, optional
+        ``"dominance"`` only: an off-diagonal element is reset above ``b1``, a diagonal one
+        below ``b2`` (both > 0).
+    alpha : float, optional
+        ``"dominance"`` only: a diagonal element is reset above ``alpha * b2`` (``alpha >= 1``).
     """
 
     eta: float = 1.0
     mu: float = 1.0
-    lam: float = 1.0
+    lam: float | tuple[float, ...] = 1.0
     eps: float = 1e-5
-    phi0: float = 1.0
+    phi0: float | tuple[tuple[float, ...], ...] = 1.0
+    coupling: str = "full"
+    reset: str = "sign"
+    b1: float | None = None
+    b2: float | None = None
+    alpha: float | None = None
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        check_estimator_constants(self)
-        set_field(self, "phi0", check_real("phi0", self.phi0, nonzero=True))
+        check_estimator_constants(self, lam_per_input=True)
+        set_field(self, "phi0", _check_phi0(self.phi0))
+        check_choice("coupling", self.coupling, COUPLINGS)
+        check_choice("reset", self.reset, RESETS)
+        if self.reset == "dominance":
+            for name in ("b1", "b2"):
+                if getattr(self, name) is None:
+                    raise ParameterError(name, None, 'a real number > 0 (reset="dominance" needs b1, b2 and alpha)')
+                set_field(self, name, check_real(name, getattr(self, name), low=0.0, low_open=True))
+            if self.alpha is None:
+                raise ParameterError("alpha", None, 'a real number >= 1 (reset="dominance" needs b1, b2 and alpha)')
+            set_field(self, "alpha", check_real("alpha", self.alpha, low=1.0))
+        else:
+            for name in ("b1", "b2", "alpha"):
+                if getattr(self, name) is not None:
+                    raise ParameterError(name, getattr(self, name), 'None: only reset="dominance" reads it')
 
     @property
     def lookback(self) -> int:
         """2: the estimator reads ``Δu(t-1) = u(t-1) - u(t-2)``."""
         return 2
 
-    def _estimator(self, batch: int) -> PPDEstimator:
-        return PPDEstimator(batch, eta=self.eta, mu=self.mu, eps=self.eps, phi0=self.phi0)
+    def check_channels(self, ny: int, nu: int) -> None:
+        """Take a plant of ``ny`` outputs and ``nu`` inputs, or raise before the first step.
+
+        Any channel counts are taken; ``coupling="diagonal"`` and ``reset="dominance"``
+        need a square plant. ``phi0`` must be a number (square plants) or an ``ny × nu``
+        matrix (diagonal with ``coupling="diagonal"``); every per-input parameter one
+        number or ``nu`` of them.
+
+        Raises
+        ------
+        ParameterError
+            Naming the parameter and the expected shape.
+        """
+        if self.coupling == "diagonal":
+            require_square(f'{type(self).__name__} with coupling="diagonal"', ny, nu)
+        if self.reset == "dominance":
+            require_square(f'{type(self).__name__} with reset="dominance"', ny, nu)
+        phi0 = channel_matrix("phi0", self.phi0, ny, nu)
+        if self.coupling == "diagonal" and np.any(phi0[~np.eye(ny, nu, dtype=bool)]):
+            raise ParameterError("phi0", self.phi0, f'a diagonal {ny} × {nu} matrix: coupling="diagonal" estimates '
+                                                    "the diagonal only")
+        if self.coupling == "diagonal" and not np.all(np.diagonal(phi0)):
+            raise ParameterError("phi0", self.phi0, 'a matrix with a nonzero diagonal: each loop of coupling="diagonal" '
+                                                    "needs a nonzero initial estimate")
+        limits = OutputLimits._limits_per_input if isinstance(self, OutputLimits) else ()
+        for name in ("lam", *limits):
+            if getattr(self, name) is not None:
+                channel_values(name, getattr(self, name), nu, what="input")
+
+    def _layout(self, ny: int, nu: int) -> ChannelLayout:
+        return ChannelLayout(ny, nu, self.coupling)
+
+    def _initial_state(self, layout: ChannelLayout) -> float | np.ndarray:
+        """``phi0`` in the estimator's shape: the number itself for a single channel (today's
+        arrays), else the initial blocks ``(K, p, q)``."""
+        phi0 = channel_matrix("phi0", self.phi0, layout.ny, layout.nu)
+        return float(phi0[0, 0]) if layout.single else layout.blocks(phi0)
+
+    def _per_input_values(self, name: str, layout: ChannelLayout):
+        """A per-input field as the run uses it: the number for a single channel, else ``(K, q)``."""
+        values = channel_values(name, getattr(self, name), layout.nu, what="input")
+        return float(values[0]) if layout.single else layout.per_input(values)
+
+    def _estimator(self, batch: int, layout: ChannelLayout | None = None) -> PPDEstimator:
+        layout = layout or ChannelLayout()
+        return PPDEstimator(batch, eta=self.eta, mu=self.mu, eps=self.eps, phi0=self._initial_state(layout),
+                            reset=self.reset, b1=self.b1, b2=self.b2, alpha=self.alpha)
+
+
+def _limit_field(law, name: str, **bounds) -> None:
+    set_field(law, name, per_channel_field(name, getattr(law, name), **bounds))
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class OutputLimits:
     """The step factor on the input increment, plain saturation and a rate bound of the output.
 
+    On a plant with several inputs each of these takes one number for every input or
+    one per input.
+
     Parameters
     ----------
-    rho : float, default 1.0
+    rho : float or sequence of float, default 1.0
         Step factor on the input increment, in (0, 1] (1 gives law (22) as printed).
-    u_min, u_max : float, default -inf, inf
+    u_min, u_max : float or sequence of float, default -inf, inf
         Plain saturation of the output (the naive way to respect input bounds);
         default unbounded.
-    du_max : float or None, default None
+    du_max : float, sequence of float or None, default None
         Rate bound on the applied input, > 0: the law's ``u(t)`` is clipped into
         ``[u(t-1) - du_max, u(t-1) + du_max]`` as well as into ``[u_min, u_max]``
         (the interval of :func:`~toolbox.controllers.solvers.clip_to_feasible`,
@@ -100,30 +213,48 @@ class OutputLimits:
         ``None`` (or ``inf``): no rate bound, the law as printed.
     """
 
-    rho: float = 1.0
-    u_min: float = -math.inf
-    u_max: float = math.inf
-    du_max: float | None = None
+    rho: float | tuple[float, ...] = 1.0
+    u_min: float | tuple[float, ...] = -math.inf
+    u_max: float | tuple[float, ...] = math.inf
+    du_max: float | tuple[float, ...] | None = None
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        set_field(self, "rho", check_real("rho", self.rho, low=0.0, high=1.0, low_open=True))
-        set_field(self, "u_min", check_real("u_min", self.u_min, allow_inf=True))
-        set_field(self, "u_max", check_real("u_max", self.u_max, allow_inf=True))
-        if self.u_min >= self.u_max:
-            raise ParameterError("u_min", self.u_min, f"< u_max = {self.u_max}")
+        _limit_field(self, "rho", low=0.0, high=1.0, low_open=True)
+        _limit_field(self, "u_min", allow_inf=True)
+        _limit_field(self, "u_max", allow_inf=True)
+        low, high = np.asarray(self.u_min, dtype=float), np.asarray(self.u_max, dtype=float)
+        if low.shape == high.shape or low.ndim == 0 or high.ndim == 0:
+            if not np.all(low < high):
+                raise ParameterError("u_min", self.u_min, f"< u_max = {self.u_max}")
         if self.du_max is not None:
-            set_field(self, "du_max", check_real("du_max", self.du_max, low=0.0, low_open=True, allow_inf=True))
+            _limit_field(self, "du_max", low=0.0, low_open=True, allow_inf=True)
+
+    #: The fields that take one value per input.
+    _limits_per_input = ("rho", "u_min", "u_max", "du_max")
 
     @property
     def saturated(self) -> bool:
-        """True if the output is clipped into ``[u_min, u_max]``."""
-        return not (math.isinf(self.u_min) and math.isinf(self.u_max))
+        """True if the output is clipped into ``[u_min, u_max]`` (on some input)."""
+        return not (np.all(np.isinf(self.u_min)) and np.all(np.isinf(self.u_max)))
 
     @property
     def rate_bounded(self) -> bool:
-        """True if ``|u(t) - u(t-1)|`` is bounded by a finite ``du_max``."""
-        return self.du_max is not None and math.isfinite(self.du_max)
+        """True if ``|u(t) - u(t-1)|`` is bounded by a finite ``du_max`` (on some input)."""
+        return self.du_max is not None and bool(np.any(np.isfinite(self.du_max)))
+
+
+def _plant_limits(law, layout: ChannelLayout):
+    """``(rho, u_min, u_max, du_max)`` as the run applies them: numbers for a single channel,
+    else one value per input ``(nu,)`` (``du_max`` inf where unbounded)."""
+    values = []
+    for name in OutputLimits._limits_per_input:
+        value = getattr(law, name)
+        value = channel_values(name, math.inf if value is None else value, layout.nu, what="input")
+        values.append(float(value[0]) if layout.single else value)
+    if not layout.single and not np.all(values[1] < values[2]):
+        raise ParameterError("u_min", law.u_min, f"< u_max = {law.u_max} on every input")
+    return values
 
 
 class DataDrivenRun(LawRun):
@@ -136,46 +267,69 @@ class DataDrivenRun(LawRun):
     arrival flags (``acts_on_stale_data``) and takes its step from
     :func:`~toolbox.controllers.mfac.stale.fresh_data_step`.
 
+    The run takes the histories in the plant's shapes (``(steps + 1, B)`` for a single
+    channel, ``(steps + 1, B, ny)`` and ``(steps + 2, B, nu)`` otherwise) and computes on
+    the blocks of its :attr:`layout`.
+
     Attributes
     ----------
+    layout : ChannelLayout
+        The blocks the run computes on.
+    estimator : PPDEstimator
+        The estimate; ``estimator.phi`` is ``(B,)`` for a single channel, else the blocks.
+    phi_log : ndarray
+        The estimate per step in the plant's shape: ``(steps + 1, B)`` or
+        ``(steps + 1, B, ny, nu)``; the ``phi`` signal of the results.
     advancing : ndarray of bool or None
-        The rows whose estimator state advances at this step (``None``: all); a
+        The rows (blocks) whose estimator state advances at this step (``None``: all); a
         subclass with more estimator state (the AR predictor) gates it with this.
     """
 
     #: The PPD estimate and, with the stale-data options, the memory of the last fresh step.
     carried = ("estimator.phi", "last_fresh.started", "last_fresh.y", "last_fresh.u_before")
 
-    def __init__(self, law: EstimatorLaw, batch: int, steps: int):
+    def __init__(self, law: EstimatorLaw, batch: int, steps: int, ny: int = 1, nu: int = 1):
+        law.check_channels(ny, nu)  # also a single channel's: a per-input parameter of length 2 is refused
         self.config = law
-        self.estimator = law._estimator(batch)
-        self.phi_log = np.full((steps + 1, batch), np.nan)
+        self.layout = layout = law._layout(ny, nu)
+        self.estimator = law._estimator(batch, layout)
+        self.phi_log = np.full((steps + 1, batch, *(() if layout.single else (ny, nu))), np.nan)
+        self._lam = law._per_input_values("lam", layout)
         limits = isinstance(law, OutputLimits)
-        self._clip = (law.u_min, law.u_max) if limits and law.saturated else None  # decided once, not per step
-        self._rate = (law.u_min, law.u_max, law.du_max) if limits and law.rate_bounded else None
+        self._rho, u_min, u_max, du_max = _plant_limits(law, layout) if limits else (1.0, None, None, None)
+        self._rho_blocks = self._rho if layout.single else layout.per_input(self._rho)
+        self._clip = (u_min, u_max) if limits and law.saturated else None  # decided once, not per step
+        self._rate = (u_min, u_max, du_max) if limits and law.rate_bounded else None
         self.acts_on_stale_data = bool(getattr(law, "acts_on_stale_data", False))
-        self.last_fresh = LastFresh(batch) if self.acts_on_stale_data else None
+        self.last_fresh = LastFresh(batch, layout) if self.acts_on_stale_data else None
         self.advancing = None
 
     def increment(self, t: int, phi: np.ndarray, y_hat_t: np.ndarray, y_star: np.ndarray) -> np.ndarray:
-        """The input increment ``u(t) - u(t-1)`` before the step factor and saturation."""
+        """The input increment ``u(t) - u(t-1)`` before the step factor and saturation.
+
+        ``phi`` is the estimate as blocks ``(B, K, p, q)``, ``y_hat_t`` the output used,
+        ``(B, K, p)``, and ``y_star`` the reference as the loop has it; returns ``(B, K, q)``.
+        """
         raise NotImplementedError
 
     def estimate(self, t: int, dy_hat: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """Update the PPD estimate with ``Δy_hat(t)`` and ``Δu(t-1)``; record and return it."""
-        phi = self.estimator.update(dy_hat[t], u[t - 1] - u[t - 2])
-        self.phi_log[t] = phi
+        """Update the PPD estimate with ``Δy_hat(t)`` and ``Δu(t-1)``; record it and return it
+        in the plant's shape (``(B,)`` or ``(B, ny, nu)``)."""
+        L = self.layout
+        self.estimator.update(L.outputs(dy_hat[t]), L.inputs(u[t - 1] - u[t - 2]))
+        self.phi_log[t] = phi = L.matrix(self.estimator.phi)
         return phi
 
     def step(self, t, y_hat, dy_hat, u, y_star, arrived=None) -> np.ndarray:
-        cfg = self.config
+        L = self.layout
         if self.acts_on_stale_data:
             if arrived is None:
                 raise ParameterError("arrived", None, "the arrival history: this law's stale-data options read it")
             u_t = fresh_data_step(self, t, y_hat, dy_hat, u, y_star, arrived)
         else:
-            phi = self.estimate(t, dy_hat, u)
-            u_t = u[t - 1] + cfg.rho * self.increment(t, phi, y_hat[t], y_star)
+            self.estimate(t, dy_hat, u)
+            du = L.plant_inputs(self.increment(t, self.estimator.blocks(), L.outputs(y_hat[t]), y_star))
+            u_t = u[t - 1] + self._rho * du
         if self._rate is not None:
             u_t = clip_to_feasible(u_t, u[t - 1], *self._rate)
         elif self._clip is not None:

@@ -1,60 +1,102 @@
-"""The unconstrained predictive step of law (22).
+"""The unconstrained predictive step of law (22), for one channel or a block of channels.
 
 ``ΔU = (G1^T G1 + lam I)^-1 G1^T (Y*_N(t+1) - 1_N y_hat(t))`` and
 ``u(t) = u(t-1) + rho * ΔU_0``.
+
+With several channels ``phi(t+c)`` is a ``p × q`` matrix: ``G1`` is block lower-triangular,
+``N·p × Nu·q``, with the block ``(r, c) = phi(t+c)`` for ``r >= c``; the rows of ``G1`` and
+of the error are ordered by step, then output (row ``r·p + i``: output ``i`` at
+``t + r + 1``), its columns by move, then input (column ``c·q + j``: input ``j``'s
+``c``-th move), and ``lam`` is one weight per column (the input's). The sums over the
+rows of ``G1`` are added in row order (:mod:`toolbox.rowwise`), so a realization's
+numbers do not depend on its batch; with one channel they are today's, bit for bit.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from ...rowwise import ordered_sum
+
 __all__ = ["prediction_matrix", "predictive_increments", "predictive_step_nu1"]
 
 
 def prediction_matrix(phi: np.ndarray, N: int) -> np.ndarray:
-    """The lower-triangular ``G1`` of (8): entry ``(r, c) = phi[..., c]`` for ``r >= c``.
+    """The block lower-triangular ``G1`` of (8): block ``(r, c) = phi(t+c)`` for ``r >= c``.
 
     Parameters
     ----------
-    phi : ndarray, shape (B, Nu)
-        ``phi(t), phi(t+1), ..., phi(t+Nu-1)`` per realization.
+    phi : ndarray, shape (B, Nu) or (..., Nu, p, q)
+        ``phi(t), phi(t+1), ..., phi(t+Nu-1)`` per realization: numbers (one channel) or
+        ``p × q`` matrices.
     N : int
-        Prediction horizon (rows).
+        Prediction horizon (block rows).
 
     Returns
     -------
-    ndarray, shape (B, N, Nu)
+    ndarray, shape (B, N, Nu) or (..., N·p, Nu·q)
     """
-    nu = phi.shape[-1]
-    mask = np.tril(np.ones((N, nu), dtype=bool))
-    return np.where(mask, phi[..., None, :], 0.0)
+    if phi.ndim == 2:  # one channel: (B, Nu) -> (B, N, Nu)
+        mask = np.tril(np.ones((N, phi.shape[-1]), dtype=bool))
+        return np.where(mask, phi[..., None, :], 0.0)
+    *lead, Nu, p, q = phi.shape
+    mask = np.tril(np.ones((N, Nu), dtype=bool))[:, None, :, None]  # (N, 1, Nu, 1)
+    blocks = np.moveaxis(phi, -3, -2)[..., None, :, :, :]  # (..., 1, p, Nu, q)
+    return np.where(mask, blocks, 0.0).reshape(*lead, N * p, Nu * q)
 
 
-def predictive_increments(G: np.ndarray, error: np.ndarray, lam: float) -> np.ndarray:
-    """Solve ``(G^T G + lam I) ΔU = G^T error`` for every realization.
+def predictive_increments(G: np.ndarray, error: np.ndarray, lam) -> np.ndarray:
+    """Solve ``(G^T G + lam I) ΔU = G^T error`` for every realization (and block).
 
     Parameters
     ----------
-    G : ndarray, shape (B, N, Nu)
-    error : ndarray, shape (B, N)
+    G : ndarray, shape (..., R, C)
+    error : ndarray, shape (..., R)
         ``Y*_N(t+1) - 1_N y_hat(t)``.
-    lam : float
-        Weight on ``ΔU``.
+    lam : float or ndarray of shape (..., C)
+        Weight on ``ΔU``: one number, or one per column.
 
     Returns
     -------
-    ndarray, shape (B, Nu)
-        The whole increment sequence; law (22) applies the first entry.
+    ndarray, shape (..., C)
+        The whole increment sequence; law (22) applies the first move.
     """
-    nu = G.shape[-1]
-    gram = np.einsum("bri,brj->bij", G, G) + lam * np.eye(nu)
-    rhs = np.einsum("bri,br->bi", G, error)
+    C = G.shape[-1]
+    gram = ordered_sum(G[..., r, :, None] * G[..., r, None, :] for r in range(G.shape[-2]))
+    gram = gram + np.asarray(lam)[..., :, None] * np.eye(C) if np.ndim(lam) else gram + lam * np.eye(C)
+    rhs = ordered_sum(G[..., r, :] * error[..., r, None] for r in range(G.shape[-2]))
     return np.linalg.solve(gram, rhs[..., None])[..., 0]
 
 
-def predictive_step_nu1(phi: np.ndarray, error_sum: np.ndarray, N: int, lam: float) -> np.ndarray:
+def predictive_step_nu1(phi: np.ndarray, error_sum: np.ndarray, N: int, lam) -> np.ndarray:
     """Closed form of the first increment for ``Nu = 1``: ``phi * Σ e_j / (N phi^2 + lam)``.
 
-    ``error_sum`` is ``Σ_{j=1..N} (y*(t+j) - y_hat(t))`` per realization.
+    With ``Nu = 1`` every block row of ``G1`` is ``Φ``, so (22) is
+    ``(N Φ^T Φ + lam I) Δu = Φ^T Σ_j e_j``: a division for one input, a ``q × q`` solve
+    for several.
+
+    Parameters
+    ----------
+    phi : ndarray, shape (B,) or (..., p, q)
+    error_sum : ndarray, shape (B,) or (..., p)
+        ``Σ_{j=1..N} (y*(t+j) - y_hat(t))`` per realization (and output).
+    N : int
+    lam : float or ndarray of shape (..., q)
+
+    Returns
+    -------
+    ndarray, shape (B,) or (..., q)
     """
-    return phi * error_sum / (N * phi * phi + lam)
+    if phi.ndim == 1:
+        return predictive_step_nu1(phi[:, None, None], error_sum[:, None], N, lam)[:, 0]
+    p, q = phi.shape[-2:]
+    lam = np.broadcast_to(lam, (*phi.shape[:-2], q)) if np.ndim(lam) else lam
+    scaled = N * phi
+    if q == 1:  # one input: the scalar system, divided as the single-channel formula
+        num = ordered_sum(phi[..., i, 0] * error_sum[..., i] for i in range(p))
+        den = ordered_sum(scaled[..., i, 0] * phi[..., i, 0] for i in range(p)) + (lam[..., 0] if np.ndim(lam) else lam)
+        return (num / den)[..., None]
+    gram = ordered_sum(scaled[..., i, :, None] * phi[..., i, None, :] for i in range(p))
+    gram = gram + (lam[..., :, None] if np.ndim(lam) else lam) * np.eye(q)
+    rhs = ordered_sum(phi[..., i, :] * error_sum[..., i, None] for i in range(p))
+    return np.linalg.solve(gram, rhs[..., None])[..., 0]

@@ -96,12 +96,22 @@ class PredictionParameters(EstimatorLaw):
 class PredictiveLaw(StaleDataOptions, OutputLimits, PredictionParameters):
     """Law (22): ``u(t) = u(t-1) + rho * g^T (G1^T G1 + lam I)^-1 G1^T (Y*_N(t+1) - 1_N y_hat(t))``.
 
+    On a plant with several channels the estimate is a pseudo-Jacobian matrix, each of
+    its elements predicted by its own AR model (18)–(21), ``G1`` block lower-triangular
+    (``N·ny × Nu·nu``) and ``lam`` one weight per input (:mod:`.prediction`); any channel
+    counts are taken. ``coupling="diagonal"`` makes a square plant ``ny`` single-channel
+    laws (22), one per output-input pair. The theory page's "Several channels" says how
+    the law extends the paper's.
+
     Parameters
     ----------
     N, Nu, n_p, delta, M, theta0
         Horizons and AR predictor: see :class:`PredictionParameters`.
     eta, mu, lam, eps, phi0 : float
         Estimator and weight: see :class:`~toolbox.controllers.mfac.law.EstimatorLaw`.
+    coupling, reset, b1, b2, alpha
+        How channels are grouped and the reset rule (see
+        :class:`~toolbox.controllers.mfac.law.EstimatorLaw`).
     rho, u_min, u_max : float
         Step factor and output saturation: see
         :class:`~toolbox.controllers.mfac.law.OutputLimits`.
@@ -116,42 +126,66 @@ class PredictiveLaw(StaleDataOptions, OutputLimits, PredictionParameters):
         over the gap (False: as printed).
     """
 
-    def start(self, batch, steps) -> PredictiveRun:
-        return PredictiveRun(self, batch, steps)
+    def start(self, batch, steps, ny: int = 1, nu: int = 1) -> PredictiveRun:
+        return PredictiveRun(self, batch, steps, ny, nu)
 
 
 class PredictiveRun(DataDrivenRun):
-    """A batched run of law (22) (MFAPC, QDDMFAPC, IMFAPC; the QP step builds on it)."""
+    """A batched run of law (22) (MFAPC, QDDMFAPC, IMFAPC; the QP step builds on it).
+
+    What a law built on it (the constrained step) uses, in the plant's shapes:
+    :meth:`estimate` (``Φ̂(t)``: ``(B,)`` or ``(B, ny, nu)``), :meth:`phi_sequence`
+    (``Φ̂(t) ... Φ̂(t+Nu-1)``: ``(B, Nu)`` or ``(B, Nu, ny, nu)``), and
+    :func:`~toolbox.controllers.mfac.prediction.prediction_matrix` on it (``(B, N, Nu)`` or
+    ``(B, N·ny, Nu·nu)``, rows by step then output, columns by move then input).
+    """
 
     #: The estimator's state and, with ``Nu > 1``, the AR predictor's.
     carried = (*DataDrivenRun.carried, "predictor.theta", "predictor.history")
 
-    def __init__(self, config: PredictiveLaw, batch: int, steps: int):
-        super().__init__(config, batch, steps)
+    def __init__(self, config: PredictiveLaw, batch: int, steps: int, ny: int = 1, nu: int = 1):
+        super().__init__(config, batch, steps, ny, nu)
         self.predictor = None
         if config.Nu > 1:
             self.predictor = ARPredictor(
                 batch, n_p=config.n_p, delta=config.delta, M=config.M, theta0=config.theta0,
-                phi0=config.phi0, eps=config.eps,
+                phi0=config._initial_state(self.layout), eps=config.eps,
             )
+        L = self.layout
+        # lam per column of G1 (move c, input j: column c * q + j), per block
+        self._lam_columns = (self._lam if L.single else
+                             np.broadcast_to(self._lam[:, None, :], (L.K, config.Nu, L.q)).reshape(L.K, -1))
         self._window_sums = None
         self._reference = None
 
-    def phi_sequence(self, phi: np.ndarray) -> np.ndarray:
-        """``phi(t), phi(t+1), ..., phi(t+Nu-1)``, shape ``(B, Nu)``: runs the AR update."""
+    def _sequence(self, state: np.ndarray) -> np.ndarray:
+        """``phi(t) ... phi(t+Nu-1)`` in the estimator's shape with a last axis of ``Nu``:
+        runs the AR update."""
         if self.predictor is None:
-            return phi[:, None]
-        self.predictor.update(phi, where=self.advancing)
-        return np.concatenate([phi[:, None], self.predictor.predict(self.config.Nu - 1)], axis=1)
+            return state[..., None]
+        self.predictor.update(state, where=self.advancing)
+        return np.concatenate([state[..., None], self.predictor.predict(self.config.Nu - 1)], axis=-1)
+
+    def phi_sequence(self, phi: np.ndarray) -> np.ndarray:
+        """``phi(t), phi(t+1), ..., phi(t+Nu-1)``: runs the AR update (call once per step,
+        after :meth:`estimate`, with its result).
+
+        Shape ``(B, Nu)`` for a single channel, else ``(B, Nu, ny, nu)``.
+        """
+        return self.layout.sequence_matrix(self._sequence(self.layout.state(phi)))
 
     def increment(self, t, phi, y_hat_t, y_star) -> np.ndarray:
-        cfg = self.config
+        cfg, L = self.config, self.layout
+        B = phi.shape[0]
         if self.predictor is None:
             if self._reference is not y_star:  # Σ_{j=1..N} y*(t+j) for every t, once per run
-                c = np.concatenate([[0.0], np.cumsum(y_star)])
-                self._window_sums = c[cfg.N + 1 :] - c[1 : c.size - cfg.N]
+                c = np.concatenate([np.zeros((1, *y_star.shape[1:])), np.cumsum(y_star, axis=0)])
+                self._window_sums = c[cfg.N + 1 :] - c[1 : c.shape[0] - cfg.N]
                 self._reference = y_star
-            return predictive_step_nu1(phi, self._window_sums[t] - cfg.N * y_hat_t, cfg.N, cfg.lam)
-        G = prediction_matrix(self.phi_sequence(phi), cfg.N)
-        error = y_star[t + 1 : t + cfg.N + 1][None, :] - y_hat_t[:, None]
-        return predictive_increments(G, error, cfg.lam)[:, 0]
+            error_sum = L.outputs(self._window_sums[t][None]) - cfg.N * y_hat_t
+            return predictive_step_nu1(phi, error_sum, cfg.N, self._lam)
+        sequence = self._sequence(self.estimator.phi).reshape(B, L.K, L.p, L.q, cfg.Nu)
+        G = prediction_matrix(np.moveaxis(sequence, -1, 2), cfg.N)  # (B, K, N p, Nu q)
+        future = L.reference(y_star[t + 1 : t + cfg.N + 1])  # (K, N, p)
+        error = (future[None] - y_hat_t[:, :, None, :]).reshape(B, L.K, cfg.N * L.p)
+        return predictive_increments(G, error, self._lam_columns)[..., : L.q]

@@ -42,6 +42,7 @@ import dataclasses
 import numpy as np
 
 from ...errors import ParameterError
+from ...rowwise import ordered_sum
 from ...validation import check_choice
 
 __all__ = ["STALE_CHOICES", "StaleDataOptions", "LastFresh", "fresh_data_step"]
@@ -82,62 +83,78 @@ class StaleDataOptions:
 
 
 class LastFresh:
-    """What the law remembers of the last fresh step ``s``: ``ŷ(s)`` and ``u(s-1)``.
+    """What the law remembers of the last fresh step ``s``: ``ŷ(s)`` and ``u(s-1)``, per block.
 
     Parameters
     ----------
     batch : int
         Number of realizations.
+    layout : ChannelLayout, optional
+        The run's blocks (default: one output and one input). Each block keeps its own
+        ``s``: the last step at which every one of its outputs arrived.
     """
 
-    def __init__(self, batch: int):
+    def __init__(self, batch: int, layout=None):
+        from .coupling import ChannelLayout
+
+        self.layout = layout = layout or ChannelLayout()
         self.started = False
-        self.y = np.zeros(batch)  # ŷ(s); before any arrival: the initial output 0
-        self.u_before = np.zeros(batch)  # u(s - 1)
+        self.y = np.zeros((batch, layout.K, layout.p))  # ŷ(s); before any arrival: the initial output 0
+        self.u_before = np.zeros((batch, layout.K, layout.q))  # u(s - 1)
 
     def start(self, t: int, y_hat: np.ndarray, u: np.ndarray, arrived: np.ndarray) -> None:
         """Find the last fresh step before ``t`` in the histories (the law's first step)."""
-        past = arrived[1:t]
+        L = self.layout
+        past = L.flags(arrived[1:t], history=True)  # (t - 1, B, K)
+        batch = arrived.shape[1]
         if past.shape[0]:
             seen = past.any(axis=0)
             last = np.where(seen, t - 1 - np.argmax(past[::-1], axis=0), 0)
         else:
-            seen = np.zeros(arrived.shape[1], dtype=bool)
-            last = np.zeros(arrived.shape[1], dtype=np.int64)
-        cols = np.arange(arrived.shape[1])
-        self.y = np.where(seen, y_hat[last, cols], 0.0)
-        self.u_before = u[np.maximum(last - 1, 0), cols]
+            seen = np.zeros((batch, L.K), dtype=bool)
+            last = np.zeros((batch, L.K), dtype=np.int64)
+        y_blocks = y_hat.reshape(y_hat.shape[0], batch, L.K, L.p)
+        u_blocks = u.reshape(u.shape[0], batch, L.K, L.q)
+        y_last = np.take_along_axis(y_blocks, last[None, :, :, None], axis=0)[0]
+        self.y = np.where(seen[..., None], y_last, 0.0)
+        self.u_before = np.take_along_axis(u_blocks, np.maximum(last - 1, 0)[None, :, :, None], axis=0)[0]
         self.started = True
 
     def advance(self, fresh: np.ndarray, y_hat_t: np.ndarray, u_prev: np.ndarray) -> None:
-        """After step ``t``: where its packet arrived, ``t`` is the last fresh step."""
-        self.y = np.where(fresh, y_hat_t, self.y)
-        self.u_before = np.where(fresh, u_prev, self.u_before)
+        """After step ``t``: where its packets arrived (``fresh``, ``(B, K)``), ``t`` is the
+        last fresh step; ``y_hat_t`` and ``u_prev`` are blocks, ``(B, K, p)`` and ``(B, K, q)``."""
+        self.y = np.where(fresh[..., None], y_hat_t, self.y)
+        self.u_before = np.where(fresh[..., None], u_prev, self.u_before)
 
 
 def fresh_data_step(run, t: int, y_hat, dy_hat, u, y_star, arrived) -> np.ndarray:
     """``u(t)`` of a data-driven run under its stale-data options (before saturation).
 
     ``run`` is a :class:`~toolbox.controllers.mfac.law.DataDrivenRun` whose law has
-    :class:`StaleDataOptions`; see the module docs for the expressions.
+    :class:`StaleDataOptions`; see the module docs for the expressions. With several
+    channels each block of the run's layout has its own fresh steps (all its outputs
+    arrived) and its own memory; the expressions are the same with ``φ̂`` a matrix.
     """
-    cfg, memory = run.config, run.last_fresh
+    cfg, memory, L, est = run.config, run.last_fresh, run.layout, run.estimator
     if not memory.started:
         memory.start(t, y_hat, u, arrived)
-    fresh = arrived[t]
-    du_gap = u[t - 1] - memory.u_before  # = Δu(t-1) where the previous packet arrived
+    fresh = L.flags(arrived[t])  # (B, K)
+    u_prev = L.inputs(u[t - 1])
+    du_gap = u_prev - memory.u_before  # = Δu(t-1) where the previous packet arrived
     if cfg.gate_estimator:
-        dy_gap = np.where(arrived[t - 1], dy_hat[t], y_hat[t] - memory.y)
-        phi = run.estimator.update(dy_gap, du_gap, where=fresh)
-        run.advancing = fresh
+        dy_gap = np.where(L.flags(arrived[t - 1])[..., None], L.outputs(dy_hat[t]), L.outputs(y_hat[t]) - memory.y)
+        est.update(dy_gap, du_gap, where=fresh)
+        run.advancing = fresh.reshape(-1) if L.single else fresh  # the estimator state's rows (blocks)
     else:
-        phi = run.estimator.update(dy_hat[t], u[t - 1] - u[t - 2])
-    run.phi_log[t] = phi
-    y_used = y_hat[t]
+        est.update(L.outputs(dy_hat[t]), L.inputs(u[t - 1] - u[t - 2]))
+    run.phi_log[t] = L.matrix(est.phi)
+    phi = est.blocks()
+    y_used = L.outputs(y_hat[t])
     if cfg.stale == "predict":
-        y_used = np.where(fresh, y_used, memory.y + phi * du_gap)
-    u_t = u[t - 1] + cfg.rho * run.increment(t, phi, y_used, y_star)
+        predicted = ordered_sum(phi[..., j] * du_gap[..., None, j] for j in range(L.q))  # Φ̂ Δ̄u, (B, K, p)
+        y_used = np.where(fresh[..., None], y_used, memory.y + predicted)
+    u_t = u_prev + run._rho_blocks * run.increment(t, phi, y_used, y_star)
     if cfg.stale == "hold":
-        u_t = np.where(fresh, u_t, u[t - 1])
-    memory.advance(fresh, y_hat[t], u[t - 1])
-    return u_t
+        u_t = np.where(fresh[..., None], u_t, u_prev)
+    memory.advance(fresh, L.outputs(y_hat[t]), u_prev)
+    return L.plant_inputs(u_t)
