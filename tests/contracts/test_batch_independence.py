@@ -247,5 +247,5 @@ MIMO_CASES = {
 def test_a_law_with_channels_gives_each_seed_the_same_numbers_in_any_batch(name, packets):
     together, alone = _together_and_alone(_mimo_scenario(packets), MIMO_CASES[name]())
     assert together.y.shape == (len(SEEDS), STEPS + 1, 2)
-    assert np.ptp(np.nan_to_num(together.signals["phi"][..., 1])) > 1e-3  # an off-diagonal element moved
+    assert np.ptp(np.nan_to_num(together.signals["phi"][..., 0, 1])) > 1e-3  # an off-diagonal element moved
     _assert_same(together, alone, np.testing.assert_array_equal)

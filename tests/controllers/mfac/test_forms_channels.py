@@ -223,8 +223,9 @@ def test_closed_loop_tracking_on_a_coupled_two_by_two_plant(name, law):
     e = np.abs(res.y - res.y_star)
     settled = np.concatenate([np.arange(h - 30, h) for h in (100, 200, 300, 400)])
     assert e[:, settled].mean(axis=(0, 1)).max() < 2e-3, e[:, settled].mean(axis=(0, 1))
-    assert np.nanmin(np.nanmax(np.abs(res.signals["phi"][..., [1, 2]]), axis=(0, 1))) > 1e-2
+    off_diagonal = res.signals["phi"][..., [0, 1], [1, 0]]  # phi_01, phi_10 of the key block
+    assert np.nanmin(np.nanmax(np.abs(off_diagonal), axis=(0, 1))) > 1e-2
     assert np.abs(np.diff(res.u[:, 5:, 1], axis=1)).max() > 1e-2  # the second input acts
     for key in ("phi", "phi_1"):
-        assert res.signals[key].shape == (2, 401, 4)
+        assert res.signals[key].shape == (2, 401, 2, 2)
     np.testing.assert_array_equal(res.signals["phi"], res.signals[f"phi_{law.key + 1}"])

@@ -41,8 +41,8 @@ class FormRun(LawRun):
     (``(time, B, m)``) and returns ``(B,)`` or ``(B, m)`` alike. Records ``phi`` (the
     key component, the one multiplying ``Δu(t)``: the compact form's PPD when
     ``n = 1``) and, when ``n > 1``, ``phi_1 ... phi_n``, each ``(steps + 1, B)``; with
-    ``m`` channels each is its ``m × m`` block, flattened row by row, ``(steps + 1, B,
-    m m)``.
+    ``m`` channels each is its ``m × m`` block, ``(steps + 1, B, m, m)`` (as the compact
+    form records its pseudo-Jacobian matrix).
     """
 
     #: The pseudo-gradient estimate (the histories it reads are the loop's).
@@ -103,9 +103,8 @@ class FormRun(LawRun):
                 out |= {f"phi_{i + 1}": log[:, 0, i, :] for i in range(self.n)}
             return out
 
-        def block(i):  # (steps + 1, B, m m): row by row
-            x = log[:, :, i * m:(i + 1) * m, :]
-            return np.moveaxis(x, 3, 1).reshape(x.shape[0], x.shape[3], m * m)
+        def block(i):  # (steps + 1, B, m, m), as the compact form records its matrix
+            return np.moveaxis(log[:, :, i * m:(i + 1) * m, :], 3, 1)
 
         out = {"phi": block(self.key)}
         if self.n > 1:

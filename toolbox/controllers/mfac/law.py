@@ -296,7 +296,9 @@ class DataDrivenRun(LawRun):
         self.phi_log = np.full((steps + 1, batch, *(() if layout.single else (ny, nu))), np.nan)
         self._lam = law._per_input_values("lam", layout)
         limits = isinstance(law, OutputLimits)
-        self._rho, u_min, u_max, du_max = _plant_limits(law, layout) if limits else (1.0, None, None, None)
+        # A law without OutputLimits (the constrained step) applies its move as it is: rho = 1 on every input.
+        no_limits = (1.0 if layout.single else np.ones(nu), None, None, None)
+        self._rho, u_min, u_max, du_max = _plant_limits(law, layout) if limits else no_limits
         self._rho_blocks = self._rho if layout.single else layout.per_input(self._rho)
         self._clip = (u_min, u_max) if limits and law.saturated else None  # decided once, not per step
         self._rate = (u_min, u_max, du_max) if limits and law.rate_bounded else None

@@ -29,6 +29,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ...channels import channel_values, per_channel_field
 from ...errors import SolverError
 from ...registry import register
 from ...validation import check_choice, check_int, check_real, set_field
@@ -36,7 +37,7 @@ from ..base import LawRun
 from ..solvers import BOUND_TOLERANCE, solve_problem
 from .predictive import PredictionParameters
 from .qp_batch import ConstrainedRun
-from .qp_bounds import ChannelBounds, bound_field, channel_bounds, check_bounds
+from .qp_bounds import ChannelBounds, channel_bounds, check_bounds, weighted_squares
 
 __all__ = [
     "BOUND_TOLERANCE",
@@ -93,8 +94,9 @@ class PredictiveQP:
     ----------
     N, Nu : int
         Prediction and control horizons (``1 <= Nu <= N``).
-    lam : float
-        Weight on ``||ΔU||^2``, > 0.
+    lam : float or sequence of float
+        Weight on ``||ΔU||^2``, > 0: one number, or one per input (input ``j``'s moves
+        weighted by ``lam[j]``).
     u_min, u_max : float or sequence of float
         Hard bounds on ``u(t-1) + cumsum(ΔU)`` (infinite: that side is left out), one
         number for every input or one per input.
@@ -152,8 +154,10 @@ class PredictiveQP:
 
         N = check_int("N", N, low=1)
         Nu = check_int("Nu", Nu, low=1, high=N)
-        lam = check_real("lam", lam, low=0.0, low_open=True)
         ny, nu = check_int("ny", ny, low=1), check_int("nu", nu, low=1)
+        lam_values = channel_values("lam", per_channel_field("lam", lam, low=0.0, low_open=True), nu, what="input")
+        # One weight for every input: lam ||ΔU||^2 as the single-channel problem writes it.
+        lam = float(lam_values[0]) if np.all(lam_values == lam_values[0]) else np.tile(lam_values, Nu)
         bounds = channel_bounds(u_min, u_max, du_max, y_min, y_max, ny, nu)
         check_real("slack_weight", slack_weight, low=0.0, low_open=True)
         check_choice("solver", solver, SOLVERS)
@@ -172,7 +176,7 @@ class PredictiveQP:
         G = cp.reshape(self.theta[: R * C], (R, C), order="C")
         E = self.theta[R * C : R * C + R]
         self.du = cp.Variable(C, name="dU")
-        cost = cp.sum_squares(E - G @ self.du) + lam * cp.sum_squares(self.du)
+        cost = cp.sum_squares(E - G @ self.du) + weighted_squares(lam, self.du)
         cons = []
         if nu == 1:  # one input: u(t-1) a scalar, as the single-channel problem is written
             u_prev = self.theta[R * C + R]
@@ -321,7 +325,7 @@ class ConstrainedPredictiveLaw(PredictionParameters):
     def __post_init__(self):
         super().__post_init__()
         for name in ("u_min", "u_max", "du_max", "y_min", "y_max"):
-            set_field(self, name, bound_field(name, getattr(self, name), allow_inf=True))
+            set_field(self, name, per_channel_field(name, getattr(self, name), allow_inf=True))
         set_field(self, "slack_weight", check_real("slack_weight", self.slack_weight, low=0.0, low_open=True))
         check_bounds(self.u_min, self.u_max, self.du_max, self.y_min, self.y_max, self.slack_weight)
         set_field(self, "solver", check_choice("solver", self.solver, SOLVERS))
@@ -342,10 +346,23 @@ class ConstrainedPredictiveLaw(PredictionParameters):
         (``y_min``, ``y_max``); a ParameterError names a sequence of another length."""
         return channel_bounds(self.u_min, self.u_max, self.du_max, self.y_min, self.y_max, ny, nu)
 
-    def start(self, batch, steps) -> LawRun:
+    def check_channels(self, ny: int, nu: int) -> None:
+        """Take a plant of ``ny`` outputs and ``nu`` inputs: the estimator's and predictor's
+        parameters as law (22) takes them, and every bound one number or one per input
+        (``u_min``, ``u_max``, ``du_max``) or output (``y_min``, ``y_max``).
+
+        Raises
+        ------
+        ParameterError
+            Naming the parameter and the expected shape.
+        """
+        super().check_channels(ny, nu)
+        self.channel_bounds(ny, nu)
+
+    def start(self, batch, steps, ny: int = 1, nu: int = 1) -> LawRun:
         import cvxpy as cp
 
         if self.solver not in cp.installed_solvers():
             raise SolverError(f"cvxpy solver {self.solver} is not installed; installed: {cp.installed_solvers()}")
-        return ConstrainedRun(self, batch, steps)
-
+        self.check_channels(ny, nu)
+        return ConstrainedRun(self, batch, steps, ny, nu)

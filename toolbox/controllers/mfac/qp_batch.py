@@ -30,7 +30,6 @@ same, that step is solved realization by realization with
 from __future__ import annotations
 
 import logging
-import math
 import time
 
 import numpy as np
@@ -38,8 +37,19 @@ import numpy as np
 from ..solvers import Fallback, SolverRecords, SolverStatus, clip_to_feasible, feasible_interval, project, solve_problem
 from .prediction import prediction_matrix, predictive_increments
 from .predictive import PredictiveRun
+from .qp_bounds import weighted_squares
 
 __all__ = ["BatchedPredictiveQP", "ConstrainedRun", "STATUS_OF"]
+
+
+def _every(x: np.ndarray) -> np.ndarray:
+    """Per realization: ``x`` itself (one channel, ``(B,)``) or true on every channel (``(B, n)``)."""
+    return x if x.ndim == 1 else x.all(axis=1)
+
+
+def _any(x: np.ndarray) -> np.ndarray:
+    """Per realization: ``x`` itself (``(B,)``) or true on some channel (``(B, n)``)."""
+    return x if x.ndim == 1 else x.any(axis=1)
 
 log = logging.getLogger(__name__)
 
@@ -84,7 +94,7 @@ class BatchedPredictiveQP:
         self.du = cp.Variable((batch, C), name="dU")
         ones_r = np.ones((1, R))
         pred = sum(cp.multiply(self.theta[:, j * R:(j + 1) * R], self.du[:, j:j + 1] @ ones_r) for j in range(C))
-        cost = cp.sum_squares(E - pred) + lam * cp.sum_squares(self.du)
+        cost = cp.sum_squares(E - pred) + weighted_squares(lam, self.du)
         cons = []
         cum = self.du @ np.kron(np.triu(np.ones((Nu, Nu))), np.eye(nu))  # row b: cumsum(ΔU_b), input by input
         repeat_u = np.kron(np.ones((1, Nu)), np.eye(nu))  # u(t-1) @ repeat_u: u(t-1) for every move
@@ -185,31 +195,48 @@ class ConstrainedRun(PredictiveRun):
     (:mod:`~toolbox.controllers.solvers`), and ``qp_compile_time`` (share of cvxpy's
     parameter application), ``qp_step_time`` (share of the whole step's wall time:
     estimator, parameters, solve, fallbacks), ``qp_violation`` (by how much the
-    applied input breaks a hard bound, 0 if none), ``qp_slack`` with output bounds.
+    applied input breaks a hard bound, 0 if none; with several inputs the largest
+    over them), ``qp_slack`` with output bounds.
+
+    With ``ny`` outputs and ``nu`` inputs the histories are the plant's (channel-last),
+    the step returns ``(B, nu)``, and a realization's whole move is one block of the
+    stacked problem (``Nu nu`` variables); its record is the realization's (a projection
+    of any input marks it ``PROJECTED``).
     """
 
-    def __init__(self, config, batch: int, steps: int):
-        super().__init__(config, batch, steps)
+    def __init__(self, config, batch: int, steps: int, ny: int = 1, nu: int = 1):
+        super().__init__(config, batch, steps, ny, nu)
         self.records = SolverRecords(batch, steps)
         shape = (steps + 1, batch)
         self.compile_time = np.full(shape, np.nan)
         self.step_time = np.full(shape, np.nan)
         self.violation = np.full(shape, np.nan)
-        self.slack = np.full(shape, np.nan) if config.y_min > -math.inf or config.y_max < math.inf else None
-        self.stacked = BatchedPredictiveQP(batch, config.qp())
+        self.single = (ny, nu) == (1, 1)
+        qp = config.qp(ny, nu)
+        self.slack = np.full(shape, np.nan) if qp.output_bounds else None
+        self.stacked = BatchedPredictiveQP(batch, qp)
+        # The hard bounds as the checks apply them: the fields (numbers) for one channel, else one per input.
+        b = qp.bounds
+        self._bounds = (config.u_min, config.u_max, config.du_max) if self.single else (b.u_min, b.u_max, b.du_max)
+        self._law_lam = qp.lam  # law (22)'s weight per column of G1, for the fallback
         self._singles = None  # per-realization problems, built only if a stacked solve fails
 
     def step(self, t, y_hat, dy_hat, u, y_star, arrived=None) -> np.ndarray:
-        cfg, rec = self.config, self.records
+        cfg, rec, single = self.config, self.records, self.single
+        u_min, u_max, du_max = self._bounds
         start = time.perf_counter()
         u_prev = np.asarray(u[t - 1], dtype=float)
         phi = self.estimate(t, dy_hat, u)
         G = prediction_matrix(self.phi_sequence(phi), cfg.N)
         yh = y_hat[t]
-        E = y_star[t + 1:t + cfg.N + 1][None, :] - yh[:, None]
-        valid = np.isfinite(G).all(axis=(1, 2)) & np.isfinite(E).all(axis=1) & np.isfinite(u_prev) & np.isfinite(yh)
-        low, high = feasible_interval(u_prev, cfg.u_min, cfg.u_max, cfg.du_max)
-        infeasible = valid & ~(low <= high)  # no ΔU_0 keeps both hard bounds: the QP has no solution
+        if single:
+            E = y_star[t + 1:t + cfg.N + 1][None, :] - yh[:, None]
+        else:  # rows by step, then output
+            E = (y_star[t + 1:t + cfg.N + 1][None] - yh[:, None, :]).reshape(yh.shape[0], -1)
+        valid = (np.isfinite(G).all(axis=(1, 2)) & np.isfinite(E).all(axis=1) & _every(np.isfinite(u_prev))
+                 & _every(np.isfinite(yh)))
+        low, high = feasible_interval(u_prev, u_min, u_max, du_max)
+        infeasible = valid & ~_every(low <= high)  # no ΔU_0 keeps both hard bounds: the QP has no solution
         use = valid & ~infeasible
         out = np.array(u_prev)
         n = max(int(use.sum()), 1)
@@ -217,13 +244,13 @@ class ConstrainedRun(PredictiveRun):
             du, status, solve_time, compile_time, iterations, slack = self.stacked.solve(G, E, u_prev, yh, use)
             if du is not None:
                 rows = np.flatnonzero(use)
-                applied, projected = project(u_prev[rows] + du[rows, 0], u_prev[rows], cfg.u_min, cfg.u_max,
-                                             cfg.du_max)
+                first = du[rows, 0] if single else du[rows, : self.stacked.nu]
+                applied, projected = project(u_prev[rows] + first, u_prev[rows], u_min, u_max, du_max)
                 out[rows] = applied
                 rec.status[t, rows] = STATUS_OF[status]
                 rec.iterations[t, rows] = iterations
                 rec.solve_time[t, rows] = solve_time / n
-                rec.fallback[t, rows] = np.where(projected, Fallback.PROJECTED, Fallback.NONE)
+                rec.fallback[t, rows] = np.where(_any(projected), Fallback.PROJECTED, Fallback.NONE)
                 self.compile_time[t, rows] = compile_time / n
                 if self.slack is not None:
                     self.slack[t, rows] = slack[rows]
@@ -237,19 +264,20 @@ class ConstrainedRun(PredictiveRun):
         skipped = ~valid
         if skipped.any():  # non-finite data: hold u(t-1), clipped into the bounds
             rec.status[t, skipped], rec.fallback[t, skipped] = SolverStatus.SKIPPED, Fallback.HOLD
-            out[skipped] = clip_to_feasible(u_prev[skipped], u_prev[skipped], cfg.u_min, cfg.u_max, cfg.du_max)
-        self.violation[t] = np.maximum.reduce([np.zeros_like(out), out - cfg.u_max, cfg.u_min - out,
-                                               np.abs(out - u_prev) - cfg.du_max])
-        self.step_time[t] = (time.perf_counter() - start) / max(out.size, 1)
+            out[skipped] = clip_to_feasible(u_prev[skipped], u_prev[skipped], u_min, u_max, du_max)
+        excess = np.maximum.reduce([np.zeros_like(out), out - u_max, u_min - out, np.abs(out - u_prev) - du_max])
+        self.violation[t] = excess if single else excess.max(axis=1)
+        self.step_time[t] = (time.perf_counter() - start) / max(out.shape[0], 1)
         return out
 
-    def _solve_alone(self, t, b, G, E, u_prev, y_hat) -> float:
+    def _solve_alone(self, t, b, G, E, u_prev, y_hat):
         """One realization's QP on its own (after a failed stacked solve)."""
         cfg, rec = self.config, self.records
+        u_min, u_max, du_max = self._bounds
         if self._singles is None:
             self._singles = [None] * self.stacked.B
         if self._singles[b] is None:
-            self._singles[b] = cfg.qp()
+            self._singles[b] = cfg.qp(self.stacked.ny, self.stacked.nu)
         res = self._singles[b].solve(G, E, u_prev, y_hat)
         rec.status[t, b] = STATUS_OF.get(res.status, SolverStatus.OTHER)
         rec.iterations[t, b], rec.solve_time[t, b] = res.iterations, res.wall_time
@@ -259,16 +287,18 @@ class ConstrainedRun(PredictiveRun):
         if not res.solved:
             log.info("t=%d realization %d: QP %s, fell back to law (22) clipped", t, b, res.status)
             return self._law_step(t, b, G, E, u_prev)
-        applied, projected = project(u_prev + res.du[0], u_prev, cfg.u_min, cfg.u_max, cfg.du_max)
-        rec.fallback[t, b] = Fallback.PROJECTED if projected else Fallback.NONE
-        return float(applied)
+        first = res.du[0] if self.single else res.du[: self.stacked.nu]
+        applied, projected = project(u_prev + first, u_prev, u_min, u_max, du_max)
+        rec.fallback[t, b] = Fallback.PROJECTED if np.any(projected) else Fallback.NONE
+        return float(applied) if self.single else applied
 
-    def _law_step(self, t, b, G, E, u_prev) -> float:
+    def _law_step(self, t, b, G, E, u_prev):
         """Law (22)'s step clipped into the bounds: the fallback of a failed or infeasible QP."""
-        cfg = self.config
         self.records.fallback[t, b] = Fallback.LAW
-        law = predictive_increments(G[None], E[None], cfg.lam)[0, 0]
-        return float(clip_to_feasible(u_prev + law, u_prev, cfg.u_min, cfg.u_max, cfg.du_max))
+        law = predictive_increments(G[None], E[None], self._law_lam)[0]
+        law = law[0] if self.single else law[: self.stacked.nu]
+        step = clip_to_feasible(u_prev + law, u_prev, *self._bounds)
+        return float(step) if self.single else step
 
     def signals(self) -> dict[str, np.ndarray]:
         out = {"phi": self.phi_log, **self.records.signals(), "qp_compile_time": self.compile_time,

@@ -15,38 +15,20 @@ import math
 
 import numpy as np
 
-from ...channels import channel_values
+from ...channels import channel_values, per_channel_field
 from ...errors import ParameterError
 from ...validation import check_real
 
-__all__ = ["ChannelBounds", "channel_bounds", "check_bounds", "bound_field"]
-
-
-def bound_field(name: str, value, **limits) -> float | tuple[float, ...]:
-    """``value`` checked as one real number (returned as a float) or a flat sequence of them
-    (a tuple of floats), each entry within ``limits`` (as :func:`~toolbox.validation.check_real`)."""
-    if isinstance(value, (bool, np.bool_)):
-        raise ParameterError(name, value, "a real number or one per channel")
-    if np.ndim(value) == 0:
-        return check_real(name, value, **limits)
-    try:
-        entries = [float(v) for v in value]
-    except (TypeError, ValueError):
-        raise ParameterError(name, value, "a real number or a flat sequence of them (one per channel)") from None
-    if not entries:
-        raise ParameterError(name, value, "a real number or a non-empty sequence of them (one per channel)")
-    for i, v in enumerate(entries):
-        check_real(f"{name}[{i}]", v, **limits)
-    return tuple(entries)
+__all__ = ["ChannelBounds", "channel_bounds", "check_bounds", "weighted_squares"]
 
 
 def check_bounds(u_min, u_max, du_max, y_min, y_max, slack_weight) -> None:
     """Raise ParameterError for contradictory or invalid bounds (entry by entry where both
     sides are sequences of one length, or one is a number)."""
-    lo_u, hi_u = bound_field("u_min", u_min, allow_inf=True), bound_field("u_max", u_max, allow_inf=True)
+    lo_u, hi_u = per_channel_field("u_min", u_min, allow_inf=True), per_channel_field("u_max", u_max, allow_inf=True)
     _check_pair("u_min", lo_u, "u_max", hi_u)
-    bound_field("du_max", du_max, low=0.0, low_open=True, allow_inf=True)
-    lo_y, hi_y = bound_field("y_min", y_min, allow_inf=True), bound_field("y_max", y_max, allow_inf=True)
+    per_channel_field("du_max", du_max, low=0.0, low_open=True, allow_inf=True)
+    lo_y, hi_y = per_channel_field("y_min", y_min, allow_inf=True), per_channel_field("y_max", y_max, allow_inf=True)
     _check_pair("y_min", lo_y, "y_max", hi_y)
     check_real("slack_weight", slack_weight, low=0.0, low_open=True)
 
@@ -102,3 +84,13 @@ def channel_bounds(u_min, u_max, du_max, y_min, y_max, ny: int, nu: int) -> Chan
                          channel_values("du_max", du_max, nu, what="input"),
                          channel_values("y_min", y_min, ny, what="output"),
                          channel_values("y_max", y_max, ny, what="output"))
+
+
+def weighted_squares(lam, du) -> object:
+    """The cvxpy term ``lam ||ΔU||^2`` for one weight (as the single-channel problem writes
+    it), ``sum_c lam_c ΔU_c^2`` for one weight per column of ``du`` (its last axis)."""
+    import cvxpy as cp
+
+    if np.ndim(lam) == 0:
+        return lam * cp.sum_squares(du)
+    return cp.sum_squares(cp.multiply(np.broadcast_to(np.sqrt(lam), du.shape), du))
