@@ -31,6 +31,9 @@ STEPS, OPTIMIZER_STEPS = 200, 100
 #: the paper plant), the constrained step with an upper bound the loop reaches (so that the bound is active).
 OVERRIDES = {("PFDLMFAC", "paper_literal"): {"mu": 1.0}, ("FFDLMFAC", "paper_literal"): {"mu": 1.0},
              ("ConstrainedIMFAPC", "paper"): {"u_max": 2.0}}
+#: Registered variants for a plant of two inputs and two outputs: run on one (MIMO_SCENARIO below), not on the
+#: paper's plant.
+CHANNEL_VARIANTS = {("PFDLMFAC", "hou_5_4"), ("PFDLMFAC", "pang_8_5"), ("FFDLMFAC", "pang_8_6")}
 #: Cases beyond the registered variants.
 EXTRA = {"IMFAPC-paper-Nu3": lambda: IMFAPC.paper(Nu=3)}
 #: The optimizer-based kinds; every other registered kind must be bit for bit.
@@ -43,6 +46,8 @@ def _registered_cases():
         if not isinstance(preset, ControllerPreset):
             continue  # the plain Controller class: no parameters of its own
         for variant in preset.variants:
+            if (kind, variant) in CHANNEL_VARIANTS:
+                continue
             extra = OVERRIDES.get((kind, variant), {})
             cases[f"{kind}-{variant}"] = (lambda p=preset, v=variant, e=extra: p.variant(v, **e))
     return cases | EXTRA
@@ -145,7 +150,7 @@ def test_an_optimizer_based_law_gives_each_seed_its_numbers_to_the_solver_tolera
 def test_every_registered_preset_variant_is_a_case():
     for kind, preset in kinds("controller").items():
         if isinstance(preset, ControllerPreset):
-            assert {f"{kind}-{v}" for v in preset.variants} <= CASES.keys()
+            assert {f"{kind}-{v}" for v in preset.variants} <= CASES.keys() | MIMO_CASES.keys()
     assert set(OPTIMIZER_BASED) <= {_kind(n) for n in CASES}
 
 
@@ -233,6 +238,8 @@ def _mimo_scenario(packets):
 
 
 MIMO_CASES = {
+    **{f"{kind}-{variant}": (lambda k=kind, v=variant: kinds("controller")[k].variant(v))
+       for kind, variant in sorted(CHANNEL_VARIANTS)},
     "PFDL-L3": lambda: toolbox.controllers.Controller(toolbox.controllers.PartialFormLaw(
         L=3, phi0=1.0, mu=1.0, lam=1.0, eta=0.5, rho=(1.0, 0.7, 0.5))),
     "PFDL-L2-component": lambda: toolbox.controllers.Controller(toolbox.controllers.PartialFormLaw(

@@ -220,6 +220,21 @@ class PartialFormPreset(PaperPreset):
         """The parameters of the chapter-8 collection's PFDL program, ``overrides`` on top."""
         return self.variant("pang_8_2", **overrides)
 
+    def hou_5_4(self, **overrides: Any) -> Controller:
+        """The book's Example 5.4 code (two inputs, two outputs, ``L = 3``), ``overrides`` on top.
+
+        The textbook reset of the lag-1 block with ``b1 = 0.2``, ``b2 = 0.5``,
+        ``alpha = 10`` (the code's ``M = 10 b2``), and the spectral norm in the law, as
+        the code has them (docs/mimo_reference.md lists its departures).
+        """
+        return self.variant("hou_5_4", **overrides)
+
+    def pang_8_5(self, **overrides: Any) -> Controller:
+        """The chapter-8 collection's MIMO PFDL program (chap8_05: two inputs, two outputs,
+        ``L = 2``), ``overrides`` on top: the textbook reset of the lag-1 block and the
+        spectral norm, as its code has them."""
+        return self.variant("pang_8_5", **overrides)
+
 
 class FullFormPreset(PaperPreset):
     """FFDL-MFAC's preset: :meth:`paper`, :meth:`paper_literal` and the MFAC book examples' code."""
@@ -267,6 +282,12 @@ class FullFormPreset(PaperPreset):
     def pang_8_3(self, **overrides: Any) -> Controller:
         """The parameters of the chapter-8 collection's FFDL program, ``overrides`` on top."""
         return self.variant("pang_8_3", **overrides)
+
+    def pang_8_6(self, **overrides: Any) -> Controller:
+        """The chapter-8 collection's MIMO FFDL program (chap8_06: two inputs, two outputs,
+        ``Ly = Lu = 1``), ``overrides`` on top: the textbook reset of the ``Δu`` block and
+        the spectral norm, as its code has them."""
+        return self.variant("pang_8_6", **overrides)
 
 
 def _slot(law: type, key: str) -> str | None:
@@ -352,6 +373,10 @@ NMPC = register(NMPCPreset(
 # selects on its design seeds (its README has the grid, the criterion and the measured tables).
 _HOU_CODE_RESET = {"eps": 1e-5, "reset": "component", "phi_reset": 0.5}
 _FORMS_TUNED = {"mu": 10.0}
+# The MIMO programs (two inputs, two outputs; docs/mimo_reference.md): the textbook's diagonal-dominance reset of
+# the key block and the spectral norm of the law, as their code has them; phi0 is the stacked matrix.
+_PANG_MIMO = {"eta": 0.5, "mu": 1.0, "rho": (0.5, 0.5), "lam": 0.01, "reset": "dominance", "b1": 0.3, "b2": 1.3,
+              "alpha": 1.5, "norm": "spectral"}
 PFDLMFAC = register(PartialFormPreset(
     "PFDLMFAC", PartialFormLaw, _NAIVE,
     {"paper": _MFAC_PAPER | {"L": 3} | _FORMS_TUNED,
@@ -359,10 +384,14 @@ PFDLMFAC = register(PartialFormPreset(
      "hou_4_4": {"L": 3, "eta": 0.75, "mu": 0.9, "rho": 0.5, "lam": 0.01, "phi0": 1.0} | _HOU_CODE_RESET,
      "hou_4_5": {"L": 3, "eta": 0.75, "mu": 0.9, "rho": 0.4, "lam": 0.01, "phi0": 1.0} | _HOU_CODE_RESET,
      "hou_4_6": {"L": 3, "eta": 0.5, "mu": 1.0, "rho": 0.5, "lam": 0.01, "phi0": 1.0} | _HOU_CODE_RESET,
-     "pang_8_2": {"L": 3, "eta": 0.5, "mu": 1.0, "rho": (0.5, 0.5, 0.5), "lam": 0.01, "eps": 1e-5, "phi0": 2.0}},
+     "pang_8_2": {"L": 3, "eta": 0.5, "mu": 1.0, "rho": (0.5, 0.5, 0.5), "lam": 0.01, "eps": 1e-5, "phi0": 2.0},
+     "hou_5_4": {"L": 3, "eta": 0.5, "mu": 1.0, "rho": 0.5, "lam": 0.01, "reset": "dominance", "b1": 0.2,
+                 "b2": 0.5, "alpha": 10.0, "norm": "spectral",
+                 "phi0": ((0.5, 0.0, 0.0, 0.0, 0.0, 0.0), (0.0, 0.5, 0.0, 0.0, 0.0, 0.0))},
+     "pang_8_5": {"L": 2, "phi0": ((1.5, 0.1, 0.0, 0.0), (0.1, 1.5, 0.0, 0.0))} | _PANG_MIMO},
     "partial-form MFAC (length L) behind MFAC's receiver; 'paper': Section 4.1's estimator parameters with mu "
     "tuned (10 for 1e-4), L = 3; 'paper_literal': with the paper's mu (diverges); 'hou_4_4', 'hou_4_5', 'hou_4_6', "
-    "'pang_8_2': the book examples' code"))
+    "'pang_8_2': the book examples' code; 'hou_5_4', 'pang_8_5': the MIMO examples' code (two inputs, two outputs)"))
 FFDLMFAC = register(FullFormPreset(
     "FFDLMFAC", FullFormLaw, _NAIVE,
     {"paper": _MFAC_PAPER | {"Ly": 1, "Lu": 2} | _FORMS_TUNED,
@@ -372,10 +401,11 @@ FFDLMFAC = register(FullFormPreset(
      "hou_4_8": {"Ly": 1, "Lu": 2, "eta": 0.2, "mu": 1.0, "rho": 0.7, "lam": 0.1, "phi0": (2.0, 0.5, 0.2)}
      | _HOU_CODE_RESET,
      "pang_8_3": {"Ly": 1, "Lu": 1, "eta": 0.2, "mu": 1.0, "rho": (0.7, 0.7), "lam": 0.001, "eps": 1e-5,
-                  "phi0": (1.0, 1.0)}},
+                  "phi0": (1.0, 1.0)},
+     "pang_8_6": {"Ly": 1, "Lu": 1, "phi0": ((0.0, 0.0, 1.5, 0.1), (0.0, 0.0, 0.1, 1.5))} | _PANG_MIMO},
     "full-form MFAC (pseudo-orders Ly, Lu) behind MFAC's receiver; 'paper': Section 4.1's estimator parameters "
     "with mu tuned (10 for 1e-4), Ly = 1, Lu = 2; 'paper_literal': with the paper's mu (diverges); 'hou_4_7', "
-    "'hou_4_8', 'pang_8_3': the book examples' code"))
+    "'hou_4_8', 'pang_8_3': the book examples' code; 'pang_8_6': the MIMO program's code (two inputs, two outputs)"))
 
 # --- classic baselines through python-control (PID, LQI) --------------------------------------------------------
 # Behind IMFAPC's receiver, as the model-based controllers. "paper": designed on the paper plant's first regime

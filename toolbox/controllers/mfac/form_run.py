@@ -8,9 +8,10 @@ reads the stacked estimate ``[Phi_1 ... Phi_n]`` block by block, ``Phi_k`` (``k 
 
     u(t) = u(t-1) + A \\Big[\\rho_k (y^*(t+1) - \\hat y(t))
     - \\sum_{i \\ne k} \\rho_i \\Phi_i \\, \\Delta h_i(t)\\Big], \\quad
-    A = \\frac{\\Phi_k^T}{\\lambda + \\|\\Phi_k\\|_F^2},
+    A = \\frac{\\Phi_k^T}{\\lambda + \\|\\Phi_k\\|^2},
 
-``Δh_i`` the output or input change the block ``i`` multiplies in the law. Every
+``Δh_i`` the output or input change the block ``i`` multiplies in the law and the norm
+Frobenius or spectral (the law's ``norm``). Every
 product of a block and a vector is a sum over its channels, taken in channel order
 with elementwise operations over the batch (:mod:`toolbox.rowwise`), so a
 realization's numbers do not depend on its batch; with one channel each such sum is
@@ -23,6 +24,7 @@ import numpy as np
 
 from ...rowwise import ordered_sum
 from ..base import LawRun
+from .compact import squared_norm
 from .pseudo_gradient import PseudoGradientEstimator
 
 __all__ = ["FormRun"]
@@ -55,7 +57,9 @@ class FormRun(LawRun):
         stacked = law.stacked_estimate(channels)
         self.estimator = PseudoGradientEstimator(batch, eta=law.eta, mu=law.mu, eps=law.eps,
                                                  phi0=stacked[0] if channels == 1 else stacked, key=law.key,
-                                                 reset=law.reset, phi_reset=law.phi_reset)
+                                                 reset=law.reset, phi_reset=law.phi_reset, b1=law.b1, b2=law.b2,
+                                                 alpha=law.alpha)
+        self._spectral = law.norm == "spectral" and channels > 1  # one channel: both norms are phi_k^2
         rho = law.step_factors
         self.rho_key = float(rho[law.key])
         self._others = [*range(ly), *range(ly + 1, ly + lu)]  # the blocks of the history terms, in law order
@@ -82,7 +86,11 @@ class FormRun(LawRun):
         phi = self.estimator.update_stacked(dy_t, changes[1:].reshape(n * m, batch))  # (m, n m, B)
         self._log[t] = phi
         block = phi[:, self.key * m:(self.key + 1) * m]  # Phi_k (m, m, B)
-        a = block / (self.law.lam + ordered_sum((block * block).reshape(m * m, batch)))
+        if self._spectral:  # the largest singular value of each realization's block, squared
+            norm2 = squared_norm(np.moveaxis(block, -1, 0), "spectral")
+        else:
+            norm2 = ordered_sum((block * block).reshape(m * m, batch))
+        a = block / (self.law.lam + norm2)
         error = y_star[t + 1] - y_hat[t]
         change = self.rho_key * _block_times(a, error[None] if single else error.T)  # (m, B)
         if self._others:

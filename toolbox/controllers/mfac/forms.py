@@ -57,6 +57,7 @@ from ...errors import ParameterError
 from ...registry import register
 from ...validation import check_choice, check_real, check_vector, check_window, set_field
 from ..base import Law
+from .compact import NORMS
 from .form_run import FormRun
 from .law import check_estimator_constants
 from .pseudo_gradient import RESETS, PseudoGradientEstimator  # noqa: F401 - imported from here too
@@ -99,10 +100,20 @@ class FormLaw(Law):
         (the whole stack is reset);
         ``"component"`` is the rule of Hou and Jin's example code (each diagonal
         element of the key block on its own).
+        ``"dominance"`` is the textbook rule for several channels: each element of the
+        key block on its own, with the bounds ``b1``, ``b2``, ``alpha``.
     phi_reset : float or sequence of float, optional
         Value the ``"component"`` rule resets the key component to (default: its
         initial value; Hou and Jin's code: 0.5), one number or one per channel. Only
         with ``reset="component"``.
+    b1, b2, alpha : float, optional
+        ``reset="dominance"`` only (and then required): an off-diagonal element of the
+        key block is reset above ``b1``, a diagonal one below ``b2`` or above
+        ``alpha * b2`` (``b1, b2 > 0``, ``alpha >= 1``).
+    norm : {"frobenius", "spectral"}, default "frobenius"
+        The norm of the key block in the law's ``lam + ||Phi_k||^2``: the sum of the
+        squared elements, or the largest singular value squared (the book's MIMO code).
+        With one channel both are ``phi_k^2``.
     u_min, u_max : float, default -inf, inf
         Plain saturation of the output.
     """
@@ -115,6 +126,10 @@ class FormLaw(Law):
     rho: float | tuple[float, ...] = 1.0
     reset: str = "vector"
     phi_reset: float | tuple[float, ...] | None = None
+    b1: float | None = None
+    b2: float | None = None
+    alpha: float | None = None
+    norm: str = "frobenius"
     u_min: float = -math.inf
     u_max: float = math.inf
 
@@ -154,6 +169,19 @@ class FormLaw(Law):
                 raise ParameterError("phi_reset", self.phi_reset, "nonzero values of the signs of phi0's component "
                                                                   f"{key + 1} (the key block's diagonal)")
             set_field(self, "phi_reset", value)
+        if self.reset == "dominance":
+            for name in ("b1", "b2"):
+                if getattr(self, name) is None:
+                    raise ParameterError(name, None, 'a real number > 0 (reset="dominance" needs b1, b2 and alpha)')
+                set_field(self, name, check_real(name, getattr(self, name), low=0.0, low_open=True))
+            if self.alpha is None:
+                raise ParameterError("alpha", None, 'a real number >= 1 (reset="dominance" needs b1, b2 and alpha)')
+            set_field(self, "alpha", check_real("alpha", self.alpha, low=1.0))
+        else:
+            for name in ("b1", "b2", "alpha"):
+                if getattr(self, name) is not None:
+                    raise ParameterError(name, getattr(self, name), 'None: only reset="dominance" reads it')
+        set_field(self, "norm", check_choice("norm", self.norm, NORMS))
         set_field(self, "u_min", check_real("u_min", self.u_min, allow_inf=True))
         set_field(self, "u_max", check_real("u_max", self.u_max, allow_inf=True))
         if not self.u_min < self.u_max:

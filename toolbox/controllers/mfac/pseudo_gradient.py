@@ -26,7 +26,7 @@ from ...rowwise import ordered_sum
 __all__ = ["RESETS", "PseudoGradientEstimator"]
 
 #: Reset rules of the pseudo-gradient estimate (see :class:`PseudoGradientEstimator`).
-RESETS = ("vector", "component")
+RESETS = ("vector", "component", "dominance")
 
 
 class PseudoGradientEstimator:
@@ -52,24 +52,33 @@ class PseudoGradientEstimator:
         element ``i`` of the key block alone is set to ``phi_reset[i]`` where it fell
         below ``eps`` in the direction of its initial sign,
         ``sign(phi0_ii) phi_ii < eps`` (the rule of Hou and Jin's published example
-        code); the regressor is not tested.
+        code); the regressor is not tested. ``"dominance"`` (the textbook's
+        diagonal-dominance rule for several channels): each element of the key block
+        alone returns to its initial value, a diagonal one where ``|phi_ii| < b2``,
+        ``|phi_ii| > alpha b2`` or its sign changed, an off-diagonal one where
+        ``|phi_ij| > b1`` or its sign changed (no sign test for an element that starts
+        at 0); the other blocks are never reset.
     phi_reset : float or sequence of float, optional
         Value of the ``"component"`` reset, one number or one per channel (default:
         the key block's initial diagonal).
+    b1, b2, alpha : float, optional
+        The bounds of ``"dominance"``.
 
     Attributes
     ----------
     phi : ndarray
         The estimate: ``(B, n)`` for a vector ``phi0``, ``(B, m, n m)`` for a matrix
         (a view of the batch-last state; assigning it sets the state).
-    reset : ndarray of bool, shape (B,) or (B, m)
+    reset : ndarray of bool, shape (B,), (B, m) or (B, m, m)
         Where the last update reset (per realization for ``"vector"``; per
-        realization and channel for ``"component"`` with a matrix ``phi0``).
+        realization and channel for ``"component"`` with a matrix ``phi0``; per
+        element of the key block for ``"dominance"``).
     """
 
     def __init__(self, batch: int, *, eta: float, mu: float, eps: float, phi0, key: int, reset: str = "vector",
-                 phi_reset=None):
+                 phi_reset=None, b1: float | None = None, b2: float | None = None, alpha: float | None = None):
         self.eta, self.mu, self.eps, self.key, self.rule = eta, mu, eps, key, reset
+        self.b1, self.b2, self.alpha = b1, b2, alpha
         phi0 = np.asarray(phi0, dtype=float)
         self._vector = phi0.ndim == 1
         self.phi0 = phi0
@@ -85,7 +94,12 @@ class PseudoGradientEstimator:
             self.phi_reset = np.broadcast_to(np.asarray(phi_reset, dtype=float), (m,)).copy()
         # Batch-last memory: the sums over components read contiguous rows.
         self._phi = np.tile(self._stacked0, (1, 1, batch))
-        self._reset = np.zeros((m, batch) if (reset == "component" and not self._vector) else batch, dtype=bool)
+        self._keys = slice(key * m, (key + 1) * m)  # the key block's columns
+        key0 = stacked[:, self._keys, None]  # (m, m, 1)
+        self._key0, self._key_sign0, self._key_signed = key0, np.sign(key0), key0 != 0.0
+        self._key_diagonal = np.eye(m, dtype=bool)[:, :, None]
+        shape = {"vector": (batch,), "component": (batch,) if self._vector else (m, batch)}.get(reset, (m, m, batch))
+        self._reset = np.zeros(shape, dtype=bool)
 
     @property
     def phi(self) -> np.ndarray:
@@ -103,12 +117,12 @@ class PseudoGradientEstimator:
 
     @property
     def reset(self) -> np.ndarray:
-        return self._reset if self._reset.ndim == 1 else self._reset.T
+        return self._reset if self._reset.ndim == 1 else np.moveaxis(self._reset, -1, 0)
 
     @reset.setter
     def reset(self, value) -> None:
         value = np.asarray(value, dtype=bool)
-        self._reset = value if value.ndim == 1 else value.T
+        self._reset = value if value.ndim == 1 else np.moveaxis(value, 0, -1)
 
     def update(self, dy: np.ndarray, dh: np.ndarray) -> np.ndarray:
         """Advance with ``dy = Δy_hat(t)`` and ``dh = ΔH(t-1)``.
@@ -140,6 +154,15 @@ class PseudoGradientEstimator:
                 flipped = flipped | (np.sign(phi[i, c]) != sign)
             reset = small | flipped
             phi[:, :, reset] = self._stacked0
+            self._reset = reset
+        elif self.rule == "dominance":
+            block = phi[:, self._keys]  # a view: the key block's elements are reset in place
+            size = np.abs(block)
+            off_diagonal = size > self.b1
+            diagonal = (size < self.b2) | (size > self.alpha * self.b2)
+            flipped = (np.sign(block) != self._key_sign0) & self._key_signed
+            reset = np.where(self._key_diagonal, diagonal, off_diagonal) | flipped
+            block[...] = np.where(reset, self._key0, block)
             self._reset = reset
         else:
             reset = np.empty((len(self._diagonal), phi.shape[-1]), dtype=bool)
