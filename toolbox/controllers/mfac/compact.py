@@ -7,8 +7,8 @@ import dataclasses
 import numpy as np
 
 from ...registry import register
-from ...validation import check_choice
 from ...rowwise import ordered_sum
+from ...validation import check_choice
 from .estimation import _input_sum
 from .law import DataDrivenRun, EstimatorLaw, OutputLimits
 from .stale import StaleDataOptions

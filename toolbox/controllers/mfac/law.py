@@ -159,8 +159,8 @@ class EstimatorLaw(Law):
             raise ParameterError("phi0", self.phi0, f'a diagonal {ny} × {nu} matrix: coupling="diagonal" estimates '
                                                     "the diagonal only")
         if self.coupling == "diagonal" and not np.all(np.diagonal(phi0)):
-            raise ParameterError("phi0", self.phi0, 'a matrix with a nonzero diagonal: each loop of coupling="diagonal" '
-                                                    "needs a nonzero initial estimate")
+            raise ParameterError("phi0", self.phi0, "a matrix with a nonzero diagonal: each loop of "
+                                                    'coupling="diagonal" needs a nonzero initial estimate')
         limits = OutputLimits._limits_per_input if isinstance(self, OutputLimits) else ()
         for name in ("lam", *limits):
             if getattr(self, name) is not None:
