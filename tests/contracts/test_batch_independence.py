@@ -17,9 +17,10 @@ import numpy as np
 import pytest
 
 import toolbox
-from toolbox.controllers import IMFAPC, PFDLMFAC, ControllerPreset, DeePC, Experiment
+from toolbox.controllers import IMFAPC, MFAC, MFAPC, PFDLMFAC, QDDMFAPC, ControllerPreset, DeePC, Experiment
 from toolbox.controllers.deepc.qp import CLARABEL_DEFAULTS, OSQP_DEFAULTS
-from toolbox.plants import ControlSystemPlant, SquareWave
+from toolbox.network import BernoulliDoS, Network, UniformQuantizer
+from toolbox.plants import ChannelReference, Constant, ControlSystemPlant, HistoryPlant, SquareWave
 from toolbox.registry import kinds
 
 SEEDS = (0, 1, 2, 3)
@@ -202,3 +203,54 @@ def test_a_diverging_seed_ends_the_same_in_any_batch():
     assert together.diverged_at[0] == alone.diverged_at[0] > 0
     for key, values in _numbers(together).items():
         np.testing.assert_array_equal(_numbers(alone)[key][0], values[0], err_msg=key)
+
+
+# --- several channels ---------------------------------------------------------------------------------------------
+
+@dataclasses.dataclass(frozen=True)
+class _CoupledPlant(HistoryPlant):
+    """A coupled nonlinear 2 × 2 plant (two outputs, two inputs)."""
+
+    @property
+    def ny(self):
+        return 2
+
+    @property
+    def nu(self):
+        return 2
+
+    def step(self, t, y, u):
+        yt, ut = y[t], u[t]
+        y0 = 0.6 * yt[:, 0] + 0.1 * np.tanh(yt[:, 1]) + 1.0 * ut[:, 0] + 0.3 * ut[:, 1] + 0.1 * u[t - 1][:, 0]
+        y1 = 0.5 * yt[:, 1] + 0.2 * ut[:, 0] + 0.8 * ut[:, 1]
+        return np.stack([y0, y1], axis=-1)
+
+
+_PHI0 = [[1.0, 0.2], [0.2, 0.8]]
+#: The MFAC family's laws with channels: the full pseudo-Jacobian (both norms, both reset rules), law (22) with
+#: Nu = 1 (the closed form's q x q solve) and Nu = 3 (the AR predictor per element, the block G1), the stale-data
+#: options per block, and the diagonal coupling.
+MIMO_CASES = {
+    "MFAC": lambda: MFAC(phi0=_PHI0, lam=(1.0, 2.0), rho=(0.6, 0.8), eta=0.5, mu=1.0),
+    "MFAC-spectral-dominance": lambda: MFAC(phi0=_PHI0, lam=1.0, eta=0.5, mu=1.0, norm="spectral",
+                                            reset="dominance", b1=0.6, b2=0.2, alpha=10.0),
+    "IMFAPC-paper": lambda: IMFAPC.paper(phi0=_PHI0, lam=2.0, mu=1.0),
+    "IMFAPC-Nu3": lambda: IMFAPC.paper(phi0=_PHI0, lam=(2.0, 3.0), mu=1.0, Nu=3, du_max=0.5),
+    "IMFAPC-robust": lambda: IMFAPC.robust(phi0=_PHI0, lam=2.0, mu=1.0, Nu=2),
+    "QDDMFAPC": lambda: QDDMFAPC.paper(phi0=_PHI0, lam=2.0, mu=1.0),
+    "MFAPC-diagonal-predict": lambda: MFAPC.paper(phi0=[[1.0, 0.0], [0.0, 0.8]], coupling="diagonal", lam=2.0,
+                                                  mu=1.0, Nu=2, stale="predict", gate_estimator=True),
+}
+
+
+@pytest.mark.parametrize("packets", ["independent", "joint"])
+@pytest.mark.parametrize("name", sorted(MIMO_CASES))
+def test_a_law_with_channels_gives_each_seed_the_same_numbers_in_any_batch(name, packets):
+    reference = ChannelReference((SquareWave(amplitude=1.0, half_period=40.0), Constant(0.5)))
+    network = Network(BernoulliDoS(0.7), UniformQuantizer(step=(0.01, 0.02)), packets=packets)
+    scenario = toolbox.Scenario(plant=_CoupledPlant(), reference=reference, network=network, steps=STEPS)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        together, alone = _together_and_alone(scenario, MIMO_CASES[name]())
+    assert together.y.shape == (len(SEEDS), STEPS + 1, 2) and together.phi.shape == (len(SEEDS), STEPS + 1, 2, 2)
+    _assert_same(together, alone, np.testing.assert_array_equal)
