@@ -10,8 +10,8 @@ from same_results import assert_same_results
 import toolbox
 from toolbox.controllers import IMFAPC, MFAC, Controller, Law, LawRun, MFACLaw, PredictiveLaw
 from toolbox.errors import ParameterError, TheoremConditionWarning
-from toolbox.network import BernoulliDoS, NoAttack, Receiver, ScheduleDoS
-from toolbox.plants import Constant
+from toolbox.network import BernoulliDoS, Network, NoAttack, Receiver, ScheduleDoS, UniformQuantizer
+from toolbox.plants import ChannelReference, Constant, HistoryPlant, SquareWave
 
 SIGNALS = ("y", "u", "phi", "y_received", "dy_received")
 OPTIONS = [dict(stale=s, gate_estimator=g) for s in (None, "hold", "predict") for g in (False, True)]
@@ -208,3 +208,53 @@ def test_the_loop_hands_the_arrivals_up_to_t_and_nothing_later(short_paper, monk
     for t, past, future in seen:
         np.testing.assert_array_equal(past[1:], res.h[:, 1: t + 1].T)
         assert not future
+
+
+# --- several channels: a block's step is fresh when every one of its outputs arrived -----------------------------
+
+@dataclasses.dataclass(frozen=True)
+class _Coupled(HistoryPlant):
+    """A coupled 2 × 2 plant."""
+
+    @property
+    def ny(self):
+        return 2
+
+    @property
+    def nu(self):
+        return 2
+
+    def step(self, t, y, u):
+        return np.stack([0.6 * y[t][:, 0] + u[t][:, 0] + 0.3 * u[t][:, 1],
+                         0.5 * y[t][:, 1] + 0.2 * u[t][:, 0] + 0.8 * u[t][:, 1]], axis=-1)
+
+
+def _two_channel_run(**law):
+    reference = ChannelReference((SquareWave(amplitude=1.0, half_period=40.0), Constant(0.5)))
+    network = Network(BernoulliDoS(0.7), UniformQuantizer(step=(0.01, 0.01)), packets="independent")
+    scenario = toolbox.Scenario(plant=_Coupled(), reference=reference, network=network, steps=150)
+    return toolbox.simulate(scenario, IMFAPC.paper(mu=1.0, lam=2.0, **law), seeds=range(3)), scenario.first_step
+
+
+def test_hold_with_the_full_matrix_keeps_every_input_when_any_output_is_lost():
+    res, first = _two_channel_run(phi0=[[1.0, 0.2], [0.2, 0.8]], stale="hold")
+    any_lost = ~res.h[:, first:].all(axis=-1)  # (B, T): some output's packet of that step was lost
+    held = res.u[:, first:] == res.u[:, first - 1 : -1]  # (B, T, nu)
+    assert any_lost.sum() > 50 and (res.h[:, first:].any(axis=-1) & any_lost).sum() > 20  # some steps lose one
+    assert held[any_lost].all()
+    assert not held[~any_lost].all(axis=-1).any()
+
+
+def test_hold_with_diagonal_coupling_keeps_only_the_input_of_the_lost_output():
+    res, first = _two_channel_run(phi0=[[1.0, 0.0], [0.0, 0.8]], coupling="diagonal", stale="hold")
+    lost = ~res.h[:, first:]  # (B, T, 2): output c's packet lost -> input c held
+    held = res.u[:, first:] == res.u[:, first - 1 : -1]
+    assert held[lost].all() and not held[~lost].any()
+    assert (lost[..., 0] != lost[..., 1]).sum() > 20
+
+
+def test_the_gated_estimator_with_the_full_matrix_is_frozen_when_any_output_is_lost():
+    res, first = _two_channel_run(phi0=[[1.0, 0.2], [0.2, 0.8]], gate_estimator=True)
+    any_lost = ~res.h[:, first + 1:].all(axis=-1)
+    frozen = (res.phi[:, first + 1:] == res.phi[:, first:-1]).all(axis=(-2, -1))
+    assert frozen[any_lost].all() and any_lost.sum() > 50
