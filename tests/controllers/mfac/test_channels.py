@@ -309,3 +309,40 @@ def test_bad_channel_parameters_are_refused_on_construction(keywords, name):
 def test_the_predictive_law_has_no_norm_choice():
     with pytest.raises(ParameterError, match="norm"):
         PredictiveLaw(norm="spectral")
+
+
+# --- one step by hand ------------------------------------------------------------------------------------------
+
+def _first_step(law, y_star_rows):
+    """``u(2)`` of a 2 × 2 run on one realization: ``Δu(1) = 0`` resets the estimate to ``phi0``."""
+    run = law.start(1, 10, ny=2, nu=2)
+    y_hat = np.zeros((11, 1, 2))
+    y_hat[2] = [0.5, -0.25]
+    u = np.zeros((12, 1, 2))
+    u[1] = u[0] = [0.1, 0.2]
+    y_star = np.zeros((20, 2))
+    y_star[3 : 3 + len(y_star_rows)] = y_star_rows
+    out = run.step(2, y_hat, np.zeros_like(y_hat), u, y_star, np.ones((11, 1, 2), dtype=bool))
+    np.testing.assert_array_equal(run.phi_log[2, 0], np.asarray(law.phi0))
+    return out[0], u[1, 0], np.array([0.5, -0.25])
+
+
+PHI = np.array([[1.0, 0.5], [-0.25, 2.0]])
+
+
+@pytest.mark.parametrize("norm", ["frobenius", "spectral"])
+def test_one_mfac_step_by_hand(norm):
+    law = MFACLaw(phi0=PHI.tolist(), lam=(1.0, 3.0), rho=(0.5, 1.0), norm=norm)
+    out, u_prev, y = _first_step(law, [[2.0, 1.0]])
+    n2 = (PHI**2).sum() if norm == "frobenius" else np.linalg.svd(PHI, compute_uv=False)[0] ** 2
+    expected = u_prev + np.array([0.5, 1.0]) * (PHI.T @ (np.array([2.0, 1.0]) - y)) / (np.array([1.0, 3.0]) + n2)
+    np.testing.assert_allclose(out, expected, rtol=1e-14)
+
+
+def test_one_step_of_law_22_by_hand_with_nu_1():
+    law = PredictiveLaw(phi0=PHI.tolist(), lam=(2.0, 4.0), N=3, mu=1.0)
+    rows = np.array([[2.0, 1.0], [1.0, 0.5], [0.0, 3.0]])
+    out, u_prev, y = _first_step(law, rows)
+    G = np.vstack([PHI] * 3)  # Nu = 1: every block row is phi
+    du = np.linalg.solve(G.T @ G + np.diag([2.0, 4.0]), G.T @ (rows - y).reshape(-1))
+    np.testing.assert_allclose(out, u_prev + du, rtol=1e-13)
