@@ -32,6 +32,8 @@ STEPS, OPTIMIZER_STEPS = 200, 100
 #: the paper plant), the constrained step with an upper bound the loop reaches (so that the bound is active).
 OVERRIDES = {("PFDLMFAC", "paper_literal"): {"mu": 1.0}, ("FFDLMFAC", "paper_literal"): {"mu": 1.0},
              ("ConstrainedIMFAPC", "paper"): {"u_max": 2.0}}
+#: Registered variants for plants with several channels: run on their own plants below, not on the paper's.
+MIMO_VARIANTS = {("MFAC", "hou_5_1"), ("MFAC", "hou_5_2"), ("MFAC", "pang_8_4")}
 #: Cases beyond the registered variants.
 EXTRA = {"IMFAPC-paper-Nu3": lambda: IMFAPC.paper(Nu=3)}
 #: The optimizer-based kinds; every other registered kind must be bit for bit.
@@ -44,6 +46,8 @@ def _registered_cases():
         if not isinstance(preset, ControllerPreset):
             continue  # the plain Controller class: no parameters of its own
         for variant in preset.variants:
+            if (kind, variant) in MIMO_VARIANTS:
+                continue
             extra = OVERRIDES.get((kind, variant), {})
             cases[f"{kind}-{variant}"] = (lambda p=preset, v=variant, e=extra: p.variant(v, **e))
     return cases | EXTRA
@@ -146,7 +150,7 @@ def test_an_optimizer_based_law_gives_each_seed_its_numbers_to_the_solver_tolera
 def test_every_registered_preset_variant_is_a_case():
     for kind, preset in kinds("controller").items():
         if isinstance(preset, ControllerPreset):
-            assert {f"{kind}-{v}" for v in preset.variants} <= CASES.keys()
+            assert {f"{kind}-{v}" for v in preset.variants} - {f"{k}-{v}" for k, v in MIMO_VARIANTS} <= CASES.keys()
     assert set(OPTIMIZER_BASED) <= {_kind(n) for n in CASES}
 
 
@@ -253,4 +257,20 @@ def test_a_law_with_channels_gives_each_seed_the_same_numbers_in_any_batch(name,
         warnings.simplefilter("ignore")
         together, alone = _together_and_alone(scenario, MIMO_CASES[name]())
     assert together.y.shape == (len(SEEDS), STEPS + 1, 2) and together.phi.shape == (len(SEEDS), STEPS + 1, 2, 2)
+    _assert_same(together, alone, np.testing.assert_array_equal)
+
+
+@pytest.mark.parametrize("variant", sorted(v for _, v in MIMO_VARIANTS))
+def test_a_book_mimo_preset_gives_each_seed_the_same_numbers_in_any_batch(variant):
+    from toolbox.plants import BookExample51Plant, BookExample52Plant
+
+    controller = getattr(MFAC, variant)()
+    if variant == "hou_5_1":  # one output, two inputs
+        plant, reference = BookExample51Plant(y0=0.5), SquareWave(amplitude=1.0, half_period=100.0)
+    else:
+        plant = BookExample52Plant(x0=(0.5, 0, 0.5, 0))
+        reference = ChannelReference((SquareWave(amplitude=0.3, half_period=60.0), Constant(0.5)))
+    network = Network(BernoulliDoS(0.8), UniformQuantizer(step=0.01), packets="independent")
+    scenario = toolbox.Scenario(plant=plant, reference=reference, network=network, steps=STEPS, first_step=2)
+    together, alone = _together_and_alone(scenario, controller)
     _assert_same(together, alone, np.testing.assert_array_equal)

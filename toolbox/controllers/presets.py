@@ -45,7 +45,7 @@ from .mfac.qp import ConstrainedPredictiveLaw
 from .nmpc.law import PAPER_TUNING, NMPCLaw
 from .nmpc.models import PaperModel
 
-__all__ = ["ControllerPreset", "PaperPreset", "IMFAPCPreset", "NMPCPreset", "PartialFormPreset",
+__all__ = ["ControllerPreset", "PaperPreset", "MFACPreset", "IMFAPCPreset", "NMPCPreset", "PartialFormPreset",
            "FullFormPreset", "controller_from_mapping", "MFAC", "MFAPC", "QDDMFAPC", "EncodedMFAPC", "IMFAPC",
            "ConstrainedIMFAPC", "NMPC", "ROBUST_PARAMETERS", "PFDLMFAC", "FFDLMFAC", "PID", "LQI", "DeePC"]
 
@@ -144,6 +144,33 @@ class PaperPreset(ControllerPreset):
         """The controller with the ``"paper"`` parameters (``self.variants["paper"]``),
         ``overrides`` on top (law parameters, ``receiver``, ``label``)."""
         return self.variant("paper", **overrides)
+
+
+class MFACPreset(PaperPreset):
+    """MFAC's preset: :meth:`paper` and the MFAC book's MISO / MIMO compact-form examples' code."""
+
+    def hou_5_1(self, **overrides: Any) -> Controller:
+        """The parameters and reset of the book's Example 5.1 code (one output, two inputs),
+        ``overrides`` on top: the textbook estimator and law, ``reset="bounds"`` (the first
+        input's element reset to 0.5 where ``|phi| < 1e-5`` or ``> 50``, no sign test). The
+        script's test on the second element also resets the first; the preset does not
+        reproduce that slip (it never fires in the published run)."""
+        return self.variant("hou_5_1", **overrides)
+
+    def hou_5_2(self, **overrides: Any) -> Controller:
+        """The parameters and reset of the book's Example 5.2 code (two inputs, two outputs),
+        ``overrides`` on top: the textbook estimator, the law with the spectral norm, and
+        ``reset="bounds"`` on the diagonal (``|phi_ii| < 1e-5`` or ``> 50``; no sign test,
+        the off-diagonal tests commented out). The script's second-row test resets the
+        off-diagonal element instead of the diagonal one; the preset resets the diagonal
+        one (neither fires in the published run)."""
+        return self.variant("hou_5_2", **overrides)
+
+    def pang_8_4(self, **overrides: Any) -> Controller:
+        """The parameters of the chapter-8 collection's CFDL MIMO program ``chap8_04``,
+        ``overrides`` on top: the textbook estimator, the textbook diagonal-dominance reset
+        (``b1 = 0.08``, ``b2 = 0.4``, ``alpha = 1.5``) and the law with the spectral norm."""
+        return self.variant("pang_8_4", **overrides)
 
 
 class IMFAPCPreset(PaperPreset):
@@ -314,10 +341,19 @@ _MFAC_PAPER = {k: PAPER_PARAMETERS[k] for k in ("eps", "lam", "mu", "eta", "phi0
 #: input without new data, the estimator run on fresh data only (the robustness page).
 ROBUST_PARAMETERS = PAPER_PARAMETERS | {"stale": "hold", "gate_estimator": True}
 
-MFAC = register(PaperPreset(
-    "MFAC", MFACLaw, _NAIVE, {"paper": _MFAC_PAPER},
+# The MFAC book's MISO / MIMO compact-form examples, as their code has them (docs: the theory page's
+# "Several channels" and the MIMO example code page; checked in tests/reference/test_reference_mimo_code.py).
+_HOU_5 = {"eta": 1.0, "mu": 1.0, "rho": 1.0, "eps": 1e-5, "reset": "bounds", "phi_max": 50.0}
+MFAC = register(MFACPreset(
+    "MFAC", MFACLaw, _NAIVE,
+    {"paper": _MFAC_PAPER,
+     "hou_5_1": _HOU_5 | {"lam": 3.0, "phi0": ((0.5, -0.2),)},
+     "hou_5_2": _HOU_5 | {"lam": 0.5, "phi0": ((0.5, 0.1), (0.1, 0.5)), "norm": "spectral"},
+     "pang_8_4": {"eta": 1.0, "mu": 1.0, "rho": 1.0, "lam": 0.5, "phi0": ((0.5, 0.01), (0.01, 0.5)),
+                  "reset": "dominance", "b1": 0.08, "b2": 0.4, "alpha": 1.5, "norm": "spectral"}},
     "compact-form MFAC behind the naive receiver (zero on loss, plain quantizer); 'paper': Section 4.1's "
-    "estimator parameters and lambda"))
+    "estimator parameters and lambda; 'hou_5_1', 'hou_5_2', 'pang_8_4': the MFAC book's MISO / MIMO examples' "
+    "code"))
 MFAPC = register(PaperPreset(
     "MFAPC", PredictiveLaw, _HOLD_PLAIN, {"paper": PAPER_PARAMETERS},
     "law (22) behind hold-last compensation and the plain quantizer (IMFAPC without its encoder/decoder); "

@@ -22,7 +22,7 @@ from ...rowwise import ordered_sum
 __all__ = ["RESETS", "PPDEstimator", "ARPredictor"]
 
 #: The reset rules of the estimator (see :class:`PPDEstimator`).
-RESETS = ("sign", "dominance")
+RESETS = ("sign", "dominance", "bounds")
 
 
 def _input_sum(terms: np.ndarray) -> np.ndarray:
@@ -45,6 +45,9 @@ class PPDEstimator:
         A diagonal element where ``|phi_ii| < b2``, ``|phi_ii| > alpha * b2`` or its sign
         changed; an off-diagonal one where ``|phi_ij| > b1`` or its sign changed (no sign
         test for an element started at 0, as above). ``eps`` and ``||Δu||`` do not enter.
+    ``"bounds"`` (the MFAC book's MISO and MIMO example code)
+        A diagonal element (``i == j``) where ``|phi_ii| < eps`` or ``|phi_ii| > phi_max``;
+        no sign test, no ``||Δu||`` test, and the off-diagonal elements are never reset.
 
     Parameters
     ----------
@@ -58,12 +61,15 @@ class PPDEstimator:
     reset : {"sign", "dominance"}
     b1, b2, alpha : float, optional
         The bounds of ``"dominance"``.
+    phi_max : float, optional
+        The upper bound of ``"bounds"``.
     """
 
     def __init__(self, batch: int, *, eta: float, mu: float, eps: float, phi0, reset: str = "sign",
-                 b1: float | None = None, b2: float | None = None, alpha: float | None = None):
+                 b1: float | None = None, b2: float | None = None, alpha: float | None = None,
+                 phi_max: float | None = None):
         self.eta, self.mu, self.eps, self.reset_rule = eta, mu, eps, reset
-        self.b1, self.b2, self.alpha = b1, b2, alpha
+        self.b1, self.b2, self.alpha, self.phi_max = b1, b2, alpha, phi_max
         phi0 = np.asarray(phi0, dtype=float)
         self.state_shape = phi0.shape
         self.K, self.p, self.q = phi0.shape if phi0.ndim == 3 else (1, 1, 1)
@@ -105,8 +111,10 @@ class PPDEstimator:
         return self.phi
 
     def _reset(self, phi: np.ndarray, du4: np.ndarray, norm2: np.ndarray) -> np.ndarray:
-        flipped = (np.sign(phi) != self._sign0) & self._signed
         size = np.abs(phi)
+        if self.reset_rule == "bounds":
+            return ((size < self.eps) | (size > self.phi_max)) & self._diagonal
+        flipped = (np.sign(phi) != self._sign0) & self._signed
         if self.reset_rule == "dominance":
             off_diagonal = size > self.b1
             diagonal = (size < self.b2) | (size > self.alpha * self.b2)

@@ -91,15 +91,19 @@ class EstimatorLaw(Law):
         ``"full"``: one pseudo-Jacobian matrix of every channel; ``"diagonal"``: a square
         plant as ``ny`` single-channel loops, output ``c`` with input ``c``, each with its
         own estimate and law (``phi0`` must then be diagonal). See :mod:`.coupling`.
-    reset : {"sign", "dominance"}, default "sign"
+    reset : {"sign", "dominance", "bounds"}, default "sign"
         The estimator's reset rule: ``"sign"`` is (17), element by element;
         ``"dominance"`` the textbook's diagonal-dominance rule for square plants, with
-        ``b1``, ``b2`` and ``alpha``. See :class:`~toolbox.controllers.mfac.estimation.PPDEstimator`.
+        ``b1``, ``b2`` and ``alpha``; ``"bounds"`` the MFAC book's example code (the
+        diagonal elements kept within ``[eps, phi_max]`` in size, with no sign test). See
+        :class:`~toolbox.controllers.mfac.estimation.PPDEstimator`.
     b1, b2 : float, optional
         ``"dominance"`` only: an off-diagonal element is reset above ``b1``, a diagonal one
         below ``b2`` (both > 0).
     alpha : float, optional
         ``"dominance"`` only: a diagonal element is reset above ``alpha * b2`` (``alpha >= 1``).
+    phi_max : float, optional
+        ``"bounds"`` only: a diagonal element is reset above it (> 0).
     """
 
     eta: float = 1.0
@@ -112,6 +116,7 @@ class EstimatorLaw(Law):
     b1: float | None = None
     b2: float | None = None
     alpha: float | None = None
+    phi_max: float | None = None
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -127,10 +132,13 @@ class EstimatorLaw(Law):
             if self.alpha is None:
                 raise ParameterError("alpha", None, 'a real number >= 1 (reset="dominance" needs b1, b2 and alpha)')
             set_field(self, "alpha", check_real("alpha", self.alpha, low=1.0))
-        else:
-            for name in ("b1", "b2", "alpha"):
-                if getattr(self, name) is not None:
-                    raise ParameterError(name, getattr(self, name), 'None: only reset="dominance" reads it')
+        if self.reset == "bounds":
+            if self.phi_max is None:
+                raise ParameterError("phi_max", None, 'a real number > 0 (reset="bounds" needs it)')
+            set_field(self, "phi_max", check_real("phi_max", self.phi_max, low=0.0, low_open=True))
+        for name, rule in (("b1", "dominance"), ("b2", "dominance"), ("alpha", "dominance"), ("phi_max", "bounds")):
+            if self.reset != rule and getattr(self, name) is not None:
+                raise ParameterError(name, getattr(self, name), f'None: only reset="{rule}" reads it')
 
     @property
     def lookback(self) -> int:
@@ -183,7 +191,7 @@ class EstimatorLaw(Law):
     def _estimator(self, batch: int, layout: ChannelLayout | None = None) -> PPDEstimator:
         layout = layout or ChannelLayout()
         return PPDEstimator(batch, eta=self.eta, mu=self.mu, eps=self.eps, phi0=self._initial_state(layout),
-                            reset=self.reset, b1=self.b1, b2=self.b2, alpha=self.alpha)
+                            reset=self.reset, b1=self.b1, b2=self.b2, alpha=self.alpha, phi_max=self.phi_max)
 
 
 def _limit_field(law, name: str, **bounds) -> None:
