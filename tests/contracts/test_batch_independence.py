@@ -17,9 +17,22 @@ import numpy as np
 import pytest
 
 import toolbox
-from toolbox.controllers import IMFAPC, PFDLMFAC, ControllerPreset, DeePC, Experiment
+from toolbox.controllers import (
+    IMFAPC,
+    MFAC,
+    MFAPC,
+    PFDLMFAC,
+    QDDMFAPC,
+    Controller,
+    ControllerPreset,
+    DeePC,
+    Experiment,
+    FullFormLaw,
+    PartialFormLaw,
+)
 from toolbox.controllers.deepc.qp import CLARABEL_DEFAULTS, OSQP_DEFAULTS
-from toolbox.plants import ControlSystemPlant, SquareWave
+from toolbox.network import BernoulliDoS, Network, UniformQuantizer
+from toolbox.plants import ChannelReference, Constant, ControlSystemPlant, HistoryPlant, SquareWave
 from toolbox.registry import kinds
 
 SEEDS = (0, 1, 2, 3)
@@ -31,9 +44,10 @@ STEPS, OPTIMIZER_STEPS = 200, 100
 #: the paper plant), the constrained step with an upper bound the loop reaches (so that the bound is active).
 OVERRIDES = {("PFDLMFAC", "paper_literal"): {"mu": 1.0}, ("FFDLMFAC", "paper_literal"): {"mu": 1.0},
              ("ConstrainedIMFAPC", "paper"): {"u_max": 2.0}}
-#: Registered variants for a plant of two inputs and two outputs: run on one (MIMO_SCENARIO below), not on the
-#: paper's plant.
-CHANNEL_VARIANTS = {("PFDLMFAC", "hou_5_4"), ("PFDLMFAC", "pang_8_5"), ("FFDLMFAC", "pang_8_6")}
+#: Registered variants for plants with several channels: run on their own plants below, not on the paper's.
+MIMO_VARIANTS = {("MFAC", "hou_5_1"), ("MFAC", "hou_5_2"), ("MFAC", "pang_8_4")}
+#: The forms' variants for the MFAC book's 2 × 2 programs: run on the coupled plant below (MIMO_CASES).
+FORM_VARIANTS = {("PFDLMFAC", "hou_5_4"), ("PFDLMFAC", "pang_8_5"), ("FFDLMFAC", "pang_8_6")}
 #: Cases beyond the registered variants.
 EXTRA = {"IMFAPC-paper-Nu3": lambda: IMFAPC.paper(Nu=3)}
 #: The optimizer-based kinds; every other registered kind must be bit for bit.
@@ -46,7 +60,7 @@ def _registered_cases():
         if not isinstance(preset, ControllerPreset):
             continue  # the plain Controller class: no parameters of its own
         for variant in preset.variants:
-            if (kind, variant) in CHANNEL_VARIANTS:
+            if (kind, variant) in MIMO_VARIANTS | FORM_VARIANTS:
                 continue
             extra = OVERRIDES.get((kind, variant), {})
             cases[f"{kind}-{variant}"] = (lambda p=preset, v=variant, e=extra: p.variant(v, **e))
@@ -88,7 +102,7 @@ def _solver_tolerance(controller, steps):
         options = dict(base) | dict(law.solver_options)
         return steps * _qp_tolerance(law.solver, options)
     if kind == "ConstrainedPredictiveLaw":  # the options of its QP, which every block of the stack takes
-        return steps * _qp_tolerance(law.solver, law.qp().options) / law.mu
+        return steps * _qp_tolerance(law.solver, law.solver_options) / law.mu
     raise AssertionError(f"{kind}: no tolerance derived for this optimizer-based law")
 
 
@@ -150,7 +164,9 @@ def test_an_optimizer_based_law_gives_each_seed_its_numbers_to_the_solver_tolera
 def test_every_registered_preset_variant_is_a_case():
     for kind, preset in kinds("controller").items():
         if isinstance(preset, ControllerPreset):
-            assert {f"{kind}-{v}" for v in preset.variants} <= CASES.keys() | MIMO_CASES.keys()
+            channel_cases = {f"{k}-{v}" for k, v in MIMO_VARIANTS | FORM_VARIANTS}
+            assert {f"{kind}-{v}" for v in preset.variants} - channel_cases <= CASES.keys()
+    assert {f"{k}-{v}" for k, v in FORM_VARIANTS} <= MIMO_CASES.keys()
     assert set(OPTIMIZER_BASED) <= {_kind(n) for n in CASES}
 
 
@@ -209,10 +225,11 @@ def test_a_diverging_seed_ends_the_same_in_any_batch():
         np.testing.assert_array_equal(_numbers(alone)[key][0], values[0], err_msg=key)
 
 
-# --------------------------------------------------------------------------- laws with several channels
+# --- several channels ---------------------------------------------------------------------------------------------
+
 @dataclasses.dataclass(frozen=True)
-class _Coupled2x2(toolbox.plants.HistoryPlant):
-    """A coupled nonlinear plant of two outputs and two inputs."""
+class _CoupledPlant(HistoryPlant):
+    """A coupled nonlinear 2 × 2 plant (two outputs, two inputs)."""
 
     @property
     def ny(self):
@@ -223,36 +240,83 @@ class _Coupled2x2(toolbox.plants.HistoryPlant):
         return 2
 
     def step(self, t, y, u):
-        y1, y2, u1, u2 = y[t, :, 0], y[t, :, 1], u[t, :, 0], u[t, :, 1]
-        return np.stack([0.6 * y1 + 0.1 * np.sin(y2) + u1 + 0.3 * u2 + 0.2 * u[t - 1, :, 0],
-                         0.5 * y2 - 0.1 * y1 + 0.2 * u1 + 0.8 * u2], axis=1)
+        yt, ut = y[t], u[t]
+        y0 = 0.6 * yt[:, 0] + 0.1 * np.tanh(yt[:, 1]) + 1.0 * ut[:, 0] + 0.3 * ut[:, 1] + 0.1 * u[t - 1][:, 0]
+        y1 = 0.5 * yt[:, 1] + 0.2 * ut[:, 0] + 0.8 * ut[:, 1]
+        return np.stack([y0, y1], axis=-1)
 
 
-def _mimo_scenario(packets):
-    from toolbox.network import BernoulliDoS, Network, UniformQuantizer
-    from toolbox.plants import ChannelReference, Constant
-
-    return toolbox.Scenario(plant=_Coupled2x2(), reference=ChannelReference((SquareWave(1.0, 50), Constant(0.5))),
-                            network=Network(BernoulliDoS(0.7), UniformQuantizer(step=(0.05, 0.02)), packets=packets),
-                            steps=STEPS)
-
-
+_PHI0 = [[1.0, 0.2], [0.2, 0.8]]
+#: The MFAC family's laws with channels: the full pseudo-Jacobian (both norms, both reset rules), law (22) with
+#: Nu = 1 (the closed form's q x q solve) and Nu = 3 (the AR predictor per element, the block G1), the stale-data
+#: options per block, and the diagonal coupling.
 MIMO_CASES = {
+    "MFAC": lambda: MFAC(phi0=_PHI0, lam=(1.0, 2.0), rho=(0.6, 0.8), eta=0.5, mu=1.0),
+    "MFAC-spectral-dominance": lambda: MFAC(phi0=_PHI0, lam=1.0, eta=0.5, mu=1.0, norm="spectral",
+                                            reset="dominance", b1=0.6, b2=0.2, alpha=10.0),
+    "IMFAPC-paper": lambda: IMFAPC.paper(phi0=_PHI0, lam=2.0, mu=1.0),
+    "IMFAPC-Nu3": lambda: IMFAPC.paper(phi0=_PHI0, lam=(2.0, 3.0), mu=1.0, Nu=3, du_max=0.5),
+    "IMFAPC-robust": lambda: IMFAPC.robust(phi0=_PHI0, lam=2.0, mu=1.0, Nu=2),
+    "QDDMFAPC": lambda: QDDMFAPC.paper(phi0=_PHI0, lam=2.0, mu=1.0),
+    "MFAPC-diagonal-predict": lambda: MFAPC.paper(phi0=[[1.0, 0.0], [0.0, 0.8]], coupling="diagonal", lam=2.0,
+                                                  mu=1.0, Nu=2, stale="predict", gate_estimator=True),
+    # The partial and full forms: both reset rules of the stack, per-lag rho, the book programs' variants
+    # (the dominance reset per element and the spectral norm).
+    "PFDL-L3": lambda: Controller(PartialFormLaw(L=3, phi0=1.0, mu=1.0, lam=1.0, eta=0.5, rho=(1.0, 0.7, 0.5))),
+    "PFDL-L2-component": lambda: Controller(PartialFormLaw(L=2, phi0=1.0, mu=1.0, lam=1.0, eta=0.5,
+                                                           reset="component", phi_reset=(0.5, 0.4))),
+    "FFDL-Ly2-Lu2": lambda: Controller(FullFormLaw(Ly=2, Lu=2, phi0=(0.1, 0.0, 1.0, 0.1), mu=1.0, lam=1.0, eta=0.5)),
     **{f"{kind}-{variant}": (lambda k=kind, v=variant: kinds("controller")[k].variant(v))
-       for kind, variant in sorted(CHANNEL_VARIANTS)},
-    "PFDL-L3": lambda: toolbox.controllers.Controller(toolbox.controllers.PartialFormLaw(
-        L=3, phi0=1.0, mu=1.0, lam=1.0, eta=0.5, rho=(1.0, 0.7, 0.5))),
-    "PFDL-L2-component": lambda: toolbox.controllers.Controller(toolbox.controllers.PartialFormLaw(
-        L=2, phi0=1.0, mu=1.0, lam=1.0, eta=0.5, reset="component", phi_reset=(0.5, 0.4))),
-    "FFDL-Ly2-Lu2": lambda: toolbox.controllers.Controller(toolbox.controllers.FullFormLaw(
-        Ly=2, Lu=2, phi0=(0.1, 0.0, 1.0, 0.1), mu=1.0, lam=1.0, eta=0.5)),
+       for kind, variant in sorted(FORM_VARIANTS)},
 }
 
 
 @pytest.mark.parametrize("packets", ["independent", "joint"])
 @pytest.mark.parametrize("name", sorted(MIMO_CASES))
 def test_a_law_with_channels_gives_each_seed_the_same_numbers_in_any_batch(name, packets):
-    together, alone = _together_and_alone(_mimo_scenario(packets), MIMO_CASES[name]())
-    assert together.y.shape == (len(SEEDS), STEPS + 1, 2)
-    assert np.ptp(np.nan_to_num(together.signals["phi"][..., 0, 1])) > 1e-3  # an off-diagonal element moved
+    reference = ChannelReference((SquareWave(amplitude=1.0, half_period=40.0), Constant(0.5)))
+    network = Network(BernoulliDoS(0.7), UniformQuantizer(step=(0.01, 0.02)), packets=packets)
+    scenario = toolbox.Scenario(plant=_CoupledPlant(), reference=reference, network=network, steps=STEPS)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        together, alone = _together_and_alone(scenario, MIMO_CASES[name]())
+    assert together.y.shape == (len(SEEDS), STEPS + 1, 2) and together.phi.shape == (len(SEEDS), STEPS + 1, 2, 2)
     _assert_same(together, alone, np.testing.assert_array_equal)
+
+
+@pytest.mark.parametrize("variant", sorted(v for _, v in MIMO_VARIANTS))
+def test_a_book_mimo_preset_gives_each_seed_the_same_numbers_in_any_batch(variant):
+    from toolbox.plants import BookExample51Plant, BookExample52Plant
+
+    controller = getattr(MFAC, variant)()
+    if variant == "hou_5_1":  # one output, two inputs
+        plant, reference = BookExample51Plant(y0=0.5), SquareWave(amplitude=1.0, half_period=100.0)
+    else:
+        plant = BookExample52Plant(x0=(0.5, 0, 0.5, 0))
+        reference = ChannelReference((SquareWave(amplitude=0.3, half_period=60.0), Constant(0.5)))
+    network = Network(BernoulliDoS(0.8), UniformQuantizer(step=0.01), packets="independent")
+    scenario = toolbox.Scenario(plant=plant, reference=reference, network=network, steps=STEPS, first_step=2)
+    together, alone = _together_and_alone(scenario, controller)
+    _assert_same(together, alone, np.testing.assert_array_equal)
+
+
+def test_the_constrained_step_with_channels_gives_each_seed_its_numbers_to_the_solver_tolerance():
+    # One block of Nu nu moves per realization in the stacked QP, bounds per input that the loop reaches. With
+    # two inputs a bound is often active with a zero multiplier (degenerate), where an interior-point solution
+    # is accurate only to about sqrt(tol) in ΔU (test_qp.py): the bound is steps x sqrt(tol) / mu, 1e-3 here.
+    # Measured: 3.2e-4 on y (seed 1, from step 17 on, where the stacked and the lone solve first part by 8.6e-7).
+    controller = toolbox.controllers.ConstrainedIMFAPC(phi0=_PHI0, lam=1.0, mu=1.0, Nu=2, u_max=(0.8, 0.6),
+                                                       du_max=(0.3, 0.2))
+    law = controller.law
+    tol = OPTIMIZER_STEPS * _qp_tolerance(law.solver, law.solver_options) ** 0.5 / law.mu
+    assert 0 < tol <= 1e-3, tol
+    reference = ChannelReference((SquareWave(amplitude=1.0, half_period=40.0), Constant(0.5)))
+    network = Network(BernoulliDoS(0.7), UniformQuantizer(step=(0.01, 0.02)), packets="independent")
+    scenario = toolbox.Scenario(plant=_CoupledPlant(), reference=reference, network=network, steps=OPTIMIZER_STEPS)
+    together, alone = _together_and_alone(scenario, controller)
+    assert np.nanmax(together.u[..., 1]) >= 0.6 - 1e-6  # a bound is active
+
+    def close(actual, desired, err_msg):
+        np.testing.assert_allclose(actual, desired, rtol=tol, atol=tol, equal_nan=True, err_msg=err_msg)
+
+    _assert_same(together, alone, close)

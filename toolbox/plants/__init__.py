@@ -4,6 +4,8 @@
 * :mod:`~toolbox.plants.benchmark` — the paper's switching plant and a cubic benchmark;
 * :mod:`~toolbox.plants.book` — the MFAC book's MISO and MIMO example plants;
 * :mod:`~toolbox.plants.control_system` — python-control systems as plants, and their data form;
+* :mod:`~toolbox.plants.ode` — continuous-time plants, an ODE integrated over each sample;
+* :mod:`~toolbox.plants.process` — the quadruple tank and do-mpc's CSTR;
 * :mod:`~toolbox.plants.references` — reference trajectories ``y*(k)``;
 * :mod:`~toolbox.plants.disturbances` — additive output disturbances ``d(t)``.
 """
@@ -14,7 +16,8 @@ from .book import BookExample51Plant, BookExample52Plant, BookExample53Plant, Bo
 from .control_system import ControlSystemPlant, StateSpace, TransferFunction
 from .disturbances import ChannelDisturbance, Disturbance, NoDisturbance, PaperDisturbance
 from .ode import ODEPlant
-from .references import ArrayReference, ChannelReference, Constant, Reference, Sinusoid, SquareWave
+from .process import CSTR, QuadrupleTank
+from .references import ArrayReference, ChannelReference, Constant, Reference, Sinusoid, SquareWave, Steps
 
 __all__ = [
     "Plant",
@@ -30,12 +33,15 @@ __all__ = [
     "Chap8MIMOPlant",
     "ControlSystemPlant",
     "ODEPlant",
+    "QuadrupleTank",
+    "CSTR",
     "StateSpace",
     "TransferFunction",
     "Reference",
     "SquareWave",
     "Constant",
     "Sinusoid",
+    "Steps",
     "ArrayReference",
     "ChannelReference",
     "Disturbance",

@@ -45,6 +45,7 @@ __all__ = [
     "ConstrainedPredictiveLaw",
     "PredictiveQP",
     "QPResult",
+    "solver_options",
 ]
 
 
@@ -201,22 +202,7 @@ class PredictiveQP:
         self.problem = cp.Problem(cp.Minimize(cost), cons)
         if not self.problem.is_dpp():  # pragma: no cover - guards future edits of the form above
             raise SolverError("the constrained step is not DPP-compliant")
-        self.options = {"max_iter": max_iter} if max_iter is not None else {}
-        if solver == "CLARABEL":
-            # Presolve forbids in-place data updates: cvxpy would rebuild the solver every step.
-            self.options["presolve_enable"] = False
-            # Clarabel 0.11's equilibration stalled at the iteration limit on instances with a wide
-            # soft output bound (a slack row 0 <= 1e3 + s); without it those solve in < 10 iterations.
-            self.options["equilibrate_enable"] = False
-            # Tolerances 1e-10 (default 1e-8) cost about one more iteration and keep the step within
-            # 1e-6 of law (22) when no bound is active, also for small lam (1e-8 missed it by 1e-6).
-            self.options.update(tol_gap_abs=1e-10, tol_gap_rel=1e-10, tol_feas=1e-10)
-        else:
-            # With OSQP's default scaling, cvxpy's warm path may pass a new upper bound without the
-            # lower one; OSQP then compares it with the *scaled* stored bound, rejects the update
-            # ("osqp_update_data_vec: Problem data validation") and silently solves the previous
-            # bounds (cvxpy issue 2235). Without scaling the stored bounds are the user's.
-            self.options["scaling"] = 0
+        self.options = solver_options(solver, max_iter)
         self._nan = np.full(C, np.nan)
 
     def solve(self, G1: np.ndarray, error: np.ndarray, u_prev, y_hat=0.0) -> QPResult:
@@ -245,6 +231,27 @@ class PredictiveQP:
         du = np.array(self.du.value, dtype=float) if ok else self._nan
         slack = (float(np.sum(self.slack.value)) if self.slack is not None else 0.0) if ok else math.nan
         return QPResult(du, status, float(solve_time), compile_time, iterations, slack, wall_time)
+
+
+def solver_options(solver: str, max_iter: int | None = None) -> dict:
+    """The solver settings of the constrained step's problems (per realization and stacked)."""
+    options = {"max_iter": max_iter} if max_iter is not None else {}
+    if solver == "CLARABEL":
+        # Presolve forbids in-place data updates: cvxpy would rebuild the solver every step.
+        options["presolve_enable"] = False
+        # Clarabel 0.11's equilibration stalled at the iteration limit on instances with a wide
+        # soft output bound (a slack row 0 <= 1e3 + s); without it those solve in < 10 iterations.
+        options["equilibrate_enable"] = False
+        # Tolerances 1e-10 (default 1e-8) cost about one more iteration and keep the step within
+        # 1e-6 of law (22) when no bound is active, also for small lam (1e-8 missed it by 1e-6).
+        options.update(tol_gap_abs=1e-10, tol_gap_rel=1e-10, tol_feas=1e-10)
+    else:
+        # With OSQP's default scaling, cvxpy's warm path may pass a new upper bound without the
+        # lower one; OSQP then compares it with the *scaled* stored bound, rejects the update
+        # ("osqp_update_data_vec: Problem data validation") and silently solves the previous
+        # bounds (cvxpy issue 2235). Without scaling the stored bounds are the user's.
+        options["scaling"] = 0
+    return options
 
 
 def _given(value):
@@ -340,6 +347,11 @@ class ConstrainedPredictiveLaw(PredictionParameters):
             y_min=self.y_min, y_max=self.y_max, slack_weight=self.slack_weight, solver=self.solver,
             max_iter=self.max_iter, ny=ny, nu=nu,
         )
+
+    @property
+    def solver_options(self) -> dict:
+        """The options every QP of this law passes its solver (:func:`solver_options`)."""
+        return solver_options(self.solver, self.max_iter)
 
     def channel_bounds(self, ny: int = 1, nu: int = 1) -> ChannelBounds:
         """The bounds as arrays, one entry per input (``u_min``, ``u_max``, ``du_max``) or output
