@@ -96,7 +96,7 @@ class FormRun(LawRun):
         if self._others:
             # The history terms rho_j Phi_j Δh_j, added up block by block, channel by channel: the same in any batch.
             weighted = phi.reshape(m, n, m, batch) * self._rho * changes[:-1][None]  # (row, block, column, B)
-            history = ordered_sum(weighted[:, self._others].reshape(m, -1, batch).swapaxes(0, 1))
+            history = ordered_sum(weighted[:, j, c] for j in self._others for c in range(m))
             change = change - _block_times(a, history)
         u_t = u[t - 1] + (change[0] if single else change.T)
         if self._clip is not None:
