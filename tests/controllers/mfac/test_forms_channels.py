@@ -61,7 +61,7 @@ def _histories(rng, steps, batch, m):
     return y, np.diff(y, axis=0, prepend=0.0), rng.normal(size=(steps + 2, batch, m)), rng.normal(size=(steps + 3, m))
 
 
-def _by_matrices(law, phi, t, y, dy, u, y_star, m):
+def _by_matrices(law, phi, t, y, dy, u, y_star, m):  # noqa: PLR0913 - one realization's whole step
     """One realization's step written with matrix products: ``phi`` is its ``(m, n m)`` stack before the step."""
     ly, lu = law.orders
     n = ly + lu
@@ -74,7 +74,8 @@ def _by_matrices(law, phi, t, y, dy, u, y_star, m):
     k = ly
     history = dY[:-1] + [dY[-1]] + dU[:-1]  # what block i multiplies in the law (the key's slot unused)
     inner = rho[k] * (y_star[t + 1] - y[t]) - sum(rho[i] * blocks[i] @ history[i] for i in range(n) if i != k)
-    u_t = u[t - 1] + blocks[k].T @ inner / (law.lam + np.sum(blocks[k] ** 2))
+    norm2 = np.linalg.norm(blocks[k], 2) ** 2 if law.norm == "spectral" else np.sum(blocks[k] ** 2)
+    u_t = u[t - 1] + blocks[k].T @ inner / (law.lam + norm2)
     return u_t, phi
 
 
@@ -83,13 +84,14 @@ def _by_matrices(law, phi, t, y, dy, u, y_star, m):
     FullFormLaw(Ly=2, Lu=2, eta=0.5, mu=1.0, lam=0.5, eps=1e-9, phi0=(0.3, -0.2, 1.2, 0.4), rho=(0.5, 0.4, 1.0, 0.7)),
 ], ids=["pfdl-3", "ffdl-2-2"])
 @pytest.mark.parametrize("m", [2, 3])
-def test_a_step_is_the_matrix_law(law, m):
+@pytest.mark.parametrize("norm", ["frobenius", "spectral"])
+def test_a_step_is_the_matrix_law(law, m, norm):
     # Random histories, a stack with off-diagonal terms: estimator and law as matrix products, to round-off
     # (the run adds its sums in a fixed order, the products here in BLAS's: 1e-12 of the values' scale, ~1).
     rng = np.random.default_rng(5)
     batch, steps, t = 3, 12, 9
     stack = law.stacked_estimate(m) + 0.05 * rng.normal(size=(m, law.size * m))
-    law = dataclasses.replace(law, phi0=stack.tolist())
+    law = dataclasses.replace(law, phi0=stack.tolist(), norm=norm)
     y, dy, u, y_star = _histories(rng, steps, batch, m)
     run = law.start(batch, steps, ny=m, nu=m)
     got = run.step(t, y, dy, u, y_star)
@@ -151,6 +153,19 @@ def test_component_reset_per_diagonal_element_with_a_value_per_channel():
     assert est.phi[0][0, 1] == pytest.approx(0.1 + (0.0 - 0.1) / 2.0, abs=1e-15)  # off-diagonal: updated, kept
 
 
+def test_dominance_reset_element_by_element_of_the_key_block():
+    # b1 = 0.3, b2 = 0.5, alpha = 4: diagonal in [0.5, 2], off-diagonal |.| <= 0.3, signs kept where nonzero.
+    phi0 = np.array([[1.0, 0.1, 0.2, 0.0], [0.0, 1.0, 0.0, 0.3]])
+    est = PseudoGradientEstimator(1, eta=1.0, mu=1.0, eps=1e-3, phi0=phi0, key=0, reset="dominance", b1=0.3,
+                                  b2=0.5, alpha=4.0)
+    est.phi = np.array([[[2.5, -0.05, 9.0, 9.0], [0.4, 0.7, 9.0, 9.0]]])  # before the update
+    est.update(np.zeros((1, 2)), np.zeros((1, 4)))  # no regressor: the update leaves the estimate as it is
+    # phi_00 = 2.5 > alpha b2 = 2: reset; phi_01 = -0.05 changed sign: reset; phi_10 = 0.4 > b1 (started at 0,
+    # no sign test): reset; phi_11 = 0.7 inside [0.5, 2]: kept; the lag-2 block (9.0) is never reset.
+    assert est.reset.tolist() == [[[True, True], [True, False]]]
+    np.testing.assert_array_equal(est.phi[0], [[1.0, 0.1, 9.0, 9.0], [0.0, 0.7, 9.0, 9.0]])
+
+
 # --------------------------------------------------------------------------- bad input
 _EYE2 = [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]]
 
@@ -163,6 +178,11 @@ _EYE2 = [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]]
     ({"phi0": [[1.0, 0.0, 0.0, 0.0], [0.0, -1.0, 0.0, 0.0]], "reset": "component", "phi_reset": (0.5, 0.5)},
      "phi_reset", "signs"),
     ({"phi0": _EYE2, "reset": "component", "phi_reset": (0.5, 0.5, 0.5)}, "phi_reset", "one per channel (2)"),
+    ({"reset": "dominance", "b2": 0.5, "alpha": 2.0}, "b1", "needs b1, b2 and alpha"),
+    ({"reset": "dominance", "b1": 0.3, "b2": 0.5}, "alpha", "needs b1, b2 and alpha"),
+    ({"reset": "dominance", "b1": 0.3, "b2": 0.5, "alpha": 0.5}, "alpha", ">= 1"),
+    ({"b1": 0.3}, "b1", 'only reset="dominance"'),
+    ({"norm": "nuclear"}, "norm", "frobenius"),
 ])
 def test_a_bad_stacked_parameter_is_refused_on_construction(kw, name, text):
     with pytest.raises(ParameterError) as err:

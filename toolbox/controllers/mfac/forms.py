@@ -314,7 +314,7 @@ class FullFormLaw(FormLaw):
         Output changes in the linearization, in [0, 1000] (0 gives the partial form).
     Lu : int, default 1
         Input changes in the linearization, in [1, 1000].
-    eta, mu, lam, eps, phi0, rho, reset, phi_reset, u_min, u_max
+    eta, mu, lam, eps, phi0, rho, reset, phi_reset, b1, b2, alpha, norm, u_min, u_max
         See :class:`FormLaw`; ``phi0`` and ``rho`` vectors have length ``Ly + Lu``
         and their component ``Ly + 1`` belongs to ``Δu(t)``.
     """
@@ -345,7 +345,7 @@ class PartialFormLaw(FormLaw):
     ----------
     L : int, default 3
         Input changes in the linearization (control-input linearization length), in [1, 1000].
-    eta, mu, lam, eps, phi0, rho, reset, phi_reset, u_min, u_max
+    eta, mu, lam, eps, phi0, rho, reset, phi_reset, b1, b2, alpha, norm, u_min, u_max
         See :class:`FormLaw`; ``phi0`` and ``rho`` vectors have length ``L``.
     """
 
