@@ -9,7 +9,10 @@ subject to
 * ``y_min - s <= 1_N y_hat(t) + G1 ΔU <= y_max + s``, ``s >= 0``, with the
   exact (L1) penalty ``slack_weight * sum(s)`` added to the cost (soft),
 
-and applies ``u(t) = u(t-1) + ΔU_0``.
+and applies ``u(t) = u(t-1) + ΔU_0``. With ``ny`` outputs and ``nu`` inputs ``ΔU`` holds
+the ``Nu`` moves of every input (move by move), ``E`` the ``N`` future errors of every
+output (step by step), and the bounds are per input and per output
+(:mod:`~toolbox.controllers.mfac.qp_bounds`).
 
 :class:`PredictiveQP` is that problem for one realization, built once as a
 DPP-compliant cvxpy ``Problem`` whose :class:`cvxpy.Parameter` (``G1``, ``E``,
@@ -289,15 +292,22 @@ class ConstrainedPredictiveLaw(PredictionParameters):
     **not** clipped afterwards: the run applies the raw QP move and records any
     bound it breaks. There is no step factor: the QP's move is applied as it is.
 
+    On a plant with several inputs and outputs the QP is over the ``Nu`` moves of every
+    input (``Nu nu`` variables) with law (22)'s block ``G1``; each bound is one number for
+    every input (output) or one per input (output), and an infinite entry leaves that
+    input's (output's) rows out.
+
     Parameters
     ----------
-    u_min, u_max : float
-        Hard bounds on the input over the control horizon (``u_min < u_max``);
+    u_min, u_max : float or sequence of float
+        Hard bounds on the input over the control horizon (``u_min < u_max``), one
+        number or one per input; default unbounded.
+    du_max : float or sequence of float
+        Hard bound on every increment ``|ΔU_j|``, > 0, one number or one per input;
         default unbounded.
-    du_max : float
-        Hard bound on every increment ``|ΔU_j|``, > 0; default unbounded.
-    y_min, y_max : float
-        Soft bounds on the ``N`` predicted outputs (``y_min < y_max``); default none.
+    y_min, y_max : float or sequence of float
+        Soft bounds on the ``N`` predicted outputs (``y_min < y_max``), one number or
+        one per output; default none.
     slack_weight : float
         Weight of the L1 penalty on the output slack, > 0.
     solver : {"CLARABEL", "OSQP"}
