@@ -250,13 +250,21 @@ def test_a_plant_and_a_law_with_channels_pass_the_checks_for_their_channels():
     toolbox.check_law(Integral())
 
 
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class OneChannelLaw(toolbox.controllers.Law):
+    """A law that keeps the base's check_channels: one output and one input only."""
+
+    def start(self, batch, steps):
+        raise AssertionError("never started on a plant with channels")
+
+
 def test_a_law_is_checked_against_the_channels_it_refuses():
     from channel_parts import Integral
 
     with pytest.raises(ContractError, match=r"check_channels\(2, 3\) refused the channels: .*a square plant"):
         toolbox.check_law(Integral(), ny=2, nu=3)
     with pytest.raises(ContractError, match="single-channel law"):
-        toolbox.check_law(toolbox.controllers.MFAC.paper(), ny=2, nu=2)
+        toolbox.check_law(OneChannelLaw(), ny=2, nu=2)
 
 
 def test_a_plant_with_channels_returning_one_channel_is_named():

@@ -16,7 +16,7 @@ import pytest
 from channel_parts import STEPS, FirstOrder, Integral, IntegralRun, TwoFirstOrder, mimo_scenario, siso_scenario
 
 import toolbox
-from toolbox.controllers import MFAC, Controller
+from toolbox.controllers import Controller, Law
 from toolbox.errors import ParameterError
 from toolbox.network import BernoulliDoS, Network, Receiver, UniformQuantizer
 from toolbox.plants import ChannelDisturbance, ChannelReference, Constant, NoDisturbance, PaperDisturbance, SquareWave
@@ -101,10 +101,18 @@ def test_a_results_file_keeps_the_channels():
     assert back.metrics().equals(res.metrics())
 
 
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class OneChannelLaw(Law):
+    """A law that keeps the base's check_channels: one output and one input only."""
+
+    def start(self, batch, steps):
+        raise AssertionError("never started on a plant with channels")
+
+
 def test_a_single_channel_law_on_a_plant_with_channels_is_refused_before_the_first_step():
-    with pytest.raises(ParameterError, match=r"plant channels='2 output\(s\), 2 input\(s\)'.*MFACLaw is a "
+    with pytest.raises(ParameterError, match=r"plant channels='2 output\(s\), 2 input\(s\)'.*OneChannelLaw is a "
                                              "single-channel law"):
-        toolbox.simulate(mimo_scenario(), MFAC.paper(), seeds=1)
+        toolbox.simulate(mimo_scenario(), Controller(OneChannelLaw()), seeds=1)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -346,3 +346,20 @@ def test_one_step_of_law_22_by_hand_with_nu_1():
     G = np.vstack([PHI] * 3)  # Nu = 1: every block row is phi
     du = np.linalg.solve(G.T @ G + np.diag([2.0, 4.0]), G.T @ (rows - y).reshape(-1))
     np.testing.assert_allclose(out, u_prev + du, rtol=1e-13)
+
+
+@pytest.mark.parametrize("name, ny, nu", [("MFAC", 2, 2), ("IMFAPC-Nu2", 2, 3), ("IMFAPC-robust", 2, 2),
+                                           ("MFAC-diagonal-predict", 2, 2), ("IMFAPC", 1, 3)])
+def test_the_laws_keep_the_law_contract_with_channels(name, ny, nu):
+    phi0 = np.eye(ny, nu) + 0.1 * (1 - np.eye(ny, nu))
+    controller = {
+        "MFAC": lambda: MFAC(phi0=phi0),
+        "IMFAPC-Nu2": lambda: IMFAPC.paper(phi0=phi0, Nu=2),
+        "IMFAPC-robust": lambda: IMFAPC.robust(phi0=phi0),
+        "MFAC-diagonal-predict": lambda: MFAC(phi0=np.eye(2), coupling="diagonal", stale="predict",
+                                              gate_estimator=True),
+        "IMFAPC": lambda: IMFAPC.paper(phi0=phi0),
+    }[name]()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", TheoremConditionWarning)
+        toolbox.check_law(controller, ny=ny, nu=nu)  # raises a ContractError naming any breach
