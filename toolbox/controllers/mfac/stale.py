@@ -27,6 +27,13 @@ packet arrived, ``ŷ(s)`` the value received then and ``u(s-1)`` the input befor
 ``stale=None``, ``gate_estimator=False`` (the defaults)
     The paper's law, which does not read arrivals at all.
 
+With several channels the options act per block of the law's layout
+(:mod:`.coupling`): a block's step is fresh when every one of its outputs arrived, and
+the block remembers its own ``s``. With ``coupling="full"`` (one block) a step is fresh
+when all outputs arrived (with ``packets="joint"``: when the step's packet did) and
+``φ̂ (u(t-1) - u(s-1))`` is a matrix times a vector; with ``coupling="diagonal"`` each
+output-input pair has its own fresh steps, so each loop is the single-channel option.
+
 At a fresh step that follows a fresh step (``s = t - 1``) every option computes
 exactly the paper's expressions (the code selects them with ``numpy.where``), so with
 every packet arriving the options give the paper's law **bit for bit**. The memory of
