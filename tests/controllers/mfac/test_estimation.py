@@ -147,7 +147,7 @@ def test_dominance_reset_bounds_the_diagonal_and_the_off_diagonal_elements():
         ([[0.25, 0.5], [-0.5, 2.0]], [[False, False], [False, False]]),  # every bound met exactly: kept
     ]
     for candidate, reset in cases:
-        got = est._reset(np.array([[candidate]]), np.zeros((1, 1, 1, 2)), np.zeros((1, 1, 1)))
+        got = est._reset(np.array([[candidate]]), np.zeros((1, 1, 1, 2)), np.zeros((1, 1, 1, 1)))
         np.testing.assert_array_equal(got[0, 0], reset, err_msg=str(candidate))
 
 

@@ -7,9 +7,8 @@ import dataclasses
 import numpy as np
 
 from ...registry import register
-from ...rowwise import ordered_sum
 from ...validation import check_choice
-from .estimation import _input_sum
+from .estimation import summed
 from .law import DataDrivenRun, EstimatorLaw, OutputLimits
 from .stale import StaleDataOptions
 
@@ -65,29 +64,27 @@ class MFACLaw(StaleDataOptions, OutputLimits, EstimatorLaw):
 
 
 def squared_norm(phi: np.ndarray, norm: str = "frobenius") -> np.ndarray:
-    """``||Φ||^2`` of every block ``(..., p, q)``: shape ``(...)``.
+    """``||Φ||^2`` of every block ``(..., p, q)``: shape ``(..., 1, 1)``.
 
-    Frobenius: the squared elements added row by row in a fixed order (one element:
+    Frobenius: the squared elements added in row-major order (one element:
     ``phi * phi``); spectral: the largest singular value squared (one element: the same
     ``phi * phi``).
     """
-    if norm == "spectral" and phi.shape[-2:] != (1, 1):
-        s = np.linalg.norm(phi, ord=2, axis=(-2, -1))
+    p, q = phi.shape[-2:]
+    if norm == "spectral" and (p, q) != (1, 1):
+        s = np.linalg.norm(phi, ord=2, axis=(-2, -1))[..., None, None]
         return s * s
-    return ordered_sum(_input_sum(phi[..., i, :] * phi[..., i, :]) for i in range(phi.shape[-2]))
+    squares = phi * phi
+    return summed(squares.reshape(*squares.shape[:-2], 1, p * q))
 
 
 class _MFACRun(DataDrivenRun):
     def increment(self, t, phi, y_hat_t, y_star):
         L = self.layout
-        error = L.outputs(y_star[t + 1][None]) - y_hat_t  # (B, K, p)
-        weight = self._lam + squared_norm(phi, self.config.norm)[..., None]  # (B, K, q)
-        scaled = phi / weight[..., None, :]
-        # Φ^T e, the outputs added in order (one output: the term itself)
-        return ordered_rows(scaled, error)
-
-
-def ordered_rows(matrix: np.ndarray, vector: np.ndarray) -> np.ndarray:
-    """``M^T v`` for blocks ``M`` ``(..., p, q)`` and ``v`` ``(..., p)``: ``(..., q)``, the ``p``
-    terms added in order."""
-    return ordered_sum(matrix[..., i, :] * vector[..., i, None] for i in range(matrix.shape[-2]))
+        if self._reference is not y_star:  # the reference as blocks (K, p) per step, once per run
+            self._reference_blocks = y_star.reshape(y_star.shape[0], L.K, L.p)
+            self._reference = y_star
+        error = self._reference_blocks[t + 1] - y_hat_t  # (B, K, p)
+        weight = self._lam_blocks + squared_norm(phi, self.config.norm)  # (B, K, 1, q)
+        # Φ^T e / weight, the outputs added in order (one output: the term itself)
+        return summed(phi / weight * error[..., None], axis=-2).reshape(error.shape[0], L.K, L.q)

@@ -19,15 +19,24 @@ import numpy as np
 
 from ...rowwise import ordered_sum
 
-__all__ = ["RESETS", "PPDEstimator", "ARPredictor"]
+__all__ = ["RESETS", "PPDEstimator", "ARPredictor", "summed"]
 
 #: The reset rules of the estimator (see :class:`PPDEstimator`).
 RESETS = ("sign", "dominance", "bounds")
 
 
-def _input_sum(terms: np.ndarray) -> np.ndarray:
-    """``terms.sum(axis=-1)`` over a short input axis, added in input order."""
-    return ordered_sum(terms[..., j] for j in range(terms.shape[-1]))
+def summed(terms: np.ndarray, axis: int = -1) -> np.ndarray:
+    """``terms.sum(axis, keepdims=True)`` over a short axis, added in index order; one term is
+    returned as it is (no arithmetic, no copy)."""
+    n = terms.shape[axis]
+    if n == 1:
+        return terms
+    take = [slice(None)] * terms.ndim
+    parts = []
+    for j in range(n):
+        take[axis] = slice(j, j + 1)
+        parts.append(terms[tuple(take)])
+    return ordered_sum(parts)
 
 
 class PPDEstimator:
@@ -76,6 +85,7 @@ class PPDEstimator:
         self.phi0 = phi0.reshape(1, self.K, self.p, self.q)
         self._sign0 = np.sign(self.phi0)
         self._signed = self.phi0 != 0  # elements with a sign to keep
+        self._all_signed = bool(self._signed.all())
         self._diagonal = np.eye(self.p, self.q, dtype=bool)
         self.phi = np.array(np.broadcast_to(phi0, (batch, *phi0.shape)))
         self.reset = np.zeros((batch, *phi0.shape), dtype=bool)  # which elements reset at the last update
@@ -97,10 +107,10 @@ class PPDEstimator:
         B, K, p, q = self.phi.shape[0], self.K, self.p, self.q
         old = self.blocks()
         du4 = du.reshape(B, K, 1, q)
-        norm2 = _input_sum(du4 * du4)  # ||Δu||^2 per block, (B, K, 1)
-        gain = self.eta * du4 / (self.mu + norm2)[..., None]
-        innovation = dy.reshape(B, K, p) - _input_sum(old * du4)
-        phi = old + gain * innovation[..., None]
+        norm2 = summed(du4 * du4)  # ||Δu||^2 per block, (B, K, 1, 1)
+        gain = self.eta * du4 / (self.mu + norm2)
+        innovation = dy.reshape(B, K, p, 1) - summed(old * du4)
+        phi = old + gain * innovation
         reset = self._reset(phi, du4, norm2)
         phi = np.where(reset, self.phi0, phi)
         if where is not None:
@@ -114,14 +124,16 @@ class PPDEstimator:
         size = np.abs(phi)
         if self.reset_rule == "bounds":
             return ((size < self.eps) | (size > self.phi_max)) & self._diagonal
-        flipped = (np.sign(phi) != self._sign0) & self._signed
+        flipped = np.sign(phi) != self._sign0
+        if not self._all_signed:
+            flipped &= self._signed
         if self.reset_rule == "dominance":
             off_diagonal = size > self.b1
             diagonal = (size < self.b2) | (size > self.alpha * self.b2)
             return np.where(self._diagonal, diagonal, off_diagonal) | flipped
         # |Δu| of a single input is its absolute value (as (17) reads it); the norm otherwise
-        du_size = np.abs(du4[..., 0]) if self.q == 1 else np.sqrt(norm2)
-        return (size <= self.eps) | (du_size <= self.eps)[..., None] | flipped
+        du_size = np.abs(du4) if self.q == 1 else np.sqrt(norm2)
+        return (size <= self.eps) | (du_size <= self.eps) | flipped
 
 
 class ARPredictor:

@@ -303,6 +303,8 @@ class DataDrivenRun(LawRun):
         self.estimator = law._estimator(batch, layout)
         self.phi_log = np.full((steps + 1, batch, *(() if layout.single else (ny, nu))), np.nan)
         self._lam = law._per_input_values("lam", layout)
+        self._lam_blocks = self._lam if layout.single else self._lam.reshape(layout.K, 1, layout.q)
+        self._reference = None  # the reference array a run has prepared for (its identity)
         limits = isinstance(law, OutputLimits)
         self._rho, u_min, u_max, du_max = _plant_limits(law, layout) if limits else (1.0, None, None, None)
         self._rho_blocks = self._rho if layout.single else layout.per_input(self._rho)

@@ -17,6 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from ...rowwise import ordered_sum
+from .estimation import summed
 
 __all__ = ["prediction_matrix", "predictive_increments", "predictive_step_nu1"]
 
@@ -90,13 +91,11 @@ def predictive_step_nu1(phi: np.ndarray, error_sum: np.ndarray, N: int, lam) -> 
     if phi.ndim == 1:
         return predictive_step_nu1(phi[:, None, None], error_sum[:, None], N, lam)[:, 0]
     p, q = phi.shape[-2:]
-    lam = np.broadcast_to(lam, (*phi.shape[:-2], q)) if np.ndim(lam) else lam
+    lam = np.broadcast_to(lam, (*phi.shape[:-2], q))[..., None, :] if np.ndim(lam) else lam  # (..., 1, q)
     scaled = N * phi
+    rhs = summed(phi * error_sum[..., :, None], axis=-2)  # Φ^T Σe, (..., 1, q)
     if q == 1:  # one input: the scalar system, divided as the single-channel formula
-        num = ordered_sum(phi[..., i, 0] * error_sum[..., i] for i in range(p))
-        den = ordered_sum(scaled[..., i, 0] * phi[..., i, 0] for i in range(p)) + (lam[..., 0] if np.ndim(lam) else lam)
-        return (num / den)[..., None]
+        return (rhs / (summed(scaled * phi, axis=-2) + lam))[..., 0, :]
     gram = ordered_sum(scaled[..., i, :, None] * phi[..., i, None, :] for i in range(p))
-    gram = gram + (lam[..., :, None] if np.ndim(lam) else lam) * np.eye(q)
-    rhs = ordered_sum(phi[..., i, :] * error_sum[..., i, None] for i in range(p))
-    return np.linalg.solve(gram, rhs[..., None])[..., 0]
+    gram = gram + (lam[..., 0, :, None] if np.ndim(lam) else lam) * np.eye(q)
+    return np.linalg.solve(gram, rhs[..., 0, :, None])[..., 0]
