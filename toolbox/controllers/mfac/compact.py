@@ -63,13 +63,16 @@ class MFACLaw(StaleDataOptions, OutputLimits, EstimatorLaw):
         return _MFACRun(self, batch, steps, ny, nu)
 
 
-def squared_norm(phi: np.ndarray, norm: str = "frobenius") -> np.ndarray:
-    """``||Φ||^2`` of every block ``(..., p, q)``: shape ``(..., 1, 1)``.
+def squared_norm(phi: np.ndarray, norm: str = "frobenius", *, blocks: bool = True) -> np.ndarray:
+    """``||Φ||^2`` of every block ``(..., p, q)``: shape ``(..., 1, 1)`` (``blocks=False``: of
+    every number, ``phi * phi``).
 
     Frobenius: the squared elements added in row-major order (one element:
     ``phi * phi``); spectral: the largest singular value squared (one element: the same
     ``phi * phi``).
     """
+    if not blocks:
+        return phi * phi
     p, q = phi.shape[-2:]
     if norm == "spectral" and (p, q) != (1, 1):
         s = np.linalg.norm(phi, ord=2, axis=(-2, -1))[..., None, None]
@@ -82,9 +85,9 @@ class _MFACRun(DataDrivenRun):
     def increment(self, t, phi, y_hat_t, y_star):
         L = self.layout
         if self._reference is not y_star:  # the reference as blocks (K, p) per step, once per run
-            self._reference_blocks = y_star.reshape(y_star.shape[0], L.K, L.p)
+            self._reference_blocks = L.reference(y_star)
             self._reference = y_star
         error = self._reference_blocks[t + 1] - y_hat_t  # (B, K, p)
-        weight = self._lam_blocks + squared_norm(phi, self.config.norm)  # (B, K, 1, q)
+        weight = self._lam_blocks + squared_norm(phi, self.config.norm, blocks=not L.single)  # (B, K, 1, q)
         # Φ^T e / weight, the outputs added in order (one output: the term itself)
-        return summed(phi / weight * error[..., None], axis=-2).reshape(error.shape[0], L.K, L.q)
+        return L.sum_outputs(phi / weight * L.column(error))

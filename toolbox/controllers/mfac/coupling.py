@@ -16,7 +16,10 @@ The laws of the MFAC family compute on *blocks*: a block is a group of ``p`` out
 With one output and one input both are the single-channel law. Signals enter and leave a
 run in the plant's shapes (``(B,)`` for a single channel, ``(B, ny)`` / ``(B, nu)``
 otherwise) and are reshaped to ``(B, K, p)`` / ``(B, K, q)`` on the way: a reshape, never
-arithmetic, so the block form changes no number.
+arithmetic, so the block form changes no number. A single channel keeps its ``(B,)``
+arrays: it has no block axes, so the layout's axis helpers (:meth:`ChannelLayout.column`,
+:meth:`ChannelLayout.sum_outputs`) leave its arrays as they are, and the law's
+expressions are evaluated on them term for term.
 """
 
 from __future__ import annotations
@@ -56,28 +59,47 @@ class ChannelLayout:
         self.single = (ny, nu) == (1, 1)
         self.state_shape = () if self.single else (self.K, self.p, self.q)
 
-    # -- signals in, out -----------------------------------------------------------------------
-    def outputs(self, y: np.ndarray) -> np.ndarray:
-        """``(B,)`` or ``(B, ny)`` as ``(B, K, p)``."""
-        return y.reshape(y.shape[0], self.K, self.p)
+    # -- signals in, out (a single channel's arrays pass unchanged) ----------------------------
+    def outputs(self, y: np.ndarray, *, history: bool = False) -> np.ndarray:
+        """``(B, ny)`` as ``(B, K, p)`` (``(T, B, ny)`` as ``(T, B, K, p)`` for a ``history``)."""
+        return y if self.single else y.reshape(*y.shape[: 2 if history else 1], self.K, self.p)
 
-    def inputs(self, u: np.ndarray) -> np.ndarray:
-        """``(B,)`` or ``(B, nu)`` as ``(B, K, q)``."""
-        return u.reshape(u.shape[0], self.K, self.q)
+    def inputs(self, u: np.ndarray, *, history: bool = False) -> np.ndarray:
+        """``(B, nu)`` as ``(B, K, q)`` (``(T, B, nu)`` as ``(T, B, K, q)`` for a ``history``)."""
+        return u if self.single else u.reshape(*u.shape[: 2 if history else 1], self.K, self.q)
 
     def reference(self, rows: np.ndarray) -> np.ndarray:
-        """Reference rows ``(N,)`` or ``(N, ny)`` as ``(K, N, p)`` (each block's future outputs)."""
-        return np.moveaxis(rows.reshape(rows.shape[0], self.K, self.p), 0, 1)
+        """Reference rows ``(N, ny)`` as ``(N, K, p)``."""
+        return rows if self.single else rows.reshape(rows.shape[0], self.K, self.p)
 
     def plant_inputs(self, u: np.ndarray) -> np.ndarray:
-        """``(B, K, q)`` back in the plant's shape, ``(B,)`` or ``(B, nu)``."""
-        return u.reshape(u.shape[0]) if self.single else u.reshape(u.shape[0], self.nu)
+        """``(B, K, q)`` back in the plant's shape, ``(B, nu)``."""
+        return u if self.single else u.reshape(u.shape[0], self.nu)
 
     def flags(self, arrived: np.ndarray, *, history: bool = False) -> np.ndarray:
-        """Arrival flags per block: ``(B,)`` / ``(B, ny)`` as ``(B, K)`` (``(T, B, K)`` for a
-        ``history``). A block's data are fresh when every one of its outputs arrived."""
+        """Arrival flags per block: ``(B, ny)`` as ``(B, K)`` (``(T, B, K)`` for a ``history``).
+        A block's data are fresh when every one of its outputs arrived."""
+        if self.single:
+            return arrived
         lead = arrived.shape[: 2 if history else 1]
         return arrived.reshape(*lead, self.K, self.p).all(axis=-1)
+
+    # -- block axes ------------------------------------------------------------------------------
+    def column(self, x: np.ndarray) -> np.ndarray:
+        """Outputs ``(B, K, p)`` as a column ``(B, K, p, 1)`` against blocks ``(B, K, p, q)``."""
+        return x if self.single else x[..., None]
+
+    def sum_outputs(self, x: np.ndarray) -> np.ndarray:
+        """``Σ_i x[..., i, :]`` of blocks ``(B, K, p, q)``, added in output order: ``(B, K, q)``."""
+        if self.single:
+            return x
+        from .estimation import summed
+
+        return summed(x, axis=-2)[..., 0, :]
+
+    def per_block(self, flags: np.ndarray) -> np.ndarray:
+        """Flags per block ``(B, K)`` against the block's outputs or inputs, ``(B, K, 1)``."""
+        return flags if self.single else flags[..., None]
 
     # -- parameters ----------------------------------------------------------------------------
     def per_input(self, values: np.ndarray) -> np.ndarray:
@@ -95,8 +117,10 @@ class ChannelLayout:
     def matrix(self, state: np.ndarray) -> np.ndarray:
         """A batch of estimates in the estimator's shape as the plant's: ``(B,)`` for a single
         channel, else ``(B, ny, nu)`` (``"diagonal"``: zeros off the diagonal)."""
-        if self.single or self.coupling == "full":
-            return state.reshape(state.shape[0], *(() if self.single else (self.ny, self.nu)))
+        if self.single:
+            return state
+        if self.coupling == "full":
+            return state.reshape(state.shape[0], self.ny, self.nu)
         out = np.zeros((state.shape[0], self.ny, self.nu))
         idx = np.arange(self.ny)
         out[:, idx, idx] = state.reshape(state.shape[0], self.K)

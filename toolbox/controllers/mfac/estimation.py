@@ -25,6 +25,10 @@ __all__ = ["RESETS", "PPDEstimator", "ARPredictor", "summed"]
 RESETS = ("sign", "dominance", "bounds")
 
 
+def _same(terms: np.ndarray) -> np.ndarray:
+    return terms
+
+
 def summed(terms: np.ndarray, axis: int = -1) -> np.ndarray:
     """``terms.sum(axis, keepdims=True)`` over a short axis, added in index order; one term is
     returned as it is (no arithmetic, no copy)."""
@@ -89,10 +93,21 @@ class PPDEstimator:
         self._diagonal = np.eye(self.p, self.q, dtype=bool)
         self.phi = np.array(np.broadcast_to(phi0, (batch, *phi0.shape)))
         self.reset = np.zeros((batch, *phi0.shape), dtype=bool)  # which elements reset at the last update
+        # The shapes the update computes on: a single channel's (B,) as it is, blocks otherwise.
+        blocks = phi0.ndim == 3
+        K, p, q = self.K, self.p, self.q
+        self._du_shape = (batch, K, 1, q) if blocks else (batch,)
+        self._dy_shape = (batch, K, p, 1) if blocks else (batch,)
+        self._where_shape = (batch, K, 1, 1) if blocks else (batch,)
+        self._sum_inputs = summed if q > 1 else _same
+        if not blocks:
+            self.phi0 = self.phi0.reshape(())
+            self._sign0, self._signed = self._sign0.reshape(()), self._signed.reshape(())
+            self._diagonal = True
 
     def blocks(self) -> np.ndarray:
-        """The estimate as blocks, ``(B, K, p, q)`` (a view)."""
-        return self.phi.reshape(self.phi.shape[0], self.K, self.p, self.q)
+        """The estimate: ``(B,)`` for one channel, else the blocks ``(B, K, p, q)``."""
+        return self.phi
 
     def update(self, dy: np.ndarray, du: np.ndarray, where: np.ndarray | None = None) -> np.ndarray:
         """Advance with the received increment ``dy = Δy_hat(t)`` and ``du = Δu(t-1)``.
@@ -104,20 +119,19 @@ class PPDEstimator:
 
         Returns the new estimate (the array the estimator keeps; do not modify).
         """
-        B, K, p, q = self.phi.shape[0], self.K, self.p, self.q
-        old = self.blocks()
-        du4 = du.reshape(B, K, 1, q)
-        norm2 = summed(du4 * du4)  # ||Δu||^2 per block, (B, K, 1, 1)
+        old, add = self.phi, self._sum_inputs
+        du4 = du.reshape(self._du_shape)
+        norm2 = add(du4 * du4)  # ||Δu||^2 per block, (B, K, 1, 1)
         gain = self.eta * du4 / (self.mu + norm2)
-        innovation = dy.reshape(B, K, p, 1) - summed(old * du4)
+        innovation = dy.reshape(self._dy_shape) - add(old * du4)
         phi = old + gain * innovation
         reset = self._reset(phi, du4, norm2)
         phi = np.where(reset, self.phi0, phi)
         if where is not None:
-            w = where.reshape(B, K, 1, 1)
+            w = where.reshape(self._where_shape)
             phi = np.where(w, phi, old)
             reset &= w
-        self.reset, self.phi = reset.reshape(self.reset.shape), phi.reshape(self.phi.shape)
+        self.reset, self.phi = reset, phi
         return self.phi
 
     def _reset(self, phi: np.ndarray, du4: np.ndarray, norm2: np.ndarray) -> np.ndarray:

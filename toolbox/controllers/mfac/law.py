@@ -318,7 +318,8 @@ class DataDrivenRun(LawRun):
         """The input increment ``u(t) - u(t-1)`` before the step factor and saturation.
 
         ``phi`` is the estimate as blocks ``(B, K, p, q)``, ``y_hat_t`` the output used,
-        ``(B, K, p)``, and ``y_star`` the reference as the loop has it; returns ``(B, K, q)``.
+        ``(B, K, p)``, and ``y_star`` the reference as the loop has it; returns ``(B, K, q)``
+        (for a single channel all three are ``(B,)``: see :mod:`.coupling`).
         """
         raise NotImplementedError
 
@@ -338,7 +339,7 @@ class DataDrivenRun(LawRun):
             u_t = fresh_data_step(self, t, y_hat, dy_hat, u, y_star, arrived)
         else:
             self.estimate(t, dy_hat, u)
-            du = L.plant_inputs(self.increment(t, self.estimator.blocks(), L.outputs(y_hat[t]), y_star))
+            du = L.plant_inputs(self.increment(t, self.estimator.phi, L.outputs(y_hat[t]), y_star))
             u_t = u[t - 1] + self._rho * du
         if self._rate is not None:
             u_t = clip_to_feasible(u_t, u[t - 1], *self._rate)

@@ -88,14 +88,16 @@ def predictive_step_nu1(phi: np.ndarray, error_sum: np.ndarray, N: int, lam) -> 
     -------
     ndarray, shape (B,) or (..., q)
     """
-    if phi.ndim == 1:
-        return predictive_step_nu1(phi[:, None, None], error_sum[:, None], N, lam)[:, 0]
-    p, q = phi.shape[-2:]
-    lam = np.broadcast_to(lam, (*phi.shape[:-2], q))[..., None, :] if np.ndim(lam) else lam  # (..., 1, q)
+    blocks = phi.ndim > 1  # (B,): one channel, no block axes to sum over
+    if blocks:
+        p, q = phi.shape[-2:]
+        lam = np.broadcast_to(lam, (*phi.shape[:-2], q))[..., None, :] if np.ndim(lam) else lam  # (..., 1, q)
+        error_sum = error_sum[..., :, None]
     scaled = N * phi
-    rhs = summed(phi * error_sum[..., :, None], axis=-2)  # Φ^T Σe, (..., 1, q)
-    if q == 1:  # one input: the scalar system, divided as the single-channel formula
-        return (rhs / (summed(scaled * phi, axis=-2) + lam))[..., 0, :]
+    rhs = summed(phi * error_sum, axis=-2) if blocks else phi * error_sum  # Φ^T Σe, (..., 1, q)
+    if not blocks or q == 1:  # one input: the scalar system, divided as the single-channel formula
+        step = rhs / ((summed(scaled * phi, axis=-2) if blocks else scaled * phi) + lam)
+        return step[..., 0, :] if blocks else step
     gram = ordered_sum(scaled[..., i, :, None] * phi[..., i, None, :] for i in range(p))
     gram = gram + (lam[..., 0, :, None] if np.ndim(lam) else lam) * np.eye(q)
     return np.linalg.solve(gram, rhs[..., 0, :, None])[..., 0]

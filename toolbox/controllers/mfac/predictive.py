@@ -176,16 +176,19 @@ class PredictiveRun(DataDrivenRun):
 
     def increment(self, t, phi, y_hat_t, y_star) -> np.ndarray:
         cfg, L = self.config, self.layout
-        B = phi.shape[0]
         if self.predictor is None:
             if self._reference is not y_star:  # Σ_{j=1..N} y*(t+j) for every t, once per run
                 c = np.concatenate([np.zeros((1, *y_star.shape[1:])), np.cumsum(y_star, axis=0)])
-                self._window_sums = c[cfg.N + 1 :] - c[1 : c.shape[0] - cfg.N]
+                self._window_sums = L.reference(c[cfg.N + 1 :] - c[1 : c.shape[0] - cfg.N])
                 self._reference = y_star
-            error_sum = L.outputs(self._window_sums[t][None]) - cfg.N * y_hat_t
-            return predictive_step_nu1(phi, error_sum, cfg.N, self._lam)
-        sequence = self._sequence(self.estimator.phi).reshape(B, L.K, L.p, L.q, cfg.Nu)
-        G = prediction_matrix(np.moveaxis(sequence, -1, 2), cfg.N)  # (B, K, N p, Nu q)
-        future = L.reference(y_star[t + 1 : t + cfg.N + 1])  # (K, N, p)
-        error = (future[None] - y_hat_t[:, :, None, :]).reshape(B, L.K, cfg.N * L.p)
-        return predictive_increments(G, error, self._lam_columns)[..., : L.q]
+            return predictive_step_nu1(phi, self._window_sums[t] - cfg.N * y_hat_t, cfg.N, self._lam)
+        B, N = phi.shape[0], cfg.N
+        sequence = self._sequence(phi)  # (B, Nu) for one channel, else (B, K, p, q, Nu)
+        future = y_star[t + 1 : t + N + 1]
+        if L.single:
+            G, error = prediction_matrix(sequence, N), future[None, :] - y_hat_t[:, None]  # (B, N, Nu), (B, N)
+        else:
+            G = prediction_matrix(np.moveaxis(sequence, -1, 2), N)  # (B, K, N p, Nu q)
+            error = (np.moveaxis(L.reference(future), 0, 1)[None] - y_hat_t[:, :, None, :]).reshape(B, L.K, N * L.p)
+        first = predictive_increments(G, error, self._lam_columns)[..., : L.q]  # every input's first move
+        return first[..., 0] if L.single else first

@@ -106,32 +106,32 @@ class LastFresh:
 
         self.layout = layout = layout or ChannelLayout()
         self.started = False
-        self.y = np.zeros((batch, layout.K, layout.p))  # ŷ(s); before any arrival: the initial output 0
-        self.u_before = np.zeros((batch, layout.K, layout.q))  # u(s - 1)
+        block = () if layout.single else (layout.K,)
+        self.y = np.zeros((batch, *block, *(() if layout.single else (layout.p,))))  # ŷ(s); 0 before any arrival
+        self.u_before = np.zeros((batch, *block, *(() if layout.single else (layout.q,))))  # u(s - 1)
 
     def start(self, t: int, y_hat: np.ndarray, u: np.ndarray, arrived: np.ndarray) -> None:
         """Find the last fresh step before ``t`` in the histories (the law's first step)."""
         L = self.layout
-        past = L.flags(arrived[1:t], history=True)  # (t - 1, B, K)
-        batch = arrived.shape[1]
+        past = L.flags(arrived[1:t], history=True)  # (t - 1, B[, K])
         if past.shape[0]:
             seen = past.any(axis=0)
             last = np.where(seen, t - 1 - np.argmax(past[::-1], axis=0), 0)
         else:
-            seen = np.zeros((batch, L.K), dtype=bool)
-            last = np.zeros((batch, L.K), dtype=np.int64)
-        y_blocks = y_hat.reshape(y_hat.shape[0], batch, L.K, L.p)
-        u_blocks = u.reshape(u.shape[0], batch, L.K, L.q)
-        y_last = np.take_along_axis(y_blocks, last[None, :, :, None], axis=0)[0]
-        self.y = np.where(seen[..., None], y_last, 0.0)
-        self.u_before = np.take_along_axis(u_blocks, np.maximum(last - 1, 0)[None, :, :, None], axis=0)[0]
+            seen = np.zeros(past.shape[1:], dtype=bool)
+            last = np.zeros(past.shape[1:], dtype=np.int64)
+        index = (lambda i: i[None]) if L.single else (lambda i: i[None, ..., None])
+        y_last = np.take_along_axis(L.outputs(y_hat, history=True), index(last), axis=0)[0]
+        self.y = np.where(L.per_block(seen), y_last, 0.0)
+        self.u_before = np.take_along_axis(L.inputs(u, history=True), index(np.maximum(last - 1, 0)), axis=0)[0]
         self.started = True
 
     def advance(self, fresh: np.ndarray, y_hat_t: np.ndarray, u_prev: np.ndarray) -> None:
-        """After step ``t``: where its packets arrived (``fresh``, ``(B, K)``), ``t`` is the
+        """After step ``t``: where its packets arrived (``fresh``, per block), ``t`` is the
         last fresh step; ``y_hat_t`` and ``u_prev`` are blocks, ``(B, K, p)`` and ``(B, K, q)``."""
-        self.y = np.where(fresh[..., None], y_hat_t, self.y)
-        self.u_before = np.where(fresh[..., None], u_prev, self.u_before)
+        fresh = self.layout.per_block(fresh)
+        self.y = np.where(fresh, y_hat_t, self.y)
+        self.u_before = np.where(fresh, u_prev, self.u_before)
 
 
 def fresh_data_step(run, t: int, y_hat, dy_hat, u, y_star, arrived) -> np.ndarray:
@@ -145,23 +145,24 @@ def fresh_data_step(run, t: int, y_hat, dy_hat, u, y_star, arrived) -> np.ndarra
     cfg, memory, L, est = run.config, run.last_fresh, run.layout, run.estimator
     if not memory.started:
         memory.start(t, y_hat, u, arrived)
-    fresh = L.flags(arrived[t])  # (B, K)
+    fresh = L.flags(arrived[t])  # per block
     u_prev = L.inputs(u[t - 1])
     du_gap = u_prev - memory.u_before  # = Δu(t-1) where the previous packet arrived
     if cfg.gate_estimator:
-        dy_gap = np.where(L.flags(arrived[t - 1])[..., None], L.outputs(dy_hat[t]), L.outputs(y_hat[t]) - memory.y)
+        previous = L.per_block(L.flags(arrived[t - 1]))
+        dy_gap = np.where(previous, L.outputs(dy_hat[t]), L.outputs(y_hat[t]) - memory.y)
         est.update(dy_gap, du_gap, where=fresh)
-        run.advancing = fresh.reshape(-1) if L.single else fresh  # the estimator state's rows (blocks)
+        run.advancing = fresh
     else:
         est.update(L.outputs(dy_hat[t]), L.inputs(u[t - 1] - u[t - 2]))
     run.phi_log[t] = L.matrix(est.phi)
-    phi = est.blocks()
+    phi = est.phi
     y_used = L.outputs(y_hat[t])
     if cfg.stale == "predict":
-        predicted = ordered_sum(phi[..., j] * du_gap[..., None, j] for j in range(L.q))  # Φ̂ Δ̄u, (B, K, p)
-        y_used = np.where(fresh[..., None], y_used, memory.y + predicted)
+        predicted = phi * du_gap if L.single else ordered_sum(phi[..., j] * du_gap[..., None, j] for j in range(L.q))
+        y_used = np.where(L.per_block(fresh), y_used, memory.y + predicted)  # Φ̂ Δ̄u: (B, K, p)
     u_t = u_prev + run._rho_blocks * run.increment(t, phi, y_used, y_star)
     if cfg.stale == "hold":
-        u_t = np.where(fresh[..., None], u_t, u_prev)
+        u_t = np.where(L.per_block(fresh), u_t, u_prev)
     memory.advance(fresh, L.outputs(y_hat[t]), u_prev)
     return L.plant_inputs(u_t)
