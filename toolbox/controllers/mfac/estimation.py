@@ -19,15 +19,28 @@ import numpy as np
 
 from ...rowwise import ordered_sum
 
-__all__ = ["RESETS", "PPDEstimator", "ARPredictor"]
+__all__ = ["RESETS", "PPDEstimator", "ARPredictor", "summed"]
 
 #: The reset rules of the estimator (see :class:`PPDEstimator`).
 RESETS = ("sign", "dominance", "bounds")
 
 
-def _input_sum(terms: np.ndarray) -> np.ndarray:
-    """``terms.sum(axis=-1)`` over a short input axis, added in input order."""
-    return ordered_sum(terms[..., j] for j in range(terms.shape[-1]))
+def _same(terms: np.ndarray) -> np.ndarray:
+    return terms
+
+
+def summed(terms: np.ndarray, axis: int = -1) -> np.ndarray:
+    """``terms.sum(axis, keepdims=True)`` over a short axis, added in index order; one term is
+    returned as it is (no arithmetic, no copy)."""
+    n = terms.shape[axis]
+    if n == 1:
+        return terms
+    take = [slice(None)] * terms.ndim
+    parts = []
+    for j in range(n):
+        take[axis] = slice(j, j + 1)
+        parts.append(terms[tuple(take)])
+    return ordered_sum(parts)
 
 
 class PPDEstimator:
@@ -76,13 +89,25 @@ class PPDEstimator:
         self.phi0 = phi0.reshape(1, self.K, self.p, self.q)
         self._sign0 = np.sign(self.phi0)
         self._signed = self.phi0 != 0  # elements with a sign to keep
+        self._all_signed = bool(self._signed.all())
         self._diagonal = np.eye(self.p, self.q, dtype=bool)
         self.phi = np.array(np.broadcast_to(phi0, (batch, *phi0.shape)))
         self.reset = np.zeros((batch, *phi0.shape), dtype=bool)  # which elements reset at the last update
+        # The shapes the update computes on: a single channel's (B,) as it is, blocks otherwise.
+        blocks = phi0.ndim == 3
+        K, p, q = self.K, self.p, self.q
+        self._du_shape = (batch, K, 1, q) if blocks else (batch,)
+        self._dy_shape = (batch, K, p, 1) if blocks else (batch,)
+        self._where_shape = (batch, K, 1, 1) if blocks else (batch,)
+        self._sum_inputs = summed if q > 1 else _same
+        if not blocks:
+            self.phi0 = self.phi0.reshape(())
+            self._sign0, self._signed = self._sign0.reshape(()), self._signed.reshape(())
+            self._diagonal = True
 
     def blocks(self) -> np.ndarray:
-        """The estimate as blocks, ``(B, K, p, q)`` (a view)."""
-        return self.phi.reshape(self.phi.shape[0], self.K, self.p, self.q)
+        """The estimate: ``(B,)`` for one channel, else the blocks ``(B, K, p, q)``."""
+        return self.phi
 
     def update(self, dy: np.ndarray, du: np.ndarray, where: np.ndarray | None = None) -> np.ndarray:
         """Advance with the received increment ``dy = Δy_hat(t)`` and ``du = Δu(t-1)``.
@@ -94,34 +119,35 @@ class PPDEstimator:
 
         Returns the new estimate (the array the estimator keeps; do not modify).
         """
-        B, K, p, q = self.phi.shape[0], self.K, self.p, self.q
-        old = self.blocks()
-        du4 = du.reshape(B, K, 1, q)
-        norm2 = _input_sum(du4 * du4)  # ||Δu||^2 per block, (B, K, 1)
-        gain = self.eta * du4 / (self.mu + norm2)[..., None]
-        innovation = dy.reshape(B, K, p) - _input_sum(old * du4)
-        phi = old + gain * innovation[..., None]
+        old, add = self.phi, self._sum_inputs
+        du4 = du.reshape(self._du_shape)
+        norm2 = add(du4 * du4)  # ||Δu||^2 per block, (B, K, 1, 1)
+        gain = self.eta * du4 / (self.mu + norm2)
+        innovation = dy.reshape(self._dy_shape) - add(old * du4)
+        phi = old + gain * innovation
         reset = self._reset(phi, du4, norm2)
         phi = np.where(reset, self.phi0, phi)
         if where is not None:
-            w = where.reshape(B, K, 1, 1)
+            w = where.reshape(self._where_shape)
             phi = np.where(w, phi, old)
             reset &= w
-        self.reset, self.phi = reset.reshape(self.reset.shape), phi.reshape(self.phi.shape)
+        self.reset, self.phi = reset, phi
         return self.phi
 
     def _reset(self, phi: np.ndarray, du4: np.ndarray, norm2: np.ndarray) -> np.ndarray:
         size = np.abs(phi)
         if self.reset_rule == "bounds":
             return ((size < self.eps) | (size > self.phi_max)) & self._diagonal
-        flipped = (np.sign(phi) != self._sign0) & self._signed
+        flipped = np.sign(phi) != self._sign0
+        if not self._all_signed:
+            flipped &= self._signed
         if self.reset_rule == "dominance":
             off_diagonal = size > self.b1
             diagonal = (size < self.b2) | (size > self.alpha * self.b2)
             return np.where(self._diagonal, diagonal, off_diagonal) | flipped
         # |Δu| of a single input is its absolute value (as (17) reads it); the norm otherwise
-        du_size = np.abs(du4[..., 0]) if self.q == 1 else np.sqrt(norm2)
-        return (size <= self.eps) | (du_size <= self.eps)[..., None] | flipped
+        du_size = np.abs(du4) if self.q == 1 else np.sqrt(norm2)
+        return (size <= self.eps) | (du_size <= self.eps) | flipped
 
 
 class ARPredictor:

@@ -303,6 +303,8 @@ class DataDrivenRun(LawRun):
         self.estimator = law._estimator(batch, layout)
         self.phi_log = np.full((steps + 1, batch, *(() if layout.single else (ny, nu))), np.nan)
         self._lam = law._per_input_values("lam", layout)
+        self._lam_blocks = self._lam if layout.single else self._lam.reshape(layout.K, 1, layout.q)
+        self._reference = None  # the reference array a run has prepared for (its identity)
         limits = isinstance(law, OutputLimits)
         # A law without OutputLimits (the constrained step) applies its move as it is: rho = 1 on every input.
         no_limits = (1.0 if layout.single else np.ones(nu), None, None, None)
@@ -318,7 +320,8 @@ class DataDrivenRun(LawRun):
         """The input increment ``u(t) - u(t-1)`` before the step factor and saturation.
 
         ``phi`` is the estimate as blocks ``(B, K, p, q)``, ``y_hat_t`` the output used,
-        ``(B, K, p)``, and ``y_star`` the reference as the loop has it; returns ``(B, K, q)``.
+        ``(B, K, p)``, and ``y_star`` the reference as the loop has it; returns ``(B, K, q)``
+        (for a single channel all three are ``(B,)``: see :mod:`.coupling`).
         """
         raise NotImplementedError
 
@@ -338,7 +341,7 @@ class DataDrivenRun(LawRun):
             u_t = fresh_data_step(self, t, y_hat, dy_hat, u, y_star, arrived)
         else:
             self.estimate(t, dy_hat, u)
-            du = L.plant_inputs(self.increment(t, self.estimator.blocks(), L.outputs(y_hat[t]), y_star))
+            du = L.plant_inputs(self.increment(t, self.estimator.phi, L.outputs(y_hat[t]), y_star))
             u_t = u[t - 1] + self._rho * du
         if self._rate is not None:
             u_t = clip_to_feasible(u_t, u[t - 1], *self._rate)
