@@ -87,7 +87,7 @@ class FormRun(LawRun):
         self._log[t] = phi
         block = phi[:, self.key * m:(self.key + 1) * m]  # Phi_k (m, m, B)
         if self._spectral:  # the largest singular value of each realization's block, squared
-            norm2 = squared_norm(np.moveaxis(block, -1, 0), "spectral")
+            norm2 = squared_norm(np.moveaxis(block, -1, 0), "spectral").reshape(batch)
         else:
             norm2 = ordered_sum((block * block).reshape(m * m, batch))
         a = block / (self.law.lam + norm2)
