@@ -32,7 +32,9 @@ __all__ = ["FormRun"]
 
 def _block_times(block: np.ndarray, vector: np.ndarray) -> np.ndarray:
     """``block^T @ vector`` per realization: ``block`` ``(m, m, B)``, ``vector`` ``(m, B)``,
-    summed over the first axis in order."""
+    summed over the first axis in order (one channel: the one product, no sum)."""
+    if block.shape[0] == 1:
+        return block[0] * vector
     return ordered_sum(block * vector[:, None, :])
 
 
@@ -88,8 +90,9 @@ class FormRun(LawRun):
         block = phi[:, self.key * m:(self.key + 1) * m]  # Phi_k (m, m, B)
         if self._spectral:  # the largest singular value of each realization's block, squared
             norm2 = squared_norm(np.moveaxis(block, -1, 0), "spectral").reshape(batch)
-        else:
-            norm2 = ordered_sum((block * block).reshape(m * m, batch))
+        else:  # the squares added row by row (one channel: the one square)
+            squares = block * block
+            norm2 = squares[0, 0] if m == 1 else ordered_sum(squares.reshape(m * m, batch))
         a = block / (self.law.lam + norm2)
         error = y_star[t + 1] - y_hat[t]
         change = self.rho_key * _block_times(a, error[None] if single else error.T)  # (m, B)
