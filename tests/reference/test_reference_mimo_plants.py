@@ -245,5 +245,6 @@ def test_bad_parameters_are_refused_by_name(make, parameter):
 
 def test_a_law_for_other_channels_is_refused_before_the_first_step():
     scenario = toolbox.Scenario(plant=HOU_54, reference=ChannelReference((Constant(0.0), Constant(0.0))), steps=10)
-    with pytest.raises(ParameterError, match="plant channels.*single-channel law"):
-        toolbox.simulate(scenario, toolbox.controllers.MFAC.paper(), seeds=1)
+    # a CFDL law set up for one output and two inputs (Example 5.1's phi0) on the 2 x 2 plant
+    with pytest.raises(ParameterError, match=r"phi0.*2 × 2"):
+        toolbox.simulate(scenario, toolbox.controllers.MFAC.hou_5_1(), seeds=1)
