@@ -363,3 +363,18 @@ def test_the_laws_keep_the_law_contract_with_channels(name, ny, nu):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", TheoremConditionWarning)
         toolbox.check_law(controller, ny=ny, nu=nu)  # raises a ContractError naming any breach
+
+
+def test_a_law_of_the_family_whose_run_takes_one_channel_is_refused_on_a_plant_with_channels():
+    from toolbox.controllers.mfac.law import EstimatorLaw
+
+    @dataclasses.dataclass(frozen=True, kw_only=True)
+    class OneChannel(EstimatorLaw):  # does not declare takes_channels
+        def start(self, batch, steps):
+            raise AssertionError("not started")
+
+    OneChannel().check_channels(1, 1)
+    with pytest.raises(ParameterError, match="OneChannel is a single-channel law"):
+        OneChannel().check_channels(2, 2)
+    MFACLaw().check_channels(2, 2)  # the laws that take channels say so
+    PredictiveLaw().check_channels(2, 2)

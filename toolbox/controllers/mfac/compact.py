@@ -55,6 +55,8 @@ class MFACLaw(StaleDataOptions, OutputLimits, EstimatorLaw):
 
     norm: str = "frobenius"
 
+    takes_channels = True
+
     def __post_init__(self) -> None:
         super().__post_init__()
         check_choice("norm", self.norm, NORMS)

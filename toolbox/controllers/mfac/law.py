@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import ClassVar
 
 import numpy as np
 
@@ -145,11 +146,15 @@ class EstimatorLaw(Law):
         """2: the estimator reads ``Δu(t-1) = u(t-1) - u(t-2)``."""
         return 2
 
+    #: True for a law whose run takes several channels (``start(batch, steps, ny=, nu=)``);
+    #: a law of the family that does not is refused on such a plant as the base refuses it.
+    takes_channels: ClassVar[bool] = False
+
     def check_channels(self, ny: int, nu: int) -> None:
         """Take a plant of ``ny`` outputs and ``nu`` inputs, or raise before the first step.
 
-        Any channel counts are taken; ``coupling="diagonal"`` and ``reset="dominance"``
-        need a square plant. ``phi0`` must be a number (square plants) or an ``ny × nu``
+        A law that :attr:`takes_channels` takes any channel counts; ``coupling="diagonal"``
+        and ``reset="dominance"`` need a square plant. ``phi0`` must be a number (square plants) or an ``ny × nu``
         matrix (diagonal with ``coupling="diagonal"``); every per-input parameter one
         number or ``nu`` of them.
 
@@ -158,6 +163,8 @@ class EstimatorLaw(Law):
         ParameterError
             Naming the parameter and the expected shape.
         """
+        if not self.takes_channels:
+            super().check_channels(ny, nu)
         if self.coupling == "diagonal":
             require_square(f'{type(self).__name__} with coupling="diagonal"', ny, nu)
         if self.reset == "dominance":

@@ -126,6 +126,8 @@ class PredictiveLaw(StaleDataOptions, OutputLimits, PredictionParameters):
         over the gap (False: as printed).
     """
 
+    takes_channels = True
+
     def start(self, batch, steps, ny: int = 1, nu: int = 1) -> PredictiveRun:
         return PredictiveRun(self, batch, steps, ny, nu)
 
