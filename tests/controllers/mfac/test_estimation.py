@@ -199,3 +199,18 @@ def test_law_22_with_nu_1_and_blocks_matches_the_general_solve():
         general = predictive_increments(prediction_matrix(phi[:, None], 5), err.reshape(20, 10), lam)
         closed = predictive_step_nu1(phi, err.sum(axis=1), 5, lam)
         np.testing.assert_allclose(closed, general, rtol=1e-12)
+
+
+def test_bounds_reset_keeps_the_diagonal_within_eps_and_phi_max_without_a_sign_test():
+    phi0 = np.array([[[0.5, 0.1], [0.1, 0.5]]])
+    est = PPDEstimator(1, eta=1.0, mu=1.0, eps=1e-3, phi0=phi0, reset="bounds", phi_max=50.0)
+    cases = [  # (a candidate estimate, which elements are reset)
+        ([[-0.4, -0.3], [80.0, 0.5]], [[False, False], [False, False]]),  # signs and off-diagonal sizes: free
+        ([[5e-4, 0.1], [0.1, 60.0]], [[True, False], [False, True]]),  # |phi_ii| < eps, |phi_ii| > phi_max
+        ([[1e-3, 0.1], [0.1, 50.0]], [[False, False], [False, False]]),  # on the bounds: kept
+    ]
+    for candidate, reset in cases:
+        got = est._reset(np.array([[candidate]]), np.zeros((1, 1, 1, 2)), np.zeros((1, 1, 1, 1)))
+        np.testing.assert_array_equal(got[0, 0], reset, err_msg=str(candidate))
+    # Δu = 0 does not reset (the update leaves the estimate as it is)
+    np.testing.assert_array_equal(est.update(np.ones((1, 1, 2)), np.zeros((1, 1, 2))), phi0[None])

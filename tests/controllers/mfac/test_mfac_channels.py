@@ -125,6 +125,7 @@ CONTROLLERS = {
 NETWORKS = {
     "ideal": Network(),
     "quantized-attacked": Network(BernoulliDoS(0.6), UniformQuantizer(step=STEP), packets="independent"),
+    "quantized-attacked-joint": Network(BernoulliDoS(0.6), UniformQuantizer(step=STEP), packets="joint"),
 }
 
 
@@ -141,7 +142,9 @@ def test_a_diagonal_law_on_a_diagonal_plant_is_the_single_channel_laws_bit_for_b
     mimo = _simulate(_mimo_scenario(NETWORKS[network]), mimo_controller)
     assert (mimo.diverged_at == -1).all()
     if network != "ideal":
-        assert 0.2 < mimo.h.mean() < 0.8 and not np.array_equal(mimo.h[..., 0], mimo.h[..., 1])
+        assert 0.2 < mimo.h.mean() < 0.8
+        # independent packets: each channel its own losses; joint: one packet per step
+        assert np.array_equal(mimo.h[..., 0], mimo.h[..., 1]) == network.endswith("joint")
     for c in range(2):
         siso = _simulate(_siso_scenario(c, mimo.h[..., c].astype(int), network != "ideal"), siso_controller(c))
         for signal in ("y", "u", "y_received", "dy_received", "h"):
