@@ -35,7 +35,7 @@ class MFACLaw(StaleDataOptions, OutputLimits, EstimatorLaw):
     eta, mu, lam, eps, phi0 : float
         The estimator's parameters and the weight on the input change (see
         :class:`~toolbox.controllers.mfac.law.EstimatorLaw`).
-    coupling, reset, b1, b2, alpha
+    coupling, reset, b1, b2, alpha, phi_max
         How channels are grouped and the reset rule (see
         :class:`~toolbox.controllers.mfac.law.EstimatorLaw`).
     norm : {"frobenius", "spectral"}, default "frobenius"

@@ -109,7 +109,7 @@ class PredictiveLaw(StaleDataOptions, OutputLimits, PredictionParameters):
         Horizons and AR predictor: see :class:`PredictionParameters`.
     eta, mu, lam, eps, phi0 : float
         Estimator and weight: see :class:`~toolbox.controllers.mfac.law.EstimatorLaw`.
-    coupling, reset, b1, b2, alpha
+    coupling, reset, b1, b2, alpha, phi_max
         How channels are grouped and the reset rule (see
         :class:`~toolbox.controllers.mfac.law.EstimatorLaw`).
     rho, u_min, u_max : float
