@@ -35,7 +35,7 @@ class MFACLaw(StaleDataOptions, OutputLimits, EstimatorLaw):
     eta, mu, lam, eps, phi0 : float
         The estimator's parameters and the weight on the input change (see
         :class:`~toolbox.controllers.mfac.law.EstimatorLaw`).
-    coupling, reset, b1, b2, alpha
+    coupling, reset, b1, b2, alpha, phi_max
         How channels are grouped and the reset rule (see
         :class:`~toolbox.controllers.mfac.law.EstimatorLaw`).
     norm : {"frobenius", "spectral"}, default "frobenius"
@@ -54,6 +54,8 @@ class MFACLaw(StaleDataOptions, OutputLimits, EstimatorLaw):
     """
 
     norm: str = "frobenius"
+
+    takes_channels = True
 
     def __post_init__(self) -> None:
         super().__post_init__()
