@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import NamedTuple
+from typing import ClassVar, NamedTuple
 
 import numpy as np
 
@@ -329,6 +329,9 @@ class ConstrainedPredictiveLaw(PredictionParameters):
     (:class:`~toolbox.controllers.mfac.qp_batch.ConstrainedRun`). The batch is solved as
     one stacked problem per step.
     """
+
+    #: The constrained run takes the plant's channels (one block of ``Nu nu`` moves per realization).
+    takes_channels: ClassVar[bool] = True
 
     u_min: float | tuple[float, ...] = -math.inf
     u_max: float | tuple[float, ...] = math.inf
