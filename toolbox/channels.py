@@ -5,20 +5,19 @@ of its parameters either as one number (the same on every channel) or as one val
 channel; an initial estimate of the pseudo-Jacobian matrix as a number (that number on
 the diagonal of a square plant) or an ``ny × nu`` matrix. These functions check both
 forms once, at the start of a run, and name the parameter and the expected shape;
-:func:`channel_field` checks such a parameter when a law is built, before the channel
-count is known; :func:`loop_pairs` reads which output each loop of a decentralized law
-reads and which input it drives.
+:func:`per_channel_field` checks such a parameter when a law is built, before the
+channel count is known; :func:`loop_pairs` reads which output each loop of a
+decentralized law reads and which input it drives.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
-
 import numpy as np
 
 from .errors import ParameterError
+from .validation import check_real
 
-__all__ = ["channel_values", "channel_matrix", "require_square", "channel_field", "loop_pairs"]
+__all__ = ["channel_values", "channel_matrix", "require_square", "per_channel_field", "loop_pairs"]
 
 
 def channel_values(name: str, value, count: int, *, what: str = "channel") -> np.ndarray:
@@ -89,29 +88,43 @@ def require_square(law: str, ny: int, nu: int) -> None:
                              f"as many inputs as outputs: {law} needs a square plant")
 
 
-def channel_field(name: str, value, check: Callable[[str, object], float]) -> float | tuple[float, ...]:
-    """A per-channel parameter in its stored form: a float, or a tuple of floats, one per channel.
+def per_channel_field(name: str, value, **bounds) -> float | tuple[float, ...]:
+    """Check a parameter given as one number or one per channel, before the channel count
+    is known (a law's ``__post_init__``); :func:`channel_values` checks the length at the start.
 
-    Each number goes through ``check(name, number)`` (a :func:`~toolbox.validation.check_real`
-    with its bounds); a sequence (a list, a tuple, an array: what a study file or a
-    caller gives) becomes a tuple, so that a law built from a file equals the law it
-    was written from. How many values there must be is checked against the plant's
-    channels later (:func:`channel_values`).
+    Parameters
+    ----------
+    name : str
+        The parameter, for the message.
+    value : float or sequence of float
+    **bounds
+        The range of every entry, as :func:`toolbox.validation.check_real` takes it
+        (``low=0.0, low_open=True``, ``allow_inf=True``, ...).
+
+    Returns
+    -------
+    float or tuple of float
+        A number stays a number (a single-channel law's field keeps its type); a
+        sequence becomes a tuple (a frozen dataclass's field stays hashable).
 
     Raises
     ------
     ParameterError
-        A number ``check`` refuses, or an empty sequence.
+        Not a number nor a flat sequence of numbers, an empty sequence, or an entry out of range.
     """
+    if isinstance(value, (str, bytes)) or not isinstance(value, (list, tuple, np.ndarray)):
+        return check_real(name, value, **bounds)
+    if isinstance(value, np.ndarray) and value.ndim == 0:
+        return check_real(name, value.item(), **bounds)
     try:
-        ndim = 0 if isinstance(value, (str, bytes)) else np.ndim(value)
-    except ValueError:  # a ragged nesting
-        ndim = 2
-    if ndim == 0:
-        return check(name, value)
-    if ndim != 1 or len(value) == 0:
+        entries = [float(v) for v in value]
+    except (TypeError, ValueError):
+        raise ParameterError(name, value, "a real number or a flat sequence of them (one per channel)") from None
+    if not entries:
         raise ParameterError(name, value, "a real number or a non-empty sequence of them (one per channel)")
-    return tuple(check(name, item) for item in value)
+    for i, v in enumerate(entries):
+        check_real(f"{name}[{i}]", v, **bounds)
+    return tuple(entries)
 
 
 def loop_pairs(pairing) -> tuple[list[tuple[int, int]], tuple] | None:

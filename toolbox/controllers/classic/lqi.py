@@ -48,11 +48,11 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from ...channels import channel_field, channel_values
+from ...channels import channel_values, per_channel_field
 from ...errors import ParameterError
 from ...registry import register
 from ...rowwise import ordered_sum
-from ...validation import check_real, set_field
+from ...validation import set_field
 from ..base import Law, LawRun
 from .lti import PAPER_LINEARIZATION, state_space
 
@@ -151,13 +151,11 @@ class LQILaw(Law):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        set_field(self, "q_y", channel_field("q_y", self.q_y, lambda n, v: check_real(n, v, low=0.0)))
+        set_field(self, "q_y", per_channel_field("q_y", self.q_y, low=0.0))
         for name in ("q_i", "r", "process_noise", "measurement_noise"):
-            set_field(self, name, channel_field(name, getattr(self, name),
-                                                lambda n, v: check_real(n, v, low=0.0, low_open=True)))
+            set_field(self, name, per_channel_field(name, getattr(self, name), low=0.0, low_open=True))
         for name in ("u_min", "u_max"):
-            set_field(self, name, channel_field(name, getattr(self, name),
-                                                lambda n, v: check_real(n, v, allow_inf=True)))
+            set_field(self, name, per_channel_field(name, getattr(self, name), allow_inf=True))
         A, B, C, D = state_space(self.model, siso=False)
         ny, nu = C.shape[0], B.shape[1]
         low, high = (channel_values(k, getattr(self, k), nu, what="input") for k in ("u_min", "u_max"))

@@ -39,10 +39,10 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from ...channels import channel_field, channel_values, loop_pairs
+from ...channels import channel_values, loop_pairs, per_channel_field
 from ...errors import ParameterError
 from ...registry import register
-from ...validation import check_choice, check_real, set_field
+from ...validation import check_choice, set_field
 from ..base import Law, LawRun
 from .lti import first_order_fit, state_space
 
@@ -184,17 +184,13 @@ class PIDLaw(Law):
                 raise ParameterError("kp", None, "a proportional gain (or a model to tune the gains from)")
             for name in ("kp", "ki", "kd"):
                 given = getattr(self, name)
-                values[name] = channel_field(name, 0.0 if given is None else given,
-                                             lambda n, v: check_real(n, v, low=0.0))
+                values[name] = per_channel_field(name, 0.0 if given is None else given, low=0.0)
                 if given is not None:
                     set_field(self, name, values[name])
-        for name, check in (("tf", lambda n, v: check_real(n, v, low=0.0)),
-                            ("b", lambda n, v: check_real(n, v, low=0.0, high=1.0)),
-                            ("kt", lambda n, v: check_real(n, v, low=0.0)),
-                            ("u_min", lambda n, v: check_real(n, v, allow_inf=True)),
-                            ("u_max", lambda n, v: check_real(n, v, allow_inf=True))):
+        for name, bounds in (("tf", dict(low=0.0)), ("b", dict(low=0.0, high=1.0)), ("kt", dict(low=0.0)),
+                             ("u_min", dict(allow_inf=True)), ("u_max", dict(allow_inf=True))):
             if getattr(self, name) is not None:
-                values[name] = channel_field(name, getattr(self, name), check)
+                values[name] = per_channel_field(name, getattr(self, name), **bounds)
                 set_field(self, name, values[name])
         # How many loops the parameters fix: the model's pairs, the pairing, or the per-loop values.
         # A SISO model without a pairing tunes the one loop of the single-channel law.

@@ -30,7 +30,6 @@ same, that step is solved realization by realization with
 from __future__ import annotations
 
 import logging
-import math
 import time
 
 import numpy as np
@@ -38,8 +37,19 @@ import numpy as np
 from ..solvers import Fallback, SolverRecords, SolverStatus, clip_to_feasible, feasible_interval, project, solve_problem
 from .prediction import prediction_matrix, predictive_increments
 from .predictive import PredictiveRun
+from .qp_bounds import weighted_squares
 
 __all__ = ["BatchedPredictiveQP", "ConstrainedRun", "STATUS_OF"]
+
+
+def _every(x: np.ndarray) -> np.ndarray:
+    """Per realization: ``x`` itself (one channel, ``(B,)``) or true on every channel (``(B, n)``)."""
+    return x if x.ndim == 1 else x.all(axis=1)
+
+
+def _any(x: np.ndarray) -> np.ndarray:
+    """Per realization: ``x`` itself (``(B,)``) or true on some channel (``(B, n)``)."""
+    return x if x.ndim == 1 else x.any(axis=1)
 
 log = logging.getLogger(__name__)
 
@@ -71,41 +81,41 @@ class BatchedPredictiveQP:
     def __init__(self, batch: int, qp):
         import cvxpy as cp
 
-        N, Nu, lam = qp.N, qp.Nu, qp.lam
-        self.B, self.N, self.Nu, self.solver = batch, N, Nu, qp.solver
+        N, Nu, lam, ny, nu = qp.N, qp.Nu, qp.lam, qp.ny, qp.nu
+        R, C = N * ny, Nu * nu  # rows of G1 (step, output), columns (move, input)
+        self.B, self.N, self.Nu, self.ny, self.nu, self.solver = batch, N, Nu, ny, nu, qp.solver
         self.u_min, self.u_max = qp.u_min, qp.u_max
-        width = N * Nu + N + 2
+        bounds = qp.bounds
+        width = R * C + R + nu + ny
         self.theta = cp.Parameter((batch, width), name="theta")
-        E = self.theta[:, N * Nu:N * Nu + N]
-        u_prev = self.theta[:, N * Nu + N:N * Nu + N + 1]     # (B, 1)
-        y_hat = self.theta[:, N * Nu + N + 1:N * Nu + N + 2]  # (B, 1)
-        self.du = cp.Variable((batch, Nu), name="dU")
-        ones_n, ones_nu = np.ones((1, N)), np.ones((1, Nu))
-        pred = sum(cp.multiply(self.theta[:, j * N:(j + 1) * N], self.du[:, j:j + 1] @ ones_n) for j in range(Nu))
-        cost = cp.sum_squares(E - pred) + lam * cp.sum_squares(self.du)
+        E = self.theta[:, R * C:R * C + R]
+        u_prev = self.theta[:, R * C + R:R * C + R + nu]  # (B, nu)
+        y_hat = self.theta[:, R * C + R + nu:R * C + R + nu + ny]  # (B, ny)
+        self.du = cp.Variable((batch, C), name="dU")
+        ones_r = np.ones((1, R))
+        pred = sum(cp.multiply(self.theta[:, j * R:(j + 1) * R], self.du[:, j:j + 1] @ ones_r) for j in range(C))
+        cost = cp.sum_squares(E - pred) + weighted_squares(lam, self.du)
         cons = []
-        cum = self.du @ np.triu(np.ones((Nu, Nu)))  # row b: cumsum(ΔU_b)
-        if math.isfinite(qp.u_max):
-            cons.append(cum <= qp.u_max - u_prev @ ones_nu)
-        if math.isfinite(qp.u_min):
-            cons.append(cum >= qp.u_min - u_prev @ ones_nu)
-        if math.isfinite(qp.du_max):
-            cons += [self.du <= qp.du_max, self.du >= -qp.du_max]
+        cum = self.du @ np.kron(np.triu(np.ones((Nu, Nu))), np.eye(nu))  # row b: cumsum(ΔU_b), input by input
+        repeat_u = np.kron(np.ones((1, Nu)), np.eye(nu))  # u(t-1) @ repeat_u: u(t-1) for every move
+        cons += _columns(cum, "<=", bounds.columns(bounds.u_max, Nu), u_prev @ repeat_u)
+        cons += _columns(cum, ">=", bounds.columns(bounds.u_min, Nu), u_prev @ repeat_u)
+        du_max = bounds.columns(bounds.du_max, Nu)
+        cons += _columns(self.du, "<=", du_max) + _columns(self.du, ">=", None if du_max is None else -du_max)
         self.slack = None
         if qp.output_bounds:
-            self.slack = cp.Variable((batch, N), nonneg=True, name="s")
-            predicted = y_hat @ ones_n + pred
-            if math.isfinite(qp.y_max):
-                cons.append(predicted <= qp.y_max + self.slack)
-            if math.isfinite(qp.y_min):
-                cons.append(predicted >= qp.y_min - self.slack)
+            self.slack = cp.Variable((batch, R), nonneg=True, name="s")
+            predicted = y_hat @ np.kron(np.ones((1, N)), np.eye(ny)) + pred
+            cons += _columns(predicted, "<=", bounds.columns(bounds.y_max, N), slack=self.slack)
+            cons += _columns(predicted, ">=", bounds.columns(bounds.y_min, N), slack=self.slack)
             cost = cost + qp.slack_weight * cp.sum(self.slack)
         self.problem = cp.Problem(cp.Minimize(cost), cons)
         if not self.problem.is_dpp():  # pragma: no cover - guards future edits of the form above
             raise RuntimeError("the batched constrained step is not DPP-compliant")
         self._options = dict(qp.options)  # the per-realization problem's solver settings
         self._theta = np.zeros((batch, width))
-        self._dummy_u = min(max(0.0, qp.u_min), qp.u_max)
+        # A dummy block's u(t-1): inside every input's bounds.
+        self._dummy_u = np.minimum(np.maximum(0.0, bounds.u_min), bounds.u_max)
 
     def solve(self, G: np.ndarray, E: np.ndarray, u_prev: np.ndarray, y_hat: np.ndarray,
               use: np.ndarray | None = None
@@ -114,16 +124,17 @@ class BatchedPredictiveQP:
 
         Parameters
         ----------
-        G : ndarray, shape (B, N, Nu)
-        E : ndarray, shape (B, N)
-        u_prev, y_hat : ndarray, shape (B,)
+        G : ndarray, shape (B, N ny, Nu nu)
+        E : ndarray, shape (B, N ny)
+        u_prev : ndarray, shape (B,) or (B, nu)
+        y_hat : ndarray, shape (B,) or (B, ny)
         use : ndarray of bool, shape (B,), optional
             Rows with False get a dummy block (``G = 0``, ``E = 0``, ``u(t-1)``
             inside the bounds); their results are meaningless.
 
         Returns
         -------
-        du : ndarray, shape (B, Nu), or None
+        du : ndarray, shape (B, Nu nu), or None
             ``None`` unless the stacked problem was solved.
         status : str
             cvxpy's status of the stack.
@@ -137,14 +148,14 @@ class BatchedPredictiveQP:
             ``sum(s)`` per block (zeros without output bounds).
         """
 
-        N, Nu, th = self.N, self.Nu, self._theta
-        th[:, :N * Nu] = G.transpose(0, 2, 1).reshape(self.B, N * Nu)  # columns j N ... (j + 1) N - 1: G[:, :, j]
-        th[:, N * Nu:N * Nu + N] = E
-        th[:, N * Nu + N] = u_prev
-        th[:, N * Nu + N + 1] = y_hat
+        R, C, nu, th = self.N * self.ny, self.Nu * self.nu, self.nu, self._theta
+        th[:, :R * C] = G.transpose(0, 2, 1).reshape(self.B, R * C)  # columns j R ... (j + 1) R - 1: G[:, :, j]
+        th[:, R * C:R * C + R] = E
+        th[:, R * C + R:R * C + R + nu] = u_prev.reshape(self.B, nu)
+        th[:, R * C + R + nu:] = y_hat.reshape(self.B, self.ny)
         if use is not None and not use.all():
             th[~use] = 0.0
-            th[~use, N * Nu + N] = self._dummy_u
+            th[np.ix_(~use, np.arange(R * C + R, R * C + R + nu))] = self._dummy_u
         self.theta.value = th
         status, _, solve_time, iterations, compile_time = solve_problem(self.problem, self.solver, self._options)
         ok = status in ("optimal", "optimal_inaccurate") and self.du.value is not None
@@ -153,6 +164,26 @@ class BatchedPredictiveQP:
         if ok:
             slack = self.slack.value.sum(axis=1) if self.slack is not None else np.zeros(self.B)
         return du, status, solve_time, compile_time, iterations, slack
+
+
+def _columns(expr, sense: str, bound, offset=None, slack=None) -> list:
+    """Row-wise ``expr <= bound - offset`` (``>=`` alike), or with a slack ``expr <= bound + slack``
+    (``expr >= bound - slack``), on the columns where ``bound`` (one value per column) is finite;
+    none if ``bound`` is None. With one value for every column (one channel) the bound is that
+    number, as the single-channel problem is written."""
+    if bound is None:
+        return []
+    finite = np.isfinite(bound)
+    if not finite.all():
+        cols = np.flatnonzero(finite)
+        expr, bound = expr[:, cols], bound[cols]
+        offset = None if offset is None else offset[:, cols]
+        slack = None if slack is None else slack[:, cols]
+    value = float(bound[0]) if np.all(bound == bound[0]) else bound[None, :]
+    if slack is not None:
+        return [expr <= value + slack] if sense == "<=" else [expr >= value - slack]
+    rhs = value if offset is None else value - offset
+    return [expr <= rhs] if sense == "<=" else [expr >= rhs]
 
 
 class ConstrainedRun(PredictiveRun):
@@ -164,31 +195,48 @@ class ConstrainedRun(PredictiveRun):
     (:mod:`~toolbox.controllers.solvers`), and ``qp_compile_time`` (share of cvxpy's
     parameter application), ``qp_step_time`` (share of the whole step's wall time:
     estimator, parameters, solve, fallbacks), ``qp_violation`` (by how much the
-    applied input breaks a hard bound, 0 if none), ``qp_slack`` with output bounds.
+    applied input breaks a hard bound, 0 if none; with several inputs the largest
+    over them), ``qp_slack`` with output bounds.
+
+    With ``ny`` outputs and ``nu`` inputs the histories are the plant's (channel-last),
+    the step returns ``(B, nu)``, and a realization's whole move is one block of the
+    stacked problem (``Nu nu`` variables); its record is the realization's (a projection
+    of any input marks it ``PROJECTED``).
     """
 
-    def __init__(self, config, batch: int, steps: int):
-        super().__init__(config, batch, steps)
+    def __init__(self, config, batch: int, steps: int, ny: int = 1, nu: int = 1):
+        super().__init__(config, batch, steps, ny, nu)
         self.records = SolverRecords(batch, steps)
         shape = (steps + 1, batch)
         self.compile_time = np.full(shape, np.nan)
         self.step_time = np.full(shape, np.nan)
         self.violation = np.full(shape, np.nan)
-        self.slack = np.full(shape, np.nan) if config.y_min > -math.inf or config.y_max < math.inf else None
-        self.stacked = BatchedPredictiveQP(batch, config.qp())
+        self.single = (ny, nu) == (1, 1)
+        qp = config.qp(ny, nu)
+        self.slack = np.full(shape, np.nan) if qp.output_bounds else None
+        self.stacked = BatchedPredictiveQP(batch, qp)
+        # The hard bounds as the checks apply them: the fields (numbers) for one channel, else one per input.
+        b = qp.bounds
+        self._bounds = (config.u_min, config.u_max, config.du_max) if self.single else (b.u_min, b.u_max, b.du_max)
+        self._law_lam = qp.lam  # law (22)'s weight per column of G1, for the fallback
         self._singles = None  # per-realization problems, built only if a stacked solve fails
 
     def step(self, t, y_hat, dy_hat, u, y_star, arrived=None) -> np.ndarray:
-        cfg, rec = self.config, self.records
+        cfg, rec, single = self.config, self.records, self.single
+        u_min, u_max, du_max = self._bounds
         start = time.perf_counter()
         u_prev = np.asarray(u[t - 1], dtype=float)
         phi = self.estimate(t, dy_hat, u)
         G = prediction_matrix(self.phi_sequence(phi), cfg.N)
         yh = y_hat[t]
-        E = y_star[t + 1:t + cfg.N + 1][None, :] - yh[:, None]
-        valid = np.isfinite(G).all(axis=(1, 2)) & np.isfinite(E).all(axis=1) & np.isfinite(u_prev) & np.isfinite(yh)
-        low, high = feasible_interval(u_prev, cfg.u_min, cfg.u_max, cfg.du_max)
-        infeasible = valid & ~(low <= high)  # no ΔU_0 keeps both hard bounds: the QP has no solution
+        if single:
+            E = y_star[t + 1:t + cfg.N + 1][None, :] - yh[:, None]
+        else:  # rows by step, then output
+            E = (y_star[t + 1:t + cfg.N + 1][None] - yh[:, None, :]).reshape(yh.shape[0], -1)
+        valid = (np.isfinite(G).all(axis=(1, 2)) & np.isfinite(E).all(axis=1) & _every(np.isfinite(u_prev))
+                 & _every(np.isfinite(yh)))
+        low, high = feasible_interval(u_prev, u_min, u_max, du_max)
+        infeasible = valid & ~_every(low <= high)  # no ΔU_0 keeps both hard bounds: the QP has no solution
         use = valid & ~infeasible
         out = np.array(u_prev)
         n = max(int(use.sum()), 1)
@@ -196,13 +244,13 @@ class ConstrainedRun(PredictiveRun):
             du, status, solve_time, compile_time, iterations, slack = self.stacked.solve(G, E, u_prev, yh, use)
             if du is not None:
                 rows = np.flatnonzero(use)
-                applied, projected = project(u_prev[rows] + du[rows, 0], u_prev[rows], cfg.u_min, cfg.u_max,
-                                             cfg.du_max)
+                first = du[rows, 0] if single else du[rows, : self.stacked.nu]
+                applied, projected = project(u_prev[rows] + first, u_prev[rows], u_min, u_max, du_max)
                 out[rows] = applied
                 rec.status[t, rows] = STATUS_OF[status]
                 rec.iterations[t, rows] = iterations
                 rec.solve_time[t, rows] = solve_time / n
-                rec.fallback[t, rows] = np.where(projected, Fallback.PROJECTED, Fallback.NONE)
+                rec.fallback[t, rows] = np.where(_any(projected), Fallback.PROJECTED, Fallback.NONE)
                 self.compile_time[t, rows] = compile_time / n
                 if self.slack is not None:
                     self.slack[t, rows] = slack[rows]
@@ -216,19 +264,20 @@ class ConstrainedRun(PredictiveRun):
         skipped = ~valid
         if skipped.any():  # non-finite data: hold u(t-1), clipped into the bounds
             rec.status[t, skipped], rec.fallback[t, skipped] = SolverStatus.SKIPPED, Fallback.HOLD
-            out[skipped] = clip_to_feasible(u_prev[skipped], u_prev[skipped], cfg.u_min, cfg.u_max, cfg.du_max)
-        self.violation[t] = np.maximum.reduce([np.zeros_like(out), out - cfg.u_max, cfg.u_min - out,
-                                               np.abs(out - u_prev) - cfg.du_max])
-        self.step_time[t] = (time.perf_counter() - start) / max(out.size, 1)
+            out[skipped] = clip_to_feasible(u_prev[skipped], u_prev[skipped], u_min, u_max, du_max)
+        excess = np.maximum.reduce([np.zeros_like(out), out - u_max, u_min - out, np.abs(out - u_prev) - du_max])
+        self.violation[t] = excess if single else excess.max(axis=1)
+        self.step_time[t] = (time.perf_counter() - start) / max(out.shape[0], 1)
         return out
 
-    def _solve_alone(self, t, b, G, E, u_prev, y_hat) -> float:
+    def _solve_alone(self, t, b, G, E, u_prev, y_hat):
         """One realization's QP on its own (after a failed stacked solve)."""
         cfg, rec = self.config, self.records
+        u_min, u_max, du_max = self._bounds
         if self._singles is None:
             self._singles = [None] * self.stacked.B
         if self._singles[b] is None:
-            self._singles[b] = cfg.qp()
+            self._singles[b] = cfg.qp(self.stacked.ny, self.stacked.nu)
         res = self._singles[b].solve(G, E, u_prev, y_hat)
         rec.status[t, b] = STATUS_OF.get(res.status, SolverStatus.OTHER)
         rec.iterations[t, b], rec.solve_time[t, b] = res.iterations, res.wall_time
@@ -238,16 +287,18 @@ class ConstrainedRun(PredictiveRun):
         if not res.solved:
             log.info("t=%d realization %d: QP %s, fell back to law (22) clipped", t, b, res.status)
             return self._law_step(t, b, G, E, u_prev)
-        applied, projected = project(u_prev + res.du[0], u_prev, cfg.u_min, cfg.u_max, cfg.du_max)
-        rec.fallback[t, b] = Fallback.PROJECTED if projected else Fallback.NONE
-        return float(applied)
+        first = res.du[0] if self.single else res.du[: self.stacked.nu]
+        applied, projected = project(u_prev + first, u_prev, u_min, u_max, du_max)
+        rec.fallback[t, b] = Fallback.PROJECTED if np.any(projected) else Fallback.NONE
+        return float(applied) if self.single else applied
 
-    def _law_step(self, t, b, G, E, u_prev) -> float:
+    def _law_step(self, t, b, G, E, u_prev):
         """Law (22)'s step clipped into the bounds: the fallback of a failed or infeasible QP."""
-        cfg = self.config
         self.records.fallback[t, b] = Fallback.LAW
-        law = predictive_increments(G[None], E[None], cfg.lam)[0, 0]
-        return float(clip_to_feasible(u_prev + law, u_prev, cfg.u_min, cfg.u_max, cfg.du_max))
+        law = predictive_increments(G[None], E[None], self._law_lam)[0]
+        law = law[0] if self.single else law[: self.stacked.nu]
+        step = clip_to_feasible(u_prev + law, u_prev, *self._bounds)
+        return float(step) if self.single else step
 
     def signals(self) -> dict[str, np.ndarray]:
         out = {"phi": self.phi_log, **self.records.signals(), "qp_compile_time": self.compile_time,
