@@ -13,10 +13,8 @@ run's row ``k`` is the toolbox's ``t = k + 1``, first step 2, every signal 0 bef
 reference ``data[m] = y_star(m - 1)``.
 
 Example 5.1 starts from the input ``u(1) = [1, 1]``, which the law's first step reads as
-``u(t-1)`` and the estimator's second step as ``u(t-2)``. The loop's input history is 0
-before the first step, so the run here shifts the input: the toolbox's ``u`` is the
-script's minus ``[1, 1]``, and the plant adds ``[1, 1]`` back. The law, a sum of
-increments, is the same law; only the rounding of ``u`` changes (one addition).
+``u(t-1)`` and the estimator's second step as ``u(t-2)``: the plant holds it before the
+first step (:attr:`~toolbox.plants.Plant.initial_input`).
 
 Tolerance: ``1e-8`` of each signal's largest magnitude (at least 1). The scripts add in
 other orders (``norm(du)^2`` against a sum of squares, LAPACK's SVD for the spectral
@@ -38,41 +36,18 @@ import toolbox
 from toolbox.controllers import MFAC
 from toolbox.errors import TheoremConditionWarning
 from toolbox.network import Network
-from toolbox.plants import ArrayReference, BookExample51Plant, BookExample52Plant, ChannelReference, Plant, PlantRun
+from toolbox.plants import ArrayReference, BookExample51Plant, BookExample52Plant, ChannelReference
 
 RTOL = 1e-8
 
 
 @dataclasses.dataclass(frozen=True)
-class ShiftedInput(Plant):
-    """``plant`` driven by the loop's input plus ``offset`` (a run that starts from a nonzero input)."""
-
-    plant: Plant
-    offset: tuple[float, ...]
+class Example51(BookExample51Plant):
+    """Example 5.1's plant holding the script's ``u(1) = [1, 1]`` before the first step."""
 
     @property
-    def ny(self):
-        return self.plant.ny
-
-    @property
-    def nu(self):
-        return self.plant.nu
-
-    def start(self, batch):
-        return _ShiftedRun(self.plant.start(batch), np.asarray(self.offset))
-
-
-class _ShiftedRun(PlantRun):
-    channel_axis = True
-
-    def __init__(self, run, offset):
-        self.run, self.offset = run, offset
-
-    def initial_output(self, t):
-        return self.run.initial_output(t)
-
-    def step(self, t, y, u):
-        return self.run.step(t, y, u + self.offset)
+    def initial_input(self):
+        return (1.0, 1.0)
 
 
 def _reference(fx, channels, shift):
@@ -84,17 +59,16 @@ def _reference(fx, channels, shift):
     return refs[0] if channels == 1 else ChannelReference(tuple(refs))
 
 
-#: fixture: (plant, controller, channels, toolbox time minus the row's k, the input offset)
+#: fixture: (plant, controller, channels, toolbox time minus the row's k)
 CASES = {
-    "hou_ex5_1_cfdl_miso": lambda: (ShiftedInput(BookExample51Plant(y0=0.5), (1.0, 1.0)), MFAC.hou_5_1(), 1, 0,
-                                    np.array([1.0, 1.0])),
-    "hou_ex5_2_cfdl_mimo": lambda: (BookExample52Plant(x0=(0.5, 0, 0.5, 0)), MFAC.hou_5_2(), 2, 0, 0.0),
-    "pang_chap8_04_cfdl_mimo": lambda: (BookExample52Plant(), MFAC.pang_8_4(), 2, 1, 0.0),
+    "hou_ex5_1_cfdl_miso": lambda: (Example51(y0=0.5), MFAC.hou_5_1(), 1, 0),
+    "hou_ex5_2_cfdl_mimo": lambda: (BookExample52Plant(x0=(0.5, 0, 0.5, 0)), MFAC.hou_5_2(), 2, 0),
+    "pang_chap8_04_cfdl_mimo": lambda: (BookExample52Plant(), MFAC.pang_8_4(), 2, 1),
 }
 
 
 def _run(name):
-    plant, controller, ny, shift, offset = CASES[name]()
+    plant, controller, ny, shift = CASES[name]()
     fx = fixture(name)
     rows = len(fx["k"]) - 1
     steps = rows + shift - 1  # the last row's u needs the reference of the row after it
@@ -103,7 +77,7 @@ def _run(name):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", TheoremConditionWarning)
         res = toolbox.simulate(scenario, controller, seeds=[0])
-    return res, fx, shift, offset
+    return res, fx, shift
 
 
 def _close(got, expected, what):
@@ -116,15 +90,14 @@ def _close(got, expected, what):
 
 @pytest.mark.parametrize("name", sorted(CASES))
 def test_cfdl_mfac_with_channels_reproduces_the_published_code(name):
-    res, fx, shift, offset = _run(name)
+    res, fx, shift = _run(name)
     ny, nu = res.y.shape[-1], res.u.shape[-1]
     k = np.arange(2 if shift == 0 else 1, len(fx["k"]) - 1)  # the rows the law computed (the last: its u)
     t = k + shift
     for i in range(ny):
         _close(res.y[0, t, i], fx[f"y{i + 1}"][k], f"y{i + 1}")
     for j in range(nu):
-        _close(res.u[0, t, j] + np.atleast_1d(offset)[j % np.atleast_1d(offset).size], fx[f"u{j + 1}"][k],
-               f"u{j + 1}")
+        _close(res.u[0, t, j], fx[f"u{j + 1}"][k], f"u{j + 1}")
         for i in range(ny):
             _close(res.phi[0, t, i, j], fx[f"phi_{i + 1}{j + 1}"][k], f"phi_{i + 1}{j + 1}")
     # not a trivial run: the inputs and the estimate move
@@ -134,7 +107,7 @@ def test_cfdl_mfac_with_channels_reproduces_the_published_code(name):
 
 def test_the_chap8_04_run_fires_the_dominance_resets_the_preset_reproduces():
     # the fixture's own record: the off-diagonal test fires at k = 2 ... 11 (docs); the preset resets there too
-    res, fx, shift, _ = _run("pang_chap8_04_cfdl_mimo")
+    res, fx, shift = _run("pang_chap8_04_cfdl_mimo")
     phi0 = np.asarray(MFAC.pang_8_4().law.phi0)
     resets = [k for k in range(2, 12) if np.any(res.phi[0, k + shift] == phi0)]
     assert resets, "no element back at its initial value in the first steps"
