@@ -19,7 +19,7 @@ first step (:attr:`~toolbox.plants.Plant.initial_input`).
 Tolerance: ``1e-8`` of each signal's largest magnitude (at least 1). The scripts add in
 other orders (``norm(du)^2`` against a sum of squares, LAPACK's SVD for the spectral
 norm), so steps may differ in their last bits, and 300 closed-loop steps carry that
-forward. Measured: at most 8e-16 (Example 5.1), 6e-16 (5.2) and 4e-16 (chap8_04) of the
+forward. Measured: at most 4.3e-16 (Example 5.1), 5.6e-16 (5.2) and 4.1e-16 (chap8_04) of the
 scale. A wrong norm or reset rule moves ``u`` by 0.09 to 0.34, a ``lam`` 3 % off by 0.03.
 """
 
