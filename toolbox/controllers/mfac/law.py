@@ -13,7 +13,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from ...channels import channel_matrix, channel_values, per_channel_field, require_square
+from ...channels import channel_field, channel_matrix, channel_values, require_square
 from ...errors import ParameterError
 from ...validation import check_choice, check_real, set_field
 from ..base import Law, LawRun
@@ -28,6 +28,11 @@ __all__ = ["EstimatorLaw", "OutputLimits", "DataDrivenRun", "PAPER_PARAMETERS", 
 PAPER_PARAMETERS = dict(
     eps=1e-3, lam=18.0, mu=1e-4, eta=1.0, delta=0.5, M=10.0, phi0=1.5, theta0=(0.3, 0.3, 0.3), N=5, Nu=1, n_p=3
 )
+
+
+def _per_channel(name: str, value, **bounds) -> float | tuple[float, ...]:
+    """One number or one per channel, each in the range ``bounds`` of :func:`~toolbox.validation.check_real`."""
+    return channel_field(name, value, lambda n, v: check_real(n, v, **bounds))
 
 
 def check_estimator_constants(law: Law, *, lam_per_input: bool = False) -> None:
@@ -49,8 +54,8 @@ def check_estimator_constants(law: Law, *, lam_per_input: bool = False) -> None:
     set_field(law, "eta", check_real("eta", law.eta, low=0.0, high=1.0, low_open=True))
     for name in ("mu", "eps"):
         set_field(law, name, check_real(name, getattr(law, name), low=0.0, low_open=True))
-    check = per_channel_field if lam_per_input else check_real
-    set_field(law, "lam", check("lam", law.lam, low=0.0, low_open=True))
+    set_field(law, "lam", _per_channel("lam", law.lam, low=0.0, low_open=True) if lam_per_input
+              else check_real("lam", law.lam, low=0.0, low_open=True))
 
 
 def _check_phi0(value) -> float | tuple[tuple[float, ...], ...]:
@@ -202,7 +207,7 @@ class EstimatorLaw(Law):
 
 
 def _limit_field(law, name: str, **bounds) -> None:
-    set_field(law, name, per_channel_field(name, getattr(law, name), **bounds))
+    set_field(law, name, _per_channel(name, getattr(law, name), **bounds))
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
