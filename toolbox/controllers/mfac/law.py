@@ -49,8 +49,8 @@ def check_estimator_constants(law: Law, *, lam_per_input: bool = False) -> None:
     set_field(law, "eta", check_real("eta", law.eta, low=0.0, high=1.0, low_open=True))
     for name in ("mu", "eps"):
         set_field(law, name, check_real(name, getattr(law, name), low=0.0, low_open=True))
-    check = per_channel_field if lam_per_input else check_real
-    set_field(law, "lam", check("lam", law.lam, low=0.0, low_open=True))
+    set_field(law, "lam", per_channel_field("lam", law.lam, low=0.0, low_open=True) if lam_per_input
+              else check_real("lam", law.lam, low=0.0, low_open=True))
 
 
 def _check_phi0(value) -> float | tuple[tuple[float, ...], ...]:
