@@ -13,7 +13,7 @@ import numpy as np
 
 from .errors import ParameterError
 
-__all__ = ["channel_values", "channel_matrix", "require_square"]
+__all__ = ["channel_values", "channel_matrix", "require_square", "channel_parameter"]
 
 
 def channel_values(name: str, value, count: int, *, what: str = "channel") -> np.ndarray:
@@ -82,3 +82,29 @@ def require_square(law: str, ny: int, nu: int) -> None:
     if ny != nu:
         raise ParameterError("plant channels", f"{ny} output(s), {nu} input(s)",
                              f"as many inputs as outputs: {law} needs a square plant")
+
+
+def channel_parameter(name: str, value, **limits) -> float | tuple[float, ...]:
+    """A parameter given as a number or one number per channel, each checked against ``limits``
+    (the keywords of :func:`toolbox.validation.check_real`), before the channel count is known.
+
+    Returns the float, or a tuple of floats (plain data, hashable) whose length
+    :func:`channel_values` checks once the plant's channels are known.
+
+    Raises
+    ------
+    ParameterError
+        Not a number or a flat sequence of numbers, or a value outside ``limits``.
+    """
+    from .validation import check_real
+
+    if np.ndim(value) == 0:
+        return check_real(name, value, **limits)
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ParameterError(name, value, "a real number or a sequence of them, one per channel") from None
+    if arr.ndim != 1 or arr.size == 0:
+        raise ParameterError(name, value, f"a real number or a flat sequence of them, one per channel; got shape "
+                                          f"{arr.shape}")
+    return tuple(check_real(f"{name}[{i}]", float(v), **limits) for i, v in enumerate(arr))

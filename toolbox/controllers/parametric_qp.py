@@ -92,8 +92,11 @@ class ParametricQP:
     batch : int
         Number of realizations ``B``.
     stages : int
-        Rows per block of ``A`` (a block holds one row per stage of the plan): row ``i`` of
-        a block moved one stage on is row ``i + 1``, the last keeps its own.
+        Stages of the plan: a block of ``A`` holds ``stages * channels`` rows, one per stage
+        and channel, time-major; row ``i`` of a block moved one stage on is row
+        ``i + channels`` (the same channel at the next stage), the last stage keeps its own.
+    channels : int, default 1
+        Rows per stage in a block (a plan of several inputs).
     settings : mapping, optional
         Overrides of :data:`DAQP_DEFAULTS`.
     check_tol : float, default 1e-10
@@ -103,8 +106,8 @@ class ParametricQP:
         Working sets whose solution map is kept (the oldest is dropped first).
     """
 
-    def __init__(self, H, F, A, offset, low, high, Xp, Z, *, batch: int, stages: int, settings=None,
-                 check_tol: float = 1e-10, cache_size: int = 256):
+    def __init__(self, H, F, A, offset, low, high, Xp, Z, *, batch: int, stages: int, channels: int = 1,
+                 settings=None, check_tol: float = 1e-10, cache_size: int = 256):
         import daqp  # here, not at import: the toolbox imports no solver until a law needs one
 
         self.H, self.F, self.A, self.O = (np.ascontiguousarray(v, dtype=float) for v in (H, F, A, offset))
@@ -118,8 +121,10 @@ class ParametricQP:
         with np.errstate(invalid="ignore"):  # an infinite bound stays infinite
             self._high_tol = self.high + self.check_tol * (1.0 + np.abs(self.high))
             self._low_tol = self.low - self.check_tol * (1.0 + np.abs(self.low))
-        stage = np.minimum(np.arange(stages) + 1, stages - 1)
-        self._shift = np.concatenate([stage + j * stages for j in range(self.m // stages)] + [np.zeros(0, np.intp)])
+        rows = stages * channels
+        within = np.arange(rows)
+        stage = np.minimum(within + channels, (stages - 1) * channels + within % channels)
+        self._shift = np.concatenate([stage + j * rows for j in range(self.m // rows)] + [np.zeros(0, np.intp)])
         self._model = daqp.Model
         self.models: list = [None] * batch
         self.active = np.zeros((batch, self.m), dtype=np.int8)  # +1 / -1: at the upper / lower bound

@@ -122,31 +122,40 @@ class Experiment(OfflineData):
         return cls(plant=scenario.plant, **keywords)
 
     def input_signal(self) -> np.ndarray:
-        """The ``length`` inputs ``u(t0) ... u(t0 + length - 1)``."""
+        """The ``length`` inputs ``u(t0) ... u(t0 + length - 1)``: shape ``(length,)`` for a
+        single-input plant, ``(length, nu)`` for a plant of ``nu`` inputs (each input its own
+        draws, from one stream filled time-major)."""
         rng = np.random.default_rng(np.random.SeedSequence(self.seed, spawn_key=(0,)))
-        n = self.length
+        n, nu = self.length, self.plant.nu
+        # with one input the shape (n,) draws what (n, 1) would, in the same order
+        shape = (lambda k: (k,)) if nu == 1 else (lambda k: (k, nu))
         if self.signal == "prbs":
-            base = np.repeat(rng.choice((-1.0, 1.0), size=-(-n // self.hold)), self.hold)[:n]
+            base = np.repeat(rng.choice((-1.0, 1.0), size=shape(-(-n // self.hold))), self.hold, axis=0)[:n]
         elif self.signal == "uniform":
-            base = rng.uniform(-1.0, 1.0, size=n)
+            base = rng.uniform(-1.0, 1.0, size=shape(n))
         else:
-            base = rng.standard_normal(n)
+            base = rng.standard_normal(shape(n))
         return self.offset + self.amplitude * base
 
     def samples(self) -> tuple[np.ndarray, np.ndarray]:
-        """Run the experiment: ``u_d[k] = u(t0 + k)``, ``y_d[k] = y(t0 + k + 1)``."""
+        """Run the experiment: ``u_d[k] = u(t0 + k)``, ``y_d[k] = y(t0 + k + 1)``; 1-D for a
+        single-input single-output plant, else ``(length, nu)`` and ``(length, ny)``."""
         n, t0 = self.length, self.t0
-        u = np.zeros((t0 + n + 1, 1))
-        y = np.zeros((t0 + n + 1, 1))
-        u[t0 : t0 + n, 0] = self.input_signal()
+        ny, nu = self.plant.ny, self.plant.nu
+        multi = (ny, nu) != (1, 1)
+        # a plant of several channels steps on (time, batch, channel) histories, a SISO one on (time, batch)
+        u = np.zeros((t0 + n + 1, 1, nu) if multi else (t0 + n + 1, 1))
+        y = np.zeros((t0 + n + 1, 1, ny) if multi else (t0 + n + 1, 1))
+        u[t0 : t0 + n, 0] = self.input_signal().reshape(n, nu) if multi else self.input_signal()
         run = start_plant(self.plant, 1)
+        views = (y, u) if multi or not getattr(run, "channel_axis", False) else (y[..., None], u[..., None])
         with np.errstate(all="ignore"):
             for t in range(t0, t0 + n):
-                y[t + 1] = run.step(t, y, u)
+                y[t + 1] = np.reshape(run.step(t, *views), y.shape[1:])
         u_d, y_d = u[t0 : t0 + n, 0].copy(), y[t0 + 1 : t0 + n + 1, 0].copy()
         if self.noise_std > 0:
             rng = np.random.default_rng(np.random.SeedSequence(self.seed, spawn_key=(1,)))
-            y_d += self.noise_std * rng.standard_normal(n)
+            y_d += self.noise_std * rng.standard_normal(y_d.shape)
         if not np.all(np.isfinite(y_d)):
             raise ParameterError("data", self, "an experiment whose outputs stay finite")
         return u_d, y_d
@@ -160,9 +169,10 @@ class RecordedData(OfflineData):
     Parameters
     ----------
     u : array_like
-        ``u_d[k] = u(k)``, finite, 1-D.
+        ``u_d[k] = u(k)``, finite: 1-D for one input, ``(T, nu)`` for ``nu`` inputs.
     y : array_like
-        ``y_d[k] = y(k + 1)``, the output that ``u_d[k]`` produced; as long as ``u``.
+        ``y_d[k] = y(k + 1)``, the output that ``u_d[k]`` produced: 1-D for one output,
+        ``(T, ny)`` for ``ny`` outputs; as many samples ``T`` as ``u``.
     """
 
     u: Any
@@ -172,16 +182,29 @@ class RecordedData(OfflineData):
         arrays = []
         for name in ("u", "y"):
             try:
-                arr = np.array(getattr(self, name), dtype=float).reshape(-1)
+                arr = np.array(getattr(self, name), dtype=float)
             except (TypeError, ValueError):
-                raise ParameterError(f"data.{name}", getattr(self, name), "a 1-D array of numbers") from None
-            if arr.size < 2 or not np.all(np.isfinite(arr)):
-                raise ParameterError(f"data.{name}", f"{arr.size} values", "at least 2 finite values")
+                raise ParameterError(f"data.{name}", getattr(self, name), "an array of numbers, shape (T,) or "
+                                                                         "(T, channels)") from None
+            if arr.ndim > 2 or (arr.ndim == 2 and arr.shape[1] < 1):
+                raise ParameterError(f"data.{name}", f"shape {arr.shape}", "shape (T,) or (T, channels): one row "
+                                                                          "per sample, one column per channel")
+            if arr.ndim == 2 and arr.shape[1] == 1:
+                arr = arr[:, 0]  # one channel: the single-channel form
+            if arr.ndim < 2:
+                arr = arr.reshape(-1)
+            if arr.shape[0] < 2 or not np.all(np.isfinite(arr)):
+                raise ParameterError(f"data.{name}", f"{arr.shape[0]} samples", "at least 2 samples of finite values")
             arr.setflags(write=False)
             set_field(self, name, arr)
             arrays.append(arr)
-        if arrays[0].size != arrays[1].size:
-            raise ParameterError("data.y", f"{arrays[1].size} values", f"as many as u ({arrays[0].size})")
+        if arrays[0].shape[0] != arrays[1].shape[0]:
+            raise ParameterError("data.y", f"{arrays[1].shape[0]} samples", f"as many as u ({arrays[0].shape[0]})")
+
+    @property
+    def channels(self) -> tuple[int, int]:
+        """``(ny, nu)``: the data's output and input channels."""
+        return _columns(self.y), _columns(self.u)
 
     def samples(self) -> tuple[np.ndarray, np.ndarray]:
         return self.u.copy(), self.y.copy()
@@ -192,52 +215,77 @@ class RecordedData(OfflineData):
     __hash__ = None
 
 
+def _columns(x: np.ndarray) -> int:
+    """Channels of a data array: 1 for a 1-D one, else its columns."""
+    return 1 if np.ndim(x) < 2 else int(np.shape(x)[1])
+
+
 def hankel(x: np.ndarray, depth: int) -> np.ndarray:
-    """Hankel matrix of depth ``depth``: ``H[i, j] = x[i + j]``, shape ``(depth, len(x) - depth + 1)``."""
-    x = np.asarray(x, dtype=float).reshape(-1)
-    if depth < 1 or x.size - depth + 1 < 1:
-        raise ParameterError("depth", depth, f"1 <= depth <= len(x) = {x.size}")
-    return np.lib.stride_tricks.sliding_window_view(x, depth).T.copy()
+    """Block-Hankel matrix of depth ``depth``: block row ``i``, column ``j`` is ``x[i + j]``.
+
+    ``x`` of shape ``(T,)`` gives ``H[i, j] = x[i + j]``, shape ``(depth, T - depth + 1)``;
+    ``x`` of shape ``(T, n)`` (``n`` channels) gives ``H[i n + c, j] = x[i + j, c]``, shape
+    ``(depth n, T - depth + 1)``: the channels of one sample are consecutive rows.
+    """
+    x = np.asarray(x, dtype=float)
+    x = x.reshape(-1, 1) if x.ndim < 2 else x
+    T, n = x.shape
+    if depth < 1 or T - depth + 1 < 1:
+        raise ParameterError("depth", depth, f"1 <= depth <= len(x) = {T}")
+    # (cols, n, depth) -> (depth, n, cols): a copy of the same numbers, in block rows
+    return np.lib.stride_tricks.sliding_window_view(x, depth, axis=0).transpose(2, 1, 0).reshape(depth * n, -1)
 
 
 def persistency_of_excitation(u_d: np.ndarray, order: int, rtol: float = 1e-10) -> tuple[int, bool]:
-    """``(rank, ok)``: the numerical rank of ``hankel(u_d, order)`` and whether it is ``order``.
+    """``(rank, ok)``: the numerical rank of ``hankel(u_d, order)`` and whether it is full
+    (``order`` times the inputs).
 
     Willems' lemma needs order ``T_ini + N + n`` for a plant of order ``n``; a rank
-    below ``order`` (or fewer than ``2 order - 1`` samples) means it is not met.
+    below ``order nu`` (or fewer than ``(nu + 1) order - 1`` samples) means it is not met.
     """
-    u_d = np.asarray(u_d, dtype=float).reshape(-1)
-    if u_d.size - order + 1 < order:
+    u_d = np.asarray(u_d, dtype=float)
+    nu = _columns(u_d)
+    if u_d.shape[0] - order + 1 < order * nu:
         return 0, False
     s = np.linalg.svd(hankel(u_d, order), compute_uv=False)
     rank = int(np.sum(s > rtol * s[0])) if s[0] > 0 else 0
-    return rank, rank == order
+    return rank, rank == order * nu
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class HankelData:
-    """Block-Hankel data of one SISO record, rows ``[U_p; Y_p; U_f; Y_f]`` (``L = T_ini + N`` deep).
+    """Block-Hankel data of one record, rows ``[U_p; Y_p; U_f; Y_f]`` (``L = T_ini + N`` deep).
 
     Attributes
     ----------
-    H : ndarray, shape (2 L, T_d - L + 1)
-        Column ``j``: ``[u_d[j : j+T_ini]; y_d[j : j+T_ini]; u_d[j+T_ini : j+L]; y_d[j+T_ini : j+L]]``.
+    H : ndarray, shape ((nu + ny) L, T_d - L + 1)
+        Column ``j``: ``[u_d[j : j+T_ini]; y_d[j : j+T_ini]; u_d[j+T_ini : j+L]; y_d[j+T_ini : j+L]]``,
+        each block time-major (the channels of one sample consecutive; :func:`hankel`).
     T_ini, N : int
+    nu, ny : int
+        The data's input and output channels (1 and 1 for a SISO record).
     """
 
     H: np.ndarray
     T_ini: int
     N: int
+    nu: int = 1
+    ny: int = 1
 
     @classmethod
     def from_data(cls, u_d, y_d, T_ini: int, N: int) -> HankelData:
-        """Build from paired data; needs at least ``2 L`` columns (``3 L - 1`` samples)."""
-        u_d, y_d = np.asarray(u_d, dtype=float).reshape(-1), np.asarray(y_d, dtype=float).reshape(-1)
+        """Build from paired data; needs at least ``(nu + ny) L`` columns
+        (``(nu + ny + 1) L - 1`` samples)."""
+        u_d, y_d = np.asarray(u_d, dtype=float), np.asarray(y_d, dtype=float)
+        nu, ny = _columns(u_d), _columns(y_d)
         L = T_ini + N
-        if u_d.size - L + 1 < 2 * L:
-            raise ParameterError("data", f"{u_d.size} samples", f"at least 3 (T_ini + N) - 1 = {3 * L - 1}")
+        need = (nu + ny) * L
+        if u_d.shape[0] - L + 1 < need:
+            raise ParameterError("data", f"{u_d.shape[0]} samples", f"at least ({nu + ny} + 1) (T_ini + N) - 1 = "
+                                                                     f"{need + L - 1}")
         Hu, Hy = hankel(u_d, L), hankel(y_d, L)
-        return cls(np.vstack([Hu[:T_ini], Hy[:T_ini], Hu[T_ini:], Hy[T_ini:]]), T_ini, N)
+        pu, py = T_ini * nu, T_ini * ny
+        return cls(np.vstack([Hu[:pu], Hy[:py], Hu[pu:], Hy[py:]]), T_ini, N, nu, ny)
 
     @property
     def L(self) -> int:
@@ -249,11 +297,13 @@ class HankelData:
 class Reduced:
     """The DeePC problem of one realization with ``g`` eliminated.
 
-    Decision variables ``x = [sigma (n_sigma), u (N), y (N)]``; per-step parameters
-    ``theta = [u_ini (T_ini), y_ini (T_ini), y* (N), u(t-1)]``. Hard rows
+    Decision variables ``x = [sigma (n_sigma), u (N nu), y (N ny)]``; per-step parameters
+    ``theta = [u_ini (T_ini nu), y_ini (T_ini ny), y* (N ny), u(t-1) (nu)]``, every block
+    time-major (the channels of one sample consecutive). Hard rows
     ``A_x x + A_theta theta = 0`` (orthonormal ``A_x``); regularizer residual
     ``R_x x + R_theta theta`` (``None`` if there is none); ``consistency @ theta``: the
-    dropped, variable-free rows. ``rank``: the numerical rank used.
+    dropped, variable-free rows. ``rank``: the numerical rank used; ``nu``, ``ny``: the
+    input and output channels.
     """
 
     T_ini: int
@@ -265,34 +315,40 @@ class Reduced:
     R_theta: np.ndarray | None
     consistency: np.ndarray
     rank: int
+    nu: int = 1
+    ny: int = 1
 
     @property
     def n_x(self) -> int:
         """Number of decision variables."""
-        return self.n_sigma + 2 * self.N
+        return self.n_sigma + self.N * (self.nu + self.ny)
 
     @property
     def n_theta(self) -> int:
         """Length of the per-step parameter."""
-        return 2 * self.T_ini + self.N + 1
+        return self.T_ini * (self.nu + self.ny) + self.N * self.ny + self.nu
 
     def slices(self) -> dict[str, Any]:
-        """Where each block sits: ``sigma``, ``u``, ``y`` in ``x``; ``u_ini``, ``y_ini``, ``ref`` and
-        ``u_prev`` (an index) in ``theta``."""
-        s, N, T = self.n_sigma, self.N, self.T_ini
-        return {"sigma": slice(0, s), "u": slice(s, s + N), "y": slice(s + N, s + 2 * N),
-                "u_ini": slice(0, T), "y_ini": slice(T, 2 * T), "ref": slice(2 * T, 2 * T + N), "u_prev": 2 * T + N}
+        """Where each block sits: ``sigma``, ``u``, ``y`` in ``x``; ``u_ini``, ``y_ini``, ``ref`` in
+        ``theta``, and ``u_prev``, the index of ``u(t-1)``'s first channel (its ``nu`` channels follow)."""
+        s, N, T, nu, ny = self.n_sigma, self.N, self.T_ini, self.nu, self.ny
+        pu, py = T * nu, T * ny
+        return {"sigma": slice(0, s), "u": slice(s, s + N * nu), "y": slice(s + N * nu, s + N * (nu + ny)),
+                "u_ini": slice(0, pu), "y_ini": slice(pu, pu + py), "ref": slice(pu + py, pu + py + N * ny),
+                "u_prev": pu + py + N * ny}
 
 
-def _selection(T_ini: int, N: int, slack: bool) -> tuple[np.ndarray, np.ndarray]:
+def _selection(T_ini: int, N: int, slack: bool, nu: int = 1, ny: int = 1) -> tuple[np.ndarray, np.ndarray]:
     """``S_x, S_theta`` with ``w = S_x x + S_theta theta``."""
-    n_sig = T_ini if slack else 0
-    S_x = np.zeros((2 * (T_ini + N), n_sig + 2 * N))
-    S_t = np.zeros((2 * (T_ini + N), 2 * T_ini + N + 1))
-    S_t[: 2 * T_ini, : 2 * T_ini] = np.eye(2 * T_ini)
+    pu, py, fu, fy = T_ini * nu, T_ini * ny, N * nu, N * ny
+    n_sig = py if slack else 0
+    rows = pu + py + fu + fy
+    S_x = np.zeros((rows, n_sig + fu + fy))
+    S_t = np.zeros((rows, pu + py + fy + nu))
+    S_t[: pu + py, : pu + py] = np.eye(pu + py)
     if slack:
-        S_x[T_ini : 2 * T_ini, :n_sig] = np.eye(T_ini)
-    S_x[2 * T_ini :, n_sig:] = np.eye(2 * N)
+        S_x[pu : pu + py, :n_sig] = np.eye(py)
+    S_x[pu + py :, n_sig:] = np.eye(fu + fy)
     return S_x, S_t
 
 
@@ -316,9 +372,9 @@ def reduce_formulation(data: HankelData, *, regularizer: str = "norm", slack: bo
         Hard rows whose decision-variable part has a singular value below this are dropped.
     """
     check_choice("regularizer", regularizer, ("norm", "projection"))
-    T_ini, N = data.T_ini, data.N
+    T_ini, N, nu, ny = data.T_ini, data.N, data.nu, data.ny
     H = data.H
-    S_x, S_t = _selection(T_ini, N, slack)
+    S_x, S_t = _selection(T_ini, N, slack, nu, ny)
 
     def numerical_rank(s):
         found = int(np.sum(s > rank_tol * s[0])) if s.size and s[0] > 0 else 0
@@ -332,7 +388,7 @@ def reduce_formulation(data: HankelData, *, regularizer: str = "norm", slack: bo
         R = (U[:, :r] / s[:r]).T  # ||R w|| = ||H^+ w|| on range(H)
         E = U[:, r:].T  # H g = w is solvable iff E w = 0
     else:
-        nz = 2 * T_ini + N
+        nz = T_ini * (nu + ny) + N * nu  # the rows of [U_p; Y_p; U_f]
         Z, Yf = H[:nz], H[nz:]
         Uz, sz, Vzt = np.linalg.svd(Z, full_matrices=True)
         r = numerical_rank(sz)
@@ -343,9 +399,9 @@ def reduce_formulation(data: HankelData, *, regularizer: str = "norm", slack: bo
         # test below would take for rows of the regularizer instead of hard rows.
         W, gam, _ = np.linalg.svd(Yf - (Yf @ Vr) @ Vr.T, full_matrices=True)
         rg = int(np.sum(gam > rank_tol * sz[0])) if sz.size and sz[0] > 0 else 0
-        residual = np.hstack([-Phi, np.eye(N)])  # y - Phi z as a map of w = [z; y]
+        residual = np.hstack([-Phi, np.eye(N * ny)])  # y - Phi z as a map of w = [z; y]
         R = (W[:, :rg] / gam[:rg]).T @ residual
-        E = np.vstack([np.hstack([Uz[:, r:].T, np.zeros((nz - r, N))]), W[:, rg:].T @ residual])
+        E = np.vstack([np.hstack([Uz[:, r:].T, np.zeros((nz - r, N * ny))]), W[:, rg:].T @ residual])
     Ex, Et = E @ S_x, E @ S_t
     if Ex.shape[0]:
         P, lam, Qt = np.linalg.svd(Ex, full_matrices=True)
@@ -354,4 +410,4 @@ def reduce_formulation(data: HankelData, *, regularizer: str = "norm", slack: bo
     else:
         A_x, A_t, consistency = np.zeros((0, S_x.shape[1])), np.zeros((0, S_t.shape[1])), np.zeros((0, S_t.shape[1]))
     R_x, R_t = (R @ S_x, R @ S_t) if R.shape[0] else (None, None)
-    return Reduced(T_ini, N, T_ini if slack else 0, A_x, A_t, R_x, R_t, consistency, r)
+    return Reduced(T_ini, N, T_ini * ny if slack else 0, A_x, A_t, R_x, R_t, consistency, r, nu, ny)

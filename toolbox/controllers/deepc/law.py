@@ -46,6 +46,7 @@ from typing import Any
 
 import numpy as np
 
+from ...channels import channel_parameter, channel_values
 from ...errors import ParameterError, warn_caller
 from ...registry import register
 from ...rowwise import rows_times
@@ -76,10 +77,10 @@ class DeePCLaw(Law):
         Samples of the past that fix the initial condition, in [1, 1000] (at least the plant's lag).
     N : int, default 10
         Prediction horizon, in [1, 1000].
-    q : float, default 1.0
-        Weight on the squared tracking error, > 0.
-    w : float, default 0.1
-        Weight on the squared input change, >= 0.
+    q : float or sequence of float, default 1.0
+        Weight on the squared tracking error, > 0: a number, or one per output channel.
+    w : float or sequence of float, default 0.1
+        Weight on the squared input change, >= 0: a number, or one per input.
     lambda_g : float, default 0.0
         Weight of the regularizer on ``g``, >= 0 (0: none).
     regularizer : {"norm", "projection"}, default "norm"
@@ -97,10 +98,10 @@ class DeePCLaw(Law):
     order : int, optional
         An upper bound on the plant's order ``n``: checks that the data's input is
         persistently exciting of order ``T_ini + N + n`` and warns if not.
-    u_min, u_max : float, default -inf, inf
-        Hard input bounds.
-    du_max : float, default inf
-        Hard bound on ``|Δu|``, > 0.
+    u_min, u_max : float or sequence of float, default -inf, inf
+        Hard input bounds: a number, or one per input.
+    du_max : float or sequence of float, default inf
+        Hard bound on ``|Δu|``, > 0: a number, or one per input.
     incremental : bool, default False
         Use the differenced data ``(Δu(k), Δy(k+1))`` and plan increments: offset-free on
         piecewise-constant references even when the data's static gain is wrong.
@@ -125,10 +126,21 @@ class DeePCLaw(Law):
         :data:`~toolbox.controllers.deepc.qp.OSQP_DEFAULTS`, checked by one trial solve
         when the law is made (:func:`~toolbox.controllers.solvers.check_solver_options`).
 
+    Notes
+    -----
+    **Channels.** The data fix the law's channels: inputs ``u`` of shape ``(T, nu)`` and
+    outputs ``y`` of shape ``(T, ny)`` (1-D for one channel) give block-Hankel matrices
+    whose block rows hold the channels of one sample, the plan is ``N`` stages of ``nu``
+    inputs and ``ny`` outputs, and the cost sums every output's weighted squared error and
+    every input's weighted squared change. The plant must have the data's channels
+    (:meth:`check_channels`). With one input and one output this is the single-channel
+    problem itself, the same numbers.
+
     Raises
     ------
     ParameterError
-        A parameter outside its range, or options the solver refuses.
+        A parameter outside its range, a per-channel parameter of another length than the
+        data's channels, or options the solver refuses.
     """
 
     data: OfflineData | None = None
@@ -161,8 +173,9 @@ class DeePCLaw(Law):
                                                     "experiment on a scenario's plant)")
         set_field(self, "T_ini", check_window("T_ini", self.T_ini, low=1))
         set_field(self, "N", check_window("N", self.N, low=1))
-        set_field(self, "q", check_real("q", self.q, low=0.0, low_open=True))
-        for name in ("w", "lambda_g", "lambda_y"):
+        set_field(self, "q", channel_parameter("q", self.q, low=0.0, low_open=True))
+        set_field(self, "w", channel_parameter("w", self.w, low=0.0))
+        for name in ("lambda_g", "lambda_y"):
             set_field(self, name, check_real(name, getattr(self, name), low=0.0))
         set_field(self, "regularizer", check_choice("regularizer", self.regularizer, ("norm", "projection")))
         set_field(self, "slack_norm", check_choice("slack_norm", self.slack_norm, ("l2", "l1")))
@@ -171,10 +184,10 @@ class DeePCLaw(Law):
         for name in ("rank_tol", "row_tol"):
             set_field(self, name, check_real(name, getattr(self, name), low=0.0, low_open=True))
         for name in ("u_min", "u_max"):
-            set_field(self, name, check_real(name, getattr(self, name), allow_inf=True))
-        if not self.u_min < self.u_max:
+            set_field(self, name, channel_parameter(name, getattr(self, name), allow_inf=True))
+        if np.ndim(self.u_min) == 0 and np.ndim(self.u_max) == 0 and not self.u_min < self.u_max:
             raise ParameterError("u_min", self.u_min, f"< u_max = {self.u_max:g}")
-        set_field(self, "du_max", check_real("du_max", self.du_max, low=0.0, low_open=True, allow_inf=True))
+        set_field(self, "du_max", channel_parameter("du_max", self.du_max, low=0.0, low_open=True, allow_inf=True))
         for name in ("incremental", "polish", "batched"):
             if not isinstance(getattr(self, name), bool):
                 raise ParameterError(name, getattr(self, name), "True or False")
@@ -196,7 +209,10 @@ class DeePCLaw(Law):
         """The offline work, once: run the experiment, build H, reduce (as NMPC builds its NLP)."""
         u_d, y_d = self.data.samples()
         if self.incremental:  # (Δu(k), Δy(k+1)) keeps the pairing of (u(k), y(k+1))
-            u_d, y_d = np.diff(u_d), np.diff(y_d)
+            u_d, y_d = np.diff(u_d, axis=0), np.diff(y_d, axis=0)
+        ny, nu = (1 if np.ndim(y_d) < 2 else y_d.shape[1]), (1 if np.ndim(u_d) < 2 else u_d.shape[1])
+        object.__setattr__(self, "_channels", (ny, nu))
+        object.__setattr__(self, "_tuning", self._channel_tuning(ny, nu))
         hankel = HankelData.from_data(u_d, y_d, self.T_ini, self.N)
         # The reduction's SVD of the data matrix forms a square factor of its column count.
         cols = hankel.H.shape[1]
@@ -206,14 +222,15 @@ class DeePCLaw(Law):
         if self.order is not None:
             pe = persistency_of_excitation(u_d, self.T_ini + self.N + self.order)
             if not pe[1]:
-                warn_caller(f"DeePCLaw: the data's input is not persistently exciting of order "
-                            f"{self.T_ini + self.N + self.order} (rank {pe[0]}); the data may not describe "
-                            "every trajectory of the plant", UserWarning)
+                order = self.T_ini + self.N + self.order
+                warn_caller(f"DeePCLaw: the data's input is not persistently exciting of order {order} (rank {pe[0]} "
+                            f"of {order * nu}); the data may not describe every trajectory of the plant", UserWarning)
         reduced = reduce_formulation(hankel, regularizer=self.regularizer, slack=self.lambda_y > 0, rank=self.rank,
                                      rank_tol=self.rank_tol, row_tol=self.row_tol)
         path = self.qp
+        tuning = self._tuning
         if path != "cvxpy":
-            why = dense_applies(reduced, q=self.q, w=self.w, lambda_g=self.lambda_g, lambda_y=self.lambda_y,
+            why = dense_applies(reduced, q=tuning["q"], w=tuning["w"], lambda_g=self.lambda_g, lambda_y=self.lambda_y,
                                 slack_norm=self.slack_norm, incremental=self.incremental)
             if why is not None and path == "dense":
                 raise ParameterError("qp", path, f"'auto' or 'cvxpy' for this problem (the dense path needs {why})")
@@ -222,6 +239,38 @@ class DeePCLaw(Law):
         object.__setattr__(self, "_hankel", hankel)
         object.__setattr__(self, "_reduced", reduced)
         object.__setattr__(self, "_pe", pe)
+
+    def _channel_tuning(self, ny: int, nu: int) -> dict[str, Any]:
+        """The weights and bounds for ``ny`` outputs and ``nu`` inputs: a number stays a number,
+        one value per channel becomes an array after its length is checked."""
+        counts = {"q": (ny, "output channel"), "w": (nu, "input"), "u_min": (nu, "input"), "u_max": (nu, "input"),
+                  "du_max": (nu, "input")}
+        out = {}
+        for name, (count, what) in counts.items():
+            value = getattr(self, name)
+            out[name] = value if np.ndim(value) == 0 else channel_values(name, value, count, what=what)
+        if not np.all(np.asarray(out["u_min"]) < np.asarray(out["u_max"])):
+            raise ParameterError("u_min", self.u_min, f"< u_max = {self.u_max} on every input")
+        return out
+
+    def check_channels(self, ny: int, nu: int) -> None:
+        """Refuse a plant whose channels are not the data's.
+
+        Raises
+        ------
+        ParameterError
+            Naming the plant's channels and the data's.
+        """
+        if (ny, nu) != self._channels:
+            dy, du = self._channels
+            raise ParameterError("plant channels", f"{ny} output(s), {nu} input(s)",
+                                 f"the data's channels, {dy} output(s) and {du} input(s) (y of shape (T, {dy}), u of "
+                                 f"shape (T, {du}))")
+
+    @property
+    def channels(self) -> tuple[int, int]:
+        """``(ny, nu)``: the output and input channels of the data (and so of the plant)."""
+        return self._channels
 
     @property
     def horizon(self) -> int:
@@ -249,24 +298,26 @@ class DeePCLaw(Law):
 
     def problem(self, batch: int) -> DenseDeePC | BatchedDeePC:
         """A fresh problem for ``batch`` realizations, on the path of :attr:`qp_path`."""
+        tuning = self._tuning
         if self._path == "dense":
-            return DenseDeePC(self._reduced, batch, q=self.q, w=self.w, lambda_g=self.lambda_g, lambda_y=self.lambda_y,
-                              u_min=self.u_min, u_max=self.u_max, du_max=self.du_max, incremental=self.incremental)
-        return BatchedDeePC(self._reduced, batch, q=self.q, w=self.w, lambda_g=self.lambda_g, lambda_y=self.lambda_y,
-                            slack_norm=self.slack_norm, u_min=self.u_min, u_max=self.u_max, du_max=self.du_max,
-                            solver=self.solver, solver_options=self.solver_options, incremental=self.incremental,
-                            polish=self.polish)
+            return DenseDeePC(self._reduced, batch, lambda_g=self.lambda_g, lambda_y=self.lambda_y,
+                              incremental=self.incremental, **tuning)
+        return BatchedDeePC(self._reduced, batch, lambda_g=self.lambda_g, lambda_y=self.lambda_y,
+                            slack_norm=self.slack_norm, solver=self.solver, solver_options=self.solver_options,
+                            incremental=self.incremental, polish=self.polish, **tuning)
 
     @property
     def lookback(self) -> int:
         """``T_ini + 1``: the initial window and, in incremental form, one sample before it."""
         return self.T_ini + 1
 
-    def start(self, batch: int, steps: int) -> DeePCRun:
+    def start(self, batch: int, steps: int, ny: int = 1, nu: int = 1) -> DeePCRun:
+        self.check_channels(ny, nu)
         return DeePCRun(self, batch, steps)
 
     def __getstate__(self):  # the offline work is not plain data: redone on unpickling
-        return {k: v for k, v in self.__dict__.items() if k not in ("_hankel", "_reduced", "_pe", "_path")}
+        return {k: v for k, v in self.__dict__.items()
+                if k not in ("_hankel", "_reduced", "_pe", "_path", "_channels", "_tuning")}
 
     def __setstate__(self, state):
         self.__dict__.update(state)
@@ -283,6 +334,10 @@ class DeePCRun(LawRun):
     ``deepc_polished`` (1: the polish was accepted; always 0 on the dense path).
     When a solve fails the run applies the next input of the last successful plan while it
     lasts (``Fallback.PLAN``), else holds ``u(t-1)`` (``HOLD``), clipped into the bounds.
+    With several channels the histories have a last channel axis and ``step`` returns
+    ``(B, nu)``; single-channel histories are read through views with a channel axis of one
+    and ``step`` returns ``(B,)``: one computation, the same numbers. ``plan`` holds each
+    realization's plan time-major, ``(B, N nu)``.
     """
 
     #: The last successful plan and its age (the fallback's memory; ``theta`` is refilled every step).
@@ -301,30 +356,47 @@ class DeePCRun(LawRun):
         self.consistency = np.full(shape, np.nan)
         self.polished = np.zeros(shape, dtype=np.int8)
         self.theta = np.zeros((batch, red.n_theta))
-        self.plan = np.full((batch, red.N), np.nan)  # the last successful plan of u(t) ... u(t+N-1)
+        self.plan = np.full((batch, red.N * red.nu), np.nan)  # the last successful plan of u(t) ... u(t+N-1)
         self.age = np.full(batch, -1, dtype=np.int64)  # steps since it was made; -1: none
+        tuning = law._tuning
+        self.bounds = tuple(np.asarray(tuning[k], dtype=float) for k in ("u_min", "u_max", "du_max"))
         T = red.T_ini
         self._ku, self._ky = np.arange(-T, 0), np.arange(-T + 1, 1)
+        first = self.sl["u_prev"]
+        self._u_prev = slice(first, first + red.nu)
+
+    @staticmethod
+    def _window(arr: np.ndarray) -> np.ndarray:
+        """A window ``(T, B, n)`` of a history as rows ``(B, T n)``, time-major."""
+        return arr.transpose(1, 0, 2).reshape(arr.shape[1], -1)
 
     def step(self, t, y_hat, dy_hat, u, y_star, arrived=None) -> np.ndarray:
-        law, red, sl, th = self.law, self.red, self.sl, self.theta
-        u_prev = np.array(u[t - 1], dtype=float)
+        single = np.ndim(u) == 2  # (time, B): a single-channel loop; read with a channel axis of one
+        if single:
+            y_hat, u, y_star = y_hat[..., None], u[..., None], np.asarray(y_star)[:, None]
+        out = self._step(t, y_hat, u, y_star)
+        return out[:, 0] if single else out
+
+    def _step(self, t, y_hat, u, y_star) -> np.ndarray:
+        law, red, sl, th, win = self.law, self.red, self.sl, self.theta, self._window
+        B, N, nu = self.batch, red.N, red.nu
+        u_prev = np.array(u[t - 1], dtype=float)  # (B, nu)
         ku, ky = np.maximum(t + self._ku, 0), np.maximum(t + self._ky, 0)  # before time 0 the histories are 0
-        ref = y_star[t + 1 : t + red.N + 1][None, :]
+        ref = y_star[t + 1 : t + N + 1].reshape(1, -1)  # (N, ny), time-major
         if law.incremental:
-            th[:, sl["u_ini"]] = (u[ku] - u[np.maximum(ku - 1, 0)]).T
-            th[:, sl["y_ini"]] = (y_hat[ky] - y_hat[np.maximum(ky - 1, 0)]).T
-            th[:, sl["ref"]] = ref - y_hat[t][:, None]
+            th[:, sl["u_ini"]] = win(u[ku] - u[np.maximum(ku - 1, 0)])
+            th[:, sl["y_ini"]] = win(y_hat[ky] - y_hat[np.maximum(ky - 1, 0)])
+            th[:, sl["ref"]] = (y_star[t + 1 : t + N + 1][None] - y_hat[t][:, None]).reshape(B, -1)
         else:
-            th[:, sl["u_ini"]] = u[ku].T
-            th[:, sl["y_ini"]] = y_hat[ky].T
+            th[:, sl["u_ini"]] = win(u[ku])
+            th[:, sl["y_ini"]] = win(y_hat[ky])
             th[:, sl["ref"]] = ref
-        th[:, sl["u_prev"]] = u_prev
+        th[:, self._u_prev] = u_prev
         finite = np.all(np.isfinite(th), axis=1)
         theta = np.where(finite[:, None], th, 0.0)  # a diverged realization must not poison the batch
         self.consistency[t] = np.max(np.abs(rows_times(theta, red.consistency.T)), axis=1, initial=0.0)
-        plans = np.full((self.batch, red.N), np.nan)
-        solved = np.zeros(self.batch, dtype=bool)
+        plans = np.full((B, N * nu), np.nan)
+        solved = np.zeros(B, dtype=bool)
         rec = self.records
         if self.dense:
             sol = self.problems[0].solve(theta, np.flatnonzero(finite))
@@ -347,25 +419,27 @@ class DeePCRun(LawRun):
             if sol.solved:
                 plans[rows] = sol.u
                 solved[rows] = True
+        plans = plans.reshape(B, N, nu)
         if law.incremental:
-            plans = u_prev[:, None] + np.cumsum(plans, axis=1)
-        solved &= finite & np.all(np.isfinite(plans), axis=1)
+            plans = u_prev[:, None, :] + np.cumsum(plans, axis=1)
+        solved &= finite & np.all(np.isfinite(plans), axis=(1, 2))
         return self._apply(t, plans, solved, finite, u_prev)
 
     def _apply(self, t, plans, solved, finite, u_prev):
-        law, rec, N = self.law, self.records, self.red.N
-        self.plan[solved] = plans[solved]
+        rec, N, bounds = self.records, self.red.N, self.bounds
+        plan = self.plan.reshape(self.batch, N, -1)  # a view: stage k of every plan
+        plan[solved] = plans[solved]
         self.age[solved] = 0
         self.age[~solved & (self.age >= 0)] += 1
         use_plan = ~solved & (self.age >= 1) & (self.age < N)
-        wanted = np.where(solved, plans[:, 0], u_prev)
+        wanted = np.where(solved[:, None], plans[:, 0], u_prev)
         rows = np.flatnonzero(use_plan)
-        wanted[rows] = self.plan[rows, self.age[rows]]
+        wanted[rows] = plan[rows, self.age[rows]]
         # a solution that breaks a hard bound by more than the optimizer base's tolerance is projected; a plan or
         # the held input is always clipped into the bounds
-        applied, projected = project(wanted, u_prev, law.u_min, law.u_max, law.du_max)
-        out = np.where(solved, applied, clip_to_feasible(wanted, u_prev, law.u_min, law.u_max, law.du_max))
-        rec.fallback[t] = np.where(solved, np.where(projected, Fallback.PROJECTED, Fallback.NONE),
+        applied, projected = project(wanted, u_prev, *bounds)
+        out = np.where(solved[:, None], applied, clip_to_feasible(wanted, u_prev, *bounds))
+        rec.fallback[t] = np.where(solved, np.where(projected.any(axis=1), Fallback.PROJECTED, Fallback.NONE),
                                    np.where(use_plan, Fallback.PLAN, Fallback.HOLD))
         rec.status[t, ~finite] = SolverStatus.SKIPPED
         self.age[~solved & (self.age >= N)] = -1

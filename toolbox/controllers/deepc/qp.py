@@ -88,11 +88,29 @@ class BatchSolution(NamedTuple):
 
 
 def _difference_maps(red: Reduced) -> tuple[np.ndarray, np.ndarray]:
-    """``Δu = U Dx^T + theta Dt^T``: ``Δu_0 = u_0 - u(t-1)``, ``Δu_k = u_k - u_{k-1}``."""
-    N = red.N
-    Dt = np.zeros((N, red.n_theta))
-    Dt[0, red.slices()["u_prev"]] = -1.0
-    return np.eye(N) - np.eye(N, k=-1), Dt
+    """``Δu = U Dx^T + theta Dt^T``: ``Δu_0 = u_0 - u(t-1)``, ``Δu_k = u_k - u_{k-1}`` (per input)."""
+    n, nu = red.N * red.nu, red.nu
+    Dt = np.zeros((n, red.n_theta))
+    first = red.slices()["u_prev"]
+    Dt[np.arange(nu), first + np.arange(nu)] = -1.0
+    return np.eye(n) - np.eye(n, k=-nu), Dt
+
+
+def _cumulative(N: int, channels: int) -> np.ndarray:
+    """The map from increments to their running sums over the horizon, channel by channel
+    (block lower-triangular; ``tril(ones(N, N))`` for one channel)."""
+    lower = np.tril(np.ones((N, N)))
+    return lower if channels == 1 else np.kron(lower, np.eye(channels))
+
+
+def stage_values(value, N: int, channels: int) -> np.ndarray:
+    """A weight or bound (a number, or one per channel) for every entry of a time-major plan of
+    ``N`` stages of ``channels`` values, shape ``(N channels,)``."""
+    return np.tile(np.broadcast_to(np.asarray(value, dtype=float), (channels,)), N)
+
+
+def _any_finite(value) -> bool:
+    return bool(np.isfinite(value).any())
 
 
 def dense_form(red: Reduced, *, q: float, w: float, lambda_g: float, lambda_y: float,
@@ -103,21 +121,23 @@ def dense_form(red: Reduced, *, q: float, w: float, lambda_g: float, lambda_y: f
     (up to a constant in ``theta``), the planned inputs are ``u = U_x x + U_theta theta`` and
     their increments ``Δu = D_x x + D_theta theta`` (``Δu_0 = u_0 - u(t-1)``).
     """
-    n, nt, N = red.n_x, red.n_theta, red.N
+    n, nt, N, nu, ny = red.n_x, red.n_theta, red.N, red.nu, red.ny
     sl = red.slices()
     eye = np.eye(n)
     sel_u, sel_y, sel_s = eye[sl["u"]], eye[sl["y"]], eye[sl["sigma"]]
     sel_ref = np.eye(nt)[sl["ref"]]
     Dx, Dt = _difference_maps(red)
     if incremental:
-        lower = np.tril(np.ones((N, N)))
-        Ysel, Dsel, Dth = lower @ sel_y, sel_u, np.zeros((N, nt))
-        Usel, Uth = lower @ sel_u, np.outer(np.ones(N), np.eye(nt)[sl["u_prev"]])
+        Ysel, Dsel, Dth = _cumulative(N, ny) @ sel_y, sel_u, np.zeros((N * nu, nt))
+        first = sl["u_prev"]
+        Usel, Uth = _cumulative(N, nu) @ sel_u, np.tile(np.eye(nt)[first : first + nu], (N, 1))
     else:
         Ysel, Dsel, Dth = sel_y, Dx @ sel_u, Dt
-        Usel, Uth = sel_u, np.zeros((N, nt))
-    P = q * Ysel.T @ Ysel + w * Dsel.T @ Dsel
-    C = -q * Ysel.T @ sel_ref + w * Dsel.T @ Dth
+        Usel, Uth = sel_u, np.zeros((N * nu, nt))
+    # per-channel weights scale the columns of Y', D' entry by entry: for a number, q * Y' itself
+    qv, wv = stage_values(q, N, ny), stage_values(w, N, nu)
+    P = (Ysel.T * qv) @ Ysel + (Dsel.T * wv) @ Dsel
+    C = (Ysel.T * -qv) @ sel_ref + (Dsel.T * wv) @ Dth
     if lambda_g > 0 and red.R_x is not None:
         P = P + lambda_g * red.R_x.T @ red.R_x
         C = C + lambda_g * red.R_x.T @ red.R_theta
@@ -159,18 +179,17 @@ class BatchedDeePC:
         sl = red.slices()
         self.X = X = cp.Variable((batch, red.n_x), name="x")
         self.theta = th = cp.Parameter((batch, red.n_theta), name="theta")
-        N = red.N
+        N, nu, ny = red.N, red.nu, red.ny
         if incremental:
-            lower = np.tril(np.ones((N, N)))
             dU = X[:, sl["u"]]
-            U = dU @ lower.T + th[:, sl["u_prev"] : sl["u_prev"] + 1] @ np.ones((1, N))
-            error = th[:, sl["ref"]] - X[:, sl["y"]] @ lower.T
+            U = dU @ _cumulative(N, nu).T + th[:, sl["u_prev"] : sl["u_prev"] + nu] @ np.tile(np.eye(nu), (1, N))
+            error = th[:, sl["ref"]] - X[:, sl["y"]] @ _cumulative(N, ny).T
         else:
             U = X[:, sl["u"]]
             Dx, Dt = _difference_maps(red)
             dU = U @ Dx.T + th @ Dt.T
             error = th[:, sl["ref"]] - X[:, sl["y"]]
-        cost = q * cp.sum_squares(error) + w * cp.sum_squares(dU)
+        cost = _weighted(q, error, N, ny) + _weighted(w, dU, N, nu)
         if lambda_g > 0 and red.R_x is not None:
             cost = cost + lambda_g * cp.sum_squares(X @ red.R_x.T + th @ red.R_theta.T)
         if red.n_sigma:
@@ -179,12 +198,8 @@ class BatchedDeePC:
         cons = []
         if red.A_x.shape[0]:
             cons.append(X @ red.A_x.T + th @ red.A_theta.T == 0)
-        if math.isfinite(u_max):
-            cons.append(U <= u_max)
-        if math.isfinite(u_min):
-            cons.append(U >= u_min)
-        if math.isfinite(du_max):
-            cons += [dU <= du_max, dU >= -du_max]
+        cons += _bounded(U, u_max, N, nu, upper=True) + _bounded(U, u_min, N, nu, upper=False)
+        cons += _bounded(dU, du_max, N, nu, upper=True) + _bounded(dU, -np.asarray(du_max), N, nu, upper=False)
         self.problem = cp.Problem(cp.Minimize(cost), cons)
         if not self.problem.is_dpp():  # pragma: no cover - guards future edits of the form above
             raise SolverError("the DeePC problem is not DPP-compliant")
@@ -210,6 +225,29 @@ class BatchedDeePC:
                              time.perf_counter() - start, polished)
 
 
+def _weighted(weight, e, N: int, channels: int):
+    """``weight ||e||^2`` for a number, ``sum_k weight_c e_kc^2`` for one weight per channel."""
+    import cvxpy as cp
+
+    if np.ndim(weight) == 0:
+        return weight * cp.sum_squares(e)
+    return cp.sum_squares(cp.multiply(e, np.sqrt(stage_values(weight, N, channels))[None, :]))
+
+
+def _bounded(E, bound, N: int, channels: int, *, upper: bool) -> list:
+    """``E <= bound`` (``upper``) or ``E >= bound`` for a number or one bound per channel; the
+    infinite entries give no row."""
+    if np.ndim(bound) == 0:
+        if not math.isfinite(bound):
+            return []
+        return [E <= bound] if upper else [E >= bound]
+    values = stage_values(bound, N, channels)
+    idx = np.flatnonzero(np.isfinite(values))
+    if not idx.size:
+        return []
+    return [E[:, idx] <= values[idx]] if upper else [E[:, idx] >= values[idx]]
+
+
 class DenseQP:
     """One realization's reduced QP in numpy, for the active-set polish.
 
@@ -220,18 +258,17 @@ class DenseQP:
 
     def __init__(self, red: Reduced, *, q, w, lambda_g, lambda_y, u_min, u_max, du_max, incremental,
                  act_tol=1e-7, check_tol=1e-9):
-        n, nt, N = red.n_x, red.n_theta, red.N
+        n, nt, N, nu = red.n_x, red.n_theta, red.N, red.nu
         P, C, (Usel, Uth), (Dsel, Dth) = dense_form(red, q=q, w=w, lambda_g=lambda_g, lambda_y=lambda_y,
                                                     incremental=incremental)
         G, h0, Ht = [], [], []
-        if math.isfinite(u_max):
-            G.append(Usel), h0.append(np.full(N, u_max)), Ht.append(-Uth)
-        if math.isfinite(u_min):
-            G.append(-Usel), h0.append(np.full(N, -u_min)), Ht.append(Uth)
-        if math.isfinite(du_max):
-            G += [Dsel, -Dsel]
-            h0 += [np.full(N, du_max)] * 2
-            Ht += [-Dth, Dth]
+        # one row per stage and input whose bound is finite
+        for sign, bound, Gm, Hm in ((1.0, u_max, Usel, Uth), (-1.0, u_min, Usel, Uth), (1.0, du_max, Dsel, Dth),
+                                    (-1.0, -np.asarray(du_max), Dsel, Dth)):
+            values = stage_values(bound, N, nu)
+            keep = np.isfinite(values)
+            if keep.any():
+                G.append(sign * Gm[keep]), h0.append(sign * values[keep]), Ht.append(-sign * Hm[keep])
         self.P, self.C, self.A, self.Bq = P, C, red.A_x, -red.A_theta
         self.G = np.vstack(G) if G else np.zeros((0, n))
         self.h0 = np.concatenate(h0) if h0 else np.zeros(0)
@@ -400,18 +437,19 @@ class DenseDeePC:
                                               incremental=incremental)
         H, Z, Xp = dense_hessian(red, q=q, w=w, lambda_g=lambda_g, lambda_y=lambda_y, incremental=incremental)
         rows, offsets, low, high = [np.zeros((0, H.shape[0]))], [np.zeros((0, red.n_theta))], [], []
-        if math.isfinite(u_min) or math.isfinite(u_max):  # u_min <= U_x x + U_theta theta <= u_max
+        N, nu = red.N, red.nu
+        if _any_finite(u_min) or _any_finite(u_max):  # u_min <= U_x x + U_theta theta <= u_max
             rows.append(Ux @ Z), offsets.append(Ux @ Xp + Ut)
-            low.append(np.full(red.N, u_min)), high.append(np.full(red.N, u_max))
-        if math.isfinite(du_max):
+            low.append(stage_values(u_min, N, nu)), high.append(stage_values(u_max, N, nu))
+        if _any_finite(du_max):
             rows.append(Dx @ Z), offsets.append(Dx @ Xp + Dt)
-            low.append(np.full(red.N, -du_max)), high.append(np.full(red.N, du_max))
+            low.append(-stage_values(du_max, N, nu)), high.append(stage_values(du_max, N, nu))
         from ..parametric_qp import ParametricQP  # loaded with the dense path
 
         # the QP in z: min z'Hz/2 + (F theta)'z  s.t.  low <= A z + O theta <= high, and x = Xp theta + Z z
         self.qp = ParametricQP(H, 2.0 * Z.T @ (P @ Xp + C), np.vstack(rows), np.vstack(offsets),
                                np.concatenate(low + [np.zeros(0)]), np.concatenate(high + [np.zeros(0)]), Xp, Z,
-                               batch=batch, stages=red.N, settings=settings, check_tol=check_tol)
+                               batch=batch, stages=red.N, channels=red.nu, settings=settings, check_tol=check_tol)
         self._slices = red.slices()
 
     def configure(self, **settings) -> None:
