@@ -202,3 +202,50 @@ def test_a_diverging_seed_ends_the_same_in_any_batch():
     assert together.diverged_at[0] == alone.diverged_at[0] > 0
     for key, values in _numbers(together).items():
         np.testing.assert_array_equal(_numbers(alone)[key][0], values[0], err_msg=key)
+
+
+# --------------------------------------------------------------------------- several channels
+def _mimo_scenario(steps):
+    from mimo_lti import MIMOPlant
+
+    from toolbox.network import BernoulliDoS, Network, UniformQuantizer
+    from toolbox.plants import ChannelReference
+
+    network = Network(BernoulliDoS(0.3), UniformQuantizer(step=(0.02, 0.05)), packets="independent")
+    return toolbox.Scenario(plant=MIMOPlant(), network=network, steps=steps,
+                            reference=ChannelReference((SquareWave(1.0, 40.0), SquareWave(0.5, 30.0))))
+
+
+_MIMO_DEEPC = dict(T_ini=4, N=10, q=(1.0, 2.0), w=(0.1, 0.05), u_min=(-1.0, -np.inf), u_max=(1.0, 0.8),
+                   du_max=(0.5, 0.3))
+
+
+def test_deepc_with_channels_on_the_dense_path_gives_each_seed_the_same_numbers_in_any_batch():
+    from mimo_lti import MIMOPlant
+
+    controller = DeePC(data=Experiment(plant=MIMOPlant(), length=400, seed=2, noise_std=0.01), lambda_g=5.0,
+                       lambda_y=100.0, **_MIMO_DEEPC)
+    assert controller.law.qp_path == "dense" and controller.law.channels == (2, 2)
+    together, alone = _together_and_alone(_mimo_scenario(OPTIMIZER_STEPS), controller)
+    assert together.u.shape[-1] == 2
+    _assert_same(together, alone, np.testing.assert_array_equal)
+
+
+def test_deepc_with_channels_on_the_cvxpy_path_gives_each_seed_its_numbers_to_the_solver_tolerance():
+    # The regularized problem is flat along some directions: an interior-point solve that stops at a duality gap
+    # tol (here for the stack of the batch's blocks) places its point to about sqrt(tol) there, not tol, so the
+    # bound is sqrt(tol) (1e-6 at Clarabel's 1e-12; measured 1.1e-7 on u, 3.3e-8 on y, and on a SISO plant with
+    # the same tuning 2.8e-9). A row of another seed would differ by the size of the signals.
+    from mimo_lti import MIMOPlant
+
+    controller = DeePC(data=Experiment(plant=MIMOPlant(), length=400, seed=2, noise_std=0.01), lambda_g=5.0,
+                       lambda_y=100.0, qp="cvxpy", **_MIMO_DEEPC)
+    law = controller.law
+    tol = _qp_tolerance(law.solver, dict(CLARABEL_DEFAULTS) | dict(law.solver_options)) ** 0.5
+    together, alone = _together_and_alone(_mimo_scenario(OPTIMIZER_STEPS), controller)
+    assert np.nanmax(np.abs(together.u)) > 0.5
+
+    def close(actual, desired, err_msg):
+        np.testing.assert_allclose(actual, desired, rtol=tol, atol=tol, equal_nan=True, err_msg=err_msg)
+
+    _assert_same(together, alone, close)

@@ -231,7 +231,7 @@ def _weighted(weight, e, N: int, channels: int):
 
     if np.ndim(weight) == 0:
         return weight * cp.sum_squares(e)
-    return cp.sum_squares(cp.multiply(e, np.sqrt(stage_values(weight, N, channels))[None, :]))
+    return cp.sum_squares(e @ np.diag(np.sqrt(stage_values(weight, N, channels))))  # a product keeps it DPP
 
 
 def _bounded(E, bound, N: int, channels: int, *, upper: bool) -> list:
@@ -242,10 +242,12 @@ def _bounded(E, bound, N: int, channels: int, *, upper: bool) -> list:
             return []
         return [E <= bound] if upper else [E >= bound]
     values = stage_values(bound, N, channels)
-    idx = np.flatnonzero(np.isfinite(values))
-    if not idx.size:
+    keep = np.isfinite(values)
+    if not keep.any():
         return []
-    return [E[:, idx] <= values[idx]] if upper else [E[:, idx] >= values[idx]]
+    if not keep.all():  # the rows of the finite entries, picked by a constant product
+        E, values = E @ np.eye(values.size)[:, keep], values[keep]
+    return [E <= values[None, :]] if upper else [E >= values[None, :]]
 
 
 class DenseQP:
