@@ -173,7 +173,8 @@ def test_deepc_equals_nmpc_with_the_exact_difference_equation(bounds, tol):
     def model(y, u, xp):
         return -POLES3[1] * y[0] - POLES3[2] * y[1] - POLES3[3] * y[2] + 0.2 * u[0] + 0.1 * u[1] + 0.05 * u[2]
 
-    nmpc = toolbox.Controller(law=NMPCLaw(model=FunctionModel(model, ny=3, nu=3), N=10, q=1.0, w=0.1, solver="ipopt",
+    exact_model = FunctionModel(model, output_lags=3, input_lags=3)
+    nmpc = toolbox.Controller(law=NMPCLaw(model=exact_model, N=10, q=1.0, w=0.1, solver="ipopt",
                                           solver_options={"ipopt.tol": 1e-12, "ipopt.bound_relax_factor": 0.0},
                                           **bounds), receiver=RECEIVER)
     sc = scenario(SYS3)

@@ -217,7 +217,7 @@ def _branching(y, u, xp):
         (dict(model=FunctionModel(_branching)), "model"),
         (dict(model=FunctionModel(lambda y, u, xp: y[0])), "model"),
         (dict(model=FunctionModel(lambda y, u, xp: xp.vertcat(u[0], u[0]))), "model"),
-        (dict(model=FunctionModel(lambda y, u, xp: u[3], nu=2)), "model"),
+        (dict(model=FunctionModel(lambda y, u, xp: u[3], input_lags=2)), "model"),
     ],
 )
 def test_invalid_configuration_names_the_parameter(kwargs, name):
@@ -240,8 +240,8 @@ def test_linear_solver_is_usable_or_rejected_at_construction():
 
 @pytest.mark.parametrize(
     "kwargs, name",
-    [(dict(function=3.0), "model.function"), (dict(function=abs, ny=0), "model.ny"),
-     (dict(function=abs, nu=-1), "model.nu")],
+    [(dict(function=3.0), "model.function"), (dict(function=abs, output_lags=0), "model.output_lags"),
+     (dict(function=abs, input_lags=-1), "model.input_lags")],
 )
 def test_invalid_function_model(kwargs, name):
     with pytest.raises(ParameterError) as info:

@@ -22,7 +22,7 @@ N = 3
 #: and a first-order one (ny = 1: one output and one input).
 MODELS = {
     "second-order": LTIModel(control.tf([0.5, 0.25], [1.0, -1.1, 0.3], True)),
-    "first-order": FunctionModel(lambda y, u, xp: 0.8 * y[0] + 0.1 * u[0], ny=1, nu=1),
+    "first-order": FunctionModel(lambda y, u, xp: 0.8 * y[0] + 0.1 * u[0], output_lags=1, input_lags=1),
 }
 
 

@@ -99,7 +99,7 @@ def test_failed_solves_are_rescued_by_ipopt(disturbed):
 def test_rows_with_nan_do_not_get_stale_results():
     """A serial map stops at a failing instance and leaves later columns with the previous
     call's outputs: the batch solver must re-solve row by row."""
-    model = FunctionModel(lambda y, u, xp: 0.5 * y[0] + u[0] + 1e-9 * xp.log(3.0 - y[1]), ny=2, nu=1)
+    model = FunctionModel(lambda y, u, xp: 0.5 * y[0] + u[0] + 1e-9 * xp.log(3.0 - y[1]), output_lags=2, input_lags=1)
     for solver in ("sqp", "rti"):
         law = NMPC(model=model, N=5, w=0.1, u_min=-10, u_max=10, solver=solver).law
         sv = BatchSolver(law._solvers, 6)

@@ -3,6 +3,8 @@ which python-control systems LTIModel accepts."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -17,8 +19,8 @@ control = pytest.importorskip("control")
     (lambda: PaperModel(switching=1), "invalid model.switching=1: expected True or False"),
     (lambda: PaperModel(switch_time=-1), "invalid model.switch_time=-1: expected an integer >= 0"),
     (lambda: FunctionModel(function=3.0), "invalid model.function=3.0: expected a callable f(y, u, xp)"),
-    (lambda: FunctionModel(function=abs, ny=0), "invalid model.ny=0: expected an integer >= 1"),
-    (lambda: FunctionModel(function=abs, nu=0), "invalid model.nu=0: expected an integer >= 1"),
+    (lambda: FunctionModel(function=abs, output_lags=0), "invalid model.output_lags=0: expected an integer >= 1"),
+    (lambda: FunctionModel(function=abs, input_lags=0), "invalid model.input_lags=0: expected an integer >= 1"),
     (lambda: FunctionModel(function=abs, delay=-1), "invalid model.delay=-1: expected an integer >= 0"),
     (lambda: LTIModel(control.tf([1.0], [1.0, 0.5])),  # continuous time
      "invalid model.system='StateSpace': expected a discrete-time SISO python-control LTI system"),
@@ -55,12 +57,13 @@ def test_a_registered_function_name_is_resolved_and_sizes_are_plain_ints():
 
     toolbox.register(first_order, name="_test_first_order")
     try:
-        model = FunctionModel(function="_test_first_order", ny=np.int64(2), nu=np.int64(1), delay=np.int64(1))
+        model = FunctionModel(function="_test_first_order", output_lags=np.int64(2), input_lags=np.int64(1),
+                              delay=np.int64(1))
     finally:
         toolbox.registry.unregister("function", "_test_first_order")
     assert model.function is first_order
-    assert (type(model.ny), type(model.nu), type(model.delay)) == (int, int, int)
-    assert (model.ny, model.nu, model.delay) == (2, 1, 1)
+    assert (type(model.output_lags), type(model.input_lags), type(model.delay)) == (int, int, int)
+    assert (model.output_lags, model.input_lags, model.delay) == (2, 1, 1)
     assert type(PaperModel(switch_time=np.int64(300)).switch_time) is int
 
 
@@ -78,7 +81,7 @@ def test_the_paper_model_predicts_the_paper_plant(switching):
     rng = np.random.default_rng(3)
     y, u = rng.uniform(-1.5, 1.5, (T + 2, 1)), rng.uniform(-1.0, 1.0, (T + 2, 1))
     for t in range(3, T + 1):
-        ys, us = [y[t - i, 0] for i in range(model.ny)], [u[t - i, 0] for i in range(model.nu)]
+        ys, us = [y[t - i, 0] for i in range(model.output_lags)], [u[t - i, 0] for i in range(model.input_lags)]
         p = model.stage_parameters(np.array([t]))[0]
         expected = plant.step(t, y, u)[0] if switching or t <= switch else \
             PaperPlant.regime_one(y[t, 0], y[t - 1, 0], u[t, 0], u[t - 1, 0])
@@ -108,7 +111,8 @@ def test_what_trace_rejects_is_named():
         assert info.value.allowed.startswith(allowed) and str(info.value).startswith("invalid model=")
     for delay, first in [(0, "u(t)"), (2, "u(t-2)")]:
         with pytest.raises(ParameterError) as info:
-            trace(FunctionModel(lambda y, u, xp: 0.5 * y[0] + 0.0 * u[0] + u[1], ny=1, nu=2, delay=delay))
+            trace(FunctionModel(lambda y, u, xp: 0.5 * y[0] + 0.0 * u[0] + u[1], output_lags=1, input_lags=2,
+                                delay=delay))
         assert str(info.value).endswith(f": expected a model whose y(t+1) depends on {first} (declare a longer "
                                         "input delay if the input acts later)")
         assert info.value.name == "model" and "FunctionModel" in str(info.value)
@@ -140,3 +144,34 @@ def test_lti_models_are_equal_only_with_the_same_delay_and_coefficients():
                   control.tf([0.4], [1.0, -0.9], True),       # another b
                   control.tf([0.5], [1.0, -0.9, 0.0], True)):  # one more step of delay
         assert base != LTIModel(other)
+
+
+def test_the_former_names_of_the_history_lengths_still_work_and_say_the_new_ones():
+    with pytest.warns(DeprecationWarning) as record:
+        model = FunctionModel(lambda y, u, xp: 0.5 * y[0] + 0.2 * y[1] + u[0], ny=2, nu=1)
+    names = [str(w.message).split(" is deprecated")[0] for w in record]
+    assert names == ["FunctionModel(ny=...)", "FunctionModel(nu=...)"]
+    assert "now output_lags=" in str(record[0].message) and "now input_lags=" in str(record[1].message)
+    assert (model.output_lags, model.input_lags, model.n_outputs, model.n_inputs) == (2, 1, 1, 1)
+    with pytest.warns(DeprecationWarning, match=r"nu=\.\.\.\) is deprecated.*now input_lags="):
+        FunctionModel(lambda y, u, xp: u[0] + u[1], nu=2)
+    with pytest.warns(DeprecationWarning, match=r"FunctionModel.ny is deprecated.*now output_lags"):
+        assert model.ny == 2
+    with pytest.warns(DeprecationWarning), pytest.raises(ParameterError, match=r"invalid model.ny=0: expected an "
+                                                                                r"integer >= 1"):
+        FunctionModel(function=abs, ny=0)
+    assert {"ny", "nu"}.isdisjoint(vars(model)) and "output_lags" in {f.name for f in dataclasses.fields(model)}
+
+
+def test_a_history_model_written_with_the_former_names_is_read_through_them():
+    from toolbox.controllers.nmpc.models import HistoryModel, history_lengths
+
+    class Old(HistoryModel):
+        ny, nu = 2, 1
+
+        def equation(self, y, u, p, xp):
+            return 0.5 * y[0] + 0.1 * y[1] + u[0]
+
+    with pytest.warns(DeprecationWarning, match="declares ny and nu: name them output_lags and input_lags"):
+        assert history_lengths(Old()) == (2, 1)
+    assert history_lengths(PaperModel()) == (2, 2)

@@ -139,7 +139,7 @@ def test_a_hand_written_delayed_model_is_the_lti_model():
     system = control.ss([[0.6, 1.0], [0.0, 0.5]], [[0.0], [1.0]], [[1.0, 0.0]], 0.0, True)
     a, b, d = difference_equation(system)
     by_hand = FunctionModel(lambda y, u, xp: -a[0] * y[0] - a[1] * y[1] + b[0] * u[0] + b[1] * u[1] if b.size > 1
-                            else -a[0] * y[0] - a[1] * y[1] + b[0] * u[0], ny=2, nu=b.size, delay=d)
+                            else -a[0] * y[0] - a[1] * y[1] + b[0] * u[0], output_lags=2, input_lags=b.size, delay=d)
     sc = _ideal(ControlSystemPlant(system), toolbox.plants.SquareWave(1.0, 20.0), 60)
     x = toolbox.simulate(sc, NMPC(model=LTIModel(system), N=6, w=0.1, solver="sqp"), seeds=[0])
     h = toolbox.simulate(sc, NMPC(model=by_hand, N=6, w=0.1, solver="sqp"), seeds=[0])
@@ -148,7 +148,7 @@ def test_a_hand_written_delayed_model_is_the_lti_model():
 
 def test_an_undeclared_delay_is_rejected():
     with pytest.raises(ParameterError, match="delay") as info:
-        NMPC(model=FunctionModel(lambda y, u, xp: 0.5 * y[0] + 0.0 * u[0] + u[1], ny=1, nu=2))
+        NMPC(model=FunctionModel(lambda y, u, xp: 0.5 * y[0] + 0.0 * u[0] + u[1], output_lags=1, input_lags=2))
     assert info.value.name == "model"
 
 

@@ -35,6 +35,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from ...channels import channel_parameter, channel_values
 from ...errors import ParameterError
 from ...registry import register
 from ...validation import check_choice, check_int, check_real, check_window, set_field
@@ -44,7 +45,7 @@ from .problem import build_problem
 from .solver import IPOPT_DEFAULTS, IPOPT_WARM_START, SOLVER_DEFAULTS, Solvers
 from .statespace import StateSpaceModel
 
-__all__ = ["NMPCLaw", "PAPER_TUNING", "METHODS", "BATCH_MODES", "SOLVER_DEFAULTS", "IPOPT_DEFAULTS",
+__all__ = ["NMPCLaw", "weight", "PAPER_TUNING", "METHODS", "BATCH_MODES", "SOLVER_DEFAULTS", "IPOPT_DEFAULTS",
            "IPOPT_WARM_START", "PredictionModel", "PaperModel", "FunctionModel", "HistoryModel", "LTIModel",
            "StateSpaceModel"]
 
@@ -72,14 +73,17 @@ class NMPCLaw(Law):
         paper plant's first regime (:class:`PaperModel`).
     N : int
         Prediction horizon (number of future inputs and weighted outputs), in [1, 1000].
-    q : float
-        Weight on the squared tracking error, > 0.
-    w : float
-        Weight on the squared input change ``Δu``, >= 0.
-    u_min, u_max : float
-        Input bounds, ``u_min < u_max`` (default unbounded).
-    du_max : float
-        Bound on ``|Δu|``, > 0 (default unbounded).
+    q : float, sequence or matrix
+        Weight on the squared tracking error, > 0; with several outputs a number (the
+        same on each), one weight per output (> 0 each) or an ``ny × ny`` symmetric positive
+        definite matrix ``Q``: the cost is ``sum_k e_k' Q e_k``.
+    w : float, sequence or matrix
+        Weight on the squared input change ``Δu``, >= 0; with several inputs a number, one
+        per input (>= 0 each) or an ``nu × nu`` symmetric positive semidefinite matrix ``R``.
+    u_min, u_max : float or sequence of float
+        Input bounds, ``u_min < u_max`` (default unbounded): a number, or one per input.
+    du_max : float or sequence of float
+        Bound on ``|Δu|``, > 0 (default unbounded): a number, or one per input.
     shooting : {"multiple", "single"}
         ``"multiple"``: inputs and predicted outputs (or states) are variables, the
         model an equality constraint per stage; ``"single"``: inputs only.
@@ -120,11 +124,18 @@ class NMPCLaw(Law):
     threads : int
         Threads of the mapped call (CasADi's thread map), >= 1; default 1.
 
+    Notes
+    -----
+    **Channels.** The model declares its channels (``n_outputs``, ``n_inputs``); the plant
+    must have them (:meth:`check_channels`). With one output and one input the problem is
+    the single-channel one, the same numbers.
+
     Raises
     ------
     ParameterError
-        For any invalid parameter, for a model CasADi cannot trace, or when the
-        solver cannot be built from ``solver``/``solver_options``.
+        For any invalid parameter (a weight or bound of another size than the model's
+        channels included), for a model CasADi cannot trace, or when the solver cannot be
+        built from ``solver``/``solver_options``.
     """
 
     model: PredictionModel = dataclasses.field(default_factory=PaperModel)
@@ -159,13 +170,14 @@ class NMPCLaw(Law):
             raise ParameterError("model", self.model, "a HistoryModel or a StateSpaceModel of "
                                                       "toolbox.controllers.nmpc.law")
         set_field(self, "N", check_window("N", self.N, low=1))
-        set_field(self, "q", check_real("q", self.q, low=0.0, low_open=True))
-        set_field(self, "w", check_real("w", self.w, low=0.0))
-        set_field(self, "u_min", check_real("u_min", self.u_min, allow_inf=True))
-        set_field(self, "u_max", check_real("u_max", self.u_max, allow_inf=True))
-        if not self.u_min < self.u_max:
-            raise ParameterError("u_min", self.u_min, f"< u_max = {self.u_max:g}")
-        set_field(self, "du_max", check_real("du_max", self.du_max, low=0.0, low_open=True, allow_inf=True))
+        ny, nu = self.model.n_outputs, self.model.n_inputs
+        set_field(self, "q", weight("q", self.q, ny, "output channel", definite=True))
+        set_field(self, "w", weight("w", self.w, nu, "input", definite=False))
+        for name in ("u_min", "u_max"):
+            set_field(self, name, _bound(name, getattr(self, name), nu, allow_inf=True))
+        if not np.all(np.asarray(self.u_min) < np.asarray(self.u_max)):
+            raise ParameterError("u_min", self.u_min, f"< u_max = {self.u_max} (on every input)")
+        set_field(self, "du_max", _bound("du_max", self.du_max, nu, low=0.0, low_open=True, allow_inf=True))
         check_choice("shooting", self.shooting, ("multiple", "single"))
         check_choice("batch", self.batch, BATCH_MODES)
         for name in ("warm_start", "ipopt_fallback"):
@@ -211,9 +223,24 @@ class NMPCLaw(Law):
     def horizon(self) -> int:
         return self.N + self.model.delay
 
-    def start(self, batch: int, steps: int) -> LawRun:
+    def check_channels(self, ny: int, nu: int) -> None:
+        """Refuse a plant whose channels are not the model's.
+
+        Raises
+        ------
+        ParameterError
+            Naming the plant's channels and the model's.
+        """
+        model = self.model
+        if (ny, nu) != (model.n_outputs, model.n_inputs):
+            raise ParameterError("plant channels", f"{ny} output(s), {nu} input(s)",
+                                 f"the model's channels, {model.n_outputs} output(s) and {model.n_inputs} input(s) "
+                                 f"({type(model).__name__}'s n_outputs and n_inputs)")
+
+    def start(self, batch: int, steps: int, ny: int = 1, nu: int = 1) -> LawRun:
         from .run import NMPCRun
 
+        self.check_channels(ny, nu)
         return NMPCRun(self, self._solvers, batch, steps)
 
     def __getstate__(self):  # the built solvers are not plain data: rebuilt on unpickling
@@ -224,3 +251,39 @@ class NMPCLaw(Law):
     def __setstate__(self, state):
         self.__dict__.update(state)
         object.__setattr__(self, "_solvers", self._build())
+
+
+def weight(name: str, value: Any, n: int, what: str, *, definite: bool) -> float | tuple:
+    """A cost weight as plain data: a number, one per channel (``n``) or an ``n × n`` symmetric matrix.
+
+    ``definite``: a number or each channel's weight > 0 and a matrix positive definite
+    (else >= 0 and positive semidefinite).
+
+    Raises
+    ------
+    ParameterError
+        Naming ``name`` and the expected shape.
+    """
+    low = dict(low=0.0, low_open=definite)
+    arr = np.asarray(value, dtype=float) if not isinstance(value, (str, bool)) and np.ndim(value) > 0 else None
+    if arr is None:
+        return check_real(name, value, **low)
+    if arr.ndim == 1:
+        return tuple(channel_values(name, tuple(check_real(f"{name}[{i}]", float(v), **low) for i, v in enumerate(arr)),
+                                    n, what=what).tolist())
+    kind = "positive definite" if definite else "positive semidefinite"
+    if arr.shape != (n, n):
+        raise ParameterError(name, value, f"a number, {n} weights (one per {what}) or a symmetric {kind} {n} × {n} "
+                                          f"matrix; got shape {arr.shape}")
+    eig = np.linalg.eigvalsh(arr) if np.all(np.isfinite(arr)) else np.array([-np.inf])
+    if not np.array_equal(arr, arr.T) or (eig[0] <= 1e-12 * max(eig[-1], 0.0) if definite else eig[0] < -1e-12):
+        raise ParameterError(name, value, f"a symmetric {kind} {n} × {n} matrix")
+    return tuple(map(tuple, arr.tolist()))
+
+
+def _bound(name: str, value: Any, n: int, **limits: Any) -> float | tuple:
+    """A bound as a number or one number per input (``n``)."""
+    checked = channel_parameter(name, value, **limits)
+    if isinstance(checked, tuple):
+        return tuple(channel_values(name, checked, n, what="input").tolist())
+    return checked

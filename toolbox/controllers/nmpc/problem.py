@@ -26,6 +26,13 @@ Every vector in ``x`` and ``g`` is a sequence of blocks of ``N`` stages, so a pl
 moves ``k`` stages ahead by the same index map (:func:`shift_indices`): the warm
 start of the next step. The Gauss-Newton residuals ``r`` (``f = r' r``) serve the
 real-time iteration's Hessian.
+
+**Channels.** With ``nu`` inputs and ``ny`` outputs every block is one channel's: ``U``
+is ``nu`` blocks of ``N`` (``U[c N + k]`` = input ``c`` at stage ``k``), the lifted outputs
+of a history model ``ny`` blocks, ``ΔU`` ``nu`` blocks, the reference ``ny`` blocks; the
+measurement and past inputs are time-major (``y(t)``'s channels first). The cost is
+``sum_k e_k' Q e_k + sum_k Δu_k' R Δu_k`` with ``Q`` (the law's ``q``) and ``R`` (its
+``w``) numbers, one weight per channel or matrices; a number is the formula above.
 """
 
 from __future__ import annotations
@@ -37,7 +44,7 @@ from typing import Any
 import numpy as np
 
 from ...errors import ParameterError
-from .models import HistoryModel, PredictionModel, trace
+from .models import HistoryModel, PredictionModel, history_lengths, trace
 
 __all__ = ["Problem", "build_problem", "shift_indices"]
 
@@ -55,12 +62,15 @@ class Problem:
     N, delay : int
         Horizon and input delay.
     n_meas, nu_past, n_stage : int
-        Sizes of the parameter sections: measurement, past inputs, stage parameters
-        per stage (the reference section has ``N`` entries).
+        Sizes of the parameter sections: measurement, past input samples (each of
+        ``n_inputs`` channels), stage parameters per stage (the reference section has
+        ``N n_outputs`` entries).
     n_z : int
         Lifted variables per stage (0 for single shooting).
     state_space : bool
         The measurement section is a state estimate.
+    n_outputs, n_inputs : int
+        The model's output and input channels.
     """
 
     x: Any
@@ -79,6 +89,8 @@ class Problem:
     n_stage: int
     n_z: int
     state_space: bool
+    n_outputs: int = 1
+    n_inputs: int = 1
 
     @property
     def n_x(self) -> int:
@@ -98,8 +110,13 @@ class Problem:
     @property
     def ref_slice(self) -> slice:
         """Where ``y*(t+d+1 ... t+d+N)`` sits in ``p``."""
-        start = self.n_meas + self.nu_past
-        return slice(start, start + self.N)
+        start = self.n_meas + self.nu_past * self.n_inputs
+        return slice(start, start + self.N * self.n_outputs)
+
+    @property
+    def first_inputs(self) -> np.ndarray:
+        """Where ``u(t)``'s channels sit in ``x``: the first stage of every input's block."""
+        return np.arange(self.n_inputs) * self.N
 
     def nlp(self) -> dict:
         """The ``{"x", "p", "f", "g"}`` dict of ``casadi.nlpsol``."""
@@ -109,17 +126,19 @@ class Problem:
         """Start points of solves without a previous plan, one row per realization: every
         input ``u_start``, every lifted variable its measured value (``y(t)`` or
         ``x_hat(t)``) held over the horizon. ``p``: the rows' parameter vectors."""
-        N = self.N
+        N, nu = self.N, self.n_inputs
         out = np.empty((p.shape[0], self.n_x))
-        out[:, :N] = u_start[:, None]
+        out[:, :N * nu] = np.repeat(u_start.reshape(p.shape[0], nu), N, axis=1)
         for i in range(self.n_z):
-            out[:, N + i * N:N + (i + 1) * N] = p[:, i:i + 1]
+            out[:, N * nu + i * N:N * nu + (i + 1) * N] = p[:, i:i + 1]
         return out
 
 
-def build_problem(model: PredictionModel, *, N: int, q: float, w: float, u_min: float, u_max: float,
-                  du_max: float, multiple: bool) -> Problem:
+def build_problem(model: PredictionModel, *, N: int, q, w, u_min, u_max, du_max, multiple: bool) -> Problem:
     """The NLP of a model and a tuning (see the module docs).
+
+    ``q`` and ``w`` are numbers, one weight per channel or matrices (checked by the law);
+    ``u_min``, ``u_max`` and ``du_max`` numbers or one per input.
 
     Raises
     ------
@@ -132,40 +151,43 @@ def build_problem(model: PredictionModel, *, N: int, q: float, w: float, u_min: 
 
     SX = casadi.SX
     d, npar = model.delay, model.n_params
+    ny, nu = model.n_outputs, model.n_inputs
     K = N + d  # stages
-    U = SX.sym("U", N)
-    ref = SX.sym("ref", N)
+    U = SX.sym("U", N * nu)
+    ref = SX.sym("ref", N * ny)
     stage = SX.sym("stage", K * npar)
     stage_p = [casadi.vertcat(*[stage[k * npar + i] for i in range(npar)]) if npar else SX(0, 1) for k in range(K)]
     if isinstance(model, HistoryModel):
         f = trace(model)
-        n_meas, nu_past, n_z = model.ny, max(d + model.nu - 1, 1), 1 if multiple else 0
+        ly, lu = history_lengths(model)
+        n_meas, nu_past, n_z = ly * ny, max(d + lu - 1, 1), ny if multiple else 0
     elif isinstance(model, StateSpaceModel):
         f, g_out = trace_state_space(model)
         n_meas, nu_past, n_z = model.nx, max(d, 1), model.nx if multiple else 0
     else:
         raise ParameterError("model", model, "a HistoryModel or a StateSpaceModel")
     meas = SX.sym("meas", n_meas)
-    u_past = SX.sym("u_past", nu_past)
+    u_past = SX.sym("u_past", nu_past * nu)
     Z = SX.sym("Z", n_z * N)
 
-    def u_at(j):  # u(t + j)
-        return U[j] if j >= 0 else u_past[-j - 1]
+    def u_at(j):  # u(t + j): every input's channel, stacked
+        if nu == 1:
+            return U[j] if j >= 0 else u_past[-j - 1]
+        return casadi.vertcat(*[U[c * N + j] for c in range(nu)]) if j >= 0 else u_past[(-j - 1) * nu:-j * nu]
 
     residuals = [[] for _ in range(n_z)]
-    outputs = []
+    outputs = []  # per stage, the ny predicted outputs
     if isinstance(model, HistoryModel):
-        y_known = {-i: meas[i] for i in range(model.ny)}  # y(t - i)
-
-        def y_at(j):
-            return y_known[j]
+        y_known = {-i: meas[i * ny:(i + 1) * ny] if ny > 1 else meas[i] for i in range(ly)}  # y(t - i)
 
         for k in range(K):
-            pred = f(casadi.vertcat(*[y_at(k - i) for i in range(model.ny)]),
-                     casadi.vertcat(*[u_at(k - d - i) for i in range(model.nu)]), stage_p[k])
+            pred = f(casadi.vertcat(*[y_known[k - i] for i in range(ly)]),
+                     casadi.vertcat(*[u_at(k - d - i) for i in range(lu)]), stage_p[k])
             if k >= d and multiple:
-                residuals[0].append(Z[k - d] - pred)
-                pred = Z[k - d]
+                lifted = casadi.vertcat(*[Z[c * N + k - d] for c in range(ny)])
+                for c in range(ny):
+                    residuals[c].append(lifted[c] - pred[c])
+                pred = lifted
             y_known[k + 1] = pred
             if k >= d:
                 outputs.append(pred)
@@ -180,27 +202,59 @@ def build_problem(model: PredictionModel, *, N: int, q: float, w: float, u_min: 
                 state = lifted
             if k >= d:
                 outputs.append(g_out(state))
-    Y = casadi.vertcat(*outputs)
-    dU = U - casadi.vertcat(u_past[0], U[:-1])
-    cost = q * casadi.sumsqr(ref - Y) + w * casadi.sumsqr(dU)
-    r = casadi.vertcat(math.sqrt(q) * (ref - Y), math.sqrt(w) * dU)
+    # channel-major, as the reference: Y[c N + k] = output c at stage k
+    Y = casadi.vertcat(*outputs) if ny == 1 else casadi.vertcat(*[outputs[k][c] for c in range(ny) for k in range(N)])
+    if nu == 1:
+        dU = U - casadi.vertcat(u_past[0], U[:-1])
+    else:
+        dU = casadi.vertcat(*[U[c * N:(c + 1) * N] - casadi.vertcat(u_past[c], U[c * N:(c + 1) * N - 1])
+                              for c in range(nu)])
+    cost_y, r_y = _weighted(q, ref - Y, N, ny)
+    cost_u, r_u = _weighted(w, dU, N, nu)
+    cost = cost_y + cost_u
+    r = casadi.vertcat(r_y, r_u)
     g = [e for block in residuals for e in block]
     lbg = [0.0] * len(g)
     ubg = [0.0] * len(g)
-    if math.isfinite(du_max):
+    du = _per_input(du_max, nu)
+    if np.isfinite(du).any():
         g.append(dU)
-        lbg += [-du_max] * N
-        ubg += [du_max] * N
+        lbg += list(np.repeat(-du, N))
+        ubg += list(np.repeat(du, N))
     x = casadi.vertcat(U, Z)
     p = casadi.vertcat(meas, u_past, ref, stage)
     return Problem(
         x=x, p=p, f=cost, g=casadi.vertcat(*g) if g else SX(0, 1), r=r,
-        lbx=np.concatenate([np.full(N, u_min), np.full(n_z * N, -np.inf)]),
-        ubx=np.concatenate([np.full(N, u_max), np.full(n_z * N, np.inf)]),
+        lbx=np.concatenate([np.repeat(_per_input(u_min, nu), N), np.full(n_z * N, -np.inf)]),
+        ubx=np.concatenate([np.repeat(_per_input(u_max, nu), N), np.full(n_z * N, np.inf)]),
         lbg=np.array(lbg, dtype=float), ubg=np.array(ubg, dtype=float),
         N=N, delay=d, n_meas=n_meas, nu_past=nu_past, n_stage=npar, n_z=n_z,
-        state_space=not isinstance(model, HistoryModel),
+        state_space=not isinstance(model, HistoryModel), n_outputs=ny, n_inputs=nu,
     )
+
+
+def _per_input(value, nu: int) -> np.ndarray:
+    return np.broadcast_to(np.asarray(value, dtype=float), (nu,))
+
+
+def _weighted(weight, e, N: int, n: int):
+    """``(cost, residual)`` of the channel-major error ``e`` (``n`` blocks of ``N``): ``weight sum e^2``
+    and ``sqrt(weight) e`` for a number; per channel ``weight_c``; for a matrix ``W = L L'``,
+    ``sum_k e_k' W e_k`` and ``L' e_k`` (``e_k`` the channels at stage ``k``)."""
+    import casadi
+
+    W = np.asarray(weight, dtype=float)
+    if W.ndim == 0:
+        return float(W) * casadi.sumsqr(e), math.sqrt(float(W)) * e
+    if W.ndim == 1:
+        residual = casadi.DM(np.sqrt(np.repeat(W, N))) * e
+        return casadi.sumsqr(residual), residual
+    # e_k' W e_k over the stages, through a factor of W (eigenvalues clipped at 0: W is positive semidefinite)
+    values, vectors = np.linalg.eigh(0.5 * (W + W.T))
+    factor = (vectors * np.sqrt(np.clip(values, 0.0, None))).T  # factor' factor = W
+    stages = casadi.reshape(e, N, n).T  # column k: the channels at stage k
+    residual = casadi.vec(casadi.mtimes(casadi.DM(factor), stages))
+    return casadi.sumsqr(residual), residual
 
 
 def shift_indices(size: int, N: int) -> list[np.ndarray]:

@@ -15,7 +15,11 @@ row by row and only where needed:
 
 Every applied input is clipped into the feasible interval
 (:func:`~toolbox.controllers.solvers.project`): a solution that broke a bound by
-more than the tolerance is recorded as ``PROJECTED``.
+more than the tolerance is recorded as ``PROJECTED`` (on any input).
+
+With several channels the histories have a last channel axis and ``step`` returns
+``(B, nu)``; single-channel histories are read through views with a channel axis of one
+and ``step`` returns ``(B,)``: one computation, the same numbers.
 """
 
 from __future__ import annotations
@@ -87,26 +91,35 @@ class NMPCRun(LawRun):
             from .statespace import KalmanRun, trace_state_space
 
             self.kalman = KalmanRun(config.model, *trace_state_space(config.model), batch)
-            self.innovation = np.full((steps + 1, batch), np.nan)
-        self._bounds = (config.u_min, config.u_max, config.du_max)
+            ny = pb.n_outputs
+            self.innovation = np.full((steps + 1, batch) if ny == 1 else (steps + 1, batch, ny), np.nan)
+        self._bounds = tuple(np.asarray(v, dtype=float) for v in (config.u_min, config.u_max, config.du_max))
+        self._first = pb.first_inputs  # u(t)'s channels in a plan
 
     def step(self, t, y_hat, dy_hat, u, y_star, arrived=None) -> np.ndarray:
+        single = np.ndim(u) == 2  # (time, B): a single-channel loop; read with a channel axis of one
+        if single:
+            y_hat, u, y_star = y_hat[..., None], u[..., None], np.asarray(y_star)[:, None]
+        out = self._step(t, y_hat, u, y_star)
+        return out[:, 0] if single else out
+
+    def _step(self, t, y_hat, u, y_star) -> np.ndarray:
         pb, sv, rec = self.pb, self.sv, self.records
-        N, d = pb.N, pb.delay
+        N, d, ny, nu = pb.N, pb.delay, pb.n_outputs, pb.n_inputs
         P = sv.P
-        m, k = pb.n_meas, pb.n_meas + pb.nu_past
+        m, k = pb.n_meas, pb.n_meas + pb.nu_past * nu
         if self.kalman is not None:  # x_hat(t): predicted with the input that acted, corrected with y_hat(t)
             P[:, :m] = self.kalman.correct(u[max(t - 1 - d, 0)], y_hat[t])
             self.innovation[t] = self.kalman.innovation
         else:
-            for i in range(m):  # y_hat(t), y_hat(t-1), ... (rows before 0 read 0)
-                P[:, i] = y_hat[max(t - i, 0)]
+            for i in range(m // ny):  # y_hat(t), y_hat(t-1), ... (rows before 0 read 0), each sample's channels
+                P[:, i * ny:(i + 1) * ny] = y_hat[max(t - i, 0)]
         for i in range(pb.nu_past):  # u(t-1), u(t-2), ...
-            P[:, m + i] = u[max(t - 1 - i, 0)]
-        P[:, pb.ref_slice] = y_star[t + d + 1:t + d + N + 1]
+            P[:, m + i * nu:m + (i + 1) * nu] = u[max(t - 1 - i, 0)]
+        P[:, pb.ref_slice] = y_star[t + d + 1:t + d + N + 1].T.reshape(-1)  # channel-major
         if pb.n_stage:
             P[:, pb.ref_slice.stop:] = self.stage[t:t + N + d].reshape(-1)
-        u_prev = np.array(u[t - 1], dtype=float)
+        u_prev = np.array(u[t - 1], dtype=float)  # (B, nu)
         alive = np.isfinite(P[:, :k]).all(axis=1)
         if not alive.all():
             P[~alive, :k] = 0.0  # a diverged realization: solved on dummy data, its result ignored
@@ -138,9 +151,9 @@ class NMPCRun(LawRun):
         self.plans[ok], self.lam_x[ok], self.lam_g[ok] = X[ok], LX[ok], LG[ok]
         self.age[ok] = 0
         out = u_prev.copy()
-        applied, projected = project(X[ok, 0], u_prev[ok], *self._bounds, clip_always=True)
+        applied, projected = project(X[ok][:, self._first], u_prev[ok], *self._bounds, clip_always=True)
         out[ok] = applied
-        rec.fallback[t, ok] = np.where(projected, Fallback.PROJECTED, Fallback.NONE)
+        rec.fallback[t, ok] = np.where(projected.any(axis=1), Fallback.PROJECTED, Fallback.NONE)
         self.method[t] = np.where(ok, by, SolvedBy.NONE)
         failed = ~ok & alive
         if failed.any():
@@ -170,7 +183,8 @@ class NMPCRun(LawRun):
             sv.LG0[rows] = self.lam_g[rows][:, self.shift_g[kk]]
         cold = np.flatnonzero(~warm)
         if cold.size:
-            sv.X0[cold] = self.pb.cold_start(clip_to_feasible(u_prev[cold], u_prev[cold], *self._bounds), P[cold])
+            start = clip_to_feasible(u_prev[cold], u_prev[cold], *self._bounds)
+            sv.X0[cold] = self.pb.cold_start(start, P[cold])
             sv.LX0[cold] = 0.0
             sv.LG0[cold] = 0.0
         return ~warm
@@ -182,7 +196,8 @@ class NMPCRun(LawRun):
         self.age[rows[has_plan]] += 1
         age = self.age[rows]
         use_plan = (age >= 0) & (age < N)
-        u_t = np.where(use_plan, self.plans[rows, np.clip(age, 0, N - 1)], u_prev[rows])
+        planned = self.plans[rows[:, None], self._first + np.clip(age, 0, N - 1)[:, None]]  # (rows, nu)
+        u_t = np.where(use_plan[:, None], planned, u_prev[rows])
         rec.fallback[t, rows] = np.where(use_plan, Fallback.PLAN, Fallback.HOLD)
         self.age[rows[~use_plan]] = -1  # the plan is used up: hold, and cold-start next time
         return clip_to_feasible(u_t, u_prev[rows], *self._bounds)

@@ -13,6 +13,12 @@ received ``y_hat(t0)``; from then on every step predicts with the input that
 acted, ``u(t-1-d)``, and corrects with ``y_hat(t)``. The received output is
 whatever the receiver delivers (a held value after a lost packet is corrected
 with as if it were new).
+
+With ``n_inputs`` inputs and ``n_outputs`` outputs the transition takes the list of
+the inputs and the output function returns one value per output; the filter's
+measurement noise is then a number (times the identity), one variance per output or a
+matrix, and its gain solves with the innovation covariance (with one output: divides
+by it, the same numbers).
 """
 
 from __future__ import annotations
@@ -55,13 +61,14 @@ class StateSpaceModel(PredictionModel):
     ----------
     transition : callable or str
         ``f(x, u, xp)`` with ``x = [x_1, ..., x_nx]`` and ``u`` the input that acts,
-        ``u(t-d)``; returns the ``nx`` next states (a list or a CasADi vector); the
+        ``u(t-d)`` (with ``n_inputs > 1`` the list of its channels); returns the ``nx``
+        next states (a list or a CasADi vector); the
         relative degree may exceed one (the input must reach the output within
         ``nx`` steps). Use
         ``xp``'s functions (``xp.sin`` ...; ``xp = casadi`` when traced). A string
         names a function registered with :func:`toolbox.register`.
     output : callable or str
-        ``g(x, xp)``: the output, a scalar.
+        ``g(x, xp)``: the output, a scalar (with ``n_outputs > 1``, a sequence of them).
     nx : int
         State dimension, >= 1.
     x0 : sequence of float
@@ -72,11 +79,16 @@ class StateSpaceModel(PredictionModel):
     process_noise : float or matrix
         ``Q`` of the filter: a number (times the identity) or ``nx x nx``; >= 0,
         default 1e-4.
-    measurement_noise : float
-        ``R`` of the filter, > 0; default 1e-2.
+    measurement_noise : float, sequence or matrix
+        ``R`` of the filter, > 0; default 1e-2. With several outputs a number (times the
+        identity), one variance per output or an ``n_outputs x n_outputs`` positive
+        definite matrix.
     initial_covariance : float or matrix
         ``P0``, the covariance of ``x0``: a number (times the identity) or
         ``nx x nx``; >= 0, default 1.
+    n_inputs, n_outputs : int
+        The model's input and output channels (the plant's ``nu`` and ``ny``), >= 1;
+        default 1.
 
     Notes
     -----
@@ -89,8 +101,10 @@ class StateSpaceModel(PredictionModel):
     x0: Any = None
     delay: int = 0
     process_noise: Any = 1e-4
-    measurement_noise: float = 1e-2
+    measurement_noise: Any = 1e-2
     initial_covariance: Any = 1.0
+    n_inputs: int = 1
+    n_outputs: int = 1
 
     def __post_init__(self):
         set_field(self, "transition", resolve_function("model.transition", self.transition))
@@ -101,8 +115,16 @@ class StateSpaceModel(PredictionModel):
             raise ParameterError("model.x0", self.x0, f"{self.nx} finite numbers")
         set_field(self, "x0", tuple(float(v) for v in x0))
         set_field(self, "delay", check_int("model.delay", self.delay, low=0))
-        set_field(self, "measurement_noise",
-                  check_real("model.measurement_noise", self.measurement_noise, low=0.0, low_open=True))
+        for name in ("n_inputs", "n_outputs"):
+            set_field(self, name, check_int(f"model.{name}", getattr(self, name), low=1))
+        if np.ndim(self.measurement_noise) == 0:
+            set_field(self, "measurement_noise",
+                      check_real("model.measurement_noise", self.measurement_noise, low=0.0, low_open=True))
+        else:
+            from .law import weight  # a variance per output or a positive definite matrix, as a cost weight
+
+            set_field(self, "measurement_noise", weight("model.measurement_noise", self.measurement_noise,
+                                                        self.n_outputs, "output channel", definite=True))
         for name in ("process_noise", "initial_covariance"):
             value = getattr(self, name)
             m = _covariance(f"model.{name}", value, self.nx)
@@ -159,7 +181,11 @@ class StateSpaceModel(PredictionModel):
         return cls(transition=transition, output=output, nx=plant.nx, x0=options.pop("x0", plant.x0), **options)
 
     def matrix(self, name: str) -> np.ndarray:
-        """``Q`` (``"process_noise"``) or ``P0`` (``"initial_covariance"``) as an ``nx x nx`` array."""
+        """``Q`` (``"process_noise"``) or ``P0`` (``"initial_covariance"``) as an ``nx x nx`` array,
+        ``R`` (``"measurement_noise"``) as an ``n_outputs x n_outputs`` one."""
+        if name == "measurement_noise":
+            R = np.asarray(self.measurement_noise, dtype=float)
+            return R * np.eye(self.n_outputs) if R.ndim == 0 else np.diag(R) if R.ndim == 1 else R
         return _covariance(name, getattr(self, name), self.nx)
 
 
@@ -176,19 +202,22 @@ def trace_state_space(model: StateSpaceModel) -> tuple[Any, Any]:
     import casadi
 
     x = casadi.SX.sym("x", model.nx)
-    u = casadi.SX.sym("u")
+    nu, ny = model.n_inputs, model.n_outputs
+    u = casadi.SX.sym("u", nu)
     xs = [x[i] for i in range(model.nx)]
     try:
-        nxt = model.transition(xs, u, casadi)
+        nxt = model.transition(xs, u if nu == 1 else [u[i] for i in range(nu)], casadi)
         nxt = casadi.vertcat(*nxt) if isinstance(nxt, (list, tuple)) else casadi.SX(nxt)
-        out = casadi.SX(model.output(xs, casadi))
+        out = model.output(xs, casadi)
+        out = casadi.vertcat(*out) if ny > 1 and isinstance(out, (list, tuple)) else casadi.SX(out)
     except Exception as exc:  # any failure to build the expressions is a bad model
         raise ParameterError("model", model, f"a model CasADi can trace (tracing failed: {exc})") from None
     if nxt.shape != (model.nx, 1):
         raise ParameterError("model.transition", model.transition, f"a function returning {model.nx} values "
                                                                     f"(got shape {nxt.shape})")
-    if out.shape != (1, 1):
-        raise ParameterError("model.output", model.output, f"a scalar expression (got shape {out.shape})")
+    if out.shape != (ny, 1):
+        what = "a scalar expression" if ny == 1 else f"{ny} values, one per output (n_outputs)"
+        raise ParameterError("model.output", model.output, f"{what} (got shape {out.shape})")
     f = casadi.Function("f", [x, u], [nxt])
     g = casadi.Function("g", [x], [out])
     state, reaches = f(x, u), False
@@ -207,29 +236,35 @@ class KalmanRun:
     ----------
     x : ndarray, shape (B, nx)
         The estimates ``x_hat(t|t)`` after :meth:`correct`.
-    innovation : ndarray, shape (B,)
-        ``y_hat(t) - g(x_hat(t|t-1))`` of the last step.
+    innovation : ndarray, shape (B,) or (B, n_outputs)
+        ``y_hat(t) - g(x_hat(t|t-1))`` of the last step (with a channel axis for several outputs).
     """
 
     def __init__(self, model: StateSpaceModel, f: Any, g: Any, batch: int):
         import casadi
 
-        n = model.nx
+        n, nu, ny = model.nx, model.n_inputs, model.n_outputs
         SX = casadi.SX
-        x, u, y = SX.sym("x", n), SX.sym("u"), SX.sym("y")
+        x, u, y = SX.sym("x", n), SX.sym("u", nu), SX.sym("y", ny)
         P = SX.sym("P", n, n)
-        Q, R = casadi.DM(model.matrix("process_noise")), float(model.measurement_noise)
+        Q = casadi.DM(model.matrix("process_noise"))
+        R = float(model.measurement_noise) if ny == 1 else casadi.DM(model.matrix("measurement_noise"))
 
         H_of = casadi.Function("H", [x], [casadi.jacobian(g(x), x)])
 
         def correct(xp, Pp):
             H = H_of(xp)
             S = casadi.mtimes([H, Pp, H.T]) + R
-            K = casadi.mtimes(Pp, H.T) / S
             innov = y - g(xp)
+            if ny == 1:  # one output: the gain divides by the innovation variance
+                K = casadi.mtimes(Pp, H.T) / S
+                A = SX.eye(n) - casadi.mtimes(K, H)
+                P_new = casadi.mtimes([A, Pp, A.T]) + R * casadi.mtimes(K, K.T)  # Joseph form: stays symmetric PSD
+                return xp + K * innov, 0.5 * (P_new + P_new.T), innov
+            K = casadi.solve(S, casadi.mtimes(H, Pp)).T  # P H' S^-1, S and P symmetric
             A = SX.eye(n) - casadi.mtimes(K, H)
-            P_new = casadi.mtimes([A, Pp, A.T]) + R * casadi.mtimes(K, K.T)  # Joseph form: stays symmetric PSD
-            return xp + K * innov, 0.5 * (P_new + P_new.T), innov
+            P_new = casadi.mtimes([A, Pp, A.T]) + casadi.mtimes([K, R, K.T])
+            return xp + casadi.mtimes(K, innov), 0.5 * (P_new + P_new.T), innov
 
         x_pred = f(x, u)
         F = casadi.jacobian(x_pred, x)
@@ -242,8 +277,10 @@ class KalmanRun:
         self.B, self.n = batch, n
         self.x = np.tile(np.asarray(model.x0, dtype=float), (batch, 1))
         self.P = np.tile(model.matrix("initial_covariance").reshape(-1, order="F"), (batch, 1))
-        self.u, self.y = np.zeros(batch), np.zeros(batch)
-        self.innovation = np.zeros(batch)
+        # (B,) with one channel, as the single-channel histories; (B, n) with several (C order: CasADi's columns)
+        self.u = np.zeros(batch if nu == 1 else (batch, nu))
+        self.y = np.zeros(batch if ny == 1 else (batch, ny))
+        self.innovation = np.zeros(batch if ny == 1 else (batch, ny))
         self._out_x, self._out_P = np.zeros_like(self.x), np.zeros_like(self.P)
         self._calls = []
         for fn in (first, step):
@@ -260,9 +297,9 @@ class KalmanRun:
         """One filter step for every realization: predict with ``u_acted`` (not on the first
         call), correct with ``y_hat``; rows with non-finite data keep their estimate.
         Returns :attr:`x`."""
-        self.u[:] = u_acted
-        self.y[:] = y_hat
-        ok = np.isfinite(self.u) & np.isfinite(self.y)
+        self.u[:] = np.reshape(u_acted, self.u.shape)
+        self.y[:] = np.reshape(y_hat, self.y.shape)
+        ok = _finite_rows(self.u) & _finite_rows(self.y)
         self.u[~ok], self.y[~ok] = 0.0, 0.0
         buf, call = self._calls[1 if self.started else 0]
         call()
@@ -274,3 +311,8 @@ class KalmanRun:
         self.x[good], self.P[good] = self._out_x[good], self._out_P[good]
         self.innovation[~good] = np.nan
         return self.x
+
+
+def _finite_rows(a: np.ndarray) -> np.ndarray:
+    """Per realization: every channel finite."""
+    return np.isfinite(a) if a.ndim == 1 else np.isfinite(a).all(axis=1)
