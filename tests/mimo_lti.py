@@ -2,8 +2,8 @@
 
 The plant follows :class:`toolbox.plants.ControlSystemPlant`'s timing (``x(t+1) = A x(t)
 + B u(t)``, ``y(t+1) = C x(t+1) + D u(t)``) with channel-last histories. The MPC is the
-reference of DeePC's and NMPC's channel tests: the same cost (per-output weights ``q``,
-per-input weights ``w`` on ``Δu``), horizon, bounds and information as DeePC with
+reference of DeePC's and NMPC's channel tests: the same cost (output weights ``q`` and
+input-move weights ``w``: numbers, one per channel or matrices), horizon, bounds and information as DeePC with
 ``lambda_g = lambda_y = 0``. The state is not measured: it is rebuilt exactly
 (noise-free data) from the window DeePC sees by least squares on the observability
 matrix. The condensed QP is solved by DAQP through CasADi's ``conic``, exact at the
@@ -67,6 +67,26 @@ class _MIMORun(PlantRun):
         return rows_times(self.x, self.C.T) + rows_times(u[t], self.D.T)
 
 
+def lti_transition(x, u, xp):
+    """The plant's state, then the last input (for its direct feed-through): a state-space model's ``f``."""
+    A, B = np.asarray(A2), np.asarray(B2)
+    return [sum(A[i, j] * x[j] for j in range(4)) + B[i, 0] * u[0] + B[i, 1] * u[1] for i in range(4)] + [u[0], u[1]]
+
+
+def lti_output(x, xp):
+    """``y = C x + D u(t-1)`` of the augmented state: the model's ``g``."""
+    C, D = np.asarray(C2), np.asarray(D2)
+    return [sum(C[r, j] * x[j] for j in range(4)) + D[r, 0] * x[4] + D[r, 1] * x[5] for r in range(2)]
+
+
+def state_space_model(**kw):
+    """NMPC's linear state-space model of :class:`MIMOPlant` (default matrices), its state estimated by the EKF."""
+    from toolbox.controllers.nmpc.statespace import StateSpaceModel
+
+    return StateSpaceModel(transition=lti_transition, output=lti_output, nx=6, n_inputs=2, n_outputs=2,
+                           **({"process_noise": 1e-6, "measurement_noise": 1e-4} | kw))
+
+
 def prediction_matrices(A, B, C, D, N):
     """``(F, G)`` with ``[y(t+1); ...; y(t+N)] = F x(t) + G [u(t); ...; u(t+N-1)]`` (time-major)."""
     ny, nu, n = C.shape[0], B.shape[1], A.shape[0]
@@ -94,6 +114,12 @@ def _per_channel(value, n):
     return np.broadcast_to(np.asarray(value, dtype=float), (n,)).copy()
 
 
+def _stage_weights(value, n, N):
+    """The weight of a time-major plan: a number, one per channel, or an ``n × n`` matrix per stage."""
+    value = np.asarray(value, dtype=float)
+    return np.kron(np.eye(N), value) if value.ndim == 2 else np.diag(np.tile(_per_channel(value, n), N))
+
+
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class ExactMIMOMPCLaw(Law):
     """Linear MPC with the plant's exact model, several channels (a test reference; not registered)."""
@@ -113,7 +139,7 @@ class ExactMIMOMPCLaw(Law):
         K_u, K_y = window_observer(A, B, C, D, self.T_ini)
         F, G = prediction_matrices(A, B, C, D, N)
         Dx = np.eye(N * nu) - np.eye(N * nu, k=-nu)
-        Q, W = np.diag(np.tile(_per_channel(self.q, ny), N)), np.diag(np.tile(_per_channel(self.w, nu), N))
+        Q, W = _stage_weights(self.q, ny, N), _stage_weights(self.w, nu, N)
         H = 2.0 * (G.T @ Q @ G + Dx.T @ W @ Dx)
         bounds = {k: np.tile(_per_channel(getattr(self, k), nu), N) for k in ("u_min", "u_max", "du_max")}
         object.__setattr__(self, "_m", dict(K_u=K_u, K_y=K_y, F=F, G=G, H=H, Dx=Dx, Q=Q, W=W, **bounds))

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 import toolbox
-from toolbox.controllers import IMFAPC, PFDLMFAC, ControllerPreset, DeePC, Experiment
+from toolbox.controllers import IMFAPC, PFDLMFAC, ControllerPreset, DeePC, Experiment, NMPCLaw
 from toolbox.controllers.deepc.qp import CLARABEL_DEFAULTS, OSQP_DEFAULTS
 from toolbox.plants import ControlSystemPlant, SquareWave
 from toolbox.registry import kinds
@@ -216,8 +216,8 @@ def _mimo_scenario(steps):
                             reference=ChannelReference((SquareWave(1.0, 40.0), SquareWave(0.5, 30.0))))
 
 
-_MIMO_DEEPC = dict(T_ini=4, N=10, q=(1.0, 2.0), w=(0.1, 0.05), u_min=(-1.0, -np.inf), u_max=(1.0, 0.8),
-                   du_max=(0.5, 0.3))
+_MIMO_DEEPC_TUNING = dict(q=(1.0, 2.0), w=(0.1, 0.05), u_min=(-1.0, -np.inf), u_max=(1.0, 0.8), du_max=(0.5, 0.3))
+_MIMO_DEEPC = dict(T_ini=4, N=10, **_MIMO_DEEPC_TUNING)
 
 
 def test_deepc_with_channels_on_the_dense_path_gives_each_seed_the_same_numbers_in_any_batch():
@@ -244,6 +244,26 @@ def test_deepc_with_channels_on_the_cvxpy_path_gives_each_seed_its_numbers_to_th
     tol = _qp_tolerance(law.solver, dict(CLARABEL_DEFAULTS) | dict(law.solver_options)) ** 0.5
     together, alone = _together_and_alone(_mimo_scenario(OPTIMIZER_STEPS), controller)
     assert np.nanmax(np.abs(together.u)) > 0.5
+
+    def close(actual, desired, err_msg):
+        np.testing.assert_allclose(actual, desired, rtol=tol, atol=tol, equal_nan=True, err_msg=err_msg)
+
+    _assert_same(together, alone, close)
+
+
+@pytest.mark.parametrize("solver", ["dense", "sqp"])
+def test_nmpc_with_channels_gives_each_seed_its_numbers_in_any_batch(solver):
+    # The dense path solves each realization on its own: bit for bit. The mapped sqp solve is one compiled
+    # function per realization: to its tolerance (steps x tol), as the single-channel case.
+    from mimo_lti import state_space_model
+
+    controller = toolbox.Controller(NMPCLaw(model=state_space_model(), N=10, solver=solver, **_MIMO_DEEPC_TUNING))
+    together, alone = _together_and_alone(_mimo_scenario(OPTIMIZER_STEPS if solver == "dense" else 40), controller)
+    assert together.u.shape[-1] == 2 and np.nanmax(np.abs(together.u)) > 0.5
+    if solver == "dense":
+        _assert_same(together, alone, np.testing.assert_array_equal)
+        return
+    tol = _solver_tolerance(controller, 40)
 
     def close(actual, desired, err_msg):
         np.testing.assert_allclose(actual, desired, rtol=tol, atol=tol, equal_nan=True, err_msg=err_msg)
