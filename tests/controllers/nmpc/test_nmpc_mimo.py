@@ -155,3 +155,18 @@ def test_a_model_whose_channels_differ_from_the_plants_is_refused_before_the_fir
 def test_models_whose_outputs_are_not_their_declared_channels_are_refused(make, name, expected):
     with pytest.raises(ParameterError, match=rf"(?s)invalid {re.escape(name)}=.*{re.escape(expected)}"):
         NMPCLaw(model=make(), N=5)
+
+
+def test_the_model_of_a_python_control_system_is_the_hand_written_one():
+    import control
+    from mimo_lti import A2, B2, C2, D2
+
+    model = StateSpaceModel.from_lti(control.ss(A2, B2, C2, D2, True), process_noise=1e-6, measurement_noise=1e-4)
+    assert (model.nx, model.n_inputs, model.n_outputs) == (6, 2, 2)
+    sc = scenario(MIMOPlant(), steps=60)
+    a = toolbox.simulate(sc, nmpc(model, solver="dense", **BOUNDS), seeds=[0])
+    b = toolbox.simulate(sc, nmpc(STATE_MODEL, solver="dense", **BOUNDS), seeds=[0])
+    assert np.max(np.abs(a.u - b.u)) < 1e-12 and np.max(np.abs(a.u)) > 0.5
+    with pytest.raises(ParameterError, match="model.system"):
+        StateSpaceModel.from_lti(control.ss(A2, B2, C2, D2))  # continuous time
+

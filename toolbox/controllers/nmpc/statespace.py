@@ -180,6 +180,61 @@ class StateSpaceModel(PredictionModel):
             transition.__fingerprint__ = output.__fingerprint__ = tag
         return cls(transition=transition, output=output, nx=plant.nx, x0=options.pop("x0", plant.x0), **options)
 
+    @classmethod
+    def from_lti(cls, system: Any, **options: Any) -> StateSpaceModel:
+        """The exact linear model of a discrete python-control LTI system, any number of channels.
+
+        Under :class:`~toolbox.plants.ControlSystemPlant`'s timing (``x(t+1) = A x(t) + B u(t)``,
+        ``y(t+1) = C x(t+1) + D u(t)``) the output depends on the state and, through ``D``, on
+        the input before it; with ``D != 0`` the model's state is ``[x; u(t-1)]`` (the
+        filter then knows the last input exactly), else ``x``. The model is linear, so
+        ``solver="dense"`` applies.
+
+        Parameters
+        ----------
+        system : control.StateSpace, control.TransferFunction, StateSpace or TransferFunction
+            A discrete-time system with at least one state.
+        **options
+            Other fields of the model (``x0`` of the plant's state, ``process_noise``,
+            ``measurement_noise``, ``initial_covariance``, ``delay``).
+
+        Raises
+        ------
+        ParameterError
+            ``model.system``: not a discrete-time LTI system with states.
+        """
+        import control
+
+        from ...plants.control_system import SystemData
+
+        sys = system.build() if isinstance(system, SystemData) else system
+        if isinstance(sys, control.TransferFunction):
+            sys = control.ss(sys)
+        if not isinstance(sys, control.StateSpace) or not sys.isdtime(strict=True) or sys.nstates < 1:
+            raise ParameterError("model.system", type(sys).__name__, "a discrete-time python-control LTI system with "
+                                                                    "at least one state")
+        A, B, C, D = (np.atleast_2d(np.asarray(m, dtype=float)) for m in (sys.A, sys.B, sys.C, sys.D))
+        n, nu, ny = A.shape[0], B.shape[1], C.shape[0]
+        feed = bool(np.any(D != 0.0))
+
+        def transition(x, u, xp):
+            us = [u] if nu == 1 else list(u)
+            nxt = [sum(A[i, j] * x[j] for j in range(n)) + sum(B[i, c] * us[c] for c in range(nu)) for i in range(n)]
+            return nxt + us if feed else nxt
+
+        def output(x, xp):
+            ys = [sum(C[r, j] * x[j] for j in range(n)) + (sum(D[r, c] * x[n + c] for c in range(nu)) if feed else 0.0)
+                  for r in range(ny)]
+            return ys[0] if ny == 1 else ys
+
+        tag = f"lti(A={A.tolist()}, B={B.tolist()}, C={C.tolist()}, D={D.tolist()})"
+        transition.__fingerprint__ = output.__fingerprint__ = tag
+        x0 = options.pop("x0", None)
+        if x0 is not None and feed:
+            x0 = list(np.asarray(x0, dtype=float).reshape(-1)) + [0.0] * nu
+        return cls(transition=transition, output=output, nx=n + (nu if feed else 0), x0=x0, n_inputs=nu,
+                   n_outputs=ny, **options)
+
     def matrix(self, name: str) -> np.ndarray:
         """``Q`` (``"process_noise"``) or ``P0`` (``"initial_covariance"``) as an ``nx x nx`` array,
         ``R`` (``"measurement_noise"``) as an ``n_outputs x n_outputs`` one."""
