@@ -1,7 +1,7 @@
 """The LTI plant of ``lti.toml`` as an NMPC model: ``y(t+1) = 1.1 y(t) - 0.3 y(t-1) + 0.2 u(t) + 0.1 u(t-1)``.
 
 A study file cannot hold code, so the model function is registered here and named there
-(``model = { kind = "FunctionModel", function = "baselines_lti", ny = 2, nu = 2 }``):
+(``model = { kind = "FunctionModel", function = "baselines_lti", output_lags = 2, input_lags = 2 }``):
 
     python -m toolbox run comparisons/baselines/lti.toml --import comparisons/baselines/lti_model.py
 """

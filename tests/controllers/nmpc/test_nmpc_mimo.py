@@ -170,3 +170,15 @@ def test_the_model_of_a_python_control_system_is_the_hand_written_one():
     with pytest.raises(ParameterError, match="model.system"):
         StateSpaceModel.from_lti(control.ss(A2, B2, C2, D2))  # continuous time
 
+
+
+@pytest.mark.parametrize("solver", ["sqp", "rti"])
+def test_the_iterative_solvers_take_channels(solver):
+    # On a linear model sqpmethod stops at its KKT tolerance (tol = 1e-6) and the real-time iteration's one
+    # Gauss-Newton step is exact but for its 1e-8 state regularization: both within 1e-4 of the dense optimum
+    # (measured: sqp 4e-6, rti below it).
+    sc = scenario(MIMOPlant(), steps=40)
+    dense = toolbox.simulate(sc, nmpc(STATE_MODEL, solver="dense", **BOUNDS), seeds=[0])
+    other = toolbox.simulate(sc, nmpc(STATE_MODEL, solver=solver, **BOUNDS), seeds=[0])
+    assert other.u.shape == (1, 41, 2) and np.all(other.fallback[0, 5:] == 0)
+    assert np.max(np.abs(other.u - dense.u)) < 1e-4

@@ -175,3 +175,11 @@ def test_a_history_model_written_with_the_former_names_is_read_through_them():
     with pytest.warns(DeprecationWarning, match="declares ny and nu: name them output_lags and input_lags"):
         assert history_lengths(Old()) == (2, 1)
     assert history_lengths(PaperModel()) == (2, 2)
+
+
+def test_a_study_file_with_the_former_keys_still_builds_and_warns():
+    from toolbox.serialization import from_dict
+
+    with pytest.warns(DeprecationWarning, match="now output_lags="):
+        model = from_dict({"kind": "FunctionModel", "function": abs, "ny": 2, "nu": 1})
+    assert (model.output_lags, model.input_lags) == (2, 1)

@@ -222,6 +222,9 @@ class FunctionModel(HistoryModel):
     ny: dataclasses.InitVar[int | None] = None
     nu: dataclasses.InitVar[int | None] = None
 
+    #: The former keys a study file may still hold (they warn).
+    renamed: ClassVar[dict[str, str]] = {"ny": "output_lags", "nu": "input_lags"}
+
     def __post_init__(self, ny, nu):
         if isinstance(self.function, str):
             set_field(self, "function", lookup("function", self.function, "model.function"))

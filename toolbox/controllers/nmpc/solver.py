@@ -165,7 +165,7 @@ def rti_step(pb: Problem, qpsol: str) -> Any:
     Jr = casadi.jacobian(pb.r, pb.x)
     H_gn = 2 * casadi.mtimes(Jr.T, Jr)
     if pb.state_space and pb.n_z:
-        lifted = np.concatenate([np.zeros(pb.N), np.ones(pb.n_z * pb.N)])
+        lifted = np.concatenate([np.zeros(pb.N * pb.n_inputs), np.ones(pb.n_z * pb.N)])
         H_gn = H_gn + RTI_STATE_REGULARIZATION * casadi.diag(casadi.DM(lifted))
     hess = casadi.Function("hess_gn", [pb.x, pb.p], [H_gn])
     x, p = MX.sym("x", pb.n_x), MX.sym("p", pb.n_p)
