@@ -180,6 +180,7 @@ def test_a_history_model_written_with_the_former_names_is_read_through_them():
 def test_a_study_file_with_the_former_keys_still_builds_and_warns():
     from toolbox.serialization import from_dict
 
-    with pytest.warns(DeprecationWarning, match="now output_lags="):
+    with pytest.warns(DeprecationWarning) as record:
         model = from_dict({"kind": "FunctionModel", "function": abs, "ny": 2, "nu": 1})
+    assert ["now output_lags=" in str(w.message) for w in record] == [True, False]
     assert (model.output_lags, model.input_lags) == (2, 1)
