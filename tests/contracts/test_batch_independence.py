@@ -31,6 +31,7 @@ from toolbox.controllers import (
     DeePC,
     Experiment,
     FullFormLaw,
+    NMPCLaw,
     PartialFormLaw,
 )
 from toolbox.controllers.deepc.qp import CLARABEL_DEFAULTS, OSQP_DEFAULTS
@@ -344,6 +345,68 @@ def test_the_constrained_step_with_channels_gives_each_seed_its_numbers_to_the_s
     scenario = toolbox.Scenario(plant=_CoupledPlant(), reference=reference, network=network, steps=OPTIMIZER_STEPS)
     together, alone = _together_and_alone(scenario, controller)
     assert np.nanmax(together.u[..., 1]) >= 0.6 - 1e-6  # a bound is active
+
+
+# --------------------------------------------------------------------------- several channels
+def _mimo_scenario(steps):
+    from mimo_lti import MIMOPlant
+
+    from toolbox.network import BernoulliDoS, Network, UniformQuantizer
+    from toolbox.plants import ChannelReference
+
+    network = Network(BernoulliDoS(0.3), UniformQuantizer(step=(0.02, 0.05)), packets="independent")
+    return toolbox.Scenario(plant=MIMOPlant(), network=network, steps=steps,
+                            reference=ChannelReference((SquareWave(1.0, 40.0), SquareWave(0.5, 30.0))))
+
+
+_MIMO_DEEPC_TUNING = dict(q=(1.0, 2.0), w=(0.1, 0.05), u_min=(-1.0, -np.inf), u_max=(1.0, 0.8), du_max=(0.5, 0.3))
+_MIMO_DEEPC = dict(T_ini=4, N=10, **_MIMO_DEEPC_TUNING)
+
+
+def test_deepc_with_channels_on_the_dense_path_gives_each_seed_the_same_numbers_in_any_batch():
+    from mimo_lti import MIMOPlant
+
+    controller = DeePC(data=Experiment(plant=MIMOPlant(), length=400, seed=2, noise_std=0.01), lambda_g=5.0,
+                       lambda_y=100.0, **_MIMO_DEEPC)
+    assert controller.law.qp_path == "dense" and controller.law.channels == (2, 2)
+    together, alone = _together_and_alone(_mimo_scenario(OPTIMIZER_STEPS), controller)
+    assert together.u.shape[-1] == 2
+    _assert_same(together, alone, np.testing.assert_array_equal)
+
+
+def test_deepc_with_channels_on_the_cvxpy_path_gives_each_seed_its_numbers_to_the_solver_tolerance():
+    # The regularized problem is flat along some directions: an interior-point solve that stops at a duality gap
+    # tol (here for the stack of the batch's blocks) places its point to about sqrt(tol) there, not tol, so the
+    # bound is sqrt(tol) (1e-6 at Clarabel's 1e-12; measured 1.1e-7 on u, 3.3e-8 on y, and on a SISO plant with
+    # the same tuning 2.8e-9). A row of another seed would differ by the size of the signals.
+    from mimo_lti import MIMOPlant
+
+    controller = DeePC(data=Experiment(plant=MIMOPlant(), length=400, seed=2, noise_std=0.01), lambda_g=5.0,
+                       lambda_y=100.0, qp="cvxpy", **_MIMO_DEEPC)
+    law = controller.law
+    tol = _qp_tolerance(law.solver, dict(CLARABEL_DEFAULTS) | dict(law.solver_options)) ** 0.5
+    together, alone = _together_and_alone(_mimo_scenario(OPTIMIZER_STEPS), controller)
+    assert np.nanmax(np.abs(together.u)) > 0.5
+
+    def close(actual, desired, err_msg):
+        np.testing.assert_allclose(actual, desired, rtol=tol, atol=tol, equal_nan=True, err_msg=err_msg)
+
+    _assert_same(together, alone, close)
+
+
+@pytest.mark.parametrize("solver", ["dense", "sqp"])
+def test_nmpc_with_channels_gives_each_seed_its_numbers_in_any_batch(solver):
+    # The dense path solves each realization on its own: bit for bit. The mapped sqp solve is one compiled
+    # function per realization: to its tolerance (steps x tol), as the single-channel case.
+    from mimo_lti import state_space_model
+
+    controller = toolbox.Controller(NMPCLaw(model=state_space_model(), N=10, solver=solver, **_MIMO_DEEPC_TUNING))
+    together, alone = _together_and_alone(_mimo_scenario(OPTIMIZER_STEPS if solver == "dense" else 40), controller)
+    assert together.u.shape[-1] == 2 and np.nanmax(np.abs(together.u)) > 0.5
+    if solver == "dense":
+        _assert_same(together, alone, np.testing.assert_array_equal)
+        return
+    tol = _solver_tolerance(controller, 40)
 
     def close(actual, desired, err_msg):
         np.testing.assert_allclose(actual, desired, rtol=tol, atol=tol, equal_nan=True, err_msg=err_msg)
