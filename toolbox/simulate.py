@@ -94,17 +94,31 @@ def simulate(scenario: Scenario, controller: Controller, seeds=1, *, progress=Fa
         return run_loop(scenario, controller, seeds, bar)
 
 
-def run_loop(scenario: Scenario, controller: Controller, seeds: np.ndarray, bar: Progress) -> Results:
+def run_loop(scenario: Scenario, controller: Controller, seeds: np.ndarray, bar: Progress, *,
+             arrivals: np.ndarray | None = None, disturbance: np.ndarray | None = None,
+             quantizer=None) -> Results:
     """:func:`simulate` on checked arguments, reporting each step to ``bar`` (``compare``
-    shares one bar between its controllers)."""
+    shares one bar between its controllers).
+
+    ``arrivals`` and ``disturbance``, realization-first as :meth:`Network.arrivals
+    <toolbox.network.Network.arrivals>` and :meth:`Disturbance.realize
+    <toolbox.plants.Disturbance.realize>` return them, replace the scenario's draws, and
+    ``quantizer`` its network's quantizer (one that may hold a step per realization): so
+    realizations of several scenarios that differ only there advance as one batch, a
+    seed repeated once per scenario (:mod:`toolbox.studies.batching`).
+    """
     batch, steps = seeds.size, scenario.steps
     ny, nu = scenario.plant.ny, scenario.plant.nu
     multi = (ny, nu) != (1, 1)  # channel-last arrays; one output and one input keep today's shapes
     y_row, u_row = ((batch, ny), (batch, nu)) if multi else ((batch,), (batch,))
     check_run_size(steps, batch * max(ny, nu), controller.horizon)
     law = start_law(controller, batch, steps, ny, nu)  # refuses channels the law cannot take, before any step
-    h = _with_channel_axis(scenario.network.arrivals(seeds, steps, ny), multi)
-    d = _with_channel_axis(scenario.disturbance.realize(seeds, steps, ny), multi)
+    if arrivals is None:
+        arrivals = scenario.network.arrivals(seeds, steps, ny)
+    if disturbance is None:
+        disturbance = scenario.disturbance.realize(seeds, steps, ny)
+    h = _with_channel_axis(arrivals, multi)
+    d = _with_channel_axis(disturbance, multi)
     y_star = _with_channel_axis(scenario.reference.values(steps + controller.horizon + 2), multi, axis=1)
 
     # Time-major histories: row t is contiguous, which keeps the loop cheap.
@@ -121,7 +135,8 @@ def run_loop(scenario: Scenario, controller: Controller, seeds: np.ndarray, bar:
     bound = scenario.divergence_bound
 
     plant = start_plant(scenario.plant, batch)
-    receiver = controller.receiver.start(y_row if multi else batch, steps, scenario.network.quantizer)
+    quantizer = scenario.network.quantizer if quantizer is None else quantizer
+    receiver = controller.receiver.start(y_row if multi else batch, steps, quantizer)
     first = scenario.first_step
     y[: first + 1] = _initial_output(plant.initial_output(first), y_row)
     initial_input = scenario.plant.initial_input

@@ -165,6 +165,12 @@ class Law(_NamedKeywords, abc.ABC):
     """
 
     registry_slot: ClassVar[str] = "law"
+    #: True if a realization's numbers do not depend, bit for bit, on the other realizations
+    #: of its batch (every operation elementwise over the batch): such a law's runs at several
+    #: scenarios that differ only per realization may be one batch (a study's grid points,
+    #: :mod:`toolbox.studies.batching`). False (the safe default) for a law that solves its batch
+    #: together (an optimizer's tolerance is met for the stack, not per realization).
+    batch_independent: ClassVar[bool] = False
 
     def __post_init__(self) -> None:  # noqa: B027 - an optional hook, not an abstract method
         """Validate the parameters (the base has none)."""

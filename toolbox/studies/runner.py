@@ -20,10 +20,11 @@ import numpy as np
 import pandas as pd
 
 from ..errors import ParameterError, StoreError
-from ..metrics import channel_constraint_metrics, constraint_metrics, fallback_counts, summarize
+from ..metrics import summarize
 from ..progress import Progress, progress_mode
 from ..simulate import simulate
 from .backends import run_tasks
+from .batching import chunk_rows, group_chunks, run_group
 from .folders import output_folder
 from .study import Chunk, Study
 from .tables import interval_table, write_tables
@@ -68,26 +69,7 @@ def run_chunk(chunk: Chunk) -> pd.DataFrame:
     A pure function of the chunk: the same chunk gives the same rows, bit for bit,
     in any process.
     """
-    frames = []
-    per_run = chunk.rows_per_run
-    for controller in chunk.entries:
-        res = simulate(chunk.scenario, controller, seeds=chunk.seeds)
-        frame = res.metrics()
-        if chunk.bounds:
-            if per_run == 1:
-                found = constraint_metrics(res.u, **dict(chunk.bounds))
-            else:  # a row per channel and one for all, as the metrics
-                u = res.u if res.u.ndim == 3 else res.u[..., None]
-                found = {k: v.reshape(-1) for k, v in channel_constraint_metrics(u, per_run - 1,
-                                                                                  **dict(chunk.bounds)).items()}
-            for name, values in found.items():
-                frame[name] = values
-            frame["fallbacks"] = np.repeat(fallback_counts(res), per_run)
-        frames.append(frame)
-    table = pd.concat(frames, ignore_index=True)
-    table.insert(0, "point", np.int64(chunk.point))
-    table.insert(0, "scenario", chunk.scenario_name)
-    return table
+    return chunk_rows(chunk, [simulate(chunk.scenario, controller, seeds=chunk.seeds) for controller in chunk.entries])
 
 
 def _rows_match(frame: pd.DataFrame, chunk: Chunk) -> bool:
@@ -108,7 +90,8 @@ def _rows_match(frame: pd.DataFrame, chunk: Chunk) -> bool:
 
 def run_study(study: Study, out_dir: str | Path | None = None, *, figures: bool = True, backend: str = "serial",
               workers: int | None = None, scheduler=None, store=None, resume: bool = True,
-              progress=False, on_chunk: Callable[[Chunk, pd.DataFrame], None] | None = None) -> StudyOutput:
+              progress=False, on_chunk: Callable[[Chunk, pd.DataFrame], None] | None = None,
+              batch_points: bool = True) -> StudyOutput:
     """Run a study (resuming from its results store) and write tables and figures.
 
     Parameters
@@ -138,6 +121,11 @@ def run_study(study: Study, out_dir: str | Path | None = None, *, figures: bool 
     on_chunk : callable, optional
         Called as ``on_chunk(chunk, rows)`` in this process after each computed chunk
         is stored.
+    batch_points : bool
+        Run grid points whose scenarios differ only in what the loop takes per
+        realization (attack, disturbance) as one batch per controller
+        (:mod:`toolbox.studies.batching`; default); ``False`` runs every chunk on its own.
+        The rows are the same bit for bit, and the store holds them chunk by chunk either way.
 
     Returns
     -------
@@ -183,17 +171,22 @@ def run_study(study: Study, out_dir: str | Path | None = None, *, figures: bool 
                          "missing; give a writable --store, or run without a store")
     log.info("study %s: %d chunks, %d from the store, %d to run on %s", study.name, len(chunks), reused,
              len(pending), backend)
+    # A task is a group of chunks (one chunk unless grid points merge); its chunks are stored one by one.
+    parts = 1 if backend == "serial" else (2 if workers is None else workers)
+    groups = group_chunks(study, pending, parts=parts) if batch_points else [(c,) for c in pending]
+    fn, tasks = (run_group, groups) if batch_points else (run_chunk, pending)
     with Progress(len(chunks), progress, initial=reused, unit="chunk", desc=study.name) as bar:
-        results = run_tasks(run_chunk, pending, backend=backend, workers=workers, scheduler=scheduler)
+        results = run_tasks(fn, tasks, backend=backend, workers=workers, scheduler=scheduler)
         with contextlib.closing(results):  # an error here must still stop the workers
-            for i, frame in results:
-                chunk = pending[i]
-                if rs is not None:
-                    rs.save(chunk.id, frame, config=chunk.config(), seeds=chunk.seeds)
-                done[chunk.id] = frame
-                bar.update(1)
-                if on_chunk is not None:
-                    on_chunk(chunk, frame)
+            for i, out in results:
+                members = groups[i].chunks if batch_points else groups[i]
+                for chunk, frame in zip(members, out if batch_points else [out]):
+                    if rs is not None:
+                        rs.save(chunk.id, frame, config=chunk.config(), seeds=chunk.seeds)
+                    done[chunk.id] = frame
+                    bar.update(1)
+                    if on_chunk is not None:
+                        on_chunk(chunk, frame)
     runs = _assemble(study, [done[c.id] for c in chunks])
     summary, display = _summaries(study, runs)
     files: list[Path] = []

@@ -116,6 +116,7 @@ class LQILaw(Law):
     u_max: float = math.inf
 
     config_slots: ClassVar[dict[str, str]] = {"model": "system"}
+    batch_independent = True  # elementwise over the batch (Law.batch_independent)
 
     def __post_init__(self) -> None:
         super().__post_init__()

@@ -130,6 +130,7 @@ class PIDLaw(Law):
     rule: str = "amigo_pid"
 
     config_slots: ClassVar[dict[str, str]] = {"model": "system"}
+    batch_independent = True  # elementwise over the batch (Law.batch_independent)
 
     def __post_init__(self) -> None:
         super().__post_init__()

@@ -159,6 +159,8 @@ class FormLaw(Law):
     u_min: float = -math.inf
     u_max: float = math.inf
 
+    batch_independent = True  # elementwise over the batch (Law.batch_independent)
+
     def __post_init__(self) -> None:
         super().__post_init__()
         check_estimator_constants(self)

@@ -66,6 +66,8 @@ class EstimatorLaw(Law):
     eps: float = 1e-5
     phi0: float = 1.0
 
+    batch_independent = True  # elementwise over the batch (Law.batch_independent)
+
     def __post_init__(self) -> None:
         super().__post_init__()
         check_estimator_constants(self)

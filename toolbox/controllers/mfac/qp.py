@@ -283,6 +283,8 @@ class ConstrainedPredictiveLaw(PredictionParameters):
     u_min: float = -math.inf
     u_max: float = math.inf
     du_max: float = math.inf
+
+    batch_independent = False  # one stacked QP per step (Law.batch_independent)
     y_min: float = -math.inf
     y_max: float = math.inf
     slack_weight: float = 1e4

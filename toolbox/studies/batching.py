@@ -1,0 +1,203 @@
+"""Grid points of a study advanced as one batch, stored and resumed chunk by chunk.
+
+A study's chunk is one scenario at one grid point for one block of seeds
+(:class:`~toolbox.studies.study.Chunk`). Grid points whose scenarios differ only in
+what the simulation loop takes per realization — the attack model and the packets
+(each point's arrival flags), the disturbance (each point's own draws) — can run in
+one :func:`~toolbox.simulate.run_loop` call: every chunk's arrivals and disturbance
+are drawn for its own seed block with its own scenario, as its own run would draw
+them, stacked along the batch axis, and the loop's results are cut back into the
+chunks' rows. A seed then appears once per point of the batch, which
+:func:`toolbox.simulate` refuses (a repeated seed is one realization counted twice);
+here each copy is another scenario's realization of it.
+
+Only a law that declares :attr:`Law.batch_independent
+<toolbox.controllers.Law.batch_independent>` is run this way: its rows are the same
+bit for bit whatever else is in its batch, so a merged chunk's rows are its per-point
+rows exactly. An optimizer-based law (NMPC, DeePC, the constrained QP step) solves
+its batch as one problem, to a tolerance met for the stack, so it keeps running per
+chunk inside a merged group. Grid axes over a controller's numbers (``controller.lam``)
+run per point as well: merging them needs a law that takes its parameters as arrays,
+one value per realization, and declares which of them it takes so (see
+:data:`PER_REALIZATION`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Sequence
+
+import numpy as np
+import pandas as pd
+
+from ..controllers.base import Controller
+from ..metrics import channel_constraint_metrics, constraint_metrics, fallback_counts
+from ..progress import Progress
+from ..results import Results
+from ..simulate import run_loop, simulate
+from .grid import parameter_path
+from .study import Chunk, Study
+
+__all__ = ["PER_REALIZATION", "MAX_BATCH", "ChunkGroup", "per_realization_key", "group_chunks", "run_group",
+           "chunk_rows"]
+
+#: Parameters the loop takes per realization (as :func:`~toolbox.studies.grid.parameter_path`
+#: spells them, a key naming one of them or a part of one): grid points that differ only
+#: there run as one batch. A law's numbers are not among them: the laws hold their
+#: parameters as scalars.
+PER_REALIZATION = (
+    ("scenario", "network", "attack"),
+    ("scenario", "network", "packets"),
+    ("scenario", "disturbance"),
+)
+#: Largest batch a merged group runs (realizations): beyond a few hundred the loop's
+#: per-step cost is spread thin already, and the arrays stay far below memory.
+MAX_BATCH = 1000
+
+
+def per_realization_key(key: str) -> bool:
+    """True if the grid key names a parameter the loop takes per realization (:data:`PER_REALIZATION`)."""
+    path = parameter_path(key)
+    return any(path[: len(p)] == p for p in PER_REALIZATION)
+
+
+@dataclasses.dataclass(frozen=True)
+class ChunkGroup:
+    """Chunks run together: one task of a backend.
+
+    Attributes
+    ----------
+    chunks : tuple of Chunk
+        Same scenario name and controllers, scenarios that differ only in
+        :data:`PER_REALIZATION` (a single chunk runs as :func:`~toolbox.studies.run_chunk`).
+    """
+
+    chunks: tuple[Chunk, ...]
+
+    @property
+    def realizations(self) -> int:
+        """Realizations of one controller's batch: the seeds of every chunk."""
+        return sum(len(c.seeds) for c in self.chunks)
+
+
+def group_chunks(study: Study, chunks: Sequence[Chunk], *, max_batch: int = MAX_BATCH,
+                 parts: int = 1) -> list[ChunkGroup]:
+    """The chunks in groups that may run as one batch, in the order of their first chunk.
+
+    Chunks group when they belong to the same scenario and their grid points agree on
+    every axis outside :data:`PER_REALIZATION` (so their controllers are the same and
+    their scenarios differ only per realization), and at least one of their
+    controllers is batch independent. A group holds at most ``max_batch``
+    realizations, and the chunks of one key are spread over at least ``parts`` groups
+    when there are as many (so that ``parts`` workers each get one).
+
+    Parameters
+    ----------
+    study : Study
+    chunks : sequence of Chunk
+        Chunks of ``study`` (the ones to compute).
+    max_batch : int
+        Largest number of realizations in a group.
+    parts : int
+        Least number of groups per key, for parallel backends.
+    """
+    merged = [per_realization_key(a.key) for a in study.grid]
+    labels = study.point_labels()
+    keyed: dict[tuple, list[Chunk]] = {}
+    for c in chunks:
+        if not any(merged) or not any(_batch_independent(e) for e in c.entries):
+            keyed[("single", c.id)] = [c]
+            continue
+        fixed = tuple(label for label, m in zip(labels[c.point], merged) if not m)
+        keyed.setdefault((c.scenario_name, fixed), []).append(c)
+    groups = []
+    for members in keyed.values():
+        total = sum(len(c.seeds) for c in members)
+        limit = max(1, min(max_batch, math.ceil(total / max(parts, 1))))
+        current: list[Chunk] = []
+        size = 0
+        for c in members:
+            if current and size + len(c.seeds) > limit:
+                groups.append(ChunkGroup(tuple(current)))
+                current, size = [], 0
+            current.append(c)
+            size += len(c.seeds)
+        groups.append(ChunkGroup(tuple(current)))
+    first = {c.id: i for i, c in enumerate(chunks)}
+    return sorted(groups, key=lambda g: first[g.chunks[0].id])
+
+
+def _batch_independent(controller: Controller) -> bool:
+    return getattr(controller.law, "batch_independent", False) is True
+
+
+def run_group(group: ChunkGroup) -> list[pd.DataFrame]:
+    """The rows of every chunk of a group, in its order: each chunk's rows exactly as
+    :func:`~toolbox.studies.run_chunk` gives them.
+
+    A pure function of the group, like ``run_chunk`` of a chunk: the backends run it.
+    """
+    chunks = group.chunks
+    per_chunk: list[list[Results]] = [[] for _ in chunks]
+    draws = None
+    for j, controller in enumerate(chunks[0].entries):
+        if len(chunks) == 1 or not _batch_independent(controller):
+            for i, c in enumerate(chunks):
+                per_chunk[i].append(simulate(c.scenario, c.entries[j], seeds=c.seeds))
+            continue
+        if draws is None:  # drawn once: every controller meets the same realizations
+            draws = _draws(chunks)
+        seeds, arrivals, disturbance = draws
+        with Progress(chunks[0].scenario.steps, False, desc=controller.name, unit="step") as bar:
+            res = run_loop(chunks[0].scenario, controller, seeds, bar, arrivals=arrivals, disturbance=disturbance)
+        start = 0
+        for i, c in enumerate(chunks):
+            stop = start + len(c.seeds)
+            per_chunk[i].append(_cut(res, slice(start, stop)))
+            start = stop
+    return [chunk_rows(c, results) for c, results in zip(chunks, per_chunk)]
+
+
+def _draws(chunks: Sequence[Chunk]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The seeds, arrival flags and disturbances of every chunk (each drawn with its own
+    scenario for its own seeds, as its own run draws them), stacked along the batch."""
+    steps, ny = chunks[0].scenario.steps, chunks[0].scenario.plant.ny
+    seeds = [np.asarray(c.seeds, dtype=np.int64) for c in chunks]
+    arrivals = [c.scenario.network.arrivals(s, steps, ny) for c, s in zip(chunks, seeds)]
+    disturbance = [c.scenario.disturbance.realize(s, steps, ny) for c, s in zip(chunks, seeds)]
+    return np.concatenate(seeds), np.concatenate(arrivals), np.concatenate(disturbance)
+
+
+def _cut(res: Results, rows: slice) -> Results:
+    """The realizations ``rows`` of a batch's results (views of its arrays)."""
+    signals = {name: arr if name == "y_star" else arr[rows] for name, arr in res.signals.items()}
+    channel_bits = None if res.channel_bits is None else res.channel_bits[rows]
+    seeds = res.seeds[rows]
+    metadata = {**res.metadata, "seeds": [int(s) for s in seeds]}
+    return Results(res.controller, seeds, signals, res.bits[rows], res.diverged_at[rows], metadata, dt=res.dt,
+                   channel_bits=channel_bits)
+
+
+def chunk_rows(chunk: Chunk, results: Sequence[Results]) -> pd.DataFrame:
+    """A chunk's rows from its controllers' results (in the chunk's order): the metrics,
+    the constraint metrics against the study's bounds, the scenario and point columns."""
+    frames = []
+    per_run = chunk.rows_per_run
+    for res in results:
+        frame = res.metrics()
+        if chunk.bounds:
+            if per_run == 1:
+                found = constraint_metrics(res.u, **dict(chunk.bounds))
+            else:  # a row per channel and one for all, as the metrics
+                u = res.u if res.u.ndim == 3 else res.u[..., None]
+                found = {k: v.reshape(-1) for k, v in channel_constraint_metrics(u, per_run - 1,
+                                                                                  **dict(chunk.bounds)).items()}
+            for name, values in found.items():
+                frame[name] = values
+            frame["fallbacks"] = np.repeat(fallback_counts(res), per_run)
+        frames.append(frame)
+    table = pd.concat(frames, ignore_index=True)
+    table.insert(0, "point", np.int64(chunk.point))
+    table.insert(0, "scenario", chunk.scenario_name)
+    return table
