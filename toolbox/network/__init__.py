@@ -11,7 +11,7 @@
 from .attacks import AttackModel, BernoulliDoS, GilbertElliottDoS, NoAttack, PeriodicDoS, ScheduleDoS
 from .channel import Network
 from .coding import ConstantScaling, Decoder, Encoder, GeometricScaling, InverseTimeScaling, ScalingSchedule
-from .quantizer import UniformQuantizer, bits_for_level
+from .quantizer import RealizationQuantizer, UniformQuantizer, bits_for_level
 from .receivers import CODINGS, COMPENSATIONS, Receiver, ReceiverRun
 
 __all__ = [
@@ -22,6 +22,7 @@ __all__ = [
     "GilbertElliottDoS",
     "PeriodicDoS",
     "UniformQuantizer",
+    "RealizationQuantizer",
     "bits_for_level",
     "Network",
     "ScalingSchedule",

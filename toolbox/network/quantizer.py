@@ -12,7 +12,7 @@ from ..errors import ParameterError
 from ..registry import register
 from ..validation import check_int, check_real, check_vector, set_field
 
-__all__ = ["UniformQuantizer", "bits_for_level"]
+__all__ = ["UniformQuantizer", "RealizationQuantizer", "bits_for_level"]
 
 
 @register
@@ -102,6 +102,38 @@ class UniformQuantizer:
     def bits(self) -> float:
         """Bits per sample for a bounded quantizer (``inf`` if unbounded)."""
         return bits_for_level(self.levels) if self.bounded else math.inf
+
+
+class RealizationQuantizer:
+    """Several :class:`UniformQuantizer` side by side, one per block of realizations of a batch.
+
+    Realization ``b`` is quantized with the step and top level of its block's quantizer,
+    each operation elementwise as :class:`UniformQuantizer`'s (an unbounded level is
+    ``inf``, and ``min(i, inf) = i``), so every realization gets the numbers its own
+    quantizer gives it. This is how the grid points of a study that differ only in the
+    quantizer run as one batch (:mod:`toolbox.studies.batching`); it is not a
+    configuration (a scenario holds a :class:`UniformQuantizer`).
+
+    Parameters
+    ----------
+    quantizers : sequence of UniformQuantizer
+    counts : sequence of int
+        Realizations of each quantizer's block, in batch order.
+    channels : int
+        Output channels of the run (1: the arrays are ``(B,)``, else ``(B, channels)``).
+    """
+
+    def __init__(self, quantizers, counts, channels: int = 1):
+        shape = (lambda n: (n,)) if channels == 1 else (lambda n: (n, channels))
+        self._step = np.concatenate([np.broadcast_to(np.asarray(q._step, dtype=float), shape(n))
+                                     for q, n in zip(quantizers, counts)])
+        top = np.repeat([float(q.levels) for q in quantizers], counts)
+        self.levels = top if channels == 1 else top[:, None]
+        self.bounded = any(q.bounded for q in quantizers)
+
+    index = UniformQuantizer.index
+    value_of = UniformQuantizer.value_of
+    __call__ = UniformQuantizer.__call__
 
 
 def bits_for_level(level) -> np.ndarray:

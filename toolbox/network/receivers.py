@@ -161,6 +161,7 @@ class ReceiverRun:
             levels = [self.max_level]
         else:
             levels = [enc.max_level for enc in self.encoders]
-        if self.quantizer.bounded:
-            levels = [np.full_like(lv, self.quantizer.levels) for lv in levels]
+        if self.quantizer.bounded:  # levels may be one per realization: inf (unbounded) keeps the largest sent
+            top = np.broadcast_to(self.quantizer.levels, levels[0].shape)
+            levels = [np.where(np.isinf(top), lv, top) for lv in levels]
         return sum(bits_for_level(lv) for lv in levels)

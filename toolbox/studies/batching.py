@@ -3,11 +3,12 @@
 A study's chunk is one scenario at one grid point for one block of seeds
 (:class:`~toolbox.studies.study.Chunk`). Grid points whose scenarios differ only in
 what the simulation loop takes per realization — the attack model and the packets
-(each point's arrival flags), the disturbance (each point's own draws) — can run in
-one :func:`~toolbox.simulate.run_loop` call: every chunk's arrivals and disturbance
-are drawn for its own seed block with its own scenario, as its own run would draw
-them, stacked along the batch axis, and the loop's results are cut back into the
-chunks' rows. A seed then appears once per point of the batch, which
+(each point's arrival flags), the disturbance (each point's own draws), the
+quantizer's step and top level (:class:`~toolbox.network.RealizationQuantizer`) — can
+run in one :func:`~toolbox.simulate.run_loop` call: every chunk's arrivals and
+disturbance are drawn for its own seed block with its own scenario, as its own run
+would draw them, stacked along the batch axis, and the loop's results are cut back
+into the chunks' rows. A seed then appears once per point of the batch, which
 :func:`toolbox.simulate` refuses (a repeated seed is one realization counted twice);
 here each copy is another scenario's realization of it.
 
@@ -33,6 +34,7 @@ import pandas as pd
 
 from ..controllers.base import Controller
 from ..metrics import channel_constraint_metrics, constraint_metrics, fallback_counts
+from ..network.quantizer import RealizationQuantizer
 from ..progress import Progress
 from ..results import Results
 from ..simulate import run_loop, simulate
@@ -50,6 +52,8 @@ PER_REALIZATION = (
     ("scenario", "network", "attack"),
     ("scenario", "network", "packets"),
     ("scenario", "disturbance"),
+    ("scenario", "network", "quantizer", "step"),
+    ("scenario", "network", "quantizer", "levels"),
 )
 #: Largest batch a merged group runs (realizations): beyond a few hundred the loop's
 #: per-step cost is spread thin already, and the arrays stay far below memory.
@@ -109,7 +113,8 @@ def group_chunks(study: Study, chunks: Sequence[Chunk], *, max_batch: int = MAX_
         if not any(merged) or not any(_batch_independent(e) for e in c.entries):
             keyed[("single", c.id)] = [c]
             continue
-        fixed = tuple(label for label, m in zip(labels[c.point], merged) if not m)
+        fixed = (*(label for label, m in zip(labels[c.point], merged) if not m),
+                 c.scenario.network.quantizer is None)  # a quantizer or none: two codings
         keyed.setdefault((c.scenario_name, fixed), []).append(c)
     groups = []
     for members in keyed.values():
@@ -148,9 +153,10 @@ def run_group(group: ChunkGroup) -> list[pd.DataFrame]:
             continue
         if draws is None:  # drawn once: every controller meets the same realizations
             draws = _draws(chunks)
-        seeds, arrivals, disturbance = draws
+        seeds, arrivals, disturbance, quantizer = draws
         with Progress(chunks[0].scenario.steps, False, desc=controller.name, unit="step") as bar:
-            res = run_loop(chunks[0].scenario, controller, seeds, bar, arrivals=arrivals, disturbance=disturbance)
+            res = run_loop(chunks[0].scenario, controller, seeds, bar, arrivals=arrivals, disturbance=disturbance,
+                           quantizer=quantizer)
         start = 0
         for i, c in enumerate(chunks):
             stop = start + len(c.seeds)
@@ -159,14 +165,19 @@ def run_group(group: ChunkGroup) -> list[pd.DataFrame]:
     return [chunk_rows(c, results) for c, results in zip(chunks, per_chunk)]
 
 
-def _draws(chunks: Sequence[Chunk]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _draws(chunks: Sequence[Chunk]):
     """The seeds, arrival flags and disturbances of every chunk (each drawn with its own
-    scenario for its own seeds, as its own run draws them), stacked along the batch."""
+    scenario for its own seeds, as its own run draws them), stacked along the batch, and
+    the quantizer of the stack (``None``: the first chunk's, the same for all)."""
     steps, ny = chunks[0].scenario.steps, chunks[0].scenario.plant.ny
     seeds = [np.asarray(c.seeds, dtype=np.int64) for c in chunks]
     arrivals = [c.scenario.network.arrivals(s, steps, ny) for c, s in zip(chunks, seeds)]
     disturbance = [c.scenario.disturbance.realize(s, steps, ny) for c, s in zip(chunks, seeds)]
-    return np.concatenate(seeds), np.concatenate(arrivals), np.concatenate(disturbance)
+    quantizers = [c.scenario.network.quantizer for c in chunks]
+    quantizer = None
+    if any(q != quantizers[0] for q in quantizers):  # grouped: all are UniformQuantizers
+        quantizer = RealizationQuantizer(quantizers, [len(s) for s in seeds], ny)
+    return np.concatenate(seeds), np.concatenate(arrivals), np.concatenate(disturbance), quantizer
 
 
 def _cut(res: Results, rows: slice) -> Results:
