@@ -96,7 +96,7 @@ def simulate(scenario: Scenario, controller: Controller, seeds=1, *, progress=Fa
 
 def run_loop(scenario: Scenario, controller: Controller, seeds: np.ndarray, bar: Progress, *,
              arrivals: np.ndarray | None = None, disturbance: np.ndarray | None = None,
-             quantizer=None) -> Results:
+             quantizer=None, runs: tuple[int, ...] | None = None) -> Results:
     """:func:`simulate` on checked arguments, reporting each step to ``bar`` (``compare``
     shares one bar between its controllers).
 
@@ -105,7 +105,11 @@ def run_loop(scenario: Scenario, controller: Controller, seeds: np.ndarray, bar:
     <toolbox.plants.Disturbance.realize>` return them, replace the scenario's draws, and
     ``quantizer`` its network's quantizer (one that may hold a step per realization): so
     realizations of several scenarios that differ only there advance as one batch, a
-    seed repeated once per scenario (:mod:`toolbox.studies.batching`).
+    seed repeated once per scenario (:mod:`toolbox.studies.batching`). ``runs`` then
+    gives the sizes of the runs side by side in the batch (consecutive realizations):
+    a run whose realizations have all diverged would have ended its loop, so its bits
+    per sample are those counted until then, not the levels the loop goes on to send
+    for its stopped rows while the others go on.
     """
     batch, steps = seeds.size, scenario.steps
     ny, nu = scenario.plant.ny, scenario.plant.nu
@@ -132,6 +136,8 @@ def run_loop(scenario: Scenario, controller: Controller, seeds: np.ndarray, bar:
     d_t = np.ascontiguousarray(np.swapaxes(d, 0, 1))
     diverged_at = np.full(batch, -1, dtype=np.int64)
     alive = np.ones(batch, dtype=bool)
+    edges = None if runs is None else np.cumsum([0, *runs])
+    stopped_bits = {}  # run -> its bits when its last realization stopped
     bound = scenario.divergence_bound
 
     plant = start_plant(scenario.plant, batch)
@@ -169,6 +175,8 @@ def run_loop(scenario: Scenario, controller: Controller, seeds: np.ndarray, bar:
                     diverged_at[newly] = t + 1
                     y_next[~alive] = np.nan  # rows stopped earlier stay stopped
                     alive &= ~newly
+                    if edges is not None:
+                        _stop_runs(edges, alive, stopped_bits, receiver)
                 y[t + 1] = y_next
                 if not alive.any():
                     break
@@ -178,6 +186,8 @@ def run_loop(scenario: Scenario, controller: Controller, seeds: np.ndarray, bar:
     extra = law.signals()
     _stop_diverged(diverged_at, y, u, y_c, y_hat, dy_hat, *extra.values())
     bits = receiver.bits()
+    for k, value in stopped_bits.items():
+        bits[edges[k]:edges[k + 1]] = value
     return Results.from_run(
         scenario=scenario,
         controller=controller,
@@ -195,6 +205,14 @@ def run_loop(scenario: Scenario, controller: Controller, seeds: np.ndarray, bar:
         diverged_at=diverged_at,
         extra=extra,
     )
+
+
+def _stop_runs(edges: np.ndarray, alive: np.ndarray, stopped_bits: dict, receiver) -> None:
+    """Keep the bits of each run of the batch (``edges``: its bounds) whose realizations have
+    all stopped now, as that run alone would report them."""
+    for k in range(edges.size - 1):
+        if k not in stopped_bits and not alive[edges[k]:edges[k + 1]].any():
+            stopped_bits[k] = receiver.bits()[edges[k]:edges[k + 1]].copy()
 
 
 def _with_channel_axis(arr: np.ndarray, multi: bool, axis: int = 2) -> np.ndarray:

@@ -156,7 +156,7 @@ def run_group(group: ChunkGroup) -> list[pd.DataFrame]:
         seeds, arrivals, disturbance, quantizer = draws
         with Progress(chunks[0].scenario.steps, False, desc=controller.name, unit="step") as bar:
             res = run_loop(chunks[0].scenario, controller, seeds, bar, arrivals=arrivals, disturbance=disturbance,
-                           quantizer=quantizer)
+                           quantizer=quantizer, runs=tuple(len(c.seeds) for c in chunks))
         start = 0
         for i, c in enumerate(chunks):
             stop = start + len(c.seeds)
