@@ -1,8 +1,18 @@
 """Benchmark: a 10-point x 100-seed sweep of the four data-driven controllers.
 
-Measures, side by side in one run, the wall time of the same study
+Measures, side by side in one run, the closed-loop steps per second of
 
-* serial, all in memory (no results store): the reference;
+* the batch kernel: one ``simulate`` per controller at B = points x seeds (every
+  realization of the sweep in one batch, at the first grid point: the rate the loop
+  reaches, without a study around it);
+* the study run per point (``batch_points=False``: one ``simulate`` per chunk, i.e. per
+  grid point and seed block);
+* the study with its grid points merged (the default: points that differ only in the
+  attack run as one batch, :mod:`toolbox.studies.batching`);
+
+and the wall time of the same study
+
+* serial, all in memory (no results store, merged points): the reference;
 * serial with the results store (.npz chunks, atomic writes, checksums);
 * joblib, 2 local processes, with the store;
 * Dask, a LocalCluster of 2 single-threaded worker processes, with the store
@@ -17,7 +27,7 @@ Every mode must give the same rows bit for bit; the script checks it.
 
 Usage::
 
-    python comparisons/benchmarks/bench_sweep.py [--out DIR] [--quick] [--repeats R]
+    python comparisons/benchmarks/bench_sweep.py [--out DIR] [--quick] [--repeats R] [--rates-only]
 
 Writes ``sweep.json`` to ``results/benchmarks/`` (or ``--out DIR``) and prints a table.
 """
@@ -38,6 +48,7 @@ from pathlib import Path
 import pandas as pd
 
 import toolbox
+from toolbox import simulate
 from toolbox.controllers import IMFAPC, MFAC, MFAPC, QDDMFAPC
 from toolbox.errors import TheoremConditionWarning
 from toolbox.results import package_versions
@@ -67,6 +78,7 @@ def main(argv=None) -> int:
     p.add_argument("--out", type=Path, default=Path("results/benchmarks"))
     p.add_argument("--quick", action="store_true", help="4 points x 20 seeds x 300 steps")
     p.add_argument("--repeats", type=int, default=3, help="runs per mode (median reported, default 3)")
+    p.add_argument("--rates-only", action="store_true", help="only the kernel, per-point and merged rates")
     args = p.parse_args(argv)
     if args.repeats < 1:
         p.error("--repeats must be >= 1")
@@ -74,6 +86,18 @@ def main(argv=None) -> int:
     chunk_seeds = 25 if not args.quick else 10
     study = make_study(points, seeds, chunk_seeds, steps)
     n_chunks = len(study.chunks())
+    rates, rate_times, identical = _rates(study, points * seeds, args.repeats)
+    if args.rates_only:
+        doc = {"benchmark": "sweep", "config": {"points": points, "seeds": seeds, "controllers": 4, "steps": steps,
+                                                 "chunks": n_chunks, "chunk_seeds": chunk_seeds,
+                                                 "repeats": args.repeats},
+               "rate_times_s": rate_times, "steps_per_s": rates, "identical_rows": bool(identical),
+               "machine": {"cpus": os.cpu_count(), "load_average_1min": os.getloadavg()[0],
+                           "platform": platform.platform()}, "versions": package_versions()}
+        args.out.mkdir(parents=True, exist_ok=True)
+        (args.out / "sweep.json").write_text(json.dumps(doc, indent=1))
+        print(f"identical rows, merged and per point: {identical}")
+        return 0 if identical else 1
 
     from distributed import Client, LocalCluster
 
@@ -146,6 +170,8 @@ def main(argv=None) -> int:
         "benchmark": "sweep",
         "config": {"points": points, "seeds": seeds, "controllers": 4, "steps": steps,
                    "chunks": n_chunks, "chunk_seeds": chunk_seeds, "repeats": args.repeats},
+        "rate_times_s": rate_times,
+        "steps_per_s": rates,
         "times_s": times,
         "median_s": med,
         "store_overhead_s": overhead,
@@ -166,6 +192,37 @@ def main(argv=None) -> int:
     path.write_text(json.dumps(doc, indent=1))
     print(f"wrote {path}")
     return 0 if identical else 1
+
+
+def _rates(study: Study, batch: int, repeats: int):
+    """Closed-loop steps per second of the kernel (one simulate per controller at ``batch``
+    realizations), the per-point study and the merged study: medians of ``repeats``, printed."""
+    controllers = [e.controller for e in study.entries]
+    scenario = study.resolved("paper", 0)[0]
+    total = len(controllers) * batch * scenario.steps  # closed-loop steps of the sweep, and of the kernel's batch
+    kinds = {
+        "kernel": lambda: [simulate(scenario, c, seeds=batch) for c in controllers],
+        "per point": lambda: run_study(study, store=False, batch_points=False),
+        "merged": lambda: run_study(study, store=False),
+    }
+    times: dict[str, list[float]] = {k: [] for k in kinds}
+    outs = {}
+    for _ in range(repeats):  # interleaved, so that a change of the machine's load meets every mode
+        for name, fn in kinds.items():
+            t, outs[name] = timed(fn)
+            times[name].append(t)
+    identical = outs["merged"].runs.equals(outs["per point"].runs)
+    med = {k: statistics.median(v) for k, v in times.items()}
+    rates = {k: total / v for k, v in med.items()}
+    table = pd.DataFrame(
+        [(name, f"{med[name]:.3f}", f"{rates[name] / 1e6:.3f}", f"{rates[name] / rates['kernel']:.3f}")
+         for name in kinds],
+        columns=["path", "median s", "M steps/s", "x kernel"])
+    print(f"\nsweep rates: {len(controllers)} controllers x {batch} realizations x {scenario.steps} steps "
+          f"({total / 1e6:.1f} M closed-loop steps); median of {repeats}; load average {os.getloadavg()[0]:.2f}\n")
+    print(table.to_string(index=False))
+    print(f"merged / per point: {rates['merged'] / rates['per point']:.2f} x")
+    return rates, times, identical
 
 
 def _write_all(folder, study, chunks, frames) -> ResultStore:

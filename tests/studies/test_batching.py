@@ -178,3 +178,28 @@ def test_run_loop_with_given_draws_equals_simulate():
     alone = toolbox.simulate(scenario, controller, seeds=seeds)
     pd.testing.assert_frame_equal(given.metrics(), alone.metrics(), check_exact=True)
     np.testing.assert_array_equal(given.y, alone.y)
+
+
+def test_the_figures_of_a_study_without_grid_use_the_first_seed_as_its_chunk_ran_it(tmp_path):
+    base = dataclasses.replace(toolbox.scenarios.paper(), steps=60)
+    study = Study("figures", {"paper": base}, tuple(StudyEntry(c, ("paper",)) for c in _presets()[2:]), (4, 5, 6),
+                  chunk_seeds=2)
+    calls = []
+    real = toolbox.studies.runner.simulate
+
+    def spy(scenario, controller, seeds):
+        calls.append(tuple(seeds))
+        return real(scenario, controller, seeds=seeds)
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(toolbox.studies.runner, "simulate", spy)
+        out = run_study(study, tmp_path / "a")
+        assert calls == []  # the chunk of seed 4 handed its signals back
+        again = run_study(study, tmp_path / "a")  # every chunk from the store: seed 4 simulated again
+        assert again.reused == 2 and calls == [(4,), (4,)]
+    assert sorted(p.name for p in out.files if p.suffix == ".png") == ["paper_error.png", "paper_u.png",
+                                                                        "paper_y.png"]
+    kept = run_group(dataclasses.replace(group_chunks(study, study.chunks())[0], keep=4)).kept
+    alone = toolbox.simulate(base, study.entries[1].controller, seeds=[4])
+    np.testing.assert_array_equal(kept["paper", 1].y, alone.y)
+    np.testing.assert_array_equal(kept["paper", 1].u, alone.u)

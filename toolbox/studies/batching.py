@@ -41,8 +41,8 @@ from ..simulate import run_loop, simulate
 from .grid import parameter_path
 from .study import Chunk, Study
 
-__all__ = ["PER_REALIZATION", "MAX_BATCH", "ChunkGroup", "per_realization_key", "group_chunks", "run_group",
-           "chunk_rows"]
+__all__ = ["PER_REALIZATION", "MAX_BATCH", "ChunkGroup", "GroupOutput", "per_realization_key", "group_chunks",
+           "run_group", "chunk_rows"]
 
 #: Parameters the loop takes per realization (as :func:`~toolbox.studies.grid.parameter_path`
 #: spells them, a key naming one of them or a part of one): grid points that differ only
@@ -75,9 +75,13 @@ class ChunkGroup:
     chunks : tuple of Chunk
         Same scenario name and controllers, scenarios that differ only in
         :data:`PER_REALIZATION` (a single chunk runs as :func:`~toolbox.studies.run_chunk`).
+    keep : int, optional
+        A seed whose signals the task returns too, from the chunks that hold it (a study
+        without a grid plots its first seed: so it is not simulated again, alone).
     """
 
     chunks: tuple[Chunk, ...]
+    keep: int | None = None
 
     @property
     def realizations(self) -> int:
@@ -137,7 +141,23 @@ def _batch_independent(controller: Controller) -> bool:
     return getattr(controller.law, "batch_independent", False) is True
 
 
-def run_group(group: ChunkGroup) -> list[pd.DataFrame]:
+@dataclasses.dataclass
+class GroupOutput:
+    """What :func:`run_group` returns.
+
+    Attributes
+    ----------
+    rows : list of DataFrame
+        Each chunk's rows, in the group's order.
+    kept : dict
+        ``(scenario name, controller index) -> Results`` of the group's ``keep`` seed alone.
+    """
+
+    rows: list[pd.DataFrame]
+    kept: dict[tuple[str, int], Results]
+
+
+def run_group(group: ChunkGroup) -> GroupOutput:
     """The rows of every chunk of a group, in its order: each chunk's rows exactly as
     :func:`~toolbox.studies.run_chunk` gives them.
 
@@ -162,7 +182,12 @@ def run_group(group: ChunkGroup) -> list[pd.DataFrame]:
             stop = start + len(c.seeds)
             per_chunk[i].append(_cut(res, slice(start, stop)))
             start = stop
-    return [chunk_rows(c, results) for c, results in zip(chunks, per_chunk)]
+    kept = {}
+    for c, results in zip(chunks, per_chunk):
+        if group.keep in c.seeds:
+            i = c.seeds.index(group.keep)
+            kept.update({(c.scenario_name, j): _cut(res, slice(i, i + 1), copy=True) for j, res in enumerate(results)})
+    return GroupOutput([chunk_rows(c, results) for c, results in zip(chunks, per_chunk)], kept)
 
 
 def _draws(chunks: Sequence[Chunk]):
@@ -180,9 +205,11 @@ def _draws(chunks: Sequence[Chunk]):
     return np.concatenate(seeds), np.concatenate(arrivals), np.concatenate(disturbance), quantizer
 
 
-def _cut(res: Results, rows: slice) -> Results:
-    """The realizations ``rows`` of a batch's results (views of its arrays)."""
-    signals = {name: arr if name == "y_star" else arr[rows] for name, arr in res.signals.items()}
+def _cut(res: Results, rows: slice, copy: bool = False) -> Results:
+    """The realizations ``rows`` of a batch's results (views of its arrays, or copies that
+    do not keep the batch's arrays alive)."""
+    take = (lambda a: a[rows].copy()) if copy else (lambda a: a[rows])
+    signals = {name: arr if name == "y_star" else take(arr) for name, arr in res.signals.items()}
     channel_bits = None if res.channel_bits is None else res.channel_bits[rows]
     seeds = res.seeds[rows]
     metadata = {**res.metadata, "seeds": [int(s) for s in seeds]}

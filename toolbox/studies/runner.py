@@ -24,7 +24,7 @@ from ..metrics import summarize
 from ..progress import Progress, progress_mode
 from ..simulate import simulate
 from .backends import run_tasks
-from .batching import chunk_rows, group_chunks, run_group
+from .batching import ChunkGroup, chunk_rows, group_chunks, run_group
 from .folders import output_folder
 from .study import Chunk, Study
 from .tables import interval_table, write_tables
@@ -172,15 +172,18 @@ def run_study(study: Study, out_dir: str | Path | None = None, *, figures: bool 
     log.info("study %s: %d chunks, %d from the store, %d to run on %s", study.name, len(chunks), reused,
              len(pending), backend)
     # A task is a group of chunks (one chunk unless grid points merge); its chunks are stored one by one.
+    # Without a grid the figures show the first seed: the task that runs it hands its signals back.
+    keep = study.seeds[0] if figures and out_dir is not None and not study.grid else None
     parts = 1 if backend == "serial" else (2 if workers is None else workers)
-    groups = group_chunks(study, pending, parts=parts) if batch_points else [(c,) for c in pending]
-    fn, tasks = (run_group, groups) if batch_points else (run_chunk, pending)
+    groups = group_chunks(study, pending, parts=parts) if batch_points else [ChunkGroup((c,)) for c in pending]
+    groups = [ChunkGroup(g.chunks, keep) for g in groups]
+    kept: dict = {}
     with Progress(len(chunks), progress, initial=reused, unit="chunk", desc=study.name) as bar:
-        results = run_tasks(fn, tasks, backend=backend, workers=workers, scheduler=scheduler)
+        results = run_tasks(run_group, groups, backend=backend, workers=workers, scheduler=scheduler)
         with contextlib.closing(results):  # an error here must still stop the workers
             for i, out in results:
-                members = groups[i].chunks if batch_points else groups[i]
-                for chunk, frame in zip(members, out if batch_points else [out]):
+                kept.update(out.kept)
+                for chunk, frame in zip(groups[i].chunks, out.rows):
                     if rs is not None:
                         rs.save(chunk.id, frame, config=chunk.config(), seeds=chunk.seeds)
                     done[chunk.id] = frame
@@ -198,7 +201,7 @@ def run_study(study: Study, out_dir: str | Path | None = None, *, figures: bool 
         runs.to_csv(runs_path, index=False)
         files.append(runs_path)
         if figures:
-            files += _study_figures(study, summary, out)
+            files += _study_figures(study, summary, out, kept)
     return StudyOutput(runs, summary, display, files, rs.folder if rs else None, len(pending), reused)
 
 
@@ -234,19 +237,21 @@ def _summaries(study: Study, runs: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataF
     return summary, interval_table(summary, keys, study.metrics)
 
 
-def _study_figures(study: Study, summary: pd.DataFrame, out: Path) -> list[Path]:
+def _study_figures(study: Study, summary: pd.DataFrame, out: Path, kept: dict) -> list[Path]:
     if study.grid:
         from .sweep_figures import sweep_figures
 
         return sweep_figures(summary, study.grid, study.metrics, out)
     from ..plotting import plot_signal_comparison, save_figure
 
-    # Without a grid: the signals of the first seed, simulated again (the store keeps metrics only).
+    # Without a grid: the signals of the first seed, as its chunk ran it, or (a chunk read back from
+    # the store, which keeps metrics only) simulated again.
     paths = []
     seed = study.seeds[0]
     for sname in study.scenarios:
         scenario, ctrls = study.resolved(sname)
-        results = [simulate(scenario, controller, seeds=[seed]) for controller in ctrls]
+        results = [kept[sname, j] if (sname, j) in kept else simulate(scenario, controller, seeds=[seed])
+                   for j, controller in enumerate(ctrls)]
         if not results:
             continue
         for signal, kwargs in (("y", dict(reference=True)), ("u", {}), ("error", {})):
