@@ -203,3 +203,13 @@ def test_the_figures_of_a_study_without_grid_use_the_first_seed_as_its_chunk_ran
     alone = toolbox.simulate(base, study.entries[1].controller, seeds=[4])
     np.testing.assert_array_equal(kept["paper", 1].y, alone.y)
     np.testing.assert_array_equal(kept["paper", 1].u, alone.u)
+
+
+def test_long_runs_merge_fewer_points():
+    from toolbox.simulate import run_bytes
+    from toolbox.studies import batching
+
+    study = _study({"network.attack.arrival_prob": [0.3, 0.6, 0.9]}, steps=20)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(batching, "MAX_GROUP_BYTES", 9 * run_bytes(20, 1, 5))
+        assert [g.realizations for g in group_chunks(study, study.chunks())] == [8, 6, 6, 8, 2]

@@ -37,12 +37,12 @@ from ..metrics import channel_constraint_metrics, constraint_metrics, fallback_c
 from ..network.quantizer import RealizationQuantizer
 from ..progress import Progress
 from ..results import Results
-from ..simulate import run_loop, simulate
+from ..simulate import run_bytes, run_loop, simulate
 from .grid import parameter_path
 from .study import Chunk, Study
 
-__all__ = ["PER_REALIZATION", "MAX_BATCH", "ChunkGroup", "GroupOutput", "per_realization_key", "group_chunks",
-           "run_group", "chunk_rows"]
+__all__ = ["PER_REALIZATION", "MAX_BATCH", "MAX_GROUP_BYTES", "ChunkGroup", "GroupOutput", "per_realization_key",
+           "group_chunks", "run_group", "chunk_rows"]
 
 #: Parameters the loop takes per realization (as :func:`~toolbox.studies.grid.parameter_path`
 #: spells them, a key naming one of them or a part of one): grid points that differ only
@@ -56,8 +56,11 @@ PER_REALIZATION = (
     ("scenario", "network", "quantizer", "levels"),
 )
 #: Largest batch a merged group runs (realizations): beyond a few hundred the loop's
-#: per-step cost is spread thin already, and the arrays stay far below memory.
+#: per-step cost is spread thin already.
 MAX_BATCH = 1000
+#: Largest arrays a merged group allocates (:func:`~toolbox.simulate.run_bytes`): long runs
+#: merge fewer points, so that a group never needs much more memory than one chunk.
+MAX_GROUP_BYTES = 2**28
 
 
 def per_realization_key(key: str) -> bool:
@@ -97,7 +100,8 @@ def group_chunks(study: Study, chunks: Sequence[Chunk], *, max_batch: int = MAX_
     every axis outside :data:`PER_REALIZATION` (so their controllers are the same and
     their scenarios differ only per realization), and at least one of their
     controllers is batch independent. A group holds at most ``max_batch``
-    realizations, and the chunks of one key are spread over at least ``parts`` groups
+    realizations (fewer when their arrays would pass :data:`MAX_GROUP_BYTES`; at least
+    one chunk), and the chunks of one key are spread over at least ``parts`` groups
     when there are as many (so that ``parts`` workers each get one).
 
     Parameters
@@ -123,7 +127,10 @@ def group_chunks(study: Study, chunks: Sequence[Chunk], *, max_batch: int = MAX_
     groups = []
     for members in keyed.values():
         total = sum(len(c.seeds) for c in members)
-        limit = max(1, min(max_batch, math.ceil(total / max(parts, 1))))
+        scenario = members[0].scenario
+        width = max(scenario.plant.ny, scenario.plant.nu)
+        fits = MAX_GROUP_BYTES // run_bytes(scenario.steps, width, max(e.horizon for e in members[0].entries))
+        limit = max(1, min(max_batch, fits, math.ceil(total / max(parts, 1))))
         current: list[Chunk] = []
         size = 0
         for c in members:
