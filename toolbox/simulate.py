@@ -96,14 +96,15 @@ def simulate(scenario: Scenario, controller: Controller, seeds=1, *, progress=Fa
 
 def run_loop(scenario: Scenario, controller: Controller, seeds: np.ndarray, bar: Progress, *,
              arrivals: np.ndarray | None = None, disturbance: np.ndarray | None = None,
-             quantizer=None, runs: tuple[int, ...] | None = None) -> Results:
+             quantizer=None, upsilon: np.ndarray | None = None, runs: tuple[int, ...] | None = None) -> Results:
     """:func:`simulate` on checked arguments, reporting each step to ``bar`` (``compare``
     shares one bar between its controllers).
 
     ``arrivals`` and ``disturbance``, realization-first as :meth:`Network.arrivals
     <toolbox.network.Network.arrivals>` and :meth:`Disturbance.realize
     <toolbox.plants.Disturbance.realize>` return them, replace the scenario's draws, and
-    ``quantizer`` its network's quantizer (one that may hold a step per realization): so
+    ``quantizer`` its network's quantizer (one that may hold a step per realization), and
+    ``upsilon`` (``(steps + 1, B)``) the receiver's scaling schedule: so
     realizations of several scenarios that differ only there advance as one batch, a
     seed repeated once per scenario (:mod:`toolbox.studies.batching`). ``runs`` then
     gives the sizes of the runs side by side in the batch (consecutive realizations):
@@ -142,7 +143,8 @@ def run_loop(scenario: Scenario, controller: Controller, seeds: np.ndarray, bar:
 
     plant = start_plant(scenario.plant, batch)
     quantizer = scenario.network.quantizer if quantizer is None else quantizer
-    receiver = controller.receiver.start(y_row if multi else batch, steps, quantizer)
+    receiver = controller.receiver.start(y_row if multi else batch, steps, quantizer,
+                                         **({} if upsilon is None else {"upsilon": upsilon}))
     first = scenario.first_step
     y[: first + 1] = _initial_output(plant.initial_output(first), y_row)
     initial_input = scenario.plant.initial_input

@@ -11,7 +11,7 @@ import pytest
 
 import toolbox
 from toolbox.controllers import IMFAPC, MFAC, MFAPC, QDDMFAPC, ConstrainedIMFAPC, ControllerPreset
-from toolbox.network import BernoulliDoS, GilbertElliottDoS
+from toolbox.network import BernoulliDoS, ConstantScaling, GeometricScaling, GilbertElliottDoS, InverseTimeScaling
 from toolbox.plants import NoDisturbance, PaperDisturbance
 from toolbox.registry import kinds
 from toolbox.studies import Study, StudyEntry, run_study
@@ -49,8 +49,9 @@ def _same_rows(study, **kwargs):
     {"disturbance": [NoDisturbance(), PaperDisturbance(), PaperDisturbance(noise_amplitude=0.5)]},
     {"network.quantizer.step": [0.25, 1.0, 3.0]},
     {"network.quantizer.levels": [2.0, 15.0, math.inf]},
+    {"controller.receiver.scaling": [InverseTimeScaling(), ConstantScaling(0.5), GeometricScaling(ratio=0.9)]},
     {"network.attack.arrival_prob": [0.4, 0.8], "network.quantizer.step": [0.5, 2.0]},
-], ids=["arrival_prob", "attack_model", "disturbance", "quantizer_step", "quantizer_levels", "two_axes"])
+], ids=["arrival_prob", "attack_model", "disturbance", "quantizer_step", "quantizer_levels", "scaling", "two_axes"])
 def test_merged_points_give_the_rows_of_the_per_point_runs_bit_for_bit(grid):
     study = _study(grid)
     assert len(group_chunks(study, study.chunks())) == 1  # every chunk in one batch
@@ -91,8 +92,9 @@ def test_keys_the_loop_takes_per_realization():
                 "network.packets", "disturbance", "disturbance.noise_amplitude", "network.quantizer.step",
                 "network.quantizer.levels"):
         assert per_realization_key(key), key
+    assert per_realization_key("controller.receiver.scaling")
     for key in ("network", "network.quantizer", "steps", "reference.amplitude", "controller.lam",
-                "controller.receiver.scaling", "plant.a"):
+                "controller.receiver", "controller.receiver.compensation", "plant.a"):
         assert not per_realization_key(key), key
 
 
@@ -213,3 +215,23 @@ def test_long_runs_merge_fewer_points():
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(batching, "MAX_GROUP_BYTES", 9 * run_bytes(20, 1, 5))
         assert [g.realizations for g in group_chunks(study, study.chunks())] == [8, 6, 6, 8, 2]
+
+
+def test_merged_points_on_a_plant_with_channels_give_the_per_point_rows():
+    from channel_parts import Integral, mimo_scenario
+
+    from toolbox.network import Receiver
+
+    class ElementwiseIntegral(Integral):
+        batch_independent = True
+
+    entries = (StudyEntry(toolbox.controllers.Controller(ElementwiseIntegral(), receiver=Receiver.imfapc()), ("m",)),
+               StudyEntry(toolbox.controllers.Controller(ElementwiseIntegral(k=0.2), receiver=Receiver.naive(),
+                                                         label="naive"), ("m",)))
+    grid = {"network.attack.arrival_prob": [0.4, 0.8], "network.quantizer.step": [(0.25, 0.5), (0.1, 1.0)],
+            "network.packets": ["joint", "independent"],
+            "controller.receiver.scaling": [InverseTimeScaling(), ConstantScaling(0.5)]}
+    study = Study("mimo", {"m": mimo_scenario()}, entries, (0, 1, 2), chunk_seeds=2, grid=grid,
+                  bounds={"u_min": -1.0, "u_max": 1.0})
+    assert len(group_chunks(study, study.chunks())) == 1
+    _same_rows(study)

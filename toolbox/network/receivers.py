@@ -90,18 +90,23 @@ class Receiver:
         """A naive receiver: zero on loss and the plain quantizer (QDDMFAPC's)."""
         return cls("zero", "plain")
 
-    def start(self, batch: int | tuple[int, int], steps: int, quantizer: UniformQuantizer | None) -> ReceiverRun:
+    def start(self, batch: int | tuple[int, int], steps: int, quantizer: UniformQuantizer | None,
+              upsilon: np.ndarray | None = None) -> ReceiverRun:
         """Allocate the receiver state for one batched run: ``batch`` realizations, or
         ``(batch, ny)`` for a plant with ``ny`` output channels, each channel with its own
-        compensation, encoder/decoder pair and quantizer step."""
-        return ReceiverRun(self, batch, steps, quantizer)
+        compensation, encoder/decoder pair and quantizer step.
+
+        ``upsilon``, shape ``(steps + 1, B)``, replaces the scaling schedule's values with
+        one column per realization (realizations of receivers that differ only in their
+        schedule, run as one batch: :mod:`toolbox.studies.batching`)."""
+        return ReceiverRun(self, batch, steps, quantizer, upsilon)
 
 
 class ReceiverRun:
     """The mutable state of a :class:`Receiver` over one batch."""
 
     def __init__(self, config: Receiver, batch: int | tuple[int, int], steps: int,
-                 quantizer: UniformQuantizer | None):
+                 quantizer: UniformQuantizer | None, upsilon: np.ndarray | None = None):
         self.hold = config.compensation == "hold"
         self.coding = "none" if quantizer is None else config.coding
         self.quantizer = quantizer
@@ -110,7 +115,9 @@ class ReceiverRun:
         self.prev_decoded = np.zeros(batch)
         self.max_level = np.zeros(batch)
         if self.coding == "encoder":
-            self.upsilon = config.scaling.values(steps)
+            self.upsilon = config.scaling.values(steps) if upsilon is None else np.asarray(upsilon, dtype=float)
+            if self.upsilon.ndim == 2 and isinstance(batch, tuple):  # a column per realization, every channel
+                self.upsilon = self.upsilon[:, :, None]
             self.encoders = (Encoder(quantizer, batch), Encoder(quantizer, batch))
             self.decoders = (Decoder(batch), Decoder(batch))
 

@@ -4,7 +4,8 @@ A study's chunk is one scenario at one grid point for one block of seeds
 (:class:`~toolbox.studies.study.Chunk`). Grid points whose scenarios differ only in
 what the simulation loop takes per realization — the attack model and the packets
 (each point's arrival flags), the disturbance (each point's own draws), the
-quantizer's step and top level (:class:`~toolbox.network.RealizationQuantizer`) — can
+quantizer's step and top level (:class:`~toolbox.network.RealizationQuantizer`), the
+receiver's scaling schedule (a column of ``upsilon(t)`` per realization) — can
 run in one :func:`~toolbox.simulate.run_loop` call: every chunk's arrivals and
 disturbance are drawn for its own seed block with its own scenario, as its own run
 would draw them, stacked along the batch axis, and the loop's results are cut back
@@ -17,10 +18,12 @@ Only a law that declares :attr:`Law.batch_independent
 bit for bit whatever else is in its batch, so a merged chunk's rows are its per-point
 rows exactly. An optimizer-based law (NMPC, DeePC, the constrained QP step) solves
 its batch as one problem, to a tolerance met for the stack, so it keeps running per
-chunk inside a merged group. Grid axes over a controller's numbers (``controller.lam``)
-run per point as well: merging them needs a law that takes its parameters as arrays,
-one value per realization, and declares which of them it takes so (see
-:data:`PER_REALIZATION`).
+chunk inside a merged group. Grid axes over a law's numbers (``controller.lam``) run
+per point as well: merging them needs a law that takes its parameters as arrays, one
+value per realization (its ``start`` handed ``(B,)`` arrays where it holds floats, every
+operation on them elementwise), and declares which of them it takes so; this module
+would then add them to :data:`PER_REALIZATION` and hand them to the loop as it hands
+the quantizer's steps.
 """
 
 from __future__ import annotations
@@ -54,6 +57,7 @@ PER_REALIZATION = (
     ("scenario", "disturbance"),
     ("scenario", "network", "quantizer", "step"),
     ("scenario", "network", "quantizer", "levels"),
+    ("controller", "receiver", "scaling"),
 )
 #: Largest batch a merged group runs (realizations): beyond a few hundred the loop's
 #: per-step cost is spread thin already.
@@ -183,7 +187,8 @@ def run_group(group: ChunkGroup) -> GroupOutput:
         seeds, arrivals, disturbance, quantizer = draws
         with Progress(chunks[0].scenario.steps, False, desc=controller.name, unit="step") as bar:
             res = run_loop(chunks[0].scenario, controller, seeds, bar, arrivals=arrivals, disturbance=disturbance,
-                           quantizer=quantizer, runs=tuple(len(c.seeds) for c in chunks))
+                           quantizer=quantizer, upsilon=_upsilon(chunks, j),
+                           runs=tuple(len(c.seeds) for c in chunks))
         start = 0
         for i, c in enumerate(chunks):
             stop = start + len(c.seeds)
@@ -210,6 +215,17 @@ def _draws(chunks: Sequence[Chunk]):
     if any(q != quantizers[0] for q in quantizers):  # grouped: all are UniformQuantizers
         quantizer = RealizationQuantizer(quantizers, [len(s) for s in seeds], ny)
     return np.concatenate(seeds), np.concatenate(arrivals), np.concatenate(disturbance), quantizer
+
+
+def _upsilon(chunks: Sequence[Chunk], j: int) -> np.ndarray | None:
+    """The scaling of controller ``j``'s receiver, a column per realization (time first), or
+    ``None`` if every chunk's is the same."""
+    schedules = [c.entries[j].receiver.scaling for c in chunks]
+    if all(s == schedules[0] for s in schedules):
+        return None
+    steps = chunks[0].scenario.steps
+    return np.concatenate([np.broadcast_to(s.values(steps)[:, None], (steps + 1, len(c.seeds)))
+                           for s, c in zip(schedules, chunks)], axis=1)
 
 
 def _cut(res: Results, rows: slice, copy: bool = False) -> Results:
