@@ -175,12 +175,16 @@ def run_group(group: ChunkGroup) -> GroupOutput:
     A pure function of the group, like ``run_chunk`` of a chunk: the backends run it.
     """
     chunks = group.chunks
-    per_chunk: list[list[Results]] = [[] for _ in chunks]
+    frames: list[list[pd.DataFrame]] = [[] for _ in chunks]
+    kept = {}
     draws = None
     for j, controller in enumerate(chunks[0].entries):
         if len(chunks) == 1 or not _batch_independent(controller):
             for i, c in enumerate(chunks):
-                per_chunk[i].append(simulate(c.scenario, c.entries[j], seeds=c.seeds))
+                res = simulate(c.scenario, c.entries[j], seeds=c.seeds)
+                frames[i].append(controller_rows(c, res))
+                if group.keep in c.seeds:
+                    kept[c.scenario_name, j] = _cut(res, _position(c, group.keep))
             continue
         if draws is None:  # drawn once: every controller meets the same realizations
             draws = _draws(chunks)
@@ -189,17 +193,22 @@ def run_group(group: ChunkGroup) -> GroupOutput:
             res = run_loop(chunks[0].scenario, controller, seeds, bar, arrivals=arrivals, disturbance=disturbance,
                            quantizer=quantizer, upsilon=_upsilon(chunks, j),
                            runs=tuple(len(c.seeds) for c in chunks))
-        start = 0
+        # The metrics are row by row, so the batch's table cut by chunk is each chunk's own table.
+        table = controller_rows(chunks[0], res)
+        per_run, start = chunks[0].rows_per_run, 0
         for i, c in enumerate(chunks):
             stop = start + len(c.seeds)
-            per_chunk[i].append(_cut(res, slice(start, stop)))
+            frames[i].append(table.iloc[start * per_run:stop * per_run].reset_index(drop=True))
+            if group.keep in c.seeds:
+                kept[c.scenario_name, j] = _cut(res, _position(c, group.keep, start))
             start = stop
-    kept = {}
-    for c, results in zip(chunks, per_chunk):
-        if group.keep in c.seeds:
-            i = c.seeds.index(group.keep)
-            kept.update({(c.scenario_name, j): _cut(res, slice(i, i + 1), copy=True) for j, res in enumerate(results)})
-    return GroupOutput([chunk_rows(c, results) for c, results in zip(chunks, per_chunk)], kept)
+    return GroupOutput([_chunk_table(c, f) for c, f in zip(chunks, frames)], kept)
+
+
+def _position(chunk: Chunk, seed: int, start: int = 0) -> slice:
+    """The batch row of ``seed`` of ``chunk``, whose rows start at ``start``."""
+    i = start + chunk.seeds.index(seed)
+    return slice(i, i + 1)
 
 
 def _draws(chunks: Sequence[Chunk]):
@@ -228,11 +237,10 @@ def _upsilon(chunks: Sequence[Chunk], j: int) -> np.ndarray | None:
                            for s, c in zip(schedules, chunks)], axis=1)
 
 
-def _cut(res: Results, rows: slice, copy: bool = False) -> Results:
-    """The realizations ``rows`` of a batch's results (views of its arrays, or copies that
-    do not keep the batch's arrays alive)."""
-    take = (lambda a: a[rows].copy()) if copy else (lambda a: a[rows])
-    signals = {name: arr if name == "y_star" else take(arr) for name, arr in res.signals.items()}
+def _cut(res: Results, rows: slice) -> Results:
+    """The realizations ``rows`` of a batch's results, as copies (which do not keep the
+    batch's arrays alive)."""
+    signals = {name: arr if name == "y_star" else arr[rows].copy() for name, arr in res.signals.items()}
     channel_bits = None if res.channel_bits is None else res.channel_bits[rows]
     seeds = res.seeds[rows]
     metadata = {**res.metadata, "seeds": [int(s) for s in seeds]}
@@ -243,21 +251,27 @@ def _cut(res: Results, rows: slice, copy: bool = False) -> Results:
 def chunk_rows(chunk: Chunk, results: Sequence[Results]) -> pd.DataFrame:
     """A chunk's rows from its controllers' results (in the chunk's order): the metrics,
     the constraint metrics against the study's bounds, the scenario and point columns."""
-    frames = []
+    return _chunk_table(chunk, [controller_rows(chunk, res) for res in results])
+
+
+def controller_rows(chunk: Chunk, res: Results) -> pd.DataFrame:
+    """One controller's rows: its metrics and the constraint metrics against the chunk's bounds."""
     per_run = chunk.rows_per_run
-    for res in results:
-        frame = res.metrics()
-        if chunk.bounds:
-            if per_run == 1:
-                found = constraint_metrics(res.u, **dict(chunk.bounds))
-            else:  # a row per channel and one for all, as the metrics
-                u = res.u if res.u.ndim == 3 else res.u[..., None]
-                found = {k: v.reshape(-1) for k, v in channel_constraint_metrics(u, per_run - 1,
-                                                                                  **dict(chunk.bounds)).items()}
-            for name, values in found.items():
-                frame[name] = values
-            frame["fallbacks"] = np.repeat(fallback_counts(res), per_run)
-        frames.append(frame)
+    frame = res.metrics()
+    if chunk.bounds:
+        if per_run == 1:
+            found = constraint_metrics(res.u, **dict(chunk.bounds))
+        else:  # a row per channel and one for all, as the metrics
+            u = res.u if res.u.ndim == 3 else res.u[..., None]
+            found = {k: v.reshape(-1) for k, v in channel_constraint_metrics(u, per_run - 1,
+                                                                              **dict(chunk.bounds)).items()}
+        for name, values in found.items():
+            frame[name] = values
+        frame["fallbacks"] = np.repeat(fallback_counts(res), per_run)
+    return frame
+
+
+def _chunk_table(chunk: Chunk, frames: Sequence[pd.DataFrame]) -> pd.DataFrame:
     table = pd.concat(frames, ignore_index=True)
     table.insert(0, "point", np.int64(chunk.point))
     table.insert(0, "scenario", chunk.scenario_name)

@@ -222,7 +222,8 @@ def _insert_grid_columns(study: Study, frame: pd.DataFrame, points: np.ndarray) 
     values, labels = study.point_values(), study.point_labels()
     at = frame.columns.get_loc("point") + 1
     for j, axis in enumerate(study.grid):
-        column = [values[p][j] if axis.numeric else labels[p][j] for p in points]
+        source = values if axis.numeric else labels  # asked once per axis: it looks at every value
+        column = [source[p][j] for p in points]
         frame.insert(at + j, axis.key, column)
 
 
