@@ -235,3 +235,30 @@ def test_merged_points_on_a_plant_with_channels_give_the_per_point_rows():
                   bounds={"u_min": -1.0, "u_max": 1.0})
     assert len(group_chunks(study, study.chunks())) == 1
     _same_rows(study)
+
+
+def test_seed_blocks_of_a_scenario_without_randomness_are_run_once():
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        controllers = (MFAC.paper(), dataclasses.replace(ConstrainedIMFAPC.paper(u_max=2.0), label="constrained"))
+    ideal = dataclasses.replace(toolbox.scenarios.paper(), network=toolbox.network.Network.ideal(), steps=40)
+    attacked = dataclasses.replace(toolbox.scenarios.paper(), steps=40)
+    study = Study("ideal", {"ideal": ideal, "attacked": attacked}, tuple(StudyEntry(c, ("ideal", "attacked"))
+                                                                        for c in controllers),
+                  tuple(range(7)), chunk_seeds=3)  # blocks of 3, 3 and 1 seeds
+    groups = group_chunks(study, study.chunks())
+    assert [(len(g.chunks), g.replicas) for g in groups] == [(2, True), (1, False), (1, False), (1, False),
+                                                             (1, False)]
+    calls = []
+    real = toolbox.studies.batching.simulate
+
+    def spy(scenario, controller, seeds):
+        calls.append((scenario.network.attack == ideal.network.attack, tuple(seeds)))
+        return real(scenario, controller, seeds=seeds)
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(toolbox.studies.batching, "simulate", spy)
+        merged = run_study(study, store=False).runs
+    assert sorted(seeds for ideal_run, seeds in calls if ideal_run) == [(0, 1, 2)] * 2 + [(6,)] * 2
+    per_point = run_study(study, store=False, batch_points=False).runs
+    pd.testing.assert_frame_equal(merged, per_point, check_exact=True, check_dtype=True)

@@ -18,7 +18,17 @@ Only a law that declares :attr:`Law.batch_independent
 bit for bit whatever else is in its batch, so a merged chunk's rows are its per-point
 rows exactly. An optimizer-based law (NMPC, DeePC, the constrained QP step) solves
 its batch as one problem, to a tolerance met for the stack, so it keeps running per
-chunk inside a merged group. Grid axes over a law's numbers (``controller.lam``) run
+chunk inside a merged group.
+
+The seed blocks of a scenario that draws nothing per seed (no attack, no noise: every
+block's arrivals and disturbance are the same, bit for bit, which is checked on the
+draws themselves) are run once: the loop's inputs are the same, plants and laws are
+started without seeds, so every block of the same size gives the same rows but for the
+seed column, whatever the law (``ChunkGroup.replicas``). A plant or law that drew
+random numbers of its own would have to be handed its streams by the loop and its
+draws compared too.
+
+Grid axes over a law's numbers (``controller.lam``) run
 per point as well: merging them needs a law that takes its parameters as arrays, one
 value per realization (its ``start`` handed ``(B,)`` arrays where it holds floats, every
 operation on them elementwise), and declares which of them it takes so; this module
@@ -29,6 +39,7 @@ the quantizer's steps.
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import math
 from collections.abc import Sequence
 
@@ -85,10 +96,17 @@ class ChunkGroup:
     keep : int, optional
         A seed whose signals the task returns too, from the chunks that hold it (a study
         without a grid plots its first seed: so it is not simulated again, alone).
+    replicas : bool
+        The chunks are one scenario at one grid point whose seed blocks, of one size,
+        draw the same arrivals and disturbance bit for bit (a scenario without
+        randomness: no attack, no noise): the loop's inputs are then the same, so the
+        first chunk is run and the others' rows are its rows with their own seeds, for
+        every law (an optimizer's stacked solve included: same problem, same batch).
     """
 
     chunks: tuple[Chunk, ...]
     keep: int | None = None
+    replicas: bool = False
 
     @property
     def realizations(self) -> int:
@@ -103,7 +121,9 @@ def group_chunks(study: Study, chunks: Sequence[Chunk], *, max_batch: int = MAX_
     Chunks group when they belong to the same scenario and their grid points agree on
     every axis outside :data:`PER_REALIZATION` (so their controllers are the same and
     their scenarios differ only per realization), and at least one of their
-    controllers is batch independent. A group holds at most ``max_batch``
+    controllers is batch independent; other chunks group when they are one scenario at
+    one grid point with blocks of one size that draw the same inputs
+    (``replicas``). A merged group holds at most ``max_batch``
     realizations (fewer when their arrays would pass :data:`MAX_GROUP_BYTES`; at least
     one chunk), and the chunks of one key are spread over at least ``parts`` groups
     when there are as many (so that ``parts`` workers each get one).
@@ -121,9 +141,10 @@ def group_chunks(study: Study, chunks: Sequence[Chunk], *, max_batch: int = MAX_
     merged = [per_realization_key(a.key) for a in study.grid]
     labels = study.point_labels()
     keyed: dict[tuple, list[Chunk]] = {}
+    same: dict[tuple, list[Chunk]] = {}
     for c in chunks:
         if not any(merged) or not any(_batch_independent(e) for e in c.entries):
-            keyed[("single", c.id)] = [c]
+            same.setdefault((c.scenario_name, c.point, len(c.seeds), _draws_digest(c)), []).append(c)
             continue
         fixed = (*(label for label, m in zip(labels[c.point], merged) if not m),
                  c.scenario.network.quantizer is None)  # a quantizer or none: two codings
@@ -144,6 +165,7 @@ def group_chunks(study: Study, chunks: Sequence[Chunk], *, max_batch: int = MAX_
             current.append(c)
             size += len(c.seeds)
         groups.append(ChunkGroup(tuple(current)))
+    groups += [ChunkGroup(tuple(members), replicas=len(members) > 1) for members in same.values()]
     first = {c.id: i for i, c in enumerate(chunks)}
     return sorted(groups, key=lambda g: first[g.chunks[0].id])
 
@@ -175,6 +197,9 @@ def run_group(group: ChunkGroup) -> GroupOutput:
     A pure function of the group, like ``run_chunk`` of a chunk: the backends run it.
     """
     chunks = group.chunks
+    if group.replicas:
+        out = run_group(ChunkGroup(chunks[:1], group.keep))
+        return GroupOutput([out.rows[0], *(_with_seeds(out.rows[0], c) for c in chunks[1:])], out.kept)
     frames: list[list[pd.DataFrame]] = [[] for _ in chunks]
     kept = {}
     draws = None
@@ -203,6 +228,25 @@ def run_group(group: ChunkGroup) -> GroupOutput:
                 kept[c.scenario_name, j] = _cut(res, _position(c, group.keep, start))
             start = stop
     return GroupOutput([_chunk_table(c, f) for c, f in zip(chunks, frames)], kept)
+
+
+def _draws_digest(chunk: Chunk) -> str:
+    """SHA-256 of the arrivals and disturbance a chunk's run draws (its loop's only inputs
+    that depend on the seeds: plants and laws are started without them)."""
+    seeds = np.asarray(chunk.seeds, dtype=np.int64)
+    scenario = chunk.scenario
+    h = scenario.network.arrivals(seeds, scenario.steps, scenario.plant.ny)
+    d = scenario.disturbance.realize(seeds, scenario.steps, scenario.plant.ny)
+    return hashlib.sha256(repr((h.shape, d.shape, d.dtype.str)).encode() + h.tobytes() + d.tobytes()).hexdigest()
+
+
+def _with_seeds(rows: pd.DataFrame, chunk: Chunk) -> pd.DataFrame:
+    """Another chunk's rows given ``chunk``'s seeds (the rows are controller by controller,
+    seed by seed, channel by channel)."""
+    out = rows.copy()
+    seeds = np.repeat(np.asarray(chunk.seeds, dtype=np.int64), chunk.rows_per_run)
+    out["seed"] = np.tile(seeds, len(chunk.entries)).astype(rows["seed"].dtype)
+    return out
 
 
 def _position(chunk: Chunk, seed: int, start: int = 0) -> slice:

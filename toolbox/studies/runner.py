@@ -176,7 +176,7 @@ def run_study(study: Study, out_dir: str | Path | None = None, *, figures: bool 
     keep = study.seeds[0] if figures and out_dir is not None and not study.grid else None
     parts = 1 if backend == "serial" else (2 if workers is None else workers)
     groups = group_chunks(study, pending, parts=parts) if batch_points else [ChunkGroup((c,)) for c in pending]
-    groups = [ChunkGroup(g.chunks, keep) for g in groups]
+    groups = [dataclasses.replace(g, keep=keep) for g in groups]
     kept: dict = {}
     with Progress(len(chunks), progress, initial=reused, unit="chunk", desc=study.name) as bar:
         results = run_tasks(run_group, groups, backend=backend, workers=workers, scheduler=scheduler)
