@@ -56,7 +56,7 @@ from .grid import parameter_path
 from .study import Chunk, Study
 
 __all__ = ["PER_REALIZATION", "MAX_BATCH", "MAX_GROUP_BYTES", "ChunkGroup", "GroupOutput", "per_realization_key",
-           "group_chunks", "run_group", "chunk_rows"]
+           "group_chunks", "run_group", "chunk_rows", "controller_rows"]
 
 #: Parameters the loop takes per realization (as :func:`~toolbox.studies.grid.parameter_path`
 #: spells them, a key naming one of them or a part of one): grid points that differ only
