@@ -94,17 +94,36 @@ def simulate(scenario: Scenario, controller: Controller, seeds=1, *, progress=Fa
         return run_loop(scenario, controller, seeds, bar)
 
 
-def run_loop(scenario: Scenario, controller: Controller, seeds: np.ndarray, bar: Progress) -> Results:
+def run_loop(scenario: Scenario, controller: Controller, seeds: np.ndarray, bar: Progress, *,
+             arrivals: np.ndarray | None = None, disturbance: np.ndarray | None = None,
+             quantizer=None, upsilon: np.ndarray | None = None, runs: tuple[int, ...] | None = None) -> Results:
     """:func:`simulate` on checked arguments, reporting each step to ``bar`` (``compare``
-    shares one bar between its controllers)."""
+    shares one bar between its controllers).
+
+    ``arrivals`` and ``disturbance``, realization-first as :meth:`Network.arrivals
+    <toolbox.network.Network.arrivals>` and :meth:`Disturbance.realize
+    <toolbox.plants.Disturbance.realize>` return them, replace the scenario's draws, and
+    ``quantizer`` its network's quantizer (one that may hold a step per realization), and
+    ``upsilon`` (``(steps + 1, B)``) the receiver's scaling schedule: so
+    realizations of several scenarios that differ only there advance as one batch, a
+    seed repeated once per scenario (:mod:`toolbox.studies.batching`). ``runs`` then
+    gives the sizes of the runs side by side in the batch (consecutive realizations):
+    a run whose realizations have all diverged would have ended its loop, so its bits
+    per sample are those counted until then, not the levels the loop goes on to send
+    for its stopped rows while the others go on.
+    """
     batch, steps = seeds.size, scenario.steps
     ny, nu = scenario.plant.ny, scenario.plant.nu
     multi = (ny, nu) != (1, 1)  # channel-last arrays; one output and one input keep today's shapes
     y_row, u_row = ((batch, ny), (batch, nu)) if multi else ((batch,), (batch,))
     check_run_size(steps, batch * max(ny, nu), controller.horizon)
     law = start_law(controller, batch, steps, ny, nu)  # refuses channels the law cannot take, before any step
-    h = _with_channel_axis(scenario.network.arrivals(seeds, steps, ny), multi)
-    d = _with_channel_axis(scenario.disturbance.realize(seeds, steps, ny), multi)
+    if arrivals is None:
+        arrivals = scenario.network.arrivals(seeds, steps, ny)
+    if disturbance is None:
+        disturbance = scenario.disturbance.realize(seeds, steps, ny)
+    h = _with_channel_axis(arrivals, multi)
+    d = _with_channel_axis(disturbance, multi)
     y_star = _with_channel_axis(scenario.reference.values(steps + controller.horizon + 2), multi, axis=1)
 
     # Time-major histories: row t is contiguous, which keeps the loop cheap.
@@ -118,10 +137,14 @@ def run_loop(scenario: Scenario, controller: Controller, seeds: np.ndarray, bar:
     d_t = np.ascontiguousarray(np.swapaxes(d, 0, 1))
     diverged_at = np.full(batch, -1, dtype=np.int64)
     alive = np.ones(batch, dtype=bool)
+    edges = None if runs is None else np.cumsum([0, *runs])
+    stopped_bits = {}  # run -> its bits when its last realization stopped
     bound = scenario.divergence_bound
 
     plant = start_plant(scenario.plant, batch)
-    receiver = controller.receiver.start(y_row if multi else batch, steps, scenario.network.quantizer)
+    quantizer = scenario.network.quantizer if quantizer is None else quantizer
+    receiver = controller.receiver.start(y_row if multi else batch, steps, quantizer,
+                                         **({} if upsilon is None else {"upsilon": upsilon}))
     first = scenario.first_step
     y[: first + 1] = _initial_output(plant.initial_output(first), y_row)
     initial_input = scenario.plant.initial_input
@@ -154,6 +177,8 @@ def run_loop(scenario: Scenario, controller: Controller, seeds: np.ndarray, bar:
                     diverged_at[newly] = t + 1
                     y_next[~alive] = np.nan  # rows stopped earlier stay stopped
                     alive &= ~newly
+                    if edges is not None:
+                        _stop_runs(edges, alive, stopped_bits, receiver)
                 y[t + 1] = y_next
                 if not alive.any():
                     break
@@ -163,6 +188,8 @@ def run_loop(scenario: Scenario, controller: Controller, seeds: np.ndarray, bar:
     extra = law.signals()
     _stop_diverged(diverged_at, y, u, y_c, y_hat, dy_hat, *extra.values())
     bits = receiver.bits()
+    for k, value in stopped_bits.items():
+        bits[edges[k]:edges[k + 1]] = value
     return Results.from_run(
         scenario=scenario,
         controller=controller,
@@ -180,6 +207,14 @@ def run_loop(scenario: Scenario, controller: Controller, seeds: np.ndarray, bar:
         diverged_at=diverged_at,
         extra=extra,
     )
+
+
+def _stop_runs(edges: np.ndarray, alive: np.ndarray, stopped_bits: dict, receiver) -> None:
+    """Keep the bits of each run of the batch (``edges``: its bounds) whose realizations have
+    all stopped now, as that run alone would report them."""
+    for k in range(edges.size - 1):
+        if k not in stopped_bits and not alive[edges[k]:edges[k + 1]].any():
+            stopped_bits[k] = receiver.bits()[edges[k]:edges[k + 1]].copy()
 
 
 def _with_channel_axis(arr: np.ndarray, multi: bool, axis: int = 2) -> np.ndarray:

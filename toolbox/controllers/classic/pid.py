@@ -163,6 +163,7 @@ class PIDLaw(Law):
     pairing: tuple | None = None
 
     config_slots: ClassVar[dict[str, str]] = {"model": "system"}
+    batch_independent = True  # elementwise over the batch (Law.batch_independent)
 
     def __post_init__(self) -> None:
         super().__post_init__()

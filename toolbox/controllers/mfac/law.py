@@ -119,6 +119,8 @@ class EstimatorLaw(Law):
     alpha: float | None = None
     phi_max: float | None = None
 
+    batch_independent = True  # elementwise over the batch (Law.batch_independent)
+
     def __post_init__(self) -> None:
         super().__post_init__()
         check_estimator_constants(self, lam_per_input=True)

@@ -338,6 +338,8 @@ class ConstrainedPredictiveLaw(PredictionParameters):
     du_max: float | tuple[float, ...] = math.inf
     y_min: float | tuple[float, ...] = -math.inf
     y_max: float | tuple[float, ...] = math.inf
+
+    batch_independent = False  # one stacked QP per step (Law.batch_independent)
     slack_weight: float = 1e4
     solver: str = "CLARABEL"
     max_iter: int | None = None
