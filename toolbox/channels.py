@@ -17,7 +17,7 @@ import numpy as np
 from .errors import ParameterError
 from .validation import check_real
 
-__all__ = ["channel_values", "channel_matrix", "require_square", "per_channel_field", "loop_pairs"]
+__all__ = ["channel_values", "channel_matrix", "channel_weight", "require_square", "per_channel_field", "loop_pairs"]
 
 
 def channel_values(name: str, value, count: int, *, what: str = "channel") -> np.ndarray:
@@ -73,6 +73,34 @@ def channel_matrix(name: str, value, ny: int, nu: int) -> np.ndarray:
         raise ParameterError(name, value, f"a real number or a {ny} × {nu} matrix (outputs × inputs), shape "
                                           f"({ny}, {nu}); got shape {arr.shape}")
     return arr.copy()
+
+
+def channel_weight(name: str, value, n: int, what: str, *, definite: bool) -> float | tuple:
+    """A cost weight as plain data: a number, one per channel (``n``) or an ``n × n`` symmetric matrix.
+
+    ``definite``: a number or each channel's weight > 0 and a matrix positive definite
+    (else >= 0 and positive semidefinite).
+
+    Raises
+    ------
+    ParameterError
+        Naming ``name`` and the expected shape.
+    """
+    low = dict(low=0.0, low_open=definite)
+    arr = np.asarray(value, dtype=float) if not isinstance(value, (str, bool)) and np.ndim(value) > 0 else None
+    if arr is None:
+        return check_real(name, value, **low)
+    if arr.ndim == 1:
+        return tuple(channel_values(name, tuple(check_real(f"{name}[{i}]", float(v), **low) for i, v in enumerate(arr)),
+                                    n, what=what).tolist())
+    kind = "positive definite" if definite else "positive semidefinite"
+    if arr.shape != (n, n):
+        raise ParameterError(name, value, f"a number, {n} weights (one per {what}) or a symmetric {kind} {n} × {n} "
+                                          f"matrix; got shape {arr.shape}")
+    eig = np.linalg.eigvalsh(arr) if np.all(np.isfinite(arr)) else np.array([-np.inf])
+    if not np.array_equal(arr, arr.T) or (eig[0] <= 1e-12 * max(eig[-1], 0.0) if definite else eig[0] < -1e-12):
+        raise ParameterError(name, value, f"a symmetric {kind} {n} × {n} matrix")
+    return tuple(map(tuple, arr.tolist()))
 
 
 def require_square(law: str, ny: int, nu: int) -> None:

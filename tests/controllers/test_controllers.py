@@ -179,8 +179,8 @@ def test_saturation_clips_the_output():
     np.testing.assert_array_equal(out, [0.1, 0.1])
 
 
-PREDICTIVE_KEYWORDS = ("M, N, Nu, delta, du_max, eps, eta, gate_estimator, lam, mu, n_p, phi0, rho, stale, theta0, "
-                       "u_max, u_min")
+PREDICTIVE_KEYWORDS = ("M, N, Nu, alpha, b1, b2, coupling, delta, du_max, eps, eta, gate_estimator, lam, mu, n_p, "
+                       "phi0, phi_max, reset, rho, stale, theta0, u_max, u_min")
 
 
 @pytest.mark.parametrize("call, name, allowed", [

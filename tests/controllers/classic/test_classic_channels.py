@@ -202,7 +202,7 @@ def test_multi_channel_laws_round_trip_through_files(controller):
 # --------------------------------------------------------------------------- bad input
 @pytest.mark.parametrize("kw, name", [
     ({"kp": (1.0, 2.0), "ki": (0.1, 0.2, 0.3)}, "ki"),
-    ({"kp": (1.0, -2.0)}, "kp"),
+    ({"kp": (1.0, -2.0)}, "kp[1]"),  # the entry out of range, by its index
     ({"kp": [[1.0, 2.0]]}, "kp"),
     ({"kp": ()}, "kp"),
     ({"kp": 1.0, "pairing": (0, 0)}, "pairing"),  # one input in two loops
@@ -249,7 +249,7 @@ def test_a_law_that_does_not_fit_the_plant_is_refused_before_the_first_step(plan
 @pytest.mark.parametrize("kw, name", [
     ({"q_y": (1.0, 2.0, 3.0)}, "q_y"),
     ({"r": (1.0,) * 3}, "r"),
-    ({"measurement_noise": (1.0, -1.0)}, "measurement_noise"),
+    ({"measurement_noise": (1.0, -1.0)}, "measurement_noise[1]"),  # the entry out of range, by its index
     ({"u_min": (0.0, 0.0, 0.0)}, "u_min"),
     ({"u_min": (0.0, 1.0), "u_max": 0.5}, "u_min"),
     ({"model": control.ss(TANK.A, TANK.B, TANK.C, [[0.0, 0.1], [0.0, 0.0]], dt=TANK.dt)}, "model.D"),

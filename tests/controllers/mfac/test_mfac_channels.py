@@ -296,8 +296,8 @@ def test_a_per_input_parameter_of_length_two_on_a_single_channel_plant_is_refuse
     (dict(phi0=[[0.0, 0.0], [0.0, 0.0]]), "phi0"),
     (dict(phi0=[[1.0, np.nan]]), "phi0"),
     (dict(phi0=[1.0, 2.0]), "phi0"),
-    (dict(lam=(1.0, -1.0)), r"lam=-1.0"),
-    (dict(rho=(0.5, 1.5)), r"rho=1.5"),
+    (dict(lam=(1.0, -1.0)), r"lam\[1\]=-1.0"),  # the entry out of range, by its index
+    (dict(rho=(0.5, 1.5)), r"rho\[1\]=1.5"),
     (dict(coupling="block"), "coupling"),
     (dict(reset="dominance", b2=0.1, alpha=10.0), "b1"),
     (dict(reset="dominance", b1=0.5, b2=0.1, alpha=0.5), "alpha"),

@@ -35,7 +35,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from ...channels import channel_values, per_channel_field
+from ...channels import channel_values, channel_weight, per_channel_field
 from ...errors import ParameterError
 from ...registry import register
 from ...validation import check_choice, check_int, check_real, check_window, set_field
@@ -45,7 +45,7 @@ from .problem import build_problem
 from .solver import IPOPT_DEFAULTS, IPOPT_WARM_START, SOLVER_DEFAULTS, Solvers
 from .statespace import StateSpaceModel
 
-__all__ = ["NMPCLaw", "weight", "PAPER_TUNING", "METHODS", "BATCH_MODES", "SOLVER_DEFAULTS", "IPOPT_DEFAULTS",
+__all__ = ["NMPCLaw", "PAPER_TUNING", "METHODS", "BATCH_MODES", "SOLVER_DEFAULTS", "IPOPT_DEFAULTS",
            "IPOPT_WARM_START", "PredictionModel", "PaperModel", "FunctionModel", "HistoryModel", "LTIModel",
            "StateSpaceModel"]
 
@@ -171,8 +171,8 @@ class NMPCLaw(Law):
                                                       "toolbox.controllers.nmpc.law")
         set_field(self, "N", check_window("N", self.N, low=1))
         ny, nu = self.model.n_outputs, self.model.n_inputs
-        set_field(self, "q", weight("q", self.q, ny, "output channel", definite=True))
-        set_field(self, "w", weight("w", self.w, nu, "input", definite=False))
+        set_field(self, "q", channel_weight("q", self.q, ny, "output channel", definite=True))
+        set_field(self, "w", channel_weight("w", self.w, nu, "input", definite=False))
         for name in ("u_min", "u_max"):
             set_field(self, name, _bound(name, getattr(self, name), nu, allow_inf=True))
         if not np.all(np.asarray(self.u_min) < np.asarray(self.u_max)):
@@ -251,34 +251,6 @@ class NMPCLaw(Law):
     def __setstate__(self, state):
         self.__dict__.update(state)
         object.__setattr__(self, "_solvers", self._build())
-
-
-def weight(name: str, value: Any, n: int, what: str, *, definite: bool) -> float | tuple:
-    """A cost weight as plain data: a number, one per channel (``n``) or an ``n × n`` symmetric matrix.
-
-    ``definite``: a number or each channel's weight > 0 and a matrix positive definite
-    (else >= 0 and positive semidefinite).
-
-    Raises
-    ------
-    ParameterError
-        Naming ``name`` and the expected shape.
-    """
-    low = dict(low=0.0, low_open=definite)
-    arr = np.asarray(value, dtype=float) if not isinstance(value, (str, bool)) and np.ndim(value) > 0 else None
-    if arr is None:
-        return check_real(name, value, **low)
-    if arr.ndim == 1:
-        return tuple(channel_values(name, tuple(check_real(f"{name}[{i}]", float(v), **low) for i, v in enumerate(arr)),
-                                    n, what=what).tolist())
-    kind = "positive definite" if definite else "positive semidefinite"
-    if arr.shape != (n, n):
-        raise ParameterError(name, value, f"a number, {n} weights (one per {what}) or a symmetric {kind} {n} × {n} "
-                                          f"matrix; got shape {arr.shape}")
-    eig = np.linalg.eigvalsh(arr) if np.all(np.isfinite(arr)) else np.array([-np.inf])
-    if not np.array_equal(arr, arr.T) or (eig[0] <= 1e-12 * max(eig[-1], 0.0) if definite else eig[0] < -1e-12):
-        raise ParameterError(name, value, f"a symmetric {kind} {n} × {n} matrix")
-    return tuple(map(tuple, arr.tolist()))
 
 
 def _bound(name: str, value: Any, n: int, **limits: Any) -> float | tuple:

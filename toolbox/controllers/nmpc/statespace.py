@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from ...channels import channel_weight
 from ...errors import ParameterError
 from ...registry import declared_fingerprint, register, resolve_function
 from ...validation import check_int, check_real, set_field
@@ -121,9 +122,8 @@ class StateSpaceModel(PredictionModel):
             set_field(self, "measurement_noise",
                       check_real("model.measurement_noise", self.measurement_noise, low=0.0, low_open=True))
         else:
-            from .law import weight  # a variance per output or a positive definite matrix, as a cost weight
 
-            set_field(self, "measurement_noise", weight("model.measurement_noise", self.measurement_noise,
+            set_field(self, "measurement_noise", channel_weight("model.measurement_noise", self.measurement_noise,
                                                         self.n_outputs, "output channel", definite=True))
         for name in ("process_noise", "initial_covariance"):
             value = getattr(self, name)
