@@ -88,6 +88,15 @@ NMPC_TESTS = [
     "tests/controllers/nmpc/test_nmpc_problem_layout.py",
     "tests/controllers/deepc/test_deepc.py::test_deepc_equals_nmpc_with_the_exact_difference_equation",
 ]
+#: Seeds run together equal seeds run one at a time (every controller kind; ~8 s).
+BATCH = "tests/contracts/test_batch_independence.py"
+#: PID, LQI and the linear models (with python-control plants), and their iosys forms.
+CLASSIC = ["tests/controllers/classic/test_classic.py", "tests/controllers/test_iosys.py"]
+#: DeePC: the law, its dense path, and its equivalence with NMPC on an exact model.
+DEEPC_TESTS = [
+    "tests/controllers/deepc/test_deepc.py",
+    "tests/controllers/deepc/test_deepc_dense.py",
+]
 TARGETS: dict[str, dict] = {
     "estimation": dict(  # PPD estimator (16)-(17), AR predictor (18)-(21)
         path="toolbox/controllers/mfac/estimation.py",
@@ -260,6 +269,121 @@ TARGETS: dict[str, dict] = {
     "nmpc_statespace": dict(  # state-space models and their extended Kalman filter
         path="toolbox/controllers/nmpc/statespace.py",
         tests=NMPC_TESTS,
+    ),
+    # ---- the modules added after issue 11 (issue 22 §4) ------------------------------
+    "mfac_forms": dict(  # partial- and full-form MFAC (PFDL / FFDL): pseudo-gradient estimator, law
+        path="toolbox/controllers/mfac/forms.py",
+        tests=[
+            "tests/controllers/mfac/test_forms.py",
+            "tests/reference/test_reference_forms.py",
+            "tests/controllers/test_presets.py",
+            "tests/controllers/test_iosys.py",
+            BATCH,
+        ],
+    ),
+    "stale": dict(  # the stale-data options: gated estimator, hold, predict
+        path="toolbox/controllers/mfac/stale.py",
+        tests=[
+            "tests/controllers/mfac/test_stale.py",
+            "tests/controllers/mfac/test_gated_predictor.py",
+            "tests/controllers/test_law_validation.py",
+            "tests/controllers/test_custom_law.py",
+            "tests/controllers/test_controllers.py",
+            HAND,
+        ],
+    ),
+    "pid": dict(  # discrete PID with anti-windup
+        path="toolbox/controllers/classic/pid.py",
+        tests=CLASSIC,
+    ),
+    "lqi": dict(  # LQ servo with integral action
+        path="toolbox/controllers/classic/lqi.py",
+        tests=CLASSIC,
+    ),
+    "lti": dict(  # linear models shared by the classic and predictive laws
+        path="toolbox/controllers/classic/lti.py",
+        tests=CLASSIC + ["tests/controllers/deepc/test_deepc.py"],
+    ),
+    "deepc": dict(  # DeePC: the law, its run, the regularized QP per step
+        path="toolbox/controllers/deepc/law.py",
+        tests=DEEPC_TESTS,
+    ),
+    "deepc_data": dict(  # Hankel matrices, the excitation check, the data experiment
+        path="toolbox/controllers/deepc/data.py",
+        tests=DEEPC_TESTS,
+    ),
+    "deepc_qp": dict(  # the DeePC QP (cvxpy / dense)
+        path="toolbox/controllers/deepc/qp.py",
+        tests=DEEPC_TESTS,
+    ),
+    "parametric_qp": dict(  # the dense parametric QP: working-set check, DAQP fallback
+        path="toolbox/controllers/parametric_qp.py",
+        tests=[
+            "tests/controllers/deepc/test_deepc_dense.py",
+            "tests/controllers/nmpc/test_nmpc_dense.py",
+        ],
+    ),
+    "nmpc_dense": dict(  # NMPC with a linear model as one condensed QP
+        path="toolbox/controllers/nmpc/dense.py",
+        tests=["tests/controllers/nmpc/test_nmpc_dense.py"] + NMPC_TESTS,
+    ),
+    "rowwise": dict(  # sums in a fixed order, row by row
+        path="toolbox/rowwise.py",
+        tests=[
+            "tests/test_rowwise.py",
+            "tests/controllers/mfac/test_forms.py",
+            "tests/controllers/classic/test_classic.py",
+            BATCH,
+        ],
+    ),
+    "control_system": dict(  # python-control systems as plants (LTI, nonlinear I/O)
+        path="toolbox/plants/control_system.py",
+        tests=[
+            "tests/plants/test_plants.py",
+            "tests/plants/test_ode.py",
+            "tests/controllers/classic/test_classic.py",
+            BATCH,
+        ],
+    ),
+    "ode": dict(  # ODE plants integrated by RK4 substeps
+        path="toolbox/plants/ode.py",
+        tests=["tests/plants/test_ode.py", "tests/plants/test_plants.py", "tests/controllers/nmpc/test_nmpc_models.py"],
+    ),
+    "paired": dict(  # paired differences against a baseline, with intervals
+        path="toolbox/studies/paired.py",
+        tests=["tests/studies/test_paired.py", "tests/studies/test_compare.py"],
+    ),
+    "compare": dict(  # toolbox.compare: one scenario, several controllers, common seeds
+        path="toolbox/studies/compare.py",
+        tests=["tests/studies/test_compare.py", "tests/studies/test_paired.py", "tests/test_results_export.py"],
+    ),
+    "tables": dict(  # mean ± half-width tables, Markdown / LaTeX
+        path="toolbox/studies/tables.py",
+        tests=["tests/studies/test_tables.py", "tests/studies/test_summary.py", "tests/studies/test_compare.py"],
+    ),
+    "fingerprint": dict(  # the configuration's hash
+        path="toolbox/fingerprint.py",
+        tests=["tests/test_fingerprint.py", "tests/test_results_io.py"],
+    ),
+    "checks": dict(  # the contract checks of user laws and plants
+        path="toolbox/checks.py",
+        tests=["tests/test_checks.py"],
+    ),
+    "export": dict(  # Results / Comparison to xarray, pandas, python-control
+        path="toolbox/export.py",
+        tests=["tests/test_results_export.py"],
+    ),
+    "progress": dict(  # progress bars and log lines
+        path="toolbox/progress.py",
+        tests=["tests/test_progress.py"],
+    ),
+    "iosys": dict(  # laws as python-control NonlinearIOSystems
+        path="toolbox/controllers/iosys.py",
+        tests=["tests/controllers/test_iosys.py"],
+    ),
+    "plotting": dict(  # figures of results and comparisons
+        path="toolbox/plotting.py",
+        tests=["tests/test_plotting.py"],
     ),
 }
 # =====================================================================================
