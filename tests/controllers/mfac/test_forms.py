@@ -5,6 +5,8 @@ The book examples' published code is in ``test_reference_forms.py``.
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 from same_results import assert_same_results
@@ -267,3 +269,125 @@ def test_saturation_clips_the_output(short_paper):
     res = toolbox.simulate(short_paper, PFDLMFAC.paper(mu=1.0, u_min=-2.0, u_max=2.0, receiver=Receiver()), range(3))
     assert np.nanmax(res.u) <= 2.0 and np.nanmin(res.u) >= -2.0
     assert np.any(np.isclose(np.abs(res.u), 2.0))
+
+
+# --------------------------------------------------------------------------- edges of the rules
+def test_before_time_zero_the_histories_are_zero():
+    """A step at t = Ly reads Δy(0) = 0 (before time 0 every history is 0), whatever y(1) is.
+
+    The same law one step later on the histories with a zero step put in front has
+    nothing before time 0 to read: both steps must give the same input and estimate.
+    """
+    law = FullFormLaw(Ly=2, Lu=1, eta=0.5, mu=1.0, lam=2.0, eps=1e-6, phi0=(0.4, 0.3, 1.0), rho=(0.5, 1.0, 0.25))
+    y = [0.0, 0.5, 0.7]  # the plant has moved at t = 1
+    u = [0.0, 1.0, 0.0]
+    y_star = [0.0, 0.0, 0.0, 2.0]
+    u2, phi2 = _step(law, 2, y, u, y_star)
+    u3, phi3 = _step(law, 3, [0.0] + y, [0.0] + u, [0.0] + y_star)
+    assert u2 == u3
+    np.testing.assert_array_equal(phi2, phi3)
+    # by hand: ΔH(1) = [Δy(1), Δy(0), Δu(1)] = [0.5, 0, 1], Phi·ΔH = 1.2, innovation Δy(2) - 1.2 = -1
+    expected_phi = np.array([0.4, 0.3, 1.0]) + 0.5 * np.array([0.5, 0.0, 1.0]) * -1.0 / (1.0 + 1.25)
+    np.testing.assert_allclose(phi2, expected_phi, rtol=0, atol=1e-15)
+
+
+def _one_step_estimator(eps, phi, dh, dy, rule="vector", phi0=(0.2, 1.0)):
+    est = PseudoGradientEstimator(1, eta=1.0, mu=1.0, eps=eps, phi0=phi0, key=1, reset=rule)
+    est.phi = np.array([phi], dtype=float)
+    est.update(np.array([dy]), np.array([dh], dtype=float))
+    return est
+
+
+def test_vector_reset_fires_at_an_estimate_norm_exactly_eps():
+    """``||Phi|| <= eps`` resets, equality included (the compact form's rule (17))."""
+    # innovation 0 (dy = Phi·ΔH): the estimate stays [0, 0.5], norm exactly 0.5
+    assert _one_step_estimator(0.5, [0.0, 0.5], [0.0, 1.0], 0.5).reset[0]
+    assert not _one_step_estimator(0.25, [0.0, 0.5], [0.0, 1.0], 0.5).reset[0]
+
+
+def test_vector_reset_fires_at_a_regressor_norm_exactly_eps():
+    """``||ΔH(t-1)|| <= eps`` resets, equality included."""
+    est = _one_step_estimator(0.5, [0.0, 2.0], [0.0, 0.5], 1.0)  # ||ΔH|| = 0.5, innovation 0
+    assert est.reset[0]
+    np.testing.assert_array_equal(est.phi[0], [0.2, 1.0])
+    assert not _one_step_estimator(0.25, [0.0, 2.0], [0.0, 0.5], 1.0).reset[0]
+
+
+def test_component_reset_fires_below_eps_not_at_it():
+    """``sign(phi0_k) phi_k < eps`` resets the key component: strictly below, of either sign."""
+    below = _one_step_estimator(0.5, [0.0, 0.25], [0.0, 1.0], 0.25, rule="component")  # key stays 0.25
+    assert below.reset[0] and below.phi[0, 1] == 1.0  # reset to phi0's key component (the default phi_reset)
+    at = _one_step_estimator(0.5, [0.0, 0.5], [0.0, 1.0], 0.5, rule="component")
+    assert not at.reset[0] and at.phi[0, 1] == 0.5
+    negative = _one_step_estimator(0.5, [0.0, -0.25], [0.0, 1.0], -0.25, rule="component", phi0=(0.2, -1.0))
+    assert negative.reset[0] and negative.phi[0, 1] == -1.0
+    assert not _one_step_estimator(0.5, [0.0, -0.5], [0.0, 1.0], -0.5, rule="component", phi0=(0.2, -1.0)).reset[0]
+
+
+def test_the_component_rule_resets_to_phi0_without_phi_reset():
+    """Without ``phi_reset`` the key component returns to its initial value, in a closed loop too."""
+    law = PartialFormLaw(L=2, phi0=(0.8, 0.1), reset="component", eps=0.5)
+    run = law.start(1, 3)
+    assert run.estimator.phi_reset == 0.8
+    phi = run.estimator.update(np.array([-4.0]), np.array([[1.0, 0.0]]))  # key: 0.8 + (-4 - 0.8) / 2 < 0.5
+    assert run.estimator.reset[0] and phi[0, 0] == 0.8 and phi[0, 1] == 0.1
+
+
+def test_the_estimate_is_a_float_array_from_the_start():
+    """An integer ``phi0`` gives a float estimate: the run's carried state (``estimator.phi``) is float."""
+    est = PseudoGradientEstimator(2, eta=1.0, mu=1.0, eps=1e-3, phi0=(0, 1), key=1)
+    assert est.phi.dtype == np.float64 and est.phi0.dtype == np.float64
+    np.testing.assert_array_equal(est.phi, [[0.0, 1.0], [0.0, 1.0]])
+
+
+@pytest.mark.parametrize("law, names", [
+    (PartialFormLaw(L=1), {"phi"}),  # n = 1: the compact form's one record
+    (PartialFormLaw(L=2), {"phi", "phi_1", "phi_2"}),
+    (FullFormLaw(Ly=1, Lu=1), {"phi", "phi_1", "phi_2"}),
+])
+def test_a_run_records_the_components_only_when_there_are_several(law, names):
+    assert set(law.start(2, 4).signals()) == names
+
+
+FORM_MESSAGES = [  # (law, keywords, the whole message)
+    (FullFormLaw, {"Ly": 1, "Lu": 1, "phi0": (1.0, 0.0)},
+     "invalid phi0=(1.0, 0.0): expected a value whose component 2 (the Δu(t) coefficient) is nonzero"),
+    (FullFormLaw, {"Ly": 2, "Lu": 1, "phi0": (1.0, 1.0, 0.0)},
+     "invalid phi0=(1.0, 1.0, 0.0): expected a value whose component 3 (the Δu(t) coefficient) is nonzero"),
+    (PartialFormLaw, {"phi0": float("nan")}, "invalid phi0=nan: expected a finite real number"),
+    (PartialFormLaw, {"phi0": True}, "invalid phi0=True: expected a real number or a sequence of 3 real numbers"),
+    (PartialFormLaw, {"phi_reset": 0.5}, "invalid phi_reset=0.5: expected None unless reset='component'"),
+    (PartialFormLaw, {"reset": "component", "phi_reset": 0.0},
+     "invalid phi_reset=0.0: expected a nonzero real number"),
+    (PartialFormLaw, {"reset": "component", "phi_reset": "a"},
+     "invalid phi_reset='a': expected a nonzero real number"),
+    (FullFormLaw, {"reset": "component", "phi_reset": -0.5},
+     "invalid phi_reset=-0.5: expected a value of the sign of phi0's component 2"),
+    (PartialFormLaw, {"u_min": float("nan")}, "invalid u_min=nan: expected a finite real number"),
+    (PartialFormLaw, {"u_max": float("nan")}, "invalid u_max=nan: expected a finite real number"),
+    (PartialFormLaw, {"u_min": 1.0, "u_max": 1.0}, "invalid u_min=1.0: expected < u_max = 1.0"),
+    (PartialFormLaw, {"L": 0}, "invalid L=0: expected an integer >= 1"),
+    (FullFormLaw, {"Lu": 0}, "invalid Lu=0: expected an integer >= 1"),
+    (FullFormLaw, {"Ly": -1}, "invalid Ly=-1: expected an integer >= 0"),
+]
+
+
+@pytest.mark.parametrize("law, kw, message", FORM_MESSAGES)
+def test_bad_parameters_get_their_whole_message(law, kw, message):
+    with pytest.raises(ParameterError, match="^" + re.escape(message) + "$"):
+        law(**kw)
+
+
+def test_parameters_are_stored_as_the_types_they_were_checked_as():
+    """Ints as ``int``, numbers as ``float``, sequences as tuples of floats: equal laws compare,
+    hash and round-trip through files alike whatever types the caller used."""
+    full = FullFormLaw(Ly=np.int64(1), Lu=np.int64(2), rho=[0.5, 1, 1], u_min=-2, u_max=np.float32(2.0),
+                       reset="component", phi_reset=1)
+    assert (type(full.Ly), type(full.Lu)) == (int, int)
+    assert full.rho == (0.5, 1.0, 1.0) and isinstance(full.rho, tuple)
+    assert (type(full.u_min), type(full.u_max), type(full.phi_reset)) == (float, float, float)
+    assert full == FullFormLaw(Ly=1, Lu=2, rho=(0.5, 1.0, 1.0), u_min=-2.0, u_max=2.0, reset="component",
+                               phi_reset=1.0)
+    partial = PartialFormLaw(L=np.int64(2), rho=1)
+    assert type(partial.L) is int and type(partial.rho) is float
+    assert hash(partial) == hash(PartialFormLaw(L=2, rho=1.0))
