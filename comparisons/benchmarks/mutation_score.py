@@ -289,6 +289,7 @@ TARGETS: dict[str, dict] = {
             "tests/controllers/test_law_validation.py",
             "tests/controllers/test_custom_law.py",
             "tests/controllers/test_controllers.py",
+            "tests/controllers/test_iosys.py",  # the memory as the I/O system's state
             HAND,
         ],
     ),

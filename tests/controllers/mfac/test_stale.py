@@ -208,3 +208,88 @@ def test_the_loop_hands_the_arrivals_up_to_t_and_nothing_later(short_paper, monk
     for t, past, future in seen:
         np.testing.assert_array_equal(past[1:], res.h[:, 1: t + 1].T)
         assert not future
+
+
+def _histories_before_a_first_step_at(t):
+    """Four realizations whose plant has moved before the law's first step ``t = 4``.
+
+    Column 0: packets 1 and 2 arrived, 3 lost (the last fresh step s = 2);
+    column 1: nothing arrived yet (s: none, the memory is the initial output 0 and u(0));
+    column 2: packet 3 arrived (s = 3); column 3: only packet 1 (s = 1).
+    """
+    arrived = np.zeros((t + 2, 4), bool)
+    arrived[1:3, 0] = True
+    arrived[3, 2] = True
+    arrived[1, 3] = True
+    y_hat = np.zeros((t + 2, 4))
+    y_hat[1:t] = [[0.3, 0.9, 0.2, 0.6], [0.7, 0.8, 0.4, 0.6], [0.7, 0.5, 1.1, 0.6]]  # hold-last at lost steps
+    dy_hat = np.diff(y_hat, axis=0, prepend=0.0)
+    u = np.zeros((t + 3, 4))
+    u[1:t] = [[0.3, 0.4, 0.5, 0.6], [0.25, 0.35, 0.45, 0.55], [0.2, 0.1, 0.0, -0.1]]
+    return y_hat, dy_hat, u, arrived
+
+
+def test_the_first_step_finds_the_last_fresh_value_in_the_histories():
+    """At its first step the law looks back for ŷ(s) and u(s-1) of the last fresh step s < t;
+    with stale="predict" a stale first step predicts from them (the plant may have moved
+    before the controller starts, with inputs of another controller or a nonzero start)."""
+    t = 4
+    y_hat, dy_hat, u, arrived = _histories_before_a_first_step_at(t)
+    law = MFACLaw(eta=0.5, mu=1.0, lam=2.0, eps=1e-6, phi0=0.8, stale="predict")
+    run = law.start(batch=4, steps=t + 1)
+    y_star = np.full(t + 3, 2.0)
+    u_t = run.step(t, y_hat, dy_hat, u, y_star, arrived=arrived)  # packet 4 lost everywhere
+    y_s = np.array([0.7, 0.0, 1.1, 0.6])  # ŷ(2), the initial 0, ŷ(3), ŷ(1)
+    u_s = np.array([u[1, 0], u[0, 1], u[2, 2], u[0, 3]])  # u(s - 1)
+    np.testing.assert_array_equal(run.last_fresh.y, y_s)
+    np.testing.assert_array_equal(run.last_fresh.u_before, u_s)
+    phi = run.phi_log[t]
+    y_pred = y_s + phi * (u[t - 1] - u_s)
+    np.testing.assert_allclose(u_t - u[t - 1], phi / (law.lam + phi**2) * (2.0 - y_pred), rtol=1e-14, atol=1e-15)
+
+
+def test_the_gated_estimator_uses_the_gap_since_the_last_fresh_step_before_the_first_step():
+    """A fresh first step after a gap runs the estimator on ŷ(t) - ŷ(s) and u(t-1) - u(s-1)."""
+    t = 4
+    y_hat, dy_hat, u, arrived = _histories_before_a_first_step_at(t)
+    arrived[t] = True
+    y_hat[t] = [1.5, 1.2, 1.3, 0.9]
+    dy_hat[t] = y_hat[t] - y_hat[t - 1]
+    law = MFACLaw(eta=0.5, mu=1.0, lam=2.0, eps=1e-6, phi0=0.8, gate_estimator=True)
+    run = law.start(batch=4, steps=t + 1)
+    run.step(t, y_hat, dy_hat, u, np.full(t + 3, 2.0), arrived=arrived)
+    y_s = np.array([0.7, 0.0, 1.1, 0.6])
+    u_s = np.array([u[1, 0], u[0, 1], u[2, 2], u[0, 3]])
+    dy = np.where(arrived[t - 1], dy_hat[t], y_hat[t] - y_s)
+    du = u[t - 1] - u_s
+    expected = 0.8 + 0.5 * du / (1.0 + du * du) * (dy - 0.8 * du)
+    np.testing.assert_allclose(run.phi_log[t], expected, rtol=1e-14)
+    # after the step, t is the last fresh step everywhere
+    np.testing.assert_array_equal(run.last_fresh.y, y_hat[t])
+    np.testing.assert_array_equal(run.last_fresh.u_before, u[t - 1])
+
+
+def test_at_t_one_nothing_can_have_arrived_before():
+    """Started at t = 1 (no step before it), the memory is the initial output 0 and u(0)."""
+    from toolbox.controllers.mfac.stale import LastFresh
+
+    memory = LastFresh(3)
+    assert not memory.started
+    y_hat = np.ones((3, 3))
+    u = np.array([[0.5, 0.6, 0.7], [1.0, 1.0, 1.0], [2.0, 2.0, 2.0]])
+    memory.start(1, y_hat, u, np.ones((3, 3), bool))
+    assert memory.started
+    np.testing.assert_array_equal(memory.y, [0.0, 0.0, 0.0])
+    np.testing.assert_array_equal(memory.u_before, [0.5, 0.6, 0.7])
+
+
+@pytest.mark.parametrize("kw, message", [
+    ({"stale": "integrate"}, "invalid stale='integrate': expected one of 'hold', 'predict'"),
+    ({"gate_estimator": "yes"}, "invalid gate_estimator='yes': expected True or False"),
+    ({"gate_estimator": 1}, "invalid gate_estimator=1: expected True or False"),
+])
+def test_stale_options_get_their_whole_message(kw, message):
+    import re
+
+    with pytest.raises(ParameterError, match="^" + re.escape(message) + "$"):
+        MFACLaw(**kw)
