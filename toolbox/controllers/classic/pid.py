@@ -104,7 +104,8 @@ class PIDLaw(Law):
     kt : float, optional
         Back-calculation gain ``1 / T_t``, >= 0 (0: no anti-windup); default
         ``1 / sqrt(T_i T_d)``, or ``1 / T_i`` without derivative action
-        (``T_i = kp / ki``, ``T_d = kd / kp``).
+        (``T_i = kp / ki``, ``T_d = kd / kp``); required for pure integral action
+        (``kp = 0 < ki``, where ``T_i = 0``).
     u_min, u_max : float, default -inf, inf
         Saturation of the output (what the anti-windup tracks).
     model : python-control LTI system, StateSpace or TransferFunction, optional
@@ -115,7 +116,8 @@ class PIDLaw(Law):
     Raises
     ------
     ParameterError
-        Gains together with ``model`` (or neither), negative gains, a bad model.
+        Gains together with ``model`` (or neither), negative gains, a bad model, pure
+        integral action (``kp = 0 < ki``) without ``kt``.
     """
 
     kp: float | None = None
@@ -158,6 +160,9 @@ class PIDLaw(Law):
         if self.kt is None:
             ti = kp / ki if ki > 0 else math.inf
             td = kd / kp if kp > 0 else 0.0
+            if ti == 0.0:  # kp = 0 < ki: pure integral action, where 1 / T_i is infinite
+                raise ParameterError("kt", None, "a back-calculation gain >= 0 when kp = 0 and ki > 0 (the default "
+                                                 "1 / T_i is infinite there, T_i = kp / ki = 0)")
             kt = 0.0 if not math.isfinite(ti) else 1.0 / (math.sqrt(ti * td) if td > 0 else ti)
         else:
             kt = check_real("kt", self.kt, low=0.0)
