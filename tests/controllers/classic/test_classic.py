@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -150,6 +151,85 @@ def test_pid_tracks_the_lti_plant_without_offset():
     for end in (99, 199, 299, 399):  # the last step of each half period (measured |e| <= 3e-5)
         assert abs(e[end]) < 1e-3, (end, e[end])
     assert res.metrics().mae[0] < 0.1  # measured 0.081
+
+
+PID_MESSAGES = [  # (keywords, the whole message)
+    ({}, "invalid kp=None: expected a proportional gain (or a model to tune the gains from)"),
+    ({"kp": 1.0, "model": LTI}, "invalid kp=1.0: expected None when model is given (the gains are tuned from it)"),
+    ({"ki": 0.2, "model": LTI}, "invalid ki=0.2: expected None when model is given (the gains are tuned from it)"),
+    ({"kp": 1.0, "tf": -0.5}, "invalid tf=-0.5: expected >= 0"),
+    ({"kp": 1.0, "b": -0.5}, "invalid b=-0.5: expected in [0, 1]"),
+    ({"kp": 1.0, "b": 1.5}, "invalid b=1.5: expected in [0, 1]"),
+    ({"kp": 1.0, "kt": -1.0}, "invalid kt=-1.0: expected >= 0"),
+    ({"kp": 1.0, "u_min": math.nan}, "invalid u_min=nan: expected a finite real number"),
+    ({"kp": 1.0, "u_max": math.nan}, "invalid u_max=nan: expected a finite real number"),
+    ({"kp": 1.0, "u_min": 1.0, "u_max": 1.0}, "invalid u_min=1.0: expected < u_max = 1.0"),
+    ({"kp": 0.0, "ki": 0.5}, "invalid kt=None: expected a back-calculation gain >= 0 when kp = 0 and ki > 0 (the "
+                             "default 1 / T_i is infinite there, T_i = kp / ki = 0)"),
+]
+
+
+@pytest.mark.parametrize("kw, message", PID_MESSAGES)
+def test_pid_bad_parameters_get_their_whole_message(kw, message):
+    with pytest.raises(ParameterError, match="^" + re.escape(message) + "$"):
+        PIDLaw(**kw)
+
+
+#: y(t+1) = 2 u(t) - u(t-1): the step response 0, 2, 1, 1, ... (K = 1) has A0 = 1 - 1 = 0, so T + L = 0.
+OVERSHOOT = TransferFunction(num=(2.0, -1.0), den=(1.0, 0.0, 0.0), dt=1)
+
+
+def test_the_tuning_rule_refuses_a_fit_without_dead_time():
+    """L = 0 exactly (and any L < 0) has no AMIGO gains (the formulas divide by L)."""
+    with pytest.raises(ParameterError, match="^" + re.escape(
+            "invalid model='fitted dead time L = 0': expected a response the rule can fit with L > 0") + "$"):
+        amigo_gains(OVERSHOOT)
+    with pytest.raises(ParameterError, match=re.escape("expected one of 'amigo_pid', 'amigo_pi'")) as err:
+        amigo_gains(LTI, "ziegler")
+    assert err.value.name == "rule"
+
+
+@pytest.mark.parametrize("rule", ["amigo_pid", "amigo_pi"])
+def test_amigo_gains_report_the_fit_they_come_from(rule):
+    K, T, L = first_order_fit(*state_space(LTI))
+    g = amigo_gains(LTI, rule)
+    assert (g["K"], g["T"], g["L"]) == (K, T, L)
+    law = PIDLaw(model=LTI, rule=rule)  # the law tunes with its own rule
+    assert {k: law.gains[k] for k in ("kp", "ki", "kd", "tf")} == {k: g[k] for k in ("kp", "ki", "kd", "tf")}
+
+
+def test_pid_defaults_without_proportional_gain_or_with_a_small_one():
+    """``tf = T_d / 10 = kd / (10 kp)`` for any kp > 0 (also below 1), and 0 without a kp to divide by."""
+    assert PIDLaw(kp=0.5, kd=0.2).gains["tf"] == pytest.approx(0.04, rel=1e-15)
+    assert PIDLaw(kp=0.5, kd=0.2).gains["kt"] == 0.0  # no integral action, nothing to unwind
+    g = PIDLaw(kp=0.0, kd=0.5).gains  # pure derivative action: no T_d = kd / kp, no filter, no integrator
+    assert (g["tf"], g["kt"]) == (0.0, 0.0)
+    pure_i = PIDLaw(kp=0.0, ki=0.5, kt=1.0).gains  # pure integral action with its back-calculation gain
+    assert (pure_i["tf"], pure_i["kt"]) == (0.0, 1.0)
+    assert PIDLaw(kp=0.5, ki=0.5).gains["kt"] == 1.0  # T_i = 1 sample: 1 / T_i
+    assert PIDLaw(kp=1.0, tf=0.5).gains["tf"] == 0.5  # a filter shorter than one sample is allowed
+    assert PIDLaw(kp=1.0, b=0.0).b == 0.0  # no set-point weight at all
+
+
+def test_pid_parameters_are_stored_as_the_floats_they_were_checked_as():
+    """Every number as a float (so equal laws compare, hash and round-trip alike); a given ``tf`` or
+    ``kt`` is kept (a file written from the law must give the same law back)."""
+    law = PIDLaw(kp=1, ki=np.float32(0.5), kd=0, tf=1, b=1, kt=2, u_min=-3, u_max=np.int64(3))
+    for name in ("kp", "ki", "kd", "tf", "b", "kt", "u_min", "u_max"):
+        assert type(getattr(law, name)) is float, name
+    assert (law.tf, law.kt, law.b, law.u_min, law.u_max) == (1.0, 2.0, 1.0, -3.0, 3.0)
+    assert from_dict(to_dict(law)).gains == law.gains
+    assert PIDLaw(model=LTI, rule="amigo_pi").rule == "amigo_pi"
+
+
+def test_pid_records_its_integral_state_per_step():
+    """``pid_integral`` is ``(steps + 1, B)`` like every signal, and reaches the results by that name."""
+    run = PIDLaw(kp=0.5, ki=0.2).start(3, 10)
+    assert set(run.signals()) == {"pid_integral"} and run.signals()["pid_integral"].shape == (11, 3)
+    res = toolbox.simulate(lti_scenario(steps=30), PID(kp=0.5, ki=0.2), seeds=[0, 1])
+    z = res.signals["pid_integral"]
+    assert z.shape == res.u.shape
+    assert np.all(np.isnan(z[:, :5])) and np.all(np.isfinite(z[:, 5:30]))
 
 
 # --------------------------------------------------------------------------- LQI
