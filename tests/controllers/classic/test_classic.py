@@ -311,6 +311,71 @@ def test_lqi_rejects_a_continuous_model():
     assert err.value.name == "model.dt"
 
 
+FIRST_ORDER = StateSpace(A=[[0.5]], B=[[1.0]], C=[[1.0]], D=[[0.0]])
+
+
+def test_lqi_holds_the_integral_only_at_a_bound_it_would_push_further():
+    """Conditional integration: z(t+1) = z(t) where u(t) is at a bound and the error would move
+    u further past it (u = -K_z z moves by -K_z e); everywhere else z(t+1) = z(t) + e(t),
+    also at a bound where the error leads back inside, and for a push below 1 in size."""
+    law = LQILaw(model=FIRST_ORDER, u_min=-1.0, u_max=1.0)
+    K_z = law.design["K_z"]
+    assert K_z < 0 and abs(0.1 * K_z) < 1.0  # u rises with z; a small push
+    run = law.start(batch=5, steps=3)
+    # columns: high & pushing up, high & pushing down, low & pushing down, low & pushing up, inside the bounds
+    z0 = np.array([100.0, 100.0, -100.0, -100.0, 0.0])
+    y = np.array([-0.1, 0.1, 0.1, -0.1, -0.1])  # e = y*(t+1) - y(t) with y* = 0: +0.1, -0.1, -0.1, +0.1, +0.1
+    run.z = z0.copy()
+    y_hat = np.zeros((4, 5))
+    y_hat[1] = y
+    u = run.step(1, y_hat, np.diff(y_hat, axis=0, prepend=0.0), np.zeros((5, 5)), np.zeros(6))
+    np.testing.assert_array_equal(u[:4], [1.0, 1.0, -1.0, -1.0])
+    assert -1.0 < u[4] < 1.0
+    error = -y
+    np.testing.assert_array_equal(run.z, [z0[0], z0[1] + error[1], z0[2], z0[3] + error[3], z0[4] + error[4]])
+    np.testing.assert_array_equal(run.z_log[1], z0)
+
+
+LQI_MESSAGES = [
+    ({"q_y": -1.0}, "invalid q_y=-1.0: expected >= 0"),
+    ({"q_i": 0.0}, "invalid q_i=0.0: expected > 0"),
+    ({"u_min": math.nan}, "invalid u_min=nan: expected a finite real number"),
+    ({"u_max": math.nan}, "invalid u_max=nan: expected a finite real number"),
+    ({"u_min": 1.0, "u_max": 1.0}, "invalid u_min=1.0: expected < u_max = 1.0"),
+    ({"model": StateSpace(A=[[0.5]], B=[[1.0]], C=[[1.0]], D=[[0.3]])},
+     "invalid model.D=0.3: expected 0 (a strictly proper model)"),
+]
+
+
+@pytest.mark.parametrize("kw, message", LQI_MESSAGES)
+def test_lqi_bad_parameters_get_their_whole_message(kw, message):
+    with pytest.raises(ParameterError, match="^" + re.escape(message) + "$"):
+        LQILaw(**kw)
+
+
+def test_lqi_refuses_a_model_it_cannot_design_for():
+    """An unstabilizable model (an unstable mode the input cannot reach): dlqr fails, the error names the model."""
+    unreachable = StateSpace(A=[[2.0]], B=[[0.0]], C=[[1.0]], D=[[0.0]])
+    with pytest.raises(ParameterError, match=r"^invalid model='\(A, B, C\)': expected a stabilizable, detectable "
+                                             r"model \(.+\)$") as err:
+        LQILaw(model=unreachable)
+    assert err.value.name == "model"
+
+
+def test_lqi_parameters_are_stored_as_floats_and_any_weight_on_y_is_allowed():
+    law = LQILaw(q_y=0, q_i=1, r=2, process_noise=1, measurement_noise=np.float32(0.5), u_min=-2, u_max=np.int64(2))
+    for name in ("q_y", "q_i", "r", "process_noise", "measurement_noise", "u_min", "u_max"):
+        assert type(getattr(law, name)) is float, name
+    assert LQILaw(q_y=0.5).q_y == 0.5  # q_y in [0, 1) is a weight like any other
+    d = law.design
+    assert d["K_x"].dtype == d["M"].dtype == d["L"].dtype == np.float64 and type(d["K_z"]) is float
+
+
+def test_lqi_records_its_integral_state_per_step():
+    run = LQILaw(model=FIRST_ORDER).start(3, 10)
+    assert set(run.signals()) == {"lqi_integral"} and run.signals()["lqi_integral"].shape == (11, 3)
+
+
 # --------------------------------------------------------------------------- both
 @pytest.mark.parametrize("controller", [PID.paper(), LQI.paper()], ids=["PID", "LQI"])
 def test_batch_equals_single_runs(short_paper, controller):
