@@ -531,10 +531,21 @@ def mark_no_mutate(text: str, qualnames: list[str]) -> str:
     return "".join(lines)
 
 
-def run_mutmut(d: Path, quick: bool, sample: str | None) -> tuple[int, float]:
+def undetected_names(d: Path, path: str) -> list[str]:
+    """Mutants of the last run in ``d`` that no test detected, or that were not checked."""
+    meta = d / "mutants" / (path + ".meta")
+    if not meta.exists():
+        return []
+    codes = json.loads(meta.read_text())["exit_code_by_key"]
+    return sorted(n for n, c in codes.items() if status_of(c) in ("survived", "no_tests", "suspicious", "not_checked"))
+
+
+def run_mutmut(d: Path, quick: bool, sample: str | None, names: list[str] | None = None) -> tuple[int, float]:
     cmd = ["nice", "-n", "19", sys.executable, "-m", "mutmut", "run", "--max-children", "1"]
     if quick:
         cmd.append(QUICK_FILTER)
+    elif names:
+        cmd += names
     elif sample:
         cmd.append(sample)
     env = dict(os.environ, PYTHONDONTWRITEBYTECODE="1", MPLBACKEND="Agg")
@@ -787,6 +798,13 @@ def main(argv=None):
         help="test only the mutants whose mutmut name matches PATTERN (e.g. '*__mutmut_*[147]'), "
         "in place of the targets' own sample filters",
     )
+    ap.add_argument(
+        "--rerun-undetected",
+        action="store_true",
+        help="re-test by name only the mutants the last run in the work dir left undetected (after tests were "
+        "added; mutmut keeps every other verdict). A change to the module itself or to its test selection "
+        "needs a full run: delete the work dir",
+    )
     ap.add_argument("--equivalents", type=Path, default=DEFAULT_EQUIVALENTS)
     ap.add_argument("--report-only", action="store_true", help="re-read existing results, do not run")
     ap.add_argument("--label", default="")
@@ -820,7 +838,13 @@ def main(argv=None):
             d = prepare_workdir(source, work, name, target, args.quick)
             print(f"[{time.strftime('%H:%M:%S')}] {name}: mutmut run ({target['path']})", flush=True)
             sample = args.sample or (None if args.full else target.get("sample"))
-            rc, secs = run_mutmut(d, args.quick, sample)
+            names = undetected_names(d, target["path"]) if args.rerun_undetected else None
+            if args.rerun_undetected:
+                print(f"    re-testing the {len(names)} undetected mutants of the last run", flush=True)
+            if names == []:
+                rc, secs = 0, 0.0
+            else:
+                rc, secs = run_mutmut(d, args.quick, sample, names)
             print(f"[{time.strftime('%H:%M:%S')}] {name}: exit {rc} after {secs:.0f} s", flush=True)
             (d / ".wall_seconds").write_text(f"{secs}")
         elif (d / ".wall_seconds").exists():
