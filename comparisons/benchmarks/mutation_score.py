@@ -97,6 +97,18 @@ DEEPC_TESTS = [
     "tests/controllers/deepc/test_deepc.py",
     "tests/controllers/deepc/test_deepc_dense.py",
 ]
+#: 7-12 s each under load: 14 of the 16 closed loops of the dense path against cvxpy (two are kept,
+#: one per problem form and input bound) and the batched-against-one-per-realization loop.
+_DENSE_LOOP = "tests/controllers/deepc/test_deepc_dense.py::test_dense_equals_cvxpy_in_closed_loop"
+DEEPC_DESELECT = [
+    f"{_DENSE_LOOP}[{case}]"
+    for case in (
+        "preset-absolute-both", "slack-absolute-du", "slack-absolute-u", "slack-incremental-du",
+        "preset-incremental-both", "preset-absolute-u", "preset-absolute-du", "slack-incremental-u",
+        "preset-incremental-u", "preset-absolute-free", "slack-incremental-free", "slack-absolute-free",
+        "slack-incremental-both", "preset-incremental-free",
+    )
+] + ["tests/controllers/deepc/test_deepc.py::test_batched_equals_one_problem_per_realization"]
 TARGETS: dict[str, dict] = {
     "estimation": dict(  # PPD estimator (16)-(17), AR predictor (18)-(21)
         path="toolbox/controllers/mfac/estimation.py",
@@ -308,14 +320,20 @@ TARGETS: dict[str, dict] = {
     "deepc": dict(  # DeePC: the law, its run, the regularized QP per step
         path="toolbox/controllers/deepc/law.py",
         tests=DEEPC_TESTS,
+        deselect=DEEPC_DESELECT,
+        sample="*__mutmut_*[05]",  # ~20 %: the selection takes about 2 min per surviving mutant
     ),
     "deepc_data": dict(  # Hankel matrices, the excitation check, the data experiment
         path="toolbox/controllers/deepc/data.py",
         tests=DEEPC_TESTS,
+        deselect=DEEPC_DESELECT,
+        sample="*__mutmut_*[05]",  # ~20 %: the selection takes about 2 min per surviving mutant
     ),
     "deepc_qp": dict(  # the DeePC QP (cvxpy / dense)
         path="toolbox/controllers/deepc/qp.py",
         tests=DEEPC_TESTS,
+        deselect=DEEPC_DESELECT,
+        sample="*__mutmut_*[05]",  # ~20 %: the selection takes about 2 min per surviving mutant
     ),
     "parametric_qp": dict(  # the dense parametric QP: working-set check, DAQP fallback
         path="toolbox/controllers/parametric_qp.py",

@@ -116,3 +116,76 @@ def test_a_missing_diverged_column_means_no_run_diverged():
     rows, _, _ = _two_controllers()
     out = paired_differences(rows.drop(columns="diverged"), "A", ["mae"], by=(), layout="long")
     assert out["pairs"].iloc[0] == 12 and out["excluded"].iloc[0] == 0
+
+
+def test_paired_table_by_hand():
+    """The display frame: ``diff ± ci`` with a sign (three significant digits where no row has an
+    interval), the two p-values (one significant digit, "n/a" where undefined) only for the
+    metrics in ``tests``, and the pair counts."""
+    paired = pd.DataFrame({
+        "scenario": ["a", "a"], "controller": ["B", "C"],
+        "mae_diff": [0.123456, -0.5], "mae_ci": [0.0, np.nan],
+        "mae_t_p": [0.0234, np.nan], "mae_wilcoxon_p": [3e-7, np.nan],
+        "rmse_diff": [0.25, -1.0], "rmse_ci": [0.05, 0.1],
+        "rmse_t_p": [0.5, 0.5], "rmse_wilcoxon_p": [0.5, 0.5],
+        "pairs": [29, 30], "excluded": [1, 0],
+    })
+    table = paired_table(paired, ["mae", "rmse"], tests=["mae"])
+    assert list(table.columns) == ["scenario", "controller", "Δmae", "mae t p", "mae Wilcoxon p", "Δrmse", "pairs",
+                                   "excluded"]
+    assert list(table["Δmae"]) == ["+0.123", "-0.5"]
+    assert list(table["Δrmse"]) == ["+0.250 ± 0.050", "-1.000 ± 0.100"]
+    assert list(table["mae t p"]) == ["0.02", "n/a"]
+    assert list(table["mae Wilcoxon p"]) == ["3e-07", "n/a"]
+    assert list(table["pairs"]) == [29, 30] and list(table["excluded"]) == [1, 0]
+
+
+def _pairs(base, other, diverged=None):
+    n = len(base)
+    return pd.DataFrame({"controller": ["A"] * n + ["B"] * n, "seed": list(range(n)) * 2,
+                         "mae": np.r_[base, other],
+                         "diverged": [False] * n + (list(diverged) if diverged is not None else [False] * n)})
+
+
+@pytest.mark.parametrize("confidence", [0.9, 0.99])
+def test_the_interval_is_at_the_confidence_level_asked_for(confidence):
+    rows, base, other = _two_controllers()
+    out = paired_differences(rows, "A", ["mae"], by=(), confidence=confidence, layout="long").iloc[0]
+    d = other - base
+    half = stats.t.ppf(0.5 + confidence / 2, 11) * d.std(ddof=1) / np.sqrt(12)
+    assert out["ci"] == pytest.approx(half, rel=1e-12)
+
+
+def test_a_baseline_that_diverged_on_every_seed_leaves_no_pairs_and_no_warning():
+    """Every number of a comparison without pairs is NaN (not a mean of nothing, with numpy's warning)."""
+    import warnings
+
+    rows = _pairs([1.0, 2.0, 3.0], [1.5, 2.5, 3.0])
+    rows.loc[rows.controller == "A", "diverged"] = True
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        out = paired_differences(rows, "A", ["mae"], by=(), layout="long").iloc[0]
+    assert out["pairs"] == 0 and out["excluded"] == 3
+    for key in ("baseline_mean", "difference", "ci", "relative", "p_t", "p_wilcoxon"):
+        assert isinstance(out[key], float) and np.isnan(out[key]), key
+
+
+def test_tests_need_two_pairs():
+    """One pair: a difference, no test (p = NaN, a float); two pairs: both tests, as scipy computes them."""
+    one = paired_differences(_pairs([1.0], [1.5]), "A", ["mae"], by=(), layout="long").iloc[0]
+    assert one["pairs"] == 1 and one["difference"] == 0.5
+    assert isinstance(one["p_t"], float) and np.isnan(one["p_t"])
+    assert isinstance(one["p_wilcoxon"], float) and np.isnan(one["p_wilcoxon"])
+    two = paired_differences(_pairs([1.0, 2.0], [1.5, 3.0]), "A", ["mae"], by=(), layout="long").iloc[0]
+    assert two["p_t"] == pytest.approx(stats.ttest_rel([1.5, 3.0], [1.0, 2.0]).pvalue, rel=1e-12)
+    assert two["p_wilcoxon"] == pytest.approx(stats.wilcoxon([1.5, 3.0], [1.0, 2.0]).pvalue, rel=1e-12)
+
+
+def test_no_t_test_when_every_difference_is_the_same():
+    """A constant nonzero difference has no spread to test against (scipy would say p = 0 with a
+    precision-loss warning): p_t is NaN; the signed-rank test still has its p-value."""
+    out = paired_differences(_pairs([1.0, 2.0, 3.0, 4.0], [1.5, 2.5, 3.5, 4.5]), "A", ["mae"], by=(),
+                             layout="long").iloc[0]
+    assert out["difference"] == 0.5 and out["ci"] == 0.0
+    assert np.isnan(out["p_t"])
+    assert out["p_wilcoxon"] == pytest.approx(stats.wilcoxon([1.5, 2.5, 3.5, 4.5], [1.0, 2.0, 3.0, 4.0]).pvalue)
