@@ -189,3 +189,43 @@ def test_no_t_test_when_every_difference_is_the_same():
     assert out["difference"] == 0.5 and out["ci"] == 0.0
     assert np.isnan(out["p_t"])
     assert out["p_wilcoxon"] == pytest.approx(stats.wilcoxon([1.5, 2.5, 3.5, 4.5], [1.0, 2.0, 3.0, 4.0]).pvalue)
+
+
+def test_the_signed_rank_test_ranks_the_differences():
+    """Differences of both signs: the Wilcoxon p-value is that of (controller - baseline), which a test
+    on either controller's values alone (all positive here) would not give."""
+    base = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0]
+    other = [1.5, 1.2, 3.7, 3.9, 6.3, 6.2]  # differences 0.5, -0.8, 0.7, -0.1, 1.3, 0.2
+    out = paired_differences(_pairs(base, other), "A", ["mae"], by=(), layout="long").iloc[0]
+    assert out["p_wilcoxon"] == pytest.approx(stats.wilcoxon(other, base).pvalue, rel=1e-12)
+    assert out["p_wilcoxon"] != pytest.approx(stats.wilcoxon(other).pvalue)
+
+
+def test_relative_difference_against_a_baseline_mean_of_zero_and_of_one():
+    zero = paired_differences(_pairs([-1.0, 1.0], [0.0, 2.0]), "A", ["mae"], by=(), layout="long").iloc[0]
+    assert zero["baseline_mean"] == 0.0 and zero["difference"] == 1.0 and np.isnan(zero["relative"])
+    one = paired_differences(_pairs([0.5, 1.5], [1.0, 2.5]), "A", ["mae"], by=(), layout="long").iloc[0]
+    assert one["baseline_mean"] == 1.0 and one["relative"] == one["difference"] == 0.75
+
+
+@pytest.mark.parametrize("kw, message", [
+    ({"confidence": 0.0}, "invalid confidence=0.0: expected in (0, 1)"),
+    ({"confidence": -0.5}, "invalid confidence=-0.5: expected in (0, 1)"),
+    ({"confidence": 1.0}, "invalid confidence=1.0: expected in (0, 1)"),
+    ({"layout": "tall"}, "invalid layout='tall': expected 'wide' or 'long'"),
+])
+def test_bad_arguments_get_their_whole_message(kw, message):
+    import re
+
+    rows, _, _ = _two_controllers()
+    with pytest.raises(ParameterError, match="^" + re.escape(message) + "$"):
+        paired_differences(rows, "A", ["mae"], by=(), **kw)
+
+
+def test_a_seed_twice_is_named_with_its_controller():
+    import re
+
+    rows, _, _ = _two_controllers()
+    message = "invalid runs=\"controller 'A'\": expected one run per seed and group (a seed is there twice)"
+    with pytest.raises(ParameterError, match="^" + re.escape(message) + "$"):
+        paired_differences(pd.concat([rows, rows.iloc[:1]]), "A", ["mae"], by=())
