@@ -229,3 +229,56 @@ def test_a_seed_twice_is_named_with_its_controller():
     message = "invalid runs=\"controller 'A'\": expected one run per seed and group (a seed is there twice)"
     with pytest.raises(ParameterError, match="^" + re.escape(message) + "$"):
         paired_differences(pd.concat([rows, rows.iloc[:1]]), "A", ["mae"], by=())
+
+
+def _groups():
+    """Scenario "z" before "a", controllers in the order base, zeta, alpha (neither sorted);
+    in scenario "a" the controller "zeta" has no runs, in "q" the baseline has none."""
+    rows = []
+    for scenario, labels in (("z", ("base", "zeta", "alpha")), ("a", ("base", "alpha")), ("q", ("zeta",))):
+        for j, label in enumerate(labels):
+            for seed in range(4):
+                rows.append(dict(scenario=scenario, controller=label, seed=seed, mae=1.0 + j + 0.1 * seed ** 2,
+                                 diverged=False))
+    return pd.DataFrame(rows)
+
+
+def test_groups_and_controllers_keep_their_order_and_missing_ones_are_left_out():
+    out = paired_differences(_groups(), "base", ["mae"])
+    assert list(zip(out.scenario, out.controller)) == [("z", "zeta"), ("z", "alpha"), ("a", "alpha")]
+    assert (out.baseline == "base").all()
+    chosen = paired_differences(_groups(), "base", ["mae"], controllers=["zeta", "alpha"], layout="long")
+    assert list(zip(chosen.scenario, chosen.controller)) == [("z", "zeta"), ("z", "alpha"), ("a", "alpha")]
+    assert (chosen.baseline == "base").all()
+    only = paired_differences(_groups(), "base", ["mae"], controllers=["alpha"])
+    assert list(only.controller) == ["alpha", "alpha"]
+
+
+def test_a_table_with_the_baseline_alone_gives_an_empty_frame_with_the_columns():
+    rows = _groups()
+    alone = rows[rows.controller == "base"]
+    assert list(paired_differences(alone, "base", ["mae"], layout="long").columns) == ["scenario", *PAIRED_COLUMNS]
+
+
+def test_a_diverged_column_of_zeros_and_ones_counts_like_booleans():
+    rows, _, _ = _two_controllers()
+    rows["diverged"] = 0
+    rows.loc[(rows.controller == "B") & (rows.seed < 2), "diverged"] = 1
+    out = paired_differences(rows, "A", ["mae"], by=(), layout="long").iloc[0]
+    assert (out["pairs"], out["excluded"]) == (10, 2)
+
+
+@pytest.mark.parametrize("kw, message", [
+    ({"baseline": "nobody"}, "invalid baseline='nobody': expected one of the controllers ['A', 'B']"),
+    ({"controllers": ["C"]}, "invalid controllers=['C']: expected controllers of the table ['A', 'B']"),
+    ({"metrics": ["rmse", "itae"]},
+     "invalid runs=\"columns ['controller', 'diverged', 'mae', 'rmse', 'seed']\": expected a table with the "
+     "columns ['itae']"),
+])
+def test_unknown_names_get_their_whole_message(kw, message):
+    import re
+
+    rows, _, _ = _two_controllers()
+    args = {"baseline": "A", "metrics": ["mae"]} | kw
+    with pytest.raises(ParameterError, match="^" + re.escape(message) + "$"):
+        paired_differences(rows, args.pop("baseline"), args.pop("metrics"), by=(), **args)
