@@ -76,6 +76,93 @@ def test_first_order_fit_by_hand():
     assert L == pytest.approx(2 - math.e / 2, rel=1e-9)
 
 
+def test_dc_gain_includes_the_feedthrough_and_is_infinite_with_a_pole_at_one():
+    from toolbox.controllers.classic.lti import dc_gain
+
+    one = np.array([[1.0]])
+    assert dc_gain(np.array([[0.5]]), one, one, np.array([[0.25]])) == 2.25  # 1 / (1 - 0.5) + D
+    assert dc_gain(one, one, one, np.array([[0.0]])) == math.inf
+
+
+@pytest.mark.parametrize("pole, message", [
+    (1.0, "invalid model='poles on or outside the unit circle': expected a stable model (the step response rule "
+          "needs a settled response)"),
+    (-1.0, "invalid model='poles on or outside the unit circle': expected a stable model (the step response rule "
+           "needs a settled response)"),
+])
+def test_the_fit_needs_every_pole_strictly_inside_the_unit_circle(pole, message):
+    with pytest.raises(ParameterError, match="^" + re.escape(message) + "$"):
+        first_order_fit(np.array([[pole]]), np.array([[1.0]]), np.array([[1.0]]), np.array([[0.0]]))
+
+
+def test_the_fit_needs_a_nonzero_static_gain():
+    with pytest.raises(ParameterError, match="^" + re.escape(
+            "invalid model='static gain 0.0': expected a nonzero finite static gain") + "$"):
+        first_order_fit(np.array([[0.5]]), np.array([[1.0]]), np.array([[0.0]]), np.array([[0.0]]))
+
+
+@pytest.mark.parametrize("radius, steps", [(0.5, 50), (0.9, 263)])  # max(50, ceil(log 1e-12 / log r))
+def test_the_fit_reads_the_response_until_it_has_settled_to_1e_12(radius, steps):
+    """Default length: the pole radius r^k reaches 1e-12 (at least 50 samples); the fit is the one of
+    that many samples, to the last bit."""
+    A, B, C, D = np.array([[radius]]), np.array([[1.0]]), np.array([[1.0]]), np.array([[0.0]])
+    assert first_order_fit(A, B, C, D) == first_order_fit(A, B, C, D, steps=steps)
+    assert first_order_fit(A, B, C, D) != first_order_fit(A, B, C, D, steps=steps + 1)
+
+
+def test_a_slow_response_is_read_for_at_most_100000_samples():
+    A, B, C, D = np.array([[0.9999]]), np.array([[1.0]]), np.array([[1e-4]]), np.array([[0.0]])  # 1e-12 after 276 300
+    fit = first_order_fit(A, B, C, D)
+    assert fit == first_order_fit(A, B, C, D, steps=100000)
+    assert fit != first_order_fit(A, B, C, D, steps=100001)
+
+
+def test_the_step_response_adds_the_feedthrough_after_time_zero():
+    A, B, C, D = np.array([[0.5]]), np.array([[1.0]]), np.array([[1.0]]), np.array([[0.25]])
+    np.testing.assert_array_equal(step_response(A, B, C, D, 3), [0.0, 1.25, 1.75, 2.0])
+
+
+def test_a_short_response_integrates_up_to_its_last_sample():
+    """With fewer samples than T + L the second area stops at the last sample (no index past it)."""
+    A, B, C, D = state_space(StateSpace(A=[[0.95]], B=[[1.0]], C=[[0.05]], D=[[0.0]]))  # K = 1, slow
+    K, T, L = first_order_fit(A, B, C, D, steps=5)
+    y = step_response(A, B, C, D, 5)
+    t_ar = float(np.sum(K - y[:-1])) / K  # > 4: m = min(floor(t_ar), 4) = 4
+    assert t_ar > 4
+    assert T == pytest.approx(math.e * (np.sum(y[:4]) + (t_ar - 4) * y[4]) / K, rel=1e-14)
+    assert L == pytest.approx(t_ar - T, rel=1e-14)
+
+
+@pytest.mark.parametrize("model, message", [
+    ("x", "invalid plant='str': expected a python-control LTI system (ss or tf) or its data form (StateSpace, "
+          "TransferFunction)"),
+    (TransferFunction(num=(1.0,), den=(1.0, 0.5), dt=0.5), None),
+])
+def test_state_space_names_the_parameter_it_checks(model, message):
+    if message is None:
+        A, B, C, D = state_space(model, name="plant")
+        assert (A.shape, B.shape, C.shape, D.shape) == ((1, 1), (1, 1), (1, 1), (1, 1))
+        assert A.dtype == B.dtype == C.dtype == D.dtype == np.float64
+        return
+    with pytest.raises(ParameterError, match="^" + re.escape(message) + "$"):
+        state_space(model, name="plant")
+
+
+def test_state_space_messages():
+    import control
+
+    cases = [
+        (control.tf([1.0], [1.0, 1.0]), "invalid plant.dt=0: expected a discrete-time system (dt True or > 0)"),
+        (control.ss(np.zeros((1, 1)), np.ones((1, 2)), np.ones((1, 1)), np.zeros((1, 2)), 1),
+         "invalid plant='2 inputs, 1 outputs': expected a SISO system"),
+        (control.ss([], [], [], [[2.0]], 1),
+         "invalid plant='a static gain': expected a system with at least one state"),
+    ]
+    for model, message in cases:
+        with pytest.raises(ParameterError, match="^" + re.escape(message) + "$"):
+            state_space(model, name="plant")
+
+
 def test_a_pure_delay_adds_to_the_fitted_dead_time_only():
     base = first_order_fit(*state_space(LTI))
     delayed = first_order_fit(*state_space(TransferFunction(num=(0.2, 0.1), den=(1.0, -1.1, 0.3, 0.0, 0.0))))
