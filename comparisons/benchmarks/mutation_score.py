@@ -315,7 +315,8 @@ TARGETS: dict[str, dict] = {
     ),
     "lti": dict(  # linear models shared by the classic and predictive laws
         path="toolbox/controllers/classic/lti.py",
-        tests=CLASSIC + ["tests/controllers/deepc/test_deepc.py"],
+        # Not the DeePC tests that also use these models: 1-3 min per mutant of state_space.
+        tests=CLASSIC,
     ),
     "deepc": dict(  # DeePC: the law, its run, the regularized QP per step
         path="toolbox/controllers/deepc/law.py",
