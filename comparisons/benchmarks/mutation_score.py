@@ -405,7 +405,143 @@ TARGETS: dict[str, dict] = {
         path="toolbox/plotting.py",
         tests=["tests/test_plotting.py"],
     ),
+    # ---- the rest of the package (see MUTATION.md for which of these are measured) ------
+    "package": dict(  # toolbox/__init__.py: the lazy toolbox.compare
+        path="toolbox/__init__.py",
+        tests=[
+            "tests/studies/test_compare.py::test_toolbox_compare_loads_lazily",
+            "tests/contracts/test_import_graph.py",
+        ],
+    ),
+    "base": dict(  # Controller, Law, LawRun: the law interface, receivers, replace
+        path="toolbox/controllers/base.py",
+        tests=["tests/controllers/test_controllers.py", "tests/controllers/test_custom_law.py", "tests/test_checks.py"],
+    ),
+    "presets": dict(  # named presets and their variants
+        path="toolbox/controllers/presets.py",
+        tests=[
+            "tests/controllers/test_presets.py",
+            "tests/controllers/test_controllers.py",
+            "tests/test_serialization.py",
+        ],
+    ),
+    "errors": dict(  # the error classes, warn_caller
+        path="toolbox/errors.py",
+        tests=["tests/test_errors.py", "tests/controllers/mfac/test_theorem_condition.py"],
+    ),
+    "validation": dict(  # check_real, check_int, check_window, memory checks
+        path="toolbox/validation.py",
+        tests=["tests/test_validation.py", "tests/test_errors.py", "tests/controllers/test_law_validation.py"],
+    ),
+    "random": dict(  # seeds and per-realization streams
+        path="toolbox/random.py",
+        tests=[
+            "tests/network/test_attack_masks.py",
+            "tests/network/test_network.py",
+            "tests/plants/test_disturbances.py",
+        ],
+    ),
+    "registry": dict(  # kinds by name, registered functions
+        path="toolbox/registry.py",
+        tests=["tests/test_serialization.py", "tests/controllers/test_presets.py", "tests/test_fingerprint.py"],
+    ),
+    "serialization": dict(  # to_dict / from_dict, TOML forms
+        path="toolbox/serialization.py",
+        tests=["tests/test_serialization.py", "tests/test_fingerprint.py"],
+    ),
+    "plugins": dict(  # --import of user modules, entry points
+        path="toolbox/plugins.py",
+        tests=["tests/test_serialization.py", "tests/studies/test_plugin_workers.py"],
+    ),
+    "simulate": dict(  # the closed loop
+        path="toolbox/simulate.py",
+        tests=["tests/test_simulate.py", HAND, GOLDEN, BATCH],
+        deselect=[GOLDEN_TABLES],
+    ),
+    "results": dict(  # Results: signals, metrics, views
+        path="toolbox/results.py",
+        tests=["tests/test_results.py", "tests/test_results_io.py"],
+    ),
+    "results_io": dict(  # Results files
+        path="toolbox/results_io.py",
+        tests=["tests/test_results_io.py"],
+    ),
+    "scenarios": dict(  # Scenario and the paper's scenarios
+        path="toolbox/scenarios.py",
+        tests=["tests/test_simulate.py", "tests/test_validation.py", GOLDEN],
+        deselect=[GOLDEN_TABLES],
+    ),
+    "cli": dict(  # the command line (in-process main())
+        path="toolbox/cli.py",
+        tests=["tests/test_cli.py", "tests/test_cli_errors.py"],
+    ),
+    "plant_base": dict(  # Plant, PlantRun
+        path="toolbox/plants/base.py",
+        tests=["tests/plants/test_plants.py", "tests/test_checks.py"],
+    ),
+    "benchmark": dict(  # the paper plant, the cubic plant
+        path="toolbox/plants/benchmark.py",
+        tests=["tests/plants/test_plants.py", HAND, GOLDEN],
+        deselect=[GOLDEN_TABLES],
+    ),
+    "disturbances": dict(  # output disturbances
+        path="toolbox/plants/disturbances.py",
+        tests=["tests/plants/test_disturbances.py"],
+    ),
+    "references": dict(  # reference signals
+        path="toolbox/plants/references.py",
+        tests=["tests/plants/test_references.py"],
+    ),
+    "backends": dict(  # serial / joblib / Dask study backends
+        path="toolbox/studies/backends.py",
+        tests=["tests/studies/test_backends.py"],
+    ),
+    "study_files": dict(  # study TOML files
+        path="toolbox/studies/files.py",
+        tests=["tests/studies/test_study.py", "tests/studies/test_grid_studies.py"],
+    ),
+    "folders": dict(  # results folders of a study
+        path="toolbox/studies/folders.py",
+        tests=["tests/studies/test_study.py", "tests/studies/test_store.py"],
+    ),
+    "grid": dict(  # parameter grids of a study
+        path="toolbox/studies/grid.py",
+        tests=["tests/studies/test_grid_studies.py"],
+    ),
+    "paper_study": dict(  # the paper's Section 4 (reproduce paper)
+        path="toolbox/studies/paper.py",
+        tests=[GOLDEN_TABLES],
+    ),
+    "runner": dict(  # run_study
+        path="toolbox/studies/runner.py",
+        tests=["tests/studies/test_study.py", "tests/studies/test_grid_studies.py", "tests/studies/test_backends.py"],
+    ),
+    "store": dict(  # the results store
+        path="toolbox/studies/store.py",
+        tests=["tests/studies/test_store.py", "tests/studies/test_store_faults.py"],
+    ),
+    "study": dict(  # Study and StudyOutput
+        path="toolbox/studies/study.py",
+        tests=["tests/studies/test_study.py", "tests/studies/test_grid_studies.py"],
+    ),
+    "sweep_figures": dict(  # figures of parameter sweeps
+        path="toolbox/studies/sweep_figures.py",
+        tests=["tests/studies/test_sweep_plots.py"],
+    ),
 }
+#: Modules with no function body to mutate (re-exports, the version string, ``python -m toolbox``).
+NOTHING_TO_MUTATE = [
+    "toolbox/__main__.py",
+    "toolbox/_version.py",
+    "toolbox/controllers/__init__.py",
+    "toolbox/controllers/classic/__init__.py",
+    "toolbox/controllers/deepc/__init__.py",
+    "toolbox/controllers/mfac/__init__.py",
+    "toolbox/controllers/nmpc/__init__.py",
+    "toolbox/network/__init__.py",
+    "toolbox/plants/__init__.py",
+    "toolbox/studies/__init__.py",
+]
 # =====================================================================================
 
 HERE = Path(__file__).resolve().parent
