@@ -153,6 +153,9 @@ def test_state_space_messages():
 
     cases = [
         (control.tf([1.0], [1.0, 1.0]), "invalid plant.dt=0: expected a discrete-time system (dt True or > 0)"),
+        # an unspecified timebase is not a sample time
+        (control.ss(0.5, 1.0, 1.0, 0.0, None),
+         "invalid plant.dt=None: expected a discrete-time system (dt True or > 0)"),
         (control.ss(np.zeros((1, 1)), np.ones((1, 2)), np.ones((1, 1)), np.zeros((1, 2)), 1),
          "invalid plant='2 inputs, 1 outputs': expected a SISO system"),
         (control.ss([], [], [], [[2.0]], 1),
