@@ -110,6 +110,17 @@ def test_the_fit_reads_the_response_until_it_has_settled_to_1e_12(radius, steps)
     assert first_order_fit(A, B, C, D) != first_order_fit(A, B, C, D, steps=steps + 1)
 
 
+def test_an_inverse_response_longer_than_the_window_integrates_up_to_its_last_sample():
+    """y(t+1) = -u(t) + 2 u(t-1): the response 0, -1, 1 (K = 1) starts the wrong way, so
+    T + L = 1 + 2 = 3 exceeds a window of 2 samples; the second area stops at sample 1."""
+    A, B, C, D = state_space(TransferFunction(num=(-1.0, 2.0), den=(1.0, 0.0, 0.0)))
+    K, T, L = first_order_fit(A, B, C, D, steps=2)
+    assert K == pytest.approx(1.0, rel=1e-15)
+    # A0 = (1 - 0) + (1 + 1) = 3, A1 = y(0) + (3 - 1) y(1) = -2
+    assert T == pytest.approx(-2.0 * math.e, rel=1e-14)
+    assert L == pytest.approx(3.0 + 2.0 * math.e, rel=1e-14)
+
+
 def test_a_slow_response_is_read_for_at_most_100000_samples():
     A, B, C, D = np.array([[0.9999]]), np.array([[1.0]]), np.array([[1e-4]]), np.array([[0.0]])  # 1e-12 after 276 300
     fit = first_order_fit(A, B, C, D)
