@@ -342,6 +342,8 @@ TARGETS: dict[str, dict] = {
             "tests/controllers/deepc/test_deepc_dense.py",
             "tests/controllers/nmpc/test_nmpc_dense.py",
         ],
+        deselect=DEEPC_DESELECT,
+        sample="*__mutmut_*[05]",  # ~20 %: about a minute per surviving mutant
     ),
     "nmpc_dense": dict(  # NMPC with a linear model as one condensed QP
         path="toolbox/controllers/nmpc/dense.py",
