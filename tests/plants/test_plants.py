@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from toolbox.errors import ParameterError
-from toolbox.plants import ControlSystemPlant, CubicPlant, PaperPlant
+from toolbox.plants import ControlSystemPlant, CubicPlant, PaperPlant, StateSpace, TransferFunction
 
 
 def _hist(columns):
@@ -80,3 +80,133 @@ def test_adapter_rejects_continuous_and_mimo_systems():
         ControlSystemPlant(control.tf([1], [1, -0.5], dt=True), x0=[1.0, 2.0])
     with pytest.raises(ParameterError, match="system"):
         ControlSystemPlant("not a system")
+
+
+# --------------------------------------------------------------------------- the adapter in detail
+CS_MESSAGES = [
+    (dict(system=3.0), "invalid system='float': expected a python-control system"),
+    (dict(system=control.ss(0.5, 1, 1, 0, True), substeps=0), "invalid substeps=0: expected an integer >= 1"),
+    (dict(system=control.ss(0.5, 1, 1, 0, True), dt=0), "invalid dt=0: expected > 0"),
+    (dict(system=control.ss(-1, 1, 1, 0)),
+     "invalid dt=None: expected the sample time of this continuous-time system, > 0 (an LTI system is sampled "
+     "with a zero-order hold, a nonlinear one integrated over dt)"),
+    (dict(system=control.ss(0.5, 1, 1, 0, 0.1), dt=0.2),
+     "invalid dt=0.2: expected the discrete-time system's own sample time 0.1 (or None)"),
+    (dict(system=control.ss(0.5, 1, 1, 0, True), dt=2.0),
+     "invalid dt=2.0: expected the discrete-time system's own sample time True (or None)"),
+    (dict(system=control.ss(0.5, 1, 1, 0, None)),
+     "invalid system.dt=None: expected a discrete-time system (dt True or > 0), or a continuous-time one "
+     "(dt = 0) with the plant's dt="),
+    (dict(system=control.ss(np.eye(2) * 0.5, np.eye(2), np.eye(2), np.zeros((2, 2)), True)),
+     "invalid system='2 inputs, 2 outputs': expected a SISO system"),
+    (dict(system=control.ss(np.eye(2) * 0.5, [[1], [0]], [[1, 0]], 0, True), x0=[1, 2, 3]),
+     "invalid x0=(3,): expected a vector of length 2"),
+]
+
+
+@pytest.mark.parametrize("kw, message", CS_MESSAGES)
+def test_the_adapter_refuses_with_the_whole_message(kw, message):
+    import re
+
+    with pytest.raises(ParameterError, match="^" + re.escape(message) + "$"):
+        ControlSystemPlant(**kw)
+
+
+def test_a_discrete_system_may_repeat_its_own_sample_time():
+    """``dt`` of a discrete-time system equal to its own (``True`` counts as 1) is accepted and kept as a float."""
+    assert ControlSystemPlant(control.ss(0.5, 1, 1, 0, True), dt=1).sample_time == 1.0
+    plant = ControlSystemPlant(control.ss(0.5, 1, 1, 0, 0.1), dt=0.1, substeps=np.int64(3))
+    assert plant.sample_time == 0.1 and type(plant.dt) is float and type(plant.substeps) is int
+    assert not plant.continuous
+    assert ControlSystemPlant(control.ss(0.5, 1, 1, 0, 0.25)).sample_time == 0.25
+
+
+def test_an_lti_step_by_hand_with_feedthrough_and_an_initial_state():
+    """x(t+1) = A x(t) + B u(t), y(t+1) = C x(t+1) + D u(t); before the first step y = C x0."""
+    sys = control.ss([[0.5, 0.125], [0.25, 0.375]], [[1.0], [0.5]], [[1.0, 2.0]], [[0.25]], True)
+    plant = ControlSystemPlant(sys, x0=[1, -1])
+    assert plant.x0.dtype == np.float64
+    run = plant.start(2)
+    np.testing.assert_array_equal(run.initial_output(0), [-1.0, -1.0])
+    u = np.zeros((4, 2))
+    u[1] = [1.0, -2.0]
+    y = run.step(1, np.zeros((4, 2)), u)
+    x1 = np.array([[0.5 - 0.125 + 1.0, 0.25 - 0.375 + 0.5], [0.5 - 0.125 - 2.0, 0.25 - 0.375 - 1.0]])
+    np.testing.assert_allclose(run.x, x1, rtol=1e-15)
+    np.testing.assert_allclose(y, x1[:, 0] + 2.0 * x1[:, 1] + 0.25 * u[1], rtol=1e-15)
+
+
+def test_a_nonlinear_system_is_called_with_the_time_in_its_unit():
+    """The update at ``t dt`` with u(t), the output at ``(t+1) dt`` with u(t); the initial output
+    at ``t dt`` with u = 0."""
+    sys = control.NonlinearIOSystem(lambda t, x, u, p: x + t * u, lambda t, x, u, p: x + 10.0 * t + 100.0 * u,
+                                    inputs=1, outputs=1, states=1, dt=0.5)
+    run = ControlSystemPlant(sys, x0=[2.0]).start(2)
+    np.testing.assert_array_equal(run.initial_output(3), [2.0 + 15.0, 2.0 + 15.0])
+    u = np.zeros((5, 2))
+    u[2] = [1.0, -1.0]
+    y = run.step(2, np.zeros((5, 2)), u)
+    np.testing.assert_array_equal(run.x[:, 0], [3.0, 1.0])  # x0 + (2 * 0.5) u
+    np.testing.assert_array_equal(y, [3.0 + 15.0 + 100.0, 1.0 + 15.0 - 100.0])
+
+
+def test_a_continuous_nonlinear_system_is_integrated_from_its_time():
+    """dx/dt = time: RK4 is exact, x((t+1) dt) = x(t dt) + ((t+1)^2 - t^2) dt^2 / 2."""
+    sys = control.NonlinearIOSystem(lambda t, x, u, p: np.array([t + 0.0 * x[0]]), lambda t, x, u, p: x + t,
+                                    inputs=1, outputs=1, states=1, dt=0)
+    plant = ControlSystemPlant(sys, dt=0.5, substeps=2)
+    assert plant.continuous and plant.sample_time == 0.5
+    run = plant.start(1)
+    np.testing.assert_array_equal(run.initial_output(2), [1.0])  # x0 = 0, at time 2 * 0.5
+    y = run.step(2, np.zeros((4, 1)), np.zeros((4, 1)))
+    assert run.x[0, 0] == pytest.approx((1.5**2 - 1.0**2) / 2, rel=1e-15)
+    assert y[0] == pytest.approx(run.x[0, 0] + 1.5, rel=1e-15)
+
+
+@pytest.mark.parametrize("make, message", [
+    (lambda: StateSpace(A="a", B=[[1.0]], C=[[1.0]]), "invalid A='a': expected a matrix of real numbers"),
+    (lambda: StateSpace(A=[[math.nan]], B=[[1.0]], C=[[1.0]]),
+     "invalid A=[[nan]]: expected a 2-D matrix of finite real numbers"),
+    (lambda: StateSpace(A=np.zeros((1, 1, 1)), B=[[1.0]], C=[[1.0]]),
+     "invalid A=array([[[0.]]]): expected a 2-D matrix of finite real numbers"),
+    (lambda: StateSpace(A=[[0.5]], B=[[1.0]], C=[[1.0]], dt=0), "invalid dt=0: expected True (unspecified sample "
+                                                                "time) or a sample time > 0"),
+    (lambda: StateSpace(A=[[0.5]], B=[[1.0]], C=[[1.0]], dt=False), "invalid dt=False: expected True (unspecified "
+                                                                    "sample time) or a sample time > 0"),
+    (lambda: TransferFunction(num=(1.0,), den=(1.0, 0.5), dt="1"), "invalid dt='1': expected True (unspecified "
+                                                                  "sample time) or a sample time > 0"),
+])
+def test_the_data_forms_refuse_with_the_whole_message(make, message):
+    import re
+
+    with pytest.raises(ParameterError, match="^" + re.escape(message) + "$"):
+        make()
+
+
+def test_the_data_forms_hold_floats_and_build_their_systems():
+    ss = StateSpace(A=[[0.5]], B=[[1]], C=[[2]], D=3, dt=2)
+    assert ss.A.dtype == np.float64 and not ss.A.flags.writeable and ss.D.shape == (1, 1)
+    assert ss.dt == 2.0 and type(ss.dt) is float
+    assert ss == StateSpace(A=[[0.5]], B=[[1.0]], C=[[2.0]], D=[[3.0]], dt=2.0)
+    assert ss != StateSpace(A=[[0.5]], B=[[1.0]], C=[[2.0]], D=[[3.0]], dt=1.0)
+    assert ss != StateSpace(A=[[0.25]], B=[[1.0]], C=[[2.0]], D=[[3.0]], dt=2.0)
+    built = ss.build()
+    assert built.dt == 2.0 and float(built.D[0, 0]) == 3.0
+    tf = TransferFunction(num=[1, 2], den=np.array([1, -0.5]), dt=True)
+    assert tf.num == (1.0, 2.0) and tf.den == (1.0, -0.5) and tf.dt is True
+    assert tf.build().dt is True
+
+
+def test_system_to_data():
+    from toolbox.plants.control_system import system_to_data
+
+    data = system_to_data(control.tf([1.0], [1.0, -0.5], 0.1))
+    assert data["kind"] == "StateSpace" and data["dt"] == 0.1 and data["A"] == [[0.5]]
+    assert system_to_data(control.ss(0.5, 1, 1, 0, True))["dt"] is True
+    nl = control.NonlinearIOSystem(lambda t, x, u, p: x, lambda t, x, u, p: x, inputs=1, outputs=1, states=1,
+                                   dt=0.5, params={"k": 1.0})
+    got = system_to_data(nl, lambda value, name: name)
+    assert got == {"kind": "NonlinearIOSystem", "updfcn": "updfcn", "outfcn": "outfcn", "params": "params",
+                   "dt": 0.5, "nstates": 1, "ninputs": 1, "noutputs": 1}
+    assert system_to_data(nl)["params"] == repr({"k": 1.0})
+    assert system_to_data("not a system") is None
