@@ -155,6 +155,8 @@ class ODEPlant(Plant):
             arr = np.asarray(value, dtype=float)
             if name == "output":
                 arr = np.broadcast_to(arr, shape)
+        except ParameterError:  # the count of derivatives above: a ValueError, but its own message
+            raise
         except (TypeError, ValueError):
             raise ParameterError(f"{name} result", type(value).__name__, f"real numbers of shape {shape}") from None
         if arr.shape != shape:
