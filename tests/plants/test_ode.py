@@ -154,3 +154,66 @@ def test_an_unknown_function_name_is_a_configuration_error():
 
     with pytest.raises(ConfigurationError, match="unknown function 'no_such_function'"):
         ODEPlant(rhs="no_such_function", output=level, x0=[1.0], dt=1.0)
+
+
+def _lin(x, u, p, xp):
+    return [-p.get("a", 1.0) * x[0] + u]
+
+
+ODE_MESSAGES = [
+    (dict(dt=0.0), "invalid dt=0.0: expected > 0"),
+    (dict(substeps=0), "invalid substeps=0: expected an integer >= 1"),
+    (dict(x0=[]), "invalid x0=[]: expected a non-empty sequence of finite numbers"),
+    (dict(x0=[np.nan]), "invalid x0=[nan]: expected a non-empty sequence of finite numbers"),
+    (dict(x0="ab"), "invalid x0='ab': expected a sequence of real numbers (the initial state)"),
+    (dict(params=[1, 2]), "invalid params=[1, 2]: expected a mapping of parameter names to values"),
+    (dict(rhs=lambda x, u, p, xp: [x[0], x[0]]), "invalid rhs result='2 derivatives': expected 1, one per state"),
+    (dict(output=lambda x, p, xp: [x[0], x[0]]), "invalid output result='list': expected real numbers of shape (1,)"),
+    (dict(rhs=lambda x, u, p, xp: [xp.log(x[0] - 1.0)], x0=[0.5]),
+     "invalid rhs='[nan] at x0 = [0.5], u = 0': expected finite values at the initial state"),
+    (dict(output=lambda x, p, xp: xp.log(x[0] - 1.0), x0=[0.5]),
+     "invalid output='[nan] at x0 = [0.5], u = 0': expected finite values at the initial state"),
+    (dict(rhs=lambda x, u, p, xp: "a"), "invalid rhs result='str': expected real numbers of shape (1, 1)"),
+    (dict(rhs=lambda x, u, p, xp: np.zeros((2, 1))),
+     "invalid rhs result shape=(2, 1): expected (1, 1): 1 derivatives per realization"),
+    (dict(output=lambda x, p, xp: "a"), "invalid output result='str': expected real numbers of shape (1,)"),
+]
+
+
+@pytest.mark.parametrize("kw, message", ODE_MESSAGES)
+def test_bad_input_gets_its_whole_message(kw, message):
+    import re
+
+    args = dict(rhs=_lin, output=level, x0=[1.0], dt=1.0) | kw
+    with pytest.raises(ParameterError, match="^" + re.escape(message) + "$"):
+        ODEPlant(**args)
+
+
+def test_the_plant_keeps_its_parameters_as_checked():
+    params = {"a": 2.0}
+    plant = ODEPlant(rhs=_lin, output=level, x0=np.array([1, 2])[:1], dt=1, params=params, substeps=np.int64(4))
+    assert plant.x0 == (1.0,) and type(plant.x0[0]) is float
+    assert type(plant.dt) is float and type(plant.substeps) is int and plant.sample_time == 1.0
+    params["a"] = 5.0  # the plant holds its own copy
+    assert plant.params == {"a": 2.0} and plant.nx == 1
+
+
+def test_a_sample_is_substeps_rk4_steps_of_dt_over_substeps():
+    """dx/dt = -a x + u with u held: each sample is ``substeps`` RK4 steps of ``dt / substeps``
+    (one RK4 step of h multiplies x by 1 - ah + (ah)^2/2 - (ah)^3/6 + (ah)^4/24 when u = 0)."""
+    plant = ODEPlant(rhs=_lin, output=level, x0=[1.0], dt=0.5, params={"a": 2.0}, substeps=4)
+    run = plant.start(2)
+    np.testing.assert_array_equal(run.initial_output(0), [1.0, 1.0])
+    y = run.step(1, None, np.zeros((3, 2)))
+    z = 2.0 * 0.5 / 4
+    factor = 1 - z + z**2 / 2 - z**3 / 6 + z**4 / 24
+    np.testing.assert_allclose(y, [factor**4] * 2, rtol=1e-14)
+
+
+def test_rk4_steps_from_its_start_time():
+    """dx/dt = t^3 is integrated exactly by RK4: x(t0 + n h) = x + ((t0 + n h)^4 - t0^4) / 4."""
+    from toolbox.plants.ode import rk4_step
+
+    x = rk4_step(lambda t, x: np.full_like(x, t**3), np.array([1.0]), 0.25, 3, t0=2.0)
+    assert x[0] == pytest.approx(1.0 + (2.75**4 - 2.0**4) / 4, rel=1e-14)
+    assert rk4_step(lambda t, x: -x, np.array([1.0]), 0.1, 0)[0] == 1.0  # no step: the state as given
