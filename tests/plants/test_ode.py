@@ -217,3 +217,34 @@ def test_rk4_steps_from_its_start_time():
     x = rk4_step(lambda t, x: np.full_like(x, t**3), np.array([1.0]), 0.25, 3, t0=2.0)
     assert x[0] == pytest.approx(1.0 + (2.75**4 - 2.0**4) / 4, rel=1e-14)
     assert rk4_step(lambda t, x: -x, np.array([1.0]), 0.1, 0)[0] == 1.0  # no step: the state as given
+
+
+def test_rk4_starts_at_time_zero_by_default():
+    from toolbox.plants.ode import rk4_step
+
+    x = rk4_step(lambda t, x: np.full_like(x, t), np.array([0.0]), 0.5, 2)  # x(1) = 1 / 2 from t = 0
+    assert x[0] == pytest.approx(0.5, rel=1e-15)
+
+
+def test_the_output_sees_the_parameters_and_the_math_namespace():
+    plant = ODEPlant(rhs=_lin, output=lambda x, p, xp: p["c"] * xp.sqrt(x[0]), x0=[4.0], dt=1.0, params={"c": 3.0})
+    np.testing.assert_array_equal(plant.start(2).initial_output(0), [6.0, 6.0])
+
+
+def test_no_floating_point_warning_from_the_model_at_set_up_or_in_a_step():
+    """A model that is undefined at x0 is refused with the ParameterError alone; a state that
+    overflows in a step gives inf (the loop flags the realization), not a RuntimeWarning."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(ParameterError):
+            ODEPlant(rhs=lambda x, u, p, xp: [xp.log(x[0] - 1.0)], output=level, x0=[0.5], dt=1.0)
+        with pytest.raises(ParameterError):
+            ODEPlant(rhs=_lin, output=lambda x, p, xp: xp.log(x[0] - 1.0), x0=[0.5], dt=1.0)
+        plant = ODEPlant(rhs=lambda x, u, p, xp: [xp.exp(x[0])], output=level, x0=[0.0], dt=1.0, substeps=1)
+        run = plant.start(1)
+        run.x[:] = 800.0  # exp(800) overflows
+        y = run.step(1, None, np.zeros((3, 1)))
+        assert not np.isfinite(y[0])
+        assert not np.all(np.isfinite(plant.derivative(np.array([[800.0]]), np.zeros(1))))
