@@ -242,9 +242,8 @@ def test_no_floating_point_warning_from_the_model_at_set_up_or_in_a_step():
             ODEPlant(rhs=lambda x, u, p, xp: [xp.log(x[0] - 1.0)], output=level, x0=[0.5], dt=1.0)
         with pytest.raises(ParameterError):
             ODEPlant(rhs=_lin, output=lambda x, p, xp: xp.log(x[0] - 1.0), x0=[0.5], dt=1.0)
-        plant = ODEPlant(rhs=lambda x, u, p, xp: [xp.exp(x[0])], output=level, x0=[0.0], dt=1.0, substeps=1)
-        run = plant.start(1)
-        run.x[:] = 800.0  # exp(800) overflows
-        y = run.step(1, None, np.zeros((3, 1)))
+        huge = ODEPlant(rhs=lambda x, u, p, xp: [1e308 + 0.0 * x[0]], output=level, x0=[0.0], dt=1.0, substeps=1)
+        y = huge.start(1).step(1, None, np.zeros((3, 1)))  # RK4's 2 k2 overflows
         assert not np.isfinite(y[0])
-        assert not np.all(np.isfinite(plant.derivative(np.array([[800.0]]), np.zeros(1))))
+        plant = ODEPlant(rhs=lambda x, u, p, xp: [xp.exp(x[0])], output=level, x0=[0.0], dt=1.0, substeps=1)
+        assert not np.all(np.isfinite(plant.derivative(np.array([[800.0]]), np.zeros(1))))  # exp(800) overflows
