@@ -247,3 +247,11 @@ def test_no_floating_point_warning_from_the_model_at_set_up_or_in_a_step():
         assert not np.isfinite(y[0])
         plant = ODEPlant(rhs=lambda x, u, p, xp: [xp.exp(x[0])], output=level, x0=[0.0], dt=1.0, substeps=1)
         assert not np.all(np.isfinite(plant.derivative(np.array([[800.0]]), np.zeros(1))))  # exp(800) overflows
+
+
+def test_a_constant_derivative_is_broadcast_over_the_batch():
+    """``rhs`` may return a plain number for a component (here dx2/dt = 1): it holds for every realization."""
+    plant = ODEPlant(rhs=lambda x, u, p, xp: [x[1], 1.0], output=level, x0=[0.0, 0.0], dt=1.0, substeps=1)
+    np.testing.assert_array_equal(plant.derivative(np.zeros((2, 3)), np.zeros(3)), [[0.0] * 3, [1.0] * 3])
+    y = plant.start(3).step(1, None, np.zeros((3, 3)))
+    np.testing.assert_allclose(y, [0.5] * 3, rtol=1e-15)  # x1 = t^2 / 2 after one sample
