@@ -255,3 +255,11 @@ def test_a_constant_derivative_is_broadcast_over_the_batch():
     np.testing.assert_array_equal(plant.derivative(np.zeros((2, 3)), np.zeros(3)), [[0.0] * 3, [1.0] * 3])
     y = plant.start(3).step(1, None, np.zeros((3, 3)))
     np.testing.assert_allclose(y, [0.5] * 3, rtol=1e-15)  # x1 = t^2 / 2 after one sample
+
+
+def test_a_constant_or_integer_output_is_a_float_per_realization():
+    plant = ODEPlant(rhs=_lin, output=lambda x, p, xp: 2, x0=[0.0], dt=1.0)
+    y = plant.start(3).initial_output(0)
+    assert y.dtype == np.float64 and y.tolist() == [2.0, 2.0, 2.0]
+    integer = ODEPlant(rhs=lambda x, u, p, xp: np.zeros((1, len(u)), dtype=int), output=level, x0=[1.0], dt=1.0)
+    assert integer.derivative(np.ones((1, 2)), np.zeros(2)).dtype == np.float64
