@@ -263,3 +263,31 @@ def test_a_constant_or_integer_output_is_a_float_per_realization():
     assert y.dtype == np.float64 and y.tolist() == [2.0, 2.0, 2.0]
     integer = ODEPlant(rhs=lambda x, u, p, xp: np.zeros((1, len(u)), dtype=int), output=level, x0=[1.0], dt=1.0)
     assert integer.derivative(np.ones((1, 2)), np.zeros(2)).dtype == np.float64
+
+
+def test_functions_given_by_their_registered_names_are_resolved():
+    toolbox.register(_lin, name="_test_ode_lin")
+    toolbox.register(level, name="_test_ode_level")
+    try:
+        plant = ODEPlant(rhs="_test_ode_lin", output="_test_ode_level", x0=[1.0], dt=0.5)
+        assert plant.rhs is _lin and plant.output is level
+        assert plant.start(1).initial_output(0)[0] == 1.0
+    finally:
+        toolbox.registry.unregister("function", "_test_ode_lin")
+        toolbox.registry.unregister("function", "_test_ode_level")
+
+
+@pytest.mark.parametrize("name", ["rhs", "output"])
+def test_a_function_that_is_not_callable_is_named(name):
+    import re
+
+    args = dict(rhs=_lin, output=level, x0=[1.0], dt=1.0) | {name: 3.0}
+    message = f"invalid {name}=3.0: expected a callable (or the name of a registered function)"
+    with pytest.raises(ParameterError, match="^" + re.escape(message) + "$"):
+        ODEPlant(**args)
+
+
+@pytest.mark.parametrize("x0, stored", [(2.0, (2.0,)), ([[1.0], [2.0]], (1.0, 2.0)), ((1, 2), (1.0, 2.0))])
+def test_the_initial_state_is_flattened_to_a_tuple_of_floats(x0, stored):
+    plant = ODEPlant(rhs=lambda x, u, p, xp: [0.0 * v for v in x], output=level, x0=x0, dt=1.0)
+    assert plant.x0 == stored and all(type(v) is float for v in plant.x0)
