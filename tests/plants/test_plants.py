@@ -210,3 +210,44 @@ def test_system_to_data():
                    "dt": 0.5, "nstates": 1, "ninputs": 1, "noutputs": 1}
     assert system_to_data(nl)["params"] == repr({"k": 1.0})
     assert system_to_data("not a system") is None
+
+
+def test_more_of_what_the_adapter_accepts_and_refuses():
+    import re
+
+    simo = control.ss(0.5, 1.0, [[1.0], [2.0]], [[0.0], [0.0]], True)
+    with pytest.raises(ParameterError, match="^" + re.escape(
+            "invalid system='1 inputs, 2 outputs': expected a SISO system") + "$"):
+        ControlSystemPlant(simo)
+    two = control.ss(np.eye(2) * 0.5, [[1.0], [0.0]], [[1.0, 0.0]], 0.0, True)
+    np.testing.assert_array_equal(ControlSystemPlant(two, x0=[[1.0], [2.0]]).x0, [1.0, 2.0])  # a column is a vector
+    np.testing.assert_array_equal(ControlSystemPlant(control.ss(0.5, 1.0, 1.0, 0.0, True), x0=3.0).x0, [3.0])
+    plant = ControlSystemPlant(control.ss(0.5, 1.0, 1.0, 0.0, True), dt=1)
+    assert plant.dt == 1.0 and type(plant.dt) is float
+    with pytest.raises(ParameterError, match="^" + re.escape("invalid num='a': expected a matrix of real numbers")):
+        TransferFunction(num="a", den=(1.0, 0.5))
+    tf = TransferFunction(num=(1.0,), den=(1.0, 0.5), dt=2)
+    assert tf.dt == 2.0 and type(tf.dt) is float
+
+
+def test_a_continuous_system_sees_the_held_input_in_its_output():
+    """y((t+1) dt) = G(x, u(t)): the output of an integrated system reads the input too (0 before the first step)."""
+    sys = control.NonlinearIOSystem(lambda t, x, u, p: -x, lambda t, x, u, p: x + 100.0 * u, inputs=1, outputs=1,
+                                    states=1, dt=0)
+    run = ControlSystemPlant(sys, dt=0.5, x0=[1.0]).start(1)
+    np.testing.assert_array_equal(run.initial_output(0), [1.0])
+    u = np.zeros((3, 1))
+    u[1] = 0.5
+    y = run.step(1, np.zeros((3, 1)), u)
+    assert y[0] == pytest.approx(run.x[0, 0] + 50.0, rel=1e-15)
+
+
+def test_system_to_data_records_the_functions_and_a_float_or_absent_sample_time():
+    from toolbox.plants.control_system import system_to_data
+
+    nl = control.NonlinearIOSystem(lambda t, x, u, p: x, lambda t, x, u, p: x, inputs=1, outputs=1, states=1, dt=2)
+    data = system_to_data(nl)
+    assert data["updfcn"] == repr(nl.updfcn) and data["outfcn"] == repr(nl.outfcn)
+    assert data["dt"] == 2.0 and type(data["dt"]) is float
+    assert type(system_to_data(control.ss(0.5, 1, 1, 0, 2))["dt"]) is float
+    assert system_to_data(control.ss(0.5, 1, 1, 0, None))["dt"] is None
