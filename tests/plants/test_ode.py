@@ -291,3 +291,15 @@ def test_a_function_that_is_not_callable_is_named(name):
 def test_the_initial_state_is_flattened_to_a_tuple_of_floats(x0, stored):
     plant = ODEPlant(rhs=lambda x, u, p, xp: [0.0 * v for v in x], output=level, x0=x0, dt=1.0)
     assert plant.x0 == stored and all(type(v) is float for v in plant.x0)
+
+
+@pytest.mark.parametrize("rhs, message", [
+    (lambda x, u, p, xp: [x[0], x[0], x[1]], "invalid rhs result='3 derivatives': expected 2, one per state"),
+    (lambda x, u, p, xp: np.zeros((3, len(u))),
+     "invalid rhs result shape=(3, 1): expected (2, 1): 2 derivatives per realization"),
+])
+def test_a_wrong_count_of_derivatives_names_the_count_of_states(rhs, message):
+    import re
+
+    with pytest.raises(ParameterError, match="^" + re.escape(message) + "$"):
+        ODEPlant(rhs=rhs, output=level, x0=[1.0, 2.0], dt=1.0)
