@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import dataclasses
+import math
+import re
 import subprocess
 import sys
 
@@ -13,6 +15,7 @@ import pytest
 import toolbox
 from toolbox.controllers import IMFAPC, MFAC, PID
 from toolbox.errors import ConfigurationError, ParameterError
+from toolbox.metrics import METRICS
 from toolbox.studies.compare import Comparison
 from toolbox.studies.paired import PAIRED_COLUMNS
 
@@ -93,3 +96,121 @@ def test_toolbox_compare_loads_lazily():
             "f = toolbox.compare; assert 'toolbox.studies.compare' in sys.modules; print(f.__module__)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "toolbox.studies.compare"
+
+
+def _hand_made(confidence=0.9):
+    """A Comparison of two controllers on 5 seeds, its tables written by hand (no closed loop)."""
+    summary = pd.DataFrame({"controller": ["A", "B"], "mae_mean": [1.25, 0.75], "mae_ci": [0.125, 0.0625],
+                            "runs": [5, 5], "diverged": [0, 1]})
+    paired = pd.DataFrame({
+        "controller": ["B", "B"], "baseline": ["A", "A"], "metric": ["mae", "rmse"], "pairs": [4, 4],
+        "excluded": [1, 1], "baseline_mean": [1.25, 2.0], "difference": [-0.5, np.nan], "ci": [0.125, np.nan],
+        "ci_low": [-0.625, np.nan], "ci_high": [-0.375, np.nan], "relative": [-0.4, np.nan],
+        "p_t": [3e-5, 0.0412], "p_wilcoxon": [np.nan, 0.125]})
+    return Comparison(toolbox.scenarios.paper(), "A", np.arange(5), {}, pd.DataFrame(), summary, paired,
+                      ("mae",), confidence)
+
+
+def test_the_display_tables_by_hand():
+    cmp = _hand_made()
+    assert cmp.labels == ["A", "B"]
+    table = cmp.paired_table()
+    assert list(table.columns) == ["controller - baseline", "metric", "difference", "relative", "p (paired t)",
+                                   "p (Wilcoxon)", "pairs"]
+    assert list(table["controller - baseline"]) == ["B - A", "B - A"]
+    assert list(table["difference"]) == ["-0.5 ± 0.12", "n/a"]
+    assert list(table["relative"]) == ["-40.0%", "n/a"]
+    assert list(table["p (paired t)"]) == ["< 1e-4", "0.041"]
+    assert list(table["p (Wilcoxon)"]) == ["n/a", "0.12"]
+    assert list(table["pairs"]) == [4, 4]
+    assert list(cmp.paired_table(digits=1)["difference"]) == ["-0.5 ± 0.12", "n/a"]
+    summary = cmp.summary_table()
+    assert list(summary.columns) == ["controller", "mae", "runs", "diverged"]
+    assert list(summary["mae"]) == ["1.250 ± 0.125", "0.750 ± 0.062"]
+
+
+def test_an_interval_without_a_half_width_is_the_signed_mean():
+    from toolbox.studies.compare import _interval, _p
+
+    assert _interval(0.123456, math.nan, 3) == "+0.123"
+    assert _interval(-2.0, 0.5, 4) == "-2 ± 0.5"
+    assert _interval(math.nan, 0.5, 3) == "n/a"
+    assert (_p(1e-4), _p(0.99e-4), _p(math.inf)) == ("0.0001", "< 1e-4", "n/a")
+
+
+@pytest.mark.parametrize("confidence, level", [(0.9, "90%"), (0.95, "95%")])
+def test_the_caption_says_the_level_and_the_baseline(confidence, level):
+    cmp = _hand_made(confidence)
+    caption = (f"5 seeds (the same realizations for every controller); mean ± {level} interval; differences "
+               "paired by seed against A")
+    assert cmp.caption() == caption
+    md = cmp.to_markdown()
+    assert md.startswith(caption + "\n\n| controller | mae | runs | diverged |\n")
+    assert "\npaired differences against A\n\n| controller - baseline |" in md
+    tex = cmp.to_latex()
+    assert tex.count(r"\begin{table}") == 2
+    assert r"\caption{Paired differences against A}" in tex
+    assert rf"\caption{{5 seeds (the same realizations for every controller); mean $\pm$ {level[:-1]}\% interval" in tex
+
+
+def test_write_makes_each_format_asked_for(tmp_path):
+    cmp = _hand_made()
+    paths = cmp.write(tmp_path / "out", stem="c", formats=("md",))
+    assert list(paths) == ["md"] and (tmp_path / "out" / "c.md").read_text(encoding="utf-8") == cmp.to_markdown()
+    paths = cmp.write(tmp_path / "out", stem="c", formats=("tex", "csv"))
+    assert sorted(paths) == ["paired.csv", "runs.csv", "summary.csv", "tex"]
+    assert paths["tex"].read_text(encoding="utf-8") == cmp.to_latex()
+    assert list(pd.read_csv(paths["summary.csv"])["mae_mean"]) == [1.25, 0.75]
+    assert list(pd.read_csv(paths["paired.csv"])["metric"]) == ["mae", "rmse"]
+    with pytest.raises(ConfigurationError, match=r"^unknown table format 'xlsx'; allowed: md, tex, csv$"):
+        cmp.write(tmp_path, formats=("xlsx",))
+
+
+def test_a_comparison_without_results_says_so():
+    cmp = _hand_made()
+    with pytest.raises(ConfigurationError, match=r"^this comparison kept no results \(keep_results=False\): "
+                                                 "nothing to plot$"):
+        cmp.plot()
+    with pytest.raises(ConfigurationError, match=r"^no paired differences of metric 'itae'; metrics: mae$"):
+        cmp.plot_differences("itae")
+    fig = cmp.plot_differences("mae")
+    assert fig.axes[0].get_xlabel() == "mae: controller - A (mean, 90% interval)"
+
+
+def test_compare_refuses_with_the_whole_message(short_paper):
+    cases = [
+        (lambda: toolbox.compare("paper", {"a": MFAC.paper()}, seeds=1), ParameterError,
+         "invalid scenario='str': expected a toolbox Scenario"),
+        (lambda: toolbox.compare(short_paper, {"a": "MFAC"}, seeds=1), ParameterError,
+         "invalid controllers['a']='str': expected a toolbox Controller"),
+        (lambda: toolbox.compare(short_paper, {"": MFAC.paper()}, seeds=1), ConfigurationError,
+         "compare: labels must be non-empty strings, got ''"),
+        (lambda: toolbox.compare(short_paper, [MFAC.paper(), MFAC.paper()], seeds=1), ConfigurationError,
+         "compare: the label 'MFAC' is given twice"),
+        (lambda: toolbox.compare(short_paper, {"a": MFAC.paper(), "b": PID.paper()}, seeds=1, baseline="c"),
+         ConfigurationError, "compare: baseline 'c' is not one of a, b"),
+        (lambda: toolbox.compare(short_paper, {"a": MFAC.paper()}, seeds=1, metrics=("accuracy", "mae")),
+         ConfigurationError, "compare: unknown metric(s) ['accuracy']; allowed: " + ", ".join(METRICS)),
+    ]
+    for make, error, message in cases:
+        with pytest.raises(error, match="^" + re.escape(message) + "$"):
+            make()
+
+
+def test_compare_labels_the_controllers_and_keeps_the_level(short_paper):
+    """Each controller's rows carry its key (a controller whose own label differs gets the key);
+    the tables hold the metrics asked for at the confidence asked for."""
+    cmp = toolbox.compare(dataclasses.replace(short_paper, steps=30), [MFAC.paper(label="first"), PID.paper()],
+                          seeds=range(3), metrics=["mae"], confidence=0.8)
+    assert cmp.labels == ["first", "PID"] and cmp.baseline == "first" and cmp.metrics == ("mae",)
+    assert cmp.confidence == 0.8 and list(cmp.results) == ["first", "PID"]
+    assert [c for c in cmp.summary.columns if c.endswith("_mean")] == ["mae_mean"]
+    assert list(cmp.paired["metric"]) == ["mae"]
+    d = cmp.rows.set_index(["controller", "seed"])["mae"]
+    diff = (d.loc["PID"] - d.loc["first"]).to_numpy()
+    from scipy import stats
+
+    half = stats.t.ppf(0.9, 2) * diff.std(ddof=1) / np.sqrt(3)
+    assert cmp.paired["ci"].iloc[0] == pytest.approx(half, rel=1e-12)
+    keyed = toolbox.compare(dataclasses.replace(short_paper, steps=30), {"x": MFAC.paper(label="other")}, seeds=1)
+    assert keyed.results["x"].controller == "x"
