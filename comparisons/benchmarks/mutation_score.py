@@ -88,6 +88,27 @@ NMPC_TESTS = [
     "tests/controllers/nmpc/test_nmpc_problem_layout.py",
     "tests/controllers/deepc/test_deepc.py::test_deepc_equals_nmpc_with_the_exact_difference_equation",
 ]
+#: Seeds run together equal seeds run one at a time (every controller kind; ~8 s).
+BATCH = "tests/contracts/test_batch_independence.py"
+#: PID, LQI and the linear models (with python-control plants), and their iosys forms.
+CLASSIC = ["tests/controllers/classic/test_classic.py", "tests/controllers/test_iosys.py"]
+#: DeePC: the law, its dense path, and its equivalence with NMPC on an exact model.
+DEEPC_TESTS = [
+    "tests/controllers/deepc/test_deepc.py",
+    "tests/controllers/deepc/test_deepc_dense.py",
+]
+#: 7-12 s each under load: 14 of the 16 closed loops of the dense path against cvxpy (two are kept,
+#: one per problem form and input bound) and the batched-against-one-per-realization loop.
+_DENSE_LOOP = "tests/controllers/deepc/test_deepc_dense.py::test_dense_equals_cvxpy_in_closed_loop"
+DEEPC_DESELECT = [
+    f"{_DENSE_LOOP}[{case}]"
+    for case in (
+        "preset-absolute-both", "slack-absolute-du", "slack-absolute-u", "slack-incremental-du",
+        "preset-incremental-both", "preset-absolute-u", "preset-absolute-du", "slack-incremental-u",
+        "preset-incremental-u", "preset-absolute-free", "slack-incremental-free", "slack-absolute-free",
+        "slack-incremental-both", "preset-incremental-free",
+    )
+] + ["tests/controllers/deepc/test_deepc.py::test_batched_equals_one_problem_per_realization"]
 TARGETS: dict[str, dict] = {
     "estimation": dict(  # PPD estimator (16)-(17), AR predictor (18)-(21)
         path="toolbox/controllers/mfac/estimation.py",
@@ -261,7 +282,269 @@ TARGETS: dict[str, dict] = {
         path="toolbox/controllers/nmpc/statespace.py",
         tests=NMPC_TESTS,
     ),
+    # ---- the modules added after issue 11 (issue 22 §4) ------------------------------
+    "mfac_forms": dict(  # partial- and full-form MFAC (PFDL / FFDL): pseudo-gradient estimator, law
+        path="toolbox/controllers/mfac/forms.py",
+        tests=[
+            "tests/controllers/mfac/test_forms.py",
+            "tests/reference/test_reference_forms.py",
+            "tests/controllers/test_presets.py",
+            "tests/controllers/test_iosys.py",
+            BATCH,
+        ],
+    ),
+    "stale": dict(  # the stale-data options: gated estimator, hold, predict
+        path="toolbox/controllers/mfac/stale.py",
+        tests=[
+            "tests/controllers/mfac/test_stale.py",
+            "tests/controllers/mfac/test_gated_predictor.py",
+            "tests/controllers/test_law_validation.py",
+            "tests/controllers/test_custom_law.py",
+            "tests/controllers/test_controllers.py",
+            "tests/controllers/test_iosys.py",  # the memory as the I/O system's state
+            HAND,
+        ],
+    ),
+    "pid": dict(  # discrete PID with anti-windup
+        path="toolbox/controllers/classic/pid.py",
+        tests=CLASSIC,
+    ),
+    "lqi": dict(  # LQ servo with integral action
+        path="toolbox/controllers/classic/lqi.py",
+        tests=CLASSIC,
+    ),
+    "lti": dict(  # linear models shared by the classic and predictive laws
+        path="toolbox/controllers/classic/lti.py",
+        # Not the DeePC tests that also use these models: 1-3 min per mutant of state_space.
+        tests=CLASSIC,
+    ),
+    "deepc": dict(  # DeePC: the law, its run, the regularized QP per step
+        path="toolbox/controllers/deepc/law.py",
+        tests=DEEPC_TESTS,
+        deselect=DEEPC_DESELECT,
+        sample="*__mutmut_*[05]",  # ~20 %: the selection takes about 2 min per surviving mutant
+    ),
+    "deepc_data": dict(  # Hankel matrices, the excitation check, the data experiment
+        path="toolbox/controllers/deepc/data.py",
+        tests=DEEPC_TESTS,
+        deselect=DEEPC_DESELECT,
+        sample="*__mutmut_*[05]",  # ~20 %: the selection takes about 2 min per surviving mutant
+    ),
+    "deepc_qp": dict(  # the DeePC QP (cvxpy / dense)
+        path="toolbox/controllers/deepc/qp.py",
+        tests=DEEPC_TESTS,
+        deselect=DEEPC_DESELECT,
+        sample="*__mutmut_*[05]",  # ~20 %: the selection takes about 2 min per surviving mutant
+    ),
+    "parametric_qp": dict(  # the dense parametric QP: working-set check, DAQP fallback
+        path="toolbox/controllers/parametric_qp.py",
+        tests=[
+            "tests/controllers/deepc/test_deepc_dense.py",
+            "tests/controllers/nmpc/test_nmpc_dense.py",
+        ],
+        deselect=DEEPC_DESELECT,
+        sample="*__mutmut_*[05]",  # ~20 %: about a minute per surviving mutant
+    ),
+    "nmpc_dense": dict(  # NMPC with a linear model as one condensed QP
+        path="toolbox/controllers/nmpc/dense.py",
+        tests=["tests/controllers/nmpc/test_nmpc_dense.py"] + NMPC_TESTS,
+    ),
+    "rowwise": dict(  # sums in a fixed order, row by row
+        path="toolbox/rowwise.py",
+        tests=[
+            "tests/test_rowwise.py",
+            "tests/controllers/mfac/test_forms.py",
+            "tests/controllers/classic/test_classic.py",
+            BATCH,
+        ],
+    ),
+    "control_system": dict(  # python-control systems as plants (LTI, nonlinear I/O)
+        path="toolbox/plants/control_system.py",
+        tests=[
+            "tests/plants/test_plants.py",
+            "tests/plants/test_ode.py",
+            "tests/controllers/classic/test_classic.py",
+            BATCH,
+        ],
+    ),
+    "ode": dict(  # ODE plants integrated by RK4 substeps
+        path="toolbox/plants/ode.py",
+        tests=["tests/plants/test_ode.py", "tests/plants/test_plants.py", "tests/controllers/nmpc/test_nmpc_models.py"],
+    ),
+    "paired": dict(  # paired differences against a baseline, with intervals
+        path="toolbox/studies/paired.py",
+        tests=["tests/studies/test_paired.py", "tests/studies/test_compare.py"],
+    ),
+    "compare": dict(  # toolbox.compare: one scenario, several controllers, common seeds
+        path="toolbox/studies/compare.py",
+        tests=["tests/studies/test_compare.py", "tests/studies/test_paired.py", "tests/test_results_export.py"],
+        sample="*__mutmut_*[05]",  # ~20 %: each compare test runs closed loops (~30 s per surviving mutant)
+    ),
+    "tables": dict(  # mean ± half-width tables, Markdown / LaTeX
+        path="toolbox/studies/tables.py",
+        tests=["tests/studies/test_tables.py", "tests/studies/test_summary.py", "tests/studies/test_compare.py"],
+    ),
+    "fingerprint": dict(  # the configuration's hash
+        path="toolbox/fingerprint.py",
+        tests=["tests/test_fingerprint.py", "tests/test_results_io.py"],
+    ),
+    "checks": dict(  # the contract checks of user laws and plants
+        path="toolbox/checks.py",
+        tests=["tests/test_checks.py"],
+    ),
+    "export": dict(  # Results / Comparison to xarray, pandas, python-control
+        path="toolbox/export.py",
+        tests=["tests/test_results_export.py"],
+    ),
+    "progress": dict(  # progress bars and log lines
+        path="toolbox/progress.py",
+        tests=["tests/test_progress.py"],
+    ),
+    "iosys": dict(  # laws as python-control NonlinearIOSystems
+        path="toolbox/controllers/iosys.py",
+        tests=["tests/controllers/test_iosys.py"],
+    ),
+    "plotting": dict(  # figures of results and comparisons
+        path="toolbox/plotting.py",
+        tests=["tests/test_plotting.py"],
+    ),
+    # ---- the rest of the package (see MUTATION.md for which of these are measured) ------
+    "package": dict(  # toolbox/__init__.py: the lazy toolbox.compare
+        path="toolbox/__init__.py",
+        tests=[
+            "tests/studies/test_compare.py::test_toolbox_compare_loads_lazily",
+            "tests/contracts/test_import_graph.py",
+        ],
+    ),
+    "base": dict(  # Controller, Law, LawRun: the law interface, receivers, replace
+        path="toolbox/controllers/base.py",
+        tests=["tests/controllers/test_controllers.py", "tests/controllers/test_custom_law.py", "tests/test_checks.py"],
+    ),
+    "presets": dict(  # named presets and their variants
+        path="toolbox/controllers/presets.py",
+        tests=[
+            "tests/controllers/test_presets.py",
+            "tests/controllers/test_controllers.py",
+            "tests/test_serialization.py",
+        ],
+    ),
+    "errors": dict(  # the error classes, warn_caller
+        path="toolbox/errors.py",
+        tests=["tests/test_errors.py", "tests/controllers/mfac/test_theorem_condition.py"],
+    ),
+    "validation": dict(  # check_real, check_int, check_window, memory checks
+        path="toolbox/validation.py",
+        tests=["tests/test_validation.py", "tests/test_errors.py", "tests/controllers/test_law_validation.py"],
+    ),
+    "random": dict(  # seeds and per-realization streams
+        path="toolbox/random.py",
+        tests=[
+            "tests/network/test_attack_masks.py",
+            "tests/network/test_network.py",
+            "tests/plants/test_disturbances.py",
+        ],
+    ),
+    "registry": dict(  # kinds by name, registered functions
+        path="toolbox/registry.py",
+        tests=["tests/test_serialization.py", "tests/controllers/test_presets.py", "tests/test_fingerprint.py"],
+    ),
+    "serialization": dict(  # to_dict / from_dict, TOML forms
+        path="toolbox/serialization.py",
+        tests=["tests/test_serialization.py", "tests/test_fingerprint.py"],
+    ),
+    "plugins": dict(  # --import of user modules, entry points
+        path="toolbox/plugins.py",
+        tests=["tests/test_serialization.py", "tests/studies/test_plugin_workers.py"],
+    ),
+    "simulate": dict(  # the closed loop
+        path="toolbox/simulate.py",
+        tests=["tests/test_simulate.py", HAND, GOLDEN, BATCH],
+        deselect=[GOLDEN_TABLES],
+    ),
+    "results": dict(  # Results: signals, metrics, views
+        path="toolbox/results.py",
+        tests=["tests/test_results.py", "tests/test_results_io.py"],
+    ),
+    "results_io": dict(  # Results files
+        path="toolbox/results_io.py",
+        tests=["tests/test_results_io.py"],
+    ),
+    "scenarios": dict(  # Scenario and the paper's scenarios
+        path="toolbox/scenarios.py",
+        tests=["tests/test_simulate.py", "tests/test_validation.py", GOLDEN],
+        deselect=[GOLDEN_TABLES],
+    ),
+    "cli": dict(  # the command line (in-process main())
+        path="toolbox/cli.py",
+        tests=["tests/test_cli.py", "tests/test_cli_errors.py"],
+    ),
+    "plant_base": dict(  # Plant, PlantRun
+        path="toolbox/plants/base.py",
+        tests=["tests/plants/test_plants.py", "tests/test_checks.py"],
+    ),
+    "benchmark": dict(  # the paper plant, the cubic plant
+        path="toolbox/plants/benchmark.py",
+        tests=["tests/plants/test_plants.py", HAND, GOLDEN],
+        deselect=[GOLDEN_TABLES],
+    ),
+    "disturbances": dict(  # output disturbances
+        path="toolbox/plants/disturbances.py",
+        tests=["tests/plants/test_disturbances.py"],
+    ),
+    "references": dict(  # reference signals
+        path="toolbox/plants/references.py",
+        tests=["tests/plants/test_references.py"],
+    ),
+    "backends": dict(  # serial / joblib / Dask study backends
+        path="toolbox/studies/backends.py",
+        tests=["tests/studies/test_backends.py"],
+    ),
+    "study_files": dict(  # study TOML files
+        path="toolbox/studies/files.py",
+        tests=["tests/studies/test_study.py", "tests/studies/test_grid_studies.py"],
+    ),
+    "folders": dict(  # results folders of a study
+        path="toolbox/studies/folders.py",
+        tests=["tests/studies/test_study.py", "tests/studies/test_store.py"],
+    ),
+    "grid": dict(  # parameter grids of a study
+        path="toolbox/studies/grid.py",
+        tests=["tests/studies/test_grid_studies.py"],
+    ),
+    "paper_study": dict(  # the paper's Section 4 (reproduce paper)
+        path="toolbox/studies/paper.py",
+        tests=[GOLDEN_TABLES],
+    ),
+    "runner": dict(  # run_study
+        path="toolbox/studies/runner.py",
+        tests=["tests/studies/test_study.py", "tests/studies/test_grid_studies.py", "tests/studies/test_backends.py"],
+    ),
+    "store": dict(  # the results store
+        path="toolbox/studies/store.py",
+        tests=["tests/studies/test_store.py", "tests/studies/test_store_faults.py"],
+    ),
+    "study": dict(  # Study and StudyOutput
+        path="toolbox/studies/study.py",
+        tests=["tests/studies/test_study.py", "tests/studies/test_grid_studies.py"],
+    ),
+    "sweep_figures": dict(  # figures of parameter sweeps
+        path="toolbox/studies/sweep_figures.py",
+        tests=["tests/studies/test_sweep_plots.py"],
+    ),
 }
+#: Modules with no function body to mutate (re-exports, the version string, ``python -m toolbox``).
+NOTHING_TO_MUTATE = [
+    "toolbox/__main__.py",
+    "toolbox/_version.py",
+    "toolbox/controllers/__init__.py",
+    "toolbox/controllers/classic/__init__.py",
+    "toolbox/controllers/deepc/__init__.py",
+    "toolbox/controllers/mfac/__init__.py",
+    "toolbox/controllers/nmpc/__init__.py",
+    "toolbox/network/__init__.py",
+    "toolbox/plants/__init__.py",
+    "toolbox/studies/__init__.py",
+]
 # =====================================================================================
 
 HERE = Path(__file__).resolve().parent
@@ -406,10 +689,21 @@ def mark_no_mutate(text: str, qualnames: list[str]) -> str:
     return "".join(lines)
 
 
-def run_mutmut(d: Path, quick: bool, sample: str | None) -> tuple[int, float]:
+def undetected_names(d: Path, path: str) -> list[str]:
+    """Mutants of the last run in ``d`` that no test detected, or that were not checked."""
+    meta = d / "mutants" / (path + ".meta")
+    if not meta.exists():
+        return []
+    codes = json.loads(meta.read_text())["exit_code_by_key"]
+    return sorted(n for n, c in codes.items() if status_of(c) in ("survived", "no_tests", "suspicious", "not_checked"))
+
+
+def run_mutmut(d: Path, quick: bool, sample: str | None, names: list[str] | None = None) -> tuple[int, float]:
     cmd = ["nice", "-n", "19", sys.executable, "-m", "mutmut", "run", "--max-children", "1"]
     if quick:
         cmd.append(QUICK_FILTER)
+    elif names:
+        cmd += names
     elif sample:
         cmd.append(sample)
     env = dict(os.environ, PYTHONDONTWRITEBYTECODE="1", MPLBACKEND="Agg")
@@ -662,6 +956,13 @@ def main(argv=None):
         help="test only the mutants whose mutmut name matches PATTERN (e.g. '*__mutmut_*[147]'), "
         "in place of the targets' own sample filters",
     )
+    ap.add_argument(
+        "--rerun-undetected",
+        action="store_true",
+        help="re-test by name only the mutants the last run in the work dir left undetected (after tests were "
+        "added; mutmut keeps every other verdict). A change to the module itself or to its test selection "
+        "needs a full run: delete the work dir",
+    )
     ap.add_argument("--equivalents", type=Path, default=DEFAULT_EQUIVALENTS)
     ap.add_argument("--report-only", action="store_true", help="re-read existing results, do not run")
     ap.add_argument("--label", default="")
@@ -695,7 +996,13 @@ def main(argv=None):
             d = prepare_workdir(source, work, name, target, args.quick)
             print(f"[{time.strftime('%H:%M:%S')}] {name}: mutmut run ({target['path']})", flush=True)
             sample = args.sample or (None if args.full else target.get("sample"))
-            rc, secs = run_mutmut(d, args.quick, sample)
+            names = undetected_names(d, target["path"]) if args.rerun_undetected else None
+            if args.rerun_undetected:
+                print(f"    re-testing the {len(names)} undetected mutants of the last run", flush=True)
+            if names == []:
+                rc, secs = 0, 0.0
+            else:
+                rc, secs = run_mutmut(d, args.quick, sample, names)
             print(f"[{time.strftime('%H:%M:%S')}] {name}: exit {rc} after {secs:.0f} s", flush=True)
             (d / ".wall_seconds").write_text(f"{secs}")
         elif (d / ".wall_seconds").exists():

@@ -154,3 +154,152 @@ def test_an_unknown_function_name_is_a_configuration_error():
 
     with pytest.raises(ConfigurationError, match="unknown function 'no_such_function'"):
         ODEPlant(rhs="no_such_function", output=level, x0=[1.0], dt=1.0)
+
+
+def _lin(x, u, p, xp):
+    return [-p.get("a", 1.0) * x[0] + u]
+
+
+ODE_MESSAGES = [
+    (dict(dt=0.0), "invalid dt=0.0: expected > 0"),
+    (dict(substeps=0), "invalid substeps=0: expected an integer >= 1"),
+    (dict(x0=[]), "invalid x0=[]: expected a non-empty sequence of finite numbers"),
+    (dict(x0=[np.nan]), "invalid x0=[nan]: expected a non-empty sequence of finite numbers"),
+    (dict(x0="ab"), "invalid x0='ab': expected a sequence of real numbers (the initial state)"),
+    (dict(params=[1, 2]), "invalid params=[1, 2]: expected a mapping of parameter names to values"),
+    (dict(rhs=lambda x, u, p, xp: [x[0], x[0]]), "invalid rhs result='2 derivatives': expected 1, one per state"),
+    (dict(output=lambda x, p, xp: [x[0], x[0]]), "invalid output result='list': expected real numbers of shape (1,)"),
+    (dict(rhs=lambda x, u, p, xp: [xp.log(x[0] - 1.0)], x0=[0.5]),
+     "invalid rhs='[nan] at x0 = [0.5], u = 0': expected finite values at the initial state"),
+    (dict(output=lambda x, p, xp: xp.log(x[0] - 1.0), x0=[0.5]),
+     "invalid output='[nan] at x0 = [0.5], u = 0': expected finite values at the initial state"),
+    (dict(rhs=lambda x, u, p, xp: "a"), "invalid rhs result='str': expected real numbers of shape (1, 1)"),
+    (dict(rhs=lambda x, u, p, xp: np.zeros((2, 1))),
+     "invalid rhs result shape=(2, 1): expected (1, 1): 1 derivatives per realization"),
+    (dict(output=lambda x, p, xp: "a"), "invalid output result='str': expected real numbers of shape (1,)"),
+]
+
+
+@pytest.mark.parametrize("kw, message", ODE_MESSAGES)
+def test_bad_input_gets_its_whole_message(kw, message):
+    import re
+
+    args = dict(rhs=_lin, output=level, x0=[1.0], dt=1.0) | kw
+    with pytest.raises(ParameterError, match="^" + re.escape(message) + "$"):
+        ODEPlant(**args)
+
+
+def test_the_plant_keeps_its_parameters_as_checked():
+    params = {"a": 2.0}
+    plant = ODEPlant(rhs=_lin, output=level, x0=np.array([1, 2])[:1], dt=1, params=params, substeps=np.int64(4))
+    assert plant.x0 == (1.0,) and type(plant.x0[0]) is float
+    assert type(plant.dt) is float and type(plant.substeps) is int and plant.sample_time == 1.0
+    params["a"] = 5.0  # the plant holds its own copy
+    assert plant.params == {"a": 2.0} and plant.nx == 1
+
+
+def test_a_sample_is_substeps_rk4_steps_of_dt_over_substeps():
+    """dx/dt = -a x + u with u held: each sample is ``substeps`` RK4 steps of ``dt / substeps``
+    (one RK4 step of h multiplies x by 1 - ah + (ah)^2/2 - (ah)^3/6 + (ah)^4/24 when u = 0)."""
+    plant = ODEPlant(rhs=_lin, output=level, x0=[1.0], dt=0.5, params={"a": 2.0}, substeps=4)
+    run = plant.start(2)
+    np.testing.assert_array_equal(run.initial_output(0), [1.0, 1.0])
+    y = run.step(1, None, np.zeros((3, 2)))
+    z = 2.0 * 0.5 / 4
+    factor = 1 - z + z**2 / 2 - z**3 / 6 + z**4 / 24
+    np.testing.assert_allclose(y, [factor**4] * 2, rtol=1e-14)
+
+
+def test_rk4_steps_from_its_start_time():
+    """dx/dt = t^3 is integrated exactly by RK4: x(t0 + n h) = x + ((t0 + n h)^4 - t0^4) / 4."""
+    from toolbox.plants.ode import rk4_step
+
+    x = rk4_step(lambda t, x: np.full_like(x, t**3), np.array([1.0]), 0.25, 3, t0=2.0)
+    assert x[0] == pytest.approx(1.0 + (2.75**4 - 2.0**4) / 4, rel=1e-14)
+    assert rk4_step(lambda t, x: -x, np.array([1.0]), 0.1, 0)[0] == 1.0  # no step: the state as given
+
+
+def test_rk4_starts_at_time_zero_by_default():
+    from toolbox.plants.ode import rk4_step
+
+    x = rk4_step(lambda t, x: np.full_like(x, t), np.array([0.0]), 0.5, 2)  # x(1) = 1 / 2 from t = 0
+    assert x[0] == pytest.approx(0.5, rel=1e-15)
+
+
+def test_the_output_sees_the_parameters_and_the_math_namespace():
+    plant = ODEPlant(rhs=_lin, output=lambda x, p, xp: p["c"] * xp.sqrt(x[0]), x0=[4.0], dt=1.0, params={"c": 3.0})
+    np.testing.assert_array_equal(plant.start(2).initial_output(0), [6.0, 6.0])
+
+
+def test_no_floating_point_warning_from_the_model_at_set_up_or_in_a_step():
+    """A model that is undefined at x0 is refused with the ParameterError alone; a state that
+    overflows in a step gives inf (the loop flags the realization), not a RuntimeWarning."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(ParameterError):
+            ODEPlant(rhs=lambda x, u, p, xp: [xp.log(x[0] - 1.0)], output=level, x0=[0.5], dt=1.0)
+        with pytest.raises(ParameterError):
+            ODEPlant(rhs=_lin, output=lambda x, p, xp: xp.log(x[0] - 1.0), x0=[0.5], dt=1.0)
+        huge = ODEPlant(rhs=lambda x, u, p, xp: [1e308 + 0.0 * x[0]], output=level, x0=[0.0], dt=1.0, substeps=1)
+        y = huge.start(1).step(1, None, np.zeros((3, 1)))  # RK4's 2 k2 overflows
+        assert not np.isfinite(y[0])
+        plant = ODEPlant(rhs=lambda x, u, p, xp: [xp.exp(x[0])], output=level, x0=[0.0], dt=1.0, substeps=1)
+        assert not np.all(np.isfinite(plant.derivative(np.array([[800.0]]), np.zeros(1))))  # exp(800) overflows
+
+
+def test_a_constant_derivative_is_broadcast_over_the_batch():
+    """``rhs`` may return a plain number for a component (here dx2/dt = 1): it holds for every realization."""
+    plant = ODEPlant(rhs=lambda x, u, p, xp: [x[1], 1.0], output=level, x0=[0.0, 0.0], dt=1.0, substeps=1)
+    np.testing.assert_array_equal(plant.derivative(np.zeros((2, 3)), np.zeros(3)), [[0.0] * 3, [1.0] * 3])
+    y = plant.start(3).step(1, None, np.zeros((3, 3)))
+    np.testing.assert_allclose(y, [0.5] * 3, rtol=1e-15)  # x1 = t^2 / 2 after one sample
+
+
+def test_a_constant_or_integer_output_is_a_float_per_realization():
+    plant = ODEPlant(rhs=_lin, output=lambda x, p, xp: 2, x0=[0.0], dt=1.0)
+    y = plant.start(3).initial_output(0)
+    assert y.dtype == np.float64 and y.tolist() == [2.0, 2.0, 2.0]
+    integer = ODEPlant(rhs=lambda x, u, p, xp: np.zeros((1, len(u)), dtype=int), output=level, x0=[1.0], dt=1.0)
+    assert integer.derivative(np.ones((1, 2)), np.zeros(2)).dtype == np.float64
+
+
+def test_functions_given_by_their_registered_names_are_resolved():
+    toolbox.register(_lin, name="_test_ode_lin")
+    toolbox.register(level, name="_test_ode_level")
+    try:
+        plant = ODEPlant(rhs="_test_ode_lin", output="_test_ode_level", x0=[1.0], dt=0.5)
+        assert plant.rhs is _lin and plant.output is level
+        assert plant.start(1).initial_output(0)[0] == 1.0
+    finally:
+        toolbox.registry.unregister("function", "_test_ode_lin")
+        toolbox.registry.unregister("function", "_test_ode_level")
+
+
+@pytest.mark.parametrize("name", ["rhs", "output"])
+def test_a_function_that_is_not_callable_is_named(name):
+    import re
+
+    args = dict(rhs=_lin, output=level, x0=[1.0], dt=1.0) | {name: 3.0}
+    message = f"invalid {name}=3.0: expected a callable (or the name of a registered function)"
+    with pytest.raises(ParameterError, match="^" + re.escape(message) + "$"):
+        ODEPlant(**args)
+
+
+@pytest.mark.parametrize("x0, stored", [(2.0, (2.0,)), ([[1.0], [2.0]], (1.0, 2.0)), ((1, 2), (1.0, 2.0))])
+def test_the_initial_state_is_flattened_to_a_tuple_of_floats(x0, stored):
+    plant = ODEPlant(rhs=lambda x, u, p, xp: [0.0 * v for v in x], output=level, x0=x0, dt=1.0)
+    assert plant.x0 == stored and all(type(v) is float for v in plant.x0)
+
+
+@pytest.mark.parametrize("rhs, message", [
+    (lambda x, u, p, xp: [x[0], x[0], x[1]], "invalid rhs result='3 derivatives': expected 2, one per state"),
+    (lambda x, u, p, xp: np.zeros((3, len(u))),
+     "invalid rhs result shape=(3, 1): expected (2, 1): 2 derivatives per realization"),
+])
+def test_a_wrong_count_of_derivatives_names_the_count_of_states(rhs, message):
+    import re
+
+    with pytest.raises(ParameterError, match="^" + re.escape(message) + "$"):
+        ODEPlant(rhs=rhs, output=level, x0=[1.0, 2.0], dt=1.0)

@@ -125,7 +125,8 @@ class PIDLaw(Law):
     kt : float or sequence of float, optional
         Back-calculation gain ``1 / T_t``, >= 0 (0: no anti-windup); default
         ``1 / sqrt(T_i T_d)``, or ``1 / T_i`` without derivative action
-        (``T_i = kp / ki``, ``T_d = kd / kp``).
+        (``T_i = kp / ki``, ``T_d = kd / kp``); required for pure integral action
+        (``kp = 0 < ki``, where ``T_i = 0``).
     u_min, u_max : float or sequence of float, default -inf, inf
         Saturation of each loop's input (what the anti-windup tracks).
     model : python-control LTI system, StateSpace or TransferFunction, optional
@@ -146,8 +147,9 @@ class PIDLaw(Law):
     ------
     ParameterError
         Gains together with ``model`` (or neither), negative gains, a bad model, a
-        malformed pairing, per-loop values of different lengths; at the start of a
-        run, a pairing or per-loop values that do not fit the plant's channels.
+        malformed pairing, per-loop values of different lengths, pure integral action
+        (``kp = 0 < ki``) without ``kt``; at the start of a run, a pairing or per-loop
+        values that do not fit the plant's channels.
     """
 
     kp: float | tuple[float, ...] | None = None
@@ -324,6 +326,9 @@ def _loop_gains(k: int, values: dict[str, Any], tuned: dict[str, float] | None) 
     else:
         ti = kp / ki if ki > 0 else math.inf
         td = kd / kp if kp > 0 else 0.0
+        if ti == 0.0:  # kp = 0 < ki: pure integral action, where 1 / T_i is infinite
+            raise ParameterError("kt", None, "a back-calculation gain >= 0 when kp = 0 and ki > 0 (the default "
+                                             "1 / T_i is infinite there, T_i = kp / ki = 0)")
         kt = 0.0 if not math.isfinite(ti) else 1.0 / (math.sqrt(ti * td) if td > 0 else ti)
     return {"kp": kp, "ki": ki, "kd": kd, "tf": tf, "b": value("b", 1.0), "kt": kt,
             "u_min": value("u_min", -math.inf), "u_max": value("u_max", math.inf)}
