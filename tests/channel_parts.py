@@ -95,3 +95,19 @@ def siso_scenario(c, mask, step, disturbance=None):
                             network=Network(ScheduleDoS(mask), UniformQuantizer(step=step)), steps=STEPS)
 
 
+@dataclasses.dataclass(frozen=True)
+class CoupledLagged(HistoryPlant):
+    """A coupled nonlinear 2 × 2 plant, diagonally dominant, with an input lag on channel 0."""
+
+    @property
+    def ny(self):
+        return 2
+
+    @property
+    def nu(self):
+        return 2
+
+    def step(self, t, y, u):
+        y1, y2, u1, u2 = y[t, :, 0], y[t, :, 1], u[t, :, 0], u[t, :, 1]
+        return np.stack([0.6 * y1 + 0.1 * np.sin(y2) + u1 + 0.3 * u2 + 0.2 * u[t - 1, :, 0],
+                         0.5 * y2 - 0.1 * y1 + 0.2 * u1 + 0.8 * u2], axis=1)

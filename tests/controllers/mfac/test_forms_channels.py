@@ -9,6 +9,7 @@ import dataclasses
 
 import numpy as np
 import pytest
+from channel_parts import CoupledLagged
 
 import toolbox
 from toolbox.controllers import Controller, FullFormLaw, PartialFormLaw
@@ -17,24 +18,6 @@ from toolbox.errors import ParameterError
 from toolbox.network import BernoulliDoS, Network, Receiver, UniformQuantizer
 from toolbox.plants import ChannelReference, Constant, HistoryPlant, SquareWave
 from toolbox.serialization import from_dict, to_dict
-
-
-@dataclasses.dataclass(frozen=True)
-class Coupled(HistoryPlant):
-    """A coupled nonlinear 2 × 2 plant, diagonally dominant, with an input lag on channel 0."""
-
-    @property
-    def ny(self):
-        return 2
-
-    @property
-    def nu(self):
-        return 2
-
-    def step(self, t, y, u):
-        y1, y2, u1, u2 = y[t, :, 0], y[t, :, 1], u[t, :, 0], u[t, :, 1]
-        return np.stack([0.6 * y1 + 0.1 * np.sin(y2) + u1 + 0.3 * u2 + 0.2 * u[t - 1, :, 0],
-                         0.5 * y2 - 0.1 * y1 + 0.2 * u1 + 0.8 * u2], axis=1)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -50,7 +33,7 @@ class Wide(HistoryPlant):
 
 
 def _scenario(steps=400, network=None):
-    return toolbox.Scenario(plant=Coupled(), reference=ChannelReference((SquareWave(1.0, 100), Constant(0.5))),
+    return toolbox.Scenario(plant=CoupledLagged(), reference=ChannelReference((SquareWave(1.0, 100), Constant(0.5))),
                             network=network or Network(BernoulliDoS(1.0), UniformQuantizer(step=(1e-3, 1e-3))),
                             steps=steps)
 
@@ -193,8 +176,8 @@ def test_a_bad_stacked_parameter_is_refused_on_construction(kw, name, text):
 @pytest.mark.parametrize("law, plant, name, text", [
     (PartialFormLaw(L=2, phi0=[[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]]), None, "phi0", "shape (1, 2)"),
     (PartialFormLaw(L=2, phi0=[[1.0, 0.0, 0.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
-                               [0.0, 0.0, 1.0, 0.0, 0.0, 0.0]]), Coupled(), "phi0", "shape (2, 4)"),
-    (PartialFormLaw(L=2, reset="component", phi_reset=(0.5, 0.5, 0.5)), Coupled(), "phi_reset", "(2,)"),
+                               [0.0, 0.0, 1.0, 0.0, 0.0, 0.0]]), CoupledLagged(), "phi0", "shape (2, 4)"),
+    (PartialFormLaw(L=2, reset="component", phi_reset=(0.5, 0.5, 0.5)), CoupledLagged(), "phi_reset", "(2,)"),
     (FullFormLaw(Ly=1, Lu=1), Wide(), "plant channels", "square plant"),
 ])
 def test_channels_the_law_cannot_take_are_refused_before_the_first_step(law, plant, name, text):

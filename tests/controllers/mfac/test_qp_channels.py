@@ -11,6 +11,7 @@ import math
 
 import numpy as np
 import pytest
+from channel_parts import CoupledLagged
 
 import toolbox
 from toolbox.controllers import ConstrainedIMFAPC, ConstrainedPredictiveLaw, PredictiveLaw
@@ -20,33 +21,18 @@ from toolbox.controllers.mfac.qp_batch import BatchedPredictiveQP
 from toolbox.controllers.solvers import Fallback, SolverStatus, clip_to_feasible
 from toolbox.errors import ParameterError
 from toolbox.network import BernoulliDoS, Network, UniformQuantizer
-from toolbox.plants import ChannelReference, Constant, HistoryPlant, SquareWave
+from toolbox.plants import ChannelReference, Constant, SquareWave
 
 #: As the single-channel tests (test_qp.py): the QP's step within 1e-6 of law (22) when no bound is
 #: active (Clarabel at 1e-10), and a solution at most 1e-7 outside a hard bound.
 LAW_TOL, BOUND_TOL = 1e-6, 1e-7
 
 
-@dataclasses.dataclass(frozen=True)
-class Coupled(HistoryPlant):
-    """A coupled nonlinear 2 × 2 plant, diagonally dominant, with an input lag on channel 0."""
 
-    @property
-    def ny(self):
-        return 2
-
-    @property
-    def nu(self):
-        return 2
-
-    def step(self, t, y, u):
-        y1, y2, u1, u2 = y[t, :, 0], y[t, :, 1], u[t, :, 0], u[t, :, 1]
-        return np.stack([0.6 * y1 + 0.1 * np.sin(y2) + u1 + 0.3 * u2 + 0.2 * u[t - 1, :, 0],
-                         0.5 * y2 - 0.1 * y1 + 0.2 * u1 + 0.8 * u2], axis=1)
 
 
 def _scenario(steps=200, network=None):
-    return toolbox.Scenario(plant=Coupled(), reference=ChannelReference((SquareWave(1.0, 100), Constant(0.5))),
+    return toolbox.Scenario(plant=CoupledLagged(), reference=ChannelReference((SquareWave(1.0, 100), Constant(0.5))),
                             network=network or Network(BernoulliDoS(1.0), UniformQuantizer(step=(1e-3, 1e-3))),
                             steps=steps)
 
