@@ -531,6 +531,46 @@ TARGETS: dict[str, dict] = {
         path="toolbox/studies/sweep_figures.py",
         tests=["tests/studies/test_sweep_plots.py"],
     ),
+    # --- added with several channels; not measured yet (MUTATION.md) ---------------------------------------------
+    "channels": dict(  # per-channel parameters
+        path="toolbox/channels.py",
+        tests=["tests/test_channels.py", "tests/controllers/mfac/test_mfac_channels.py",
+               "tests/controllers/classic/test_classic_channels.py"],
+    ),
+    "coupling": dict(  # the block layout of a data-driven law's channels
+        path="toolbox/controllers/mfac/coupling.py",
+        tests=["tests/controllers/mfac/test_mfac_channels.py"],
+    ),
+    "pseudo_gradient": dict(  # the stacked estimator of the forms
+        path="toolbox/controllers/mfac/pseudo_gradient.py",
+        tests=["tests/controllers/mfac/test_forms_channels.py", "tests/controllers/mfac/test_forms.py",
+               "tests/reference/test_reference_forms_mimo.py"],
+    ),
+    "form_run": dict(  # the forms' run
+        path="toolbox/controllers/mfac/form_run.py",
+        tests=["tests/controllers/mfac/test_forms_channels.py", "tests/controllers/mfac/test_forms.py",
+               "tests/reference/test_reference_forms_mimo.py", "tests/reference/test_reference_forms.py"],
+    ),
+    "qp_bounds": dict(  # the constrained step's bounds per channel
+        path="toolbox/controllers/mfac/qp_bounds.py",
+        tests=["tests/controllers/mfac/test_qp_channels.py"],
+    ),
+    "book": dict(  # the MFAC book's MIMO plants
+        path="toolbox/plants/book.py",
+        tests=["tests/reference/test_reference_mimo_plants.py"],
+    ),
+    "process": dict(  # the quadruple tank and the CSTR
+        path="toolbox/plants/process.py",
+        tests=["tests/plants/test_process.py", "tests/test_scenarios.py"],
+    ),
+    "realization": dict(  # transfer-function matrices as state space
+        path="toolbox/plants/realization.py",
+        tests=["tests/plants/test_realization.py"],
+    ),
+    "batching": dict(  # grid points as one batch
+        path="toolbox/studies/batching.py",
+        tests=["tests/studies/test_batching.py"],
+    ),
 }
 #: Modules with no function body to mutate (re-exports, the version string, ``python -m toolbox``).
 NOTHING_TO_MUTATE = [

@@ -95,8 +95,6 @@ CS_MESSAGES = [
     (dict(system=control.ss(0.5, 1, 1, 0, None)),
      "invalid system.dt=None: expected a discrete-time system (dt True or > 0), or a continuous-time one "
      "(dt = 0) with the plant's dt="),
-    (dict(system=control.ss(np.eye(2) * 0.5, np.eye(2), np.eye(2), np.zeros((2, 2)), True)),
-     "invalid system='2 inputs, 2 outputs': expected a SISO system"),
     (dict(system=control.ss(np.eye(2) * 0.5, [[1], [0]], [[1, 0]], 0, True), x0=[1, 2, 3]),
      "invalid x0=(3,): expected a vector of length 2"),
 ]
@@ -214,9 +212,7 @@ def test_more_of_what_the_adapter_accepts_and_refuses():
     import re
 
     simo = control.ss(0.5, 1.0, [[1.0], [2.0]], [[0.0], [0.0]], True)
-    with pytest.raises(ParameterError, match="^" + re.escape(
-            "invalid system='1 inputs, 2 outputs': expected a SISO system") + "$"):
-        ControlSystemPlant(simo)
+    assert (ControlSystemPlant(simo).ny, ControlSystemPlant(simo).nu) == (2, 1)  # channels are taken as they are
     two = control.ss(np.eye(2) * 0.5, [[1.0], [0.0]], [[1.0, 0.0]], 0.0, True)
     np.testing.assert_array_equal(ControlSystemPlant(two, x0=[[1.0], [2.0]]).x0, [1.0, 2.0])  # a column is a vector
     np.testing.assert_array_equal(ControlSystemPlant(control.ss(0.5, 1.0, 1.0, 0.0, True), x0=3.0).x0, [3.0])

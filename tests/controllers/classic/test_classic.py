@@ -426,14 +426,15 @@ def test_lqi_holds_the_integral_only_at_a_bound_it_would_push_further():
     # columns: high & pushing up, high & pushing down, low & pushing down, low & pushing up, inside the bounds
     z0 = np.array([100.0, 100.0, -100.0, -100.0, 0.0])
     y = np.array([-0.1, 0.1, 0.1, -0.1, -0.1])  # e = y*(t+1) - y(t) with y* = 0: +0.1, -0.1, -0.1, +0.1, +0.1
-    run.z = z0.copy()
+    run.z = z0.reshape(run.z.shape).copy()  # the run keeps one integrator per output: (B, 1) here
     y_hat = np.zeros((4, 5))
     y_hat[1] = y
     u = run.step(1, y_hat, np.diff(y_hat, axis=0, prepend=0.0), np.zeros((5, 5)), np.zeros(6))
     np.testing.assert_array_equal(u[:4], [1.0, 1.0, -1.0, -1.0])
     assert -1.0 < u[4] < 1.0
     error = -y
-    np.testing.assert_array_equal(run.z, [z0[0], z0[1] + error[1], z0[2], z0[3] + error[3], z0[4] + error[4]])
+    np.testing.assert_array_equal(run.z.reshape(-1),
+                                  [z0[0], z0[1] + error[1], z0[2], z0[3] + error[3], z0[4] + error[4]])
     np.testing.assert_array_equal(run.z_log[1], z0)
 
 

@@ -360,7 +360,7 @@ FORM_MESSAGES = [  # (law, keywords, the whole message)
     (PartialFormLaw, {"reset": "component", "phi_reset": 0.0},
      "invalid phi_reset=0.0: expected a nonzero real number"),
     (PartialFormLaw, {"reset": "component", "phi_reset": "a"},
-     "invalid phi_reset='a': expected a nonzero real number"),
+     "invalid phi_reset='a': expected a nonzero real number (or one per channel)"),
     (FullFormLaw, {"reset": "component", "phi_reset": -0.5},
      "invalid phi_reset=-0.5: expected a value of the sign of phi0's component 2"),
     (PartialFormLaw, {"u_min": float("nan")}, "invalid u_min=nan: expected a finite real number"),

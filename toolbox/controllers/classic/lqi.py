@@ -161,7 +161,8 @@ class LQILaw(Law):
         ny, nu = C.shape[0], B.shape[1]
         low, high = (channel_values(k, getattr(self, k), nu, what="input") for k in ("u_min", "u_max"))
         if not np.all(low < high):
-            raise ParameterError("u_min", self.u_min, f"< u_max = {self.u_max} (on every input)")
+            where = " (on every input)" if nu > 1 else ""
+            raise ParameterError("u_min", self.u_min, f"< u_max = {self.u_max}{where}")
         if np.any(D != 0.0):
             raise ParameterError("model.D", float(D[0, 0]) if D.size == 1 else D.tolist(),
                                  "0 (a strictly proper model)")

@@ -211,7 +211,8 @@ class PIDLaw(Law):
         gains = [_loop_gains(k, values, None if tuned is None else tuned[k]) for k in range(loops or 1)]
         for k, g in enumerate(gains):
             if not g["u_min"] < g["u_max"]:
-                raise ParameterError("u_min", self.u_min, f"< u_max = {self.u_max} (in every loop; not in loop {k})")
+                where = f" (in every loop; not in loop {k})" if len(gains) > 1 else ""
+                raise ParameterError("u_min", self.u_min, f"< u_max = {self.u_max}{where}")
         object.__setattr__(self, "_loops", loops)
         object.__setattr__(self, "_pairs", pairs)
         object.__setattr__(self, "_channels", channels)

@@ -162,12 +162,17 @@ class FormLaw(Law):
             if isinstance(self.phi_reset, numbers.Real) and not isinstance(self.phi_reset, bool):
                 value = check_real("phi_reset", self.phi_reset, nonzero=True)
                 values = np.array([value])
-            else:
+            elif isinstance(self.phi_reset, (list, tuple, np.ndarray)):
                 value = check_vector("phi_reset", self.phi_reset)
                 values = np.array(value)
+            else:
+                raise ParameterError("phi_reset", self.phi_reset, "a nonzero real number (or one per channel)")
             if values.size > 1 and values.size != diagonal.size and diagonal.size > 1:
                 raise ParameterError("phi_reset", self.phi_reset, f"a number or one per channel ({diagonal.size})")
             if np.any(values == 0.0) or np.any(np.sign(values) != np.sign(diagonal)):
+                if diagonal.size == 1:  # one channel: the component's sign
+                    raise ParameterError("phi_reset", self.phi_reset,
+                                         f"a value of the sign of phi0's component {key + 1}")
                 raise ParameterError("phi_reset", self.phi_reset, "nonzero values of the signs of phi0's component "
                                                                   f"{key + 1} (the key block's diagonal)")
             set_field(self, "phi_reset", value)
