@@ -378,7 +378,6 @@ TARGETS: dict[str, dict] = {
     "compare": dict(  # toolbox.compare: one scenario, several controllers, common seeds
         path="toolbox/studies/compare.py",
         tests=["tests/studies/test_compare.py", "tests/studies/test_paired.py", "tests/test_results_export.py"],
-        sample="*__mutmut_*[05]",  # ~20 %: each compare test runs closed loops (~30 s per surviving mutant)
     ),
     "tables": dict(  # mean ± half-width tables, Markdown / LaTeX
         path="toolbox/studies/tables.py",
