@@ -201,16 +201,46 @@ def test_compare_labels_the_controllers_and_keeps_the_level(short_paper):
     """Each controller's rows carry its key (a controller whose own label differs gets the key);
     the tables hold the metrics asked for at the confidence asked for."""
     cmp = toolbox.compare(dataclasses.replace(short_paper, steps=30), [MFAC.paper(label="first"), PID.paper()],
-                          seeds=range(3), metrics=["mae"], confidence=0.8)
-    assert cmp.labels == ["first", "PID"] and cmp.baseline == "first" and cmp.metrics == ("mae",)
+                          seeds=range(3), metrics=["rmse"], confidence=0.8)
+    assert cmp.labels == ["first", "PID"] and cmp.baseline == "first" and cmp.metrics == ("rmse",)
     assert cmp.confidence == 0.8 and list(cmp.results) == ["first", "PID"]
-    assert [c for c in cmp.summary.columns if c.endswith("_mean")] == ["mae_mean"]
-    assert list(cmp.paired["metric"]) == ["mae"]
-    d = cmp.rows.set_index(["controller", "seed"])["mae"]
+    assert [c for c in cmp.summary.columns if c.endswith("_mean")] == ["rmse_mean"]
+    assert list(cmp.paired["metric"]) == ["rmse"]
+    assert list(cmp.rows.index) == list(range(6))  # one row per controller and seed, numbered through
+    d = cmp.rows.set_index(["controller", "seed"])["rmse"]
     diff = (d.loc["PID"] - d.loc["first"]).to_numpy()
     from scipy import stats
 
-    half = stats.t.ppf(0.9, 2) * diff.std(ddof=1) / np.sqrt(3)
-    assert cmp.paired["ci"].iloc[0] == pytest.approx(half, rel=1e-12)
+    t = stats.t.ppf(0.9, 2)
+    assert cmp.paired["ci"].iloc[0] == pytest.approx(t * diff.std(ddof=1) / np.sqrt(3), rel=1e-12)
+    pid = d.loc["PID"].to_numpy()
+    assert cmp.summary["rmse_ci"].iloc[1] == pytest.approx(t * pid.std(ddof=1) / np.sqrt(3), rel=1e-12)
     keyed = toolbox.compare(dataclasses.replace(short_paper, steps=30), {"x": MFAC.paper(label="other")}, seeds=1)
     assert keyed.results["x"].controller == "x"
+
+
+def test_compare_shows_its_progress_in_steps(short_paper, capsys):
+    toolbox.compare(dataclasses.replace(short_paper, steps=20), {"a": MFAC.paper()}, seeds=1, progress="lines")
+    err = capsys.readouterr().err
+    assert err.splitlines()[-1].startswith("compare: 100 % (20/20 steps, ")
+
+
+def test_the_summary_without_intervals_uses_the_digits_asked_for():
+    cmp = _hand_made()
+    cmp.summary["mae_ci"] = np.nan
+    assert list(cmp.summary_table(digits=2)["mae"]) == ["1.2", "0.75"]
+
+
+def test_write_makes_the_folders_it_needs(tmp_path):
+    paths = _hand_made().write(tmp_path / "a" / "b", formats=("md",))
+    assert paths["md"].parent == tmp_path / "a" / "b" and paths["md"].is_file()
+
+
+def test_the_differences_figure_draws_each_interval_and_the_zero_line():
+    fig = _hand_made().plot_differences("mae")
+    ax = fig.axes[0]
+    bars = ax.containers[0]
+    assert bars.has_xerr and not bars.has_yerr
+    assert [cap.get_markersize() for cap in bars[1]] == [6.0, 6.0]  # capsize 3
+    zero = [line for line in ax.lines if list(line.get_xdata()) == [0.0, 0.0]]
+    assert len(zero) == 1 and zero[0].get_linestyle() == "--"
