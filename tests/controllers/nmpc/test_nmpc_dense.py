@@ -81,3 +81,29 @@ def test_an_infeasible_step_falls_back_and_is_recorded():
     u[6] = run.step(6, y_hat, None, seen, y_star)
     assert run.records.status[5, 0] == SolverStatus.OPTIMAL and run.records.status[6, 0] == SolverStatus.INFEASIBLE
     assert run.records.fallback[6, 0] == toolbox.controllers.solvers.Fallback.PLAN
+
+
+def test_the_batch_solver_solves_the_rows_asked_for_and_leaves_the_others():
+    """``solve(rows)`` and ``solve_single(b)`` (the retries after a failed step) touch only those rows,
+    each to what a full solve of its parameters gives; ``ok`` says optimal and finite."""
+    law = NMPCLaw(model=LTIModel(SYS3), N=10, q=1.0, w=0.1, solver="dense", **BOUNDS)
+    sv = law.start(3, 20).sv
+    assert sv.method == "dense"
+    rng = np.random.default_rng(1)
+    sv.P[:] = rng.normal(0.0, 0.2, sv.P.shape)
+    sv.solve()
+    first = sv.X.copy()
+    assert sv.ok.all() and (sv.status == SolverStatus.OPTIMAL).all()
+    sv.P[1] += 0.1
+    sv.P[2] -= 0.1
+    sv.solve(np.array([1]))
+    np.testing.assert_array_equal(sv.X[[0, 2]], first[[0, 2]])
+    assert not np.array_equal(sv.X[1], first[1])
+    sv.solve_single(2)
+    assert not np.array_equal(sv.X[2], first[2])
+    np.testing.assert_array_equal(sv.X[0], first[0])
+    again = law.start(3, 20).sv
+    again.P[:] = sv.P
+    again.solve()
+    np.testing.assert_allclose(again.X, sv.X, rtol=1e-12, atol=1e-12)
+    assert sv.ok.all()
