@@ -244,3 +244,61 @@ def test_the_differences_figure_draws_each_interval_and_the_zero_line():
     assert [cap.get_markersize() for cap in bars[1]] == [6.0, 6.0]  # capsize 3
     zero = [line for line in ax.lines if list(line.get_xdata()) == [0.0, 0.0]]
     assert len(zero) == 1 and zero[0].get_linestyle() == "--"
+
+
+def test_the_display_defaults():
+    """Four significant digits in the summary and three in the differences where no row has an
+    interval; the summary shows the comparison's metrics only; files named ``comparison.*``."""
+    cmp = _hand_made()
+    cmp.summary["mae_mean"] = [1.23456, 0.5]
+    cmp.summary["mae_ci"] = np.nan
+    cmp.summary["rmse_mean"], cmp.summary["rmse_ci"] = [2.0, 1.0], [0.1, 0.1]  # not among cmp.metrics
+    table = cmp.summary_table()
+    assert list(table.columns) == ["controller", "mae", "runs", "diverged"]
+    assert list(table["mae"]) == ["1.235", "0.5"]
+    cmp.paired["difference"], cmp.paired["ci"] = [-0.123456, np.nan], np.nan
+    assert list(cmp.paired_table()["difference"]) == ["-0.123", "n/a"]
+
+
+def test_write_by_default_writes_every_format_under_the_stem_comparison(tmp_path):
+    paths = _hand_made().write(tmp_path)
+    assert sorted(p.name for p in paths.values()) == ["comparison.md", "comparison.tex", "comparison_paired.csv",
+                                                      "comparison_runs.csv", "comparison_summary.csv"]
+    assert list(pd.read_csv(paths["summary.csv"]).columns) == ["controller", "mae_mean", "mae_ci", "runs",
+                                                               "diverged"]  # no index column
+
+
+def test_the_differences_figure_by_default_and_its_size():
+    cmp = _hand_made()
+    cmp.metrics = ("mae", "rmse")
+    with pytest.raises(ConfigurationError, match=r"^no paired differences of metric 'itae'; metrics: mae, rmse$"):
+        cmp.plot_differences("itae")
+    fig = cmp.plot_differences()  # mae, one row
+    assert fig.get_size_inches()[1] == pytest.approx(0.45 * 1 + 1.2)
+    ax = fig.axes[0]
+    bars = ax.containers[0]
+    assert bars[0].get_marker() == "o" and bars[0].get_linestyle() == "None"
+    assert list(bars[2][0].get_linewidths()) == [1.0]
+    zero = next(line for line in ax.lines if list(line.get_xdata()) == [0.0, 0.0])
+    assert zero.get_color() == "k" and zero.get_linewidth() == 0.8
+
+
+def test_plot_draws_the_signal_of_the_realization_asked_for(comparison):
+    fig = comparison.plot(title="T")
+    assert fig.axes[0].get_title() == "T" or fig._suptitle.get_text() == "T"
+    res = comparison.results["IMFAPC"]
+    drawn = [line.get_ydata() for line in fig.axes[0].lines]
+    assert any(np.array_equal(d, res.y[0], equal_nan=True) for d in drawn)  # y of realization 0 by default
+    second = comparison.plot("u", realization=2)
+    assert any(np.array_equal(line.get_ydata(), res.u[2], equal_nan=True) for line in second.axes[0].lines)
+
+
+def test_compare_is_quiet_by_default_and_names_what_is_not_a_controller(short_paper, capsys):
+    cmp = toolbox.compare(dataclasses.replace(short_paper, steps=10), {"a": MFAC.paper()}, seeds=[3, 5])
+    assert capsys.readouterr().err == ""
+    assert cmp.scenario == dataclasses.replace(short_paper, steps=10) and list(cmp.seeds) == [3, 5]
+    with pytest.raises(ParameterError, match="^" + re.escape(
+            "invalid controllers[None]='str': expected a toolbox Controller") + "$"):
+        toolbox.compare(short_paper, [MFAC.paper(), "x"], seeds=1)
+    with pytest.raises(ConfigurationError, match="^compare: no controllers$"):
+        toolbox.compare(short_paper, [], seeds=1)
