@@ -275,6 +275,9 @@ def test_the_differences_figure_by_default_and_its_size():
         cmp.plot_differences("itae")
     fig = cmp.plot_differences()  # mae, one row
     assert fig.get_size_inches()[1] == pytest.approx(0.45 * 1 + 1.2)
+    two = _hand_made()
+    two.paired = pd.concat([two.paired.iloc[:1], two.paired.iloc[:1].assign(controller="C")], ignore_index=True)
+    assert two.plot_differences().get_size_inches()[1] == pytest.approx(0.45 * 2 + 1.2)  # 0.45 in per row
     ax = fig.axes[0]
     bars = ax.containers[0]
     assert bars[0].get_marker() == "o" and bars[0].get_linestyle() == "None"
@@ -285,7 +288,7 @@ def test_the_differences_figure_by_default_and_its_size():
 
 def test_plot_draws_the_signal_of_the_realization_asked_for(comparison):
     fig = comparison.plot(title="T")
-    assert fig.axes[0].get_title() == "T" or fig._suptitle.get_text() == "T"
+    assert fig.get_suptitle() == "T"
     res = comparison.results["IMFAPC"]
     drawn = [line.get_ydata() for line in fig.axes[0].lines]
     assert any(np.array_equal(d, res.y[0], equal_nan=True) for d in drawn)  # y of realization 0 by default
