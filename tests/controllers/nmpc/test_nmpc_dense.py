@@ -107,3 +107,18 @@ def test_the_batch_solver_solves_the_rows_asked_for_and_leaves_the_others():
     again.solve()
     np.testing.assert_allclose(again.X, sv.X, rtol=1e-12, atol=1e-12)
     assert sv.ok.all()
+
+
+def test_the_condensed_qp_refuses_with_the_whole_message():
+    import re
+
+    from toolbox.controllers.nmpc.dense import condensed_qp
+
+    message = ("invalid solver='dense': expected a model linear in its inputs and measurements (LTIModel, a linear "
+               "StateSpaceModel): this model makes the problem nonlinear")
+    with pytest.raises(ParameterError, match="^" + re.escape(message) + "$"):
+        NMPCLaw(model=PaperModel(), solver="dense")
+    multiple = NMPCLaw(model=LTIModel(SYS3), N=5, solver="ipopt", shooting="multiple").start(1, 10).pb
+    with pytest.raises(ParameterError, match="^" + re.escape(
+            "invalid shooting='multiple': expected 'single' for solver='dense' (a condensed QP)") + "$"):
+        condensed_qp(multiple)
