@@ -215,16 +215,107 @@ def test_compare_labels_the_controllers_and_keeps_the_level(short_paper):
     """Each controller's rows carry its key (a controller whose own label differs gets the key);
     the tables hold the metrics asked for at the confidence asked for."""
     cmp = toolbox.compare(dataclasses.replace(short_paper, steps=30), [MFAC.paper(label="first"), PID.paper()],
-                          seeds=range(3), metrics=["mae"], confidence=0.8)
-    assert cmp.labels == ["first", "PID"] and cmp.baseline == "first" and cmp.metrics == ("mae",)
+                          seeds=range(3), metrics=["rmse"], confidence=0.8)
+    assert cmp.labels == ["first", "PID"] and cmp.baseline == "first" and cmp.metrics == ("rmse",)
     assert cmp.confidence == 0.8 and list(cmp.results) == ["first", "PID"]
-    assert [c for c in cmp.summary.columns if c.endswith("_mean")] == ["mae_mean"]
-    assert list(cmp.paired["metric"]) == ["mae"]
-    d = cmp.rows.set_index(["controller", "seed"])["mae"]
+    assert [c for c in cmp.summary.columns if c.endswith("_mean")] == ["rmse_mean"]
+    assert list(cmp.paired["metric"]) == ["rmse"]
+    assert list(cmp.rows.index) == list(range(6))  # one row per controller and seed, numbered through
+    d = cmp.rows.set_index(["controller", "seed"])["rmse"]
     diff = (d.loc["PID"] - d.loc["first"]).to_numpy()
     from scipy import stats
 
-    half = stats.t.ppf(0.9, 2) * diff.std(ddof=1) / np.sqrt(3)
-    assert cmp.paired["ci"].iloc[0] == pytest.approx(half, rel=1e-12)
+    t = stats.t.ppf(0.9, 2)
+    assert cmp.paired["ci"].iloc[0] == pytest.approx(t * diff.std(ddof=1) / np.sqrt(3), rel=1e-12)
+    pid = d.loc["PID"].to_numpy()
+    assert cmp.summary["rmse_ci"].iloc[1] == pytest.approx(t * pid.std(ddof=1) / np.sqrt(3), rel=1e-12)
     keyed = toolbox.compare(dataclasses.replace(short_paper, steps=30), {"x": MFAC.paper(label="other")}, seeds=1)
     assert keyed.results["x"].controller == "x"
+
+
+def test_compare_shows_its_progress_in_steps(short_paper, capsys):
+    toolbox.compare(dataclasses.replace(short_paper, steps=20), {"a": MFAC.paper()}, seeds=1, progress="lines")
+    err = capsys.readouterr().err
+    assert err.splitlines()[-1].startswith("compare: 100 % (20/20 steps, ")
+
+
+def test_the_summary_without_intervals_uses_the_digits_asked_for():
+    cmp = _hand_made()
+    cmp.summary["mae_ci"] = np.nan
+    assert list(cmp.summary_table(digits=2)["mae"]) == ["1.2", "0.75"]
+
+
+def test_write_makes_the_folders_it_needs(tmp_path):
+    paths = _hand_made().write(tmp_path / "a" / "b", formats=("md",))
+    assert paths["md"].parent == tmp_path / "a" / "b" and paths["md"].is_file()
+
+
+def test_the_differences_figure_draws_each_interval_and_the_zero_line():
+    fig = _hand_made().plot_differences("mae")
+    ax = fig.axes[0]
+    bars = ax.containers[0]
+    assert bars.has_xerr and not bars.has_yerr
+    assert [cap.get_markersize() for cap in bars[1]] == [6.0, 6.0]  # capsize 3
+    zero = [line for line in ax.lines if list(line.get_xdata()) == [0.0, 0.0]]
+    assert len(zero) == 1 and zero[0].get_linestyle() == "--"
+
+
+def test_the_display_defaults():
+    """Four significant digits in the summary and three in the differences where no row has an
+    interval; the summary shows the comparison's metrics only; files named ``comparison.*``."""
+    cmp = _hand_made()
+    cmp.summary["mae_mean"] = [1.23456, 0.5]
+    cmp.summary["mae_ci"] = np.nan
+    cmp.summary["rmse_mean"], cmp.summary["rmse_ci"] = [2.0, 1.0], [0.1, 0.1]  # not among cmp.metrics
+    table = cmp.summary_table()
+    assert list(table.columns) == ["controller", "mae", "runs", "diverged"]
+    assert list(table["mae"]) == ["1.235", "0.5"]
+    cmp.paired["difference"], cmp.paired["ci"] = [-0.123456, np.nan], np.nan
+    assert list(cmp.paired_table()["difference"]) == ["-0.123", "n/a"]
+
+
+def test_write_by_default_writes_every_format_under_the_stem_comparison(tmp_path):
+    paths = _hand_made().write(tmp_path)
+    assert sorted(p.name for p in paths.values()) == ["comparison.md", "comparison.tex", "comparison_paired.csv",
+                                                      "comparison_runs.csv", "comparison_summary.csv"]
+    assert list(pd.read_csv(paths["summary.csv"]).columns) == ["controller", "mae_mean", "mae_ci", "runs",
+                                                               "diverged"]  # no index column
+
+
+def test_the_differences_figure_by_default_and_its_size():
+    cmp = _hand_made()
+    cmp.metrics = ("mae", "rmse")
+    with pytest.raises(ConfigurationError, match=r"^no paired differences of metric 'itae'; metrics: mae, rmse$"):
+        cmp.plot_differences("itae")
+    fig = cmp.plot_differences()  # mae, one row
+    assert fig.get_size_inches()[1] == pytest.approx(0.45 * 1 + 1.2)
+    two = _hand_made()
+    two.paired = pd.concat([two.paired.iloc[:1], two.paired.iloc[:1].assign(controller="C")], ignore_index=True)
+    assert two.plot_differences().get_size_inches()[1] == pytest.approx(0.45 * 2 + 1.2)  # 0.45 in per row
+    ax = fig.axes[0]
+    bars = ax.containers[0]
+    assert bars[0].get_marker() == "o" and bars[0].get_linestyle() == "None"
+    assert list(bars[2][0].get_linewidths()) == [1.0]
+    zero = next(line for line in ax.lines if list(line.get_xdata()) == [0.0, 0.0])
+    assert zero.get_color() == "k" and zero.get_linewidth() == 0.8
+
+
+def test_plot_draws_the_signal_of_the_realization_asked_for(comparison):
+    fig = comparison.plot(title="T")
+    assert fig.get_suptitle() == "T"
+    res = comparison.results["IMFAPC"]
+    drawn = [line.get_ydata() for line in fig.axes[0].lines]
+    assert any(np.array_equal(d, res.y[0], equal_nan=True) for d in drawn)  # y of realization 0 by default
+    second = comparison.plot("u", realization=2)
+    assert any(np.array_equal(line.get_ydata(), res.u[2], equal_nan=True) for line in second.axes[0].lines)
+
+
+def test_compare_is_quiet_by_default_and_names_what_is_not_a_controller(short_paper, capsys):
+    cmp = toolbox.compare(dataclasses.replace(short_paper, steps=10), {"a": MFAC.paper()}, seeds=[3, 5])
+    assert capsys.readouterr().err == ""
+    assert cmp.scenario == dataclasses.replace(short_paper, steps=10) and list(cmp.seeds) == [3, 5]
+    with pytest.raises(ParameterError, match="^" + re.escape(
+            "invalid controllers[None]='str': expected a toolbox Controller") + "$"):
+        toolbox.compare(short_paper, [MFAC.paper(), "x"], seeds=1)
+    with pytest.raises(ConfigurationError, match="^compare: no controllers$"):
+        toolbox.compare(short_paper, [], seeds=1)
