@@ -122,3 +122,13 @@ def test_the_condensed_qp_refuses_with_the_whole_message():
     with pytest.raises(ParameterError, match="^" + re.escape(
             "invalid shooting='multiple': expected 'single' for solver='dense' (a condensed QP)") + "$"):
         condensed_qp(multiple)
+
+
+@pytest.mark.parametrize("bound", [{"u_max": 0.4}, {"u_min": -0.4}], ids=["upper", "lower"])
+def test_a_bound_on_one_side_only_holds_on_the_dense_path(bound):
+    """An input bound given on one side (the other infinite) is a row of the condensed QP like two are."""
+    res = toolbox.simulate(scenario(steps=60), nmpc("dense", **bound), seeds=[0])
+    u = res.u[0, 5:]
+    side = u.max() if "u_max" in bound else -u.min()
+    assert side <= 0.4 + 1e-12
+    assert np.isclose(side, 0.4)  # the bound is reached: it acts
