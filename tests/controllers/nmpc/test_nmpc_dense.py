@@ -132,3 +132,5 @@ def test_a_bound_on_one_side_only_holds_on_the_dense_path(bound):
     side = u.max() if "u_max" in bound else -u.min()
     assert side <= 0.4 + 1e-12
     assert np.isclose(side, 0.4)  # the bound is reached: it acts
+    ipopt = toolbox.simulate(scenario(steps=60), nmpc("ipopt", **bound), seeds=[0])
+    assert np.max(np.abs(res.u - ipopt.u)) < 1e-8  # constrained, not clipped afterwards
