@@ -90,6 +90,8 @@ class _MFACRun(DataDrivenRun):
             self._reference_blocks = L.reference(y_star)
             self._reference = y_star
         error = self._reference_blocks[t + 1] - y_hat_t  # (B, K, p)
-        weight = self._lam_blocks + squared_norm(phi, self.config.norm, blocks=not L.single)  # (B, K, 1, q)
+        if L.single:  # phi / (lam + phi^2) * e: the same terms, without the helpers' pass-through calls
+            return phi / (self._lam_blocks + phi * phi) * error
+        weight = self._lam_blocks + squared_norm(phi, self.config.norm, blocks=True)  # (B, K, 1, q)
         # Φ^T e / weight, the outputs added in order (one output: the term itself)
         return L.sum_outputs(phi / weight * L.column(error))

@@ -338,6 +338,10 @@ class DataDrivenRun(LawRun):
         """Update the PPD estimate with ``Δy_hat(t)`` and ``Δu(t-1)``; record it and return it
         in the plant's shape (``(B,)`` or ``(B, ny, nu)``)."""
         L = self.layout
+        if L.single:  # the layout's helpers hand a single channel's arrays back: skip the calls
+            self.estimator.update(dy_hat[t], u[t - 1] - u[t - 2])
+            self.phi_log[t] = phi = self.estimator.phi
+            return phi
         self.estimator.update(L.outputs(dy_hat[t]), L.inputs(u[t - 1] - u[t - 2]))
         self.phi_log[t] = phi = L.matrix(self.estimator.phi)
         return phi
@@ -350,7 +354,10 @@ class DataDrivenRun(LawRun):
             u_t = fresh_data_step(self, t, y_hat, dy_hat, u, y_star, arrived)
         else:
             self.estimate(t, dy_hat, u)
-            du = L.plant_inputs(self.increment(t, self.estimator.phi, L.outputs(y_hat[t]), y_star))
+            if L.single:  # as below, without the helpers' calls that hand a single channel's arrays back
+                du = self.increment(t, self.estimator.phi, y_hat[t], y_star)
+            else:
+                du = L.plant_inputs(self.increment(t, self.estimator.phi, L.outputs(y_hat[t]), y_star))
             u_t = u[t - 1] + self._rho * du
         if self._rate is not None:
             u_t = clip_to_feasible(u_t, u[t - 1], *self._rate)
