@@ -155,6 +155,10 @@ def run_loop(scenario: Scenario, controller: Controller, seeds: np.ndarray, bar:
     law_io = _channel_views(law, multi, y_hat, dy_hat, u, y_star, arrived)
     plant_shape = y_row if multi or not getattr(plant, "channel_axis", False) else (batch, 1)
     law_shape = u_row if multi or not getattr(law, "channel_axis", False) else (batch, 1)
+    y_in, u_in = plant_io
+    yh_in, dyh_in, ul_in, ys_in, arr_in = law_io
+    # A (B, 1) result of a channel-axis part in a single-channel loop goes back to (B,)
+    squeeze_u, squeeze_y = law_shape != u_row, plant_shape != y_row
 
     with np.errstate(all="ignore"):  # diverging rows may overflow; they are flagged below
         for t in range(1, steps + 1):
@@ -163,14 +167,14 @@ def run_loop(scenario: Scenario, controller: Controller, seeds: np.ndarray, bar:
             arrived[t] = h_t[t]
             y_c[t], y_hat[t], dy_hat[t] = receiver.receive(t, y[t], h_t[t])
             if t >= first:
-                u_t = law.step(t, *law_io)
+                u_t = law.step(t, yh_in, dyh_in, ul_in, ys_in, arr_in)
                 if getattr(u_t, "shape", None) != law_shape:
                     u_t = _per_realization(u_t, law_shape, "law.step")
-                u[t] = u_t.reshape(u_row)
-                y_next = plant.step(t, *plant_io)
+                u[t] = u_t.reshape(u_row) if squeeze_u else u_t
+                y_next = plant.step(t, y_in, u_in)
                 if getattr(y_next, "shape", None) != plant_shape:  # a (1,) or scalar would broadcast
                     y_next = _per_realization(y_next, plant_shape, "plant.step")
-                y_next = y_next.reshape(y_row) + d_t[t]
+                y_next = (y_next.reshape(y_row) if squeeze_y else y_next) + d_t[t]
                 if not np.abs(y_next).max() <= bound:  # also catches NaN
                     inside = np.abs(y_next) <= bound
                     newly = alive & ~(inside.all(axis=1) if multi else inside)
