@@ -63,3 +63,14 @@ def test_the_machine_memory_is_known_here_and_positive():
                                           (1.5 * 2**30, "1.5 GiB"), (2**60, "1024.0 PiB")])
 def test_format_bytes(nbytes, text):
     assert format_bytes(nbytes) == text
+
+
+def test_shape_text_writes_a_shape_as_python_writes_a_tuple_of_plain_integers():
+    """Error messages name shapes as ``(3,)`` and ``(2, 3)``, also for NumPy integers
+    (whose tuple repr is ``(np.int64(3),)`` under NumPy 2)."""
+    from toolbox.validation import shape_text
+
+    assert shape_text((3,)) == "(3,)"
+    assert shape_text((2, 3)) == "(2, 3)"
+    assert shape_text((np.int64(4),)) == "(4,)"
+    assert shape_text((np.int64(2), np.int64(5))) == "(2, 5)"

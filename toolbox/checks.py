@@ -23,6 +23,7 @@ import numpy as np
 from .controllers.base import Controller, Law
 from .errors import ContractError
 from .plants.base import Plant, PlantRun
+from .validation import shape_text
 
 __all__ = ["check_plant", "check_law"]
 
@@ -92,7 +93,7 @@ def _drive_plant(plant, batch, steps, u, found, what):
         found.append(f"initial_output(1) raised {type(exc).__name__}: {exc}")
         return None
     if y0.shape not in {(), row, row[1:]} or not np.all(np.isfinite(y0)):
-        found.append(f"initial_output(1) for {what} is {y0!r}: expected a finite scalar or shape {_text(row)}")
+        found.append(f"initial_output(1) for {what} is {y0!r}: expected a finite scalar or shape {shape_text(row)}")
         return None
     y[:2] = y0
     seen_y, seen_u, expected = _views(run, row, y, u)
@@ -249,10 +250,6 @@ def _views(run, row: tuple[int, ...], *arrays: np.ndarray):
     return (*arrays, row)
 
 
-def _text(shape: tuple[int, ...]) -> str:
-    return f"({shape[0]},)" if len(shape) == 1 else str(shape)
-
-
 def _takes_arrivals(step) -> bool:
     try:
         inspect.signature(step).bind(0, None, None, None, None, None)
@@ -274,7 +271,7 @@ def _per_row(value: Any, expected: tuple[int, ...], where: str) -> str | None:
     shape = getattr(value, "shape", None)
     if shape != expected:
         return (f"{where} returned shape {shape if shape is not None else type(value).__name__}: "
-                f"expected {_text(expected)}")
+                f"expected {shape_text(expected)}")
     if not np.issubdtype(np.asarray(value).dtype, np.number):
         return f"{where} returned dtype {np.asarray(value).dtype}: expected real numbers"
     if not np.all(np.isfinite(value)):

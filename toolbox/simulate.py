@@ -11,7 +11,7 @@ from .progress import Progress
 from .random import normalize_seeds
 from .results import Results
 from .scenarios import Scenario
-from .validation import check_memory
+from .validation import check_memory, shape_text
 
 __all__ = ["simulate", "run_bytes", "check_run_size", "BYTES_PER_STEP"]
 
@@ -256,15 +256,11 @@ def _per_realization(value, shape: tuple[int, ...], name: str) -> np.ndarray:
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
-        raise ParameterError(name, type(value).__name__, f"{what}, shape {_shape_text(shape)}") from None
+        raise ParameterError(name, type(value).__name__, f"{what}, shape {shape_text(shape)}") from None
     if arr.shape == shape:
         return arr
     raise ParameterError(f"{name} result shape", arr.shape,
-                         f"{_shape_text(shape)}: {what} (a result is never broadcast over the batch)")
-
-
-def _shape_text(shape: tuple[int, ...]) -> str:
-    return f"({shape[0]},)" if len(shape) == 1 else str(shape)
+                         f"{shape_text(shape)}: {what} (a result is never broadcast over the batch)")
 
 
 def _stop_diverged(diverged_at, y, *arrays):

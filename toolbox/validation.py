@@ -17,7 +17,7 @@ import numpy as np
 from .errors import ParameterError
 
 __all__ = ["check_real", "check_int", "check_choice", "check_vector", "set_field", "check_window", "MAX_WINDOW",
-           "machine_memory", "check_memory", "format_bytes"]
+           "machine_memory", "check_memory", "format_bytes", "shape_text"]
 
 #: The largest window length a law accepts (a linearization length, a prediction
 #: horizon, an AR order): a law keeps vectors of it per realization, and records or
@@ -195,6 +195,12 @@ def format_bytes(nbytes: float) -> str:
         nbytes /= 1024
         i += 1
     return f"{nbytes:.0f} bytes" if i == 0 else f"{nbytes:.1f} {units[i]}"
+
+
+def shape_text(shape: tuple[int, ...]) -> str:
+    """An array shape as Python writes a tuple, ``(3,)`` or ``(2, 3)``, whatever the integer
+    type of its entries (NumPy 2 writes ``np.int64(3)`` in a tuple's repr)."""
+    return f"({int(shape[0])},)" if len(shape) == 1 else str(tuple(int(n) for n in shape))
 
 
 def _interval_text(low, high, low_open, high_open, nonzero) -> str:
