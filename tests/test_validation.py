@@ -68,6 +68,8 @@ def test_format_bytes(nbytes, text):
 def test_shape_text_writes_a_shape_as_python_writes_a_tuple_of_plain_integers():
     """Error messages name shapes as ``(3,)`` and ``(2, 3)``, also for NumPy integers
     (whose tuple repr is ``(np.int64(3),)`` under NumPy 2)."""
+    import numpy as np
+
     from toolbox.validation import shape_text
 
     assert shape_text((3,)) == "(3,)"
