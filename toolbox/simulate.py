@@ -6,7 +6,7 @@ import numpy as np
 
 from .controllers.base import Controller, start_law
 from .errors import ParameterError
-from .plants.base import start_plant
+from .plants.base import initial_row, start_plant
 from .progress import Progress
 from .random import normalize_seeds
 from .results import Results
@@ -146,10 +146,10 @@ def run_loop(scenario: Scenario, controller: Controller, seeds: np.ndarray, bar:
     receiver = controller.receiver.start(y_row if multi else batch, steps, quantizer,
                                          **({} if upsilon is None else {"upsilon": upsilon}))
     first = scenario.first_step
-    y[: first + 1] = _initial_output(plant.initial_output(first), y_row)
+    y[: first + 1] = initial_row(plant.initial_output(first), y_row)
     initial_input = scenario.plant.initial_input
     if np.any(np.asarray(initial_input) != 0.0):  # else the zeros stay as allocated
-        u[:first] = _initial_output(initial_input, u_row, "plant.initial_input")
+        u[:first] = initial_row(initial_input, u_row, "plant.initial_input")
     # A part that takes channel axes with one channel sees (..., B, 1) views of the same arrays.
     plant_io = _channel_views(plant, multi, y, u)
     law_io = _channel_views(law, multi, y_hat, dy_hat, u, y_star, arrived)
@@ -232,21 +232,6 @@ def _channel_views(run, multi: bool, *arrays: np.ndarray) -> tuple[np.ndarray, .
     if multi or not getattr(run, "channel_axis", False):
         return arrays
     return tuple(a[..., None] for a in arrays)
-
-
-def _initial_output(value, y_row: tuple[int, ...], name: str = "plant.initial_output") -> np.ndarray:
-    """The plant's initial output (or input) as one row of its history, or a ParameterError."""
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ParameterError(name, type(value).__name__, f"real numbers, shape {y_row}") from None
-    allowed = {(), y_row, y_row[1:]} | ({(1,), (y_row[0], 1)} if len(y_row) == 1 else set())
-    if arr.shape not in allowed:
-        raise ParameterError(f"{name} result shape", arr.shape,
-                             f"a number or shape {' or '.join(str(s) for s in sorted(allowed - {()}, key=len))}")
-    if arr.shape == (y_row[0], 1) and len(y_row) == 1:
-        arr = arr[:, 0]
-    return np.broadcast_to(arr, y_row)
 
 
 def _per_realization(value, shape: tuple[int, ...], name: str) -> np.ndarray:

@@ -36,7 +36,7 @@ import numpy as np
 
 from ..errors import ParameterError, warn_caller
 
-__all__ = ["Plant", "PlantRun", "HistoryPlant", "start_plant"]
+__all__ = ["Plant", "PlantRun", "HistoryPlant", "start_plant", "initial_row"]
 
 
 class PlantRun(abc.ABC):
@@ -159,3 +159,19 @@ def start_plant(plant: Plant, batch: int) -> PlantRun:
                   "return a PlantRun from start(batch), or subclass HistoryPlant (see the Extending page)",
                   DeprecationWarning, once=True)
     return _EarlierContractRun(plant, run)
+
+
+def initial_row(value, y_row: tuple[int, ...], name: str = "plant.initial_output") -> np.ndarray:
+    """The plant's initial output (or input) as one row of its history, shape ``y_row``
+    (``(B,)`` or ``(B, channels)``), or a ParameterError naming ``name``."""
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ParameterError(name, type(value).__name__, f"real numbers, shape {y_row}") from None
+    allowed = {(), y_row, y_row[1:]} | ({(1,), (y_row[0], 1)} if len(y_row) == 1 else set())
+    if arr.shape not in allowed:
+        raise ParameterError(f"{name} result shape", arr.shape,
+                             f"a number or shape {' or '.join(str(s) for s in sorted(allowed - {()}, key=len))}")
+    if arr.shape == (y_row[0], 1) and len(y_row) == 1:
+        arr = arr[:, 0]
+    return np.broadcast_to(arr, y_row)

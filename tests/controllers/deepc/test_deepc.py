@@ -37,6 +37,7 @@ from toolbox.controllers.solvers import Fallback, SolverStatus
 from toolbox.errors import ParameterError
 from toolbox.network import BernoulliDoS, Network, Receiver
 from toolbox.plants import ControlSystemPlant, SquareWave, StateSpace, TransferFunction
+from toolbox.plants.base import HistoryPlant
 from toolbox.serialization import from_dict, to_dict
 
 TIGHT = dict(tol_gap_abs=1e-14, tol_gap_rel=1e-14, tol_feas=1e-14)
@@ -455,3 +456,27 @@ def test_the_reduced_problem_matches_the_literal_one_and_solves_where_it_is_dege
         assert reduced.solved
     assert outcome[3][0] == "optimal" and outcome[3][1] < 1e-10
     assert outcome[6][0] != "optimal" or outcome[6][1] < 1e-6
+
+
+class _LaggedPlant(HistoryPlant):
+    """``y(t+1) = 0.5 y(t) + u(t) + 0.25 u(t-1)`` with ``y = 2`` and ``u = -1`` before the
+    first input: a plant whose data depend on the histories the experiment starts from."""
+
+    initial_input = -1.0
+
+    def initial_output(self, t):
+        return 2.0
+
+    def step(self, t, y, u):
+        return 0.5 * y[t] + u[t] + 0.25 * u[t - 1]
+
+
+def test_experiment_starts_from_the_plant_s_initial_output_and_input_as_the_loop_does():
+    """The data's first outputs follow from the plant's initial output and input (as
+    :func:`toolbox.simulate` starts its histories), not from zeros."""
+    u_d, y_d = Experiment(plant=_LaggedPlant(), length=20, seed=4, t0=3).samples()
+    y_prev, u_prev = 2.0, -1.0
+    for k in range(20):
+        y_next = 0.5 * y_prev + u_d[k] + 0.25 * u_prev
+        assert y_d[k] == y_next
+        y_prev, u_prev = y_next, u_d[k]

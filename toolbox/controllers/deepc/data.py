@@ -37,7 +37,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from ...errors import ParameterError
-from ...plants.base import Plant, start_plant
+from ...plants.base import Plant, initial_row, start_plant
 from ...registry import register
 from ...validation import check_choice, check_int, check_memory, check_real, set_field
 
@@ -86,7 +86,8 @@ class Experiment(OfflineData):
         Standard deviation of white Gaussian noise added to the recorded outputs, >= 0.
     t0 : int, default 1
         Time of the first input (for time-varying plants such as the paper's, whose regime
-        depends on ``t``); the histories before it are zero, as in a simulation.
+        depends on ``t``); the histories before it are the plant's initial output and
+        input, as a simulation starts them.
     """
 
     plant: Plant
@@ -146,8 +147,12 @@ class Experiment(OfflineData):
         # a plant of several channels steps on (time, batch, channel) histories, a SISO one on (time, batch)
         u = np.zeros((t0 + n + 1, 1, nu) if multi else (t0 + n + 1, 1))
         y = np.zeros((t0 + n + 1, 1, ny) if multi else (t0 + n + 1, 1))
-        u[t0 : t0 + n, 0] = self.input_signal().reshape(n, nu) if multi else self.input_signal()
         run = start_plant(self.plant, 1)
+        # the histories before the first input as the simulation loop starts them: the
+        # plant's initial output, and its initial input before t0
+        y[: t0 + 1] = initial_row(run.initial_output(t0), y.shape[1:])
+        u[:t0] = initial_row(self.plant.initial_input, u.shape[1:], "plant.initial_input")
+        u[t0 : t0 + n, 0] = self.input_signal().reshape(n, nu) if multi else self.input_signal()
         views = (y, u) if multi or not getattr(run, "channel_axis", False) else (y[..., None], u[..., None])
         with np.errstate(all="ignore"):
             for t in range(t0, t0 + n):
