@@ -96,7 +96,8 @@ def simulate(scenario: Scenario, controller: Controller, seeds=1, *, progress=Fa
 
 def run_loop(scenario: Scenario, controller: Controller, seeds: np.ndarray, bar: Progress, *,
              arrivals: np.ndarray | None = None, disturbance: np.ndarray | None = None,
-             quantizer=None, upsilon: np.ndarray | None = None, runs: tuple[int, ...] | None = None) -> Results:
+             quantizer=None, upsilon: np.ndarray | None = None, runs: tuple[int, ...] | None = None,
+             law_values: dict[str, np.ndarray] | None = None) -> Results:
     """:func:`simulate` on checked arguments, reporting each step to ``bar`` (``compare``
     shares one bar between its controllers).
 
@@ -110,7 +111,9 @@ def run_loop(scenario: Scenario, controller: Controller, seeds: np.ndarray, bar:
     gives the sizes of the runs side by side in the batch (consecutive realizations):
     a run whose realizations have all diverged would have ended its loop, so its bits
     per sample are those counted until then, not the levels the loop goes on to send
-    for its stopped rows while the others go on.
+    for its stopped rows while the others go on. ``law_values`` (name -> ``(B,)``) gives
+    the law one value per realization of some of its numbers
+    (:meth:`~toolbox.controllers.LawRun.take_realization_values`).
     """
     batch, steps = seeds.size, scenario.steps
     ny, nu = scenario.plant.ny, scenario.plant.nu
@@ -118,6 +121,8 @@ def run_loop(scenario: Scenario, controller: Controller, seeds: np.ndarray, bar:
     y_row, u_row = ((batch, ny), (batch, nu)) if multi else ((batch,), (batch,))
     check_run_size(steps, batch * max(ny, nu), controller.horizon)
     law = start_law(controller, batch, steps, ny, nu)  # refuses channels the law cannot take, before any step
+    if law_values:
+        law.take_realization_values(law_values)
     if arrivals is None:
         arrivals = scenario.network.arrivals(seeds, steps, ny)
     if disturbance is None:

@@ -93,24 +93,30 @@ def test_keys_the_loop_takes_per_realization():
                 "network.quantizer.levels"):
         assert per_realization_key(key), key
     assert per_realization_key("controller.receiver.scaling")
-    for key in ("network", "network.quantizer", "steps", "reference.amplitude", "controller.lam",
-                "controller.receiver", "controller.receiver.compensation", "plant.a"):
+    for key in ("controller.lam", "controller.law.rho", "controller.eta", "controller.mu"):
+        assert per_realization_key(key), key
+    for key in ("network", "network.quantizer", "steps", "reference.amplitude", "controller.eps",
+                "controller.N", "controller.law", "controller.receiver", "controller.receiver.compensation",
+                "plant.a"):
         assert not per_realization_key(key), key
 
 
 def test_groups_follow_the_axes_the_loop_cannot_take_per_realization():
-    study = _study({"network.attack.arrival_prob": [0.3, 0.6, 0.9], "controller.lam": [10.0, 20.0]}, steps=20)
+    study = _study({"network.attack.arrival_prob": [0.3, 0.6, 0.9], "controller.eps": [1e-3, 1e-2]}, steps=20)
     groups = group_chunks(study, study.chunks())
     values = study.point_values()
-    assert len(groups) == 2  # one per lam, each holding the three arrival probabilities
+    assert len(groups) == 2  # one per eps, each holding the three arrival probabilities
     for g in groups:
         assert len({values[c.point][1] for c in g.chunks}) == 1
         assert sorted({values[c.point][0] for c in g.chunks}) == [0.3, 0.6, 0.9]
         assert g.realizations == 3 * len(SEEDS)
     assert sorted(c.id for g in groups for c in g.chunks) == sorted(c.id for c in study.chunks())
-    # Only a law's numbers swept, or only optimizer-based laws: every chunk on its own.
+    # Only a law's number no law takes per realization swept, or only optimizer-based laws:
+    # every chunk on its own.
+    eps_only = _study({"controller.eps": [1e-3, 1e-2]}, steps=20)
+    assert all(len(g.chunks) == 1 for g in group_chunks(eps_only, eps_only.chunks()))
     lam_only = _study({"controller.lam": [10.0, 20.0]}, steps=20)
-    assert all(len(g.chunks) == 1 for g in group_chunks(lam_only, lam_only.chunks()))
+    assert [g.realizations for g in group_chunks(lam_only, lam_only.chunks())] == [2 * len(SEEDS)]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         constrained = _study({"network.attack.arrival_prob": [0.3, 0.6]}, controllers=(ConstrainedIMFAPC.paper(),),
@@ -262,3 +268,73 @@ def test_seed_blocks_of_a_scenario_without_randomness_are_run_once():
     assert sorted(seeds for ideal_run, seeds in calls if ideal_run) == [(0, 1, 2)] * 2 + [(6,)] * 2
     per_point = run_study(study, store=False, batch_points=False).runs
     pd.testing.assert_frame_equal(merged, per_point, check_exact=True, check_dtype=True)
+
+
+@pytest.mark.parametrize("grid", [
+    {"controller.lam": [5.0, 18.0, 40.0]},
+    {"controller.rho": [0.3, 0.7, 1.0]},
+    {"controller.eta": [0.2, 0.6, 1.0]},
+    {"controller.mu": [0.5, 1.0, 3.0]},
+    {"controller.lam": [10.0, 30.0], "network.attack.arrival_prob": [0.4, 0.8]},
+], ids=["lam", "rho", "eta", "mu", "lam_and_arrival_prob"])
+def test_merged_points_over_a_law_s_numbers_give_the_per_point_rows_bit_for_bit(grid):
+    """The MFAC family's single-channel runs take eta, mu, lam and rho per realization: a
+    grid over them runs as one batch with each chunk's rows exactly its own run's, for
+    the four paper laws, IMFAPC with Nu = 3 (lam in the solve of (22)) and the robust
+    variant (the stale-data step)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        controllers = (*_presets(), dataclasses.replace(IMFAPC.paper(Nu=3), label="IMFAPC Nu=3"),
+                       dataclasses.replace(IMFAPC.robust(), label="robust"))
+    study = _study(grid, controllers=controllers, steps=80)
+    assert len(group_chunks(study, study.chunks())) == 1
+    out = _same_rows(study)
+    assert out.runs.groupby("point")["mae"].mean().nunique() == len(study.point_values())  # the points differ
+
+
+def test_a_law_that_takes_no_number_per_realization_runs_per_point_in_a_merged_group():
+    """PFDL-MFAC (batch independent, no realization fields) and the constrained step beside
+    IMFAPC on a grid over lam: each of them per chunk, IMFAPC merged; the same rows."""
+    from toolbox.controllers import PFDLMFAC
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        controllers = (IMFAPC.paper(), PFDLMFAC.paper(), ConstrainedIMFAPC.paper(u_max=2.0))
+    study = _study({"controller.lam": [10.0, 20.0]}, controllers=controllers, steps=40, seeds=(0, 1, 2))
+    _same_rows(study)
+    calls = []
+    real = toolbox.studies.batching.simulate
+
+    def spy(scenario, controller, seeds):
+        calls.append(controller.name)
+        return real(scenario, controller, seeds=seeds)
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(toolbox.studies.batching, "simulate", spy)
+        run_group(group_chunks(study, study.chunks())[0])
+    assert calls == ["PFDLMFAC", "PFDLMFAC", "ConstrainedIMFAPC", "ConstrainedIMFAPC"]
+
+
+def test_every_law_s_realization_fields_are_its_numbers_and_its_runs_are_batch_independent():
+    for name, law in kinds("law").items():
+        fields = getattr(law, "realization_fields", ())
+        if fields:
+            assert law.batch_independent is True, name
+            assert set(fields) <= {f.name for f in dataclasses.fields(law)}, name
+
+
+def test_a_run_refuses_realization_values_it_cannot_take():
+    from toolbox.controllers.mfac.compact import MFACLaw
+    from toolbox.controllers.classic.pid import PIDLaw
+    from toolbox.errors import ParameterError
+
+    run = MFACLaw().start(3, 10)
+    with pytest.raises(ParameterError, match="one of eta, mu, lam, rho"):
+        run.take_realization_values({"eps": np.ones(3)})
+    with pytest.raises(ParameterError, match=r"\(3,\): one per realization"):
+        run.take_realization_values({"lam": np.ones(4)})
+    with pytest.raises(ParameterError, match="several channels"):
+        MFACLaw().start(3, 10, ny=2, nu=2).take_realization_values({"lam": np.ones(3)})
+    with pytest.raises(ParameterError, match="takes no law number per realization"):
+        PIDLaw(kp=1.0).start(3, 10).take_realization_values({"kp": np.ones(3)})
+    run.take_realization_values({})  # nothing to take: the law's own numbers

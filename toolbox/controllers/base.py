@@ -79,6 +79,22 @@ class LawRun(abc.ABC):
     #: input and one output (False: squeezed single-channel arrays then).
     channel_axis: ClassVar[bool] = False
 
+    def take_realization_values(self, values: dict[str, np.ndarray]) -> None:
+        """Use one value per realization of the law's :attr:`Law.realization_fields` instead of
+        the law's own numbers (before the first step).
+
+        ``values`` maps field names to arrays of shape ``(B,)``. The base takes none: a run
+        of a law that declares fields overrides this.
+
+        Raises
+        ------
+        ParameterError
+            A name the run does not take per realization.
+        """
+        if values:
+            raise ParameterError("realization values", sorted(values),
+                                 f"none: {type(self).__name__} takes no law number per realization")
+
     @abc.abstractmethod
     def step(
         self,
@@ -171,6 +187,12 @@ class Law(_NamedKeywords, abc.ABC):
     #: :mod:`toolbox.studies.batching`). False (the safe default) for a law that solves its batch
     #: together (an optimizer's tolerance is met for the stack, not per realization).
     batch_independent: ClassVar[bool] = False
+    #: The law's numbers its single-channel run takes as one value per realization
+    #: (:meth:`LawRun.take_realization_values`): a batch-independent law whose every operation
+    #: on them is elementwise over the batch gives each realization the numbers of a run at
+    #: its own value, bit for bit, so a study's grid points that differ only there run as
+    #: one batch. Empty (the default): none.
+    realization_fields: ClassVar[tuple[str, ...]] = ()
 
     def __post_init__(self) -> None:  # noqa: B027 - an optional hook, not an abstract method
         """Validate the parameters (the base has none)."""

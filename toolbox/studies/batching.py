@@ -28,12 +28,14 @@ seed column, whatever the law (``ChunkGroup.replicas``). A plant or law that dre
 random numbers of its own would have to be handed its streams by the loop and its
 draws compared too.
 
-Grid axes over a law's numbers (``controller.lam``) run
-per point as well: merging them needs a law that takes its parameters as arrays, one
-value per realization (its ``start`` handed ``(B,)`` arrays where it holds floats, every
-operation on them elementwise), and declares which of them it takes so; this module
-would then add them to :data:`PER_REALIZATION` and hand them to the loop as it hands
-the quantizer's steps.
+Grid axes over a law's numbers (``controller.lam``) merge too, for the numbers a law
+takes per realization (:attr:`Law.realization_fields
+<toolbox.controllers.Law.realization_fields>`: ``eta``, ``mu``, ``lam`` and ``rho`` of the
+MFAC family's single-channel runs): the loop hands each realization its chunk's value
+(:meth:`LawRun.take_realization_values <toolbox.controllers.LawRun.take_realization_values>`),
+every operation on it elementwise, so the rows are the per-point rows bit for bit. A
+controller whose laws differ in anything else (a number it does not take so, a plant
+with several channels) runs per chunk inside the merged group, as an optimizer does.
 """
 
 from __future__ import annotations
@@ -50,6 +52,7 @@ from ..controllers.base import Controller
 from ..metrics import channel_constraint_metrics, constraint_metrics, fallback_counts
 from ..network.quantizer import RealizationQuantizer
 from ..progress import Progress
+from ..registry import kinds
 from ..results import Results
 from ..simulate import run_bytes, run_loop, simulate
 from .grid import parameter_path
@@ -60,8 +63,8 @@ __all__ = ["PER_REALIZATION", "MAX_BATCH", "MAX_GROUP_BYTES", "ChunkGroup", "Gro
 
 #: Parameters the loop takes per realization (as :func:`~toolbox.studies.grid.parameter_path`
 #: spells them, a key naming one of them or a part of one): grid points that differ only
-#: there run as one batch. A law's numbers are not among them: the laws hold their
-#: parameters as scalars.
+#: there run as one batch. A law's numbers that some registered law takes per realization
+#: (:attr:`~toolbox.controllers.Law.realization_fields`) are too (:func:`per_realization_key`).
 PER_REALIZATION = (
     ("scenario", "network", "attack"),
     ("scenario", "network", "packets"),
@@ -79,9 +82,17 @@ MAX_GROUP_BYTES = 2**28
 
 
 def per_realization_key(key: str) -> bool:
-    """True if the grid key names a parameter the loop takes per realization (:data:`PER_REALIZATION`)."""
+    """True if the grid key names a parameter the loop takes per realization (:data:`PER_REALIZATION`,
+    or a law's number some registered law takes so)."""
     path = parameter_path(key)
+    if len(path) == 3 and path[:2] == ("controller", "law"):
+        return path[2] in _law_realization_fields()
     return any(path[: len(p)] == p for p in PER_REALIZATION)
+
+
+def _law_realization_fields() -> set[str]:
+    """The law numbers any registered law takes per realization."""
+    return {name for entry in kinds("law").values() for name in getattr(entry, "realization_fields", ())}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -204,7 +215,8 @@ def run_group(group: ChunkGroup) -> GroupOutput:
     kept = {}
     draws = None
     for j, controller in enumerate(chunks[0].entries):
-        if len(chunks) == 1 or not _batch_independent(controller):
+        law_values = _law_values(chunks, j) if len(chunks) > 1 and _batch_independent(controller) else None
+        if law_values is None:
             for i, c in enumerate(chunks):
                 res = simulate(c.scenario, c.entries[j], seeds=c.seeds)
                 frames[i].append(controller_rows(c, res))
@@ -217,7 +229,7 @@ def run_group(group: ChunkGroup) -> GroupOutput:
         with Progress(chunks[0].scenario.steps, False, desc=controller.name, unit="step") as bar:
             res = run_loop(chunks[0].scenario, controller, seeds, bar, arrivals=arrivals, disturbance=disturbance,
                            quantizer=quantizer, upsilon=_upsilon(chunks, j),
-                           runs=tuple(len(c.seeds) for c in chunks))
+                           runs=tuple(len(c.seeds) for c in chunks), law_values=law_values)
         # The metrics are row by row, so the batch's table cut by chunk is each chunk's own table.
         table = controller_rows(chunks[0], res)
         per_run, start = chunks[0].rows_per_run, 0
@@ -279,6 +291,37 @@ def _upsilon(chunks: Sequence[Chunk], j: int) -> np.ndarray | None:
     steps = chunks[0].scenario.steps
     return np.concatenate([np.broadcast_to(s.values(steps)[:, None], (steps + 1, len(c.seeds)))
                            for s, c in zip(schedules, chunks)], axis=1)
+
+
+def _law_values(chunks: Sequence[Chunk], j: int) -> dict[str, np.ndarray] | None:
+    """Controller ``j``'s law numbers per realization of the stack (``{}`` if every chunk's
+    law is the same), or ``None`` if its laws differ where its run cannot take one value
+    per realization (then each chunk runs on its own)."""
+    laws = [c.entries[j].law for c in chunks]
+    first = laws[0]
+    if any(type(law) is not type(first) for law in laws):
+        return None
+    fields = [f.name for f in dataclasses.fields(first)]
+    differing = [name for name in fields if any(not _equal(getattr(law, name), getattr(first, name)) for law in laws)]
+    if not differing:
+        return {}
+    plant = chunks[0].scenario.plant
+    if (plant.ny, plant.nu) != (1, 1) or not set(differing) <= set(type(first).realization_fields):
+        return None
+    values = {}
+    for name in differing:
+        numbers = [np.asarray(getattr(law, name), dtype=float).reshape(-1) for law in laws]
+        if any(n.size != 1 for n in numbers):
+            return None
+        values[name] = np.concatenate([np.full(len(c.seeds), n[0]) for c, n in zip(chunks, numbers)])
+    return values
+
+
+def _equal(a, b) -> bool:
+    try:
+        return bool(a == b)
+    except (TypeError, ValueError):  # arrays compare elementwise
+        return bool(np.array_equal(a, b))
 
 
 def _cut(res: Results, rows: slice) -> Results:

@@ -56,6 +56,7 @@ class MFACLaw(StaleDataOptions, OutputLimits, EstimatorLaw):
     norm: str = "frobenius"
 
     takes_channels = True
+    realization_fields = ("eta", "mu", "lam", "rho")  # Law.realization_fields: elementwise in the run
 
     def __post_init__(self) -> None:
         super().__post_init__()

@@ -325,6 +325,40 @@ class DataDrivenRun(LawRun):
         self.last_fresh = LastFresh(batch, layout) if self.acts_on_stale_data else None
         self.advancing = None
 
+    def take_realization_values(self, values: dict[str, np.ndarray]) -> None:
+        """One value per realization of ``eta``, ``mu``, ``lam`` or ``rho`` (arrays ``(B,)``)
+        in place of the law's numbers, for a single-channel run.
+
+        Each of them enters the run's expressions elementwise over the batch (the
+        estimator's gain ``eta Δu / (mu + Δu²)``, the law's ``lam``, the step ``rho Δu``),
+        so realization ``b`` computes what a run of the law at ``values[name][b]``
+        computes, bit for bit.
+
+        Raises
+        ------
+        ParameterError
+            A run with several channels, a name outside the law's
+            :attr:`~toolbox.controllers.Law.realization_fields`, or an array of another
+            shape than ``(B,)``.
+        """
+        allowed = type(self.config).realization_fields
+        if values and not self.layout.single:
+            raise ParameterError("realization values", sorted(values), "none on a plant with several channels")
+        batch = self.estimator.phi.shape[0]
+        for name, value in values.items():
+            if name not in allowed:
+                raise ParameterError("realization values", name, f"one of {', '.join(allowed)}")
+            arr = np.asarray(value, dtype=float)
+            if arr.shape != (batch,):
+                raise ParameterError(f"realization values[{name!r}] shape", arr.shape,
+                                     f"({batch},): one per realization")
+            if name in ("eta", "mu"):
+                setattr(self.estimator, name, arr)
+            elif name == "lam":
+                self._lam = self._lam_blocks = arr
+            else:
+                self._rho = self._rho_blocks = arr
+
     def increment(self, t: int, phi: np.ndarray, y_hat_t: np.ndarray, y_star: np.ndarray) -> np.ndarray:
         """The input increment ``u(t) - u(t-1)`` before the step factor and saturation.
 

@@ -127,6 +127,7 @@ class PredictiveLaw(StaleDataOptions, OutputLimits, PredictionParameters):
     """
 
     takes_channels = True
+    realization_fields = ("eta", "mu", "lam", "rho")  # Law.realization_fields: elementwise in the run
 
     def start(self, batch, steps, ny: int = 1, nu: int = 1) -> PredictiveRun:
         return PredictiveRun(self, batch, steps, ny, nu)
@@ -159,6 +160,14 @@ class PredictiveRun(DataDrivenRun):
                              np.broadcast_to(self._lam[:, None, :], (L.K, config.Nu, L.q)).reshape(L.K, -1))
         self._window_sums = None
         self._reference = None
+
+    def take_realization_values(self, values: dict[str, np.ndarray]) -> None:
+        """As :meth:`DataDrivenRun.take_realization_values`; with ``Nu > 1`` ``lam`` enters the
+        solve of (22) as one weight per realization and move (the same diagonal, a row each)."""
+        super().take_realization_values(values)
+        if "lam" in values:
+            Nu = self.config.Nu
+            self._lam_columns = self._lam if Nu == 1 else np.repeat(self._lam[:, None], Nu, axis=1)
 
     def _sequence(self, state: np.ndarray) -> np.ndarray:
         """``phi(t) ... phi(t+Nu-1)`` in the estimator's shape with a last axis of ``Nu``:
