@@ -28,6 +28,7 @@ Every mode must give the same rows bit for bit; the script checks it.
 Usage::
 
     python comparisons/benchmarks/bench_sweep.py [--out DIR] [--quick] [--repeats R] [--rates-only]
+        [--axis arrival_prob|lam]
 
 Writes ``sweep.json`` to ``results/benchmarks/`` (or ``--out DIR``) and prints a table.
 """
@@ -55,16 +56,22 @@ from toolbox.results import package_versions
 from toolbox.studies import Study, StudyEntry, run_chunk, run_study
 from toolbox.studies.store import ResultStore
 
+#: The swept parameter (``--axis``): the attack's arrival probability, or a law's number (lam).
+AXES = {
+    "arrival_prob": ("network.attack.arrival_prob", lambda i: round(0.45 + 0.05 * i, 4)),
+    "lam": ("controller.lam", lambda i: 10.0 + 5.0 * i),
+}
 
-def make_study(points: int, seeds: int, chunk_seeds: int, steps: int) -> Study:
+
+def make_study(points: int, seeds: int, chunk_seeds: int, steps: int, axis: str = "arrival_prob") -> Study:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", TheoremConditionWarning)
         controllers = (MFAC.paper(), MFAPC.paper(), QDDMFAPC.paper(), IMFAPC.paper())
     base = dataclasses.replace(toolbox.scenarios.paper(), steps=steps)
     entries = tuple(StudyEntry(c, ("paper",)) for c in controllers)
-    h = [round(0.45 + 0.05 * i, 4) for i in range(points)]
+    key, value = AXES[axis]
     return Study("bench_sweep", {"paper": base}, entries, tuple(range(seeds)), chunk_seeds=chunk_seeds,
-                 grid={"network.attack.arrival_prob": h})
+                 grid={key: [value(i) for i in range(points)]})
 
 
 def timed(fn):
@@ -79,16 +86,19 @@ def main(argv=None) -> int:
     p.add_argument("--quick", action="store_true", help="4 points x 20 seeds x 300 steps")
     p.add_argument("--repeats", type=int, default=3, help="runs per mode (median reported, default 3)")
     p.add_argument("--rates-only", action="store_true", help="only the kernel, per-point and merged rates")
+    p.add_argument("--axis", choices=sorted(AXES), default="arrival_prob",
+                   help="the swept parameter: the attack's arrival probability (default) or the laws' lam")
     args = p.parse_args(argv)
     if args.repeats < 1:
         p.error("--repeats must be >= 1")
     points, seeds, steps = (4, 20, 300) if args.quick else (10, 100, 1000)
     chunk_seeds = 25 if not args.quick else 10
-    study = make_study(points, seeds, chunk_seeds, steps)
+    study = make_study(points, seeds, chunk_seeds, steps, args.axis)
     n_chunks = len(study.chunks())
     rates, rate_times, identical = _rates(study, points * seeds, args.repeats)
     if args.rates_only:
-        doc = {"benchmark": "sweep", "config": {"points": points, "seeds": seeds, "controllers": 4, "steps": steps,
+        doc = {"benchmark": "sweep", "config": {"axis": args.axis, "points": points, "seeds": seeds, "controllers": 4,
+                                                 "steps": steps,
                                                  "chunks": n_chunks, "chunk_seeds": chunk_seeds,
                                                  "repeats": args.repeats},
                "rate_times_s": rate_times, "steps_per_s": rates, "identical_rows": bool(identical),
