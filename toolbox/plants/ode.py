@@ -187,18 +187,38 @@ class ODEPlant(Plant):
 
 
 class ODERun(PlantRun):
-    """An :class:`ODEPlant` over one batch: the states, shape ``(nx, B)``."""
+    """An :class:`ODEPlant` over one batch: the states, shape ``(nx, B)``.
+
+    A step calls ``rhs`` ``4 substeps`` times, so what surrounds each call is kept to
+    what the numbers need: the functions, parameters and shapes are bound once, the
+    step's input components are made once per sample, and a derivative that already is
+    an ``(nx, B)`` float array after :func:`numpy.asarray` is taken as it is (the checks of
+    :meth:`ODEPlant.derivative` run only for a result of another form, which they
+    broadcast or refuse as they do at set-up). The arithmetic is :func:`rk4_step`'s, so
+    the trajectory is the same bits as through :meth:`ODEPlant.derivative`.
+    """
 
     def __init__(self, plant: ODEPlant, x: np.ndarray):
         self.plant, self.x = plant, x
         self._h = plant.dt / plant.substeps
+        self._shape = (plant.nx, x.shape[1])
 
     def initial_output(self, t: int) -> np.ndarray:
         return self.plant.measure(self.x)
 
     def step(self, t: int, y: np.ndarray, u: np.ndarray) -> np.ndarray:
-        u_t = u[t]
-        with np.errstate(all="ignore"):  # a diverging realization is flagged by the loop
-            self.x = rk4_step(lambda _, x: self.plant.derivative(x, u_t), self.x, self._h, self.plant.substeps)
-        return self.plant.measure(self.x)
+        plant, shape = self.plant, self._shape
+        rhs, params, checked = plant.rhs, plant.params, plant._checked
+        u_t = u[t] if plant.nu == 1 else list(u[t].T)  # the views derivative() makes, once a sample
 
+        def derivative(_, x):
+            value = rhs(list(x), u_t, params, np)
+            try:
+                arr = np.asarray(value, dtype=float)
+            except (TypeError, ValueError):  # a ragged list (a constant component) or no numbers
+                return checked("rhs", value, shape)
+            return arr if arr.shape == shape else checked("rhs", value, shape)
+
+        with np.errstate(all="ignore"):  # a diverging realization is flagged by the loop
+            self.x = rk4_step(derivative, self.x, self._h, plant.substeps)
+            return plant.measure(self.x)
