@@ -168,14 +168,15 @@ ODE_MESSAGES = [
     (dict(x0="ab"), "invalid x0='ab': expected a sequence of real numbers (the initial state)"),
     (dict(params=[1, 2]), "invalid params=[1, 2]: expected a mapping of parameter names to values"),
     (dict(rhs=lambda x, u, p, xp: [x[0], x[0]]), "invalid rhs result='2 derivatives': expected 1, one per state"),
-    (dict(output=lambda x, p, xp: [x[0], x[0]]), "invalid output result='list': expected real numbers of shape (1,)"),
+    (dict(output=lambda x, p, xp: [x[0], x[0]]),
+     "invalid output result='2 outputs': expected 1, as ny = 1 (a plant of several outputs declares ny)"),
     (dict(rhs=lambda x, u, p, xp: [xp.log(x[0] - 1.0)], x0=[0.5]),
      "invalid rhs='[nan] at x0 = [0.5], u = 0': expected finite values at the initial state"),
     (dict(output=lambda x, p, xp: xp.log(x[0] - 1.0), x0=[0.5]),
      "invalid output='[nan] at x0 = [0.5], u = 0': expected finite values at the initial state"),
     (dict(rhs=lambda x, u, p, xp: "a"), "invalid rhs result='str': expected real numbers of shape (1, 1)"),
     (dict(rhs=lambda x, u, p, xp: np.zeros((2, 1))),
-     "invalid rhs result shape=(2, 1): expected (1, 1): 1 derivatives per realization"),
+     "invalid rhs result shape=(2, 1): expected (1, 1): 1 derivative per realization"),
     (dict(output=lambda x, p, xp: "a"), "invalid output result='str': expected real numbers of shape (1,)"),
 ]
 

@@ -58,6 +58,42 @@ def rk4_step(rhs: Callable[[float, np.ndarray], np.ndarray], x: np.ndarray, h: f
     return x
 
 
+def _kind(value: Any) -> str:
+    """A result's type, and its components' for a list (``'list of DM'``)."""
+    if isinstance(value, (list, tuple)) and value:
+        return f"{type(value).__name__} of {', '.join(sorted({type(c).__name__ for c in value}))}"
+    return type(value).__name__
+
+
+def _namespace_hint(value: Any) -> str:
+    """A pointer to ``xp`` when a result holds CasADi objects (the plant hands ``xp = numpy``)."""
+    parts = value if isinstance(value, (list, tuple)) else [value]
+    if any(type(c).__module__.split(".")[0] == "casadi" for c in parts):
+        return " (CasADi objects: write the model with xp's functions; the plant hands xp = numpy)"
+    return ""
+
+
+def _rk4_factor(z: np.ndarray) -> np.ndarray:
+    """What one RK4 step multiplies a mode ``exp(λ t)`` by, ``z = h λ``."""
+    return 1.0 + z * (1.0 + z * (0.5 + z * (1.0 / 6.0 + z / 24.0)))
+
+
+def _rk4_stable(modes: np.ndarray, h: float) -> bool:
+    """No decaying mode grows under RK4 steps of ``h`` (a margin of 1e-9 for round-off)."""
+    return bool(np.all(np.abs(_rk4_factor(modes * h)) <= 1.0 + 1e-9))
+
+
+def _substeps_needed(modes: np.ndarray, dt: float, substeps: int) -> int:
+    """The fewest substeps, more than ``substeps``, with which RK4 keeps ``modes`` stable."""
+    low, high = substeps, 2 * substeps
+    while not _rk4_stable(modes, dt / high):
+        low, high = high, 2 * high
+    while high - low > 1:  # the stable set of h is an interval from 0 along each ray
+        mid = (low + high) // 2
+        low, high = (low, mid) if _rk4_stable(modes, dt / mid) else (mid, high)
+    return high
+
+
 @register
 @dataclasses.dataclass(frozen=True, eq=False)
 class ODEPlant(Plant):
@@ -101,7 +137,7 @@ class ODEPlant(Plant):
     rhs: Callable[..., Any]
     output: Callable[..., Any]
     x0: Any
-    dt: float
+    dt: float | None = None
     params: Mapping[str, Any] = dataclasses.field(default_factory=dict)
     substeps: int = 10
     ny: int = 1
@@ -112,6 +148,9 @@ class ODEPlant(Plant):
         set_field(self, "nu", check_int("nu", self.nu, low=1, high=1000))
         set_field(self, "rhs", resolve_function("rhs", self.rhs))
         set_field(self, "output", resolve_function("output", self.output))
+        if self.dt is None:
+            raise ParameterError("dt", None, "the sample time of this continuous-time plant, > 0, in its time unit "
+                                 "(the ODE is integrated over each sample with the input held)")
         set_field(self, "dt", check_real("dt", self.dt, low=0.0, low_open=True))
         set_field(self, "substeps", check_int("substeps", self.substeps, low=1))
         try:
@@ -124,14 +163,93 @@ class ODEPlant(Plant):
         if not isinstance(self.params, Mapping):
             raise ParameterError("params", self.params, "a mapping of parameter names to values")
         set_field(self, "params", dict(self.params))
-        # One trial evaluation: a wrong shape or a NaN at the initial state is a mistake in
-        # the model, named now rather than as a silent NaN trajectory.
+        self._check_at_x0()
+
+    def _check_at_x0(self) -> None:
+        """Evaluate the model where it starts, so that a mistake in it is named now rather
+        than met as a silent wrong trajectory: a function that fails or returns the wrong
+        shape, complex or non-finite numbers at ``x0`` with ``u = 0``; a result that is not
+        one per realization (a batch of two, the second's input 1: a CasADi matrix built
+        of the batch, a derivative that reads another realization's input as ``u[0]``
+        does with one input); and a decaying mode of the ODE linearized at ``x0`` that RK4
+        on ``dt / substeps`` amplifies instead (a stiff plant, :meth:`_check_stability`)."""
         x = np.asarray(self.x0).reshape(-1, 1)
         u0 = np.zeros(1) if self.nu == 1 else np.zeros((1, self.nu))
-        for name, value in (("rhs", self.derivative(x, u0)), ("output", self.measure(x))):
+        for name, value in (("rhs", self._evaluated("rhs", x, u0)), ("output", self._evaluated("output", x))):
             if not np.all(np.isfinite(value)):
                 raise ParameterError(name, f"{value.ravel().tolist()} at x0 = {list(self.x0)}, u = 0",
                                      "finite values at the initial state")
+        x2 = np.tile(x, (1, 2))
+        u1 = np.ones_like(u0)
+        both = np.concatenate([u0, u1])
+        self._evaluated("output", x2)
+        pair = self._evaluated("rhs", x2, both, "u = 0 and 1 (two realizations)")
+        alone = self._evaluated("rhs", x, u1, "u = 1")
+        if np.all(np.isfinite(pair)) and np.all(np.isfinite(alone)) and not np.allclose(
+                pair[:, 1], alone[:, 0], rtol=1e-12, atol=0.0):
+            what = ("u is the array of every realization's input (u[0] is the first realization's; index u "
+                    "only with nu > 1)" if self.nu == 1 else "each of u's nu entries is an array over the batch")
+            raise ParameterError("rhs", "a derivative that depends on another realization's input",
+                                 f"one derivative per realization from its own state and input: {what}")
+        self._check_stability()
+
+    def _evaluated(self, name: str, x: np.ndarray, u: np.ndarray | None = None, at: str = "u = 0") -> np.ndarray:
+        """``derivative(x, u)`` or ``measure(x)`` at set-up (``at`` says where: ``x0`` and the
+        input): an exception raised by the user's function, or a complex result, as a
+        :class:`ParameterError` naming the function."""
+        import warnings
+
+        at = f"x0 = {list(self.x0)}, {at}"
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("error", np.exceptions.ComplexWarning)
+                return self.derivative(x, u) if name == "rhs" else self.measure(x)
+        except ParameterError:
+            raise
+        except np.exceptions.ComplexWarning:
+            raise ParameterError(f"{name} result", f"complex numbers at {at}", "real numbers") from None
+        except Exception as exc:  # the user's function failed: say where and what it is handed
+            inputs = "u the array of every realization's input" if self.nu == 1 else f"u a list of {self.nu} inputs"
+            states = f"x a list of {self.nx} state{'s' * (self.nx != 1)}"
+            args = f"{states}, {inputs}, p the params" if name == "rhs" else f"{states}, p the params"
+            raise ParameterError(name, f"{type(exc).__name__}: {exc} at {at}",
+                                 f"a function that evaluates at the initial state ({args}, xp numpy)") from exc
+
+    def _check_stability(self) -> None:
+        """Refuse ``substeps`` with which RK4 would amplify a decaying mode of the ODE near ``x0``.
+
+        One RK4 step of length ``h`` multiplies a mode ``exp(λ t)`` of the linearized ODE
+        by ``R(h λ) = 1 + z + z²/2 + z³/6 + z⁴/24`` (``z = h λ``); a decaying mode (``Re λ
+        <= 0``) with ``|R| > 1`` grows instead, from any round-off, so the trajectory is
+        wrong from the first sample on (on the negative real axis RK4 is stable for ``h |λ|
+        <= 2.785``). The Jacobian is taken by forward differences at ``x0`` and the
+        plant's :attr:`initial_input`; a plant of more than 100 states, or one whose
+        Jacobian is not finite there, is not checked, and a plant that turns stiff
+        later in a run is met by the loop (the realization is flagged as diverged).
+        """
+        nx = self.nx
+        if nx > 100:
+            return
+        x0 = np.asarray(self.x0)
+        u = np.broadcast_to(np.asarray(self.initial_input, dtype=float), (self.nu,))
+        step = 1e-6 * np.maximum(np.abs(x0), 1.0)
+        x = np.tile(x0[:, None], (1, nx + 1))
+        x[np.arange(nx), np.arange(1, nx + 1)] += step
+        inputs = np.full(nx + 1, u[0]) if self.nu == 1 else np.tile(u, (nx + 1, 1))
+        d = self._evaluated("rhs", x, inputs, f"u = {u.tolist()} (the initial input), perturbed states")
+        jacobian = (d[:, 1:] - d[:, :1]) / step
+        if not np.all(np.isfinite(jacobian)):
+            return
+        modes = np.linalg.eigvals(jacobian)
+        modes = modes[modes.real <= 0.0]
+        if _rk4_stable(modes, self.dt / self.substeps):
+            return
+        needed = _substeps_needed(modes, self.dt, self.substeps)
+        fastest = modes[np.argmax(np.abs(_rk4_factor(modes * self.dt / self.substeps)))]
+        raise ParameterError("substeps", self.substeps,
+                             f">= {needed} at dt = {self.dt:g}: the ODE linearized at x0 has a decaying mode "
+                             f"λ = {fastest:.4g} that RK4 on h = dt / substeps amplifies (stable for h |λ| up to "
+                             "about 2.78; a stiff plant needs many substeps)")
 
     @property
     def nx(self) -> int:
@@ -160,8 +278,17 @@ class ODEPlant(Plant):
         return self._checked("output", out, (self.ny, x.shape[1])).T
 
     def _checked(self, name: str, value: Any, shape: tuple[int, ...]) -> np.ndarray:
-        """``value`` as a float array of ``shape`` (scalar components broadcast over the batch)."""
+        """``value`` as a float array of ``shape`` (scalar components broadcast over the batch;
+        a single output may come as a list of one)."""
+        hint = _namespace_hint(value)
+        if hint:  # a CasADi symbol or matrix converts to NaN or to a matrix of the wrong shape
+            raise ParameterError(f"{name} result", _kind(value), f"real numbers of shape {shape}{hint}")
         try:
+            if isinstance(value, (list, tuple)) and len(shape) == 1:
+                if len(value) != 1:
+                    raise ParameterError("output result", f"{len(value)} outputs",
+                                         "1, as ny = 1 (a plant of several outputs declares ny)")
+                value = value[0]
             if len(shape) == 2 and isinstance(value, (list, tuple)):
                 if len(value) != shape[0]:
                     what = "derivatives" if name == "rhs" else "outputs"
@@ -171,13 +298,14 @@ class ODEPlant(Plant):
             arr = np.asarray(value, dtype=float)
             if name == "output" and len(shape) == 1:
                 arr = np.broadcast_to(arr, shape)
-        except ParameterError:  # the count of derivatives above: a ValueError, but its own message
+        except ParameterError:  # the counts above: a ValueError, but their own message
             raise
         except (TypeError, ValueError):
-            raise ParameterError(f"{name} result", type(value).__name__, f"real numbers of shape {shape}") from None
+            raise ParameterError(f"{name} result", _kind(value), f"real numbers of shape {shape}") from None
         if arr.shape != shape:
-            what = (f"{shape[0]} derivatives" if name == "rhs" else
-                    "one output" if len(shape) == 1 else f"{shape[0]} outputs")
+            n = shape[0]
+            what = (f"{n} derivative{'s' * (n != 1)}" if name == "rhs" else
+                    "one output" if len(shape) == 1 else f"{n} outputs")
             raise ParameterError(f"{name} result shape", arr.shape, f"{shape}: {what} per realization")
         return arr
 
@@ -220,5 +348,12 @@ class ODERun(PlantRun):
             return arr if arr.shape == shape else checked("rhs", value, shape)
 
         with np.errstate(all="ignore"):  # a diverging realization is flagged by the loop
-            self.x = rk4_step(derivative, self.x, self._h, plant.substeps)
-            return plant.measure(self.x)
+            x = self.x = rk4_step(derivative, self.x, self._h, plant.substeps)
+            y = plant.measure(x)
+        if not np.isfinite(x).all():
+            # A state the integration lost (NaN, or an overflow) makes the realization's
+            # outputs NaN even where the output does not read that state: the loop flags
+            # it as diverged instead of going on with a state that means nothing.
+            y = np.array(y)
+            y[~np.isfinite(x).all(axis=0)] = np.nan
+        return y
