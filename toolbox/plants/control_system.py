@@ -96,6 +96,11 @@ class ControlSystemPlant(Plant):
         if self.dt is not None:
             set_field(self, "dt", check_real("dt", self.dt, low=0.0, low_open=True))
         if sys.isctime(strict=True):
+            if self.dt is None and not isinstance(sys, control.StateSpace):
+                raise ParameterError("dt", None, "the sample time of this continuous-time nonlinear system, > 0: "
+                                     "ControlSystemPlant(system, dt=...) integrates it over each sample with the "
+                                     "input held (RK4, substeps=), one realization at a time; the same ODE as a "
+                                     "toolbox.plants.ODEPlant(rhs, output, x0, dt) integrates the whole batch at once")
             if self.dt is None:
                 raise ParameterError("dt", None, "the sample time of this continuous-time system, > 0 (an LTI "
                                      "system is sampled with a zero-order hold, a nonlinear one integrated over dt)")
