@@ -114,3 +114,21 @@ def test_the_step_is_rk4_on_the_checked_derivative_bit_for_bit(plant, base):
         x = rk4_step(lambda _, s, u_t=u[t]: plant.derivative(s, u_t), x, h, plant.substeps)
         np.testing.assert_array_equal(run.x, x)
         np.testing.assert_array_equal(y, plant.measure(x))
+
+
+def test_results_of_a_process_plant_report_time_in_its_unit():
+    """The CSTR's time unit is the hour: t = k 0.005 in the results, their tables and datasets,
+    and the time integrals of the metrics are sums times 0.005 (ITAE weighs by t = k dt)."""
+    import toolbox
+    from toolbox.controllers import MFAC
+
+    scenario = dataclasses.replace(toolbox.scenarios.cstr(), steps=20)
+    res = toolbox.simulate(scenario, MFAC(eta=0.5, mu=1.0, lam=1.0, rho=0.1, phi0=0.2, eps=1e-5), seeds=[0, 1])
+    assert res.dt == 0.005 and res.metadata["sample_time"] == 0.005
+    np.testing.assert_array_equal(res.t, 0.005 * np.arange(21))
+    np.testing.assert_array_equal(res.to_dataframe()["time"].to_numpy()[:21], res.t)
+    np.testing.assert_array_equal(res.to_xarray()["time"].to_numpy(), res.t)
+    row = res.metrics().query("channel == '0'").iloc[0]
+    e = np.abs(res.y_star[0, 1:, 0] - res.y[0, 1:, 0])
+    np.testing.assert_allclose([row["iae"], row["itae"]], [0.005 * e.sum(), 0.005 * (res.t[1:] * e).sum()],
+                               rtol=1e-12)

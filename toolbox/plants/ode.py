@@ -20,9 +20,24 @@ functions are, so that the same ODE can serve as a prediction model:
 
     plant = ODEPlant(rhs=tank, output=level, x0=[1.0], dt=1.0, params={"k": 3.3, "a": 0.07, "A": 28.0})
 
-Accuracy: RK4's global error over one sample falls as ``(dt / substeps)**4``;
-``tests/plants/test_ode.py`` measures it against a tight adaptive reference
-(:func:`scipy.integrate.solve_ivp`) and checks the fourth order.
+Accuracy: RK4's global error falls as ``h**4``, ``h = dt / substeps`` (halving ``h``
+divides it by about 16), so a run with ``2 substeps`` estimates the error of one with
+``substeps``: ``(16 / 15) |y_n - y_2n|``. Against :func:`scipy.integrate.solve_ivp` at
+``rtol = 1e-13`` (``tests/plants/test_ode_accuracy.py``), relative to each state's
+largest magnitude, at the default substeps:
+
+=================================  ===========  ====================================
+plant                              one sample   a scenario preset's run
+=================================  ===========  ====================================
+quadruple tank (4 substeps, 1 s)   1.1e-12      2.6e-11 (600 samples)
+CSTR (10 substeps, 0.005 h)        4.1e-9       4.8e-9 (100 samples)
+=================================  ===========  ====================================
+
+Stability: RK4 damps a decaying mode ``exp(λ t)`` only while ``h λ`` lies in its
+stability region (on the negative real axis ``h |λ| <= 2.785``); a stiff ODE needs
+``substeps >= dt |λ_max| / 2.785``. The plant checks this at ``x0`` and refuses fewer
+substeps, naming how many it needs; a plant that turns stiff later in a run overflows
+there, and the loop flags the realization as diverged.
 """
 
 from __future__ import annotations
@@ -109,13 +124,14 @@ class ODEPlant(Plant):
         ``xp``'s functions and no Python branching on ``x``. A string names a
         function registered with :func:`toolbox.register`.
     output : callable or str
-        ``output(x, p, xp)``: the measured output, a scalar per realization (a list of
-        ``ny`` with several outputs).
+        ``output(x, p, xp)``: the measured output, a scalar per realization, or a list
+        of one (a list of ``ny`` with several outputs).
     x0 : sequence of float
         The state at the scenario's first step; until then the output is
         ``output(x0)``.
     dt : float
-        Sample time, > 0, in the plant's time unit (results report time as ``k dt``).
+        Sample time, > 0, in the plant's time unit (results report time as ``k dt``);
+        required (a continuous-time plant has no natural sample time).
     params : mapping, optional
         Parameters handed to ``rhs`` and ``output`` as ``p`` (numbers, by name).
     substeps : int
@@ -128,10 +144,15 @@ class ODEPlant(Plant):
     Raises
     ------
     ParameterError
-        A function that is not callable; ``rhs`` or ``output`` returning the wrong
-        shape or a non-finite value at ``x0`` with ``u = 0``; a bad ``dt``,
+        A function that is not callable; ``rhs`` or ``output`` failing (the exception
+        is chained), or returning the wrong shape, complex, CasADi or non-finite
+        values at ``x0`` with ``u = 0``; a derivative of one realization that depends
+        on another's input (``u[0]`` with one input); ``substeps`` too few for a
+        decaying mode at ``x0`` (a stiff plant); a missing or bad ``dt``, a bad
         ``substeps`` or ``x0``. A state that turns non-finite during a run is not an
-        error: the realization is flagged as diverged (:func:`toolbox.simulate`).
+        error: that realization's outputs become NaN and the loop flags it as diverged
+        at that step (:attr:`toolbox.Results.diverged_at`; its time is
+        ``Results.t[diverged_at]``).
     """
 
     rhs: Callable[..., Any]
