@@ -103,7 +103,7 @@ def _substeps_needed(modes: np.ndarray, dt: float, substeps: int) -> int:
     low, high = substeps, 2 * substeps
     while not _rk4_stable(modes, dt / high):
         low, high = high, 2 * high
-    while high - low > 1:  # the stable set of h is an interval from 0 along each ray
+    while high - low > 1:  # bisection: along a ray from 0, RK4 is stable on one interval of h
         mid = (low + high) // 2
         low, high = (low, mid) if _rk4_stable(modes, dt / mid) else (mid, high)
     return high
@@ -245,19 +245,26 @@ class ODEPlant(Plant):
         wrong from the first sample on (on the negative real axis RK4 is stable for ``h |λ|
         <= 2.785``). The Jacobian is taken by forward differences at ``x0`` and the
         plant's :attr:`initial_input`; a plant of more than 100 states, or one whose
-        Jacobian is not finite there, is not checked, and a plant that turns stiff
+        Jacobian cannot be estimated there (not finite, or the model fails next to
+        ``x0``), is not checked, and a plant that turns stiff
         later in a run is met by the loop (the realization is flagged as diverged).
         """
         nx = self.nx
         if nx > 100:
             return
         x0 = np.asarray(self.x0)
-        u = np.broadcast_to(np.asarray(self.initial_input, dtype=float), (self.nu,))
+        try:
+            u = np.broadcast_to(np.asarray(self.initial_input, dtype=float), (self.nu,))
+        except (TypeError, ValueError):  # not one per input: the loop names it when it holds it
+            return
         step = 1e-6 * np.maximum(np.abs(x0), 1.0)
         x = np.tile(x0[:, None], (1, nx + 1))
         x[np.arange(nx), np.arange(1, nx + 1)] += step
         inputs = np.full(nx + 1, u[0]) if self.nu == 1 else np.tile(u, (nx + 1, 1))
-        d = self._evaluated("rhs", x, inputs, f"u = {u.tolist()} (the initial input), perturbed states")
+        try:
+            d = self.derivative(x, inputs)
+        except Exception:  # noqa: BLE001 - the model works at x0 (checked above); no estimate, no check
+            return
         jacobian = (d[:, 1:] - d[:, :1]) / step
         if not np.all(np.isfinite(jacobian)):
             return
