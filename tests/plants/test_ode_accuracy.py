@@ -132,3 +132,11 @@ def test_results_of_a_process_plant_report_time_in_its_unit():
     e = np.abs(res.y_star[0, 1:, 0] - res.y[0, 1:, 0])
     np.testing.assert_allclose([row["iae"], row["itae"]], [0.005 * e.sum(), 0.005 * (res.t[1:] * e).sum()],
                                rtol=1e-12)
+
+
+@pytest.mark.parametrize("plant", [QuadrupleTank(), QuadrupleTank(operating_point="non_minimum_phase"), CSTR()],
+                         ids=["quadruple tank", "non-minimum phase", "CSTR"])
+def test_each_realization_of_a_process_plant_is_the_same_bits_in_any_batch(plant):
+    import toolbox
+
+    toolbox.check_plant(plant, batch=4, steps=20)  # rtol = 0: a row of the batch equals the row run alone
