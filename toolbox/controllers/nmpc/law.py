@@ -43,6 +43,7 @@ from ..base import Law, LawRun
 from .models import FunctionModel, HistoryModel, LTIModel, PaperModel, PredictionModel
 from .problem import build_problem
 from .solver import IPOPT_DEFAULTS, IPOPT_WARM_START, SOLVER_DEFAULTS, Solvers
+from .states import STATE_FIELDS, as_state_array, state_values
 from .statespace import StateSpaceModel
 
 __all__ = ["NMPCLaw", "PAPER_TUNING", "METHODS", "BATCH_MODES", "SOLVER_DEFAULTS", "IPOPT_DEFAULTS",
@@ -123,6 +124,32 @@ class NMPCLaw(Law):
         reported, -1) or one call per realization with the solver's statistics.
     threads : int
         Threads of the mapped call (CasADi's thread map), >= 1; default 1.
+    u_scale : float or sequence of float
+        Input scaling, > 0 (default 1): ``w`` weighs the moves of the scaled inputs,
+        ``Δ(u / u_scale)`` (as do-mpc's ``rterm`` on ``u / scaling['_u']``); bounds stay
+        in the inputs' own units.
+    x_min, x_max : float, sequence or mapping
+        Hard bounds on the predicted states (a :class:`StateSpaceModel` only; default
+        none): a number for every state, one per state (``±inf``: none) or a mapping
+        ``{state index: bound}``. They hold at the predicted states of stages 1 ... N
+        and, with collocation, at every collocation point.
+    x_soft_min, x_soft_max : float, sequence or mapping
+        Soft bounds on the predicted states of stages 1 ... N (default none), as do-mpc's
+        ``set_nl_cons(..., soft_constraint=True)``: each bounded state and stage gets a
+        slack ``ε >= 0`` with ``x - ε <= x_soft_max`` (``x + ε >= x_soft_min``), and the
+        cost ``soft_penalty · Σ ε`` (an exact penalty: no violation when the bound can be
+        met and the penalty exceeds the bound's multiplier).
+    soft_penalty : float, sequence or mapping
+        The slacks' weight per state, > 0 (default 1, do-mpc's ``penalty_term_cons``).
+    q_x : float, sequence or matrix
+        Weight on the predicted states' error ``x_k - x_ref`` at stages 1 ... N-1, >= 0
+        (default 0: none): a number, one per state or an ``nx × nx`` symmetric positive
+        semidefinite matrix. With ``q_x`` nonzero ``q`` may be 0 (no output cost).
+    x_ref : float, sequence or mapping
+        The state reference (default 0).
+    q_x_terminal : float, sequence or matrix, optional
+        The state weight at the terminal stage ``N`` (default ``q_x``): do-mpc's
+        ``mterm`` when it is the same expression as its ``lterm``.
 
     Notes
     -----
@@ -154,6 +181,15 @@ class NMPCLaw(Law):
     ipopt_fallback: bool = True
     batch: str = "map"
     threads: int = 1
+    u_scale: float = 1.0
+    x_min: Any = -math.inf
+    x_max: Any = math.inf
+    x_soft_min: Any = -math.inf
+    x_soft_max: Any = math.inf
+    soft_penalty: Any = 1.0
+    q_x: Any = 0.0
+    x_ref: Any = 0.0
+    q_x_terminal: Any = None
 
     #: Why :meth:`~toolbox.controllers.Controller.to_iosys` refuses the law (it declares no lookback).
     iosys_missing: ClassVar[str] = (
@@ -171,13 +207,15 @@ class NMPCLaw(Law):
                                                       "toolbox.controllers.nmpc.law")
         set_field(self, "N", check_window("N", self.N, low=1))
         ny, nu = self.model.n_outputs, self.model.n_inputs
-        set_field(self, "q", channel_weight("q", self.q, ny, "output channel", definite=True))
+        state_cost = self._check_state_terms()
+        set_field(self, "q", channel_weight("q", self.q, ny, "output channel", definite=not state_cost))
         set_field(self, "w", channel_weight("w", self.w, nu, "input", definite=False))
         for name in ("u_min", "u_max"):
             set_field(self, name, _bound(name, getattr(self, name), nu, allow_inf=True))
         if not np.all(np.asarray(self.u_min) < np.asarray(self.u_max)):
             raise ParameterError("u_min", self.u_min, f"< u_max = {self.u_max} (on every input)")
         set_field(self, "du_max", _bound("du_max", self.du_max, nu, low=0.0, low_open=True, allow_inf=True))
+        set_field(self, "u_scale", _bound("u_scale", self.u_scale, nu, low=0.0, low_open=True))
         check_choice("shooting", self.shooting, ("multiple", "single"))
         check_choice("batch", self.batch, BATCH_MODES)
         for name in ("warm_start", "ipopt_fallback"):
@@ -194,12 +232,56 @@ class NMPCLaw(Law):
         if not isinstance(self.solver_options, Mapping) or not all(isinstance(k, str) for k in self.solver_options):
             raise ParameterError("solver_options", self.solver_options, "a mapping from option names to values")
         set_field(self, "solver_options", dict(self.solver_options))
+        self._check_state_options()
         # Built once here: validates model and options, reused by every run.
         object.__setattr__(self, "_solvers", self._build())
 
+    def _check_state_terms(self) -> bool:
+        """Check the state terms against the model's state; True when a state weight is set."""
+        fields = {name: getattr(self, name) for name in STATE_FIELDS}
+        if not isinstance(self.model, StateSpaceModel):
+            for name, default in STATE_FIELDS.items():
+                if not _is_default(fields[name], default):
+                    raise ParameterError(name, fields[name], f"its default ({default}): {type(self.model).__name__} "
+                                                             f"has no state (use a StateSpaceModel)")
+            return False
+        nx = self.model.nx
+        for name in ("x_min", "x_max", "x_soft_min", "x_soft_max"):
+            set_field(self, name, state_values(name, fields[name], nx, STATE_FIELDS[name], allow_inf=True))
+        lo, hi = as_state_array(self.x_min, nx), as_state_array(self.x_max, nx)
+        if not np.all(lo < hi):
+            raise ParameterError("x_min", self.x_min, f"< x_max = {self.x_max} (on every state)")
+        soft_lo, soft_hi = as_state_array(self.x_soft_min, nx), as_state_array(self.x_soft_max, nx)
+        if not np.all(soft_lo < soft_hi):
+            raise ParameterError("x_soft_min", self.x_soft_min, f"< x_soft_max = {self.x_soft_max} (on every state)")
+        set_field(self, "soft_penalty", state_values("soft_penalty", self.soft_penalty, nx, 1.0, low=0.0,
+                                                     low_open=True))
+        set_field(self, "x_ref", state_values("x_ref", self.x_ref, nx, 0.0))
+        set_field(self, "q_x", channel_weight("q_x", self.q_x, nx, "state", definite=False))
+        if self.q_x_terminal is not None:
+            set_field(self, "q_x_terminal", channel_weight("q_x_terminal", self.q_x_terminal, nx, "state",
+                                                           definite=False))
+        terminal = self.q_x if self.q_x_terminal is None else self.q_x_terminal
+        return bool(np.any(np.asarray(self.q_x, dtype=float)) or np.any(np.asarray(terminal, dtype=float)))
+
+    def _check_state_options(self) -> None:
+        """Options that do not combine: collocation needs lifted states; the condensed QP no slacks."""
+        model = self.model
+        if isinstance(model, StateSpaceModel) and model.collocation is not None and \
+                (self.shooting != "multiple" or self.solver == "dense"):
+            raise ParameterError("shooting", self.shooting if self.solver != "dense" else "single (solver='dense')",
+                                 "'multiple' with a collocation model (its collocation points are NLP variables)")
+        if self.solver == "dense" and not all(_is_default(getattr(self, name), STATE_FIELDS[name])
+                                              for name in ("x_min", "x_max", "x_soft_min", "x_soft_max")):
+            raise ParameterError("solver", "dense", "'sqp', 'ipopt' or 'rti' with state bounds (the condensed QP "
+                                                    "takes input bounds only)")
+
     def _build(self) -> Solvers:
+        extra = {name: getattr(self, name) for name in STATE_FIELDS} if isinstance(self.model, StateSpaceModel) \
+            else {}
         pb = build_problem(self.model, N=self.N, q=self.q, w=self.w, u_min=self.u_min, u_max=self.u_max,
-                           du_max=self.du_max, multiple=self.shooting == "multiple" and self.solver != "dense")
+                           du_max=self.du_max, multiple=self.shooting == "multiple" and self.solver != "dense",
+                           u_scale=self.u_scale, **extra)
         try:
             solvers = Solvers(pb, self.solver, qpsol=self.qpsol, tol=self.tol, options=self.solver_options,
                               warm_start=self.warm_start, ipopt_fallback=self.ipopt_fallback)
@@ -251,6 +333,14 @@ class NMPCLaw(Law):
     def __setstate__(self, state):
         self.__dict__.update(state)
         object.__setattr__(self, "_solvers", self._build())
+
+
+def _is_default(value: Any, default: Any) -> bool:
+    """``value`` is the field's default (a number equal to it, or None for None)."""
+    if default is None or value is None:
+        return value is default
+    return isinstance(value, (int, float, np.floating, np.integer)) and not isinstance(value, bool) \
+        and float(value) == default
 
 
 def _bound(name: str, value: Any, n: int, **limits: Any) -> float | tuple:

@@ -44,6 +44,7 @@ from typing import Any
 import numpy as np
 
 from ...errors import ParameterError
+from .collocation import collocate
 from .models import HistoryModel, PredictionModel, history_lengths, trace
 
 __all__ = ["Problem", "build_problem", "shift_indices"]
@@ -66,7 +67,13 @@ class Problem:
         ``n_inputs`` channels), stage parameters per stage (the reference section has
         ``N n_outputs`` entries).
     n_z : int
-        Lifted variables per stage (0 for single shooting).
+        Lifted variables per stage after the inputs (0 for single shooting without soft
+        bounds): the stage states or outputs, the collocation points, the slacks.
+    cold_blocks : tuple of int
+        For each lifted block, the measurement entry a cold start holds over the horizon
+        (-1: zero, a slack).
+    n_slack : int
+        Slack blocks of the soft state bounds (the last ones).
     state_space : bool
         The measurement section is a state estimate.
     n_outputs, n_inputs : int
@@ -91,6 +98,12 @@ class Problem:
     state_space: bool
     n_outputs: int = 1
     n_inputs: int = 1
+    cold_blocks: tuple = None
+    n_slack: int = 0
+
+    def __post_init__(self):
+        if self.cold_blocks is None:
+            self.cold_blocks = tuple(range(self.n_z))
 
     @property
     def n_x(self) -> int:
@@ -129,16 +142,22 @@ class Problem:
         N, nu = self.N, self.n_inputs
         out = np.empty((p.shape[0], self.n_x))
         out[:, :N * nu] = np.repeat(u_start.reshape(p.shape[0], nu), N, axis=1)
-        for i in range(self.n_z):
-            out[:, N * nu + i * N:N * nu + (i + 1) * N] = p[:, i:i + 1]
+        for i, src in enumerate(self.cold_blocks):
+            out[:, N * nu + i * N:N * nu + (i + 1) * N] = p[:, src:src + 1] if src >= 0 else 0.0
         return out
 
 
-def build_problem(model: PredictionModel, *, N: int, q, w, u_min, u_max, du_max, multiple: bool) -> Problem:
+def build_problem(model: PredictionModel, *, N: int, q, w, u_min, u_max, du_max, multiple: bool,
+                  u_scale=1.0, x_min=-math.inf, x_max=math.inf, x_soft_min=-math.inf, x_soft_max=math.inf,
+                  soft_penalty=1.0, q_x=0.0, x_ref=0.0, q_x_terminal=None) -> Problem:
     """The NLP of a model and a tuning (see the module docs).
 
     ``q`` and ``w`` are numbers, one weight per channel or matrices (checked by the law);
-    ``u_min``, ``u_max`` and ``du_max`` numbers or one per input.
+    ``u_min``, ``u_max``, ``du_max`` and ``u_scale`` numbers or one per input; the state
+    terms (``x_min`` ... ``q_x_terminal``, a state-space model only) numbers or one per
+    state, ``q_x`` and ``q_x_terminal`` also ``nx × nx`` matrices
+    (:mod:`~toolbox.controllers.nmpc.states`). Their defaults add nothing: the problem
+    is the one without them.
 
     Raises
     ------
@@ -147,7 +166,7 @@ def build_problem(model: PredictionModel, *, N: int, q, w, u_min, u_max, du_max,
     """
     import casadi
 
-    from .statespace import StateSpaceModel, trace_state_space
+    from .statespace import StateSpaceModel, trace_rhs, trace_state_space
 
     SX = casadi.SX
     d, npar = model.delay, model.n_params
@@ -157,13 +176,19 @@ def build_problem(model: PredictionModel, *, N: int, q, w, u_min, u_max, du_max,
     ref = SX.sym("ref", N * ny)
     stage = SX.sym("stage", K * npar)
     stage_p = [casadi.vertcat(*[stage[k * npar + i] for i in range(npar)]) if npar else SX(0, 1) for k in range(K)]
+    scheme, n_c = None, 0
     if isinstance(model, HistoryModel):
         f = trace(model)
         ly, lu = history_lengths(model)
         n_meas, nu_past, n_z = ly * ny, max(d + lu - 1, 1), ny if multiple else 0
     elif isinstance(model, StateSpaceModel):
         f, g_out = trace_state_space(model)
-        n_meas, nu_past, n_z = model.nx, max(d, 1), model.nx if multiple else 0
+        nx = model.nx
+        scheme = model.collocation_scheme
+        if scheme is not None:  # the law refuses single shooting and a delay with collocation
+            rhs = trace_rhs(model)
+            n_c = scheme.points * nx
+        n_meas, nu_past, n_z = nx, max(d, 1), nx + n_c if multiple else 0
     else:
         raise ParameterError("model", model, "a HistoryModel or a StateSpaceModel")
     meas = SX.sym("meas", n_meas)
@@ -175,8 +200,9 @@ def build_problem(model: PredictionModel, *, N: int, q, w, u_min, u_max, du_max,
             return U[j] if j >= 0 else u_past[-j - 1]
         return casadi.vertcat(*[U[c * N + j] for c in range(nu)]) if j >= 0 else u_past[(-j - 1) * nu:-j * nu]
 
-    residuals = [[] for _ in range(n_z)]
+    residuals = [[] for _ in range(n_z)]  # per lifted block: the stage states', then the collocation points'
     outputs = []  # per stage, the ny predicted outputs
+    states = []  # per stage, the nx predicted states (state-space models)
     if isinstance(model, HistoryModel):
         y_known = {-i: meas[i * ny:(i + 1) * ny] if ny > 1 else meas[i] for i in range(ly)}  # y(t - i)
 
@@ -194,7 +220,15 @@ def build_problem(model: PredictionModel, *, N: int, q, w, u_min, u_max, du_max,
     else:
         state = meas
         for k in range(K):
-            state = f(state, u_at(k - d))
+            if scheme is None:
+                state = f(state, u_at(k - d))
+            else:  # the sample's collocation points: lifted blocks nx ... nx + n_c, point by point
+                points = [casadi.vertcat(*[Z[(nx + j * nx + i) * N + k] for i in range(nx)])
+                          for j in range(scheme.points)]
+                state, eqs = collocate(rhs, scheme, model.dt, state, u_at(k), points)
+                for j, eq in enumerate(eqs):
+                    for i in range(nx):
+                        residuals[nx + j * nx + i].append(eq[i])
             if k >= d and multiple:
                 lifted = casadi.vertcat(*[Z[i * N + k - d] for i in range(model.nx)])
                 for i in range(model.nx):
@@ -202,6 +236,7 @@ def build_problem(model: PredictionModel, *, N: int, q, w, u_min, u_max, du_max,
                 state = lifted
             if k >= d:
                 outputs.append(g_out(state))
+                states.append(state)
     # channel-major, as the reference: Y[c N + k] = output c at stage k
     Y = casadi.vertcat(*outputs) if ny == 1 else casadi.vertcat(*[outputs[k][c] for c in range(ny) for k in range(N)])
     if nu == 1:
@@ -209,8 +244,12 @@ def build_problem(model: PredictionModel, *, N: int, q, w, u_min, u_max, du_max,
     else:
         dU = casadi.vertcat(*[U[c * N:(c + 1) * N] - casadi.vertcat(u_past[c], U[c * N:(c + 1) * N - 1])
                               for c in range(nu)])
-    cost_y, r_y = _weighted(q, ref - Y, N, ny)
-    cost_u, r_u = _weighted(w, dU, N, nu)
+    scale = _per_input(u_scale, nu)
+    # the move weight acts on the scaled inputs u / u_scale (as do-mpc's rterm)
+    dU_cost = dU if np.all(scale == 1.0) else casadi.DM(np.repeat(1.0 / scale, N)) * dU
+    weighs_outputs = np.ndim(q) > 0 or float(q) != 0.0  # q = 0 only with a state cost (checked by the law)
+    cost_y, r_y = _weighted(q, ref - Y, N, ny) if weighs_outputs else (SX(0), SX(0, 1))
+    cost_u, r_u = _weighted(w, dU_cost, N, nu)
     cost = cost_y + cost_u
     r = casadi.vertcat(r_y, r_u)
     g = [e for block in residuals for e in block]
@@ -221,16 +260,73 @@ def build_problem(model: PredictionModel, *, N: int, q, w, u_min, u_max, du_max,
         g.append(dU)
         lbg += list(np.repeat(-du, N))
         ubg += list(np.repeat(du, N))
-    x = casadi.vertcat(U, Z)
+    lbz, ubz = np.full(n_z * N, -np.inf), np.full(n_z * N, np.inf)
+    n_slack, cold_blocks = 0, list(range(n_z))
+    E = SX(0, 1)
+    if states:
+        nx = model.nx
+        cold_blocks = [b if b < nx else (b - nx) % nx for b in range(n_z)]  # a point starts at its state's value
+        cost_x, r_x = _state_cost(states, N, nx, q_x, x_ref, q_x_terminal)
+        if cost_x is not None:
+            cost, r = cost + cost_x, casadi.vertcat(r, r_x)
+        lo, hi = _per_state(x_min, nx), _per_state(x_max, nx)
+        if multiple:  # hard bounds on the lifted stage states and collocation points
+            for b in range(n_z):
+                i = cold_blocks[b]
+                lbz[b * N:(b + 1) * N], ubz[b * N:(b + 1) * N] = lo[i], hi[i]
+        else:  # single shooting: one constraint row per stage and bounded state
+            for i in np.flatnonzero(np.isfinite(lo) | np.isfinite(hi)):
+                g += [states[k][i] for k in range(N)]
+                lbg += [lo[i]] * N
+                ubg += [hi[i]] * N
+        # soft bounds: x - eps <= x_soft_max, x + eps >= x_soft_min, eps >= 0, cost penalty * sum(eps)
+        soft_lo, soft_hi = _per_state(x_soft_min, nx), _per_state(x_soft_max, nx)
+        penalty = _per_state(soft_penalty, nx)
+        sides = [(i, 1.0) for i in np.flatnonzero(np.isfinite(soft_hi))] + \
+                [(i, -1.0) for i in np.flatnonzero(np.isfinite(soft_lo))]
+        n_slack = len(sides)
+        E = SX.sym("E", n_slack * N)
+        for j, (i, sign) in enumerate(sides):
+            eps = E[j * N:(j + 1) * N]
+            g += [states[k][i] - sign * eps[k] for k in range(N)]
+            lbg += [-np.inf if sign > 0 else soft_lo[i]] * N
+            ubg += [soft_hi[i] if sign > 0 else np.inf] * N
+            cost = cost + float(penalty[i]) * casadi.sum1(eps)
+        cold_blocks += [-1] * n_slack
+    x = casadi.vertcat(U, Z, E)
     p = casadi.vertcat(meas, u_past, ref, stage)
     return Problem(
         x=x, p=p, f=cost, g=casadi.vertcat(*g) if g else SX(0, 1), r=r,
-        lbx=np.concatenate([np.repeat(_per_input(u_min, nu), N), np.full(n_z * N, -np.inf)]),
-        ubx=np.concatenate([np.repeat(_per_input(u_max, nu), N), np.full(n_z * N, np.inf)]),
+        lbx=np.concatenate([np.repeat(_per_input(u_min, nu), N), lbz, np.zeros(n_slack * N)]),
+        ubx=np.concatenate([np.repeat(_per_input(u_max, nu), N), ubz, np.full(n_slack * N, np.inf)]),
         lbg=np.array(lbg, dtype=float), ubg=np.array(ubg, dtype=float),
-        N=N, delay=d, n_meas=n_meas, nu_past=nu_past, n_stage=npar, n_z=n_z,
+        N=N, delay=d, n_meas=n_meas, nu_past=nu_past, n_stage=npar, n_z=n_z + n_slack,
         state_space=not isinstance(model, HistoryModel), n_outputs=ny, n_inputs=nu,
+        cold_blocks=tuple(cold_blocks), n_slack=n_slack,
     )
+
+
+def _per_state(value, nx: int) -> np.ndarray:
+    return np.broadcast_to(np.asarray(value, dtype=float), (nx,))
+
+
+def _state_cost(states: list, N: int, nx: int, q_x, x_ref, q_x_terminal):
+    """``(cost, residual)`` of the state weights, or ``(None, None)`` when both are zero:
+    ``q_x`` on the predicted states of stages 1 ... N-1, ``q_x_terminal`` (default ``q_x``)
+    on the last, both against ``x_ref``."""
+    import casadi
+
+    terminal = q_x if q_x_terminal is None else q_x_terminal
+    if not np.any(np.asarray(q_x, dtype=float)) and not np.any(np.asarray(terminal, dtype=float)):
+        return None, None
+    xr = _per_state(x_ref, nx)
+    cost, residual = casadi.SX(0), []
+    if N > 1:
+        e = casadi.vertcat(*[states[k][i] - xr[i] for i in range(nx) for k in range(N - 1)])
+        c, r = _weighted(q_x, e, N - 1, nx)
+        cost, residual = cost + c, residual + [r]
+    c, r = _weighted(terminal, casadi.vertcat(*[states[N - 1][i] - xr[i] for i in range(nx)]), 1, nx)
+    return cost + c, casadi.vertcat(*residual, r)
 
 
 def _per_input(value, nu: int) -> np.ndarray:

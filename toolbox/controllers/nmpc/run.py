@@ -87,7 +87,8 @@ class NMPCRun(LawRun):
         self.stage = config.model.stage_parameters(times).reshape(times.size, pb.n_stage)
         self.shift_x, self.shift_g = shift_indices(pb.n_x, N), shift_indices(pb.n_g, N)
         self.kalman = None
-        if pb.state_space:
+        self.state_feedback = pb.state_space and config.model.state_feedback
+        if pb.state_space and not self.state_feedback:
             from .statespace import KalmanRun, trace_state_space
 
             self.kalman = KalmanRun(config.model, *trace_state_space(config.model), batch)
@@ -111,6 +112,8 @@ class NMPCRun(LawRun):
         if self.kalman is not None:  # x_hat(t): predicted with the input that acted, corrected with y_hat(t)
             P[:, :m] = self.kalman.correct(u[max(t - 1 - d, 0)], y_hat[t])
             self.innovation[t] = self.kalman.innovation
+        elif self.state_feedback:  # the plant's outputs are its state: x_hat(t) = y_hat(t), no filter
+            P[:, :m] = y_hat[t]
         else:
             for i in range(m // ny):  # y_hat(t), y_hat(t-1), ... (rows before 0 read 0), each sample's channels
                 P[:, i * ny:(i + 1) * ny] = y_hat[max(t - i, 0)]

@@ -32,10 +32,11 @@ import numpy as np
 from ...channels import channel_weight
 from ...errors import ParameterError
 from ...registry import declared_fingerprint, register, resolve_function
-from ...validation import check_int, check_real, set_field
+from ...validation import check_choice, check_int, check_real, set_field
+from .collocation import Collocation
 from .models import PredictionModel
 
-__all__ = ["StateSpaceModel", "KalmanRun", "trace_state_space"]
+__all__ = ["StateSpaceModel", "KalmanRun", "trace_state_space", "trace_rhs"]
 
 
 def _covariance(name: str, value: Any, n: int) -> np.ndarray:
@@ -90,6 +91,26 @@ class StateSpaceModel(PredictionModel):
     n_inputs, n_outputs : int
         The model's input and output channels (the plant's ``nu`` and ``ny``), >= 1;
         default 1.
+    rhs : callable or str, optional
+        The continuous-time right-hand side ``rhs(x, u, xp)`` (``dx/dt``, ``nx`` values)
+        whose sample of length ``dt`` ``transition`` integrates; needed by
+        ``collocation`` (:meth:`from_ode` fills it).
+    dt : float, optional
+        The sample time of ``rhs`` (> 0), with ``rhs``.
+    collocation : {None, "radau", "legendre"}
+        ``None`` (default): NMPC predicts with ``transition``. Else it predicts with the
+        orthogonal collocation of ``rhs`` over each sample
+        (:mod:`~toolbox.controllers.nmpc.collocation`), the collocation points lifted as
+        NLP variables (``shooting="multiple"`` and ``delay = 0`` only); the Kalman filter
+        still predicts with ``transition``.
+    collocation_degree : int
+        Collocation points per finite element, in [1, 9] (default 2).
+    collocation_elements : int
+        Finite elements per sample, in [1, 100] (default 1).
+    state_feedback : bool
+        ``True``: the plant measures the full state (its outputs are the ``nx`` states,
+        ``n_outputs = nx``), and NMPC plans from the received outputs as the state,
+        without the Kalman filter; default False (the EKF).
 
     Notes
     -----
@@ -106,6 +127,12 @@ class StateSpaceModel(PredictionModel):
     initial_covariance: Any = 1.0
     n_inputs: int = 1
     n_outputs: int = 1
+    rhs: Callable[..., Any] | None = None
+    dt: float | None = None
+    collocation: str | None = None
+    collocation_degree: int = 2
+    collocation_elements: int = 1
+    state_feedback: bool = False
 
     def __post_init__(self):
         set_field(self, "transition", resolve_function("model.transition", self.transition))
@@ -129,25 +156,74 @@ class StateSpaceModel(PredictionModel):
             value = getattr(self, name)
             m = _covariance(f"model.{name}", value, self.nx)
             set_field(self, name, float(value) if np.ndim(value) == 0 else tuple(map(tuple, m.tolist())))
+        if self.rhs is not None:
+            set_field(self, "rhs", resolve_function("model.rhs", self.rhs))
+        if self.dt is not None:
+            set_field(self, "dt", check_real("model.dt", self.dt, low=0.0, low_open=True))
+        if self.collocation is not None:
+            if self.rhs is None or self.dt is None:
+                raise ParameterError("model.collocation", self.collocation, "None for a model without rhs and dt "
+                                     "(collocation discretizes the continuous-time rhs; see from_ode)")
+            if self.delay:
+                raise ParameterError("model.collocation", self.collocation, "None for a model with an input delay "
+                                     f"(delay = {self.delay}); collocation takes delay = 0")
+        # validates the scheme's fields (also when unused, so that a bad value is named at once)
+        Collocation("radau" if self.collocation is None else self.collocation, self.collocation_degree,
+                    self.collocation_elements)
+        if not isinstance(self.state_feedback, bool):
+            raise ParameterError("model.state_feedback", self.state_feedback, "True or False")
+        if self.state_feedback and self.n_outputs != self.nx:
+            raise ParameterError("model.state_feedback", True, f"False, or n_outputs = nx = {self.nx} (the plant "
+                                 f"measures the full state); the model has n_outputs = {self.n_outputs}")
+
+    @property
+    def collocation_scheme(self) -> Collocation | None:
+        """The collocation scheme NMPC predicts with (``None``: ``transition``)."""
+        if self.collocation is None:
+            return None
+        return Collocation(self.collocation, self.collocation_degree, self.collocation_elements)
 
     @classmethod
-    def from_ode(cls, plant: Any, **options: Any) -> StateSpaceModel:
+    def from_ode(cls, plant: Any, *, discretization: str = "rk4", degree: int = 2, elements: int = 1,
+                 state_feedback: bool = False, **options: Any) -> StateSpaceModel:
         """The prediction model of a continuous-time plant: its ODE, discretized as the plant is.
 
-        ``x(t+1)`` is the same classical Runge-Kutta integration of ``plant.rhs`` over one
-        sample ``dt`` with the input held (``plant.substeps`` steps), traced by CasADi;
-        ``y = plant.output(x)``. So NMPC predicts with exactly the plant's discrete-time
+        ``x(t+1)`` (``transition``) is the same classical Runge-Kutta integration of
+        ``plant.rhs`` over one sample ``dt`` with the input held (``plant.substeps``
+        steps), traced by CasADi; ``y = plant.output(x)``. So with the default
+        ``discretization="rk4"`` NMPC predicts with exactly the plant's discrete-time
         map (the exact model); a mismatched model is an :class:`~toolbox.plants.ODEPlant`
-        with other parameters.
+        with other parameters. The model's channels are the plant's.
 
         Parameters
         ----------
         plant : toolbox.plants.ODEPlant
             The continuous-time plant (its ``rhs``, ``output``, ``params``, ``dt``,
-            ``substeps`` and ``x0``).
+            ``substeps``, ``x0``, ``nu`` and ``ny``).
+        discretization : {"rk4", "radau", "legendre"}
+            How NMPC's problem discretizes the ODE: ``"rk4"`` (default) the plant's RK4
+            map, multiple shooting; ``"radau"`` or ``"legendre"`` orthogonal collocation
+            (:mod:`~toolbox.controllers.nmpc.collocation`) with ``degree`` points on
+            each of ``elements`` finite elements per sample — do-mpc's
+            ``collocation_type``, ``collocation_deg`` and ``collocation_ni``. The Kalman
+            filter predicts with the RK4 map in every case.
+        degree, elements : int
+            The collocation's degree (in [1, 9], default 2) and finite elements per
+            sample (in [1, 100], default 1); unused with ``"rk4"``.
+        state_feedback : bool
+            ``True``: the plant's outputs must be its state (``plant.ny = nx`` and
+            ``plant.output(x) = x``, checked at ``x0`` and a point beside it); the model's
+            output is then the state and NMPC plans from the received outputs without
+            a filter (see :class:`StateSpaceModel`).
         **options
             Other fields of the model (``delay``, ``process_noise``,
             ``initial_covariance``, ``x0`` to start the filter elsewhere).
+
+        Raises
+        ------
+        ParameterError
+            ``plant`` not an ODEPlant; ``discretization`` unknown; ``state_feedback``
+            with a plant whose outputs are not its state.
 
         Notes
         -----
@@ -160,8 +236,13 @@ class StateSpaceModel(PredictionModel):
 
         if not isinstance(plant, ODEPlant):
             raise ParameterError("plant", type(plant).__name__, "a toolbox.plants.ODEPlant")
+        check_choice("discretization", discretization, ("rk4", "radau", "legendre"))
+        if not isinstance(state_feedback, bool):
+            raise ParameterError("state_feedback", state_feedback, "True or False")
         rhs, out, params, n = plant.rhs, plant.output, dict(plant.params), plant.substeps
         h = plant.dt / n
+        if state_feedback:
+            _check_full_state(plant)
 
         def transition(x, u, xp):
             # The plant's own RK4 (rk4_step) on one CasADi vector: the same operations as the plant's.
@@ -174,11 +255,25 @@ class StateSpaceModel(PredictionModel):
         def output(x, xp):
             return out(x, params, xp)
 
+        def state(x, xp):  # the full state, as the plant measures it with state feedback
+            return list(x) if len(x) > 1 else x[0]
+
+        def derivative(x, u, xp):
+            return rhs(x, u, params, xp)
+
         prints = (declared_fingerprint(rhs), declared_fingerprint(out))
         if all(prints):
             tag = f"rk4({prints[0]}, {prints[1]}, params={sorted(params.items())}, dt={plant.dt!r}, substeps={n})"
             transition.__fingerprint__ = output.__fingerprint__ = tag
-        return cls(transition=transition, output=output, nx=plant.nx, x0=options.pop("x0", plant.x0), **options)
+            derivative.__fingerprint__ = f"ode({prints[0]}, params={sorted(params.items())})"
+            state.__fingerprint__ = "full-state"
+        options.setdefault("n_inputs", plant.nu)
+        options.setdefault("n_outputs", plant.nx if state_feedback else plant.ny)
+        if discretization != "rk4":
+            options.update(rhs=derivative, dt=plant.dt, collocation=discretization, collocation_degree=degree,
+                           collocation_elements=elements)
+        return cls(transition=transition, output=state if state_feedback else output, nx=plant.nx,
+                   x0=options.pop("x0", plant.x0), state_feedback=state_feedback, **options)
 
     @classmethod
     def from_lti(cls, system: Any, **options: Any) -> StateSpaceModel:
@@ -242,6 +337,41 @@ class StateSpaceModel(PredictionModel):
             R = np.asarray(self.measurement_noise, dtype=float)
             return R * np.eye(self.n_outputs) if R.ndim == 0 else np.diag(R) if R.ndim == 1 else R
         return _covariance(name, getattr(self, name), self.nx)
+
+
+def _check_full_state(plant: Any) -> None:
+    """Refuse a plant whose outputs are not its state (checked at ``x0`` and a point beside it)."""
+    x0 = np.asarray(plant.x0, dtype=float)
+    points = np.stack([x0, x0 + 0.1 * (1.0 + np.abs(x0)) * np.linspace(1.0, 2.0, x0.size)], axis=1)  # (nx, 2)
+    measured = plant.measure(points)
+    measured = measured.reshape(1, -1).T if plant.ny == 1 else measured.T  # (ny, 2)
+    if plant.ny != plant.nx or not np.array_equal(measured, points):
+        raise ParameterError("state_feedback", True, f"False, or a plant whose outputs are its {plant.nx} states "
+                             f"(ny = {plant.ny}; output(x) = x); e.g. the same ODEPlant with an output function "
+                             f"returning the state")
+
+
+def trace_rhs(model: StateSpaceModel) -> Any:
+    """``model.rhs`` traced: the CasADi Function ``(x, u) -> dx/dt``.
+
+    Raises
+    ------
+    ParameterError
+        ``model.rhs``: CasADi cannot trace it, or it does not return ``nx`` values.
+    """
+    import casadi
+
+    x, u = casadi.SX.sym("x", model.nx), casadi.SX.sym("u", model.n_inputs)
+    try:
+        dx = model.rhs([x[i] for i in range(model.nx)], u if model.n_inputs == 1 else
+                       [u[i] for i in range(model.n_inputs)], casadi)
+        dx = casadi.vertcat(*dx) if isinstance(dx, (list, tuple)) else casadi.SX(dx)
+    except Exception as exc:  # any failure to build the expressions is a bad model
+        raise ParameterError("model.rhs", model.rhs, f"a function CasADi can trace (tracing failed: {exc})") from None
+    if dx.shape != (model.nx, 1):
+        raise ParameterError("model.rhs", model.rhs, f"a function returning {model.nx} derivatives (got shape "
+                                                     f"{dx.shape})")
+    return casadi.Function("rhs", [x, u], [dx])
 
 
 def trace_state_space(model: StateSpaceModel) -> tuple[Any, Any]:
