@@ -125,9 +125,14 @@ class NMPCLaw(Law):
     threads : int
         Threads of the mapped call (CasADi's thread map), >= 1; default 1.
     u_scale : float or sequence of float
-        Input scaling, > 0 (default 1): ``w`` weighs the moves of the scaled inputs,
-        ``Δ(u / u_scale)`` (as do-mpc's ``rterm`` on ``u / scaling['_u']``); bounds stay
-        in the inputs' own units.
+        Input scaling, > 0 (default 1), as do-mpc's ``scaling['_u']``: ``w`` weighs the
+        moves of the scaled inputs, ``Δ(u / u_scale)`` (do-mpc's ``rterm``), and the NLP's
+        input variables are ``u / u_scale`` (the same optimum, better conditioned when
+        inputs differ by orders of magnitude); bounds stay in the inputs' own units.
+    x_scale : float, sequence or mapping
+        State scaling, > 0 (default 1; a :class:`StateSpaceModel` only), as do-mpc's
+        ``scaling['_x']``: the lifted states are NLP variables ``x / x_scale``; the cost and
+        the bounds are unchanged.
     x_min, x_max : float, sequence or mapping
         Hard bounds on the predicted states (a :class:`StateSpaceModel` only; default
         none): a number for every state, one per state (``±inf``: none) or a mapping
@@ -190,6 +195,7 @@ class NMPCLaw(Law):
     q_x: Any = 0.0
     x_ref: Any = 0.0
     q_x_terminal: Any = None
+    x_scale: Any = 1.0
 
     #: Why :meth:`~toolbox.controllers.Controller.to_iosys` refuses the law (it declares no lookback).
     iosys_missing: ClassVar[str] = (
@@ -257,6 +263,7 @@ class NMPCLaw(Law):
         set_field(self, "soft_penalty", state_values("soft_penalty", self.soft_penalty, nx, 1.0, low=0.0,
                                                      low_open=True))
         set_field(self, "x_ref", state_values("x_ref", self.x_ref, nx, 0.0))
+        set_field(self, "x_scale", state_values("x_scale", self.x_scale, nx, 1.0, low=0.0, low_open=True))
         set_field(self, "q_x", channel_weight("q_x", self.q_x, nx, "state", definite=False))
         if self.q_x_terminal is not None:
             set_field(self, "q_x_terminal", channel_weight("q_x_terminal", self.q_x_terminal, nx, "state",

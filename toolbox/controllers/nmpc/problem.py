@@ -74,6 +74,8 @@ class Problem:
         (-1: zero, a slack).
     n_slack : int
         Slack blocks of the soft state bounds (the last ones).
+    x_scale : ndarray or None
+        The variables' scale (``n_x``): ``x`` holds ``value / x_scale``; ``None``: unscaled.
     state_space : bool
         The measurement section is a state estimate.
     n_outputs, n_inputs : int
@@ -100,6 +102,7 @@ class Problem:
     n_inputs: int = 1
     cold_blocks: tuple = None
     n_slack: int = 0
+    x_scale: np.ndarray | None = None
 
     def __post_init__(self):
         if self.cold_blocks is None:
@@ -144,12 +147,14 @@ class Problem:
         out[:, :N * nu] = np.repeat(u_start.reshape(p.shape[0], nu), N, axis=1)
         for i, src in enumerate(self.cold_blocks):
             out[:, N * nu + i * N:N * nu + (i + 1) * N] = p[:, src:src + 1] if src >= 0 else 0.0
+        if self.x_scale is not None:
+            out /= self.x_scale
         return out
 
 
 def build_problem(model: PredictionModel, *, N: int, q, w, u_min, u_max, du_max, multiple: bool,
                   u_scale=1.0, x_min=-math.inf, x_max=math.inf, x_soft_min=-math.inf, x_soft_max=math.inf,
-                  soft_penalty=1.0, q_x=0.0, x_ref=0.0, q_x_terminal=None) -> Problem:
+                  soft_penalty=1.0, q_x=0.0, x_ref=0.0, q_x_terminal=None, x_scale=1.0) -> Problem:
     """The NLP of a model and a tuning (see the module docs).
 
     ``q`` and ``w`` are numbers, one weight per channel or matrices (checked by the law);
@@ -158,6 +163,12 @@ def build_problem(model: PredictionModel, *, N: int, q, w, u_min, u_max, du_max,
     state, ``q_x`` and ``q_x_terminal`` also ``nx × nx`` matrices
     (:mod:`~toolbox.controllers.nmpc.states`). Their defaults add nothing: the problem
     is the one without them.
+
+    Scaling: with ``u_scale`` or ``x_scale`` (per state) other than 1 the NLP's variables
+    are the scaled inputs ``u / u_scale`` and lifted states ``x / x_scale`` (as do-mpc's
+    ``scaling``): the same optimum, better conditioned when the units differ by orders
+    of magnitude; :attr:`Problem.x_scale` maps a plan back (the run applies
+    ``plan * x_scale``).
 
     Raises
     ------
@@ -172,7 +183,10 @@ def build_problem(model: PredictionModel, *, N: int, q, w, u_min, u_max, du_max,
     d, npar = model.delay, model.n_params
     ny, nu = model.n_outputs, model.n_inputs
     K = N + d  # stages
-    U = SX.sym("U", N * nu)
+    scale = _per_input(u_scale, nu)
+    scaled = not np.all(scale == 1.0)
+    U_var = SX.sym("U", N * nu)
+    U = casadi.DM(np.repeat(scale, N)) * U_var if scaled else U_var  # physical inputs
     ref = SX.sym("ref", N * ny)
     stage = SX.sym("stage", K * npar)
     stage_p = [casadi.vertcat(*[stage[k * npar + i] for i in range(npar)]) if npar else SX(0, 1) for k in range(K)]
@@ -193,7 +207,13 @@ def build_problem(model: PredictionModel, *, N: int, q, w, u_min, u_max, du_max,
         raise ParameterError("model", model, "a HistoryModel or a StateSpaceModel")
     meas = SX.sym("meas", n_meas)
     u_past = SX.sym("u_past", nu_past * nu)
-    Z = SX.sym("Z", n_z * N)
+    Z_var = SX.sym("Z", n_z * N)
+    z_scale = np.ones(n_z * N)
+    if states_scaled := (isinstance(model, StateSpaceModel) and n_z and not np.all(np.asarray(x_scale) == 1.0)):
+        xs = _per_state(x_scale, model.nx)
+        z_scale = np.concatenate([np.full(N, xs[b if b < model.nx else (b - model.nx) % model.nx])
+                                  for b in range(n_z)])
+    Z = casadi.DM(z_scale) * Z_var if states_scaled else Z_var  # physical lifted values
 
     def u_at(j):  # u(t + j): every input's channel, stacked
         if nu == 1:
@@ -244,9 +264,8 @@ def build_problem(model: PredictionModel, *, N: int, q, w, u_min, u_max, du_max,
     else:
         dU = casadi.vertcat(*[U[c * N:(c + 1) * N] - casadi.vertcat(u_past[c], U[c * N:(c + 1) * N - 1])
                               for c in range(nu)])
-    scale = _per_input(u_scale, nu)
     # the move weight acts on the scaled inputs u / u_scale (as do-mpc's rterm)
-    dU_cost = dU if np.all(scale == 1.0) else casadi.DM(np.repeat(1.0 / scale, N)) * dU
+    dU_cost = dU if not scaled else casadi.DM(np.repeat(1.0 / scale, N)) * dU
     weighs_outputs = np.ndim(q) > 0 or float(q) != 0.0  # q = 0 only with a state cost (checked by the law)
     cost_y, r_y = _weighted(q, ref - Y, N, ny) if weighs_outputs else (SX(0), SX(0, 1))
     cost_u, r_u = _weighted(w, dU_cost, N, nu)
@@ -293,16 +312,21 @@ def build_problem(model: PredictionModel, *, N: int, q, w, u_min, u_max, du_max,
             ubg += [soft_hi[i] if sign > 0 else np.inf] * N
             cost = cost + float(penalty[i]) * casadi.sum1(eps)
         cold_blocks += [-1] * n_slack
-    x = casadi.vertcat(U, Z, E)
+    x = casadi.vertcat(U_var, Z_var, E)
     p = casadi.vertcat(meas, u_past, ref, stage)
+    x_scale_all = None
+    if scaled or states_scaled:
+        x_scale_all = np.concatenate([np.repeat(scale, N), z_scale, np.ones(n_slack * N)])
+    lbx = np.concatenate([np.repeat(_per_input(u_min, nu), N), lbz, np.zeros(n_slack * N)])
+    ubx = np.concatenate([np.repeat(_per_input(u_max, nu), N), ubz, np.full(n_slack * N, np.inf)])
+    if x_scale_all is not None:
+        lbx, ubx = lbx / x_scale_all, ubx / x_scale_all
     return Problem(
-        x=x, p=p, f=cost, g=casadi.vertcat(*g) if g else SX(0, 1), r=r,
-        lbx=np.concatenate([np.repeat(_per_input(u_min, nu), N), lbz, np.zeros(n_slack * N)]),
-        ubx=np.concatenate([np.repeat(_per_input(u_max, nu), N), ubz, np.full(n_slack * N, np.inf)]),
+        x=x, p=p, f=cost, g=casadi.vertcat(*g) if g else SX(0, 1), r=r, lbx=lbx, ubx=ubx,
         lbg=np.array(lbg, dtype=float), ubg=np.array(ubg, dtype=float),
         N=N, delay=d, n_meas=n_meas, nu_past=nu_past, n_stage=npar, n_z=n_z + n_slack,
         state_space=not isinstance(model, HistoryModel), n_outputs=ny, n_inputs=nu,
-        cold_blocks=tuple(cold_blocks), n_slack=n_slack,
+        cold_blocks=tuple(cold_blocks), n_slack=n_slack, x_scale=x_scale_all,
     )
 
 

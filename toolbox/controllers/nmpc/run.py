@@ -96,6 +96,8 @@ class NMPCRun(LawRun):
             self.innovation = np.full((steps + 1, batch) if ny == 1 else (steps + 1, batch, ny), np.nan)
         self._bounds = tuple(np.asarray(v, dtype=float) for v in (config.u_min, config.u_max, config.du_max))
         self._first = pb.first_inputs  # u(t)'s channels in a plan
+        # a scaled problem's plans hold u / u_scale: the inputs' scale, to apply them
+        self._u_scale = None if pb.x_scale is None else pb.x_scale[:pb.N * pb.n_inputs:pb.N].copy()
 
     def step(self, t, y_hat, dy_hat, u, y_star, arrived=None) -> np.ndarray:
         single = np.ndim(u) == 2  # (time, B): a single-channel loop; read with a channel axis of one
@@ -154,7 +156,8 @@ class NMPCRun(LawRun):
         self.plans[ok], self.lam_x[ok], self.lam_g[ok] = X[ok], LX[ok], LG[ok]
         self.age[ok] = 0
         out = u_prev.copy()
-        applied, projected = project(X[ok][:, self._first], u_prev[ok], *self._bounds, clip_always=True)
+        first = X[ok][:, self._first] if self._u_scale is None else X[ok][:, self._first] * self._u_scale
+        applied, projected = project(first, u_prev[ok], *self._bounds, clip_always=True)
         out[ok] = applied
         rec.fallback[t, ok] = np.where(projected.any(axis=1), Fallback.PROJECTED, Fallback.NONE)
         self.method[t] = np.where(ok, by, SolvedBy.NONE)
@@ -200,6 +203,8 @@ class NMPCRun(LawRun):
         age = self.age[rows]
         use_plan = (age >= 0) & (age < N)
         planned = self.plans[rows[:, None], self._first + np.clip(age, 0, N - 1)[:, None]]  # (rows, nu)
+        if self._u_scale is not None:
+            planned = planned * self._u_scale
         u_t = np.where(use_plan[:, None], planned, u_prev[rows])
         rec.fallback[t, rows] = np.where(use_plan, Fallback.PLAN, Fallback.HOLD)
         self.age[rows[~use_plan]] = -1  # the plan is used up: hold, and cold-start next time

@@ -24,7 +24,7 @@ __all__ = ["STATE_FIELDS", "state_values", "as_state_array"]
 #: The law's fields that act on the state, with their defaults (the default leaves the
 #: problem as it is without them).
 STATE_FIELDS = {"x_min": -math.inf, "x_max": math.inf, "x_soft_min": -math.inf, "x_soft_max": math.inf,
-                "soft_penalty": 1.0, "q_x": 0.0, "x_ref": 0.0, "q_x_terminal": None}
+                "soft_penalty": 1.0, "q_x": 0.0, "x_ref": 0.0, "q_x_terminal": None, "x_scale": 1.0}
 
 
 def state_values(name: str, value: Any, nx: int, default: float, **limits: Any) -> float | tuple[float, ...]:
