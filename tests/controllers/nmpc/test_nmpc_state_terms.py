@@ -7,6 +7,7 @@ with and without them, so that each check can fail.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -49,6 +50,8 @@ def _solve(law, x_hat, u_prev=0.0, ref=1.0):
     sol = solvers.nlpsol(x0=np.zeros(pb.n_x), p=p, lbx=pb.lbx, ubx=pb.ubx, lbg=pb.lbg, ubg=pb.ubg)
     assert solvers.nlpsol.stats()["success"]
     x = np.asarray(sol["x"]).ravel()
+    if pb.x_scale is not None:  # a scaled problem's variables: back to the inputs and states
+        x = x * pb.x_scale
     N = pb.N
     states = x[N:N + 2 * N].reshape(2, N) if pb.n_z - pb.n_slack else None
     return x[:N], states, x[pb.n_x - pb.n_slack * N:]
@@ -108,7 +111,7 @@ def test_the_cost_is_its_formula_at_random_points():
     rng = np.random.default_rng(5)
     for _ in range(5):
         x, p = rng.normal(size=pb.n_x), rng.normal(size=pb.n_p)
-        U, Z, E = x[:N], x[N:3 * N].reshape(2, N), x[3 * N:]
+        U, Z, E = s * x[:N], x[N:3 * N].reshape(2, N), x[3 * N:]  # the NLP's inputs are u / u_scale
         ref, u_prev = p[pb.ref_slice], p[pb.n_meas]
         dU = np.diff(np.concatenate([[u_prev], U])) / s
         e = Z - xr[:, None]
@@ -164,6 +167,18 @@ def test_the_input_scale_divides_the_move_weight():
     np.testing.assert_allclose(a, b, atol=1e-7)
     c = _solve(_law(w=0.4), x_hat=(0.1, -0.2), u_prev=0.3)[0]
     assert np.abs(a - c).max() > 1e-3
+
+
+def test_scaled_variables_leave_the_plan_and_its_cost_unchanged():
+    """x_scale changes the NLP's variables, not its optimum (tight IPOPT: 1e-6)."""
+    law = _law(x_max={1: 0.6}, w=0.9, u_scale=3.0)
+    scaled = dataclasses.replace(law, x_scale=(10.0, 0.1))
+    pb = scaled._solvers.pb
+    np.testing.assert_array_equal(pb.x_scale, np.concatenate([np.full(5, 3.0), np.full(5, 10.0), np.full(5, 0.1)]))
+    a, sa, _ = _solve(law, x_hat=(0.0, 0.0), ref=2.0)
+    b, sb, _ = _solve(scaled, x_hat=(0.0, 0.0), ref=2.0)
+    np.testing.assert_allclose(b, a, atol=1e-6)
+    np.testing.assert_allclose(sb, sa, atol=1e-6)
 
 
 def test_a_state_weight_alone_tracks_the_state_reference():
