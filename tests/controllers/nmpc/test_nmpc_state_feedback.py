@@ -111,3 +111,20 @@ def test_nmpc_on_do_mpcs_cstr_example_matches_do_mpcs_closed_loop():
     np.testing.assert_allclose(u[:, 1], u_ref[:, 1], atol=80.0)
     assert x[:, 2].max() <= 140.0 + 1e-3  # the soft bound T_R <= 140 holds (it is approached, not broken)
     assert x[:, 2].max() > 139.9
+
+
+def test_a_seeds_closed_loop_with_state_feedback_over_an_attacked_network_does_not_depend_on_its_batch():
+    """The state as received (held after a lost packet) under DoS; IPOPT solves each realization
+    on its own from its own warm start, so a seed's run is the same bits in any batch."""
+    import dataclasses
+
+    from toolbox.network import BernoulliDoS, Network
+
+    scenario, controller = do_mpc_cstr(steps=12, solver="ipopt")
+    scenario = dataclasses.replace(scenario, network=Network(attack=BernoulliDoS(0.6)))
+    together = toolbox.simulate(scenario, controller, seeds=[0, 1, 2])
+    assert not np.array_equal(together.y[0], together.y[1])  # the attacks differ, and with them the runs
+    for i, seed in enumerate((0, 1, 2)):
+        alone = toolbox.simulate(scenario, controller, seeds=[seed])
+        np.testing.assert_array_equal(together.y[i], alone.y[0])
+        np.testing.assert_array_equal(together.u[i], alone.u[0])

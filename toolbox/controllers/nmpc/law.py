@@ -12,7 +12,9 @@ subject to the prediction model, ``u_min <= u_k <= u_max`` and
 delay (0: ``u(t)`` reaches ``y(t+1)``) and the model starts from the *received*
 measurements ``y_hat`` (what the data-driven controllers see) or, for a
 state-space model, from the state its extended Kalman filter estimates from them.
-It applies ``u(t) = u_0``.
+It applies ``u(t) = u_0``. A state-space model adds the state terms: state weights, a
+terminal weight, hard and soft state bounds and scaling (``q_x``, ``q_x_terminal``,
+``x_min`` ... ``x_scale``; docs/continuous_nmpc.md).
 
 The NLP (:mod:`~toolbox.controllers.nmpc.problem`) is described once per
 controller with parameters for everything that changes per step, and its solvers

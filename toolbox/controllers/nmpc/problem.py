@@ -13,11 +13,16 @@ after). The first ``d`` predictions depend on known data only; the cost weighs t
 
 subject to ``u_min <= U_k <= u_max`` and ``|U_k - U_{k-1}| <= du_max``.
 
-* **Variables** ``x = [U (N); Z]``: with multiple shooting ``Z`` holds the ``N``
+* **Variables** ``x = [U (N); Z; E]``: with multiple shooting ``Z`` holds the ``N``
   predicted outputs (history models) or states (state-space models, component
   by component: ``Z[i N + k]`` = state ``i`` at stage ``d + k + 1``), and the
-  model is an equality constraint per stage; single shooting substitutes them.
-* **Constraints** ``g = [model residuals (as Z); ΔU (if du_max is finite)]``.
+  model is an equality constraint per stage; single shooting substitutes them. A
+  collocation model (:mod:`~toolbox.controllers.nmpc.collocation`) adds to ``Z``, after
+  the states, one block per collocation point ``j`` and state ``i`` (block ``nx + j nx +
+  i``). ``E`` holds the slacks of the soft state bounds, one block per softened state
+  and side (none without soft bounds).
+* **Constraints** ``g = [model residuals (as Z); ΔU (if du_max is finite); state bound
+  rows (single shooting; multiple shooting bounds Z itself); soft bound rows (as E)]``.
 * **Parameters** ``p = [measurement; u(t-1), u(t-2), ...; y*(t+d+1 ... t+d+N);
   stage parameters]``: the measurement is ``y(t), ..., y(t-ny+1)`` (history
   models) or the state estimate ``x_hat(t)`` (state-space models).
@@ -33,6 +38,13 @@ of a history model ``ny`` blocks, ``ΔU`` ``nu`` blocks, the reference ``ny`` bl
 measurement and past inputs are time-major (``y(t)``'s channels first). The cost is
 ``sum_k e_k' Q e_k + sum_k Δu_k' R Δu_k`` with ``Q`` (the law's ``q``) and ``R`` (its
 ``w``) numbers, one weight per channel or matrices; a number is the formula above.
+
+**State terms** (state-space models; docs/continuous_nmpc.md has the whole objective):
+state weights on stages ``1 ... N-1`` and a terminal weight on stage ``N`` against a state
+reference, the move weight on the scaled inputs ``Δ(u / u_scale)``, hard bounds on the
+lifted states, and the soft bounds' L1 penalty ``ρ Σ ε``, which the Gauss-Newton
+residuals ``r`` leave out (it is linear: no curvature). With ``u_scale`` or ``x_scale``
+the variables are scaled (:attr:`Problem.x_scale`).
 """
 
 from __future__ import annotations

@@ -13,6 +13,10 @@ row by row and only where needed:
   (:attr:`~toolbox.controllers.solvers.Fallback.PLAN`), else ``u(t-1)``
   (:attr:`~toolbox.controllers.solvers.Fallback.HOLD`), and a cold start next time.
 
+A state-space model's measurement is the Kalman filter's estimate, or, with
+``state_feedback``, the received outputs themselves (the plant measures its state).
+A scaled problem's plans hold ``u / u_scale``; the run applies ``plan * u_scale``.
+
 Every applied input is clipped into the feasible interval
 (:func:`~toolbox.controllers.solvers.project`): a solution that broke a bound by
 more than the tolerance is recorded as ``PROJECTED`` (on any input).
