@@ -344,7 +344,7 @@ def _check_full_state(plant: Any) -> None:
     x0 = np.asarray(plant.x0, dtype=float)
     points = np.stack([x0, x0 + 0.1 * (1.0 + np.abs(x0)) * np.linspace(1.0, 2.0, x0.size)], axis=1)  # (nx, 2)
     measured = plant.measure(points)
-    measured = measured.reshape(1, -1).T if plant.ny == 1 else measured.T  # (ny, 2)
+    measured = measured.reshape(1, -1) if plant.ny == 1 else measured.T  # (ny, 2)
     if plant.ny != plant.nx or not np.array_equal(measured, points):
         raise ParameterError("state_feedback", True, f"False, or a plant whose outputs are its {plant.nx} states "
                              f"(ny = {plant.ny}; output(x) = x); e.g. the same ODEPlant with an output function "
