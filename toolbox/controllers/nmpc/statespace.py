@@ -14,6 +14,18 @@ acted, ``u(t-1-d)``, and corrects with ``y_hat(t)``. The received output is
 whatever the receiver delivers (a held value after a lost packet is corrected
 with as if it were new).
 
+For a model of :meth:`StateSpaceModel.from_ode` the filter is a *continuous-discrete*
+EKF: it predicts through the ODE integrated over one sample, ``x(t|t-1) = Φ(x(t-1|t-1),
+u)`` with ``Φ`` the plant's RK4 map over ``dt`` (the input held), and propagates the
+covariance with the Jacobian of that integrated map, ``P(t|t-1) = F P(t-1|t-1) F' + Q``
+with ``F = ∂Φ/∂x`` by automatic differentiation through the RK4 steps (the discrete
+transition matrix of the ODE linearized along the step, to RK4's accuracy; not the
+continuous Riccati equation); ``Q`` is the process noise covariance per sample, not a
+continuous intensity. The measurement update is discrete, ``H = ∂g/∂x`` at the prediction,
+in Joseph form. ``tests/controllers/nmpc/test_nmpc_state_feedback.py`` checks ``F``
+against central differences of the plant's step. With ``state_feedback`` there is no
+filter: the received outputs are the state.
+
 With ``n_inputs`` inputs and ``n_outputs`` outputs the transition takes the list of
 the inputs and the output function returns one value per output; the filter's
 measurement noise is then a number (times the identity), one variance per output or a
