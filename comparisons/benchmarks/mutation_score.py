@@ -282,6 +282,19 @@ TARGETS: dict[str, dict] = {
         path="toolbox/controllers/nmpc/statespace.py",
         tests=NMPC_TESTS,
     ),
+    # continuous-time models and the state terms (issue 21): their own test files first
+    "nmpc_collocation": dict(  # orthogonal collocation of an ODE over one sample
+        path="toolbox/controllers/nmpc/collocation.py",
+        tests=["tests/controllers/nmpc/test_nmpc_collocation.py"],
+    ),
+    "nmpc_states": dict(  # per-state values of the state terms (bounds, weights, scaling)
+        path="toolbox/controllers/nmpc/states.py",
+        tests=["tests/controllers/nmpc/test_nmpc_state_terms.py"],
+    ),
+    "nmpc_do_mpc_example": dict(  # do-mpc's CSTR example in the toolbox, the full-state plant
+        path="toolbox/controllers/nmpc/do_mpc_example.py",
+        tests=["tests/controllers/nmpc/test_nmpc_state_feedback.py"],
+    ),
     # ---- the modules added after issue 11 (issue 22 §4) ------------------------------
     "mfac_forms": dict(  # partial- and full-form MFAC (PFDL / FFDL): pseudo-gradient estimator, law
         path="toolbox/controllers/mfac/forms.py",
