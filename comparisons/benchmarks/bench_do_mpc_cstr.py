@@ -1,7 +1,8 @@
 """NMPC against do-mpc on do-mpc's own CSTR example: the same problem, closed-loop cost and speed.
 
     python comparisons/benchmarks/bench_do_mpc_cstr.py --example /path/to/do-mpc/examples/CSTR
-                                                       [--repeats R] [--solvers ipopt,ipopt-adaptive] [--out DIR]
+                                                       [--repeats R] [--solvers ipopt,ipopt-adaptive,sqp-qrqp]
+                                                       [--out DIR]
 
 **do-mpc**: its example's nominal controller (``examples/CSTR/template_mpc.py`` with
 ``n_robust = 0`` and ``alpha = beta = 1``: horizon 20, ``t_step = 0.005`` h, Radau
@@ -16,8 +17,10 @@ state, as the example's ``main.py``; the setup is
 with the toolbox's NMPC (``StateSpaceModel.from_ode(..., discretization="radau")``, the
 same bounds, costs, scaling and soft bound, full state feedback) on the toolbox's CSTR
 (RK4, 10 substeps per sample), through :func:`toolbox.simulate`; solvers: ``ipopt``
-(the toolbox's IPOPT defaults and warm start) and ``ipopt-adaptive`` (the same with
-``mu_strategy = adaptive``).
+(the toolbox's IPOPT defaults and warm start), ``ipopt-adaptive`` (the same with
+``mu_strategy = adaptive``) and ``sqp-qrqp`` (sqpmethod with the sparse QP solver qrqp,
+one call per realization); ``sqp`` (the default dense QP, daqp) on request: it is slow
+on this problem's 260 equality constraints.
 
 Printed per controller: the closed-loop cost over the 50 steps (do-mpc's objective along
 the trajectory, :func:`~toolbox.controllers.nmpc.do_mpc_example.closed_loop_cost`), its
@@ -51,6 +54,7 @@ ROOT = Path(__file__).resolve().parents[2]
 STEPS = 50
 SOLVERS = {"ipopt": dict(solver="ipopt"),
            "ipopt-adaptive": dict(solver="ipopt", solver_options={"ipopt.mu_strategy": "adaptive"}),
+           "sqp-qrqp": dict(solver="sqp", qpsol="qrqp", batch="loop"),
            "sqp": dict(solver="sqp")}
 
 
@@ -105,7 +109,7 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--example", type=Path, required=True, help="do-mpc's examples/CSTR folder")
     p.add_argument("--repeats", type=int, default=3)
-    p.add_argument("--solvers", default="ipopt,ipopt-adaptive", help=f"ours, of {', '.join(SOLVERS)}")
+    p.add_argument("--solvers", default="ipopt,ipopt-adaptive,sqp-qrqp", help=f"ours, of {', '.join(SOLVERS)}")
     p.add_argument("--out", type=Path, default=Path("results/benchmarks"))
     args = p.parse_args(argv)
     warnings.simplefilter("ignore")

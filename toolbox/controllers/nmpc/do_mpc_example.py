@@ -17,11 +17,14 @@ the soft bound ``T_R <= 140`` with penalty 100; state feedback. :func:`closed_lo
 is do-mpc's objective along a closed-loop trajectory. ``tests/fixtures/do_mpc`` holds
 do-mpc's own closed loop, ``comparisons/benchmarks/bench_do_mpc_cstr.py`` compares them.
 
-Where the two problems differ (neither changes the optimum where the bounds are not
-active): do-mpc's soft bound and stage cost also act at the current state (a constant
-there), its hard state bounds not at the last sample's collocation points and terminal
-state. Its scaling (``F / 100``, ``Q_dot / 2000``, ``T_R / 100``, ``T_K / 100``) is
-``u_scale`` and ``x_scale`` here.
+Where the two problems differ (read in do-mpc's ``controller/_mpc.py``): do-mpc's stage
+cost and soft bound act at the states ``x_0 ... x_{N-1}`` (the current state a constant
+there) and its ``mterm`` at ``x_N``; here the state weight acts at ``x_1 ... x_N`` (the
+last with ``q_x_terminal``, the same weight) and the soft bound at ``x_1 ... x_N`` (one
+stage more at the end); do-mpc's hard state bounds hold at the collocation points
+of the intervals ``0 ... N-2`` and at ``x_1 ... x_{N-1}``, here also in
+the last interval and at ``x_N``. Its scaling (``F / 100``, ``Q_dot / 2000``,
+``T_R / 100``, ``T_K / 100``) is ``u_scale`` and ``x_scale`` here.
 """
 
 from __future__ import annotations
