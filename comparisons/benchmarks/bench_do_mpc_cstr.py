@@ -28,7 +28,8 @@ relative difference from do-mpc's (target within 1 %), max |Δx| per state and m
 per input against do-mpc's trajectory, the median CPU ms per step
 (``time.process_time`` around ``mpc.make_step`` and around our law's step; medians over
 the 50 steps, then over the repeats, the two interleaved) and do-mpc's median over ours
-(target >= 10×). Figures go to ``results/benchmarks/do_mpc_cstr.json`` (or ``--out DIR``).
+(target >= 10×); the same for the mean over the steps (the first steps, from a cold start,
+take the most iterations). Figures go to ``results/benchmarks/do_mpc_cstr.json`` (or ``--out DIR``).
 """
 
 from __future__ import annotations
@@ -55,7 +56,7 @@ STEPS = 50
 SOLVERS = {"ipopt": dict(solver="ipopt"),
            "ipopt-adaptive": dict(solver="ipopt", solver_options={"ipopt.mu_strategy": "adaptive"}),
            "sqp-qrqp": dict(solver="sqp", qpsol="qrqp", batch="loop"),
-           "sqp": dict(solver="sqp")}
+           "sqp": dict(solver="sqp", qpsol="daqp", batch="map")}
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -120,29 +121,36 @@ def main(argv=None) -> int:
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}, "
           f"load average {os.getloadavg()[0]:.1f} at the start")
     do_mpc_ms, ours_ms, last = [], {s: [] for s in solvers}, {}
+    do_mpc_mean, ours_mean = [], {s: [] for s in solvers}
     for _ in range(args.repeats):  # interleaved, so that load changes hit both alike
         x_ref, u_ref, seconds = closed_loop(str(args.example), STEPS)
         do_mpc_ms.append(float(np.median(seconds)))
+        do_mpc_mean.append(float(np.mean(seconds)))
         for s in solvers:
             x, u, cpu, info = run_ours(SOLVERS[s])
             ours_ms[s].append(float(np.median(cpu)))
+            ours_mean[s].append(float(np.mean(cpu)))
             last[s] = (x, u, info)
     cost_ref = closed_loop_cost(x_ref, u_ref)
-    rows = [compare("do-mpc", x_ref, u_ref, x_ref, u_ref, cost_ref, statistics.median(do_mpc_ms))]
+    rows = [compare("do-mpc", x_ref, u_ref, x_ref, u_ref, cost_ref, statistics.median(do_mpc_ms))
+            | {"mean_cpu_ms": 1e3 * statistics.median(do_mpc_mean)}]
     for s in solvers:
         x, u, info = last[s]
-        rows.append(compare(f"ours ({s})", x, u, x_ref, u_ref, cost_ref, statistics.median(ours_ms[s])) | info)
-    base = rows[0]["median_cpu_ms"]
+        rows.append(compare(f"ours ({s})", x, u, x_ref, u_ref, cost_ref, statistics.median(ours_ms[s])) | info
+                    | {"mean_cpu_ms": 1e3 * statistics.median(ours_mean[s])})
+    base, base_mean = rows[0]["median_cpu_ms"], rows[0]["mean_cpu_ms"]
     head = (f"{'controller':22} {'cost':>10} {'vs do-mpc':>10} {'max |Δx| C_a, C_b, T_R, T_K':>36} "
-            f"{'max |Δu| F, Q_dot':>20} {'CPU ms/step':>11} {'do-mpc/this':>11}")
+            f"{'max |Δu| F, Q_dot':>20} {'CPU ms/step':>11} {'do-mpc/this':>11} {'mean ms':>8} {'ratio':>6}")
     print(f"\ndo-mpc's CSTR example, nominal MPC, {STEPS} closed-loop steps, median of {args.repeats} repeat(s)\n"
           f"{head}\n" + "-" * len(head))
     for r in rows:
         r["do_mpc_over_this"] = base / r["median_cpu_ms"]
+        r["do_mpc_over_this_mean"] = base_mean / r["mean_cpu_ms"]
         dx = ", ".join(f"{v:.1e}" for v in r["max_abs_dx"])
         du = ", ".join(f"{v:.1e}" for v in r["max_abs_du"])
         print(f"{r['controller']:22} {r['cost']:10.6f} {100 * r['cost_rel_diff']:+9.4f}% {dx:>36} {du:>20} "
-              f"{r['median_cpu_ms']:11.2f} {r['do_mpc_over_this']:10.1f}x")
+              f"{r['median_cpu_ms']:11.2f} {r['do_mpc_over_this']:10.1f}x {r['mean_cpu_ms']:8.2f} "
+              f"{r['do_mpc_over_this_mean']:5.1f}x")
     print("targets: cost within 1 % of do-mpc's, >= 10x faster per step")
     print(f"load average {os.getloadavg()[0]:.1f} at the end")
     from importlib.metadata import version

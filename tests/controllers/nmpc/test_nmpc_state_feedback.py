@@ -84,7 +84,9 @@ def _fixture():
     return data[:, 1:5], data[:-1, 5:7]
 
 
-def test_nmpc_on_do_mpcs_cstr_example_matches_do_mpcs_closed_loop():
+@pytest.mark.parametrize("options", [dict(solver="ipopt"), dict(solver="sqp", qpsol="qrqp", batch="loop")],
+                         ids=["ipopt", "sqp-qrqp"])
+def test_nmpc_on_do_mpcs_cstr_example_matches_do_mpcs_closed_loop(options):
     """do-mpc's nominal controller of its CSTR example, set up in the toolbox (IPOPT, as do-mpc),
     against do-mpc's own 50 closed-loop steps (tests/fixtures/do_mpc/cstr_closed_loop.csv).
 
@@ -95,14 +97,16 @@ def test_nmpc_on_do_mpcs_cstr_example_matches_do_mpcs_closed_loop():
     and T_K, T_R follow it. Measured (this machine): our closed loop at tol 1e-8 against tol
     1e-12 differs by up to 0.016 °C (T_K), 9.8 kW (Q_dot), 7e-3 1/h (F), 2e-6 mol/l (C_a);
     do-mpc's (its IPOPT at tol 1e-8) against ours at 1e-12 by 0.029 °C, 19 kW, 0.01 1/h,
-    3.7e-6 mol/l, about twice one solve's spread (two solves at 1e-8, one each side).
-    Tolerances: about 4× the measured differences (2e-5 mol/l, 0.1 °C, 0.05 1/h, 80 kW).
+    3.7e-6 mol/l, about twice one solve's spread (two solves at 1e-8, one each side). The
+    SQP path at its tol 1e-6 against tol 1e-9: 0.035 °C, 21 kW, 0.016 1/h, 4e-6 mol/l; against
+    do-mpc 0.045 °C, 33 kW, 0.021 1/h, 6e-6 mol/l. Tolerances: 2-4× the larger of the
+    measured differences (2e-5 mol/l, 0.1 °C, 0.05 1/h, 80 kW).
     """
     x_ref, u_ref = _fixture()
-    scenario, controller = do_mpc_cstr(solver="ipopt")
+    scenario, controller = do_mpc_cstr(**options)
     res = toolbox.simulate(scenario, controller, seeds=1)
     x, u = trajectory(res)
-    assert (res.signals["fallback"][0, 2:52] == 0).all()
+    assert (res.signals["fallback"][0, 2:52] == 0).all()  # every step solved (by SQP or its IPOPT rescue)
     cost, cost_ref = closed_loop_cost(x, u), closed_loop_cost(x_ref, u_ref)
     assert abs(cost / cost_ref - 1.0) < 0.01
     np.testing.assert_allclose(x[:, :2], x_ref[:, :2], atol=2e-5)

@@ -42,7 +42,11 @@ __all__ = ["full_state_plant", "do_mpc_cstr", "closed_loop_cost", "trajectory", 
 DO_MPC_CSTR: dict[str, Any] = dict(
     N=20, q=0.0, q_x=(0.0, 1.0, 0.0, 0.0), x_ref=(0.0, 0.6, 0.0, 0.0), w=(0.1, 1e-3), u_scale=(100.0, 2000.0),
     u_min=(5.0, -8500.0), u_max=(100.0, 0.0), x_min=(0.1, 0.1, 50.0, 50.0), x_max=(2.0, 2.0, np.inf, 140.0),
-    x_soft_max={2: 140.0}, soft_penalty=100.0, x_scale=(1.0, 1.0, 100.0, 100.0))
+    x_soft_max={2: 140.0}, soft_penalty=100.0, x_scale=(1.0, 1.0, 100.0, 100.0),
+    # the fastest solver measured on this problem (bench_do_mpc_cstr.py): sqpmethod with the
+    # sparse QP solver qrqp, one call per realization (the dense daqp is slow on its 260
+    # equality constraints); solver="ipopt" is do-mpc's own
+    solver="sqp", qpsol="qrqp", batch="loop")
 
 
 def ode_full_state(x, p, xp):
@@ -78,7 +82,8 @@ def do_mpc_cstr(steps: int = 50, *, substeps: int = 10, **overrides: Any) -> tup
     The scenario runs the CSTR with full state outputs from do-mpc's initial state on an
     ideal network; the controller's first input is at ``t = 2`` (the scenario's first
     step), so row ``2 + k`` of the results is do-mpc's step ``k`` (the run has ``steps + 2``
-    steps, so that it holds the state after the last: :func:`trajectory` cuts it). ``overrides`` replace
+    steps, so that it holds the state after the last: :func:`trajectory` cuts it). The
+    solver is :data:`DO_MPC_CSTR`'s, sqpmethod with qrqp (``solver="ipopt"``: do-mpc's). ``overrides`` replace
     fields of the law (e.g. ``solver="ipopt"``, ``collocation``'s model via ``model=``).
     """
     from ...network import Network
