@@ -13,6 +13,10 @@ row by row and only where needed:
   (:attr:`~toolbox.controllers.solvers.Fallback.PLAN`), else ``u(t-1)``
   (:attr:`~toolbox.controllers.solvers.Fallback.HOLD`), and a cold start next time.
 
+A state-space model's measurement is the Kalman filter's estimate, or, with
+``state_feedback``, the received outputs themselves (the plant measures its state).
+A scaled problem's plans hold ``u / u_scale``; the run applies ``plan * u_scale``.
+
 Every applied input is clipped into the feasible interval
 (:func:`~toolbox.controllers.solvers.project`): a solution that broke a bound by
 more than the tolerance is recorded as ``PROJECTED`` (on any input).
@@ -87,7 +91,8 @@ class NMPCRun(LawRun):
         self.stage = config.model.stage_parameters(times).reshape(times.size, pb.n_stage)
         self.shift_x, self.shift_g = shift_indices(pb.n_x, N), shift_indices(pb.n_g, N)
         self.kalman = None
-        if pb.state_space:
+        self.state_feedback = pb.state_space and config.model.state_feedback
+        if pb.state_space and not self.state_feedback:
             from .statespace import KalmanRun, trace_state_space
 
             self.kalman = KalmanRun(config.model, *trace_state_space(config.model), batch)
@@ -95,6 +100,8 @@ class NMPCRun(LawRun):
             self.innovation = np.full((steps + 1, batch) if ny == 1 else (steps + 1, batch, ny), np.nan)
         self._bounds = tuple(np.asarray(v, dtype=float) for v in (config.u_min, config.u_max, config.du_max))
         self._first = pb.first_inputs  # u(t)'s channels in a plan
+        # a scaled problem's plans hold u / u_scale: the inputs' scale, to apply them
+        self._u_scale = None if pb.x_scale is None else pb.x_scale[:pb.N * pb.n_inputs:pb.N].copy()
 
     def step(self, t, y_hat, dy_hat, u, y_star, arrived=None) -> np.ndarray:
         single = np.ndim(u) == 2  # (time, B): a single-channel loop; read with a channel axis of one
@@ -111,6 +118,8 @@ class NMPCRun(LawRun):
         if self.kalman is not None:  # x_hat(t): predicted with the input that acted, corrected with y_hat(t)
             P[:, :m] = self.kalman.correct(u[max(t - 1 - d, 0)], y_hat[t])
             self.innovation[t] = self.kalman.innovation
+        elif self.state_feedback:  # the plant's outputs are its state: x_hat(t) = y_hat(t), no filter
+            P[:, :m] = y_hat[t]
         else:
             for i in range(m // ny):  # y_hat(t), y_hat(t-1), ... (rows before 0 read 0), each sample's channels
                 P[:, i * ny:(i + 1) * ny] = y_hat[max(t - i, 0)]
@@ -151,7 +160,8 @@ class NMPCRun(LawRun):
         self.plans[ok], self.lam_x[ok], self.lam_g[ok] = X[ok], LX[ok], LG[ok]
         self.age[ok] = 0
         out = u_prev.copy()
-        applied, projected = project(X[ok][:, self._first], u_prev[ok], *self._bounds, clip_always=True)
+        first = X[ok][:, self._first] if self._u_scale is None else X[ok][:, self._first] * self._u_scale
+        applied, projected = project(first, u_prev[ok], *self._bounds, clip_always=True)
         out[ok] = applied
         rec.fallback[t, ok] = np.where(projected.any(axis=1), Fallback.PROJECTED, Fallback.NONE)
         self.method[t] = np.where(ok, by, SolvedBy.NONE)
@@ -197,6 +207,8 @@ class NMPCRun(LawRun):
         age = self.age[rows]
         use_plan = (age >= 0) & (age < N)
         planned = self.plans[rows[:, None], self._first + np.clip(age, 0, N - 1)[:, None]]  # (rows, nu)
+        if self._u_scale is not None:
+            planned = planned * self._u_scale
         u_t = np.where(use_plan[:, None], planned, u_prev[rows])
         rec.fallback[t, rows] = np.where(use_plan, Fallback.PLAN, Fallback.HOLD)
         self.age[rows[~use_plan]] = -1  # the plan is used up: hold, and cold-start next time
