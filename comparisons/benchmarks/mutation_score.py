@@ -533,12 +533,12 @@ TARGETS: dict[str, dict] = {
     # --- added with several channels; not measured yet (MUTATION.md) ---------------------------------------------
     "channels": dict(  # per-channel parameters
         path="toolbox/channels.py",
-        tests=["tests/test_channels.py", "tests/controllers/mfac/test_mfac_channels.py",
+        tests=["tests/test_channels.py", "tests/test_channels_edges.py", "tests/controllers/mfac/test_mfac_channels.py",
                "tests/controllers/classic/test_classic_channels.py"],
     ),
     "coupling": dict(  # the block layout of a data-driven law's channels
         path="toolbox/controllers/mfac/coupling.py",
-        tests=["tests/controllers/mfac/test_mfac_channels.py"],
+        tests=["tests/controllers/mfac/test_mfac_channels.py", "tests/controllers/mfac/test_coupling_layout.py"],
     ),
     "pseudo_gradient": dict(  # the stacked estimator of the forms
         path="toolbox/controllers/mfac/pseudo_gradient.py",
@@ -552,7 +552,7 @@ TARGETS: dict[str, dict] = {
     ),
     "qp_bounds": dict(  # the constrained step's bounds per channel
         path="toolbox/controllers/mfac/qp_bounds.py",
-        tests=["tests/controllers/mfac/test_qp_channels.py"],
+        tests=["tests/controllers/mfac/test_qp_channels.py", "tests/controllers/mfac/test_qp_bounds_edges.py"],
     ),
     "book": dict(  # the MFAC book's MIMO plants
         path="toolbox/plants/book.py",
@@ -735,6 +735,32 @@ def undetected_names(d: Path, path: str) -> list[str]:
         return []
     codes = json.loads(meta.read_text())["exit_code_by_key"]
     return sorted(n for n, c in codes.items() if status_of(c) in ("survived", "no_tests", "suspicious", "not_checked"))
+
+
+def read_meta(d: Path, path: str) -> dict | None:
+    meta = d / "mutants" / (path + ".meta")
+    return json.loads(meta.read_text()) if meta.exists() else None
+
+
+def keep_detected(d: Path, path: str, before: dict) -> None:
+    """Put back the verdicts of the mutants the last run detected, which a run by name leaves unchecked.
+
+    mutmut 3.8 run with mutant names writes ``None`` (not checked) for every other mutant.
+    A mutant the last run killed (or timed out) stays detected when tests are only added and
+    its function is unchanged (same hash), so its old verdict is kept.
+    """
+    meta = d / "mutants" / (path + ".meta")
+    if not meta.exists():
+        return
+    now = json.loads(meta.read_text())
+    old_codes, old_hash = before.get("exit_code_by_key", {}), before.get("hash_by_function_name", {})
+    new_hash = now.get("hash_by_function_name", {})
+    for n, c in now["exit_code_by_key"].items():
+        fn = n.rsplit("__mutmut_", 1)[0].rsplit(".", 1)[-1]  # the hash is keyed by the mangled name alone
+        old = old_codes.get(n)
+        if c is None and status_of(old) in ("killed", "timeout") and old_hash.get(fn) == new_hash.get(fn):
+            now["exit_code_by_key"][n] = old
+    meta.write_text(json.dumps(now))
 
 
 def run_mutmut(d: Path, quick: bool, sample: str | None, names: list[str] | None = None) -> tuple[int, float]:
@@ -1038,10 +1064,13 @@ def main(argv=None):
             names = undetected_names(d, target["path"]) if args.rerun_undetected else None
             if args.rerun_undetected:
                 print(f"    re-testing the {len(names)} undetected mutants of the last run", flush=True)
+            before = read_meta(d, target["path"]) if args.rerun_undetected else None
             if names == []:
                 rc, secs = 0, 0.0
             else:
                 rc, secs = run_mutmut(d, args.quick, sample, names)
+            if before is not None:
+                keep_detected(d, target["path"], before)
             print(f"[{time.strftime('%H:%M:%S')}] {name}: exit {rc} after {secs:.0f} s", flush=True)
             (d / ".wall_seconds").write_text(f"{secs}")
         elif (d / ".wall_seconds").exists():
