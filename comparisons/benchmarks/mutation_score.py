@@ -549,6 +549,7 @@ TARGETS: dict[str, dict] = {
     "form_run": dict(  # the forms' run
         path="toolbox/controllers/mfac/form_run.py",
         tests=["tests/controllers/mfac/test_forms_channels.py", "tests/controllers/mfac/test_forms.py",
+               "tests/controllers/mfac/test_form_run_edges.py",
                "tests/reference/test_reference_forms_mimo.py", "tests/reference/test_reference_forms.py"],
     ),
     "qp_bounds": dict(  # the constrained step's bounds per channel
@@ -1032,6 +1033,12 @@ def main(argv=None):
         "added; mutmut keeps every other verdict). A change to the module itself or to its test selection "
         "needs a full run: delete the work dir",
     )
+    ap.add_argument(
+        "--without",
+        default="",
+        help="comma-separated test files left out of every selection (a 'before' run: the module's "
+        "selection without the tests added for it)",
+    )
     ap.add_argument("--equivalents", type=Path, default=DEFAULT_EQUIVALENTS)
     ap.add_argument("--report-only", action="store_true", help="re-read existing results, do not run")
     ap.add_argument("--label", default="")
@@ -1057,8 +1064,11 @@ def main(argv=None):
     started = _dt.datetime.now().isoformat(timespec="seconds")
     t0 = time.monotonic()
     results = []
+    without = {w for w in args.without.split(",") if w}
     for name in names:
         target = TARGETS[name]
+        if without:
+            target = dict(target, tests=[t for t in target["tests"] if t not in without])
         d = work / name
         secs = 0.0
         if not args.report_only:
