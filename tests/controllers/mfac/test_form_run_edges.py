@@ -36,3 +36,8 @@ def test_a_run_built_without_a_channel_count_is_the_single_channel_run():
     # Its step takes the loop's single-channel histories (time, B) and returns (B,).
     zeros = np.zeros((6, 3))
     assert run.step(1, zeros, zeros, zeros, np.ones((6, 3))).shape == (3,)
+
+
+def test_the_estimates_log_of_a_run_with_channels_keeps_every_row_of_the_stack():
+    run = FullFormLaw(Ly=1, Lu=1, phi0=(0.5, 1.0)).start(3, 4, ny=2, nu=2)
+    assert run.phi_log.shape == (5, 2, 4, 3)  # (steps + 1, m, n m, B)
