@@ -561,7 +561,7 @@ TARGETS: dict[str, dict] = {
     ),
     "book": dict(  # the MFAC book's MIMO plants
         path="toolbox/plants/book.py",
-        tests=["tests/reference/test_reference_mimo_plants.py"],
+        tests=["tests/reference/test_reference_mimo_plants.py", "tests/plants/test_book_edges.py"],
     ),
     "process": dict(  # the quadruple tank and the CSTR
         path="toolbox/plants/process.py",
@@ -574,6 +574,8 @@ TARGETS: dict[str, dict] = {
     "batching": dict(  # grid points as one batch
         path="toolbox/studies/batching.py",
         tests=["tests/studies/test_batching.py"],
+        # 20 s of worker processes (the backends' target measures them); the serial merged runs stay.
+        deselect=["tests/studies/test_batching.py::test_joblib_and_dask_give_the_rows_of_the_per_point_runs"],
     ),
 }
 #: Modules with no function body to mutate (re-exports, the version string, ``python -m toolbox``).

@@ -40,6 +40,8 @@ def test_unbounded_and_per_channel_bounds_pass():
     (dict(u_min=(2.0, 0.0), u_max=1.0), "invalid u_min=(2.0, 0.0): expected < u_max = 1.0 (entry 0)"),
     (dict(u_min=(0.0, 1.0), u_max=(1.0, 2.0, 3.0)),
      "invalid u_max=(1.0, 2.0, 3.0): expected as many values as u_min (2), or one number"),
+    (dict(u_min=(0.0, 0.0, 0.0), u_max=(1.0, 2.0)),
+     "invalid u_max=(1.0, 2.0): expected as many values as u_min (3), or one number"),
     (dict(y_min=1.0, y_max=1.0), "invalid y_min=1.0: expected < y_max = 1.0"),
     (dict(y_min=(0.0, 0.0), y_max=(1.0, 2.0, 3.0)),
      "invalid y_max=(1.0, 2.0, 3.0): expected as many values as y_min (2), or one number"),
@@ -48,6 +50,10 @@ def test_unbounded_and_per_channel_bounds_pass():
     (dict(slack_weight=0.0), "invalid slack_weight=0.0: expected > 0"),
     (dict(slack_weight=INF), "invalid slack_weight=inf: expected a finite real number > 0"),
     (dict(u_min=math.nan), "invalid u_min=nan: expected a finite real number"),
+    (dict(u_max=math.nan), "invalid u_max=nan: expected a finite real number"),
+    (dict(y_min=math.nan), "invalid y_min=nan: expected a finite real number"),
+    (dict(y_max=math.nan), "invalid y_max=nan: expected a finite real number"),
+    (dict(y_max=(1.0, math.nan)), "invalid y_max[1]=nan: expected a finite real number"),
 ])
 def test_bad_bounds_get_their_whole_message(kw, message):
     assert str(_error(**kw)) == message
