@@ -530,7 +530,7 @@ TARGETS: dict[str, dict] = {
         path="toolbox/studies/sweep_figures.py",
         tests=["tests/studies/test_sweep_plots.py"],
     ),
-    # --- added with several channels; not measured yet (MUTATION.md) ---------------------------------------------
+    # --- added with several channels (MUTATION.md, *The channel modules*; process not measured yet) -------------
     "channels": dict(  # per-channel parameters
         path="toolbox/channels.py",
         tests=["tests/test_channels.py", "tests/test_channels_edges.py", "tests/controllers/mfac/test_mfac_channels.py",
@@ -573,7 +573,7 @@ TARGETS: dict[str, dict] = {
     ),
     "batching": dict(  # grid points as one batch
         path="toolbox/studies/batching.py",
-        tests=["tests/studies/test_batching.py"],
+        tests=["tests/studies/test_batching.py", "tests/studies/test_batching_edges.py"],
         # 20 s of worker processes (the backends' target measures them); the serial merged runs stay.
         deselect=["tests/studies/test_batching.py::test_joblib_and_dask_give_the_rows_of_the_per_point_runs"],
     ),

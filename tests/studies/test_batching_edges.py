@@ -1,0 +1,65 @@
+"""Grid points run as one batch, at the edges the per-point comparisons of test_batching.py do not
+reach (toolbox/studies/batching.py): the kept seed of a merged group (not the first seed of its
+chunk, not the first chunk of its batch) is that seed's own run, bit for bit, with its records
+(seeds, bits per channel, divergence); a chunk's rows from its controllers' results are the rows
+its group gives.
+
+Bit for bit: the law declares itself batch independent (its rows do not depend on the batch),
+so the kept realization cut from the stacked batch equals the run of that seed alone.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pandas as pd
+from channel_parts import Integral, mimo_scenario
+
+import toolbox
+from toolbox.network import Receiver
+from toolbox.studies import Study, StudyEntry
+from toolbox.studies.batching import ChunkGroup, chunk_rows, group_chunks, run_group
+
+
+@dataclasses.dataclass(frozen=True)
+class ElementwiseIntegral(Integral):
+    batch_independent = True
+
+
+def _study(**kw):
+    entries = (StudyEntry(toolbox.controllers.Controller(ElementwiseIntegral(), receiver=Receiver.imfapc()), ("m",)),
+               StudyEntry(toolbox.controllers.Controller(ElementwiseIntegral(k=0.2), receiver=Receiver.naive(),
+                                                         label="naive"), ("m",)))
+    scenario = dataclasses.replace(mimo_scenario(), steps=30)
+    return Study("edges", {"m": scenario}, entries, (0, 1, 2), chunk_seeds=3, **kw)
+
+
+def test_the_kept_seed_of_a_merged_group_is_that_seeds_own_run():
+    study = _study(grid={"network.attack.arrival_prob": [0.4, 0.8]})
+    (group,) = group_chunks(study, study.chunks())
+    assert len(group.chunks) == 2  # seeds 0 1 2 of point 0, then of point 1: seed 2 is batch row 5
+    kept = run_group(dataclasses.replace(group, keep=2)).kept
+    last = group.chunks[1]  # the chunks share the scenario name: the last one holding the seed is kept
+    for j, entry in enumerate(study.entries):
+        alone = toolbox.simulate(last.scenario, entry.controller, seeds=[2])
+        got = kept["m", j]
+        np.testing.assert_array_equal(got.y, alone.y)
+        np.testing.assert_array_equal(got.u, alone.u)
+        np.testing.assert_array_equal(got.seeds, [2])
+        assert got.metadata["seeds"] == [2]
+        np.testing.assert_array_equal(got.bits, alone.bits)
+        assert alone.channel_bits is not None
+        np.testing.assert_array_equal(got.channel_bits, alone.channel_bits)
+        np.testing.assert_array_equal(got.diverged_at, alone.diverged_at)
+        assert got.y.base is None or got.y.base.shape == got.y.shape  # a copy: not a view of the batch
+
+
+def test_a_chunks_rows_from_its_results_are_the_rows_its_group_gives():
+    study = _study(bounds={"u_min": -1.0, "u_max": 1.0})
+    chunk = study.chunks()[0]
+    results = [toolbox.simulate(chunk.scenario, entry, seeds=chunk.seeds) for entry in chunk.entries]
+    rows = chunk_rows(chunk, results)
+    pd.testing.assert_frame_equal(rows, run_group(ChunkGroup((chunk,))).rows[0], check_exact=True)
+    assert list(rows.columns[:2]) == ["scenario", "point"] and len(rows) == chunk.rows
+    assert (rows["scenario"] == "m").all() and (rows["point"] == chunk.point).all()
