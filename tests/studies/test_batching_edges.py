@@ -17,8 +17,9 @@ import pandas as pd
 from channel_parts import Integral, mimo_scenario
 
 import toolbox
-from toolbox.network import Receiver
-from toolbox.studies import Study, StudyEntry
+from toolbox.network import BernoulliDoS, Network, Receiver
+from toolbox.plants import ChannelDisturbance, PaperDisturbance
+from toolbox.studies import Study, StudyEntry, run_study
 from toolbox.studies.batching import ChunkGroup, chunk_rows, group_chunks, run_group
 
 
@@ -27,11 +28,11 @@ class ElementwiseIntegral(Integral):
     batch_independent = True
 
 
-def _study(**kw):
+def _study(scenario=None, **kw):
     entries = (StudyEntry(toolbox.controllers.Controller(ElementwiseIntegral(), receiver=Receiver.imfapc()), ("m",)),
                StudyEntry(toolbox.controllers.Controller(ElementwiseIntegral(k=0.2), receiver=Receiver.naive(),
                                                          label="naive"), ("m",)))
-    scenario = dataclasses.replace(mimo_scenario(), steps=30)
+    scenario = dataclasses.replace(mimo_scenario() if scenario is None else scenario, steps=30)
     return Study("edges", {"m": scenario}, entries, (0, 1, 2), chunk_seeds=3, **kw)
 
 
@@ -63,3 +64,23 @@ def test_a_chunks_rows_from_its_results_are_the_rows_its_group_gives():
     pd.testing.assert_frame_equal(rows, run_group(ChunkGroup((chunk,))).rows[0], check_exact=True)
     assert list(rows.columns[:2]) == ["scenario", "point"] and len(rows) == chunk.rows
     assert (rows["scenario"] == "m").all() and (rows["point"] == chunk.point).all()
+
+
+def _merged_equals_per_point(study):
+    assert len(group_chunks(study, study.chunks())) == 1  # the points merged into one batch
+    per_point = run_study(study, store=False, batch_points=False).runs
+    merged = run_study(study, store=False).runs
+    pd.testing.assert_frame_equal(merged, per_point, check_exact=True, check_dtype=True)
+
+
+def test_merged_points_with_a_disturbance_per_output_channel():
+    # Each point's disturbance is drawn per channel (one stream each), as its own run draws it.
+    disturbance = ChannelDisturbance((PaperDisturbance(), PaperDisturbance(noise_amplitude=0.5)))
+    study = _study(grid={"network.attack.arrival_prob": [0.4, 0.8]}, scenario=mimo_scenario(disturbance=disturbance))
+    _merged_equals_per_point(study)
+
+
+def test_merged_points_without_a_quantizer():
+    scenario = dataclasses.replace(mimo_scenario(), network=Network(BernoulliDoS(0.6), None, packets="independent"))
+    study = _study(grid={"network.attack.arrival_prob": [0.4, 0.8]}, scenario=scenario)
+    _merged_equals_per_point(study)
