@@ -84,3 +84,17 @@ def test_merged_points_without_a_quantizer():
     scenario = dataclasses.replace(mimo_scenario(), network=Network(BernoulliDoS(0.6), None, packets="independent"))
     study = _study(grid={"network.attack.arrival_prob": [0.4, 0.8]}, scenario=scenario)
     _merged_equals_per_point(study)
+
+
+def test_the_kept_seed_of_replicated_seed_blocks_is_its_own_run():
+    # No attack, no noise: the blocks of seeds (0, 1) and (2, 3) draw the same inputs and are run once.
+    scenario = dataclasses.replace(mimo_scenario(), network=Network.ideal())
+    study = _study(scenario=scenario)
+    study = dataclasses.replace(study, seeds=(0, 1, 2, 3), chunk_seeds=2)
+    (group,) = group_chunks(study, study.chunks())
+    assert group.replicas and len(group.chunks) == 2
+    kept = run_group(dataclasses.replace(group, keep=1)).kept
+    for j, entry in enumerate(study.entries):
+        alone = toolbox.simulate(group.chunks[0].scenario, entry.controller, seeds=[1])
+        np.testing.assert_array_equal(kept["m", j].y, alone.y)
+        np.testing.assert_array_equal(kept["m", j].seeds, [1])
