@@ -530,7 +530,7 @@ TARGETS: dict[str, dict] = {
         path="toolbox/studies/sweep_figures.py",
         tests=["tests/studies/test_sweep_plots.py"],
     ),
-    # --- added with several channels (MUTATION.md, *The channel modules*; process not measured yet) -------------
+    # --- added with several channels (MUTATION.md, *The channel modules*; process not measured yet) ------------
     "channels": dict(  # per-channel parameters
         path="toolbox/channels.py",
         tests=["tests/test_channels.py", "tests/test_channels_edges.py", "tests/controllers/mfac/test_mfac_channels.py",
@@ -735,13 +735,14 @@ def mark_no_mutate(text: str, qualnames: list[str]) -> str:
     return "".join(lines)
 
 
-def undetected_names(d: Path, path: str) -> list[str]:
-    """Mutants of the last run in ``d`` that no test detected, or that were not checked."""
+def undetected_names(d: Path, path: str, unchecked: bool = True) -> list[str]:
+    """Mutants of the last run in ``d`` that no test detected, or (``unchecked``) that were not checked."""
     meta = d / "mutants" / (path + ".meta")
     if not meta.exists():
         return []
     codes = json.loads(meta.read_text())["exit_code_by_key"]
-    return sorted(n for n, c in codes.items() if status_of(c) in ("survived", "no_tests", "suspicious", "not_checked"))
+    wanted = ("survived", "no_tests", "suspicious") + (("not_checked",) if unchecked else ())
+    return sorted(n for n, c in codes.items() if status_of(c) in wanted)
 
 
 def read_meta(d: Path, path: str) -> dict | None:
@@ -1036,6 +1037,12 @@ def main(argv=None):
         "needs a full run: delete the work dir",
     )
     ap.add_argument(
+        "--tested-only",
+        action="store_true",
+        help="with --rerun-undetected: re-test only the mutants the last run tested and left undetected, "
+        "not the ones it did not get to (a run stopped part way)",
+    )
+    ap.add_argument(
         "--without",
         default="",
         help="comma-separated test files left out of every selection (a 'before' run: the module's "
@@ -1077,7 +1084,7 @@ def main(argv=None):
             d = prepare_workdir(source, work, name, target, args.quick)
             print(f"[{time.strftime('%H:%M:%S')}] {name}: mutmut run ({target['path']})", flush=True)
             sample = args.sample or (None if args.full else target.get("sample"))
-            names = undetected_names(d, target["path"]) if args.rerun_undetected else None
+            names = undetected_names(d, target["path"], not args.tested_only) if args.rerun_undetected else None
             if args.rerun_undetected:
                 print(f"    re-testing the {len(names)} undetected mutants of the last run", flush=True)
             before = read_meta(d, target["path"]) if args.rerun_undetected else None
