@@ -530,7 +530,7 @@ TARGETS: dict[str, dict] = {
         path="toolbox/studies/sweep_figures.py",
         tests=["tests/studies/test_sweep_plots.py"],
     ),
-    # --- added with several channels (MUTATION.md, *The channel modules*; process not measured yet) ------------
+    # --- added with several channels (MUTATION.md, *The channel modules*) --------------------------------------
     "channels": dict(  # per-channel parameters
         path="toolbox/channels.py",
         tests=["tests/test_channels.py", "tests/test_channels_edges.py", "tests/controllers/mfac/test_mfac_channels.py",
@@ -565,7 +565,7 @@ TARGETS: dict[str, dict] = {
     ),
     "process": dict(  # the quadruple tank and the CSTR
         path="toolbox/plants/process.py",
-        tests=["tests/plants/test_process.py", "tests/test_scenarios.py"],
+        tests=["tests/plants/test_process.py", "tests/test_scenarios.py", "tests/plants/test_process_edges.py"],
     ),
     "realization": dict(  # transfer-function matrices as state space
         path="toolbox/plants/realization.py",
