@@ -543,37 +543,42 @@ TARGETS: dict[str, dict] = {
         path="toolbox/studies/sweep_figures.py",
         tests=["tests/studies/test_sweep_plots.py"],
     ),
-    # --- added with several channels; not measured yet (MUTATION.md) ---------------------------------------------
+    # --- added with several channels (MUTATION.md, *The channel modules*) --------------------------------------
     "channels": dict(  # per-channel parameters
         path="toolbox/channels.py",
-        tests=["tests/test_channels.py", "tests/controllers/mfac/test_mfac_channels.py",
+        tests=["tests/test_channels.py", "tests/test_channels_edges.py", "tests/controllers/mfac/test_mfac_channels.py",
                "tests/controllers/classic/test_classic_channels.py"],
     ),
     "coupling": dict(  # the block layout of a data-driven law's channels
         path="toolbox/controllers/mfac/coupling.py",
-        tests=["tests/controllers/mfac/test_mfac_channels.py"],
+        tests=["tests/controllers/mfac/test_mfac_channels.py", "tests/controllers/mfac/test_coupling_layout.py"],
     ),
     "pseudo_gradient": dict(  # the stacked estimator of the forms
         path="toolbox/controllers/mfac/pseudo_gradient.py",
         tests=["tests/controllers/mfac/test_forms_channels.py", "tests/controllers/mfac/test_forms.py",
+               "tests/controllers/mfac/test_pseudo_gradient_edges.py",
                "tests/reference/test_reference_forms_mimo.py"],
     ),
     "form_run": dict(  # the forms' run
         path="toolbox/controllers/mfac/form_run.py",
         tests=["tests/controllers/mfac/test_forms_channels.py", "tests/controllers/mfac/test_forms.py",
+               "tests/controllers/mfac/test_form_run_edges.py",
                "tests/reference/test_reference_forms_mimo.py", "tests/reference/test_reference_forms.py"],
     ),
     "qp_bounds": dict(  # the constrained step's bounds per channel
         path="toolbox/controllers/mfac/qp_bounds.py",
-        tests=["tests/controllers/mfac/test_qp_channels.py"],
+        tests=["tests/controllers/mfac/test_qp_channels.py", "tests/controllers/mfac/test_qp_bounds_edges.py"],
+        # It pops "lam" from its parametrize dict: run a second time in one process (mutmut's
+        # coverage pass, then its clean run) it no longer raises. Not a bounds check (qp.py's lam).
+        deselect=["tests/controllers/mfac/test_qp_channels.py::test_bad_bounds_name_themselves[kw5-lam[1]-> 0]"],
     ),
     "book": dict(  # the MFAC book's MIMO plants
         path="toolbox/plants/book.py",
-        tests=["tests/reference/test_reference_mimo_plants.py"],
+        tests=["tests/reference/test_reference_mimo_plants.py", "tests/plants/test_book_edges.py"],
     ),
     "process": dict(  # the quadruple tank and the CSTR
         path="toolbox/plants/process.py",
-        tests=["tests/plants/test_process.py", "tests/test_scenarios.py"],
+        tests=["tests/plants/test_process.py", "tests/test_scenarios.py", "tests/plants/test_process_edges.py"],
     ),
     "realization": dict(  # transfer-function matrices as state space
         path="toolbox/plants/realization.py",
@@ -581,7 +586,9 @@ TARGETS: dict[str, dict] = {
     ),
     "batching": dict(  # grid points as one batch
         path="toolbox/studies/batching.py",
-        tests=["tests/studies/test_batching.py"],
+        tests=["tests/studies/test_batching.py", "tests/studies/test_batching_edges.py"],
+        # 20 s of worker processes (the backends' target measures them); the serial merged runs stay.
+        deselect=["tests/studies/test_batching.py::test_joblib_and_dask_give_the_rows_of_the_per_point_runs"],
     ),
 }
 #: Modules with no function body to mutate (re-exports, the version string, ``python -m toolbox``).
@@ -741,13 +748,40 @@ def mark_no_mutate(text: str, qualnames: list[str]) -> str:
     return "".join(lines)
 
 
-def undetected_names(d: Path, path: str) -> list[str]:
-    """Mutants of the last run in ``d`` that no test detected, or that were not checked."""
+def undetected_names(d: Path, path: str, unchecked: bool = True) -> list[str]:
+    """Mutants of the last run in ``d`` that no test detected, or (``unchecked``) that were not checked."""
     meta = d / "mutants" / (path + ".meta")
     if not meta.exists():
         return []
     codes = json.loads(meta.read_text())["exit_code_by_key"]
-    return sorted(n for n, c in codes.items() if status_of(c) in ("survived", "no_tests", "suspicious", "not_checked"))
+    wanted = ("survived", "no_tests", "suspicious") + (("not_checked",) if unchecked else ())
+    return sorted(n for n, c in codes.items() if status_of(c) in wanted)
+
+
+def read_meta(d: Path, path: str) -> dict | None:
+    meta = d / "mutants" / (path + ".meta")
+    return json.loads(meta.read_text()) if meta.exists() else None
+
+
+def keep_detected(d: Path, path: str, before: dict) -> None:
+    """Put back the verdicts of the mutants the last run detected, which a run by name leaves unchecked.
+
+    mutmut 3.8 run with mutant names writes ``None`` (not checked) for every other mutant.
+    A mutant the last run killed (or timed out) stays detected when tests are only added and
+    its function is unchanged (same hash), so its old verdict is kept.
+    """
+    meta = d / "mutants" / (path + ".meta")
+    if not meta.exists():
+        return
+    now = json.loads(meta.read_text())
+    old_codes, old_hash = before.get("exit_code_by_key", {}), before.get("hash_by_function_name", {})
+    new_hash = now.get("hash_by_function_name", {})
+    for n, c in now["exit_code_by_key"].items():
+        fn = n.rsplit("__mutmut_", 1)[0].rsplit(".", 1)[-1]  # the hash is keyed by the mangled name alone
+        old = old_codes.get(n)
+        if c is None and status_of(old) in ("killed", "timeout") and old_hash.get(fn) == new_hash.get(fn):
+            now["exit_code_by_key"][n] = old
+    meta.write_text(json.dumps(now))
 
 
 def run_mutmut(d: Path, quick: bool, sample: str | None, names: list[str] | None = None) -> tuple[int, float]:
@@ -1015,6 +1049,18 @@ def main(argv=None):
         "added; mutmut keeps every other verdict). A change to the module itself or to its test selection "
         "needs a full run: delete the work dir",
     )
+    ap.add_argument(
+        "--tested-only",
+        action="store_true",
+        help="with --rerun-undetected: re-test only the mutants the last run tested and left undetected, "
+        "not the ones it did not get to (a run stopped part way)",
+    )
+    ap.add_argument(
+        "--without",
+        default="",
+        help="comma-separated test files left out of every selection (a 'before' run: the module's "
+        "selection without the tests added for it)",
+    )
     ap.add_argument("--equivalents", type=Path, default=DEFAULT_EQUIVALENTS)
     ap.add_argument("--report-only", action="store_true", help="re-read existing results, do not run")
     ap.add_argument("--label", default="")
@@ -1040,21 +1086,27 @@ def main(argv=None):
     started = _dt.datetime.now().isoformat(timespec="seconds")
     t0 = time.monotonic()
     results = []
+    without = {w for w in args.without.split(",") if w}
     for name in names:
         target = TARGETS[name]
+        if without:
+            target = dict(target, tests=[t for t in target["tests"] if t not in without])
         d = work / name
         secs = 0.0
         if not args.report_only:
             d = prepare_workdir(source, work, name, target, args.quick)
             print(f"[{time.strftime('%H:%M:%S')}] {name}: mutmut run ({target['path']})", flush=True)
             sample = args.sample or (None if args.full else target.get("sample"))
-            names = undetected_names(d, target["path"]) if args.rerun_undetected else None
+            names = undetected_names(d, target["path"], not args.tested_only) if args.rerun_undetected else None
             if args.rerun_undetected:
                 print(f"    re-testing the {len(names)} undetected mutants of the last run", flush=True)
+            before = read_meta(d, target["path"]) if args.rerun_undetected else None
             if names == []:
                 rc, secs = 0, 0.0
             else:
                 rc, secs = run_mutmut(d, args.quick, sample, names)
+            if before is not None:
+                keep_detected(d, target["path"], before)
             print(f"[{time.strftime('%H:%M:%S')}] {name}: exit {rc} after {secs:.0f} s", flush=True)
             (d / ".wall_seconds").write_text(f"{secs}")
         elif (d / ".wall_seconds").exists():
