@@ -49,7 +49,7 @@ import numpy as np
 
 from .solvers import SolverStatus
 
-__all__ = ["DAQP_DEFAULTS", "ParametricQP", "positive_definite"]
+__all__ = ["DAQP_DEFAULTS", "DAQP_STATUS", "ParametricQP", "positive_definite"]
 
 #: DAQP's settings unless overridden: feasibility and multiplier tolerances far below the 1e-8 to which
 #: solutions must match the cvxpy path (DAQP's defaults, 1e-6, would accept a point that breaks an inactive
@@ -58,9 +58,10 @@ __all__ = ["DAQP_DEFAULTS", "ParametricQP", "positive_definite"]
 #: constraints (a warm-started solve takes one or two iterations, a cold one about one per active bound).
 DAQP_DEFAULTS = {"primal_tol": 1e-12, "dual_tol": 1e-12, "eps_prox": 0.0, "iter_limit": 1000}
 
-_DAQP_STATUS = {-1: SolverStatus.INFEASIBLE, -2: SolverStatus.NUMERICAL_ERROR, -3: SolverStatus.OTHER,
-                -4: SolverStatus.ITERATION_LIMIT, -5: SolverStatus.NUMERICAL_ERROR,
-                -6: SolverStatus.NUMERICAL_ERROR, -7: SolverStatus.ITERATION_LIMIT}
+#: DAQP's failure flags (``exitflag <= 0``) as :class:`~toolbox.controllers.solvers.SolverStatus`.
+DAQP_STATUS = {-1: SolverStatus.INFEASIBLE, -2: SolverStatus.NUMERICAL_ERROR, -3: SolverStatus.OTHER,
+               -4: SolverStatus.ITERATION_LIMIT, -5: SolverStatus.NUMERICAL_ERROR,
+               -6: SolverStatus.NUMERICAL_ERROR, -7: SolverStatus.ITERATION_LIMIT}
 
 
 def positive_definite(H: np.ndarray, rtol: float = 1e-10) -> bool:
@@ -254,7 +255,7 @@ class ParametricQP:
         z, _, flag, info = model.solve()
         if flag <= 0:
             self.held[b] = False
-            return np.nan, _DAQP_STATUS.get(flag, SolverStatus.OTHER), info["iterations"]
+            return np.nan, DAQP_STATUS.get(flag, SolverStatus.OTHER), info["iterations"]
         signs = np.sign(info["lam"]).astype(np.int8)
         self.held[b] = np.array_equal(signs, self.active[b])
         self.moves[b] = np.array_equal(signs, self.active[b, self._shift])

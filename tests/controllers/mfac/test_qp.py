@@ -289,11 +289,12 @@ def test_config_from_toml_table_and_round_trip():
 BOUNDS = dict(u_min=-4.0, u_max=4.0, du_max=1.0)
 
 
+@pytest.mark.parametrize("qp_path", ["dense", "cvxpy"])
 @pytest.mark.parametrize("disturbance", [False, True])
 @pytest.mark.parametrize("Nu", [1, 3])
-def test_closed_loop_never_breaks_a_hard_bound(disturbance, Nu):
+def test_closed_loop_never_breaks_a_hard_bound(disturbance, Nu, qp_path):
     scenario = paper(disturbance=disturbance)
-    res = toolbox.simulate(scenario, ConstrainedIMFAPC.paper(Nu=Nu, **BOUNDS), seeds=[0, 1])
+    res = toolbox.simulate(scenario, ConstrainedIMFAPC.paper(Nu=Nu, qp_path=qp_path, **BOUNDS), seeds=[0, 1])
     first = scenario.first_step
     s = res.signals
     assert not res.diverged.any()
@@ -311,7 +312,13 @@ def test_closed_loop_never_breaks_a_hard_bound(disturbance, Nu):
     assert np.abs(free.u).max() > BOUNDS["u_max"] and np.abs(np.diff(free.u, axis=1)).max() > BOUNDS["du_max"]
     for name in ("solve_time", "qp_step_time", "qp_compile_time", "solver_iterations"):
         assert s[name].shape == res.y.shape
-        assert np.all(s[name][:, first:] > 0)
+        if qp_path == "cvxpy":
+            assert np.all(s[name][:, first:] > 0)
+    if qp_path == "dense":  # no cvxpy problem; DAQP's iterations where it ran, 0 where law (22) or the clip did
+        assert np.all(s["solve_time"][:, first:] > 0) and np.all(s["qp_step_time"][:, first:] > 0)
+        assert np.isnan(s["qp_compile_time"]).all()
+        assert np.all(s["solver_iterations"][:, first:] >= 0)
+        assert (s["solver_iterations"][:, first:] > 0).any() == (Nu > 1)  # one variable: never DAQP
 
 
 def short(scenario, steps=40):
@@ -334,7 +341,7 @@ def test_infeasible_start_is_recorded_with_its_fallback():
 
 @pytest.mark.parametrize("solver", ["CLARABEL", "OSQP"])
 def test_failing_solves_fall_back_to_the_clipped_law(solver):
-    ctrl = ConstrainedIMFAPC.paper(Nu=3, solver=solver, max_iter=1, **BOUNDS)
+    ctrl = ConstrainedIMFAPC.paper(Nu=3, solver=solver, max_iter=1, qp_path="cvxpy", **BOUNDS)
     res = toolbox.simulate(short(paper()), ctrl, seeds=[0, 1])
     s = res.signals
     status, fb = s["solver_status"][:, 5:], s["fallback"][:, 5:]

@@ -42,7 +42,7 @@ def _quiet():
     ("CLARABEL", 9, dict(max_iter=9, **CLARABEL_OPTIONS)),
 ])
 def test_the_law_hands_every_setting_on_to_its_qp(solver, max_iter, options):
-    law = ConstrainedIMFAPC.paper(Nu=3, u_min=-4.0, u_max=3.0, du_max=0.5, y_min=-6.0, y_max=7.0,
+    law = ConstrainedIMFAPC.paper(qp_path="cvxpy", Nu=3, u_min=-4.0, u_max=3.0, du_max=0.5, y_min=-6.0, y_max=7.0,
                                   slack_weight=50.0, solver=solver, max_iter=max_iter).law
     qp = law.qp()
     assert (qp.N, qp.Nu, qp.lam) == (5, 3, 18.0)
@@ -51,7 +51,7 @@ def test_the_law_hands_every_setting_on_to_its_qp(solver, max_iter, options):
     assert qp.solver == solver and qp.options == options
     batched = BatchedPredictiveQP(2, qp)  # the run's stacked problem: the same solver and options
     assert batched.solver == solver and batched._options == options
-    run = ConstrainedIMFAPC.paper(Nu=3, solver=solver, max_iter=max_iter).start(batch=2, steps=5)
+    run = ConstrainedIMFAPC.paper(qp_path="cvxpy", Nu=3, solver=solver, max_iter=max_iter).start(batch=2, steps=5)
     assert run.stacked.solver == solver and run.stacked._options == options
 
 
@@ -91,15 +91,15 @@ def short(steps=30):
 
 def test_run_records_the_slack_only_with_output_bounds_and_no_violation_when_the_bounds_hold():
     bounds = dict(u_min=-4.0, u_max=4.0, du_max=1.0)
-    res = toolbox.simulate(short(), ConstrainedIMFAPC.paper(Nu=3, **bounds), seeds=[0, 1])
+    res = toolbox.simulate(short(), ConstrainedIMFAPC.paper(qp_path="cvxpy", Nu=3, **bounds), seeds=[0, 1])
     assert "qp_slack" not in res.signals
     first = paper().first_step
     v = res.signals["qp_violation"]
     assert np.all(v[:, first:] == 0.0) and np.all(np.isnan(v[:, :first]))
     assert np.all(res.signals["fallback"][:, first:] == Fallback.NONE)
     for y_bound in (dict(y_max=0.8), dict(y_min=-0.8)):
-        res = toolbox.simulate(short(), ConstrainedIMFAPC.paper(Nu=3, slack_weight=50.0, **bounds, **y_bound),
-                               seeds=[0, 1])
+        ctrl = ConstrainedIMFAPC.paper(qp_path="cvxpy", Nu=3, slack_weight=50.0, **bounds, **y_bound)
+        res = toolbox.simulate(short(), ctrl, seeds=[0, 1])
         s = res.signals["qp_slack"]
         assert s.shape == res.y.shape and np.all(np.isnan(s[:, :first]))
         assert np.all(s[:, first:] >= -1e-9) and np.all(np.isfinite(s[:, first:]))
@@ -109,7 +109,7 @@ def test_run_records_the_slack_only_with_output_bounds_and_no_violation_when_the
 def test_run_step_shares_and_violation_by_hand():
     """One step of a batch of two: the shared solve's time split between the two, the violation
     recorded as max(0, u - u_max, u_min - u, |u - u(t-1)| - du_max)."""
-    ctrl = ConstrainedIMFAPC.paper(Nu=1, u_min=0.5, u_max=1.0, du_max=0.1)
+    ctrl = ConstrainedIMFAPC.paper(qp_path="cvxpy", Nu=1, u_min=0.5, u_max=1.0, du_max=0.1)
     run = ctrl.start(batch=2, steps=10)
     y_hat = np.zeros((11, 2))
     u = np.zeros((12, 2))
@@ -209,7 +209,7 @@ def test_the_step_time_is_the_steps_wall_time_shared_by_the_realizations(monkeyp
 
     clock = iter([10.0, 13.0])  # the step reads the clock twice: at its start and at its end
     monkeypatch.setattr(qp_batch, "time", types.SimpleNamespace(perf_counter=lambda: next(clock)))
-    run = ConstrainedIMFAPC.paper(Nu=1, u_min=-4.0, u_max=4.0).start(batch=2, steps=10)
+    run = ConstrainedIMFAPC.paper(qp_path="cvxpy", Nu=1, u_min=-4.0, u_max=4.0).start(batch=2, steps=10)
     u = np.zeros((12, 2))
     run.step(5, np.zeros((11, 2)), np.zeros((11, 2)), u, np.full(20, 5.0))
     np.testing.assert_array_equal(run.signals()["qp_step_time"][5], [1.5, 1.5])  # 3 s over 2 realizations
@@ -219,7 +219,7 @@ def test_a_failed_stacked_solve_is_solved_row_by_row_and_each_failure_falls_back
     from toolbox.controllers.mfac.prediction import prediction_matrix, predictive_increments
     from toolbox.controllers.solvers import clip_to_feasible
 
-    ctrl = ConstrainedIMFAPC.paper(Nu=1, u_min=-1.0, u_max=1.0, du_max=0.25, max_iter=1)
+    ctrl = ConstrainedIMFAPC.paper(qp_path="cvxpy", Nu=1, u_min=-1.0, u_max=1.0, du_max=0.25, max_iter=1)
     run = ctrl.start(batch=2, steps=10)
     u = np.zeros((12, 2))
     u[4] = [0.9, -0.9]
@@ -243,7 +243,7 @@ def test_a_failed_stacked_solve_is_solved_row_by_row_and_each_failure_falls_back
 
 @pytest.mark.parametrize("y_max", [math.inf, 50.0])
 def test_after_a_failed_stacked_solve_each_row_gets_its_own_qps_move(y_max):
-    ctrl = ConstrainedIMFAPC.paper(Nu=1, u_min=-1.0, u_max=1.0, du_max=0.25, y_max=y_max)
+    ctrl = ConstrainedIMFAPC.paper(qp_path="cvxpy", Nu=1, u_min=-1.0, u_max=1.0, du_max=0.25, y_max=y_max)
     run = ctrl.start(batch=2, steps=10)
     run.stacked.solve = lambda *args, **kwargs: (None, "solver_error", 0.0, 0.0, -1, None)
     u = np.zeros((12, 2))
@@ -267,7 +267,7 @@ def test_a_single_solution_outside_the_bounds_is_projected_and_recorded():
         def solve(self, G, E, u_prev, y_hat):
             return QPResult(np.array([2.0]), "optimal", 1e-3, 1e-4, 3, 0.0, 2e-3)
 
-    run = ConstrainedIMFAPC.paper(Nu=1, u_min=-1.0, u_max=1.0, du_max=0.25).start(batch=2, steps=10)
+    run = ConstrainedIMFAPC.paper(qp_path="cvxpy", Nu=1, u_min=-1.0, u_max=1.0, du_max=0.25).start(batch=2, steps=10)
     run.stacked.solve = lambda *args, **kwargs: (None, "solver_error", 0.0, 0.0, -1, None)
     run._singles = [Solved(), Solved()]
     u = np.zeros((12, 2))

@@ -87,7 +87,7 @@ def test_an_inaccurate_stacked_solve_is_applied_without_single_solves(solves_rep
     import toolbox.controllers.mfac.qp_batch as qp_batch
 
     solves_reported_inaccurate(qp_batch)
-    run = ConstrainedIMFAPC.paper(Nu=1, u_min=-1.0, u_max=1.0, du_max=0.25).start(batch=2, steps=10)
+    run = ConstrainedIMFAPC.paper(qp_path="cvxpy", Nu=1, u_min=-1.0, u_max=1.0, du_max=0.25).start(batch=2, steps=10)
     out, s = _step(run, [0.9, -0.9])
     np.testing.assert_allclose(out, [1.0, -0.65], atol=1e-7)  # u_max binds on row 0, du_max on row 1
     assert np.all(s["solver_status"][5] == SolverStatus.INACCURATE) and np.all(s["fallback"][5] == Fallback.NONE)
@@ -100,7 +100,7 @@ def test_rows_with_non_finite_data_are_held_and_only_they():
     # row 1: its PPD estimate is NaN (an estimator that failed), so G1 is, while u(t-1) and y_hat
     # are finite; row 2: u(t-1) is NaN while G1 and y_hat are finite (the estimator resets on a
     # NaN increment). Both are held; row 0 is solved.
-    run = ConstrainedIMFAPC.paper(Nu=1, u_min=-1.0, u_max=1.0, du_max=0.25).start(batch=3, steps=10)
+    run = ConstrainedIMFAPC.paper(qp_path="cvxpy", Nu=1, u_min=-1.0, u_max=1.0, du_max=0.25).start(batch=3, steps=10)
     estimate = run.estimate
 
     def failing_on_row_1(t, dy_hat, u):
@@ -121,7 +121,7 @@ def test_rows_with_non_finite_data_are_held_and_only_they():
 def test_a_single_feasible_input_is_solved_not_called_infeasible():
     # u(t-1) = 1.25 with u_max = 1 and du_max = 0.25: u(t) = 1 is the one input that keeps both
     # bounds, so the QP has a solution (its feasible set is a point) and law (22) is not used.
-    run = ConstrainedIMFAPC.paper(Nu=1, u_min=-1.0, u_max=1.0, du_max=0.25).start(batch=2, steps=10)
+    run = ConstrainedIMFAPC.paper(qp_path="cvxpy", Nu=1, u_min=-1.0, u_max=1.0, du_max=0.25).start(batch=2, steps=10)
     out, s = _step(run, [1.25, 0.0])
     assert out[0] == pytest.approx(1.0, abs=1e-7)
     assert s["solver_status"][5, 0] == SolverStatus.OPTIMAL and s["fallback"][5, 0] == Fallback.NONE
@@ -141,7 +141,7 @@ def test_one_solves_times_are_shared_by_the_rows_it_solved(monkeypatch, batch):
 
     clock = iter([10.0, 14.0])  # the step reads the clock at its start and at its end
     monkeypatch.setattr(qp_batch, "time", types.SimpleNamespace(perf_counter=lambda: next(clock)))
-    run = ConstrainedIMFAPC.paper(Nu=1, u_min=-4.0, u_max=4.0).start(batch=batch, steps=10)
+    run = ConstrainedIMFAPC.paper(qp_path="cvxpy", Nu=1, u_min=-4.0, u_max=4.0).start(batch=batch, steps=10)
     _fixed_stacked(run, np.zeros((batch, 1)))
     _, s = _step(run, np.zeros(batch))
     np.testing.assert_array_equal(s["solve_time"][5], np.full(batch, 3.0 / batch))
@@ -151,7 +151,7 @@ def test_one_solves_times_are_shared_by_the_rows_it_solved(monkeypatch, batch):
 
 
 def test_a_stacked_move_outside_the_bounds_is_projected_and_recorded():
-    run = ConstrainedIMFAPC.paper(Nu=1, u_min=-1.0, u_max=1.0, du_max=0.25).start(batch=2, steps=10)
+    run = ConstrainedIMFAPC.paper(qp_path="cvxpy", Nu=1, u_min=-1.0, u_max=1.0, du_max=0.25).start(batch=2, steps=10)
     _fixed_stacked(run, [[2.0], [0.1]])  # row 0 breaks du_max by 1.75; row 1 is inside
     out, s = _step(run, [0.0, 0.0])
     np.testing.assert_array_equal(out, [0.25, 0.1])
@@ -178,7 +178,7 @@ def _failed_stack(run, *singles):
 
 def test_each_single_qp_keeps_its_own_outcome():
     # row 0's QP solves, row 1's fails: only row 1 falls back to law (22)
-    run = ConstrainedIMFAPC.paper(Nu=1, u_min=-1.0, u_max=1.0, du_max=0.25).start(batch=2, steps=10)
+    run = ConstrainedIMFAPC.paper(qp_path="cvxpy", Nu=1, u_min=-1.0, u_max=1.0, du_max=0.25).start(batch=2, steps=10)
     _failed_stack(run, _Single([0.1], "optimal"), _Single([np.nan], "user_limit"))
     out, s = _step(run, [0.0, 0.0])
     np.testing.assert_array_equal(s["fallback"][5], [Fallback.NONE, Fallback.LAW])
@@ -187,7 +187,7 @@ def test_each_single_qp_keeps_its_own_outcome():
 
 
 def test_a_status_cvxpy_may_add_is_recorded_as_other():
-    run = ConstrainedIMFAPC.paper(Nu=1, u_min=-1.0, u_max=1.0).start(batch=2, steps=10)
+    run = ConstrainedIMFAPC.paper(qp_path="cvxpy", Nu=1, u_min=-1.0, u_max=1.0).start(batch=2, steps=10)
     _failed_stack(run, _Single([np.nan], "infeasible_or_unbounded"), _Single([0.2], "optimal"))
     out, s = _step(run, [0.0, 0.0])
     np.testing.assert_array_equal(s["solver_status"][5], [SolverStatus.OTHER, SolverStatus.OPTIMAL])
@@ -246,7 +246,7 @@ def test_a_solver_cvxpy_lacks_is_named_when_the_run_starts(monkeypatch):
 
     monkeypatch.setattr(cp, "installed_solvers", lambda: ["CLARABEL"])
     with pytest.raises(SolverError, match=r"cvxpy solver OSQP is not installed; installed: \['CLARABEL'\]"):
-        ConstrainedIMFAPC.paper(solver="OSQP").start(batch=1, steps=5)
+        ConstrainedIMFAPC.paper(qp_path="cvxpy", solver="OSQP").start(batch=1, steps=5)
 
 
 def test_osqp_warm_starts_from_the_previous_solution():

@@ -33,7 +33,7 @@ from typing import ClassVar, NamedTuple
 import numpy as np
 
 from ...channels import channel_values, per_channel_field
-from ...errors import SolverError
+from ...errors import ParameterError, SolverError
 from ...registry import register
 from ...validation import check_choice, check_int, check_real, set_field
 from ..base import LawRun
@@ -44,6 +44,7 @@ from .qp_bounds import ChannelBounds, channel_bounds, check_bounds, weighted_squ
 
 __all__ = [
     "BOUND_TOLERANCE",
+    "QP_PATHS",
     "SOLVERS",
     "ConstrainedPredictiveLaw",
     "PredictiveQP",
@@ -54,6 +55,8 @@ __all__ = [
 
 #: Solvers the step may use (both ship with cvxpy's default install).
 SOLVERS = ("CLARABEL", "OSQP")
+#: How the batch's QPs are solved (:attr:`ConstrainedPredictiveLaw.qp_path`).
+QP_PATHS = ("auto", "dense", "cvxpy")
 
 
 class QPResult(NamedTuple):
@@ -310,6 +313,14 @@ class ConstrainedPredictiveLaw(PredictionParameters):
         one per output; default none.
     slack_weight : float
         Weight of the L1 penalty on the output slack, > 0.
+    qp_path : {"auto", "dense", "cvxpy"}
+        How the batch's QPs are solved. ``"dense"``: each realization exactly, law (22)'s
+        minimiser where it keeps the bounds, else clipped (one variable) or DAQP
+        (:class:`~toolbox.controllers.mfac.qp_dense.DenseConstrainedQP`; no output bounds).
+        ``"cvxpy"``: one stacked cvxpy problem per step
+        (:class:`~toolbox.controllers.mfac.qp_batch.BatchedPredictiveQP`; ``solver`` and
+        ``max_iter`` apply to it alone). ``"auto"`` (default): ``"dense"`` without output
+        bounds, else ``"cvxpy"`` (:attr:`resolved_qp_path` tells which).
     solver : {"CLARABEL", "OSQP"}
         See :class:`PredictiveQP` (Clarabel is the default: accurate to 1e-10
         at the same per-step cost through cvxpy; see ``docs/constraints.md``).
@@ -326,8 +337,10 @@ class ConstrainedPredictiveLaw(PredictionParameters):
     :mod:`~toolbox.controllers.solvers` (fallbacks: ``PROJECTED``, ``LAW`` for a
     failed or infeasible QP, ``HOLD`` for non-finite data), and ``qp_compile_time``,
     ``qp_step_time``, ``qp_violation`` and, with output bounds, ``qp_slack``
-    (:class:`~toolbox.controllers.mfac.qp_batch.ConstrainedRun`). The batch is solved as
-    one stacked problem per step.
+    (:class:`~toolbox.controllers.mfac.qp_batch.ConstrainedRun`). On the cvxpy path the
+    batch is solved as one stacked problem per step; on the dense path realization by
+    realization (a realization in a batch is then bit for bit the realization alone), and
+    ``qp_compile_time`` is NaN (there is no cvxpy problem).
     """
 
     #: The constrained run takes the plant's channels (one block of ``Nu nu`` moves per realization).
@@ -341,6 +354,7 @@ class ConstrainedPredictiveLaw(PredictionParameters):
 
     batch_independent = False  # one stacked QP per step (Law.batch_independent)
     slack_weight: float = 1e4
+    qp_path: str = "auto"
     solver: str = "CLARABEL"
     max_iter: int | None = None
 
@@ -353,6 +367,21 @@ class ConstrainedPredictiveLaw(PredictionParameters):
         set_field(self, "solver", check_choice("solver", self.solver, SOLVERS))
         if self.max_iter is not None:
             set_field(self, "max_iter", check_int("max_iter", self.max_iter, low=1))
+        set_field(self, "qp_path", check_choice("qp_path", self.qp_path, QP_PATHS))
+        if self.qp_path == "dense" and self._output_bounds:
+            raise ParameterError("qp_path", self.qp_path, "'auto' or 'cvxpy' with output bounds (y_min, y_max): "
+                                                          "the dense path takes input bounds only")
+
+    @property
+    def _output_bounds(self) -> bool:
+        return bool(np.isfinite(self.y_min).any() or np.isfinite(self.y_max).any())
+
+    @property
+    def resolved_qp_path(self) -> str:
+        """``"dense"`` or ``"cvxpy"``: the path :attr:`qp_path` chose for this law."""
+        if self.qp_path != "auto":
+            return self.qp_path
+        return "cvxpy" if self._output_bounds else "dense"
 
     def qp(self, ny: int = 1, nu: int = 1) -> PredictiveQP:
         """A fresh :class:`PredictiveQP` with this controller's horizons, weight and bounds
@@ -387,6 +416,9 @@ class ConstrainedPredictiveLaw(PredictionParameters):
         self.channel_bounds(ny, nu)
 
     def start(self, batch, steps, ny: int = 1, nu: int = 1) -> LawRun:
+        if self.resolved_qp_path == "dense":
+            self.check_channels(ny, nu)
+            return ConstrainedRun(self, batch, steps, ny, nu)
         import cvxpy as cp
 
         if self.solver not in cp.installed_solvers():

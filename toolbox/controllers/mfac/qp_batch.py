@@ -34,10 +34,12 @@ import time
 
 import numpy as np
 
+from ...channels import channel_values
 from ..solvers import Fallback, SolverRecords, SolverStatus, clip_to_feasible, feasible_interval, project, solve_problem
 from .prediction import prediction_matrix, predictive_increments
 from .predictive import PredictiveRun
 from .qp_bounds import weighted_squares
+from .qp_dense import DenseConstrainedQP
 
 __all__ = ["BatchedPredictiveQP", "ConstrainedRun", "STATUS_OF"]
 
@@ -212,13 +214,21 @@ class ConstrainedRun(PredictiveRun):
         self.step_time = np.full(shape, np.nan)
         self.violation = np.full(shape, np.nan)
         self.single = (ny, nu) == (1, 1)
-        qp = config.qp(ny, nu)
-        self.slack = np.full(shape, np.nan) if qp.output_bounds else None
-        self.stacked = BatchedPredictiveQP(batch, qp)
+        self.batch, self.ny, self.nu = batch, ny, nu
+        b = config.channel_bounds(ny, nu)
+        lam = channel_values("lam", config.lam, nu, what="input")
+        # law (22)'s weight: one number for every input (as the single-channel problem writes it), else per column
+        self._law_lam = float(lam[0]) if np.all(lam == lam[0]) else np.tile(lam, config.Nu)
+        self.dense = None
+        if config.resolved_qp_path == "dense":
+            self.slack = None
+            self.dense = DenseConstrainedQP(batch, config.N, config.Nu, self._law_lam, b, ny=ny, nu=nu)
+        else:
+            qp = config.qp(ny, nu)
+            self.slack = np.full(shape, np.nan) if qp.output_bounds else None
+            self.stacked = BatchedPredictiveQP(batch, qp)
         # The hard bounds as the checks apply them: the fields (numbers) for one channel, else one per input.
-        b = qp.bounds
         self._bounds = (config.u_min, config.u_max, config.du_max) if self.single else (b.u_min, b.u_max, b.du_max)
-        self._law_lam = qp.lam  # law (22)'s weight per column of G1, for the fallback
         self._singles = None  # per-realization problems, built only if a stacked solve fails
 
     def step(self, t, y_hat, dy_hat, u, y_star, arrived=None) -> np.ndarray:
@@ -240,11 +250,13 @@ class ConstrainedRun(PredictiveRun):
         use = valid & ~infeasible
         out = np.array(u_prev)
         n = max(int(use.sum()), 1)
-        if use.any():
+        if self.dense is not None and use.any():
+            self._dense_step(t, G, E, u_prev, out, np.flatnonzero(use))
+        elif use.any():
             du, status, solve_time, compile_time, iterations, slack = self.stacked.solve(G, E, u_prev, yh, use)
             if du is not None:
                 rows = np.flatnonzero(use)
-                first = du[rows, 0] if single else du[rows, : self.stacked.nu]
+                first = du[rows, 0] if single else du[rows, : self.nu]
                 applied, projected = project(u_prev[rows] + first, u_prev[rows], u_min, u_max, du_max)
                 out[rows] = applied
                 rec.status[t, rows] = STATUS_OF[status]
@@ -270,14 +282,32 @@ class ConstrainedRun(PredictiveRun):
         self.step_time[t] = (time.perf_counter() - start) / max(out.shape[0], 1)
         return out
 
+    def _dense_step(self, t, G, E, u_prev, out, rows) -> None:
+        """The rows ``rows`` by :class:`~toolbox.controllers.mfac.qp_dense.DenseConstrainedQP`; a row DAQP failed
+        on gets law (22)'s step clipped."""
+        rec, single = self.records, self.single
+        u_min, u_max, du_max = self._bounds
+        du, status, iterations, times = self.dense.solve(G, E, u_prev, rows)
+        solved = rows[status[rows] == SolverStatus.OPTIMAL]
+        first = du[solved, 0] if single else du[solved, : self.nu]
+        applied, projected = project(u_prev[solved] + first, u_prev[solved], u_min, u_max, du_max)
+        out[solved] = applied
+        rec.status[t, rows], rec.iterations[t, rows] = status[rows], iterations[rows]
+        rec.solve_time[t, rows] = times[rows]
+        rec.fallback[t, solved] = np.where(_any(projected), Fallback.PROJECTED, Fallback.NONE)
+        for b in np.setdiff1d(rows, solved):
+            log.info("t=%d realization %d: DAQP %s, fell back to law (22) clipped", t, b,
+                     SolverStatus(status[b]).name)
+            out[b] = self._law_step(t, b, G[b], E[b], u_prev[b])
+
     def _solve_alone(self, t, b, G, E, u_prev, y_hat):
         """One realization's QP on its own (after a failed stacked solve)."""
         cfg, rec = self.config, self.records
         u_min, u_max, du_max = self._bounds
         if self._singles is None:
-            self._singles = [None] * self.stacked.B
+            self._singles = [None] * self.batch
         if self._singles[b] is None:
-            self._singles[b] = cfg.qp(self.stacked.ny, self.stacked.nu)
+            self._singles[b] = cfg.qp(self.ny, self.nu)
         res = self._singles[b].solve(G, E, u_prev, y_hat)
         rec.status[t, b] = STATUS_OF.get(res.status, SolverStatus.OTHER)
         rec.iterations[t, b], rec.solve_time[t, b] = res.iterations, res.wall_time
@@ -287,7 +317,7 @@ class ConstrainedRun(PredictiveRun):
         if not res.solved:
             log.info("t=%d realization %d: QP %s, fell back to law (22) clipped", t, b, res.status)
             return self._law_step(t, b, G, E, u_prev)
-        first = res.du[0] if self.single else res.du[: self.stacked.nu]
+        first = res.du[0] if self.single else res.du[: self.nu]
         applied, projected = project(u_prev + first, u_prev, u_min, u_max, du_max)
         rec.fallback[t, b] = Fallback.PROJECTED if np.any(projected) else Fallback.NONE
         return float(applied) if self.single else applied
@@ -296,7 +326,7 @@ class ConstrainedRun(PredictiveRun):
         """Law (22)'s step clipped into the bounds: the fallback of a failed or infeasible QP."""
         self.records.fallback[t, b] = Fallback.LAW
         law = predictive_increments(G[None], E[None], self._law_lam)[0]
-        law = law[0] if self.single else law[: self.stacked.nu]
+        law = law[0] if self.single else law[: self.nu]
         step = clip_to_feasible(u_prev + law, u_prev, *self._bounds)
         return float(step) if self.single else step
 
