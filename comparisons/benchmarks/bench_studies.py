@@ -1,6 +1,7 @@
 """Whole studies before and after: two source trees measured side by side in one run.
 
     python comparisons/benchmarks/bench_studies.py --base DIR [--head DIR] [--repeats R] [--seeds K] [--only NAME ...]
+    python comparisons/benchmarks/bench_studies.py --qp-paths [--repeats R]
 
 ``DIR`` is a checkout of another commit (e.g. ``git worktree add --detach /tmp/base <commit>``);
 ``--head`` defaults to this tree. Each item runs in a fresh subprocess whose working directory
@@ -15,6 +16,12 @@ is the tree, so ``python -m toolbox`` imports that tree's package:
 * the IMFAPC batch rate: closed-loop steps per CPU second of one ``toolbox.simulate`` of
   IMFAPC on the paper scenario at B = 1000 (``bench_batch.py``'s row, median of 5 in the
   subprocess).
+
+``--qp-paths`` instead measures, in this process and tree, the constrained IMFAPC step's two paths
+(``qp_path="dense"`` and ``"cvxpy"``) on the constraint study's bounds (paper scenario with its
+disturbance, ``|u| <= 4``, ``|Δu| <= 1``, 300 steps): CPU ms per realization-step at B = 1 and 100
+for Nu = 1 and 3, the paths alternating, medians of ``--repeats``, and the largest difference of
+their inputs.
 
 The two trees alternate within every repeat (base first in odd repeats, head first in even
 ones, so that a drift of the machine's load falls on both). Wall time and CPU time (the
@@ -98,6 +105,38 @@ def run_item(tree: Path, name: str, seeds: int) -> dict:
     return row
 
 
+def qp_paths(repeats: int) -> list[dict]:
+    """The constrained step's dense and cvxpy paths side by side (see the module docs)."""
+    import dataclasses
+    import warnings
+
+    import numpy as np
+
+    import toolbox
+    from toolbox.controllers import ConstrainedIMFAPC
+    from toolbox.errors import TheoremConditionWarning
+
+    warnings.simplefilter("ignore", TheoremConditionWarning)
+    scenario = dataclasses.replace(toolbox.scenarios.paper(disturbance=True), steps=300)
+    rows = []
+    for Nu in (1, 3):
+        for batch in (1, 100):
+            seeds = range(batch)
+            times: dict[str, list[float]] = {"dense": [], "cvxpy": []}
+            results = {}
+            for r in range(repeats):
+                for path in ("dense", "cvxpy") if r % 2 == 0 else ("cvxpy", "dense"):
+                    ctrl = ConstrainedIMFAPC.paper(Nu=Nu, u_min=-4.0, u_max=4.0, du_max=1.0, qp_path=path)
+                    start = time.process_time()
+                    results[path] = toolbox.simulate(scenario, ctrl, seeds=seeds)
+                    times[path].append((time.process_time() - start) / (batch * scenario.steps) * 1e3)
+            dense, cvx = (statistics.median(times[k]) for k in ("dense", "cvxpy"))
+            diff = float(np.nanmax(np.abs(results["dense"].u - results["cvxpy"].u)))
+            rows.append({"Nu": Nu, "batch": batch, "dense_ms": dense, "cvxpy_ms": cvx, "ratio": cvx / dense,
+                         "max_abs_u_difference": diff})
+    return rows
+
+
 def _describe(tree: Path) -> str:
     try:
         return subprocess.run(["git", "-C", str(tree), "rev-parse", "--short", "HEAD"], capture_output=True,
@@ -108,17 +147,33 @@ def _describe(tree: Path) -> str:
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--base", type=Path, required=True, help="the tree measured as 'before'")
+    p.add_argument("--base", type=Path, help="the tree measured as 'before' (required unless --qp-paths)")
     p.add_argument("--head", type=Path, default=HERE, help="the tree measured as 'after' (default: this one)")
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--seeds", type=int, default=100)
     items = [*STUDIES, "reproduce paper", "IMFAPC batch rate"]
     p.add_argument("--only", nargs="+", choices=items, default=items, metavar="NAME",
                    help=f"items to measure (default all: {', '.join(items)})")
+    p.add_argument("--qp-paths", action="store_true", help="the constrained step's two paths (module docs)")
     p.add_argument("--out", type=Path, default=Path("results/benchmarks"))
     args = p.parse_args(argv)
     if args.repeats < 1:
         p.error("--repeats must be >= 1")
+    if args.qp_paths:
+        rows = qp_paths(args.repeats)
+        print(f"ConstrainedIMFAPC, |u| <= 4, |du| <= 1, paper scenario with disturbance, 300 steps; CPU ms per "
+              f"realization-step, medians of {args.repeats}")
+        print("| Nu | B | dense | cvxpy | cvxpy / dense | max \\|u_dense - u_cvxpy\\| |")
+        print("| --- | --- | --- | --- | --- | --- |")
+        for r in rows:
+            print(f"| {r['Nu']} | {r['batch']} | {r['dense_ms']:.4f} | {r['cvxpy_ms']:.4f} | {r['ratio']:.0f} | "
+                  f"{r['max_abs_u_difference']:.1e} |")
+        args.out.mkdir(parents=True, exist_ok=True)
+        (args.out / "studies_qp_paths.json").write_text(json.dumps({"name": "studies_qp_paths", "rows": rows,
+                                                                    "repeats": args.repeats}, indent=2))
+        return 0
+    if args.base is None:
+        p.error("--base is required (unless --qp-paths)")
     trees = {"base": args.base.resolve(), "head": args.head.resolve()}
     runs: dict[str, dict[str, list]] = {name: {"base": [], "head": []} for name in args.only}
     for r in range(args.repeats):

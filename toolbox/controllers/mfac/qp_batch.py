@@ -288,14 +288,15 @@ class ConstrainedRun(PredictiveRun):
         rec, single = self.records, self.single
         u_min, u_max, du_max = self._bounds
         du, status, iterations, times = self.dense.solve(G, E, u_prev, rows)
-        solved = rows[status[rows] == SolverStatus.OPTIMAL]
+        ok = status[rows] == SolverStatus.OPTIMAL
+        solved = rows[ok] if not ok.all() else rows
         first = du[solved, 0] if single else du[solved, : self.nu]
         applied, projected = project(u_prev[solved] + first, u_prev[solved], u_min, u_max, du_max)
         out[solved] = applied
         rec.status[t, rows], rec.iterations[t, rows] = status[rows], iterations[rows]
         rec.solve_time[t, rows] = times[rows]
         rec.fallback[t, solved] = np.where(_any(projected), Fallback.PROJECTED, Fallback.NONE)
-        for b in np.setdiff1d(rows, solved):
+        for b in rows[~ok]:
             log.info("t=%d realization %d: DAQP %s, fell back to law (22) clipped", t, b,
                      SolverStatus(status[b]).name)
             out[b] = self._law_step(t, b, G[b], E[b], u_prev[b])
