@@ -254,6 +254,14 @@ TARGETS: dict[str, dict] = {
         deselect=[QP_CLOSED_LOOP],
         # No sample: all 527 mutants take about 9 min of one core (the first run took a 10 % sample).
     ),
+    "qp_dense": dict(  # the constrained step's exact per-realization path (not measured yet)
+        path="toolbox/controllers/mfac/qp_dense.py",
+        tests=[
+            "tests/controllers/mfac/test_qp_dense.py",
+            "tests/controllers/mfac/test_qp.py",
+        ],
+        deselect=[QP_CLOSED_LOOP],
+    ),
     # NMPC: every NMPC test file (together about 15 s; the IPOPT paper runs are fast since
     # the SQP rewrite), the user-model tests, the DeePC-against-NMPC equivalence and the
     # independent references of tests/reference/test_nmpc_reference.py.
