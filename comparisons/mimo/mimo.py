@@ -28,7 +28,6 @@ import warnings
 from pathlib import Path
 
 import control
-import numpy as np
 import pandas as pd
 
 import toolbox
@@ -49,7 +48,7 @@ from toolbox.controllers import (
 from toolbox.controllers.nmpc.statespace import StateSpaceModel
 from toolbox.errors import TheoremConditionWarning
 from toolbox.network import BernoulliDoS, Network, UniformQuantizer
-from toolbox.plants import BookExample52Plant, ChannelReference, ControlSystemPlant, Steps
+from toolbox.plants import BookExample52Plant, ChannelReference, ControlSystemPlant, QuadrupleTank, Steps
 from toolbox.studies import Study, StudyEntry, run_study
 from toolbox.studies.tables import to_markdown
 
@@ -65,14 +64,7 @@ def networks(step: float) -> dict[str, Network]:
 
 def quadruple_tank_lti(dt: float = 5.0) -> control.StateSpace:
     """Johansson's quadruple tank (IEEE TCST 8(3), 2000) linearized at P-, sampled with a zero-order hold."""
-    a1, a2, a3, a4 = 28.0, 32.0, 28.0, 32.0
-    t1, t2, t3, t4 = 62.0, 90.0, 23.0, 30.0
-    k1, k2, g1, g2, kc = 3.33, 3.35, 0.70, 0.60, 0.50
-    A = np.array([[-1 / t1, 0, a3 / (a1 * t3), 0], [0, -1 / t2, 0, a4 / (a2 * t4)], [0, 0, -1 / t3, 0],
-                  [0, 0, 0, -1 / t4]])
-    B = np.array([[g1 * k1 / a1, 0], [0, g2 * k2 / a2], [0, (1 - g2) * k2 / a3], [(1 - g1) * k1 / a4, 0]])
-    C = np.array([[kc, 0, 0, 0], [0, kc, 0, 0]])
-    return control.sample_system(control.ss(A, B, C, 0), dt, method="zoh")
+    return QuadrupleTank().linearized(dt)
 
 
 def book_study(seeds: int, steps: int) -> Study:

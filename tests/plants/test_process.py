@@ -7,6 +7,7 @@ constants and the matrices of his eq. (2)) and with the sign of its multivariabl
 
 import csv
 
+import control
 import numpy as np
 import pytest
 from paths import FIXTURES
@@ -127,3 +128,81 @@ def test_bad_parameters_are_refused_by_name():
         CSTR(params={"K0": 1.0})
     with pytest.raises(ParameterError, match="inputs0"):
         CSTR(inputs0=(1.0,))
+
+
+def _step_jacobians(plant, x, u):
+    """Central differences of the plant's own one-sample map x(t+1) = F(x(t), u(t)) (RK4 over dt)."""
+    def step(x_, u_):
+        run = plant.start(1)
+        run.x = np.asarray(x_, dtype=float).reshape(-1, 1).copy()
+        hist = np.zeros((3, 1, plant.nu))
+        hist[1, 0] = u_
+        run.step(1, None, hist)
+        return run.x[:, 0]
+    dx = 1e-4 * np.maximum(1.0, np.abs(x))
+    du = 1e-4 * np.maximum(1.0, np.abs(u))
+    ja = np.column_stack([(step(x + d * e, u) - step(x - d * e, u)) / (2 * d) for d, e in zip(dx, np.eye(len(x)))])
+    jb = np.column_stack([(step(x, u + d * e) - step(x, u - d * e)) / (2 * d) for d, e in zip(du, np.eye(len(u)))])
+    return ja, jb
+
+
+def _steady_state(plant, x_guess, u):
+    from scipy.optimize import fsolve
+
+    x, info, ok, msg = fsolve(lambda z: plant.derivative(z.reshape(-1, 1), np.reshape(u, (1, -1)))[:, 0], x_guess,
+                              xtol=1e-13, full_output=True)
+    assert ok == 1, msg
+    return x
+
+
+@pytest.mark.parametrize("point", ["minimum_phase", "non_minimum_phase"])
+def test_the_linearized_tank_samples_the_finite_difference_jacobian_at_the_operating_point(point):
+    """linearized(dt) is the ZOH of the Jacobian at Table II's levels and voltages: against
+    central differences of rhs there (steps of 1e-6 on values of order 1-10: truncation
+    ~1e-12, rounding ~1e-10 relative), sampled by python-control; 1e-7 bounds both."""
+    tank = QuadrupleTank(operating_point=point)
+    ja, jb = _jacobian(tank, np.array(tank.operating_state), np.array(tank.initial_input))
+    want = control.sample_system(control.ss(ja, jb, [[0.5, 0, 0, 0], [0, 0.5, 0, 0]], 0), 5.0, method="zoh")
+    got = tank.linearized(5.0)
+    assert got.dt == 5.0 and tank.linearized().dt == tank.dt
+    for name in "ABCD":
+        np.testing.assert_allclose(getattr(got, name), getattr(want, name), rtol=1e-7, atol=1e-12)
+
+
+@pytest.mark.parametrize("point", ["minimum_phase", "non_minimum_phase"])
+def test_the_linearization_at_a_steady_state_is_the_jacobian_of_the_plants_own_step(point):
+    """Where f(x, u) = 0 the sampled linearization is the Jacobian of the nonlinear plant's
+    5-second step (Table II's levels are measured ones, 1 % off the model's steady state, so
+    the check is at the model's own). The plant steps with 200 RK4 substeps (h = 0.025 s,
+    fastest time constant 23 s: error ~(h/T)^4 ~ 1e-12 relative); central differences with
+    relative steps of 1e-4 (truncation ~1e-8 relative, rounding ~1e-12): 1e-6 bounds both.
+    Structural zeros (an upper tank does not see a lower one) are exact in both."""
+    tank = QuadrupleTank(operating_point=point)
+    u = np.array(tank.initial_input)
+    x = _steady_state(tank, np.array(tank.operating_state), u)
+    sys = toolbox.plants.process.linearize(tank, x, u, 5.0)
+    ja, jb = _step_jacobians(QuadrupleTank(operating_point=point, dt=5.0, substeps=200), x, u)
+    np.testing.assert_allclose(sys.A, ja, rtol=1e-6, atol=1e-12)
+    np.testing.assert_allclose(sys.B, jb, rtol=1e-6, atol=1e-12)
+
+
+def test_the_linearized_cstr_is_the_jacobian_of_the_reactors_own_step():
+    """At the steady state with the preset's set points' inputs (F = 6.97, Q_dot = -2574). The
+    reactor's fastest mode is about 1e-3 h (the jacket), so 400 substeps of 1.25e-5 h put
+    RK4's error near 1e-12; relative steps of 1e-4 give truncation errors of order 1e-8 of
+    each column's scale: 1e-6 of the column's largest entry."""
+    plant = CSTR()
+    u = np.array([6.97, -2574.0])
+    x = _steady_state(plant, np.array([1.24, 0.6, 130.0, 128.7]), u)
+    sys = plant.linearized(x, u)
+    assert sys.dt == 0.005
+    ja, jb = _step_jacobians(CSTR(substeps=400), x, u)
+    for got, want in ((sys.A, ja), (sys.B, jb)):
+        assert np.max(np.abs(got - want) / np.abs(want).max(axis=0)) < 1e-6  # measured 5e-9
+    np.testing.assert_array_equal(sys.C, [[0, 1, 0, 0], [0, 0, 1, 0]])
+    with pytest.raises(ParameterError, match="invalid x="):
+        plant.linearized(x[:3], u)
+    with pytest.raises(ParameterError, match="invalid u="):
+        plant.linearized(x, [1.0, np.nan])
+    with pytest.raises(ParameterError, match="dt"):
+        plant.linearized(x, u, dt=0.0)

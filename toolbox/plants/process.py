@@ -26,7 +26,53 @@ from ..registry import register
 from ..validation import check_choice, check_real, set_field
 from .ode import ODEPlant
 
-__all__ = ["QuadrupleTank", "CSTR", "QUADRUPLE_TANK_POINTS", "CSTR_PARAMETERS"]
+
+def linearize(plant: ODEPlant, x: Any, u: Any, dt: float | None = None) -> Any:
+    """The ODE plant linearized at the state ``x`` and input ``u``, sampled with a zero-order hold.
+
+    The Jacobians ``A = df/dx``, ``B = df/du`` and ``C = dg/dx`` are CasADi's exact
+    derivatives of the plant's own ``rhs`` and ``output`` (no finite differences), in
+    the deviation variables ``x - x_op``, ``u - u_op``, ``y - g(x_op)``. Away from a
+    steady state the result is the first-order model of the deviations only, not of
+    the drift ``f(x_op, u_op)``.
+
+    Parameters
+    ----------
+    plant : ODEPlant
+        The plant (its ``rhs``, ``output``, ``params``).
+    x, u : sequence of float
+        The point: ``nx`` states and ``nu`` inputs.
+    dt : float, optional
+        Sample time of the discrete system, > 0; default the plant's ``dt``.
+
+    Returns
+    -------
+    control.StateSpace
+        Discrete time (``dt``), ``D = 0``: ``control.sample_system(ss(A, B, C, 0), dt, "zoh")``.
+    """
+    import casadi
+    import control
+    import numpy as np
+
+    dt = plant.dt if dt is None else check_real("dt", dt, low=0.0, low_open=True)
+    x_op = np.asarray(x, dtype=float).reshape(-1)
+    u_op = np.asarray(u, dtype=float).reshape(-1)
+    if x_op.shape != (plant.nx,) or not np.all(np.isfinite(x_op)):
+        raise ParameterError("x", x, f"{plant.nx} finite numbers (the plant's states)")
+    if u_op.shape != (plant.nu,) or not np.all(np.isfinite(u_op)):
+        raise ParameterError("u", u, f"{plant.nu} finite numbers (the plant's inputs)")
+    xs, us = casadi.SX.sym("x", plant.nx), casadi.SX.sym("u", plant.nu)
+    u_arg = us[0] if plant.nu == 1 else [us[i] for i in range(plant.nu)]
+    states = [xs[i] for i in range(plant.nx)]
+    f = casadi.vertcat(*plant.rhs(states, u_arg, plant.params, casadi))
+    g = plant.output(states, plant.params, casadi)
+    g = casadi.vertcat(*g) if isinstance(g, (list, tuple)) else g
+    jac = casadi.Function("linearization", [xs, us],
+                          [casadi.jacobian(f, xs), casadi.jacobian(f, us), casadi.jacobian(g, xs)])
+    A, B, C = (np.array(m, dtype=float) for m in jac(x_op, u_op))
+    return control.sample_system(control.ss(A, B, C, np.zeros((C.shape[0], plant.nu))), dt, method="zoh")
+
+__all__ = ["QuadrupleTank", "CSTR", "QUADRUPLE_TANK_POINTS", "CSTR_PARAMETERS", "linearize"]
 
 #: Johansson (2000), Tables I and II: the rig's constants and the two operating points
 #: (levels h in cm, pump voltages v in V, pump gains k in cm³/(V s), valve splits γ).
@@ -123,6 +169,36 @@ class QuadrupleTank(ODEPlant):
     def initial_input(self) -> tuple[float, float]:
         """The operating point's pump voltages ``(v1, v2)``."""
         return QUADRUPLE_TANK_POINTS[self.operating_point]["v"]
+
+    @property
+    def operating_state(self) -> tuple[float, float, float, float]:
+        """The levels ``(h1, h2, h3, h4)`` in cm at the operating point (Johansson's Table II)."""
+        return QUADRUPLE_TANK_POINTS[self.operating_point]["h"]
+
+    def linearized(self, dt: float | None = None) -> Any:
+        """Johansson's linearized model (his eq. (2)) at the operating point, sampled with a zero-order hold.
+
+        ``dx/dt = A x + B u``, ``y = C x`` in the deviations from the operating point's
+        levels, voltages and measured levels, ``A``, ``B``, ``C`` the exact Jacobians of
+        this plant's equations (:func:`linearize`): ``A = diag(-1/T_i)`` plus
+        ``A3/(A1 T3)`` and ``A4/(A2 T4)``, ``T_i = (A_i/a_i) sqrt(2 h_i/g)`` from the
+        point's own levels (Johansson's Table II rounds them to whole seconds: 62.7 s
+        is listed as 62), ``B`` the valve splits times the pump gains over the areas,
+        ``C = kc`` on the two lower tanks. The levels of Table II are his measured
+        ones, so the point is a steady state of these equations only to about 1 %
+        (``f(x_op, u_op)`` is not exactly 0); the Jacobians are taken there.
+
+        Parameters
+        ----------
+        dt : float, optional
+            Sample time in seconds, > 0; default the plant's ``dt``.
+
+        Returns
+        -------
+        control.StateSpace
+            Discrete time, four states, two inputs, two outputs, ``D = 0``.
+        """
+        return linearize(self, self.operating_state, self.initial_input, dt)
 
     @property
     def operating_output(self) -> tuple[float, float]:
@@ -229,3 +305,18 @@ class CSTR(ODEPlant):
     def initial_input(self) -> tuple[float, float]:
         """``inputs0``: the feed flow and the jacket's heat held before the first step."""
         return self.inputs0
+
+    def linearized(self, x: Any, u: Any, dt: float | None = None) -> Any:
+        """The reactor linearized at the state ``x`` and input ``u`` (a steady state, normally),
+        sampled with a zero-order hold: :func:`linearize` (exact Jacobians, deviation variables).
+
+        Parameters
+        ----------
+        x : sequence of float
+            ``(C_a, C_b, T_R, T_K)``.
+        u : sequence of float
+            ``(F, Q_dot)``.
+        dt : float, optional
+            Sample time in hours, > 0; default the plant's ``dt``.
+        """
+        return linearize(self, x, u, dt)

@@ -12,29 +12,17 @@ from toolbox.controllers import LQI, PID, Controller, LQILaw, PIDLaw
 from toolbox.controllers.classic.pid import amigo_gains
 from toolbox.errors import ParameterError
 from toolbox.network import Network, Receiver
-from toolbox.plants import ArrayReference, ChannelReference, ControlSystemPlant, SquareWave, StateSpace
+from toolbox.plants import ArrayReference, ChannelReference, ControlSystemPlant, QuadrupleTank, SquareWave, StateSpace
 from toolbox.serialization import from_dict, to_dict
 
 
 def quadruple_tank(dt: float = 5.0) -> control.StateSpace:
     """The quadruple-tank process linearized at its minimum-phase operating point P-, sampled with a
-    zero-order hold every ``dt`` seconds.
-
-    K. H. Johansson, "The quadruple-tank process: a multivariable laboratory process with an
-    adjustable zero", IEEE Trans. Control Systems Technology 8(3), 2000, the linearized model, Tables I-II:
-    tank areas A1 = A3 = 28, A2 = A4 = 32 cm², time constants T = (62, 90, 23, 30) s, pump gains
-    k1 = 3.33, k2 = 3.35 cm³/Vs, valve settings γ1 = 0.7, γ2 = 0.6, sensor gain kc = 0.5 V/cm. The
-    outputs are the levels of the two lower tanks, each fed by one pump directly and by the other
-    through an upper tank: coupled, diagonally dominant (relative gain 1.4 on the diagonal).
+    zero-order hold every ``dt`` seconds (:meth:`toolbox.plants.QuadrupleTank.linearized`, Johansson's
+    eq. (2)). The outputs are the levels of the two lower tanks, each fed by one pump directly and by
+    the other through an upper tank: coupled, diagonally dominant (relative gain 1.4 on the diagonal).
     """
-    a1, a2, a3, a4 = 28.0, 32.0, 28.0, 32.0
-    t1, t2, t3, t4 = 62.0, 90.0, 23.0, 30.0
-    k1, k2, g1, g2, kc = 3.33, 3.35, 0.70, 0.60, 0.50
-    A = np.array([[-1 / t1, 0, a3 / (a1 * t3), 0], [0, -1 / t2, 0, a4 / (a2 * t4)], [0, 0, -1 / t3, 0],
-                  [0, 0, 0, -1 / t4]])
-    B = np.array([[g1 * k1 / a1, 0], [0, g2 * k2 / a2], [0, (1 - g2) * k2 / a3], [(1 - g1) * k1 / a4, 0]])
-    C = np.array([[kc, 0, 0, 0], [0, kc, 0, 0]])
-    return control.sample_system(control.ss(A, B, C, 0), dt, method="zoh")
+    return QuadrupleTank().linearized(dt)
 
 
 TANK = quadruple_tank()
