@@ -33,6 +33,7 @@ from toolbox.controllers import (
     FullFormLaw,
     NMPCLaw,
     PartialFormLaw,
+    at_operating_point,
 )
 from toolbox.controllers.deepc.qp import CLARABEL_DEFAULTS, OSQP_DEFAULTS
 from toolbox.network import BernoulliDoS, Network, UniformQuantizer
@@ -242,6 +243,8 @@ _MIMO_LAWS = {
     "PID-crossed": lambda: PID(kp=0.1, ki=0.05, pairing=(1, 0), u_min=-2.0, u_max=2.0),
     "LQI": lambda: LQI(model=_MIMO_PLANT.system, q_i=0.5),
     "LQI-bounded": lambda: LQI(model=_MIMO_PLANT.system, q_i=0.5, u_min=-1.0, u_max=(1.0, 0.6)),
+    "LQI-at-operating-point": lambda: at_operating_point(
+        LQI(model=_MIMO_PLANT.system, q_i=0.5, u_min=-1.0, u_max=(1.0, 0.6)), (0.3, -0.2), (0.1, 0.2)),
 }
 
 

@@ -17,6 +17,9 @@ receiver and named parameter sets:
 * ``PID``, ``LQI`` — the classic baselines through python-control
   (:mod:`~toolbox.controllers.classic.pid`, :mod:`~toolbox.controllers.classic.lqi`);
 * ``DeePC`` — data-enabled predictive control in cvxpy (:mod:`~toolbox.controllers.deepc.law`).
+
+:func:`~toolbox.controllers.operating_point.at_operating_point` runs a law designed in
+deviation variables (LQI or PID on a linearization) on a plant's absolute signals.
 """
 
 from .base import Controller, Law, LawRun
@@ -31,6 +34,7 @@ from .mfac.predictive import PredictionParameters, PredictiveLaw
 from .mfac.qp import ConstrainedPredictiveLaw
 from .mfac.stale import STALE_CHOICES, StaleDataOptions
 from .nmpc.law import NMPCLaw
+from .operating_point import OperatingPointLaw, at_operating_point
 from .presets import (
     FFDLMFAC,
     IMFAPC,
@@ -77,6 +81,8 @@ __all__ = [
     "PredictiveLaw",
     "ConstrainedPredictiveLaw",
     "NMPCLaw",
+    "OperatingPointLaw",
+    "at_operating_point",
     "MFAC",
     "MFAPC",
     "QDDMFAPC",
