@@ -197,6 +197,27 @@ def constraint_metrics(
     return out
 
 
+def per_input_bounds(bounds: dict, nu: int) -> list[dict]:
+    """The bounds of each of ``nu`` inputs: a number is every input's, a sequence one per input.
+
+    Raises
+    ------
+    ParameterError
+        A sequence of another length than ``nu``.
+    """
+    out = [{} for _ in range(nu)]
+    for key, value in bounds.items():
+        if key != "tol" and np.ndim(value) == 1:
+            if len(value) != nu:
+                raise ParameterError(key, tuple(value), f"a number, or one per input ({nu})")
+            for c in range(nu):
+                out[c][key] = value[c]
+        else:
+            for c in range(nu):
+                out[c][key] = value
+    return out
+
+
 def channel_constraint_metrics(u: np.ndarray, width: int, **bounds) -> dict[str, np.ndarray]:
     """:func:`constraint_metrics` of each input of a run with several channels, laid out as
     :func:`channel_metrics`' rows: column ``c`` input ``c`` (NaN past the last input), the
@@ -209,15 +230,17 @@ def channel_constraint_metrics(u: np.ndarray, width: int, **bounds) -> dict[str,
     width : int
         Channel columns before the overall one (``max(ny, nu)``).
     **bounds
-        ``u_min``, ``u_max``, ``du_max``, ``tol`` as :func:`constraint_metrics` takes them, the
-        same for every input.
+        ``u_min``, ``u_max``, ``du_max``, ``tol`` as :func:`constraint_metrics` takes them: a
+        number (the same for every input) or, for the three bounds, one per input
+        (:func:`per_input_bounds`).
 
     Returns
     -------
     dict of ndarray, each shape (B, width + 1), keyed as :data:`CONSTRAINT_METRICS`.
     """
     u = np.asarray(u, dtype=float)
-    each = [constraint_metrics(u[:, :, c], **bounds) for c in range(u.shape[2])]
+    inputs = per_input_bounds(bounds, u.shape[2])
+    each = [constraint_metrics(u[:, :, c], **inputs[c]) for c in range(u.shape[2])]
     tol = bounds.get("tol", 1e-6)
     b = u.shape[0]
     out = {name: np.full((b, width + 1), np.nan) for name in CONSTRAINT_METRICS}
@@ -226,8 +249,9 @@ def channel_constraint_metrics(u: np.ndarray, width: int, **bounds) -> dict[str,
             out[name][:, c] = values
     du = np.abs(np.diff(u, axis=1))
     uu = u[:, 1:]
-    at = ((uu >= bounds.get("u_max", math.inf) - tol) | (uu <= bounds.get("u_min", -math.inf) + tol)
-          | (du >= bounds.get("du_max", math.inf) - tol)).any(axis=2)
+    low, high, step = (np.array([i.get(k, d) for i in inputs], dtype=float)
+                       for k, d in (("u_min", -math.inf), ("u_max", math.inf), ("du_max", math.inf)))
+    at = ((uu >= high - tol) | (uu <= low + tol) | (du >= step - tol)).any(axis=2)
     bad = np.isnan(uu).any(axis=(1, 2))
     out["time_at_bound"][:, width] = np.where(bad, np.nan, at.mean(axis=1))
     out["violations"][:, width] = sum(m["violations"] for m in each)

@@ -25,9 +25,9 @@ from typing import Any
 import numpy as np
 
 from ..controllers.base import Controller
-from ..errors import ConfigurationError
+from ..errors import ConfigurationError, ParameterError
 from ..fingerprint import fingerprint_data
-from ..metrics import CONSTRAINT_METRICS, METRICS, constraint_metrics, rows_per_run
+from ..metrics import CONSTRAINT_METRICS, METRICS, constraint_metrics, per_input_bounds, rows_per_run
 from ..random import normalize_seeds
 from ..scenarios import Scenario
 from ..serialization import to_dict
@@ -164,7 +164,8 @@ class Study:
         Seeds per chunk (the unit of work, of storage and of resumption).
     bounds : mapping, optional
         Input bounds ``u_min``, ``u_max``, ``du_max`` (and tolerance ``tol``) to measure
-        every controller against (adds :data:`BOUND_METRICS` to the rows).
+        every controller against (adds :data:`BOUND_METRICS` to the rows): a number for
+        every input, or one per input (a plant whose inputs have different ranges).
 
     Raises
     ------
@@ -209,7 +210,13 @@ class Study:
         bad = sorted(set(bounds) - set(BOUND_KEYS))
         if bad:
             raise ConfigurationError(f"study.bounds: unknown key(s) {bad}; allowed: {', '.join(BOUND_KEYS)}")
-        constraint_metrics(np.zeros((1, 2)), **bounds)  # validates the values (ParameterError)
+        # a bound is a number or one per input (validated element by element: ParameterError)
+        bounds = {k: tuple(v) if isinstance(v, (list, tuple)) else v for k, v in bounds.items()}
+        widths = {len(v) for k, v in bounds.items() if k != "tol" and isinstance(v, tuple)}
+        if len(widths) > 1:
+            raise ParameterError("bounds", bounds, "numbers, or sequences of one length (one value per input)")
+        for each in per_input_bounds(bounds, widths.pop() if widths else 1):
+            constraint_metrics(np.zeros((1, 2)), **each)
         set_field(self, "bounds", bounds)
         allowed = list(METRICS) + (list(BOUND_METRICS) if bounds else [])
         if isinstance(self.metrics, str) or not isinstance(self.metrics, (list, tuple)):
