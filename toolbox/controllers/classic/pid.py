@@ -320,13 +320,15 @@ def _loop_gains(k: int, values: dict[str, Any], tuned: dict[str, float] | None) 
         kp, ki, kd, tf_default = tuned["kp"], tuned["ki"], tuned["kd"], tuned["tf"]
     else:
         kp, ki, kd = value("kp", 0.0), value("ki", 0.0), value("kd", 0.0)
-        tf_default = kd / (kp * FILTER_N) if kp > 0 else 0.0
+        tf_default = kd / (kp * FILTER_N) if kp * kd > 0 else 0.0
     tf = value("tf", tf_default)
     if "kt" in values:
         kt = value("kt", 0.0)
     else:
-        ti = kp / ki if ki > 0 else math.inf
-        td = kd / kp if kp > 0 else 0.0
+        # T_i and T_d are positive for a reverse-acting loop too (kp, ki, kd all < 0, tuned on a
+        # negative gain); the back-calculation term acts on I in input units, so kt > 0 either way.
+        ti = kp / ki if kp * ki > 0 or (kp == 0 and ki != 0) else math.inf
+        td = kd / kp if kp * kd > 0 else 0.0
         if ti == 0.0:  # kp = 0 < ki: pure integral action, where 1 / T_i is infinite
             raise ParameterError("kt", None, "a back-calculation gain >= 0 when kp = 0 and ki > 0 (the default "
                                              "1 / T_i is infinite there, T_i = kp / ki = 0)")
