@@ -234,16 +234,26 @@ def model_based(setup: Setup) -> list[Controller]:
     pid = PID(model=setup.linear, pairing=setup.pairing, u_min=dev_lo, u_max=dev_hi, receiver=RECEIVER,
               label="PID (AMIGO)")
     lqi = LQI(model=setup.linear, **setup.lqi, u_min=dev_lo, u_max=dev_hi, receiver=RECEIVER, label="LQI")
-    return [
+    rows = [
         NMPC(model=exact, **setup.nmpc, **bounds, solver="rti", receiver=RECEIVER, label="NMPC exact"),
         NMPC(model=wrong, **setup.nmpc, **bounds, solver="rti", receiver=RECEIVER, label="NMPC mismatched"),
         at_operating_point(pid, setup.y_op, setup.u_op),
         at_operating_point(lqi, setup.y_op, setup.u_op),
     ]
+    if setup.name == "cstr":  # AMIGO's PI rule too: the PID rule's derivative gain meets the quantizer here
+        pi = PID(model=setup.linear, rule="amigo_pi", pairing=setup.pairing, u_min=dev_lo, u_max=dev_hi,
+                 receiver=RECEIVER, label="PI (AMIGO)")
+        rows.insert(3, at_operating_point(pi, setup.y_op, setup.u_op))
+    return rows
+
+
+def data_driven_rows(setup: Setup) -> list[Controller]:
+    """The data-driven rows with the tuned numbers: the MFAC family, IMFAPC and DeePC."""
+    tuned = TUNED[setup.name]
+    return ([data_driven(setup, label, **tuned[label]) for label in DATA_DRIVEN[setup.name]]
+            + [deepc(setup, TUNED_DEEPC[setup.name])])
 
 
 def controllers(setup: Setup) -> list[Controller]:
     """Every row of the study, with the tuned numbers."""
-    tuned = TUNED[setup.name]
-    return ([data_driven(setup, label, **tuned[label]) for label in DATA_DRIVEN[setup.name]]
-            + [deepc(setup, TUNED_DEEPC[setup.name])] + model_based(setup))
+    return data_driven_rows(setup) + model_based(setup)

@@ -16,11 +16,13 @@ The ideal network is deterministic (no random draw anywhere in it), so every see
 same run: it runs once, seed 0, and its rows stand for every seed (the smoke test checks
 that seeds 0-2 agree).
 
-Writes, per study, ``<study>/{ideal,attacked}/`` (the toolbox's tables
-``table.{md,tex,csv}``, ``runs.csv`` and figures, per controller and channel and ``all``),
+Writes, per study, ``<study>/{ideal,attacked}/{data_driven,model_based}/`` (the toolbox's
+tables ``table.{md,tex,csv}``, ``runs.csv``, figures and a results store, per controller
+and channel and ``all``; the two groups are separate studies so that re-tuning the
+data-driven laws reruns only theirs), ``<study>/{ideal,attacked}/runs.csv`` (both groups),
 ``<study>/paired.{md,csv}`` (per-seed differences on the attacked network against
 IMFAPC, per channel: :func:`toolbox.studies.paired.paired_differences`),
-``<study>/table.md`` (IAE and MAE per channel on both networks) and ``timing.json``
+``<study>/table.md`` (IAE and MAE per channel on both networks) and ``timing_<groups>.json``
 (CPU and wall seconds per study); prints the tables.
 """
 
@@ -48,19 +50,27 @@ METRICS = ("iae", "ise", "mae", "max_abs_error", "tv_u", "bits", "time_at_bound"
 BASELINE = "IMFAPC"
 
 
-def studies(name: str, seeds: int, steps: int | None = None) -> dict[str, Study]:
-    """The study ``name`` as two :class:`Study` objects: the ideal network (seed 0) and the attacked one."""
+#: The rows of a study in two groups, each its own :class:`Study` (and results store), so that
+#: re-tuning the data-driven laws reruns only their group.
+GROUPS = ("data_driven", "model_based")
+
+
+def studies(name: str, seeds: int, steps: int | None = None) -> dict[tuple[str, str], Study]:
+    """The study ``name`` as :class:`Study` objects by (network, group): the ideal network
+    (seed 0) and the attacked one (seeds 0 ... seeds-1), the data-driven rows (the MFAC
+    family, IMFAPC, DeePC) and the model-based ones (NMPC exact and mismatched, PID, LQI)."""
     setup = plants.SETUPS[name]()
-    entries = plants.controllers(setup)
+    rows = {"data_driven": plants.data_driven_rows(setup), "model_based": plants.model_based(setup)}
     bounds = {"u_min": setup.u_min, "u_max": setup.u_max}
     out = {}
     for net, scenario, run_seeds in (("ideal", setup.ideal, (0,)), ("attacked", setup.attacked,
                                                                      tuple(range(seeds)))):
         if steps is not None:
             scenario = dataclasses.replace(scenario, steps=steps)
-        out[net] = Study(name=f"{name}_{net}", scenarios={net: scenario},
-                         entries=tuple(StudyEntry(c, (net,)) for c in entries), seeds=run_seeds,
-                         chunk_seeds=max(len(run_seeds), 1), metrics=METRICS, bounds=bounds)
+        for group in GROUPS:
+            out[net, group] = Study(name=f"{name}_{net}_{group}", scenarios={net: scenario},
+                                    entries=tuple(StudyEntry(c, (net,)) for c in rows[group]), seeds=run_seeds,
+                                    chunk_seeds=max(len(run_seeds), 1), metrics=METRICS, bounds=bounds)
     return out
 
 
@@ -99,22 +109,37 @@ def summary_table(ideal: pd.DataFrame, attacked: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def run(name: str, out: Path, seeds: int, steps: int | None, figures: bool = True) -> dict:
-    """Run one study (both networks), write its tables; returns its timing."""
+def run(name: str, out: Path, seeds: int, steps: int | None, figures: bool = True, store: bool = True,
+        groups=GROUPS) -> dict:
+    """Run one study (both networks, both groups), write its tables; returns its timing. With
+    ``store`` each part resumes from its results store (a part whose controllers, scenario and
+    seeds are unchanged is read back, not rerun: the timing is then the reading's)."""
     start, cpu = time.perf_counter(), time.process_time()
-    parts = studies(name, seeds, steps)
-    outputs = {net: run_study(study, out / name / net, store=False, figures=figures) for net, study in parts.items()}
-    numbers, display = paired_table(outputs["attacked"].runs)
+    parts = {key: study for key, study in studies(name, seeds, steps).items() if key[1] in groups}
+    outputs, part_times = {}, []
+    for key, study in parts.items():
+        t0, c0 = time.perf_counter(), time.process_time()
+        outputs[key] = run_study(study, out / name / key[0] / key[1], figures=figures, store=store)
+        part_times.append({"network": key[0], "group": key[1], "computed": outputs[key].computed > 0,
+                           "wall_s": round(time.perf_counter() - t0, 1), "cpu_s": round(time.process_time() - c0, 1)})
+    if set(groups) != set(GROUPS):
+        return {"study": name, "seeds": seeds, "parts": part_times}
+    runs = {net: pd.concat([outputs[net, g].runs for g in GROUPS], ignore_index=True) for net in ("ideal", "attacked")}
+    summaries = {net: pd.concat([outputs[net, g].summary for g in GROUPS], ignore_index=True)
+                 for net in ("ideal", "attacked")}
+    for net, frame in runs.items():
+        frame.to_csv(out / name / net / "runs.csv", index=False)
+    numbers, display = paired_table(runs["attacked"])
     caption = (f"{name}, attacked network: per-seed IAE differences from {BASELINE} (the same attack and quantizer "
                f"realization for every controller), mean ± 95 % interval over {seeds} seeds")
     (out / name / "paired.md").write_text(f"{caption}\n\n{to_markdown(display)}\n", encoding="utf-8")
     numbers.to_csv(out / name / "paired.csv", index=False)
-    table = summary_table(outputs["ideal"].summary, outputs["attacked"].summary)
+    table = summary_table(summaries["ideal"], summaries["attacked"])
     text = (f"{name}: IAE and MAE per output channel (`all`: the channels together), the ideal network (deterministic) "
             f"and the attacked one (mean ± 95 % interval over {seeds} seeds)\n\n{to_markdown(table)}\n")
     (out / name / "table.md").write_text(text, encoding="utf-8")
     timing = {"study": name, "seeds": seeds, "wall_s": round(time.perf_counter() - start, 1),
-              "cpu_s": round(time.process_time() - cpu, 1)}
+              "cpu_s": round(time.process_time() - cpu, 1), "parts": part_times}
     print(text + "\n" + caption + "\n\n" + to_markdown(display) + "\n")
     print(f"{name}: {timing['wall_s']} s wall, {timing['cpu_s']} s CPU", file=sys.stderr)
     return timing
@@ -126,7 +151,9 @@ def main(argv=None) -> int:
     p.add_argument("--seeds", type=int, default=100)
     p.add_argument("--steps", type=int, default=None, help="override the presets' steps (a shorter run)")
     p.add_argument("--only", default=",".join(plants.STUDIES), help="studies to run, comma-separated")
-    p.add_argument("--quick", action="store_true", help="3 seeds, 60 steps, no figures (a smoke run)")
+    p.add_argument("--quick", action="store_true", help="3 seeds, 60 steps, no figures, no store (a smoke run)")
+    p.add_argument("--no-store", action="store_true", help="recompute every part (time a full run)")
+    p.add_argument("--groups", default=",".join(GROUPS), help="run only these groups of rows (no tables unless both)")
     args = p.parse_args(argv)
     warnings.simplefilter("ignore", TheoremConditionWarning)
     seeds, steps = (3, 60) if args.quick else (args.seeds, args.steps)
@@ -134,8 +161,13 @@ def main(argv=None) -> int:
     unknown = [n for n in names if n not in plants.STUDIES]
     if unknown:
         p.error(f"unknown study {unknown[0]!r}; the studies: {', '.join(plants.STUDIES)}")
-    timings = [run(name, args.out, seeds, steps, figures=not args.quick) for name in names]
-    (args.out / "timing.json").write_text(json.dumps(timings, indent=1) + "\n", encoding="utf-8")
+    groups = tuple(args.groups.split(","))
+    if not set(groups) <= set(GROUPS):
+        p.error(f"--groups: one or more of {', '.join(GROUPS)}")
+    timings = [run(name, args.out, seeds, steps, figures=not args.quick, store=not args.quick and not args.no_store,
+                   groups=groups) for name in names]
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / f"timing_{'_'.join(groups)}.json").write_text(json.dumps(timings, indent=1) + "\n", encoding="utf-8")
     return 0
 
 
