@@ -45,11 +45,11 @@ def test_lqi_tracks_steps_on_both_outputs_of_the_coupled_plant():
     res = toolbox.simulate(steps_scenario(ControlSystemPlant(TANK)), LQI(model=TANK, q_i=1.0, r=0.1), seeds=[0])
     e = _error(res)
     assert res.signals["lqi_integral"].shape == (1, STEPS + 1, 2)
-    # settled on both outputs before and after the second step (measured 1.3e-10 and 1.7e-10)
+    # settled on both outputs before and after the second step (measured 1.4e-10 and 1.8e-10)
     np.testing.assert_allclose(e[149], 0.0, rtol=0, atol=1e-6)
     np.testing.assert_allclose(e[STEPS], 0.0, rtol=0, atol=1e-6)
     # output 1's step moves output 0 (the coupling is real), and the integrators bring it back
-    assert 1e-3 < np.abs(e[150:, 0]).max() < 0.01, np.abs(e[150:, 0]).max()  # measured 0.0030
+    assert 1e-3 < np.abs(e[150:, 0]).max() < 0.01, np.abs(e[150:, 0]).max()  # measured 0.0029
 
 
 def test_lqi_gains_of_a_mimo_model_solve_the_riccati_equations():
@@ -82,7 +82,7 @@ def test_lqi_saturation_holds_the_integrators_per_input():
     assert np.nanmax(free.u[0, :, 0]) > 0.6 and np.nanmax(free.u[0, :, 1]) > 0.5  # the bounds bind ...
     assert np.all(bounded.u[0, :, 0] <= 0.6) and np.all(bounded.u[0, :, 1] <= 0.5)
     # ... and the held integrators do not wind up (largest |z| 3.18 and 1.69 bounded, 3.21 and 1.70 free):
-    # the bounded loop settles (measured 1.9e-10; the inputs at rest, 0.40 and -0.02, are inside the bounds)
+    # the bounded loop settles (measured 2.1e-10; the inputs at rest, 0.39 and -0.02, are inside the bounds)
     z_bounded, z_free = (np.nanmax(np.abs(r.signals["lqi_integral"][0]), axis=0) for r in (bounded, free))
     assert np.all(z_bounded < 1.1 * z_free), (z_bounded, z_free)
     np.testing.assert_allclose(_error(bounded)[STEPS], 0.0, rtol=0, atol=1e-6)
@@ -97,7 +97,7 @@ def test_pid_per_loop_tuned_on_each_element_tracks_the_coupled_plant():
         assert controller.law.gains["ki"][k] == amigo_gains(element)["ki"]
     res = toolbox.simulate(steps_scenario(ControlSystemPlant(TANK)), controller, seeds=[0])
     e = _error(res)
-    np.testing.assert_allclose(e[149], 0.0, rtol=0, atol=1e-6)  # measured 6e-9
+    np.testing.assert_allclose(e[149], 0.0, rtol=0, atol=1e-6)  # measured 7e-9
     np.testing.assert_allclose(e[STEPS], 0.0, rtol=0, atol=1e-6)  # measured 8e-9
     assert np.abs(e[150:, 0]).max() < 0.1  # the interaction the decentralized loops let through: 0.060
     assert res.signals["pid_integral"].shape == (1, STEPS + 1, 2)
