@@ -65,15 +65,15 @@ CSTR_MISMATCH = {"alpha": 1.05, "beta": 1.1}
 #: grid). ``kappa`` sets each input's ``lam_j = kappa * |phi0[:, j]|^2`` (the step-size's scale
 #: follows the input's gain), ``mu`` the estimator's weight.
 TUNED: dict[str, dict[str, dict[str, float]]] = {
-    "tank_minimum_phase": {"MFAC": dict(kappa=1.0, mu=1.0), "PFDL-MFAC": dict(kappa=1.0, mu=1.0),
-                           "FFDL-MFAC": dict(kappa=1.0, mu=1.0), "IMFAPC": dict(kappa=1.0, mu=1.0)},
-    "tank_non_minimum_phase": {"MFAC": dict(kappa=1.0, mu=1.0), "PFDL-MFAC": dict(kappa=1.0, mu=1.0),
-                               "FFDL-MFAC": dict(kappa=1.0, mu=1.0), "IMFAPC": dict(kappa=1.0, mu=1.0)},
-    "cstr": {"MFAC": dict(kappa=1.0, mu=1.0), "IMFAPC": dict(kappa=1.0, mu=1.0)},
+    "tank_minimum_phase": {"MFAC": dict(kappa=0.1, mu=1.0), "PFDL-MFAC": dict(kappa=1.0, mu=0.01),
+                           "FFDL-MFAC": dict(kappa=0.1, mu=0.01), "IMFAPC": dict(kappa=10.0, mu=1.0)},
+    "tank_non_minimum_phase": {"MFAC": dict(kappa=0.3, mu=0.01), "PFDL-MFAC": dict(kappa=1.0, mu=1.0),
+                               "FFDL-MFAC": dict(kappa=1.0, mu=0.01), "IMFAPC": dict(kappa=30.0, mu=1.0)},
+    "cstr": {"MFAC": dict(kappa=10.0, mu=1.0), "IMFAPC": dict(kappa=0.1, mu=1.0)},
 }
 #: DeePC's data-matrix rank (a low-rank approximation of data that are not from an LTI plant),
 #: selected the same way (grid DEEPC_GRID).
-TUNED_DEEPC = {"tank_minimum_phase": 32, "tank_non_minimum_phase": 32, "cstr": 32}
+TUNED_DEEPC = {"tank_minimum_phase": 36, "tank_non_minimum_phase": 32, "cstr": 36}
 #: The tuning grids.
 KAPPA_GRID = (0.1, 0.3, 1.0, 3.0, 10.0, 30.0)
 MU_GRID = (0.01, 1.0)
