@@ -43,7 +43,9 @@ def test_each_study_runs_and_writes_its_tables(plants, name, tmp_path, capsys):
             assert f"| all | {label} |" in paired
     assert {"NMPC exact", "NMPC mismatched", "DeePC", "PID (AMIGO)", "LQI", "MFAC", "IMFAPC"} <= set(labels)
     for net in ("ideal", "attacked"):
-        assert (tmp_path / name / net / "table.md").exists() and (tmp_path / name / net / "runs.csv").exists()
+        assert (tmp_path / name / net / "runs.csv").exists()
+        for group in process_plants.GROUPS:
+            assert (tmp_path / name / net / group / "table.md").exists()
     assert (tmp_path / "timing_data_driven_model_based.json").exists()
 
 
