@@ -562,6 +562,10 @@ TARGETS: dict[str, dict] = {
         path="toolbox/plants/process.py",
         tests=["tests/plants/test_process.py", "tests/test_scenarios.py"],
     ),
+    "operating_point": dict(  # a law in deviation variables on a plant's absolute signals
+        path="toolbox/controllers/operating_point.py",
+        tests=["tests/controllers/test_operating_point.py"],
+    ),
     "realization": dict(  # transfer-function matrices as state space
         path="toolbox/plants/realization.py",
         tests=["tests/plants/test_realization.py"],
