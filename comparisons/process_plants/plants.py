@@ -231,7 +231,9 @@ def model_based(setup: Setup) -> list[Controller]:
     dev_hi = tuple(hi - u for hi, u in zip(setup.u_max, setup.u_op))
     exact = StateSpaceModel.from_ode(plant, n_inputs=2, n_outputs=2)
     wrong = StateSpaceModel.from_ode(setup.mismatched, n_inputs=2, n_outputs=2, x0=plant.x0)
-    pid = PID(model=setup.linear, pairing=setup.pairing, u_min=dev_lo, u_max=dev_hi, receiver=RECEIVER,
+    # PID's bounds are per loop, in loop order: loop k drives input pairing[k]
+    loop_lo, loop_hi = (tuple(b[i] for i in setup.pairing) for b in (dev_lo, dev_hi))
+    pid = PID(model=setup.linear, pairing=setup.pairing, u_min=loop_lo, u_max=loop_hi, receiver=RECEIVER,
               label="PID (AMIGO)")
     lqi = LQI(model=setup.linear, **setup.lqi, u_min=dev_lo, u_max=dev_hi, receiver=RECEIVER, label="LQI")
     rows = [
@@ -241,7 +243,7 @@ def model_based(setup: Setup) -> list[Controller]:
         at_operating_point(lqi, setup.y_op, setup.u_op),
     ]
     if setup.name == "cstr":  # AMIGO's PI rule too: the PID rule's derivative gain meets the quantizer here
-        pi = PID(model=setup.linear, rule="amigo_pi", pairing=setup.pairing, u_min=dev_lo, u_max=dev_hi,
+        pi = PID(model=setup.linear, rule="amigo_pi", pairing=setup.pairing, u_min=loop_lo, u_max=loop_hi,
                  receiver=RECEIVER, label="PI (AMIGO)")
         rows.insert(3, at_operating_point(pi, setup.y_op, setup.u_op))
     return rows
