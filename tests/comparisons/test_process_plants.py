@@ -43,7 +43,9 @@ def test_each_study_runs_and_writes_its_tables(plants, name, tmp_path, capsys):
             assert f"| all | {label} |" in paired
     assert {"NMPC exact", "NMPC mismatched", "DeePC", "PID (AMIGO)", "LQI", "MFAC", "IMFAPC"} <= set(labels)
     for net in ("ideal", "attacked"):
-        assert (tmp_path / name / net / "runs.csv").exists()
+        runs = __import__("pandas").read_csv(tmp_path / name / net / "runs.csv")
+        # every controller is bounded to the inputs' ranges: no row may leave them
+        assert set(runs.controller) == set(labels) and (runs.violations.fillna(0) == 0).all()
         for group in process_plants.GROUPS:
             assert (tmp_path / name / net / group / "table.md").exists()
     assert (tmp_path / "timing_data_driven_model_based.json").exists()
