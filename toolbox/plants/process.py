@@ -126,7 +126,10 @@ class QuadrupleTank(ODEPlant):
     the right half plane (the plant gets harder to control, whatever the controller).
 
     The state starts at the operating point's levels and the pumps at its voltages
-    (:attr:`initial_input`), so the plant rests there until the controller moves it.
+    (:attr:`initial_input`). Table II's levels are Johansson's measured ones: this model's
+    steady state at those voltages lies within 1.3 % of them on the lower tanks (9 % on
+    tank 3 at P−, 1.8 % at P+), so until the controller moves them the levels drift slowly
+    toward it.
     The pumps saturate in ``[0, v_max]``; the tanks are 20 cm high on the rig (not
     modelled: a study's level limits are the controller's to respect).
 
