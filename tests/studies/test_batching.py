@@ -324,8 +324,8 @@ def test_every_law_s_realization_fields_are_its_numbers_and_its_runs_are_batch_i
 
 
 def test_a_run_refuses_realization_values_it_cannot_take():
-    from toolbox.controllers.mfac.compact import MFACLaw
     from toolbox.controllers.classic.pid import PIDLaw
+    from toolbox.controllers.mfac.compact import MFACLaw
     from toolbox.errors import ParameterError
 
     run = MFACLaw().start(3, 10)
