@@ -17,12 +17,37 @@ from __future__ import annotations
 
 import numpy as np
 
+from ...errors import ParameterError
 from ...rowwise import ordered_sum
+from ...validation import check_real, set_field
 
-__all__ = ["RESETS", "PPDEstimator", "ARPredictor", "summed"]
+__all__ = ["RESETS", "PPDEstimator", "ARPredictor", "summed", "check_dominance_constants"]
 
 #: The reset rules of the estimator (see :class:`PPDEstimator`).
 RESETS = ("sign", "dominance", "bounds")
+
+
+def check_dominance_constants(law) -> None:
+    """Check and normalize the ``"dominance"`` reset's ``b1``, ``b2`` (> 0) and ``alpha`` (>= 1)
+    of a frozen law with a ``reset`` field: required with that rule, ``None`` with any other.
+
+    Raises
+    ------
+    ParameterError
+        A constant missing or out of range, or given to another rule.
+    """
+    if law.reset == "dominance":
+        for name in ("b1", "b2"):
+            if getattr(law, name) is None:
+                raise ParameterError(name, None, 'a real number > 0 (reset="dominance" needs b1, b2 and alpha)')
+            set_field(law, name, check_real(name, getattr(law, name), low=0.0, low_open=True))
+        if law.alpha is None:
+            raise ParameterError("alpha", None, 'a real number >= 1 (reset="dominance" needs b1, b2 and alpha)')
+        set_field(law, "alpha", check_real("alpha", law.alpha, low=1.0))
+        return
+    for name in ("b1", "b2", "alpha"):
+        if getattr(law, name) is not None:
+            raise ParameterError(name, getattr(law, name), 'None: only reset="dominance" reads it')
 
 
 def _same(terms: np.ndarray) -> np.ndarray:

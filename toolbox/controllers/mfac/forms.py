@@ -58,6 +58,7 @@ from ...registry import register
 from ...validation import check_choice, check_real, check_vector, check_window, set_field
 from ..base import Law
 from .compact import NORMS
+from .estimation import check_dominance_constants
 from .form_run import FormRun
 from .law import check_estimator_constants
 from .pseudo_gradient import RESETS, PseudoGradientEstimator  # noqa: F401 - imported from here too
@@ -176,18 +177,7 @@ class FormLaw(Law):
                 raise ParameterError("phi_reset", self.phi_reset, "nonzero values of the signs of phi0's component "
                                                                   f"{key + 1} (the key block's diagonal)")
             set_field(self, "phi_reset", value)
-        if self.reset == "dominance":
-            for name in ("b1", "b2"):
-                if getattr(self, name) is None:
-                    raise ParameterError(name, None, 'a real number > 0 (reset="dominance" needs b1, b2 and alpha)')
-                set_field(self, name, check_real(name, getattr(self, name), low=0.0, low_open=True))
-            if self.alpha is None:
-                raise ParameterError("alpha", None, 'a real number >= 1 (reset="dominance" needs b1, b2 and alpha)')
-            set_field(self, "alpha", check_real("alpha", self.alpha, low=1.0))
-        else:
-            for name in ("b1", "b2", "alpha"):
-                if getattr(self, name) is not None:
-                    raise ParameterError(name, getattr(self, name), 'None: only reset="dominance" reads it')
+        check_dominance_constants(self)
         set_field(self, "norm", check_choice("norm", self.norm, NORMS))
         set_field(self, "u_min", check_real("u_min", self.u_min, allow_inf=True))
         set_field(self, "u_max", check_real("u_max", self.u_max, allow_inf=True))

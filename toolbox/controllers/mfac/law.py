@@ -19,7 +19,7 @@ from ...validation import check_choice, check_real, set_field
 from ..base import Law, LawRun
 from ..solvers import clip_to_feasible
 from .coupling import COUPLINGS, ChannelLayout
-from .estimation import RESETS, PPDEstimator
+from .estimation import RESETS, PPDEstimator, check_dominance_constants
 from .stale import LastFresh, fresh_data_step
 
 __all__ = ["EstimatorLaw", "OutputLimits", "DataDrivenRun", "PAPER_PARAMETERS", "check_estimator_constants"]
@@ -127,21 +127,13 @@ class EstimatorLaw(Law):
         set_field(self, "phi0", _check_phi0(self.phi0))
         check_choice("coupling", self.coupling, COUPLINGS)
         check_choice("reset", self.reset, RESETS)
-        if self.reset == "dominance":
-            for name in ("b1", "b2"):
-                if getattr(self, name) is None:
-                    raise ParameterError(name, None, 'a real number > 0 (reset="dominance" needs b1, b2 and alpha)')
-                set_field(self, name, check_real(name, getattr(self, name), low=0.0, low_open=True))
-            if self.alpha is None:
-                raise ParameterError("alpha", None, 'a real number >= 1 (reset="dominance" needs b1, b2 and alpha)')
-            set_field(self, "alpha", check_real("alpha", self.alpha, low=1.0))
         if self.reset == "bounds":
             if self.phi_max is None:
                 raise ParameterError("phi_max", None, 'a real number > 0 (reset="bounds" needs it)')
             set_field(self, "phi_max", check_real("phi_max", self.phi_max, low=0.0, low_open=True))
-        for name, rule in (("b1", "dominance"), ("b2", "dominance"), ("alpha", "dominance"), ("phi_max", "bounds")):
-            if self.reset != rule and getattr(self, name) is not None:
-                raise ParameterError(name, getattr(self, name), f'None: only reset="{rule}" reads it')
+        check_dominance_constants(self)
+        if self.reset != "bounds" and self.phi_max is not None:
+            raise ParameterError("phi_max", self.phi_max, 'None: only reset="bounds" reads it')
 
     @property
     def lookback(self) -> int:
