@@ -96,8 +96,19 @@ def siso_scenario(c, mask, step, disturbance=None):
 
 
 @dataclasses.dataclass(frozen=True)
-class CoupledLagged(HistoryPlant):
-    """A coupled nonlinear 2 × 2 plant, diagonally dominant, with an input lag on channel 0."""
+class CoupledPair(HistoryPlant):
+    """A coupled, diagonally dominant 2 × 2 plant:
+
+    ``y1(t+1) = 0.6 y1 + 0.1 f(y2) + u1 + 0.3 u2 + lag u1(t-1)``,
+    ``y2(t+1) = 0.5 y2 + cross y1 + 0.2 u1 + 0.8 u2``,
+
+    with ``f`` the named NumPy function (``None``: the linear plant); a term whose
+    coefficient is 0 is left out, not added as zero.
+    """
+
+    nonlinearity: str | None = "tanh"
+    lag: float = 0.0
+    cross: float = 0.0
 
     @property
     def ny(self):
@@ -109,5 +120,17 @@ class CoupledLagged(HistoryPlant):
 
     def step(self, t, y, u):
         y1, y2, u1, u2 = y[t, :, 0], y[t, :, 1], u[t, :, 0], u[t, :, 1]
-        return np.stack([0.6 * y1 + 0.1 * np.sin(y2) + u1 + 0.3 * u2 + 0.2 * u[t - 1, :, 0],
-                         0.5 * y2 - 0.1 * y1 + 0.2 * u1 + 0.8 * u2], axis=1)
+        first = 0.6 * y1
+        if self.nonlinearity is not None:
+            first = first + 0.1 * getattr(np, self.nonlinearity)(y2)
+        first = first + u1 + 0.3 * u2
+        if self.lag:
+            first = first + self.lag * u[t - 1, :, 0]
+        second = 0.5 * y2
+        if self.cross:
+            second = second + self.cross * y1
+        return np.stack([first, second + 0.2 * u1 + 0.8 * u2], axis=1)
+
+
+#: The pair with ``sin``, an input lag on channel 0 and a cross term into output 2.
+COUPLED_LAGGED = CoupledPair(nonlinearity="sin", lag=0.2, cross=-0.1)

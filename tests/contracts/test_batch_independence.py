@@ -16,6 +16,7 @@ import warnings
 import control
 import numpy as np
 import pytest
+from channel_parts import CoupledPair
 
 import toolbox
 from toolbox.controllers import (
@@ -37,7 +38,7 @@ from toolbox.controllers import (
 )
 from toolbox.controllers.deepc.qp import CLARABEL_DEFAULTS, OSQP_DEFAULTS
 from toolbox.network import BernoulliDoS, Network, UniformQuantizer
-from toolbox.plants import ChannelReference, Constant, ControlSystemPlant, HistoryPlant, SquareWave
+from toolbox.plants import ChannelReference, Constant, ControlSystemPlant, SquareWave
 from toolbox.registry import kinds
 
 SEEDS = (0, 1, 2, 3)
@@ -260,25 +261,6 @@ def test_a_mimo_plant_and_law_give_each_seed_the_same_numbers_in_any_batch(name)
     _assert_same(together, alone, np.testing.assert_array_equal)
 # --- several channels ---------------------------------------------------------------------------------------------
 
-@dataclasses.dataclass(frozen=True)
-class _CoupledPlant(HistoryPlant):
-    """A coupled nonlinear 2 × 2 plant (two outputs, two inputs)."""
-
-    @property
-    def ny(self):
-        return 2
-
-    @property
-    def nu(self):
-        return 2
-
-    def step(self, t, y, u):
-        yt, ut = y[t], u[t]
-        y0 = 0.6 * yt[:, 0] + 0.1 * np.tanh(yt[:, 1]) + 1.0 * ut[:, 0] + 0.3 * ut[:, 1] + 0.1 * u[t - 1][:, 0]
-        y1 = 0.5 * yt[:, 1] + 0.2 * ut[:, 0] + 0.8 * ut[:, 1]
-        return np.stack([y0, y1], axis=-1)
-
-
 _PHI0 = [[1.0, 0.2], [0.2, 0.8]]
 #: The MFAC family's laws with channels: the full pseudo-Jacobian (both norms, both reset rules), law (22) with
 #: Nu = 1 (the closed form's q x q solve) and Nu = 3 (the AR predictor per element, the block G1), the stale-data
@@ -309,7 +291,7 @@ MIMO_CASES = {
 def test_a_law_with_channels_gives_each_seed_the_same_numbers_in_any_batch(name, packets):
     reference = ChannelReference((SquareWave(amplitude=1.0, half_period=40.0), Constant(0.5)))
     network = Network(BernoulliDoS(0.7), UniformQuantizer(step=(0.01, 0.02)), packets=packets)
-    scenario = toolbox.Scenario(plant=_CoupledPlant(), reference=reference, network=network, steps=STEPS)
+    scenario = toolbox.Scenario(plant=CoupledPair(lag=0.1), reference=reference, network=network, steps=STEPS)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         together, alone = _together_and_alone(scenario, MIMO_CASES[name]())
@@ -345,7 +327,7 @@ def test_the_constrained_step_with_channels_gives_each_seed_its_numbers_to_the_s
     assert 0 < tol <= 1e-3, tol
     reference = ChannelReference((SquareWave(amplitude=1.0, half_period=40.0), Constant(0.5)))
     network = Network(BernoulliDoS(0.7), UniformQuantizer(step=(0.01, 0.02)), packets="independent")
-    scenario = toolbox.Scenario(plant=_CoupledPlant(), reference=reference, network=network, steps=OPTIMIZER_STEPS)
+    scenario = toolbox.Scenario(plant=CoupledPair(lag=0.1), reference=reference, network=network, steps=OPTIMIZER_STEPS)
     together, alone = _together_and_alone(scenario, controller)
     assert np.nanmax(together.u[..., 1]) >= 0.6 - 1e-6  # a bound is active
 

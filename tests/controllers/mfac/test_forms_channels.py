@@ -9,7 +9,7 @@ import dataclasses
 
 import numpy as np
 import pytest
-from channel_parts import CoupledLagged
+from channel_parts import COUPLED_LAGGED
 
 import toolbox
 from toolbox.controllers import Controller, FullFormLaw, PartialFormLaw
@@ -33,7 +33,7 @@ class Wide(HistoryPlant):
 
 
 def _scenario(steps=400, network=None):
-    return toolbox.Scenario(plant=CoupledLagged(), reference=ChannelReference((SquareWave(1.0, 100), Constant(0.5))),
+    return toolbox.Scenario(plant=COUPLED_LAGGED, reference=ChannelReference((SquareWave(1.0, 100), Constant(0.5))),
                             network=network or Network(BernoulliDoS(1.0), UniformQuantizer(step=(1e-3, 1e-3))),
                             steps=steps)
 
@@ -176,8 +176,8 @@ def test_a_bad_stacked_parameter_is_refused_on_construction(kw, name, text):
 @pytest.mark.parametrize("law, plant, name, text", [
     (PartialFormLaw(L=2, phi0=[[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]]), None, "phi0", "shape (1, 2)"),
     (PartialFormLaw(L=2, phi0=[[1.0, 0.0, 0.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
-                               [0.0, 0.0, 1.0, 0.0, 0.0, 0.0]]), CoupledLagged(), "phi0", "shape (2, 4)"),
-    (PartialFormLaw(L=2, reset="component", phi_reset=(0.5, 0.5, 0.5)), CoupledLagged(), "phi_reset", "(2,)"),
+                               [0.0, 0.0, 1.0, 0.0, 0.0, 0.0]]), COUPLED_LAGGED, "phi0", "shape (2, 4)"),
+    (PartialFormLaw(L=2, reset="component", phi_reset=(0.5, 0.5, 0.5)), COUPLED_LAGGED, "phi_reset", "(2,)"),
     (FullFormLaw(Ly=1, Lu=1), Wide(), "plant channels", "square plant"),
 ])
 def test_channels_the_law_cannot_take_are_refused_before_the_first_step(law, plant, name, text):

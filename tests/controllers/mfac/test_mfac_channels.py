@@ -20,6 +20,7 @@ import warnings
 
 import numpy as np
 import pytest
+from channel_parts import CoupledPair
 
 import toolbox
 from toolbox.controllers import IMFAPC, MFAC, MFAPC, QDDMFAPC, MFACLaw, PredictiveLaw
@@ -61,25 +62,6 @@ class SideBySide(HistoryPlant):
     def step(self, t, y, u):
         return np.stack([self.first.step(t, y[..., 0], u[..., 0]), self.second.step(t, y[..., 1], u[..., 1])],
                         axis=-1)
-
-
-@dataclasses.dataclass(frozen=True)
-class Coupled(HistoryPlant):
-    """A coupled 2 × 2 plant: ``y(t+1) = A y(t) + B u(t)`` plus a mild nonlinearity."""
-
-    @property
-    def ny(self):
-        return 2
-
-    @property
-    def nu(self):
-        return 2
-
-    def step(self, t, y, u):
-        yt, ut = y[t], u[t]
-        y0 = 0.6 * yt[:, 0] + 0.1 * np.tanh(yt[:, 1]) + 1.0 * ut[:, 0] + 0.3 * ut[:, 1]
-        y1 = 0.5 * yt[:, 1] + 0.2 * ut[:, 0] + 0.8 * ut[:, 1]
-        return np.stack([y0, y1], axis=-1)
 
 
 REFERENCES = (SquareWave(amplitude=2.0, half_period=60.0), SquareWave(amplitude=1.0, half_period=45.0))
@@ -209,7 +191,7 @@ TRACKING = {
 def test_tracking_a_coupled_plant(name):
     reference = ChannelReference((SquareWave(amplitude=1.0, half_period=80.0), Constant(0.5)))
     network = Network(BernoulliDoS(0.8), UniformQuantizer(step=(0.01, 0.01)), packets="independent")
-    scenario = toolbox.Scenario(plant=Coupled(), reference=reference, network=network, steps=320)
+    scenario = toolbox.Scenario(plant=CoupledPair(), reference=reference, network=network, steps=320)
     res = _simulate(scenario, TRACKING[name]())
     assert (res.diverged_at == -1).all()
     # the last 30 steps of each stretch of the first reference (it switches at t = 40, 120, 200, 280): within

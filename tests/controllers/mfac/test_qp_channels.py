@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 import pytest
-from channel_parts import CoupledLagged
+from channel_parts import COUPLED_LAGGED
 
 import toolbox
 from toolbox.controllers import ConstrainedIMFAPC, ConstrainedPredictiveLaw, PredictiveLaw
@@ -32,7 +32,7 @@ LAW_TOL, BOUND_TOL = 1e-6, 1e-7
 
 
 def _scenario(steps=200, network=None):
-    return toolbox.Scenario(plant=CoupledLagged(), reference=ChannelReference((SquareWave(1.0, 100), Constant(0.5))),
+    return toolbox.Scenario(plant=COUPLED_LAGGED, reference=ChannelReference((SquareWave(1.0, 100), Constant(0.5))),
                             network=network or Network(BernoulliDoS(1.0), UniformQuantizer(step=(1e-3, 1e-3))),
                             steps=steps)
 

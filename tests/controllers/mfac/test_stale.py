@@ -5,13 +5,14 @@ import warnings
 
 import numpy as np
 import pytest
+from channel_parts import CoupledPair
 from same_results import assert_same_results
 
 import toolbox
 from toolbox.controllers import IMFAPC, MFAC, Controller, Law, LawRun, MFACLaw, PredictiveLaw
 from toolbox.errors import ParameterError, TheoremConditionWarning
 from toolbox.network import BernoulliDoS, Network, NoAttack, Receiver, ScheduleDoS, UniformQuantizer
-from toolbox.plants import ChannelReference, Constant, HistoryPlant, SquareWave
+from toolbox.plants import ChannelReference, Constant, SquareWave
 
 SIGNALS = ("y", "u", "phi", "y_received", "dy_received")
 OPTIONS = [dict(stale=s, gate_estimator=g) for s in (None, "hold", "predict") for g in (False, True)]
@@ -212,27 +213,10 @@ def test_the_loop_hands_the_arrivals_up_to_t_and_nothing_later(short_paper, monk
 
 # --- several channels: a block's step is fresh when every one of its outputs arrived -----------------------------
 
-@dataclasses.dataclass(frozen=True)
-class _Coupled(HistoryPlant):
-    """A coupled 2 × 2 plant."""
-
-    @property
-    def ny(self):
-        return 2
-
-    @property
-    def nu(self):
-        return 2
-
-    def step(self, t, y, u):
-        return np.stack([0.6 * y[t][:, 0] + u[t][:, 0] + 0.3 * u[t][:, 1],
-                         0.5 * y[t][:, 1] + 0.2 * u[t][:, 0] + 0.8 * u[t][:, 1]], axis=-1)
-
-
 def _two_channel_run(**law):
     reference = ChannelReference((SquareWave(amplitude=1.0, half_period=40.0), Constant(0.5)))
     network = Network(BernoulliDoS(0.7), UniformQuantizer(step=(0.01, 0.01)), packets="independent")
-    scenario = toolbox.Scenario(plant=_Coupled(), reference=reference, network=network, steps=150)
+    scenario = toolbox.Scenario(plant=CoupledPair(nonlinearity=None), reference=reference, network=network, steps=150)
     return toolbox.simulate(scenario, IMFAPC.paper(mu=1.0, lam=2.0, **law), seeds=range(3)), scenario.first_step
 
 
