@@ -1,8 +1,8 @@
 """NMPC against do-mpc on do-mpc's own CSTR example: the same problem, closed-loop cost and speed.
 
     python comparisons/benchmarks/bench_do_mpc_cstr.py --example /path/to/do-mpc/examples/CSTR
-                                                       [--repeats R] [--solvers ipopt,ipopt-adaptive,sqp-qrqp]
-                                                       [--out DIR]
+                                                       [--repeats R] [--out DIR]
+                                                       [--solvers ipopt,ipopt-adaptive,preset,sqp-qrqp-regularized]
 
 **do-mpc**: its example's nominal controller (``examples/CSTR/template_mpc.py`` with
 ``n_robust = 0`` and ``alpha = beta = 1``: horizon 20, ``t_step = 0.005`` h, Radau
@@ -18,8 +18,11 @@ with the toolbox's NMPC (``StateSpaceModel.from_ode(..., discretization="radau")
 same bounds, costs, scaling and soft bound, full state feedback) on the toolbox's CSTR
 (RK4, 10 substeps per sample), through :func:`toolbox.simulate`; solvers: ``ipopt``
 (the toolbox's IPOPT defaults and warm start), ``ipopt-adaptive`` (the same with
-``mu_strategy = adaptive``) and ``sqp-qrqp`` (sqpmethod with the sparse QP solver qrqp,
-one call per realization); ``sqp`` (the default dense QP, daqp) on request: it is slow
+``mu_strategy = adaptive``), ``preset`` (the example's own solver,
+:data:`~toolbox.controllers.nmpc.do_mpc_example.DO_MPC_CSTR_SOLVER`: sqpmethod with the
+sparse QP solver qrqp, one call per realization, the exact Hessian of the Lagrangian
+unshifted) and ``sqp-qrqp-regularized`` (the same with the toolbox's default
+``convexify_strategy = "regularize"``); ``sqp`` (the default dense QP, daqp) on request: it is slow
 on this problem's 260 equality constraints.
 
 Printed per controller: the closed-loop cost over the 50 steps (do-mpc's objective along
@@ -55,7 +58,8 @@ ROOT = Path(__file__).resolve().parents[2]
 STEPS = 50
 SOLVERS = {"ipopt": dict(solver="ipopt"),
            "ipopt-adaptive": dict(solver="ipopt", solver_options={"ipopt.mu_strategy": "adaptive"}),
-           "sqp-qrqp": dict(solver="sqp", qpsol="qrqp", batch="loop"),
+           "preset": dict(),  # DO_MPC_CSTR_SOLVER: sqpmethod + qrqp, the exact Hessian unshifted
+           "sqp-qrqp-regularized": dict(solver="sqp", qpsol="qrqp", batch="loop"),  # the toolbox's shift
            "sqp": dict(solver="sqp", qpsol="daqp", batch="map")}
 
 
@@ -110,7 +114,8 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--example", type=Path, required=True, help="do-mpc's examples/CSTR folder")
     p.add_argument("--repeats", type=int, default=3)
-    p.add_argument("--solvers", default="ipopt,ipopt-adaptive,sqp-qrqp", help=f"ours, of {', '.join(SOLVERS)}")
+    p.add_argument("--solvers", default="ipopt,ipopt-adaptive,preset,sqp-qrqp-regularized",
+                   help=f"ours, of {', '.join(SOLVERS)}")
     p.add_argument("--out", type=Path, default=Path("results/benchmarks"))
     args = p.parse_args(argv)
     warnings.simplefilter("ignore")

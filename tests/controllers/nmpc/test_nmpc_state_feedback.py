@@ -84,8 +84,7 @@ def _fixture():
     return data[:, 1:5], data[:-1, 5:7]
 
 
-@pytest.mark.parametrize("options", [dict(solver="ipopt"), dict(solver="sqp", qpsol="qrqp", batch="loop")],
-                         ids=["ipopt", "sqp-qrqp"])
+@pytest.mark.parametrize("options", [dict(solver="ipopt"), dict()], ids=["ipopt", "preset-sqp-qrqp"])
 def test_nmpc_on_do_mpcs_cstr_example_matches_do_mpcs_closed_loop(options):
     """do-mpc's nominal controller of its CSTR example, set up in the toolbox (IPOPT, as do-mpc),
     against do-mpc's own 50 closed-loop steps (tests/fixtures/do_mpc/cstr_closed_loop.csv).
@@ -98,9 +97,10 @@ def test_nmpc_on_do_mpcs_cstr_example_matches_do_mpcs_closed_loop(options):
     1e-12 differs by up to 0.016 °C (T_K), 9.8 kW (Q_dot), 7e-3 1/h (F), 2e-6 mol/l (C_a);
     do-mpc's (its IPOPT at tol 1e-8) against ours at 1e-12 by 0.029 °C, 19 kW, 0.01 1/h,
     3.7e-6 mol/l, about twice one solve's spread (two solves at 1e-8, one each side). The
-    SQP path at its tol 1e-6 against tol 1e-9: 0.035 °C, 21 kW, 0.016 1/h, 4e-6 mol/l; against
-    do-mpc 0.045 °C, 33 kW, 0.021 1/h, 6e-6 mol/l. Tolerances: 2-4× the larger of the
-    measured differences (2e-5 mol/l, 0.1 °C, 0.05 1/h, 80 kW).
+    SQP path (the preset's, exact Hessian) against do-mpc: 0.029 °C, 19 kW, 0.010 1/h,
+    3.7e-6 mol/l; with the toolbox's Hessian shift, at its tol 1e-6 against tol 1e-9: 0.035 °C,
+    21 kW, 0.016 1/h, 4e-6 mol/l, and against do-mpc 0.045 °C, 33 kW, 0.021 1/h, 6e-6 mol/l.
+    Tolerances: 2-4× the larger of the measured differences (2e-5 mol/l, 0.1 °C, 0.05 1/h, 80 kW).
     """
     x_ref, u_ref = _fixture()
     scenario, controller = do_mpc_cstr(**options)

@@ -36,17 +36,26 @@ import numpy as np
 from ...errors import ParameterError
 from ...registry import register
 
-__all__ = ["full_state_plant", "do_mpc_cstr", "closed_loop_cost", "trajectory", "DO_MPC_CSTR"]
+__all__ = ["full_state_plant", "do_mpc_cstr", "closed_loop_cost", "trajectory", "DO_MPC_CSTR", "DO_MPC_CSTR_SOLVER"]
 
 #: The do-mpc example's tuning (template_mpc.py), in the toolbox's names.
 DO_MPC_CSTR: dict[str, Any] = dict(
     N=20, q=0.0, q_x=(0.0, 1.0, 0.0, 0.0), x_ref=(0.0, 0.6, 0.0, 0.0), w=(0.1, 1e-3), u_scale=(100.0, 2000.0),
     u_min=(5.0, -8500.0), u_max=(100.0, 0.0), x_min=(0.1, 0.1, 50.0, 50.0), x_max=(2.0, 2.0, np.inf, 140.0),
-    x_soft_max={2: 140.0}, soft_penalty=100.0, x_scale=(1.0, 1.0, 100.0, 100.0),
-    # the fastest solver measured on this problem (bench_do_mpc_cstr.py): sqpmethod with the
-    # sparse QP solver qrqp, one call per realization (the dense daqp is slow on its 260
-    # equality constraints); solver="ipopt" is do-mpc's own
-    solver="sqp", qpsol="qrqp", batch="loop")
+    x_soft_max={2: 140.0}, soft_penalty=100.0, x_scale=(1.0, 1.0, 100.0, 100.0))
+
+#: The solver :func:`do_mpc_cstr` uses unless told another: the fastest measured on this
+#: problem (``comparisons/benchmarks/bench_do_mpc_cstr.py``). sqpmethod with the sparse QP
+#: solver qrqp, one call per realization (the dense daqp is slow on the 260 equality
+#: constraints), and the exact Hessian of the Lagrangian as it is (``convexify_strategy =
+#: "none"``): the toolbox's default shift by a Gershgorin bound is large on this Hessian
+#: (temperatures in the hundreds, Q_dot in the thousands) and cut the steps short, 5-7
+#: iterations per step where the soft bound comes near and 23-33 on the cold first steps,
+#: against 1-2 and 4 unshifted. qrqp solves the QP only where its reduced Hessian is
+#: positive definite; where it is not, the step fails and IPOPT rescues it (never on do-mpc's
+#: 50 steps). ``solver="ipopt"`` is do-mpc's own.
+DO_MPC_CSTR_SOLVER: dict[str, Any] = dict(solver="sqp", qpsol="qrqp", batch="loop",
+                                          solver_options={"convexify_strategy": "none"})
 
 
 def ode_full_state(x, p, xp):
@@ -83,7 +92,8 @@ def do_mpc_cstr(steps: int = 50, *, substeps: int = 10, **overrides: Any) -> tup
     ideal network; the controller's first input is at ``t = 2`` (the scenario's first
     step), so row ``2 + k`` of the results is do-mpc's step ``k`` (the run has ``steps + 2``
     steps, so that it holds the state after the last: :func:`trajectory` cuts it). The
-    solver is :data:`DO_MPC_CSTR`'s, sqpmethod with qrqp (``solver="ipopt"``: do-mpc's). ``overrides`` replace
+    solver is :data:`DO_MPC_CSTR_SOLVER`, sqpmethod with qrqp, unless ``overrides`` name a
+    ``solver`` (``solver="ipopt"``: do-mpc's; then none of its settings apply). ``overrides`` replace
     fields of the law (e.g. ``solver="ipopt"``, ``collocation``'s model via ``model=``).
     """
     from ...network import Network
@@ -98,7 +108,8 @@ def do_mpc_cstr(steps: int = 50, *, substeps: int = 10, **overrides: Any) -> tup
                         network=Network.ideal(), steps=steps + 2, first_step=2, divergence_bound=1e6)
     model = overrides.pop("model", None) or StateSpaceModel.from_ode(plant, discretization="radau", degree=2,
                                                                      elements=1, state_feedback=True)
-    law = NMPCLaw(model=model, **(DO_MPC_CSTR | overrides))
+    solver = {} if "solver" in overrides else DO_MPC_CSTR_SOLVER
+    law = NMPCLaw(model=model, **(DO_MPC_CSTR | solver | overrides))
     return scenario, Controller(law=law, label="NMPC (do-mpc's CSTR)")
 
 
