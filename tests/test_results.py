@@ -67,3 +67,24 @@ def test_plot_returns_a_figure(short_paper):
     r = toolbox.simulate(short_paper, IMFAPC.paper(), seeds=[0])
     fig = r.plot(signals=("y_star", "y", "u", "h"))
     assert len(fig.axes) == 3
+
+
+def test_diverged_time_is_the_divergence_step_in_the_plants_time_unit_and_nan_where_none():
+    """``diverged_time`` = ``diverged_at * dt`` (the time of ``t`` at that step) for the runs that
+    diverged and NaN for the rest; with a sample time of 0.5 a step of 7 is time 3.5, so a
+    missing ``* dt`` or a -1 read as a step would show."""
+    import control
+
+    from toolbox.controllers import MFAC
+    from toolbox.plants import Constant, ControlSystemPlant
+
+    plant = ControlSystemPlant(control.ss(0.5, 1.0, 1.0, 0.0, dt=0.5))
+    scenario = toolbox.Scenario(plant=plant, reference=Constant(1.0), steps=200, divergence_bound=1e6)
+    bad = toolbox.simulate(scenario, MFAC(phi0=-1.0, lam=1.0, eta=0.5, mu=1.0), seeds=2)  # positive feedback
+    good = toolbox.simulate(scenario, MFAC(phi0=1.0, lam=1.0, eta=0.5, mu=1.0), seeds=2)
+    assert bad.dt == 0.5 and bad.diverged.all() and not good.diverged.any()
+    np.testing.assert_array_equal(bad.diverged_time, 0.5 * bad.diverged_at)
+    np.testing.assert_array_equal(bad.diverged_time, bad.t[bad.diverged_at])
+    assert np.isnan(good.diverged_time).all() and good.diverged_time.shape == (2,)
+    mixed = Results("c", [1, 2], {k: v for k, v in bad.signals.items()}, bad.bits, [7, -1], {}, dt=0.5)
+    np.testing.assert_array_equal(mixed.diverged_time, [3.5, np.nan])

@@ -47,6 +47,8 @@ def test_to_xarray_holds_every_signal_over_realization_and_time(res):
     np.testing.assert_array_equal(ds["k"], np.arange(61))
     np.testing.assert_array_equal(ds["bits"], res.bits)
     np.testing.assert_array_equal(ds["diverged_at"], res.diverged_at)
+    np.testing.assert_array_equal(ds["diverged_time"], res.diverged_time)  # NaN: none diverged
+    assert ds["diverged_time"].attrs["units"] == "the plant's time unit"
     assert ds["seed"].dims == ("realization",) and ds["k"].dims == ("time",)
 
 
@@ -143,6 +145,7 @@ def test_comparison_to_xarray_has_a_controller_dimension(cmp):
     for j, label in enumerate(("IMFAPC", "PID")):
         np.testing.assert_array_equal(ds["y"][j], cmp.results[label].y)
         np.testing.assert_array_equal(ds["bits"][j], cmp.results[label].bits)
+        np.testing.assert_array_equal(ds["diverged_time"][j], cmp.results[label].diverged_time)
     assert np.isnan(ds["pid_integral"].sel(controller="IMFAPC")).all()
     np.testing.assert_array_equal(ds["pid_integral"].sel(controller="PID"), cmp.results["PID"].pid_integral)
     assert np.isnan(ds["phi"].sel(controller="PID")).all()

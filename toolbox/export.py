@@ -149,6 +149,11 @@ def _attributes(results) -> dict[str, Any]:
     return attrs
 
 
+#: Attributes of the ``diverged_time`` variable.
+_DIVERGED_TIME = {"long_name": "time diverged_at * dt at which the realization diverged (NaN: never)",
+                  "units": "the plant's time unit"}
+
+
 def _coordinates(results) -> dict[str, tuple]:
     time_attrs = {"long_name": "time k * dt", "units": "the plant's time unit", "sample_time": results.dt}
     return {
@@ -169,6 +174,7 @@ def results_to_xarray(results) -> xarray.Dataset:
     data_vars["bits"] = ("realization", results.bits, {"long_name": "bits per sample on the network"})
     data_vars["diverged_at"] = ("realization", results.diverged_at,
                                 {"long_name": "step at which the realization diverged (-1: never)"})
+    data_vars["diverged_time"] = ("realization", results.diverged_time, _DIVERGED_TIME)
     return xr.Dataset(data_vars, coords=_coordinates(results), attrs=_attributes(results))
 
 
@@ -265,6 +271,8 @@ def comparison_to_xarray(results: Mapping[str, Any]) -> xarray.Dataset:
                          {"long_name": "bits per sample on the network"})
     data_vars["diverged_at"] = (("controller", "realization"), np.stack([r.diverged_at for r in results.values()]),
                                 {"long_name": "step at which the realization diverged (-1: never)"})
+    data_vars["diverged_time"] = (("controller", "realization"),
+                                  np.stack([r.diverged_time for r in results.values()]), _DIVERGED_TIME)
     coords = _coordinates(first)
     coords["controller"] = ("controller", np.array(labels, dtype=object), {"long_name": "controller label"})
     each = {label: _attributes(res) for label, res in results.items()}

@@ -173,6 +173,12 @@ class Results:
         """True for realizations that diverged (and were stopped)."""
         return self.diverged_at >= 0
 
+    @property
+    def diverged_time(self) -> np.ndarray:
+        """Time ``diverged_at * dt`` at which each realization diverged, in the plant's time
+        unit, NaN where it did not, shape ``(B,)``."""
+        return np.where(self.diverged, self.diverged_at * self.dt, np.nan)
+
     def __len__(self) -> int:
         return self.seeds.size
 
