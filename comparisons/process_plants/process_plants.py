@@ -1,7 +1,7 @@
 """Data-driven against model-based control on the field's process plants: three studies.
 
     python comparisons/process_plants/process_plants.py [--out DIR] [--seeds K] [--steps T]
-                                                        [--only NAME[,NAME]] [--quick]
+                                                        [--only NAME[,NAME]] [--workers W] [--quick]
 
 * ``tank_minimum_phase``, ``tank_non_minimum_phase``: Johansson's quadruple tank
   (``toolbox.scenarios.quadruple_tank``) at P- and P+, 600 s sampled every second;
@@ -24,6 +24,12 @@ data-driven laws reruns only theirs), ``<study>/{ideal,attacked}/runs.csv`` (bot
 IMFAPC, per channel: :func:`toolbox.studies.paired.paired_differences`),
 ``<study>/table.md`` (IAE and MAE per channel on both networks) and ``timing_<groups>.json``
 (CPU and wall seconds per study); prints the tables.
+
+``--workers W`` runs each part's controllers in ``W`` local processes (the toolbox's
+``joblib`` backend, the ``distributed`` extra): the rows are the same bits as a serial
+run (a chunk is a function of its configuration and seeds only), and the two NMPC rows,
+most of a study's time, run side by side. The CPU seconds in the timing are then this
+process's only (the workers' are not counted); the wall seconds are the study's.
 """
 
 from __future__ import annotations
@@ -110,16 +116,18 @@ def summary_table(ideal: pd.DataFrame, attacked: pd.DataFrame) -> pd.DataFrame:
 
 
 def run(name: str, out: Path, seeds: int, steps: int | None, figures: bool = True, store: bool = True,
-        groups=GROUPS) -> dict:
+        groups=GROUPS, workers: int = 1) -> dict:
     """Run one study (both networks, both groups), write its tables; returns its timing. With
     ``store`` each part resumes from its results store (a part whose controllers, scenario and
-    seeds are unchanged is read back, not rerun: the timing is then the reading's)."""
+    seeds are unchanged is read back, not rerun: the timing is then the reading's); ``workers``
+    above 1 runs each part's controllers in that many local processes."""
     start, cpu = time.perf_counter(), time.process_time()
     parts = {key: study for key, study in studies(name, seeds, steps).items() if key[1] in groups}
     outputs, part_times = {}, []
     for key, study in parts.items():
         t0, c0 = time.perf_counter(), time.process_time()
-        outputs[key] = run_study(study, out / name / key[0] / key[1], figures=figures, store=store)
+        backend = dict(backend="joblib", workers=workers) if workers > 1 else {}
+        outputs[key] = run_study(study, out / name / key[0] / key[1], figures=figures, store=store, **backend)
         part_times.append({"network": key[0], "group": key[1], "computed": outputs[key].computed > 0,
                            "wall_s": round(time.perf_counter() - t0, 1), "cpu_s": round(time.process_time() - c0, 1)})
     if set(groups) != set(GROUPS):
@@ -154,6 +162,8 @@ def main(argv=None) -> int:
     p.add_argument("--quick", action="store_true", help="3 seeds, 60 steps, no figures, no store (a smoke run)")
     p.add_argument("--no-store", action="store_true", help="recompute every part (time a full run)")
     p.add_argument("--groups", default=",".join(GROUPS), help="run only these groups of rows (no tables unless both)")
+    p.add_argument("--workers", type=int, default=1,
+                   help="local processes per part (joblib, the distributed extra; default 1: this process)")
     args = p.parse_args(argv)
     warnings.simplefilter("ignore", TheoremConditionWarning)
     seeds, steps = (3, 60) if args.quick else (args.seeds, args.steps)
@@ -164,8 +174,10 @@ def main(argv=None) -> int:
     groups = tuple(args.groups.split(","))
     if not set(groups) <= set(GROUPS):
         p.error(f"--groups: one or more of {', '.join(GROUPS)}")
+    if args.workers < 1:
+        p.error(f"--workers: a whole number >= 1, not {args.workers}")
     timings = [run(name, args.out, seeds, steps, figures=not args.quick, store=not args.quick and not args.no_store,
-                   groups=groups) for name in names]
+                   groups=groups, workers=args.workers) for name in names]
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / f"timing_{'_'.join(groups)}.json").write_text(json.dumps(timings, indent=1) + "\n", encoding="utf-8")
     return 0

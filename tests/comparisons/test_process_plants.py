@@ -51,6 +51,17 @@ def test_each_study_runs_and_writes_its_tables(plants, name, tmp_path, capsys):
     assert (tmp_path / "timing_data_driven_model_based.json").exists()
 
 
+@pytest.mark.parametrize("workers", ["0", "-2"])
+def test_a_worker_count_below_one_is_one_error_line(plants, workers, capsys):
+    """``--workers`` takes a whole number >= 1; anything else stops before a study runs, with
+    the option named."""
+    _, process_plants, _ = plants
+    with pytest.raises(SystemExit) as stop:
+        process_plants.main(["--quick", "--workers", workers, "--only", "cstr", "--out", "/nonexistent"])
+    assert stop.value.code == 2
+    assert f"--workers: a whole number >= 1, not {workers}" in capsys.readouterr().err
+
+
 @pytest.mark.parametrize("name", ["tank_non_minimum_phase", "cstr"])
 def test_the_ideal_network_gives_every_seed_the_same_run(plants, name):
     """Why the studies run the ideal network once: nothing in it draws a random number (no
