@@ -120,6 +120,7 @@ TARGETS: dict[str, dict] = {
             GOLDEN,
             "tests/controllers/mfac/test_stale.py",
             "tests/controllers/mfac/test_gated_predictor.py",
+            "tests/controllers/mfac/test_dominance_constants.py",  # the dominance reset's constants
         ],
         deselect=[GOLDEN_TABLES],
         quick=["tests/controllers/mfac/test_estimation.py", HAND],
