@@ -25,6 +25,7 @@ import numpy as np
 from ...rowwise import ordered_sum
 from ..base import LawRun
 from .compact import squared_norm
+from .law import input_bounds
 from .pseudo_gradient import PseudoGradientEstimator
 
 __all__ = ["FormRun"]
@@ -71,7 +72,8 @@ class FormRun(LawRun):
         self._log = np.full((steps + 1, channels, law.size * channels, batch), np.nan)
         #: The estimates by step: ``(steps + 1, n, B)`` with one channel, ``(steps + 1, m, n m, B)`` with ``m``.
         self.phi_log = self._log[:, 0] if channels == 1 else self._log
-        self._clip = (law.u_min, law.u_max) if law.saturated else None
+        # one bound per input: floats for one channel, arrays (m,) over the (B, m) output otherwise
+        self._clip = input_bounds(law, channels, channels == 1) if law.saturated else None
 
     def step(self, t, y_hat, dy_hat, u, y_star, arrived=None) -> np.ndarray:
         single, m, n = u.ndim == 2, self.m, self.n

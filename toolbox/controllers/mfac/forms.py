@@ -60,7 +60,7 @@ from ..base import Law
 from .compact import NORMS
 from .estimation import check_dominance_constants
 from .form_run import FormRun
-from .law import check_estimator_constants
+from .law import check_estimator_constants, check_input_bounds, saturates
 from .pseudo_gradient import RESETS, PseudoGradientEstimator  # noqa: F401 - imported from here too
 
 __all__ = ["FormLaw", "FullFormLaw", "PartialFormLaw"]
@@ -115,8 +115,9 @@ class FormLaw(Law):
         The norm of the key block in the law's ``lam + ||Phi_k||^2``: the sum of the
         squared elements, or the largest singular value squared (the book's MIMO code).
         With one channel both are ``phi_k^2``.
-    u_min, u_max : float, default -inf, inf
-        Plain saturation of the output.
+    u_min, u_max : float or sequence of float, default -inf, inf
+        Plain saturation of the output: one number for every input or, with several
+        channels, one per input.
     """
 
     eta: float = 1.0
@@ -131,8 +132,8 @@ class FormLaw(Law):
     b2: float | None = None
     alpha: float | None = None
     norm: str = "frobenius"
-    u_min: float = -math.inf
-    u_max: float = math.inf
+    u_min: float | tuple[float, ...] = -math.inf
+    u_max: float | tuple[float, ...] = math.inf
 
     batch_independent = True  # elementwise over the batch (Law.batch_independent)
 
@@ -179,10 +180,7 @@ class FormLaw(Law):
             set_field(self, "phi_reset", value)
         check_dominance_constants(self)
         set_field(self, "norm", check_choice("norm", self.norm, NORMS))
-        set_field(self, "u_min", check_real("u_min", self.u_min, allow_inf=True))
-        set_field(self, "u_max", check_real("u_max", self.u_max, allow_inf=True))
-        if not self.u_min < self.u_max:
-            raise ParameterError("u_min", self.u_min, f"< u_max = {self.u_max}")
+        check_input_bounds(self)
 
     # -- the form's shape ---------------------------------------------------------------------
     @property
@@ -243,8 +241,8 @@ class FormLaw(Law):
 
     @property
     def saturated(self) -> bool:
-        """True if the output is clipped into ``[u_min, u_max]``."""
-        return not (math.isinf(self.u_min) and math.isinf(self.u_max))
+        """True if the output is clipped into ``[u_min, u_max]`` (on some input)."""
+        return saturates(self)
 
     def _vector(self, name: str, value, *, scalar_fills: str) -> tuple[float, ...]:
         n = self.size

@@ -230,12 +230,7 @@ class OutputLimits:
     def __post_init__(self) -> None:
         super().__post_init__()
         _limit_field(self, "rho", low=0.0, high=1.0, low_open=True)
-        _limit_field(self, "u_min", allow_inf=True)
-        _limit_field(self, "u_max", allow_inf=True)
-        low, high = np.asarray(self.u_min, dtype=float), np.asarray(self.u_max, dtype=float)
-        if low.shape == high.shape or low.ndim == 0 or high.ndim == 0:
-            if not np.all(low < high):
-                raise ParameterError("u_min", self.u_min, f"< u_max = {self.u_max}")
+        check_input_bounds(self)
         if self.du_max is not None:
             _limit_field(self, "du_max", low=0.0, low_open=True, allow_inf=True)
 
@@ -245,7 +240,7 @@ class OutputLimits:
     @property
     def saturated(self) -> bool:
         """True if the output is clipped into ``[u_min, u_max]`` (on some input)."""
-        return not (np.all(np.isinf(self.u_min)) and np.all(np.isinf(self.u_max)))
+        return saturates(self)
 
     @property
     def rate_bounded(self) -> bool:
@@ -253,17 +248,60 @@ class OutputLimits:
         return self.du_max is not None and bool(np.any(np.isfinite(self.du_max)))
 
 
+def check_input_bounds(law) -> None:
+    """Check and normalize a frozen law's ``u_min`` and ``u_max``: each a number or one per
+    input (infinite allowed), ``u_min < u_max`` wherever the two can be compared before the
+    plant is known (both numbers, one a number, or sequences of one length).
+
+    Raises
+    ------
+    ParameterError
+        Not real numbers, or ``u_min >= u_max``.
+    """
+    _limit_field(law, "u_min", allow_inf=True)
+    _limit_field(law, "u_max", allow_inf=True)
+    low, high = np.asarray(law.u_min, dtype=float), np.asarray(law.u_max, dtype=float)
+    if low.shape == high.shape or low.ndim == 0 or high.ndim == 0:
+        if not np.all(low < high):
+            raise ParameterError("u_min", law.u_min, f"< u_max = {law.u_max}")
+
+
+def saturates(law) -> bool:
+    """True if a law's ``u_min`` or ``u_max`` is finite on some input (its output is clipped)."""
+    return not (np.all(np.isinf(law.u_min)) and np.all(np.isinf(law.u_max)))
+
+
+def _per_input(law, name: str, nu: int, single: bool):
+    """A law's number or per-input value as the run applies it: a float for a single channel,
+    else one value per input ``(nu,)`` (``None``: inf)."""
+    value = getattr(law, name)
+    value = channel_values(name, math.inf if value is None else value, nu, what="input")
+    return float(value[0]) if single else value
+
+
+def input_bounds(law, nu: int, single: bool):
+    """``(u_min, u_max)`` as a run on ``nu`` inputs clips with them: floats for a single
+    channel, else arrays ``(nu,)``.
+
+    Raises
+    ------
+    ParameterError
+        A per-input bound of another length than the plant's inputs, or ``u_min >= u_max``
+        on some input.
+    """
+    u_min, u_max = _per_input(law, "u_min", nu, single), _per_input(law, "u_max", nu, single)
+    if not single and not np.all(u_min < u_max):
+        raise ParameterError("u_min", law.u_min, f"< u_max = {law.u_max} on every input")
+    return u_min, u_max
+
+
 def _plant_limits(law, layout: ChannelLayout):
     """``(rho, u_min, u_max, du_max)`` as the run applies them: numbers for a single channel,
     else one value per input ``(nu,)`` (``du_max`` inf where unbounded)."""
-    values = []
-    for name in OutputLimits._limits_per_input:
-        value = getattr(law, name)
-        value = channel_values(name, math.inf if value is None else value, layout.nu, what="input")
-        values.append(float(value[0]) if layout.single else value)
-    if not layout.single and not np.all(values[1] < values[2]):
-        raise ParameterError("u_min", law.u_min, f"< u_max = {law.u_max} on every input")
-    return values
+    nu, single = layout.nu, layout.single
+    rho = _per_input(law, "rho", nu, single)
+    u_min, u_max = input_bounds(law, nu, single)
+    return rho, u_min, u_max, _per_input(law, "du_max", nu, single)
 
 
 class DataDrivenRun(LawRun):
