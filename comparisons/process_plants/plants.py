@@ -37,12 +37,9 @@ STUDIES = ("tank_minimum_phase", "tank_non_minimum_phase", "cstr")
 #: Every controller sits behind IMFAPC's receiver (hold-last, encoder/decoder on y and Δy),
 #: so the networks differ between controllers only through what the laws do with it.
 RECEIVER = Receiver("hold", "encoder")
-#: The data-driven laws whose numbers tune.py selects, per study. The partial and full forms
-#: take one bound for every input (``PartialFormLaw.u_min`` is a number), so they cannot hold the
-#: CSTR's two ranges ([5, 100] 1/h and [-8500, 0] kW): left out there.
-DATA_DRIVEN = {"tank_minimum_phase": ("MFAC", "PFDL-MFAC", "FFDL-MFAC", "IMFAPC"),
-               "tank_non_minimum_phase": ("MFAC", "PFDL-MFAC", "FFDL-MFAC", "IMFAPC"),
-               "cstr": ("MFAC", "IMFAPC")}
+#: The data-driven laws whose numbers tune.py selects, per study.
+DATA_DRIVEN = {name: ("MFAC", "PFDL-MFAC", "FFDL-MFAC", "IMFAPC")
+               for name in ("tank_minimum_phase", "tank_non_minimum_phase", "cstr")}
 #: Design seeds of the tuning (the studies measure on 0 ... 99).
 DESIGN_SEEDS = tuple(range(100, 110))
 #: Per-output scales that make the channels' MAEs comparable where their units differ
@@ -69,7 +66,8 @@ TUNED: dict[str, dict[str, dict[str, float]]] = {
                            "FFDL-MFAC": dict(kappa=0.1, mu=0.01), "IMFAPC": dict(kappa=10.0, mu=1.0)},
     "tank_non_minimum_phase": {"MFAC": dict(kappa=0.3, mu=0.01), "PFDL-MFAC": dict(kappa=1.0, mu=1.0),
                                "FFDL-MFAC": dict(kappa=1.0, mu=0.01), "IMFAPC": dict(kappa=30.0, mu=1.0)},
-    "cstr": {"MFAC": dict(kappa=10.0, mu=1.0), "IMFAPC": dict(kappa=0.1, mu=1.0)},
+    "cstr": {"MFAC": dict(kappa=10.0, mu=1.0), "PFDL-MFAC": dict(kappa=0.1, mu=0.01),
+             "FFDL-MFAC": dict(kappa=0.1, mu=0.01), "IMFAPC": dict(kappa=0.1, mu=1.0)},
 }
 #: DeePC's data-matrix rank (a low-rank approximation of data that are not from an LTI plant),
 #: selected the same way (grid DEEPC_GRID).
@@ -191,15 +189,17 @@ SETUPS: dict[str, Callable[[], Setup]] = {
 
 def data_driven(setup: Setup, label: str, kappa: float, mu: float) -> Controller:
     """One of the MFAC family or IMFAPC with ``lam_j = kappa |phi0[:, j]|^2`` (the partial and full
-    forms take one ``lam``: the mean over the inputs), bounded to the inputs' range."""
+    forms take one ``lam``: the mean over the inputs), bounded to each input's range."""
     phi0 = [list(r) for r in setup.phi0]
     lam = tuple(float(kappa * np.sum(np.square(np.asarray(setup.phi0)[:, j]))) for j in range(len(setup.u_op)))
     common = dict(lam=lam, mu=mu, u_min=setup.u_min, u_max=setup.u_max, receiver=RECEIVER, label=label)
     if label in ("PFDL-MFAC", "FFDL-MFAC"):
-        # The partial and full forms take one lam and one bound for every input: the mean lam, the common bounds.
-        if len(set(setup.u_min)) > 1 or len(set(setup.u_max)) > 1:
-            raise ValueError(f"{label} takes one input bound for every input; {setup.name}'s inputs differ")
-        common.update(lam=float(np.mean(lam)), u_min=setup.u_min[0], u_max=setup.u_max[0])
+        # The partial and full forms take one lam (the mean) and, here, a bound common to every input as
+        # the one number it is (the tank's pumps: the configuration the tank studies were stored with).
+        common["lam"] = float(np.mean(lam))
+        for side in ("u_min", "u_max"):
+            if len(set(common[side])) == 1:
+                common[side] = common[side][0]
     if label == "MFAC":
         return MFAC(phi0=phi0, **common)
     if label == "PFDL-MFAC":  # L = 2: the stack [Φ_1, Φ_2]; the first block starts at phi0, the second at 0

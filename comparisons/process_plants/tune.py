@@ -93,7 +93,7 @@ def held(chosen: pd.DataFrame) -> list[str]:
         if not isinstance(r.chosen, dict):
             continue
         have = ({"rank": plants.TUNED_DEEPC[r.study]} if r.controller == "DeePC"
-                else plants.TUNED[r.study][r.controller])
+                else plants.TUNED[r.study].get(r.controller))  # None: a law plants.py has no numbers for yet
         if have != r.chosen:
             diffs.append(f"{r.study} {r.controller}: plants.py holds {have}, chosen {r.chosen}")
     return diffs
