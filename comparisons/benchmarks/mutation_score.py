@@ -454,7 +454,12 @@ TARGETS: dict[str, dict] = {
     ),
     "validation": dict(  # check_real, check_int, check_window, memory checks
         path="toolbox/validation.py",
-        tests=["tests/test_validation.py", "tests/test_errors.py", "tests/controllers/test_law_validation.py"],
+        tests=[
+            "tests/test_validation.py",
+            "tests/test_errors.py",
+            "tests/controllers/test_law_validation.py",
+            "tests/test_validation_units.py",
+        ],
     ),
     "random": dict(  # seeds and per-realization streams
         path="toolbox/random.py",
@@ -467,10 +472,14 @@ TARGETS: dict[str, dict] = {
     "registry": dict(  # kinds by name, registered functions
         path="toolbox/registry.py",
         tests=["tests/test_serialization.py", "tests/controllers/test_presets.py", "tests/test_fingerprint.py"],
+        # Runs comparisons/baselines/lti.toml, a file the work dir has no copy of (toolbox/ and tests/ only).
+        deselect=["tests/test_serialization.py::test_a_study_file_whose_function_lives_in_a_module_says_to_import_it"],
     ),
     "serialization": dict(  # to_dict / from_dict, TOML forms
         path="toolbox/serialization.py",
         tests=["tests/test_serialization.py", "tests/test_fingerprint.py"],
+        # Runs comparisons/baselines/lti.toml, a file the work dir has no copy of (toolbox/ and tests/ only).
+        deselect=["tests/test_serialization.py::test_a_study_file_whose_function_lives_in_a_module_says_to_import_it"],
     ),
     "plugins": dict(  # --import of user modules, entry points
         path="toolbox/plugins.py",

@@ -1,0 +1,154 @@
+"""The shared checks of toolbox.validation one by one: every interval check_real can state
+with its whole message and its ends (closed ends accepted, open ends refused), the
+defaults of its flags, check_choice and check_vector with their whole messages and the
+values they return, and the units of format_bytes. Every configuration class words its
+errors through these helpers, so a user reads exactly these texts.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import toolbox.validation as validation
+from toolbox.errors import ParameterError
+from toolbox.validation import check_choice, check_int, check_memory, check_real, check_vector, format_bytes
+
+INF = math.inf
+
+
+def _refusal(check, *args, **kw) -> ParameterError:
+    with pytest.raises(ParameterError) as err:
+        check(*args, **kw)
+    return err.value
+
+
+@pytest.mark.parametrize("kw, value, allowed", [
+    (dict(low=0.0), -0.5, ">= 0"),
+    (dict(low=0.0, low_open=True), 0.0, "> 0"),
+    (dict(high=1.0), 1.5, "<= 1"),
+    (dict(high=1.0, high_open=True), 1.0, "< 1"),
+    (dict(low=0.0, high=1.0), 2.0, "in [0, 1]"),
+    (dict(low=0.0, high=1.0, low_open=True), 0.0, "in (0, 1]"),
+    (dict(low=0.0, high=1.0, high_open=True), 1.0, "in [0, 1)"),
+    (dict(low=0.0, high=1.0, low_open=True, high_open=True), 1.0, "in (0, 1)"),
+    (dict(low=-1.0, nonzero=True), 0.0, ">= -1 and nonzero"),
+    (dict(high=2.5, nonzero=True), 0.0, "<= 2.5 and nonzero"),
+    (dict(nonzero=True), 0.0, "a nonzero real number"),
+])
+def test_check_real_states_the_interval_it_refuses_a_value_outside_of(kw, value, allowed):
+    """Each combination of ends, openness and ``nonzero`` has its own text (``[`` or ``(``,
+    ``>=`` or ``>``, ``and nonzero``); the value refused is one just outside it."""
+    err = _refusal(check_real, "gain", value, **kw)
+    assert (err.name, err.value, err.allowed) == ("gain", value, allowed)
+    assert str(err) == f"invalid gain={value!r}: expected {allowed}"
+
+
+@pytest.mark.parametrize("kw, real, finite", [
+    (dict(), "a real number", "a finite real number"),
+    (dict(nonzero=True), "a nonzero real number", "a finite nonzero real number"),
+    (dict(low=0.0, low_open=True), "a real number > 0", "a finite real number > 0"),
+    (dict(low=0.0, high=1.0, high_open=True), "a real number in [0, 1)", "a finite real number in [0, 1)"),
+])
+def test_check_real_says_what_it_expects_of_a_non_number_and_of_a_non_finite_one(kw, real, finite):
+    """A string or a boolean is not "a real number ..."; NaN and (by default) infinity are
+    not "a finite real number ..."; the interval is said once, never "a real number any
+    real number"."""
+    for value in ("1.0", True):
+        err = _refusal(check_real, "gain", value, **kw)
+        assert (err.name, err.value, err.allowed) == ("gain", value, real)
+    for value in (math.nan, INF, -INF):
+        err = _refusal(check_real, "gain", value, **kw)
+        assert (err.name, err.allowed) == ("gain", finite)
+        assert str(err) == f"invalid gain={value!r}: expected {finite}"
+
+
+def test_check_real_accepts_its_closed_ends_and_values_inside_its_open_ones():
+    """Without ``low_open``/``high_open`` the ends themselves pass (the default is a closed
+    interval); with them, a value just inside passes. The value comes back as a float."""
+    assert check_real("gain", 0, low=0.0) == 0.0 and type(check_real("gain", 0, low=0.0)) is float
+    assert check_real("gain", 1.0, high=1.0) == 1.0
+    assert check_real("gain", 0.0, low=0.0, high=1.0) == 0.0
+    assert check_real("gain", 1.0, low=0.0, high=1.0) == 1.0
+    assert check_real("gain", 0.5, high=1.0, high_open=True) == 0.5
+    assert check_real("gain", 1e-300, low=0.0, low_open=True) == 1e-300
+    assert check_real("gain", np.float32(0.25), low=0.0, high=1.0, low_open=True, high_open=True) == 0.25
+    assert check_real("gain", -3.0, nonzero=True) == -3.0
+
+
+def test_check_real_takes_an_infinity_only_when_allowed_and_still_checks_its_side():
+    """``allow_inf`` is off by default; with it, +inf passes an interval unbounded above and
+    -inf is still refused by a lower end."""
+    assert _refusal(check_real, "q", INF, low=0.0).allowed == "a finite real number >= 0"
+    assert check_real("q", INF, low=0.0, allow_inf=True) == INF
+    err = _refusal(check_real, "q", -INF, low=0.0, allow_inf=True)
+    assert str(err) == "invalid q=-inf: expected >= 0"
+    assert _refusal(check_real, "q", math.nan, allow_inf=True).allowed == "a finite real number"
+
+
+def test_check_int_refuses_an_empty_range_with_its_whole_message():
+    """The message names the check, the empty range and what to do."""
+    with pytest.raises(ValueError) as err:
+        check_int("first_step", 5, low=2, high=1)
+    assert str(err.value) == ("check_int('first_step'): the range [2, 1] is empty; check the parameter that sets "
+                              "the bound first")
+
+
+def test_check_choice_lists_the_choices_in_their_order():
+    """The message lists every choice as Python writes it, in the caller's order; a valid
+    value comes back unchanged."""
+    assert check_choice("coding", "plain", ("encoder", "plain")) == "plain"
+    err = _refusal(check_choice, "coding", "Plain", ("encoder", "plain", "none"))
+    assert (err.name, err.value) == ("coding", "Plain")
+    assert str(err) == "invalid coding='Plain': expected one of 'encoder', 'plain', 'none'"
+
+
+def test_check_vector_returns_a_tuple_of_floats_and_takes_a_number_as_one_entry():
+    """A list of integers, an array, a single number: a tuple of Python floats."""
+    out = check_vector("rho", [1, 2])
+    assert out == (1.0, 2.0) and all(type(v) is float for v in out)
+    assert check_vector("rho", np.array([0.5, 0.25]), length=2) == (0.5, 0.25)
+    assert check_vector("rho", 3) == (3.0,)
+    assert check_vector("rho", np.float64(-1.5), length=1) == (-1.5,)
+
+
+@pytest.mark.parametrize("value, allowed", [
+    ("abc", "a sequence of real numbers"),
+    ([[1.0, 2.0], [3.0]], "a sequence of real numbers"),
+    ([1.0, "x"], "a sequence of real numbers"),
+    ([[1.0, 2.0]], "a 1-D sequence of finite real numbers"),
+    ([[1.0], [2.0]], "a 1-D sequence of finite real numbers"),
+    ([1.0, math.nan], "a 1-D sequence of finite real numbers"),
+    ([INF], "a 1-D sequence of finite real numbers"),
+    (None, "a 1-D sequence of finite real numbers"),
+])
+def test_check_vector_refusals_get_their_whole_message(value, allowed):
+    """Not numbers at all, not one-dimensional, or not finite: each its own text, naming
+    the parameter and the value given."""
+    err = _refusal(check_vector, "rho", value)
+    assert err.name == "rho" and err.value is value and err.allowed == allowed
+    assert str(err) == f"invalid rho={value!r}: expected {allowed}"
+
+
+def test_check_vector_of_the_wrong_length_says_the_length():
+    """A fixed length is checked after the entries."""
+    err = _refusal(check_vector, "rho", (1.0, 2.0, 3.0), length=2)
+    assert str(err) == "invalid rho=(1.0, 2.0, 3.0): expected a sequence of length 2"
+
+
+def test_check_memory_names_the_value_it_refuses(monkeypatch):
+    """The error carries the parameter's value as given, as every ParameterError does."""
+    monkeypatch.setattr(validation, "machine_memory", lambda: 2**30)
+    err = _refusal(check_memory, "steps", 10**9, 2**31, "a run", "steps")
+    assert (err.name, err.value) == ("steps", 10**9)
+    assert str(err).startswith("invalid steps=1000000000: expected a size that fits in memory: a run would take at "
+                               "least 2.0 GiB, more than this machine's 1.0 GiB; lower steps")
+
+
+@pytest.mark.parametrize("nbytes, text", [(5 * 2**20, "5.0 MiB"), (2**20 - 1, "1024.0 KiB"),
+                                          (3.25 * 2**40, "3.2 TiB"), (2**50, "1.0 PiB")])
+def test_format_bytes_names_each_binary_unit(nbytes, text):
+    """Each power of 1024 has its unit, spelled as the IEC prefixes are."""
+    assert format_bytes(nbytes) == text
