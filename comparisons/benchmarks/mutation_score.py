@@ -477,7 +477,7 @@ TARGETS: dict[str, dict] = {
     ),
     "serialization": dict(  # to_dict / from_dict, TOML forms
         path="toolbox/serialization.py",
-        tests=["tests/test_serialization.py", "tests/test_fingerprint.py"],
+        tests=["tests/test_serialization.py", "tests/test_fingerprint.py", "tests/test_serialization_units.py"],
         # Runs comparisons/baselines/lti.toml, a file the work dir has no copy of (toolbox/ and tests/ only).
         deselect=["tests/test_serialization.py::test_a_study_file_whose_function_lives_in_a_module_says_to_import_it"],
     ),
