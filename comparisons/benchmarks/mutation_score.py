@@ -471,7 +471,12 @@ TARGETS: dict[str, dict] = {
     ),
     "registry": dict(  # kinds by name, registered functions
         path="toolbox/registry.py",
-        tests=["tests/test_serialization.py", "tests/controllers/test_presets.py", "tests/test_fingerprint.py"],
+        tests=[
+            "tests/test_serialization.py",
+            "tests/controllers/test_presets.py",
+            "tests/test_fingerprint.py",
+            "tests/test_registry_units.py",
+        ],
         # Runs comparisons/baselines/lti.toml, a file the work dir has no copy of (toolbox/ and tests/ only).
         deselect=["tests/test_serialization.py::test_a_study_file_whose_function_lives_in_a_module_says_to_import_it"],
     ),
