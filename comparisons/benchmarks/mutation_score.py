@@ -446,7 +446,10 @@ TARGETS: dict[str, dict] = {
             "tests/controllers/test_presets.py",
             "tests/controllers/test_controllers.py",
             "tests/test_serialization.py",
+            "tests/controllers/test_presets_units.py",
         ],
+        # Runs comparisons/baselines/lti.toml, a file the work dir has no copy of (toolbox/ and tests/ only).
+        deselect=["tests/test_serialization.py::test_a_study_file_whose_function_lives_in_a_module_says_to_import_it"],
     ),
     "errors": dict(  # the error classes, warn_caller
         path="toolbox/errors.py",
