@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
+import types
 import typing
 import warnings
 
@@ -120,6 +121,12 @@ def test_a_users_class_carries_its_module_and_its_declared_fingerprint():
                                        "k": 1.0}
 
 
+def test_a_registered_class_is_written_by_its_registered_name(registered):
+    """The kind a file names it by, which need not be its class name."""
+    registered(GainPlant, name="Gain2")
+    assert to_dict(GainPlant(3.0)) == {"kind": "Gain2", "module": __name__, "k": 3.0}
+
+
 def test_an_unregistered_users_class_is_named_by_its_qualified_name():
     """Two classes of one name in one module (defined in two functions) are told apart."""
 
@@ -167,6 +174,25 @@ def test_functions_are_written_by_registered_name_and_other_objects_as_placehold
     assert to_dict(_user_function) == "user_function_x"
     assert to_dict(object()) == "<object builtins.object>"
     assert to_dict(1 + 2j) == "<object builtins.complex>"
+    assert to_dict(types.SimpleNamespace(a=1)) == "<object types.SimpleNamespace>"
+
+
+def test_a_callable_without_a_module_of_its_own_is_named_by_its_types():
+    """A method descriptor has no ``__module__``; an object may set it to None: the
+    placeholder then names the module of its type."""
+    assert to_dict({"f": str.upper}) == {"f": "<callable builtins.str.upper>"}
+
+    class Doubler:
+        def __call__(self, x):
+            return 2 * x
+
+    doubler = Doubler()
+    doubler.__module__ = None
+    assert to_dict(doubler) == f"<callable {__name__}.{Doubler.__qualname__}>"
+    assert not own_class(str.upper)
+    with pytest.raises(FingerprintError, match=r"^config: the results store cannot tell the callable "
+                                               r"builtins\.str\.upper apart"):
+        fingerprint_data(str.upper)
 
 
 def test_own_class_is_the_toolbox_package_and_its_modules_only():
@@ -205,6 +231,45 @@ def test_the_strict_form_refuses_what_is_not_data_naming_the_place():
             fingerprint_data(value)
         assert str(err.value) == f"{start}. {ADVICE}"
     assert to_dict({1: object()}) == {"1": "<object builtins.object>"}  # the plain form writes a placeholder
+
+
+def test_the_strict_form_looks_inside_object_arrays_and_partials():
+    """An array of objects entry by entry, a partial's function, arguments and keywords:
+    each refusal names its place inside them."""
+    from toolbox.plants.process import quadruple_tank_rhs
+
+    cases = [
+        ({"a": np.array([1, object()], dtype=object)}, "config.a[1]: the results store cannot tell a "
+                                                       "builtins.object apart from another one (it is not plain data)"),
+        (functools.partial(_user_function), f"config.func: the results store cannot tell the callable "
+                                            f"{__name__}._user_function apart from another one (declares no "
+                                            "fingerprint)"),
+        (functools.partial(quadruple_tank_rhs, object()),
+         "config.args[0]: the results store cannot tell a builtins.object apart from another one (it is not plain "
+         "data)"),
+        (functools.partial(quadruple_tank_rhs, b=object()),
+         "config.keywords.b: the results store cannot tell a builtins.object apart from another one (it is not plain "
+         "data)"),
+    ]
+    for value, start in cases:
+        with pytest.raises(FingerprintError) as err:
+            fingerprint_data(value)
+        assert str(err.value) == f"{start}. {ADVICE}"
+
+
+def test_a_python_control_object_other_than_a_system_is_not_data():
+    """A frequency response is neither an LTI system nor a NonlinearIOSystem: the strict
+    form refuses it by its type, the plain form writes a placeholder."""
+    import control
+
+    response = control.frd([1.0, 2.0], [0.1, 1.0])
+    name = type(response).__qualname__
+    with pytest.raises(FingerprintError) as err:
+        fingerprint_data({"g": response})
+    assert str(err.value) == (f"config.g: the results store cannot tell the python-control object {name} apart "
+                              f"from another one (only LTI systems and NonlinearIOSystem are known by content). "
+                              f"{ADVICE}")
+    assert to_dict(response) == f"<callable {type(response).__module__}.{name}>"
 
 
 def test_the_strict_form_writes_callables_by_origin_and_partials_by_content(registered):
@@ -308,6 +373,44 @@ def test_an_old_parameter_name_in_a_table_is_taken_with_a_warning():
         attack = from_dict({"kind": "BernoulliDoS", "success_prob": 0.125})
     assert attack == BernoulliDoS(0.125)
     assert [w.category for w in caught] == [DeprecatedNameWarning]
+
+
+@dataclasses.dataclass(frozen=True, init=False)
+class Relay(HistoryPlant):
+    """A user's plant with an attack model field that it also takes by an old name."""
+
+    attack: AttackModel | None = None
+    k: float = 1.0
+    renamed: typing.ClassVar[dict[str, str]] = {"old_attack": "attack"}
+
+    def __init__(self, attack=None, k=1.0, *, old_attack=None):
+        object.__setattr__(self, "attack", attack if old_attack is None else old_attack)
+        object.__setattr__(self, "k", k)
+
+    def step(self, t, y, u):
+        return self.k * u[t]
+
+
+def test_an_old_name_of_a_field_is_read_in_the_fields_slot_and_the_next_keys_too(registered):
+    """A table under the old name is built in the slot of the field it stands for, its
+    errors name the old key's place, and the keys after it are read as well."""
+    registered(Relay)
+    relay = from_dict({"kind": "Relay", "old_attack": {"kind": "BernoulliDoS", "arrival_prob": 0.5}, "k": 2.0})
+    assert (relay.attack, relay.k) == (BernoulliDoS(0.5), 2.0)
+    with pytest.raises(ConfigurationError) as err:
+        from_dict({"kind": "Relay", "old_attack": {"kind": "PaperPlant"}}, where="sc.plant")
+    assert str(err.value).startswith("sc.plant.old_attack.kind: unknown attack model 'PaperPlant'; allowed attack "
+                                     "models: ")
+
+
+def test_a_preset_table_is_built_by_the_preset_and_its_errors_name_the_place():
+    """A controller preset's kind: the preset reads the rest of the table."""
+    from toolbox.controllers import IMFAPC
+
+    assert from_dict({"kind": "IMFAPC", "preset": "paper", "lam": 3.0}) == IMFAPC.paper(lam=3.0)
+    with pytest.raises(ConfigurationError) as err:
+        from_dict({"kind": "MFAC", "lamda": 1.0}, where="controllers[1]")
+    assert str(err.value).startswith("controllers[1]: unknown key 'lamda' for MFAC; allowed: ")
 
 
 # ---------------------------------------------------------------------- value_from_data
