@@ -221,8 +221,8 @@ def test_the_strict_form_refuses_what_is_not_data_naming_the_place():
     cases = [
         ({"a": {1: 2}}, "config.a: the results store cannot tell a mapping with keys that are not strings apart "
                         "from another one (only string keys are data)"),
-        ([1, object()], "config[1]: the results store cannot tell a builtins.object apart from another one (it is "
-                        "not plain data)"),
+        ([1, types.SimpleNamespace()], "config[1]: the results store cannot tell a types.SimpleNamespace apart from "
+                                       "another one (it is not plain data)"),
         ({"f": _user_function}, f"config.f: the results store cannot tell the callable {__name__}._user_function "
                                 "apart from another one (declares no fingerprint)"),
     ]
@@ -401,6 +401,22 @@ def test_an_old_name_of_a_field_is_read_in_the_fields_slot_and_the_next_keys_too
         from_dict({"kind": "Relay", "old_attack": {"kind": "PaperPlant"}}, where="sc.plant")
     assert str(err.value).startswith("sc.plant.old_attack.kind: unknown attack model 'PaperPlant'; allowed attack "
                                      "models: ")
+
+
+class Counter(HistoryPlant):
+    """A user's plant that is no dataclass: it takes no keys."""
+
+    def step(self, t, y, u):
+        return u[t]
+
+
+def test_a_class_that_is_no_dataclass_is_built_without_keys(registered):
+    """Registered with its slot, it is named by kind alone; any key is unknown."""
+    registered(Counter)
+    assert type(from_dict({"kind": "Counter"})) is Counter
+    with pytest.raises(ConfigurationError) as err:
+        from_dict({"kind": "Counter", "n": 1})
+    assert str(err.value) == "config: unknown key 'n' for Counter; allowed: (none)"
 
 
 def test_a_preset_table_is_built_by_the_preset_and_its_errors_name_the_place():
