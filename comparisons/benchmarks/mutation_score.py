@@ -491,7 +491,12 @@ TARGETS: dict[str, dict] = {
     ),
     "plugins": dict(  # --import of user modules, entry points
         path="toolbox/plugins.py",
-        tests=["tests/test_serialization.py", "tests/studies/test_plugin_workers.py"],
+        tests=["tests/test_serialization.py", "tests/studies/test_plugin_workers.py", "tests/test_cli_units.py"],
+        # Both run files the work dir has no copy of (comparisons/baselines/lti.toml, examples/my_parts.py).
+        deselect=[
+            "tests/test_serialization.py::test_a_study_file_whose_function_lives_in_a_module_says_to_import_it",
+            "tests/studies/test_plugin_workers.py::test_a_study_on_imported_parts_runs_on_joblib_with_the_rows_of_serial",
+        ],
     ),
     "simulate": dict(  # the closed loop
         path="toolbox/simulate.py",
@@ -513,7 +518,18 @@ TARGETS: dict[str, dict] = {
     ),
     "cli": dict(  # the command line (in-process main())
         path="toolbox/cli.py",
-        tests=["tests/test_cli.py", "tests/test_cli_errors.py"],
+        tests=["tests/test_cli.py", "tests/test_cli_errors.py", "tests/test_cli_units.py"],
+        deselect=[
+            # A python -m toolbox subprocess imports the installed package, never the mutated copy.
+            "tests/test_cli.py::test_cli_run_study_file",
+            "tests/test_cli.py::test_cli_progress_to_a_file_is_a_plain_line_per_tenth",
+            "tests/test_cli.py::test_cli_progress_on_a_terminal_is_a_tqdm_bar",
+            "tests/test_cli_errors.py::test_ctrl_c_is_one_error_line_and_exit_130",
+            "tests/test_cli_errors.py::test_a_binary_study_file_in_a_real_process_is_one_line",
+            # The paper's reproduction (13-17 s each); test_cli_units.py checks what main() hands it and prints.
+            "tests/test_cli.py::test_reproduce_writes_both_tables_and_figures_2_to_10",
+            "tests/test_cli.py::test_cli_reproduce_prints_the_tables",
+        ],
     ),
     "plant_base": dict(  # Plant, PlantRun
         path="toolbox/plants/base.py",
