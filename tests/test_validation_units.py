@@ -2,12 +2,15 @@
 with its whole message and its ends (closed ends accepted, open ends refused), the
 defaults of its flags, check_choice and check_vector with their whole messages and the
 values they return, and the units of format_bytes. Every configuration class words its
-errors through these helpers, so a user reads exactly these texts.
+errors through these helpers, so a user reads exactly these texts. Then the errors they
+raise (toolbox/errors.py): what crosses a process boundary, a contract error's list, and
+which frames a warning is attributed past.
 """
 
 from __future__ import annotations
 
 import math
+import os
 
 import numpy as np
 import pytest
@@ -152,3 +155,78 @@ def test_check_memory_names_the_value_it_refuses(monkeypatch):
 def test_format_bytes_names_each_binary_unit(nbytes, text):
     """Each power of 1024 has its unit, spelled as the IEC prefixes are."""
     assert format_bytes(nbytes) == text
+
+
+# ------------------------------------------------------------- the errors these checks raise
+
+def test_a_parameter_error_pickles_as_its_three_parts_and_an_unpicklable_value_as_its_repr():
+    """What a worker process sends back: the name, the value (or, when the value cannot be
+    pickled, a string whose repr is the value's repr) and the allowed range."""
+    import pickle
+
+    from toolbox.errors import _Repr
+
+    err = ParameterError("lam", [1.0, 2.0], "> 0")
+    assert err.__reduce__() == (ParameterError, ("lam", [1.0, 2.0], "> 0"))
+    value = lambda y: y  # noqa: E731 - an unpicklable value
+    cls, (name, sent, allowed) = ParameterError("model.f", value, "a registered function").__reduce__()
+    assert (cls, name, allowed, type(sent)) == (ParameterError, "model.f", "a registered function", _Repr)
+    assert repr(sent) == repr(value) and str(sent) == repr(value)
+    back = pickle.loads(pickle.dumps(ParameterError("model.f", value, "a registered function")))
+    assert str(back) == f"invalid model.f={value!r}: expected a registered function"
+
+
+def test_a_contract_error_lists_every_breach_and_pickles_with_them():
+    """One line per breach under a count; the list is the error's own copy."""
+    import pickle
+
+    from toolbox.errors import ContractError
+
+    breaches = ["step returns shape (2,), expected (3,)", "start ignores ny"]
+    err = ContractError("law MyLaw", breaches)
+    breaches.append("later")
+    assert str(err) == ("law MyLaw breaks the contract in 2 place(s):\n  - step returns shape (2,), expected (3,)\n"
+                        "  - start ignores ny")
+    assert err.violations == ["step returns shape (2,), expected (3,)", "start ignores ny"] and err.part == "law MyLaw"
+    back = pickle.loads(pickle.dumps(err))
+    assert type(back) is ContractError and (back.part, back.violations, str(back)) == (err.part, err.violations,
+                                                                                      str(err))
+
+
+def _code(filename: str, name: str = "f"):
+    namespace: dict = {}
+    exec(compile(f"def {name}():\n    pass\n", filename, "exec"), namespace)
+    return namespace[name].__code__
+
+
+def test_the_frames_a_warning_skips_are_the_toolboxs_generated_inits_and_frozen_modules():
+    """A warning is attributed past the toolbox's own files (not a folder whose name only
+    starts like the package's), the ``__init__`` dataclasses generates, and Python's frozen
+    modules; a user's file and another ``<string>`` function are the user's."""
+    from toolbox import errors
+
+    package = errors._PACKAGE_DIR
+    assert errors._internal(_code(os.path.join(package, "simulate.py")))
+    assert errors._internal(_code(os.path.join(package, "plants", "base.py")))
+    assert not errors._internal(_code(package + "_extra" + os.sep + "parts.py"))
+    assert not errors._internal(_code(os.path.join(os.path.dirname(package), "my_parts.py")))
+    assert errors._internal(_code("<string>", "__init__"))
+    assert not errors._internal(_code("<string>", "step"))
+    assert errors._internal(_code("<frozen runpy>"))
+    assert not errors._internal(_code("<stdin>"))
+
+
+def test_the_source_line_lookup_is_skipped_for_loaders_that_cannot_give_it():
+    """``python -c`` (a built-in importer) and ``python -m module`` (the module's loader,
+    whose name is not ``__main__``); a loader of the module's own name, or none, is asked."""
+    import importlib.machinery
+
+    from toolbox.errors import _source_lookup_fails
+
+    assert _source_lookup_fails({"__loader__": importlib.machinery.BuiltinImporter, "__name__": "__main__"})
+    assert _source_lookup_fails({"__loader__": importlib.machinery.FrozenImporter, "__name__": "__main__"})
+    named = importlib.machinery.SourceFileLoader("my_parts", "/tmp/my_parts.py")
+    assert _source_lookup_fails({"__loader__": named, "__name__": "__main__"})
+    assert not _source_lookup_fails({"__loader__": named, "__name__": "my_parts"})
+    assert not _source_lookup_fails({"__loader__": object(), "__name__": "__main__"})
+    assert not _source_lookup_fails({"__name__": "x"})
