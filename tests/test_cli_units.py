@@ -3,7 +3,8 @@ toolbox/plugins.py): importing a user's module by name or file (once, under whic
 what a worker is told to import) and every refusal with its whole message; the command
 line's checks, its one ``error:`` line per bad input and its exit codes, the warning and
 error lines it prints, the version, and what ``run`` and ``reproduce`` hand to the study
-functions (those replaced by stand-ins that record their arguments: no study is run).
+functions (those replaced by stand-ins that record their arguments: no study is run); and
+the package's names that load on first use (toolbox/__init__.py).
 """
 
 from __future__ import annotations
@@ -411,3 +412,25 @@ def test_imports_come_before_the_file_is_read(tmp_path, capsys, stand_ins, isola
         unregister("plant", "TinyPlant")
     assert main(["run", str(study), "--out", str(isolated / "o"), "--quiet"]) == 2
     assert "unknown plant 'TinyPlant'" in _error_line(capsys)
+
+
+# ------------------------------------------------------------------ the package's lazy names
+
+def test_the_packages_lazy_names_are_the_modules_and_functions_they_stand_for():
+    """``toolbox.studies``, ``toolbox.check_plant`` / ``check_law`` and ``toolbox.compare``
+    load on first use (asked of the module's ``__getattr__`` directly: once loaded, the
+    import system sets ``toolbox.studies`` itself); any other name is an AttributeError
+    worded as Python's own."""
+    import toolbox
+    import toolbox.checks
+    import toolbox.studies.compare
+
+    assert toolbox.__getattr__("studies") is sys.modules["toolbox.studies"]
+    assert toolbox.__getattr__("check_plant") is toolbox.checks.check_plant
+    assert toolbox.__getattr__("check_law") is toolbox.checks.check_law
+    assert toolbox.__getattr__("compare") is sys.modules["toolbox.studies.compare"].compare
+    with pytest.raises(AttributeError) as err:
+        toolbox.__getattr__("check_plants")
+    assert str(err.value) == "module 'toolbox' has no attribute 'check_plants'"
+    with pytest.raises(AttributeError, match="^module 'toolbox' has no attribute 'Studies'$"):
+        toolbox.Studies  # noqa: B018 - the lookup is the test
