@@ -7,6 +7,7 @@ declared_fingerprint. Each test removes what it registers.
 from __future__ import annotations
 
 import dataclasses
+import types
 
 import pytest
 
@@ -142,6 +143,32 @@ def test_bad_slots_names_and_fingerprints_get_their_whole_message(kw, message):
     assert "TankPlant" not in kinds("plant")
 
 
+def test_objects_without_names_of_their_own_are_described_by_their_types():
+    """A callable object has no ``__name__`` to register it under, nor a ``__qualname__``
+    to describe it by; a method descriptor has no ``__module__``; an object may set its
+    ``__module__`` to None. Messages then use the type's names."""
+    assert _config_error(register, Gain()) == "register: a name must be a non-empty string, got None"
+    taken = ("register: the function kind 'cstr_rhs' is taken by toolbox.plants.process.cstr_rhs; register {} "
+             "under another name (name=...)")
+    assert _config_error(register, str.upper, name="cstr_rhs") == taken.format("builtins.str.upper")
+    gain = Gain()
+    gain.__module__ = None
+    assert _config_error(register, gain, name="cstr_rhs") == taken.format(f"{__name__}.Gain")
+
+
+def test_the_toolboxs_own_parts_are_imported_once_on_first_use(monkeypatch):
+    """The first question to the registry imports the packages that register the toolbox's
+    parts, once; later ones import nothing."""
+    imported = []
+    monkeypatch.setattr(registry, "_builtins_loaded", False)
+    monkeypatch.setattr(registry, "importlib", types.SimpleNamespace(import_module=imported.append))
+    kinds("plant")
+    assert imported == ["toolbox.network", "toolbox.plants", "toolbox.scenarios", "toolbox.controllers"]
+    name_of(PaperPlant)
+    lookup("plant", "PaperPlant", "x")
+    assert len(imported) == 4
+
+
 def test_a_class_without_a_slot_and_a_class_with_a_reserved_field_are_refused():
     """A class is callable but not a function: without a toolbox base it has no slot; a
     field named ``module`` would be read as the plain data's key."""
@@ -168,8 +195,10 @@ def test_a_fingerprint_is_kept_and_cannot_be_changed_by_registering_again(cleanu
     register(tank_rhs, fingerprint="rhs-1")
     assert declared_fingerprint(tank_rhs) == "rhs-1"
     unregister("plant", "TankPlant")
-    assert declared_fingerprint(TankPlant) is None  # unregistering forgets the fingerprint too
-    register(TankPlant, fingerprint="tank-v2")
+    assert "TankPlant" not in kinds("plant") and declared_fingerprint(TankPlant) is None
+    register(TankPlant)  # unregistering forgot the fingerprint too
+    assert declared_fingerprint(TankPlant) is None
+    register(TankPlant, fingerprint="tank-v2")  # a first fingerprint for an entry registered without one
     assert declared_fingerprint(TankPlant) == "tank-v2"
 
 
