@@ -58,6 +58,15 @@ def test_a_variant_starts_from_its_parameters_and_keywords_win():
     assert NMPC.nominal().law.model == PaperModel(switching=False)
 
 
+@pytest.mark.parametrize("name", sorted(n for n, p in kinds("controller").items() if isinstance(p, ControllerPreset)))
+def test_every_variant_method_passes_its_overrides_on(name):
+    """Each documented variant method (``MFAC.hou_5_1(...)``, ``NMPC.nominal(...)``, ...)
+    hands its keywords to the variant: the label given is the controller's."""
+    preset = kinds("controller")[name]
+    for variant in preset.variants:
+        assert getattr(preset, variant)(label=f"{name}.{variant}").label == f"{name}.{variant}"
+
+
 def test_the_keywords_are_the_laws_init_fields_then_receiver_and_label():
     """In the law's field order, the controller's two keywords last."""
     import dataclasses
@@ -149,6 +158,33 @@ def test_controller_from_mapping_builds_a_preset_a_bare_law_and_a_controller():
     assert (labelled.label, labelled.receiver) == ("m", Receiver(coding="plain"))
     built = controller_from_mapping({"kind": "Controller", "law": {"kind": "MFACLaw"}, "label": "c"})
     assert built == Controller(law=MFACLaw(), label="c")
+
+
+def test_a_controllers_kind_is_looked_up_among_controllers_first():
+    """A plant registered under a preset's name does not shadow the preset."""
+    import dataclasses
+
+    from toolbox.plants import HistoryPlant
+    from toolbox.registry import register, unregister
+
+    @dataclasses.dataclass(frozen=True)
+    class Shadow(HistoryPlant):
+        def step(self, t, y, u):
+            return u[t]
+
+    register(Shadow, name="IMFAPC")
+    try:
+        assert controller_from_mapping({"kind": "IMFAPC", "preset": "paper"}) == IMFAPC.paper()
+    finally:
+        unregister("plant", "IMFAPC")
+
+
+def test_controller_from_mapping_errors_name_the_tables_place():
+    """Inside a preset's table and a bare law's table alike."""
+    assert _config_error(controller_from_mapping, {"kind": "IMFAPC", "lamda": 1.0}, where="controllers[3]") == (
+        f"controllers[3]: unknown key 'lamda' for IMFAPC; allowed: {', '.join(sorted(IMFAPC.keywords()))}")
+    assert _config_error(controller_from_mapping, {"kind": "MFACLaw", "lamda": 1.0}, where="controllers[0]") == (
+        f"controllers[0]: unknown key 'lamda' for MFACLaw; allowed: {MFAC_KEYWORDS}")
 
 
 def test_controller_from_mapping_refusals_get_their_whole_message():
