@@ -104,6 +104,12 @@ def test_register_as_a_decorator_with_a_slot_and_a_name(cleanup):
     assert register(tank_rhs) is tank_rhs and kinds("function")["tank_rhs"] is tank_rhs
 
 
+def test_a_class_that_is_no_dataclass_is_registered_in_the_slot_given(cleanup):
+    """Only a dataclass's fields are checked against the plain data's keys."""
+    cleanup.append(("data", "Untyped"))
+    assert register(Untyped, slot="data") is Untyped and kinds("data")["Untyped"] is Untyped
+
+
 def test_a_preset_is_registered_under_its_name(cleanup):
     """A controller preset has no ``__name__``: its ``name`` is its kind, and messages
     describe it by that name."""
