@@ -453,7 +453,11 @@ TARGETS: dict[str, dict] = {
     ),
     "errors": dict(  # the error classes, warn_caller
         path="toolbox/errors.py",
-        tests=["tests/test_errors.py", "tests/controllers/mfac/test_theorem_condition.py"],
+        tests=[
+            "tests/test_errors.py",
+            "tests/controllers/mfac/test_theorem_condition.py",
+            "tests/test_validation_units.py",
+        ],
     ),
     "validation": dict(  # check_real, check_int, check_window, memory checks
         path="toolbox/validation.py",
