@@ -11,12 +11,13 @@ from __future__ import annotations
 
 import math
 import os
+import warnings
 
 import numpy as np
 import pytest
 
 import toolbox.validation as validation
-from toolbox.errors import ParameterError
+from toolbox.errors import DeprecatedNameWarning, ParameterError
 from toolbox.validation import check_choice, check_int, check_memory, check_real, check_vector, format_bytes
 
 INF = math.inf
@@ -230,3 +231,91 @@ def test_the_source_line_lookup_is_skipped_for_loaders_that_cannot_give_it():
     assert not _source_lookup_fails({"__loader__": named, "__name__": "my_parts"})
     assert not _source_lookup_fails({"__loader__": object(), "__name__": "__main__"})
     assert not _source_lookup_fails({"__name__": "x"})
+
+
+def _warned(call) -> warnings.WarningMessage:
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("default")
+        call()
+    assert len(caught) == 1
+    return caught[0]
+
+
+def test_a_warning_with_no_frame_outside_the_toolbox_is_placed_at_sys(monkeypatch):
+    """With every frame the toolbox's own (as under ``python -m toolbox``), the warning is
+    attributed to ``sys``, line 1, as warnings.warn does past the top of the stack; with
+    ``once=True`` it is entered in the shared registry."""
+    from toolbox import errors
+
+    monkeypatch.setattr(errors, "_internal", lambda code: True)
+    monkeypatch.setattr(errors, "_ONCE_REGISTRY", {})
+    w = _warned(lambda: errors.warn_caller("no user frame", UserWarning, once=True))
+    assert (str(w.message), w.category, w.filename, w.lineno) == ("no user frame", UserWarning, "sys", 1)
+    assert ("no user frame", UserWarning, 1) in errors._ONCE_REGISTRY
+    w = _warned(lambda: errors.warn_caller("no user frame either", DeprecatedNameWarning))
+    assert (w.category, w.filename, w.lineno) == (DeprecatedNameWarning, "sys", 1)
+    assert ("no user frame either", DeprecatedNameWarning, 1) not in errors._ONCE_REGISTRY
+
+
+# The tests below read the frame warn_caller is called from; under a tool that calls every
+# function of toolbox/errors.py through a wrapper of its own (mutmut 3's trampoline) that
+# wrapper is the caller, so the mutation score's selection leaves them out.
+
+def test_a_warning_is_placed_at_the_line_that_called_into_the_toolbox():
+    """Past the toolbox's frames (here BernoulliDoS's check of its old parameter name) to
+    this file and line, under this module's name (so that a filter by module matches)."""
+    from toolbox.errors import warn_caller
+    from toolbox.network import BernoulliDoS
+
+    line = _line() + 1
+    w = _warned(lambda: BernoulliDoS(success_prob=0.5))
+    assert (w.category, w.filename, w.lineno) == (DeprecatedNameWarning, __file__, line)
+    line = _line() + 1
+    w = _warned(lambda: warn_caller("direct", UserWarning))
+    assert (w.filename, w.lineno) == (__file__, line)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        warnings.filterwarnings("error", module=__name__)
+        with pytest.raises(UserWarning, match="^by module$"):
+            warn_caller("by module", UserWarning)
+
+
+def test_once_shares_one_registry_and_the_default_uses_the_callers():
+    """``once=False`` (the default) enters the warning in the calling module's registry,
+    ``once=True`` in the one shared by every caller."""
+    from toolbox import errors
+
+    registry = globals().setdefault("__warningregistry__", {})
+    with warnings.catch_warnings(record=True):
+        warnings.simplefilter("default")
+        line = _line() + 1
+        errors.warn_caller("per module", UserWarning)
+        assert ("per module", UserWarning, line) in registry
+        assert ("per module", UserWarning, line) not in errors._ONCE_REGISTRY
+        line = _line() + 1
+        errors.warn_caller("shared", UserWarning, once=True)
+        assert ("shared", UserWarning, line) in errors._ONCE_REGISTRY
+        assert ("shared", UserWarning, line) not in registry
+
+
+def test_a_warning_from_code_whose_loader_has_no_source_is_shown():
+    """``python -c`` code (its loader the built-in importer): the warning is shown, under
+    the module's name, at the line of the call."""
+    import importlib.machinery
+
+    from toolbox.errors import warn_caller
+
+    namespace = {"__name__": "__main__", "__loader__": importlib.machinery.BuiltinImporter, "warn": warn_caller}
+    exec(compile("def call():\n    warn('from -c', UserWarning)\n", "<string>", "exec"), namespace)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        warnings.filterwarnings("error", module="__main__")
+        with pytest.raises(UserWarning, match="^from -c$"):
+            namespace["call"]()
+
+
+def _line() -> int:
+    """The caller's line number."""
+    import sys
+
+    return sys._getframe(1).f_lineno

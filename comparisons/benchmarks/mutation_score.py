@@ -458,6 +458,12 @@ TARGETS: dict[str, dict] = {
             "tests/controllers/mfac/test_theorem_condition.py",
             "tests/test_validation_units.py",
         ],
+        # They read the frame warn_caller is called from: under mutmut that is its trampoline (see *Tool*).
+        deselect=[
+            "tests/test_validation_units.py::test_a_warning_is_placed_at_the_line_that_called_into_the_toolbox",
+            "tests/test_validation_units.py::test_once_shares_one_registry_and_the_default_uses_the_callers",
+            "tests/test_validation_units.py::test_a_warning_from_code_whose_loader_has_no_source_is_shown",
+        ],
     ),
     "validation": dict(  # check_real, check_int, check_window, memory checks
         path="toolbox/validation.py",
