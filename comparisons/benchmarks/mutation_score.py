@@ -434,6 +434,7 @@ TARGETS: dict[str, dict] = {
         tests=[
             "tests/studies/test_compare.py::test_toolbox_compare_loads_lazily",
             "tests/contracts/test_import_graph.py",
+            "tests/test_cli_units.py::test_the_packages_lazy_names_are_the_modules_and_functions_they_stand_for",
         ],
     ),
     "base": dict(  # Controller, Law, LawRun: the law interface, receivers, replace
