@@ -260,6 +260,30 @@ def test_run_refusals_are_one_error_line_and_exit_2(tmp_path, capsys, stand_ins,
     assert stand_ins.run.calls == []
 
 
+def test_an_output_folder_that_is_a_file_is_named_as_the_option(tmp_path, capsys, stand_ins):
+    """``--out`` of either command, and ``--store``, refused naming the option and the path."""
+    target = _write(tmp_path, "taken", "")
+    study = _write(tmp_path, "tiny.toml", STUDY)
+    assert main(["reproduce", "paper", "--out", str(target), "--quiet"]) == 2
+    assert _error_line(capsys) == f"error: --out {target}: is a file, not a folder"
+    assert main(["run", str(study), "--out", str(target), "--quiet"]) == 2
+    assert _error_line(capsys) == f"error: --out {target}: is a file, not a folder"
+    assert main(["run", str(study), "--out", str(tmp_path / "o"), "--store", str(target), "--quiet"]) == 2
+    assert _error_line(capsys) == f"error: --store {target}: is a file, not a folder"
+    assert stand_ins.run.calls == [] and stand_ins.reproduce.calls == []
+
+
+def test_a_dask_scheduler_address_is_checked_before_the_file_is_run(tmp_path, capsys, stand_ins):
+    """With ``--backend dask``, a malformed ``--scheduler`` is refused naming the address."""
+    pytest.importorskip("distributed")
+    study = _write(tmp_path, "tiny.toml", STUDY)
+    assert main(["run", str(study), "--out", str(tmp_path / "o"), "--backend", "dask", "--scheduler",
+                 "tcp://no-port-here", "--quiet"]) == 2
+    assert _error_line(capsys).startswith("error: scheduler 'tcp://no-port-here': not a scheduler address like "
+                                          "tcp://host:8786 (")
+    assert stand_ins.run.calls == []
+
+
 def test_reproduce_hands_its_options_on_and_prints_the_tables(tmp_path, capsys, stand_ins):
     """The output folder, the seed count and the figures' seed; each table under its name."""
     out = tmp_path / "paper"
@@ -325,6 +349,7 @@ def test_an_interruption_is_exit_130_with_one_line(tmp_path, capsys, monkeypatch
     (ParameterError("lam", -1.0, "> 0"), "error: invalid lam=-1.0: expected > 0"),
     (ToolboxError("first line\nsecond line"), "error: first line second line"),
     (ToolboxError(), "error: ToolboxError"),
+    (ToolboxError("two  spaces\n\tand a tab"), "error: two  spaces \tand a tab"),
     (FileNotFoundError(2, "No such file or directory", "/x/y.toml"), "error: /x/y.toml: No such file or directory"),
     (PermissionError(13, "Permission denied"), "error: Permission denied"),
     (OSError("disk on fire"), "error: disk on fire"),
