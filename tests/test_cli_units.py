@@ -134,8 +134,18 @@ def test_load_plugins_imports_under_the_same_names_and_skips_what_is_loaded(isol
     assert imported_plugins() == (("gauge", str(isolated / "gauge.py")),)
     stand_in = types.ModuleType("worker_pump")
     sys.modules["worker_pump"] = stand_in
-    load_plugins([("worker_pump", str(path))])
-    assert sys.modules["worker_pump"] is stand_in
+    _write(isolated, "valve9.py", "VALUE = 9\n")
+    load_plugins([("worker_pump", str(path)), ("valve9", None)])
+    assert sys.modules["worker_pump"] is stand_in and sys.modules["valve9"].VALUE == 9
+
+
+def test_a_bare_file_name_is_a_file_and_a_built_in_module_has_no_file(isolated):
+    """``pump_b.py`` without a folder is still the file (not module ``py`` of a package
+    ``pump_b``); a module without a file, such as ``sys``, is recorded with None."""
+    _write(isolated, "pump_b.py", "VALUE = 2\n")
+    assert import_plugin("pump_b.py").__name__ == "toolbox_plugin_pump_b"
+    assert import_plugin("sys") is sys
+    assert imported_plugins() == (("toolbox_plugin_pump_b", str((isolated / "pump_b.py").resolve())), ("sys", None))
 
 
 # --------------------------------------------------------------------------- command line
