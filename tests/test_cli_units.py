@@ -321,6 +321,113 @@ def test_the_smallest_seed_counts_and_the_first_seed_are_accepted(tmp_path, stan
     assert stand_ins.reproduce.calls[0][1]["seeds"] == 1
 
 
+#: The whole ``--help`` of each command at 100 columns, as a user reads it.
+HELP = {
+    '': '''\
+usage: python -m toolbox [-h] [--version] {reproduce,run} ...
+
+Reproduce the paper's Section 4, or run a study file of your own.
+
+  python -m toolbox reproduce paper [--out DIR] [--seeds K]
+  python -m toolbox run FILE.toml [--out DIR] [--seeds K] [--steps T] [--import MODULE]
+
+Exit codes: 0 done; 2 a bad input (one "error:" line naming it); 130 interrupted
+(Ctrl-C; finished chunks stay in the results store, and the same command resumes).
+
+positional arguments:
+  {reproduce,run}  what to do (COMMAND --help for each)
+    reproduce      reproduce a published experiment (reproduce paper --help: what it writes)
+    run            run a study file (comparisons/*/*.toml, or your own)
+
+options:
+  -h, --help       show this help message and exit
+  --version        print the version and exit
+''',
+    'reproduce': '''\
+usage: python -m toolbox reproduce [-h] {paper} ...
+
+Reproduce a published experiment.
+
+positional arguments:
+  {paper}     the experiment
+    paper     the paper's Section 4: Tables 1-2 and Figures 2-10
+
+options:
+  -h, --help  show this help message and exit
+''',
+    'reproduce paper': '''\
+usage: python -m toolbox reproduce paper [-h] [--out DIR] [--seeds K] [--seed S] [--quiet] [-v]
+
+The paper's Section 4 (Liu, Zhu, Wang, Wang, Symmetry 17(3):471, 2025): both scenarios,
+without and with disturbance, each with IMFAPC and QDDMFAPC on the attacked, quantized
+network and MFAC and MFAPC on an ideal network, over K seeds.
+
+Writes to --out:
+  table1.md, table1.csv, table1.tex   Table 1 (no disturbance): mean and 95 % interval
+                                       of every metric, the paper's own figure beside ours
+  table2.md, table2.csv, table2.tex   Table 2 (with disturbance), likewise
+  runs.csv                             one row per controller, table and seed
+  fig02.png ... fig10.png              the paper's Figures 2-10, from the realization
+                                       with seed --seed
+and prints both tables.
+
+options:
+  -h, --help     show this help message and exit
+  --out DIR      output folder (default results/paper)
+  --seeds K      Monte Carlo realizations: seeds 0 ... K-1 (default 100)
+  --seed S       seed of the realization drawn in the figures (default 0)
+  --quiet        no progress or log output
+  -v, --verbose  log progress
+''',
+    'run': '''\
+usage: python -m toolbox run [-h] [--import MODULE] [--seeds K] [--steps T] [--out DIR]
+                             [--no-figures] [--backend {serial,joblib,dask}] [--workers N]
+                             [--scheduler ADDRESS] [--store DIR] [--no-store] [--no-resume]
+                             [--quiet] [-v]
+                             FILE.toml
+
+Run a study file: scenarios x controllers x seeds (x a parameter grid), in chunks kept
+in a results store, so an interrupted study resumes where it stopped.
+
+Writes to --out: table.md, table.csv, table.tex (mean and 95 % interval per scenario and
+controller), runs.csv (one row per realization), and figures (unless --no-figures).
+
+positional arguments:
+  FILE.toml             the study file: its scenarios, controllers, seeds and grid (see
+                        comparisons/)
+
+options:
+  -h, --help            show this help message and exit
+  --import MODULE       import a module (name or .py file) that registers your own parts first;
+                        repeatable
+  --seeds K             run seeds 0 ... K-1 instead of the file's seeds
+  --steps T             set every scenario's horizon to T steps
+  --out DIR             output folder (default results/<study name>)
+  --no-figures          write tables only
+  --backend {serial,joblib,dask}
+                        where the chunks run (default serial)
+  --workers N           processes for joblib or a new Dask LocalCluster (default 2)
+  --scheduler ADDRESS   Dask scheduler of a running cluster (default: start a LocalCluster)
+  --store DIR           results store root (default <out>/store); finished chunks are reused
+  --no-store            keep nothing between runs (needed for parts that declare no fingerprint)
+  --no-resume           recompute every chunk instead of reusing the finished ones
+  --quiet               no progress or log output
+  -v, --verbose         log progress
+''',
+}
+
+
+@pytest.mark.parametrize("command", list(HELP))
+def test_the_help_of_every_command_is_the_text_a_user_reads(command, capsys, monkeypatch):
+    """Every option's help, metavar, default and choices as printed by ``--help``
+    (at a fixed width, so that the wrapping is the same everywhere)."""
+    monkeypatch.setenv("COLUMNS", "100")
+    with pytest.raises(SystemExit) as done:
+        main([*command.split(), "--help"])
+    assert done.value.code == 0
+    assert capsys.readouterr().out == HELP[command]
+
+
 def test_a_malformed_command_is_one_error_line_naming_the_help(capsys):
     """argparse's own usage block is replaced by one line ending in where the help is."""
     assert main(["frobnicate"]) == 2
