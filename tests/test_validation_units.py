@@ -257,9 +257,8 @@ def test_a_warning_with_no_frame_outside_the_toolbox_is_placed_at_sys(monkeypatc
     assert ("no user frame either", DeprecatedNameWarning, 1) not in errors._ONCE_REGISTRY
 
 
-# The tests below read the frame warn_caller is called from; under a tool that calls every
-# function of toolbox/errors.py through a wrapper of its own (mutmut 3's trampoline) that
-# wrapper is the caller, so the mutation score's selection leaves them out.
+# The tests below read the frame warn_caller is called from: this file's, through the toolbox's
+# own frames, as a user's line would be.
 
 def test_a_warning_is_placed_at_the_line_that_called_into_the_toolbox():
     """Past the toolbox's frames (here BernoulliDoS's check of its old parameter name) to
