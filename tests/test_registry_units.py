@@ -290,7 +290,8 @@ def test_resolve_function_takes_a_callable_or_a_registered_name():
     assert resolve_function("model.f", tank_rhs) is tank_rhs
     assert resolve_function("model.f", "cstr_rhs") is cstr_rhs
     message = _config_error(resolve_function, "model.f", "tank_rhs")
-    assert message.startswith("model.f.kind: unknown function 'tank_rhs'; allowed functions: cstr_measured, ")
+    functions = ", ".join(sorted(kinds("function")))
+    assert message == f"model.f.kind: unknown function 'tank_rhs'; allowed functions: {functions} ('tank_rhs' {HINT}"
     with pytest.raises(ParameterError) as err:
         resolve_function("model.f", 3.0)
     assert str(err.value) == "invalid model.f=3.0: expected a callable (or the name of a registered function)"
