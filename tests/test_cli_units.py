@@ -294,6 +294,21 @@ def test_a_dask_scheduler_address_is_checked_before_the_file_is_run(tmp_path, ca
     assert stand_ins.run.calls == []
 
 
+def test_a_dask_scheduler_is_checked_and_handed_on(tmp_path, stand_ins, monkeypatch):
+    """With ``--backend dask``, ``--scheduler`` is checked (here by a recorder in place of
+    the connection test) and handed to run_study."""
+    import toolbox.studies.backends
+
+    checked = Recorder()
+    monkeypatch.setattr(toolbox.studies.backends, "check_scheduler", checked)
+    study = _write(tmp_path, "tiny.toml", STUDY)
+    assert main(["run", str(study), "--out", str(tmp_path / "o"), "--backend", "dask", "--scheduler",
+                 "tcp://scheduler:8786", "--quiet"]) == 0
+    assert checked.calls == [(("tcp://scheduler:8786",), {})]
+    (_, kw), = stand_ins.run.calls
+    assert (kw["backend"], kw["scheduler"]) == ("dask", "tcp://scheduler:8786")
+
+
 def test_reproduce_hands_its_options_on_and_prints_the_tables(tmp_path, capsys, stand_ins):
     """The output folder, the seed count and the figures' seed; each table under its name."""
     out = tmp_path / "paper"
