@@ -197,10 +197,14 @@ def _error_line(capsys) -> str:
 
 def test_run_hands_the_file_and_the_options_to_run_study(tmp_path, capsys, stand_ins):
     """The study as loaded, the output folder, and every option as run_study names it;
-    the table, the chunk counts and the folder are printed."""
+    the table, the chunk counts, the folder and the time ``main`` took are printed."""
+    import time
+
     study = _write(tmp_path, "tiny.toml", STUDY)
     out = tmp_path / "o"
+    start = time.perf_counter()
     assert main(["run", str(study), "--out", str(out), "--quiet"]) == 0
+    elapsed = time.perf_counter() - start
     (args, kw), = stand_ins.run.calls
     assert args[0].name == "tiny" and len(args[0].seeds) == 3 and args[1] == out and out.is_dir()
     assert kw == dict(figures=True, backend="serial", workers=None, scheduler=None, store=None, resume=True,
@@ -209,6 +213,7 @@ def test_run_hands_the_file_and_the_options_to_run_study(tmp_path, capsys, stand
     assert printed.startswith("\ntiny: mean ± 95 % interval over 3 seeds\n\n| controller | MAE |\n|---|---|\n"
                               "| MFAC | 1.0 ± 0.1 |\n\nchunks: 2 computed, 1 reused (no store)\n")
     assert printed.splitlines()[-1].startswith(f"wrote {out}/ in ") and printed.endswith(" s\n")
+    assert 0.0 <= float(printed.splitlines()[-1].split(" in ")[1].removesuffix(" s")) <= elapsed + 0.05
 
 
 def test_run_passes_each_option_on(tmp_path, capsys, stand_ins, monkeypatch):
