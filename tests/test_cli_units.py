@@ -456,6 +456,9 @@ def test_a_malformed_command_is_one_error_line_naming_the_help(capsys):
     assert main([]) == 2
     assert _error_line(capsys) == ("error: the following arguments are required: command; see python -m toolbox "
                                    "--help")
+    assert main(["reproduce"]) == 2
+    assert _error_line(capsys) == ("error: the following arguments are required: target; see python -m toolbox "
+                                   "reproduce --help")
 
 
 def test_the_version_names_the_distribution(capsys):
@@ -537,6 +540,24 @@ def test_warnings_are_one_line_each_naming_their_place_or_the_study_file(tmp_pat
     assert warnings.showwarning is shown and cli._source is None
     assert main(["run", str(study), "--out", str(tmp_path / "o"), "--quiet"]) == 0
     assert capsys.readouterr().err == ""
+
+
+def test_a_users_filter_still_hides_other_warnings(tmp_path, capsys, monkeypatch):
+    """The command line shows an old parameter name's warning, and nothing a filter of the
+    user's hides."""
+    import toolbox.studies
+
+    def warns(*args, **kw):
+        warnings.warn_explicit("hidden", UserWarning, "/home/u/parts.py", 3)
+        warnings.warn_explicit("old name", DeprecatedNameWarning, "/home/u/parts.py", 4)
+        return types.SimpleNamespace(display=pd.DataFrame({"a": [1]}), computed=0, reused=0, store=None)
+
+    monkeypatch.setattr(toolbox.studies, "run_study", warns)
+    study = _write(tmp_path, "tiny.toml", STUDY)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        assert main(["run", str(study), "--out", str(tmp_path / "o")]) == 0
+    assert capsys.readouterr().err == "warning: old name (/home/u/parts.py:4)\n"
 
 
 def test_a_warning_outside_a_study_file_names_no_file(capsys):
