@@ -435,6 +435,7 @@ TARGETS: dict[str, dict] = {
         tests=[
             "tests/studies/test_compare.py::test_toolbox_compare_loads_lazily",
             "tests/contracts/test_import_graph.py",
+            "tests/test_cli_units.py::test_the_packages_lazy_names_are_the_modules_and_functions_they_stand_for",
         ],
     ),
     "base": dict(  # Controller, Law, LawRun: the law interface, receivers, replace
@@ -447,15 +448,33 @@ TARGETS: dict[str, dict] = {
             "tests/controllers/test_presets.py",
             "tests/controllers/test_controllers.py",
             "tests/test_serialization.py",
+            "tests/controllers/test_presets_units.py",
         ],
+        # Runs comparisons/baselines/lti.toml, a file the work dir has no copy of (toolbox/ and tests/ only).
+        deselect=["tests/test_serialization.py::test_a_study_file_whose_function_lives_in_a_module_says_to_import_it"],
     ),
     "errors": dict(  # the error classes, warn_caller
         path="toolbox/errors.py",
-        tests=["tests/test_errors.py", "tests/controllers/mfac/test_theorem_condition.py"],
+        tests=[
+            "tests/test_errors.py",
+            "tests/controllers/mfac/test_theorem_condition.py",
+            "tests/test_validation_units.py",
+        ],
+        # They read the frame warn_caller is called from: under mutmut that is its trampoline (see *Tool*).
+        deselect=[
+            "tests/test_validation_units.py::test_a_warning_is_placed_at_the_line_that_called_into_the_toolbox",
+            "tests/test_validation_units.py::test_once_shares_one_registry_and_the_default_uses_the_callers",
+            "tests/test_validation_units.py::test_a_warning_from_code_whose_loader_has_no_source_is_shown",
+        ],
     ),
     "validation": dict(  # check_real, check_int, check_window, memory checks
         path="toolbox/validation.py",
-        tests=["tests/test_validation.py", "tests/test_errors.py", "tests/controllers/test_law_validation.py"],
+        tests=[
+            "tests/test_validation.py",
+            "tests/test_errors.py",
+            "tests/controllers/test_law_validation.py",
+            "tests/test_validation_units.py",
+        ],
     ),
     "random": dict(  # seeds and per-realization streams
         path="toolbox/random.py",
@@ -467,15 +486,29 @@ TARGETS: dict[str, dict] = {
     ),
     "registry": dict(  # kinds by name, registered functions
         path="toolbox/registry.py",
-        tests=["tests/test_serialization.py", "tests/controllers/test_presets.py", "tests/test_fingerprint.py"],
+        tests=[
+            "tests/test_serialization.py",
+            "tests/controllers/test_presets.py",
+            "tests/test_fingerprint.py",
+            "tests/test_registry_units.py",
+        ],
+        # Runs comparisons/baselines/lti.toml, a file the work dir has no copy of (toolbox/ and tests/ only).
+        deselect=["tests/test_serialization.py::test_a_study_file_whose_function_lives_in_a_module_says_to_import_it"],
     ),
     "serialization": dict(  # to_dict / from_dict, TOML forms
         path="toolbox/serialization.py",
-        tests=["tests/test_serialization.py", "tests/test_fingerprint.py"],
+        tests=["tests/test_serialization.py", "tests/test_fingerprint.py", "tests/test_serialization_units.py"],
+        # Runs comparisons/baselines/lti.toml, a file the work dir has no copy of (toolbox/ and tests/ only).
+        deselect=["tests/test_serialization.py::test_a_study_file_whose_function_lives_in_a_module_says_to_import_it"],
     ),
     "plugins": dict(  # --import of user modules, entry points
         path="toolbox/plugins.py",
-        tests=["tests/test_serialization.py", "tests/studies/test_plugin_workers.py"],
+        tests=["tests/test_serialization.py", "tests/studies/test_plugin_workers.py", "tests/test_cli_units.py"],
+        # Both run files the work dir has no copy of (comparisons/baselines/lti.toml, examples/my_parts.py).
+        deselect=[
+            "tests/test_serialization.py::test_a_study_file_whose_function_lives_in_a_module_says_to_import_it",
+            "tests/studies/test_plugin_workers.py::test_a_study_on_imported_parts_runs_on_joblib_with_the_rows_of_serial",
+        ],
     ),
     "simulate": dict(  # the closed loop
         path="toolbox/simulate.py",
@@ -497,7 +530,18 @@ TARGETS: dict[str, dict] = {
     ),
     "cli": dict(  # the command line (in-process main())
         path="toolbox/cli.py",
-        tests=["tests/test_cli.py", "tests/test_cli_errors.py"],
+        tests=["tests/test_cli.py", "tests/test_cli_errors.py", "tests/test_cli_units.py"],
+        deselect=[
+            # A python -m toolbox subprocess imports the installed package, never the mutated copy.
+            "tests/test_cli.py::test_cli_run_study_file",
+            "tests/test_cli.py::test_cli_progress_to_a_file_is_a_plain_line_per_tenth",
+            "tests/test_cli.py::test_cli_progress_on_a_terminal_is_a_tqdm_bar",
+            "tests/test_cli_errors.py::test_ctrl_c_is_one_error_line_and_exit_130",
+            "tests/test_cli_errors.py::test_a_binary_study_file_in_a_real_process_is_one_line",
+            # The paper's reproduction (13-17 s each); test_cli_units.py checks what main() hands it and prints.
+            "tests/test_cli.py::test_reproduce_writes_both_tables_and_figures_2_to_10",
+            "tests/test_cli.py::test_cli_reproduce_prints_the_tables",
+        ],
     ),
     "plant_base": dict(  # Plant, PlantRun
         path="toolbox/plants/base.py",
