@@ -402,7 +402,8 @@ TARGETS: dict[str, dict] = {
     ),
     "tables": dict(  # mean ± half-width tables, Markdown / LaTeX
         path="toolbox/studies/tables.py",
-        tests=["tests/studies/test_tables.py", "tests/studies/test_summary.py", "tests/studies/test_compare.py"],
+        tests=["tests/studies/test_tables.py", "tests/studies/test_tables_units.py", "tests/studies/test_summary.py",
+               "tests/studies/test_compare.py"],
     ),
     "fingerprint": dict(  # the configuration's hash
         path="toolbox/fingerprint.py",
