@@ -407,19 +407,19 @@ TARGETS: dict[str, dict] = {
     ),
     "fingerprint": dict(  # the configuration's hash
         path="toolbox/fingerprint.py",
-        tests=["tests/test_fingerprint.py", "tests/test_results_io.py"],
+        tests=["tests/test_fingerprint.py", "tests/test_fingerprint_units.py", "tests/test_results_io.py"],
     ),
     "checks": dict(  # the contract checks of user laws and plants
         path="toolbox/checks.py",
-        tests=["tests/test_checks.py"],
+        tests=["tests/test_checks.py", "tests/test_checks_units.py"],
     ),
     "export": dict(  # Results / Comparison to xarray, pandas, python-control
         path="toolbox/export.py",
-        tests=["tests/test_results_export.py"],
+        tests=["tests/test_results_export.py", "tests/test_export_units.py"],
     ),
     "progress": dict(  # progress bars and log lines
         path="toolbox/progress.py",
-        tests=["tests/test_progress.py"],
+        tests=["tests/test_progress.py", "tests/test_progress_units.py"],
     ),
     "iosys": dict(  # laws as python-control NonlinearIOSystems
         path="toolbox/controllers/iosys.py",
