@@ -427,7 +427,7 @@ TARGETS: dict[str, dict] = {
     ),
     "plotting": dict(  # figures of results and comparisons
         path="toolbox/plotting.py",
-        tests=["tests/test_plotting.py"],
+        tests=["tests/test_plotting.py", "tests/test_plotting_units.py"],
     ),
     # ---- the rest of the package (see MUTATION.md for which of these are measured) ------
     "package": dict(  # toolbox/__init__.py: the lazy toolbox.compare
