@@ -423,7 +423,7 @@ TARGETS: dict[str, dict] = {
     ),
     "iosys": dict(  # laws as python-control NonlinearIOSystems
         path="toolbox/controllers/iosys.py",
-        tests=["tests/controllers/test_iosys.py"],
+        tests=["tests/controllers/test_iosys.py", "tests/controllers/test_iosys_units.py"],
     ),
     "plotting": dict(  # figures of results and comparisons
         path="toolbox/plotting.py",
