@@ -242,3 +242,21 @@ def test_a_comparison_refuses_a_signal_of_other_shapes():
     with pytest.raises(ConfigurationError) as err:
         comparison_to_xarray({"a": _siso(rec=np.zeros((B, T1))), "b": _siso(rec=np.zeros((B, T1, 2)))})
     assert str(err.value) == "signal 'rec' has different shapes across the controllers"
+
+
+def test_the_response_rows_are_floats_even_for_the_arrival_flags():
+    """python-control keeps the dtype it is handed: the rows are converted to floats first."""
+    r = _siso().response(1, outputs=("h",), inputs=("h", "u"))
+    assert r.outputs.dtype == np.float64 and r.inputs.dtype == np.float64
+    assert np.ravel(r.outputs).tolist() == [1.0, 0.0, 1.0, 0.0] and r.inputs[0].tolist() == [1.0, 0.0, 1.0, 0.0]
+
+
+def test_seeds_of_any_integer_type_become_int64_and_labels_objects():
+    """A result built with 32-bit seeds exports 64-bit ones (the coordinate and the table's
+    column); a comparison's controller labels are Python strings (an object coordinate)."""
+    res = _siso(seeds=np.array([5, 7], dtype=np.uint32))
+    assert res.seeds.dtype == np.uint32
+    assert results_to_xarray(res)["seed"].dtype == np.int64
+    assert res.to_dataframe()["seed"].dtype == np.int64
+    ds = comparison_to_xarray({"first": res, "second": res})
+    assert ds["controller"].dtype == object and ds["seed"].dtype == np.int64
