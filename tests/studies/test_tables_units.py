@@ -62,16 +62,16 @@ def test_interval_table_shows_every_summarized_metric_by_default():
 
 
 FRAME = pd.DataFrame({"controller": ["IMFAPC", "PID_1"], "mae": ["0.50 ± 0.01", math.nan],
-                      "grid point": [(1, 2), "x"]})
+                      "grid point": [[1, 2], "x"]})
 
 
 def test_markdown_text_line_by_line():
     """The whole Markdown text: header, separator, one line per row (no index), an empty cell for
-    NaN, a cell that holds a tuple printed as it is, a blank line before the notes, a final newline."""
+    NaN, a cell that holds a list printed as it is (not taken for missing values), a blank line before the notes, a final newline."""
     assert to_markdown(FRAME) == (
         "| controller | mae | grid point |\n"
         "|---|---|---|\n"
-        "| IMFAPC | 0.50 ± 0.01 | (1, 2) |\n"
+        "| IMFAPC | 0.50 ± 0.01 | [1, 2] |\n"
         "| PID_1 |  | x |\n")
     assert to_markdown(FRAME.iloc[:1, :1], notes=("† one note", "another")) == (
         "| controller |\n|---|\n| IMFAPC |\n\n† one note\nanother\n")
@@ -80,7 +80,7 @@ def test_markdown_text_line_by_line():
 def test_latex_text_line_by_line():
     """The whole booktabs text: the table and tabular environments, one ``l`` column per column,
     the rules, the escaped caption, header and cells (``±`` as ``$\\pm$``, ``_`` escaped), an
-    empty cell for NaN, no index column, the notes in small type, a final newline."""
+    empty cell for NaN, a list as it prints, no index column, the notes in small type, a final newline."""
     assert to_latex(FRAME, caption="MAE & 95 % CI", notes=("† note_1",)) == "\n".join([
         r"\begin{table}[ht]",
         r"\centering",
@@ -89,7 +89,7 @@ def test_latex_text_line_by_line():
         r"\toprule",
         r"controller & mae & grid point \\",
         r"\midrule",
-        r"IMFAPC & 0.50 $\pm$ 0.01 & (1, 2) \\",
+        r"IMFAPC & 0.50 $\pm$ 0.01 & [1, 2] \\",
         r"PID\_1 &  & x \\",
         r"\bottomrule",
         r"\end{tabular}",
@@ -121,14 +121,14 @@ def ascii_locale():
 def test_write_tables_writes_each_format_into_a_new_nested_folder(tmp_path, ascii_locale):
     """``out_dir`` is created with its parents; ``stem.md`` is the caption, a blank line and the
     Markdown table; ``stem.tex`` is the LaTeX table with the caption; both are UTF-8 whatever the
-    locale (``±`` cannot be written in ASCII); ``stem.csv`` is the numeric summary without an index."""
+    locale (``±`` and ``†`` cannot be written in ASCII); ``stem.csv`` is the numeric summary without an index."""
     summary = pd.DataFrame({"controller": ["a"], "mae_mean": [0.5], "mae_ci": [0.01]})
     display = interval_table(summary, ("controller",), ["mae"])
     out = tmp_path / "new" / "tables"
-    paths = write_tables(summary, display, out, "t", caption="MAE", notes=("a note",))
+    paths = write_tables(summary, display, out, "t", caption="MAE", notes=("† a note",))
     assert paths == {"md": out / "t.md", "csv": out / "t.csv", "tex": out / "t.tex"}
-    assert paths["md"].read_text(encoding="utf-8") == "MAE\n\n" + to_markdown(display, ("a note",))
-    assert paths["tex"].read_text(encoding="utf-8") == to_latex(display, "MAE", ("a note",))
+    assert paths["md"].read_text(encoding="utf-8") == "MAE\n\n" + to_markdown(display, ("† a note",))
+    assert paths["tex"].read_text(encoding="utf-8") == to_latex(display, "MAE", ("† a note",))
     assert paths["csv"].read_text(encoding="utf-8") == "controller,mae_mean,mae_ci\na,0.5,0.01\n"
 
 
