@@ -260,3 +260,11 @@ def test_seeds_of_any_integer_type_become_int64_and_labels_objects():
     assert res.to_dataframe()["seed"].dtype == np.int64
     ds = comparison_to_xarray({"first": res, "second": res})
     assert ds["controller"].dtype == object and ds["seed"].dtype == np.int64
+
+
+def test_a_missing_complex_record_is_filled_with_nan_and_stays_complex():
+    """The fill is NaN promoted with the record's own type (at least float): a complex record of
+    one controller keeps its imaginary part, the other controller's entries are NaN."""
+    ds = comparison_to_xarray({"a": _siso(z=np.full((B, T1), 1.0 + 2.0j)), "b": _siso()})
+    assert ds["z"].dtype == np.complex128
+    assert ds["z"].values[0, 0, 0] == 1.0 + 2.0j and np.isnan(ds["z"].values[1]).all()

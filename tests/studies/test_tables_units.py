@@ -67,7 +67,8 @@ FRAME = pd.DataFrame({"controller": ["IMFAPC", "PID_1"], "mae": ["0.50 ± 0.01",
 
 def test_markdown_text_line_by_line():
     """The whole Markdown text: header, separator, one line per row (no index), an empty cell for
-    NaN, a cell that holds a list printed as it is (not taken for missing values), a blank line before the notes, a final newline."""
+    NaN, a cell that holds a list printed as it is (not taken for missing values), a blank line
+    before the notes, a final newline."""
     assert to_markdown(FRAME) == (
         "| controller | mae | grid point |\n"
         "|---|---|---|\n"
