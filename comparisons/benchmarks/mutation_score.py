@@ -412,6 +412,9 @@ TARGETS: dict[str, dict] = {
     "checks": dict(  # the contract checks of user laws and plants
         path="toolbox/checks.py",
         tests=["tests/test_checks.py", "tests/test_checks_units.py"],
+        # Every shipped law through the check (DeePC, NMPC, the QP: a minute per mutant); the
+        # checks' logic is test_checks_units.py's, on parts written for it.
+        deselect=["tests/test_checks.py::test_the_shipped_laws_keep_the_contract"],
     ),
     "export": dict(  # Results / Comparison to xarray, pandas, python-control
         path="toolbox/export.py",
@@ -424,10 +427,20 @@ TARGETS: dict[str, dict] = {
     "iosys": dict(  # laws as python-control NonlinearIOSystems
         path="toolbox/controllers/iosys.py",
         tests=["tests/controllers/test_iosys.py", "tests/controllers/test_iosys_units.py"],
+        # The interconnect closed loops of every law (two minutes per mutant under load); the
+        # system's pieces are test_iosys_units.py's, the rest of test_iosys.py stays.
+        deselect=["tests/controllers/test_iosys.py::test_interconnect_equals_simulate_to_round_off",
+                  "tests/controllers/test_iosys.py::test_on_a_sinusoid_too",
+                  "tests/controllers/test_iosys.py::test_the_optimizer_laws_too"],
     ),
     "plotting": dict(  # figures of results and comparisons
         path="toolbox/plotting.py",
         tests=["tests/test_plotting.py", "tests/test_plotting_units.py"],
+        # The ten simulated controllers of test_plotting.py's fixture (NMPC, DeePC); the same paths
+        # on hand-made results: test_plotting_units.py.
+        deselect=["tests/test_plotting.py::test_each_result_knows_its_family",
+                  "tests/test_plotting.py::test_many_controllers_are_drawn_one_panel_per_family",
+                  "tests/test_plotting.py::test_a_diverging_line_is_marked_off_scale_and_does_not_set_the_axis"],
     ),
     # ---- the rest of the package (see MUTATION.md for which of these are measured) ------
     "package": dict(  # toolbox/__init__.py: the lazy toolbox.compare
