@@ -270,3 +270,127 @@ def test_a_law_whose_rows_mix_is_named_and_passes_within_a_tolerance():
 
 def test_what_is_no_law_is_named():
     assert _violations(toolbox.check_law, 3.5) == ["is a float, not a toolbox.controllers.Law"]
+
+
+class _Recorder(LawRun):
+    """Keeps a copy of everything each step is handed (and the channels it was started with)."""
+
+    def __init__(self, log, batch, steps, channels, axis=False):
+        self.log, self.batch, self.steps = log, batch, steps
+        self.log.append(("start", batch, steps, channels))
+        self.channel_axis = axis
+
+    def step(self, t, y_hat, dy_hat, u, y_star, arrived=None):
+        self.log.append((t, y_hat.copy(), dy_hat.copy(), u.copy(), y_star.copy(), arrived.copy()))
+        return np.zeros(y_hat.shape[1:-1] + u.shape[-1:] if self.channel_axis else u.shape[1:])
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class _Recording(Law):
+    log: list = dataclasses.field(default_factory=list, compare=False)
+    axis: bool = False
+    refuse: tuple = ()
+
+    def check_channels(self, ny, nu):
+        if (ny, nu) in self.refuse:
+            raise ValueError(f"not {ny} x {nu}")
+
+    def start(self, batch, steps, **channels):
+        return _Recorder(self.log, batch, steps, channels, self.axis)
+
+
+def test_the_trial_signals_are_reproducible_and_as_documented():
+    """y_hat uniform in [-1, 1) from the check's own seed (the same in every check), dy_hat its
+    increments from 0, arrivals drawn next (about 80 %), y* a square wave of period 10 starting
+    with five steps at +1; the future blanked at NaN, u filled with the law's past results."""
+    from toolbox.checks import _SEED
+
+    law = _Recording()
+    toolbox.check_law(law, steps=12)
+    start, *steps = law.log[:12]
+    assert start == ("start", 3, 12, {})
+    t, y_hat, dy_hat, u, y_star, arrived = steps[-1]
+    assert t == 12
+    rng = np.random.default_rng(_SEED)
+    expected = rng.uniform(-1.0, 1.0, (13, 3))
+    np.testing.assert_array_equal(y_hat, expected)  # nothing after t = 12 to blank
+    np.testing.assert_array_equal(dy_hat, np.diff(expected, axis=0, prepend=0.0))
+    np.testing.assert_array_equal(arrived, rng.random((13, 3)) < 0.8)
+    assert 0.5 < arrived.mean() < 1.0 and y_hat.min() < -0.5 and y_hat.max() > 0.5
+    assert y_star.tolist() == [1.0] * 5 + [-1.0] * 5 + [1.0] * 5
+    assert u.shape == (14, 3) and (u[:12] == 0).all() and np.isnan(u[12:]).all()
+    t, y_hat, *_ = steps[0]
+    assert t == 2 and np.isnan(y_hat[3:]).all() and not np.isnan(y_hat[:3]).any()
+    again = _Recording()
+    toolbox.check_law(again, steps=12)
+    np.testing.assert_array_equal(again.log[11][1], law.log[11][1])
+
+
+def test_a_law_with_channels_is_started_and_driven_with_them():
+    """``start(batch, steps, ny=, nu=)``; y_hat and arrivals per output, u per input, and the
+    reference of channel c is (c + 1) times the wave."""
+    law = _Recording()
+    toolbox.check_law(law, ny=2, nu=3, steps=10)
+    assert law.log[0] == ("start", 3, 10, {"ny": 2, "nu": 3})
+    t, y_hat, dy_hat, u, y_star, arrived = law.log[-1]
+    assert y_hat.shape == (11, 1, 2) and dy_hat.shape == (11, 1, 2) and arrived.shape == (11, 1, 2)
+    assert u.shape == (12, 1, 3) and y_star.shape == (13, 2)
+    wave = [1.0] * 5 + [-1.0] * 5 + [1.0] * 3
+    assert y_star[:, 0].tolist() == wave and y_star[:, 1].tolist() == [2 * w for w in wave]
+
+
+@pytest.mark.parametrize("channels", [(2, 1), (1, 2)])
+def test_a_law_that_refuses_the_channels_asked_for_is_named(channels):
+    law = _Recording(refuse=(channels,))
+    ny, nu = channels
+    assert _violations(toolbox.check_law, law, ny=ny, nu=nu) == [
+        f"check_channels({ny}, {nu}) refused the channels: not {ny} x {nu}"]
+
+
+def test_a_channel_axis_law_gets_a_last_axis_of_one():
+    law = _Recording(axis=True)
+    toolbox.check_law(law, steps=4)
+    t, y_hat, dy_hat, u, y_star, arrived = law.log[-1]
+    assert y_hat.shape == (5, 1, 1) and u.shape == (6, 1, 1) and y_star.shape == (7, 1) and arrived.shape == (5, 1, 1)
+
+
+class _Plain:
+    """A run that is no LawRun: a step and nothing else (no signals method)."""
+
+    def step(self, t, y_hat, dy_hat, u, y_star, arrived):
+        return np.zeros(u.shape[1])
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class _PlainLaw(Law):
+    mode: str = "ok"
+
+    def start(self, batch, steps):
+        if self.mode == "five":
+            run = _Plain()
+            run.step = lambda t, y_hat, dy_hat, u, y_star: np.zeros(u.shape[1])
+            return run
+        if self.mode == "float":
+            run = _Plain()
+            run.step = lambda t, y_hat, dy_hat, u, y_star, arrived: 0.5
+            return run
+        return _Plain()
+
+
+def test_a_run_without_signals_passes_and_the_old_step_and_a_wrong_shape_are_named():
+    """No ``signals`` method: no records to check; a five-argument step and a float result get
+    their sentences (a wrong shape does not say the law may read the future)."""
+    toolbox.check_law(_PlainLaw())
+    assert _violations(toolbox.check_law, _PlainLaw(mode="five")) == [
+        "_Plain.step takes no 'arrived' argument: the contract is step(t, y_hat, dy_hat, u, y_star, arrived)"]
+    assert _violations(toolbox.check_law, _PlainLaw(mode="float")) == [
+        "step(2, ...) for the batch returned shape float: expected (3,)"]
+
+
+def test_a_step_whose_signature_cannot_be_read_is_taken_to_accept_the_arrivals():
+    """A builtin without a signature (``max`` here) cannot be inspected: assume it takes them."""
+    from toolbox.checks import _takes_arrivals
+
+    assert _takes_arrivals(max) is True
+    assert _takes_arrivals(lambda t, y_hat, dy_hat, u, y_star: None) is False
+    assert _takes_arrivals(lambda t, y_hat, dy_hat, u, y_star, arrived=None: None) is True
