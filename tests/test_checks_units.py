@@ -394,3 +394,91 @@ def test_a_step_whose_signature_cannot_be_read_is_taken_to_accept_the_arrivals()
     assert _takes_arrivals(max) is True
     assert _takes_arrivals(lambda t, y_hat, dy_hat, u, y_star: None) is False
     assert _takes_arrivals(lambda t, y_hat, dy_hat, u, y_star, arrived=None: None) is True
+
+
+class _SeeingRun(PlantRun):
+    """Records the first-step argument of ``initial_output`` and every step's histories."""
+
+    def __init__(self, log, y0, ny=1, gain=0.0):
+        self.log, self.y0, self.ny, self.gain = log, y0, ny, gain
+
+    def initial_output(self, t):
+        self.log.append(("initial", t))
+        return self.y0
+
+    def step(self, t, y, u):
+        self.log.append((t, y.copy(), u.copy()))
+        out = 0.5 * y[t] + (u[t] if self.ny == 1 else u[t][:, :1])
+        return out + self.gain * (out.sum(axis=0) - out)  # gain != 0: a row depends on the others
+
+
+class _SeeingPlant(Plant):
+    def __init__(self, y0=0.25, ny=1, gain=0.0):
+        self.log, self.y0, self._ny, self.gain = [], y0, ny, gain
+
+    @property
+    def ny(self):
+        return self._ny
+
+    def start(self, batch):
+        return _SeeingRun(self.log, self.y0, self._ny, self.gain)
+
+
+def test_the_trial_inputs_and_the_initial_rows_of_a_plant_check():
+    """Inputs uniform in [-amplitude, amplitude) from the check's seed, 0 at t = 0 and 1;
+    ``initial_output(1)`` fills rows 0 and 1 of y, the rows after are the plant's own."""
+    from toolbox.checks import _SEED
+
+    plant = _SeeingPlant(y0=0.25)
+    toolbox.check_plant(plant, amplitude=2.0)
+    assert plant.log[0] == ("initial", 1)
+    t, y, u = plant.log[1]
+    assert t == 1 and y[:2].tolist() == [[0.25] * 3] * 2 and (y[2:] == 0).all()
+    expected = np.random.default_rng(_SEED).uniform(-2.0, 2.0, (14, 3))
+    expected[:2] = 0.0
+    t, y, u = plant.log[12]
+    assert t == 12
+    np.testing.assert_array_equal(u, expected)
+    assert u[2:].min() < -1.0 and u[2:].max() > 1.0
+
+
+def test_an_initial_output_that_is_no_number_is_named():
+    """``None`` reads as NaN: a named breach, not a crash."""
+    assert _violations(toolbox.check_plant, _SeeingPlant(y0=None)) == [
+        "initial_output(1) for the batch is array(nan): expected a finite scalar or shape (3,)"]
+
+
+def test_a_plant_with_channels_may_give_one_initial_output_per_channel():
+    toolbox.check_plant(_SeeingPlant(y0=np.array([0.25, -0.5]), ny=2))
+    assert _violations(toolbox.check_plant, _SeeingPlant(y0=np.zeros(3), ny=2)) == [
+        "initial_output(1) for the batch is array([0., 0., 0.]): expected a finite scalar or shape (3, 2)"]
+
+
+def test_rows_are_compared_only_when_nothing_else_broke():
+    """A plant with a bad sample time whose rows also mix is named for the sample time alone."""
+    assert _violations(toolbox.check_plant, _Plant(mode="mixer", dt=0.0)) == [
+        "sample_time is 0.0: expected a finite number > 0"]
+
+
+def test_the_tolerance_is_relative_only():
+    """Rows that differ by about 1e-12 (relative and absolute) fail ``rtol=1e-15``: no absolute
+    tolerance lets a small difference through."""
+    plant = _SeeingPlant(y0=0.0, gain=1e-12)
+    (says,) = _violations(toolbox.check_plant, plant, rtol=1e-15)
+    assert says.startswith("realization 0 gets other outputs in a batch of 3 than alone")
+    toolbox.check_plant(_SeeingPlant(y0=0.0, gain=1e-12), rtol=1e-6)
+
+
+class _IntRun(LawRun):
+    def step(self, t, y_hat, dy_hat, u, y_star, arrived=None):
+        return np.zeros(u.shape[1], dtype=np.int64)
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class _IntLaw(Law):
+    def start(self, batch, steps):
+        return _IntRun()
+
+
+def test_integer_results_are_real_numbers():
+    toolbox.check_law(_IntLaw())
