@@ -104,6 +104,7 @@ def test_the_state_vector_layout_and_labels():
     assert sys.state_labels == ["k", "u(k-2)", "u(k-1)", "y_hat(k-2)", "y_hat(k-1)", "dy_hat(k-2)", "dy_hat(k-1)",
                                 "z", "count", "inner.w[0]", "inner.w[1]", "on"]
     assert sys.input_labels == ["y", "y_star[0]", "y_star[1]", "y_star[2]"]
+    assert sys.label == "gain"
     wide, runs = _system(lookback=3, horizon=0)
     assert wide.W == 3 and runs == [(1, 3)] and wide.input_labels == ["y", "y_star[0]"]
     assert wide.state_labels[1:4] == ["u(k-3)", "u(k-2)", "u(k-1)"]
@@ -164,6 +165,7 @@ def test_one_step_of_the_law_by_hand():
     assert u_hist.tolist() == [0.5, 1.0, 0.0, 0.0]
     assert y_star.tolist() == [0.0, 0.0, 7.0, 4.0, 0.0]
     assert arrived.tolist() == [False, True, True]
+    assert sys.arrived.dtype == bool and sys.arrived.shape == (3, 1)  # what the run was handed
     nxt = sys.update(2, x, inputs)
     assert nxt.tolist() == [3.0, 1.0, 6.0, 2.0, 3.5, 2.0, 1.5, 3.0, 4.0, 2.5, 3.5, 1.0]
     assert sys.run.calls == 1  # the update found the output's step in the cache
@@ -240,3 +242,11 @@ def test_the_system_has_the_labels_the_time_base_and_the_name():
     assert io.name == "ctrl" and io.dt == 0.5 and io.ninputs == 4 and io.noutputs == 1 and io.nstates == 12
     assert io.input_labels == sys.input_labels and io.output_labels == ["u"] and io.state_labels == sys.state_labels
     assert sys.system(True, "t").dt is True and sys.system(2, "i").dt == 2
+
+
+def test_an_update_at_a_step_not_evaluated_before_takes_the_laws_step():
+    """The update computes the law's step itself when no output call came first (nothing cached)."""
+    sys, _ = _system(first_step=2, horizon=1)
+    x = np.array([2.0, 0.5, 1.0, 0.0, 2.0, 0.0, 2.0, 1.0, 3.0, 1.5, 2.5, 1.0])
+    nxt = sys.update(2, x, np.array([3.5, 7.0, 4.0]))
+    assert nxt.tolist() == [3.0, 1.0, 6.0, 2.0, 3.5, 2.0, 1.5, 3.0, 4.0, 2.5, 3.5, 1.0] and sys.run.calls == 1
