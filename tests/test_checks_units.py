@@ -482,3 +482,19 @@ class _IntLaw(Law):
 
 def test_integer_results_are_real_numbers():
     toolbox.check_law(_IntLaw())
+
+
+class _ThreeRun(LawRun):
+    def step(self, t, y_hat, dy_hat, u, y_star, arrived=None):
+        return np.zeros(3)  # right for the trial batch of three only
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class _ThreeLaw(Law):
+    def start(self, batch, steps):
+        return _ThreeRun()
+
+
+def test_a_law_right_only_for_the_batch_size_is_named_for_each_realization_alone():
+    assert _violations(toolbox.check_law, _ThreeLaw()) == [
+        f"step(2, ...) for realization {b} alone returned shape (3,): expected (1,)" for b in range(3)]
