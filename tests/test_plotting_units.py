@@ -57,11 +57,13 @@ def test_the_family_comes_from_the_module_of_the_laws_kind(monkeypatch):
     fakes = {name: type(name, (), {"__module__": module}) for name, module in [
         ("M", "toolbox.controllers.mfac.compact"), ("N", "toolbox.controllers.nmpc.law"),
         ("D", "toolbox.controllers.deepc.law"), ("C", "toolbox.controllers.classic.pid"),
-        ("O", "toolbox.controllers.operating_point"), ("U", "mine.laws"), ("P", "toolbox.plants.mfac")]}
+        ("O", "toolbox.controllers.operating_point"), ("U", "mine.laws"), ("P", "toolbox.plants.mfac"),
+        ("F", "toolbox.controllers.mfac"), ("S", "mine.controllers")]}
     monkeypatch.setattr(toolbox.registry, "kinds", lambda slot: fakes if slot == "law" else {})
     families = {kind: family_of(_result(kind=kind)) for kind in [*fakes, "missing"]}
     assert families == {"M": "MFAC family", "N": "model-based (NMPC)", "D": "DeePC", "C": "classic (PID, LQI)",
-                        "O": "other", "U": "other", "P": "other", "missing": "other"}
+                        "O": "other", "U": "other", "P": "other", "F": "MFAC family", "S": "other",
+                        "missing": "other"}
     res = _result()
     for meta in ({}, {"controller": None}, {"controller": {"law": None}}, {"controller": {}}):
         res.metadata = meta
@@ -101,6 +103,7 @@ def test_one_realizations_signals_outputs_on_top_others_below():
     assert [t.get_text() for t in top.get_legend().get_texts()] == ["y*", "output y"]
     assert u_ax.get_lines()[0].get_ydata().tolist() == (-np.arange(T1)).tolist()
     assert u_ax.get_lines()[0].get_linewidth() == 1.0 and u_ax.get_legend() is None
+    assert u_ax.get_lines()[0].get_xdata().tolist() == (0.5 * np.arange(T1)).tolist()
     flags = h_ax.get_lines()[0]
     assert flags.get_drawstyle() == "steps-post" and flags.get_linewidth() == 0.8
     assert flags.get_ydata().tolist() == [1, 1, 1, 0, 1, 1]
@@ -137,14 +140,17 @@ def test_a_record_of_its_own_is_labelled_by_its_name_and_channels_by_index():
 
 
 def test_a_comparison_plots_each_controller_with_its_style_and_the_reference():
-    runs = [_result("A"), _result("B", y=np.full((2, T1), 2.0))]
+    runs = [_result("A", dt=0.5), _result("B", y=np.full((2, T1), 2.0), y_star=np.full(T1, 3.0), dt=0.5)]
     fig = plot_signal_comparison(runs, "error", realization=1, title="errors", reference=True, ylabel="e")
     (ax,) = fig.axes
-    assert _lines(ax) == [("y*", [1.0] * T1), ("A", (1.0 - np.arange(T1) - 10.0).tolist()), ("B", [-1.0] * T1)]
-    first, second = ax.get_lines()[1:]
+    # the reference is the first result's
+    assert _lines(ax) == [("y*", [1.0] * T1), ("A", (1.0 - np.arange(T1) - 10.0).tolist()), ("B", [1.0] * T1)]
+    reference, first, second = ax.get_lines()
+    assert to_hex(reference.get_color()) == "#000000" and reference.get_linewidth() == 1.0
+    assert reference.get_xdata().tolist() == (0.5 * np.arange(T1)).tolist()
     assert to_hex(first.get_color()) == "#1f77b4" and to_hex(second.get_color()) == "#ff7f0e"
-    assert first.get_linewidth() == 0.9 and ax.get_lines()[0].get_linestyle() == "--"
-    assert ax.get_ylabel() == "e" and ax.get_xlabel() == "time step t" and ax.get_title(loc="left") == ""
+    assert first.get_linewidth() == 0.9 and reference.get_linestyle() == "--"
+    assert ax.get_ylabel() == "e" and ax.get_xlabel() == "time t (plant time unit)" and ax.get_title(loc="left") == ""
     assert fig._suptitle.get_text() == "errors" and list(fig.get_size_inches()) == [7.5, 3.2]
     plain = plot_signal_comparison(runs, "u")
     assert plain._suptitle is None and [label for label, _ in _lines(plain.axes[0])] == ["A", "B"]
@@ -245,3 +251,14 @@ def test_save_figure_makes_the_folders_and_writes_at_the_resolution(tmp_path):
     assert (width, height) == (75, 30)
     default = save_figure(fig, str(tmp_path / "g.png"))
     assert int.from_bytes(default.read_bytes()[16:20], "big") == 975  # 7.5 in at 130 dpi
+
+
+def test_each_channels_panel_has_its_own_robust_scale():
+    """Channel 0's peaks 1, 2, 2, 7 mark the last line off scale there; channel 1's lines (all
+    at 10) decide nothing about channel 0, and are not marked."""
+    runs = [_result(f"c{i}", y=np.stack([np.full((2, T1), p0), np.full((2, T1), 10.0)], axis=-1),
+                    y_star=np.ones((T1, 2))) for i, p0 in enumerate((1.0, 2.0, -2.0, 7.0))]
+    first, second = plot_signal_comparison(runs, "y").axes
+    assert [label for label, _ in _lines(first)] == ["c0", "c1", "c2", "c3 (off scale)"]
+    assert first.get_ylim()[1] == 6.0
+    assert [label for label, _ in _lines(second)] == ["c0", "c1", "c2", "c3"]
