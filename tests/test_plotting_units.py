@@ -149,6 +149,7 @@ def test_a_comparison_plots_each_controller_with_its_style_and_the_reference():
     assert to_hex(reference.get_color()) == "#000000" and reference.get_linewidth() == 1.0
     assert reference.get_xdata().tolist() == (0.5 * np.arange(T1)).tolist()
     assert to_hex(first.get_color()) == "#1f77b4" and to_hex(second.get_color()) == "#ff7f0e"
+    assert first.get_xdata().tolist() == (0.5 * np.arange(T1)).tolist()
     assert first.get_linewidth() == 0.9 and reference.get_linestyle() == "--"
     assert ax.get_ylabel() == "e" and ax.get_xlabel() == "time t (plant time unit)" and ax.get_title(loc="left") == ""
     assert fig._suptitle.get_text() == "errors" and list(fig.get_size_inches()) == [7.5, 3.2]
@@ -188,9 +189,11 @@ def test_a_diverging_line_is_marked_and_the_axis_kept_to_three_times_the_median_
     assert ax.get_ylim() == (-6.0, 6.0)
 
 
-@pytest.mark.parametrize("peaks", [(1.0, 2.0, 3.0), (0.0, 0.0, 5.0), (np.nan, np.nan, np.nan)])
+@pytest.mark.parametrize("peaks", [(1.0, 2.0, 3.0), (1.0, 1.0, 3.0), (0.0, 0.0, 5.0), (np.nan, np.nan, np.nan),
+                                   (np.inf, -np.inf, np.inf)])
 def test_without_a_line_past_the_scale_the_axis_is_matplotlibs(peaks):
-    """No line beyond 3 × the median peak, a median peak of 0, or no finite value: no cut, no mark."""
+    """No line beyond 3 × the median peak (one exactly at it: matplotlib's margin stays), a
+    median peak of 0, or no finite peak: no cut, no mark."""
     runs = [_result(f"c{i}", y=np.full((2, T1), peak)) for i, peak in enumerate(peaks)]
     (ax,) = plot_signal_comparison(runs, "y").axes
     assert [label for label, _ in _lines(ax)] == ["c0", "c1", "c2"]
@@ -202,9 +205,37 @@ def test_without_a_line_past_the_scale_the_axis_is_matplotlibs(peaks):
 
 
 def test_a_line_at_exactly_the_scale_is_on_scale():
-    runs = [_result(f"c{i}", y=np.full((2, T1), peak)) for i, peak in enumerate((1.0, 2.0, 2.0, 6.0))]
+    """Peaks 1, 2, 2, 6, 100: the scale is 6; the line at 6 is on it, the one at 100 off it."""
+    runs = [_result(f"c{i}", y=np.full((2, T1), peak)) for i, peak in enumerate((1.0, 2.0, 2.0, 6.0, 100.0))]
     (ax,) = plot_signal_comparison(runs, "y").axes
-    assert [label for label, _ in _lines(ax)][-1] == "c3"
+    assert [label for label, _ in _lines(ax)][-2:] == ["c3", "c4 (off scale)"]
+
+
+def test_small_lines_are_marked_by_their_own_peaks():
+    """Peaks 0.1, 0.2, 0.2, 0.7: the scale is 0.6 and only the last line is past it."""
+    runs = [_result(f"c{i}", y=np.full((2, T1), peak)) for i, peak in enumerate((0.1, 0.2, -0.2, 0.7))]
+    (ax,) = plot_signal_comparison(runs, "y").axes
+    assert [label for label, _ in _lines(ax)] == ["c0", "c1", "c2", "c3 (off scale)"]
+    assert ax.get_ylim()[1] == pytest.approx(0.6)
+
+
+def test_a_line_of_nan_only_counts_as_a_peak_of_zero():
+    """Two runs that recorded NaN only, and peaks 1 and 10: the median peak is 0.5, the scale 1.5."""
+    runs = [_result(f"c{i}", y=np.full((2, T1), peak)) for i, peak in enumerate((np.nan, np.nan, 1.0, 10.0))]
+    (ax,) = plot_signal_comparison(runs, "y").axes
+    assert [label for label, _ in _lines(ax)] == ["c0", "c1", "c2", "c3 (off scale)"]
+    assert ax.get_ylim()[1] == pytest.approx(1.5)
+
+
+def test_a_record_of_its_own_is_the_comparisons_label_and_family_titles_are_medium(monkeypatch):
+    runs = [_result("A", rec=np.ones((2, T1))), _result("B", rec=np.zeros((2, T1)))]
+    assert plot_signal_comparison(runs, "rec").axes[0].get_ylabel() == "rec"
+    fakes = {"M": type("M", (), {"__module__": "toolbox.controllers.mfac.x"})}
+    monkeypatch.setattr(toolbox.registry, "kinds", lambda slot: fakes)
+    (ax,) = plot_signal_comparison([_result(f"c{i}", kind="M") for i in range(9)], "y").axes
+    title = ax._left_title
+    assert title.get_text() == "MFAC family"
+    assert title.get_fontsize() == matplotlib.font_manager.FontProperties(size="medium").get_size()
 
 
 def test_the_arrival_timeline_by_value():
