@@ -6,6 +6,8 @@ hand (no simulation).
 
 from __future__ import annotations
 
+import warnings
+
 import matplotlib
 import numpy as np
 import pytest
@@ -222,7 +224,9 @@ def test_small_lines_are_marked_by_their_own_peaks():
 def test_a_line_of_nan_only_counts_as_a_peak_of_zero():
     """Two runs that recorded NaN only, and peaks 1 and 10: the median peak is 0.5, the scale 1.5."""
     runs = [_result(f"c{i}", y=np.full((2, T1), peak)) for i, peak in enumerate((np.nan, np.nan, 1.0, 10.0))]
-    (ax,) = plot_signal_comparison(runs, "y").axes
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no "All-NaN slice" warning from the peaks of the NaN lines
+        (ax,) = plot_signal_comparison(runs, "y").axes
     assert [label for label, _ in _lines(ax)] == ["c0", "c1", "c2", "c3 (off scale)"]
     assert ax.get_ylim()[1] == pytest.approx(1.5)
 
