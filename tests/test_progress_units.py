@@ -166,3 +166,26 @@ def test_the_bar_is_tqdm_on_the_standard_error_of_the_start(clock, monkeypatch):
     assert fake.kw == dict(total=8, initial=3, desc="b", unit="chunk", file=out)
     assert fake.updates == [1, 2] and fake.closed == 1 and bar.done == 6
     assert out.getvalue() == ""
+
+
+def test_work_past_a_total_already_reached_writes_no_second_last_line(clock):
+    out = clock()
+    with Progress(4, "lines", desc="p", unit="chunk") as bar:
+        bar.update(4)
+        bar.update(1)
+    assert out.getvalue().splitlines() == ["p: 100 % (4/4 chunks, 1.2 s)"]
+
+
+def test_work_counted_by_the_caller_gets_the_last_line_at_the_close_once(clock):
+    """``done`` set directly (work finished another way): ``close`` writes the 100 % line, once."""
+    out = clock()
+    bar = Progress(10, "lines", desc="d", unit="step")
+    bar.update(3)
+    bar.done = 10
+    bar.close()
+    bar.close()
+    assert out.getvalue().splitlines() == ["d:  30 % (3/10 steps, 1.2 s)", "d: 100 % (10/10 steps, 2.5 s)"]
+    bar = Progress(10, "lines", desc="e", unit="step")
+    bar.done = 9
+    bar.close()  # not all done: no last line
+    assert out.getvalue().splitlines()[2:] == []
