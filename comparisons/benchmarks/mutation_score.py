@@ -293,11 +293,14 @@ TARGETS: dict[str, dict] = {
     # continuous-time models and the state terms (issue 21): their own test files first
     "nmpc_collocation": dict(  # orthogonal collocation of an ODE over one sample
         path="toolbox/controllers/nmpc/collocation.py",
-        tests=["tests/controllers/nmpc/test_nmpc_collocation.py"],
+        tests=[
+            "tests/controllers/nmpc/test_nmpc_collocation.py",
+            "tests/controllers/nmpc/test_nmpc_collocation_units.py",
+        ],
     ),
     "nmpc_states": dict(  # per-state values of the state terms (bounds, weights, scaling)
         path="toolbox/controllers/nmpc/states.py",
-        tests=["tests/controllers/nmpc/test_nmpc_state_terms.py"],
+        tests=["tests/controllers/nmpc/test_nmpc_state_terms.py", "tests/controllers/nmpc/test_nmpc_states_units.py"],
     ),
     "nmpc_do_mpc_example": dict(  # do-mpc's CSTR example in the toolbox, the full-state plant
         path="toolbox/controllers/nmpc/do_mpc_example.py",
@@ -590,7 +593,7 @@ TARGETS: dict[str, dict] = {
     ),
     "operating_point": dict(  # a law in deviation variables on a plant's absolute signals
         path="toolbox/controllers/operating_point.py",
-        tests=["tests/controllers/test_operating_point.py"],
+        tests=["tests/controllers/test_operating_point.py", "tests/controllers/test_operating_point_units.py"],
     ),
     "realization": dict(  # transfer-function matrices as state space
         path="toolbox/plants/realization.py",
