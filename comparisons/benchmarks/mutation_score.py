@@ -254,13 +254,21 @@ TARGETS: dict[str, dict] = {
         deselect=[QP_CLOSED_LOOP],
         # No sample: all 527 mutants take about 9 min of one core (the first run took a 10 % sample).
     ),
-    "qp_dense": dict(  # the constrained step's exact per-realization path (not measured yet)
+    "qp_dense": dict(  # the constrained step's exact per-realization path
         path="toolbox/controllers/mfac/qp_dense.py",
+        # Not test_qp.py: the dense path is the default, so each of its closed loops reaches every mutant
+        # (about 30 s per mutant under load); the QPs by hand and against the enumeration stand for them.
         tests=[
             "tests/controllers/mfac/test_qp_dense.py",
-            "tests/controllers/mfac/test_qp.py",
+            "tests/controllers/mfac/test_qp_dense_units.py",
         ],
-        deselect=[QP_CLOSED_LOOP],
+        # 4 and 22 s: the enumeration of 3^8 and 3^6 working sets for 60 realizations (the other three
+        # shapes, 2 s in all, stay), and the longer of the two loops against the cvxpy step.
+        deselect=[
+            "tests/controllers/mfac/test_qp_dense.py::test_the_dense_step_is_the_exact_minimiser[4-2-2-2]",
+            "tests/controllers/mfac/test_qp_dense.py::test_the_dense_step_is_the_exact_minimiser[5-3-1-1]",
+            "tests/controllers/mfac/test_qp_dense.py::test_the_dense_step_matches_the_cvxpy_step_on_a_closed_loops_qps[1]",
+        ],
     ),
     # NMPC: every NMPC test file (together about 15 s; the IPOPT paper runs are fast since
     # the SQP rewrite), the user-model tests, the DeePC-against-NMPC equivalence and the
@@ -296,6 +304,13 @@ TARGETS: dict[str, dict] = {
         tests=[
             "tests/controllers/nmpc/test_nmpc_collocation.py",
             "tests/controllers/nmpc/test_nmpc_collocation_units.py",
+        ],
+        # 5-7 s each under load: the CSTR collocated against an adaptive integration over 20 samples at three
+        # element counts or degrees (the order of the scheme); the coefficients' exactness on polynomials, the
+        # equations by hand and NMPC on the collocated CSTR stay.
+        deselect=[
+            "tests/controllers/nmpc/test_nmpc_collocation.py::test_the_collocated_cstr_converges_at_the_schemes_order",
+            "tests/controllers/nmpc/test_nmpc_collocation.py::test_a_higher_degree_is_more_accurate",
         ],
     ),
     "nmpc_states": dict(  # per-state values of the state terms (bounds, weights, scaling)
@@ -371,7 +386,8 @@ TARGETS: dict[str, dict] = {
     ),
     "nmpc_dense": dict(  # NMPC with a linear model as one condensed QP
         path="toolbox/controllers/nmpc/dense.py",
-        tests=["tests/controllers/nmpc/test_nmpc_dense.py"] + NMPC_TESTS,
+        tests=["tests/controllers/nmpc/test_nmpc_dense.py", "tests/controllers/nmpc/test_nmpc_dense_units.py"]
+        + NMPC_TESTS,
     ),
     "rowwise": dict(  # sums in a fixed order, row by row
         path="toolbox/rowwise.py",
