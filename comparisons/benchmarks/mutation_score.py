@@ -319,7 +319,10 @@ TARGETS: dict[str, dict] = {
     ),
     "nmpc_do_mpc_example": dict(  # do-mpc's CSTR example in the toolbox, the full-state plant
         path="toolbox/controllers/nmpc/do_mpc_example.py",
-        tests=["tests/controllers/nmpc/test_nmpc_state_feedback.py"],
+        tests=[
+            "tests/controllers/nmpc/test_nmpc_state_feedback.py",
+            "tests/controllers/nmpc/test_nmpc_do_mpc_example_units.py",
+        ],
     ),
     # ---- the modules added after issue 11 (issue 22 §4) ------------------------------
     "mfac_forms": dict(  # partial- and full-form MFAC (PFDL / FFDL): pseudo-gradient estimator, law
