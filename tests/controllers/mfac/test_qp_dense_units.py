@@ -196,3 +196,28 @@ def test_two_inputs_with_several_moves_check_each_inputs_cumulative_row():
     qp._daqp.calls.clear()
     qp.solve(np.eye(4)[None], 2.0 * z[None], np.array([[0.5, 0.4]]), np.array([0]))  # 0.4 = 0.8 - 0.4: kept
     assert qp._daqp.calls == []
+
+
+class _Clock:
+    """A clock that reads the given times in turn (the module's ``time.perf_counter``)."""
+
+    def __init__(self, *readings):
+        self.readings = list(readings)
+
+    def perf_counter(self):
+        return self.readings.pop(0)
+
+
+def test_each_solved_row_records_its_share_of_the_batch_and_its_own_daqp_call(monkeypatch):
+    """Clock readings 100 and 104 around the batch's work, shared by its two rows (2 s each), then 200 and
+    203 around realization 0's DAQP call: its time is 2 + 3 = 5, the other's 2."""
+    import toolbox.controllers.mfac.qp_dense as qp_dense
+
+    monkeypatch.setattr(qp_dense, "time", _Clock(100.0, 104.0, 200.0, 203.0))
+    qp, (_, _, iterations, times) = _identity_case([[1.2, 0.0], [0.0, 0.0]], [0.0, 0.0])
+    np.testing.assert_array_equal(iterations, [3, 0])
+    np.testing.assert_array_equal(times, [5.0, 2.0])
+    monkeypatch.setattr(qp_dense, "time", _Clock(10.0, 16.0))  # one variable: the share only, no DAQP call
+    times = _qp(batch=3, N=1, Nu=1).solve(np.ones((3, 1, 1)), np.zeros((3, 1)), np.zeros(3), np.array([0, 2]))[3]
+    np.testing.assert_array_equal(times[[0, 2]], [3.0, 3.0])
+    assert np.isnan(times[1])
