@@ -201,3 +201,36 @@ def test_at_operating_point_keeps_the_receiver_and_the_label_unless_given():
     with pytest.raises(ParameterError) as info:
         at_operating_point(ctrl.law, 0.0, 0.0)
     assert str(info.value) == f"invalid controller={ctrl.law!r}: expected a toolbox.controllers.Controller"
+
+
+def test_started_without_channels_it_is_a_single_channel_run():
+    """``start(batch, steps)`` (how the loop starts a law on a single-channel plant) is ny = nu = 1: the
+    inner law is started with one output and one input, and the histories have no channel axis."""
+    run = OperatingPointLaw(law=_Recording(), y_op=1.0, u_op=2.0).start(2, 4)
+    assert (run.inner.ny, run.inner.nu) == (1, 1)
+    assert run._y.shape == (5, 2) and run._u.shape == (6, 2)
+
+
+class _DuckRun:
+    """A run that is not a LawRun: no ``channel_axis`` attribute (the loop reads it as False)."""
+
+    def __init__(self):
+        self.calls = []
+
+    def step(self, t, y_hat, dy_hat, u, y_star, arrived=None):
+        self.calls.append(y_hat.shape)
+        return np.zeros(y_hat.shape[1])
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class _Duck(Law):
+    def start(self, batch, steps):
+        return _DuckRun()
+
+
+def test_an_inner_run_without_a_channel_axis_attribute_is_single_channel():
+    run = OperatingPointLaw(law=_Duck(), y_op=1.0, u_op=0.5).start(3, 4)
+    assert run.channel_axis is False
+    out = run.step(1, np.ones((5, 3)), None, np.ones((6, 3)), np.zeros(8))
+    assert run.inner.calls == [(5, 3)]
+    np.testing.assert_array_equal(out, [0.5, 0.5, 0.5])
