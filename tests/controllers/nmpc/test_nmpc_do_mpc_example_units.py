@@ -95,6 +95,7 @@ def test_the_example_runs_steps_plus_two_from_step_two_on_an_ideal_network():
     assert scenario.plant.substeps == 3 and scenario.plant.ny == 4 and scenario.plant.output is ode_full_state
     assert scenario.network.attack.__class__.__name__ == "NoAttack" and scenario.network.quantizer is None
     assert controller.label == "NMPC (do-mpc's CSTR)"
+    np.testing.assert_array_equal(scenario.reference.values(5), np.zeros((5, 4)))  # one zero per state
     law = controller.law
     for name, value in DO_MPC_CSTR.items():
         if name == "x_soft_max":  # {state index: bound}: the other states unbounded
