@@ -63,7 +63,7 @@ def test_a_trajectory_of_other_shapes_is_refused_with_both_shapes(x, u):
 def test_the_trajectory_starts_at_the_first_step_and_holds_one_state_more_than_inputs():
     """Results of K + 3 = 6 rows (the example runs steps + 2 and has the state after the last): x is
     rows 2 ... 5 of realization 0, u rows 2 ... 4."""
-    y = np.arange(2 * 6 * 4, dtype=float).reshape(2, 6, 4)
+    y = np.arange(2 * 6 * 4).reshape(2, 6, 4)
     u = np.arange(2 * 6 * 2).reshape(2, 6, 2)
     x_got, u_got = trajectory(types.SimpleNamespace(y=y, u=u))
     np.testing.assert_array_equal(x_got, y[0, 2:])
@@ -73,6 +73,7 @@ def test_the_trajectory_starts_at_the_first_step_and_holds_one_state_more_than_i
 
 def test_the_full_state_output_is_the_state():
     assert ode_full_state([1.0, 2.0, 3.0], None, np) == [1.0, 2.0, 3.0]
+    assert ode_full_state((1.0, 2.0), None, np) == [1.0, 2.0]
     assert ode_full_state(np.array([4.0]), None, np) == 4.0  # one state: a number, as an output function's
 
 
@@ -105,6 +106,11 @@ def test_the_example_runs_steps_plus_two_from_step_two_on_an_ideal_network():
     assert isinstance(model, StateSpaceModel) and model.state_feedback is True
     assert (model.collocation, model.collocation_degree, model.collocation_elements) == ("radau", 2, 1)
     assert (model.dt, model.nx, model.n_outputs, model.n_inputs) == (scenario.plant.dt, 4, 4, 2)
+
+
+def test_by_default_the_example_is_do_mpcs_50_steps_on_a_plant_of_10_rk4_substeps():
+    scenario, _ = do_mpc_cstr()
+    assert (scenario.steps, scenario.plant.substeps) == (52, 10)
 
 
 def test_the_example_takes_overrides_and_a_model_of_its_own():
