@@ -23,16 +23,16 @@ from toolbox.controllers.nmpc.statespace import StateSpaceModel
 from toolbox.errors import ParameterError
 from toolbox.plants import CSTR, ODEPlant
 
-#: Two steps: C_b = 0.5, 0.7 at the stages, 0.8 at the end; T_R 141 (1 above the soft bound) at stage 0,
+#: Two steps: C_b = 0.5, 0.9 at the stages, 0.8 at the end; T_R 141 (1 above the soft bound) at stage 0,
 #: 139 at stage 1 and 150 at the end (the end's T_R is not penalized).
-X = np.array([[0.8, 0.5, 141.0, 130.0], [0.7, 0.7, 139.0, 130.0], [0.6, 0.8, 150.0, 130.0]])
+X = np.array([[0.8, 0.5, 141.0, 130.0], [0.7, 0.9, 139.0, 130.0], [0.6, 0.8, 150.0, 130.0]])
 U = np.array([[10.0, -2000.0], [30.0, -2000.0]])
 
 
 def test_the_objective_is_do_mpcs_sum_worked_by_hand():
     """Δu / (100, 2000) = (0.1, -1), (0.2, 0): move costs 0.1 * 0.01 + 1e-3 * 1 = 0.002 and 0.1 * 0.04 = 0.004;
-    stages (0.5 - 0.6)^2 + 0.002 + 100 * 1 and (0.7 - 0.6)^2 + 0.004; terminal (0.8 - 0.6)^2."""
-    want = (0.01 + 0.002 + 100.0) + (0.01 + 0.004) + 0.04
+    stages (0.5 - 0.6)^2 + 0.002 + 100 * 1 and (0.9 - 0.6)^2 + 0.004; terminal (0.8 - 0.6)^2."""
+    want = (0.01 + 0.002 + 100.0) + (0.09 + 0.004) + 0.04
     assert closed_loop_cost(X, U) == pytest.approx(want, rel=1e-14)
     assert type(closed_loop_cost(X, U)) is float
 
@@ -40,7 +40,7 @@ def test_the_objective_is_do_mpcs_sum_worked_by_hand():
 def test_the_first_move_is_taken_from_the_input_before():
     """u_before = (5, -1000): the first move is (5, -1000) / (100, 2000) = (0.05, -0.5), costing
     0.1 * 0.0025 + 1e-3 * 0.25 = 0.0005."""
-    want = (0.01 + 0.0005 + 100.0) + (0.01 + 0.004) + 0.04
+    want = (0.01 + 0.0005 + 100.0) + (0.09 + 0.004) + 0.04
     assert closed_loop_cost(X, U, u_before=(5.0, -1000.0)) == pytest.approx(want, rel=1e-14)
     assert closed_loop_cost(X.tolist(), U.tolist(), [0, 0]) == pytest.approx(closed_loop_cost(X, U), rel=1e-15)
 
