@@ -104,6 +104,8 @@ def test_rows_already_shifted_are_not_read_again():
 
 
 def test_the_reference_is_shifted_once_per_array_and_again_for_another_array():
+    """The loop hands the same reference array every step: it is shifted once and kept; a different array is
+    shifted anew."""
     run, inner = _run(OperatingPointLaw(law=_Recording(), y_op=1.0, u_op=0.0), batch=1)
     y_hat, u = np.zeros((7, 1)), np.zeros((8, 1))
     ref = np.full(10, 3.0)
@@ -132,6 +134,8 @@ def test_several_channels_are_shifted_channel_by_channel_and_a_number_is_every_c
 
 
 def test_an_inner_run_with_the_channel_axis_gets_channel_last_histories_with_one_channel():
+    """A run that asks for the channel axis gets (rows, B, 1) histories and returns (B, 1) even with one
+    channel; one without it gets (rows, B)."""
     run, inner = _run(OperatingPointLaw(law=_Recording(channel_axis=True), y_op=2.0, u_op=1.0), batch=2, steps=3)
     assert run.channel_axis is True
     assert run._y.shape == (4, 2, 1) and run._u.shape == (5, 2, 1)
@@ -145,6 +149,7 @@ def test_an_inner_run_with_the_channel_axis_gets_channel_last_histories_with_one
 
 @pytest.mark.parametrize("value, want", [(4, (4.0,)), ((1, 2.5), (1.0, 2.5)), (np.array([[1.0], [2.0]]), (1.0, 2.0))])
 def test_the_point_is_stored_as_a_tuple_of_floats(value, want):
+    """A number, a sequence or an array becomes a flat tuple of Python floats (what check_channels counts)."""
     law = OperatingPointLaw(law=_Recording(), y_op=value, u_op=value)
     assert law.y_op == want and law.u_op == want
     assert all(type(v) is float for v in law.y_op + law.u_op)
@@ -159,12 +164,15 @@ def test_the_point_is_stored_as_a_tuple_of_floats(value, want):
     ("u_op", np.inf, "a finite number or one finite number per channel"),
 ])
 def test_a_bad_point_gets_its_whole_message(name, value, allowed):
+    """Non-numbers, a ragged or empty point and non-finite values are refused, naming the field and the
+    value."""
     with pytest.raises(ParameterError) as info:
         OperatingPointLaw(law=_Recording(), **{name: value})
     assert str(info.value) == f"invalid {name}={value!r}: expected {allowed}"
 
 
 def test_a_non_law_gets_its_whole_message():
+    """The wrapped object must be a Law: a name string is refused with the whole message."""
     with pytest.raises(ParameterError) as info:
         OperatingPointLaw(law="LQI")
     assert str(info.value) == "invalid law='LQI': expected a toolbox.controllers.Law (the law in deviation variables)"
@@ -176,6 +184,8 @@ def test_a_non_law_gets_its_whole_message():
     (dict(u_op=(1.0, 2.0)), 1, 1, "invalid u_op=(1.0, 2.0): expected one number, or one per input (1)"),
 ])
 def test_a_point_of_another_length_than_the_channels_is_refused_at_the_start(kw, ny, nu, message):
+    """At the start of a run a point must have one entry or one per channel: the message gives the channels'
+    count."""
     law = OperatingPointLaw(law=_Recording(), **kw)
     with pytest.raises(ParameterError) as info:
         law.start(1, 5, ny=ny, nu=nu)
@@ -183,6 +193,8 @@ def test_a_point_of_another_length_than_the_channels_is_refused_at_the_start(kw,
 
 
 def test_the_channels_are_checked_by_the_inner_law_first_and_the_horizon_is_its():
+    """The inner law's own check runs before the point's (its error comes first), and the wrapper reads as many
+    reference values as the inner law."""
     law = OperatingPointLaw(law=_Recording(refuse=True, reads=7), y_op=(1.0, 2.0, 3.0))
     assert law.horizon == 7
     with pytest.raises(ParameterError, match="inner channels"):
@@ -191,6 +203,8 @@ def test_the_channels_are_checked_by_the_inner_law_first_and_the_horizon_is_its(
 
 
 def test_at_operating_point_keeps_the_receiver_and_the_label_unless_given():
+    """The controller keeps its receiver and label (unless one is given) and its law is wrapped; a non-
+    controller is refused with the whole message."""
     receiver = Receiver(compensation="zero", coding="plain")
     ctrl = Controller(law=_Recording(), receiver=receiver, label="mine")
     shifted = at_operating_point(ctrl, 1.0, (2.0, 3.0))
@@ -229,6 +243,8 @@ class _Duck(Law):
 
 
 def test_an_inner_run_without_a_channel_axis_attribute_is_single_channel():
+    """A run written without LawRun's ``channel_axis`` is taken as single-channel: (rows, B) histories, (B,)
+    input."""
     run = OperatingPointLaw(law=_Duck(), y_op=1.0, u_op=0.5).start(3, 4)
     assert run.channel_axis is False
     out = run.step(1, np.ones((5, 3)), None, np.ones((6, 3)), np.zeros(8))

@@ -36,6 +36,7 @@ class _RecordingDAQP:
 
 
 def test_output_bounds_are_refused_with_the_whole_message():
+    """Output bounds belong to the cvxpy path: the dense one refuses them at construction, saying so."""
     bounds = channel_bounds(-1.0, 1.0, 0.5, -INF, 2.0, 1, 1)
     with pytest.raises(ValueError) as info:
         DenseConstrainedQP(1, 2, 1, 1.0, bounds)
@@ -60,6 +61,8 @@ def test_the_cumulative_rows_are_those_of_moves_one_on_of_the_inputs_bounded_on_
 
 
 def test_unbounded_inputs_have_no_rows_and_the_settings_override_daqps_defaults():
+    """Inputs free on both sides give no cumulative row; ``settings`` replace DAQP_DEFAULTS' entries and keep
+    the rest."""
     qp = _qp(Nu=3, u_min=-INF, u_max=INF, settings={"iter_limit": 5})
     assert qp.A.shape == (0, 3)
     assert qp.settings == DAQP_DEFAULTS | {"iter_limit": 5}
@@ -67,6 +70,8 @@ def test_unbounded_inputs_have_no_rows_and_the_settings_override_daqps_defaults(
 
 
 def test_no_rows_to_solve_leave_everything_unsolved():
+    """An empty ``rows`` returns at once: NaN moves and times, NOT_SOLVED, -1 iterations, in the documented
+    dtypes."""
     qp = _qp(batch=2)
     du, status, iterations, times = qp.solve(np.ones((2, 2, 2)), np.ones((2, 2)), np.zeros(2), np.array([], int))
     assert np.isnan(du).all() and du.shape == (2, 2)
@@ -157,6 +162,8 @@ def test_a_move_breaking_one_bound_goes_to_daqp_with_the_whole_problem(E, u_prev
                                         (-2, SolverStatus.NUMERICAL_ERROR), (0, SolverStatus.OTHER),
                                         (-99, SolverStatus.OTHER)])
 def test_a_daqp_failure_leaves_nan_and_its_status(flag, want):
+    """A DAQP flag <= 0 leaves the move NaN (the run falls back) with DAQP_STATUS's status, OTHER for a flag it
+    does not list, 0 included; the other realization is unaffected."""
     qp = _qp(batch=2)
     qp._daqp = _RecordingDAQP([9.0, 9.0], flag=flag, iterations=11)
     G = np.broadcast_to(np.eye(2), (2, 2, 2)).copy()

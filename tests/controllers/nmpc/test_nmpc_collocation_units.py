@@ -21,6 +21,7 @@ def test_the_default_scheme_is_do_mpcs_and_counts_its_lifted_states():
 
 
 def test_the_limits_are_closed_and_the_fields_stored_as_ints():
+    """Degree 1 and 9, 1 and 100 elements are accepted (closed limits); numpy integers are stored as ints."""
     for degree, elements in [(1, 1), (9, 100)]:
         c = Collocation(degree=np.int64(degree), elements=np.int64(elements))
         assert (c.degree, c.elements) == (degree, elements)
@@ -35,6 +36,7 @@ def test_the_limits_are_closed_and_the_fields_stored_as_ints():
     (dict(elements=101), "invalid collocation.elements=101: expected an integer in [1, 100]"),
 ])
 def test_a_bad_scheme_gets_its_whole_message(kw, message):
+    """Each refused field names itself and what is allowed, the limits included."""
     with pytest.raises(ParameterError) as info:
         Collocation(**kw)
     assert str(info.value) == message
@@ -47,6 +49,8 @@ def test_a_bad_scheme_gets_its_whole_message(kw, message):
     ("legendre", [0.0, 0.5], [[-2.0, -2.0], [2.0, 2.0]], [-1.0, 2.0]),
 ])
 def test_the_coefficients_of_degree_one_are_the_hand_worked_ones(scheme, tau, C, D):
+    """With one point the Lagrange basis is linear, so tau, C and D can be written down; Legendre's end value is
+    extrapolated from tau = 1/2."""
     got_tau, got_C, got_D = coefficients(scheme, 1)
     np.testing.assert_allclose(got_tau, tau, rtol=0, atol=1e-15)
     np.testing.assert_allclose(got_C, C, rtol=0, atol=1e-14)
@@ -92,6 +96,7 @@ def test_the_exact_solution_of_a_linear_ode_of_degree_one_has_zero_residuals():
 
 @pytest.mark.parametrize("count", [3, 5])
 def test_another_number_of_points_than_degree_times_elements_is_refused(count):
+    """The lifted points must be degree x elements: one fewer or one more is refused with the count expected."""
     with pytest.raises(ParameterError) as info:
         collocate(_rhs, Collocation("radau", 2, 2), 0.1, np.zeros(2), 0.0, [np.zeros(2)] * count)
     assert str(info.value) == f"invalid collocation points={count}: expected 4 (degree × elements)"

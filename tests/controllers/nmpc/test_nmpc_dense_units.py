@@ -61,6 +61,8 @@ def test_the_matrices_of_a_hand_written_qp_are_read_off_exactly():
 @pytest.mark.parametrize("lbx, ubx", [((-1.0, -INF), (INF, INF)), ((-INF, -INF), (INF, 2.0)),
                                       ((-1.0, -1.0), (2.0, 2.0))], ids=["lower", "upper", "both"])
 def test_an_input_bound_on_any_side_gives_one_row_per_input_before_the_other_rows(lbx, ubx):
+    """A finite input bound on either side adds the identity rows with the input bounds, ahead of the problem's
+    own rows."""
     qp = condensed_qp(_problem(lbx=lbx, ubx=ubx))
     np.testing.assert_array_equal(qp["A"], np.vstack([np.eye(2), GX]))
     np.testing.assert_array_equal(qp["offset"], np.vstack([np.zeros((2, 3)), GP]))
@@ -69,6 +71,7 @@ def test_an_input_bound_on_any_side_gives_one_row_per_input_before_the_other_row
 
 
 def test_without_rows_the_constraints_are_empty():
+    """A problem without rows or input bounds has empty constraint arrays of the right widths."""
     qp = condensed_qp(_problem(g=lambda x, p: casadi.SX(0, 1), lbg=(), ubg=()))
     assert qp["A"].shape == (0, 2) and qp["offset"].shape == (0, 3)
     assert qp["low"].shape == (0,) and qp["high"].shape == (0,)
@@ -91,6 +94,8 @@ def test_the_hessian_is_made_symmetric():
     (None, lambda x, p: casadi.vertcat(x[0], x[1] + p[2] ** 2)),  # a row nonlinear in the measurements only
 ])
 def test_a_problem_nonlinear_in_its_inputs_or_its_measurements_is_refused(f, g):
+    """Nonlinear in the inputs only, the measurements only or in their product, in the cost or a row: each is
+    refused, so the check must look at both."""
     assert _refused(_problem(f=f, g=g)) == (
         f"invalid solver='dense': expected {LINEAR}: this model makes the problem nonlinear")
 
@@ -100,17 +105,22 @@ def test_a_problem_nonlinear_in_its_inputs_or_its_measurements_is_refused(f, g):
     (None, lambda x, p: casadi.vertcat(x[0], x[1] + 1.0)),  # a constant row term
 ])
 def test_an_affine_problem_is_refused(f, g):
+    """A constant term in the gradient or a row (an affine model) is refused: the parametric QP has no constant
+    terms."""
     assert _refused(_problem(f=f, g=g)) == f"invalid solver='dense': expected {LINEAR}: this one has a constant term"
 
 
 @pytest.mark.parametrize("f", [lambda x, p: x[0] ** 2, lambda x, p: x[0] ** 2 - x[1] ** 2],
                          ids=["singular", "indefinite"])
 def test_a_problem_that_is_not_strictly_convex_is_refused(f):
+    """A singular or indefinite Hessian is refused with the whole message (the dense solver needs a unique
+    minimiser)."""
     assert _refused(_problem(f=f)) == ("invalid solver='dense': expected a strictly convex problem (w > 0, or every "
                                        "input reaching a weighted output)")
 
 
 def test_multiple_shooting_is_refused():
+    """Lifted variables (multiple shooting) cannot be condensed: refused with the whole message."""
     assert _refused(_problem(n_z=1)) == (
         "invalid shooting='multiple': expected 'single' for solver='dense' (a condensed QP)")
 

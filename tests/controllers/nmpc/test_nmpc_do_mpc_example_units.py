@@ -54,6 +54,7 @@ def test_the_first_move_is_taken_from_the_input_before():
     (X, U[:1]),  # two more states than inputs
 ])
 def test_a_trajectory_of_other_shapes_is_refused_with_both_shapes(x, u):
+    """x must be (K + 1, 4) and u (K, 2): each wrong shape is refused, the message giving both shapes."""
     with pytest.raises(ParameterError) as info:
         closed_loop_cost(x, u)
     assert str(info.value) == (f"invalid x, u={(np.shape(x), np.shape(u))!r}: expected shapes (K + 1, 4) and "
@@ -72,12 +73,16 @@ def test_the_trajectory_starts_at_the_first_step_and_holds_one_state_more_than_i
 
 
 def test_the_full_state_output_is_the_state():
+    """The registered output function returns the state as a list, one state as a number (an output function's
+    form for one output)."""
     assert ode_full_state([1.0, 2.0, 3.0], None, np) == [1.0, 2.0, 3.0]
     assert ode_full_state((1.0, 2.0), None, np) == [1.0, 2.0]
     assert ode_full_state(np.array([4.0]), None, np) == 4.0  # one state: a number, as an output function's
 
 
 def test_the_full_state_plant_is_the_same_ode_measuring_its_state():
+    """Only the output changes: the same rhs, start, sample time, parameters and substeps, ny = nx; a non-ODE
+    plant is refused."""
     plant = CSTR(substeps=7)
     full = full_state_plant(plant)
     assert isinstance(full, ODEPlant)
@@ -91,6 +96,8 @@ def test_the_full_state_plant_is_the_same_ode_measuring_its_state():
 
 
 def test_the_example_runs_steps_plus_two_from_step_two_on_an_ideal_network():
+    """The scenario and law of do-mpc's example: steps + 2 steps from step 2, ideal network, zero reference, the
+    tuning of DO_MPC_CSTR and Radau collocation of degree 2 on one element with state feedback."""
     scenario, controller = do_mpc_cstr(steps=5, substeps=3)
     assert (scenario.steps, scenario.first_step, scenario.divergence_bound) == (7, 2, 1e6)
     assert scenario.plant.substeps == 3 and scenario.plant.ny == 4 and scenario.plant.output is ode_full_state
@@ -109,11 +116,14 @@ def test_the_example_runs_steps_plus_two_from_step_two_on_an_ideal_network():
 
 
 def test_by_default_the_example_is_do_mpcs_50_steps_on_a_plant_of_10_rk4_substeps():
+    """do-mpc's closed loop has 50 steps; the plant integrates each sample in 10 RK4 substeps."""
     scenario, _ = do_mpc_cstr()
     assert (scenario.steps, scenario.plant.substeps) == (52, 10)
 
 
 def test_the_example_takes_overrides_and_a_model_of_its_own():
+    """``model=`` replaces the collocated model and the other keywords replace the law's fields; the rest stays
+    the example's."""
     model = StateSpaceModel.from_ode(full_state_plant(CSTR()), discretization="legendre", degree=1,
                                      state_feedback=True)
     scenario, controller = do_mpc_cstr(steps=1, model=model, solver="ipopt", N=4)

@@ -36,6 +36,7 @@ def test_a_string_is_refused_as_a_number_not_read_as_a_sequence():
 
 
 def test_one_number_per_state_becomes_a_tuple_of_floats_each_checked_by_index():
+    """A sequence of nx numbers becomes nx floats, each checked with the limits and named by its index."""
     got = state_values("x_min", [0, 1.5, np.int64(-2)], 3, -math.inf, allow_inf=True)
     assert got == (0.0, 1.5, -2.0) and all(type(v) is float for v in got)
     assert state_values("x_min", np.array([1.0, 2.0]), 2, 0.0) == (1.0, 2.0)
@@ -45,12 +46,14 @@ def test_one_number_per_state_becomes_a_tuple_of_floats_each_checked_by_index():
 
 @pytest.mark.parametrize("value, got", [((1.0, 2.0), 2), ((1.0, 2.0, 3.0, 4.0), 4), ((), 0)])
 def test_a_sequence_of_another_length_is_refused_with_the_states_count(value, got):
+    """A sequence must have one entry per state: the message gives nx and the length received."""
     assert _message("x_max", value, 3, math.inf) == (
         f"invalid x_max={value!r}: expected a number, 3 numbers (one per state of the model, nx = 3) or a "
         f"mapping {{state index: number}}; got {got}")
 
 
 def test_a_matrix_is_refused_as_neither_a_number_nor_one_per_state():
+    """A 2-D value is neither form: refused before its length is looked at."""
     value = np.ones((2, 2))
     assert _message("x_ref", value, 2, 0.0) == (
         f"invalid x_ref={value!r}: expected a number, 2 numbers (one per state) or a mapping {{state index: "
