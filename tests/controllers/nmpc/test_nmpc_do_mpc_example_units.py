@@ -13,6 +13,7 @@ import pytest
 
 from toolbox.controllers.nmpc.do_mpc_example import (
     DO_MPC_CSTR,
+    DO_MPC_CSTR_SOLVER,
     closed_loop_cost,
     do_mpc_cstr,
     full_state_plant,
@@ -123,10 +124,16 @@ def test_by_default_the_example_is_do_mpcs_50_steps_on_a_plant_of_10_rk4_substep
 
 def test_the_example_takes_overrides_and_a_model_of_its_own():
     """``model=`` replaces the collocated model and the other keywords replace the law's fields; the rest stays
-    the example's."""
+    the example's. A ``solver=`` of its own leaves out all of the preset's solver settings (IPOPT would refuse
+    sqpmethod's ``convexify_strategy``); without one they all apply."""
     model = StateSpaceModel.from_ode(full_state_plant(CSTR()), discretization="legendre", degree=1,
                                      state_feedback=True)
     scenario, controller = do_mpc_cstr(steps=1, model=model, solver="ipopt", N=4)
     assert controller.law.model is model
     assert (controller.law.solver, controller.law.N, scenario.steps) == ("ipopt", 4, 3)
-    assert controller.law.q_x == DO_MPC_CSTR["q_x"] and controller.law.qpsol == "qrqp"
+    assert controller.law.q_x == DO_MPC_CSTR["q_x"]
+    assert (controller.law.qpsol, controller.law.batch, controller.law.solver_options) == ("daqp", "map", {})
+    _, preset = do_mpc_cstr(steps=1, N=4)
+    for name, value in DO_MPC_CSTR_SOLVER.items():
+        assert getattr(preset.law, name) == value, name
+    assert preset.law.solver_options == {"convexify_strategy": "none"} and preset.law.N == 4
