@@ -438,7 +438,8 @@ TARGETS: dict[str, dict] = {
     ),
     "base": dict(  # Controller, Law, LawRun: the law interface, receivers, replace
         path="toolbox/controllers/base.py",
-        tests=["tests/controllers/test_controllers.py", "tests/controllers/test_custom_law.py", "tests/test_checks.py"],
+        tests=["tests/controllers/test_controllers.py", "tests/controllers/test_custom_law.py", "tests/test_checks.py",
+               "tests/controllers/test_base_units.py"],
     ),
     "presets": dict(  # named presets and their variants
         path="toolbox/controllers/presets.py",
@@ -462,6 +463,7 @@ TARGETS: dict[str, dict] = {
             "tests/network/test_attack_masks.py",
             "tests/network/test_network.py",
             "tests/plants/test_disturbances.py",
+            "tests/test_simulate_units.py",
         ],
     ),
     "registry": dict(  # kinds by name, registered functions
@@ -478,20 +480,23 @@ TARGETS: dict[str, dict] = {
     ),
     "simulate": dict(  # the closed loop
         path="toolbox/simulate.py",
-        tests=["tests/test_simulate.py", HAND, GOLDEN, BATCH],
+        tests=["tests/test_simulate.py", "tests/test_simulate_channels.py", HAND, GOLDEN, BATCH,
+               "tests/test_simulate_units.py"],
         deselect=[GOLDEN_TABLES],
     ),
     "results": dict(  # Results: signals, metrics, views
         path="toolbox/results.py",
-        tests=["tests/test_results.py", "tests/test_results_io.py"],
+        tests=["tests/test_results.py", "tests/test_results_io.py", "tests/test_simulate_channels.py",
+               "tests/test_results_units.py"],
     ),
     "results_io": dict(  # Results files
         path="toolbox/results_io.py",
-        tests=["tests/test_results_io.py"],
+        tests=["tests/test_results_io.py", "tests/test_results.py", "tests/test_results_units.py"],
     ),
     "scenarios": dict(  # Scenario and the paper's scenarios
         path="toolbox/scenarios.py",
-        tests=["tests/test_simulate.py", "tests/test_validation.py", GOLDEN],
+        tests=["tests/test_simulate.py", "tests/test_validation.py", GOLDEN, "tests/test_scenarios.py",
+               "tests/test_simulate_channels.py", "tests/test_scenarios_units.py"],
         deselect=[GOLDEN_TABLES],
     ),
     "cli": dict(  # the command line (in-process main())
@@ -500,20 +505,23 @@ TARGETS: dict[str, dict] = {
     ),
     "plant_base": dict(  # Plant, PlantRun
         path="toolbox/plants/base.py",
-        tests=["tests/plants/test_plants.py", "tests/test_checks.py"],
+        tests=["tests/plants/test_plants.py", "tests/test_checks.py", "tests/test_simulate_channels.py",
+               "tests/plants/test_plant_units.py"],
     ),
     "benchmark": dict(  # the paper plant, the cubic plant
         path="toolbox/plants/benchmark.py",
-        tests=["tests/plants/test_plants.py", HAND, GOLDEN],
+        tests=["tests/plants/test_plants.py", HAND, GOLDEN, "tests/plants/test_plant_units.py"],
         deselect=[GOLDEN_TABLES],
     ),
     "disturbances": dict(  # output disturbances
         path="toolbox/plants/disturbances.py",
-        tests=["tests/plants/test_disturbances.py"],
+        tests=["tests/plants/test_disturbances.py", "tests/test_simulate_channels.py",
+               "tests/plants/test_plant_units.py"],
     ),
     "references": dict(  # reference signals
         path="toolbox/plants/references.py",
-        tests=["tests/plants/test_references.py"],
+        tests=["tests/plants/test_references.py", "tests/test_simulate_channels.py",
+               "tests/plants/test_plant_units.py"],
     ),
     "backends": dict(  # serial / joblib / Dask study backends
         path="toolbox/studies/backends.py",
