@@ -16,7 +16,7 @@ import toolbox
 from toolbox.controllers.base import Controller, Law, LawRun
 from toolbox.errors import ParameterError
 from toolbox.network import Network, Receiver, UniformQuantizer
-from toolbox.plants import ArrayReference, Constant
+from toolbox.plants import ArrayReference, ChannelReference, Constant
 from toolbox.plants.base import HistoryPlant
 from toolbox.random import ROLES, normalize_seeds, streams
 from toolbox.simulate import (
@@ -554,3 +554,70 @@ def test_a_count_of_seeds_too_large_for_memory_is_refused(monkeypatch):
         normalize_seeds(11)
     assert str(err.value) == ("invalid seeds=11: expected a size that fits in memory: the array of 11 seeds "
                               "would take at least 88 bytes, more than this machine's 80 bytes; lower seeds")
+
+
+# --- channels ------------------------------------------------------------------------------------
+
+@dataclasses.dataclass(frozen=True)
+class _Pair(HistoryPlant):
+    """Two channels side by side: y_c(t+1) = a_c y_c(t) + u_c(t)."""
+
+    a: tuple = (0.5, 0.5)
+
+    @property
+    def ny(self):
+        return 2
+
+    @property
+    def nu(self):
+        return 2
+
+    def step(self, t, y, u):
+        return np.asarray(self.a) * y[t] + u[t]
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class _EchoPair(_Echo):
+    def check_channels(self, ny, nu):
+        pass
+
+    def start(self, batch, steps, **channels):
+        return _EchoRun(False)
+
+
+def _pair(a=(0.5, 0.5), bound=1e6, steps=6):
+    return toolbox.Scenario(plant=_Pair(a), reference=ChannelReference((Constant(1.0), Constant(2.0))), steps=steps,
+                            first_step=2, divergence_bound=bound, network=Network.ideal())
+
+
+def test_a_run_with_channels_by_hand():
+    """y_c(t+1) = 0.5 y_c(t) + y*_c - y_c(t) per channel: 1 then 0.5 on channel 0, 2 then 1 on channel 1;
+    the reference is (B, T + 1, 2), the bits per channel 64 and summed 128."""
+    r = toolbox.simulate(_pair(), Controller(_EchoPair()), seeds=[0])
+    np.testing.assert_array_equal(r.y[0, :5, 0], [0.0, 0.0, 0.0, 1.0, 0.5])
+    np.testing.assert_array_equal(r.y[0, :5, 1], [0.0, 0.0, 0.0, 2.0, 1.0])
+    assert r.y_star.shape == (1, 7, 2) and (r.y_star[0, :, 1] == 2.0).all()
+    np.testing.assert_array_equal(r.channel_bits, [[64.0, 64.0]])
+    np.testing.assert_array_equal(r.bits, [128.0])
+
+
+def test_one_channel_leaving_the_bound_stops_its_realization():
+    """A realization stops when any of its channels leaves the bound: channel 1 of y(t+1) =
+    4 y(t) + 2 - y(t) goes 2, 8, 26 > 20 at y(5); channel 0 stays inside, and both channels are NaN after."""
+    r = toolbox.simulate(_pair(a=(0.5, 4.0), bound=20.0), Controller(_EchoPair()), seeds=[0, 1])
+    np.testing.assert_array_equal(r.diverged_at, [5, 5])
+    np.testing.assert_array_equal(r.y[0, :6, 1], [0.0, 0.0, 0.0, 2.0, 8.0, 26.0])
+    assert np.isnan(r.y[:, 6:, :]).all() and np.isnan(r.u[:, 5:, :]).all()
+    assert np.isfinite(r.y[:, :6, 0]).all()
+
+
+def test_the_size_check_of_a_run_with_channels_counts_each_channel(monkeypatch):
+    """Two channels need the bytes of twice the realizations: a memory of one seed's two channels runs
+    one seed and refuses two."""
+    import toolbox.validation
+
+    monkeypatch.setattr(toolbox.validation, "machine_memory", lambda: run_bytes(6, 2, 1))
+    run_loop(_pair(), Controller(_EchoPair()), np.array([0]), _Bar(None))
+    with pytest.raises(ParameterError) as err:
+        run_loop(_pair(), Controller(_EchoPair()), np.array([0, 1]), _Bar(None))
+    assert err.value.name == "steps" and "4 realization(s) × 7 steps" in str(err.value)
