@@ -152,6 +152,7 @@ def test_the_law_sees_the_reference_through_its_horizon_and_the_arrival_flags():
     assert [s[0] for s in seen] == [2, 3, 4, 5]
     assert all(s[1] == (5 + 3 + 2,) for s in seen)
     for t, _, flags, _ in seen:
+        assert flags.dtype == np.bool_  # flags, as the laws' stale-data options read them (~h)
         np.testing.assert_array_equal(flags, arrivals[:, t])
     np.testing.assert_array_equal(r.h, arrivals)
     assert r.y_star.shape == (2, 6)
@@ -621,3 +622,21 @@ def test_the_size_check_of_a_run_with_channels_counts_each_channel(monkeypatch):
     with pytest.raises(ParameterError) as err:
         run_loop(_pair(), Controller(_EchoPair()), np.array([0, 1]), _Bar(None))
     assert err.value.name == "steps" and "4 realization(s) × 7 steps" in str(err.value)
+
+
+def test_a_given_scaling_schedule_replaces_the_receivers():
+    """upsilon handed to the loop, one column per realization, is the encoder's schedule: column 0
+    the receiver's own 1/t gives its run, column 1 a constant 0.5 the run of ConstantScaling(0.5)."""
+    from toolbox.network import ConstantScaling, InverseTimeScaling
+
+    sc = dataclasses.replace(_scenario(reference=(0.0, 0.3, 0.7, 1.1, 0.2, 0.9)),
+                             network=Network(quantizer=UniformQuantizer(step=1.0)))
+    own = Receiver("hold", "encoder", InverseTimeScaling())
+    ups = np.stack([InverseTimeScaling().values(5), np.full(6, 0.5)], axis=1)
+    both = run_loop(sc, Controller(_Echo(), receiver=own), np.array([0, 1]), _Bar(None), upsilon=ups)
+    first = run_loop(sc, Controller(_Echo(), receiver=own), np.array([0]), _Bar(None))
+    half = run_loop(sc, Controller(_Echo(), receiver=Receiver("hold", "encoder", ConstantScaling(0.5))),
+                    np.array([1]), _Bar(None))
+    np.testing.assert_array_equal(both.y_received[0], first.y_received[0])
+    np.testing.assert_array_equal(both.y_received[1], half.y_received[0])
+    assert not np.array_equal(first.y_received[0], half.y_received[0])
