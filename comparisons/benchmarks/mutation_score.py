@@ -463,6 +463,7 @@ TARGETS: dict[str, dict] = {
             "tests/network/test_attack_masks.py",
             "tests/network/test_network.py",
             "tests/plants/test_disturbances.py",
+            "tests/test_simulate.py",  # simulate's seeds (normalize_seeds)
             "tests/test_simulate_units.py",
         ],
     ),
@@ -480,9 +481,12 @@ TARGETS: dict[str, dict] = {
     ),
     "simulate": dict(  # the closed loop
         path="toolbox/simulate.py",
-        tests=["tests/test_simulate.py", "tests/test_simulate_channels.py", HAND, GOLDEN, BATCH,
+        # Not BATCH (a law's seeds against their batch; 25 s and 16 s tests of DeePC and NMPC with
+        # channels): the loop's share, a stopped row blanked alike in any batch, is in the unit tests.
+        tests=["tests/test_simulate.py", "tests/test_simulate_channels.py", HAND, GOLDEN,
                "tests/test_simulate_units.py"],
-        deselect=[GOLDEN_TABLES],
+        deselect=[GOLDEN_TABLES,
+                  "tests/contracts/test_golden.py::test_tolerances_are_tight_enough_to_catch_wrong_math"],
     ),
     "results": dict(  # Results: signals, metrics, views
         path="toolbox/results.py",
