@@ -440,6 +440,8 @@ TARGETS: dict[str, dict] = {
         path="toolbox/controllers/base.py",
         tests=["tests/controllers/test_controllers.py", "tests/controllers/test_custom_law.py", "tests/test_checks.py",
                "tests/controllers/test_base_units.py"],
+        # 3.5-7 s per shipped law (about 50 s): check_law's closed loops of every law, not of base.py's code
+        deselect=["tests/test_checks.py::test_the_shipped_laws_keep_the_contract"],
     ),
     "presets": dict(  # named presets and their variants
         path="toolbox/controllers/presets.py",
