@@ -501,9 +501,10 @@ TARGETS: dict[str, dict] = {
     ),
     "scenarios": dict(  # Scenario and the paper's scenarios
         path="toolbox/scenarios.py",
-        tests=["tests/test_simulate.py", "tests/test_validation.py", GOLDEN, "tests/test_scenarios.py",
+        # Not GOLDEN (about 15 s per surviving mutant): the paper preset's fields are checked one by one
+        # in the unit tests, its closed loop in test_simulate.py.
+        tests=["tests/test_simulate.py", "tests/test_validation.py", "tests/test_scenarios.py",
                "tests/test_simulate_channels.py", "tests/test_scenarios_units.py"],
-        deselect=[GOLDEN_TABLES],
     ),
     "cli": dict(  # the command line (in-process main())
         path="toolbox/cli.py",
