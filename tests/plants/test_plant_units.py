@@ -128,6 +128,8 @@ def test_the_initial_row_takes_a_number_a_row_or_a_column_and_broadcasts_it(valu
      "invalid plant.initial_output result shape=(1, 2): expected a number or shape (1,) or (3,) or (3, 1)"),
     ([1.0, 2.0, 3.0], (3, 2), "plant.initial_input",
      "invalid plant.initial_input result shape=(3,): expected a number or shape (2,) or (3, 2)"),
+    ([1.0, 2.0], (2, 3), "plant.initial_input",  # shortest first: (3,) before (2, 3), which sorts lower
+     "invalid plant.initial_input result shape=(2,): expected a number or shape (3,) or (2, 3)"),
     ("abc", (2,), "plant.initial_output", "invalid plant.initial_output='str': expected real numbers, shape (2,)"),
     ({"a": 1}, (2, 2), "plant.initial_input",
      "invalid plant.initial_input='dict': expected real numbers, shape (2, 2)"),
