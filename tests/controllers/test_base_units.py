@@ -13,7 +13,15 @@ import warnings
 import numpy as np
 import pytest
 
-from toolbox.controllers.base import Controller, Law, LawRun, _FiveArgumentRun, _generated_keywords, start_law
+from toolbox.controllers.base import (
+    _KEYWORDS,
+    Controller,
+    Law,
+    LawRun,
+    _FiveArgumentRun,
+    _generated_keywords,
+    start_law,
+)
 from toolbox.errors import ParameterError
 from toolbox.network import Receiver
 
@@ -87,7 +95,10 @@ def test_the_base_law_takes_one_output_and_one_input(ny, nu):
 
 def test_an_unknown_keyword_lists_the_keywords_of_the_class():
     """The first unknown keyword is named with its value and the sorted __init__ keywords
-    (a field with init=False is not one); known keywords pass."""
+    (a field with init=False is not one); known keywords pass. The class's cached keywords are
+    dropped first, so they are found afresh here."""
+    _KEYWORDS.pop(_Gain, None)
+    _KEYWORDS.pop(Controller, None)
     assert _Gain(gain=2.0).gain == 2.0
     assert _message(lambda: _Gain(gain=1.0, gian=2.0, other=3)) == (
         "invalid gian=2.0: expected a keyword of _Gain: one of gain")
@@ -98,7 +109,10 @@ def test_an_unknown_keyword_lists_the_keywords_of_the_class():
 def test_the_generated_keywords_are_those_of_the_dataclass_init_and_cached():
     """A dataclass's generated __init__ gives its init fields (a subclass the same); a class with
     its own __init__ gives None (not checked), a non-dataclass owner too, and the answer is cached."""
+    _KEYWORDS.pop(_Gain, None)
+    _KEYWORDS.pop(_Wide, None)
     assert _generated_keywords(_Gain) == frozenset({"gain"})
+    assert _KEYWORDS[_Gain] == frozenset({"gain"})
     assert _generated_keywords(_Wide) == frozenset({"gain"})
     assert _generated_keywords(_Gain) == frozenset({"gain"})  # from the cache
 
@@ -242,7 +256,7 @@ def test_start_law_checks_the_channels_before_starting_with_them():
     assert _message(lambda: start_law(Controller(_Gain()), 2, 5, ny=2, nu=2)).startswith(
         "invalid plant channels='2 output(s), 2 input(s)'")
     run = start_law(Controller(_Wide()), 2, 5, ny=2, nu=3)
-    assert run.channels == {"ny": 2, "nu": 3}
+    assert (run.batch, run.steps, run.channels) == (2, 5, {"ny": 2, "nu": 3})
     run = start_law(_Wide(), 2, 5, ny=1, nu=2)
     assert run.channels == {"ny": 1, "nu": 2}
     run = start_law(_Gain(), 4, 6)
@@ -270,7 +284,7 @@ class _OldRun:
             self.signals = lambda: {"phi": np.ones((3, 1))}
 
     def step(self, t, y_hat, dy_hat, u, y_star):
-        self.calls.append(t)
+        self.calls.append((t, y_hat, dy_hat, u, y_star))
         return np.array([float(t)])
 
 
@@ -291,8 +305,8 @@ def test_a_five_argument_run_is_adapted_with_a_deprecation_warning():
         "_OldRun.step takes no 'arrived' argument (the earlier five-argument contract); add it: "
         "step(t, y_hat, dy_hat, u, y_star, arrived=None) (see the Extending page)")
     assert isinstance(run, _FiveArgumentRun)
-    np.testing.assert_array_equal(run.step(4, None, None, None, None, np.ones(1, dtype=bool)), [4.0])
-    assert run.run.calls == [4]
+    np.testing.assert_array_equal(run.step(4, "y_hat", "dy_hat", "u", "y_star", np.ones(1, dtype=bool)), [4.0])
+    assert run.run.calls == [(4, "y_hat", "dy_hat", "u", "y_star")]
     assert list(run.signals()) == ["phi"]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DeprecationWarning)
@@ -321,3 +335,41 @@ def test_a_current_run_is_returned_as_it_is():
         warnings.simplefilter("error")
         run = start_law(Controller(_Gain()), 2, 3)
     assert type(run) is _Run
+
+
+def test_a_law_with_a_lookback_becomes_an_io_system_of_its_own_numbers(monkeypatch):
+    """to_iosys hands LawSystem a starter of this controller's runs, the label, the lookback, the
+    horizon and the first step, and asks for the system at the sample time under the name given
+    (the label by default)."""
+    import toolbox.controllers.iosys as iosys
+
+    made = []
+
+    class _System:
+        def __init__(self, start, label, lookback, horizon, first_step):
+            made.append(dict(run=start(3, 8), label=label, lookback=lookback, horizon=horizon, first=first_step))
+
+        def system(self, dt, name):
+            made[-1].update(dt=dt, name=name)
+            return "system"
+
+    monkeypatch.setattr(iosys, "LawSystem", _System)
+
+    @dataclasses.dataclass(frozen=True, kw_only=True)
+    class _Back(_Gain):
+        @property
+        def lookback(self):
+            return 2
+
+        @property
+        def horizon(self):
+            return 4
+
+    c = Controller(_Back(), label="b")
+    assert c.to_iosys(0.5, first_step=7, name="sys") == "system"
+    c.to_iosys()
+    first, second = made
+    assert (first["run"].batch, first["run"].steps) == (3, 8) and type(first["run"]) is _Run
+    assert (first["label"], first["lookback"], first["horizon"], first["first"]) == ("b", 2, 4, 7)
+    assert (first["dt"], first["name"]) == (0.5, "sys")
+    assert (second["first"], second["dt"], second["name"]) == (5, 1, "b")
