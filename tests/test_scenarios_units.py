@@ -251,3 +251,27 @@ def test_a_scenario_file_needs_its_scenario_table(tmp_path):
     empty = tmp_path / "e.toml"
     empty.write_text("[study]\n")
     assert _message(lambda: load(empty), ConfigurationError) == f"{empty}: no [scenario] table"
+
+
+def test_a_table_of_another_kind_is_refused_for_the_scenario_slot():
+    """A full description or a preset's override whose kind is no scenario is refused by the scenario
+    slot (the kinds of that slot listed), not built as the part it names."""
+    assert _message(lambda: from_mapping({"kind": "PaperPlant"}), ConfigurationError) == (
+        "scenario.kind: unknown scenario 'PaperPlant'; allowed scenarios: Scenario")
+    assert _message(lambda: from_mapping({"preset": "paper", "kind": "PaperPlant"}, where="s"),
+                    ConfigurationError) == "s.kind: unknown scenario 'PaperPlant'; allowed scenarios: Scenario"
+
+
+def test_a_scenario_slot_entry_that_builds_something_else_is_named(monkeypatch):
+    """An entry of the scenario slot that is not a Scenario (a user's registration gone wrong) is
+    refused naming the table and the type it built."""
+    from toolbox import registry
+
+    @dataclasses.dataclass(frozen=True)
+    class NotAScenario:
+        pass
+
+    registry.kinds("scenario")  # the built-in entries are loaded before one is added
+    monkeypatch.setitem(registry._ENTRIES["scenario"], "NotAScenario", NotAScenario)
+    assert _message(lambda: from_mapping({"kind": "NotAScenario"}, where="t"), ConfigurationError) == (
+        "t: expected a Scenario, got NotAScenario")
