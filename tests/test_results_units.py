@@ -523,3 +523,20 @@ def test_a_missing_file_a_folder_and_a_damaged_archive_are_named(tmp_path):
     with pytest.raises(ResultsFileError) as err:
         Results.load(bad)
     assert str(err.value).startswith(f"{bad}: not a readable .npz results file (truncated or damaged?): ")
+
+
+def test_a_file_is_written_beside_its_path_and_into_new_folders(tmp_path, monkeypatch):
+    """The temporary file is made in the target's folder (one rename, on one file system), with the
+    file's name in its own, and missing folders are made at any depth."""
+    import tempfile
+
+    made = []
+    real = tempfile.mkstemp
+
+    def mkstemp(**kw):
+        made.append(kw)
+        return real(**kw)
+
+    monkeypatch.setattr(tempfile, "mkstemp", mkstemp)
+    p = write_results(tmp_path / "a" / "b" / "r", {})
+    assert p.exists() and made == [dict(dir=tmp_path / "a" / "b", prefix=".r.npz.", suffix=".tmp")]
