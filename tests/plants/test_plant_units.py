@@ -313,12 +313,12 @@ def test_channel_references_are_equal_by_their_parts_and_not_hashable():
 
 
 @pytest.mark.parametrize("parts", [
-    (Constant(1.0),), (), "ab", (Constant(1.0), 2.0),
+    (Constant(1.0),), (), "ab", (Constant(1.0), 2.0), Constant(1.0), 5,
     (Constant(1.0), ChannelReference((Constant(1.0), Constant(2.0)))),
 ])
 def test_a_channel_reference_needs_two_single_channel_references(parts):
-    """One part, none, a string, a part that is not a Reference, or a nested channel reference
-    is refused with the whole message."""
+    """One part, none, a string, a part that is not a Reference, a nested channel reference, or
+    a single reference or number instead of a sequence is refused with the whole message."""
     assert _message(lambda: ChannelReference(parts)) == (
         f"invalid references={parts!r}: expected a sequence of at least two single-channel References, "
         "one per output channel")
@@ -422,9 +422,11 @@ def test_a_channel_disturbance_on_another_number_of_channels_is_refused():
         "invalid disturbance='2 channel(s)': expected a disturbance of 1 output channel(s)")
 
 
-@pytest.mark.parametrize("parts", [(), "ab", (1.0,), (ChannelDisturbance((NoDisturbance(), NoDisturbance())),)])
+@pytest.mark.parametrize("parts", [(), "ab", (1.0,), (ChannelDisturbance((NoDisturbance(), NoDisturbance())),),
+                                   NoDisturbance(), 5])
 def test_a_channel_disturbance_needs_single_channel_parts(parts):
-    """No part, a string, a non-disturbance or a part of several channels is refused."""
+    """No part, a string, a non-disturbance, a part of several channels, or a single disturbance
+    or number instead of a sequence is refused with the whole message."""
     assert _message(lambda: ChannelDisturbance(parts)) == (
         f"invalid disturbances={parts!r}: expected a non-empty sequence of single-channel Disturbances, "
         "one per output channel")
