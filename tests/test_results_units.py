@@ -498,6 +498,7 @@ def test_a_file_of_the_first_format_has_no_format_number(tmp_path):
     assert list(signals) == ["y", "u", "y_star", "h"]
     np.testing.assert_array_equal(bits, [8.0, 6.0])
     np.testing.assert_array_equal(diverged_at, [-1, 3])
+    assert read_results(path, 1, ("y_star",))[1].tolist() == [4, 9]  # format 1: read by a reader of format 1
 
 
 def test_the_newest_format_is_the_readers_bound(tmp_path):
@@ -522,7 +523,7 @@ def test_a_missing_file_a_folder_and_a_damaged_archive_are_named(tmp_path):
     bad.write_bytes(b"not a zip")
     with pytest.raises(ResultsFileError) as err:
         Results.load(bad)
-    assert str(err.value).startswith(f"{bad}: not a readable .npz results file (truncated or damaged?): ")
+    assert str(err.value).startswith(f"{bad}: not a readable .npz results file (truncated or damaged?): ValueError: ")
 
 
 def test_a_file_is_written_beside_its_path_and_into_new_folders(tmp_path, monkeypatch):
