@@ -65,6 +65,7 @@ def test_the_constructor_keeps_typed_copies():
     assert type(r.dt) is float and r.dt == 2.0
     assert Results("c", [5], signals, [3], [2], {}).dt == 1.0
     assert Results("c", [5], signals, [3], [2], {}).channel_bits is None
+    assert Results("c", [5], signals, [3], np.array([2], dtype=np.int32), {}).diverged_at.dtype == np.int64
     assert r.fingerprint is None
 
 
@@ -99,6 +100,7 @@ def test_a_run_with_channels_counts_them():
     """ny and nu are the last axis of y and u with several channels."""
     r = _channels()
     assert (r.ny, r.nu) == (2, 2)
+    assert repr(r) == "Results('mimo', realizations=1, steps=3, diverged=0)"
     u3 = Results("c", [1], {"y": np.zeros((1, 2)), "u": np.zeros((1, 2, 3))}, [1], [-1], {})
     assert (u3.ny, u3.nu) == (1, 3)
 
@@ -139,6 +141,9 @@ def test_the_metrics_of_a_run_with_channels_by_hand():
     np.testing.assert_allclose(m["bits"], [3.0, 5.0, 8.0])
     assert m["diverged"].tolist() == [False] * 3 and m["diverged_at"].tolist() == [-1] * 3
     assert list(m.columns[:3]) == ["controller", "seed", "channel"]
+    r = _channels()
+    r.dt = 0.5  # the integrals are sums times dt, per channel and overall
+    np.testing.assert_allclose(r.metrics()["iae"], [1.5, 1.0, 2.5], rtol=1e-15)
 
 
 def test_a_run_with_channels_but_no_channel_bits_gives_its_bits_to_every_channel():
