@@ -373,3 +373,22 @@ def test_a_law_with_a_lookback_becomes_an_io_system_of_its_own_numbers(monkeypat
     assert (first["label"], first["lookback"], first["horizon"], first["first"]) == ("b", 2, 4, 7)
     assert (first["dt"], first["name"]) == (0.5, "sys")
     assert (second["first"], second["dt"], second["name"]) == (5, 1, "b")
+
+
+def test_a_class_without_a_dataclass_init_has_no_keywords_to_check():
+    """A class whose __init__ is object's (no code) or was compiled from a string but belongs to
+    no dataclass is not checked (None), like a hand-written one."""
+    from toolbox.controllers.base import _NamedKeywords
+
+    class _Bare(_NamedKeywords):
+        pass
+
+    namespace = {}
+    exec(compile("def __init__(self, **kw):\n    self.kw = kw\n", "<string>", "exec"), namespace)
+
+    class _FromString(_NamedKeywords):
+        __init__ = namespace["__init__"]
+
+    assert _generated_keywords(_Bare) is None
+    assert _generated_keywords(_FromString) is None
+    assert _FromString(anything=1).kw == {"anything": 1}
