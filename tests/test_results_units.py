@@ -100,9 +100,13 @@ def test_a_run_with_channels_counts_them():
     """ny and nu are the last axis of y and u with several channels."""
     r = _channels()
     assert (r.ny, r.nu) == (2, 2)
-    assert repr(r) == "Results('mimo', realizations=1, steps=3, diverged=0)"
     u3 = Results("c", [1], {"y": np.zeros((1, 2)), "u": np.zeros((1, 2, 3))}, [1], [-1], {})
     assert (u3.ny, u3.nu) == (1, 3)
+
+
+def test_the_repr_of_a_run_with_channels_counts_realizations_and_steps():
+    """The repr reads the realizations and steps from the first two axes of y, whatever follows."""
+    assert repr(_channels()) == "Results('mimo', realizations=1, steps=3, diverged=0)"
 
 
 def test_config_is_the_scenario_and_controller_of_the_metadata():
