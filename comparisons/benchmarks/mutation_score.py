@@ -476,7 +476,10 @@ TARGETS: dict[str, dict] = {
     ),
     "base": dict(  # Controller, Law, LawRun: the law interface, receivers, replace
         path="toolbox/controllers/base.py",
-        tests=["tests/controllers/test_controllers.py", "tests/controllers/test_custom_law.py", "tests/test_checks.py"],
+        tests=["tests/controllers/test_controllers.py", "tests/controllers/test_custom_law.py", "tests/test_checks.py",
+               "tests/controllers/test_base_units.py"],
+        # 3.5-7 s per shipped law (about 50 s): check_law's closed loops of every law, not of base.py's code
+        deselect=["tests/test_checks.py::test_the_shipped_laws_keep_the_contract"],
     ),
     "presets": dict(  # named presets and their variants
         path="toolbox/controllers/presets.py",
@@ -518,6 +521,8 @@ TARGETS: dict[str, dict] = {
             "tests/network/test_attack_masks.py",
             "tests/network/test_network.py",
             "tests/plants/test_disturbances.py",
+            "tests/test_simulate.py",  # simulate's seeds (normalize_seeds)
+            "tests/test_simulate_units.py",
         ],
     ),
     "registry": dict(  # kinds by name, registered functions
@@ -548,21 +553,28 @@ TARGETS: dict[str, dict] = {
     ),
     "simulate": dict(  # the closed loop
         path="toolbox/simulate.py",
-        tests=["tests/test_simulate.py", HAND, GOLDEN, BATCH],
-        deselect=[GOLDEN_TABLES],
+        # Not BATCH (a law's seeds against their batch; 25 s and 16 s tests of DeePC and NMPC with
+        # channels): the loop's share, a stopped row blanked alike in any batch, is in the unit tests.
+        tests=["tests/test_simulate.py", "tests/test_simulate_channels.py", HAND, GOLDEN,
+               "tests/test_simulate_units.py"],
+        deselect=[GOLDEN_TABLES,
+                  "tests/contracts/test_golden.py::test_tolerances_are_tight_enough_to_catch_wrong_math"],
     ),
     "results": dict(  # Results: signals, metrics, views
         path="toolbox/results.py",
-        tests=["tests/test_results.py", "tests/test_results_io.py"],
+        tests=["tests/test_results.py", "tests/test_results_io.py", "tests/test_simulate_channels.py",
+               "tests/test_results_units.py"],
     ),
     "results_io": dict(  # Results files
         path="toolbox/results_io.py",
-        tests=["tests/test_results_io.py"],
+        tests=["tests/test_results_io.py", "tests/test_results.py", "tests/test_results_units.py"],
     ),
     "scenarios": dict(  # Scenario and the paper's scenarios
         path="toolbox/scenarios.py",
-        tests=["tests/test_simulate.py", "tests/test_validation.py", GOLDEN],
-        deselect=[GOLDEN_TABLES],
+        # Not GOLDEN (about 15 s per surviving mutant): the paper preset's fields are checked one by one
+        # in the unit tests, its closed loop in test_simulate.py.
+        tests=["tests/test_simulate.py", "tests/test_validation.py", "tests/test_scenarios.py",
+               "tests/test_simulate_channels.py", "tests/test_scenarios_units.py"],
     ),
     "cli": dict(  # the command line (in-process main())
         path="toolbox/cli.py",
@@ -581,20 +593,23 @@ TARGETS: dict[str, dict] = {
     ),
     "plant_base": dict(  # Plant, PlantRun
         path="toolbox/plants/base.py",
-        tests=["tests/plants/test_plants.py", "tests/test_checks.py"],
+        tests=["tests/plants/test_plants.py", "tests/test_checks.py", "tests/test_simulate_channels.py",
+               "tests/plants/test_plant_units.py"],
     ),
     "benchmark": dict(  # the paper plant, the cubic plant
         path="toolbox/plants/benchmark.py",
-        tests=["tests/plants/test_plants.py", HAND, GOLDEN],
+        tests=["tests/plants/test_plants.py", HAND, GOLDEN, "tests/plants/test_plant_units.py"],
         deselect=[GOLDEN_TABLES],
     ),
     "disturbances": dict(  # output disturbances
         path="toolbox/plants/disturbances.py",
-        tests=["tests/plants/test_disturbances.py"],
+        tests=["tests/plants/test_disturbances.py", "tests/test_simulate_channels.py",
+               "tests/plants/test_plant_units.py"],
     ),
     "references": dict(  # reference signals
         path="toolbox/plants/references.py",
-        tests=["tests/plants/test_references.py"],
+        tests=["tests/plants/test_references.py", "tests/test_simulate_channels.py",
+               "tests/plants/test_plant_units.py"],
     ),
     "backends": dict(  # serial / joblib / Dask study backends
         path="toolbox/studies/backends.py",
