@@ -166,6 +166,10 @@ TARGETS: dict[str, dict] = {
             "tests/controllers/test_law_validation.py",
             "tests/controllers/test_custom_law.py",
             "tests/controllers/mfac/test_rate_bound.py",
+            # the per-input limits and the checks shared with the partial and full forms
+            "tests/controllers/mfac/test_mfac_channels.py",
+            "tests/controllers/mfac/test_forms_input_bounds.py",
+            "tests/controllers/mfac/test_dominance_constants.py",
         ],
         deselect=[GOLDEN_TABLES],
         # No sample: all 275 mutants take 2-5 min (the before run took mutants numbered ...1 or ...5).
@@ -334,6 +338,10 @@ TARGETS: dict[str, dict] = {
             "tests/controllers/test_presets.py",
             "tests/controllers/test_iosys.py",
             BATCH,
+            # several channels, per-input bounds, the dominance reset's constants
+            "tests/controllers/mfac/test_forms_channels.py",
+            "tests/controllers/mfac/test_forms_input_bounds.py",
+            "tests/controllers/mfac/test_dominance_constants.py",
         ],
     ),
     "stale": dict(  # the stale-data options: gated estimator, hold, predict
