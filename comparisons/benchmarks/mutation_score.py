@@ -109,6 +109,25 @@ DEEPC_DESELECT = [
         "slack-incremental-both", "preset-incremental-free",
     )
 ] + ["tests/controllers/deepc/test_deepc.py::test_batched_equals_one_problem_per_realization"]
+#: DeePC's fast selection: the direct unit tests, and of test_deepc.py / test_deepc_mimo.py all but the closed
+#: loops (each 1-12 s under load, and reached by every mutant of data.py, qp.py and law.py).
+DEEPC_UNITS = "tests/controllers/deepc/test_deepc_units.py"
+DEEPC_FAST = [DEEPC_UNITS, "tests/controllers/deepc/test_deepc.py", "tests/controllers/deepc/test_deepc_mimo.py"]
+DEEPC_FAST_DESELECT = [
+    f"tests/controllers/deepc/test_deepc.py::{name}"
+    for name in (
+        "test_deepc_equals_exact_model_mpc", "test_deepc_equals_nmpc_with_the_exact_difference_equation",
+        "test_incremental_deepc_equals_exact_model_mpc", "test_projection_regularizer_vanishes_on_exact_data_but_the_norm_does_not",
+        "test_misaligned_data_break_the_equivalence", "test_batched_equals_one_problem_per_realization",
+        "test_polish_recovers_the_vertex_when_two_bounds_coincide", "test_paper_preset_tracks_both_regimes",
+    )
+] + [
+    f"tests/controllers/deepc/test_deepc_mimo.py::{name}"
+    for name in (
+        "test_deepc_equals_exact_model_mpc_with_channels", "test_deepc_tracks_steps_on_both_outputs",
+        "test_dense_equals_cvxpy_with_channels",
+    )
+]
 TARGETS: dict[str, dict] = {
     "estimation": dict(  # PPD estimator (16)-(17), AR predictor (18)-(21)
         path="toolbox/controllers/mfac/estimation.py",
@@ -347,9 +366,8 @@ TARGETS: dict[str, dict] = {
     ),
     "deepc_data": dict(  # Hankel matrices, the excitation check, the data experiment
         path="toolbox/controllers/deepc/data.py",
-        tests=DEEPC_TESTS,
-        deselect=DEEPC_DESELECT,
-        sample="*__mutmut_*[05]",  # ~20 %: the selection takes about 2 min per surviving mutant
+        tests=DEEPC_FAST,
+        deselect=DEEPC_FAST_DESELECT,
     ),
     "deepc_qp": dict(  # the DeePC QP (cvxpy / dense)
         path="toolbox/controllers/deepc/qp.py",
