@@ -117,7 +117,8 @@ DEEPC_FAST_DESELECT = [
     f"tests/controllers/deepc/test_deepc.py::{name}"
     for name in (
         "test_deepc_equals_exact_model_mpc", "test_deepc_equals_nmpc_with_the_exact_difference_equation",
-        "test_incremental_deepc_equals_exact_model_mpc", "test_projection_regularizer_vanishes_on_exact_data_but_the_norm_does_not",
+        "test_incremental_deepc_equals_exact_model_mpc",
+        "test_projection_regularizer_vanishes_on_exact_data_but_the_norm_does_not",
         "test_misaligned_data_break_the_equivalence", "test_batched_equals_one_problem_per_realization",
         "test_polish_recovers_the_vertex_when_two_bounds_coincide", "test_paper_preset_tracks_both_regimes",
     )
