@@ -1,3 +1,415 @@
-"""DeePC's pieces one at a time, on hand-worked numbers: fast, without a closed loop."""
+"""DeePC's pieces one at a time, on hand-worked numbers: the experiment's input and pairing,
+recorded data, the Hankel builder, the excitation check, the reduction's maps and bounds of
+its ranks, the dense QP's matrices, and a few steps of the law on a first-order plant.
+
+Each test calls the function itself (no closed loop of a hundred steps): the numbers are
+small enough to work by hand or to check against a direct formula (a pseudo-inverse, a
+KKT system, a cvxpy problem of a few variables).
+"""
 
 from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import toolbox.validation
+from toolbox.controllers.deepc.data import (
+    Experiment,
+    HankelData,
+    RecordedData,
+    _columns,
+    _selection,
+    hankel,
+    persistency_of_excitation,
+    reduce_formulation,
+)
+from toolbox.errors import ParameterError
+from toolbox.plants.base import HistoryPlant
+
+INF = math.inf
+
+
+class _FirstOrder(HistoryPlant):
+    """``y(t+1) = a y(t) + b u(t) + u(t-1) / 4`` (order 2: y and the last input), initial output
+    ``y0 + c t`` (so the time it is asked for shows) and initial input ``u0``."""
+
+    def __init__(self, a=0.5, b=1.0, y0=0.0, u0=0.0, c=0.0):
+        self.a, self.b, self.y0, self.u0, self.c = a, b, y0, u0, c
+
+    @property
+    def initial_input(self):
+        return self.u0
+
+    def initial_output(self, t):
+        return self.y0 + self.c * t
+
+    def step(self, t, y, u):
+        return self.a * y[t] + self.b * u[t] + 0.25 * u[t - 1]
+
+
+class _Diverging(HistoryPlant):
+    """``y(t+1) = 1e300 y(t) + 1``: overflows to inf within a few steps."""
+
+    def initial_output(self, t):
+        return 1.0
+
+    def step(self, t, y, u):
+        return 1e300 * y[t] + 1.0
+
+
+class _TwoByTwo(HistoryPlant):
+    """Two decoupled first-order channels, ``y_c(t+1) = 0.5 y_c(t) + u_c(t)`` on (time, batch, channel)."""
+
+    ny = nu = 2
+
+    def initial_output(self, t):
+        return np.zeros(2)
+
+    def step(self, t, y, u):
+        return 0.5 * y[t] + u[t]
+
+
+def _experiment(**kw):
+    return Experiment(plant=kw.pop("plant", _FirstOrder()), **kw)
+
+
+def _error(make, *args, **kw):
+    with pytest.raises(ParameterError) as err:
+        make(*args, **kw)
+    return err.value
+
+
+# --------------------------------------------------------------------------- Experiment: fields
+def test_the_smallest_allowed_values_are_accepted():
+    """The lower ends of the fields' ranges are allowed: length 2, hold 1, seed 0, t0 1, noise 0,
+    any amplitude above 0 (the checks' bounds, not one past them)."""
+    e = _experiment(length=2, hold=1, seed=0, t0=1, noise_std=0.0, amplitude=1e-3)
+    u, y = e.samples()
+    assert u.shape == (2,) and y.shape == (2,) and np.all(np.abs(u) == 1e-3)
+
+
+def test_a_plant_that_is_not_one_is_refused_with_the_whole_message():
+    """The plant check names the field and what it expects."""
+    assert str(_error(Experiment, plant=3)) == "invalid data.plant=3: expected a toolbox.plants.Plant"
+
+
+@pytest.mark.parametrize("t0, n, name", [(5, 5, "data.length"), (6, 5, "data.t0"), (5, 6, "data.length")])
+def test_the_memory_check_blames_the_larger_of_length_and_t0(monkeypatch, t0, n, name):
+    """The run holds ``8 (2 (t0 + n + 1) + 5 n)`` bytes: at exactly the machine's memory it is
+    allowed, one byte more is refused, naming ``data.t0`` only when it is larger than the length
+    (a tie blames the length), and the hint says which to lower."""
+    nbytes = 8 * (2 * (t0 + n + 1) + 5 * n)
+    monkeypatch.setattr(toolbox.validation, "machine_memory", lambda: nbytes)
+    _experiment(length=n, t0=t0)
+    monkeypatch.setattr(toolbox.validation, "machine_memory", lambda: nbytes - 1)
+    err = _error(_experiment, length=n, t0=t0)
+    assert err.name == name and err.value == (t0 if name == "data.t0" else n)
+    assert str(err).startswith(f"invalid {name}={err.value}: expected a size that fits in memory: an experiment of "
+                               f"{n} samples from t0 = {t0} would take at least ")
+    assert str(err).endswith(f"; lower {name}")
+
+
+# --------------------------------------------------------------------------- Experiment: the input
+def test_the_prbs_levels_are_offset_plus_minus_amplitude_held_hold_samples():
+    """PRBS: every level is ``offset ± amplitude``, constant over blocks of ``hold`` samples
+    (the last block cut to the length), and the first blocks are the seed's coin flips."""
+    u = _experiment(length=7, hold=3, offset=2.0, amplitude=0.5, seed=3).input_signal()
+    assert u.shape == (7,)
+    assert set(np.unique(u)) <= {1.5, 2.5}
+    assert u[0] == u[1] == u[2] and u[3] == u[4] == u[5]
+    rng = np.random.default_rng(np.random.SeedSequence(3, spawn_key=(0,)))
+    flips = rng.choice((-1.0, 1.0), size=3)  # ceil(7 / 3) levels
+    np.testing.assert_array_equal(u, 2.0 + 0.5 * np.repeat(flips, 3)[:7])
+
+
+def test_each_signal_draws_from_the_seed_s_own_stream():
+    """The uniform and Gaussian inputs are the documented distributions scaled by amplitude
+    around offset, drawn from the seed's input stream (spawn key 0) in time-major order."""
+    stream = lambda: np.random.default_rng(np.random.SeedSequence(7, spawn_key=(0,)))  # noqa: E731
+    u = _experiment(signal="uniform", length=5, offset=1.0, amplitude=2.0, seed=7).input_signal()
+    np.testing.assert_array_equal(u, 1.0 + 2.0 * stream().uniform(-1.0, 1.0, size=5))
+    g = _experiment(signal="gaussian", length=5, offset=1.0, amplitude=2.0, seed=7).input_signal()
+    np.testing.assert_array_equal(g, 1.0 + 2.0 * stream().standard_normal(5))
+    two = Experiment(plant=_TwoByTwo(), signal="gaussian", length=3, seed=7).input_signal()
+    np.testing.assert_array_equal(two, stream().standard_normal((3, 2)))
+
+
+def test_the_uniform_input_stays_within_offset_plus_minus_amplitude_and_fills_it():
+    """2000 uniform draws lie in ``[offset - amplitude, offset + amplitude]`` and come within 1 %
+    of both ends (the chance that 2000 draws miss an end's 1 % is 0.99^2000, about 2e-9)."""
+    u = _experiment(signal="uniform", length=2000, offset=-1.0, amplitude=0.5).input_signal()
+    assert u.min() >= -1.5 and u.max() <= -0.5
+    assert u.min() < -1.5 + 0.01 and u.max() > -0.5 - 0.01
+
+
+# --------------------------------------------------------------------------- Experiment: the run
+def test_the_samples_pair_u_t_with_y_t_plus_1_from_the_plant_s_initial_histories():
+    """``y_d[k] = y(t0 + k + 1)`` by the recursion from the plant's initial output at ``t0`` and
+    its initial input before ``t0``, worked step by step."""
+    plant = _FirstOrder(a=0.5, b=2.0, y0=1.0, u0=-2.0, c=0.1)
+    e = Experiment(plant=plant, length=6, t0=4, seed=2)
+    u_d, y_d = e.samples()
+    np.testing.assert_array_equal(u_d, e.input_signal())
+    y, u_prev = 1.0 + 0.1 * 4, -2.0  # y(t0) = initial_output(t0)
+    for k in range(6):
+        y = 0.5 * y + 2.0 * u_d[k] + 0.25 * u_prev
+        assert y_d[k] == y
+        u_prev = u_d[k]
+
+
+def test_the_measurement_noise_is_added_from_its_own_stream():
+    """With ``noise_std`` the outputs are the noise-free ones plus ``noise_std`` times the seed's
+    noise stream (spawn key 1); the input is unchanged."""
+    clean = _experiment(length=8, seed=5).samples()
+    noisy = _experiment(length=8, seed=5, noise_std=0.01).samples()
+    noise = np.random.default_rng(np.random.SeedSequence(5, spawn_key=(1,))).standard_normal(8)
+    np.testing.assert_array_equal(noisy[0], clean[0])
+    np.testing.assert_allclose(noisy[1] - clean[1], 0.01 * noise, rtol=0, atol=1e-15)
+
+
+def test_the_samples_of_two_channels_are_time_by_channel():
+    """A plant of two channels gives ``(length, 2)`` arrays, each channel its own recursion."""
+    e = Experiment(plant=_TwoByTwo(), length=5, seed=1)
+    u_d, y_d = e.samples()
+    assert u_d.shape == (5, 2) and y_d.shape == (5, 2)
+    y = np.zeros(2)
+    for k in range(5):
+        y = 0.5 * y + u_d[k]
+        np.testing.assert_array_equal(y_d[k], y)
+
+
+def test_an_experiment_whose_outputs_overflow_is_refused():
+    """Outputs that reach inf are refused (quietly computed: no overflow warning escapes)."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        err = _error(Experiment(plant=_Diverging(), length=5).samples)
+    assert err.name == "data" and err.allowed == "an experiment whose outputs stay finite"
+
+
+# --------------------------------------------------------------------------- RecordedData
+def test_recorded_data_take_one_column_as_one_channel_and_keep_two():
+    """``(T, 1)`` becomes 1-D, ``(T, 2)`` stays 2-D, 2 samples are enough; the arrays are read-only
+    and their channels are ``(ny, nu)``."""
+    d = RecordedData(u=[[1.0], [2.0]], y=[3, 4])
+    assert d.u.shape == (2,) and d.y.dtype == float and not d.u.flags.writeable and not d.y.flags.writeable
+    assert d.channels == (1, 1)
+    m = RecordedData(u=np.ones((3, 2)), y=np.ones(3))
+    assert m.u.shape == (3, 2) and m.channels == (1, 2)
+    u, y = m.samples()
+    u[0, 0] = 5.0  # a copy
+    assert m.u[0, 0] == 1.0 and np.array_equal(y, np.ones(3))
+
+
+@pytest.mark.parametrize("u, y, message", [
+    ("abc", [1.0, 2.0], "invalid data.u='abc': expected an array of numbers, shape (T,) or (T, channels)"),
+    ([1.0, 2.0], [[1.0], [2.0, 3.0]], "invalid data.y=[[1.0], [2.0, 3.0]]: expected an array of numbers, shape (T,) "
+                                      "or (T, channels)"),
+    (np.ones((2, 2, 2)), [1.0, 2.0], "invalid data.u='shape (2, 2, 2)': expected shape (T,) or (T, channels): one "
+                                     "row per sample, one column per channel"),
+    (np.ones((2, 0)), [1.0, 2.0], "invalid data.u='shape (2, 0)': expected shape (T,) or (T, channels): one row "
+                                  "per sample, one column per channel"),
+    (5.0, [1.0, 2.0], "invalid data.u='1 samples': expected at least 2 samples of finite values"),
+    ([1.0, 2.0], [1.0, math.nan], "invalid data.y='2 samples': expected at least 2 samples of finite values"),
+    ([1.0, 2.0, 3.0], [1.0, 2.0], "invalid data.y='2 samples': expected as many as u (3)"),
+])
+def test_bad_recorded_data_get_their_whole_message(u, y, message):
+    """Each refusal names the array and says what shape or values it needs."""
+    assert str(_error(RecordedData, u=u, y=y)) == message
+
+
+def test_recorded_data_are_equal_when_both_arrays_are():
+    """Equality compares both arrays, and nothing else is equal to recorded data."""
+    a = RecordedData(u=[1.0, 2.0], y=[3.0, 4.0])
+    assert a == RecordedData(u=[1.0, 2.0], y=[3.0, 4.0])
+    assert a != RecordedData(u=[1.0, 2.0], y=[3.0, 5.0]) and a != RecordedData(u=[1.0, 9.0], y=[3.0, 4.0])
+    assert a != (a.u, a.y)
+
+
+# --------------------------------------------------------------------------- hankel, excitation
+def test_hankel_of_two_channels_on_hand_worked_numbers():
+    """Depth 2 of ``x = [[1, 10], [2, 20], [3, 30]]``: block rows of consecutive samples, the
+    channels of a sample consecutive; depth ``T`` gives one column; depth 0 and ``T + 1`` are
+    refused, naming the allowed range."""
+    x = np.array([[1, 10], [2, 20], [3, 30]])
+    np.testing.assert_array_equal(hankel(x, 2), [[1, 2], [10, 20], [2, 3], [20, 30]])
+    np.testing.assert_array_equal(hankel(x, 3), [[1], [10], [2], [20], [3], [30]])
+    assert hankel([4.0], 1).tolist() == [[4.0]]
+    for depth in (0, 4):
+        assert str(_error(hankel, x, depth)) == f"invalid depth={depth}: expected 1 <= depth <= len(x) = 3"
+    assert _columns(np.ones(3)) == 1 and _columns(np.ones((3, 2))) == 2
+
+
+def test_persistency_of_excitation_at_the_edge_of_the_sample_count():
+    """Order 3 of one input needs ``T - 3 + 1 >= 3`` columns: 5 samples give a square 3 × 3
+    Hankel matrix whose rank is computed (full here), 4 samples are too few; a small input
+    is as exciting as a large one, and a zero input has rank 0."""
+    u = 0.01 * np.array([1.0, 0.0, 0.0, 1.0, 0.0])  # rows (1, 0, 0), (0, 0, 1), (0, 1, 0) times 0.01
+    assert persistency_of_excitation(u, 3) == (3, True)
+    assert persistency_of_excitation(u[:4], 3) == (0, False)
+    assert persistency_of_excitation(np.zeros(5), 3) == (0, False)
+    two = np.array([[1.0, 0.0], [0.0, 1.0], [1.0, 1.0], [-1.0, 0.0], [0.0, 2.0]])
+    assert persistency_of_excitation(two, 2) == (4, True)  # 4 columns of a 4-row block Hankel matrix
+    assert persistency_of_excitation(np.r_[u, u], 3, rtol=1.0) == (0, False)
+
+
+# --------------------------------------------------------------------------- HankelData, Reduced
+def test_hankel_data_blocks_and_the_sample_count_they_need():
+    """Rows ``[U_p; Y_p; U_f; Y_f]`` of depth ``L = T_ini + N`` on hand-worked data (one input,
+    two outputs); exactly ``(nu + ny + 1) L - 1`` samples are enough and one fewer is refused
+    with the count."""
+    T_ini, N = 1, 1  # L = 2, (1 + 2) 2 = 6 columns, 7 samples
+    u = np.arange(7.0)
+    y = np.column_stack([10 + np.arange(7.0), 20 + np.arange(7.0)])
+    d = HankelData.from_data(u, y, T_ini, N)
+    assert (d.T_ini, d.N, d.nu, d.ny, d.L) == (1, 1, 1, 2, 2)
+    np.testing.assert_array_equal(d.H, np.vstack([u[:6], y[:6].T, u[1:7], y[1:7].T]))
+    err = _error(HankelData.from_data, u[:6], y[:6], T_ini, N)
+    assert str(err) == "invalid data='6 samples': expected at least (3 + 1) (T_ini + N) - 1 = 7"
+
+
+def test_the_selection_places_each_block_of_w():
+    """``w = S_x x + S_theta theta = [u_ini; y_ini + sigma; u; y]`` with ``x = [sigma, u, y]``
+    and ``theta = [u_ini, y_ini, y*, u(t-1)]`` (two inputs, one output, T_ini = 2, N = 3)."""
+    rng = np.random.default_rng(0)
+    for slack in (False, True):
+        S_x, S_t = _selection(2, 3, slack, nu=2, ny=1)
+        ns = 2 if slack else 0
+        x, theta = rng.standard_normal(ns + 9), rng.standard_normal(4 + 2 + 3 + 2)
+        sigma = x[:ns] if slack else np.zeros(2)
+        want = np.concatenate([theta[:4], theta[4:6] + sigma, x[ns:]])
+        np.testing.assert_array_equal(S_x @ x + S_t @ theta, want)
+
+
+def test_the_reduced_problem_s_sizes_and_slices():
+    """For two inputs, three outputs, T_ini = 2, N = 3 with a slack: 6 slack entries, 6 + 9
+    planned values; theta holds 4 + 6 past values, 9 references and the 2 last inputs."""
+    rng = np.random.default_rng(1)
+    H = rng.standard_normal((5 * 5, 40))
+    red = reduce_formulation(HankelData(H, 2, 3, nu=2, ny=3), slack=True)
+    assert (red.n_sigma, red.n_x, red.n_theta, red.nu, red.ny) == (6, 21, 21, 2, 3)
+    assert red.slices() == {"sigma": slice(0, 6), "u": slice(6, 12), "y": slice(12, 21), "u_ini": slice(0, 4),
+                            "y_ini": slice(4, 10), "ref": slice(10, 19), "u_prev": 19}
+    assert reduce_formulation(HankelData(H, 2, 3, nu=2, ny=3)).n_sigma == 0
+
+
+def _with_singular_values(s, rows, cols, seed=0):
+    """A ``rows × cols`` matrix with singular values ``s`` (the rest zero)."""
+    rng = np.random.default_rng(seed)
+    U = np.linalg.qr(rng.standard_normal((rows, rows)))[0]
+    V = np.linalg.qr(rng.standard_normal((cols, cols)))[0]
+    return (U[:, : len(s)] * s) @ V[:, : len(s)].T
+
+
+def test_the_numerical_rank_is_relative_to_the_largest_singular_value():
+    """Singular values ``(2, 1e-5, 1e-12, 0)``: at ``rank_tol = 1e-10`` the rank is 2 (the threshold
+    is 2e-10, below 1e-5 and above 1e-12), at ``1e-4`` it is 1; a rank asked for up to that is a
+    truncation, one above is refused with the whole message."""
+    H = _with_singular_values([2.0, 1e-5, 1e-12], 4, 6)
+    data = HankelData(H, 1, 1)
+    assert reduce_formulation(data).rank == 2
+    assert reduce_formulation(data, rank_tol=1e-4).rank == 1
+    assert reduce_formulation(data, rank=2).rank == 2 and reduce_formulation(data, rank=1).rank == 1
+    assert str(_error(reduce_formulation, data, rank=3)) == ("invalid rank=3: expected at most the data matrix's "
+                                                             "numerical rank 2 (a truncation)")
+    assert reduce_formulation(HankelData(np.zeros((4, 6)), 1, 1)).rank == 0
+    assert _error(reduce_formulation, data, regularizer="l1").name == "regularizer"
+
+
+def _trajectory_theta(red, H, g):
+    """``(x, theta)`` of the data column combination ``w = H g`` (no slack, zero reference)."""
+    sl, w = red.slices(), H @ g
+    nz = red.T_ini * (red.nu + red.ny)
+    theta = np.concatenate([w[:nz], np.zeros(red.N * red.ny + red.nu)])
+    return w[nz:], theta, sl
+
+
+@pytest.mark.parametrize("regularizer", ["norm", "projection"])
+def test_the_hard_rows_are_the_data_s_range_and_the_dropped_rows_its_consistency(regularizer):
+    """On exact data of ``y(t+1) = 0.5 y(t) + u(t) + u(t-1) / 4`` (the paired map
+    ``u(k) -> y(k+1)`` is of order n = 1, ``(z + 1/4) / (z - 1/2)``) with T_ini = 4, N = 1 (more
+    hard rows, 10 - (L + n) = 4, than decision variables, 2): every ``w = H g`` satisfies the kept
+    rows and the dropped rows to rounding, the kept rows are orthonormal, one per planned output
+    (N ny = 1), and the T_ini - n = 3 others are the consistency rows; a ``y_ini`` off the
+    trajectory breaks them."""
+    u_d, y_d = _experiment(plant=_FirstOrder(a=0.5, b=1.0), length=60, seed=3).samples()
+    data = HankelData.from_data(u_d, y_d, 4, 1)
+    red = reduce_formulation(data, regularizer=regularizer)
+    assert red.A_x.shape == (1, 2) and red.A_theta.shape == (1, red.n_theta) and red.consistency.shape[0] == 3
+    np.testing.assert_allclose(red.A_x @ red.A_x.T, np.eye(1), rtol=0, atol=1e-14)
+    rng = np.random.default_rng(2)
+    for _ in range(3):
+        x, theta, sl = _trajectory_theta(red, data.H, rng.standard_normal(data.H.shape[1]))
+        scale = np.max(np.abs(theta))
+        assert np.max(np.abs(red.A_x @ x + red.A_theta @ theta)) < 1e-12 * scale
+        assert np.max(np.abs(red.consistency @ theta)) < 1e-12 * scale
+        # the kept row fixes y(t+1) = 0.5 y(t) + u(t) + 0.25 u(t-1) for the last sample of the window
+        u0 = x[sl["u"]][0]
+        y1 = np.linalg.solve(red.A_x[:, sl["y"]], -red.A_theta @ theta - red.A_x[:, sl["u"]] @ [u0])[0]
+        u_ini, y_ini = theta[sl["u_ini"]], theta[sl["y_ini"]]
+        assert y1 == pytest.approx(0.5 * y_ini[-1] + u0 + 0.25 * u_ini[-1], abs=1e-12)
+        theta[sl["y_ini"]][0] += 1.0
+        assert np.max(np.abs(red.consistency @ theta)) > 0.1
+    assert red.R_x is None and red.R_theta is None if regularizer == "projection" else red.R_x is not None
+
+
+def test_the_norm_regularizer_is_the_least_norm_g():
+    """``||R_x x + R_theta theta||^2 = min {||g||^2 : H g = w} = ||H^+ w||^2`` for ``w`` in the
+    range of ``H`` (here a full-row-rank ``H``: every ``w``), with ``H^+`` numpy's pseudo-inverse."""
+    rng = np.random.default_rng(4)
+    H = rng.standard_normal((4, 9))
+    red = reduce_formulation(HankelData(H, 1, 1))
+    assert red.A_x.shape == (0, 2) and red.A_theta.shape == (0, 4) and red.consistency.shape == (0, 4)
+    for _ in range(3):
+        w = rng.standard_normal(4)
+        x, theta = w[2:], np.concatenate([w[:2], [0.0, 0.0]])
+        got = red.R_x @ x + red.R_theta @ theta
+        assert got @ got == pytest.approx(np.sum((np.linalg.pinv(H) @ w) ** 2), rel=1e-12)
+
+
+def test_the_projection_regularizer_is_the_least_off_row_space_part_of_g():
+    """``||R w||^2 = min {||(I - Pi) g||^2 : H g = w}`` (``Pi`` the projector on the row space of
+    ``Z = [U_p; Y_p; U_f]``), from the KKT system of that least-squares problem, on a full-row-rank
+    ``H`` of random data; the hard rows are then none."""
+    rng = np.random.default_rng(5)
+    H = rng.standard_normal((6, 12))  # T_ini = 1, N = 1, one input, two outputs: Z is 4 rows, Y_f 2
+    red = reduce_formulation(HankelData(H, 1, 1, nu=1, ny=2), regularizer="projection")
+    assert red.A_x.shape[0] == 0 and red.R_x.shape == (2, 3) and red.rank == 4
+    Z = H[:4]
+    M = np.eye(12) - np.linalg.pinv(Z) @ Z  # I - Pi
+    K = np.block([[2 * M, H.T], [H, np.zeros((6, 6))]])
+    for _ in range(3):
+        w = rng.standard_normal(6)
+        g = np.linalg.solve(K, np.concatenate([np.zeros(12), w]))[:12]
+        best = g @ M @ g
+        x = w[3:]  # [u; y] of the plan
+        theta = np.concatenate([w[:3], np.zeros(2 + 1)])
+        got = red.R_x @ x + red.R_theta @ theta
+        assert got @ got == pytest.approx(best, rel=1e-10)
+
+
+def test_the_projection_rank_counts_against_the_largest_singular_value_of_z():
+    """The regularizer's rank threshold is ``rank_tol`` times Z's largest singular value, not Y_f's
+    residual's: with a residual of size 1e-6 against a Z of size 1 and ``rank_tol = 1e-5``, the
+    residual's direction is a hard row, not a regularizer row."""
+    rng = np.random.default_rng(6)
+    Z = rng.standard_normal((3, 8))
+    Yf = rng.standard_normal((1, 3)) @ Z + 1e-6 * _with_singular_values([1.0], 1, 8, seed=1)
+    red = reduce_formulation(HankelData(np.vstack([Z, Yf]), 1, 1), regularizer="projection", rank_tol=1e-5)
+    assert red.R_x is None and red.A_x.shape[0] == 1
+    red = reduce_formulation(HankelData(np.vstack([Z, Yf]), 1, 1), regularizer="projection", rank_tol=1e-8)
+    assert red.R_x is not None and red.A_x.shape[0] == 0
+
+
+def test_hard_rows_with_a_small_decision_part_are_dropped_by_row_tol():
+    """A hard row whose decision-variable part is below ``row_tol`` is a consistency row: with
+    ``row_tol`` above every part, all hard rows are dropped."""
+    u_d, y_d = _experiment(plant=_FirstOrder(), length=40, seed=2).samples()
+    data = HankelData.from_data(u_d, y_d, 2, 2)
+    kept = reduce_formulation(data)
+    dropped = reduce_formulation(data, row_tol=2.0)  # the parts are at most 1 (orthonormal rows)
+    assert kept.A_x.shape[0] == 2 and dropped.A_x.shape[0] == 0
+    assert dropped.consistency.shape[0] == kept.consistency.shape[0] + 2
