@@ -25,7 +25,22 @@ from toolbox.controllers.deepc.data import (
     persistency_of_excitation,
     reduce_formulation,
 )
-from toolbox.errors import ParameterError
+from toolbox.controllers.deepc.qp import (
+    BatchedDeePC,
+    BatchSolution,
+    DenseDeePC,
+    DenseQP,
+    DenseSolution,
+    _any_finite,
+    _cumulative,
+    _difference_maps,
+    dense_applies,
+    dense_form,
+    dense_hessian,
+    stage_values,
+)
+from toolbox.controllers.solvers import SolverStatus
+from toolbox.errors import ParameterError, SolverError
 from toolbox.plants.base import HistoryPlant
 
 INF = math.inf
@@ -413,3 +428,300 @@ def test_hard_rows_with_a_small_decision_part_are_dropped_by_row_tol():
     dropped = reduce_formulation(data, row_tol=2.0)  # the parts are at most 1 (orthonormal rows)
     assert kept.A_x.shape[0] == 2 and dropped.A_x.shape[0] == 0
     assert dropped.consistency.shape[0] == kept.consistency.shape[0] + 2
+
+
+# --------------------------------------------------------------------------- the QP's pieces (qp.py)
+def _reduced(kind="siso", slack=False, regularizer="norm", T_ini=2, N=3):
+    """A small reduced problem: ``"siso"`` exact data of the first-order plant (hard rows fix y),
+    ``"mimo"`` noisy data of the two decoupled channels (no hard rows, a regularizer)."""
+    if kind == "siso":
+        u_d, y_d = _experiment(plant=_FirstOrder(), length=40, seed=1).samples()
+    else:
+        u_d, y_d = Experiment(plant=_TwoByTwo(), length=60, seed=1, noise_std=0.05).samples()
+    return reduce_formulation(HankelData.from_data(u_d, y_d, T_ini, N), slack=slack, regularizer=regularizer)
+
+
+def _literal_cost(red, x, theta, *, q, w, lambda_g, lambda_y, incremental, l1=False):
+    """The documented cost of plan ``x`` at ``theta``, summed term by term, and the plan's
+    inputs and input changes ``(cost, U, ΔU)`` (``(N, nu)`` arrays)."""
+    sl, N, nu, ny = red.slices(), red.N, red.nu, red.ny
+    xu, xy = x[sl["u"]].reshape(N, nu), x[sl["y"]].reshape(N, ny)
+    ref = theta[sl["ref"]].reshape(N, ny)
+    u_prev = theta[sl["u_prev"] : sl["u_prev"] + nu]
+    if incremental:
+        U, dU, Y = u_prev + np.cumsum(xu, axis=0), xu, np.cumsum(xy, axis=0)
+    else:
+        U, dU, Y = xu, np.diff(np.vstack([u_prev, xu]), axis=0), xy
+    cost = np.sum(np.asarray(q) * (ref - Y) ** 2) + np.sum(np.asarray(w) * dU**2)
+    if lambda_g > 0 and red.R_x is not None:
+        r = red.R_x @ x + red.R_theta @ theta
+        cost += lambda_g * r @ r
+    sigma = x[sl["sigma"]]
+    cost += lambda_y * (np.sum(np.abs(sigma)) if l1 else sigma @ sigma)
+    return cost, U, dU
+
+
+def test_the_difference_and_running_sum_maps_on_hand_worked_numbers():
+    """``Δu = D_x u + D_theta theta``: ``Δu_0 = u_0 - u(t-1)``, ``Δu_k = u_k - u_{k-1}`` per input (two
+    inputs, N = 2); the running sums are block lower-triangular; a weight or bound is repeated
+    per stage."""
+    red = _reduced("mimo", T_ini=1, N=2)
+    Dx, Dt = _difference_maps(red)
+    np.testing.assert_array_equal(Dx, [[1, 0, 0, 0], [0, 1, 0, 0], [-1, 0, 1, 0], [0, -1, 0, 1]])
+    theta = np.arange(red.n_theta, dtype=float)
+    first = red.slices()["u_prev"]
+    np.testing.assert_array_equal(Dt @ theta, [-theta[first], -theta[first + 1], 0.0, 0.0])
+    np.testing.assert_array_equal(_cumulative(3, 1), np.tril(np.ones((3, 3))))
+    np.testing.assert_array_equal(_cumulative(2, 2) @ [1.0, 10.0, 2.0, 20.0], [1.0, 10.0, 3.0, 30.0])
+    np.testing.assert_array_equal(stage_values(2.0, 3, 1), [2.0, 2.0, 2.0])
+    np.testing.assert_array_equal(stage_values((1.0, INF), 2, 2), [1.0, INF, 1.0, INF])
+    assert _any_finite((INF, 1.0)) and not _any_finite(INF) and not _any_finite((-INF, INF))
+
+
+@pytest.mark.parametrize("incremental", [False, True], ids=["absolute", "incremental"])
+@pytest.mark.parametrize("kind, weights", [("siso", dict(q=2.0, w=0.3)), ("mimo", dict(q=(1.0, 2.0), w=(0.1, 0.4)))])
+def test_the_dense_form_is_the_documented_cost(incremental, kind, weights):
+    """``x'Px + 2 (C theta)'x`` is the cost of plan ``x`` minus that of ``x = 0`` (the constant in
+    theta), term by term: tracking, input change, regularizer and slack; and ``U_x, U_theta`` and
+    ``D_x, D_theta`` give the plan's inputs and input changes."""
+    red = _reduced(kind, slack=True)
+    kw = dict(weights, lambda_g=3.0, lambda_y=5.0, incremental=incremental)
+    P, C, (Ux, Ut), (Dx, Dt) = dense_form(red, **kw)
+    rng = np.random.default_rng(7)
+    for _ in range(3):
+        x, theta = rng.standard_normal(red.n_x), rng.standard_normal(red.n_theta)
+        cost, U, dU = _literal_cost(red, x, theta, **kw)
+        base = _literal_cost(red, np.zeros(red.n_x), theta, **kw)[0]
+        assert x @ P @ x + 2 * (C @ theta) @ x == pytest.approx(cost - base, rel=1e-12, abs=1e-12)
+        np.testing.assert_allclose(Ux @ x + Ut @ theta, U.ravel(), rtol=0, atol=1e-14)
+        np.testing.assert_allclose(Dx @ x + Dt @ theta, dU.ravel(), rtol=0, atol=1e-14)
+
+
+def test_the_dense_hessian_lives_on_the_hard_rows_null_space():
+    """``x = X_p theta + Z z`` satisfies the hard rows for every ``z`` and ``theta``; ``Z`` is an
+    orthonormal basis of their null space, ``H = 2 Z'PZ`` (symmetric); without hard rows ``Z = I``."""
+    red = _reduced("siso")
+    kw = dict(q=1.0, w=0.1, lambda_g=0.0, lambda_y=0.0, incremental=False)
+    H, Z, Xp = dense_hessian(red, **kw)
+    k, n = red.A_x.shape
+    assert Z.shape == (n, n - k)
+    np.testing.assert_allclose(Z.T @ Z, np.eye(n - k), rtol=0, atol=1e-14)
+    rng = np.random.default_rng(8)
+    theta, z = rng.standard_normal(red.n_theta), rng.standard_normal(n - k)
+    np.testing.assert_allclose(red.A_x @ (Xp @ theta + Z @ z) + red.A_theta @ theta, 0.0, rtol=0, atol=1e-12)
+    P = dense_form(red, **kw)[0]
+    np.testing.assert_allclose(H, 2 * Z.T @ P @ Z, rtol=1e-14, atol=1e-14)
+    assert np.array_equal(H, H.T)
+    free = _reduced("mimo")
+    H, Z, Xp = dense_hessian(free, **kw)
+    assert np.array_equal(Z, np.eye(free.n_x)) and not Xp.any()
+
+
+def test_when_the_dense_path_applies():
+    """It needs a QP: an l1 slack that is used (weight > 0 and a slack in the problem) is not one;
+    an unused l1 slack is no obstacle. And a positive definite Hessian: ``w = 0`` on noisy data
+    (no hard rows, nothing weighs u) leaves it singular; ``rtol`` is the eigenvalue threshold."""
+    red, plain = _reduced("mimo", slack=True), _reduced("mimo")
+    kw = dict(q=1.0, w=0.1, lambda_g=0.0, lambda_y=1.0, incremental=False)
+    assert dense_applies(red, slack_norm="l1", **kw) == "a quadratic program (slack_norm='l1' is not one)"
+    assert dense_applies(red, slack_norm="l1", **(kw | dict(lambda_y=0.0, lambda_g=1.0))) is None
+    assert dense_applies(plain, slack_norm="l1", **kw) is None
+    assert dense_applies(red, slack_norm="l2", **kw) is None
+    singular = ("a strictly convex problem (its Hessian is singular here; w > 0 makes it positive definite)")
+    assert dense_applies(plain, slack_norm="l2", **(kw | dict(w=0.0))) == singular
+    H = dense_hessian(plain, **(kw | dict(w=1e-3)))[0]
+    ev = np.linalg.eigvalsh(H)
+    assert dense_applies(plain, slack_norm="l2", **(kw | dict(w=1e-3)), rtol=2 * ev[0] / ev[-1]) == singular
+    assert dense_applies(plain, slack_norm="l2", **(kw | dict(w=1e-3)), rtol=0.5 * ev[0] / ev[-1]) is None
+    with pytest.raises(SolverError, match=r"^the dense DeePC path needs a strictly convex problem"):
+        DenseDeePC(plain, 1, q=1.0, w=0.0, lambda_g=0.0, lambda_y=0.0, u_min=-INF, u_max=INF, du_max=INF,
+                   incremental=False)
+
+
+TIGHT = dict(tol_gap_abs=1e-14, tol_gap_rel=1e-14, tol_feas=1e-14)
+
+
+def _literal_solution(red, theta, *, q, w, lambda_g, lambda_y, incremental, u_min, u_max, du_max, l1=False):
+    """The documented problem written out in cvxpy for one ``theta`` (Clarabel at tolerance 1e-14)."""
+    import cvxpy as cp
+
+    sl, N, nu, ny = red.slices(), red.N, red.nu, red.ny
+    x = cp.Variable(red.n_x)
+    xu, xy = cp.reshape(x[sl["u"]], (N, nu), order="C"), cp.reshape(x[sl["y"]], (N, ny), order="C")
+    ref = theta[sl["ref"]].reshape(N, ny)
+    u_prev = theta[sl["u_prev"] : sl["u_prev"] + nu]
+    low, up = np.tril(np.ones((N, N))), np.eye(N) - np.eye(N, k=-1)
+    if incremental:
+        U, dU, Y = u_prev[None, :] + low @ xu, xu, low @ xy
+    else:
+        U, dU, Y = xu, up @ xu - np.r_[[u_prev], np.zeros((N - 1, nu))], xy
+    cost = cp.sum(cp.multiply(np.broadcast_to(q, (N, ny)), cp.square(ref - Y)))
+    cost += cp.sum(cp.multiply(np.broadcast_to(w, (N, nu)), cp.square(dU)))
+    if lambda_g > 0 and red.R_x is not None:
+        cost += lambda_g * cp.sum_squares(red.R_x @ x + red.R_theta @ theta)
+    if red.n_sigma:
+        sigma = x[sl["sigma"]]
+        cost += lambda_y * (cp.norm1(sigma) if l1 else cp.sum_squares(sigma))
+    cons = [red.A_x @ x + red.A_theta @ theta == 0] if red.A_x.shape[0] else []
+    du = np.asarray(du_max, dtype=float)
+    for bound, expr, upper in ((u_max, U, True), (u_min, U, False), (du, dU, True), (-du, dU, False)):
+        b = np.broadcast_to(np.asarray(bound, dtype=float), (N, nu))
+        keep = np.isfinite(b)
+        if keep.any():
+            cons.append(expr[keep] <= b[keep] if upper else expr[keep] >= b[keep])
+    prob = cp.Problem(cp.Minimize(cost), cons)
+    prob.solve(solver="CLARABEL", **TIGHT)
+    assert prob.status == "optimal"
+    return x.value
+
+
+# (kind, incremental, weights and bounds): a SISO problem with hard rows and both bounds acting; two channels with a
+# regularizer, a slack, per-channel weights and bounds with an infinite entry
+CASES = {
+    "siso-absolute": ("siso", False, dict(q=1.0, w=0.1, lambda_g=0.0, lambda_y=0.0, u_min=-0.3, u_max=0.5,
+                                          du_max=0.2)),
+    "siso-incremental": ("siso", True, dict(q=2.0, w=0.05, lambda_g=0.0, lambda_y=0.0, u_min=-0.3, u_max=0.5,
+                                            du_max=0.2)),
+    "mimo-absolute": ("mimo", False, dict(q=(1.0, 2.0), w=(0.1, 0.3), lambda_g=2.0, lambda_y=50.0,
+                                          u_min=(-0.4, -INF), u_max=(0.4, 0.3), du_max=(INF, 0.15))),
+    "mimo-incremental": ("mimo", True, dict(q=(1.0, 2.0), w=(0.1, 0.3), lambda_g=2.0, lambda_y=50.0,
+                                            u_min=(-0.4, -INF), u_max=(0.4, 0.3), du_max=(INF, 0.15))),
+}
+
+
+def _case(name, B=2, seed=9):
+    kind, incremental, kw = CASES[name]
+    red = _reduced(kind, slack=kind == "mimo")
+    rng = np.random.default_rng(seed)
+    theta = rng.uniform(-1.0, 1.0, (B, red.n_theta))
+    sl = red.slices()
+    theta[:, sl["ref"]] *= 3.0  # a far reference: the bounds act
+    theta[:, sl["u_prev"] : sl["u_prev"] + red.nu] = rng.uniform(-0.1, 0.1, (B, red.nu))
+    return red, dict(kw, incremental=incremental), theta
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_the_dense_and_the_cvxpy_problem_solve_the_documented_problem(name):
+    """Both paths give the plan of the problem written out term by term (Clarabel at 1e-14 on
+    the literal problem): the dense path to 1e-8 (it is at the vertex, the reference near it),
+    the cvxpy path to 1e-6, and polished to 1e-8; some bound is active in every case."""
+    red, kw, theta = _case(name)
+    want = np.array([_literal_solution(red, th, **kw) for th in theta])
+    sl = red.slices()
+    dense = DenseDeePC(red, 2, **kw).solve(theta)
+    assert np.all(dense.status == SolverStatus.OPTIMAL) and np.all(dense.solved)
+    np.testing.assert_allclose(np.hstack([dense.sigma, dense.u, dense.y]), want, rtol=0, atol=1e-8)
+    cvx = BatchedDeePC(red, 2, slack_norm="l2", solver="CLARABEL", solver_options=TIGHT, **kw).solve(theta)
+    assert cvx.solved and cvx.polished is None and cvx.iterations > 0 and cvx.wall_time > 0
+    np.testing.assert_allclose(cvx.u, want[:, sl["u"]], rtol=0, atol=1e-6)
+    pol = BatchedDeePC(red, 2, slack_norm="l2", solver="CLARABEL", polish=True, **kw).solve(theta)
+    assert np.all(pol.polished)
+    np.testing.assert_allclose(np.hstack([pol.sigma, pol.u, pol.y]), want, rtol=0, atol=1e-8)
+    _, U, dU = _literal_cost(red, want[0], theta[0], **{k: kw[k] for k in ("q", "w", "lambda_g", "lambda_y",
+                                                                             "incremental")})
+    at = (np.isclose(U, np.broadcast_to(kw["u_max"], U.shape), atol=1e-7)
+          | np.isclose(U, np.broadcast_to(kw["u_min"], U.shape), atol=1e-7)
+          | np.isclose(np.abs(dU), np.broadcast_to(kw["du_max"], dU.shape), atol=1e-7))
+    assert at.any()
+
+
+def test_the_cvxpy_problem_s_solver_options_l1_slack_and_failure():
+    """The options are the solver's defaults with the overrides on top (OSQP's for OSQP); an l1
+    slack is the documented 1-norm; a solver that is not installed is refused by name; a problem
+    no input can satisfy is reported as cvxpy's status, with NaN plans."""
+    from toolbox.controllers.deepc.qp import CLARABEL_DEFAULTS, OSQP_DEFAULTS
+
+    red, kw, theta = _case("mimo-absolute")
+    common = dict(kw, slack_norm="l1")
+    prob = BatchedDeePC(red, 2, solver="OSQP", solver_options={"eps_abs": 1e-9, "eps_rel": 1e-9}, **common)
+    assert prob.options == OSQP_DEFAULTS | {"eps_abs": 1e-9, "eps_rel": 1e-9}
+    assert BatchedDeePC(red, 1, solver="CLARABEL", **common).options == CLARABEL_DEFAULTS
+    sol = BatchedDeePC(red, 2, solver="CLARABEL", solver_options=TIGHT, **common).solve(theta)
+    want = np.array([_literal_solution(red, th, l1=True, **kw) for th in theta])
+    np.testing.assert_allclose(np.hstack([sol.sigma, sol.u, sol.y]), want, rtol=0, atol=1e-6)
+    assert np.abs(want[:, red.slices()["sigma"]]).min() < 1e-9  # the 1-norm zeroes some slack entries
+    with pytest.raises(SolverError) as err:
+        BatchedDeePC(red, 1, solver="NOPE", **common)
+    assert str(err.value).startswith("cvxpy solver NOPE is not installed; installed: [")
+    bad = theta.copy()
+    bad[:, red.slices()["u_prev"] + 1] = 5.0  # input 2 from 5 by steps of at most 0.15 cannot reach u_max = 0.3
+    fail = BatchedDeePC(red, 2, solver="CLARABEL", **dict(kw, slack_norm="l2")).solve(bad)
+    assert fail.status.startswith("infeasible") and not fail.solved and np.all(np.isnan(fail.u))
+
+
+def test_a_batch_solution_is_solved_when_optimal_or_inaccurate():
+    """The cvxpy statuses that count as solved are ``optimal`` and ``optimal_inaccurate``; on the dense
+    path OPTIMAL and INACCURATE."""
+    z = np.zeros((1, 1))
+    for status, solved in (("optimal", True), ("optimal_inaccurate", True), ("infeasible", False),
+                           ("solver_error", False)):
+        assert BatchSolution(z, z, z, status, 1, 0.0, None).solved is solved
+    codes = np.array([SolverStatus.OPTIMAL, SolverStatus.INACCURATE, SolverStatus.INFEASIBLE, SolverStatus.NOT_SOLVED])
+    np.testing.assert_array_equal(DenseSolution(z, z, z, codes, z, z).solved, [True, True, False, False])
+
+
+def test_the_dense_problem_s_rows_are_the_finite_bounds():
+    """Rows of ``u`` for finite ``u`` bounds (both sides, infinite where a side is free), then rows of
+    ``Δu`` (``±du_max``); none without bounds; settings reach DAQP's workspaces."""
+    red = _reduced("siso")
+    kw = dict(q=1.0, w=0.1, lambda_g=0.0, lambda_y=0.0, incremental=False)
+    N = red.N
+    free = DenseDeePC(red, 1, u_min=-INF, u_max=INF, du_max=INF, **kw).qp
+    assert free.A.shape == (0, free.n_z) and free.low.shape == (0,)
+    up = DenseDeePC(red, 1, u_min=-INF, u_max=0.5, du_max=INF, **kw).qp
+    np.testing.assert_array_equal(up.low, np.full(N, -INF))
+    np.testing.assert_array_equal(up.high, np.full(N, 0.5))
+    low = DenseDeePC(red, 1, u_min=-0.5, u_max=INF, du_max=INF, **kw).qp
+    np.testing.assert_array_equal(low.low, np.full(N, -0.5))
+    both = DenseDeePC(red, 1, u_min=-0.3, u_max=0.5, du_max=0.2, **kw)
+    qp = both.qp
+    np.testing.assert_array_equal(qp.low, np.r_[np.full(N, -0.3), np.full(N, -0.2)])
+    np.testing.assert_array_equal(qp.high, np.r_[np.full(N, 0.5), np.full(N, 0.2)])
+    # the rows are u and Δu of x = Xp theta + Z z
+    P, C, (Ux, Ut), (Dx, Dt) = dense_form(red, **kw)
+    H, Z, Xp = dense_hessian(red, **kw)
+    rng = np.random.default_rng(3)
+    theta, z = rng.standard_normal(red.n_theta), rng.standard_normal(qp.n_z)
+    x = Xp @ theta + Z @ z
+    np.testing.assert_allclose(qp.A @ z + qp.O @ theta, np.r_[Ux @ x + Ut @ theta, Dx @ x + Dt @ theta], atol=1e-12)
+    np.testing.assert_allclose(qp.F @ theta, 2 * Z.T @ (P @ Xp + C) @ theta, atol=1e-12)
+    assert (qp.batch, qp.m) == (1, 2 * N)
+    both.configure(iter_limit=7)
+    assert qp.settings["iter_limit"] == 7
+
+
+def test_the_dense_problem_solves_only_the_rows_asked_for():
+    """Realizations outside ``rows`` are NOT_SOLVED with NaN plans, -1 iterations and NaN time."""
+    red, kw, theta = _case("siso-absolute", B=3)
+    sol = DenseDeePC(red, 3, **kw).solve(theta, rows=[0, 2])
+    np.testing.assert_array_equal(sol.status, [SolverStatus.OPTIMAL, SolverStatus.NOT_SOLVED, SolverStatus.OPTIMAL])
+    assert np.all(np.isnan(sol.u[1])) and sol.iterations[1] == -1 and np.isnan(sol.solve_time[1])
+    assert np.all(np.isfinite(sol.u[[0, 2]])) and sol.sigma.shape == (3, 0)
+
+
+def test_the_polish_keeps_a_kkt_point_and_refuses_a_wrong_guess():
+    """Started at the optimum the polish returns it (accepted); started where the guessed active
+    set is wrong (the unconstrained optimum, outside the bounds) it keeps the point it was given."""
+    red, kw, theta = _case("siso-absolute")
+    want = np.array([_literal_solution(red, th, **kw) for th in theta])
+    qp = DenseQP(red, **kw)
+    X, ok = qp.polish(want + 1e-10, theta)
+    assert np.all(ok)
+    np.testing.assert_allclose(X, want, rtol=0, atol=1e-9)
+    start = np.zeros_like(want)
+    X, ok = qp.polish(start, theta)
+    assert not ok.any() and np.array_equal(X, start)
+
+
+def test_the_polish_keeps_one_of_two_rows_with_the_same_coefficients():
+    """``u_0 <= u_max`` and ``u_0 - u(t-1) <= du_max`` have the same coefficients in x: of two such
+    rows only the first is kept, and rows independent of the hard rows stay."""
+    red = _reduced("siso")
+    qp = DenseQP(red, q=1.0, w=0.1, lambda_g=0.0, lambda_y=0.0, incremental=False, u_min=-INF, u_max=1.0,
+                 du_max=1.0)
+    N = red.N
+    # rows: u_k <= 1 (N), Δu_k <= 1 (N), -Δu_k <= 1 (N); row 0 and row N are both u_0
+    np.testing.assert_array_equal(qp._independent(np.array([0, N])), [0])
+    np.testing.assert_array_equal(qp._independent(np.array([N, 0])), [N])
+    np.testing.assert_array_equal(qp._independent(np.array([0, 1])), [0, 1])
+    np.testing.assert_array_equal(qp._independent(np.array([N, 2 * N])), [N])  # -Δu_0 is Δu_0's row negated
