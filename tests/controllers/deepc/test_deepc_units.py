@@ -269,6 +269,12 @@ def test_persistency_of_excitation_at_the_edge_of_the_sample_count():
     two = np.array([[1.0, 0.0], [0.0, 1.0], [1.0, 1.0], [-1.0, 0.0], [0.0, 2.0]])
     assert persistency_of_excitation(two, 2) == (4, True)  # 4 columns of a 4-row block Hankel matrix
     assert persistency_of_excitation(np.r_[u, u], 3, rtol=1.0) == (0, False)
+    assert persistency_of_excitation(two[:4], 2) == (0, False)  # 3 columns for 2 orders of 2 inputs
+    # rank 1 with an exact zero singular value: H = [[0, 0, 0, 0], [0, 0, 0, 1]]
+    assert persistency_of_excitation([0.0, 0.0, 0.0, 0.0, 1.0], 2) == (1, False)
+    # H = [[100, 0, 0], [0, 0, b], [0, b, 0]]: singular values 100, b, b; b = 1e-9 is below 1e-10 * 100
+    assert persistency_of_excitation([100.0, 0.0, 0.0, 1e-9, 0.0], 3) == (1, False)
+    assert persistency_of_excitation([100.0, 0.0, 0.0, 1e-7, 0.0], 3) == (3, True)
 
 
 # --------------------------------------------------------------------------- HankelData, Reduced

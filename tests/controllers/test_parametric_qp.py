@@ -1,0 +1,238 @@
+"""The dense parametric QP (toolbox/controllers/parametric_qp.py) on QPs solved by hand.
+
+A box QP ``min z'z/2 + theta'z`` s.t. ``-1 <= z <= 1`` has the solution ``clip(-theta, -1, 1)``
+and the working set ``sign`` of the clipped entries, so every step's solution and which way
+it was found (the working-set check: 0 iterations; DAQP: at least one) can be said in advance.
+A coupled QP (a full Hessian, offsets, a map ``x = Xp theta + Z z``) checks the solution map of
+a working set against its KKT system.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from toolbox.controllers.parametric_qp import DAQP_DEFAULTS, ParametricQP, positive_definite
+from toolbox.controllers.solvers import SolverStatus
+
+INF = math.inf
+
+
+def box(batch=1, n=3, stages=None, channels=1, **kw):
+    """The box QP of ``n`` variables, one block of ``stages = n`` rows (``x = z``)."""
+    eye = np.eye(n)
+    return ParametricQP(eye, eye, eye, np.zeros((n, n)), -np.ones(n), np.ones(n), np.zeros((n, n)), eye,
+                        batch=batch, stages=stages or n, channels=channels, **kw)
+
+
+def step(qp, *thetas):
+    """One solve of the batch ``thetas``: ``(X, status, iterations)``."""
+    X, status, iterations, times = qp.solve(np.array(thetas, dtype=float))
+    assert np.all(np.isfinite(times)) and np.all(times >= 0)
+    return X, status, iterations
+
+
+def test_positive_definite_is_relative_to_the_largest_eigenvalue():
+    """Smallest eigenvalue above ``rtol`` times the largest: ``diag(1, 1e-11)`` is not at the default
+    1e-10 and is at 1e-12; an empty matrix is; a negative eigenvalue is not."""
+    assert positive_definite(np.diag([1.0, 1e-9]))
+    assert not positive_definite(np.diag([1.0, 1e-11]))
+    assert positive_definite(np.diag([1.0, 1e-11]), rtol=1e-12)
+    assert not positive_definite(np.diag([2.0, 1.0]), rtol=0.5) and positive_definite(np.diag([2.0, 1.1]), rtol=0.5)
+    assert positive_definite(np.zeros((0, 0)))
+    assert not positive_definite(np.diag([1.0, -1.0]))
+
+
+def test_the_box_qp_steps_through_check_and_daqp_as_the_working_set_changes():
+    """The solution is ``clip(-theta)`` at every step. The first step calls DAQP; a steady working set
+    is then confirmed by the check (0 iterations); when it breaks DAQP solves (and the next step
+    too, the set not yet held twice); a plan moving one stage per step is predicted by the set
+    moved one stage on and confirmed by the check; when that prediction fails, DAQP again."""
+    qp = box()
+    sequence = [  # (theta, by the check?)
+        ([0.5, 0.5, 0.5], False),  # first call: DAQP
+        ([0.2, 0.3, 0.4], True),  # held: no bound active, confirmed
+        ([-2.0, 0.3, 0.4], False),  # held set fails: z_0 at its upper bound
+        ([-3.0, 0.3, 0.4], False),  # changed last step: DAQP (same set: held from now)
+        ([-4.0, 0.1, 0.4], True),
+        ([0.3, 0.3, -2.0], False),  # DAQP: (0, 0, +1)
+        ([0.3, -2.0, -2.0], False),  # DAQP: (0, +1, +1), the last set moved one stage on
+        ([-2.0, -2.0, -2.0], True),  # predicted: (0, +1, +1) moved on is (+1, +1, +1)
+        ([-3.0, -2.0, -5.0], True),  # again (the moved set of (+1, +1, +1) is itself)
+        ([0.3, 0.3, 0.3], False),  # the prediction fails
+        ([2.0, 0.3, 0.3], False),  # lower bound: (-1, 0, 0)
+        ([2.0, 0.5, 0.3], False),  # changed last step: DAQP once more
+        ([2.0, 0.4, 0.3], True),
+    ]
+    for theta, checked in sequence:
+        X, status, iterations = step(qp, theta)
+        np.testing.assert_array_equal(X[0], np.clip(-np.array(theta), -1.0, 1.0))
+        assert status[0] == SolverStatus.OPTIMAL
+        assert bool(iterations[0] == 0) is checked, theta
+        np.testing.assert_array_equal(qp.active[0], np.sign(np.clip(-np.array(theta), -1, 1)).astype(int)
+                                      * (np.abs(theta) >= 1.0))
+
+
+def test_the_check_s_tolerances_on_a_bound_and_on_a_multiplier():
+    """A held set is accepted while it breaks a bound by up to ``check_tol (1 + |bound|)`` (2e-10
+    here): 1.5e-10 over is the set's own point, 2.5e-10 over goes to DAQP (the bound itself);
+    below the lower bound alike. A multiplier of the wrong sign is accepted up to
+    ``check_tol (1 + max |multiplier|)``: at ``theta_0 = -1 + 0.5e-10`` the held set (z_0 at its
+    bound) gives z_0 = 1, at ``-1 + 1.5e-10`` DAQP frees z_0."""
+    for sign in (1.0, -1.0):
+        for over, kept in ((1.5e-10, True), (2.5e-10, False)):
+            qp = box(n=1)
+            step(qp, [0.0])
+            step(qp, [0.1])
+            X, _, iterations = step(qp, [-sign * (1.0 + over)])
+            assert bool(iterations[0] == 0) is kept
+            assert X[0, 0] == (sign * (1.0 + over) if kept else sign)
+    for delta, kept in ((0.5e-10, True), (1.5e-10, False)):
+        qp = box(n=1)
+        step(qp, [-2.0])
+        step(qp, [-3.0])  # z_0 at its upper bound, held
+        X, _, iterations = step(qp, [-1.0 + delta])
+        assert bool(iterations[0] == 0) is kept
+        assert X[0, 0] == (1.0 if kept else 1.0 - delta)
+
+
+def test_the_largest_multiplier_scales_the_sign_tolerance():
+    """With a second active bound whose multiplier is 99, the tolerance on the first multiplier's
+    sign is ``1e-10 (1 + 99)``: a wrong sign of 5e-9 is accepted."""
+    qp = box(n=2)
+    step(qp, [-2.0, -100.0])
+    step(qp, [-3.0, -100.0])  # both at their upper bounds, held; z_1's multiplier 99
+    X, _, iterations = step(qp, [-1.0 + 5e-9, -100.0])
+    assert iterations[0] == 0 and X[0, 0] == 1.0
+    X, _, iterations = step(qp, [-1.0 + 5e-8, -100.0])
+    assert iterations[0] > 0 and X[0, 0] == 1.0 - 5e-8
+
+
+def test_the_moved_working_set_of_stages_and_channels():
+    """A block of ``stages * channels`` rows moved one stage on: row ``i`` takes row ``i + channels``,
+    the last stage keeps its own; two blocks are moved alike; without rows nothing moves."""
+    qp = ParametricQP(np.eye(2), np.eye(2), np.vstack([np.eye(2)] * 6), np.zeros((12, 2)), -np.ones(12),
+                      np.ones(12), np.eye(2), np.eye(2), batch=1, stages=3, channels=2)
+    np.testing.assert_array_equal(qp._shift, [2, 3, 4, 5, 4, 5, 8, 9, 10, 11, 10, 11])
+    one = box(n=3)
+    np.testing.assert_array_equal(one._shift, [1, 2, 2])
+    empty = ParametricQP(np.eye(2), np.eye(2), np.zeros((0, 2)), np.zeros((0, 2)), np.zeros(0), np.zeros(0),
+                         np.zeros((2, 2)), np.eye(2), batch=2, stages=3)
+    assert empty._shift.shape == (0,) and np.all(empty.held) and not np.any(box(batch=2).held)
+    X, status, iterations = step(empty, [1.0, 2.0], [3.0, 4.0])
+    np.testing.assert_array_equal(X, [[-1.0, -2.0], [-3.0, -4.0]])  # x = z = -theta, no DAQP call
+    assert np.all(iterations == 0) and np.all(status == SolverStatus.OPTIMAL)
+
+
+def _coupled(**kw):
+    """A QP with a full Hessian, offsets and a map to ``x``: two variables, three parameters."""
+    H = np.array([[2.0, 0.5], [0.5, 1.0]])
+    F = np.array([[1.0, 0.0, 2.0], [0.0, 1.0, -1.0]])
+    A = np.array([[1.0, 1.0], [1.0, -1.0]])
+    offset = np.array([[0.0, 0.0, 1.0], [0.5, 0.0, 0.0]])
+    Xp, Z = np.array([[1.0, 0.0, 0.0]]), np.array([[2.0, -1.0]])
+    return ParametricQP(H, F, A, offset, np.array([-1.0, -0.5]), np.array([0.5, 0.5]), Xp, Z, batch=1, stages=1, **kw)
+
+
+@pytest.mark.parametrize("signs", [(0, 0), (1, 0), (0, -1), (1, -1), (-1, 1)])
+def test_a_working_set_s_solution_map_is_its_kkt_system(signs):
+    """``L theta + c = [x; multipliers; A z + O theta]`` where ``H z + F theta + A_w' mu = 0`` and the
+    active rows sit at their bounds (upper for +1, lower for -1), for every working set of a
+    coupled QP; the inverse Hessian is symmetric."""
+    qp = _coupled()
+    signs = np.array(signs, dtype=np.int8)
+    LT, c, side = qp.law(signs)
+    idx = np.flatnonzero(signs)
+    np.testing.assert_array_equal(side, signs[idx].astype(float))
+    theta = np.array([0.3, -0.7, 0.2])
+    Aw = qp.A[idx]
+    bound = np.where(signs[idx] > 0, qp.high[idx], qp.low[idx])
+    k = idx.size
+    K = np.block([[qp.H, Aw.T], [Aw, np.zeros((k, k))]])
+    sol = np.linalg.solve(K, np.concatenate([-qp.F @ theta, bound - qp.O[idx] @ theta]))
+    z, mu = sol[:2], sol[2:]
+    want = np.concatenate([qp.Xp @ theta + qp.Z @ z, mu, qp.A @ z + qp.O @ theta])
+    np.testing.assert_allclose(theta @ LT + c, want, rtol=0, atol=1e-14)
+    assert np.array_equal(qp.Hinv, qp.Hinv.T)
+
+
+def test_dependent_active_rows_have_no_solution_map_and_go_to_daqp():
+    """Two active rows with the same coefficients have no solution map (left to DAQP), and a
+    realization whose held set is such a set is solved by DAQP."""
+    A = np.array([[1.0, 0.0], [1.0, 0.0]])
+    qp = ParametricQP(np.eye(2), np.eye(2), A, np.zeros((2, 2)), -np.ones(2), np.ones(2), np.zeros((2, 2)),
+                      np.eye(2), batch=1, stages=2)
+    assert qp.law(np.array([1, 1], dtype=np.int8)) is None
+    assert qp.law(np.array([1, 0], dtype=np.int8)) is not None
+    qp.active[0], qp.held[0] = (1, 1), True
+    X, status, iterations = step(qp, [-2.0, 0.5])
+    np.testing.assert_allclose(X[0], [1.0, -0.5], rtol=0, atol=1e-12)
+    assert iterations[0] > 0
+
+
+def test_the_cache_drops_the_oldest_working_set():
+    """With room for two solution maps, a third drops the first one asked for."""
+    qp = box(n=2, cache_size=2)
+    sets = [np.array(s, dtype=np.int8) for s in ((0, 0), (1, 0), (0, 1))]
+    for s in sets:
+        qp.law(s)
+    assert list(qp.laws) == [sets[1].tobytes(), sets[2].tobytes()]
+    qp.law(sets[1])
+    assert len(qp.laws) == 2
+
+
+def test_a_realization_is_solved_the_same_in_a_batch_and_alone():
+    """Three realizations through one problem over steps that mix the check and DAQP give, row
+    by row, the solutions, statuses and iterations of each one alone."""
+    rng = np.random.default_rng(0)
+    thetas = rng.uniform(-2.0, 2.0, (6, 3, 2))
+    thetas[1:4] = thetas[1]  # steady steps: the check confirms the third
+    batch = _coupled_batch(3)
+    alone = [_coupled_batch(1) for _ in range(3)]
+    seen = []
+    for theta in thetas:
+        X, status, iterations, _ = batch.solve(theta)
+        seen.append(iterations.copy())
+        for b in range(3):
+            Xb, sb, ib, _ = alone[b].solve(theta[b : b + 1])
+            assert np.array_equal(X[b], Xb[0]) and status[b] == sb[0] and iterations[b] == ib[0]
+    seen = np.array(seen)
+    assert (seen == 0).any() and (seen > 0).any()  # both the check and DAQP ran
+
+
+def _coupled_batch(batch):
+    H = np.array([[2.0, 0.5], [0.5, 1.0]])
+    A = np.array([[1.0, 1.0], [1.0, -1.0]])
+    return ParametricQP(H, np.eye(2), A, np.zeros((2, 2)), np.array([-1.0, -0.5]), np.array([0.5, 0.5]),
+                        np.zeros((2, 2)), np.eye(2), batch=batch, stages=1)
+
+
+def test_the_rows_asked_for_are_solved_and_the_others_left_unsolved():
+    """Outside ``rows``: NaN, NOT_SOLVED, -1 iterations, NaN time."""
+    qp = box(batch=3, n=1)
+    X, status, iterations, times = qp.solve(np.array([[0.5], [np.nan], [-2.0]]), rows=[0, 2])
+    np.testing.assert_array_equal(X[[0, 2], 0], [-0.5, 1.0])
+    assert np.isnan(X[1, 0]) and status[1] == SolverStatus.NOT_SOLVED and iterations[1] == -1 and np.isnan(times[1])
+    assert status.dtype == np.int8 and iterations.dtype == np.int32
+
+
+def test_an_infeasible_qp_and_an_iteration_limit_are_recorded():
+    """DAQP's failure flags become the solver status, with NaN solutions; the settings are DAQP's
+    defaults with the overrides on top, and ``configure`` reaches a workspace already set up."""
+    A = np.array([[1.0], [1.0]])  # z <= -1 and z >= 1
+    qp = ParametricQP(np.eye(1), np.eye(1), A, np.zeros((2, 1)), np.array([-INF, 1.0]), np.array([-1.0, INF]),
+                      np.zeros((1, 1)), np.eye(1), batch=1, stages=1)
+    X, status, iterations = step(qp, [0.0])
+    assert status[0] == SolverStatus.INFEASIBLE and np.isnan(X[0, 0]) and not qp.held[0]
+    assert qp.settings == DAQP_DEFAULTS
+    limited = box(n=3, settings={"iter_limit": 1})
+    assert limited.settings == DAQP_DEFAULTS | {"iter_limit": 1}
+    X, status, iterations = step(limited, [-5.0, 5.0, -5.0])  # three active bounds from a cold start
+    assert status[0] == SolverStatus.ITERATION_LIMIT and np.all(np.isnan(X[0]))
+    limited.configure(iter_limit=1000)
+    assert limited.models[0].settings["iter_limit"] == 1000
+    X, status, iterations = step(limited, [-5.0, 5.0, -5.0])
+    assert status[0] == SolverStatus.OPTIMAL
+    np.testing.assert_array_equal(X[0], [1.0, -1.0, 1.0])
