@@ -92,27 +92,11 @@ NMPC_TESTS = [
 BATCH = "tests/contracts/test_batch_independence.py"
 #: PID, LQI and the linear models (with python-control plants), and their iosys forms.
 CLASSIC = ["tests/controllers/classic/test_classic.py", "tests/controllers/test_iosys.py"]
-#: DeePC: the law, its dense path, and its equivalence with NMPC on an exact model.
-DEEPC_TESTS = [
-    "tests/controllers/deepc/test_deepc.py",
-    "tests/controllers/deepc/test_deepc_dense.py",
-]
-#: 7-12 s each under load: 14 of the 16 closed loops of the dense path against cvxpy (two are kept,
-#: one per problem form and input bound) and the batched-against-one-per-realization loop.
-_DENSE_LOOP = "tests/controllers/deepc/test_deepc_dense.py::test_dense_equals_cvxpy_in_closed_loop"
-DEEPC_DESELECT = [
-    f"{_DENSE_LOOP}[{case}]"
-    for case in (
-        "preset-absolute-both", "slack-absolute-du", "slack-absolute-u", "slack-incremental-du",
-        "preset-incremental-both", "preset-absolute-u", "preset-absolute-du", "slack-incremental-u",
-        "preset-incremental-u", "preset-absolute-free", "slack-incremental-free", "slack-absolute-free",
-        "slack-incremental-both", "preset-incremental-free",
-    )
-] + ["tests/controllers/deepc/test_deepc.py::test_batched_equals_one_problem_per_realization"]
 #: DeePC's fast selection: the direct unit tests, and of test_deepc.py / test_deepc_mimo.py all but the closed
 #: loops (each 1-12 s under load, and reached by every mutant of data.py, qp.py and law.py).
 DEEPC_UNITS = "tests/controllers/deepc/test_deepc_units.py"
-DEEPC_FAST = [DEEPC_UNITS, "tests/controllers/deepc/test_deepc.py", "tests/controllers/deepc/test_deepc_mimo.py"]
+DEEPC_FAST = [DEEPC_UNITS, "tests/controllers/deepc/test_deepc.py", "tests/controllers/deepc/test_deepc_mimo.py",
+              "tests/controllers/deepc/test_deepc_dense.py"]
 DEEPC_FAST_DESELECT = [
     f"tests/controllers/deepc/test_deepc.py::{name}"
     for name in (
@@ -127,6 +111,12 @@ DEEPC_FAST_DESELECT = [
     for name in (
         "test_deepc_equals_exact_model_mpc_with_channels", "test_deepc_tracks_steps_on_both_outputs",
         "test_dense_equals_cvxpy_with_channels",
+    )
+] + [
+    f"tests/controllers/deepc/test_deepc_dense.py::{name}"
+    for name in (
+        "test_dense_equals_cvxpy_in_closed_loop", "test_a_realization_in_a_batch_is_bit_for_bit_the_realization_alone",
+        "test_random_problems_are_solved_to_the_optimum",
     )
 ]
 TARGETS: dict[str, dict] = {
@@ -361,9 +351,8 @@ TARGETS: dict[str, dict] = {
     ),
     "deepc": dict(  # DeePC: the law, its run, the regularized QP per step
         path="toolbox/controllers/deepc/law.py",
-        tests=DEEPC_TESTS,
-        deselect=DEEPC_DESELECT,
-        sample="*__mutmut_*[05]",  # ~20 %: the selection takes about 2 min per surviving mutant
+        tests=DEEPC_FAST,
+        deselect=DEEPC_FAST_DESELECT,
     ),
     "deepc_data": dict(  # Hankel matrices, the excitation check, the data experiment
         path="toolbox/controllers/deepc/data.py",
@@ -372,18 +361,13 @@ TARGETS: dict[str, dict] = {
     ),
     "deepc_qp": dict(  # the DeePC QP (cvxpy / dense)
         path="toolbox/controllers/deepc/qp.py",
-        tests=DEEPC_TESTS,
-        deselect=DEEPC_DESELECT,
-        sample="*__mutmut_*[05]",  # ~20 %: the selection takes about 2 min per surviving mutant
+        tests=DEEPC_FAST,
+        deselect=DEEPC_FAST_DESELECT,
     ),
     "parametric_qp": dict(  # the dense parametric QP: working-set check, DAQP fallback
         path="toolbox/controllers/parametric_qp.py",
-        tests=[
-            "tests/controllers/deepc/test_deepc_dense.py",
-            "tests/controllers/nmpc/test_nmpc_dense.py",
-        ],
-        deselect=DEEPC_DESELECT,
-        sample="*__mutmut_*[05]",  # ~20 %: about a minute per surviving mutant
+        tests=["tests/controllers/test_parametric_qp.py"] + DEEPC_FAST,
+        deselect=DEEPC_FAST_DESELECT,
     ),
     "nmpc_dense": dict(  # NMPC with a linear model as one condensed QP
         path="toolbox/controllers/nmpc/dense.py",

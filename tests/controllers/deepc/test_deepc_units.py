@@ -731,3 +731,190 @@ def test_the_polish_keeps_one_of_two_rows_with_the_same_coefficients():
     np.testing.assert_array_equal(qp._independent(np.array([N, 0])), [N])
     np.testing.assert_array_equal(qp._independent(np.array([0, 1])), [0, 1])
     np.testing.assert_array_equal(qp._independent(np.array([N, 2 * N])), [N])  # -Δu_0 is Δu_0's row negated
+
+
+# --------------------------------------------------------------------------- the law (law.py), a few steps
+def _law(**kw):
+    from toolbox.controllers.deepc.law import DeePCLaw
+
+    data = kw.pop("data", None) or _experiment(plant=_FirstOrder(), length=40, seed=1,
+                                               noise_std=kw.pop("noise_std", 0.0))
+    return DeePCLaw(data=data, **({"T_ini": 2, "N": 3} | kw))
+
+
+def _window_theta(law, t, y_hat, u, y_star):
+    """Realization by realization, the documented ``theta`` at step ``t`` of single-channel
+    histories: ``u(t-T_ini) ... u(t-1)``, ``y_hat(t-T_ini+1) ... y_hat(t)`` (indices below 0
+    read time 0), ``y*(t+1) ... y*(t+N)`` and ``u(t-1)``; differenced in the incremental form
+    (the reference relative to ``y_hat(t)``)."""
+    T, N = law.T_ini, law.N
+    ku = [max(k, 0) for k in range(t - T, t)]
+    ky = [max(k, 0) for k in range(t - T + 1, t + 1)]
+    rows = []
+    for b in range(u.shape[1]):
+        if law.incremental:
+            du = [u[k, b] - u[max(k - 1, 0), b] for k in ku]
+            dy = [y_hat[k, b] - y_hat[max(k - 1, 0), b] for k in ky]
+            rows.append(np.r_[du, dy, y_star[t + 1 : t + N + 1] - y_hat[t, b], u[t - 1, b]])
+        else:
+            rows.append(np.r_[u[ku, b], y_hat[ky, b], y_star[t + 1 : t + N + 1], u[t - 1, b]])
+    return np.array(rows)
+
+
+def _histories(t, B=2, seed=11):
+    rng = np.random.default_rng(seed)
+    y_hat, u = rng.uniform(-1.0, 1.0, (t + 2, B)), rng.uniform(-0.2, 0.2, (t + 2, B))
+    return y_hat, u, np.linspace(-2.0, 3.0, t + 20)
+
+
+LAW_CASES = {
+    "dense": dict(u_min=-0.3, u_max=0.5, du_max=0.2),
+    "dense-incremental": dict(incremental=True, u_min=-0.3, u_max=0.5, du_max=0.2),
+    "cvxpy": dict(qp="cvxpy", polish=True, u_min=-0.3, u_max=0.5, du_max=0.2),
+    "cvxpy-one-per-realization": dict(qp="cvxpy", polish=True, batched=False, du_max=0.2),
+    "slack": dict(noise_std=0.02, lambda_y=20.0, lambda_g=1.0, u_max=0.5),
+    "slack-l1": dict(noise_std=0.02, lambda_y=20.0, lambda_g=1.0, slack_norm="l1", solver_options=TIGHT),
+}
+
+
+@pytest.mark.parametrize("name", list(LAW_CASES))
+@pytest.mark.parametrize("t", [6, 1])
+def test_a_step_of_the_law_solves_the_documented_problem_at_its_window(name, t):
+    """At step ``t`` (6, and 1 where the window reaches before time 0) each realization applies
+    ``u_0`` of the documented problem at its own ``theta`` (the literal problem in cvxpy), clipped
+    into the bounds; the step records the solver status, the slack's norm and the largest
+    dropped row of ``theta``."""
+    kw = dict(LAW_CASES[name])
+    law = _law(**kw)
+    run = law.start(2, t + 1)
+    y_hat, u, y_star = _histories(t)
+    out = run.step(t, y_hat, None, u, y_star)
+    assert out.shape == (2,)
+    theta = _window_theta(law, t, y_hat, u, y_star)
+    red, sl = law.reduced, law.reduced.slices()
+    tuning = dict(q=law.q, w=law.w, lambda_g=law.lambda_g, lambda_y=law.lambda_y, incremental=law.incremental,
+                  u_min=law.u_min, u_max=law.u_max, du_max=law.du_max)
+    for b in range(2):
+        x = _literal_solution(red, theta[b], l1=law.slack_norm == "l1", **tuning)
+        u0 = x[sl["u"]][0] + (u[t - 1, b] if law.incremental else 0.0)
+        assert out[b] == pytest.approx(u0, abs=1e-7 if name == "slack-l1" else 1e-8)
+        assert run.slack[t, b] == pytest.approx(np.linalg.norm(x[sl["sigma"]]), abs=1e-6)
+        assert run.consistency[t, b] == np.max(np.abs(red.consistency @ theta[b]), initial=0.0)
+    assert np.all(run.records.status[t] == SolverStatus.OPTIMAL)
+    assert np.all(np.isfinite(run.records.solve_time[t])) and np.all(run.records.solve_time[t] > 0)
+    np.testing.assert_array_equal(run.polished[t], 1 if kw.get("polish") else 0)
+    np.testing.assert_array_equal(run.theta, theta)
+    if red.consistency.shape[0]:
+        assert np.max(run.consistency[t]) > 1e-3  # random histories are no trajectory of the plant
+    if law.lambda_y > 0:
+        assert np.all(run.slack[t] > 1e-3)  # the slack is used
+
+
+def test_a_step_with_two_channels_reads_the_windows_time_major():
+    """With two inputs and outputs the step returns ``(B, 2)``: ``u_0`` of the documented problem at
+    ``theta`` built from the channel-last histories, the channels of a sample consecutive."""
+    law = _law(data=Experiment(plant=_TwoByTwo(), length=60, seed=1), T_ini=1, N=2, q=(1.0, 2.0), w=(0.1, 0.3),
+               u_max=(0.4, INF))
+    t = 4
+    rng = np.random.default_rng(12)
+    y_hat, u = rng.uniform(-1, 1, (t + 2, 2, 2)), rng.uniform(-0.2, 0.2, (t + 2, 2, 2))
+    y_star = rng.uniform(-1, 1, (t + 10, 2))
+    run = law.start(2, t + 1, ny=2, nu=2)
+    out = run.step(t, y_hat, None, u, y_star)
+    assert out.shape == (2, 2)
+    red, sl = law.reduced, law.reduced.slices()
+    for b in range(2):
+        theta = np.r_[u[t - 1, b], y_hat[t, b], y_star[t + 1 : t + 3].ravel(), u[t - 1, b]]
+        np.testing.assert_array_equal(run.theta[b], theta)
+        x = _literal_solution(red, theta, q=(1.0, 2.0), w=(0.1, 0.3), lambda_g=0.0, lambda_y=0.0, incremental=False,
+                              u_min=-INF, u_max=(0.4, INF), du_max=INF)
+        np.testing.assert_allclose(out[b], x[sl["u"]][:2], rtol=0, atol=1e-8)
+    assert law.channels == (2, 2) and law.lookback == 2 and law.horizon == 2
+    with pytest.raises(ParameterError) as err:
+        law.start(1, 5)
+    assert str(err.value) == ("invalid plant channels='1 output(s), 1 input(s)': expected the data's channels, 2 "
+                              "output(s) and 2 input(s) (y of shape (T, 2), u of shape (T, 2))")
+
+
+def test_the_law_s_offline_checks_and_their_messages(monkeypatch):
+    """The excitation check warns with the order and rank (and records them); the reduction's
+    memory is ``8 cols (cols + 3 rows)`` bytes, allowed at exactly the machine's memory; per-input
+    bounds must have u_min < u_max on every input; a dense path that does not apply is refused
+    saying why."""
+    with pytest.warns(UserWarning) as caught:
+        law = _law(data=RecordedData(u=np.ones(40), y=np.arange(40.0)), order=1)
+    assert str(caught[0].message) == ("DeePCLaw: the data's input is not persistently exciting of order 6 (rank 1 of "
+                                      "6); the data may not describe every trajectory of the plant")
+    assert law.excitation == (1, False)
+    assert _law(order=1).excitation == (6, True) and _law().excitation is None
+    # 40 samples, L = 5: 36 columns of 10 rows
+    nbytes = 8.0 * 36 * (36 + 3 * 10)
+    monkeypatch.setattr(toolbox.validation, "machine_memory", lambda: nbytes)
+    _law()
+    monkeypatch.setattr(toolbox.validation, "machine_memory", lambda: nbytes - 1)
+    err = _error(_law)
+    assert err.name == "data" and err.value == "40 samples"
+    monkeypatch.undo()
+    err = _error(_law, data=Experiment(plant=_TwoByTwo(), length=60, seed=1), T_ini=1, N=2, u_min=(0.0, 1.0),
+                 u_max=(1.0, 1.0))
+    assert str(err) == "invalid u_min=(0.0, 1.0): expected < u_max = (1.0, 1.0) on every input"
+    err = _error(_law, qp="dense", lambda_y=1.0, slack_norm="l1")
+    assert str(err) == ("invalid qp='dense': expected 'auto' or 'cvxpy' for this problem (the dense path needs a "
+                        "quadratic program (slack_norm='l1' is not one))")
+    assert _law(lambda_y=1.0, slack_norm="l1").qp_path == "cvxpy" and _law().qp_path == "dense"
+
+
+def test_the_incremental_law_works_on_differenced_data():
+    """The incremental form builds its Hankel matrix from ``(Δu(k), Δy(k+1))``."""
+    law = _law(incremental=True)
+    u_d, y_d = law.data.samples()
+    np.testing.assert_array_equal(law.hankel.H, HankelData.from_data(np.diff(u_d), np.diff(y_d), 2, 3).H)
+    assert law.problem(3).batch == 3 and isinstance(_law(qp="cvxpy").problem(2), BatchedDeePC)
+
+
+def test_a_diverged_realization_is_skipped_and_held():
+    """A realization whose window holds NaN is SKIPPED and holds ``u(t-1)``; the other is solved as
+    alone; the consistency of the skipped one is computed at ``theta = 0``."""
+    law = _law(u_min=-0.3, u_max=0.5, du_max=0.2)
+    t = 6
+    y_hat, u, y_star = _histories(t)
+    y_hat[t, 1] = np.nan
+    run = law.start(2, t + 1)
+    out = run.step(t, y_hat, None, u, y_star)
+    alone = law.start(1, t + 1).step(t, y_hat[:, :1], None, u[:, :1], y_star)
+    assert out[0] == alone[0] and out[1] == u[t - 1, 1]
+    assert run.records.status[t, 1] == SolverStatus.SKIPPED and run.records.iterations[t, 1] == -1
+    assert run.consistency[t, 1] == 0.0
+
+
+def test_the_plan_is_followed_while_the_solves_fail_then_u_is_held():
+    """After one good step a failing solver (an infeasible ``u(t-1)`` here, well above ``u_max`` with a
+    tight ``du_max``) applies the plan's next inputs, clipped into the bounds, for ``N - 1`` steps
+    (fallback PLAN), then holds ``u(t-1)`` clipped into the bounds (HOLD), and a new good step
+    starts a new plan."""
+    from toolbox.controllers.solvers import Fallback
+
+    law = _law(u_min=-0.3, u_max=0.5, du_max=0.2, N=3)
+    steps = 12
+    y_hat, u, y_star = np.zeros((steps + 2, 1)), np.zeros((steps + 2, 1)), np.ones(steps + 20)
+    run = law.start(1, steps)
+    u[2] = run.step(2, y_hat, None, u, y_star)
+    plan = run.plan[0].copy()
+    assert run.records.fallback[2, 0] == Fallback.NONE and u[2, 0] == plan[0]
+    applied = []
+    for t in range(3, 7):
+        seen = u.copy()
+        seen[t - 1] = 2.0  # 2 - 0.2 > u_max: no input keeps both bounds
+        applied.append(run.step(t, y_hat, None, seen, y_star)[0])
+        u[t] = applied[-1]
+    assert [Fallback(f) for f in run.records.fallback[3:7, 0]] == [Fallback.PLAN, Fallback.PLAN, Fallback.HOLD,
+                                                                     Fallback.HOLD]
+    assert np.all(run.records.status[3:7, 0] == SolverStatus.INFEASIBLE)
+    # the plan's inputs 1 and 2 (clipped into [2 - 0.2, 0.5]: empty, so into [u_min, u_max]); then u(t-1) = 2 clipped
+    np.testing.assert_array_equal(applied, [np.clip(plan[1], -0.3, 0.5), np.clip(plan[2], -0.3, 0.5), 0.5, 0.5])
+    np.testing.assert_array_equal(run.age, [-1])
+    u[7] = run.step(7, y_hat, None, u, y_star)
+    assert run.records.fallback[7, 0] == Fallback.NONE and run.age[0] == 0
+    sig = run.signals()
+    assert set(sig) >= {"solver_status", "fallback", "deepc_slack", "deepc_consistency", "deepc_polished"}
+    assert sig["deepc_slack"] is run.slack and sig["deepc_polished"] is run.polished
