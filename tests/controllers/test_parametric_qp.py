@@ -236,3 +236,40 @@ def test_an_infeasible_qp_and_an_iteration_limit_are_recorded():
     X, status, iterations = step(limited, [-5.0, 5.0, -5.0])
     assert status[0] == SolverStatus.OPTIMAL
     np.testing.assert_array_equal(X[0], [1.0, -1.0, 1.0])
+
+
+def test_nearly_dependent_rows_are_left_to_daqp_above_a_condition_number_of_1e10():
+    """Rows ``(1, 0)`` and ``(1, e)``: their normalized Gram matrix has condition number about
+    ``4 / e^2``; at 2e10 the pair has no solution map, at 5e9 it has one."""
+    for cond, has_map in ((2e10, False), (5e9, True)):
+        e = 2.0 / math.sqrt(cond)
+        A = np.array([[1.0, 0.0], [1.0, e]])
+        qp = ParametricQP(np.eye(2), np.eye(2), A, np.zeros((2, 2)), -np.ones(2), np.ones(2), np.zeros((2, 2)),
+                          np.eye(2), batch=1, stages=2)
+        assert (qp.law(np.array([1, 1], dtype=np.int8)) is not None) is has_map
+
+
+def test_daqp_solves_the_coupled_qp_with_its_offsets():
+    """The coupled QP through ``solve`` (DAQP at the first steps, then the check): the solution is
+    cvxpy's (Clarabel at 1e-14) for several ``theta``, ``x = Xp theta + Z z``, and each step's
+    times are shares of the call's wall time."""
+    import time
+
+    import cvxpy as cp
+
+    qp = _coupled()
+    rng = np.random.default_rng(1)
+    for theta in [*rng.uniform(-3.0, 3.0, (4, 3)), *([np.array([0.1, -2.0, 0.4])] * 3)]:
+        begin = time.perf_counter()
+        X, status, iterations, times = qp.solve(theta[None, :])
+        wall = time.perf_counter() - begin
+        assert status[0] == SolverStatus.OPTIMAL and 0 <= times[0] <= wall
+        z = cp.Variable(2)
+        lo, hi = qp.low - qp.O @ theta, qp.high - qp.O @ theta
+        cost = 0.5 * cp.quad_form(z, qp.H) + (qp.F @ theta) @ z
+        prob = cp.Problem(cp.Minimize(cost), [qp.A @ z <= hi, qp.A @ z >= lo])
+        prob.solve(solver="CLARABEL", tol_gap_abs=1e-14, tol_gap_rel=1e-14, tol_feas=1e-14)
+        np.testing.assert_allclose(X[0], qp.Xp @ theta + qp.Z @ z.value, rtol=0, atol=1e-7)
+    assert iterations[0] == 0  # the repeated theta: confirmed by the check
+    for key, value in DAQP_DEFAULTS.items():
+        assert qp.models[0].settings[key] == value

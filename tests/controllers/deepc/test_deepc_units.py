@@ -105,6 +105,22 @@ def test_the_smallest_allowed_values_are_accepted():
     assert u.shape == (2,) and y.shape == (2,) and np.all(np.abs(u) == 1e-3)
 
 
+def test_the_fields_are_stored_as_plain_ints_and_floats():
+    """Integer fields given as numpy integers are stored as ``int``, real fields given as integers
+    as ``float`` (the form records and fingerprints see); ``from_scenario`` passes its keywords on."""
+    e = _experiment(length=np.int64(5), hold=np.int64(2), seed=np.int64(3), t0=np.int64(2), amplitude=2, offset=1,
+                    noise_std=0)
+    for name, kind in (("length", int), ("hold", int), ("seed", int), ("t0", int), ("amplitude", float),
+                       ("offset", float), ("noise_std", float)):
+        assert type(getattr(e, name)) is kind, name
+
+    class _Scenario:
+        plant = _FirstOrder()
+
+    made = Experiment.from_scenario(_Scenario, length=9, signal="uniform")
+    assert made.plant is _Scenario.plant and made.length == 9 and made.signal == "uniform"
+
+
 def test_a_plant_that_is_not_one_is_refused_with_the_whole_message():
     """The plant check names the field and what it expects."""
     assert str(_error(Experiment, plant=3)) == "invalid data.plant=3: expected a toolbox.plants.Plant"
