@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 
+import cvxpy as cp
 import numpy as np
 import pytest
 
@@ -254,8 +255,6 @@ def test_daqp_solves_the_coupled_qp_with_its_offsets():
     cvxpy's (Clarabel at 1e-14) for several ``theta``, ``x = Xp theta + Z z``, and each step's
     times are shares of the call's wall time."""
     import time
-
-    import cvxpy as cp
 
     qp = _coupled()
     rng = np.random.default_rng(1)

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 
+import cvxpy as cp
 import numpy as np
 import pytest
 
@@ -565,8 +566,6 @@ TIGHT = dict(tol_gap_abs=1e-14, tol_gap_rel=1e-14, tol_feas=1e-14)
 
 def _literal_solution(red, theta, *, q, w, lambda_g, lambda_y, incremental, u_min, u_max, du_max, l1=False):
     """The documented problem written out in cvxpy for one ``theta`` (Clarabel at tolerance 1e-14)."""
-    import cvxpy as cp
-
     sl, N, nu, ny = red.slices(), red.N, red.nu, red.ny
     x = cp.Variable(red.n_x)
     xu, xy = cp.reshape(x[sl["u"]], (N, nu), order="C"), cp.reshape(x[sl["y"]], (N, ny), order="C")
