@@ -10,6 +10,7 @@ KKT system, a cvxpy problem of a few variables).
 from __future__ import annotations
 
 import math
+import time
 
 import cvxpy as cp
 import numpy as np
@@ -508,7 +509,7 @@ def test_the_dense_form_is_the_documented_cost(incremental, kind, weights):
     theta), term by term: tracking, input change, regularizer and slack; and ``U_x, U_theta`` and
     ``D_x, D_theta`` give the plan's inputs and input changes."""
     red = _reduced(kind, slack=True)
-    kw = dict(weights, lambda_g=3.0, lambda_y=5.0, incremental=incremental)
+    kw = dict(weights, lambda_g=0.5, lambda_y=5.0, incremental=incremental)
     P, C, (Ux, Ut), (Dx, Dt) = dense_form(red, **kw)
     rng = np.random.default_rng(7)
     for _ in range(3):
@@ -603,9 +604,9 @@ CASES = {
                                           du_max=0.2)),
     "siso-incremental": ("siso", True, dict(q=2.0, w=0.05, lambda_g=0.0, lambda_y=0.0, u_min=-0.3, u_max=0.5,
                                             du_max=0.2)),
-    "mimo-absolute": ("mimo", False, dict(q=(1.0, 2.0), w=(0.1, 0.3), lambda_g=2.0, lambda_y=50.0,
+    "mimo-absolute": ("mimo", False, dict(q=(1.0, 2.0), w=(0.1, 0.3), lambda_g=0.7, lambda_y=50.0,
                                           u_min=(-0.4, -INF), u_max=(0.4, 0.3), du_max=(INF, 0.15))),
-    "mimo-incremental": ("mimo", True, dict(q=(1.0, 2.0), w=(0.1, 0.3), lambda_g=2.0, lambda_y=50.0,
+    "mimo-incremental": ("mimo", True, dict(q=(1.0, 2.0), w=(0.1, 0.3), lambda_g=0.7, lambda_y=50.0,
                                             u_min=(-0.4, -INF), u_max=(0.4, 0.3), du_max=(INF, 0.15))),
 }
 
@@ -632,8 +633,11 @@ def test_the_dense_and_the_cvxpy_problem_solve_the_documented_problem(name):
     dense = DenseDeePC(red, 2, **kw).solve(theta)
     assert np.all(dense.status == SolverStatus.OPTIMAL) and np.all(dense.solved)
     np.testing.assert_allclose(np.hstack([dense.sigma, dense.u, dense.y]), want, rtol=0, atol=1e-8)
-    cvx = BatchedDeePC(red, 2, slack_norm="l2", solver="CLARABEL", solver_options=TIGHT, **kw).solve(theta)
-    assert cvx.solved and cvx.polished is None and cvx.iterations > 0 and cvx.wall_time > 0
+    problem = BatchedDeePC(red, 2, slack_norm="l2", solver="CLARABEL", solver_options=TIGHT, **kw)
+    begin = time.perf_counter()
+    cvx = problem.solve(theta)
+    assert 0 < cvx.wall_time <= time.perf_counter() - begin
+    assert cvx.solved and cvx.polished is None and cvx.iterations > 0
     np.testing.assert_allclose(cvx.u, want[:, sl["u"]], rtol=0, atol=1e-6)
     pol = BatchedDeePC(red, 2, slack_norm="l2", solver="CLARABEL", polish=True, **kw).solve(theta)
     assert np.all(pol.polished)
@@ -734,6 +738,26 @@ def test_the_polish_keeps_a_kkt_point_and_refuses_a_wrong_guess():
     assert not ok.any() and np.array_equal(X, start)
 
 
+def test_the_polish_refuses_a_bound_guessed_active_whose_multiplier_is_negative():
+    """Near a zero reference the optimum is inside the bounds; a point with ``u_0`` at ``u_max``
+    makes the polish guess that bound active: its KKT point is feasible but the bound's
+    multiplier is negative, so the point given is kept."""
+    red = _reduced("siso")
+    kw = dict(q=1.0, w=0.1, lambda_g=0.0, lambda_y=0.0, incremental=False, u_min=-0.3, u_max=0.5, du_max=INF)
+    theta = np.zeros((1, red.n_theta))
+    theta[0, red.slices()["ref"]] = 0.05
+    want = _literal_solution(red, theta[0], **kw)
+    sl = red.slices()
+    assert np.all(np.abs(want[sl["u"]]) < 0.2)  # inside the bounds
+    start = want.copy()
+    start[sl["u"].start] = 0.5
+    qp = DenseQP(red, **kw)
+    X, ok = qp.polish(start[None, :], theta)
+    assert not ok[0] and np.array_equal(X[0], start)
+    X, ok = qp.polish(want[None, :], theta)
+    assert ok[0]
+
+
 def test_the_polish_keeps_one_of_two_rows_with_the_same_coefficients():
     """``u_0 <= u_max`` and ``u_0 - u(t-1) <= du_max`` have the same coefficients in x: of two such
     rows only the first is kept, and rows independent of the hard rows stay."""
@@ -787,8 +811,8 @@ LAW_CASES = {
     "dense-incremental": dict(incremental=True, u_min=-0.3, u_max=0.5, du_max=0.2),
     "cvxpy": dict(qp="cvxpy", polish=True, u_min=-0.3, u_max=0.5, du_max=0.2),
     "cvxpy-one-per-realization": dict(qp="cvxpy", polish=True, batched=False, du_max=0.2),
-    "slack": dict(noise_std=0.02, lambda_y=20.0, lambda_g=1.0, u_max=0.5),
-    "slack-l1": dict(noise_std=0.02, lambda_y=20.0, lambda_g=1.0, slack_norm="l1", solver_options=TIGHT),
+    "slack": dict(noise_std=0.02, lambda_y=20.0, lambda_g=0.5, u_max=0.5),
+    "slack-l1": dict(noise_std=0.02, lambda_y=20.0, lambda_g=0.5, slack_norm="l1", solver_options=TIGHT),
 }
 
 
