@@ -811,6 +811,7 @@ LAW_CASES = {
     "dense-incremental": dict(incremental=True, u_min=-0.3, u_max=0.5, du_max=0.2),
     "cvxpy": dict(qp="cvxpy", polish=True, u_min=-0.3, u_max=0.5, du_max=0.2),
     "cvxpy-one-per-realization": dict(qp="cvxpy", polish=True, batched=False, du_max=0.2),
+    "dense-batched-false": dict(batched=False, u_min=-0.3, u_max=0.5),  # batched is the cvxpy path's alone
     "slack": dict(noise_std=0.02, lambda_y=20.0, lambda_g=0.5, u_max=0.5),
     "slack-l1": dict(noise_std=0.02, lambda_y=20.0, lambda_g=0.5, slack_norm="l1", solver_options=TIGHT),
 }
@@ -827,8 +828,12 @@ def test_a_step_of_the_law_solves_the_documented_problem_at_its_window(name, t):
     law = _law(**kw)
     run = law.start(2, t + 1)
     y_hat, u, y_star = _histories(t)
+    begin = time.perf_counter()
     out = run.step(t, y_hat, None, u, y_star)
+    wall = time.perf_counter() - begin
     assert out.shape == (2,)
+    # each realization's time is its share of the batch's solve (cvxpy) or its own solve (dense): within the call
+    assert np.sum(run.records.solve_time[t]) <= wall
     theta = _window_theta(law, t, y_hat, u, y_star)
     red, sl = law.reduced, law.reduced.slices()
     tuning = dict(q=law.q, w=law.w, lambda_g=law.lambda_g, lambda_y=law.lambda_y, incremental=law.incremental,
@@ -847,6 +852,47 @@ def test_a_step_of_the_law_solves_the_documented_problem_at_its_window(name, t):
         assert np.max(run.consistency[t]) > 1e-3  # random histories are no trajectory of the plant
     if law.lambda_y > 0:
         assert np.all(run.slack[t] > 1e-3)  # the slack is used
+
+
+def test_the_law_s_fields_are_stored_normalized_and_reach_the_reduction():
+    """Numpy integers become ints, integers floats, a solver-options mapping a dict; ``rank``,
+    ``rank_tol`` and ``row_tol`` are the reduction's."""
+    from types import MappingProxyType
+
+    law = _law(T_ini=np.int64(2), N=np.int64(3), q=2, w=0, lambda_g=1, lambda_y=0, rank=np.int64(5),
+               rank_tol=1e-9, row_tol=1e-9, order=np.int64(1), u_min=-1, u_max=1, du_max=1,
+               solver_options=MappingProxyType({"max_iter": 50}), qp="cvxpy")
+    for name, kind in (("T_ini", int), ("N", int), ("q", float), ("w", float), ("lambda_g", float),
+                       ("lambda_y", float), ("rank", int), ("order", int), ("u_min", float), ("u_max", float),
+                       ("du_max", float), ("solver_options", dict)):
+        assert type(getattr(law, name)) is kind, name
+    want = reduce_formulation(law.hankel, rank=5, rank_tol=1e-9, row_tol=1e-9)
+    assert law.reduced.rank == 5 and np.array_equal(law.reduced.A_x, want.A_x)
+    loose = _law(rank_tol=0.5, row_tol=0.9)
+    want = reduce_formulation(loose.hankel, rank_tol=0.5, row_tol=0.9)
+    assert loose.reduced.rank == want.rank < _law().reduced.rank
+    assert loose.reduced.A_x.shape == want.A_x.shape
+
+
+@pytest.mark.parametrize("kw, message", [
+    (dict(data=None), "invalid data=None: expected an Experiment or RecordedData (Experiment.from_scenario builds an "
+                      "experiment on a scenario's plant)"),
+    (dict(u_min=1.0, u_max=0.5), "invalid u_min=1.0: expected < u_max = 0.5"),
+    (dict(incremental=1), "invalid incremental=1: expected True or False"),
+    (dict(polish="no"), "invalid polish='no': expected True or False"),
+    (dict(batched=None), "invalid batched=None: expected True or False"),
+    (dict(polish=True, lambda_y=1.0, slack_norm="l1"), "invalid polish=True: expected False with slack_norm='l1' "
+                                                       "(the polish needs a QP)"),
+    (dict(solver_options={1: 2}), "invalid solver_options={1: 2}: expected a mapping from option names to values"),
+])
+def test_the_law_s_refusals_get_their_whole_message(kw, message):
+    """Each refusal of the law's own checks names the field and says what it expects."""
+    if "data" in kw:
+        from toolbox.controllers.deepc.law import DeePCLaw
+
+        assert str(_error(DeePCLaw, **kw)) == message
+    else:
+        assert str(_error(_law, **kw)) == message
 
 
 def test_a_step_with_two_channels_reads_the_windows_time_major():
