@@ -366,7 +366,8 @@ TARGETS: dict[str, dict] = {
     ),
     "parametric_qp": dict(  # the dense parametric QP: working-set check, DAQP fallback
         path="toolbox/controllers/parametric_qp.py",
-        tests=["tests/controllers/test_parametric_qp.py"] + DEEPC_FAST,
+        # a generic module: its own tests, DeePC's unit tests and the dense path's without the closed loops
+        tests=["tests/controllers/test_parametric_qp.py", DEEPC_UNITS, "tests/controllers/deepc/test_deepc_dense.py"],
         deselect=DEEPC_FAST_DESELECT,
     ),
     "nmpc_dense": dict(  # NMPC with a linear model as one condensed QP
