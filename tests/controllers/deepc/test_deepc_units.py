@@ -344,10 +344,11 @@ def _with_singular_values(s, rows, cols, seed=0):
 
 
 def test_the_numerical_rank_is_relative_to_the_largest_singular_value():
-    """Singular values ``(2, 1e-5, 1e-12, 0)``: at ``rank_tol = 1e-10`` the rank is 2 (the threshold
-    is 2e-10, below 1e-5 and above 1e-12), at ``1e-4`` it is 1; a rank asked for up to that is a
-    truncation, one above is refused with the whole message."""
-    H = _with_singular_values([2.0, 1e-5, 1e-12], 4, 6)
+    """Singular values ``(100, 1e-5, 1e-9, 0)``: at ``rank_tol = 1e-10`` the rank is 2 (the threshold
+    is 1e-8, below 1e-5 and above 1e-9), at ``1e-4`` it is 1; a rank asked for up to that is a
+    truncation, one above is refused with the whole message. A matrix of one nonzero entry has
+    rank 1 (its other singular values exactly 0), the zero matrix rank 0."""
+    H = _with_singular_values([100.0, 1e-5, 1e-9], 4, 6)
     data = HankelData(H, 1, 1)
     assert reduce_formulation(data).rank == 2
     assert reduce_formulation(data, rank_tol=1e-4).rank == 1
@@ -355,6 +356,11 @@ def test_the_numerical_rank_is_relative_to_the_largest_singular_value():
     assert str(_error(reduce_formulation, data, rank=3)) == ("invalid rank=3: expected at most the data matrix's "
                                                              "numerical rank 2 (a truncation)")
     assert reduce_formulation(HankelData(np.zeros((4, 6)), 1, 1)).rank == 0
+    one = np.zeros((4, 6))
+    one[0, 0] = 3.0
+    assert reduce_formulation(HankelData(one, 1, 1)).rank == 1
+    with_yf = HankelData(np.vstack([one[:3], np.ones((1, 6))]), 1, 1)  # Z = the first 3 rows: rank 1
+    assert reduce_formulation(with_yf, regularizer="projection").rank == 1
     assert _error(reduce_formulation, data, regularizer="l1").name == "regularizer"
 
 
