@@ -357,7 +357,7 @@ def test_the_numerical_rank_is_relative_to_the_largest_singular_value():
                                                              "numerical rank 2 (a truncation)")
     assert reduce_formulation(HankelData(np.zeros((4, 6)), 1, 1)).rank == 0
     one = np.zeros((4, 6))
-    one[0, 0] = 3.0
+    one[0, 0] = 0.5
     assert reduce_formulation(HankelData(one, 1, 1)).rank == 1
     with_yf = HankelData(np.vstack([one[:3], np.ones((1, 6))]), 1, 1)  # Z = the first 3 rows: rank 1
     assert reduce_formulation(with_yf, regularizer="projection").rank == 1
@@ -447,6 +447,21 @@ def test_the_projection_rank_counts_against_the_largest_singular_value_of_z():
     assert red.R_x is None and red.A_x.shape[0] == 1
     red = reduce_formulation(HankelData(np.vstack([Z, Yf]), 1, 1), regularizer="projection", rank_tol=1e-8)
     assert red.R_x is not None and red.A_x.shape[0] == 0
+
+
+@pytest.mark.parametrize("regularizer", ["norm", "projection"])
+def test_a_data_matrix_with_fewer_columns_than_rows_constrains_every_other_direction(regularizer):
+    """``H`` of one column and six rows (T_ini = 1, N = 2): ``w`` must be a multiple of it, so the
+    hard rows and the dropped rows together are the 5 directions orthogonal to it, and both hold on
+    every multiple."""
+    rng = np.random.default_rng(13)
+    H = rng.standard_normal((6, 1))
+    red = reduce_formulation(HankelData(H, 1, 2), regularizer=regularizer)
+    assert red.rank == 1 and red.A_x.shape[0] + red.consistency.shape[0] == 5
+    w = 2.5 * H[:, 0]
+    x, theta = w[2:], np.concatenate([w[:2], np.zeros(3)])
+    np.testing.assert_allclose(red.A_x @ x + red.A_theta @ theta, 0.0, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(red.consistency @ theta, 0.0, rtol=0, atol=1e-12)
 
 
 def test_hard_rows_with_a_small_decision_part_are_dropped_by_row_tol():
