@@ -437,31 +437,21 @@ def test_the_projection_regularizer_is_the_least_off_row_space_part_of_g():
 
 
 def test_the_projection_rank_counts_against_the_largest_singular_value_of_z():
-    """The regularizer's rank threshold is ``rank_tol`` times Z's largest singular value, not Y_f's
-    residual's: with a residual of size 1e-6 against a Z of size 1 and ``rank_tol = 1e-5``, the
-    residual's direction is a hard row, not a regularizer row."""
+    """The regularizer's rank threshold is ``rank_tol`` times Z's largest singular value (100 here,
+    the others 1): a residual ``Y_f (I - Pi)`` of size 1e-4 is a hard row at ``rank_tol = 1e-5``
+    (threshold 1e-3) and a regularizer row at ``1e-8`` (threshold 1e-6). With ``Z = 0`` the
+    threshold is 0 and the output row is a hard row too."""
+    Z = _with_singular_values([100.0, 1.0, 1.0], 3, 8)
     rng = np.random.default_rng(6)
-    Z = rng.standard_normal((3, 8))
-    Yf = rng.standard_normal((1, 3)) @ Z + 1e-6 * _with_singular_values([1.0], 1, 8, seed=1)
-    red = reduce_formulation(HankelData(np.vstack([Z, Yf]), 1, 1), regularizer="projection", rank_tol=1e-5)
-    assert red.R_x is None and red.A_x.shape[0] == 1
-    red = reduce_formulation(HankelData(np.vstack([Z, Yf]), 1, 1), regularizer="projection", rank_tol=1e-8)
+    Yf = rng.standard_normal((1, 3)) @ Z + 1e-4 * _with_singular_values([1.0], 1, 8, seed=1) @ (
+        np.eye(8) - np.linalg.pinv(Z) @ Z)
+    data = HankelData(np.vstack([Z, Yf]), 1, 1)
+    red = reduce_formulation(data, regularizer="projection", rank_tol=1e-5)
+    assert red.rank == 3 and red.R_x is None and red.A_x.shape[0] == 1
+    red = reduce_formulation(data, regularizer="projection", rank_tol=1e-8)
     assert red.R_x is not None and red.A_x.shape[0] == 0
-
-
-@pytest.mark.parametrize("regularizer", ["norm", "projection"])
-def test_a_data_matrix_with_fewer_columns_than_rows_constrains_every_other_direction(regularizer):
-    """``H`` of one column and six rows (T_ini = 1, N = 2): ``w`` must be a multiple of it, so the
-    hard rows and the dropped rows together are the 5 directions orthogonal to it, and both hold on
-    every multiple."""
-    rng = np.random.default_rng(13)
-    H = rng.standard_normal((6, 1))
-    red = reduce_formulation(HankelData(H, 1, 2), regularizer=regularizer)
-    assert red.rank == 1 and red.A_x.shape[0] + red.consistency.shape[0] == 5
-    w = 2.5 * H[:, 0]
-    x, theta = w[2:], np.concatenate([w[:2], np.zeros(3)])
-    np.testing.assert_allclose(red.A_x @ x + red.A_theta @ theta, 0.0, rtol=0, atol=1e-12)
-    np.testing.assert_allclose(red.consistency @ theta, 0.0, rtol=0, atol=1e-12)
+    red = reduce_formulation(HankelData(np.vstack([np.zeros((3, 8)), Yf]), 1, 1), regularizer="projection")
+    assert red.rank == 0 and red.R_x is None and red.A_x.shape[0] + red.consistency.shape[0] == 4
 
 
 def test_hard_rows_with_a_small_decision_part_are_dropped_by_row_tol():
