@@ -361,7 +361,17 @@ TARGETS: dict[str, dict] = {
     ),
     "deepc_qp": dict(  # the DeePC QP (cvxpy / dense)
         path="toolbox/controllers/deepc/qp.py",
-        tests=DEEPC_FAST,
+        # DeePC's unit tests, the dense path's fast tests and the cvxpy problem's own tests (a survivor costs the
+        # tests that reach it: every law built in test_deepc.py reaches dense_applies)
+        tests=[DEEPC_UNITS, "tests/controllers/deepc/test_deepc_dense.py"] + [
+            f"tests/controllers/deepc/test_deepc.py::{name}"
+            for name in (
+                "test_records_follow_the_optimizer_conventions",
+                "test_a_failed_solve_falls_back_to_the_plan_then_holds",
+                "test_the_problem_is_dpp_and_compiled_once",
+                "test_the_reduced_problem_matches_the_literal_one_and_solves_where_it_is_degenerate",
+            )
+        ],
         deselect=DEEPC_FAST_DESELECT,
     ),
     "parametric_qp": dict(  # the dense parametric QP: working-set check, DAQP fallback
