@@ -356,8 +356,29 @@ TARGETS: dict[str, dict] = {
     ),
     "deepc_data": dict(  # Hankel matrices, the excitation check, the data experiment
         path="toolbox/controllers/deepc/data.py",
-        tests=DEEPC_FAST,
-        deselect=DEEPC_FAST_DESELECT,
+        # DeePC's unit tests and the data tests of test_deepc.py / test_deepc_mimo.py (every law built reaches
+        # Experiment and reduce_formulation: a survivor would cost the whole DeePC selection)
+        tests=[DEEPC_UNITS] + [
+            f"tests/controllers/deepc/test_deepc.py::{name}"
+            for name in (
+                "test_hankel_layout", "test_experiment_pairs_u_k_with_y_k_plus_1",
+                "test_experiment_is_plain_data_and_deterministic", "test_persistency_of_excitation",
+                "test_hankel_rank_is_L_plus_n", "test_reduced_rows_are_the_exact_model", "test_bad_experiments",
+                "test_window_and_data_sizes_say_the_cap_or_the_memory",
+                "test_a_data_matrix_whose_reduction_would_not_fit_is_refused",
+                "test_experiment_starts_from_the_plant_s_initial_output_and_input_as_the_loop_does",
+                "test_study_files_name_it_and_it_round_trips",
+            )
+        ] + [
+            f"tests/controllers/deepc/test_deepc_mimo.py::{name}"
+            for name in (
+                "test_block_hankel_layout_puts_the_channels_of_a_sample_in_consecutive_rows",
+                "test_one_channel_of_the_block_hankel_matrix_is_the_scalar_one",
+                "test_the_experiment_on_a_plant_of_two_channels_pairs_u_k_with_y_k_plus_1",
+                "test_hankel_data_rows_and_rank", "test_data_of_the_wrong_shape_are_refused",
+                "test_too_few_samples_for_the_channels_are_refused",
+            )
+        ],
     ),
     "deepc_qp": dict(  # the DeePC QP (cvxpy / dense)
         path="toolbox/controllers/deepc/qp.py",
