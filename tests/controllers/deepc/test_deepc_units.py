@@ -454,6 +454,21 @@ def test_the_projection_rank_counts_against_the_largest_singular_value_of_z():
     assert red.rank == 0 and red.R_x is None and red.A_x.shape[0] + red.consistency.shape[0] == 4
 
 
+@pytest.mark.parametrize("regularizer", ["norm", "projection"])
+def test_a_data_matrix_with_fewer_columns_than_rows_constrains_every_other_direction(regularizer):
+    """``H`` of one column and six rows (T_ini = 1, N = 2): ``w`` must be a multiple of it, so the
+    hard rows and the dropped rows together are the 5 directions orthogonal to it, and both hold on
+    every multiple."""
+    rng = np.random.default_rng(13)
+    H = rng.standard_normal((6, 1))
+    red = reduce_formulation(HankelData(H, 1, 2), regularizer=regularizer)
+    assert red.rank == 1 and red.A_x.shape[0] + red.consistency.shape[0] == 5
+    w = 2.5 * H[:, 0]
+    x, theta = w[2:], np.concatenate([w[:2], np.zeros(3)])
+    np.testing.assert_allclose(red.A_x @ x + red.A_theta @ theta, 0.0, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(red.consistency @ theta, 0.0, rtol=0, atol=1e-12)
+
+
 def test_hard_rows_with_a_small_decision_part_are_dropped_by_row_tol():
     """A hard row whose decision-variable part is below ``row_tol`` is a consistency row: with
     ``row_tol`` above every part, all hard rows are dropped."""
