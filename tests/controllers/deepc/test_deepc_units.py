@@ -321,6 +321,8 @@ def test_the_selection_places_each_block_of_w():
         sigma = x[:ns] if slack else np.zeros(2)
         want = np.concatenate([theta[:4], theta[4:6] + sigma, x[ns:]])
         np.testing.assert_array_equal(S_x @ x + S_t @ theta, want)
+    one = [np.array_equal(a, b) for a, b in zip(_selection(2, 3, True), _selection(2, 3, True, nu=1, ny=1))]
+    assert all(one)  # one input and one output by default
 
 
 def test_the_reduced_problem_s_sizes_and_slices():
@@ -440,7 +442,8 @@ def test_the_projection_rank_counts_against_the_largest_singular_value_of_z():
     """The regularizer's rank threshold is ``rank_tol`` times Z's largest singular value (100 here,
     the others 1): a residual ``Y_f (I - Pi)`` of size 1e-4 is a hard row at ``rank_tol = 1e-5``
     (threshold 1e-3) and a regularizer row at ``1e-8`` (threshold 1e-6). With ``Z = 0`` the
-    threshold is 0 and the output row is a hard row too."""
+    threshold is 0 and the output row is a hard row too; with a Z of one singular value 0.5 it is a
+    regularizer row."""
     Z = _with_singular_values([100.0, 1.0, 1.0], 3, 8)
     rng = np.random.default_rng(6)
     Yf = rng.standard_normal((1, 3)) @ Z + 1e-4 * _with_singular_values([1.0], 1, 8, seed=1) @ (
@@ -452,6 +455,11 @@ def test_the_projection_rank_counts_against_the_largest_singular_value_of_z():
     assert red.R_x is not None and red.A_x.shape[0] == 0
     red = reduce_formulation(HankelData(np.vstack([np.zeros((3, 8)), Yf]), 1, 1), regularizer="projection")
     assert red.rank == 0 and red.R_x is None and red.A_x.shape[0] + red.consistency.shape[0] == 4
+    # Z of rank 1, its only singular value 0.5 (the others exactly 0): the output row is a regularizer row
+    single = np.zeros((3, 8))
+    single[0, 0] = 0.5
+    red = reduce_formulation(HankelData(np.vstack([single, Yf]), 1, 1), regularizer="projection")
+    assert red.rank == 1 and red.R_x is not None
 
 
 @pytest.mark.parametrize("regularizer", ["norm", "projection"])
