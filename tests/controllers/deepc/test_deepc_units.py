@@ -265,10 +265,11 @@ def test_recorded_data_are_equal_when_both_arrays_are():
 # --------------------------------------------------------------------------- hankel, excitation
 def test_hankel_of_two_channels_on_hand_worked_numbers():
     """Depth 2 of ``x = [[1, 10], [2, 20], [3, 30]]``: block rows of consecutive samples, the
-    channels of a sample consecutive; depth ``T`` gives one column; depth 0 and ``T + 1`` are
-    refused, naming the allowed range."""
+    channels of a sample consecutive, as floats; depth ``T`` gives one column; depth 0 and ``T + 1``
+    are refused, naming the allowed range."""
     x = np.array([[1, 10], [2, 20], [3, 30]])
     np.testing.assert_array_equal(hankel(x, 2), [[1, 2], [10, 20], [2, 3], [20, 30]])
+    assert hankel(x, 2).dtype == np.float64  # integer data give a float matrix
     np.testing.assert_array_equal(hankel(x, 3), [[1], [10], [2], [20], [3], [30]])
     assert hankel([4.0], 1).tolist() == [[4.0]]
     for depth in (0, 4):
