@@ -213,6 +213,34 @@ def test_the_samples_of_two_channels_are_time_by_channel():
         np.testing.assert_array_equal(y_d[k], y)
 
 
+class _OneInTwoOut(HistoryPlant):
+    """``y_c(t+1) = c u(t)`` for c = 1, 2: two outputs, one input."""
+
+    ny = 2
+
+    def initial_output(self, t):
+        return np.zeros(2)
+
+    def step(self, t, y, u):
+        return u[t] * np.array([1.0, 2.0])
+
+
+class _BadInitialInput(_FirstOrder):
+    @property
+    def initial_input(self):
+        return "off"
+
+
+def test_a_plant_of_two_outputs_and_one_input_and_a_bad_initial_input():
+    """One input, two outputs: the input is 1-D, the outputs ``(length, 2)``; a plant whose initial
+    input is not a number is refused naming ``plant.initial_input``."""
+    u_d, y_d = Experiment(plant=_OneInTwoOut(), length=4, seed=2).samples()
+    assert u_d.shape == (4, 1) and y_d.shape == (4, 2)
+    np.testing.assert_array_equal(y_d, u_d * [1.0, 2.0])
+    err = _error(Experiment(plant=_BadInitialInput(), length=4).samples)
+    assert err.name == "plant.initial_input" and err.value == "str"
+
+
 def test_an_experiment_whose_outputs_overflow_is_refused():
     """Outputs that reach inf are refused (quietly computed: no overflow warning escapes)."""
     import warnings
