@@ -225,6 +225,27 @@ class _OneInTwoOut(HistoryPlant):
         return u[t] * np.array([1.0, 2.0])
 
 
+class _ChannelAxis(HistoryPlant):
+    """``y(t+1) = y(t) / 2 + u(t)`` on channel-last histories (``channel_axis``), one channel."""
+
+    channel_axis = True
+
+    def step(self, t, y, u):
+        if y.ndim != 3 or u.ndim != 3:
+            raise ValueError("channel-last histories expected")
+        return 0.5 * y[t] + u[t]
+
+
+def test_a_single_channel_plant_on_channel_last_histories():
+    """A plant that asks for channel-last histories gets them with one channel; its data are 1-D."""
+    u_d, y_d = Experiment(plant=_ChannelAxis(), length=5, seed=3).samples()
+    assert u_d.shape == (5,) and y_d.shape == (5,)
+    y = 0.0
+    for k in range(5):
+        y = 0.5 * y + u_d[k]
+        assert y_d[k] == y
+
+
 class _BadInitialInput(_FirstOrder):
     @property
     def initial_input(self):
