@@ -268,8 +268,9 @@ def test_an_experiment_whose_outputs_overflow_is_refused():
 
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        err = _error(Experiment(plant=_Diverging(), length=5).samples)
-    assert err.name == "data" and err.allowed == "an experiment whose outputs stay finite"
+        experiment = Experiment(plant=_Diverging(), length=5)
+        err = _error(experiment.samples)
+    assert err.name == "data" and err.value is experiment and err.allowed == "an experiment whose outputs stay finite"
 
 
 # --------------------------------------------------------------------------- RecordedData
