@@ -843,6 +843,26 @@ def test_the_polish_refuses_a_bound_guessed_active_whose_multiplier_is_negative(
     assert ok[0]
 
 
+def test_the_polish_without_bounds_and_past_a_singular_kkt_system():
+    """Without bounds the polish solves the equality-constrained KKT system (accepted, a bool per
+    row). A row whose KKT system is singular keeps its point and the next rows are still polished:
+    ``min x_1^2`` (x_2 free) s.t. ``x_2 <= 1`` has a singular system with no active bound and a
+    regular one with ``x_2`` at its bound."""
+    red, kw, theta = _case("siso-absolute")
+    free = dict(kw, u_min=-INF, u_max=INF, du_max=INF)
+    want = np.array([_literal_solution(red, th, **free) for th in theta])
+    X, ok = DenseQP(red, **free).polish(want, theta)
+    assert ok.dtype == bool and np.all(ok)
+    np.testing.assert_allclose(X, want, rtol=0, atol=1e-9)
+    qp = DenseQP(red, **kw)
+    nt = red.n_theta
+    qp.P, qp.C, qp.A, qp.Bq = np.diag([1.0, 0.0]), np.zeros((2, nt)), np.zeros((0, 2)), np.zeros((0, nt))
+    qp.G, qp.h0, qp.Ht = np.array([[0.0, 1.0]]), np.array([1.0]), np.zeros((1, nt))
+    X, ok = qp.polish(np.array([[0.3, -5.0], [0.3, 1.0]]), np.zeros((2, nt)))
+    np.testing.assert_array_equal(ok, [False, True])
+    np.testing.assert_array_equal(X, [[0.3, -5.0], [0.0, 1.0]])
+
+
 def test_the_polish_keeps_one_of_two_rows_with_the_same_coefficients():
     """``u_0 <= u_max`` and ``u_0 - u(t-1) <= du_max`` have the same coefficients in x: of two such
     rows only the first is kept, and rows independent of the hard rows stay."""
