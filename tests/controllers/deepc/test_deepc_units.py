@@ -821,14 +821,19 @@ def test_the_polish_keeps_a_kkt_point_and_refuses_a_wrong_guess():
     start = np.zeros_like(want)
     X, ok = qp.polish(start, theta)
     assert not ok.any() and np.array_equal(X, start)
+    far = theta.copy()
+    far[:, red.slices()["ref"]] = 30.0  # the unconstrained optimum breaks u_max by far more than 1
+    X, ok = qp.polish(start, far)
+    assert not ok.any()
 
 
 def test_the_polish_refuses_a_bound_guessed_active_whose_multiplier_is_negative():
     """Near a zero reference the optimum is inside the bounds; a point with ``u_0`` at ``u_max``
     makes the polish guess that bound active: its KKT point is feasible but the bound's
-    multiplier is negative, so the point given is kept."""
+    multiplier is negative (and small with q = 0.01: a tolerance near 1 would take it), so the point
+    given is kept."""
     red = _reduced("siso")
-    kw = dict(q=1.0, w=0.1, lambda_g=0.0, lambda_y=0.0, incremental=False, u_min=-0.3, u_max=0.5, du_max=INF)
+    kw = dict(q=0.01, w=0.1, lambda_g=0.0, lambda_y=0.0, incremental=False, u_min=-0.3, u_max=0.5, du_max=INF)
     theta = np.zeros((1, red.n_theta))
     theta[0, red.slices()["ref"]] = 0.05
     want = _literal_solution(red, theta[0], **kw)
