@@ -757,6 +757,22 @@ def test_the_cvxpy_problem_s_solver_options_l1_slack_and_failure():
     bad[:, red.slices()["u_prev"] + 1] = 5.0  # input 2 from 5 by steps of at most 0.15 cannot reach u_max = 0.3
     fail = BatchedDeePC(red, 2, solver="CLARABEL", **dict(kw, slack_norm="l2")).solve(bad)
     assert fail.status.startswith("infeasible") and not fail.solved and np.all(np.isnan(fail.u))
+    limited = BatchedDeePC(red, 2, solver="CLARABEL", solver_options={"max_iter": 1}, polish=True,
+                           **dict(kw, slack_norm="l2")).solve(theta)
+    assert limited.status == "user_limit" and np.all(np.isnan(limited.u)) and limited.polished is None
+
+
+def test_a_regularizer_weight_without_regularizer_rows_changes_nothing():
+    """The projection regularizer vanishes on exact data (no rows): a weight on it leaves the cvxpy
+    problem's plan as without it."""
+    red = _reduced("siso", regularizer="projection")
+    assert red.R_x is None
+    theta = _case("siso-absolute")[2]
+    kw = dict(q=1.0, w=0.1, lambda_y=0.0, slack_norm="l2", u_min=-0.3, u_max=0.5, du_max=0.2, solver="CLARABEL",
+              solver_options=TIGHT)
+    with_weight = BatchedDeePC(red, 2, lambda_g=5.0, **kw).solve(theta)
+    without = BatchedDeePC(red, 2, lambda_g=0.0, **kw).solve(theta)
+    assert with_weight.solved and np.array_equal(with_weight.u, without.u)
 
 
 def test_a_batch_solution_is_solved_when_optimal_or_inaccurate():
