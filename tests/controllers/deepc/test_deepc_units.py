@@ -816,6 +816,20 @@ def test_the_dense_problem_s_rows_are_the_finite_bounds():
     assert qp.settings["iter_limit"] == 7
 
 
+def test_the_dense_problem_re_solves_when_the_held_working_set_breaks():
+    """Steps at one ``theta`` hold its working set; at a reference half as far the held set's
+    point breaks the conditions and the step is re-solved: the plan is the documented problem's."""
+    red, kw, theta = _case("siso-absolute")
+    problem = DenseDeePC(red, 2, **kw)
+    for _ in range(3):
+        problem.solve(theta)
+    moved = theta.copy()
+    moved[:, red.slices()["ref"]] *= 0.2
+    got = problem.solve(moved)
+    want = np.array([_literal_solution(red, th, **kw) for th in moved])
+    np.testing.assert_allclose(np.hstack([got.sigma, got.u, got.y]), want, rtol=0, atol=1e-8)
+
+
 def test_the_dense_problem_solves_only_the_rows_asked_for():
     """Realizations outside ``rows`` are NOT_SOLVED with NaN plans, -1 iterations and NaN time."""
     red, kw, theta = _case("siso-absolute", B=3)
