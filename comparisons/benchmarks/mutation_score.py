@@ -92,23 +92,33 @@ NMPC_TESTS = [
 BATCH = "tests/contracts/test_batch_independence.py"
 #: PID, LQI and the linear models (with python-control plants), and their iosys forms.
 CLASSIC = ["tests/controllers/classic/test_classic.py", "tests/controllers/test_iosys.py"]
-#: DeePC: the law, its dense path, and its equivalence with NMPC on an exact model.
-DEEPC_TESTS = [
-    "tests/controllers/deepc/test_deepc.py",
-    "tests/controllers/deepc/test_deepc_dense.py",
-]
-#: 7-12 s each under load: 14 of the 16 closed loops of the dense path against cvxpy (two are kept,
-#: one per problem form and input bound) and the batched-against-one-per-realization loop.
-_DENSE_LOOP = "tests/controllers/deepc/test_deepc_dense.py::test_dense_equals_cvxpy_in_closed_loop"
-DEEPC_DESELECT = [
-    f"{_DENSE_LOOP}[{case}]"
-    for case in (
-        "preset-absolute-both", "slack-absolute-du", "slack-absolute-u", "slack-incremental-du",
-        "preset-incremental-both", "preset-absolute-u", "preset-absolute-du", "slack-incremental-u",
-        "preset-incremental-u", "preset-absolute-free", "slack-incremental-free", "slack-absolute-free",
-        "slack-incremental-both", "preset-incremental-free",
+#: DeePC's fast selection: the direct unit tests, and of test_deepc.py / test_deepc_mimo.py all but the closed
+#: loops (each 1-12 s under load, and reached by every mutant of data.py, qp.py and law.py).
+DEEPC_UNITS = "tests/controllers/deepc/test_deepc_units.py"
+DEEPC_FAST = [DEEPC_UNITS, "tests/controllers/deepc/test_deepc.py", "tests/controllers/deepc/test_deepc_mimo.py",
+              "tests/controllers/deepc/test_deepc_dense.py"]
+DEEPC_FAST_DESELECT = [
+    f"tests/controllers/deepc/test_deepc.py::{name}"
+    for name in (
+        "test_deepc_equals_exact_model_mpc", "test_deepc_equals_nmpc_with_the_exact_difference_equation",
+        "test_incremental_deepc_equals_exact_model_mpc",
+        "test_projection_regularizer_vanishes_on_exact_data_but_the_norm_does_not",
+        "test_misaligned_data_break_the_equivalence", "test_batched_equals_one_problem_per_realization",
+        "test_polish_recovers_the_vertex_when_two_bounds_coincide", "test_paper_preset_tracks_both_regimes",
     )
-] + ["tests/controllers/deepc/test_deepc.py::test_batched_equals_one_problem_per_realization"]
+] + [
+    f"tests/controllers/deepc/test_deepc_mimo.py::{name}"
+    for name in (
+        "test_deepc_equals_exact_model_mpc_with_channels", "test_deepc_tracks_steps_on_both_outputs",
+        "test_dense_equals_cvxpy_with_channels",
+    )
+] + [
+    f"tests/controllers/deepc/test_deepc_dense.py::{name}"
+    for name in (
+        "test_dense_equals_cvxpy_in_closed_loop", "test_a_realization_in_a_batch_is_bit_for_bit_the_realization_alone",
+        "test_random_problems_are_solved_to_the_optimum",
+    )
+]
 TARGETS: dict[str, dict] = {
     "estimation": dict(  # PPD estimator (16)-(17), AR predictor (18)-(21)
         path="toolbox/controllers/mfac/estimation.py",
@@ -371,30 +381,55 @@ TARGETS: dict[str, dict] = {
     ),
     "deepc": dict(  # DeePC: the law, its run, the regularized QP per step
         path="toolbox/controllers/deepc/law.py",
-        tests=DEEPC_TESTS,
-        deselect=DEEPC_DESELECT,
-        sample="*__mutmut_*[05]",  # ~20 %: the selection takes about 2 min per surviving mutant
+        tests=DEEPC_FAST,
+        deselect=DEEPC_FAST_DESELECT,
     ),
     "deepc_data": dict(  # Hankel matrices, the excitation check, the data experiment
         path="toolbox/controllers/deepc/data.py",
-        tests=DEEPC_TESTS,
-        deselect=DEEPC_DESELECT,
-        sample="*__mutmut_*[05]",  # ~20 %: the selection takes about 2 min per surviving mutant
+        # DeePC's unit tests and the data tests of test_deepc.py / test_deepc_mimo.py (every law built reaches
+        # Experiment and reduce_formulation: a survivor would cost the whole DeePC selection)
+        tests=[DEEPC_UNITS] + [
+            f"tests/controllers/deepc/test_deepc.py::{name}"
+            for name in (
+                "test_hankel_layout", "test_experiment_pairs_u_k_with_y_k_plus_1",
+                "test_experiment_is_plain_data_and_deterministic", "test_persistency_of_excitation",
+                "test_hankel_rank_is_L_plus_n", "test_reduced_rows_are_the_exact_model", "test_bad_experiments",
+                "test_window_and_data_sizes_say_the_cap_or_the_memory",
+                "test_a_data_matrix_whose_reduction_would_not_fit_is_refused",
+                "test_experiment_starts_from_the_plant_s_initial_output_and_input_as_the_loop_does",
+                "test_study_files_name_it_and_it_round_trips",
+            )
+        ] + [
+            f"tests/controllers/deepc/test_deepc_mimo.py::{name}"
+            for name in (
+                "test_block_hankel_layout_puts_the_channels_of_a_sample_in_consecutive_rows",
+                "test_one_channel_of_the_block_hankel_matrix_is_the_scalar_one",
+                "test_the_experiment_on_a_plant_of_two_channels_pairs_u_k_with_y_k_plus_1",
+                "test_hankel_data_rows_and_rank", "test_data_of_the_wrong_shape_are_refused",
+                "test_too_few_samples_for_the_channels_are_refused",
+            )
+        ],
     ),
     "deepc_qp": dict(  # the DeePC QP (cvxpy / dense)
         path="toolbox/controllers/deepc/qp.py",
-        tests=DEEPC_TESTS,
-        deselect=DEEPC_DESELECT,
-        sample="*__mutmut_*[05]",  # ~20 %: the selection takes about 2 min per surviving mutant
+        # DeePC's unit tests, the dense path's fast tests and the cvxpy problem's own tests (a survivor costs the
+        # tests that reach it: every law built in test_deepc.py reaches dense_applies)
+        tests=[DEEPC_UNITS, "tests/controllers/deepc/test_deepc_dense.py"] + [
+            f"tests/controllers/deepc/test_deepc.py::{name}"
+            for name in (
+                "test_records_follow_the_optimizer_conventions",
+                "test_a_failed_solve_falls_back_to_the_plan_then_holds",
+                "test_the_problem_is_dpp_and_compiled_once",
+                "test_the_reduced_problem_matches_the_literal_one_and_solves_where_it_is_degenerate",
+            )
+        ],
+        deselect=DEEPC_FAST_DESELECT,
     ),
     "parametric_qp": dict(  # the dense parametric QP: working-set check, DAQP fallback
         path="toolbox/controllers/parametric_qp.py",
-        tests=[
-            "tests/controllers/deepc/test_deepc_dense.py",
-            "tests/controllers/nmpc/test_nmpc_dense.py",
-        ],
-        deselect=DEEPC_DESELECT,
-        sample="*__mutmut_*[05]",  # ~20 %: about a minute per surviving mutant
+        # a generic module: its own tests, DeePC's unit tests and the dense path's without the closed loops
+        tests=["tests/controllers/test_parametric_qp.py", DEEPC_UNITS, "tests/controllers/deepc/test_deepc_dense.py"],
+        deselect=DEEPC_FAST_DESELECT,
     ),
     "nmpc_dense": dict(  # NMPC with a linear model as one condensed QP
         path="toolbox/controllers/nmpc/dense.py",
