@@ -629,7 +629,8 @@ def test_the_dense_hessian_lives_on_the_hard_rows_null_space():
 def test_when_the_dense_path_applies():
     """It needs a QP: an l1 slack that is used (weight > 0 and a slack in the problem) is not one;
     an unused l1 slack is no obstacle. And a positive definite Hessian: ``w = 0`` on noisy data
-    (no hard rows, nothing weighs u) leaves it singular; ``rtol`` is the eigenvalue threshold."""
+    (no hard rows, nothing weighs u) leaves it singular; ``rtol`` is the eigenvalue threshold, and
+    with ``w > 0`` a Hessian below it is called ill-conditioned, not singular."""
     red, plain = _reduced("mimo", slack=True), _reduced("mimo")
     kw = dict(q=1.0, w=0.1, lambda_g=0.0, lambda_y=1.0, incremental=False)
     assert dense_applies(red, slack_norm="l1", **kw) == "a quadratic program (slack_norm='l1' is not one)"
@@ -640,7 +641,10 @@ def test_when_the_dense_path_applies():
     assert dense_applies(plain, slack_norm="l2", **(kw | dict(w=0.0))) == singular
     H = dense_hessian(plain, **(kw | dict(w=1e-3)))[0]
     ev = np.linalg.eigvalsh(H)
-    assert dense_applies(plain, slack_norm="l2", **(kw | dict(w=1e-3)), rtol=2 * ev[0] / ev[-1]) == singular
+    rtol = 2 * ev[0] / ev[-1]
+    assert dense_applies(plain, slack_norm="l2", **(kw | dict(w=1e-3)), rtol=rtol) == (
+        f"a well-conditioned strictly convex problem (its Hessian's smallest eigenvalue is below {rtol:g} times "
+        "its largest here; a larger w relative to q raises it)")
     assert dense_applies(plain, slack_norm="l2", **(kw | dict(w=1e-3)), rtol=0.5 * ev[0] / ev[-1]) is None
     with pytest.raises(SolverError, match=r"^the dense DeePC path needs a strictly convex problem"):
         DenseDeePC(plain, 1, q=1.0, w=0.0, lambda_g=0.0, lambda_y=0.0, u_min=-INF, u_max=INF, du_max=INF,

@@ -375,8 +375,9 @@ def dense_applies(red: Reduced, *, q: float, w: float, lambda_g: float, lambda_y
     """Why :class:`DenseDeePC` cannot solve this problem, or ``None`` if it can.
 
     It needs a QP (no 1-norm slack) whose Hessian on the equality constraints' null space is
-    positive definite (smallest eigenvalue above ``rtol`` times the largest): true whenever
-    ``w > 0``; with ``w = 0`` an input that no planned output depends on is free.
+    positive definite with its smallest eigenvalue above ``rtol`` times the largest: ``w > 0``
+    makes it positive definite (with ``w = 0`` an input that no planned output depends on is
+    free), and ``w`` small beside ``q`` can still leave it too close to singular.
     """
     if slack_norm == "l1" and lambda_y > 0 and red.n_sigma:
         return "a quadratic program (slack_norm='l1' is not one)"
@@ -384,6 +385,9 @@ def dense_applies(red: Reduced, *, q: float, w: float, lambda_g: float, lambda_y
     from ..parametric_qp import positive_definite  # the dense path: loaded when a law asks for it
 
     if not positive_definite(H, rtol):
+        if np.any(np.asarray(w, dtype=float) != 0.0):  # positive definite, but too close to singular
+            return (f"a well-conditioned strictly convex problem (its Hessian's smallest eigenvalue is below {rtol:g} "
+                    "times its largest here; a larger w relative to q raises it)")
         return "a strictly convex problem (its Hessian is singular here; w > 0 makes it positive definite)"
     return None
 
