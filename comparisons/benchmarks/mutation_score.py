@@ -72,6 +72,18 @@ HAND = "tests/controllers/mfac/test_hand_worked.py"  # hand-worked steps of (16)
 GOLDEN = "tests/contracts/test_golden.py"  # y, u, phi of the preset runs against the stored fixtures
 #: 11 s per run (the paper's two tables over all seeds); the per-run goldens cover the same paths.
 GOLDEN_TABLES = "tests/contracts/test_golden.py::test_reproduced_paper_tables_equal_the_golden_tables"
+#: The study tests that start real joblib pools and Dask clusters (a worker runs the toolbox it imports, not
+#: mutmut's copy of the module, and each takes 6-25 s per mutant).
+STUDY_CLUSTERS = [
+    "tests/studies/test_backends.py::test_serial_joblib_and_dask_give_identical_rows",
+    "tests/studies/test_backends.py::test_dask_worker_killed_mid_study_still_gives_every_row",
+    "tests/studies/test_backends.py::test_cli_runs_on_an_existing_dask_scheduler",
+]
+#: The store tests that run a study in a subprocess (it imports the installed package: it cannot kill a mutant).
+STORE_SUBPROCESSES = [
+    "tests/studies/test_store.py::test_sigkill_mid_study_then_rerun_gives_the_uninterrupted_table",
+    "tests/studies/test_store_faults.py::test_joblib_workers_exit_when_their_parent_is_killed",
+]
 #: The Hypothesis closed loops of the QP (real cvxpy solves, ~6.5 s each).
 QP_CLOSED_LOOP = "tests/controllers/mfac/test_qp.py::test_closed_loop_never_breaks_a_hard_bound"
 #: Every NMPC test (about 15 s in all).
@@ -517,19 +529,24 @@ TARGETS: dict[str, dict] = {
     ),
     "backends": dict(  # serial / joblib / Dask study backends
         path="toolbox/studies/backends.py",
-        tests=["tests/studies/test_backends.py"],
+        tests=["tests/studies/test_backends.py", "tests/studies/test_runner_units.py"],
+        # real joblib pools and Dask clusters (25, 16 and 6 s per mutant); the unit tests drive the
+        # same code with stand-ins for them
+        deselect=STUDY_CLUSTERS,
     ),
     "study_files": dict(  # study TOML files
         path="toolbox/studies/files.py",
-        tests=["tests/studies/test_study.py", "tests/studies/test_grid_studies.py"],
+        tests=["tests/studies/test_study.py", "tests/studies/test_grid_studies.py",
+               "tests/studies/test_study_units.py"],
     ),
     "folders": dict(  # results folders of a study
         path="toolbox/studies/folders.py",
-        tests=["tests/studies/test_study.py", "tests/studies/test_store.py"],
+        tests=["tests/studies/test_study.py", "tests/studies/test_store.py", "tests/studies/test_store_units.py"],
+        deselect=STORE_SUBPROCESSES,
     ),
     "grid": dict(  # parameter grids of a study
         path="toolbox/studies/grid.py",
-        tests=["tests/studies/test_grid_studies.py"],
+        tests=["tests/studies/test_grid_studies.py", "tests/studies/test_grid_units.py"],
     ),
     "paper_study": dict(  # the paper's Section 4 (reproduce paper)
         path="toolbox/studies/paper.py",
@@ -537,15 +554,20 @@ TARGETS: dict[str, dict] = {
     ),
     "runner": dict(  # run_study
         path="toolbox/studies/runner.py",
-        tests=["tests/studies/test_study.py", "tests/studies/test_grid_studies.py", "tests/studies/test_backends.py"],
+        tests=["tests/studies/test_study.py", "tests/studies/test_grid_studies.py", "tests/studies/test_backends.py",
+               "tests/studies/test_runner_units.py"],
+        deselect=STUDY_CLUSTERS,
     ),
     "store": dict(  # the results store
         path="toolbox/studies/store.py",
-        tests=["tests/studies/test_store.py", "tests/studies/test_store_faults.py"],
+        tests=["tests/studies/test_store.py", "tests/studies/test_store_faults.py",
+               "tests/studies/test_store_units.py"],
+        deselect=STORE_SUBPROCESSES,
     ),
     "study": dict(  # Study and StudyOutput
         path="toolbox/studies/study.py",
-        tests=["tests/studies/test_study.py", "tests/studies/test_grid_studies.py"],
+        tests=["tests/studies/test_study.py", "tests/studies/test_grid_studies.py",
+               "tests/studies/test_study_units.py"],
     ),
     "sweep_figures": dict(  # figures of parameter sweeps
         path="toolbox/studies/sweep_figures.py",

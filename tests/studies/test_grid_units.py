@@ -1,0 +1,286 @@
+"""The grid's parts one by one: labels, axes, dotted keys, parameter paths and nested replacement.
+
+No study runs here; each test calls one function of :mod:`toolbox.studies.grid` with a value
+chosen so that its result (a label, a path, a whole message) has one right spelling.
+"""
+
+import dataclasses
+import warnings
+
+import pytest
+
+import toolbox
+from toolbox.controllers import MFAC, MFACLaw
+from toolbox.errors import ConfigurationError, DeprecatedNameWarning, ParameterError
+from toolbox.network import BernoulliDoS, ConstantScaling, InverseTimeScaling
+from toolbox.studies.grid import (
+    GridAxis,
+    _label,
+    check_distinct_parameters,
+    flatten_grid,
+    parameter_path,
+    replace_path,
+)
+
+
+@dataclasses.dataclass(frozen=True)
+class _UserPart:
+    """A dataclass from outside the toolbox: its plain data carries ``module`` and ``fingerprint``."""
+
+    __fingerprint__ = "user-part-1"
+    gain: float = 0.5
+    name: str = "p"
+
+
+@dataclasses.dataclass(frozen=True)
+class _Empty:
+    """A dataclass without fields."""
+
+
+def test_labels_of_numbers_objects_and_other_values():
+    """Numbers are written as ``%g`` (booleans are not numbers), a configuration object as
+    ``Kind(field=value, ...)`` with its numbers as ``%g``, anything else as ``str``."""
+    assert _label(0.25) == "0.25" and _label(3) == "3" and _label(1e-7) == "1e-07"
+    assert _label(True) == "True" and _label("hold") == "hold"
+    assert _label(ConstantScaling(0.25)) == "ConstantScaling(value=0.25)"
+    assert _label(InverseTimeScaling()) == "InverseTimeScaling()"
+    assert _label(toolbox.scenarios.paper().network.quantizer) == "UniformQuantizer(step=1, levels=inf)"
+    # a class is not a configuration object: it is named as str() names it
+    assert _label(ConstantScaling) == str(ConstantScaling)
+
+
+def test_a_user_part_is_labelled_by_its_parameters_only():
+    """A user's dataclass carries its module and declared fingerprint in its plain data; the
+    label leaves both out and keeps the fields, a string field as written (not ``%g``)."""
+    assert _label(_UserPart(0.125, "a")) == "_UserPart(gain=0.125, name=a)"
+
+
+def test_an_axis_keeps_its_values_as_a_tuple_and_makes_string_labels():
+    """A list of values becomes a tuple; labels given as numbers are stored as strings, and
+    without labels each value gets its own."""
+    axis = GridAxis("controller.lam", [1.0, 2.5])
+    assert axis.values == (1.0, 2.5) and type(axis.values) is tuple
+    assert axis.labels == ("1", "2.5")
+    labelled = GridAxis("steps", (10, 20), (1, 2))
+    assert labelled.labels == ("1", "2") and all(type(s) is str for s in labelled.labels)
+
+
+@pytest.mark.parametrize(
+    "key, values, labels, message",
+    [
+        ("", (1.0,), (), "grid: invalid key ''; expected a dotted parameter name"),
+        (5, (1.0,), (), "grid: invalid key 5; expected a dotted parameter name"),
+        ("a.", (1.0,), (), "grid: invalid key 'a.'; expected a dotted parameter name"),
+        (".a", (1.0,), (), "grid: invalid key '.a'; expected a dotted parameter name"),
+        ("lam", (), (), "grid key 'lam': needs a non-empty list of values, got ()"),
+        ("lam", 1.0, (), "grid key 'lam': needs a non-empty list of values, got 1.0"),
+        ("lam", "ab", (), "grid key 'lam': needs a non-empty list of values, got 'ab'"),
+        ("lam", (1.0, 2.0), ("a",), "grid key 'lam': labels ('a',) must be distinct, one per value"),
+        ("lam", (1.0,), ("a", "b"), "grid key 'lam': labels ('a', 'b') must be distinct, one per value"),
+        ("lam", (1.0, 2.0), ("a", "a"), "grid key 'lam': labels ('a', 'a') must be distinct, one per value"),
+        # two values with the same default label
+        ("lam", (1.0, 1), (), "grid key 'lam': labels ('1', '1') must be distinct, one per value"),
+    ],
+)
+def test_a_bad_axis_gets_its_whole_message(key, values, labels, message):
+    """Each check of an axis names the key and what is wrong with it, in full."""
+    with pytest.raises(ConfigurationError) as info:
+        GridAxis(key, values, labels)
+    assert str(info.value) == message
+
+
+def test_an_axis_is_numeric_only_if_every_value_is_a_number():
+    """Booleans and objects put the axis on a categorical scale; integers and floats do not."""
+    assert GridAxis("steps", (10, 20.5)).numeric
+    assert not GridAxis("flag", (True, False)).numeric
+    assert not GridAxis("x", (1.0, "b")).numeric
+    assert not GridAxis("x", ("b", 1.0)).numeric
+
+
+def test_an_axis_from_data_builds_tables_and_takes_their_labels():
+    """A table with a ``kind`` is built (its ``label`` removed first); a label may be a number
+    (stored as its string); plain values keep their default labels."""
+    axis = GridAxis.from_data("controller.receiver.scaling",
+                              [{"kind": "ConstantScaling", "value": 0.5, "label": 7}, {"kind": "InverseTimeScaling"}])
+    assert axis.values == (ConstantScaling(0.5), InverseTimeScaling())
+    assert axis.labels == ("7", "InverseTimeScaling()")
+    plain = GridAxis.from_data("controller.lam", [1.0, 2.0])
+    assert plain.values == (1.0, 2.0) and plain.labels == ("1", "2")
+
+
+@pytest.mark.parametrize(
+    "values, message",
+    [
+        ((1.0, 2.0), "grid key 'lam': expected a list of values, got (1.0, 2.0)"),
+        (1.0, "grid key 'lam': expected a list of values, got 1.0"),
+        ([1.0, {"value": 2.0}], "grid.lam[1]: a table value needs a 'kind' key, got {'value': 2.0}"),
+        ([{"value": 2.0, "label": "x"}], "grid.lam[0]: a table value needs a 'kind' key, got {'value': 2.0}"),
+    ],
+)
+def test_bad_axis_data_gets_its_whole_message(values, message):
+    """Data that is not a list, or a table without a ``kind``, is refused naming the key and
+    the position of the value."""
+    with pytest.raises(ConfigurationError) as info:
+        GridAxis.from_data("lam", values)
+    assert str(info.value) == message
+
+
+def test_flatten_grid_joins_nested_tables_into_dotted_keys():
+    """Nested tables become dotted keys at any depth; a table with a ``kind`` is a value."""
+    table = {"network": {"attack": {"arrival_prob": [0.1]}, "quantizer.step": [1.0]},
+             "controller.lam": [2.0], "scaling": {"kind": "InverseTimeScaling"}}
+    assert flatten_grid(table) == {"network.attack.arrival_prob": [0.1], "network.quantizer.step": [1.0],
+                                   "controller.lam": [2.0], "scaling": {"kind": "InverseTimeScaling"}}
+    assert flatten_grid({"lam": [1.0]}, "controller.") == {"controller.lam": [1.0]}
+
+
+def test_flatten_grid_refuses_an_empty_table_and_a_key_given_twice():
+    """An empty nested table and a key spelled both quoted and as nested tables are errors
+    naming the dotted key."""
+    with pytest.raises(ConfigurationError) as info:
+        flatten_grid({"network": {"attack": {}}})
+    assert str(info.value) == "grid key 'network.attack': empty table"
+    with pytest.raises(ConfigurationError) as info:
+        flatten_grid({"network.step": [1.0], "network": {"step": [2.0]}})
+    assert str(info.value) == "grid key 'network.step' is given twice (once quoted, once as dotted keys?)"
+
+
+def test_parameter_paths_spell_each_parameter_one_way():
+    """The scenario prefix is optional, a controller's law parameter may skip ``law``, and an
+    old parameter name is its new one."""
+    assert parameter_path("network.attack.arrival_prob") == ("scenario", "network", "attack", "arrival_prob")
+    assert parameter_path("scenario.network.attack.arrival_prob") == parameter_path("network.attack.arrival_prob")
+    assert parameter_path("network.attack.success_prob") == parameter_path("network.attack.arrival_prob")
+    assert parameter_path("steps") == ("scenario", "steps")
+    assert parameter_path("controller.lam") == ("controller", "law", "lam")
+    assert parameter_path("controller.law.lam") == ("controller", "law", "lam")
+    assert parameter_path("controller.receiver.scaling") == ("controller", "receiver", "scaling")
+    assert parameter_path("controller") == ("controller",)
+    assert parameter_path("controller.x", frozenset({"x"})) == ("controller", "x")
+
+
+@pytest.mark.parametrize(
+    "keys, message",
+    [
+        (["controller.lam", "controller.law.lam"],
+         "grid keys 'controller.lam' and 'controller.law.lam' name the same parameter; keep one"),
+        (["network.attack", "steps", "network.attack.arrival_prob"],
+         "grid keys 'network.attack' and 'network.attack.arrival_prob' overlap (one sets a part of the other); "
+         "keep one"),
+        (["network.attack.arrival_prob", "network.attack"],
+         "grid keys 'network.attack.arrival_prob' and 'network.attack' overlap (one sets a part of the other); "
+         "keep one"),
+        (["steps", "network.attack.success_prob", "scenario.network.attack.arrival_prob"],
+         "grid keys 'network.attack.success_prob' and 'scenario.network.attack.arrival_prob' name the same "
+         "parameter; keep one"),
+    ],
+)
+def test_keys_naming_one_parameter_or_a_part_of_another_are_refused(keys, message):
+    """Two keys of one parameter, or one of a part of the other's, in either order and not
+    next to each other, are refused naming both."""
+    with pytest.raises(ConfigurationError) as info:
+        check_distinct_parameters(keys)
+    assert str(info.value) == message
+
+
+def test_distinct_keys_pass():
+    """Parameters that only share a prefix of their names are distinct."""
+    check_distinct_parameters(["network.attack.arrival_prob", "network.quantizer.step", "controller.lam",
+                               "controller.receiver.scaling", "steps"])
+    check_distinct_parameters([])
+
+
+def test_replace_path_sets_nested_fields_and_law_parameters():
+    """A dotted path is set by nested replacement; on a controller, a law parameter needs no
+    ``law`` and the rest of the controller is kept."""
+    scenario = toolbox.scenarios.paper()
+    out = replace_path(scenario, ("network", "attack", "arrival_prob"), 0.25, "k", "w")
+    assert out.network.attack == BernoulliDoS(0.25) and out.network.quantizer == scenario.network.quantizer
+    ctrl = MFAC.paper(label="m")
+    for parts in (("lam",), ("law", "lam")):
+        new = replace_path(ctrl, parts, 7.0, "controller.lam", "w")
+        assert isinstance(new.law, MFACLaw) and new.law.lam == 7.0 and new.label == "m"
+        assert new.law.eta == ctrl.law.eta
+    assert replace_path(ctrl, ("label",), "z", "controller.label", "w").label == "z"
+
+
+def test_replace_path_takes_an_old_name_with_one_warning_naming_the_key():
+    """An old parameter name sets the new one and warns once, naming the key, the class and
+    both names."""
+    attack = BernoulliDoS(0.5)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        out = replace_path(attack, ("success_prob",), 0.75, "network.attack.success_prob", "scenario 'a'")
+    assert out == BernoulliDoS(0.75)
+    mine = [w for w in caught if issubclass(w.category, DeprecatedNameWarning)]
+    assert len(mine) == 1
+    assert str(mine[0].message) == ("grid key 'network.attack.success_prob': 'success_prob' is the old name of "
+                                    "BernoulliDoS's 'arrival_prob'; use arrival_prob")
+
+
+def test_replace_path_names_the_parameters_a_part_has():
+    """An unknown name is refused naming the key, the class, where it is and every parameter
+    the class has; a class without parameters says so; a value that is not a dataclass has
+    none."""
+    with pytest.raises(ConfigurationError) as info:
+        replace_path(BernoulliDoS(0.5), ("nope",), 1.0, "network.attack.nope", "scenario 'a'")
+    assert str(info.value) == ("grid key 'network.attack.nope': BernoulliDoS of scenario 'a' has no parameter "
+                               "'nope'; allowed: arrival_prob")
+    with pytest.raises(ConfigurationError) as info:
+        replace_path(_UserPart(), ("zeta",), 1.0, "k.zeta", "w")
+    assert str(info.value) == "grid key 'k.zeta': _UserPart of w has no parameter 'zeta'; allowed: gain, name"
+    with pytest.raises(ConfigurationError) as info:
+        replace_path(_Empty(), ("a",), 1.0, "k.a", "w")
+    assert str(info.value) == "grid key 'k.a': _Empty of w has no parameter 'a'; allowed: (none: it has no parameters)"
+    with pytest.raises(ConfigurationError) as info:
+        replace_path(toolbox.scenarios.paper(), ("steps", "x"), 1, "steps.x", "scenario 'a'")
+    assert str(info.value) == ("grid key 'steps.x': int of scenario 'a' has no parameter 'x'; allowed: "
+                               "(none: it has no parameters)")
+
+
+def test_replace_path_renames_a_parameter_error_after_the_key():
+    """A value the class refuses is reported under the grid key: the key alone when the
+    class names the parameter set, the key and the class's own name otherwise."""
+    with pytest.raises(ParameterError) as info:
+        replace_path(BernoulliDoS(0.5), ("arrival_prob",), 1.5, "network.attack.arrival_prob", "w")
+    assert info.value.name == "network.attack.arrival_prob" and info.value.value == 1.5
+    assert info.value.allowed == "in [0, 1]"
+    scenario = toolbox.scenarios.paper()
+    with pytest.raises(ParameterError) as info:
+        replace_path(scenario, ("network", "attack", "arrival_prob"), -1.0, "network.attack.arrival_prob", "w")
+    assert info.value.name == "network.attack.arrival_prob"
+    # an old name is checked as the new one it sets: the key alone
+    with pytest.raises(ParameterError) as info, pytest.warns(DeprecatedNameWarning):
+        replace_path(BernoulliDoS(0.5), ("success_prob",), 2.0, "network.attack.success_prob", "w")
+    assert info.value.name == "network.attack.success_prob"
+
+    @dataclasses.dataclass(frozen=True)
+    class Coupled:
+        lo: float = 0.0
+        hi: float = 1.0
+
+        def __post_init__(self):
+            if not self.lo < self.hi:
+                raise ParameterError("hi", self.hi, f"> lo = {self.lo}")
+
+    # the class names a parameter other than the one set: both are in the name
+    with pytest.raises(ParameterError) as info:
+        replace_path(Coupled(), ("lo",), 2.0, "k.lo", "w")
+    assert (info.value.name, info.value.value, info.value.allowed) == ("k.lo (hi)", 1.0, "> lo = 2.0")
+
+
+def test_replace_path_reports_a_type_error_as_a_configuration_error():
+    """A value the dataclass cannot take at all (a type error in its constructor) is a
+    configuration error naming the key and the value."""
+
+    @dataclasses.dataclass(frozen=True)
+    class Strict:
+        n: int = 1
+
+        def __post_init__(self):
+            if not isinstance(self.n, int):
+                raise TypeError("n must be an int")
+
+    with pytest.raises(ConfigurationError) as info:
+        replace_path(Strict(), ("n",), "x", "k.n", "w")
+    assert str(info.value) == "grid key 'k.n' = 'x': n must be an int"
