@@ -139,7 +139,7 @@ def load_study(path: str | Path) -> Study:
     """Read a study TOML file (the study's name defaults to the file's stem)."""
     path = Path(path)
     doc = read_toml(path)
-    head = doc.get("study", {})
+    head = doc.setdefault("study", {})  # a file without a [study] table is named after the file too
     if isinstance(head, dict):
         head.setdefault("name", path.stem)
     return study_from_mapping(doc, where=str(path))
