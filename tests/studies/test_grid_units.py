@@ -104,6 +104,8 @@ def test_an_axis_from_data_builds_tables_and_takes_their_labels():
                               [{"kind": "ConstantScaling", "value": 0.5, "label": 7}, {"kind": "InverseTimeScaling"}])
     assert axis.values == (ConstantScaling(0.5), InverseTimeScaling())
     assert axis.labels == ("7", "InverseTimeScaling()")
+    with pytest.raises(ConfigurationError, match=r"grid\.controller\.lam\[1\]"):  # a bad table names its place
+        GridAxis.from_data("controller.lam", [1.0, {"kind": "NoSuchKind"}])
     plain = GridAxis.from_data("controller.lam", [1.0, 2.0])
     assert plain.values == (1.0, 2.0) and plain.labels == ("1", "2")
 
@@ -157,6 +159,14 @@ def test_parameter_paths_spell_each_parameter_one_way():
     assert parameter_path("controller.receiver.scaling") == ("controller", "receiver", "scaling")
     assert parameter_path("controller") == ("controller",)
     assert parameter_path("controller.x", frozenset({"x"})) == ("controller", "x")
+
+
+def test_distinct_parameters_are_told_by_the_controller_fields_given():
+    """With ``x`` a controller field, ``controller.x`` is not ``controller.law.x``; with the
+    default fields (``x`` a law parameter) they are the same parameter."""
+    check_distinct_parameters(["controller.x", "controller.law.x"], frozenset({"x", "law"}))
+    with pytest.raises(ConfigurationError, match="name the same parameter"):
+        check_distinct_parameters(["controller.x", "controller.law.x"])
 
 
 @pytest.mark.parametrize(
@@ -216,6 +226,19 @@ def test_replace_path_takes_an_old_name_with_one_warning_naming_the_key():
     assert len(mine) == 1
     assert str(mine[0].message) == ("grid key 'network.attack.success_prob': 'success_prob' is the old name of "
                                     "BernoulliDoS's 'arrival_prob'; use arrival_prob")
+
+
+def test_the_old_name_warning_is_said_once_wherever_it_comes_from():
+    """The warning goes to the toolbox's one shared registry (``once``), so under the
+    "default" action the same key warns once per configuration, not once per module."""
+    from toolbox.errors import _ONCE_REGISTRY
+
+    key = "network.attack.success_prob"
+    text = (f"grid key {key!r}: 'success_prob' is the old name of BernoulliDoS's 'arrival_prob'; use arrival_prob")
+    with warnings.catch_warnings(record=True):
+        warnings.simplefilter("default")
+        replace_path(BernoulliDoS(0.5), ("success_prob",), 0.75, key, "w")
+        assert any(isinstance(k, tuple) and k[0] == text and k[1] is DeprecatedNameWarning for k in _ONCE_REGISTRY)
 
 
 def test_replace_path_names_the_parameters_a_part_has():
