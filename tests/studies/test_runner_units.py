@@ -1,0 +1,620 @@
+"""The backends and the study runner, piece by piece.
+
+No worker process and no Dask cluster is started here: joblib's ``Parallel`` and Dask's
+``Client``, ``LocalCluster`` and ``as_completed`` are stand-ins that record how they are
+called and run the tasks in this process (the real pools and clusters are exercised by
+``tests/studies/test_backends.py``). The runner's tests run studies of a few seeds and 30
+steps, or call its helpers on hand-made rows.
+"""
+
+import dataclasses
+import logging
+import os
+import pickle
+import socket
+import threading
+import time
+import types
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+import toolbox
+import toolbox.studies.backends as backends
+import toolbox.studies.runner as runner
+from toolbox.controllers import IMFAPC, MFAC
+from toolbox.errors import ConfigurationError, ParameterError, StoreError
+from toolbox.network import BernoulliDoS
+from toolbox.studies import Study, StudyEntry, run_study
+from toolbox.studies.backends import check_scheduler, run_tasks
+from toolbox.studies.store import ResultStore
+
+pytestmark = pytest.mark.filterwarnings("ignore::toolbox.errors.TheoremConditionWarning")
+
+
+def _double(x):
+    return 2 * x
+
+
+# -- run_tasks ----------------------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize(
+    "kw, message",
+    [
+        (dict(backend="threads"), "invalid backend='threads': expected one of 'serial', 'joblib', 'dask'"),
+        (dict(workers=0), "invalid workers=0: expected an integer >= 1"),
+        (dict(workers=1.5), "invalid workers=1.5: expected an integer >= 1"),
+        (dict(scheduler="tcp://h:1"), "invalid scheduler='tcp://h:1': expected only with backend='dask'"),
+        (dict(backend="joblib", scheduler="tcp://h:1"),
+         "invalid scheduler='tcp://h:1': expected only with backend='dask'"),
+        (dict(backend="dask", scheduler=5),
+         "invalid scheduler=5: expected a scheduler address (str) or a distributed.Client"),
+    ],
+)
+def test_run_tasks_refuses_bad_arguments_with_the_whole_message(kw, message):
+    """Each argument check, failed on its own, before any task runs."""
+    with pytest.raises(ParameterError) as info:
+        run_tasks(_double, [1], **kw)
+    assert str(info.value) == message
+
+
+def test_the_serial_backend_yields_each_result_with_its_index_in_order():
+    """Serially, results come in task order, each with its index."""
+    assert list(run_tasks(_double, [3, 1, 2])) == [(0, 6), (1, 2), (2, 4)]
+    assert list(run_tasks(_double, [])) == []
+
+
+def test_no_tasks_start_no_pool(monkeypatch):
+    """Without tasks, a parallel backend runs nothing (no pool, no cluster)."""
+    monkeypatch.setattr(backends, "_joblib", lambda *a: pytest.fail("a pool was started"))
+    monkeypatch.setattr(backends, "_dask", lambda *a: pytest.fail("a cluster was started"))
+    assert list(run_tasks(_double, [], backend="joblib")) == []
+    assert list(run_tasks(_double, (), backend="dask")) == []
+
+
+def test_parallel_backends_get_the_function_tasks_and_workers(monkeypatch):
+    """joblib gets the function, the tasks and the workers (2 by default); Dask also the
+    scheduler. Without imported plugins the tasks go as they are."""
+    calls = []
+    monkeypatch.setattr(backends, "_joblib", lambda *a: calls.append(("joblib", *a)) or iter(()))
+    monkeypatch.setattr(backends, "_dask", lambda *a: calls.append(("dask", *a)) or iter(()))
+    monkeypatch.setattr(backends, "imported_plugins", lambda: [])
+    run_tasks(_double, [1, 2], backend="joblib")
+    run_tasks(_double, [1], backend="joblib", workers=3)
+    run_tasks(_double, [1], backend="dask")
+    run_tasks(_double, [1], backend="dask", workers=4, scheduler="tcp://h:1")
+    assert calls == [("joblib", _double, [1, 2], 2), ("joblib", _double, [1], 3),
+                     ("dask", _double, [1], 2, None), ("dask", _double, [1], 4, "tcp://h:1")]
+
+
+def test_with_plugins_the_tasks_travel_pickled_and_workers_import_first(monkeypatch):
+    """With modules given to ``--import``, each task is cloudpickled and the function
+    becomes one that loads those modules, then unpickles the task and runs it."""
+    calls = []
+    loaded = []
+    monkeypatch.setattr(backends, "_joblib", lambda *a: calls.append(a) or iter(()))
+    monkeypatch.setattr(backends, "imported_plugins", lambda: ["my_parts"])
+    monkeypatch.setattr(backends, "load_plugins", lambda plugins: loaded.append(list(plugins)))
+    run_tasks(_double, [5, 7], backend="joblib", workers=1)
+    (fn, tasks, workers), = calls
+    assert workers == 1 and all(isinstance(t, bytes) for t in tasks)
+    assert [pickle.loads(t) for t in tasks] == [5, 7]
+    assert fn.func is backends._with_plugins and fn.args == (_double, ["my_parts"])
+    assert fn(tasks[1]) == 14 and loaded == [["my_parts"]]
+
+
+def test_a_worker_task_starts_the_parent_watch_and_returns_its_index(monkeypatch):
+    """``_indexed`` starts the watch, then returns the index beside the result."""
+    watched = []
+    monkeypatch.setattr(backends, "_watch_parent", lambda: watched.append(True))
+    assert backends._indexed(_double, 4, 3) == (4, 6)
+    assert watched == [True]
+
+
+def test_the_parent_watch_starts_one_daemon_thread_that_exits_when_the_parent_changes(monkeypatch):
+    """One named daemon thread per process; it sleeps ``period`` between looks and exits
+    the process with status 1 as soon as the parent process id changes."""
+    started = []
+
+    class Thread:
+        def __init__(self, target, name, daemon):
+            self.target, self.name, self.daemon = target, name, daemon
+
+        def start(self):
+            started.append(self)
+
+    monkeypatch.setattr(threading, "Thread", Thread)
+    monkeypatch.setattr(backends, "_watching", False)
+    parents = iter([10, 10, 10, 99])
+    monkeypatch.setattr(os, "getppid", lambda: next(parents))
+    backends._watch_parent(period=0.25)
+    backends._watch_parent(period=0.25)
+    assert len(started) == 1 and backends._watching
+    assert started[0].name == "toolbox-parent-watch" and started[0].daemon is True
+    sleeps = []
+
+    class Exit(Exception):
+        pass
+
+    def exit_(code):
+        raise Exit(code)
+
+    monkeypatch.setattr(time, "sleep", sleeps.append)
+    monkeypatch.setattr(os, "_exit", exit_)
+    with pytest.raises(Exit) as info:
+        started[0].target()
+    assert info.value.args == (1,) and sleeps == [0.25, 0.25, 0.25]
+
+
+def test_the_parent_watch_looks_every_half_second_by_default(monkeypatch):
+    """The default period is half a second."""
+    started = []
+
+    class Thread:
+        def __init__(self, target, name, daemon):
+            started.append(target)
+
+        def start(self):
+            pass
+
+    monkeypatch.setattr(threading, "Thread", Thread)
+    monkeypatch.setattr(backends, "_watching", False)
+    parents = iter([1, 2])
+    monkeypatch.setattr(os, "getppid", lambda: next(parents))
+    backends._watch_parent()
+    sleeps = []
+    monkeypatch.setattr(time, "sleep", sleeps.append)
+    monkeypatch.setattr(os, "_exit", lambda code: (_ for _ in ()).throw(SystemExit(code)))
+    with pytest.raises(SystemExit):
+        started[0]()
+    assert sleeps == [0.5]
+
+
+# -- the scheduler address -----------------------------------------------------------------------------------------
+
+def test_a_scheduler_address_is_checked_by_connecting_to_it(monkeypatch):
+    """A TCP address is accepted when its port accepts a connection (within ``timeout``),
+    and returned as given; other transports are left to Dask."""
+    server = socket.socket()
+    server.bind(("127.0.0.1", 0))
+    server.listen(16)  # the connections are never accepted: room for all of them
+    try:
+        address = f"tcp://127.0.0.1:{server.getsockname()[1]}"
+        assert check_scheduler(address) == address
+        asked = []
+        real = socket.create_connection
+
+        def connect(hp, timeout):
+            asked.append((hp, timeout))
+            return real(hp, 2.0)
+
+        monkeypatch.setattr(socket, "create_connection", connect)
+        check_scheduler(address, timeout=1.5)
+        check_scheduler(address.replace("tcp", "tls"))
+        assert asked == [(("127.0.0.1", server.getsockname()[1]), 1.5), (("127.0.0.1", server.getsockname()[1]), 5.0)]
+    finally:
+        server.close()
+    assert check_scheduler("inproc://somewhere/1") == "inproc://somewhere/1"
+
+
+def test_a_bad_scheduler_address_names_it():
+    """A malformed address, or one nothing listens on, is a ConfigurationError naming it."""
+    with pytest.raises(ConfigurationError) as info:
+        check_scheduler("tcp://host")
+    assert str(info.value) == ("scheduler 'tcp://host': not a scheduler address like tcp://host:8786 (missing port "
+                               "number in address 'host')")
+    with pytest.raises(ConfigurationError) as info:
+        check_scheduler(5)
+    assert str(info.value).startswith("scheduler 5: not a scheduler address like tcp://host:8786 (")
+    closed = socket.socket()
+    closed.bind(("127.0.0.1", 0))
+    port = closed.getsockname()[1]
+    closed.close()
+    with pytest.raises(ConfigurationError) as info:
+        check_scheduler(f"tcp://127.0.0.1:{port}", timeout=1.0)
+    assert str(info.value) == f"scheduler tcp://127.0.0.1:{port}: cannot connect (Connection refused)"
+
+
+# -- joblib and Dask, with stand-ins ---------------------------------------------------------------------------------
+
+def test_joblib_runs_indexed_tasks_on_a_loky_pool_unordered(monkeypatch):
+    """The pool has ``workers`` loky processes and yields results as they complete; each
+    call is ``_indexed(fn, i, task)``."""
+    import joblib
+
+    made = []
+
+    class Parallel:
+        def __init__(self, **kw):
+            made.append(kw)
+
+        def __call__(self, calls):
+            return [f(*a) for f, a in reversed(list(calls))]
+
+    monkeypatch.setattr(joblib, "Parallel", Parallel)
+    monkeypatch.setattr(joblib, "delayed", lambda f: lambda *a: (f, a))
+    monkeypatch.setattr(backends, "_watch_parent", lambda: None)
+    assert list(backends._joblib(_double, [3, 4], 5)) == [(1, 8), (0, 6)]
+    assert made == [dict(n_jobs=5, backend="loky", return_as="generator_unordered")]
+
+
+class _Future:
+    def __init__(self, key, value, log):
+        self.key, self.value, self.log = key, value, log
+
+    def result(self):
+        self.log.append(("result", self.key))
+        return self.value
+
+    def release(self):
+        self.log.append(("release", self.key))
+
+
+def _fake_dask(monkeypatch, log, fail_connect=None):
+    import distributed
+
+    class Client:
+        def __init__(self, address, timeout=None):
+            if fail_connect is not None:
+                raise fail_connect
+            log.append(("client", address if isinstance(address, str) else "cluster", timeout))
+
+        def map(self, fn, tasks, key, pure):
+            log.append(("map", list(tasks), list(key), pure))
+            return [_Future(k, fn(t), log) for k, t in zip(key, tasks)]
+
+        def close(self):
+            log.append(("client closed",))
+
+    class LocalCluster:
+        scheduler_address = "tcp://local:1"
+
+        def __init__(self, **kw):
+            log.append(("cluster", kw))
+
+        def close(self):
+            log.append(("cluster closed",))
+
+    monkeypatch.setattr(distributed, "Client", Client)
+    monkeypatch.setattr(distributed, "LocalCluster", LocalCluster)
+    monkeypatch.setattr(distributed, "as_completed", lambda futures: iter(futures[::-1]))
+    return Client
+
+
+def test_dask_starts_a_local_cluster_and_closes_it_after_the_run(monkeypatch):
+    """Without a scheduler: a LocalCluster of ``workers`` single-threaded processes and no
+    dashboard; tasks get unique keys of this run, are not pure, are released once read,
+    and come back with their indices; client and cluster are closed at the end."""
+    log = []
+    _fake_dask(monkeypatch, log)
+    out = list(backends._dask(_double, [3, 4, 5], 3, None))
+    assert out == [(2, 10), (1, 8), (0, 6)]
+    assert log[0] == ("cluster", dict(n_workers=3, threads_per_worker=1, processes=True, dashboard_address=None))
+    assert log[1] == ("client", "cluster", None)
+    _, tasks, keys, pure = log[2]
+    assert tasks == [3, 4, 5] and pure is False
+    run = keys[0].split("-")[2]
+    assert len(run) == 12 and int(run, 16) >= 0
+    assert keys == [f"toolbox-chunk-{run}-{i}" for i in range(3)]
+    assert log[3:9] == [("result", keys[2]), ("release", keys[2]), ("result", keys[1]), ("release", keys[1]),
+                        ("result", keys[0]), ("release", keys[0])]
+    assert log[9:] == [("client closed",), ("cluster closed",)]
+    again = []
+    _fake_dask(monkeypatch, again)
+    list(backends._dask(_double, [1], 1, None))
+    assert again[2][2][0].split("-")[2] != run  # another run, other keys
+
+
+def test_dask_connects_to_a_checked_address_and_leaves_a_given_client_open(monkeypatch):
+    """A scheduler address is checked, then connected to with the connect timeout, and
+    that client is closed after the run; a client given by the caller is used and left
+    open; neither starts a cluster."""
+    log = []
+    Client = _fake_dask(monkeypatch, log)
+    checked = []
+    monkeypatch.setattr(backends, "check_scheduler", lambda a: checked.append(a) or a + "/checked")
+    assert list(backends._dask(_double, [1], 2, "tcp://h:1")) == [(0, 2)]
+    assert checked == ["tcp://h:1"]
+    assert log[0] == ("client", "tcp://h:1/checked", backends.CONNECT_TIMEOUT) and log[-1] == ("client closed",)
+    assert backends.CONNECT_TIMEOUT == 10.0
+    log.clear()
+    given = Client.__new__(Client)
+    assert list(backends._dask(_double, [2], 2, given)) == [(0, 4)]
+    assert [e[0] for e in log] == ["map", "result", "release"]
+
+
+@pytest.mark.parametrize("error", [OSError("refused"), TimeoutError("slow")])
+def test_a_scheduler_that_does_not_answer_names_its_address(monkeypatch, error):
+    """A client that cannot connect (refused, timed out) is a ConfigurationError naming
+    the address and the reason."""
+    _fake_dask(monkeypatch, [], fail_connect=error)
+    monkeypatch.setattr(backends, "check_scheduler", lambda a: a)
+    with pytest.raises(ConfigurationError) as info:
+        list(backends._dask(_double, [1], 2, "tcp://h:1"))
+    assert str(info.value) == f"scheduler tcp://h:1: no Dask scheduler answered ({error})"
+
+
+def test_dask_closes_its_client_and_cluster_when_the_caller_stops_early(monkeypatch):
+    """Closing the generator part way (an error in the caller) still closes both."""
+    log = []
+    _fake_dask(monkeypatch, log)
+    results = backends._dask(_double, [1, 2], 2, None)
+    next(results)
+    results.close()
+    assert log[-2:] == [("client closed",), ("cluster closed",)]
+
+
+# -- the runner ---------------------------------------------------------------------------------------------------
+
+def _small(seeds=2, **kw):
+    short = dataclasses.replace(toolbox.scenarios.paper(), steps=30)
+    entries = kw.pop("entries", (StudyEntry(MFAC.paper(), ("a",)), StudyEntry(IMFAPC.paper(), ("a",))))
+    return Study("s", kw.pop("scenarios", {"a": short}), entries, seeds, chunk_seeds=kw.pop("chunk_seeds", 1), **kw)
+
+
+def test_stored_rows_match_a_chunk_only_with_its_controllers_seeds_point_and_scenario():
+    """The rows read back must be the chunk's controllers × seeds in order (each seed
+    repeated once per row of a run), at its point and scenario; anything else, or a frame
+    without those columns, does not match."""
+    chunk = _small(seeds=2, chunk_seeds=2).chunks()[0]
+    frame = runner.run_chunk(chunk)
+    assert runner._rows_match(frame, chunk)
+    assert not runner._rows_match(frame.iloc[::-1].reset_index(drop=True), chunk)
+    assert not runner._rows_match(frame.assign(seed=frame["seed"] + 1), chunk)
+    assert not runner._rows_match(frame.assign(point=1), chunk)
+    assert not runner._rows_match(frame.assign(scenario="b"), chunk)
+    assert not runner._rows_match(frame.assign(controller="x"), chunk)
+    assert not runner._rows_match(frame.drop(columns="seed"), chunk)
+    assert not runner._rows_match(frame.assign(seed="x"), chunk)
+    wide = types.SimpleNamespace(rows_per_run=2, entries=chunk.entries, seeds=(4, 5), point=0, scenario_name="a")
+    rows = pd.DataFrame({"controller": ["MFAC"] * 4 + ["IMFAPC"] * 4, "seed": [4, 4, 5, 5] * 2, "point": 0,
+                         "scenario": "a"})
+    assert runner._rows_match(rows, wide)
+    assert not runner._rows_match(rows.assign(seed=[4, 5, 4, 5] * 2), wide)
+
+
+def test_run_study_refuses_bad_arguments_before_anything_runs(tmp_path, monkeypatch):
+    """``store=True`` needs ``out_dir``; a bad progress mode and an output folder that is a
+    file are refused before a task starts."""
+    monkeypatch.setattr(runner, "run_tasks", lambda *a, **k: pytest.fail("a task ran"))
+    with pytest.raises(ParameterError) as info:
+        run_study(_small(), store=True)
+    assert str(info.value) == "invalid store=True: expected a folder, or True/None together with out_dir"
+    with pytest.raises(ParameterError, match="progress"):
+        run_study(_small(), progress="sometimes")
+    afile = tmp_path / "f"
+    afile.write_text("x")
+    with pytest.raises(ConfigurationError, match="is a file"):
+        run_study(_small(), afile)
+
+
+def test_the_store_is_beside_the_output_unless_given_or_turned_off(tmp_path):
+    """``store=None`` or ``True`` keeps the store in ``out_dir/store``; a path puts it there;
+    ``False``, or no ``out_dir``, keeps no store."""
+    study = _small(seeds=1)
+    assert run_study(study, tmp_path / "o1", figures=False).store.parent == tmp_path / "o1" / "store"
+    assert run_study(study, tmp_path / "o2", figures=False, store=True).store.parent == tmp_path / "o2" / "store"
+    assert run_study(study, tmp_path / "o3", figures=False, store=tmp_path / "st").store.parent == tmp_path / "st"
+    assert run_study(study, tmp_path / "o4", figures=False, store=False).store is None
+    assert not (tmp_path / "o4" / "store").exists()
+    assert run_study(study).store is None
+    assert run_study(study, store=tmp_path / "st").reused == 1
+
+
+def test_a_rerun_reuses_the_stored_chunks_unless_told_not_to(tmp_path):
+    """A second run reads every chunk back (none computed, the same rows); with
+    ``resume=False`` it computes them all again."""
+    study = _small(seeds=2)
+    first = run_study(study, store=tmp_path)
+    assert (first.computed, first.reused) == (2, 0)
+    again = run_study(study, store=tmp_path)
+    assert (again.computed, again.reused) == (0, 2)
+    pd.testing.assert_frame_equal(again.runs, first.runs)
+    fresh = run_study(study, store=tmp_path, resume=False)
+    assert (fresh.computed, fresh.reused) == (2, 0)
+
+
+def test_a_read_only_store_is_read_and_refused_only_when_chunks_are_missing(tmp_path, monkeypatch):
+    """A read-only store that holds every chunk gives its rows; one that misses chunks is
+    a StoreError naming the folder and the counts."""
+    study = _small(seeds=3)
+    full = run_study(study, store=tmp_path / "full")
+    part = _small(seeds=3, chunk_seeds=2)
+    run_study(dataclasses.replace(part, seeds=(0, 1)), store=tmp_path / "part")
+    monkeypatch.setattr(ResultStore, "writable", property(lambda self: False))
+    pd.testing.assert_frame_equal(run_study(study, store=tmp_path / "full").runs, full.runs)
+    with pytest.raises(StoreError) as info:
+        run_study(study, store=tmp_path / "full", resume=False)
+    folder = full.store
+    assert str(info.value) == (f"results store {folder}: read-only, and 3 of its 3 chunks are missing; give a "
+                               "writable --store, or run without a store")
+
+
+def test_a_stored_chunk_with_other_rows_is_discarded_and_recomputed(tmp_path, caplog):
+    """A chunk whose stored rows are intact but not the chunk's (another controller's
+    label) is logged, deleted and computed again."""
+    study = _small(seeds=2)
+    first = run_study(study, store=tmp_path)
+    rs = ResultStore(tmp_path, study.name, study.config(strict=True))
+    chunk = study.chunks()[1]
+    wrong = runner.run_chunk(chunk).assign(controller="other")
+    rs.save(chunk.id, wrong, config=chunk.config(), seeds=chunk.seeds)
+    with caplog.at_level(logging.WARNING, logger="toolbox.studies.runner"):
+        again = run_study(study, store=tmp_path)
+    assert [r.getMessage() for r in caplog.records] == [
+        f"store {rs.folder.name}: chunk {chunk.id} holds other rows; recomputing it"]
+    assert (again.computed, again.reused) == (1, 1)
+    pd.testing.assert_frame_equal(again.runs, first.runs)
+
+
+def _recording(monkeypatch):
+    """run_tasks and group_chunks replaced by serial stand-ins that record their arguments."""
+    seen = {}
+    real_group = runner.group_chunks
+
+    def group(study, pending, parts):
+        seen["parts"] = parts
+        return real_group(study, pending, parts=parts)
+
+    def tasks(fn, groups, backend, workers, scheduler):
+        seen.update(backend=backend, workers=workers, scheduler=scheduler, keep=[g.keep for g in groups],
+                    groups=[len(g.chunks) for g in groups])
+        return run_tasks(fn, groups)
+
+    monkeypatch.setattr(runner, "group_chunks", group)
+    monkeypatch.setattr(runner, "run_tasks", tasks)
+    return seen
+
+
+def test_the_backend_gets_the_groups_split_for_its_workers(monkeypatch):
+    """Serially the chunks are grouped in one part; on joblib or Dask in ``workers`` parts
+    (2 by default); the backend, workers and scheduler are handed on."""
+    seen = _recording(monkeypatch)
+    study = _small(seeds=4, grid={"network.attack.arrival_prob": [0.3, 0.6, 0.9]})
+    run_study(study)
+    assert seen["parts"] == 1 and seen["backend"] == "serial" and seen["workers"] is None
+    run_study(study, backend="joblib")
+    assert seen["parts"] == 2 and seen["backend"] == "joblib"
+    run_study(study, backend="dask", workers=3, scheduler="tcp://h:1")
+    assert (seen["parts"], seen["workers"], seen["scheduler"]) == (3, 3, "tcp://h:1")
+    seen.clear()
+    out = run_study(study, batch_points=False)
+    assert "parts" not in seen and seen["groups"] == [1] * 12 and out.computed == 12
+
+
+def test_the_first_seed_is_kept_only_for_the_figures_of_a_study_without_grid(tmp_path, monkeypatch):
+    """The tasks hand back the first seed's signals only when figures are written for a
+    study without a grid."""
+    seen = _recording(monkeypatch)
+    monkeypatch.setattr(runner, "_study_figures", lambda *a: [])
+    study = _small(seeds=[5, 6])
+    run_study(study, tmp_path / "a", store=False)
+    assert set(seen["keep"]) == {5}
+    run_study(study, tmp_path / "b", figures=False, store=False)
+    assert set(seen["keep"]) == {None}
+    run_study(study, store=False)
+    assert set(seen["keep"]) == {None}
+    run_study(_small(seeds=[5, 6], grid={"controller.lam": [1.0, 2.0]}), tmp_path / "c", store=False)
+    assert set(seen["keep"]) == {None}
+
+
+def test_on_chunk_sees_each_computed_chunk_with_its_rows(tmp_path):
+    """``on_chunk`` is called once per computed chunk with its rows; chunks read back from
+    the store are not computed and not reported."""
+    study = _small(seeds=3)
+    seen = []
+    out = run_study(study, store=tmp_path, on_chunk=lambda c, rows: seen.append((c.id, rows.copy())))
+    assert sorted(i for i, _ in seen) == [c.id for c in study.chunks()]
+    for cid, rows in seen:
+        chunk = next(c for c in study.chunks() if c.id == cid)
+        pd.testing.assert_frame_equal(rows.reset_index(drop=True), runner.run_chunk(chunk))
+    seen.clear()
+    assert run_study(study, store=tmp_path, on_chunk=lambda c, rows: seen.append(c)).reused == 3
+    assert seen == [] and out.computed == 3
+
+
+def _stub_plots(monkeypatch):
+    """The plotting functions replaced by stand-ins that record their arguments and write an
+    empty file (the figures themselves are tested in ``tests/test_plotting.py``)."""
+    import toolbox.plotting
+
+    drawn = []
+
+    def plot(results, signal, title=None, **kw):
+        drawn.append(([r.controller for r in results], [list(r.seeds) for r in results], signal, title, kw))
+        return signal
+
+    def save(fig, path):
+        Path(path).write_bytes(b"")
+        return Path(path)
+
+    monkeypatch.setattr(toolbox.plotting, "plot_signal_comparison", plot)
+    monkeypatch.setattr(toolbox.plotting, "save_figure", save)
+    return drawn
+
+
+def test_the_files_of_a_study_without_grid(tmp_path, monkeypatch):
+    """Tables (with the caption naming the study and its seed count), the runs and a
+    figure of y (with the reference), u and the error per scenario with controllers, of its
+    first seed; no figures on request."""
+    drawn = _stub_plots(monkeypatch)
+    short = dataclasses.replace(toolbox.scenarios.paper(), steps=30)
+    entries = (StudyEntry(MFAC.paper(), ("b",)),)
+    study = _small(seeds=3, scenarios={"a": short, "b": short}, entries=entries)
+    out = run_study(study, tmp_path / "o", store=False)
+    names = [p.name for p in out.files]
+    assert names == ["table.md", "table.csv", "table.tex", "runs.csv", "b_y.png", "b_u.png", "b_error.png"]
+    assert drawn == [(["MFAC"], [[0]], "y", "b: y", dict(reference=True)), (["MFAC"], [[0]], "u", "b: u", {}),
+                     (["MFAC"], [[0]], "error", "b: error", {})]
+    assert all(p.parent == tmp_path / "o" and p.is_file() for p in out.files)
+    assert (tmp_path / "o" / "table.md").read_text(encoding="utf-8").startswith(
+        "s: mean ± 95 % interval over 3 seeds\n")
+    pd.testing.assert_frame_equal(pd.read_csv(tmp_path / "o" / "runs.csv"), out.runs, check_dtype=False)
+    bare = run_study(study, tmp_path / "p", store=False, figures=False)
+    assert [p.name for p in bare.files] == ["table.md", "table.csv", "table.tex", "runs.csv"]
+    assert run_study(study).files == []
+
+
+def test_the_figures_of_a_stored_study_simulate_the_first_seed_again(tmp_path, monkeypatch):
+    """A chunk read back from the store keeps no signals: its first seed is simulated again
+    (one run per controller with that seed only), the others come from the task."""
+    drawn = _stub_plots(monkeypatch)
+    study = _small(seeds=[4, 7])
+    run_study(study, store=tmp_path / "st")
+    runs = []
+    real = runner.simulate
+    monkeypatch.setattr(runner, "simulate", lambda sc, c, seeds: runs.append((c.label, list(seeds))) or
+                        real(sc, c, seeds=seeds))
+    out = run_study(study, tmp_path / "o", store=tmp_path / "st")
+    assert out.reused == 2 and runs == [("MFAC", [4]), ("IMFAPC", [4])]
+    assert drawn[0][:2] == (["MFAC", "IMFAPC"], [[4], [4]])
+    assert [p.name for p in out.files][-3:] == ["a_y.png", "a_u.png", "a_error.png"]
+
+
+def test_rows_are_ordered_by_scenario_point_controller_and_seed_with_grid_columns():
+    """The runs table is in study order whatever order the chunks come in; a numeric
+    axis's column holds its values, another's its labels, right after ``point``."""
+    short = dataclasses.replace(toolbox.scenarios.paper(), steps=30)
+    entries = (StudyEntry(IMFAPC.paper(), ("b", "a")), StudyEntry(MFAC.paper(), ("a",)))
+    study = _small(seeds=2, chunk_seeds=2, scenarios={"b": short, "a": short}, entries=entries,
+                   grid={"controller.lam": [2.0, 1.0], "network.attack": [BernoulliDoS(0.5), BernoulliDoS(0.9)]})
+    frames = [runner.run_chunk(c) for c in study.chunks()][::-1]
+    runs = runner._assemble(study, frames)
+    keys = list(runs[["scenario", "point", "controller", "seed"]].itertuples(index=False, name=None))
+    expected = [(s, p, c, seed) for s in ("b", "a") for p in range(4)
+                for c in (("IMFAPC",) if s == "b" else ("IMFAPC", "MFAC")) for seed in (0, 1)]
+    assert keys == expected
+    cols = list(runs.columns)
+    at = cols.index("point")
+    assert cols[at + 1:at + 3] == ["controller.lam", "network.attack"]
+    assert list(runs["controller.lam"][:8]) == [2.0, 2.0, 2.0, 2.0, 1.0, 1.0, 1.0, 1.0]
+    assert list(runs["network.attack"][:4]) == ["BernoulliDoS(arrival_prob=0.5)"] * 2 + [
+        "BernoulliDoS(arrival_prob=0.9)"] * 2
+    plain = _small(seeds=2, chunk_seeds=2)
+    flat = runner._assemble(plain, [runner.run_chunk(c) for c in plain.chunks()][::-1])
+    assert "point" not in flat.columns and list(flat["controller"]) == ["MFAC", "MFAC", "IMFAPC", "IMFAPC"]
+    assert list(flat["seed"]) == [0, 1, 0, 1]
+
+
+def test_the_summaries_are_per_scenario_point_and_controller_and_channel():
+    """Without a grid the summary is per scenario and controller; with a grid per grid
+    point too, the axes' columns added and the display keyed by them; a ``channel``
+    column (a plant with several) adds a level."""
+    study = _small(seeds=3, grid={"controller.lam": [1.0, 2.0]}, metrics=("mae",))
+    runs = runner._assemble(study, [runner.run_chunk(c) for c in study.chunks()])
+    summary, display = runner._summaries(study, runs)
+    assert list(summary[["point", "controller.lam", "controller"]].itertuples(index=False, name=None)) == [
+        (0, 1.0, "MFAC"), (0, 1.0, "IMFAPC"), (1, 2.0, "MFAC"), (1, 2.0, "IMFAPC")]
+    mine = runs[(runs.point == 1) & (runs.controller == "IMFAPC")]
+    assert summary["mae_mean"].iloc[3] == pytest.approx(mine["mae"].mean(), rel=1e-12)
+    assert list(display.columns[:3]) == ["scenario", "controller.lam", "controller"]
+    plain = _small(seeds=3, metrics=("mae",))
+    flat = runner._assemble(plain, [runner.run_chunk(c) for c in plain.chunks()])
+    summary, display = runner._summaries(plain, flat)
+    assert list(summary["controller"]) == ["MFAC", "IMFAPC"] and "point" not in summary.columns
+    doubled = pd.concat([flat.assign(channel="y1"), flat.assign(channel="y2", mae=flat["mae"] + 1.0)])
+    summary, display = runner._summaries(plain, doubled)
+    assert len(summary) == 4 and "channel" in summary.columns and "channel" in display.columns
+    two = summary.set_index(["controller", "channel"])["mae_mean"]
+    assert two["MFAC", "y2"] == pytest.approx(two["MFAC", "y1"] + 1.0, rel=1e-12)
