@@ -620,9 +620,18 @@ TARGETS: dict[str, dict] = {
     ),
     "batching": dict(  # grid points as one batch
         path="toolbox/studies/batching.py",
-        tests=["tests/studies/test_batching.py", "tests/studies/test_batching_edges.py"],
-        # 20 s of worker processes (the backends' target measures them); the serial merged runs stay.
-        deselect=["tests/studies/test_batching.py::test_joblib_and_dask_give_the_rows_of_the_per_point_runs"],
+        tests=["tests/studies/test_batching.py", "tests/studies/test_batching_edges.py",
+               "tests/studies/test_batching_units.py"],
+        # 20 s of worker processes (the backends' target measures them), and the long merged studies
+        # (2-8 s each, about 50 s per surviving mutant in all): test_batching_units.py runs the same merges
+        # on 30 steps and a few seeds.
+        deselect=["tests/studies/test_batching.py::test_joblib_and_dask_give_the_rows_of_the_per_point_runs",
+                  "tests/studies/test_batching.py::test_merged_points_give_the_rows_of_the_per_point_runs_bit_for_bit",
+                  "tests/studies/test_batching.py::test_merged_points_over_a_law_s_numbers_give_the_per_point_rows",
+                  "tests/studies/test_batching.py::test_merged_points_on_a_plant_with_channels_give_the_per_point_rows",
+                  "tests/studies/test_batching.py::test_the_figures_of_a_study_without_grid_use_the_first_seed",
+                  "tests/studies/test_batching.py::test_every_law_declares_whether_its_rows_are_batch_independent",
+                  "tests/studies/test_batching.py::test_resume_after_a_partial_store_computes_only_the_missing"],
     ),
 }
 #: Modules with no function body to mutate (re-exports, the version string, ``python -m toolbox``).
