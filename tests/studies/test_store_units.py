@@ -414,3 +414,61 @@ def test_an_output_folder_error_without_a_system_reason_shows_the_error(tmp_path
     with pytest.raises(ConfigurationError) as info:
         output_folder(tmp_path / "x")
     assert str(info.value) == f"output folder {tmp_path / 'x'}: cannot create it (quota)"
+
+
+def test_the_liveness_check_sends_no_signal(tmp_path, monkeypatch):
+    """A writer's process is only asked whether it exists (signal 0), never sent a signal."""
+    sent = []
+    monkeypatch.setattr(os, "kill", lambda pid, sig: sent.append((pid, sig)))
+    assert not _writer_gone(tmp_path / f".c.npz~{HOST}~12345~ab.tmp")
+    assert sent == [(12345, 0)]
+
+
+def test_a_temporary_exactly_ten_minutes_old_is_kept(tmp_path, monkeypatch):
+    """Only a temporary older than the age limit is removed: one exactly that old is kept."""
+    store = ResultStore(tmp_path, "s", {"a": 1})
+    tmp = store.chunks / ".c1.npz~far-host~1~a.tmp"
+    tmp.write_bytes(b"partial")
+    os.utime(tmp, (1_000_000_000, 1_000_000_000))
+    monkeypatch.setattr(store_module.time, "time", lambda: 1_000_000_600.0)
+    store._remove_temporaries()
+    assert tmp.exists()
+    monkeypatch.setattr(store_module.time, "time", lambda: 1_000_000_600.5)
+    store._remove_temporaries()
+    assert not tmp.exists()
+
+
+def test_a_data_file_with_pickles_is_not_read():
+    """An archive holding an object array (a pickle) is refused, never unpickled."""
+    import io
+
+    buffer = io.BytesIO()
+    np.savez(buffer, columns=np.asarray(["a"]), c0=np.array([{"x": 1}], dtype=object))
+    with pytest.raises(ValueError, match="allow_pickle"):
+        decode_frame(buffer.getvalue())
+
+
+def test_a_side_file_that_cannot_be_written_names_the_chunk(tmp_path, monkeypatch):
+    """A failed write of the side file (after the data file) names the chunk too."""
+    store = ResultStore(tmp_path, "s", {"a": 1})
+    real = store_module._atomic_write
+
+    def json_fails(path, payload):
+        if path.suffix == ".json":
+            raise OSError(28, "No space left on device")
+        real(path, payload)
+
+    monkeypatch.setattr(store_module, "_atomic_write", json_fails)
+    with pytest.raises(StoreError) as info:
+        store.save("c7", _frame(), config={}, seeds=[0, 1])
+    assert str(info.value) == f"results store {store.folder}: cannot write chunk c7 (No space left on device)"
+
+
+def test_side_files_are_indented_one_space_per_level(tmp_path):
+    """``study.json`` and the chunks' side files are JSON with one key per line, indented by
+    one space (readable, and diffable line by line)."""
+    store = ResultStore(tmp_path, "s", {"a": 1})
+    store.save("c1", _frame(), config={"p": 1}, seeds=[0, 1])
+    for path in (store.folder / "study.json", store.chunks / "c1.json"):
+        text = path.read_text(encoding="utf-8")
+        assert text == json.dumps(json.loads(text), indent=1)
