@@ -1,12 +1,17 @@
-"""The grid's parts one by one: labels, axes, dotted keys, parameter paths and nested replacement.
+"""The grid's parts one by one: labels, axes, dotted keys, parameter paths, nested replacement, and
+the figures of a sweep.
 
 No study runs here; each test calls one function of :mod:`toolbox.studies.grid` with a value
 chosen so that its result (a label, a path, a whole message) has one right spelling.
 """
 
 import dataclasses
+import logging
 import warnings
 
+import matplotlib.colors
+import numpy as np
+import pandas as pd
 import pytest
 
 import toolbox
@@ -21,6 +26,7 @@ from toolbox.studies.grid import (
     parameter_path,
     replace_path,
 )
+from toolbox.studies.sweep_figures import plot_heatmap, plot_metric_sweep
 
 
 @dataclasses.dataclass(frozen=True)
@@ -307,3 +313,147 @@ def test_replace_path_reports_a_type_error_as_a_configuration_error():
     with pytest.raises(ConfigurationError) as info:
         replace_path(Strict(), ("n",), "x", "k.n", "w")
     assert str(info.value) == "grid key 'k.n' = 'x': n must be an int"
+
+
+# -- the figures of a sweep ---------------------------------------------------------------------------------------
+
+def _summary(means, cis=None, key="h", values=(0.3, 0.6), by=("A",)):
+    rows = []
+    k = 0
+    for name in by:
+        for v in values:
+            rows.append({"scenario": "x", key: v, "controller": name, "mae_mean": means[k],
+                         "mae_ci": 0.5 if cis is None else cis[k]})
+            k += 1
+    return pd.DataFrame(rows)
+
+
+def test_a_sweep_line_is_labelled_styled_and_banded_in_its_own_colour():
+    """Axis labels and the default title name the key and metric; each line has round
+    markers, its band the line's colour at 20 % opacity; a missing interval draws no band
+    width; the legend and a light grid are drawn."""
+    fig = plot_metric_sweep(_summary([1.0, 2.0], cis=[np.nan, 0.25]), "h", "mae")
+    ax = fig.axes[0]
+    assert ax.get_xlabel() == "h" and ax.get_ylabel() == "mae (mean, 95 % band)"
+    assert ax.get_title() == "mae against h"
+    (line,) = ax.get_lines()
+    assert line.get_marker() == "o" and line.get_markersize() == 3.5 and line.get_linewidth() == 1.2
+    band = ax.collections[0]
+    assert band.get_alpha() == 0.2
+    np.testing.assert_array_equal(band.get_facecolor()[0][:3], matplotlib.colors.to_rgb(line.get_color()))
+    ys = band.get_paths()[0].vertices[:, 1]
+    assert ys.min() == pytest.approx(1.0) and ys.max() == pytest.approx(2.25)
+    assert ax.get_legend() is not None and [t.get_text() for t in ax.get_legend().get_texts()] == ["A"]
+    assert ax.xaxis.get_gridlines()[0].get_visible() and ax.xaxis.get_gridlines()[0].get_alpha() == 0.3
+    assert fig.get_size_inches().tolist() == [7.0, 3.8]
+    assert plot_metric_sweep(_summary([1.0, 2.0]), "h", "mae", title="T").axes[0].get_title() == "T"
+
+
+def test_the_log_scale_is_chosen_for_positive_means_spanning_more_than_two_decades():
+    """Log scale by default only if every finite mean is positive and the largest is more
+    than 100 times the smallest; a band is then cut at a tenth of the smallest mean."""
+    log = plot_metric_sweep(_summary([1.0, 100.5], cis=[5.0, 0.5]), "h", "mae").axes[0]
+    assert log.get_yscale() == "log"
+    assert log.collections[0].get_paths()[0].vertices[:, 1].min() == pytest.approx(0.1)
+    for means in ([1.0, 100.0], [0.0, 500.0], [-1.0, 500.0]):
+        assert plot_metric_sweep(_summary(means), "h", "mae").axes[0].get_yscale() == "linear"
+    # non-finite means are left out of the choice
+    assert plot_metric_sweep(_summary([1.0, 500.0, np.inf], values=(0.3, 0.6, 0.9)), "h",
+                             "mae").axes[0].get_yscale() == "log"
+    assert plot_metric_sweep(_summary([np.nan, np.nan]), "h", "mae").axes[0].get_yscale() == "linear"
+    forced = plot_metric_sweep(_summary([1.0, 2.0], cis=[5.0, 0.5]), "h", "mae", logy=True).axes[0]
+    assert forced.get_yscale() == "log"
+    assert forced.collections[0].get_paths()[0].vertices[:, 1].min() == pytest.approx(0.1)
+    lin = plot_metric_sweep(_summary([1.0, 2.0], cis=[5.0, 0.5]), "h", "mae", logy=False).axes[0]
+    assert lin.collections[0].get_paths()[0].vertices[:, 1].min() == pytest.approx(-4.0)
+
+
+def test_a_categorical_sweep_places_values_at_their_grid_positions():
+    """Labels are placed at 0, 1, ... in grid order, written as strings, turned by 20°."""
+    fig = plot_metric_sweep(_summary([1.0, 2.0, 3.0], key="s", values=("b", "a", "c")), "s", "mae", numeric=False)
+    ax = fig.axes[0]
+    np.testing.assert_array_equal(ax.get_lines()[0].get_xdata(), [0.0, 1.0, 2.0])
+    labels = ax.get_xticklabels()
+    assert [t.get_text() for t in labels] == ["b", "a", "c"] and labels[0].get_rotation() == 20
+    assert labels[0].get_horizontalalignment() == "right"
+
+
+def _grid_summary(values):
+    rows = []
+    for c, name in enumerate(("A", "B")):
+        for i, a in enumerate((1, 2)):
+            for j, b in enumerate(("p", "q")):
+                rows.append({"scenario": "x", "a": a, "b": b, "controller": name, "mae_mean": values[c][i][j]})
+    return pd.DataFrame(rows)
+
+
+def test_a_heat_map_labels_its_cells_panels_and_axes():
+    """Each cell shows its mean to three digits, dark on the bright end (above 60 % of the
+    shared range), light elsewhere; a missing cell shows nothing; panels are titled by
+    controller, rows and columns named by the keys, the colour bar by the metric."""
+    values = [[[0.0, 1.234567], [np.nan, 10.0]], [[7.0, 6.0], [2.0, 3.0]]]
+    fig = plot_heatmap(_grid_summary(values), ("a", "b"), "mae")
+    panels = [ax for ax in fig.axes if ax.images]
+    assert [ax.get_title() for ax in panels] == ["A", "B"]
+    texts = {(t.get_position(), t.get_text()): t.get_color() for t in panels[0].texts}
+    assert texts == {((0, 0), "0"): "w", ((1, 0), "1.23"): "w", ((1, 1), "10"): "k"}
+    colors = {t.get_text(): t.get_color() for t in panels[1].texts}
+    assert colors == {"7": "k", "6": "w", "2": "w", "3": "w"}  # 6 is exactly 60 % of 0 .. 10
+    assert all(t.get_fontsize() == 6 and t.get_ha() == "center" and t.get_va() == "center" for t in panels[0].texts)
+    assert panels[0].get_ylabel() == "a" and panels[0].get_xlabel() == "b" and panels[1].get_xlabel() == "b"
+    assert [t.get_text() for t in panels[0].get_xticklabels()] == ["p", "q"]
+    assert [t.get_text() for t in panels[0].get_yticklabels()] == ["1", "2"]
+    assert panels[0].get_xticklabels()[0].get_rotation() == 30
+    assert panels[0].images[0].origin == "lower" and panels[0].images[0].get_cmap().name == "viridis"
+    bar = [ax for ax in fig.axes if not ax.images and ax.get_ylabel()]
+    assert [ax.get_ylabel() for ax in bar] == ["mae (mean)"]
+    assert fig._suptitle.get_text() == "mae over a × b"
+    assert fig.get_size_inches().tolist() == pytest.approx([3.6 * 2 + 1.0, 0.45 * 2 + 1.8])
+    assert plot_heatmap(_grid_summary(values), ("a", "b"), "mae", title="T")._suptitle.get_text() == "T"
+
+
+def test_a_flat_heat_map_is_light_and_an_empty_one_has_a_unit_scale():
+    """Equal means are all drawn light (no range); a map with no finite mean gets the
+    colour scale 0 .. 1."""
+    fig = plot_heatmap(_grid_summary([[[2.0, 2.0], [2.0, 2.0]]] * 2), ("a", "b"), "mae")
+    assert {t.get_color() for ax in fig.axes for t in ax.texts} == {"w"}
+    empty = plot_heatmap(_grid_summary([[[np.nan] * 2] * 2] * 2), ("a", "b"), "mae")
+    assert [ax for ax in empty.axes if ax.images][0].images[0].get_clim() == (0.0, 1.0)
+
+
+def test_sweep_figures_write_one_figure_per_scenario_and_metric(monkeypatch, tmp_path, caplog):
+    """A one-key grid gives a line plot per scenario and metric, named after the key (dots
+    as underscores) and titled by scenario and metric; a two-key grid a heat map; three
+    keys none (logged); without ``metrics``, every metric the summary holds."""
+    import toolbox.studies.sweep_figures as sweep
+
+    saved = []
+    monkeypatch.setattr(sweep, "save_figure", lambda fig, path: saved.append((fig, path)) or path)
+    one = pd.concat([_summary([1.0, 2.0], key="n.h"), _summary([3.0, 4.0], key="n.h").assign(scenario="y")])
+    one["rmse_mean"], one["rmse_ci"] = 1.0, 0.1
+    paths = sweep.sweep_figures(one, (GridAxis("n.h", (0.3, 0.6)),), ["mae", "ise"], tmp_path)
+    assert paths == [tmp_path / "x_mae_vs_n_h.png", tmp_path / "y_mae_vs_n_h.png"]
+    assert [f.axes[0].get_title() for f, _ in saved] == ["x: mae", "y: mae"]
+    saved.clear()
+    paths = sweep.sweep_figures(one, (GridAxis("n.h", (0.3, 0.6)),), None, tmp_path)
+    assert [p.name for p in paths] == ["x_mae_vs_n_h.png", "x_rmse_vs_n_h.png", "y_mae_vs_n_h.png",
+                                       "y_rmse_vs_n_h.png"]
+    cat = _summary([1.0, 2.0], key="s", values=("u", "v"))
+    sweep.sweep_figures(cat, (GridAxis("s", ("u", "v")),), ["mae"], tmp_path)
+    assert [t.get_text() for t in saved[-1][0].axes[0].get_xticklabels()] == ["u", "v"]
+    two = _grid_summary([[[1.0, 2.0], [3.0, 4.0]]] * 2)
+    paths = sweep.sweep_figures(two, (GridAxis("a", (1, 2)), GridAxis("b", ("p", "q"))), ["mae"], tmp_path)
+    assert paths == [tmp_path / "x_mae_heatmap.png"] and saved[-1][0]._suptitle.get_text() == "x: mae"
+    axes3 = (GridAxis("a", (1,)), GridAxis("b", (2,)), GridAxis("c", (3,)))
+    with caplog.at_level(logging.INFO, logger="toolbox.studies.sweep_figures"):
+        assert sweep.sweep_figures(two, axes3, ["mae"], tmp_path) == []
+    assert [r.getMessage() for r in caplog.records] == [
+        "sweep figures: 3 grid keys; only one- and two-key grids are plotted"]
+
+
+def test_a_summary_without_the_columns_a_figure_needs_is_refused_naming_them():
+    """The missing columns and the ones needed are in the message."""
+    with pytest.raises(ParameterError) as info:
+        plot_heatmap(_grid_summary([[[1.0] * 2] * 2] * 2).drop(columns="b"), ("a", "b"), "mae")
+    assert info.value.name == "summary" and info.value.value == "missing columns ['b']"
+    assert info.value.allowed == "a summary with ['a', 'b', 'controller', 'mae_mean']"
