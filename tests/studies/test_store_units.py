@@ -472,3 +472,31 @@ def test_side_files_are_indented_one_space_per_level(tmp_path):
     for path in (store.folder / "study.json", store.chunks / "c1.json"):
         text = path.read_text(encoding="utf-8")
         assert text == json.dumps(json.loads(text), indent=1)
+
+
+def test_a_write_that_fails_after_its_rename_raises_its_own_error(tmp_path, monkeypatch):
+    """If the rename fails after the temporary is gone, the clean-up does not hide the
+    error behind a missing-file one."""
+    real = os.replace
+
+    def late(a, b):
+        real(a, b)
+        raise OSError("late failure")
+
+    monkeypatch.setattr(os, "replace", late)
+    with pytest.raises(OSError) as info:
+        _atomic_write(tmp_path / "x.json", b"payload")
+    assert str(info.value) == "late failure"
+
+
+def test_a_study_file_that_cannot_be_written_is_named(tmp_path, monkeypatch):
+    """A store whose ``study.json`` cannot be written is a StoreError naming that file."""
+
+    def full(path, payload):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(store_module, "_atomic_write", full)
+    with pytest.raises(StoreError) as info:
+        ResultStore(tmp_path, "s", {"a": 1})
+    folder = next(tmp_path.iterdir())
+    assert str(info.value) == f"results store {folder}: cannot write study.json (No space left on device)"
