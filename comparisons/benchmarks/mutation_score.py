@@ -550,7 +550,7 @@ TARGETS: dict[str, dict] = {
     ),
     "paper_study": dict(  # the paper's Section 4 (reproduce paper)
         path="toolbox/studies/paper.py",
-        tests=[GOLDEN_TABLES],
+        tests=[GOLDEN_TABLES, "tests/studies/test_runner_units.py"],
     ),
     "runner": dict(  # run_study
         path="toolbox/studies/runner.py",

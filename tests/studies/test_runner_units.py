@@ -15,8 +15,10 @@ import socket
 import threading
 import time
 import types
+import warnings
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -28,6 +30,7 @@ from toolbox.errors import ConfigurationError, ParameterError, StoreError
 from toolbox.network import BernoulliDoS
 from toolbox.studies import Study, StudyEntry, run_study
 from toolbox.studies.backends import check_scheduler, run_tasks
+from toolbox.studies.paper import paper_runs as _paper_runs
 from toolbox.studies.store import ResultStore
 
 pytestmark = pytest.mark.filterwarnings("ignore::toolbox.errors.TheoremConditionWarning")
@@ -618,3 +621,136 @@ def test_the_summaries_are_per_scenario_point_and_controller_and_channel():
     assert len(summary) == 4 and "channel" in summary.columns and "channel" in display.columns
     two = summary.set_index(["controller", "channel"])["mae_mean"]
     assert two["MFAC", "y2"] == pytest.approx(two["MFAC", "y1"] + 1.0, rel=1e-12)
+
+
+# -- the paper's reproduction -------------------------------------------------------------------------------------
+
+_PAPER_CACHE: dict = {}
+
+
+def _cached_paper_runs(disturbance, seeds):
+    """The paper's runs, computed once per seed list (the reproduction is tested, not the loop)."""
+    key = (disturbance, tuple(int(s) for s in seeds))
+    if key not in _PAPER_CACHE:
+        _PAPER_CACHE[key] = _paper_runs(disturbance, seeds)
+    return _PAPER_CACHE[key]
+
+
+@pytest.fixture
+def reproduced(tmp_path, monkeypatch):
+    import toolbox.studies.paper as paper
+
+    saved = []
+    monkeypatch.setattr(paper, "paper_runs", _cached_paper_runs)
+    monkeypatch.setattr(paper, "save_figure", lambda fig, path: saved.append((fig, Path(path))) or Path(path))
+    return paper, saved
+
+
+def test_the_paper_s_rows_are_its_two_methods_attacked_and_two_on_an_ideal_network():
+    """Four rows per table: IMFAPC and QDDMFAPC on the paper's network, MFAC and MFAPC on the
+    ideal one (no loss), each on every seed; no theorem warning escapes."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        runs = _cached_paper_runs(False, [0, 1])
+    assert list(runs) == ["IMFAPC", "QDDMFAPC", "MFAC (ideal network)", "MFAPC (ideal network)"]
+    assert all(list(r.seeds) == [0, 1] for r in runs.values())
+    assert not runs["IMFAPC"].h.all() and runs["MFAC (ideal network)"].h.all()
+    assert np.all(_cached_paper_runs(False, [0, 1])["IMFAPC"].d == 0)
+    assert np.any(_cached_paper_runs(True, [0, 1])["IMFAPC"].d != 0)
+
+
+def test_reproduce_writes_both_tables_the_runs_and_nine_figures(reproduced, tmp_path):
+    """Tables 1 and 2 (Markdown, CSV, LaTeX), the runs and Figures 2-10, in that order; the
+    tables hold the paper's printed figure in its own column, the caption and note."""
+    paper, saved = reproduced
+    out = paper.reproduce(tmp_path / "o", seeds=2)
+    names = [p.name for p in out.files]
+    assert names == ["table1.md", "table1.csv", "table1.tex", "table2.md", "table2.csv", "table2.tex", "runs.csv",
+                     "fig02.png", "fig03.png", "fig04.png", "fig05.png", "fig06.png", "fig07.png", "fig08.png",
+                     "fig09.png", "fig10.png"]
+    assert [p.name for _, p in saved] == names[7:]
+    md = (tmp_path / "o" / "table1.md").read_text(encoding="utf-8")
+    assert md.startswith("Table 1 (paper Section 4.1, no disturbance): mean ± 95 % interval over 2 seeds. "
+                         "'mean_error' is the signed mean of e = y* - y, our reading of the paper's undefined "
+                         "'mean tracking error', which is shown in its own column. The paper's mu = 1e-4 breaks "
+                         "Theorem 2's condition mu > eta^2/16.\n\n")
+    assert out.tables["table1"] in md and paper._PAPER_NOTE in out.tables["table1"]
+    assert (tmp_path / "o" / "table2.md").read_text(encoding="utf-8").startswith(
+        "Table 2 (paper Section 4.2, with disturbance): mean ± 95 % interval over 2 seeds.")
+    for name, reported in paper.PAPER_REPORTED.items():
+        summary = out.summaries[name]
+        assert list(summary.columns[:2]) == ["controller", "paper_mean_tracking_error"]
+        assert summary["paper_mean_tracking_error"].iloc[:2].tolist() == [reported["IMFAPC"], reported["QDDMFAPC"]]
+        assert summary["paper_mean_tracking_error"].iloc[2:].isna().all()
+        assert list(summary["controller"]) == list(out.results[name])
+    header = [c.strip() for c in out.tables["table2"].splitlines()[0].split("|")]
+    at = header.index("paper: mean tracking error †")
+    assert header[at - 1] == "bits"  # after the metrics
+    cells = [line.split("|")[at].strip() for line in out.tables["table2"].splitlines()[2:6]]
+    assert cells == ["0.0004", "0.0016", "", ""]
+    runs = pd.read_csv(tmp_path / "o" / "runs.csv")
+    assert list(runs.columns[:2]) == ["table", "controller"] and len(runs) == 2 * 4 * 2
+    assert list(runs["table"].unique()) == ["table1", "table2"]
+    pd.testing.assert_frame_equal(runs, out.runs, check_dtype=False)
+
+
+def test_a_figure_seed_outside_the_table_s_seeds_is_run_but_not_counted(reproduced, tmp_path):
+    """A figure seed beyond the table's seeds is simulated for the figures only: the
+    tables and runs hold the first ``seeds`` seeds; the figures show that seed."""
+    paper, saved = reproduced
+    out = paper.reproduce(tmp_path / "o", seeds=2, figure_seed=5)
+    assert sorted(out.runs["seed"].unique()) == [0, 1]
+    assert list(out.results["table1"]["IMFAPC"].seeds) == [0, 1, 5]
+    titles = [fig.axes[0].get_title() for fig, _ in saved if fig.axes[0].get_title()]
+    assert titles[0] == "Fig. 2: DoS attacks without disturbance (seed 5)"
+    inside = paper.reproduce(tmp_path / "p", seeds=2, figure_seed=1)
+    assert list(inside.results["table1"]["IMFAPC"].seeds) == [0, 1] and len(inside.runs) == 2 * 4 * 2
+
+
+def test_the_figures_draw_the_figure_seed_s_signals(reproduced, tmp_path):
+    """Each figure draws the chosen realization: the arrivals, the disturbance, y* and y
+    and the received output per method, the inputs and the errors; titled by number,
+    case and seed."""
+    paper, saved = reproduced
+    paper.reproduce(tmp_path / "o", seeds=2, figure_seed=1)
+    figs = {p.name: fig for fig, p in saved}
+    t1, t2 = _cached_paper_runs(False, [0, 1]), _cached_paper_runs(True, [0, 1])
+    (ax,) = figs["fig06.png"].axes
+    np.testing.assert_array_equal(ax.get_lines()[0].get_ydata(), t2["IMFAPC"].d[1])
+    assert (ax.get_title(), ax.get_xlabel(), ax.get_ylabel()) == ("Fig. 6: disturbance (seed 1)", "time step t",
+                                                                  "d(t)")
+    assert figs["fig07.png"].axes[0].get_title() == "Fig. 7: DoS attacks with disturbance (seed 1)"
+    out_axes = figs["fig03.png"].axes
+    assert figs["fig03.png"]._suptitle.get_text() == "Fig. 3: output tracking without disturbance (seed 1)"
+    assert [a.get_title(loc="left") for a in out_axes] == ["IMFAPC", "QDDMFAPC"]
+    assert out_axes[-1].get_xlabel() == "time step t" and out_axes[0].get_ylabel() == "output y"
+    lines = out_axes[1].get_lines()
+    assert [ln.get_label() for ln in lines] == ["y*", "y", "y_DoS = h·y (zero on loss)"]
+    assert out_axes[0].get_lines()[2].get_label() == "y_c (hold-last compensation)"
+    for ln, signal in zip(lines, ("y_star", "y", "y_compensated")):
+        np.testing.assert_array_equal(ln.get_ydata(), getattr(t1["QDDMFAPC"], signal)[1])
+    for name, signal, number, what, ylabel in (("fig04.png", "u", 4, "control input", "u(t)"),
+                                               ("fig05.png", "error", 5, "tracking error", "e(t) = y*(t) - y(t)"),
+                                               ("fig09.png", "u", 9, "control input", "u(t)")):
+        (ax,) = figs[name].axes
+        runs = t2 if number > 5 else t1
+        where = "with disturbance" if number > 5 else "without disturbance"
+        assert ax.get_title() == f"Fig. {number}: {what} {where} (seed 1)" and ax.get_ylabel() == ylabel
+        assert [ln.get_label() for ln in ax.get_lines()] == ["IMFAPC", "QDDMFAPC"]
+        np.testing.assert_array_equal(ax.get_lines()[1].get_ydata(), getattr(runs["QDDMFAPC"], signal)[1])
+
+
+def test_reproduce_checks_its_folder_and_size_before_running(tmp_path, monkeypatch):
+    """A folder that is a file, or more seeds than fit in memory, are refused before any run."""
+    import toolbox.studies.paper as paper
+
+    monkeypatch.setattr(paper, "paper_runs", lambda *a: pytest.fail("ran"))
+    afile = tmp_path / "f"
+    afile.write_text("x")
+    with pytest.raises(ConfigurationError, match="is a file"):
+        paper.reproduce(afile, seeds=2)
+    asked = []
+    monkeypatch.setattr(paper, "check_run_size", lambda *a, **k: asked.append((a, k)) or pytest.fail("checked"))
+    with pytest.raises(pytest.fail.Exception):
+        paper.reproduce(tmp_path / "o", seeds=7)
+    assert asked == [((1000, 7), dict(seeds_name="seeds"))]
