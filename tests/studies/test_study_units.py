@@ -442,3 +442,28 @@ def test_a_study_file_that_cannot_be_read_names_the_file(tmp_path, monkeypatch):
     with pytest.raises(ConfigurationError) as info:
         read_toml(afile)
     assert str(info.value) == f"{afile}: cannot read it (device gone)"
+
+
+def test_a_document_without_controllers_is_a_study_without_controllers():
+    """No ``[[controllers]]`` at all is the study's own refusal (no controllers), not a
+    table of the wrong type."""
+    with pytest.raises(ConfigurationError) as info:
+        study_from_mapping(_doc(controllers=None))
+    assert str(info.value) == "study: no controllers"
+
+
+def test_a_bad_bound_names_its_key():
+    """A bound given as a table that cannot be built is named ``study.bounds.KEY``."""
+    with pytest.raises(ConfigurationError, match=r"^study\.bounds\.u_max\.kind: unknown kind 'Nope'"):
+        study_from_mapping(_doc(study={"bounds": {"u_max": {"kind": "Nope"}}}))
+
+
+def test_a_seed_count_is_handed_to_the_study_as_a_count(monkeypatch):
+    """A count of seeds is not made into seeds by the file reader (the Study checks the
+    table's size first); a list of seeds is normalized there."""
+    made = []
+    real = files_module.normalize_seeds
+    monkeypatch.setattr(files_module, "normalize_seeds", lambda s: made.append(s) or real(s))
+    study = study_from_mapping(_doc(study={"seeds": 3}))
+    assert made == [] and study.seeds == (0, 1, 2)
+    assert study_from_mapping(_doc(study={"seeds": [4, 2]})).seeds == (4, 2) and made == [[4, 2]]
