@@ -467,3 +467,29 @@ def test_a_seed_count_is_handed_to_the_study_as_a_count(monkeypatch):
     study = study_from_mapping(_doc(study={"seeds": 3}))
     assert made == [] and study.seeds == (0, 1, 2)
     assert study_from_mapping(_doc(study={"seeds": [4, 2]})).seeds == (4, 2) and made == [[4, 2]]
+
+
+def test_the_plain_configuration_takes_a_part_the_fingerprint_cannot(short):
+    """By default the configuration is plain data, which holds a user's part without a
+    declared fingerprint; only the strict form refuses it."""
+    from toolbox.errors import FingerprintError
+    from toolbox.plants import HistoryPlant
+
+    @dataclasses.dataclass(frozen=True)
+    class Undeclared(HistoryPlant):
+        def step(self, t, y, u):
+            return 0.5 * y[t] + u[t]
+
+    study = _study(dataclasses.replace(short, plant=Undeclared()))
+    assert study.config()["scenarios"]["a"]["plant"]["kind"].endswith("Undeclared")
+    with pytest.raises(FingerprintError):
+        study.config(strict=True)
+
+
+def test_a_scenario_without_controllers_does_not_stop_the_size_checks(short, monkeypatch):
+    """A scenario no controller runs on is skipped, and the scenarios after it are still
+    checked."""
+    calls = []
+    monkeypatch.setattr(study_module, "check_run_size", lambda *a, **k: calls.append(k["steps_name"]))
+    Study("s", {"c": short, "a": short}, (StudyEntry(MFAC.paper(), ("a",)),), 2)
+    assert calls == ["scenarios.a.steps"]
