@@ -493,3 +493,28 @@ def test_a_scenario_without_controllers_does_not_stop_the_size_checks(short, mon
     monkeypatch.setattr(study_module, "check_run_size", lambda *a, **k: calls.append(k["steps_name"]))
     Study("s", {"c": short, "a": short}, (StudyEntry(MFAC.paper(), ("a",)),), 2)
     assert calls == ["scenarios.a.steps"]
+
+
+def test_a_name_with_any_letter_is_plain(short):
+    """Only the listed characters make a name a path: letters of any case are plain."""
+    assert _study(short, name="X-Study").name == "X-Study"
+
+
+def test_a_grid_too_large_for_an_integer_is_counted_exactly(short, monkeypatch):
+    """The grid points are counted in floating point, so a grid of more points than an
+    int64 holds (10 axes of 100 values: 1e20) is sized, not wrapped around."""
+
+    class Sized(Exception):
+        pass
+
+    seen = []
+
+    def stop(*args):
+        seen.append(args[3])
+        raise Sized
+
+    monkeypatch.setattr(study_module, "check_memory", stop)
+    grid = {f"controller.k{i}": list(range(100)) for i in range(10)}
+    with pytest.raises(Sized):
+        _study(short, grid=grid, seeds=1)
+    assert seen[0].startswith(f"{2 * 10**20} rows (1 seeds × {10**20} grid point(s) × 2 controller-scenario pair(s))")
