@@ -518,3 +518,21 @@ def test_a_grid_too_large_for_an_integer_is_counted_exactly(short, monkeypatch):
     with pytest.raises(Sized):
         _study(short, grid=grid, seeds=1)
     assert seen[0].startswith(f"{2 * 10**20} rows (1 seeds × {10**20} grid point(s) × 2 controller-scenario pair(s))")
+
+
+def test_bounds_one_per_input_are_checked_input_by_input(short):
+    """Bounds given per input (two here) are checked with that many inputs; a tolerance
+    is one number for all, never counted as a per-input width (a sequence is refused as a
+    tolerance, naming ``tol``)."""
+    study = _study(short, bounds={"u_min": [-1.0, -2.0], "u_max": [1.0, 2.0], "tol": 0.01})
+    assert study.bounds == {"u_min": (-1.0, -2.0), "u_max": (1.0, 2.0), "tol": 0.01}
+    with pytest.raises(ParameterError) as info:
+        _study(short, bounds={"u_max": (1.0,), "tol": (0.1, 0.2)})
+    assert info.value.name == "tol"
+
+
+def test_an_unknown_scenario_lists_every_scenario_of_the_study(short):
+    """The refusal lists the study's scenarios, comma-separated."""
+    with pytest.raises(ConfigurationError) as info:
+        Study("s", {"a": short, "b": short}, (StudyEntry(MFAC.paper(), ("z",)),), 2)
+    assert str(info.value) == "controller 'MFAC': unknown scenario 'z'; allowed: a, b"
