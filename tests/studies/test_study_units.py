@@ -536,3 +536,14 @@ def test_an_unknown_scenario_lists_every_scenario_of_the_study(short):
     with pytest.raises(ConfigurationError) as info:
         Study("s", {"a": short, "b": short}, (StudyEntry(MFAC.paper(), ("z",)),), 2)
     assert str(info.value) == "controller 'MFAC': unknown scenario 'z'; allowed: a, b"
+
+
+def test_chunk_seeds_are_stored_as_the_int_they_were_checked_as(short):
+    """A numpy integer is stored as a Python int; a bad value is refused naming ``chunk_seeds``."""
+    import numpy as np
+
+    study = _study(short, chunk_seeds=np.int64(2))
+    assert study.chunk_seeds == 2 and type(study.chunk_seeds) is int
+    with pytest.raises(ParameterError) as info:
+        _study(short, chunk_seeds=0)
+    assert info.value.name == "chunk_seeds"
