@@ -12,6 +12,7 @@ import logging
 import os
 import pickle
 import socket
+import sys
 import threading
 import time
 import types
@@ -179,6 +180,7 @@ def test_the_parent_watch_looks_every_half_second_by_default(monkeypatch):
 def test_a_scheduler_address_is_checked_by_connecting_to_it(monkeypatch):
     """A TCP address is accepted when its port accepts a connection (within ``timeout``),
     and returned as given; other transports are left to Dask."""
+    pytest.importorskip("distributed")  # its address parser
     server = socket.socket()
     server.bind(("127.0.0.1", 0))
     server.listen(16)  # the connections are never accepted: room for all of them
@@ -203,6 +205,7 @@ def test_a_scheduler_address_is_checked_by_connecting_to_it(monkeypatch):
 
 def test_a_bad_scheduler_address_names_it():
     """A malformed address, or one nothing listens on, is a ConfigurationError naming it."""
+    pytest.importorskip("distributed")  # its address parser
     with pytest.raises(ConfigurationError) as info:
         check_scheduler("tcp://host")
     assert str(info.value) == ("scheduler 'tcp://host': not a scheduler address like tcp://host:8786 (missing port "
@@ -255,7 +258,9 @@ class _Future:
 
 
 def _fake_dask(monkeypatch, log, fail_connect=None):
-    import distributed
+    """A stand-in ``distributed`` module (the real one need not be installed)."""
+    distributed = types.ModuleType("distributed")
+    monkeypatch.setitem(sys.modules, "distributed", distributed)
 
     class Client:
         def __init__(self, address, timeout=None):
@@ -279,9 +284,8 @@ def _fake_dask(monkeypatch, log, fail_connect=None):
         def close(self):
             log.append(("cluster closed",))
 
-    monkeypatch.setattr(distributed, "Client", Client)
-    monkeypatch.setattr(distributed, "LocalCluster", LocalCluster)
-    monkeypatch.setattr(distributed, "as_completed", lambda futures: iter(futures[::-1]))
+    distributed.Client, distributed.LocalCluster = Client, LocalCluster
+    distributed.as_completed = lambda futures: iter(futures[::-1])
     return Client
 
 
