@@ -15,11 +15,12 @@ import warnings
 import numpy as np
 import pandas as pd
 import pytest
+from channel_parts import Integral, mimo_scenario
 
 import toolbox
 import toolbox.studies.batching as batching
 from toolbox.controllers import IMFAPC, MFAC, MFAPC, ConstrainedIMFAPC
-from toolbox.network import ConstantScaling, InverseTimeScaling
+from toolbox.network import ConstantScaling, InverseTimeScaling, Receiver
 from toolbox.plants import NoDisturbance, PaperDisturbance
 from toolbox.studies import Study, StudyEntry
 from toolbox.studies.batching import controller_rows, group_chunks, run_group
@@ -274,3 +275,39 @@ def test_a_position_is_the_seed_s_row_after_the_chunks_before_it():
     chunk = _chunks({"network.attack.arrival_prob": [0.3]})[0]
     assert batching._position(chunk, 1) == slice(1, 2)
     assert batching._position(chunk, 0, 4) == slice(4, 5)
+
+
+# -- the kept seed and several channels -------------------------------------------------------------------------------
+
+def test_the_kept_seed_of_a_single_channel_batch_is_its_own_run():
+    """The kept realization cut from a merged batch is that seed's own run: every signal
+    (the reference, shared by all realizations, whole), the bits, the controller's name,
+    no per-channel bits on a single channel, its seed in the metadata."""
+    study = _study({"network.attack.arrival_prob": [0.3, 0.9]})
+    (group,) = group_chunks(study, study.chunks())
+    kept = run_group(dataclasses.replace(group, keep=2)).kept
+    last = [c for c in group.chunks if 2 in c.seeds][-1]
+    for j, entry in enumerate(study.entries):
+        alone = toolbox.simulate(last.scenario, entry.controller, seeds=[2])
+        got = kept["p", j]
+        assert got.controller == alone.controller and got.channel_bits is None
+        assert sorted(got.signals) == sorted(alone.signals)
+        for name, value in alone.signals.items():
+            np.testing.assert_array_equal(got.signals[name], value)
+        np.testing.assert_array_equal(got.bits, alone.bits)
+        assert list(got.seeds) == [2] and got.metadata["seeds"] == [2]
+
+
+@dataclasses.dataclass(frozen=True)
+class _ElementwiseIntegral(Integral):
+    batch_independent = True
+
+
+def test_merged_quantizer_steps_on_a_plant_with_channels_give_each_chunk_its_rows():
+    """A quantizer-step axis on a two-channel plant merges into one batch whose stacked
+    quantizer has a step per channel; each chunk's rows are its own run's."""
+    scenario = dataclasses.replace(mimo_scenario(), steps=30)
+    entries = (StudyEntry(toolbox.controllers.Controller(_ElementwiseIntegral(), receiver=Receiver.imfapc()), ("m",)),)
+    study = Study("mimo", {"m": scenario}, entries, (0, 1, 2), chunk_seeds=2,
+                  grid={"network.quantizer.step": [(0.25, 0.5), (1.0, 2.0)]})
+    _same_as_per_chunk(study)
