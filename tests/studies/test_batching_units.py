@@ -55,7 +55,7 @@ def _same_as_per_chunk(study, groups=1):
 
 @pytest.mark.parametrize("grid", [
     {"network.attack.arrival_prob": [0.3, 0.9]},
-    {"disturbance": [NoDisturbance(), PaperDisturbance(noise_amplitude=0.5)]},
+    {"disturbance": [NoDisturbance(), PaperDisturbance(sin_start=5, noise_amplitude=0.5, noise_start=3)]},
     {"network.quantizer.step": [0.25, 2.0]},
     {"network.quantizer.levels": [3.0, math.inf]},
     {"controller.receiver.scaling": [InverseTimeScaling(), ConstantScaling(0.5)]},
@@ -311,3 +311,39 @@ def test_merged_quantizer_steps_on_a_plant_with_channels_give_each_chunk_its_row
     study = Study("mimo", {"m": scenario}, entries, (0, 1, 2), chunk_seeds=2,
                   grid={"network.quantizer.step": [(0.25, 0.5), (1.0, 2.0)]})
     _same_as_per_chunk(study)
+
+
+def test_a_short_disturbance_acts_within_the_run():
+    """The disturbance of the merged-disturbance case acts within its 30 steps (noise and
+    sine both), so that the merge is tested on numbers that differ."""
+    d = PaperDisturbance(sin_start=5, noise_amplitude=0.5, noise_start=3).realize(np.array([0, 1]), 30, 1)
+    assert np.all(d[:, :4] == 0) and np.all(d[:, 6:] != 0)
+
+
+def test_a_merged_batch_shows_no_progress(capsys):
+    """A task's batch runs without a progress display of its own (the study's bar counts
+    chunks): nothing is written to standard error."""
+    study = _study({"network.attack.arrival_prob": [0.3, 0.9]})
+    (group,) = group_chunks(study, study.chunks())
+    run_group(group)
+    assert capsys.readouterr().err == ""
+
+
+def test_controller_rows_on_a_plant_with_channels_measure_each_input_against_the_bounds():
+    """With several channels the constraint metrics are one row per channel and one for all,
+    each against the study's bounds; the fallbacks repeat per row."""
+    from toolbox.metrics import channel_constraint_metrics
+
+    scenario = dataclasses.replace(mimo_scenario(), steps=30)
+    controller = toolbox.controllers.Controller(_ElementwiseIntegral(), receiver=Receiver.imfapc())
+    study = Study("mimo", {"m": scenario}, (StudyEntry(controller, ("m",)),), (0, 1), chunk_seeds=2,
+                  bounds={"u_max": 0.5, "du_max": 0.1})
+    chunk = study.chunks()[0]
+    res = toolbox.simulate(chunk.scenario, controller, seeds=chunk.seeds)
+    rows = controller_rows(chunk, res)
+    expected = channel_constraint_metrics(res.u, chunk.rows_per_run - 1, u_max=0.5, du_max=0.1)
+    assert len(rows) == 2 * chunk.rows_per_run
+    for name, values in expected.items():
+        np.testing.assert_array_equal(rows[name], values.reshape(-1))
+    assert rows["violations"].sum() > 0  # the bounds are met and broken: a check that can fail
+    assert rows["fallbacks"].isna().all()
