@@ -347,3 +347,32 @@ def test_controller_rows_on_a_plant_with_channels_measure_each_input_against_the
         np.testing.assert_array_equal(rows[name], values.reshape(-1))
     assert rows["violations"].sum() > 0  # the bounds are met and broken: a check that can fail
     assert rows["fallbacks"].isna().all()
+
+
+def test_a_merged_axis_with_one_chunk_makes_one_group():
+    """A key with a single chunk (one value, one block) is a group of its own."""
+    study = _study({"network.attack.arrival_prob": [0.5]}, seeds=(0, 1), chunk=2)
+    groups = group_chunks(study, study.chunks())
+    assert [len(g.chunks) for g in groups] == [1] and not groups[0].replicas
+
+
+def test_a_batch_limit_of_one_realization_runs_each_one_seed_chunk_alone():
+    """With one seed per chunk and ``max_batch=1`` every chunk is a group of its own."""
+    study = _study({"network.attack.arrival_prob": [0.3, 0.9]}, seeds=(0, 1, 2), chunk=1)
+    assert [len(g.chunks) for g in group_chunks(study, study.chunks(), max_batch=1)] == [1] * 6
+    assert [len(g.chunks) for g in group_chunks(study, study.chunks(), max_batch=2)] == [2, 2, 2]
+
+
+def test_controller_rows_count_an_optimizer_s_fallbacks():
+    """With bounds, an optimizer-based controller's fallbacks are counted per run (numbers,
+    not NaN)."""
+    from toolbox.metrics import fallback_counts
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        qp = ConstrainedIMFAPC.paper()
+    chunk = _study({}, controllers=(qp,), seeds=(0, 1), steps=10, bounds={"u_max": 0.2}).chunks()[0]
+    res = toolbox.simulate(chunk.scenario, qp, seeds=chunk.seeds)
+    rows = controller_rows(chunk, res)
+    np.testing.assert_array_equal(rows["fallbacks"], fallback_counts(res))
+    assert not rows["fallbacks"].isna().any()
