@@ -758,3 +758,26 @@ def test_reproduce_checks_its_folder_and_size_before_running(tmp_path, monkeypat
     with pytest.raises(pytest.fail.Exception):
         paper.reproduce(tmp_path / "o", seeds=7)
     assert asked == [((1000, 7), dict(seeds_name="seeds"))]
+
+
+def test_the_figures_of_a_fresh_run_use_the_signals_the_tasks_kept(tmp_path, monkeypatch):
+    """Without a store, the first seed's signals come back from the tasks: nothing is
+    simulated again for the figures."""
+    drawn = _stub_plots(monkeypatch)
+    runs = []
+    real = runner.simulate
+    monkeypatch.setattr(runner, "simulate", lambda sc, c, seeds: runs.append(c.label) or real(sc, c, seeds=seeds))
+    run_study(_small(seeds=[4, 7]), tmp_path / "o", store=False)
+    assert runs == [] and drawn[0][:2] == (["MFAC", "IMFAPC"], [[4], [4]])
+
+
+def test_the_sweep_figures_show_the_study_s_metrics(tmp_path, monkeypatch):
+    """A study with a grid hands its summary, axes and metrics to the sweep figures."""
+    import toolbox.studies.sweep_figures as sweep
+
+    asked = []
+    monkeypatch.setattr(sweep, "sweep_figures", lambda summary, grid, metrics, out: asked.append(
+        (list(summary["controller.lam"]), grid, metrics, out)) or [])
+    study = _small(seeds=2, grid={"controller.lam": [1.0, 2.0]}, metrics=("mae",))
+    run_study(study, tmp_path / "o", store=False)
+    assert asked == [([1.0, 1.0, 2.0, 2.0], study.grid, ("mae",), tmp_path / "o")]
