@@ -781,3 +781,22 @@ def test_the_sweep_figures_show_the_study_s_metrics(tmp_path, monkeypatch):
     study = _small(seeds=2, grid={"controller.lam": [1.0, 2.0]}, metrics=("mae",))
     run_study(study, tmp_path / "o", store=False)
     assert asked == [([1.0, 1.0, 2.0, 2.0], study.grid, ("mae",), tmp_path / "o")]
+
+
+def test_a_store_is_keyed_by_the_strict_fingerprint(tmp_path):
+    """A part that declares no fingerprint cannot key a store: the run is refused before
+    anything is written; without a store it runs."""
+    from toolbox.errors import FingerprintError
+    from toolbox.plants import HistoryPlant
+
+    @dataclasses.dataclass(frozen=True)
+    class Undeclared(HistoryPlant):
+        def step(self, t, y, u):
+            return 0.5 * y[t] + u[t]
+
+    short = dataclasses.replace(toolbox.scenarios.paper(), steps=30, plant=Undeclared())
+    study = _small(seeds=1, scenarios={"a": short})
+    with pytest.raises(FingerprintError):
+        run_study(study, store=tmp_path / "st")
+    assert not (tmp_path / "st").exists()
+    assert len(run_study(study, store=False).runs) == 2
