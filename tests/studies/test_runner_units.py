@@ -800,3 +800,20 @@ def test_a_store_is_keyed_by_the_strict_fingerprint(tmp_path):
         run_study(study, store=tmp_path / "st")
     assert not (tmp_path / "st").exists()
     assert len(run_study(study, store=False).runs) == 2
+
+
+def test_run_study_logs_what_it_will_run_and_shows_no_progress_by_default(caplog, capsys):
+    """One line names the study, its chunks, those read back and those to run on the
+    backend; without ``progress`` nothing is written to standard error."""
+    with caplog.at_level(logging.INFO, logger="toolbox.studies.runner"):
+        run_study(_small(seeds=2))
+    assert [r.getMessage() for r in caplog.records if r.name == "toolbox.studies.runner"] == [
+        "study s: 2 chunks, 0 from the store, 2 to run on serial"]
+    assert capsys.readouterr().err == ""
+
+
+def test_a_bad_progress_mode_is_refused_before_the_output_folder_is_made(tmp_path):
+    """The progress mode is checked first: a bad one leaves no output folder behind."""
+    with pytest.raises(ParameterError, match="progress"):
+        run_study(_small(), tmp_path / "o", progress="sometimes")
+    assert not (tmp_path / "o").exists()
