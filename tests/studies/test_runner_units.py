@@ -266,7 +266,7 @@ def _fake_dask(monkeypatch, log, fail_connect=None):
         def __init__(self, address, timeout=None):
             if fail_connect is not None:
                 raise fail_connect
-            log.append(("client", address if isinstance(address, str) else "cluster", timeout))
+            log.append(("client", address if isinstance(address, str) else type(address).__name__, timeout))
 
         def map(self, fn, tasks, key, pure):
             log.append(("map", list(tasks), list(key), pure))
@@ -298,7 +298,7 @@ def test_dask_starts_a_local_cluster_and_closes_it_after_the_run(monkeypatch):
     out = list(backends._dask(_double, [3, 4, 5], 3, None))
     assert out == [(2, 10), (1, 8), (0, 6)]
     assert log[0] == ("cluster", dict(n_workers=3, threads_per_worker=1, processes=True, dashboard_address=None))
-    assert log[1] == ("client", "cluster", None)
+    assert log[1] == ("client", "LocalCluster", None)
     _, tasks, keys, pure = log[2]
     assert tasks == [3, 4, 5] and pure is False
     run = keys[0].split("-")[2]
@@ -817,3 +817,29 @@ def test_a_bad_progress_mode_is_refused_before_the_output_folder_is_made(tmp_pat
     with pytest.raises(ParameterError, match="progress"):
         run_study(_small(), tmp_path / "o", progress="sometimes")
     assert not (tmp_path / "o").exists()
+
+
+def test_dask_logs_the_cluster_it_started(monkeypatch, caplog):
+    """Starting a LocalCluster is logged with its workers and address."""
+    _fake_dask(monkeypatch, [])
+    with caplog.at_level(logging.INFO, logger="toolbox.studies.backends"):
+        list(backends._dask(_double, [1], 3, None))
+    assert [r.getMessage() for r in caplog.records] == ["dask: started a LocalCluster with 3 workers at tcp://local:1"]
+
+
+def test_a_backend_whose_package_is_missing_says_what_to_install(monkeypatch):
+    """Without distributed (or joblib) the backend is a ConfigurationError naming the extra
+    to install, also for a scheduler address."""
+    monkeypatch.setitem(sys.modules, "distributed", None)
+    monkeypatch.setitem(sys.modules, "distributed.comm", None)
+    message = "backend 'dask' needs distributed: pip install 'mfapc-toolbox[distributed]'"
+    with pytest.raises(ConfigurationError) as info:
+        list(backends._dask(_double, [1], 1, None))
+    assert str(info.value) == message
+    with pytest.raises(ConfigurationError) as info:
+        check_scheduler("tcp://h:1")
+    assert str(info.value) == message
+    monkeypatch.setitem(sys.modules, "joblib", None)
+    with pytest.raises(ConfigurationError) as info:
+        list(backends._joblib(_double, [1], 1))
+    assert str(info.value) == "backend 'joblib' needs joblib: pip install 'mfapc-toolbox[distributed]'"
