@@ -843,3 +843,14 @@ def test_a_backend_whose_package_is_missing_says_what_to_install(monkeypatch):
     with pytest.raises(ConfigurationError) as info:
         list(backends._joblib(_double, [1], 1))
     assert str(info.value) == "backend 'joblib' needs joblib: pip install 'mfapc-toolbox[distributed]'"
+
+
+def test_a_connected_client_is_taken_as_the_scheduler(monkeypatch):
+    """Anything with a ``map`` method (a ``distributed.Client``) is accepted as the scheduler
+    and handed to the Dask backend."""
+    calls = []
+    monkeypatch.setattr(backends, "_dask", lambda *a: calls.append(a) or iter(()))
+    monkeypatch.setattr(backends, "imported_plugins", lambda: [])
+    client = types.SimpleNamespace(map=lambda *a, **k: None)
+    run_tasks(_double, [1], backend="dask", scheduler=client)
+    assert calls == [(_double, [1], 2, client)]
