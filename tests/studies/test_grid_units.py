@@ -434,6 +434,7 @@ def test_sweep_figures_write_one_figure_per_scenario_and_metric(monkeypatch, tmp
     paths = sweep.sweep_figures(one, (GridAxis("n.h", (0.3, 0.6)),), ["mae", "ise"], tmp_path)
     assert paths == [tmp_path / "x_mae_vs_n_h.png", tmp_path / "y_mae_vs_n_h.png"]
     assert [f.axes[0].get_title() for f, _ in saved] == ["x: mae", "y: mae"]
+    np.testing.assert_array_equal(saved[0][0].axes[0].get_lines()[0].get_xdata(), [0.3, 0.6])  # a numeric axis
     saved.clear()
     paths = sweep.sweep_figures(one, (GridAxis("n.h", (0.3, 0.6)),), None, tmp_path)
     assert [p.name for p in paths] == ["x_mae_vs_n_h.png", "x_rmse_vs_n_h.png", "y_mae_vs_n_h.png",
@@ -457,3 +458,58 @@ def test_a_summary_without_the_columns_a_figure_needs_is_refused_naming_them():
         plot_heatmap(_grid_summary([[[1.0] * 2] * 2] * 2).drop(columns="b"), ("a", "b"), "mae")
     assert info.value.name == "summary" and info.value.value == "missing columns ['b']"
     assert info.value.allowed == "a summary with ['a', 'b', 'controller', 'mae_mean']"
+
+
+def test_sweep_lines_panels_and_scenarios_keep_their_study_order():
+    """Lines, heat-map panels and the scenarios' figures follow the order of the rows (the
+    study's order), not the alphabet."""
+    import toolbox.studies.sweep_figures as sweep
+
+    line = plot_metric_sweep(_summary([1.0, 2.0, 3.0, 4.0], by=("Z", "A")), "h", "mae").axes[0]
+    assert [ln.get_label() for ln in line.get_lines()] == ["Z", "A"]
+    rows = _grid_summary([[[1.0, 2.0], [3.0, 4.0]]] * 2)
+    rows["controller"] = rows["controller"].map({"A": "Z", "B": "A"})
+    panels = [ax for ax in plot_heatmap(rows, ("a", "b"), "mae").axes if ax.images]
+    assert [ax.get_title() for ax in panels] == ["Z", "A"]
+    saved = []
+    two = pd.concat([_summary([1.0, 2.0]).assign(scenario="z"), _summary([1.0, 2.0]).assign(scenario="a")])
+    import unittest.mock
+
+    with unittest.mock.patch.object(sweep, "save_figure", lambda fig, path: saved.append(path) or path):
+        sweep.sweep_figures(two, (GridAxis("h", (0.3, 0.6)),), ["mae"], "out")
+    assert [p.name for p in saved] == ["z_mae_vs_h.png", "a_mae_vs_h.png"]
+
+
+def test_the_log_scale_rule_and_its_band_floor_at_their_edges():
+    """More than 100 times the smallest mean: 1 and 150 are log, 0.5 and 60 (120 times) are
+    log too, 0.5 and 40 are not; a band is cut only on a log axis of positive means."""
+    assert plot_metric_sweep(_summary([0.5, 60.0]), "h", "mae").axes[0].get_yscale() == "log"
+    assert plot_metric_sweep(_summary([0.5, 40.0]), "h", "mae").axes[0].get_yscale() == "linear"
+    forced = plot_metric_sweep(_summary([0.0, 2.0], cis=[5.0, 0.5]), "h", "mae", logy=True).axes[0]
+    assert forced.collections[0].get_paths()[0].vertices[:, 1].min() == pytest.approx(-5.0)
+
+
+def test_a_numeric_sweep_plots_values_and_equal_values_keep_their_order():
+    """A numeric axis plots the values themselves (sorted, a tie kept in row order)."""
+    ax = plot_metric_sweep(_summary([1.0, 2.0, 3.0], values=(0.6, 0.3, 0.3)), "h", "mae").axes[0]
+    np.testing.assert_array_equal(ax.get_lines()[0].get_xdata(), [0.3, 0.3, 0.6])
+    np.testing.assert_array_equal(ax.get_lines()[0].get_ydata(), [2.0, 3.0, 1.0])
+
+
+def test_a_two_key_sweep_draws_its_heat_map_over_both_keys(monkeypatch, tmp_path):
+    """The heat map's rows are the first key and its columns the second."""
+    import toolbox.studies.sweep_figures as sweep
+
+    saved = []
+    monkeypatch.setattr(sweep, "save_figure", lambda fig, path: saved.append(fig) or path)
+    sweep.sweep_figures(_grid_summary([[[1.0, 2.0], [3.0, 4.0]]] * 2),
+                        (GridAxis("a", (1, 2)), GridAxis("b", ("p", "q"))), ["mae"], tmp_path)
+    panel = [ax for ax in saved[0].axes if ax.images][0]
+    assert panel.get_ylabel() == "a" and panel.get_xlabel() == "b"
+
+
+def test_bright_cells_are_measured_from_the_smallest_mean():
+    """The 60 % threshold is of the range above the smallest mean (here 10 .. 20)."""
+    values = [[[10.0, 15.0], [17.0, 20.0]], [[10.0, 10.0], [10.0, 10.0]]]
+    panel = [ax for ax in plot_heatmap(_grid_summary(values), ("a", "b"), "mae").axes if ax.images][0]
+    assert {t.get_text(): t.get_color() for t in panel.texts} == {"10": "w", "15": "w", "17": "k", "20": "k"}
