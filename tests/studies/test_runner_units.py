@@ -854,3 +854,27 @@ def test_a_connected_client_is_taken_as_the_scheduler(monkeypatch):
     client = types.SimpleNamespace(map=lambda *a, **k: None)
     run_tasks(_double, [1], backend="dask", scheduler=client)
     assert calls == [(_double, [1], 2, client)]
+
+
+def test_the_progress_counts_chunks_from_those_read_back(tmp_path, capsys):
+    """The progress lines name the study and count chunks, starting from those read back
+    from the store, one per chunk computed."""
+    study = _small(seeds=4, entries=(StudyEntry(MFAC.paper(), ("a",)),))
+    out = run_study(study, store=tmp_path)
+    for path in sorted(out.store.glob("chunks/s00-p0000-b0003.*")):
+        path.unlink()
+    capsys.readouterr()
+    run_study(study, store=tmp_path, progress="lines")
+    lines = capsys.readouterr().err.splitlines()
+    assert len(lines) == 2
+    assert lines[0].startswith("s:  75 % (3/4 chunks, ") and lines[1].startswith("s: 100 % (4/4 chunks, ")
+
+
+def test_the_summaries_hold_the_study_s_metrics_only():
+    """With ``metrics`` the summary and its display hold those metrics, with a grid or without."""
+    for grid in ({}, {"controller.lam": [1.0, 2.0]}):
+        study = _small(seeds=2, metrics=("mae",), grid=grid)
+        runs = runner._assemble(study, [runner.run_chunk(c) for c in study.chunks()])
+        summary, display = runner._summaries(study, runs)
+        assert "mae_mean" in summary.columns and "rmse_mean" not in summary.columns
+        assert "mae" in display.columns and "rmse" not in display.columns
