@@ -878,3 +878,12 @@ def test_the_summaries_hold_the_study_s_metrics_only():
         summary, display = runner._summaries(study, runs)
         assert "mae_mean" in summary.columns and "rmse_mean" not in summary.columns
         assert "mae" in display.columns and "rmse" not in display.columns
+
+
+def test_the_display_keeps_the_study_s_order_of_metrics():
+    """The display's metric columns are in the order the study lists them."""
+    for grid in ({}, {"controller.lam": [1.0, 2.0]}):
+        study = _small(seeds=2, metrics=("rmse", "mae"), grid=grid)
+        runs = runner._assemble(study, [runner.run_chunk(c) for c in study.chunks()])
+        _, display = runner._summaries(study, runs)
+        assert [c for c in display.columns if c in ("rmse", "mae")] == ["rmse", "mae"]
