@@ -25,11 +25,12 @@ IMFAPC, per channel: :func:`toolbox.studies.paired.paired_differences`),
 ``<study>/table.md`` (IAE and MAE per channel on both networks) and ``timing_<groups>.json``
 (CPU and wall seconds per study); prints the tables.
 
-``--workers W`` runs each part's controllers in ``W`` local processes (the toolbox's
-``joblib`` backend, the ``distributed`` extra): the rows are the same bits as a serial
-run (a chunk is a function of its configuration and seeds only), and the two NMPC rows,
-most of a study's time, run side by side. The CPU seconds in the timing are then this
-process's only (the workers' are not counted); the wall seconds are the study's.
+``--workers W`` runs each part's seed chunks in ``W`` local processes (the toolbox's
+``joblib`` backend, the ``distributed`` extra): the attacked network's seeds are two
+chunks (``W`` with more workers), each with every row, so two workers halve the wall time;
+the rows are the same bits as a serial run (a seed's result does not depend on its chunk).
+The CPU seconds in the timing are then this process's only (the workers' are not
+counted); the wall seconds are the study's.
 """
 
 from __future__ import annotations
@@ -37,6 +38,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import math
 import sys
 import time
 import warnings
@@ -61,10 +63,14 @@ BASELINE = "IMFAPC"
 GROUPS = ("data_driven", "model_based")
 
 
-def studies(name: str, seeds: int, steps: int | None = None) -> dict[tuple[str, str], Study]:
+def studies(name: str, seeds: int, steps: int | None = None, parts: int = 2) -> dict[tuple[str, str], Study]:
     """The study ``name`` as :class:`Study` objects by (network, group): the ideal network
     (seed 0) and the attacked one (seeds 0 ... seeds-1), the data-driven rows (the MFAC
-    family, IMFAPC, DeePC) and the model-based ones (NMPC exact and mismatched, PID, LQI)."""
+    family, IMFAPC, DeePC) and the model-based ones (NMPC exact and mismatched, PID, LQI).
+
+    The attacked network's seeds run in ``parts`` chunks (a chunk holds every row of its
+    seeds, so chunks are what workers share out); two by default, so that a serial run and
+    one on two workers are the same study and share a results store."""
     setup = plants.SETUPS[name]()
     rows = {"data_driven": plants.data_driven_rows(setup), "model_based": plants.model_based(setup)}
     bounds = {"u_min": setup.u_min, "u_max": setup.u_max}
@@ -76,7 +82,8 @@ def studies(name: str, seeds: int, steps: int | None = None) -> dict[tuple[str, 
         for group in GROUPS:
             out[net, group] = Study(name=f"{name}_{net}_{group}", scenarios={net: scenario},
                                     entries=tuple(StudyEntry(c, (net,)) for c in rows[group]), seeds=run_seeds,
-                                    chunk_seeds=max(len(run_seeds), 1), metrics=METRICS, bounds=bounds)
+                                    chunk_seeds=max(math.ceil(len(run_seeds) / parts), 1), metrics=METRICS,
+                                    bounds=bounds)
     return out
 
 
@@ -122,7 +129,8 @@ def run(name: str, out: Path, seeds: int, steps: int | None, figures: bool = Tru
     seeds are unchanged is read back, not rerun: the timing is then the reading's); ``workers``
     above 1 runs each part's controllers in that many local processes."""
     start, cpu = time.perf_counter(), time.process_time()
-    parts = {key: study for key, study in studies(name, seeds, steps).items() if key[1] in groups}
+    parts = {key: study for key, study in studies(name, seeds, steps, parts=max(2, workers)).items()
+             if key[1] in groups}
     outputs, part_times = {}, []
     for key, study in parts.items():
         t0, c0 = time.perf_counter(), time.process_time()
