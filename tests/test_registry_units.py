@@ -35,7 +35,7 @@ HINT = ("is no toolbox name: if a module of yours registers it, import that modu
 
 
 @dataclasses.dataclass(frozen=True)
-class TankPlant(HistoryPlant):
+class RegistryUnitsPlant(HistoryPlant):
     """A user's plant."""
 
     k: float = 1.0
@@ -87,11 +87,11 @@ def _config_error(call, *args, **kw) -> str:
 def test_register_puts_a_class_in_its_base_classs_slot_under_its_name(cleanup):
     """The slot from ``registry_slot``, the name from ``__name__``; the object itself is
     returned; registering it again under that name changes nothing."""
-    cleanup.append(("plant", "TankPlant"))
-    assert register(TankPlant) is TankPlant
-    assert kinds("plant")["TankPlant"] is TankPlant and "TankPlant" not in kinds("function")
-    assert register(TankPlant) is TankPlant
-    assert name_of(TankPlant) == "TankPlant"
+    cleanup.append(("plant", "RegistryUnitsPlant"))
+    assert register(RegistryUnitsPlant) is RegistryUnitsPlant
+    assert kinds("plant")["RegistryUnitsPlant"] is RegistryUnitsPlant and "RegistryUnitsPlant" not in kinds("function")
+    assert register(RegistryUnitsPlant) is RegistryUnitsPlant
+    assert name_of(RegistryUnitsPlant) == "RegistryUnitsPlant"
 
 
 def test_register_as_a_decorator_with_a_slot_and_a_name(cleanup):
@@ -126,13 +126,13 @@ def test_a_preset_is_registered_under_its_name(cleanup):
 def test_a_taken_name_is_refused_naming_both_objects():
     """Another object under a taken name: the message names the slot's noun, the kind, the
     object that has it and the one refused."""
-    assert _config_error(register, TankPlant, name="PaperPlant") == (
+    assert _config_error(register, RegistryUnitsPlant, name="PaperPlant") == (
         "register: the plant kind 'PaperPlant' is taken by toolbox.plants.benchmark.PaperPlant; register "
-        f"{__name__}.TankPlant under another name (name=...)")
+        f"{__name__}.RegistryUnitsPlant under another name (name=...)")
     assert _config_error(register, Gain(), name="cstr_rhs") == (
         "register: the function kind 'cstr_rhs' is taken by toolbox.plants.process.cstr_rhs; register "
         f"{__name__}.Gain under another name (name=...)")
-    assert "TankPlant" not in kinds("plant")
+    assert "RegistryUnitsPlant" not in kinds("plant")
 
 
 @pytest.mark.parametrize("kw, message", [
@@ -145,8 +145,8 @@ def test_a_taken_name_is_refused_naming_both_objects():
 ])
 def test_bad_slots_names_and_fingerprints_get_their_whole_message(kw, message):
     """Nothing is registered when one of them is refused."""
-    assert _config_error(register, TankPlant, **kw) == message
-    assert "TankPlant" not in kinds("plant")
+    assert _config_error(register, RegistryUnitsPlant, **kw) == message
+    assert "RegistryUnitsPlant" not in kinds("plant")
 
 
 def test_objects_without_names_of_their_own_are_described_by_their_types():
@@ -190,22 +190,22 @@ def test_a_class_without_a_slot_and_a_class_with_a_reserved_field_are_refused():
 def test_a_fingerprint_is_kept_and_cannot_be_changed_by_registering_again(cleanup):
     """The first fingerprint stays (again with none or the same one is fine); another one
     for the same object is refused; another object registered elsewhere has its own."""
-    cleanup.extend([("plant", "TankPlant"), ("function", "tank_rhs")])
-    register(TankPlant, fingerprint="tank-v1")
-    register(TankPlant)
-    register(TankPlant, fingerprint="tank-v1")
-    assert declared_fingerprint(TankPlant) == "tank-v1"
-    assert _config_error(register, TankPlant, fingerprint="tank-v2") == (
-        f"register: {__name__}.TankPlant is registered with fingerprint 'tank-v1' already; got 'tank-v2'")
-    assert declared_fingerprint(TankPlant) == "tank-v1"
+    cleanup.extend([("plant", "RegistryUnitsPlant"), ("function", "tank_rhs")])
+    register(RegistryUnitsPlant, fingerprint="tank-v1")
+    register(RegistryUnitsPlant)
+    register(RegistryUnitsPlant, fingerprint="tank-v1")
+    assert declared_fingerprint(RegistryUnitsPlant) == "tank-v1"
+    assert _config_error(register, RegistryUnitsPlant, fingerprint="tank-v2") == (
+        f"register: {__name__}.RegistryUnitsPlant is registered with fingerprint 'tank-v1' already; got 'tank-v2'")
+    assert declared_fingerprint(RegistryUnitsPlant) == "tank-v1"
     register(tank_rhs, fingerprint="rhs-1")
     assert declared_fingerprint(tank_rhs) == "rhs-1"
-    unregister("plant", "TankPlant")
-    assert "TankPlant" not in kinds("plant") and declared_fingerprint(TankPlant) is None
-    register(TankPlant)  # unregistering forgot the fingerprint too
-    assert declared_fingerprint(TankPlant) is None
-    register(TankPlant, fingerprint="tank-v2")  # a first fingerprint for an entry registered without one
-    assert declared_fingerprint(TankPlant) == "tank-v2"
+    unregister("plant", "RegistryUnitsPlant")
+    assert "RegistryUnitsPlant" not in kinds("plant") and declared_fingerprint(RegistryUnitsPlant) is None
+    register(RegistryUnitsPlant)  # unregistering forgot the fingerprint too
+    assert declared_fingerprint(RegistryUnitsPlant) is None
+    register(RegistryUnitsPlant, fingerprint="tank-v2")  # a first fingerprint for an entry registered without one
+    assert declared_fingerprint(RegistryUnitsPlant) == "tank-v2"
 
 
 def test_declared_fingerprint_reads_an_attribute_and_checks_it():
@@ -299,4 +299,4 @@ def test_resolve_function_takes_a_callable_or_a_registered_name():
 
 def test_name_of_is_none_for_what_is_not_registered():
     """Registered parts by their name, anything else ``None``."""
-    assert name_of(PaperPlant) == "PaperPlant" and name_of(TankPlant) is None and name_of(tank_rhs) is None
+    assert name_of(PaperPlant) == "PaperPlant" and name_of(RegistryUnitsPlant) is None and name_of(tank_rhs) is None
