@@ -281,18 +281,16 @@ def _per_input(law, name: str, nu: int, single: bool):
 
 def input_bounds(law, nu: int, single: bool):
     """``(u_min, u_max)`` as a run on ``nu`` inputs clips with them: floats for a single
-    channel, else arrays ``(nu,)``.
+    channel, else arrays ``(nu,)``. ``u_min < u_max`` holds on every input here:
+    :func:`check_input_bounds` compared them on construction wherever both fit ``nu``
+    inputs (a number, or sequences of one length).
 
     Raises
     ------
     ParameterError
-        A per-input bound of another length than the plant's inputs, or ``u_min >= u_max``
-        on some input.
+        A per-input bound of another length than the plant's inputs.
     """
-    u_min, u_max = _per_input(law, "u_min", nu, single), _per_input(law, "u_max", nu, single)
-    if not single and not np.all(u_min < u_max):
-        raise ParameterError("u_min", law.u_min, f"< u_max = {law.u_max} on every input")
-    return u_min, u_max
+    return _per_input(law, "u_min", nu, single), _per_input(law, "u_max", nu, single)
 
 
 def _plant_limits(law, layout: ChannelLayout):
