@@ -973,7 +973,7 @@ def run_mutmut(d: Path, quick: bool, sample: str | None, names: list[str] | None
     elif names:
         cmd += names
     elif sample:
-        cmd.append(sample)
+        cmd += [sample] if isinstance(sample, str) else list(sample)
     env = dict(os.environ, PYTHONDONTWRITEBYTECODE="1", MPLBACKEND="Agg")
     t0 = time.monotonic()
     with open(d / "mutmut-run.log", "wb") as fh:
@@ -1054,6 +1054,60 @@ def locate(source_text: str, name: str, diff: str) -> tuple[int, str, str]:
     return line, before.strip(), after.strip()
 
 
+# ---------------------------------------------------------------------- functions changed since a commit
+def _function_bodies(text: str) -> dict[tuple[str | None, str], str]:
+    """The AST of every function and method mutmut mutates (module level and one class deep)."""
+    import ast
+
+    out = {}
+    for node in ast.parse(text).body:
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            out[(None, node.name)] = ast.dump(node)
+        elif isinstance(node, ast.ClassDef):
+            for sub in node.body:
+                if isinstance(sub, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                    out[(node.name, sub.name)] = ast.dump(sub)
+    return out
+
+
+def changed_function_patterns(source: Path, path: str, rev: str) -> list[str]:
+    """mutmut name patterns of the functions of `path` whose code differs from commit `rev`.
+
+    The file is followed through renames; a function that is new, or whose AST differs in
+    anything (body, signature, decorators, annotations), counts as changed. A file that did
+    not exist at `rev` has every function changed.
+    """
+
+    def git(*a: str) -> subprocess.CompletedProcess:
+        return subprocess.run(["git", "-C", str(source), *a], capture_output=True, text=True)
+
+    if git("rev-parse", "--verify", f"{rev}^{{commit}}").returncode:
+        raise SystemExit(f"--changed-since: {rev!r} is not a commit of {source}")
+    shown = git("show", f"{rev}:{path}")
+    if shown.returncode:  # moved since: the oldest rename's source
+        log = git("log", "--follow", "--format=", "--name-status", f"{rev}..HEAD", "--", path).stdout
+        renames = [ln.split("\t")[1] for ln in log.splitlines() if ln.startswith("R")]
+        if renames:
+            shown = git("show", f"{rev}:{renames[-1]}")
+    old = _function_bodies(shown.stdout) if shown.returncode == 0 else {}
+    now = _function_bodies((source / path).read_text())
+    module = path[: -len(".py")].replace("/", ".")
+    return [
+        f"{module}.xǁ{cls}ǁ{func}__mutmut_*" if cls else f"{module}.x_{func}__mutmut_*"
+        for (cls, func), body in now.items()
+        if old.get((cls, func)) != body
+    ]
+
+
+def describe_sample(sample: str | list[str] | None, rev: str | None) -> str | None:
+    """The report's words for a run's mutant filter."""
+    if sample is None:
+        return None
+    if isinstance(sample, str):
+        return f"mutants matching `{sample}`"
+    return f"the mutants of the {len(sample)} functions changed since {rev}"
+
+
 # ---------------------------------------------------------------------- collect one target
 def collect(d: Path, name: str, target: dict, equivalents: list[Equivalent], sample: str | None = None) -> dict:
     path = target["path"]
@@ -1066,7 +1120,8 @@ def collect(d: Path, name: str, target: dict, equivalents: list[Equivalent], sam
     if sample:  # count exactly the sample (results of other mutants from earlier runs are left out)
         import fnmatch
 
-        codes = {n: c for n, c in codes.items() if fnmatch.fnmatch(n, sample)}
+        patterns = [sample] if isinstance(sample, str) else sample
+        codes = {n: c for n, c in codes.items() if any(fnmatch.fnmatch(n, p) for p in patterns)}
     durations = data.get("durations_by_key", {})
     source_text = (d / path).read_text()
     counts = dict(killed=0, survived=0, timeout=0, explained=0, no_tests=0, skipped=0, suspicious=0, not_checked=0)
@@ -1179,7 +1234,7 @@ def write_report(results: list[dict], out: Path, meta: dict) -> None:
             + ("; not run: " + ", ".join(f"`{t}`" for t in r["deselect"]) if r["deselect"] else "")
             + ("; functions not mutated: " + ", ".join(f"`{s}`" for s in r["skip"]) if r["skip"] else "")
             + (
-                f"; **sampled**: only mutants matching `{r['sample']}` ({r['total'] + r['counts']['not_checked']}"
+                f"; **sampled**: only {r['sample']} ({r['total'] + r['counts']['not_checked']}"
                 f" of {r['generated']}), {r['total']} of them tested"
                 if r.get("sample")
                 else ""
@@ -1223,6 +1278,13 @@ def main(argv=None):
         metavar="PATTERN",
         help="test only the mutants whose mutmut name matches PATTERN (e.g. '*__mutmut_*[147]'), "
         "in place of the targets' own sample filters",
+    )
+    ap.add_argument(
+        "--changed-since",
+        default=None,
+        metavar="REV",
+        help="test only the mutants of the functions whose code changed since commit REV (the module's "
+        "last measured run); the report counts those alone",
     )
     ap.add_argument(
         "--rerun-undetected",
@@ -1275,10 +1337,14 @@ def main(argv=None):
             target = dict(target, tests=[t for t in target["tests"] if t not in without])
         d = work / name
         secs = 0.0
+        changed = changed_function_patterns(source, target["path"], args.changed_since) if args.changed_since else None
+        if changed == []:
+            print(f"{name}: no function changed since {args.changed_since}; nothing to run", flush=True)
+            continue
         if not args.report_only:
             d = prepare_workdir(source, work, name, target, args.quick)
             print(f"[{time.strftime('%H:%M:%S')}] {name}: mutmut run ({target['path']})", flush=True)
-            sample = args.sample or (None if args.full else target.get("sample"))
+            sample = changed or args.sample or (None if args.full else target.get("sample"))
             names = undetected_names(d, target["path"], not args.tested_only) if args.rerun_undetected else None
             if args.rerun_undetected:
                 print(f"    re-testing the {len(names)} undetected mutants of the last run", flush=True)
@@ -1293,10 +1359,10 @@ def main(argv=None):
             (d / ".wall_seconds").write_text(f"{secs}")
         elif (d / ".wall_seconds").exists():
             secs = float((d / ".wall_seconds").read_text())
-        sample = args.sample or (None if args.full or args.quick else target.get("sample"))
+        sample = changed or args.sample or (None if args.full or args.quick else target.get("sample"))
         r = collect(d, name, target, equivalents, sample)
         r["wall_seconds"] = secs
-        r["sample"] = sample
+        r["sample"] = describe_sample(sample, args.changed_since)
         results.append(r)
         if "counts" in r:
             print(f"    {r['counts']} score {100 * r['score']:.1f} %", flush=True)
