@@ -234,7 +234,8 @@ TARGETS: dict[str, dict] = {
     ),
     "channel": dict(  # Network: attack + quantizer, validated
         path="toolbox/network/channel.py",
-        tests=["tests/network/test_network.py", "tests/network/test_receivers.py", "tests/network/test_channel.py"],
+        tests=["tests/network/test_network.py", "tests/network/test_receivers.py", "tests/network/test_channel.py",
+               "tests/network/test_channel_arrivals.py"],
     ),
     "metrics": dict(  # tracking / constraint metrics, Student-t summary
         path="toolbox/metrics.py",

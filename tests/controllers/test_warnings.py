@@ -71,10 +71,13 @@ def test_a_warning_from_python_m_is_never_placed_at_a_frozen_frame(tmp_path):
 
 
 def test_an_old_parameter_name_in_a_study_file_is_a_warning_line_attributed_to_the_file(tmp_path):
+    # Two scenarios use the old name: one line all the same. Without a frame outside the
+    # toolbox the warning has no module registry, so only the shared one keeps it to one.
     study = tmp_path / "old.toml"
-    study.write_text('[study]\nseeds = 1\n[scenarios.a]\npreset = "paper"\nsteps = 20\n'
-                     'network.attack = { kind = "BernoulliDoS", success_prob = 0.4 }\n'
-                     '[[controllers]]\nkind = "MFAC"\n')
+    scenario = ('preset = "paper"\nsteps = 20\n'
+                'network.attack = { kind = "BernoulliDoS", success_prob = 0.4 }\n')
+    study.write_text('[study]\nseeds = 1\n[scenarios.a]\n' + scenario + '[scenarios.b]\n' + scenario
+                     + '[[controllers]]\nkind = "MFAC"\n')
     proc = subprocess.run([sys.executable, "-m", "toolbox", "run", str(study), "--out", str(tmp_path / "o"),
                            "--no-figures", "--no-store"], capture_output=True, text=True, timeout=300, cwd=ROOT)
     assert proc.returncode == 0, proc.stderr
