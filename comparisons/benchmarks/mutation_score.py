@@ -267,7 +267,7 @@ TARGETS: dict[str, dict] = {
         # Hypothesis closed loops with real cvxpy solves: ~6.5 s each, 26 s per mutant that reaches them.
         deselect=[QP_CLOSED_LOOP],
         # Argument validation is left out (test_qp.py checks its messages; not a closed-loop path).
-        skip=["_check_bounds", "ConstrainedPredictiveLaw.__post_init__"],
+        skip=["ConstrainedPredictiveLaw.__post_init__"],
         # No sample: all 359 mutants take about 10 min of one core (the first run took a 30 % sample).
     ),
     "qp_batch": dict(  # the stacked QP and the closed-loop run (fallbacks, records)
