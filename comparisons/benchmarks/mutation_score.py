@@ -263,6 +263,7 @@ TARGETS: dict[str, dict] = {
             "tests/controllers/mfac/test_qp_stacked.py",
             "tests/controllers/mfac/test_qp_batch.py",
             "tests/controllers/mfac/test_rate_bound.py",
+            "tests/controllers/mfac/test_qp_channels.py",  # several channels
         ],
         # Hypothesis closed loops with real cvxpy solves: ~6.5 s each, 26 s per mutant that reaches them.
         deselect=[QP_CLOSED_LOOP],
@@ -278,6 +279,9 @@ TARGETS: dict[str, dict] = {
             "tests/controllers/mfac/test_qp_stacked.py",
             "tests/controllers/mfac/test_qp.py",
             "tests/controllers/mfac/test_rate_bound.py",
+            # several channels, and the exact per-realization path the run takes without output bounds
+            "tests/controllers/mfac/test_qp_channels.py",
+            "tests/controllers/mfac/test_qp_dense_units.py",
         ],
         deselect=[QP_CLOSED_LOOP],
         # No sample: all 527 mutants take about 9 min of one core (the first run took a 10 % sample).
