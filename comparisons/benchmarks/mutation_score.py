@@ -1104,13 +1104,23 @@ def changed_function_patterns(source: Path, path: str, rev: str) -> list[str]:
     ]
 
 
+def sample_numbers(sample: str) -> str:
+    """The mutant-number part of a sample pattern such as ``*__mutmut_*[05]`` (``*[05]``)."""
+    head = "*__mutmut_"
+    if not sample.startswith(head):
+        raise SystemExit(f"--sample with --changed-since: expected a pattern {head}<numbers>, got {sample!r}")
+    return sample[len(head) :]
+
+
 def describe_sample(sample: str | list[str] | None, rev: str | None) -> str | None:
     """The report's words for a run's mutant filter."""
     if sample is None:
         return None
     if isinstance(sample, str):
         return f"mutants matching `{sample}`"
-    return f"the mutants of the {len(sample)} functions changed since {rev}"
+    numbers = sample[0].rsplit("__mutmut_", 1)[1]
+    which = "the mutants" if numbers == "*" else f"the mutants numbered `{numbers}`"
+    return f"{which} of the {len(sample)} functions changed since {rev}"
 
 
 # ---------------------------------------------------------------------- collect one target
@@ -1343,6 +1353,8 @@ def main(argv=None):
         d = work / name
         secs = 0.0
         changed = changed_function_patterns(source, target["path"], args.changed_since) if args.changed_since else None
+        if changed and args.sample:  # a sample of the changed functions' mutants: the numbers' pattern on each
+            changed = [p.replace("__mutmut_*", "__mutmut_" + sample_numbers(args.sample)) for p in changed]
         if changed == []:
             print(f"{name}: no function changed since {args.changed_since}; nothing to run", flush=True)
             continue
