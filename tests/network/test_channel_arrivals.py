@@ -61,3 +61,18 @@ def test_an_unknown_packet_mode_is_refused_by_name():
     message = "invalid network.packets='x': expected one of 'joint', 'independent'"
     with pytest.raises(ParameterError, match="^" + re.escape(message) + "$"):
         Network(packets="x")
+
+
+def test_independent_packets_fill_channel_zero_whatever_memory_the_array_gets():
+    """The flags of independent packets are written into a fresh uninitialised array: channel 0
+    must be the single-channel draw even when that array reuses a freed block of the same
+    size that held the opposite flags (numpy hands small freed blocks back by size)."""
+    attack = BernoulliDoS(0.5)
+    seeds, steps, channels = np.array([5, 6]), 23, 2
+    expected = np.stack([attack.sample(streams(seeds, "attack", channel=c), steps) for c in range(channels)], axis=2)
+    for _ in range(3):
+        poison = ~expected  # same shape and dtype as the array arrivals allocates
+        del poison
+        h = Network(attack, packets="independent").arrivals(seeds, steps, channels=channels)
+        np.testing.assert_array_equal(h, expected)
+    assert expected[:, :, 0].any() and not expected[:, :, 0].all()  # the opposite flags differ somewhere
