@@ -109,7 +109,8 @@ def test_per_input_bounds_spreads_numbers_and_splits_sequences():
     """A number goes to every input, a tuple or list gives input c its entry c, tol is always
     one number for all, and an absent bound stays absent."""
     out = per_input_bounds(dict(u_min=(-1.0, -2.0), u_max=3.0, du_max=[0.5, INF], tol=0.125), 2)
-    assert out == [dict(u_min=-1.0, u_max=3.0, du_max=0.5, tol=0.125), dict(u_min=-2.0, u_max=3.0, du_max=INF, tol=0.125)]
+    assert out == [dict(u_min=-1.0, u_max=3.0, du_max=0.5, tol=0.125),
+                   dict(u_min=-2.0, u_max=3.0, du_max=INF, tol=0.125)]
     assert per_input_bounds(dict(u_max=np.array([1.0, 2.0, 4.0])), 3) == [dict(u_max=1.0), dict(u_max=2.0),
                                                                             dict(u_max=4.0)]
     assert per_input_bounds({}, 2) == [{}, {}]
