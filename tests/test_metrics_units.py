@@ -85,16 +85,18 @@ def test_each_output_column_is_that_outputs_single_channel_metrics():
 
 def test_more_outputs_than_inputs_leave_the_inputs_columns_nan():
     """Three outputs and one input: four columns; ``tv_u`` is input 0's variation in column 0
-    and in the overall column and NaN in columns 1 and 2; the error metrics fill all three."""
+    and in the overall column and NaN in columns 1 and 2; the error metrics fill all three.
+    No ``dt`` given: the integrals are plain sums (sample time 1)."""
     y = np.zeros((1, 3, 3))
     y[0, 1:] = [[1.0, 2.0, 4.0], [1.0, 2.0, 4.0]]  # e = -1, -2, -4 at both steps (y* = 0)
     u = np.array([[[0.0], [0.5], [-0.5]]])  # tv 0.5 + 1 = 1.5
-    labels, m = channel_metrics(T, y, np.zeros((3, 3)), u, np.array([[1.0, 2.0, 3.0]]), dt=1.0)
+    labels, m = channel_metrics(T, y, np.zeros((3, 3)), u, np.array([[1.0, 2.0, 3.0]]))  # dt = 1 by default
     assert labels == ["0", "1", "2", "all"]
     np.testing.assert_array_equal(m["tv_u"], [[1.5, NAN, NAN, 1.5]])
     np.testing.assert_array_equal(m["mean_error"], [[-1.0, -2.0, -4.0, -7 / 3]])
     np.testing.assert_array_equal(m["max_abs_error"], [[1.0, 2.0, 4.0, 4.0]])
-    np.testing.assert_array_equal(m["itae"], [[1.5, 3.0, 6.0, 10.5]])  # t = 0.5, 1 (T's times), dt = 1
+    np.testing.assert_array_equal(m["itae"], [[1.5, 3.0, 6.0, 10.5]])  # t = 0.5, 1 (T's times) times dt = 1
+    np.testing.assert_array_equal(m["iae"], [[2.0, 4.0, 8.0, 14.0]])
     np.testing.assert_array_equal(m["bits"], [[1.0, 2.0, 3.0, 6.0]])
 
 
@@ -143,24 +145,26 @@ def test_constraint_metrics_per_input_and_over_all_inputs_by_hand():
       rate's excess 0.125 = tol is none). Input 1 (bounds -2, 1, no rate bound): -1.875 each
       step, at -2 + tol throughout. All: at a bound at every step (the union, not each
       input's fraction), 1 violation, largest 0.5.
-    * b = 1, input 0: u = 0, 0, -1.25: at t = 3, one violation, largest 0.75 (the rate);
-      input 1: 0, 1.25, 0: at t = 2, one violation of 0.25. All: 2 / 3, 2 violations, 0.75.
+    * b = 1, input 0: u = 0.375, 0.375, -1.25: at t = 1 by its rate alone (|Δu| = 0.5 - tol)
+      and at t = 3, one violation, largest 1.125 (the rate, |Δu| = 1.625); input 1: 0, 0.875,
+      0: at t = 2 by u = 1 - tol alone, no violation. All: at every step (each step by
+      one input at exactly a bound's edge), 1 violation, largest 1.125.
     * b = 2: input 0 never near a bound; input 1 NaN at t = 2: that input's metrics and
       the overall ones are NaN, input 0's are kept.
 
     Column 2 (no third input, width 3) is NaN."""
     u = np.array([
         [[0.0, 0.0], [0.25, -1.875], [0.875, -1.875], [1.5, -1.875]],
-        [[0.0, 0.0], [0.0, 0.0], [0.0, 1.25], [-1.25, 0.0]],
+        [[0.0, 0.0], [0.375, 0.0], [0.375, 0.875], [-1.25, 0.0]],
         [[0.0, 0.0], [0.0, 0.0], [0.0, NAN], [0.0, 0.0]],
     ])
     m = channel_constraint_metrics(u, 3, u_min=(-1, -2), u_max=1.0, du_max=(0.5, INF), tol=0.125)
     assert list(m) == ["time_at_bound", "violations", "max_violation"]
-    np.testing.assert_array_equal(m["time_at_bound"], [[2 / 3, 1.0, NAN, 1.0], [1 / 3, 1 / 3, NAN, 2 / 3],
+    np.testing.assert_array_equal(m["time_at_bound"], [[2 / 3, 1.0, NAN, 1.0], [2 / 3, 1 / 3, NAN, 1.0],
                                                        [0.0, NAN, NAN, NAN]])
-    np.testing.assert_array_equal(m["violations"], [[1.0, 0.0, NAN, 1.0], [1.0, 1.0, NAN, 2.0],
+    np.testing.assert_array_equal(m["violations"], [[1.0, 0.0, NAN, 1.0], [1.0, 0.0, NAN, 1.0],
                                                     [0.0, NAN, NAN, NAN]])
-    np.testing.assert_array_equal(m["max_violation"], [[0.5, 0.0, NAN, 0.5], [0.75, 0.25, NAN, 0.75],
+    np.testing.assert_array_equal(m["max_violation"], [[0.5, 0.0, NAN, 0.5], [1.125, 0.0, NAN, 1.125],
                                                        [0.0, NAN, NAN, NAN]])
 
 
