@@ -198,7 +198,8 @@ TARGETS: dict[str, dict] = {
     ),
     "receivers": dict(  # compensation (3)/(4) and the three codings
         path="toolbox/network/receivers.py",
-        tests=["tests/network/test_receivers.py", HAND, GOLDEN, "tests/controllers/test_defaults.py"],
+        tests=["tests/network/test_receivers.py", HAND, GOLDEN, "tests/controllers/test_defaults.py",
+               "tests/network/test_network_units.py"],  # channels, a schedule and a quantizer per realization
         deselect=[GOLDEN_TABLES],
         quick=["tests/network/test_receivers.py"],
     ),
@@ -220,6 +221,8 @@ TARGETS: dict[str, dict] = {
             "tests/network/test_coding.py",
             HAND,
             "tests/network/test_quantizer_validation.py",
+            "tests/network/test_quantizer_units.py",  # a step per channel, RealizationQuantizer
+            "tests/network/test_network_units.py",  # the receiver with a quantizer per realization
         ],
         quick=["tests/network/test_network.py"],
     ),
