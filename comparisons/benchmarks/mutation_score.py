@@ -242,7 +242,8 @@ TARGETS: dict[str, dict] = {
     ),
     "metrics": dict(  # tracking / constraint metrics, Student-t summary
         path="toolbox/metrics.py",
-        tests=["tests/test_results.py", "tests/studies/test_summary.py", "tests/test_metrics_constraints.py"],
+        tests=["tests/test_results.py", "tests/studies/test_summary.py", "tests/test_metrics_constraints.py",
+               "tests/test_metrics_units.py"],  # the metrics of several channels, per-input bounds
         quick=["tests/studies/test_summary.py"],
     ),
     # The optimizer-based modules (after the rewrite: shared records/clip, the QP step and its

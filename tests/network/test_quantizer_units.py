@@ -54,6 +54,10 @@ def test_a_step_per_channel_quantizes_each_column_with_its_own_step():
     assert np.signbit(levels[3, 0])  # copysign keeps the sign of a value that rounds to 0
     np.testing.assert_array_equal(q.value_of(levels), [[0.5, 2.0], [-1.0, -4.0], [1.5, 2.0], [0.0, -6.0]])
     np.testing.assert_array_equal(q(z), q.value_of(levels))
+    # A level or a value given as one number serves every channel: step * level per channel.
+    np.testing.assert_array_equal(q.value_of(3), [1.5, 6.0])
+    np.testing.assert_array_equal(q.index(1.0), [2.0, 1.0])
+    np.testing.assert_array_equal(q(1.0), [1.0, 2.0])
     unbounded = UniformQuantizer(step=(0.5, 2.0))
     np.testing.assert_array_equal(unbounded.index(z[2:]), [[20.0, 1.0], [-0.0, -50.0]])
     np.testing.assert_array_equal(unbounded(z[2:]), [[10.0, 2.0], [0.0, -100.0]])
