@@ -198,7 +198,8 @@ TARGETS: dict[str, dict] = {
     ),
     "receivers": dict(  # compensation (3)/(4) and the three codings
         path="toolbox/network/receivers.py",
-        tests=["tests/network/test_receivers.py", HAND, GOLDEN, "tests/controllers/test_defaults.py"],
+        tests=["tests/network/test_receivers.py", HAND, GOLDEN, "tests/controllers/test_defaults.py",
+               "tests/network/test_network_units.py"],  # channels, a schedule and a quantizer per realization
         deselect=[GOLDEN_TABLES],
         quick=["tests/network/test_receivers.py"],
     ),
@@ -220,6 +221,8 @@ TARGETS: dict[str, dict] = {
             "tests/network/test_coding.py",
             HAND,
             "tests/network/test_quantizer_validation.py",
+            "tests/network/test_quantizer_units.py",  # a step per channel, RealizationQuantizer
+            "tests/network/test_network_units.py",  # the receiver with a quantizer per realization
         ],
         quick=["tests/network/test_network.py"],
     ),
@@ -239,7 +242,8 @@ TARGETS: dict[str, dict] = {
     ),
     "metrics": dict(  # tracking / constraint metrics, Student-t summary
         path="toolbox/metrics.py",
-        tests=["tests/test_results.py", "tests/studies/test_summary.py", "tests/test_metrics_constraints.py"],
+        tests=["tests/test_results.py", "tests/studies/test_summary.py", "tests/test_metrics_constraints.py",
+               "tests/test_metrics_units.py"],  # the metrics of several channels, per-input bounds
         quick=["tests/studies/test_summary.py"],
     ),
     # The optimizer-based modules (after the rewrite: shared records/clip, the QP step and its
