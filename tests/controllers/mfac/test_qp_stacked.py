@@ -249,6 +249,15 @@ def test_a_solver_cvxpy_lacks_is_named_when_the_run_starts(monkeypatch):
         ConstrainedIMFAPC.paper(qp_path="cvxpy", solver="OSQP").start(batch=1, steps=5)
 
 
+def test_the_dense_path_starts_without_the_cvxpy_solver(monkeypatch):
+    """The dense path solves its QPs itself: a cvxpy solver it never calls may be missing."""
+    import cvxpy as cp
+
+    monkeypatch.setattr(cp, "installed_solvers", lambda: ["CLARABEL"])
+    run = ConstrainedIMFAPC.paper(qp_path="dense", solver="OSQP").start(batch=1, steps=5)
+    assert type(run).__name__ == "ConstrainedRun"
+
+
 def test_osqp_warm_starts_from_the_previous_solution():
     """Twenty nearby steps: OSQP started from the last solution needs fewer iterations in all
     than started cold (2000 against 3275 here), for the same moves within OSQP's accuracy."""
