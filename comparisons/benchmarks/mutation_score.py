@@ -746,9 +746,6 @@ TARGETS: dict[str, dict] = {
     "qp_bounds": dict(  # the constrained step's bounds per channel
         path="toolbox/controllers/mfac/qp_bounds.py",
         tests=["tests/controllers/mfac/test_qp_channels.py", "tests/controllers/mfac/test_qp_bounds_edges.py"],
-        # It pops "lam" from its parametrize dict: run a second time in one process (mutmut's
-        # coverage pass, then its clean run) it no longer raises. Not a bounds check (qp.py's lam).
-        deselect=["tests/controllers/mfac/test_qp_channels.py::test_bad_bounds_name_themselves[kw5-lam[1]-> 0]"],
     ),
     "book": dict(  # the MFAC book's MIMO plants
         path="toolbox/plants/book.py",

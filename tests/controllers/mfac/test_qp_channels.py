@@ -128,6 +128,7 @@ def test_a_bound_on_one_input_only_leaves_the_other_free():
     ({"lam": (1.0, 0.0)}, "lam[1]", "> 0"),
 ])
 def test_bad_bounds_name_themselves(kw, name, text):
+    kw = dict(kw)  # the parameter's own dict stays whole: the test runs the same a second time
     with pytest.raises(ParameterError) as err:
         PredictiveQP(3, 1, kw.pop("lam", 1.0), ny=2, nu=2, **kw)
     assert err.value.name == name and text in str(err.value)
