@@ -192,6 +192,7 @@ TARGETS: dict[str, dict] = {
             "tests/controllers/mfac/test_mfac_channels.py",
             "tests/controllers/mfac/test_forms_input_bounds.py",
             "tests/controllers/mfac/test_dominance_constants.py",
+            "tests/controllers/mfac/test_law_units.py",  # each function of law.py directly, whole messages
         ],
         deselect=[GOLDEN_TABLES],
         # No sample: all 275 mutants take 2-5 min (the before run took mutants numbered ...1 or ...5).
