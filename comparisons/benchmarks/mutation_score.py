@@ -143,6 +143,7 @@ TARGETS: dict[str, dict] = {
             "tests/controllers/mfac/test_stale.py",
             "tests/controllers/mfac/test_gated_predictor.py",
             "tests/controllers/mfac/test_dominance_constants.py",  # the dominance reset's constants
+            "tests/controllers/mfac/test_estimation_units.py",  # each function directly, blocks and bounds
         ],
         deselect=[GOLDEN_TABLES],
         quick=["tests/controllers/mfac/test_estimation.py", HAND],
