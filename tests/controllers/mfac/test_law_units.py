@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from toolbox.controllers import MFACLaw
-from toolbox.controllers.mfac.law import EstimatorLaw, _check_phi0, check_estimator_constants
+from toolbox.controllers.mfac.law import DataDrivenRun, EstimatorLaw, _check_phi0, check_estimator_constants
 from toolbox.errors import ParameterError
 
 MATRIX = ("a nonzero real number or a matrix of finite real numbers (one row per output, one column per "
@@ -53,6 +53,23 @@ class _OneChannel(EstimatorLaw):
 
     def start(self, batch, steps):
         raise AssertionError("not started")
+
+
+class _MoveRun(DataDrivenRun):
+    """A fixed increment of 2 on every input, whatever the estimate."""
+
+    def increment(self, t, phi, y_hat_t, y_star):
+        return np.full(phi.shape if phi.ndim == 1 else phi.shape[:-2] + phi.shape[-1:], 2.0)
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class _Move(EstimatorLaw):
+    """A law of the family without the output limits (as the constrained step): its move is applied as it is."""
+
+    takes_channels = True
+
+    def start(self, batch, steps, ny=1, nu=1):
+        return _MoveRun(self, batch, steps, ny, nu)
 
 
 # --- the estimator's constants --------------------------------------------------------------
@@ -333,3 +350,22 @@ def test_realization_values_that_cannot_be_taken_are_refused_with_the_whole_mess
         "invalid realization values=['lam', 'rho']: expected none on a plant with several channels")
     channels.take_realization_values({})
     run.take_realization_values({})
+
+
+# --- a law without the output limits -------------------------------------------------------------
+
+@pytest.mark.parametrize("ny, nu", [(1, 1), (2, 2), (1, 2)])
+def test_a_law_without_output_limits_applies_its_move_as_it_is(ny, nu):
+    """No step factor (rho = 1 on every input), no saturation and no rate bound: u(t) = u(t-1) + 2
+    on every input from any u(t-1), a large one too, in the plant's shape."""
+    batch = 2
+    phi0 = 1.0 if ny == nu else [[1.0] * nu] * ny
+    run = _Move(phi0=phi0).start(batch, STEPS, ny=ny, nu=nu)
+    shape = (batch,) if (ny, nu) == (1, 1) else (batch, nu)
+    y_hat = np.zeros((STEPS + 1, *shape[:1], *(() if ny == 1 and nu == 1 else (ny,))))
+    u = np.zeros((STEPS + 2, *shape))
+    u[T - 1] = 1e6
+    u[T - 2] = 1e6 - 1.0
+    u_t = run.step(T, y_hat, y_hat.copy(), u, np.zeros(STEPS + 2))
+    assert u_t.shape == shape
+    np.testing.assert_array_equal(u_t, np.full(shape, 1e6 + 2.0))
