@@ -369,3 +369,55 @@ def test_a_law_without_output_limits_applies_its_move_as_it_is(ny, nu):
     u_t = run.step(T, y_hat, y_hat.copy(), u, np.zeros(STEPS + 2))
     assert u_t.shape == shape
     np.testing.assert_array_equal(u_t, np.full(shape, 1e6 + 2.0))
+
+
+# --- the output limits ----------------------------------------------------------------------------
+
+INF = float("inf")
+
+
+@pytest.mark.parametrize("kw, message", [
+    (dict(u_min=1.0, u_max=1.0), "invalid u_min=1.0: expected < u_max = 1.0"),
+    (dict(u_min=0.0, u_max=(1.0, -1.0)), "invalid u_min=0.0: expected < u_max = (1.0, -1.0)"),
+    (dict(u_min=(0.0, 2.0), u_max=1.0), "invalid u_min=(0.0, 2.0): expected < u_max = 1.0"),
+    (dict(u_min=(0.0, 1.0), u_max=(1.0, 1.0)), "invalid u_min=(0.0, 1.0): expected < u_max = (1.0, 1.0)"),
+    (dict(u_min=-INF, u_max=-INF), "invalid u_min=-inf: expected < u_max = -inf"),
+    (dict(u_min=INF), "invalid u_min=inf: expected < u_max = inf"),
+    (dict(u_min="0"), "invalid u_min='0': expected a real number"),
+    (dict(u_max=None), "invalid u_max=None: expected a real number"),
+    (dict(rho=(0.5, 0.0)), "invalid rho[1]=0.0: expected in (0, 1]"),
+    (dict(rho=1.5), "invalid rho=1.5: expected in (0, 1]"),
+    (dict(du_max=0.0), "invalid du_max=0.0: expected > 0"),
+    (dict(du_max=-1.0), "invalid du_max=-1.0: expected > 0"),
+    (dict(du_max=(1.0, 0.0)), "invalid du_max[1]=0.0: expected > 0"),
+    (dict(du_max=float("nan")), "invalid du_max=nan: expected a finite real number > 0"),
+])
+def test_bad_output_limits_are_refused_with_their_whole_message(kw, message):
+    """Bounds compared wherever they can be before the plant is known (two numbers, a number and a
+    sequence, two sequences of one length), equal ones too; rho in (0, 1] and du_max > 0, each
+    entry by its index."""
+    assert _message(lambda: MFACLaw(**kw)) == message
+
+
+def test_output_limits_accepted_at_their_bounds_and_normalized():
+    """rho = 1 and just above 0, du_max just above 0 (and below 1) or inf, infinite input bounds;
+    integers become floats and sequences tuples. Bounds of two lengths are not compared on
+    construction (the plant's check refuses them); the saturation and the rate bound are on where
+    some input is bounded."""
+    law = MFACLaw(rho=1, du_max=1e-9, u_min=-1, u_max=2)
+    assert (law.rho, law.du_max, law.u_min, law.u_max) == (1.0, 1e-9, -1.0, 2.0)
+    assert all(type(v) is float for v in (law.rho, law.du_max, law.u_min, law.u_max))
+    assert law.saturated and law.rate_bounded
+    law = MFACLaw(rho=[1e-9, 1], du_max=[INF, 0.5], u_min=[-INF, 0], u_max=[INF, INF])
+    assert (law.rho, law.du_max, law.u_min, law.u_max) == ((1e-9, 1.0), (INF, 0.5), (-INF, 0.0), (INF, INF))
+    assert law.saturated and law.rate_bounded
+    law = MFACLaw(u_min=(0.0, 0.0, 0.0), u_max=(1.0, 1.0))
+    assert (law.u_min, law.u_max) == ((0.0, 0.0, 0.0), (1.0, 1.0))
+    law = MFACLaw(u_min=(-INF, -INF, -INF), u_max=(INF, 1.0))
+    assert law.saturated
+    law = MFACLaw(du_max=INF)
+    assert law.du_max == INF and not law.rate_bounded and not law.saturated
+    assert not MFACLaw().saturated and not MFACLaw().rate_bounded
+    assert MFACLaw(u_max=1.0).saturated and MFACLaw(u_min=-1.0).saturated
+    assert MFACLaw(u_min=(-INF, -1.0)).saturated and MFACLaw(u_max=(INF, 1.0)).saturated
+    assert not MFACLaw(u_min=(-INF, -INF), u_max=(INF, INF)).saturated
