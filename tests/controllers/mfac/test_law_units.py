@@ -421,3 +421,23 @@ def test_output_limits_accepted_at_their_bounds_and_normalized():
     assert MFACLaw(u_max=1.0).saturated and MFACLaw(u_min=-1.0).saturated
     assert MFACLaw(u_min=(-INF, -1.0)).saturated and MFACLaw(u_max=(INF, 1.0)).saturated
     assert not MFACLaw(u_min=(-INF, -INF), u_max=(INF, INF)).saturated
+
+
+# --- what a run carries ---------------------------------------------------------------------------
+
+@pytest.mark.parametrize("kw, ny, carried", [
+    (dict(), 1, {"estimator.phi": 2}),
+    (dict(), 2, {"estimator.phi": 8}),
+    (dict(stale="hold"), 1, {"estimator.phi": 2, "last_fresh.started": 1, "last_fresh.y": 2, "last_fresh.u_before": 2}),
+    (dict(gate_estimator=True), 2,
+     {"estimator.phi": 8, "last_fresh.started": 1, "last_fresh.y": 4, "last_fresh.u_before": 4}),
+])
+def test_a_run_carries_the_memory_of_the_last_fresh_step_only_with_the_stale_data_options(kw, ny, carried):
+    """The state a run carries from step to step (an I/O system's state vector) is the estimate
+    alone for the law as printed; the memory of the last fresh step joins it only when a
+    stale-data option reads it (sizes for a batch of two, one and two channels)."""
+    from toolbox.controllers.iosys import carried_state
+
+    run = MFACLaw(**kw).start(2, STEPS, ny=ny, nu=ny)
+    assert {k: v.size for k, v in carried_state(run).items()} == carried
+    assert (run.last_fresh is None) == (not kw)
