@@ -40,8 +40,10 @@ def test_the_terms_are_added_in_index_order_along_the_axis_keeping_it():
 
 def test_a_fresh_estimator_holds_floats_and_no_reset():
     """Integers given as phi0 become float estimates (a number per realization, or the blocks);
-    the reset flags of a fresh estimator are all False booleans of the estimate's shape."""
+    the reset flags of a fresh estimator are all False booleans of the estimate's shape; the
+    rule is "sign" unless another is asked for."""
     est = PPDEstimator(3, eta=1.0, mu=1.0, eps=1e-3, phi0=2)
+    assert est.reset_rule == "sign"
     assert est.phi.dtype == np.float64 and est.phi.tolist() == [2.0, 2.0, 2.0]
     assert est.reset.dtype == np.bool_ and est.reset.shape == (3,) and not est.reset.any()
     assert est.state_shape == () and (est.K, est.p, est.q) == (1, 1, 1)
