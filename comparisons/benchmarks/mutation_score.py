@@ -143,6 +143,7 @@ TARGETS: dict[str, dict] = {
             "tests/controllers/mfac/test_stale.py",
             "tests/controllers/mfac/test_gated_predictor.py",
             "tests/controllers/mfac/test_dominance_constants.py",  # the dominance reset's constants
+            "tests/controllers/mfac/test_estimation_units.py",  # each function directly, blocks and bounds
         ],
         deselect=[GOLDEN_TABLES],
         quick=["tests/controllers/mfac/test_estimation.py", HAND],
@@ -192,6 +193,7 @@ TARGETS: dict[str, dict] = {
             "tests/controllers/mfac/test_mfac_channels.py",
             "tests/controllers/mfac/test_forms_input_bounds.py",
             "tests/controllers/mfac/test_dominance_constants.py",
+            "tests/controllers/mfac/test_law_units.py",  # each function of law.py directly, whole messages
         ],
         deselect=[GOLDEN_TABLES],
         # No sample: all 275 mutants take 2-5 min (the before run took mutants numbered ...1 or ...5).
