@@ -154,6 +154,7 @@ def test_phi0_a_number_or_a_matrix_is_kept_as_plain_floats(value, expected):
     ([[1.0, np.inf]], MATRIX),
     ([[1.0, None]], MATRIX),  # no float
     ([[1.0, "a"]], MATRIX),
+    ([[1.0, 2.0], [3.0]], MATRIX),  # ragged rows: numpy cannot even say how many axes
     ([[0.0, 0.0], [0.0, 0.0]], "a matrix with a nonzero element"),
 ])
 def test_a_bad_phi0_is_refused_with_its_whole_message(value, allowed):

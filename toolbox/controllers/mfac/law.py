@@ -55,7 +55,11 @@ def check_estimator_constants(law: Law, *, lam_per_input: bool = False) -> None:
 
 def _check_phi0(value) -> float | tuple[tuple[float, ...], ...]:
     """A nonzero number, or a matrix (outputs × inputs) of finite numbers, not all zero."""
-    if np.ndim(value) == 0:
+    try:
+        scalar = np.ndim(value) == 0
+    except ValueError:  # ragged rows: no array, so the matrix message below
+        scalar = False
+    if scalar:
         return check_real("phi0", value, nonzero=True)
     try:
         arr = np.asarray(value, dtype=float)
