@@ -270,6 +270,7 @@ TARGETS: dict[str, dict] = {
             "tests/controllers/mfac/test_qp_batch.py",
             "tests/controllers/mfac/test_rate_bound.py",
             "tests/controllers/mfac/test_qp_channels.py",  # several channels
+            "tests/controllers/mfac/test_qp_units.py",
         ],
         # Hypothesis closed loops with real cvxpy solves: ~6.5 s each, 26 s per mutant that reaches them.
         deselect=[QP_CLOSED_LOOP],
