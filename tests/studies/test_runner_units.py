@@ -887,3 +887,41 @@ def test_the_display_keeps_the_study_s_order_of_metrics():
         runs = runner._assemble(study, [runner.run_chunk(c) for c in study.chunks()])
         _, display = runner._summaries(study, runs)
         assert [c for c in display.columns if c in ("rmse", "mae")] == ["rmse", "mae"]
+
+
+def _halve(v):
+    return 0.5 * v
+
+
+_halve.__fingerprint__ = "halve-1"
+
+
+@dataclasses.dataclass(frozen=True)
+class _FunctionPlant(toolbox.plants.HistoryPlant):
+    """A user's plant holding a function: its plain-data form names the function, its fingerprint
+    form records the function's declared fingerprint."""
+
+    __fingerprint__ = "function-plant-1"
+    decay: object = _halve
+
+    def step(self, t, y, u):
+        return self.decay(y[t]) + u[t]
+
+
+def test_the_store_s_study_file_keeps_the_readable_configuration_beside_the_fingerprint(tmp_path):
+    """``study.json`` holds the study's plain configuration under ``config`` and the strict form
+    under ``fingerprint``; for a part holding a function the two differ (the function's name
+    against its declared fingerprint), so each is the one asked for."""
+    import json
+
+    short = dataclasses.replace(toolbox.scenarios.paper(), steps=30, plant=_FunctionPlant())
+    study = _small(seeds=1, scenarios={"a": short}, entries=(StudyEntry(MFAC.paper(), ("a",)),))
+    out = run_study(study, store=tmp_path / "st")
+    doc = json.loads((out.store / "study.json").read_text())
+    readable = json.loads(json.dumps(study.config()))
+    strict = json.loads(json.dumps(study.config(strict=True)))
+    assert doc["config"] == readable and doc["fingerprint"] == strict
+    plant = doc["config"]["scenarios"]["a"]["plant"]
+    assert plant["decay"] == f"<callable {__name__}._halve>"
+    assert doc["fingerprint"]["scenarios"]["a"]["plant"]["decay"] == {
+        "callable": "_halve", "module": __name__, "fingerprint": "halve-1"}
