@@ -272,3 +272,166 @@ def test_daqp_solves_the_coupled_qp_with_its_offsets():
     assert iterations[0] == 0  # the repeated theta: confirmed by the check
     for key, value in DAQP_DEFAULTS.items():
         assert qp.models[0].settings[key] == value
+
+
+def test_the_dependence_guard_is_blind_to_the_rows_scale():
+    """Independent rows of very different norms, ``(1, 0)`` and ``(0, 1e6)``, have a solution map:
+    the guard measures the Gram matrix normalized by its diagonal (condition number 1 here), not
+    the raw one (condition number 1e12)."""
+    A = np.array([[1.0, 0.0], [0.0, 1e6]])
+    qp = ParametricQP(np.eye(2), np.eye(2), A, np.zeros((2, 2)), -np.ones(2), np.ones(2), np.zeros((2, 2)),
+                      np.eye(2), batch=1, stages=2)
+    law = qp.law(np.array([1, 1], dtype=np.int8))
+    assert law is not None
+    LT, c, side = law
+    # both rows at their upper bound 1: z = (1, 1e-6) whatever theta
+    np.testing.assert_allclose(np.array([0.3, -0.2]) @ LT[:, :2] + c[:2], [1.0, 1e-6], rtol=1e-12, atol=0)
+
+
+def test_the_inverse_hessian_is_symmetrized():
+    """``Hinv`` is the mean of ``inv(H)`` and its transpose, bit for bit: for this ``H`` numpy's
+    inverse is not exactly symmetric (entries (0, 1) and (1, 0) differ by 1.4e-17), ``Hinv`` is."""
+    H = np.array([[4.0, 1.0, 0.5], [1.0, 3.0, 0.25], [0.5, 0.25, 2.0]])
+    inv = np.linalg.inv(H)
+    assert not np.array_equal(inv, inv.T)
+    eye = np.eye(3)
+    qp = ParametricQP(H, eye, eye, np.zeros((3, 3)), -np.ones(3), np.ones(3), np.zeros((3, 3)), eye,
+                      batch=1, stages=3)
+    np.testing.assert_array_equal(qp.Hinv, 0.5 * (inv + inv.T))
+    assert np.array_equal(qp.Hinv, qp.Hinv.T)
+
+
+def test_integer_problem_data_is_stored_and_solved_as_floats():
+    """Matrices, bounds and maps given as integers are kept as float arrays (DAQP's workspace and
+    the solution maps are in floating point): the box QP given in integers solves as in floats."""
+    eye = np.eye(2, dtype=int)
+    qp = ParametricQP(eye, eye, eye, np.zeros((2, 2), dtype=int), [-1, -1], [1, 1], np.zeros((2, 2), dtype=int),
+                      eye, batch=1, stages=2)
+    for name in ("H", "F", "A", "O", "low", "high", "Xp", "Z"):
+        assert getattr(qp, name).dtype == np.float64, name
+    assert qp.H.flags.c_contiguous and qp.A.flags.c_contiguous
+    X, status, _ = step(qp, [0.5, -3.0])
+    np.testing.assert_array_equal(X[0], [-0.5, 1.0])
+    assert status[0] == SolverStatus.OPTIMAL
+
+
+def test_an_empty_selection_of_rows_solves_nothing():
+    """``rows=[]`` (every realization skipped) leaves every realization unsolved and changes no
+    working set."""
+    qp = box(batch=2, n=1)
+    step(qp, [0.5], [-2.0])
+    before = qp.active.copy(), qp.held.copy()
+    X, status, iterations, times = qp.solve(np.array([[0.1], [0.2]]), rows=[])
+    assert np.all(np.isnan(X)) and np.all(status == SolverStatus.NOT_SOLVED) and np.all(iterations == -1)
+    assert np.all(np.isnan(times))
+    np.testing.assert_array_equal(qp.active, before[0])
+    np.testing.assert_array_equal(qp.held, before[1])
+
+
+def test_a_failed_prediction_keeps_the_old_working_set_for_daqp_s_comparison():
+    """When the moved set fails its check, the realization's working set stays the old one; DAQP
+    then finds that same set again, so it counts as held and the next step is confirmed by the
+    check (0 iterations)."""
+    qp = box()
+    for theta in ([0.5, 0.5, 0.5], [0.3, 0.3, -2.0], [0.3, -2.0, -2.0]):  # (0, 0, +1), then (0, +1, +1): a move
+        step(qp, theta)
+    assert qp.moves[0] and not qp.held[0]
+    X, _, iterations = step(qp, [0.3, -2.0, -2.0])  # (+1, +1, +1) predicted and refused; DAQP: (0, +1, +1)
+    assert iterations[0] > 0
+    np.testing.assert_array_equal(qp.active[0], [0, 1, 1])
+    assert qp.held[0] and not qp.moves[0]
+    X, _, iterations = step(qp, [0.3, -2.0, -2.0])
+    assert iterations[0] == 0
+    np.testing.assert_array_equal(X[0], [-0.3, 1.0, 1.0])
+
+
+def test_after_a_failed_daqp_solve_the_next_step_goes_to_daqp_directly():
+    """A held set that fails its check, then a DAQP failure (an iteration limit of 1 with three
+    bounds to activate): the realization has neither a held nor a moved set to try, so the next
+    step calls DAQP even though its old set (none active) is optimal again."""
+    qp = box(n=3)
+    step(qp, [0.5, 0.5, 0.5])  # DAQP: no bound active, held
+    assert qp.held[0]
+    qp.configure(iter_limit=1)
+    _, status, _ = step(qp, [-5.0, 5.0, -5.0])
+    assert status[0] == SolverStatus.ITERATION_LIMIT
+    assert not qp.held[0] and not qp.moves[0]
+    qp.configure(iter_limit=1000)
+    X, status, iterations = step(qp, [0.5, 0.5, 0.5])
+    assert status[0] == SolverStatus.OPTIMAL and iterations[0] > 0
+    np.testing.assert_array_equal(X[0], [-0.5, -0.5, -0.5])
+
+
+class _Clock:
+    """A stand-in for ``time.perf_counter`` that advances by one second at every reading."""
+
+    def __init__(self):
+        self.now = 0.0
+
+    def __call__(self):
+        self.now += 1.0
+        return self.now
+
+
+def test_each_realization_s_time_is_its_share_of_the_check_plus_its_own_daqp_call(monkeypatch):
+    """With a clock that advances 1 s per reading, the batch's check reads it twice (1 s shared by
+    the realizations solved) and each DAQP call twice more (1 s its own): one realization alone
+    by DAQP takes 1 + 1 s; of two, one checked and one by DAQP, 0.5 s and 0.5 + 1 s."""
+    import toolbox.controllers.parametric_qp as module
+
+    qp = box(batch=2, n=1)
+    monkeypatch.setattr(module.time, "perf_counter", _Clock())
+    _, _, iterations, times = qp.solve(np.array([[0.5], [0.0]]), rows=[0])
+    assert iterations[0] > 0 and times[0] == 2.0 and np.isnan(times[1])
+    step_two = qp.solve(np.array([[0.4], [0.0]]))  # row 0 held: the check; row 1 new: DAQP
+    np.testing.assert_array_equal(step_two[2], [0, step_two[2][1]])
+    assert step_two[2][1] > 0
+    np.testing.assert_array_equal(step_two[3], [0.5, 1.5])
+
+
+class _FlagModel:
+    """A stand-in for ``daqp.Model`` whose solve returns a given exit flag."""
+
+    def __init__(self, flag):
+        self.flag, self.setups = flag, 0
+
+    def __call__(self):
+        return self
+
+    def setup(self, *args):
+        self.setups += 1
+
+    def update(self, **kw):
+        pass
+
+    def solve(self):
+        return np.zeros(1), 0.0, self.flag, {"iterations": 3, "lam": np.zeros(1)}
+
+
+@pytest.mark.parametrize("flag, status", [(0, SolverStatus.OTHER), (-99, SolverStatus.OTHER),
+                                          (-1, SolverStatus.INFEASIBLE), (-4, SolverStatus.ITERATION_LIMIT)])
+def test_every_exit_flag_at_or_below_zero_is_a_failure_with_its_status(flag, status):
+    """DAQP's ``exitflag <= 0`` is a failure: a flag of 0 or one the table does not know is
+    ``OTHER``, the known ones their status; the solution is NaN and the set is not held."""
+    qp = box(n=1)
+    qp._model = _FlagModel(flag)
+    qp.held[0] = True  # no bound active, held: the check fails at theta = -2 and DAQP is called
+    X, got, iterations = step(qp, [-2.0])
+    assert got[0] == status and iterations[0] == 3 and np.isnan(X[0, 0]) and not qp.held[0]
+
+
+def test_a_realization_s_daqp_workspace_is_set_up_once_and_reused():
+    """The first DAQP call sets up (and factors) the realization's workspace; later calls update
+    the same workspace, warm-started: the second cold-looking step takes fewer iterations than a
+    fresh workspace needs."""
+    qp = box(n=3)
+    step(qp, [-5.0, 5.0, -5.0])  # three bounds active
+    model = qp.models[0]
+    step(qp, [-6.0, 0.5, -5.0])  # the held set fails (z_1 leaves its bound): DAQP, warm-started
+    assert qp.models[0] is model
+    fresh = box(n=3)
+    _, _, cold = step(fresh, [-6.0, 0.5, -5.0])
+    again = box(n=3)
+    step(again, [-5.0, 5.0, -5.0])
+    _, _, warm = step(again, [-6.0, 0.5, -5.0])
+    assert warm[0] < cold[0]
