@@ -435,3 +435,102 @@ def test_a_realization_s_daqp_workspace_is_set_up_once_and_reused():
     step(again, [-5.0, 5.0, -5.0])
     _, _, warm = step(again, [-6.0, 0.5, -5.0])
     assert warm[0] < cold[0]
+
+
+def test_an_exact_check_keeps_one_sided_rows_usable():
+    """With ``check_tol=0`` a row bounded on one side only (``z <= 1``) keeps its open side open:
+    a held working set is still confirmed by the check (0 iterations) and accepts no point
+    beyond the bound, however slightly (DAQP then solves, to its own tolerance)."""
+    qp = ParametricQP(np.eye(1), np.eye(1), np.eye(1), np.zeros((1, 1)), [-INF], [1.0], np.zeros((1, 1)),
+                      np.eye(1), batch=1, stages=1, check_tol=0.0)
+    X, status, iterations = step(qp, [0.5])  # first call: DAQP; no bound active
+    assert iterations[0] > 0 and X[0, 0] == -0.5
+    X, status, iterations = step(qp, [50.0])  # far down the open side: the held set holds
+    assert iterations[0] == 0 and X[0, 0] == -50.0 and status[0] == SolverStatus.OPTIMAL
+    X, status, iterations = step(qp, [-1.0 - 2.0**-52])  # a hair above the bound: the check refuses it
+    assert iterations[0] > 0 and abs(X[0, 0] - 1.0) <= DAQP_DEFAULTS["primal_tol"]  # DAQP's own tolerance
+
+
+def test_the_defaults_one_channel_and_a_cache_of_256_working_sets():
+    """Without ``channels`` a block's rows are one per stage (row ``i`` moves to ``i + 1``); the
+    cache keeps 256 solution maps and drops the first one asked for at the 257th."""
+    qp = ParametricQP(np.eye(3), np.eye(3), np.eye(3), np.zeros((3, 3)), -np.ones(3), np.ones(3),
+                      np.zeros((3, 3)), np.eye(3), batch=1, stages=3)
+    np.testing.assert_array_equal(qp._shift, [1, 2, 2])
+    big = box(n=9)
+    sets = [np.array([(k // 3**i) % 3 - 1 for i in range(9)], dtype=np.int8) for k in range(257)]
+    for s in sets[:256]:
+        big.law(s)
+    assert len(big.laws) == 256 and sets[0].tobytes() in big.laws
+    big.law(sets[256])
+    assert len(big.laws) == 256 and sets[0].tobytes() not in big.laws and sets[1].tobytes() in big.laws
+
+
+def test_solve_and_law_share_the_cache_of_int8_working_sets():
+    """The working sets ``solve`` records are ``int8`` signs, the form ``law`` is asked with: after
+    a step confirmed by the check, asking ``law`` for that set finds the map already cached."""
+    qp = box(n=2)
+    step(qp, [-2.0, 0.5])
+    step(qp, [-3.0, 0.5])  # DAQP again: (+1, 0) now held
+    _, _, iterations = step(qp, [-4.0, 0.5])
+    assert iterations[0] == 0 and qp.active.dtype == np.int8
+    cached = dict(qp.laws)
+    assert qp.law(np.array([1, 0], dtype=np.int8)) is cached[np.array([1, 0], dtype=np.int8).tobytes()]
+    assert len(qp.laws) == len(cached)
+
+
+def test_a_working_set_without_a_map_does_not_stop_the_check_of_the_others():
+    """Two realizations held on different sets, the first one's rows dependent (no map): the first
+    goes to DAQP, the second is still confirmed by the check with its solution."""
+    A = np.array([[1.0, 0.0], [1.0, 0.0]])
+    qp = ParametricQP(np.eye(2), np.eye(2), A, np.zeros((2, 2)), -np.ones(2), np.ones(2), np.zeros((2, 2)),
+                      np.eye(2), batch=2, stages=2)
+    qp.active[0], qp.held[:] = (1, 1), True
+    X, status, iterations = step(qp, [-2.0, 0.5], [0.5, 0.25])
+    assert iterations[0] > 0 and iterations[1] == 0
+    np.testing.assert_allclose(X[0], [1.0, -0.5], rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(X[1], [-0.5, -0.25])
+    assert np.all(status == SolverStatus.OPTIMAL)
+
+
+def test_the_check_accepts_a_bound_or_a_multiplier_exactly_at_its_tolerance():
+    """The tolerances are inclusive: a value exactly at ``high + check_tol (1 + |high|)`` (or at the
+    lower one) and a multiplier exactly at ``-check_tol`` (``check_tol = 2**-53``, a multiplier
+    of ``-2**-53``: the scale ``1 + 2**-53`` rounds to 1) are confirmed by the check."""
+    for side in (1, -1):
+        qp = box(n=1)
+        step(qp, [0.0])
+        step(qp, [0.1])  # held: no bound active
+        edge = qp._high_tol[0] if side > 0 else qp._low_tol[0]
+        X, _, iterations = step(qp, [-edge])
+        assert iterations[0] == 0 and X[0, 0] == edge
+    qp = box(n=1, check_tol=2.0**-53)
+    step(qp, [-2.0])
+    step(qp, [-3.0])  # held: z_0 at its upper bound
+    X, _, iterations = step(qp, [-1.0 + 2.0**-53])  # multiplier -(1 + theta) = -2**-53
+    assert iterations[0] == 0 and X[0, 0] == 1.0
+
+
+def test_a_held_set_with_active_bounds_is_refused_when_a_free_variable_breaks_its_bound():
+    """With ``z_0`` at its bound (a multiplier of the right sign), a free ``z_1`` that leaves its
+    box fails the check: DAQP puts it at its bound."""
+    qp = box(n=2)
+    step(qp, [-2.0, 0.5])
+    step(qp, [-3.0, 0.5])  # held: (+1, 0)
+    X, _, iterations = step(qp, [-3.0, -2.0])
+    assert iterations[0] > 0
+    np.testing.assert_array_equal(X[0], [1.0, 1.0])
+
+
+def test_each_realization_s_multipliers_are_checked_with_its_own_scale():
+    """Two realizations held on the same set (both bounds active): the first has a multiplier of
+    the wrong sign, 5e-9, and its largest multiplier is 0.5 (tolerance 1.5e-10): refused, DAQP;
+    the second, whose multipliers (2, 99) are right, is confirmed by the check. A scale taken over
+    the group (1 + 99) would have accepted the first."""
+    qp = box(batch=2, n=2)
+    step(qp, [-2.0, -2.0], [-2.0, -2.0])
+    step(qp, [-3.0, -3.0], [-3.0, -3.0])  # both held: (+1, +1)
+    X, _, iterations = step(qp, [-1.0 + 5e-9, -1.5], [-3.0, -100.0])
+    assert iterations[0] > 0 and iterations[1] == 0
+    np.testing.assert_array_equal(X[0], [1.0 - 5e-9, 1.0])
+    np.testing.assert_array_equal(X[1], [1.0, 1.0])

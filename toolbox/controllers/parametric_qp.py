@@ -119,9 +119,9 @@ class ParametricQP:
         self.Hinv = 0.5 * (self.Hinv + self.Hinv.T)
         self.settings = dict(DAQP_DEFAULTS) | dict(settings or {})
         self.check_tol, self.cache_size = float(check_tol), int(cache_size)
-        with np.errstate(invalid="ignore"):  # an infinite bound stays infinite
-            self._high_tol = self.high + self.check_tol * (1.0 + np.abs(self.high))
-            self._low_tol = self.low - self.check_tol * (1.0 + np.abs(self.low))
+        # an infinite bound stays infinite (scaled as 0: no 0 * inf = NaN when check_tol is 0)
+        self._high_tol = self.high + self.check_tol * (1.0 + np.abs(np.where(np.isfinite(self.high), self.high, 0.0)))
+        self._low_tol = self.low - self.check_tol * (1.0 + np.abs(np.where(np.isfinite(self.low), self.low, 0.0)))
         rows = stages * channels
         within = np.arange(rows)
         stage = np.minimum(within + channels, (stages - 1) * channels + within % channels)
