@@ -710,7 +710,8 @@ TARGETS: dict[str, dict] = {
     ),
     "sweep_figures": dict(  # figures of parameter sweeps
         path="toolbox/studies/sweep_figures.py",
-        tests=["tests/studies/test_sweep_plots.py", "tests/studies/test_grid_units.py"],
+        tests=["tests/studies/test_sweep_plots.py", "tests/studies/test_grid_units.py",
+               "tests/studies/test_sweep_figures_units.py"],
     ),
     # --- added with several channels (MUTATION.md, *The channel modules*) --------------------------------------
     "channels": dict(  # per-channel parameters
