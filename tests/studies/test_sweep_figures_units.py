@@ -113,3 +113,26 @@ def test_the_colour_bar_belongs_to_every_panel():
     assert panels[0].images[0].get_clim() == (0.0, 7.0)
     np.testing.assert_array_equal(bar.get_ylim(), [0.0, 7.0])
 
+
+
+def test_the_heat_map_is_viridis_whatever_the_user_s_default_colour_map():
+    """The cell text colours are chosen for viridis (dark text on its bright end), so the map is
+    viridis even where matplotlib's default colour map is another."""
+    import matplotlib
+
+    with matplotlib.rc_context({"image.cmap": "gray"}):
+        fig = plot_heatmap(_grid_summary(), ("a", "b"), "mae")
+    assert {ax.images[0].get_cmap().name for ax in _panels(fig)} == {"viridis"}
+
+
+def test_a_flat_heat_map_draws_its_light_labels_without_a_warning():
+    """Every mean equal (no range): no cell is "bright" and no 0/0 is computed for it (no
+    RuntimeWarning, so a run with warnings as errors draws it too)."""
+    import warnings
+
+    summary = _grid_summary()
+    summary["mae_mean"] = 2.0
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        fig = plot_heatmap(summary, ("a", "b"), "mae")
+    assert [t.get_color() for ax in _panels(fig) for t in ax.texts] == ["w"] * 8
