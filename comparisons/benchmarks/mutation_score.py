@@ -426,7 +426,8 @@ TARGETS: dict[str, dict] = {
         path="toolbox/controllers/deepc/qp.py",
         # DeePC's unit tests, the dense path's fast tests and the cvxpy problem's own tests (a survivor costs the
         # tests that reach it: every law built in test_deepc.py reaches dense_applies)
-        tests=[DEEPC_UNITS, "tests/controllers/deepc/test_deepc_dense.py"] + [
+        tests=[DEEPC_UNITS, "tests/controllers/deepc/test_deepc_qp_units.py",
+               "tests/controllers/deepc/test_deepc_dense.py"] + [
             f"tests/controllers/deepc/test_deepc.py::{name}"
             for name in (
                 "test_records_follow_the_optimizer_conventions",
