@@ -9,6 +9,7 @@ KKT system, a cvxpy problem of a few variables).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 
@@ -1147,3 +1148,72 @@ def test_the_plan_is_followed_while_the_solves_fail_then_u_is_held():
     sig = run.signals()
     assert set(sig) >= {"solver_status", "fallback", "deepc_slack", "deepc_consistency", "deepc_polished"}
     assert sig["deepc_slack"] is run.slack and sig["deepc_polished"] is run.polished
+
+
+def test_the_law_pickles_as_its_fields_and_redoes_the_offline_work():
+    """The pickled state is the law's fields alone (the Hankel matrix, the reduction, the excitation
+    check, the path and the per-channel tuning are not plain data); unpickling redoes them: the
+    same fields, matrices and path."""
+    import pickle
+
+    law = _law(order=1, u_min=-0.3, u_max=0.5, lambda_y=1.0, noise_std=0.01)
+    fields = {f.name for f in dataclasses.fields(law)}
+    assert set(law.__getstate__()) == fields
+    back = pickle.loads(pickle.dumps(law))
+    assert [getattr(back, f) for f in sorted(fields - {"data"})] == [getattr(law, f) for f in sorted(fields - {"data"})]
+    assert back.qp_path == law.qp_path and back.excitation == law.excitation
+    assert back.channels == law.channels and back._tuning == law._tuning
+    assert np.array_equal(back.hankel.H, law.hankel.H) and np.array_equal(back.reduced.A_x, law.reduced.A_x)
+
+
+def test_a_run_s_records_before_its_first_step():
+    """Steps not yet taken have no slack and no consistency (NaN), polish 0 (int8), no plan (NaN,
+    ``(B, N nu)``) of age -1, and ``theta`` of ``(B, n_theta)``; the records span ``steps + 1``
+    rows."""
+    law = _law(u_min=-0.3, u_max=0.5)
+    run = law.start(3, 5)
+    sig = run.signals()
+    for name in ("deepc_slack", "deepc_consistency"):
+        assert sig[name].shape == (6, 3) and np.all(np.isnan(sig[name])), name
+    assert sig["deepc_polished"].dtype == np.int8 and sig["deepc_polished"].shape == (6, 3)
+    assert not sig["deepc_polished"].any()
+    assert run.plan.shape == (3, law.N) and np.all(np.isnan(run.plan))
+    np.testing.assert_array_equal(run.age, [-1, -1, -1])
+    assert run.theta.shape == (3, law.reduced.n_theta)
+    assert run.bounds == (-0.3, 0.5, INF) and all(b.dtype == float for b in run.bounds)
+
+
+@pytest.mark.parametrize("kw, message", [
+    (dict(q=(1.0,)), "invalid q=(1.0,): expected a real number or a sequence of 2 (one per output channel), shape "
+                     "(2,); got shape (1,)"),
+    (dict(w=(0.1, 0.2)), "invalid w=(0.1, 0.2): expected a real number or a sequence of 1 (one per input), shape "
+                         "(1,); got shape (2,)"),
+    (dict(u_min=(-1.0, -1.0)), "invalid u_min=(-1.0, -1.0): expected a real number or a sequence of 1 (one per "
+                               "input), shape (1,); got shape (2,)"),
+    (dict(u_max=(1.0, 1.0)), "invalid u_max=(1.0, 1.0): expected a real number or a sequence of 1 (one per input), "
+                             "shape (1,); got shape (2,)"),
+    (dict(du_max=(1.0, 1.0)), "invalid du_max=(1.0, 1.0): expected a real number or a sequence of 1 (one per "
+                              "input), shape (1,); got shape (2,)"),
+])
+def test_per_channel_weights_and_bounds_are_counted_against_the_data_s_outputs_or_inputs(kw, message):
+    """On data of two outputs and one input, ``q`` is one per output channel and ``w``, ``u_min``,
+    ``u_max``, ``du_max`` one per input: another length is refused naming the count and the kind."""
+    rng = np.random.default_rng(2)
+    data = RecordedData(u=rng.uniform(-1.0, 1.0, 40), y=rng.uniform(-1.0, 1.0, (40, 2)))
+    assert str(_error(_law, data=data, T_ini=1, N=2, **kw)) == message
+
+
+def test_the_per_channel_tuning_keeps_numbers_and_makes_sequences_arrays():
+    """A number stays the number, a sequence becomes a float array of the channels' length; the
+    run's bounds are those values as float arrays."""
+    rng = np.random.default_rng(2)
+    data = RecordedData(u=rng.uniform(-1.0, 1.0, 40), y=rng.uniform(-1.0, 1.0, (40, 2)))
+    law = _law(data=data, T_ini=1, N=2, q=(1.0, 2.0), w=(0.5,), u_max=1.0, du_max=(0.25,))
+    tuning = law._tuning
+    assert set(tuning) == {"q", "w", "u_min", "u_max", "du_max"}
+    for name, want in (("q", [1.0, 2.0]), ("w", [0.5]), ("du_max", [0.25])):
+        assert isinstance(tuning[name], np.ndarray) and tuning[name].dtype == float, name
+        np.testing.assert_array_equal(tuning[name], want)
+    assert tuning["u_min"] == -INF and tuning["u_max"] == 1.0 and type(tuning["u_max"]) is float
+    run = law.start(1, 3, ny=2, nu=1)
+    assert [b.tolist() for b in run.bounds] == [-INF, 1.0, [0.25]]
