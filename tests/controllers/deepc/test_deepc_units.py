@@ -1217,3 +1217,117 @@ def test_the_per_channel_tuning_keeps_numbers_and_makes_sequences_arrays():
     assert tuning["u_min"] == -INF and tuning["u_max"] == 1.0 and type(tuning["u_max"]) is float
     run = law.start(1, 3, ny=2, nu=1)
     assert [b.tolist() for b in run.bounds] == [-INF, 1.0, [0.25]]
+
+
+class _StubProblem:
+    """A cvxpy-path problem that returns a given solution and keeps the ``theta`` it was asked for."""
+
+    def __init__(self, solution):
+        self.solution, self.asked = solution, []
+
+    def solve(self, theta):
+        self.asked.append(np.array(theta))
+        return self.solution
+
+
+def test_a_cvxpy_step_records_the_batch_s_solution():
+    """One problem for the batch: each realization's status is cvxpy's mapped, its iterations the
+    solve's, its time the batch's wall time shared by ``B``, its slack the norm of its ``sigma``,
+    its polish flag the solution's; it applies ``u_0`` of its plan and keeps the plan."""
+    from toolbox.controllers.deepc.qp import BatchSolution
+
+    law = _law(qp="cvxpy", u_min=-0.3, u_max=0.5, du_max=0.2, lambda_y=1.0, noise_std=0.01)
+    t = 6
+    y_hat, u, y_star = _histories(t)
+    run = law.start(2, t + 1)
+    N, ns = law.N, law.reduced.n_sigma
+    plans = u[t - 1][:, None] + np.array([[0.05, 0.1, 0.15], [-0.05, -0.1, -0.15]])
+    sigma = np.zeros((2, ns))
+    sigma[0, :2] = (3.0, 4.0)
+    stub = _StubProblem(BatchSolution(plans, np.zeros((2, N)), sigma, "optimal", 7, 0.5, np.array([True, False])))
+    run.problems = [stub]
+    out = run.step(t, y_hat, None, u, y_star)
+    np.testing.assert_array_equal(out, plans[:, 0])
+    np.testing.assert_array_equal(run.plan, plans)
+    np.testing.assert_array_equal(stub.asked[0], _window_theta(law, t, y_hat, u, y_star))
+    np.testing.assert_array_equal(run.records.status[t], [SolverStatus.OPTIMAL] * 2)
+    np.testing.assert_array_equal(run.records.iterations[t], [7, 7])
+    np.testing.assert_array_equal(run.records.solve_time[t], [0.25, 0.25])
+    np.testing.assert_array_equal(run.slack[t], [5.0, 0.0])
+    np.testing.assert_array_equal(run.polished[t], [1, 0])
+    np.testing.assert_array_equal(run.age, [0, 0])
+
+
+def test_steps_one_problem_per_realization_record_each_solution():
+    """With ``batched=False`` realization ``b`` is its own problem: its time is its own solve's wall
+    time, cvxpy's status is mapped (``optimal_inaccurate`` is solved; a status the toolbox does not
+    know is OTHER and not solved: the realization holds ``u(t-1)``); a realization whose window is
+    not finite asks no problem and is SKIPPED."""
+    from toolbox.controllers.deepc.qp import BatchSolution
+    from toolbox.controllers.solvers import Fallback
+
+    law = _law(qp="cvxpy", batched=False, u_min=-0.3, u_max=0.5, du_max=0.2)
+    t = 6
+    y_hat, u, y_star = _histories(t, B=3)
+    y_hat[t, 2] = np.nan
+    N = law.N
+    run = law.start(3, t + 1)
+    plan = u[t - 1, 0] + np.array([[0.05, 0.1, 0.15]])
+    empty = np.zeros((1, 0))
+    stubs = [_StubProblem(BatchSolution(plan, np.zeros((1, N)), empty, "optimal_inaccurate", 3, 0.5, None)),
+             _StubProblem(BatchSolution(plan, np.zeros((1, N)), empty, "no such status", 4, 0.25, None)),
+             _StubProblem(None)]
+    run.problems = stubs
+    out = run.step(t, y_hat, None, u, y_star)
+    assert len(stubs[0].asked) == len(stubs[1].asked) == 1 and not stubs[2].asked
+    np.testing.assert_array_equal(stubs[1].asked[0], _window_theta(law, t, y_hat[:, :2], u[:, :2], y_star)[1:])
+    np.testing.assert_array_equal(run.records.status[t], [SolverStatus.INACCURATE, SolverStatus.OTHER,
+                                                          SolverStatus.SKIPPED])
+    np.testing.assert_array_equal(run.records.iterations[t], [3, 4, -1])
+    np.testing.assert_array_equal(run.records.solve_time[t, :2], [0.5, 0.25])
+    assert np.isnan(run.records.solve_time[t, 2])
+    np.testing.assert_array_equal(run.slack[t, :2], [0.0, 0.0])
+    np.testing.assert_array_equal(out, [plan[0, 0], u[t - 1, 1], u[t - 1, 2]])
+    np.testing.assert_array_equal(run.records.fallback[t], [Fallback.NONE, Fallback.HOLD, Fallback.HOLD])
+    np.testing.assert_array_equal(run.age, [0, -1, -1])
+
+
+@pytest.mark.parametrize("kw, message", [
+    (dict(T_ini=0), "invalid T_ini=0: expected an integer >= 1"),
+    (dict(N=0), "invalid N=0: expected an integer >= 1"),
+    (dict(q=0.0), "invalid q=0.0: expected > 0"),
+    (dict(q=(1.0, 0.0)), "invalid q[1]=0.0: expected > 0"),
+    (dict(w=-0.1), "invalid w=-0.1: expected >= 0"),
+    (dict(lambda_g=-1.0), "invalid lambda_g=-1.0: expected >= 0"),
+    (dict(lambda_y=-1e-3), "invalid lambda_y=-0.001: expected >= 0"),
+    (dict(regularizer="l2"), "invalid regularizer='l2': expected one of 'norm', 'projection'"),
+    (dict(slack_norm="l3"), "invalid slack_norm='l3': expected one of 'l2', 'l1'"),
+    (dict(rank=0), "invalid rank=0: expected an integer >= 1"),
+    (dict(rank_tol=0.0), "invalid rank_tol=0.0: expected > 0"),
+    (dict(row_tol=0.0), "invalid row_tol=0.0: expected > 0"),
+    (dict(u_min=0.5, u_max=0.5), "invalid u_min=0.5: expected < u_max = 0.5"),
+    (dict(u_min=math.nan), "invalid u_min=nan: expected a finite real number"),
+    (dict(du_max=0.0), "invalid du_max=0.0: expected > 0"),
+    (dict(qp="fast"), "invalid qp='fast': expected one of 'auto', 'dense', 'cvxpy'"),
+    (dict(solver="ECOS"), "invalid solver='ECOS': expected one of 'CLARABEL', 'OSQP'"),
+    (dict(order=0), "invalid order=0: expected an integer >= 1"),
+    (dict(solver_options=[("a", 1)]), "invalid solver_options=[('a', 1)]: expected a mapping from option names to "
+                                      "values"),
+])
+def test_each_field_s_range_is_checked_at_its_edge(kw, message):
+    """Each field refused just outside its documented range (windows >= 1, ``q > 0``, the weights
+    >= 0, the thresholds > 0, ``u_min < u_max``, ``du_max > 0``, the choices), with its whole message."""
+    assert str(_error(_law, **kw)) == message
+
+
+def test_each_field_is_accepted_at_its_edge():
+    """The smallest windows, ``w = 0`` and zero weights, ``rank = order = 1``, an infinite bound, a
+    polish with an unused l1 slack, and solver options each solver accepts (checked against that
+    solver's defaults) are accepted; the options are stored as given."""
+    law = _law(T_ini=1, N=1, w=0.0, qp="cvxpy", lambda_g=0.0, lambda_y=0.0, rank=1, order=1, u_max=INF)
+    assert (law.T_ini, law.N, law.w, law.rank, law.order) == (1, 1, 0.0, 1, 1)
+    assert _law(polish=True, slack_norm="l1", lambda_y=0.0).polish is True
+    osqp = _law(solver="OSQP", solver_options={"max_iter": 100, "eps_abs": 1e-7}, qp="cvxpy")
+    assert osqp.solver_options == {"max_iter": 100, "eps_abs": 1e-7}
+    clarabel = _law(solver_options={"max_iter": 60, "tol_feas": 1e-9}, qp="cvxpy")
+    assert clarabel.solver_options == {"max_iter": 60, "tol_feas": 1e-9}
