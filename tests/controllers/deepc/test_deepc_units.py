@@ -1331,3 +1331,73 @@ def test_each_field_is_accepted_at_its_edge():
     assert osqp.solver_options == {"max_iter": 100, "eps_abs": 1e-7}
     clarabel = _law(solver_options={"max_iter": 60, "tol_feas": 1e-9}, qp="cvxpy")
     assert clarabel.solver_options == {"max_iter": 60, "tol_feas": 1e-9}
+
+
+def test_the_fallback_of_two_inputs_step_by_step():
+    """Directly on the applying step, two inputs, ``N = 3``, ``|Δu| <= 0.2``: a solved plan inside the
+    bounds is applied as it is (NONE); one input past ``u(t-1) + du_max`` is clipped and the
+    realization PROJECTED; an unsolved realization without a plan HOLDs ``u(t-1)``. A failed step
+    after a plan applies its next stages (PLAN, ages 1 and 2) clipped into the bounds, then HOLDs
+    and forgets the plan (age -1) at age N."""
+    from toolbox.controllers.solvers import Fallback
+
+    law = _law(data=Experiment(plant=_TwoByTwo(), length=60, seed=1), T_ini=1, N=3, u_min=-0.3, u_max=0.5,
+               du_max=0.2)
+    run = law.start(3, 10, ny=2, nu=2)
+    plans = np.zeros((3, 3, 2))
+    plans[0] = [[0.1, 0.1], [0.25, 0.2], [0.3, 0.5]]
+    plans[1] = [[0.1, 0.45], [0.0, 0.0], [0.0, 0.0]]
+    u_prev = np.zeros((3, 2))
+    finite = np.ones(3, dtype=bool)
+    out = run._apply(1, plans, np.array([True, True, False]), finite, u_prev)
+    np.testing.assert_array_equal(out, [[0.1, 0.1], [0.1, 0.2], [0.0, 0.0]])
+    np.testing.assert_array_equal(run.records.fallback[1], [Fallback.NONE, Fallback.PROJECTED, Fallback.HOLD])
+    np.testing.assert_array_equal(run.age, [0, 0, -1])
+    np.testing.assert_array_equal(run.plan[0], plans[0].ravel())
+    failed = np.zeros(3, dtype=bool)
+    u_prev = out
+    seen = []
+    for t in (2, 3, 4):
+        out = run._apply(t, np.full((3, 3, 2), np.nan), failed, finite, u_prev)
+        seen.append((out[0].tolist(), Fallback(run.records.fallback[t, 0]), int(run.age[0])))
+        u_prev = out
+    # stage 1 (0.25, 0.2) within 0.2 of (0.1, 0.1): (0.25, 0.2); stage 2 (0.3, 0.5) clipped to (0.3, 0.4); then held
+    assert seen == [([0.25, 0.2], Fallback.PLAN, 1), ([0.3, 0.4], Fallback.PLAN, 2), ([0.3, 0.4], Fallback.HOLD, -1)]
+    np.testing.assert_array_equal(run.records.fallback[2:5, 2], [Fallback.HOLD] * 3)
+
+
+def test_a_diverged_realization_in_one_cvxpy_problem_for_the_batch_is_held():
+    """The cvxpy problem for the batch solves every row (a diverged realization's ``theta`` is set to
+    0, so the others are not poisoned): the plan it gets there is not applied; it is SKIPPED and
+    holds ``u(t-1)``, the others apply their own plans."""
+    from toolbox.controllers.solvers import Fallback
+
+    law = _law(qp="cvxpy", u_min=-0.3, u_max=0.5, du_max=0.2)
+    t = 6
+    y_hat, u, y_star = _histories(t)
+    y_hat[t, 1] = np.nan
+    run = law.start(2, t + 1)
+    out = run.step(t, y_hat, None, u, y_star)
+    alone = law.start(1, t + 1).step(t, y_hat[:, :1], None, u[:, :1], y_star)
+    assert out[0] == pytest.approx(alone[0], abs=1e-7) and out[1] == u[t - 1, 1]
+    np.testing.assert_array_equal(run.records.status[t], [SolverStatus.OPTIMAL, SolverStatus.SKIPPED])
+    np.testing.assert_array_equal(run.records.fallback[t], [Fallback.NONE, Fallback.HOLD])
+    np.testing.assert_array_equal(run.age, [0, -1])
+    assert np.all(np.isnan(run.plan[1]))
+
+
+def test_an_incremental_step_keeps_the_plan_of_inputs_not_of_increments():
+    """In the incremental form the problem plans increments; the run keeps (for its fallback) and
+    applies inputs: ``u(t-1)`` plus their running sums over the horizon."""
+    from toolbox.controllers.deepc.qp import BatchSolution
+
+    law = _law(qp="cvxpy", incremental=True)
+    t = 6
+    y_hat, u, y_star = _histories(t)
+    run = law.start(2, t + 1)
+    steps = np.array([[0.1, 0.2, 0.3], [-0.1, 0.05, 0.0]])
+    run.problems = [_StubProblem(BatchSolution(steps, np.zeros((2, 3)), np.zeros((2, 0)), "optimal", 1, 0.1, None))]
+    out = run.step(t, y_hat, None, u, y_star)
+    want = u[t - 1][:, None] + np.cumsum(steps, axis=1)
+    np.testing.assert_allclose(run.plan, want, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(out, want[:, 0], rtol=0, atol=1e-15)
