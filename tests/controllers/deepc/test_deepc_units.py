@@ -1179,7 +1179,7 @@ def test_a_run_s_records_before_its_first_step():
     assert not sig["deepc_polished"].any()
     assert run.plan.shape == (3, law.N) and np.all(np.isnan(run.plan))
     np.testing.assert_array_equal(run.age, [-1, -1, -1])
-    assert run.theta.shape == (3, law.reduced.n_theta)
+    assert run.theta.shape == (3, law.reduced.n_theta) and run.records.status.shape == (6, 3)
     assert run.bounds == (-0.3, 0.5, INF) and all(b.dtype == float for b in run.bounds)
 
 
@@ -1401,3 +1401,41 @@ def test_an_incremental_step_keeps_the_plan_of_inputs_not_of_increments():
     want = u[t - 1][:, None] + np.cumsum(steps, axis=1)
     np.testing.assert_allclose(run.plan, want, rtol=0, atol=1e-15)
     np.testing.assert_allclose(out, want[:, 0], rtol=0, atol=1e-15)
+
+
+def test_the_reduction_s_memory_refusal_has_its_whole_message(monkeypatch):
+    """A data matrix whose reduction would not fit is refused naming the data's samples, the
+    reduction's columns and bytes (``8 cols (cols + 3 rows)``) and what to lower."""
+    from toolbox.validation import format_bytes
+
+    nbytes = 8.0 * 36 * (36 + 3 * 10)  # 40 samples, L = 5: 36 columns of 10 rows
+    monkeypatch.setattr(toolbox.validation, "machine_memory", lambda: nbytes - 1)
+    assert str(_error(_law)) == (
+        f"invalid data='40 samples': expected a size that fits in memory: the reduction of a data matrix with 36 "
+        f"columns (its SVD) would take at least {format_bytes(nbytes)}, more than this machine's "
+        f"{format_bytes(nbytes - 1)}; lower the data's length")
+
+
+def test_the_incremental_law_differences_each_channel_over_time():
+    """With two channels the incremental form's data are ``u(k+1) - u(k)`` and ``y(k+2) - y(k+1)``
+    per channel (differences along time, not across the channels)."""
+    law = _law(data=Experiment(plant=_TwoByTwo(), length=60, seed=1), T_ini=1, N=2, incremental=True)
+    u_d, y_d = law.data.samples()
+    want = HankelData.from_data(u_d[1:] - u_d[:-1], y_d[1:] - y_d[:-1], 1, 2)
+    np.testing.assert_array_equal(law.hankel.H, want.H)
+    assert law.channels == (2, 2)
+
+
+def test_the_problem_a_law_makes_carries_its_settings():
+    """``problem(B)`` on the cvxpy path: B realizations, the law's solver and its options over the
+    solver's defaults, the polish when asked; on the dense path a dense problem of B realizations."""
+    from toolbox.controllers.deepc.qp import CLARABEL_DEFAULTS, OSQP_DEFAULTS
+
+    law = _law(qp="cvxpy", solver_options={"max_iter": 50}, polish=True, u_max=0.5)
+    problem = law.problem(3)
+    assert isinstance(problem, BatchedDeePC) and problem.batch == 3 and problem.solver == "CLARABEL"
+    assert problem.options == CLARABEL_DEFAULTS | {"max_iter": 50} and problem.dense is not None
+    osqp = _law(qp="cvxpy", solver="OSQP").problem(1)
+    assert osqp.solver == "OSQP" and osqp.options == OSQP_DEFAULTS and osqp.dense is None
+    dense = _law(u_max=0.5).problem(2)
+    assert isinstance(dense, DenseDeePC) and dense.batch == 2 and dense.qp.high.tolist() == [0.5] * 3
