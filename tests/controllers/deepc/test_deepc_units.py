@@ -959,6 +959,8 @@ LAW_CASES = {
     "dense-batched-false": dict(batched=False, u_min=-0.3, u_max=0.5),  # batched is the cvxpy path's alone
     "slack": dict(noise_std=0.02, lambda_y=20.0, lambda_g=0.5, u_max=0.5),
     "slack-l1": dict(noise_std=0.02, lambda_y=20.0, lambda_g=0.5, slack_norm="l1", solver_options=TIGHT),
+    "cvxpy-incremental": dict(qp="cvxpy", incremental=True, solver_options=TIGHT, u_min=-0.3, u_max=0.5, du_max=0.2),
+    "cvxpy-slack": dict(qp="cvxpy", noise_std=0.02, lambda_y=20.0, lambda_g=0.5, solver_options=TIGHT, u_max=0.5),
 }
 
 
