@@ -1441,3 +1441,15 @@ def test_the_problem_a_law_makes_carries_its_settings():
     assert osqp.solver == "OSQP" and osqp.options == OSQP_DEFAULTS and osqp.dense is None
     dense = _law(u_max=0.5).problem(2)
     assert isinstance(dense, DenseDeePC) and dense.batch == 2 and dense.qp.high.tolist() == [0.5] * 3
+
+
+def test_the_law_s_regularizer_and_slack_reach_the_reduction():
+    """``regularizer="projection"`` gives the reduction's projection rows (not the norm's), and a
+    slack weight gives it a slack block; on noisy data, where both regularizers have rows."""
+    law = _law(noise_std=0.02, regularizer="projection", lambda_g=1.0, lambda_y=2.0)
+    want = reduce_formulation(law.hankel, regularizer="projection", slack=True)
+    norm = reduce_formulation(law.hankel, regularizer="norm", slack=True)
+    assert law.reduced.n_sigma == want.n_sigma == law.T_ini
+    np.testing.assert_array_equal(law.reduced.R_x, want.R_x)
+    assert law.reduced.R_x.shape != norm.R_x.shape or not np.allclose(law.reduced.R_x, norm.R_x)
+    assert _law(noise_std=0.02).reduced.n_sigma == 0
