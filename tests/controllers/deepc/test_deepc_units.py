@@ -1453,3 +1453,16 @@ def test_the_law_s_regularizer_and_slack_reach_the_reduction():
     np.testing.assert_array_equal(law.reduced.R_x, want.R_x)
     assert law.reduced.R_x.shape != norm.R_x.shape or not np.allclose(law.reduced.R_x, norm.R_x)
     assert _law(noise_std=0.02).reduced.n_sigma == 0
+
+
+def test_the_path_is_chosen_on_the_hessian_of_the_law_s_own_form():
+    """The incremental form's reduced Hessian is not the absolute form's (with a regularizer they are
+    not congruent): on noisy data with ``w = 0`` and ``lambda_g = 1e-11`` the incremental one's
+    smallest eigenvalue is below ``1e-10`` times its largest (about 4e-11) where the absolute one's
+    of the same reduced problem is above it (about 2e-10), so the incremental law takes the cvxpy
+    path."""
+    law = _law(incremental=True, noise_std=0.02, w=0.0, lambda_g=1e-11)
+    kw = dict(q=1.0, w=0.0, lambda_g=1e-11, lambda_y=0.0, slack_norm="l2")
+    assert dense_applies(law.reduced, incremental=False, **kw) is None
+    assert dense_applies(law.reduced, incremental=True, **kw) is not None
+    assert law.qp_path == "cvxpy"
