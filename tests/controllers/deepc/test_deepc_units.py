@@ -1295,6 +1295,8 @@ def test_steps_one_problem_per_realization_record_each_solution():
 
 
 @pytest.mark.parametrize("kw, message", [
+    (dict(data="recorded.csv"), "invalid data='recorded.csv': expected an Experiment or RecordedData "
+                                "(Experiment.from_scenario builds an experiment on a scenario's plant)"),
     (dict(T_ini=0), "invalid T_ini=0: expected an integer >= 1"),
     (dict(N=0), "invalid N=0: expected an integer >= 1"),
     (dict(q=0.0), "invalid q=0.0: expected > 0"),
