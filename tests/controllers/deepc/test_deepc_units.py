@@ -9,6 +9,7 @@ KKT system, a cvxpy problem of a few variables).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 
@@ -958,6 +959,8 @@ LAW_CASES = {
     "dense-batched-false": dict(batched=False, u_min=-0.3, u_max=0.5),  # batched is the cvxpy path's alone
     "slack": dict(noise_std=0.02, lambda_y=20.0, lambda_g=0.5, u_max=0.5),
     "slack-l1": dict(noise_std=0.02, lambda_y=20.0, lambda_g=0.5, slack_norm="l1", solver_options=TIGHT),
+    "cvxpy-incremental": dict(qp="cvxpy", incremental=True, solver_options=TIGHT, u_min=-0.3, u_max=0.5, du_max=0.2),
+    "cvxpy-slack": dict(qp="cvxpy", noise_std=0.02, lambda_y=20.0, lambda_g=0.5, solver_options=TIGHT, u_max=0.5),
 }
 
 
@@ -1147,3 +1150,321 @@ def test_the_plan_is_followed_while_the_solves_fail_then_u_is_held():
     sig = run.signals()
     assert set(sig) >= {"solver_status", "fallback", "deepc_slack", "deepc_consistency", "deepc_polished"}
     assert sig["deepc_slack"] is run.slack and sig["deepc_polished"] is run.polished
+
+
+def test_the_law_pickles_as_its_fields_and_redoes_the_offline_work():
+    """The pickled state is the law's fields alone (the Hankel matrix, the reduction, the excitation
+    check, the path and the per-channel tuning are not plain data); unpickling redoes them: the
+    same fields, matrices and path."""
+    import pickle
+
+    law = _law(order=1, u_min=-0.3, u_max=0.5, lambda_y=1.0, noise_std=0.01)
+    fields = {f.name for f in dataclasses.fields(law)}
+    assert set(law.__getstate__()) == fields
+    back = pickle.loads(pickle.dumps(law))
+    assert [getattr(back, f) for f in sorted(fields - {"data"})] == [getattr(law, f) for f in sorted(fields - {"data"})]
+    assert back.qp_path == law.qp_path and back.excitation == law.excitation
+    assert back.channels == law.channels and back._tuning == law._tuning
+    assert np.array_equal(back.hankel.H, law.hankel.H) and np.array_equal(back.reduced.A_x, law.reduced.A_x)
+
+
+def test_a_run_s_records_before_its_first_step():
+    """Steps not yet taken have no slack and no consistency (NaN), polish 0 (int8), no plan (NaN,
+    ``(B, N nu)``) of age -1, and ``theta`` of ``(B, n_theta)``; the records span ``steps + 1``
+    rows."""
+    law = _law(u_min=-0.3, u_max=0.5)
+    run = law.start(3, 5)
+    sig = run.signals()
+    for name in ("deepc_slack", "deepc_consistency"):
+        assert sig[name].shape == (6, 3) and np.all(np.isnan(sig[name])), name
+    assert sig["deepc_polished"].dtype == np.int8 and sig["deepc_polished"].shape == (6, 3)
+    assert not sig["deepc_polished"].any()
+    assert run.plan.shape == (3, law.N) and np.all(np.isnan(run.plan))
+    np.testing.assert_array_equal(run.age, [-1, -1, -1])
+    assert run.theta.shape == (3, law.reduced.n_theta) and run.records.status.shape == (6, 3)
+    assert run.bounds == (-0.3, 0.5, INF) and all(b.dtype == float for b in run.bounds)
+
+
+@pytest.mark.parametrize("kw, message", [
+    (dict(q=(1.0,)), "invalid q=(1.0,): expected a real number or a sequence of 2 (one per output channel), shape "
+                     "(2,); got shape (1,)"),
+    (dict(w=(0.1, 0.2)), "invalid w=(0.1, 0.2): expected a real number or a sequence of 1 (one per input), shape "
+                         "(1,); got shape (2,)"),
+    (dict(u_min=(-1.0, -1.0)), "invalid u_min=(-1.0, -1.0): expected a real number or a sequence of 1 (one per "
+                               "input), shape (1,); got shape (2,)"),
+    (dict(u_max=(1.0, 1.0)), "invalid u_max=(1.0, 1.0): expected a real number or a sequence of 1 (one per input), "
+                             "shape (1,); got shape (2,)"),
+    (dict(du_max=(1.0, 1.0)), "invalid du_max=(1.0, 1.0): expected a real number or a sequence of 1 (one per "
+                              "input), shape (1,); got shape (2,)"),
+])
+def test_per_channel_weights_and_bounds_are_counted_against_the_data_s_outputs_or_inputs(kw, message):
+    """On data of two outputs and one input, ``q`` is one per output channel and ``w``, ``u_min``,
+    ``u_max``, ``du_max`` one per input: another length is refused naming the count and the kind."""
+    rng = np.random.default_rng(2)
+    data = RecordedData(u=rng.uniform(-1.0, 1.0, 40), y=rng.uniform(-1.0, 1.0, (40, 2)))
+    assert str(_error(_law, data=data, T_ini=1, N=2, **kw)) == message
+
+
+def test_the_per_channel_tuning_keeps_numbers_and_makes_sequences_arrays():
+    """A number stays the number, a sequence becomes a float array of the channels' length; the
+    run's bounds are those values as float arrays."""
+    rng = np.random.default_rng(2)
+    data = RecordedData(u=rng.uniform(-1.0, 1.0, 40), y=rng.uniform(-1.0, 1.0, (40, 2)))
+    law = _law(data=data, T_ini=1, N=2, q=(1.0, 2.0), w=(0.5,), u_max=1.0, du_max=(0.25,))
+    tuning = law._tuning
+    assert set(tuning) == {"q", "w", "u_min", "u_max", "du_max"}
+    for name, want in (("q", [1.0, 2.0]), ("w", [0.5]), ("du_max", [0.25])):
+        assert isinstance(tuning[name], np.ndarray) and tuning[name].dtype == float, name
+        np.testing.assert_array_equal(tuning[name], want)
+    assert tuning["u_min"] == -INF and tuning["u_max"] == 1.0 and type(tuning["u_max"]) is float
+    run = law.start(1, 3, ny=2, nu=1)
+    assert [b.tolist() for b in run.bounds] == [-INF, 1.0, [0.25]]
+
+
+class _StubProblem:
+    """A cvxpy-path problem that returns a given solution and keeps the ``theta`` it was asked for."""
+
+    def __init__(self, solution):
+        self.solution, self.asked = solution, []
+
+    def solve(self, theta):
+        self.asked.append(np.array(theta))
+        return self.solution
+
+
+def test_a_cvxpy_step_records_the_batch_s_solution():
+    """One problem for the batch: each realization's status is cvxpy's mapped, its iterations the
+    solve's, its time the batch's wall time shared by ``B``, its slack the norm of its ``sigma``,
+    its polish flag the solution's; it applies ``u_0`` of its plan and keeps the plan."""
+    from toolbox.controllers.deepc.qp import BatchSolution
+
+    law = _law(qp="cvxpy", u_min=-0.3, u_max=0.5, du_max=0.2, lambda_y=1.0, noise_std=0.01)
+    t = 6
+    y_hat, u, y_star = _histories(t)
+    run = law.start(2, t + 1)
+    N, ns = law.N, law.reduced.n_sigma
+    plans = u[t - 1][:, None] + np.array([[0.05, 0.1, 0.15], [-0.05, -0.1, -0.15]])
+    sigma = np.zeros((2, ns))
+    sigma[0, :2] = (3.0, 4.0)
+    stub = _StubProblem(BatchSolution(plans, np.zeros((2, N)), sigma, "optimal", 7, 0.5, np.array([True, False])))
+    run.problems = [stub]
+    out = run.step(t, y_hat, None, u, y_star)
+    np.testing.assert_array_equal(out, plans[:, 0])
+    np.testing.assert_array_equal(run.plan, plans)
+    np.testing.assert_array_equal(stub.asked[0], _window_theta(law, t, y_hat, u, y_star))
+    np.testing.assert_array_equal(run.records.status[t], [SolverStatus.OPTIMAL] * 2)
+    np.testing.assert_array_equal(run.records.iterations[t], [7, 7])
+    np.testing.assert_array_equal(run.records.solve_time[t], [0.25, 0.25])
+    np.testing.assert_array_equal(run.slack[t], [5.0, 0.0])
+    np.testing.assert_array_equal(run.polished[t], [1, 0])
+    np.testing.assert_array_equal(run.age, [0, 0])
+
+
+def test_steps_one_problem_per_realization_record_each_solution():
+    """With ``batched=False`` realization ``b`` is its own problem: its time is its own solve's wall
+    time, cvxpy's status is mapped (``optimal_inaccurate`` is solved; a status the toolbox does not
+    know is OTHER and not solved: the realization holds ``u(t-1)``); a realization whose window is
+    not finite asks no problem and is SKIPPED."""
+    from toolbox.controllers.deepc.qp import BatchSolution
+    from toolbox.controllers.solvers import Fallback
+
+    law = _law(qp="cvxpy", batched=False, u_min=-0.3, u_max=0.5, du_max=0.2)
+    t = 6
+    y_hat, u, y_star = _histories(t, B=3)
+    y_hat[t, 2] = np.nan
+    N = law.N
+    run = law.start(3, t + 1)
+    plan = u[t - 1, 0] + np.array([[0.05, 0.1, 0.15]])
+    empty = np.zeros((1, 0))
+    stubs = [_StubProblem(BatchSolution(plan, np.zeros((1, N)), empty, "optimal_inaccurate", 3, 0.5, None)),
+             _StubProblem(BatchSolution(plan, np.zeros((1, N)), empty, "no such status", 4, 0.25, None)),
+             _StubProblem(None)]
+    run.problems = stubs
+    out = run.step(t, y_hat, None, u, y_star)
+    assert len(stubs[0].asked) == len(stubs[1].asked) == 1 and not stubs[2].asked
+    np.testing.assert_array_equal(stubs[1].asked[0], _window_theta(law, t, y_hat[:, :2], u[:, :2], y_star)[1:])
+    np.testing.assert_array_equal(run.records.status[t], [SolverStatus.INACCURATE, SolverStatus.OTHER,
+                                                          SolverStatus.SKIPPED])
+    np.testing.assert_array_equal(run.records.iterations[t], [3, 4, -1])
+    np.testing.assert_array_equal(run.records.solve_time[t, :2], [0.5, 0.25])
+    assert np.isnan(run.records.solve_time[t, 2])
+    np.testing.assert_array_equal(run.slack[t, :2], [0.0, 0.0])
+    np.testing.assert_array_equal(out, [plan[0, 0], u[t - 1, 1], u[t - 1, 2]])
+    np.testing.assert_array_equal(run.records.fallback[t], [Fallback.NONE, Fallback.HOLD, Fallback.HOLD])
+    np.testing.assert_array_equal(run.age, [0, -1, -1])
+
+
+@pytest.mark.parametrize("kw, message", [
+    (dict(data="recorded.csv"), "invalid data='recorded.csv': expected an Experiment or RecordedData "
+                                "(Experiment.from_scenario builds an experiment on a scenario's plant)"),
+    (dict(T_ini=0), "invalid T_ini=0: expected an integer >= 1"),
+    (dict(N=0), "invalid N=0: expected an integer >= 1"),
+    (dict(q=0.0), "invalid q=0.0: expected > 0"),
+    (dict(q=(1.0, 0.0)), "invalid q[1]=0.0: expected > 0"),
+    (dict(w=-0.1), "invalid w=-0.1: expected >= 0"),
+    (dict(lambda_g=-1.0), "invalid lambda_g=-1.0: expected >= 0"),
+    (dict(lambda_y=-1e-3), "invalid lambda_y=-0.001: expected >= 0"),
+    (dict(regularizer="l2"), "invalid regularizer='l2': expected one of 'norm', 'projection'"),
+    (dict(slack_norm="l3"), "invalid slack_norm='l3': expected one of 'l2', 'l1'"),
+    (dict(rank=0), "invalid rank=0: expected an integer >= 1"),
+    (dict(rank_tol=0.0), "invalid rank_tol=0.0: expected > 0"),
+    (dict(row_tol=0.0), "invalid row_tol=0.0: expected > 0"),
+    (dict(u_min=0.5, u_max=0.5), "invalid u_min=0.5: expected < u_max = 0.5"),
+    (dict(u_min=math.nan), "invalid u_min=nan: expected a finite real number"),
+    (dict(du_max=0.0), "invalid du_max=0.0: expected > 0"),
+    (dict(qp="fast"), "invalid qp='fast': expected one of 'auto', 'dense', 'cvxpy'"),
+    (dict(solver="ECOS"), "invalid solver='ECOS': expected one of 'CLARABEL', 'OSQP'"),
+    (dict(order=0), "invalid order=0: expected an integer >= 1"),
+    (dict(solver_options=[("a", 1)]), "invalid solver_options=[('a', 1)]: expected a mapping from option names to "
+                                      "values"),
+])
+def test_each_field_s_range_is_checked_at_its_edge(kw, message):
+    """Each field refused just outside its documented range (windows >= 1, ``q > 0``, the weights
+    >= 0, the thresholds > 0, ``u_min < u_max``, ``du_max > 0``, the choices), with its whole message."""
+    assert str(_error(_law, **kw)) == message
+
+
+def test_each_field_is_accepted_at_its_edge():
+    """The smallest windows, ``w = 0`` and zero weights, ``rank = order = 1``, an infinite bound, a
+    polish with an unused l1 slack, and solver options each solver accepts (checked against that
+    solver's defaults) are accepted; the options are stored as given."""
+    law = _law(T_ini=1, N=1, w=0.0, qp="cvxpy", lambda_g=0.0, lambda_y=0.0, rank=1, order=1, u_max=INF)
+    assert (law.T_ini, law.N, law.w, law.rank, law.order) == (1, 1, 0.0, 1, 1)
+    assert _law(polish=True, slack_norm="l1", lambda_y=0.0).polish is True
+    osqp = _law(solver="OSQP", solver_options={"max_iter": 100, "eps_abs": 1e-7}, qp="cvxpy")
+    assert osqp.solver_options == {"max_iter": 100, "eps_abs": 1e-7}
+    clarabel = _law(solver_options={"max_iter": 60, "tol_feas": 1e-9}, qp="cvxpy")
+    assert clarabel.solver_options == {"max_iter": 60, "tol_feas": 1e-9}
+
+
+def test_the_fallback_of_two_inputs_step_by_step():
+    """Directly on the applying step, two inputs, ``N = 3``, ``|Δu| <= 0.2``: a solved plan inside the
+    bounds is applied as it is (NONE); one input past ``u(t-1) + du_max`` is clipped and the
+    realization PROJECTED; an unsolved realization without a plan HOLDs ``u(t-1)``. A failed step
+    after a plan applies its next stages (PLAN, ages 1 and 2) clipped into the bounds, then HOLDs
+    and forgets the plan (age -1) at age N."""
+    from toolbox.controllers.solvers import Fallback
+
+    law = _law(data=Experiment(plant=_TwoByTwo(), length=60, seed=1), T_ini=1, N=3, u_min=-0.3, u_max=0.5,
+               du_max=0.2)
+    run = law.start(3, 10, ny=2, nu=2)
+    plans = np.zeros((3, 3, 2))
+    plans[0] = [[0.1, 0.1], [0.25, 0.2], [0.3, 0.5]]
+    plans[1] = [[0.1, 0.45], [0.0, 0.0], [0.0, 0.0]]
+    u_prev = np.zeros((3, 2))
+    finite = np.ones(3, dtype=bool)
+    out = run._apply(1, plans, np.array([True, True, False]), finite, u_prev)
+    np.testing.assert_array_equal(out, [[0.1, 0.1], [0.1, 0.2], [0.0, 0.0]])
+    np.testing.assert_array_equal(run.records.fallback[1], [Fallback.NONE, Fallback.PROJECTED, Fallback.HOLD])
+    np.testing.assert_array_equal(run.age, [0, 0, -1])
+    np.testing.assert_array_equal(run.plan[0], plans[0].ravel())
+    failed = np.zeros(3, dtype=bool)
+    u_prev = out
+    seen = []
+    for t in (2, 3, 4):
+        out = run._apply(t, np.full((3, 3, 2), np.nan), failed, finite, u_prev)
+        seen.append((out[0].tolist(), Fallback(run.records.fallback[t, 0]), int(run.age[0])))
+        u_prev = out
+    # stage 1 (0.25, 0.2) within 0.2 of (0.1, 0.1): (0.25, 0.2); stage 2 (0.3, 0.5) clipped to (0.3, 0.4); then held
+    assert seen == [([0.25, 0.2], Fallback.PLAN, 1), ([0.3, 0.4], Fallback.PLAN, 2), ([0.3, 0.4], Fallback.HOLD, -1)]
+    np.testing.assert_array_equal(run.records.fallback[2:5, 2], [Fallback.HOLD] * 3)
+
+
+def test_a_diverged_realization_in_one_cvxpy_problem_for_the_batch_is_held():
+    """The cvxpy problem for the batch solves every row (a diverged realization's ``theta`` is set to
+    0, so the others are not poisoned): the plan it gets there is not applied; it is SKIPPED and
+    holds ``u(t-1)``, the others apply their own plans."""
+    from toolbox.controllers.solvers import Fallback
+
+    law = _law(qp="cvxpy", u_min=-0.3, u_max=0.5, du_max=0.2)
+    t = 6
+    y_hat, u, y_star = _histories(t)
+    y_hat[t, 1] = np.nan
+    run = law.start(2, t + 1)
+    out = run.step(t, y_hat, None, u, y_star)
+    alone = law.start(1, t + 1).step(t, y_hat[:, :1], None, u[:, :1], y_star)
+    assert out[0] == pytest.approx(alone[0], abs=1e-7) and out[1] == u[t - 1, 1]
+    np.testing.assert_array_equal(run.records.status[t], [SolverStatus.OPTIMAL, SolverStatus.SKIPPED])
+    np.testing.assert_array_equal(run.records.fallback[t], [Fallback.NONE, Fallback.HOLD])
+    np.testing.assert_array_equal(run.age, [0, -1])
+    assert np.all(np.isnan(run.plan[1]))
+
+
+def test_an_incremental_step_keeps_the_plan_of_inputs_not_of_increments():
+    """In the incremental form the problem plans increments; the run keeps (for its fallback) and
+    applies inputs: ``u(t-1)`` plus their running sums over the horizon."""
+    from toolbox.controllers.deepc.qp import BatchSolution
+
+    law = _law(qp="cvxpy", incremental=True)
+    t = 6
+    y_hat, u, y_star = _histories(t)
+    run = law.start(2, t + 1)
+    steps = np.array([[0.1, 0.2, 0.3], [-0.1, 0.05, 0.0]])
+    run.problems = [_StubProblem(BatchSolution(steps, np.zeros((2, 3)), np.zeros((2, 0)), "optimal", 1, 0.1, None))]
+    out = run.step(t, y_hat, None, u, y_star)
+    want = u[t - 1][:, None] + np.cumsum(steps, axis=1)
+    np.testing.assert_allclose(run.plan, want, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(out, want[:, 0], rtol=0, atol=1e-15)
+
+
+def test_the_reduction_s_memory_refusal_has_its_whole_message(monkeypatch):
+    """A data matrix whose reduction would not fit is refused naming the data's samples, the
+    reduction's columns and bytes (``8 cols (cols + 3 rows)``) and what to lower."""
+    from toolbox.validation import format_bytes
+
+    nbytes = 8.0 * 36 * (36 + 3 * 10)  # 40 samples, L = 5: 36 columns of 10 rows
+    monkeypatch.setattr(toolbox.validation, "machine_memory", lambda: nbytes - 1)
+    assert str(_error(_law)) == (
+        f"invalid data='40 samples': expected a size that fits in memory: the reduction of a data matrix with 36 "
+        f"columns (its SVD) would take at least {format_bytes(nbytes)}, more than this machine's "
+        f"{format_bytes(nbytes - 1)}; lower the data's length")
+
+
+def test_the_incremental_law_differences_each_channel_over_time():
+    """With two channels the incremental form's data are ``u(k+1) - u(k)`` and ``y(k+2) - y(k+1)``
+    per channel (differences along time, not across the channels)."""
+    law = _law(data=Experiment(plant=_TwoByTwo(), length=60, seed=1), T_ini=1, N=2, incremental=True)
+    u_d, y_d = law.data.samples()
+    want = HankelData.from_data(u_d[1:] - u_d[:-1], y_d[1:] - y_d[:-1], 1, 2)
+    np.testing.assert_array_equal(law.hankel.H, want.H)
+    assert law.channels == (2, 2)
+
+
+def test_the_problem_a_law_makes_carries_its_settings():
+    """``problem(B)`` on the cvxpy path: B realizations, the law's solver and its options over the
+    solver's defaults, the polish when asked; on the dense path a dense problem of B realizations."""
+    from toolbox.controllers.deepc.qp import CLARABEL_DEFAULTS, OSQP_DEFAULTS
+
+    law = _law(qp="cvxpy", solver_options={"max_iter": 50}, polish=True, u_max=0.5)
+    problem = law.problem(3)
+    assert isinstance(problem, BatchedDeePC) and problem.batch == 3 and problem.solver == "CLARABEL"
+    assert problem.options == CLARABEL_DEFAULTS | {"max_iter": 50} and problem.dense is not None
+    osqp = _law(qp="cvxpy", solver="OSQP").problem(1)
+    assert osqp.solver == "OSQP" and osqp.options == OSQP_DEFAULTS and osqp.dense is None
+    dense = _law(u_max=0.5).problem(2)
+    assert isinstance(dense, DenseDeePC) and dense.batch == 2 and dense.qp.high.tolist() == [0.5] * 3
+
+
+def test_the_law_s_regularizer_and_slack_reach_the_reduction():
+    """``regularizer="projection"`` gives the reduction's projection rows (not the norm's), and a
+    slack weight gives it a slack block; on noisy data, where both regularizers have rows."""
+    law = _law(noise_std=0.02, regularizer="projection", lambda_g=1.0, lambda_y=2.0)
+    want = reduce_formulation(law.hankel, regularizer="projection", slack=True)
+    norm = reduce_formulation(law.hankel, regularizer="norm", slack=True)
+    assert law.reduced.n_sigma == want.n_sigma == law.T_ini
+    np.testing.assert_array_equal(law.reduced.R_x, want.R_x)
+    assert law.reduced.R_x.shape != norm.R_x.shape or not np.allclose(law.reduced.R_x, norm.R_x)
+    assert _law(noise_std=0.02).reduced.n_sigma == 0
+
+
+def test_the_path_is_chosen_on_the_hessian_of_the_law_s_own_form():
+    """The incremental form's reduced Hessian is not the absolute form's (with a regularizer they are
+    not congruent): on noisy data with ``w = 0`` and ``lambda_g = 1e-11`` the incremental one's
+    smallest eigenvalue is below ``1e-10`` times its largest (about 4e-11) where the absolute one's
+    of the same reduced problem is above it (about 2e-10), so the incremental law takes the cvxpy
+    path."""
+    law = _law(incremental=True, noise_std=0.02, w=0.0, lambda_g=1e-11)
+    kw = dict(q=1.0, w=0.0, lambda_g=1e-11, lambda_y=0.0, slack_norm="l2")
+    assert dense_applies(law.reduced, incremental=False, **kw) is None
+    assert dense_applies(law.reduced, incremental=True, **kw) is not None
+    assert law.qp_path == "cvxpy"
