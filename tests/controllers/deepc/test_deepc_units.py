@@ -1468,3 +1468,18 @@ def test_the_path_is_chosen_on_the_hessian_of_the_law_s_own_form():
     assert dense_applies(law.reduced, incremental=False, **kw) is None
     assert dense_applies(law.reduced, incremental=True, **kw) is not None
     assert law.qp_path == "cvxpy"
+
+
+@pytest.mark.parametrize("solver, defaults", [("CLARABEL", "CLARABEL_DEFAULTS"), ("OSQP", "OSQP_DEFAULTS")])
+def test_the_trial_solve_sees_the_options_over_the_runs_defaults(monkeypatch, solver, defaults):
+    """The law checks its options as the run will pass them: the user's over the solver's
+    toolbox defaults (an option may be refused only beside one of those)."""
+    import toolbox.controllers.deepc.law as law_module
+    import toolbox.controllers.deepc.qp as qp_module
+    from toolbox.controllers import DeePC
+
+    seen = []
+    monkeypatch.setattr(law_module, "check_solver_options",
+                        lambda name, options, base=None, **kw: seen.append((name, dict(options), base)))
+    DeePC.paper(solver=solver, solver_options={"max_iter": 50})
+    assert seen == [(solver, {"max_iter": 50}, getattr(qp_module, defaults))]
