@@ -275,3 +275,41 @@ def test_a_scenario_slot_entry_that_builds_something_else_is_named(monkeypatch):
     monkeypatch.setitem(registry._ENTRIES["scenario"], "NotAScenario", NotAScenario)
     assert _message(lambda: from_mapping({"kind": "NotAScenario"}, where="t"), ConfigurationError) == (
         "t: expected a Scenario, got NotAScenario")
+
+
+def test_a_field_given_a_value_that_is_no_table_replaces_the_preset_s_table():
+    """A plain value in place of a preset's sub-table is handed on as it is (and refused by the
+    Scenario's check of that part), and a table in place of a part the preset left empty (the
+    unattacked quadruple tank has no quantizer) is taken whole: neither is merged."""
+    assert _message(lambda: from_mapping({"preset": "paper", "network": 3})) == (
+        "invalid network=3: expected a toolbox.network.channel.Network")
+    sc = from_mapping({"preset": "quadruple_tank",
+                       "network": {"quantizer": {"kind": "UniformQuantizer", "step": [0.1, 0.2]}}})
+    assert quadruple_tank().network.quantizer is None
+    assert sc.network.quantizer == UniformQuantizer(step=(0.1, 0.2)) and sc.network.attack == NoAttack()
+
+
+def test_the_keys_after_an_old_name_are_still_checked():
+    """An old field name does not end its table: an unknown key after it is still refused
+    (BernoulliDoS takes nothing but arrival_prob, under either name)."""
+    assert _message(lambda: from_mapping({"preset": "paper",
+                                          "network": {"attack": {"success_prob": 0.7, "bogus": 1}}}),
+                    ConfigurationError) == "scenario.network.attack: unknown key 'bogus'; allowed: arrival_prob"
+
+
+def test_an_override_of_a_part_no_registry_knows_names_the_table(monkeypatch):
+    """A preset of the user's whose plant is an unregistered class: a table overriding that plant's
+    fields cannot be merged (its kind names no class), and the error names the table it is in."""
+    from toolbox import registry
+
+    @dataclasses.dataclass(frozen=True)
+    class UnlistedPlant(_Plant):
+        pass
+
+    registry.kinds("scenario_preset")  # the built-in entries are loaded before one is added
+    monkeypatch.setitem(registry._ENTRIES["scenario_preset"], "unlisted",
+                        lambda: Scenario(plant=UnlistedPlant(1), reference=R))
+    message = _message(lambda: from_mapping({"preset": "unlisted", "plant": {"outputs": 1}}, where="study.scenario"),
+                       ConfigurationError)
+    qualname = UnlistedPlant.__qualname__
+    assert message.startswith(f"study.scenario.plant.kind: unknown kind {qualname!r}; allowed: ")
