@@ -305,6 +305,25 @@ def test_simulate_takes_a_count_of_seeds_and_a_progress_mode():
     assert r.y.shape == (3, 6)
 
 
+def test_simulate_by_default_runs_seed_zero_and_shows_nothing(capsys):
+    """Without seeds one realization, seed 0; without progress nothing on standard error."""
+    r = toolbox.simulate(_scenario(), Controller(_Echo()))
+    np.testing.assert_array_equal(r.seeds, [0])
+    np.testing.assert_array_equal(r.y, [[0.0, 0.0, 0.0, 3.0, 2.5, 3.75]])
+    assert capsys.readouterr().err == ""
+
+
+def test_simulate_shows_its_progress_in_steps_under_the_controller_s_name(capsys):
+    """progress="lines": a line per tenth of the T = 5 steps, each one step, named by the controller's
+    label and counted in steps; the numbers are those of a run without progress."""
+    import re
+
+    r = toolbox.simulate(_scenario(), Controller(_Echo(), label="echo"), seeds=[0], progress="lines")
+    np.testing.assert_array_equal(r.y, [[0.0, 0.0, 0.0, 3.0, 2.5, 3.75]])
+    lines = [re.sub(r", [0-9.]+ s\)$", ")", line) for line in capsys.readouterr().err.splitlines()]
+    assert lines == [f"echo: {p:3d} % ({k}/5 steps)" for k, p in ((1, 20), (2, 40), (3, 60), (4, 80), (5, 100))]
+
+
 # --- results of one value per realization --------------------------------------------------------
 
 @pytest.mark.parametrize("value, shape, want", [
@@ -640,3 +659,85 @@ def test_a_given_scaling_schedule_replaces_the_receivers():
     np.testing.assert_array_equal(both.y_received[0], first.y_received[0])
     np.testing.assert_array_equal(both.y_received[1], half.y_received[0])
     assert not np.array_equal(first.y_received[0], half.y_received[0])
+
+
+# --- the histories each part sees ----------------------------------------------------------------
+
+class _Shapes:
+    """The shapes and dtypes of the arrays a run was handed at each call."""
+
+    def __init__(self):
+        self.calls = []
+
+    def record(self, t, *arrays):
+        self.calls.append((t, *((a.shape, a.dtype.kind) for a in arrays)))
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class _WatchedPlant(HistoryPlant):
+    """y(t+1) = the sum of u(t) over the inputs, on every output; records what each step is handed."""
+
+    outputs: int = 1
+    inputs: int = 1
+    shapes: _Shapes = dataclasses.field(default_factory=_Shapes)
+
+    @property
+    def ny(self):
+        return self.outputs
+
+    @property
+    def nu(self):
+        return self.inputs
+
+    def step(self, t, y, u):
+        self.shapes.record(t, y, u)
+        if u.ndim == 2:
+            return u[t].copy()
+        return np.repeat(u[t].sum(axis=-1, keepdims=True), self.outputs, axis=-1)
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True, eq=False)
+class _WatchedLaw(Law):
+    """u(t) = 0; its run records what each step is handed."""
+
+    shapes: _Shapes = dataclasses.field(default_factory=_Shapes)
+    reach: int = 2
+
+    @property
+    def horizon(self):
+        return self.reach
+
+    def check_channels(self, ny, nu):
+        pass
+
+    def start(self, batch, steps, **channels):
+        return _WatchedRun(self.shapes)
+
+
+class _WatchedRun(LawRun):
+    def __init__(self, shapes):
+        self.shapes = shapes
+
+    def step(self, t, y_hat, dy_hat, u, y_star, arrived=None):
+        self.shapes.record(t, y_hat, dy_hat, u, y_star, arrived)
+        return np.zeros(u.shape[1:])
+
+
+@pytest.mark.parametrize("ny, nu", [(1, 1), (2, 2), (1, 2)])
+def test_each_part_is_handed_the_documented_histories(ny, nu):
+    """T = 6, B = 3, horizon 2, first step 3: the plant gets y and u of (T + 2, B) ((T + 2, B, ny) and
+    (T + 2, B, nu) when the run has channels: more than one output or input); the law y_hat, dy_hat
+    and arrived (bool) of (T + 1, B), u of (T + 2, B) and y* of (T + N + 2,) (each with its channel
+    axis), at every step from the first on. The results keep the channel axes, the arrival flags and
+    the disturbance too."""
+    plant, law = _WatchedPlant(ny, nu), _WatchedLaw()
+    reference = Constant(1.0) if ny == 1 else ChannelReference((Constant(1.0), Constant(2.0)))
+    sc = toolbox.Scenario(plant=plant, reference=reference, steps=6, first_step=3, network=Network.ideal())
+    r = toolbox.simulate(sc, Controller(law), seeds=3)
+    cy, cu = ((), ()) if (ny, nu) == (1, 1) else ((ny,), (nu,))
+    assert plant.shapes.calls == [(t, ((8, 3, *cy), "f"), ((8, 3, *cu), "f")) for t in range(3, 7)]
+    assert law.shapes.calls == [(t, ((7, 3, *cy), "f"), ((7, 3, *cy), "f"), ((8, 3, *cu), "f"), ((10, *cy), "f"),
+                                 ((7, 3, *cy), "b")) for t in range(3, 7)]
+    for name in ("y", "y_received", "y_compensated", "dy_received", "y_star", "h", "d"):
+        assert getattr(r, name).shape == (3, 7, *cy), name
+    assert r.u.shape == (3, 7, *cu)

@@ -689,7 +689,7 @@ TARGETS: dict[str, dict] = {
     ),
     "paper_study": dict(  # the paper's Section 4 (reproduce paper)
         path="toolbox/studies/paper.py",
-        tests=[GOLDEN_TABLES, "tests/studies/test_runner_units.py"],
+        tests=[GOLDEN_TABLES, "tests/studies/test_runner_units.py", "tests/studies/test_paper_study_units.py"],
     ),
     "runner": dict(  # run_study
         path="toolbox/studies/runner.py",
