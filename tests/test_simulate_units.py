@@ -123,6 +123,19 @@ def test_before_the_first_step_the_output_is_the_initial_output_and_the_input_th
     np.testing.assert_array_equal(r.u, [[1.0, 1.0, 1.0, 3.0, 4.0, 3.0]])
 
 
+def test_the_initial_output_is_asked_at_the_first_step():
+    """initial_output(t) is called with t = first_step, and its value fills y(0 ... first_step)."""
+    @dataclasses.dataclass(frozen=True)
+    class _Ramp(_Linear):
+        def initial_output(self, t):
+            return 0.5 * t
+
+    sc = dataclasses.replace(_scenario(first_step=3), plant=_Ramp())
+    r = toolbox.simulate(sc, Controller(_Echo()), seeds=[0])
+    # y(0 ... 3) = 1.5; u(3) = y*(4) - y(3) = 2.5, y(4) = 0.75 + 2.5
+    np.testing.assert_array_equal(r.y[0, :5], [1.5, 1.5, 1.5, 1.5, 3.25])
+
+
 def test_a_negative_initial_input_is_held_and_the_law_steps_from_it():
     """A negative initial input is written into the history too (only 0 is left as allocated)."""
     r = toolbox.simulate(_scenario(first_step=3, u0=-2.0), Controller(_Echo(incremental=True)), seeds=[0])
@@ -741,3 +754,38 @@ def test_each_part_is_handed_the_documented_histories(ny, nu):
     for name in ("y", "y_received", "y_compensated", "dy_received", "y_star", "h", "d"):
         assert getattr(r, name).shape == (3, 7, *cy), name
     assert r.u.shape == (3, 7, *cu)
+
+
+def test_a_run_that_is_no_law_run_subclass_takes_squeezed_arrays():
+    """A law's run that does not subclass LawRun (only its step and signals methods): one without
+    channel_axis gets the single-channel arrays as they are and its (B,) results are taken."""
+    class _DuckRun:
+        def step(self, t, y_hat, dy_hat, u, y_star, arrived=None):
+            return y_star[t + 1] - y_hat[t]
+
+        def signals(self):
+            return {}
+
+    @dataclasses.dataclass(frozen=True, kw_only=True)
+    class _DuckLaw(Law):
+        def start(self, batch, steps):
+            return _DuckRun()
+
+    r = toolbox.simulate(_scenario(), Controller(_DuckLaw()), seeds=[0, 1])
+    np.testing.assert_array_equal(r.y, [[0.0, 0.0, 0.0, 3.0, 2.5, 3.75]] * 2)
+
+
+def test_an_output_that_overflows_is_a_divergence_without_a_numpy_warning():
+    """y(t+1) = 1e300 y(t) + u(t) overflows to inf at y(5) (1e300 x 1 is finite, 1e300 x 1e300 is not):
+    the realization is stopped there like any other that leaves the bound, and numpy's overflow
+    and invalid-value warnings stay silent (the loop ignores them while it runs)."""
+    import warnings
+
+    sc = toolbox.Scenario(plant=_Linear(a=(1e300, 0.5)), reference=Constant(1.0), steps=6, first_step=2,
+                          divergence_bound=1e301, network=Network.ideal())
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        r = toolbox.simulate(sc, Controller(_Echo()), seeds=2)
+    # y(3) = 1, y(4) = 1e300 + 1 - 1 = 1e300, y(5) = 1e300 * 1e300 = inf
+    assert r.y[0, 4] == 1e300 and r.y[0, 5] == np.inf
+    np.testing.assert_array_equal(r.diverged_at, [5, -1])
