@@ -220,6 +220,36 @@ def test_a_realization_that_leaves_the_bound_is_stopped_where_it_left_it():
     np.testing.assert_allclose(r.y[0, -1], 2.0 / 3.0 * (1.0 - (-0.5) ** 6), rtol=1e-14)
 
 
+def test_a_law_s_own_records_are_blanked_from_the_step_its_realization_stopped():
+    """A record the law keeps (its signals, time-major) is NaN from diverged_at on for a stopped
+    realization, like the loop's own signals, and whole for the one that runs to the end."""
+    class _Recording(_EchoRun):
+        def __init__(self, steps, batch):
+            super().__init__(False)
+            self.gain = np.zeros((steps + 1, batch))
+
+        def step(self, t, y_hat, dy_hat, u, y_star, arrived=None):
+            self.gain[t] = t
+            return super().step(t, y_hat, dy_hat, u, y_star, arrived)
+
+        def signals(self):
+            return {"gain": self.gain}
+
+    @dataclasses.dataclass(frozen=True, kw_only=True)
+    class _RecordingLaw(_Echo):
+        def start(self, batch, steps):
+            return _Recording(steps, batch)
+
+    sc = toolbox.Scenario(plant=_Linear(a=(0.5, 4.0)), reference=Constant(1.0), steps=8, first_step=2,
+                          divergence_bound=10.0, network=Network.ideal())
+    r = toolbox.simulate(sc, Controller(_RecordingLaw()), seeds=2)
+    # as above: a = 4 gives y = 1, 4, 13 and leaves at y(5)
+    np.testing.assert_array_equal(r.diverged_at, [-1, 5])
+    np.testing.assert_array_equal(r.gain[0], [0, 0, 2, 3, 4, 5, 6, 7, 8])
+    np.testing.assert_array_equal(r.gain[1, :5], [0, 0, 2, 3, 4])
+    assert np.isnan(r.gain[1, 5:]).all()
+
+
 def test_a_realization_stopped_earlier_stays_stopped_while_another_leaves():
     """When a second realization leaves the bound later, the first keeps its own step and stays
     NaN (its row is not re-flagged), and an output exactly at the bound is inside."""
@@ -504,6 +534,18 @@ def test_the_size_check_blames_the_larger_size_and_says_what_to_lower(monkeypatc
         check_run_size(1, 1, 100)  # the horizon's reference: 321 + 800 bytes do not
 
 
+def test_the_size_check_counts_no_horizon_by_default(monkeypatch):
+    """Without a horizon the reference counted is steps + 2 values: a memory of exactly
+    run_bytes(1, 1) = 321 bytes holds one realization of one step, one byte less does not."""
+    import toolbox.validation
+
+    monkeypatch.setattr(toolbox.validation, "machine_memory", lambda: 321)
+    check_run_size(1, 1)
+    monkeypatch.setattr(toolbox.validation, "machine_memory", lambda: 320)
+    with pytest.raises(ParameterError):
+        check_run_size(1, 1)
+
+
 def test_the_loop_checks_the_size_with_the_laws_horizon(monkeypatch):
     """The loop's check counts the reference the law reads ahead: a memory of exactly the bytes of
     a horizon of 3 runs it, a horizon of 4 is refused (blaming the steps, the larger size)."""
@@ -642,6 +684,15 @@ def test_one_channel_leaving_the_bound_stops_its_realization():
     np.testing.assert_array_equal(r.y[0, :6, 1], [0.0, 0.0, 0.0, 2.0, 8.0, 26.0])
     assert np.isnan(r.y[:, 6:, :]).all() and np.isnan(r.u[:, 5:, :]).all()
     assert np.isfinite(r.y[:, :6, 0]).all()
+
+
+def test_with_channels_only_the_realization_that_leaves_the_bound_is_stopped():
+    """Two realizations of two channels, a per realization and channel: realization 1's channel 1
+    (a = 4) goes 2, 8, 26 > 20 at y(5) and stops it; realization 0 (a = 0.5 on both) runs to the end."""
+    r = toolbox.simulate(_pair(a=((0.5, 0.5), (0.5, 4.0)), bound=20.0), Controller(_EchoPair()), seeds=[0, 1])
+    np.testing.assert_array_equal(r.diverged_at, [-1, 5])
+    np.testing.assert_array_equal(r.y[1, :6, 1], [0.0, 0.0, 0.0, 2.0, 8.0, 26.0])
+    assert np.isfinite(r.y[0]).all() and np.isnan(r.y[1, 6:]).all()
 
 
 def test_the_size_check_of_a_run_with_channels_counts_each_channel(monkeypatch):
