@@ -1,8 +1,9 @@
 """The paper's reproduction without reproducing the paper (toolbox/studies/paper.py): the
-tables, the runs and Figures 2-10 of the paper's two scenarios cut to 40 steps, the
-figures kept in memory instead of written. What each figure draws and how (its size, the
-width, style and transparency of each line, its legend), which seeds the tables count
-when the figure seed is just past them, and what the reproduction logs.
+tables, the runs and Figures 2-10 of the paper's two scenarios cut to 40 steps (the plant
+sampled every 0.5 time units), the figures kept in memory instead of written. What each
+figure draws and how (its size, the width, style and transparency of each line, its
+legend, its time axis), which seeds the tables count when the figure seed is just past
+them, and what the reproduction logs.
 """
 
 from __future__ import annotations
@@ -15,13 +16,24 @@ import pytest
 
 import toolbox.scenarios
 import toolbox.studies.paper as paper_study
+from toolbox.plants import PaperPlant
 
 STEPS = 40
 _REAL_PAPER = toolbox.scenarios.paper
 
 
+@dataclasses.dataclass(frozen=True)
+class _HalfStepPaperPlant(PaperPlant):
+    """The paper's plant sampled every 0.5 time units, so that its time grid t = k / 2 differs
+    from the step index k (the figures must draw against t)."""
+
+    @property
+    def sample_time(self):
+        return 0.5
+
+
 def _short_paper(disturbance=False):
-    return dataclasses.replace(_REAL_PAPER(disturbance=disturbance), steps=STEPS)
+    return dataclasses.replace(_REAL_PAPER(disturbance=disturbance), steps=STEPS, plant=_HalfStepPaperPlant())
 
 
 class _Records(logging.Handler):
@@ -87,10 +99,11 @@ def test_each_figure_has_its_size_lines_and_legend(reproduced):
 
 
 def test_the_figures_draw_time_on_the_x_axis(reproduced):
-    """Every line is drawn against t = 0 ... T: the disturbance, the outputs, the inputs and errors."""
+    """Every line is drawn against the results' time t = k dt (here dt = 0.5), not the step index k:
+    the arrival rate, the disturbance, the outputs, the inputs and errors."""
     out, figs, _ = reproduced
     t = out.results["table1"]["IMFAPC"].t
-    np.testing.assert_array_equal(t, np.arange(STEPS + 1))
+    np.testing.assert_array_equal(t, 0.5 * np.arange(STEPS + 1))
     for name, fig in figs.items():
         for ax in fig.axes:
             for ln in ax.get_lines():
