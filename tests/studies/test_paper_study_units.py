@@ -45,20 +45,20 @@ class _Records(logging.Handler):
         self.records.append(record)
 
 
-@pytest.fixture(scope="module")
-def reproduced(tmp_path_factory):
+@pytest.fixture
+def reproduced(tmp_path, monkeypatch):
     """One reproduction of the paper's scenarios cut to 40 steps, seeds 0 and 1 and the figure seed
-    2; returns its output, the figures by file name (recorded, not written) and the log records."""
+    2; returns its output, the figures by file name (recorded, not written) and the log records.
+    Each test runs its own (a shared one would be run inside the first test alone)."""
     saved, handler = [], _Records()
     logger = logging.getLogger("toolbox.studies.paper")
     level = logger.level
     logger.addHandler(handler)
     logger.setLevel(logging.INFO)
+    monkeypatch.setattr(paper_study, "paper", _short_paper)
+    monkeypatch.setattr(paper_study, "save_figure", lambda fig, path: saved.append((fig, path)) or path)
     try:
-        with pytest.MonkeyPatch.context() as mp:
-            mp.setattr(paper_study, "paper", _short_paper)
-            mp.setattr(paper_study, "save_figure", lambda fig, path: saved.append((fig, path)) or path)
-            out = paper_study.reproduce(tmp_path_factory.mktemp("paper") / "o", seeds=2, figure_seed=2)
+        out = paper_study.reproduce(tmp_path / "o", seeds=2, figure_seed=2)
     finally:
         logger.removeHandler(handler)
         logger.setLevel(level)
