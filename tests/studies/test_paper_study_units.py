@@ -131,3 +131,17 @@ def test_the_reproduction_logs_each_table_with_its_seeds(reproduced):
     _, _, records = reproduced
     assert [r.getMessage() for r in records] == ["reproduce: table1 (2 seeds)", "reproduce: table2 (2 seeds)"]
     assert [r.levelno for r in records] == [logging.INFO, logging.INFO]
+
+
+def test_by_default_the_reproduction_writes_to_results_paper_with_100_seeds(tmp_path, monkeypatch):
+    """reproduce() without arguments: the folder results/paper under the working directory, 100
+    seeds in the tables (400 runs per table), the figures drawn from seed 0."""
+    saved = []
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(paper_study, "paper", _short_paper)
+    monkeypatch.setattr(paper_study, "save_figure", lambda fig, path: saved.append((fig, path)) or path)
+    out = paper_study.reproduce()
+    assert out.files[0] == paper_study.Path("results/paper/table1.md")
+    assert (tmp_path / "results" / "paper" / "runs.csv").is_file()
+    assert len(out.runs) == 2 * 4 * 100 and list(out.results["table1"]["IMFAPC"].seeds) == list(range(100))
+    assert saved[0][0].axes[0].get_title() == "Fig. 2: DoS attacks without disturbance (seed 0)"
