@@ -123,6 +123,19 @@ def test_before_the_first_step_the_output_is_the_initial_output_and_the_input_th
     np.testing.assert_array_equal(r.u, [[1.0, 1.0, 1.0, 3.0, 4.0, 3.0]])
 
 
+def test_the_initial_output_is_asked_at_the_first_step():
+    """initial_output(t) is called with t = first_step, and its value fills y(0 ... first_step)."""
+    @dataclasses.dataclass(frozen=True)
+    class _Ramp(_Linear):
+        def initial_output(self, t):
+            return 0.5 * t
+
+    sc = dataclasses.replace(_scenario(first_step=3), plant=_Ramp())
+    r = toolbox.simulate(sc, Controller(_Echo()), seeds=[0])
+    # y(0 ... 3) = 1.5; u(3) = y*(4) - y(3) = 2.5, y(4) = 0.75 + 2.5
+    np.testing.assert_array_equal(r.y[0, :5], [1.5, 1.5, 1.5, 1.5, 3.25])
+
+
 def test_a_negative_initial_input_is_held_and_the_law_steps_from_it():
     """A negative initial input is written into the history too (only 0 is left as allocated)."""
     r = toolbox.simulate(_scenario(first_step=3, u0=-2.0), Controller(_Echo(incremental=True)), seeds=[0])
@@ -205,6 +218,36 @@ def test_a_realization_that_leaves_the_bound_is_stopped_where_it_left_it():
     np.testing.assert_array_equal(r.h, True)  # the arrival flags are kept whole
     # the realization inside: y(t+1) = 1 - 0.5 y(t) from y(2) = 0 converges to 2/3
     np.testing.assert_allclose(r.y[0, -1], 2.0 / 3.0 * (1.0 - (-0.5) ** 6), rtol=1e-14)
+
+
+def test_a_law_s_own_records_are_blanked_from_the_step_its_realization_stopped():
+    """A record the law keeps (its signals, time-major) is NaN from diverged_at on for a stopped
+    realization, like the loop's own signals, and whole for the one that runs to the end."""
+    class _Recording(_EchoRun):
+        def __init__(self, steps, batch):
+            super().__init__(False)
+            self.gain = np.zeros((steps + 1, batch))
+
+        def step(self, t, y_hat, dy_hat, u, y_star, arrived=None):
+            self.gain[t] = t
+            return super().step(t, y_hat, dy_hat, u, y_star, arrived)
+
+        def signals(self):
+            return {"gain": self.gain}
+
+    @dataclasses.dataclass(frozen=True, kw_only=True)
+    class _RecordingLaw(_Echo):
+        def start(self, batch, steps):
+            return _Recording(steps, batch)
+
+    sc = toolbox.Scenario(plant=_Linear(a=(0.5, 4.0)), reference=Constant(1.0), steps=8, first_step=2,
+                          divergence_bound=10.0, network=Network.ideal())
+    r = toolbox.simulate(sc, Controller(_RecordingLaw()), seeds=2)
+    # as above: a = 4 gives y = 1, 4, 13 and leaves at y(5)
+    np.testing.assert_array_equal(r.diverged_at, [-1, 5])
+    np.testing.assert_array_equal(r.gain[0], [0, 0, 2, 3, 4, 5, 6, 7, 8])
+    np.testing.assert_array_equal(r.gain[1, :5], [0, 0, 2, 3, 4])
+    assert np.isnan(r.gain[1, 5:]).all()
 
 
 def test_a_realization_stopped_earlier_stays_stopped_while_another_leaves():
@@ -303,6 +346,25 @@ def test_simulate_takes_a_count_of_seeds_and_a_progress_mode():
     r = toolbox.simulate(_scenario(), Controller(_Echo()), seeds=3, progress=False)
     np.testing.assert_array_equal(r.seeds, [0, 1, 2])
     assert r.y.shape == (3, 6)
+
+
+def test_simulate_by_default_runs_seed_zero_and_shows_nothing(capsys):
+    """Without seeds one realization, seed 0; without progress nothing on standard error."""
+    r = toolbox.simulate(_scenario(), Controller(_Echo()))
+    np.testing.assert_array_equal(r.seeds, [0])
+    np.testing.assert_array_equal(r.y, [[0.0, 0.0, 0.0, 3.0, 2.5, 3.75]])
+    assert capsys.readouterr().err == ""
+
+
+def test_simulate_shows_its_progress_in_steps_under_the_controller_s_name(capsys):
+    """progress="lines": a line per tenth of the T = 5 steps, each one step, named by the controller's
+    label and counted in steps; the numbers are those of a run without progress."""
+    import re
+
+    r = toolbox.simulate(_scenario(), Controller(_Echo(), label="echo"), seeds=[0], progress="lines")
+    np.testing.assert_array_equal(r.y, [[0.0, 0.0, 0.0, 3.0, 2.5, 3.75]])
+    lines = [re.sub(r", [0-9.]+ s\)$", ")", line) for line in capsys.readouterr().err.splitlines()]
+    assert lines == [f"echo: {p:3d} % ({k}/5 steps)" for k, p in ((1, 20), (2, 40), (3, 60), (4, 80), (5, 100))]
 
 
 # --- results of one value per realization --------------------------------------------------------
@@ -472,6 +534,18 @@ def test_the_size_check_blames_the_larger_size_and_says_what_to_lower(monkeypatc
         check_run_size(1, 1, 100)  # the horizon's reference: 321 + 800 bytes do not
 
 
+def test_the_size_check_counts_no_horizon_by_default(monkeypatch):
+    """Without a horizon the reference counted is steps + 2 values: a memory of exactly
+    run_bytes(1, 1) = 321 bytes holds one realization of one step, one byte less does not."""
+    import toolbox.validation
+
+    monkeypatch.setattr(toolbox.validation, "machine_memory", lambda: 321)
+    check_run_size(1, 1)
+    monkeypatch.setattr(toolbox.validation, "machine_memory", lambda: 320)
+    with pytest.raises(ParameterError):
+        check_run_size(1, 1)
+
+
 def test_the_loop_checks_the_size_with_the_laws_horizon(monkeypatch):
     """The loop's check counts the reference the law reads ahead: a memory of exactly the bytes of
     a horizon of 3 runs it, a horizon of 4 is refused (blaming the steps, the larger size)."""
@@ -612,6 +686,15 @@ def test_one_channel_leaving_the_bound_stops_its_realization():
     assert np.isfinite(r.y[:, :6, 0]).all()
 
 
+def test_with_channels_only_the_realization_that_leaves_the_bound_is_stopped():
+    """Two realizations of two channels, a per realization and channel: realization 1's channel 1
+    (a = 4) goes 2, 8, 26 > 20 at y(5) and stops it; realization 0 (a = 0.5 on both) runs to the end."""
+    r = toolbox.simulate(_pair(a=((0.5, 0.5), (0.5, 4.0)), bound=20.0), Controller(_EchoPair()), seeds=[0, 1])
+    np.testing.assert_array_equal(r.diverged_at, [-1, 5])
+    np.testing.assert_array_equal(r.y[1, :6, 1], [0.0, 0.0, 0.0, 2.0, 8.0, 26.0])
+    assert np.isfinite(r.y[0]).all() and np.isnan(r.y[1, 6:]).all()
+
+
 def test_the_size_check_of_a_run_with_channels_counts_each_channel(monkeypatch):
     """Two channels need the bytes of twice the realizations: a memory of one seed's two channels runs
     one seed and refuses two."""
@@ -640,3 +723,120 @@ def test_a_given_scaling_schedule_replaces_the_receivers():
     np.testing.assert_array_equal(both.y_received[0], first.y_received[0])
     np.testing.assert_array_equal(both.y_received[1], half.y_received[0])
     assert not np.array_equal(first.y_received[0], half.y_received[0])
+
+
+# --- the histories each part sees ----------------------------------------------------------------
+
+class _Shapes:
+    """The shapes and dtypes of the arrays a run was handed at each call."""
+
+    def __init__(self):
+        self.calls = []
+
+    def record(self, t, *arrays):
+        self.calls.append((t, *((a.shape, a.dtype.kind) for a in arrays)))
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class _WatchedPlant(HistoryPlant):
+    """y(t+1) = the sum of u(t) over the inputs, on every output; records what each step is handed."""
+
+    outputs: int = 1
+    inputs: int = 1
+    shapes: _Shapes = dataclasses.field(default_factory=_Shapes)
+
+    @property
+    def ny(self):
+        return self.outputs
+
+    @property
+    def nu(self):
+        return self.inputs
+
+    def step(self, t, y, u):
+        self.shapes.record(t, y, u)
+        if u.ndim == 2:
+            return u[t].copy()
+        return np.repeat(u[t].sum(axis=-1, keepdims=True), self.outputs, axis=-1)
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True, eq=False)
+class _WatchedLaw(Law):
+    """u(t) = 0; its run records what each step is handed."""
+
+    shapes: _Shapes = dataclasses.field(default_factory=_Shapes)
+    reach: int = 2
+
+    @property
+    def horizon(self):
+        return self.reach
+
+    def check_channels(self, ny, nu):
+        pass
+
+    def start(self, batch, steps, **channels):
+        return _WatchedRun(self.shapes)
+
+
+class _WatchedRun(LawRun):
+    def __init__(self, shapes):
+        self.shapes = shapes
+
+    def step(self, t, y_hat, dy_hat, u, y_star, arrived=None):
+        self.shapes.record(t, y_hat, dy_hat, u, y_star, arrived)
+        return np.zeros(u.shape[1:])
+
+
+@pytest.mark.parametrize("ny, nu", [(1, 1), (2, 2), (1, 2)])
+def test_each_part_is_handed_the_documented_histories(ny, nu):
+    """T = 6, B = 3, horizon 2, first step 3: the plant gets y and u of (T + 2, B) ((T + 2, B, ny) and
+    (T + 2, B, nu) when the run has channels: more than one output or input); the law y_hat, dy_hat
+    and arrived (bool) of (T + 1, B), u of (T + 2, B) and y* of (T + N + 2,) (each with its channel
+    axis), at every step from the first on. The results keep the channel axes, the arrival flags and
+    the disturbance too."""
+    plant, law = _WatchedPlant(ny, nu), _WatchedLaw()
+    reference = Constant(1.0) if ny == 1 else ChannelReference((Constant(1.0), Constant(2.0)))
+    sc = toolbox.Scenario(plant=plant, reference=reference, steps=6, first_step=3, network=Network.ideal())
+    r = toolbox.simulate(sc, Controller(law), seeds=3)
+    cy, cu = ((), ()) if (ny, nu) == (1, 1) else ((ny,), (nu,))
+    assert plant.shapes.calls == [(t, ((8, 3, *cy), "f"), ((8, 3, *cu), "f")) for t in range(3, 7)]
+    assert law.shapes.calls == [(t, ((7, 3, *cy), "f"), ((7, 3, *cy), "f"), ((8, 3, *cu), "f"), ((10, *cy), "f"),
+                                 ((7, 3, *cy), "b")) for t in range(3, 7)]
+    for name in ("y", "y_received", "y_compensated", "dy_received", "y_star", "h", "d"):
+        assert getattr(r, name).shape == (3, 7, *cy), name
+    assert r.u.shape == (3, 7, *cu)
+
+
+def test_a_run_that_is_no_law_run_subclass_takes_squeezed_arrays():
+    """A law's run that does not subclass LawRun (only its step and signals methods): one without
+    channel_axis gets the single-channel arrays as they are and its (B,) results are taken."""
+    class _DuckRun:
+        def step(self, t, y_hat, dy_hat, u, y_star, arrived=None):
+            return y_star[t + 1] - y_hat[t]
+
+        def signals(self):
+            return {}
+
+    @dataclasses.dataclass(frozen=True, kw_only=True)
+    class _DuckLaw(Law):
+        def start(self, batch, steps):
+            return _DuckRun()
+
+    r = toolbox.simulate(_scenario(), Controller(_DuckLaw()), seeds=[0, 1])
+    np.testing.assert_array_equal(r.y, [[0.0, 0.0, 0.0, 3.0, 2.5, 3.75]] * 2)
+
+
+def test_an_output_that_overflows_is_a_divergence_without_a_numpy_warning():
+    """y(t+1) = 1e300 y(t) + u(t) overflows to inf at y(5) (1e300 x 1 is finite, 1e300 x 1e300 is not):
+    the realization is stopped there like any other that leaves the bound, and numpy's overflow
+    and invalid-value warnings stay silent (the loop ignores them while it runs)."""
+    import warnings
+
+    sc = toolbox.Scenario(plant=_Linear(a=(1e300, 0.5)), reference=Constant(1.0), steps=6, first_step=2,
+                          divergence_bound=1e301, network=Network.ideal())
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        r = toolbox.simulate(sc, Controller(_Echo()), seeds=2)
+    # y(3) = 1, y(4) = 1e300 + 1 - 1 = 1e300, y(5) = 1e300 * 1e300 = inf
+    assert r.y[0, 4] == 1e300 and r.y[0, 5] == np.inf
+    np.testing.assert_array_equal(r.diverged_at, [5, -1])
