@@ -100,6 +100,17 @@ NMPC_TESTS = [
     "tests/controllers/nmpc/test_nmpc_problem_layout.py",
     "tests/controllers/deepc/test_deepc.py::test_deepc_equals_nmpc_with_the_exact_difference_equation",
 ]
+#: The state terms (per-state bounds, weights, scaling) and full-state plants, for the four NMPC modules they reach:
+#: the closed-loop tests, the direct unit tests, and state feedback but its 7 s batch-independence loop.
+NMPC_STATE_TERMS = [
+    "tests/controllers/nmpc/test_nmpc_state_terms.py",
+    "tests/controllers/nmpc/test_nmpc_states_units.py",
+    "tests/controllers/nmpc/test_nmpc_state_feedback.py",
+]
+NMPC_STATE_TERMS_DESELECT = [
+    "tests/controllers/nmpc/test_nmpc_state_feedback.py::"
+    "test_a_seeds_closed_loop_with_state_feedback_over_an_attacked_network_does_not_depend_on_its_batch",
+]
 #: Seeds run together equal seeds run one at a time (every controller kind; ~8 s).
 BATCH = "tests/contracts/test_batch_independence.py"
 #: PID, LQI and the linear models (with python-control plants), and their iosys forms.
@@ -302,16 +313,19 @@ TARGETS: dict[str, dict] = {
     # independent references of tests/reference/test_nmpc_reference.py.
     "nmpc": dict(  # NMPCLaw: validation, building the solvers, pickling
         path="toolbox/controllers/nmpc/law.py",
-        tests=NMPC_TESTS,
+        tests=NMPC_TESTS + NMPC_STATE_TERMS,
+        deselect=NMPC_STATE_TERMS_DESELECT,
         skip=["NMPCLaw.__post_init__"],
     ),
     "nmpc_run": dict(  # the NMPC step: parameters, warm start, fallback, clip, records
         path="toolbox/controllers/nmpc/run.py",
-        tests=NMPC_TESTS,
+        tests=NMPC_TESTS + NMPC_STATE_TERMS,
+        deselect=NMPC_STATE_TERMS_DESELECT,
     ),
     "nmpc_problem": dict(  # the NLP (multiple / single shooting), cold start, shift indices
         path="toolbox/controllers/nmpc/problem.py",
-        tests=NMPC_TESTS,
+        tests=NMPC_TESTS + NMPC_STATE_TERMS,
+        deselect=NMPC_STATE_TERMS_DESELECT,
     ),
     "nmpc_solver": dict(  # IPOPT / SQP / RTI solvers, status map, batched solve
         path="toolbox/controllers/nmpc/solver.py",
@@ -323,7 +337,8 @@ TARGETS: dict[str, dict] = {
     ),
     "nmpc_statespace": dict(  # state-space models and their extended Kalman filter
         path="toolbox/controllers/nmpc/statespace.py",
-        tests=NMPC_TESTS,
+        tests=NMPC_TESTS + NMPC_STATE_TERMS,
+        deselect=NMPC_STATE_TERMS_DESELECT,
     ),
     # continuous-time models and the state terms (issue 21): their own test files first
     "nmpc_collocation": dict(  # orthogonal collocation of an ODE over one sample

@@ -271,8 +271,8 @@ def build_problem(model: PredictionModel, *, N: int, q, w, u_min, u_max, du_max,
                 states.append(state)
     # channel-major, as the reference: Y[c N + k] = output c at stage k
     Y = casadi.vertcat(*outputs) if ny == 1 else casadi.vertcat(*[outputs[k][c] for c in range(ny) for k in range(N)])
-    if nu == 1:
-        dU = U - casadi.vertcat(u_past[0], U[:-1])
+    if nu == 1:  # (N = 1: U is 1 x 1, and CasADi slices a 1 x 1 U[:-1] as 1 x 0, a column of zeros in vertcat)
+        dU = U - casadi.vertcat(u_past[0], U[:-1]) if N > 1 else U - u_past[0]
     else:
         dU = casadi.vertcat(*[U[c * N:(c + 1) * N] - casadi.vertcat(u_past[c], U[c * N:(c + 1) * N - 1])
                               for c in range(nu)])

@@ -1,0 +1,368 @@
+"""NMPC's state terms checked directly, without a solve: the NLP's bounds, constraint rows,
+scaling and cost at hand-chosen points (toolbox/controllers/nmpc/problem.py), the law's checks
+of the state terms and what it stores (law.py), the run's use of a scaled plan and of state
+feedback (run.py), and the state-space model's full-state and LTI constructors (statespace.py).
+
+Every value here is exact or a few roundings of a short sum (rtol 1e-12): the expected numbers
+are written from the problem statement, not read from the code.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+casadi = pytest.importorskip("casadi")
+
+from toolbox.controllers.nmpc.law import NMPCLaw, StateSpaceModel, _is_default  # noqa: E402
+from toolbox.controllers.nmpc.problem import build_problem  # noqa: E402
+from toolbox.errors import ParameterError  # noqa: E402
+
+INF = math.inf
+
+
+def _f(x, u, xp):  # a stable 2-state chain, the input entering the second state
+    return [0.9 * x[0] + 0.2 * x[1], 0.7 * x[1] + u]
+
+
+def _g(x, xp):
+    return x[0]
+
+
+def _rhs(x, u, xp):  # a continuous-time chain for collocation (its transition is not used by the NLP)
+    return [-x[0] + x[1], -2.0 * x[1] + u]
+
+
+def _model(**kw):
+    return StateSpaceModel(**(dict(transition=_f, output=_g, nx=2, x0=(0.0, 0.0)) | kw))
+
+
+def _problem(model=None, N=3, multiple=True, **kw):
+    base = dict(q=1.0, w=0.1, u_min=-INF, u_max=INF, du_max=INF)
+    return build_problem(_model() if model is None else model, N=N, multiple=multiple, **(base | kw))
+
+
+def _eval(pb, expr, x, p):
+    return np.asarray(casadi.Function("e", [pb.x, pb.p], [expr])(x, p)).ravel()
+
+
+def _simulate(x0, U):
+    """The chain's states after each input of ``U``, (len(U), 2)."""
+    x, out = np.asarray(x0, dtype=float), []
+    for u in U:
+        x = np.array(_f(x, u, np))
+        out.append(x)
+    return np.array(out)
+
+
+# -- the NLP's bounds and rows ---------------------------------------------------------------
+
+def test_hard_state_bounds_bound_each_states_block_and_nothing_else():
+    """Multiple shooting: x_min / x_max of state i are the bounds of the N variables of state i's
+    block; the inputs keep theirs; no constraint row is added."""
+    pb = _problem(u_min=-1.0, u_max=2.0, x_min=(-3.0, -INF), x_max=(INF, 0.5))
+    plain = _problem(u_min=-1.0, u_max=2.0)
+    np.testing.assert_array_equal(pb.lbx, [-1.0] * 3 + [-3.0] * 3 + [-INF] * 3)
+    np.testing.assert_array_equal(pb.ubx, [2.0] * 3 + [INF] * 3 + [0.5] * 3)
+    assert (pb.n_g, pb.n_slack, pb.n_z, pb.cold_blocks, pb.x_scale) == (plain.n_g, 0, 2, (0, 1), None)
+
+
+def test_single_shooting_bounds_each_bounded_state_by_one_row_per_stage():
+    """Single shooting: a bounded state gets N rows, its predicted states, with its bounds as
+    lbg / ubg (an unbounded state none); the rows evaluate to the simulated trajectory."""
+    N, x0, U = 3, np.array([0.4, -0.3]), np.array([0.5, -1.0, 2.0])
+    pb = _problem(N=N, multiple=False, x_max=(INF, 0.6))
+    assert (pb.n_x, pb.n_g) == (N, N)
+    np.testing.assert_array_equal(pb.lbg, [-INF] * N)
+    np.testing.assert_array_equal(pb.ubg, [0.6] * N)
+    p = np.concatenate([x0, [0.0], np.zeros(N)])
+    np.testing.assert_allclose(_eval(pb, pb.g, U, p), _simulate(x0, U)[:, 1], rtol=1e-14)
+    both = _problem(N=N, multiple=False, x_min=(-1.0, -2.0), x_max=(1.0, INF))
+    np.testing.assert_array_equal(both.lbg, [-1.0] * N + [-2.0] * N)
+    np.testing.assert_array_equal(both.ubg, [1.0] * N + [INF] * N)
+    np.testing.assert_allclose(_eval(both, both.g, U, p), _simulate(x0, U).T.ravel(), rtol=1e-14)
+
+
+def test_soft_bounds_add_one_slack_block_per_state_and_side_with_its_own_penalty():
+    """Upper sides first, then lower: each a block of N slacks >= 0 (cold start 0), a row
+    x - ε <= hi (x + ε >= lo) per stage, and the cost ρ_i Σ ε on top of the rest."""
+    N, x0 = 3, np.array([0.4, -0.3])
+    kw = dict(x_soft_max=(INF, 0.5), x_soft_min=(-0.2, -INF), soft_penalty=(3.0, 5.0))
+    pb, plain = _problem(**kw), _problem()
+    assert (pb.n_slack, pb.n_z, pb.n_x) == (2, 4, 5 * N)
+    assert pb.cold_blocks == (0, 1, -1, -1)
+    np.testing.assert_array_equal(pb.lbx[3 * N:], 0.0)
+    np.testing.assert_array_equal(pb.ubx[3 * N:], INF)
+    n0 = plain.n_g  # the shooting residuals come first
+    np.testing.assert_array_equal(pb.lbg[n0:], [-INF] * N + [-0.2] * N)
+    np.testing.assert_array_equal(pb.ubg[n0:], [0.5] * N + [INF] * N)
+    rng = np.random.default_rng(1)
+    z, p = rng.normal(size=pb.n_x), np.concatenate([x0, [0.1], rng.normal(size=N)])
+    Z, E = z[N:3 * N].reshape(2, N), z[3 * N:].reshape(2, N)
+    rows = _eval(pb, pb.g, z, p)[n0:]
+    np.testing.assert_allclose(rows, np.concatenate([Z[1] - E[0], Z[0] + E[1]]), rtol=1e-14)
+    cost, base = _eval(pb, pb.f, z, p)[0], _eval(plain, plain.f, z[:3 * N], p)[0]
+    assert cost == pytest.approx(base + 5.0 * E[0].sum() + 3.0 * E[1].sum(), rel=1e-12)
+    np.testing.assert_allclose(pb.cold_start(np.array([[0.3]]), p[None])[0, 3 * N:], 0.0)
+
+
+def test_single_shooting_soft_bounds_read_the_substituted_states():
+    """Without lifted states the soft rows are the predicted states minus the slack; the
+    slacks are the only variables after the inputs."""
+    N, x0, U = 2, np.array([0.4, -0.3]), np.array([0.5, -1.0])
+    pb = _problem(N=N, multiple=False, x_soft_max=(INF, 0.2))
+    assert (pb.n_x, pb.n_z, pb.n_slack, pb.cold_blocks) == (2 * N, 1, 1, (-1,))
+    eps = np.array([0.25, 0.75])
+    p = np.concatenate([x0, [0.0], np.zeros(N)])
+    np.testing.assert_allclose(_eval(pb, pb.g, np.concatenate([U, eps]), p), _simulate(x0, U)[:, 1] - eps,
+                               rtol=1e-14)
+    np.testing.assert_array_equal(pb.ubg, [0.2] * N)
+
+
+# -- a horizon of one -----------------------------------------------------------------------------
+
+@pytest.mark.parametrize("multiple", [True, False])
+def test_a_horizon_of_one_has_one_move_u_minus_u_prev(multiple):
+    """N = 1, one input: the move is u(t) - u(t-1) alone, in the cost (w Δu²) and as the one
+    Δu row of a finite du_max (bounds ±du_max); a solve with a far reference moves by du_max."""
+    from toolbox.controllers.nmpc.law import PaperModel
+
+    def law(shooting):
+        return NMPCLaw(model=PaperModel(), N=1, q=1.0, w=0.1, du_max=0.5, shooting=shooting, solver="ipopt",
+                       solver_options={"ipopt.tol": 1e-12})
+
+    lifted = law("multiple")._solvers.pb
+    pb = lifted if multiple else law("single")._solvers.pb
+    n_model = 1 if multiple else 0  # the one shooting residual comes first
+    assert pb.n_g == n_model + 1
+    np.testing.assert_array_equal(pb.lbg, [0.0] * n_model + [-0.5])
+    np.testing.assert_array_equal(pb.ubg, [0.0] * n_model + [0.5])
+    u, u1, ref = 1.7, 0.4, 2.0
+    p = np.zeros(pb.n_p)
+    p[:2], p[pb.n_meas], p[pb.ref_slice] = (0.3, -0.2), u1, ref
+    y = 0.9 - _eval(lifted, lifted.g, [u, 0.9], p)[0]  # the model's prediction: the residual is Z - prediction
+    z = np.array([u, y])[:pb.n_x]
+    assert _eval(pb, pb.g, z, p)[-1] == pytest.approx(u - u1, rel=1e-15)
+    f = _eval(pb, pb.f, z, p)[0]
+    assert f == pytest.approx((ref - y) ** 2 + 0.1 * (u - u1) ** 2, rel=1e-12)
+    r = _eval(pb, pb.r, z, p)
+    assert r.size == 2 and r @ r == pytest.approx(f, rel=1e-12)
+    sol = law("multiple" if multiple else "single")._solvers
+    x = sol.nlpsol(x0=np.zeros(pb.n_x), p=p, lbx=pb.lbx, ubx=pb.ubx, lbg=pb.lbg, ubg=pb.ubg)["x"]
+    assert sol.nlpsol.stats()["success"]
+    assert float(x[0]) - u1 == pytest.approx(0.5, abs=1e-7)  # the move bound binds (the reference far above)
+
+
+# -- the state cost -----------------------------------------------------------------------------
+
+@pytest.mark.parametrize("N", [1, 3])
+def test_stage_and_terminal_state_weights_split_at_the_last_stage(N):
+    """q_x weighs stages 1 ... N-1 and q_x_terminal stage N (none of the stages when N = 1), both
+    against x_ref; the Gauss-Newton residuals carry them: f = r'r."""
+    x0, U, xr = np.array([0.4, -0.3]), np.array([0.5, -1.0, 2.0])[:N], np.array([0.1, -0.2])
+    qx, qT = np.array([2.0, 0.5]), np.array([[1.0, 0.3], [0.3, 4.0]])
+    states = _simulate(x0, U)
+    p = np.concatenate([x0, [0.2], np.zeros(N)])
+    dU = np.diff(np.concatenate([[0.2], U]))
+    base = np.sum(states[:, 0] ** 2) + 0.1 * np.sum(dU ** 2)
+    e = states - xr
+    stage = sum(e[k] @ np.diag(qx) @ e[k] for k in range(N - 1))
+    terminal = e[-1] @ qT @ e[-1]
+    for kw, expected in [(dict(q_x=qx, q_x_terminal=qT), base + stage + terminal),
+                         (dict(q_x=qx, q_x_terminal=0.0), base + stage),
+                         (dict(q_x=0.0, q_x_terminal=qT), base + terminal),
+                         (dict(q_x=qx), base + stage + e[-1] @ np.diag(qx) @ e[-1])]:
+        pb = _problem(N=N, multiple=False, x_ref=tuple(xr), **kw)
+        assert _eval(pb, pb.f, U, p)[0] == pytest.approx(expected, rel=1e-12)
+        r = _eval(pb, pb.r, U, p)
+        assert r @ r == pytest.approx(expected, rel=1e-12)
+
+
+def test_zero_state_weights_add_no_residual():
+    """Both state weights zero: the residuals are the output and move terms only (N + N)."""
+    pb = _problem(N=3, x_ref=(1.0, 2.0), q_x=0.0, q_x_terminal=0.0)
+    assert pb.r.numel() == 6
+
+
+def test_an_output_weight_of_zero_leaves_the_state_cost_alone():
+    """q = 0 with a state weight: no output term and no output residual."""
+    N, x0, U = 2, np.array([0.4, -0.3]), np.array([0.5, -1.0])
+    pb = _problem(N=N, multiple=False, q=0.0, q_x=(0.0, 1.0))
+    p = np.concatenate([x0, [0.0], np.full(N, 7.0)])  # a reference that would weigh if q counted
+    states = _simulate(x0, U)
+    expected = 0.1 * np.sum(np.diff(np.concatenate([[0.0], U])) ** 2) + np.sum(states[:, 1] ** 2)
+    assert _eval(pb, pb.f, U, p)[0] == pytest.approx(expected, rel=1e-12)
+    r = _eval(pb, pb.r, U, p)
+    assert r.size == N + 2 * N and r @ r == pytest.approx(expected, rel=1e-12)  # moves, then every stage's states
+
+
+# -- scaling ------------------------------------------------------------------------------------
+
+def test_scaled_variables_their_bounds_and_the_move_weight_on_scaled_inputs():
+    """u_scale s and x_scale: the variables are value / scale, their bounds too (slacks
+    unscaled); the move weight acts on Δ(u / s); the cost at a scaled point is the unscaled
+    cost at the physical point."""
+    N, s, xs = 2, 4.0, (10.0, 0.5)
+    kw = dict(N=N, u_min=-2.0, u_max=6.0, x_min=(-5.0, -INF), x_max=(INF, 1.0), x_soft_max=(3.0, INF))
+    pb = _problem(u_scale=s, x_scale=xs, **kw)
+    np.testing.assert_array_equal(pb.x_scale, [s] * N + [10.0] * N + [0.5] * N + [1.0] * N)
+    np.testing.assert_array_equal(pb.lbx, [-0.5] * N + [-0.5] * N + [-INF] * N + [0.0] * N)
+    np.testing.assert_array_equal(pb.ubx, [1.5] * N + [INF] * N + [2.0] * N + [INF] * N)
+    plain = _problem(**kw)
+    rng = np.random.default_rng(3)
+    z, p = rng.normal(size=pb.n_x), rng.normal(size=pb.n_p)
+    scaled = _eval(pb, pb.f, z / pb.x_scale, p)[0]
+    U, u_prev = z[:N], p[2]
+    move = np.sum(np.diff(np.concatenate([[u_prev], U])) ** 2)
+    assert scaled == pytest.approx(_eval(plain, plain.f, z, p)[0] + 0.1 * move * (1.0 / s ** 2 - 1.0), rel=1e-12)
+    np.testing.assert_allclose(_eval(pb, pb.g, z / pb.x_scale, p), _eval(plain, plain.g, z, p), rtol=1e-12,
+                               atol=1e-15)
+
+
+def test_a_unit_scale_leaves_the_variables_unscaled():
+    """u_scale 1 and x_scale 1 (numbers or per state): no scale vector, the same NLP."""
+    plain = _problem()
+    for kw in (dict(u_scale=1.0), dict(x_scale=(1.0, 1.0)), dict(u_scale=1, x_scale=1)):
+        pb = _problem(**kw)
+        assert pb.x_scale is None and str(pb.f) == str(plain.f)
+
+
+def test_only_the_input_scale_gives_a_scale_vector_of_ones_for_the_states():
+    pb = _problem(N=2, u_scale=3.0)
+    np.testing.assert_array_equal(pb.x_scale, [3.0, 3.0, 1.0, 1.0, 1.0, 1.0])
+    pb = _problem(N=2, x_scale=(1.0, 2.0))
+    np.testing.assert_array_equal(pb.x_scale, [1.0, 1.0, 1.0, 1.0, 2.0, 2.0])
+
+
+def test_a_scaled_cold_start_holds_the_scaled_measurement():
+    """A cold start is value / scale: inputs u_start / s, each state's block x_hat_i / x_scale_i."""
+    pb = _problem(N=2, u_scale=4.0, x_scale=(10.0, 0.5))
+    p = np.concatenate([[3.0, -1.0], [0.0], np.zeros(2)])
+    np.testing.assert_allclose(pb.cold_start(np.array([[2.0]]), p[None])[0], [0.5, 0.5, 0.3, 0.3, -2.0, -2.0],
+                               rtol=1e-15)
+
+
+def test_collocation_points_take_their_states_bounds_scale_and_cold_start():
+    """Each collocation block (after the nx state blocks, point j of state i at nx + j nx + i)
+    has state i's bounds, scale and cold-start entry."""
+    model = _model(rhs=_rhs, dt=0.1, collocation="radau", collocation_degree=2)
+    N = 2
+    pb = _problem(model, N=N, x_min=(-1.0, -2.0), x_max=(1.0, 2.0), x_scale=(10.0, 0.5))
+    assert pb.n_z == 2 + 2 * 2 and pb.cold_blocks == (0, 1, 0, 1, 0, 1)
+    scale = np.repeat([1.0, 10.0, 0.5, 10.0, 0.5, 10.0, 0.5], N)
+    np.testing.assert_array_equal(pb.x_scale, scale)
+    np.testing.assert_array_equal(pb.lbx * scale, np.repeat([-INF, -1.0, -2.0, -1.0, -2.0, -1.0, -2.0], N))
+    np.testing.assert_array_equal(pb.ubx * scale, np.repeat([INF, 1.0, 2.0, 1.0, 2.0, 1.0, 2.0], N))
+    p = np.concatenate([[3.0, -1.0], [0.0], np.zeros(N)])
+    np.testing.assert_allclose(pb.cold_start(np.array([[0.0]]), p[None])[0] * scale,
+                               np.repeat([0.0, 3.0, -1.0, 3.0, -1.0, 3.0, -1.0], N), rtol=1e-15)
+
+
+# -- the law's checks and what it stores --------------------------------------------------------
+
+def _law(**kw):
+    return NMPCLaw(**(dict(model=_model(), N=3, q=1.0, w=0.1, solver="ipopt") | kw))
+
+
+def _message(**kw):
+    with pytest.raises(ParameterError) as info:
+        _law(**kw)
+    return str(info.value)
+
+
+def test_the_law_stores_the_checked_state_terms():
+    """Mappings become one float per state with the field's default elsewhere; numbers stay."""
+    law = _law(x_min={1: -1}, x_max=(2, INF), x_soft_min=-3, x_soft_max={0: 4}, soft_penalty={1: 6},
+               x_ref=(1, 2), x_scale={0: 5}, q_x=(1, 0), q_x_terminal=[[2, 0], [0, 1]])
+    assert law.x_min == (-INF, -1.0) and law.x_max == (2.0, INF)
+    assert law.x_soft_min == -3.0 and law.x_soft_max == (4.0, INF)
+    assert law.soft_penalty == (1.0, 6.0) and law.x_ref == (1.0, 2.0) and law.x_scale == (5.0, 1.0)
+    assert all(type(v) is float for v in law.x_min + law.x_soft_max + law.soft_penalty + law.x_ref + law.x_scale)
+    np.testing.assert_array_equal(law.q_x, [1.0, 0.0])
+    np.testing.assert_array_equal(law.q_x_terminal, [[2.0, 0.0], [0.0, 1.0]])
+    default = _law()
+    assert (default.x_min, default.x_max, default.soft_penalty, default.q_x_terminal) == (-INF, INF, 1.0, None)
+
+
+@pytest.mark.parametrize("kw, message", [
+    (dict(x_min=(0.0, 1.0), x_max=(1.0, 1.0)),
+     "invalid x_min=(0.0, 1.0): expected < x_max = (1.0, 1.0) (on every state)"),
+    (dict(x_soft_min={0: 2.0}, x_soft_max=2.0),
+     "invalid x_soft_min=(2.0, -inf): expected < x_soft_max = 2.0 (on every state)"),
+    (dict(x_scale={1: -1.0}), "invalid x_scale[1]=-1.0: expected > 0"),
+    (dict(x_soft_max=(1.0, math.nan)), "invalid x_soft_max[1]=nan: expected a finite real number"),
+    (dict(q_x_terminal=(1.0, 2.0, 3.0)), "q_x_terminal"),
+])
+def test_each_state_term_message_is_whole(kw, message):
+    got = _message(**kw)
+    assert got.startswith(message) if message.startswith("invalid") else f"invalid {message}" in got, got
+
+
+def test_a_state_weight_lets_the_output_weight_be_zero_a_terminal_one_too():
+    """q = 0 is allowed when q_x or q_x_terminal is nonzero (and refused with both zero)."""
+    assert _law(q=0.0, q_x=(0.0, 1.0)).q == 0.0
+    assert _law(q=0.0, q_x_terminal=(1.0, 0.0)).q == 0.0
+    assert "invalid q=0.0" in _message(q=0.0, q_x=0.0, q_x_terminal=0.0)
+    assert _law(q=0.0, q_x=(1.0, 0.0), q_x_terminal=0.0).q == 0.0  # stage weights alone
+
+
+def test_a_history_models_state_terms_are_named_with_their_default_and_the_model():
+    from toolbox.controllers.nmpc.law import PaperModel
+
+    with pytest.raises(ParameterError) as info:
+        NMPCLaw(model=PaperModel(), N=3, solver="ipopt", x_scale=2.0)
+    assert str(info.value) == ("invalid x_scale=2.0: expected its default (1.0): PaperModel has no state (use a "
+                               "StateSpaceModel)")
+    with pytest.raises(ParameterError) as info:
+        NMPCLaw(model=PaperModel(), N=3, solver="ipopt", q_x_terminal=0.0)
+    assert str(info.value).startswith("invalid q_x_terminal=0.0: expected its default (None)")
+    # the defaults, given explicitly (also as ints), are accepted
+    NMPCLaw(model=PaperModel(), N=3, solver="ipopt", x_min=-INF, soft_penalty=1, q_x=0, x_scale=1.0, q_x_terminal=None)
+
+
+def test_is_default_compares_numbers_and_none_only():
+    """A number equal to the default (of any numeric type, not a bool), or None for None."""
+    assert _is_default(1, 1.0) and _is_default(np.float32(0.0), 0.0) and _is_default(np.int64(1), 1.0)
+    assert _is_default(-INF, -INF) and _is_default(None, None)
+    assert not _is_default(True, 1.0) and not _is_default(False, 0.0)
+    assert not _is_default(2.0, 1.0) and not _is_default((1.0, 1.0), 1.0) and not _is_default({0: 1.0}, 1.0)
+    assert not _is_default(None, 1.0) and not _is_default(0.0, None) and not _is_default("1.0", 1.0)
+
+
+def test_the_options_that_do_not_combine_are_named_whole():
+    model = _model(rhs=_rhs, dt=0.1, collocation="radau")
+    with pytest.raises(ParameterError) as info:
+        NMPCLaw(model=model, N=3, solver="ipopt", shooting="single")
+    assert str(info.value) == ("invalid shooting='single': expected 'multiple' with a collocation model (its "
+                               "collocation points are NLP variables)")
+    with pytest.raises(ParameterError) as info:
+        NMPCLaw(model=model, N=3, solver="dense")
+    assert str(info.value).startswith("invalid shooting=\"single (solver='dense')\": expected 'multiple' with a "
+                                      "collocation model")
+    for kw in (dict(x_min=-1.0), dict(x_max={0: 1.0}), dict(x_soft_min=-1.0), dict(x_soft_max=1.0)):
+        with pytest.raises(ParameterError) as info:
+            _law(solver="dense", **kw)
+        assert str(info.value) == ("invalid solver='dense': expected 'sqp', 'ipopt' or 'rti' with state bounds (the "
+                                   "condensed QP takes input bounds only)")
+    assert _law(solver="dense", q_x=1.0, soft_penalty=2.0).solver == "dense"  # no bound: the QP takes it
+    assert _law(model=model, N=3, shooting="multiple").shooting == "multiple"
+
+
+def test_the_built_problem_has_the_laws_state_terms():
+    """The law hands every state term to the problem: bounds, slacks and scales as set."""
+    law = _law(u_min=-1.0, u_max=1.0, u_scale=2.0, x_min={0: -3.0}, x_soft_max={1: 0.5}, soft_penalty=7.0,
+               x_scale=(1.0, 4.0), q_x=(1.0, 0.0), x_ref=(0.5, 0.0), q_x_terminal=(0.0, 2.0))
+    pb = law._solvers.pb
+    assert pb.n_slack == 1
+    np.testing.assert_array_equal(pb.x_scale, [2.0] * 3 + [1.0] * 3 + [4.0] * 3 + [1.0] * 3)
+    np.testing.assert_array_equal(pb.lbx, [-0.5] * 3 + [-3.0] * 3 + [-INF] * 3 + [0.0] * 3)
+    rng = np.random.default_rng(2)
+    z, p = rng.normal(size=pb.n_x), rng.normal(size=pb.n_p)
+    Z, E = (z * pb.x_scale)[3:9].reshape(2, 3), z[9:]
+    U = (z * pb.x_scale)[:3]
+    dU = np.diff(np.concatenate([[p[2]], U])) / 2.0
+    expected = (np.sum((p[3:6] - Z[0]) ** 2) + 0.1 * np.sum(dU ** 2) + np.sum((Z[0, :2] - 0.5) ** 2)
+                + 2.0 * Z[1, 2] ** 2 + 7.0 * E.sum())
+    assert _eval(pb, pb.f, z, p)[0] == pytest.approx(expected, rel=1e-12)
