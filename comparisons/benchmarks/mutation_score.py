@@ -106,6 +106,7 @@ NMPC_STATE_TERMS = [
     "tests/controllers/nmpc/test_nmpc_state_terms.py",
     "tests/controllers/nmpc/test_nmpc_states_units.py",
     "tests/controllers/nmpc/test_nmpc_state_feedback.py",
+    "tests/controllers/nmpc/test_nmpc_state_terms_units.py",
 ]
 NMPC_STATE_TERMS_DESELECT = [
     "tests/controllers/nmpc/test_nmpc_state_feedback.py::"

@@ -366,3 +366,211 @@ def test_the_built_problem_has_the_laws_state_terms():
     expected = (np.sum((p[3:6] - Z[0]) ** 2) + 0.1 * np.sum(dU ** 2) + np.sum((Z[0, :2] - 0.5) ** 2)
                 + 2.0 * Z[1, 2] ** 2 + 7.0 * E.sum())
     assert _eval(pb, pb.f, z, p)[0] == pytest.approx(expected, rel=1e-12)
+
+
+# -- state-space models: full state, LTI systems, the continuous-time rhs --------------------------
+
+def _decay(x, u, p, xp):  # dx/dt = -a x + b u, one state per input
+    return [-p["a"] * x[0] + p["b"] * u]
+
+
+def _ode_plant(output, ny=1):
+    from toolbox.plants import ODEPlant
+
+    return ODEPlant(rhs=_decay, output=output, x0=(0.5,), dt=0.1, params=dict(a=2.0, b=3.0), ny=ny, nu=1)
+
+
+def test_a_full_state_model_of_one_state_outputs_the_state_itself():
+    """State feedback on a one-state plant: the model's output is x[0] (a scalar), one output
+    channel; its transition is the plant's RK4 sample."""
+    plant = _ode_plant(lambda x, p, xp: x[0])
+    model = StateSpaceModel.from_ode(plant, state_feedback=True)
+    assert (model.nx, model.n_outputs, model.n_inputs, model.state_feedback) == (1, 1, 1, True)
+    from toolbox.controllers.nmpc.statespace import trace_state_space
+
+    f, g = trace_state_space(model)
+    assert float(g(0.7)) == 0.7
+    run = plant.start(1)
+    run.x[:] = 0.7
+    u = np.full((2, 1), 0.4)
+    run.step(0, None, u)
+    assert float(f(0.7, 0.4)) == pytest.approx(float(run.x[0, 0]), rel=1e-14)
+
+
+def test_a_full_state_model_of_several_states_outputs_each_state():
+    from toolbox.controllers.nmpc.do_mpc_example import full_state_plant
+    from toolbox.controllers.nmpc.statespace import trace_state_space
+    from toolbox.plants import CSTR
+
+    model = StateSpaceModel.from_ode(full_state_plant(CSTR()), state_feedback=True)
+    x = np.array([0.8, 0.5, 134.0, 130.0])
+    np.testing.assert_array_equal(np.asarray(trace_state_space(model)[1](x)).ravel(), x)
+
+
+def _state_of(x, p, xp):
+    return x[0]
+
+
+_decay.__fingerprint__, _state_of.__fingerprint__ = "decay-1", "state-1"
+
+
+def test_an_ode_models_functions_carry_the_plants_fingerprints():
+    """The RK4 sample and the output are told apart by the plant's functions, numbers, dt and
+    substeps; the full-state output by its own tag; collocation's rhs by the ODE's."""
+    plant = _ode_plant(_state_of)
+    tag = f"rk4(decay-1, state-1, params=[('a', 2.0), ('b', 3.0)], dt=0.1, substeps={plant.substeps})"
+    model = StateSpaceModel.from_ode(plant)
+    assert model.transition.__fingerprint__ == model.output.__fingerprint__ == tag
+    assert StateSpaceModel.from_ode(plant, state_feedback=True).output.__fingerprint__ == "full-state"
+    radau = StateSpaceModel.from_ode(plant, discretization="radau", degree=3, elements=2)
+    assert radau.rhs.__fingerprint__ == "ode(decay-1, params=[('a', 2.0), ('b', 3.0)])"
+    assert (radau.dt, radau.collocation, radau.collocation_degree, radau.collocation_elements) == (0.1, "radau", 3, 2)
+    assert StateSpaceModel.from_ode(plant).collocation is None
+    bare = StateSpaceModel.from_ode(_ode_plant(lambda x, p, xp: x[0]))
+    assert not hasattr(bare.transition, "__fingerprint__")
+
+
+def test_from_ode_refuses_what_is_not_an_ode_plant_or_a_bool_whole():
+    with pytest.raises(ParameterError) as info:
+        StateSpaceModel.from_ode(object())
+    assert str(info.value) == "invalid plant='object': expected a toolbox.plants.ODEPlant"
+    with pytest.raises(ParameterError) as info:
+        StateSpaceModel.from_ode(_ode_plant(lambda x, p, xp: x[0]), state_feedback=1)
+    assert str(info.value) == "invalid state_feedback=1: expected True or False"
+    with pytest.raises(ParameterError) as info:
+        StateSpaceModel.from_ode(_ode_plant(lambda x, p, xp: 2.0 * x[0]), state_feedback=True)
+    assert str(info.value) == ("invalid state_feedback=True: expected False, or a plant whose outputs are its 1 states "
+                               "(ny = 1; output(x) = x); e.g. the same ODEPlant with an output function returning "
+                               "the state")
+
+
+def test_the_model_fields_that_do_not_combine_are_named_whole():
+    with pytest.raises(ParameterError) as info:
+        _model(collocation="radau", dt=0.1)
+    assert str(info.value) == ("invalid model.collocation='radau': expected None for a model without rhs and dt "
+                               "(collocation discretizes the continuous-time rhs; see from_ode)")
+    with pytest.raises(ParameterError) as info:
+        _model(collocation="radau", rhs=_rhs)
+    assert "expected None for a model without rhs and dt" in str(info.value)
+    with pytest.raises(ParameterError) as info:
+        _model(collocation="legendre", rhs=_rhs, dt=0.1, delay=2)
+    assert str(info.value) == ("invalid model.collocation='legendre': expected None for a model with an input delay "
+                               "(delay = 2); collocation takes delay = 0")
+    with pytest.raises(ParameterError) as info:
+        _model(state_feedback=1)
+    assert str(info.value) == "invalid model.state_feedback=1: expected True or False"
+    with pytest.raises(ParameterError) as info:
+        _model(state_feedback=True)
+    assert str(info.value) == ("invalid model.state_feedback=True: expected False, or n_outputs = nx = 2 (the plant "
+                               "measures the full state); the model has n_outputs = 1")
+    with pytest.raises(ParameterError, match="invalid model.dt=0.0: expected > 0"):
+        _model(rhs=_rhs, dt=0.0)
+    model = _model(rhs=_rhs, dt=np.int64(1), collocation="radau", collocation_degree=3, collocation_elements=2)
+    assert type(model.dt) is float and model.dt == 1.0
+    scheme = model.collocation_scheme
+    assert (scheme.scheme, scheme.degree, scheme.elements) == ("radau", 3, 2)
+    assert _model(rhs=_rhs, dt=0.1).collocation_scheme is None
+
+
+def test_the_traced_rhs_is_the_rhs_and_a_wrong_one_is_named():
+    from toolbox.controllers.nmpc.statespace import trace_rhs
+
+    f = trace_rhs(_model(rhs=_rhs, dt=0.1))
+    np.testing.assert_array_equal(np.asarray(f([0.5, -1.0], 2.0)).ravel(), [-1.5, 4.0])
+    vector = trace_rhs(_model(rhs=lambda x, u, xp: xp.vertcat(-x[0], u), dt=0.1))
+    np.testing.assert_array_equal(np.asarray(vector([0.5, -1.0], 2.0)).ravel(), [-0.5, 2.0])
+    two = StateSpaceModel(transition=lambda x, u, xp: [x[0] + u[0], x[1] + u[1]], output=lambda x, xp: x[0], nx=2,
+                          n_inputs=2, rhs=lambda x, u, xp: [u[0] - x[0], u[1]], dt=0.1)
+    np.testing.assert_array_equal(np.asarray(trace_rhs(two)([1.0, 2.0], [3.0, 4.0])).ravel(), [2.0, 4.0])
+    with pytest.raises(ParameterError) as info:
+        trace_rhs(_model(rhs=lambda x, u, xp: [x[0]], dt=0.1))
+    assert str(info.value).endswith(": expected a function returning 2 derivatives (got shape (1, 1))")
+    assert str(info.value).startswith("invalid model.rhs=")
+    with pytest.raises(ParameterError) as info:
+        trace_rhs(_model(rhs=lambda x, u, xp: [x[0] / "a", u], dt=0.1))
+    assert str(info.value).startswith("invalid model.rhs=") and "a function CasADi can trace (tracing failed: " in \
+        str(info.value)
+
+
+def _lti(D=0.0):
+    import control
+
+    A, B, C = np.array([[0.9, 0.2], [0.0, 0.7]]), np.array([[0.0], [1.0]]), np.array([[1.0, 0.5]])
+    return control.ss(A, B, C, np.array([[D]]), 0.1)
+
+
+def test_an_lti_model_without_feedthrough_is_its_matrices():
+    from toolbox.controllers.nmpc.statespace import trace_state_space
+
+    model = StateSpaceModel.from_lti(_lti(), x0=(1.0, -1.0))
+    assert (model.nx, model.n_inputs, model.n_outputs, model.x0) == (2, 1, 1, (1.0, -1.0))
+    f, g = trace_state_space(model)
+    x, u = np.array([0.3, -0.4]), 0.6
+    np.testing.assert_allclose(np.asarray(f(x, u)).ravel(), [0.9 * 0.3 + 0.2 * -0.4, 0.7 * -0.4 + u], rtol=1e-15)
+    assert float(g(x)) == pytest.approx(0.3 + 0.5 * -0.4, rel=1e-15)
+    assert model.transition.__fingerprint__ == ("lti(A=[[0.9, 0.2], [0.0, 0.7]], B=[[0.0], [1.0]], C=[[1.0, 0.5]], "
+                                                "D=[[0.0]])")
+
+
+def test_an_lti_model_with_feedthrough_carries_the_last_input_in_its_state():
+    """D != 0: the state is [x; u(t-1)], the output C x + D u(t-1), x0 padded with 0."""
+    from toolbox.controllers.nmpc.statespace import trace_state_space
+
+    model = StateSpaceModel.from_lti(_lti(D=2.0), x0=(1.0, -1.0))
+    assert (model.nx, model.x0) == (3, (1.0, -1.0, 0.0))
+    f, g = trace_state_space(model)
+    x, u = np.array([0.3, -0.4, 0.25]), 0.6
+    np.testing.assert_allclose(np.asarray(f(x, u)).ravel(), [0.9 * 0.3 + 0.2 * -0.4, 0.7 * -0.4 + u, u], rtol=1e-15)
+    assert float(g(x)) == pytest.approx(0.3 + 0.5 * -0.4 + 2.0 * 0.25, rel=1e-15)
+    assert StateSpaceModel.from_lti(_lti(D=2.0)).x0 == (0.0, 0.0, 0.0)
+
+
+def test_an_lti_model_of_two_channels_and_a_transfer_function():
+    import control
+
+    from toolbox.controllers.nmpc.statespace import trace_state_space
+
+    A, B = np.array([[0.5, 0.0], [0.1, 0.6]]), np.array([[1.0, 0.0], [0.0, 2.0]])
+    C, D = np.array([[1.0, 0.0], [0.0, 1.0]]), np.array([[0.0, 0.0], [0.0, 3.0]])
+    model = StateSpaceModel.from_lti(control.ss(A, B, C, D, 1.0))
+    assert (model.nx, model.n_inputs, model.n_outputs) == (4, 2, 2)
+    f, g = trace_state_space(model)
+    x, u = np.array([0.2, -0.3, 0.4, 0.5]), np.array([0.7, -0.1])
+    np.testing.assert_allclose(np.asarray(f(x, u)).ravel(), np.concatenate([A @ x[:2] + B @ u, u]), rtol=1e-15)
+    np.testing.assert_allclose(np.asarray(g(x)).ravel(), C @ x[:2] + D @ x[2:], rtol=1e-15)
+    tf = StateSpaceModel.from_lti(control.tf([1.0], [1.0, -0.5], 1.0))
+    assert (tf.nx, tf.n_inputs, tf.n_outputs) == (1, 1, 1)
+    for system in (control.ss(A, B, C, D), control.ss([], [], [], [[1.0]], 1.0), "A"):
+        with pytest.raises(ParameterError) as info:
+            StateSpaceModel.from_lti(system)
+        assert str(info.value).endswith(": expected a discrete-time python-control LTI system with at least one state")
+
+
+# -- the run: a scaled plan applied in the inputs' units ------------------------------------------
+
+def _one_step(law, t=1):
+    """One step of a one-realization run from x_hat = x0 with u(t-1) = 0.2 and reference 1."""
+    run = law.start(1, 4)
+    y_hat, u = np.zeros((5, 1)), np.zeros((5, 1))
+    u[t - 1] = 0.2
+    return run, u, run.step(t, y_hat, y_hat, u, np.ones(12))
+
+
+def test_a_scaled_run_applies_and_falls_back_on_the_plans_physical_inputs():
+    """With u_scale s the plan holds u / s: the applied input, and the plan's next input of a
+    fallback, are plan · s, the same as the unscaled law's (w / s² on Δu is the same problem)."""
+    s, opts = 4.0, {"ipopt.tol": 1e-12}
+    model = _model(process_noise=0.0, initial_covariance=0.0)  # the filter keeps x0: the same start
+    plain = NMPCLaw(model=model, N=3, q=1.0, w=0.1 / s ** 2, solver="ipopt", solver_options=opts)
+    scaled = NMPCLaw(model=model, N=3, q=1.0, w=0.1, u_scale=s, solver="ipopt", solver_options=opts)
+    run_p, u, applied_p = _one_step(plain)
+    run_s, _, applied_s = _one_step(scaled)
+    np.testing.assert_allclose(run_s.plans[0, :3] * s, run_p.plans[0, :3], atol=1e-8)
+    np.testing.assert_allclose(applied_s, run_s.plans[0, 0] * s, rtol=1e-15)
+    np.testing.assert_allclose(applied_p, run_p.plans[0, 0], rtol=1e-15)
+    assert abs(run_p.plans[0, 0]) > 0.1  # a move, so that a wrong scale shows
+    # the fallback at t = 2 (as if the solve failed): the plan's second input, in the inputs' units
+    got_s = run_s._fall_back(2, np.array([0]), u[1][:, None])
+    got_p = run_p._fall_back(2, np.array([0]), u[1][:, None])
+    np.testing.assert_allclose(got_s, got_p, atol=1e-8)
+    np.testing.assert_allclose(got_p, run_p.plans[0, 1], rtol=1e-15)
