@@ -763,7 +763,8 @@ TARGETS: dict[str, dict] = {
     ),
     "process": dict(  # the quadruple tank and the CSTR
         path="toolbox/plants/process.py",
-        tests=["tests/plants/test_process.py", "tests/test_scenarios.py", "tests/plants/test_process_edges.py"],
+        tests=["tests/plants/test_process.py", "tests/test_scenarios.py", "tests/plants/test_process_edges.py",
+               "tests/plants/test_process_units.py"],
     ),
     "operating_point": dict(  # a law in deviation variables on a plant's absolute signals
         path="toolbox/controllers/operating_point.py",
