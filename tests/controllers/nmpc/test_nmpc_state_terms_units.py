@@ -574,3 +574,36 @@ def test_a_scaled_run_applies_and_falls_back_on_the_plans_physical_inputs():
     got_p = run_p._fall_back(2, np.array([0]), u[1][:, None])
     np.testing.assert_allclose(got_s, got_p, atol=1e-8)
     np.testing.assert_allclose(got_p, run_p.plans[0, 1], rtol=1e-15)
+
+
+def test_a_plant_of_other_channels_than_the_models_is_refused_whole():
+    """check_channels compares (ny, nu) with the model's (n_outputs, n_inputs) and names both."""
+    law = _law()
+    law.check_channels(1, 1)
+    for ny, nu in ((2, 1), (1, 2)):
+        with pytest.raises(ParameterError) as info:
+            law.start(1, 3, ny, nu)
+        assert str(info.value) == (f"invalid plant channels='{ny} output(s), {nu} input(s)': expected the model's "
+                                   "channels, 1 output(s) and 1 input(s) (StateSpaceModel's n_outputs and n_inputs)")
+    two = NMPCLaw(model=StateSpaceModel(transition=lambda x, u, xp: [0.5 * x[0] + u[0] + u[1]],
+                                        output=lambda x, xp: x[0], nx=1, n_inputs=2), N=2, solver="ipopt")
+    two.check_channels(1, 2)
+    with pytest.raises(ParameterError, match="expected the model's channels, 1 output\\(s\\) and 2 input\\(s\\)"):
+        two.check_channels(1, 1)
+    assert law.horizon == 3 and _law(model=_model(delay=2)).horizon == 5
+
+
+def test_a_pickled_law_rebuilds_its_problem_with_the_state_terms():
+    """The pickled state has no solvers; unpickling builds them again, the same NLP."""
+    import pickle
+
+    law = _law(x_max=(INF, 0.6), x_soft_min={0: -1.0}, u_scale=2.0, x_scale=(3.0, 1.0), q_x=(0.0, 1.0))
+    assert "_solvers" not in law.__getstate__() and "_solvers" in law.__dict__
+    back = pickle.loads(pickle.dumps(law))
+    a, b = law._solvers.pb, back._solvers.pb
+    assert back._solvers is not law._solvers  # (the model compares by identity: eq=False)
+    assert (back.x_max, back.x_soft_min, back.u_scale, back.x_scale) == (law.x_max, law.x_soft_min, 2.0, (3.0, 1.0))
+    np.testing.assert_array_equal(b.lbx, a.lbx)
+    np.testing.assert_array_equal(b.ubx, a.ubx)
+    np.testing.assert_array_equal(b.x_scale, a.x_scale)
+    assert str(b.f) == str(a.f) and str(b.g) == str(a.g)
