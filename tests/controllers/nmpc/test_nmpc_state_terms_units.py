@@ -157,7 +157,7 @@ def test_a_horizon_of_one_has_one_move_u_minus_u_prev(multiple):
 
 # -- the state cost -----------------------------------------------------------------------------
 
-@pytest.mark.parametrize("N", [1, 3])
+@pytest.mark.parametrize("N", [1, 2, 3])
 def test_stage_and_terminal_state_weights_split_at_the_last_stage(N):
     """q_x weighs stages 1 ... N-1 and q_x_terminal stage N (none of the stages when N = 1), both
     against x_ref; the Gauss-Newton residuals carry them: f = r'r."""
@@ -227,6 +227,9 @@ def test_a_unit_scale_leaves_the_variables_unscaled():
     for kw in (dict(u_scale=1.0), dict(x_scale=(1.0, 1.0)), dict(u_scale=1, x_scale=1)):
         pb = _problem(**kw)
         assert pb.x_scale is None and str(pb.f) == str(plain.f)
+    # single shooting has no lifted state to scale: x_scale leaves it as it is
+    single = _problem(multiple=False, x_scale=(10.0, 0.5))
+    assert single.x_scale is None and str(single.f) == str(_problem(multiple=False).f)
 
 
 def test_only_the_input_scale_gives_a_scale_vector_of_ones_for_the_states():
@@ -607,3 +610,21 @@ def test_a_pickled_law_rebuilds_its_problem_with_the_state_terms():
     np.testing.assert_array_equal(b.ubx, a.ubx)
     np.testing.assert_array_equal(b.x_scale, a.x_scale)
     assert str(b.f) == str(a.f) and str(b.g) == str(a.g)
+
+
+def test_each_inputs_scale_multiplies_its_own_plan_entries():
+    """Two inputs with scales (2, 5) and a scaled state: the run applies input c's first plan
+    entry (at c N) times its own scale, also in the plan fallback."""
+    model = StateSpaceModel(transition=lambda x, u, xp: [0.5 * x[0] + u[0] - 0.3 * u[1]], output=lambda x, xp: x[0],
+                            nx=1, n_inputs=2, process_noise=0.0, initial_covariance=0.0)
+    law = NMPCLaw(model=model, N=3, q=1.0, w=(0.1, 0.2), u_scale=(2.0, 5.0), x_scale=7.0, solver="ipopt",
+                  solver_options={"ipopt.tol": 1e-12})
+    run = law.start(1, 4, 1, 2)
+    np.testing.assert_array_equal(run._u_scale, [2.0, 5.0])
+    y_hat, u = np.zeros((5, 1, 1)), np.zeros((5, 1, 2))
+    applied = run.step(1, y_hat, y_hat, u, np.ones((12, 1)))
+    plan = run.plans[0]
+    np.testing.assert_allclose(applied[0], [plan[0] * 2.0, plan[3] * 5.0], rtol=1e-15)
+    assert np.abs(applied).min() > 1e-2  # both inputs move, so that each scale shows
+    np.testing.assert_allclose(run._fall_back(2, np.array([0]), u[1]), [[plan[1] * 2.0, plan[4] * 5.0]],
+                               rtol=1e-15)
