@@ -628,3 +628,23 @@ def test_each_inputs_scale_multiplies_its_own_plan_entries():
     assert np.abs(applied).min() > 1e-2  # both inputs move, so that each scale shows
     np.testing.assert_allclose(run._fall_back(2, np.array([0]), u[1]), [[plan[1] * 2.0, plan[4] * 5.0]],
                                rtol=1e-15)
+
+
+def test_a_plant_whose_outputs_equal_its_state_only_at_x0_is_refused():
+    """The full-state check looks at x0 and at a second point away from it: outputs that are the
+    constant x0 pass the first and fail the second."""
+    from toolbox.plants import ODEPlant
+
+    def rhs(x, u, p, xp):
+        return [-x[0] + u, -x[1]]
+
+    const = ODEPlant(rhs=rhs, output=lambda x, p, xp: [0.0 * x[0] + 0.5, 0.0 * x[1] - 0.25], x0=(0.5, -0.25),
+                     dt=0.1, ny=2)
+    with pytest.raises(ParameterError, match="invalid state_feedback=True: expected False, or a plant whose outputs "
+                                             "are its 2 states \\(ny = 2; output\\(x\\) = x\\)"):
+        StateSpaceModel.from_ode(const, state_feedback=True)
+    full = ODEPlant(rhs=rhs, output=lambda x, p, xp: [x[0], x[1]], x0=(0.5, -0.25), dt=0.1, ny=2)
+    assert StateSpaceModel.from_ode(full, state_feedback=True).n_outputs == 2
+    one = ODEPlant(rhs=rhs, output=lambda x, p, xp: x[0], x0=(0.5, -0.25), dt=0.1)
+    with pytest.raises(ParameterError, match="its 2 states \\(ny = 1; "):
+        StateSpaceModel.from_ode(one, state_feedback=True)
