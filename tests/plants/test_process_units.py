@@ -85,3 +85,14 @@ def test_a_sample_time_that_is_not_positive_is_named_whole(dt):
     with pytest.raises(ParameterError) as info:
         linearize(_scalar_plant(), [1.0], [0.0], dt=dt)
     assert str(info.value) == f"invalid dt={dt}: expected > 0"
+
+
+def test_two_states_one_input_one_output_has_a_one_by_one_feedthrough():
+    """nx = 2, nu = ny = 1: B is 2 x 1, C 1 x 2, D the 1 x 1 zero (its shape is ny x nu, not nx x nu)."""
+    plant = ODEPlant(rhs=lambda x, u, p, xp: [-x[0] + u, x[0] - 2.0 * x[1]], output=lambda x, p, xp: 3.0 * x[1],
+                     x0=(0.0, 0.0), dt=0.1)
+    sys = linearize(plant, (0.0, 0.0), (0.0,))
+    assert (sys.nstates, sys.ninputs, sys.noutputs) == (2, 1, 1)
+    np.testing.assert_array_equal(sys.C, [[0.0, 3.0]])
+    np.testing.assert_array_equal(sys.D, [[0.0]])
+    assert sys.A[0, 0] == pytest.approx(math.exp(-0.1), rel=1e-12) and sys.A[0, 1] == 0.0
