@@ -648,3 +648,19 @@ def test_a_plant_whose_outputs_equal_its_state_only_at_x0_is_refused():
     one = ODEPlant(rhs=rhs, output=lambda x, p, xp: x[0], x0=(0.5, -0.25), dt=0.1)
     with pytest.raises(ParameterError, match="its 2 states \\(ny = 1; "):
         StateSpaceModel.from_ode(one, state_feedback=True)
+
+
+@pytest.mark.parametrize("name, value, got", [("u_min", (-1.0, -2.0), 2), ("u_max", [1.0, 2.0, 3.0], 3),
+                                              ("du_max", (0.5, 0.5), 2), ("u_scale", (1.0, 2.0), 2)])
+def test_an_input_bound_or_scale_of_another_length_is_named_whole(name, value, got):
+    with pytest.raises(ParameterError) as info:
+        _law(**{name: value})
+    assert str(info.value) == (f"invalid {name}={tuple(float(v) for v in value)}: expected a real number or a "
+                               f"sequence of 1 (one per input), shape (1,); got shape ({got},)")
+
+
+def test_input_bounds_and_scales_of_one_per_input_are_stored_as_tuples_of_floats():
+    law = _law(u_min=[-1], u_max=(2,), du_max=[0.5], u_scale=(3,))
+    assert (law.u_min, law.u_max, law.du_max, law.u_scale) == ((-1.0,), (2.0,), (0.5,), (3.0,))
+    assert all(type(v) is float for v in law.u_min + law.u_max + law.du_max + law.u_scale)
+    assert _law(u_min=-1, u_scale=2).u_min == -1.0 and type(_law(u_scale=2).u_scale) is float
