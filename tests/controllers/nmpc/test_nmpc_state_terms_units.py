@@ -278,13 +278,14 @@ def _message(**kw):
 def test_the_law_stores_the_checked_state_terms():
     """Mappings become one float per state with the field's default elsewhere; numbers stay."""
     law = _law(x_min={1: -1}, x_max=(2, INF), x_soft_min=-3, x_soft_max={0: 4}, soft_penalty={1: 6},
-               x_ref=(1, 2), x_scale={0: 5}, q_x=(1, 0), q_x_terminal=[[2, 0], [0, 1]])
+               x_ref=(1, 2), x_scale={0: 5}, q_x=[1, 0], q_x_terminal=np.array([[2, 0], [0, 1]]))
     assert law.x_min == (-INF, -1.0) and law.x_max == (2.0, INF)
     assert law.x_soft_min == -3.0 and law.x_soft_max == (4.0, INF)
     assert law.soft_penalty == (1.0, 6.0) and law.x_ref == (1.0, 2.0) and law.x_scale == (5.0, 1.0)
     assert all(type(v) is float for v in law.x_min + law.x_soft_max + law.soft_penalty + law.x_ref + law.x_scale)
-    np.testing.assert_array_equal(law.q_x, [1.0, 0.0])
-    np.testing.assert_array_equal(law.q_x_terminal, [[2.0, 0.0], [0.0, 1.0]])
+    assert law.q_x == (1.0, 0.0) and type(law.q_x) is tuple  # weights as plain, hashable data
+    assert law.q_x_terminal == ((2.0, 0.0), (0.0, 1.0)) and type(law.q_x_terminal) is tuple
+    assert type(_law(q_x=np.int64(2)).q_x) is float
     default = _law()
     assert (default.x_min, default.x_max, default.soft_penalty, default.q_x_terminal) == (-INF, INF, 1.0, None)
 
