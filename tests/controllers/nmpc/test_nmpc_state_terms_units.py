@@ -665,3 +665,56 @@ def test_input_bounds_and_scales_of_one_per_input_are_stored_as_tuples_of_floats
     assert (law.u_min, law.u_max, law.du_max, law.u_scale) == ((-1.0,), (2.0,), (0.5,), (3.0,))
     assert all(type(v) is float for v in law.u_min + law.u_max + law.du_max + law.u_scale)
     assert _law(u_min=-1, u_scale=2).u_min == -1.0 and type(_law(u_scale=2).u_scale) is float
+
+
+# -- two inputs and two outputs: the channel-major layout ----------------------------------------------
+
+def _mimo(x, u, xp):
+    return [0.9 * x[0] + 0.2 * x[1] + u[0], 0.7 * x[1] + 0.5 * u[1]]
+
+
+def _mimo_out(x, xp):
+    return [x[0], x[0] + x[1]]
+
+
+@pytest.mark.parametrize("multiple", [True, False])
+def test_two_channels_cost_bounds_and_move_rows_channel_by_channel(multiple):
+    """U is one block of N per input, the reference one block per output; the cost is
+    Σ_k e_k' Q e_k + Σ_k Δu_k' R Δu_k (Q a matrix, R one weight per input, Δu scaled per
+    input), the Δu rows one block per input with ±du_max of that input, the input bounds
+    per input."""
+    N = 3
+    model = StateSpaceModel(transition=_mimo, output=_mimo_out, nx=2, n_inputs=2, n_outputs=2)
+    Q, R, s = np.array([[2.0, 0.5], [0.5, 1.0]]), np.array([0.1, 0.3]), np.array([1.0, 2.0])
+    pb = build_problem(model, N=N, q=tuple(map(tuple, Q)), w=tuple(R), u_min=(-1.0, -2.0), u_max=(1.0, 3.0),
+                       du_max=(0.5, INF), multiple=multiple, u_scale=tuple(s))
+    assert pb.first_inputs.tolist() == [0, N] and pb.ref_slice == slice(4, 4 + 2 * N)
+    n_model = 2 * N if multiple else 0
+    assert pb.n_g == n_model + 2 * N
+    np.testing.assert_array_equal(pb.lbg[n_model:], [-0.5] * N + [-INF] * N)
+    np.testing.assert_array_equal(pb.ubg[n_model:], [0.5] * N + [INF] * N)
+    np.testing.assert_array_equal(pb.lbx[:2 * N] * s.repeat(N), [-1.0] * N + [-2.0] * N)
+    np.testing.assert_array_equal(pb.ubx[:2 * N] * s.repeat(N), [1.0] * N + [3.0] * N)
+    rng = np.random.default_rng(4)
+    U = rng.normal(size=(N, 2))  # U[k, c]
+    x0, u_prev, ref = np.array([0.4, -0.3]), np.array([0.2, -0.1]), rng.normal(size=(N, 2))
+    x, states, outputs = x0, [], []
+    for k in range(N):
+        x = np.array(_mimo(x, U[k], np))
+        states.append(x)
+        outputs.append(np.array(_mimo_out(x, np)))
+    states, outputs = np.array(states), np.array(outputs)
+    z = np.concatenate([U.T.ravel() / s.repeat(N)] + ([states.T.ravel()] if multiple else []))
+    p = np.concatenate([x0, u_prev, ref.T.ravel()])
+    dU = np.diff(np.vstack([u_prev, U]), axis=0)
+    e = ref - outputs
+    expected = sum(e[k] @ Q @ e[k] for k in range(N)) + sum((dU[k] / s) @ np.diag(R) @ (dU[k] / s) for k in range(N))
+    assert _eval(pb, pb.f, z, p)[0] == pytest.approx(expected, rel=1e-12)
+    r = _eval(pb, pb.r, z, p)
+    assert r @ r == pytest.approx(expected, rel=1e-12)
+    g = _eval(pb, pb.g, z, p)
+    np.testing.assert_allclose(g[n_model:], dU.T.ravel(), rtol=1e-14, atol=1e-15)
+    if multiple:
+        np.testing.assert_allclose(g[:n_model], 0.0, atol=1e-14)  # the simulated states solve the model rows
+    cold = pb.cold_start(np.array([[0.5, -1.0]]), p[None])[0]
+    np.testing.assert_allclose(cold[:2 * N] * s.repeat(N), [0.5] * N + [-1.0] * N, rtol=1e-15)
