@@ -718,3 +718,59 @@ def test_two_channels_cost_bounds_and_move_rows_channel_by_channel(multiple):
         np.testing.assert_allclose(g[:n_model], 0.0, atol=1e-14)  # the simulated states solve the model rows
     cold = pb.cold_start(np.array([[0.5, -1.0]]), p[None])[0]
     np.testing.assert_allclose(cold[:2 * N] * s.repeat(N), [0.5] * N + [-1.0] * N, rtol=1e-15)
+
+
+def test_the_measurement_noise_of_several_outputs_as_a_matrix():
+    """A number is R times the identity, one variance per output the diagonal, a matrix itself."""
+    def two(noise):
+        return StateSpaceModel(transition=_mimo, output=_mimo_out, nx=2, n_inputs=2, n_outputs=2,
+                               measurement_noise=noise)
+
+    np.testing.assert_array_equal(two(0.5).matrix("measurement_noise"), 0.5 * np.eye(2))
+    np.testing.assert_array_equal(two((0.5, 2.0)).matrix("measurement_noise"), np.diag([0.5, 2.0]))
+    R = [[2.0, 0.5], [0.5, 1.0]]
+    np.testing.assert_array_equal(two(R).matrix("measurement_noise"), R)
+    assert two([1, 2]).measurement_noise == (1.0, 2.0)
+    with pytest.raises(ParameterError) as info:
+        two((1.0, 0.0))
+    assert str(info.value) == "invalid model.measurement_noise[1]=0.0: expected > 0"
+
+
+def test_the_kalman_filter_of_two_inputs_and_outputs_is_the_linear_kalman_filter():
+    """On a linear model the EKF is the Kalman filter: the first call corrects the prior, the
+    next predicts with A, B and Q and corrects (gain P C' S⁻¹, Joseph form), written with numpy."""
+    from toolbox.controllers.nmpc.statespace import KalmanRun, trace_state_space
+
+    A, B, C = np.array([[0.9, 0.2], [0.0, 0.7]]), np.array([[1.0, 0.0], [0.0, 0.5]]), np.array([[1.0, 0.0],
+                                                                                                [1.0, 1.0]])
+    Q, R, P0 = np.diag([1e-2, 2e-2]), np.array([[0.3, 0.1], [0.1, 0.2]]), np.array([[1.0, 0.2], [0.2, 0.5]])
+    model = StateSpaceModel(transition=_mimo, output=_mimo_out, nx=2, n_inputs=2, n_outputs=2, x0=(0.5, -0.5),
+                            process_noise=Q, measurement_noise=R, initial_covariance=P0)
+    kalman = KalmanRun(model, *trace_state_space(model), 2)
+
+    def update(x, P, y):
+        S = C @ P @ C.T + R
+        K = P @ C.T @ np.linalg.inv(S)
+        I_KC = np.eye(2) - K @ C
+        return x + K @ (y - C @ x), I_KC @ P @ I_KC.T + K @ R @ K.T, y - C @ x
+
+    y0, y1, u0 = np.array([[0.4, 0.1], [0.6, -0.2]]), np.array([[0.9, 0.3], [0.2, 0.0]]), np.array([[0.3, -0.6],
+                                                                                                     [0.0, 1.0]])
+    kalman.correct(np.zeros((2, 2)), y0)
+    for b in range(2):
+        x, P, innov = update(np.array([0.5, -0.5]), P0, y0[b])
+        np.testing.assert_allclose(kalman.x[b], x, rtol=1e-12)
+        np.testing.assert_allclose(kalman.P[b].reshape(2, 2, order="F"), P, rtol=1e-12)
+        np.testing.assert_allclose(kalman.innovation[b], innov, rtol=1e-12)
+    prev = kalman.x.copy(), kalman.P.copy()
+    kalman.correct(u0, y1)
+    for b in range(2):
+        P_pred = A @ prev[1][b].reshape(2, 2, order="F") @ A.T + Q
+        x, P, innov = update(A @ prev[0][b] + B @ u0[b], P_pred, y1[b])
+        np.testing.assert_allclose(kalman.x[b], x, rtol=1e-12)
+        np.testing.assert_allclose(kalman.P[b].reshape(2, 2, order="F"), P, rtol=1e-12)
+        np.testing.assert_allclose(kalman.innovation[b], innov, rtol=1e-12)
+    kept = kalman.x[1].copy()
+    kalman.correct(np.array([[0.0, 0.0], [0.0, np.nan]]), y1)  # a row with a non-finite input keeps its estimate
+    np.testing.assert_array_equal(kalman.x[1], kept)
+    assert np.isnan(kalman.innovation[1]).all() and np.isfinite(kalman.innovation[0]).all()
