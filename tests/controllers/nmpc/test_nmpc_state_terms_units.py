@@ -774,3 +774,61 @@ def test_the_kalman_filter_of_two_inputs_and_outputs_is_the_linear_kalman_filter
     kalman.correct(np.array([[0.0, 0.0], [0.0, np.nan]]), y1)  # a row with a non-finite input keeps its estimate
     np.testing.assert_array_equal(kalman.x[1], kept)
     assert np.isnan(kalman.innovation[1]).all() and np.isfinite(kalman.innovation[0]).all()
+
+
+def _two_by_two(y, u, xp):  # y = [y(t), y(t-1)], u = [u(t-d), u(t-d-1)], each a list of two channels
+    return [0.5 * y[0][0] + 0.1 * y[1][1] + u[0][0] + 0.3 * u[1][1],
+            0.2 * y[0][1] - 0.4 * y[1][0] + 0.7 * u[0][1] + 0.2 * u[1][0]]
+
+
+@pytest.mark.parametrize("multiple", [True, False])
+def test_a_two_channel_history_model_with_a_delay_reads_each_past_sample_by_channel(multiple):
+    """Two outputs, two inputs, two lags of each, delay 1: the measurement and the past inputs
+    are time-major (y(t)'s channels, then y(t-1)'s), the lifted outputs channel-major; at the
+    outputs simulated by hand every model row is 0 and the cost is theirs."""
+    from toolbox.controllers.nmpc.models import FunctionModel
+
+    N, d = 2, 1
+    model = FunctionModel(function=_two_by_two, output_lags=2, input_lags=2, delay=d, n_outputs=2, n_inputs=2)
+    pb = build_problem(model, N=N, q=1.0, w=0.1, u_min=-INF, u_max=INF, du_max=INF, multiple=multiple)
+    assert (pb.n_meas, pb.nu_past) == (4, 2)
+    y_t, y_t1 = np.array([0.4, -0.3]), np.array([0.2, 0.6])
+    u_t1, u_t2 = np.array([0.5, -0.5]), np.array([-0.2, 0.9])
+    U = np.array([[0.3, -0.7], [1.1, 0.4]])  # U[k, c]: u(t + k)
+    inputs = {-2: u_t2, -1: u_t1, 0: U[0], 1: U[1]}
+    ys = {0: y_t, -1: y_t1}
+    for k in range(N + d):  # stage k predicts y(t + k + 1) with u(t + k - d), u(t + k - d - 1)
+        ys[k + 1] = np.array(_two_by_two([ys[k], ys[k - 1]], [inputs[k - d], inputs[k - d - 1]], np))
+    predicted = np.array([ys[d + 1 + k] for k in range(N)])  # the weighted outputs, (N, 2)
+    ref = np.array([[1.0, -1.0], [0.5, 2.0]])
+    p = np.concatenate([y_t, y_t1, u_t1, u_t2, ref.T.ravel()])
+    z = np.concatenate([U.T.ravel()] + ([predicted.T.ravel()] if multiple else []))
+    if multiple:
+        np.testing.assert_allclose(_eval(pb, pb.g, z, p), 0.0, atol=1e-14)
+    dU = np.diff(np.vstack([u_t1, U]), axis=0)
+    expected = np.sum((ref - predicted) ** 2) + 0.1 * np.sum(dU ** 2)
+    assert _eval(pb, pb.f, z, p)[0] == pytest.approx(expected, rel=1e-12)
+    cold = pb.cold_start(np.array([[0.5, -1.0]]), p[None])[0]
+    np.testing.assert_array_equal(cold[2 * N:], np.repeat(y_t, N) if multiple else [])
+
+
+def test_a_two_input_state_space_model_with_a_delay_reads_the_past_inputs_by_channel():
+    """Delay 2 with two inputs: stage 0 moves the state with u(t-2)'s channels, stage 1 with
+    u(t-1)'s (the second sample of the past-input section), then the plan."""
+    N, d = 2, 2
+    model = StateSpaceModel(transition=_mimo, output=_mimo_out, nx=2, n_inputs=2, n_outputs=2, delay=d)
+    pb = build_problem(model, N=N, q=1.0, w=0.1, u_min=-INF, u_max=INF, du_max=INF, multiple=False)
+    x0, u_t1, u_t2 = np.array([0.4, -0.3]), np.array([0.5, -0.5]), np.array([-0.2, 0.9])
+    U = np.array([[0.3, -0.7], [1.1, 0.4]])
+    x = x0
+    for u in (u_t2, u_t1):
+        x = np.array(_mimo(x, u, np))
+    outputs = []
+    for u in U:
+        x = np.array(_mimo(x, u, np))
+        outputs.append(_mimo_out(x, np))
+    ref = np.zeros((N, 2))
+    p = np.concatenate([x0, u_t1, u_t2, ref.T.ravel()])
+    dU = np.diff(np.vstack([u_t1, U]), axis=0)
+    expected = np.sum(np.array(outputs) ** 2) + 0.1 * np.sum(dU ** 2)
+    assert _eval(pb, pb.f, U.T.ravel(), p)[0] == pytest.approx(expected, rel=1e-12)
