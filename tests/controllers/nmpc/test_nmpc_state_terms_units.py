@@ -832,3 +832,14 @@ def test_a_two_input_state_space_model_with_a_delay_reads_the_past_inputs_by_cha
     dU = np.diff(np.vstack([u_t1, U]), axis=0)
     expected = np.sum(np.array(outputs) ** 2) + 0.1 * np.sum(dU ** 2)
     assert _eval(pb, pb.f, U.T.ravel(), p)[0] == pytest.approx(expected, rel=1e-12)
+
+
+def test_both_soft_sides_of_one_state_each_bound_one_side_only():
+    """A state softened from above and below: its upper rows are x - ε <= hi (no lower bound),
+    its lower rows x + ε >= lo (no upper bound), upper side first."""
+    N = 2
+    pb, plain = _problem(N=N, x_soft_min=(-0.2, -INF), x_soft_max=(0.5, INF), soft_penalty=(3.0, 1.0)), _problem(N=N)
+    n0 = plain.n_g
+    assert pb.n_slack == 2
+    np.testing.assert_array_equal(pb.lbg[n0:], [-INF] * N + [-0.2] * N)
+    np.testing.assert_array_equal(pb.ubg[n0:], [0.5] * N + [INF] * N)
