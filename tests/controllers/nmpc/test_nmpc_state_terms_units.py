@@ -843,3 +843,14 @@ def test_both_soft_sides_of_one_state_each_bound_one_side_only():
     assert pb.n_slack == 2
     np.testing.assert_array_equal(pb.lbg[n0:], [-INF] * N + [-0.2] * N)
     np.testing.assert_array_equal(pb.ubg[n0:], [0.5] * N + [INF] * N)
+
+
+def test_a_bad_rhs_or_element_count_is_named_even_without_collocation():
+    """The rhs is checked as a function when given; the collocation fields are checked when the
+    model predicts with its transition too (a bad value is named at once)."""
+    with pytest.raises(ParameterError) as info:
+        _model(rhs=3.0)
+    assert str(info.value) == "invalid model.rhs=3.0: expected a callable (or the name of a registered function)"
+    with pytest.raises(ParameterError) as info:
+        _model(collocation_elements=0)
+    assert str(info.value) == "invalid collocation.elements=0: expected an integer in [1, 100]"
