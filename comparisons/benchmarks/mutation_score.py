@@ -149,7 +149,13 @@ TARGETS: dict[str, dict] = {
     ),
     "predictive": dict(  # the unconstrained step of law (22)
         path="toolbox/controllers/mfac/prediction.py",
-        tests=["tests/controllers/mfac/test_estimation.py", HAND, GOLDEN],
+        tests=[
+            "tests/controllers/mfac/test_estimation.py",
+            HAND,
+            GOLDEN,
+            "tests/controllers/mfac/test_mfac_channels.py",  # the blocks of several channels, lam per input
+            "tests/controllers/mfac/test_mfapc_units.py",  # the closed form's shapes and weights, directly
+        ],
         deselect=[GOLDEN_TABLES],
         quick=["tests/controllers/mfac/test_estimation.py", HAND],
     ),
@@ -161,6 +167,8 @@ TARGETS: dict[str, dict] = {
             GOLDEN,
             "tests/controllers/test_law_validation.py",
             "tests/reference/test_reference_index.py",
+            "tests/controllers/mfac/test_mfac_channels.py",  # several channels, the norm, lam per input
+            "tests/controllers/mfac/test_mfapc_units.py",  # squared_norm and the norm's check, directly
         ],
         deselect=[GOLDEN_TABLES],
     ),
@@ -175,6 +183,8 @@ TARGETS: dict[str, dict] = {
             "tests/controllers/mfac/test_gated_predictor.py",
             "tests/controllers/mfac/test_theorem_condition.py",
             "tests/controllers/test_law_validation.py",
+            "tests/controllers/mfac/test_mfac_channels.py",  # several channels: the blocks of G1, lam per input
+            "tests/controllers/mfac/test_mfapc_units.py",  # the run's numbers per realization, directly
         ],
         deselect=[GOLDEN_TABLES],
     ),
