@@ -374,6 +374,9 @@ TARGETS: dict[str, dict] = {
             "tests/controllers/mfac/test_forms_channels.py",
             "tests/controllers/mfac/test_forms_input_bounds.py",
             "tests/controllers/mfac/test_dominance_constants.py",
+            # the run's and the estimator's edges (a law built for them, its estimate and step factors)
+            "tests/controllers/mfac/test_form_run_edges.py",
+            "tests/controllers/mfac/test_pseudo_gradient_edges.py",
         ],
     ),
     "stale": dict(  # the stale-data options: gated estimator, hold, predict
