@@ -377,6 +377,7 @@ TARGETS: dict[str, dict] = {
             # the run's and the estimator's edges (a law built for them, its estimate and step factors)
             "tests/controllers/mfac/test_form_run_edges.py",
             "tests/controllers/mfac/test_pseudo_gradient_edges.py",
+            "tests/controllers/mfac/test_forms_units.py",  # the stacked phi0, phi_reset per channel, whole messages
         ],
     ),
     "stale": dict(  # the stale-data options: gated estimator, hold, predict

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from toolbox.controllers.mfac.compact import MFACLaw, squared_norm
+from toolbox.controllers.mfac.estimation import ARPredictor
 from toolbox.controllers.mfac.prediction import prediction_matrix, predictive_increments, predictive_step_nu1
 from toolbox.controllers.mfac.predictive import PredictiveLaw
 from toolbox.errors import ParameterError
@@ -176,3 +177,34 @@ def test_numbers_per_realization_other_than_lam_leave_the_weights_of_the_moves_a
     for b in range(2):
         law = PredictiveLaw(N=5, Nu=3, lam=2.0, eta=values["eta"][b], rho=values["rho"][b])
         np.testing.assert_array_equal(u[:, b], _closed_loop(law.start(1, STEPS), 1)[:, 0])
+
+
+# -- the estimate's sequence the constrained step builds G1 from -------------------------------------
+
+
+def test_phi_sequence_is_the_estimate_then_the_ar_predictions_of_the_next_moves():
+    """``phi_sequence`` (what the constrained step stacks into ``G1``) is ``Φ̂(t)`` followed by
+    the AR predictor's ``Nu - 1`` predictions after it has taken ``Φ̂(t)``: bit for bit an
+    ``ARPredictor`` of the law's settings fed the same estimates, step after step."""
+    law = PredictiveLaw(N=5, Nu=3)
+    run = law.start(2, STEPS)
+    ar = ARPredictor(2, n_p=law.n_p, delta=law.delta, M=law.M, theta0=law.theta0, phi0=law.phi0, eps=law.eps)
+    for phi in (np.array([1.0, 0.5]), np.array([0.8, 0.7]), np.array([1.2, 0.4])):
+        sequence = run.phi_sequence(phi)
+        ar.update(phi)
+        assert sequence.shape == (2, 3)
+        np.testing.assert_array_equal(sequence[:, 0], phi)
+        np.testing.assert_array_equal(sequence[:, 1:], ar.predict(2))
+    assert not np.array_equal(sequence[:, 1], sequence[:, 0])  # the predictions are not the estimate repeated
+
+
+def test_phi_sequence_with_channels_has_the_plant_s_shape_per_move():
+    """On a 2 × 2 plant the sequence is ``(B, Nu, ny, nu)``: move 0 the estimate matrix itself,
+    the later moves each element's prediction; with ``Nu = 1`` the estimate alone."""
+    phi = np.array([[[1.0, 0.1], [0.2, 0.9]], [[0.7, 0.0], [0.3, 1.1]]])
+    sequence = PredictiveLaw(N=5, Nu=2).start(2, STEPS, ny=2, nu=2).phi_sequence(phi)
+    assert sequence.shape == (2, 2, 2, 2)
+    np.testing.assert_array_equal(sequence[:, 0], phi)
+    assert not np.array_equal(sequence[:, 1], phi)
+    single = PredictiveLaw(N=5, Nu=1).start(2, STEPS).phi_sequence(np.array([0.4, 0.6]))
+    np.testing.assert_array_equal(single, [[0.4], [0.6]])
