@@ -15,6 +15,7 @@ from toolbox.errors import ParameterError
 
 EYE2 = [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]]  # two channels, L = 2: Phi_1 = I, Phi_2 = 0
 FLIPPED = [[1.0, 0.0, 0.0, 0.0], [0.0, -1.0, 0.0, 0.0]]  # the key block's diagonal (1, -1)
+EYE3 = np.concatenate([np.eye(3), np.zeros((3, 3))], axis=1).tolist()  # three channels, L = 2
 
 
 def _error(make) -> ParameterError:
@@ -55,6 +56,10 @@ MESSAGES = [
      "diagonal)"),
     (lambda: PartialFormLaw(L=2, phi0=EYE2, reset="component", phi_reset=(0.5, 0.5, 0.5)), "phi_reset",
      "invalid phi_reset=(0.5, 0.5, 0.5): expected a number or one per channel (2)"),
+    (lambda: PartialFormLaw(L=2, phi0=EYE3, reset="component", phi_reset=(0.5, 0.5)), "phi_reset",
+     "invalid phi_reset=(0.5, 0.5): expected a number or one per channel (3)"),
+    (lambda: PartialFormLaw(L=2, phi0=EYE2, reset="component", phi_reset=(0.5, np.nan)), "phi_reset",
+     "invalid phi_reset=(0.5, nan): expected a 1-D sequence of finite real numbers"),
     (lambda: FullFormLaw(Ly=1, Lu=1, reset="component", phi_reset=(0.5, -0.5)), "phi_reset",
      "invalid phi_reset=(0.5, -0.5): expected a value of the sign of phi0's component 2"),
     (lambda: PartialFormLaw(L=2, reset="component", phi_reset=True), "phi_reset",
@@ -93,6 +98,21 @@ def test_a_matrix_phi0_that_numpy_cannot_read_as_numbers_is_a_parameter_error():
         err = _error(lambda bad=bad: PartialFormLaw(L=2, phi0=bad))
         assert err.name == "phi0"
         assert re.fullmatch(r"invalid phi0=.*: expected a real number, 2 real numbers or a stacked matrix", str(err))
+
+
+def test_an_empty_phi_reset_with_a_stacked_phi0_is_refused_by_name():
+    """``phi_reset=()`` is not one number nor one per channel: with a stacked ``phi0`` of two
+    channels it is refused on construction as a ``ParameterError`` naming ``phi_reset``
+    (not a broadcasting error of the sign comparison); with one channel, when the run
+    starts (the count is known then)."""
+    err = _error(lambda: PartialFormLaw(L=2, phi0=EYE2, reset="component", phi_reset=()))
+    assert err.name == "phi_reset"
+    assert str(err) == "invalid phi_reset=(): expected a number or one per channel (2)"
+    single = PartialFormLaw(L=2, reset="component", phi_reset=())
+    err = _error(lambda: single.check_channels(1, 1))
+    assert err.name == "phi_reset"
+    assert str(err) == ("invalid phi_reset=(): expected a real number or a sequence of 1 (one per channel), "
+                        "shape (1,); got shape (0,)")
 
 
 # -- what is stored and what a run starts from --------------------------------------------------

@@ -169,7 +169,7 @@ class FormLaw(Law):
                 values = np.array(value)
             else:
                 raise ParameterError("phi_reset", self.phi_reset, "a nonzero real number (or one per channel)")
-            if values.size > 1 and values.size != diagonal.size and diagonal.size > 1:
+            if values.size != 1 and values.size != diagonal.size and diagonal.size > 1:  # empty too
                 raise ParameterError("phi_reset", self.phi_reset, f"a number or one per channel ({diagonal.size})")
             if np.any(values == 0.0) or np.any(np.sign(values) != np.sign(diagonal)):
                 if diagonal.size == 1:  # one channel: the component's sign
