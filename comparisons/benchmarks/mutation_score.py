@@ -162,7 +162,13 @@ TARGETS: dict[str, dict] = {
     ),
     "predictive": dict(  # the unconstrained step of law (22)
         path="toolbox/controllers/mfac/prediction.py",
-        tests=["tests/controllers/mfac/test_estimation.py", HAND, GOLDEN],
+        tests=[
+            "tests/controllers/mfac/test_estimation.py",
+            HAND,
+            GOLDEN,
+            "tests/controllers/mfac/test_mfac_channels.py",  # the blocks of several channels, lam per input
+            "tests/controllers/mfac/test_mfapc_units.py",  # the closed form's shapes and weights, directly
+        ],
         deselect=[GOLDEN_TABLES],
         quick=["tests/controllers/mfac/test_estimation.py", HAND],
     ),
@@ -174,6 +180,8 @@ TARGETS: dict[str, dict] = {
             GOLDEN,
             "tests/controllers/test_law_validation.py",
             "tests/reference/test_reference_index.py",
+            "tests/controllers/mfac/test_mfac_channels.py",  # several channels, the norm, lam per input
+            "tests/controllers/mfac/test_mfapc_units.py",  # squared_norm and the norm's check, directly
         ],
         deselect=[GOLDEN_TABLES],
     ),
@@ -188,6 +196,8 @@ TARGETS: dict[str, dict] = {
             "tests/controllers/mfac/test_gated_predictor.py",
             "tests/controllers/mfac/test_theorem_condition.py",
             "tests/controllers/test_law_validation.py",
+            "tests/controllers/mfac/test_mfac_channels.py",  # several channels: the blocks of G1, lam per input
+            "tests/controllers/mfac/test_mfapc_units.py",  # the run's numbers per realization, directly
         ],
         deselect=[GOLDEN_TABLES],
     ),
@@ -392,6 +402,10 @@ TARGETS: dict[str, dict] = {
             "tests/controllers/mfac/test_forms_channels.py",
             "tests/controllers/mfac/test_forms_input_bounds.py",
             "tests/controllers/mfac/test_dominance_constants.py",
+            # the run's and the estimator's edges (a law built for them, its estimate and step factors)
+            "tests/controllers/mfac/test_form_run_edges.py",
+            "tests/controllers/mfac/test_pseudo_gradient_edges.py",
+            "tests/controllers/mfac/test_forms_units.py",  # the stacked phi0, phi_reset per channel, whole messages
         ],
     ),
     "stale": dict(  # the stale-data options: gated estimator, hold, predict
