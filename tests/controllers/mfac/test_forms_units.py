@@ -94,7 +94,8 @@ def test_a_bad_stacked_value_or_channel_count_gets_its_whole_message(make, name,
 def test_a_matrix_phi0_that_numpy_cannot_read_as_numbers_is_a_parameter_error():
     """Entries that are not numbers fail in the conversion (a ``TypeError`` from a dict, a
     ``ValueError`` from text): both become the one ``ParameterError`` naming ``phi0``."""
-    for bad in ([[1.0, {}, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]], [[1.0, "x", 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]]):
+    for bad in ([[1.0, {}, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]], [[1.0, "x", 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]],
+                [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0]]):  # and ragged rows, which numpy cannot even count
         err = _error(lambda bad=bad: PartialFormLaw(L=2, phi0=bad))
         assert err.name == "phi0"
         assert re.fullmatch(r"invalid phi0=.*: expected a real number, 2 real numbers or a stacked matrix", str(err))

@@ -357,7 +357,12 @@ class PartialFormLaw(FormLaw):
 
 def _is_matrix(value) -> bool:
     """True for a nested sequence (a stacked matrix ``phi0``), not for a number or a flat vector."""
-    return isinstance(value, (list, tuple, np.ndarray)) and np.ndim(value) == 2
+    if not isinstance(value, (list, tuple, np.ndarray)):
+        return False
+    try:
+        return np.ndim(value) == 2
+    except ValueError:  # ragged rows: a matrix meant, which the matrix check refuses by name
+        return True
 
 
 def _normalized(given, vector: tuple[float, ...]) -> float | tuple[float, ...]:
