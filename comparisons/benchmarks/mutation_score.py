@@ -356,7 +356,7 @@ TARGETS: dict[str, dict] = {
     ),
     "nmpc_model": dict(  # history models: the paper plant, user functions, LTI difference equations
         path="toolbox/controllers/nmpc/models.py",
-        tests=NMPC_TESTS,
+        tests=NMPC_TESTS + ["tests/controllers/nmpc/test_nmpc_models_units.py"],
     ),
     "nmpc_statespace": dict(  # state-space models and their extended Kalman filter
         path="toolbox/controllers/nmpc/statespace.py",
