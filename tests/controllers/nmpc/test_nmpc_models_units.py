@@ -66,3 +66,23 @@ def test_a_model_that_declares_output_lags_is_read_through_them():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         assert history_lengths(Declared()) == (2, 3)
+
+
+def test_a_model_with_lags_as_fields_of_its_own_is_read_through_them():
+    """Lags as dataclass fields without defaults live on the instance, not the class: they
+    still decide, beside a class attribute ``ny``."""
+    import dataclasses
+
+    @dataclasses.dataclass(frozen=True)
+    class Fields(HistoryModel):
+        output_lags: int
+        input_lags: int
+        ny = 5
+        nu = 4
+
+        def equation(self, y, u, p, xp):
+            return y[0] + u[0]
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert history_lengths(Fields(2, 3)) == (2, 3)
