@@ -311,6 +311,8 @@ TARGETS: dict[str, dict] = {
             # several channels, and the exact per-realization path the run takes without output bounds
             "tests/controllers/mfac/test_qp_channels.py",
             "tests/controllers/mfac/test_qp_dense_units.py",
+            "tests/controllers/mfac/test_qp_batch_units.py",
+            "tests/controllers/mfac/test_qp_units.py",
         ],
         deselect=[QP_CLOSED_LOOP],
         # No sample: all 527 mutants take about 9 min of one core (the first run took a 10 % sample).

@@ -1,0 +1,51 @@
+"""Small direct checks of the batched constrained step's pieces
+(toolbox/controllers/mfac/qp_batch.py).
+
+``_every`` / ``_any`` reduce a realization's flags over its inputs (one per row);
+``_columns`` writes a bound on the columns where it is finite, each realization's row
+offset by its own values, or relaxed by its own slack.
+"""
+
+import math
+
+import cvxpy as cp
+import numpy as np
+
+from toolbox.controllers.mfac.qp_batch import _any, _columns, _every
+
+
+def test_flags_are_reduced_per_realization_over_its_inputs():
+    flags = np.array([[True, False], [True, True], [False, False]])
+    np.testing.assert_array_equal(_every(flags), [False, True, False])
+    np.testing.assert_array_equal(_any(flags), [True, True, False])
+    one = np.array([True, False])  # one input: the flags are already per realization
+    assert _every(one) is one and _any(one) is one
+
+
+def residual(constraints, expr, value):
+    """Each constraint's violation at ``expr = value`` (0 where it holds)."""
+    expr.value = value
+    return [float(np.max(c.violation())) for c in constraints]
+
+
+def test_a_bound_on_some_columns_is_offset_by_each_rows_own_values():
+    x = cp.Variable((2, 3))
+    bound = np.array([1.0, math.inf, 2.0])
+    offset = np.array([[0.1, 9.0, 0.3], [0.5, 9.0, 0.7]])
+    (con,) = _columns(x, "<=", bound, offset)
+    assert con.args[0].shape == (2, 2)  # the two finite columns
+    # At x = bound - offset (finite columns) the rows hold with equality; 0.01 more breaks them.
+    edge = np.array([[0.9, 100.0, 1.7], [0.5, 100.0, 1.3]])
+    assert residual([con], x, edge) == [0.0]
+    np.testing.assert_allclose(residual([con], x, edge + [[0.0, 0.0, 0.01], [0.0, 0.0, 0.0]]), [0.01], atol=1e-12)
+
+
+def test_a_bound_on_some_columns_is_relaxed_by_their_slack_only():
+    x, s = cp.Variable((2, 3)), cp.Variable((2, 3))
+    bound = np.array([math.inf, 1.0, 1.0])
+    (con,) = _columns(x, ">=", bound, slack=s)
+    s.value = np.array([[5.0, 0.5, 0.0], [5.0, 0.0, 0.25]])
+    # Column 0 has no bound (its slack is not read); columns 1 and 2 may go down by their slack.
+    holds = np.array([[-50.0, 0.5, 1.0], [-50.0, 1.0, 0.75]])
+    assert residual([con], x, holds) == [0.0]
+    np.testing.assert_allclose(residual([con], x, holds - [[0.0, 0.1, 0.0], [0.0, 0.0, 0.0]]), [0.1], atol=1e-12)
