@@ -778,7 +778,8 @@ TARGETS: dict[str, dict] = {
         path="toolbox/controllers/mfac/form_run.py",
         tests=["tests/controllers/mfac/test_forms_channels.py", "tests/controllers/mfac/test_forms.py",
                "tests/controllers/mfac/test_form_run_edges.py",
-               "tests/reference/test_reference_forms_mimo.py", "tests/reference/test_reference_forms.py"],
+               "tests/reference/test_reference_forms_mimo.py", "tests/reference/test_reference_forms.py",
+               "tests/controllers/mfac/test_forms_input_bounds.py"],  # the clip per input
     ),
     "qp_bounds": dict(  # the constrained step's bounds per channel
         path="toolbox/controllers/mfac/qp_bounds.py",
