@@ -103,7 +103,9 @@ NMPC_TESTS = [
 #: Seeds run together equal seeds run one at a time (every controller kind; ~8 s).
 BATCH = "tests/contracts/test_batch_independence.py"
 #: PID, LQI and the linear models (with python-control plants), and their iosys forms.
-CLASSIC = ["tests/controllers/classic/test_classic.py", "tests/controllers/test_iosys.py"]
+CLASSIC = ["tests/controllers/classic/test_classic.py", "tests/controllers/test_iosys.py",
+           "tests/controllers/classic/test_classic_channels.py", "tests/controllers/classic/test_pid_reverse.py",
+           "tests/controllers/classic/test_classic_units.py"]
 #: DeePC's fast selection: the direct unit tests, and of test_deepc.py / test_deepc_mimo.py all but the closed
 #: loops (each 1-12 s under load, and reached by every mutant of data.py, qp.py and law.py).
 DEEPC_UNITS = "tests/controllers/deepc/test_deepc_units.py"
@@ -249,6 +251,7 @@ TARGETS: dict[str, dict] = {
         tests=[
             "tests/controllers/test_solvers.py",
             "tests/controllers/test_solvers_edges.py",
+            "tests/controllers/test_solvers_units.py",
             "tests/controllers/mfac/test_qp_batch.py",
             "tests/controllers/mfac/test_rate_bound.py",
             "tests/controllers/mfac/test_qp.py",
@@ -371,6 +374,8 @@ TARGETS: dict[str, dict] = {
         path="toolbox/controllers/mfac/stale.py",
         tests=[
             "tests/controllers/mfac/test_stale.py",
+            "tests/controllers/mfac/test_stale_units.py",
+            "tests/controllers/mfac/test_mfac_channels.py",
             "tests/controllers/mfac/test_gated_predictor.py",
             "tests/controllers/test_law_validation.py",
             "tests/controllers/test_custom_law.py",
@@ -465,11 +470,15 @@ TARGETS: dict[str, dict] = {
             "tests/plants/test_ode.py",
             "tests/controllers/classic/test_classic.py",
             BATCH,
+            "tests/plants/test_control_system.py",
+            "tests/controllers/classic/test_classic_channels.py",
+            "tests/plants/test_control_system_units.py",
         ],
     ),
     "ode": dict(  # ODE plants integrated by RK4 substeps
         path="toolbox/plants/ode.py",
-        tests=["tests/plants/test_ode.py", "tests/plants/test_plants.py", "tests/controllers/nmpc/test_nmpc_models.py"],
+        tests=["tests/plants/test_ode.py", "tests/plants/test_plants.py", "tests/controllers/nmpc/test_nmpc_models.py",
+               "tests/plants/test_ode_failures.py", "tests/plants/test_ode_units.py"],
     ),
     "paired": dict(  # paired differences against a baseline, with intervals
         path="toolbox/studies/paired.py",
@@ -477,7 +486,8 @@ TARGETS: dict[str, dict] = {
     ),
     "compare": dict(  # toolbox.compare: one scenario, several controllers, common seeds
         path="toolbox/studies/compare.py",
-        tests=["tests/studies/test_compare.py", "tests/studies/test_paired.py", "tests/test_results_export.py"],
+        tests=["tests/studies/test_compare.py", "tests/studies/test_paired.py", "tests/test_results_export.py",
+               "tests/studies/test_compare_units.py"],
     ),
     "tables": dict(  # mean ± half-width tables, Markdown / LaTeX
         path="toolbox/studies/tables.py",

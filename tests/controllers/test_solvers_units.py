@@ -1,0 +1,1 @@
+"""Direct unit tests (filled in below)."""
