@@ -252,6 +252,7 @@ TARGETS: dict[str, dict] = {
             "tests/controllers/test_solvers.py",
             "tests/controllers/test_solvers_edges.py",
             "tests/controllers/test_solvers_units.py",
+            "tests/controllers/mfac/test_qp_stacked.py",  # solve_problem's own tests
             "tests/controllers/mfac/test_qp_batch.py",
             "tests/controllers/mfac/test_rate_bound.py",
             "tests/controllers/mfac/test_qp.py",

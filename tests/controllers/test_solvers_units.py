@@ -1,1 +1,145 @@
-"""Direct unit tests (filled in below)."""
+"""Direct unit tests of the solver-option check: the names a solver lists, the trial solve,
+the remembered option sets, and the capture of what a solver prints."""
+
+from __future__ import annotations
+
+import ctypes
+import os
+import re
+import sys
+import warnings
+
+import pytest
+
+from toolbox.controllers import solvers
+from toolbox.controllers.solvers import _option_names, _solver_output, check_solver_options
+from toolbox.errors import ParameterError
+
+
+@pytest.fixture
+def fresh(monkeypatch):
+    """No option set remembered from an earlier test: every call below is judged anew."""
+    accepted = set()
+    monkeypatch.setattr(solvers, "_ACCEPTED_OPTIONS", accepted)
+    return accepted
+
+
+def test_clarabel_lists_its_settings_without_verbose_and_with_cvxpys_own_keywords():
+    """Clarabel's names are its settings' public attributes (no ``_`` name, no method), less
+    ``verbose`` (the solve call sets it), plus cvxpy's ``use_quad_obj`` and ``accept_unknown``;
+    a solver whose interface lists nothing gives ``None`` (the trial solve decides)."""
+    import clarabel
+
+    names = _option_names("CLARABEL")
+    settings = clarabel.DefaultSettings()
+    assert {"max_iter", "tol_feas", "time_limit", "use_quad_obj", "accept_unknown"} <= names
+    assert "verbose" not in names and hasattr(settings, "verbose")
+    assert not any(n.startswith("_") for n in names)
+    assert not any(callable(getattr(settings, n)) for n in names if hasattr(settings, n))
+    assert names == {n for n in dir(settings) if not n.startswith("_") and not callable(getattr(settings, n))} \
+        - {"verbose"} | {"use_quad_obj", "accept_unknown"}
+    assert _option_names("OSQP") is None and _option_names("SCS") is None
+
+
+def test_unknown_names_are_refused_sorted_with_every_allowed_name(fresh):
+    """Two unknown names are listed sorted, then every allowed name sorted, joined by ``, ``;
+    ``verbose`` is unknown to Clarabel here; nothing is remembered."""
+    allowed = ", ".join(sorted(_option_names("CLARABEL")))
+    message = (f"invalid qp_options={{'nope': 1, 'abc': 2}}: expected option names the cvxpy solver CLARABEL "
+               f"accepts; unknown: abc, nope; allowed: {allowed}")
+    with pytest.raises(ParameterError, match="^" + re.escape(message) + "$"):
+        check_solver_options("CLARABEL", {"nope": 1, "abc": 2}, name="qp_options")
+    with pytest.raises(ParameterError, match=re.escape("unknown: verbose; allowed: accept_unknown, ")):
+        check_solver_options("CLARABEL", {"verbose": True})
+    assert fresh == set()
+
+
+def test_only_the_options_are_checked_by_name_not_the_defaults(fresh):
+    """The name check reads the options alone: a default Clarabel does not list is not
+    named unknown (the trial solve, which gets the defaults too, then refuses it)."""
+    with pytest.raises(ParameterError) as err:
+        check_solver_options("CLARABEL", {"max_iter": 5}, {"eps_abs": 1e-8})
+    assert "unknown" not in str(err.value)
+    assert str(err.value) == ("invalid solver_options={'max_iter': 5}: expected options the cvxpy solver CLARABEL "
+                              "accepts; it refused them (TypeError: Clarabel: unrecognized solver setting "
+                              "'eps_abs'.)")
+
+
+def test_a_refusal_without_solver_output_ends_with_the_exception(fresh):
+    """Clarabel refuses ``max_iter=-1`` by a Python exception and prints nothing: the reason
+    is the exception's type and text alone, no ``; `` after it."""
+    with pytest.raises(ParameterError) as err:
+        check_solver_options("CLARABEL", {"max_iter": -1})
+    assert str(err.value) == ("invalid solver_options={'max_iter': -1}: expected options the cvxpy solver CLARABEL "
+                              "accepts; it refused them (OverflowError: out of range integral type conversion "
+                              "attempted)")
+
+
+def test_what_the_solver_prints_is_joined_into_the_reason_line_by_line(fresh):
+    """OSQP says why on its own stdout (two lines): they follow the exception, stripped and
+    joined by single spaces."""
+    with pytest.raises(ParameterError) as err:
+        check_solver_options("OSQP", {"max_iter": 0})
+    assert re.fullmatch(
+        r"invalid solver_options=\{'max_iter': 0\}: expected options the cvxpy solver OSQP accepts; it refused "
+        r"them \(SolverError: [^;]*; ERROR in validate_settings: max_iter must be positive ERROR in osqp_setup: "
+        r"[^()]*\)", str(err.value)), str(err.value)
+
+
+def test_an_inaccurate_trial_solve_accepts_the_options_without_a_warning(fresh):
+    """``max_iter=1`` stops OSQP before it converges (cvxpy warns *Solution may be
+    inaccurate*): the options are still accepted, the warning hidden even when warnings
+    are errors, and the set remembered under the solver and the merged options."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_solver_options("OSQP", {"max_iter": 1}, {"eps_abs": 1e-3})
+    assert fresh == {("OSQP", (("eps_abs", 1e-3), ("max_iter", 1)))}
+
+
+def test_a_remembered_set_is_not_solved_again(fresh, monkeypatch):
+    """An accepted set is remembered: the second call with the same options and defaults
+    makes no trial problem; other options do."""
+    import cvxpy as cp
+
+    check_solver_options("OSQP", {"eps_abs": 1e-5})
+    made = []
+    real = cp.Problem
+
+    def counting(*args, **kw):
+        made.append(1)
+        return real(*args, **kw)
+
+    monkeypatch.setattr(cp, "Problem", counting)
+    check_solver_options("OSQP", {"eps_abs": 1e-5})
+    assert made == []
+    check_solver_options("OSQP", {"eps_abs": 1e-5}, {"max_iter": 50})
+    assert made == [1]
+    assert len(fresh) == 2
+
+
+def test_options_that_cannot_be_hashed_are_judged_and_not_remembered(fresh):
+    """A value that cannot be hashed (a list) leaves nothing to remember: the trial solve
+    still judges it (OSQP refuses a list where it wants a number)."""
+    with pytest.raises(ParameterError, match=re.escape("invalid solver_options={'eps_abs': [1e-05]}")):
+        check_solver_options("OSQP", {"eps_abs": [1e-5]})
+    assert fresh == set()
+
+
+def test_the_capture_takes_python_prints_descriptor_writes_and_c_stdio(capfd):
+    """Inside the capture, Python's ``print`` (to stdout and stderr), a write to descriptor
+    1 or 2 and C's buffered ``printf`` all land in the lines, in that order of sources (the
+    Python text first), and none reaches the terminal; the descriptors work again after."""
+    libc = ctypes.CDLL(None)
+    with _solver_output() as output:
+        print("from python")
+        print("from python stderr", file=sys.stderr)
+        os.write(1, b"from fd 1\n")
+        os.write(2, b"from fd 2\n")
+        libc.printf(b"from printf\n")
+    lines = output()
+    assert lines[:2] == ["from python", "from python stderr"]
+    assert sorted(lines[2:]) == ["from fd 1", "from fd 2", "from printf"]
+    out, err = capfd.readouterr()
+    assert out == "" and err == ""
+    os.write(1, b"after\n")
+    assert capfd.readouterr().out == "after\n"
