@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import re
 
 import numpy as np
@@ -142,3 +143,173 @@ def test_lqi_design_of_a_siso_model_is_in_single_channel_form_and_a_copy():
     assert (big["B"].shape, big["C"].shape, big["K_x"].shape, big["K_z"].shape, big["M"].shape, big["L"].shape) == (
         (4, 2), (2, 4), (2, 4), (2, 2), (4, 2), (4, 2))
     assert set(big) == {"A", "B", "C", "K_x", "K_z", "M", "L"}
+
+
+# --------------------------------------------------------------------------- PID's checks, defaults and loops
+def _siso_model():
+    import control
+
+    return control.tf([0.2, 0.1], [1.0, -1.1, 0.3], 1)  # poles 0.6, 0.5; DC gain 1.5
+
+
+@pytest.mark.parametrize("kw, message", [
+    (dict(model="one", kp=1.0), "invalid kp=1.0: expected None when model is given (the gains are tuned from it)"),
+    (dict(model="one", ki=1.0), "invalid ki=1.0: expected None when model is given (the gains are tuned from it)"),
+    (dict(model="one", kd=1.0), "invalid kd=1.0: expected None when model is given (the gains are tuned from it)"),
+    (dict(), "invalid kp=None: expected a proportional gain (or a model to tune the gains from)"),
+    (dict(model="one", b=(0.5, 1.0)),
+     "invalid b=(0.5, 1.0): expected a number or one value: the model has one output and one input"),
+    (dict(kp=(1.0, 2.0), ki=(0.1, 0.2, 0.3)), "invalid ki=(0.1, 0.2, 0.3): expected a number or 2 values, one per "
+                                              "loop (as the pairing, the model or the other per-loop values have)"),
+    (dict(kp=(1.0, 2.0, 3.0), pairing=(1, 0)), "invalid kp=(1.0, 2.0, 3.0): expected a number or 2 values, one per "
+                                               "loop (as the pairing, the model or the other per-loop values have)"),
+    (dict(kp=1.0, u_min=(0.0, 1.0), u_max=(1.0, 0.5)),
+     "invalid u_min=(0.0, 1.0): expected < u_max = (1.0, 0.5) (in every loop; not in loop 1)"),
+    (dict(kp=1.0, u_min=1.0, u_max=0.5), "invalid u_min=1.0: expected < u_max = 0.5"),
+    (dict(kp=1.0, u_min=0.5, u_max=0.5), "invalid u_min=0.5: expected < u_max = 0.5"),
+    (dict(kp=0.0, ki=0.5), "invalid kt=None: expected a back-calculation gain >= 0 when kp = 0 and ki > 0 (the "
+                           "default 1 / T_i is infinite there, T_i = kp / ki = 0)"),
+    (dict(model="tank-one-input"), "invalid pairing=None: expected the loops of the model's 2 outputs and 1 inputs "
+                                   "(one input per output, or (output, input) pairs): without one it must be square"),
+    (dict(model="tank", pairing=((0, 0), (1, 3))), "invalid pairing=[(0, 0), (1, 3)]: expected outputs in 0 ... 1 "
+                                                   "and inputs in 0 ... 1 (the model's); (1, 3) is not"),
+    (dict(model="tank", pairing=((2, 0),)), "invalid pairing=[(2, 0)]: expected outputs in 0 ... 1 and inputs in 0 "
+                                            "... 1 (the model's); (2, 0) is not"),
+    (dict(model="unstable"), "invalid model='the element output 0 / input 0: poles on or outside the unit circle': "
+                             "expected a stable model (the step response rule needs a settled response)"),
+], ids=["model-kp", "model-ki", "model-kd", "no-kp", "siso-model-two-values", "lengths", "pairing-length",
+        "bounds-loops", "bounds-one", "bounds-equal", "pure-integral", "model-not-square", "model-pairing-input",
+        "model-pairing-output", "unstable-element"])
+def test_pid_refuses_with_the_whole_message(kw, message):
+    """Each refusal of PIDLaw's construction, whole: gains beside a model, no gain, per-loop
+    values against a SISO model, the pairing or each other, bounds (the loop named only
+    with several loops), pure integral action without ``kt``, a model's pairing, and an
+    element that cannot be tuned (named by its output and input)."""
+    import control
+
+    from toolbox.controllers import PIDLaw
+
+    tank = _tank()
+    models = {"one": _siso_model(), "tank": tank,
+              "tank-one-input": control.ss(tank.A, tank.B[:, :1], tank.C, 0, dt=tank.dt),
+              "unstable": control.ss(np.diag([0.5, 1.2]), np.eye(2), np.eye(2), 0, dt=1)}
+    if "model" in kw:
+        kw = dict(kw, model=models[kw["model"]])
+    with pytest.raises(ParameterError, match="^" + re.escape(message) + "$"):
+        PIDLaw(**kw)
+
+
+@pytest.mark.parametrize("law, ny, nu, message", [
+    (dict(kp=1.0), 2, 3, "invalid pairing=None: expected the loops of this plant of 2 outputs and 3 inputs: one input "
+                         "per output, or (output, input) pairs, e.g. pairing = [[0, 0], [1, 1]] (without one, output "
+                         "k goes with input k, which needs a square plant)"),
+    (dict(kp=1.0, pairing=(0, 2)), 2, 2, "invalid pairing=(0, 2): expected outputs in 0 ... 1 and inputs in 0 ... 1 "
+                                         "(the plant's); (1, 2) is not"),
+    (dict(kp=1.0, pairing=((2, 0),)), 2, 2, "invalid pairing=((2, 0),): expected outputs in 0 ... 1 and inputs in 0 "
+                                            "... 1 (the plant's); (2, 0) is not"),
+    (dict(model="tank"), 1, 1, "invalid plant channels='1 output(s), 1 input(s)': expected the model's 2 output(s) "
+                               "and 2 input(s): the gains were tuned on it"),
+    (dict(model="tank"), 2, 3, "invalid plant channels='2 output(s), 3 input(s)': expected the model's 2 output(s) "
+                               "and 2 input(s): the gains were tuned on it"),
+    (dict(kp=(1.0, 2.0)), 3, 3, "invalid kp=(1.0, 2.0): expected a real number or a sequence of 3 (one per loop: "
+                                "output k with input k), shape (3,); got shape (2,)"),
+    (dict(kp=1.0, b=(0.5, 1.0)), 3, 3, "invalid b=(0.5, 1.0): expected a real number or a sequence of 3 (one per "
+                                       "loop: output k with input k), shape (3,); got shape (2,)"),
+], ids=["not-square", "pairing-input", "pairing-output", "model-siso-plant", "model-wide-plant", "loops-kp",
+        "loops-b"])
+def test_pid_refuses_a_plant_it_does_not_fit_with_the_whole_message(law, ny, nu, message):
+    """The checks at the start of a run (``check_channels`` and ``start`` alike), whole: a
+    non-square plant without a pairing, a pair outside the plant (input or output), a plant
+    of other channels than the model's, per-loop values of another length than the plant's
+    loops (the first such parameter named)."""
+    from toolbox.controllers import PIDLaw
+
+    if law.get("model") == "tank":
+        law = dict(law, model=_tank())
+    pid = PIDLaw(**law)
+    with pytest.raises(ParameterError, match="^" + re.escape(message) + "$"):
+        pid.check_channels(ny, nu)
+    with pytest.raises(ParameterError, match="^" + re.escape(message) + "$"):
+        pid.start(2, 5, ny=ny, nu=nu)
+
+
+@pytest.mark.parametrize("kw, expected", [
+    # T_i = 5, T_d = 0.5: kt = 1 / sqrt(2.5), tf = T_d / 10
+    (dict(kp=1.0, ki=0.2, kd=0.5), dict(kd=0.5, tf=0.05, kt=1.0 / math.sqrt(2.5))),
+    # the mirror: every gain negative, T_i and T_d positive, kt and tf the same
+    (dict(kp=-1.0, ki=-0.2, kd=-0.5), dict(kd=-0.5, tf=0.05, kt=1.0 / math.sqrt(2.5))),
+    (dict(kp=1.0, ki=0.2), dict(kd=0.0, tf=0.0, kt=0.2)),  # no derivative: kt = 1 / T_i
+    (dict(kp=1.0), dict(ki=0.0, kd=0.0, tf=0.0, kt=0.0)),  # no integral: no anti-windup
+    (dict(kp=1.0, kd=0.5), dict(ki=0.0, kd=0.5, tf=0.05, kt=0.0)),
+    (dict(kp=0.0, ki=0.5, kt=0.3), dict(kd=0.0, tf=0.0, kt=0.3)),  # pure integral with its kt
+    (dict(kp=1.0, ki=-0.2), dict(kt=0.0)),  # T_i < 0 (mixed signs): no back-calculation
+    (dict(kp=2.0, ki=0.5, kd=1.0, tf=0.3, kt=0.7, b=0.4), dict(tf=0.3, kt=0.7, b=0.4)),  # given, kept
+], ids=["pid", "reverse", "pi", "p", "pd", "i", "mixed", "given"])
+def test_pid_default_filter_and_back_calculation_gains(kw, expected):
+    """The defaults of one loop: ``tf = kd / (kp N)`` with ``N = 10`` where ``kp kd > 0``,
+    else 0; ``kt = 1 / sqrt(T_i T_d)``, or ``1 / T_i`` without derivative, 0 without
+    integral action or for ``T_i < 0``; ``b`` 1; given values kept. Negative gains come
+    only from tuning on a reverse-acting model, so the loop's rule is called directly; a law
+    of non-negative gains lists the same floats."""
+    from toolbox.controllers import PIDLaw
+    from toolbox.controllers.classic.pid import _loop_gains
+
+    gains = _loop_gains(0, kw, None)
+    full = {"kp": kw["kp"], "ki": kw.get("ki", 0.0), "b": 1.0, "u_min": -math.inf, "u_max": math.inf} | expected
+    assert set(gains) == {"kp", "ki", "kd", "tf", "b", "kt", "u_min", "u_max"}
+    for name, value in full.items():
+        assert gains[name] == pytest.approx(value, rel=1e-15, abs=0.0), name
+    if min(kw.values()) >= 0:
+        law = PIDLaw(**kw)
+        assert law.gains == {k: gains[k] for k in ("kp", "ki", "kd", "tf", "b", "kt")}
+        assert all(type(v) is float for v in law.gains.values()) and law.lookback == 1
+
+
+def test_pid_per_loop_values_fill_each_loop_with_its_defaults():
+    """Two loops from per-loop values: each loop gets its own defaults (the second has no
+    derivative, so ``kt = 1 / T_i`` and ``tf = 0``), ``gains`` lists tuples, the law has
+    no lookback and says why it is no I/O system; the run holds one value per loop."""
+    from toolbox.controllers import PIDLaw
+
+    law = PIDLaw(kp=(1.0, 2.0), ki=(0.2, 0.5), kd=(0.5, 0.0), u_max=(1.0, 3.0))
+    g = law.gains
+    assert g["kp"] == (1.0, 2.0) and g["ki"] == (0.2, 0.5) and g["kd"] == (0.5, 0.0) and g["b"] == (1.0, 1.0)
+    assert g["tf"] == pytest.approx((0.05, 0.0), abs=1e-16) and g["kt"] == pytest.approx((1 / math.sqrt(2.5), 0.25))
+    assert law.lookback is None
+    assert law.iosys_missing == (
+        "PIDLaw with 2 loops: Controller.to_iosys builds a system of one measurement and one input; a PID whose "
+        "parameters hold for every loop becomes one (the single-loop law), and a multi-loop system is a set of those "
+        "(one per pairing), or the toolbox's simulate")
+    run = law.start(3, 4, ny=2, nu=2)
+    np.testing.assert_array_equal(run.kp, [1.0, 2.0])
+    np.testing.assert_array_equal(run.high, [1.0, 3.0])
+    np.testing.assert_array_equal(run.low, [-np.inf, -np.inf])
+    np.testing.assert_allclose(run.ad, [0.05 / 1.05, 0.0], rtol=1e-15)
+    np.testing.assert_allclose(run.bd, [0.5 / 1.05, 0.0], rtol=1e-15)
+    assert run.integral.shape == (3, 2) and run.integral_log.shape == (5, 3, 2)
+    one = PIDLaw(kp=1.0, ki=0.2, kd=0.5).start(3, 4)
+    assert type(one.kp) is float and one.ad == pytest.approx(0.05 / 1.05, rel=1e-15)
+    assert one.integral_log.shape == (5, 3) and not one._bounded
+
+
+def test_one_pid_step_of_crossed_loops_by_hand():
+    """Two loops, pairing ``(1, 0)`` (output 0 drives input 1, output 1 input 0), a bound
+    on the first loop: one step from a zero state is ``u = sat(kp (b r - y) - bd (y - y_prev))``
+    per loop, delivered on the paired input; the integral after it is
+    ``ki (r - y) + kt (u - v)``."""
+    from toolbox.controllers import PIDLaw
+
+    law = PIDLaw(kp=(1.0, 2.0), ki=(0.2, 0.5), kd=(0.5, 0.0), b=(0.5, 1.0), u_max=(0.1, 10.0), pairing=(1, 0))
+    run = law.start(1, 3, ny=2, nu=2)
+    assert not run._direct and run._bounded
+    y_hat = np.array([[[0.0, 0.0]], [[0.2, -0.1]], [[0.3, 0.4]], [[0.0, 0.0]]])  # (T + 2, B, ny)
+    y_star = np.array([[0.0, 0.0], [1.0, 2.0], [1.0, 2.0], [1.0, 2.0]])
+    u = run.step(1, y_hat, None, np.zeros((4, 1, 2)), y_star)
+    r, y, dy = np.array([1.0, 2.0]), np.array([0.2, -0.1]), np.array([0.2, -0.1])
+    bd = np.array([0.5 / 1.05, 0.0])
+    v = np.array([1.0, 2.0]) * (np.array([0.5, 1.0]) * r - y) - bd * dy
+    sat = np.minimum(v, [0.1, 10.0])
+    assert sat[0] == 0.1 < v[0]  # the first loop saturates
+    np.testing.assert_allclose(u[0], sat[::-1], rtol=1e-15)  # loop k on input pairing[k]
+    kt = np.array([1 / math.sqrt(2.5), 0.25])
+    np.testing.assert_allclose(run.integral[0], [0.2, 0.5] * (r - y) + kt * (sat - v), rtol=1e-14)
