@@ -102,3 +102,19 @@ def test_the_memory_keeps_each_blocks_last_fresh_step(coupling, phi0, K):
         np.testing.assert_array_equal(memory.u_before[0, :, 0], [u[t - 2, 0, 0], u[1, 0, 1]])
     np.testing.assert_array_equal(memory.y[1].reshape(-1), y_hat[t - 1, 1])
     np.testing.assert_array_equal(memory.u_before[1].reshape(-1), u[t - 2, 1])
+
+
+def test_started_at_t_one_each_block_remembers_the_initial_output_and_u_zero():
+    """Started at ``t = 1`` (no step before it) with two diagonal blocks, every block's
+    memory is the initial output 0 and ``u(0)``, in the blocks' shapes."""
+    from toolbox.controllers.mfac.stale import LastFresh
+
+    law = MFACLaw(eta=0.5, mu=1.0, lam=2.0, eps=1e-6, phi0=[[1.0, 0.0], [0.0, 0.8]], coupling="diagonal",
+                  stale="hold")
+    memory = LastFresh(3, law.start(3, 4, ny=2, nu=2).layout)
+    u = np.zeros((4, 3, 2))
+    u[0] = [[0.5, 0.6], [0.7, 0.8], [0.9, 1.0]]
+    memory.start(1, np.ones((3, 3, 2)), u, np.ones((3, 3, 2), bool))
+    assert memory.started
+    np.testing.assert_array_equal(memory.y, np.zeros((3, 2, 1)))
+    np.testing.assert_array_equal(memory.u_before, u[0][..., None])
