@@ -9,6 +9,7 @@ import re
 import sys
 import warnings
 
+import numpy as np
 import pytest
 
 from toolbox.controllers import solvers
@@ -143,3 +144,64 @@ def test_the_capture_takes_python_prints_descriptor_writes_and_c_stdio(capfd):
     assert out == "" and err == ""
     os.write(1, b"after\n")
     assert capfd.readouterr().out == "after\n"
+
+
+class _Problem:
+    """What solve_problem reads of a cvxpy problem, with the solve's outcome set by hand."""
+
+    def __init__(self, *, raises=None, status="optimal", num_iters=7, compilation_time=0.25, warn=()):
+        import types
+
+        self.raises, self.warn, self.calls = raises, warn, []
+        self.status, self.compilation_time = None, compilation_time
+        self._status = status
+        self.solver_stats = None
+        self._stats = types.SimpleNamespace(num_iters=num_iters)
+
+    def solve(self, **kw):
+        self.calls.append(kw)
+        for message, category in self.warn:
+            warnings.warn(message, category, stacklevel=2)
+        if self.raises is not None:
+            raise self.raises
+        self.status, self.solver_stats = self._status, self._stats
+
+
+def test_solve_problem_hands_the_solver_its_options_and_reads_the_outcome():
+    """One call: the solver, DPP enforced, warm start, quiet, then the options; the status,
+    statistics, iterations (an int) and cvxpy's compile time (a float) come back."""
+    problem = _Problem(num_iters=7, compilation_time=0.25)
+    status, stats, wall, iterations, compile_time = solvers.solve_problem(problem, "OSQP", {"eps_abs": 1e-5})
+    assert problem.calls == [dict(solver="OSQP", enforce_dpp=True, warm_start=True, verbose=False, eps_abs=1e-5)]
+    assert status == "optimal" and stats is problem._stats and wall >= 0.0
+    assert iterations == 7 and type(iterations) is int
+    assert compile_time == 0.25 and type(compile_time) is float
+
+
+def test_a_solver_error_is_a_status_without_statistics():
+    """A cvxpy SolverError is not raised: the status is ``solver_error``, no statistics (the
+    problem's would be the previous solve's), iterations -1."""
+    import cvxpy as cp
+
+    problem = _Problem(raises=cp.error.SolverError("boom"), compilation_time=None)
+    status, stats, wall, iterations, compile_time = solvers.solve_problem(problem, "OSQP", {})
+    assert (status, stats, iterations) == ("solver_error", None, -1) and np.isnan(compile_time)
+
+
+def test_unknown_iterations_are_minus_one():
+    """A solver that does not count its iterations (``num_iters`` None) gives -1."""
+    _, _, _, iterations, _ = solvers.solve_problem(_Problem(num_iters=None), "OSQP", {})
+    assert iterations == -1
+
+
+def test_only_cvxpys_inaccurate_solution_user_warning_is_hidden():
+    """The *Solution may be inaccurate* UserWarning is hidden; the same text as another
+    category, and any other UserWarning, pass through."""
+    problem = _Problem(warn=[("Solution may be inaccurate. Try another solver.", UserWarning),
+                             ("Solution may be inaccurate. Try another solver.", RuntimeWarning),
+                             ("another warning", UserWarning)])
+    with warnings.catch_warnings(record=True) as seen:
+        warnings.simplefilter("always")
+        solvers.solve_problem(problem, "OSQP", {})
+    assert [(str(w.message), w.category) for w in seen] == [
+        ("Solution may be inaccurate. Try another solver.", RuntimeWarning), ("another warning", UserWarning)]
