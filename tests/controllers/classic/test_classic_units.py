@@ -313,3 +313,72 @@ def test_one_pid_step_of_crossed_loops_by_hand():
     np.testing.assert_allclose(u[0], sat[::-1], rtol=1e-15)  # loop k on input pairing[k]
     kt = np.array([1 / math.sqrt(2.5), 0.25])
     np.testing.assert_allclose(run.integral[0], [0.2, 0.5] * (r - y) + kt * (sat - v), rtol=1e-14)
+
+
+def _lqi_step_by_hand(d, x_prior, z, y, r, low, high):
+    """One LQI step in matrix form: the observer's update, the law, the saturation, the
+    conditional integration (``z_l`` held where some saturated input would be pushed further
+    by error ``l``) and the prediction."""
+    x = x_prior + (y - x_prior @ d["C"].T) @ d["M"].T
+    v = -x @ d["K_x"].T - z @ d["K_z"].T
+    u = np.clip(v, low, high)
+    error = r - y
+    held = np.zeros_like(z, dtype=bool)
+    for j in range(u.shape[1]):
+        push = -d["K_z"][j] * error  # (B, ny)
+        held |= ((u[:, j : j + 1] >= high[j]) & (push > 0)) | ((u[:, j : j + 1] <= low[j]) & (push < 0))
+    return u, np.where(held, z, z + error), x @ d["A"].T + u @ d["B"].T, held
+
+
+def test_one_lqi_step_of_a_two_by_two_model_by_hand():
+    """Eight realizations of one step of LQI on the 2 × 2 tank model with bounds on both
+    inputs, from states chosen so that inputs saturate at either bound: the input, the
+    integrals (held per output where a saturated input is pushed further) and the next
+    state estimate equal the matrix form to round-off; some integrals are held, some not."""
+    from toolbox.controllers import LQILaw
+
+    law = LQILaw(model=_tank(), q_i=1.0, r=0.1, u_min=(-0.2, -0.3), u_max=(0.25, 0.15))
+    d = law.design
+    rng = np.random.default_rng(3)
+    B = 8
+    run = law.start(B, 4, ny=2, nu=2)
+    run.x = rng.uniform(-0.3, 0.3, (B, 4))
+    run.z = rng.uniform(-0.5, 0.5, (B, 2))
+    x_prior, z = run.x.copy(), run.z.copy()
+    t = 1
+    y_hat = np.zeros((t + 2, B, 2))
+    y_hat[t] = rng.uniform(-0.3, 0.3, (B, 2))
+    y_star = np.zeros((t + 3, 2))
+    y_star[t + 1] = [0.4, -0.2]
+    u = run.step(t, y_hat, None, np.zeros((t + 3, B, 2)), y_star)
+    u_ref, z_ref, x_ref, held = _lqi_step_by_hand(d, x_prior, z, y_hat[t], y_star[t + 1], np.array([-0.2, -0.3]),
+                                                  np.array([0.25, 0.15]))
+    np.testing.assert_allclose(u, u_ref, rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(run.z, z_ref, rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(run.x, x_ref, rtol=1e-12, atol=1e-14)
+    np.testing.assert_array_equal(run.z_log[t], z)
+    assert held.any() and not held.all()
+    assert (u_ref == 0.25).any() or (u_ref == 0.15).any()
+    assert ((u_ref == -0.2) | (u_ref == -0.3)).any()
+
+
+def test_one_lqi_step_of_a_siso_model_by_hand_in_single_channel_shapes():
+    """A SISO model called with single-channel histories ``(T, B)``: the input comes back as
+    ``(B,)``, the integral log is ``(T, B)``, and the numbers are the matrix form's."""
+    from toolbox.controllers import LQILaw
+
+    law = LQILaw(model=_one(), q_i=0.5, u_max=0.3)
+    d = law._design
+    run = law.start(3, 4)
+    run.z = np.array([[0.2], [-0.1], [0.0]])
+    z = run.z.copy()
+    y_hat = np.array([[0.0, 0.0, 0.0], [0.5, -0.2, 0.1], [0.0, 0.0, 0.0]])
+    y_star = np.array([0.0, 0.0, 1.0, 1.0])
+    u = run.step(1, y_hat, None, np.zeros((4, 3)), y_star)
+    u_ref, z_ref, x_ref, _ = _lqi_step_by_hand(d, np.zeros((3, 1)), z, y_hat[1][:, None], np.ones((1, 1)),
+                                               np.array([-np.inf]), np.array([0.3]))
+    assert u.shape == (3,) and run.z_log.shape == (5, 3)
+    np.testing.assert_allclose(u, u_ref[:, 0], rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(run.z, z_ref, rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(run.x, x_ref, rtol=1e-12, atol=1e-14)
+    np.testing.assert_array_equal(run.z_log[1], z[:, 0])
