@@ -118,3 +118,13 @@ def test_started_at_t_one_each_block_remembers_the_initial_output_and_u_zero():
     assert memory.started
     np.testing.assert_array_equal(memory.y, np.zeros((3, 2, 1)))
     np.testing.assert_array_equal(memory.u_before, u[0][..., None])
+
+
+def test_a_single_channels_memory_is_one_number_per_realization():
+    """Without a layout (one output, one input) the memory holds ``(B,)`` arrays, zero
+    before the first step, in the single-channel shapes the law's other numbers have."""
+    from toolbox.controllers.mfac.stale import LastFresh
+
+    memory = LastFresh(3)
+    assert memory.y.shape == (3,) and memory.u_before.shape == (3,)
+    assert not memory.y.any() and not memory.u_before.any() and not memory.started
