@@ -382,3 +382,25 @@ def test_one_lqi_step_of_a_siso_model_by_hand_in_single_channel_shapes():
     np.testing.assert_allclose(run.z, z_ref, rtol=1e-12, atol=1e-14)
     np.testing.assert_allclose(run.x, x_ref, rtol=1e-12, atol=1e-14)
     np.testing.assert_array_equal(run.z_log[1], z[:, 0])
+
+
+def test_pid_tuned_per_pair_on_the_element_of_each_pair():
+    """With a pairing each loop is tuned on its own element, output ``o`` / input ``i`` (the
+    off-diagonal ones for pairing ``(1, 0)``); a SISO model with the one pair ``(0, 0)`` is
+    one loop of the single-channel gains, listed per loop."""
+    from toolbox.controllers import PIDLaw
+    from toolbox.controllers.classic.pid import amigo_gains
+    from toolbox.plants import StateSpace
+
+    tank = _tank()
+    law = PIDLaw(model=tank, pairing=(1, 0), rule="amigo_pi")
+    for k, (o, i) in enumerate(((0, 1), (1, 0))):
+        element = StateSpace(A=tank.A, B=tank.B[:, [i]], C=tank.C[[o]], D=0.0, dt=tank.dt)
+        want = amigo_gains(element, "amigo_pi")
+        assert law.gains["kp"][k] == want["kp"] and law.gains["ki"][k] == want["ki"]
+        assert law.gains["kd"][k] == 0.0
+    one = PIDLaw(model=_siso_model(), pairing=((0, 0),))
+    want = amigo_gains(_siso_model())
+    assert one.gains["kp"] == (want["kp"],) and one.gains["tf"] == (want["tf"],)
+    assert one.lookback == 1
+    assert PIDLaw(model=_siso_model()).gains["kp"] == want["kp"]
