@@ -205,3 +205,22 @@ def test_only_cvxpys_inaccurate_solution_user_warning_is_hidden():
         solvers.solve_problem(problem, "OSQP", {})
     assert [(str(w.message), w.category) for w in seen] == [
         ("Solution may be inaccurate. Try another solver.", RuntimeWarning), ("another warning", UserWarning)]
+
+
+def test_an_accepted_set_that_cannot_be_hashed_is_not_remembered(fresh):
+    """Clarabel accepts ``pardiso_iparm`` as a list: the set is accepted and, having no hash,
+    nothing (no placeholder key either) is remembered."""
+    check_solver_options("CLARABEL", {"pardiso_iparm": [-1] * 64})
+    assert fresh == set()
+
+
+@pytest.mark.parametrize("name", ["solver", "enforce_dpp", "warm_start", "verbose"])
+def test_an_option_that_the_solve_call_sets_itself_is_refused(fresh, name):
+    """The trial solve is the run's call (``solver``, ``enforce_dpp``, ``warm_start`` and
+    ``verbose`` given by the toolbox): an option of one of those names is refused now, as
+    the run's solve would raise on it."""
+    with pytest.raises(ParameterError) as err:
+        check_solver_options("OSQP", {name: False})
+    assert str(err.value) == (
+        f"invalid solver_options={{'{name}': False}}: expected options the cvxpy solver OSQP accepts; it refused them "
+        f"(TypeError: cvxpy.problems.problem.Problem.solve() got multiple values for keyword argument '{name}')")
