@@ -224,3 +224,16 @@ def test_an_option_that_the_solve_call_sets_itself_is_refused(fresh, name):
     assert str(err.value) == (
         f"invalid solver_options={{'{name}': False}}: expected options the cvxpy solver OSQP accepts; it refused them "
         f"(TypeError: cvxpy.problems.problem.Problem.solve() got multiple values for keyword argument '{name}')")
+
+
+def test_a_solver_error_is_logged_at_debug_level_with_the_solver_and_the_reason(caplog):
+    """The failure is kept out of the run's output but logged (DEBUG, this module's logger):
+    the solver's name and cvxpy's message."""
+    import logging
+
+    import cvxpy as cp
+
+    with caplog.at_level(logging.DEBUG, logger="toolbox.controllers.solvers"):
+        solvers.solve_problem(_Problem(raises=cp.error.SolverError("boom")), "OSQP", {})
+    assert [(r.name, r.levelno, r.getMessage()) for r in caplog.records] == [
+        ("toolbox.controllers.solvers", logging.DEBUG, "cvxpy solver OSQP failed: boom")]
