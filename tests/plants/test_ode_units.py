@@ -68,3 +68,62 @@ def test_only_casadi_objects_get_the_hint_to_the_math_namespace():
     assert _namespace_hint([np.zeros(2), casadi.SX.sym("a")]) == hint
     assert _namespace_hint((1.0, casadi.DM(2.0))) == hint
     assert _namespace_hint([np.zeros(2), 1.0]) == "" and _namespace_hint(np.zeros(3)) == ""
+
+
+def _level(x, p, xp):
+    return x[0]
+
+
+def _lin(x, u, p, xp):
+    return [-x[0] + u]
+
+
+@pytest.mark.parametrize("kw, message", [
+    (dict(output=lambda x, p, xp: [x[0], x[0]]),
+     "invalid output result='2 outputs': expected 1, as ny = 1 (a plant of several outputs declares ny)"),
+    (dict(rhs=lambda x, u, p, xp: [-x[0]], x0=[1.0, 2.0]), "invalid rhs result='1 derivatives': expected 2, one per "
+                                                          "state"),
+    (dict(rhs=lambda x, u, p, xp: "abc"), "invalid rhs result='str': expected real numbers of shape (1, 1)"),
+    (dict(output=lambda x, p, xp: "abc"), "invalid output result='str': expected real numbers of shape (1,)"),
+    (dict(output=lambda x, p, xp: np.zeros((2, 2))),
+     "invalid output result='ndarray': expected real numbers of shape (1,)"),
+    (dict(rhs=lambda x, u, p, xp: [x[0] * np.nan]),
+     "invalid rhs='[nan] at x0 = [1.0], u = 0': expected finite values at the initial state"),
+    (dict(output=lambda x, p, xp: x[0] * np.inf),
+     "invalid output='[inf] at x0 = [1.0], u = 0': expected finite values at the initial state"),
+    (dict(rhs=lambda x, u, p, xp: np.zeros((3,))),
+     "invalid rhs result shape=(3,): expected (1, 1): 1 derivative per realization"),
+    (dict(rhs=lambda x, u, p, xp: [-x[0] + u[0][0]], nu=2),
+     "invalid rhs=\"a derivative that depends on another realization's input\": expected one derivative per "
+     "realization from its own state and input: each of u's nu entries is an array over the batch"),
+    (dict(x0="ab"), "invalid x0='ab': expected a sequence of real numbers (the initial state)"),
+    (dict(x0=[]), "invalid x0=[]: expected a non-empty sequence of finite numbers"),
+    (dict(x0=[np.nan]), "invalid x0=[nan]: expected a non-empty sequence of finite numbers"),
+    (dict(params=[1, 2]), "invalid params=[1, 2]: expected a mapping of parameter names to values"),
+    (dict(dt=0.0), "invalid dt=0.0: expected > 0"),
+    (dict(substeps=0), "invalid substeps=0: expected an integer >= 1"),
+    (dict(ny=0), "invalid ny=0: expected an integer in [1, 1000]"),
+    (dict(nu=1001), "invalid nu=1001: expected an integer in [1, 1000]"),
+], ids=["outputs-ny1", "derivative-count", "rhs-str", "output-str", "output-matrix", "rhs-nan", "output-inf",
+        "rhs-shape", "nu2-cross", "x0-text", "x0-empty", "x0-nan", "params", "dt", "substeps", "ny", "nu"])
+def test_the_ode_plants_refusals_in_full(kw, message):
+    """Each refusal at set-up, whole: a result of the wrong count, type or shape, non-finite
+    values at ``x0``, a derivative that reads another realization's input with several
+    inputs, and the plant's own parameters."""
+    import re
+
+    from toolbox.errors import ParameterError
+    from toolbox.plants import ODEPlant
+
+    with pytest.raises(ParameterError, match="^" + re.escape(message) + "$"):
+        ODEPlant(**(dict(rhs=_lin, output=_level, x0=[1.0], dt=1.0) | kw))
+
+
+def test_two_outputs_as_a_list_are_one_row_per_realization():
+    """``ny = 2``: ``measure`` gives ``(B, 2)``, each output a column, a constant component
+    broadcast over the batch."""
+    from toolbox.plants import ODEPlant
+
+    plant = ODEPlant(rhs=_lin, output=lambda x, p, xp: [x[0], 2.0], x0=[1.0], dt=1.0, ny=2)
+    y = plant.measure(np.array([[1.0, 3.0, 5.0]]))
+    np.testing.assert_array_equal(y, [[1.0, 2.0], [3.0, 2.0], [5.0, 2.0]])
