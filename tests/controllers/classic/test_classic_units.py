@@ -404,3 +404,53 @@ def test_pid_tuned_per_pair_on_the_element_of_each_pair():
     assert one.gains["kp"] == (want["kp"],) and one.gains["tf"] == (want["tf"],)
     assert one.lookback == 1
     assert PIDLaw(model=_siso_model()).gains["kp"] == want["kp"]
+
+
+def test_a_saturated_input_holds_only_the_integrals_that_push_it():
+    """A decoupled 2 × 2 model (``K_z`` diagonal, its off-diagonal gains exactly 0): input 0
+    saturated at its upper bound (realization 0) or its lower one (realization 1) holds
+    integral 0 where the error pushes it further, and never integral 1, which does not move
+    input 0 at all; realization 2 has no error on output 0 (nothing to hold, no division by
+    it: warnings are errors here)."""
+    import warnings
+
+    import control
+
+    from toolbox.controllers import LQILaw
+
+    law = LQILaw(model=control.ss(np.diag([0.5, 0.8]), np.eye(2), np.eye(2), 0, 1), u_min=-0.1, u_max=0.1)
+    d = law.design
+    assert d["K_z"][0, 1] == 0.0 == d["K_z"][1, 0] and d["K_z"][0, 0] < 0
+    run = law.start(3, 4, ny=2, nu=2)
+    run.z = np.array([[5.0, 0.1], [-5.0, 0.1], [0.0, 0.1]])  # v = -K_z z: input 0 at +0.95, -0.95, 0
+    z = run.z.copy()
+    y_hat = np.zeros((3, 3, 2))
+    y_hat[1, 2, 0] = 0.3  # realization 2: output 0 on its reference
+    y_star = np.array([[0.0, 0.0], [0.0, 0.0], [0.3, 0.4], [0.0, 0.0]])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        u = run.step(1, y_hat, None, np.zeros((4, 3, 2)), y_star)
+    np.testing.assert_array_equal(u[:2, 0], [0.1, -0.1])
+    error = y_star[2] - y_hat[1]
+    # realization 0: error 0.3 pushes input 0 up (-K_z[0, 0] > 0) at its upper bound: held;
+    # realization 1: at the lower bound the same push frees it: integrates
+    np.testing.assert_array_equal(run.z[:, 0], [z[0, 0], z[1, 0] + error[1, 0], z[2, 0]])
+    np.testing.assert_array_equal(run.z[:, 1], z[:, 1] + error[:, 1])  # never held by input 0
+    _, z_ref, _, _ = _lqi_step_by_hand(d, np.zeros((3, 2)), z, y_hat[1], y_star[2], np.full(2, -0.1), np.full(2, 0.1))
+    np.testing.assert_array_equal(run.z, z_ref)
+
+
+def test_a_saturated_input_at_its_lower_bound_holds_an_integral_pushing_it_down():
+    """The lower bound's side: input 0 at -0.1 and an error that pushes it further down
+    (a negative error, ``-K_z[0, 0] > 0``) holds integral 0; integral 1 integrates."""
+    import control
+
+    from toolbox.controllers import LQILaw
+
+    law = LQILaw(model=control.ss(np.diag([0.5, 0.8]), np.eye(2), np.eye(2), 0, 1), u_min=-0.1, u_max=0.1)
+    run = law.start(1, 4, ny=2, nu=2)
+    run.z = np.array([[-5.0, 0.1]])
+    y_star = np.array([[0.0, 0.0], [0.0, 0.0], [-0.3, 0.4], [0.0, 0.0]])
+    u = run.step(1, np.zeros((3, 1, 2)), None, np.zeros((4, 1, 2)), y_star)
+    assert u[0, 0] == -0.1
+    np.testing.assert_array_equal(run.z, [[-5.0, 0.5]])
