@@ -454,3 +454,46 @@ def test_a_saturated_input_at_its_lower_bound_holds_an_integral_pushing_it_down(
     u = run.step(1, np.zeros((3, 1, 2)), None, np.zeros((4, 1, 2)), y_star)
     assert u[0, 0] == -0.1
     np.testing.assert_array_equal(run.z, [[-5.0, 0.5]])
+
+
+@pytest.mark.parametrize("name, per", [("q_y", "output"), ("q_i", "output"), ("measurement_noise", "output"),
+                                       ("r", "input"), ("process_noise", "input")])
+def test_lqi_per_channel_weights_of_the_wrong_length_name_their_channels(name, per):
+    """A weight or noise variance of three values for the 2 × 2 model: refused whole, saying
+    whether it is one per output or one per input."""
+    from toolbox.controllers import LQILaw
+
+    message = (f"invalid {name}=(1.0, 1.0, 1.0): expected a real number or a sequence of 2 (one per {per}), shape "
+               "(2,); got shape (3,)")
+    with pytest.raises(ParameterError, match="^" + re.escape(message) + "$"):
+        LQILaw(model=_tank(), **{name: (1.0, 1.0, 1.0)})
+
+
+def test_lqi_of_a_model_of_one_output_and_two_inputs_names_each_count():
+    """A model of 1 output and 2 inputs refuses a 2 × 2 plant naming the model's 1 output
+    and 2 inputs (not one count twice)."""
+    import control
+
+    from toolbox.controllers import LQILaw
+
+    tank = _tank()
+    law = LQILaw(model=control.ss(tank.A, tank.B, tank.C[:1], 0, dt=tank.dt))
+    assert law.channels == (1, 2)
+    with pytest.raises(ParameterError, match="^" + re.escape(
+            "invalid plant channels='2 output(s), 2 input(s)': expected the model's 1 output(s) and 2 input(s): LQI "
+            "is designed on it") + "$"):
+        law.check_channels(2, 2)
+
+
+@pytest.mark.parametrize("bounds, expected", [(dict(u_max=0.3), 0.3), (dict(u_min=-0.3), -0.3)])
+def test_lqi_with_one_bound_only_saturates_at_it(bounds, expected):
+    """Only an upper (or only a lower) bound: the run is bounded and a law's input beyond it
+    is clipped to it (an integral of ±5 asks for far more)."""
+    from toolbox.controllers import LQILaw
+
+    law = LQILaw(model=_one(), **bounds)
+    run = law.start(1, 4)
+    assert run._bounded
+    run.z = np.array([[5.0 if expected > 0 else -5.0]])  # K_z < 0: v = -K_z z
+    u = run.step(1, np.zeros((3, 1)), None, np.zeros((4, 1)), np.zeros(4))
+    assert u[0] == expected
