@@ -497,3 +497,20 @@ def test_lqi_with_one_bound_only_saturates_at_it(bounds, expected):
     run.z = np.array([[5.0 if expected > 0 else -5.0]])  # K_z < 0: v = -K_z z
     u = run.step(1, np.zeros((3, 1)), None, np.zeros((4, 1)), np.zeros(4))
     assert u[0] == expected
+
+
+@pytest.mark.parametrize("model", ["one", "paper"])
+def test_the_observer_gain_of_one_output_is_a_division_bit_for_bit(model):
+    """With one output ``S = C P C^T + R_n`` is a number and ``M = P C^T / S`` is a
+    division (the single-channel equations, operation for operation; a linear solve
+    differs in the last bits): equal bit for bit to the division done here on ``dlqe``'s
+    ``P``."""
+    import control
+
+    from toolbox.controllers.classic.lqi import PAPER_LINEARIZATION, lqi_design
+    from toolbox.controllers.classic.lti import state_space
+
+    A, B, C, _ = state_space(_one() if model == "one" else PAPER_LINEARIZATION)
+    _, _, M, _ = lqi_design(A, B, C, q_y=1.0, q_i=0.1, r=1.0, process_noise=0.7, measurement_noise=0.3)
+    _, P, _ = control.dlqe(A, B, C, np.diag([0.7]), np.diag([0.3]))
+    np.testing.assert_array_equal(M, P @ C.T / (C @ P @ C.T + np.diag([0.3])))
