@@ -457,10 +457,11 @@ def test_a_saturated_input_at_its_lower_bound_holds_an_integral_pushing_it_down(
 
 
 @pytest.mark.parametrize("name, per", [("q_y", "output"), ("q_i", "output"), ("measurement_noise", "output"),
-                                       ("r", "input"), ("process_noise", "input")])
+                                       ("r", "input"), ("process_noise", "input"), ("u_min", "input"),
+                                       ("u_max", "input")])
 def test_lqi_per_channel_weights_of_the_wrong_length_name_their_channels(name, per):
-    """A weight or noise variance of three values for the 2 × 2 model: refused whole, saying
-    whether it is one per output or one per input."""
+    """A weight, noise variance or bound of three values for the 2 × 2 model: refused whole,
+    saying whether it is one per output or one per input."""
     from toolbox.controllers import LQILaw
 
     message = (f"invalid {name}=(1.0, 1.0, 1.0): expected a real number or a sequence of 2 (one per {per}), shape "
