@@ -175,11 +175,19 @@ def _siso_model():
                                                    "and inputs in 0 ... 1 (the model's); (1, 3) is not"),
     (dict(model="tank", pairing=((2, 0),)), "invalid pairing=[(2, 0)]: expected outputs in 0 ... 1 and inputs in 0 "
                                             "... 1 (the model's); (2, 0) is not"),
+    (dict(model="tank-one-output"), "invalid pairing=None: expected the loops of the model's 1 outputs and 2 "
+                                    "inputs (one input per output, or (output, input) pairs): without one it must be "
+                                    "square"),
+    (dict(model="tank", pairing=((0, 0), (1, 2))), "invalid pairing=[(0, 0), (1, 2)]: expected outputs in 0 ... 1 "
+                                                   "and inputs in 0 ... 1 (the model's); (1, 2) is not"),
+    (dict(model="unstable-one"), "invalid model='poles on or outside the unit circle': expected a stable model (the "
+                                 "step response rule needs a settled response)"),
     (dict(model="unstable"), "invalid model='the element output 0 / input 0: poles on or outside the unit circle': "
                              "expected a stable model (the step response rule needs a settled response)"),
 ], ids=["model-kp", "model-ki", "model-kd", "no-kp", "siso-model-two-values", "lengths", "pairing-length",
         "bounds-loops", "bounds-one", "bounds-equal", "pure-integral", "model-not-square", "model-pairing-input",
-        "model-pairing-output", "unstable-element"])
+        "model-pairing-output", "model-not-square-wide", "model-pairing-input-edge", "unstable-siso",
+        "unstable-element"])
 def test_pid_refuses_with_the_whole_message(kw, message):
     """Each refusal of PIDLaw's construction, whole: gains beside a model, no gain, per-loop
     values against a SISO model, the pairing or each other, bounds (the loop named only
@@ -192,6 +200,8 @@ def test_pid_refuses_with_the_whole_message(kw, message):
     tank = _tank()
     models = {"one": _siso_model(), "tank": tank,
               "tank-one-input": control.ss(tank.A, tank.B[:, :1], tank.C, 0, dt=tank.dt),
+              "tank-one-output": control.ss(tank.A, tank.B, tank.C[:1], 0, dt=tank.dt),
+              "unstable-one": control.tf([1.0], [1.0, -1.2], 1),
               "unstable": control.ss(np.diag([0.5, 1.2]), np.eye(2), np.eye(2), 0, dt=1)}
     if "model" in kw:
         kw = dict(kw, model=models[kw["model"]])
@@ -515,3 +525,56 @@ def test_the_observer_gain_of_one_output_is_a_division_bit_for_bit(model):
     _, _, M, _ = lqi_design(A, B, C, q_y=1.0, q_i=0.1, r=1.0, process_noise=0.7, measurement_noise=0.3)
     _, P, _ = control.dlqe(A, B, C, np.diag([0.7]), np.diag([0.3]))
     np.testing.assert_array_equal(M, P @ C.T / (C @ P @ C.T + np.diag([0.3])))
+
+
+
+def _pid_step(law, y_hat, y_star, ny, nu, **run):
+    """One step at ``t = 1`` of a PID run of the plant's channels, from a zero state."""
+    from toolbox.controllers.classic.pid import PIDRun
+
+    r = PIDRun(law, y_hat.shape[1], 3, ny=ny, nu=nu, **run) if run.pop("direct", False) else law.start(
+        y_hat.shape[1], 3, ny=ny, nu=nu)
+    return r.step(1, y_hat, None, np.zeros((4, y_hat.shape[1], nu)), y_star), r
+
+
+def test_a_pid_run_made_directly_sets_its_loops_up_itself():
+    """``PIDRun(law, batch, steps)`` without the pairs and gains (or with the pairs only)
+    sets them up from the law as ``start`` does: the same numbers, the same step."""
+    from toolbox.controllers import PIDLaw
+
+    law = PIDLaw(kp=(1.0, 2.0), ki=(0.2, 0.5), kd=(0.5, 0.0), u_max=(0.1, 10.0), pairing=(1, 0))
+    y_hat = np.array([[[0.0, 0.0]], [[0.2, -0.1]], [[0.0, 0.0]]])
+    y_star = np.array([[0.0, 0.0], [1.0, 2.0], [1.0, 2.0], [1.0, 2.0]])
+    u, ref = _pid_step(law, y_hat, y_star, 2, 2)
+    for run in (dict(), dict(pairs=[(0, 1), (1, 0)])):
+        got, r = _pid_step(law, y_hat, y_star, 2, 2, direct=True, **run)
+        np.testing.assert_array_equal(got, u)
+        np.testing.assert_array_equal(r.integral, ref.integral)
+        assert (r.outputs, r.inputs) == ([0, 1], [1, 0])
+    one = PIDLaw(kp=1.0, ki=0.2)
+    from toolbox.controllers.classic.pid import PIDRun
+
+    assert PIDRun(one, 2, 3).integral.shape == (2, 1)  # a single-channel plant by default
+
+
+@pytest.mark.parametrize("pairing, ny, nu", [(((1, 0), (0, 1)), 2, 2), (((1, 0),), 2, 1), (((0, 0),), 2, 1),
+                                             (((0, 0),), 1, 2), (((0, 1),), 2, 2)])
+def test_each_loop_reads_its_output_and_drives_its_input(pairing, ny, nu):
+    """Loop ``k`` reads output ``o_k`` and drives input ``i_k``; an input no loop drives is 0:
+    the loops crossed, one loop on output 1 (or output 0) of a two-output plant with one
+    input, one loop on a plant with a spare input, one loop on the other input. Each input is the
+    single-loop law on its output, by hand."""
+    from toolbox.controllers import PIDLaw
+
+    kp, ki = (1.0, 2.0)[: len(pairing)], (0.2, 0.5)[: len(pairing)]
+    law = PIDLaw(kp=kp if len(pairing) > 1 else kp[0], ki=ki if len(pairing) > 1 else ki[0], pairing=pairing)
+    y = np.array([[0.2, -0.1], [0.4, 0.3]])[:, :ny]  # (B, ny)
+    y_hat = np.stack([np.zeros((2, ny)), y, np.zeros((2, ny))])
+    r = np.array([1.0, 2.0])[:ny]
+    y_star = np.stack([np.zeros(ny), r, r, r])
+    u, _ = _pid_step(law, y_hat, y_star, ny, nu)
+    assert u.shape == (2, nu)
+    expected = np.zeros((2, nu))
+    for k, (o, i) in enumerate(pairing):
+        expected[:, i] = kp[k] * (r[o] - y[:, o])  # zero state: P only (no derivative gain)
+    np.testing.assert_allclose(u, expected, rtol=1e-15, atol=0.0)
