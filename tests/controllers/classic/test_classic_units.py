@@ -225,8 +225,14 @@ def test_pid_refuses_with_the_whole_message(kw, message):
                                 "output k with input k), shape (3,); got shape (2,)"),
     (dict(kp=1.0, b=(0.5, 1.0)), 3, 3, "invalid b=(0.5, 1.0): expected a real number or a sequence of 3 (one per "
                                        "loop: output k with input k), shape (3,); got shape (2,)"),
+    (dict(kp=1.0, u_min=(-1.0, -2.0)), 3, 3, "invalid u_min=(-1.0, -2.0): expected a real number or a sequence of 3 "
+                                             "(one per loop: output k with input k), shape (3,); got shape (2,)"),
+    (dict(kp=1.0, u_max=(1.0, 2.0)), 3, 3, "invalid u_max=(1.0, 2.0): expected a real number or a sequence of 3 (one "
+                                           "per loop: output k with input k), shape (3,); got shape (2,)"),
+    (dict(model="wide", pairing=((0, 0),)), 2, 2, "invalid plant channels='2 output(s), 2 input(s)': expected the "
+                                                  "model's 1 output(s) and 2 input(s): the gains were tuned on it"),
 ], ids=["not-square", "pairing-input", "pairing-output", "model-siso-plant", "model-wide-plant", "loops-kp",
-        "loops-b"])
+        "loops-b", "loops-u_min", "loops-u_max", "model-one-output"])
 def test_pid_refuses_a_plant_it_does_not_fit_with_the_whole_message(law, ny, nu, message):
     """The checks at the start of a run (``check_channels`` and ``start`` alike), whole: a
     non-square plant without a pairing, a pair outside the plant (input or output), a plant
@@ -236,6 +242,11 @@ def test_pid_refuses_a_plant_it_does_not_fit_with_the_whole_message(law, ny, nu,
 
     if law.get("model") == "tank":
         law = dict(law, model=_tank())
+    elif law.get("model") == "wide":
+        import control
+
+        tank = _tank()
+        law = dict(law, model=control.ss(tank.A, tank.B, tank.C[:1], 0, dt=tank.dt))
     pid = PIDLaw(**law)
     with pytest.raises(ParameterError, match="^" + re.escape(message) + "$"):
         pid.check_channels(ny, nu)
@@ -578,3 +589,14 @@ def test_each_loop_reads_its_output_and_drives_its_input(pairing, ny, nu):
     for k, (o, i) in enumerate(pairing):
         expected[:, i] = kp[k] * (r[o] - y[:, o])  # zero state: P only (no derivative gain)
     np.testing.assert_allclose(u, expected, rtol=1e-15, atol=0.0)
+
+
+def test_a_pairing_is_kept_in_its_normal_form():
+    """A pairing given as lists is kept as tuples: one input per output as a tuple of ints,
+    pairs as a tuple of pairs (what equality, hashing and the files see)."""
+    from toolbox.controllers import PIDLaw
+
+    assert PIDLaw(kp=1.0, pairing=[1, 0]).pairing == (1, 0)
+    assert type(PIDLaw(kp=1.0, pairing=[1, 0]).pairing) is tuple
+    pairs = PIDLaw(kp=1.0, pairing=[[0, 1], [1, 0]]).pairing
+    assert pairs == ((0, 1), (1, 0)) and type(pairs) is tuple and type(pairs[0]) is tuple
