@@ -1104,16 +1104,22 @@ def test_the_incremental_law_works_on_differenced_data():
     assert law.problem(3).batch == 3 and isinstance(_law(qp="cvxpy").problem(2), BatchedDeePC)
 
 
-def test_a_diverged_realization_is_skipped_and_held():
-    """A realization whose window holds NaN is SKIPPED and holds ``u(t-1)``; the other is solved as
-    alone; the consistency of the skipped one is computed at ``theta = 0``."""
-    law = _law(u_min=-0.3, u_max=0.5, du_max=0.2)
+def _step_with_a_diverged_realization(law):
+    """One step at ``t = 6`` of two realizations whose second has ``y_hat(t)`` NaN, and the
+    first realization's step alone: ``(run, out, alone, u, t)``."""
     t = 6
     y_hat, u, y_star = _histories(t)
     y_hat[t, 1] = np.nan
     run = law.start(2, t + 1)
     out = run.step(t, y_hat, None, u, y_star)
     alone = law.start(1, t + 1).step(t, y_hat[:, :1], None, u[:, :1], y_star)
+    return run, out, alone, u, t
+
+
+def test_a_diverged_realization_is_skipped_and_held():
+    """A realization whose window holds NaN is SKIPPED and holds ``u(t-1)``; the other is solved as
+    alone; the consistency of the skipped one is computed at ``theta = 0``."""
+    run, out, alone, u, t = _step_with_a_diverged_realization(_law(u_min=-0.3, u_max=0.5, du_max=0.2))
     assert out[0] == alone[0] and out[1] == u[t - 1, 1]
     assert run.records.status[t, 1] == SolverStatus.SKIPPED and run.records.iterations[t, 1] == -1
     assert run.consistency[t, 1] == 0.0
@@ -1376,13 +1382,7 @@ def test_a_diverged_realization_in_one_cvxpy_problem_for_the_batch_is_held():
     holds ``u(t-1)``, the others apply their own plans."""
     from toolbox.controllers.solvers import Fallback
 
-    law = _law(qp="cvxpy", u_min=-0.3, u_max=0.5, du_max=0.2)
-    t = 6
-    y_hat, u, y_star = _histories(t)
-    y_hat[t, 1] = np.nan
-    run = law.start(2, t + 1)
-    out = run.step(t, y_hat, None, u, y_star)
-    alone = law.start(1, t + 1).step(t, y_hat[:, :1], None, u[:, :1], y_star)
+    run, out, alone, u, t = _step_with_a_diverged_realization(_law(qp="cvxpy", u_min=-0.3, u_max=0.5, du_max=0.2))
     assert out[0] == pytest.approx(alone[0], abs=1e-7) and out[1] == u[t - 1, 1]
     np.testing.assert_array_equal(run.records.status[t], [SolverStatus.OPTIMAL, SolverStatus.SKIPPED])
     np.testing.assert_array_equal(run.records.fallback[t], [Fallback.NONE, Fallback.HOLD])
