@@ -34,6 +34,7 @@ def test_each_input_stays_in_its_own_range_and_the_ranges_bind(make):
     assert u[..., 0].min() >= -0.3 and u[..., 0].max() <= 0.4
     assert u[..., 1].min() >= -2.0 and u[..., 1].max() <= 2.0
     assert np.isclose(u[..., 0], 0.4).any() and np.isclose(u[..., 0], -0.3).any()
+    assert u[..., 1].max() > 0.4 or u[..., 1].min() < -0.3  # input 1 is not held to input 0's range
 
 
 @pytest.mark.parametrize("make", FORMS)
