@@ -358,7 +358,7 @@ TARGETS: dict[str, dict] = {
     ),
     "nmpc_solver": dict(  # IPOPT / SQP / RTI solvers, status map, batched solve
         path="toolbox/controllers/nmpc/solver.py",
-        tests=NMPC_TESTS,
+        tests=NMPC_TESTS + ["tests/controllers/nmpc/test_nmpc_dense.py"],  # the condensed QP's solvers
     ),
     "nmpc_model": dict(  # history models: the paper plant, user functions, LTI difference equations
         path="toolbox/controllers/nmpc/models.py",
