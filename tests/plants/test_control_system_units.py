@@ -110,3 +110,16 @@ def test_the_first_outputs_of_a_nonlinear_system_of_two_outputs():
     run = ControlSystemPlant(cont, x0=[3.0], dt=0.25).start(2)
     np.testing.assert_array_equal(run.initial_output(4), [[3.0, 6.0], [3.0, 6.0]])
     assert seen == [1.0, 1.0]
+
+
+def test_a_system_without_inputs_is_refused_with_its_counts():
+    sys = control.nlsys(lambda t, x, u, p: 0.5 * x, lambda t, x, u, p: x, states=1, inputs=0, outputs=1, dt=True)
+    with pytest.raises(ParameterError) as err:
+        ControlSystemPlant(sys)
+    assert str(err.value) == ("invalid system='0 inputs, 1 outputs': expected a system with at least one input "
+                              "and one output")
+
+
+def test_a_zero_feed_through_takes_the_shape_of_two_outputs_and_one_input():
+    ss = StateSpace([[0.5]], [[1.0]], [[1.0], [2.0]])
+    np.testing.assert_array_equal(ss.D, np.zeros((2, 1)))
