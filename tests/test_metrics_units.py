@@ -122,9 +122,12 @@ def test_per_input_bounds_spreads_numbers_and_splits_sequences():
     (dict(u_min=(1.0, 2.0, 3.0)), 2, "invalid u_min=(1.0, 2.0, 3.0): expected a number, or one per input (2)"),
     (dict(u_max=[1.0]), 2, "invalid u_max=(1.0,): expected a number, or one per input (2)"),
     (dict(du_max=[1, 2]), 3, "invalid du_max=(1, 2): expected a number, or one per input (3)"),
+    (dict(u_min=np.array([1.0, 2.0, 3.0])), 2,
+     "invalid u_min=(1.0, 2.0, 3.0): expected a number, or one per input (2)"),
 ])
 def test_per_input_bounds_of_another_length_are_refused(bounds, nu, message):
-    """A sequence with another number of entries than inputs, by its name and whole message."""
+    """A sequence with another number of entries than inputs, by its name and whole message
+    (an array's entries shown as plain numbers)."""
     with pytest.raises(ParameterError, match="^" + re.escape(message) + "$"):
         per_input_bounds(bounds, nu)
 

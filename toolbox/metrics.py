@@ -209,7 +209,8 @@ def per_input_bounds(bounds: dict, nu: int) -> list[dict]:
     for key, value in bounds.items():
         if key != "tol" and np.ndim(value) == 1:
             if len(value) != nu:
-                raise ParameterError(key, tuple(value), f"a number, or one per input ({nu})")
+                # tolist(): the message shows 1.0, not np.float64(1.0), for an array
+                raise ParameterError(key, tuple(np.asarray(value).tolist()), f"a number, or one per input ({nu})")
             for c in range(nu):
                 out[c][key] = value[c]
         else:

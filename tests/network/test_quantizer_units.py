@@ -37,9 +37,13 @@ def test_a_step_per_channel_is_stored_as_a_tuple_of_floats():
     ((1.0, INF), "invalid step=(1.0, inf): expected a 1-D sequence of finite real numbers"),
     ((1.0, "a"), "invalid step=(1.0, 'a'): expected a sequence of real numbers"),
     (-1.0, "invalid step=-1.0: expected > 0"),
+    ((), "invalid step=(): expected a number > 0, or one per output channel (none given)"),
+    (np.array([]), "invalid step=array([], dtype=float64): expected a number > 0, or one per output channel "
+                   "(none given)"),
 ])
 def test_bad_steps_are_refused_by_name(step, message):
-    """Each step of a sequence is checked by its index, the sequence by its whole value."""
+    """Each step of a sequence is checked by its index, the sequence by its whole value; an
+    empty sequence (no channel to quantize) is refused."""
     with pytest.raises(ParameterError, match="^" + re.escape(message) + "$"):
         UniformQuantizer(step=step)
 

@@ -189,7 +189,7 @@ class _TimeVaryingDelayed(HistoryModel):
     """y(t+1) = a(t) y(t) + c(t) u(t-1), a(t) = 0.6 + 0.3 sin(0.7 t), c(t) = 0.5 + 0.2 cos(0.5 t):
     two stage parameters and a delay."""
 
-    ny = nu = delay = 1
+    output_lags = input_lags = delay = 1
     n_params = 2
 
     def equation(self, y, u, p, xp):

@@ -41,6 +41,8 @@ class UniformQuantizer:
     def __post_init__(self):
         if isinstance(self.step, (list, tuple, np.ndarray)):
             steps = check_vector("step", self.step)
+            if not steps:  # zero channels: nothing a plant's output could be divided by
+                raise ParameterError("step", self.step, "a number > 0, or one per output channel (none given)")
             for i, value in enumerate(steps):
                 check_real(f"step[{i}]", value, low=0.0, low_open=True)
             # One number per channel; the array divides a (B, ny) row channel by channel.
