@@ -523,7 +523,8 @@ TARGETS: dict[str, dict] = {
     "ode": dict(  # ODE plants integrated by RK4 substeps
         path="toolbox/plants/ode.py",
         tests=["tests/plants/test_ode.py", "tests/plants/test_plants.py", "tests/controllers/nmpc/test_nmpc_models.py",
-               "tests/plants/test_ode_failures.py", "tests/plants/test_ode_units.py"],
+               "tests/plants/test_ode_failures.py", "tests/plants/test_ode_units.py",
+               "tests/plants/test_ode_checks_units.py"],
     ),
     "paired": dict(  # paired differences against a baseline, with intervals
         path="toolbox/studies/paired.py",
