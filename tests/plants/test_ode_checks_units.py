@@ -312,3 +312,38 @@ def test_a_derivative_that_turns_complex_during_a_run_keeps_the_state_real():
     assert run.x.dtype == np.float64
     np.testing.assert_array_equal(run.x, real.step(1, None, u).reshape(1, -1))
     np.testing.assert_array_equal(y, run.x[0])
+
+
+# --------------------------------------------------------------------------- set-up, more
+@pytest.mark.parametrize("kw, message", [
+    (dict(ny=1001), "invalid ny=1001: expected an integer in [1, 1000]"),
+    (dict(nu=0), "invalid nu=0: expected an integer in [1, 1000]"),
+    (dict(x0=[1j]), "invalid x0=[1j]: expected a sequence of real numbers (the initial state)"),
+], ids=["ny-above", "nu-below", "x0-complex"])
+def test_the_other_ends_of_the_counts_and_a_complex_initial_state_are_refused(kw, message):
+    """``ny`` above 1000 and ``nu`` below 1 (the other sides of the ranges checked elsewhere),
+    and an initial state of complex numbers, which do not convert to floats."""
+    _refused(message, **kw)
+
+
+@pytest.mark.parametrize("kw, message", [
+    (dict(rhs=lambda x, u, p, xp: [xp.log(x[0] - 1.0)], x0=[0.5]),
+     "invalid rhs='[nan] at x0 = [0.5], u = 0': expected finite values at the initial state"),
+    (dict(output=lambda x, p, xp: xp.log(x[0] - 1.0), x0=[0.5]),
+     "invalid output='[nan] at x0 = [0.5], u = 0': expected finite values at the initial state"),
+], ids=["rhs", "output"])
+def test_a_model_undefined_at_x0_is_refused_as_not_finite_even_with_warnings_as_errors(kw, message):
+    """numpy's invalid-value warning is silenced around the model, so under an error filter
+    the refusal is still the one that names the non-finite value (not the warning raised
+    as the model's failure)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        _refused(message, **kw)
+
+
+def test_a_derivative_undefined_at_input_one_is_not_taken_for_one_that_reads_another_input():
+    """``sqrt(0.5 - u)`` is NaN at ``u = 1`` for the pair's second realization and alone
+    alike: non-finite values are not compared, so the plant is built (a NaN compared with a
+    NaN would look like a derivative of another realization's input)."""
+    plant = ODEPlant(rhs=lambda x, u, p, xp: [-x[0] + xp.sqrt(0.5 - u)], output=_level, x0=[1.0], dt=1.0)
+    assert plant.derivative(np.array([[1.0, 1.0]]), np.array([0.0, 1.0]))[0, 0] == pytest.approx(np.sqrt(0.5) - 1.0)
