@@ -347,3 +347,16 @@ def test_a_derivative_undefined_at_input_one_is_not_taken_for_one_that_reads_ano
     NaN would look like a derivative of another realization's input)."""
     plant = ODEPlant(rhs=lambda x, u, p, xp: [-x[0] + xp.sqrt(0.5 - u)], output=_level, x0=[1.0], dt=1.0)
     assert plant.derivative(np.array([[1.0, 1.0]]), np.array([0.0, 1.0]))[0, 0] == pytest.approx(np.sqrt(0.5) - 1.0)
+
+
+@pytest.mark.parametrize("rhs", [
+    lambda x, u, p, xp: [-x[0] + xp.sqrt(0.5 - u[0])],  # NaN alone (u[0] = 1), finite in the pair (u[0] = 0)
+    lambda x, u, p, xp: [-x[0] + xp.sqrt(0.5 - u + u[0])],  # NaN in the pair, finite alone
+], ids=["nan-alone", "nan-in-the-pair"])
+def test_a_derivative_that_reads_another_input_is_refused_where_one_evaluation_is_nan(rhs):
+    """A model that reads ``u[0]`` (the first realization's input) and is undefined in one of
+    the two evaluations of input 1, the pair's second realization or the realization alone:
+    a NaN against a number is still a derivative that depends on the batch, refused."""
+    _refused("invalid rhs=\"a derivative that depends on another realization's input\": expected one derivative "
+             "per realization from its own state and input: u is the array of every realization's input (u[0] "
+             "is the first realization's; index u only with nu > 1)", rhs=rhs)

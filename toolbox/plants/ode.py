@@ -192,8 +192,9 @@ class ODEPlant(Plant):
         shape, complex or non-finite numbers at ``x0`` with ``u = 0``; a result that is not
         one per realization (a batch of two, the second's input 1: a CasADi matrix built
         of the batch, a derivative that reads another realization's input as ``u[0]``
-        does with one input); and a decaying mode of the ODE linearized at ``x0`` that RK4
-        on ``dt / substeps`` amplifies instead (a stiff plant, :meth:`_check_stability`)."""
+        does with one input, also where one of the two is NaN); and a decaying mode of the
+        ODE linearized at ``x0`` that RK4 on ``dt / substeps`` amplifies instead (a stiff
+        plant, :meth:`_check_stability`)."""
         x = np.asarray(self.x0).reshape(-1, 1)
         u0 = np.zeros(1) if self.nu == 1 else np.zeros((1, self.nu))
         for name, value in (("rhs", self._evaluated("rhs", x, u0)), ("output", self._evaluated("output", x))):
@@ -206,8 +207,8 @@ class ODEPlant(Plant):
         self._evaluated("output", x2)
         pair = self._evaluated("rhs", x2, both, "u = 0 and 1 (two realizations)")
         alone = self._evaluated("rhs", x, u1, "u = 1")
-        if np.all(np.isfinite(pair)) and np.all(np.isfinite(alone)) and not np.allclose(
-                pair[:, 1], alone[:, 0], rtol=1e-12, atol=0.0):
+        # NaN in both is a model undefined at u = 1; NaN in one of them depends on the batch
+        if not np.allclose(pair[:, 1], alone[:, 0], rtol=1e-12, atol=0.0, equal_nan=True):
             what = ("u is the array of every realization's input (u[0] is the first realization's; index u "
                     "only with nu > 1)" if self.nu == 1 else "each of u's nu entries is an array over the batch")
             raise ParameterError("rhs", "a derivative that depends on another realization's input",
