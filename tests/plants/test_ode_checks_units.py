@@ -135,8 +135,8 @@ def test_an_undamped_mode_on_the_imaginary_axis_is_checked():
 
 def test_a_slowly_growing_mode_is_not_checked():
     """``dx/dt = 0.5 x`` grows under RK4 at any step (``R(z) > 1`` for ``z > 0``), as the
-    plant itself does: not a stiffness the substeps could cure, so it is not refused (a
-    growing mode of rate at most 1 included by mistake would never be stable)."""
+    plant itself does: not a stiffness the substeps could cure (no count of them would make
+    it stable), so it is not checked and the plant is built."""
     plant = ODEPlant(rhs=lambda x, u, p, xp: [0.5 * x[0] + u], output=_level, x0=[1.0], dt=1.0, substeps=1)
     assert plant.substeps == 1
 
@@ -144,8 +144,8 @@ def test_a_slowly_growing_mode_is_not_checked():
 def test_the_mode_named_is_the_one_rk4_amplifies_most_at_the_plants_step():
     """Two decaying modes, ``-14`` and ``-0.5 ± 14i``, ranked by ``|R(h λ)|`` at ``h = dt /
     substeps = 0.2``: ``|R(-2.8)| = 1.022`` against ``|R(-0.1 + 2.8i)| = 0.76``, so the real
-    mode is named (at ``h = 20`` or ``h = 0.05`` the complex pair would rank first; the pair
-    comes first among the eigenvalues), and it needs 11 substeps (``14 h <= 2.785``)."""
+    mode is named, although the pair comes first among the eigenvalues and would rank first
+    at ``h = 20`` or ``h = 0.05``; it needs 11 substeps (``14 h <= 2.785``)."""
     def two_modes(x, u, p, xp):
         return [-0.5 * x[0] - 14.0 * x[1], 14.0 * x[0] - 0.5 * x[1], -14.0 * x[2] + u]
 
