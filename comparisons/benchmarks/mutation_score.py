@@ -316,6 +316,7 @@ TARGETS: dict[str, dict] = {
             "tests/controllers/mfac/test_qp_channels.py",
             "tests/controllers/mfac/test_qp_dense_units.py",
             "tests/controllers/mfac/test_qp_batch_units.py",
+            "tests/controllers/mfac/test_qp_batch_channels_units.py",  # one step on two inputs, forced failures
             "tests/controllers/mfac/test_qp_units.py",
         ],
         deselect=[QP_CLOSED_LOOP],
