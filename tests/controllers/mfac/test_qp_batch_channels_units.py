@@ -15,6 +15,7 @@ import pytest
 
 from toolbox.controllers import ConstrainedPredictiveLaw
 from toolbox.controllers.mfac.prediction import predictive_increments
+from toolbox.controllers.mfac.qp import QPResult
 from toolbox.controllers.solvers import Fallback, SolverStatus, clip_to_feasible
 
 #: As the channel tests (test_qp_channels.py): the cvxpy solution within 1e-6 of another solve of the same QP
@@ -59,24 +60,28 @@ def _law_move(G, E):
     return predictive_increments(G[None], E[None], np.tile(LAM, 2))[0][:NU]
 
 
-def test_a_dense_row_daqp_fails_on_gets_law_22_clipped_and_the_other_row_its_own_move():
+def test_dense_rows_daqp_fails_on_or_solves_outside_a_bound_each_get_their_own_move_and_records():
     """On the dense path realization 0's law (22) move keeps every bound (applied as it is, no DAQP
-    call); realization 1's breaks input 0's ``u_max`` (0.2), so DAQP is called, here made to fail
-    with its iteration-limit flag: that realization alone gets law (22)'s move clipped into its
-    inputs' own bounds, the LAW fallback and DAQP's status and iterations, at this step only."""
-    run = _law().start(2, 10, ny=NY, nu=NU)
+    call); realizations 1 and 2 break input 0's ``u_max`` (0.2), so DAQP is called for each. Made to
+    fail on realization 1 (its iteration-limit flag), that realization alone gets law (22)'s move
+    clipped into its inputs' own bounds, the LAW fallback and DAQP's status and iterations, at this
+    step only; on realization 2 it returns a point 0.1 above input 0's bound, which is applied
+    clipped to it (PROJECTED) with input 1's move as returned."""
+    run = _law().start(3, 10, ny=NY, nu=NU)
     assert run.dense is not None
     seen = _recording(run, "dense")
     calls = []
 
-    def failing(H, f, A, bupper, blower, **settings):
+    def daqp(H, f, A, bupper, blower, **settings):
         calls.append(H.shape)
-        return np.full(H.shape[0], np.nan), np.nan, -4, {"iterations": 17}
+        if len(calls) == 1:
+            return np.full(H.shape[0], np.nan), np.nan, -4, {"iterations": 17}
+        return np.array([0.3, -0.1, 0.0, 0.0]), 0.0, 1, {"iterations": 3}
 
-    run.dense._daqp = failing
-    u_prev = np.array([[0.1, 0.3], [0.0, 0.0]])
-    out = run.step(T, *_data(2, np.array([[0.9, 0.4], [-2.0, 1.0]]), u_prev))
-    assert calls == [(4, 4)]  # one DAQP call: realization 1's whole problem (Nu nu = 4 moves)
+    run.dense._daqp = daqp
+    u_prev = np.array([[0.1, 0.3], [0.0, 0.0], [0.0, 0.0]])
+    out = run.step(T, *_data(3, np.array([[0.9, 0.4], [-2.0, 1.0], [-2.0, 1.0]]), u_prev))
+    assert calls == [(4, 4), (4, 4)]  # realizations 1 and 2, each its whole problem (Nu nu = 4 moves)
     G, E = seen["G"], seen["E"]
     move0, move1 = _law_move(G[0], E[0]), _law_move(G[1], E[1])
     assert np.all(np.abs(move0) < RATE) and np.all((LOW < u_prev[0] + move0) & (u_prev[0] + move0 < HIGH))
@@ -84,12 +89,14 @@ def test_a_dense_row_daqp_fails_on_gets_law_22_clipped_and_the_other_row_its_own
     np.testing.assert_allclose(out[0], u_prev[0] + move0, rtol=0, atol=EXACT_TOL)
     np.testing.assert_array_equal(out[1], clip_to_feasible(u_prev[1] + move1, u_prev[1], LOW, HIGH, RATE))
     assert out[1, 0] == HIGH[0]  # clipped to input 0's u_max, inside its du_max 0.5
+    np.testing.assert_array_equal(out[2], [HIGH[0], -0.1])
     s = run.signals()
-    np.testing.assert_array_equal(s["solver_status"][T], [SolverStatus.OPTIMAL, SolverStatus.ITERATION_LIMIT])
-    np.testing.assert_array_equal(s["fallback"][T], [Fallback.NONE, Fallback.LAW])
-    np.testing.assert_array_equal(s["solver_iterations"][T], [0, 17])
+    np.testing.assert_array_equal(s["solver_status"][T],
+                                  [SolverStatus.OPTIMAL, SolverStatus.ITERATION_LIMIT, SolverStatus.OPTIMAL])
+    np.testing.assert_array_equal(s["fallback"][T], [Fallback.NONE, Fallback.LAW, Fallback.PROJECTED])
+    np.testing.assert_array_equal(s["solver_iterations"][T], [0, 17, 3])
     assert np.all(np.isfinite(s["solve_time"][T])) and np.all(s["solve_time"][T] > 0)
-    np.testing.assert_array_equal(s["qp_violation"][T], [0.0, 0.0])
+    np.testing.assert_array_equal(s["qp_violation"][T], [0.0, 0.0, 0.0])
     others = np.arange(11) != T  # the other steps keep their initial records
     assert np.all(s["fallback"][others] == Fallback.NONE)
     assert np.all(s["solver_status"][others] == SolverStatus.NOT_SOLVED)
@@ -142,3 +149,40 @@ def test_the_cvxpy_rows_solved_infeasible_and_skipped_each_get_their_own_records
     others = np.arange(11) != T
     assert np.all(s["fallback"][others] == Fallback.NONE)
     assert np.all(s["solver_status"][others] == SolverStatus.NOT_SOLVED)
+
+
+class _FailingQP:
+    """A per-realization problem whose solve fails with the given records."""
+
+    def solve(self, G, E, u_prev, y_hat):
+        return QPResult(np.full(G.shape[1], np.nan), "solver_error", np.nan, 0.25, 7, np.nan, 0.125)
+
+
+def test_a_realization_whose_own_solve_fails_after_the_stack_failed_gets_law_22_clipped():
+    """After a failed stacked solve each realization is solved on its own: realization 0's QP (the
+    per-realization problem's move, slack 0), realization 1's made to fail (cvxpy's ``solver_error``,
+    7 iterations, 0.125 s, compile 0.25 s): it gets law (22)'s move clipped into its inputs' bounds,
+    the LAW fallback at this step only, and its own solve's status and records."""
+    law = _law(y_min=(-50.0, -60.0), y_max=(50.0, 60.0))
+    run = law.start(2, 10, ny=NY, nu=NU)
+    seen = {}
+    run.stacked.solve = lambda G, E, u_prev, y_hat, use=None: (
+        seen.update(G=G.copy(), E=E.copy()), (None, "solver_error", 0.0, 0.0, -1, None))[1]
+    run._singles = [None, _FailingQP()]
+    y_hat = np.array([[0.9, 0.4], [-2.0, 1.0]])
+    u_prev = np.array([[0.1, 0.3], [0.0, 0.0]])
+    out = run.step(T, *_data(2, y_hat, u_prev))
+    G, E = seen["G"], seen["E"]
+    move0, single = _reference_qp_move(law, G[0], E[0], u_prev[0], y_hat[0])
+    np.testing.assert_allclose(out[0], u_prev[0] + move0, rtol=0, atol=QP_TOL)
+    move1 = _law_move(G[1], E[1])
+    assert move1[0] > HIGH[0]
+    np.testing.assert_array_equal(out[1], clip_to_feasible(u_prev[1] + move1, u_prev[1], LOW, HIGH, RATE))
+    s = run.signals()
+    np.testing.assert_array_equal(s["solver_status"][T], [SolverStatus.OPTIMAL, SolverStatus.NUMERICAL_ERROR])
+    np.testing.assert_array_equal(s["fallback"][T], [Fallback.NONE, Fallback.LAW])
+    np.testing.assert_array_equal(s["solver_iterations"][T], [single.iterations, 7])
+    assert s["solve_time"][T, 1] == 0.125 and s["qp_compile_time"][T, 1] == 0.25
+    assert s["qp_slack"][T, 0] == pytest.approx(0.0, abs=1e-8) and np.isnan(s["qp_slack"][T, 1])
+    others = np.arange(11) != T
+    assert np.all(s["fallback"][others] == Fallback.NONE)
