@@ -10,6 +10,8 @@ one run (DAQP on the dense path, the stacked solve on the cvxpy path); the data 
 builds (``G1``, ``E``) are recorded on the way in and the references computed from them.
 """
 
+import logging
+
 import numpy as np
 import pytest
 
@@ -60,13 +62,14 @@ def _law_move(G, E):
     return predictive_increments(G[None], E[None], np.tile(LAM, 2))[0][:NU]
 
 
-def test_dense_rows_daqp_fails_on_or_solves_outside_a_bound_each_get_their_own_move_and_records():
+def test_dense_rows_daqp_fails_on_or_solves_outside_a_bound_each_get_their_own_move_and_records(caplog):
     """On the dense path realization 0's law (22) move keeps every bound (applied as it is, no DAQP
     call); realizations 1 and 2 break input 0's ``u_max`` (0.2), so DAQP is called for each. Made to
     fail on realization 1 (its iteration-limit flag), that realization alone gets law (22)'s move
     clipped into its inputs' own bounds, the LAW fallback and DAQP's status and iterations, at this
     step only; on realization 2 it returns a point 0.1 above input 0's bound, which is applied
-    clipped to it (PROJECTED) with input 1's move as returned."""
+    clipped to it (PROJECTED) with input 1's move as returned. The fallback is logged with the step,
+    the realization and DAQP's status."""
     run = _law().start(3, 10, ny=NY, nu=NU)
     assert run.dense is not None
     seen = _recording(run, "dense")
@@ -80,7 +83,10 @@ def test_dense_rows_daqp_fails_on_or_solves_outside_a_bound_each_get_their_own_m
 
     run.dense._daqp = daqp
     u_prev = np.array([[0.1, 0.3], [0.0, 0.0], [0.0, 0.0]])
-    out = run.step(T, *_data(3, np.array([[0.9, 0.4], [-2.0, 1.0], [-2.0, 1.0]]), u_prev))
+    with caplog.at_level(logging.INFO, logger="toolbox.controllers.mfac.qp_batch"):
+        out = run.step(T, *_data(3, np.array([[0.9, 0.4], [-2.0, 1.0], [-2.0, 1.0]]), u_prev))
+    assert [r.getMessage() for r in caplog.records] == [
+        "t=5 realization 1: DAQP ITERATION_LIMIT, fell back to law (22) clipped"]
     assert calls == [(4, 4), (4, 4)]  # realizations 1 and 2, each its whole problem (Nu nu = 4 moves)
     G, E = seen["G"], seen["E"]
     move0, move1 = _law_move(G[0], E[0]), _law_move(G[1], E[1])
