@@ -3,7 +3,8 @@
 
 ``_every`` / ``_any`` reduce a realization's flags over its inputs (one per row);
 ``_columns`` writes a bound on the columns where it is finite, each realization's row
-offset by its own values, or relaxed by its own slack.
+offset by its own values, or relaxed by its own slack; ``ConstrainedRun`` without channel
+counts is the single-channel run.
 """
 
 import math
@@ -11,7 +12,8 @@ import math
 import cvxpy as cp
 import numpy as np
 
-from toolbox.controllers.mfac.qp_batch import _any, _columns, _every
+from toolbox.controllers import ConstrainedPredictiveLaw
+from toolbox.controllers.mfac.qp_batch import ConstrainedRun, _any, _columns, _every
 
 
 def test_flags_are_reduced_per_realization_over_its_inputs():
@@ -49,3 +51,17 @@ def test_a_bound_on_some_columns_is_relaxed_by_their_slack_only():
     holds = np.array([[-50.0, 0.5, 1.0], [-50.0, 1.0, 0.75]])
     assert residual([con], x, holds) == [0.0]
     np.testing.assert_allclose(residual([con], x, holds - [[0.0, 0.1, 0.0], [0.0, 0.0, 0.0]]), [0.1], atol=1e-12)
+
+
+def test_a_run_without_channel_counts_is_the_single_channel_run():
+    """``ConstrainedRun(config, batch, steps)`` takes one output and one input, as the law's ``start``
+    without counts: one input per realization, equal to that run's step bit for bit (law (22)
+    wants more than ``u_max`` = 0.2 from ``u(t-1)`` = 0 towards ``y*`` = 5: the bound)."""
+    law = ConstrainedPredictiveLaw(N=3, Nu=1, u_max=0.2)
+    run, started = ConstrainedRun(law, 2, 10), law.start(2, 10)
+    assert (run.single, run.ny, run.nu) == (True, 1, 1)
+    y, u, y_star = np.zeros((11, 2)), np.zeros((12, 2)), np.full(20, 5.0)
+    out = run.step(5, y, y, u, y_star)
+    assert out.shape == (2,)
+    np.testing.assert_array_equal(out, started.step(5, y, y, u, y_star))
+    np.testing.assert_array_equal(out, [0.2, 0.2])
