@@ -65,3 +65,13 @@ def test_a_run_without_channel_counts_is_the_single_channel_run():
     assert out.shape == (2,)
     np.testing.assert_array_equal(out, started.step(5, y, y, u, y_star))
     np.testing.assert_array_equal(out, [0.2, 0.2])
+
+
+def test_the_dense_problem_of_a_run_has_its_batch_horizons_channels_and_weights():
+    """The dense path's problem a run builds: the run's batch, the law's horizons, the plant's two
+    outputs and two inputs, and law (22)'s weight per column (``lam`` per input, tiled over the moves)."""
+    run = ConstrainedPredictiveLaw(N=4, Nu=2, lam=(0.5, 2.0), u_max=(1.0, 2.0)).start(3, 10, ny=2, nu=2)
+    d = run.dense
+    assert (d.B, d.N, d.Nu, d.ny, d.nu, d.C) == (3, 4, 2, 2, 2, 4)
+    np.testing.assert_array_equal(d.lam, [0.5, 2.0, 0.5, 2.0])
+    np.testing.assert_array_equal(d.u_max, [1.0, 2.0])
