@@ -86,3 +86,27 @@ def test_a_model_with_lags_as_fields_of_its_own_is_read_through_them():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         assert history_lengths(Fields(2, 3)) == (2, 3)
+
+
+def test_a_model_of_the_former_names_warns_once_from_any_module():
+    """The former-names warning shares one registry wherever it comes from: the same model
+    read again from another module (a study or a grid building the law anew) does not warn
+    again under the "once" action, where each module's own registry would warn once per
+    module."""
+
+    class FormerNamesOnce(HistoryModel):  # a class name no other test uses: its message is its own
+        ny, nu = 2, 1
+
+        def equation(self, y, u, p, xp):
+            return 0.5 * y[0] + u[0]
+
+    other_module = {"__name__": "another_users_module", "history_lengths": history_lengths,
+                    "model": FormerNamesOnce()}
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.filterwarnings("once", category=DeprecationWarning)
+        assert history_lengths(FormerNamesOnce()) == (2, 1)
+        exec(compile("lengths = history_lengths(model)", "another_users_module.py", "exec"), other_module)
+        assert history_lengths(FormerNamesOnce()) == (2, 1)
+    assert other_module["lengths"] == (2, 1)
+    shown = [str(w.message) for w in caught if str(w.message).startswith("FormerNamesOnce declares ny and nu")]
+    assert len(shown) == 1, shown
