@@ -358,7 +358,9 @@ TARGETS: dict[str, dict] = {
     ),
     "nmpc_solver": dict(  # IPOPT / SQP / RTI solvers, status map, batched solve
         path="toolbox/controllers/nmpc/solver.py",
-        tests=NMPC_TESTS + ["tests/controllers/nmpc/test_nmpc_dense.py"],  # the condensed QP's solvers
+        # the condensed QP's solvers; the direct unit tests (what each method builds, one RTI step)
+        tests=NMPC_TESTS + ["tests/controllers/nmpc/test_nmpc_dense.py",
+                            "tests/controllers/nmpc/test_nmpc_solver_units.py"],
     ),
     "nmpc_model": dict(  # history models: the paper plant, user functions, LTI difference equations
         path="toolbox/controllers/nmpc/models.py",
