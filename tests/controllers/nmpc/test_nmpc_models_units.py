@@ -89,10 +89,10 @@ def test_a_model_with_lags_as_fields_of_its_own_is_read_through_them():
 
 
 def test_a_model_of_the_former_names_warns_once_from_any_module():
-    """The former-names warning shares one registry wherever it comes from: the same model
-    read again from another module (a study or a grid building the law anew) does not warn
-    again under the "once" action, where each module's own registry would warn once per
-    module."""
+    """The former-names warning, whole, shares one registry wherever it comes from: the same
+    model read again from another module (a study or a grid building the law anew) does not
+    warn again under the "once" action, where each module's own registry would warn once
+    per module."""
 
     class FormerNamesOnce(HistoryModel):  # a class name no other test uses: its message is its own
         ny, nu = 2, 1
@@ -108,5 +108,6 @@ def test_a_model_of_the_former_names_warns_once_from_any_module():
         exec(compile("lengths = history_lengths(model)", "another_users_module.py", "exec"), other_module)
         assert history_lengths(FormerNamesOnce()) == (2, 1)
     assert other_module["lengths"] == (2, 1)
-    shown = [str(w.message) for w in caught if str(w.message).startswith("FormerNamesOnce declares ny and nu")]
-    assert len(shown) == 1, shown
+    shown = [str(w.message) for w in caught if "FormerNamesOnce" in str(w.message)]
+    assert shown == ["FormerNamesOnce declares ny and nu: name them output_lags and input_lags (ny and nu are "
+                     "deprecated there: they read as channel counts)"]

@@ -84,12 +84,13 @@ def _step(pb, x0, p, lam_x0=None, lam_g0=None):
 def test_one_rti_step_of_a_linear_problem_is_its_optimum_from_any_start(multiple):
     """The Gauss-Newton Hessian of a linear least-squares problem is its exact Hessian, so one
     step reaches the NLP's KKT point (bound violation and Lagrangian gradient zero with the
-    step's multipliers) whatever the start: the QP is in the step dx, its bounds shifted by
-    the start. A reference out of reach holds every input at u_max = 0.5 (u(t-1) = 0.3 is
+    step's multipliers) whatever the start, also one outside the bounds: the QP is in the
+    step dx, its bounds shifted by the start. A reference out of reach holds every input at u_max = 0.5 (u(t-1) = 0.3 is
     within du_max = 0.2 of it); the QP's own residual is zero there."""
     pb = _problem(multiple)
     p = np.concatenate([[0.2, 0.1], [0.3], np.full(pb.N, 3.0)])  # y(t), y(t-1); u(t-1); y*(t+1 ... t+N)
-    starts = [np.zeros(pb.n_x), np.linspace(-0.4, 0.3, pb.n_x)]  # the second inside the input bounds
+    # inside the input bounds; outside them on both sides, with moves beyond du_max either way
+    starts = [np.zeros(pb.n_x), np.linspace(-0.4, 0.3, pb.n_x), np.resize([0.8, -0.6], pb.n_x)]
     steps = [_step(pb, x0, p) for x0 in starts] + [_step(pb, starts[1], p, np.full(pb.n_x, 0.5),
                                                          np.full(pb.n_g, -0.5))]
     for x, lam_x, lam_g, res in steps:
