@@ -111,3 +111,19 @@ def test_a_model_of_the_former_names_warns_once_from_any_module():
     shown = [str(w.message) for w in caught if "FormerNamesOnce" in str(w.message)]
     assert shown == ["FormerNamesOnce declares ny and nu: name them output_lags and input_lags (ny and nu are "
                      "deprecated there: they read as channel counts)"]
+
+
+def test_a_model_that_declares_neither_lags_nor_former_names_is_not_told_to_rename_them():
+    """A history model with neither ``output_lags`` nor ``ny`` of its own (only HistoryModel's
+    deprecated property) fails on the missing ``output_lags``, without the former-names
+    warning: it does not declare ``ny`` and ``nu``."""
+
+    class Undeclared(HistoryModel):
+        def equation(self, y, u, p, xp):
+            return y[0] + u[0]
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        with pytest.raises(AttributeError, match="output_lags"):
+            history_lengths(Undeclared())
+    assert [str(w.message) for w in caught] == []
