@@ -113,6 +113,7 @@ def test_the_first_outputs_of_a_nonlinear_system_of_two_outputs():
 
 
 def test_a_system_without_inputs_is_refused_with_its_counts():
+    """A system of no inputs is refused with its counts in the message (value and text whole)."""
     sys = control.nlsys(lambda t, x, u, p: 0.5 * x, lambda t, x, u, p: x, states=1, inputs=0, outputs=1, dt=True)
     with pytest.raises(ParameterError) as err:
         ControlSystemPlant(sys)
@@ -121,5 +122,35 @@ def test_a_system_without_inputs_is_refused_with_its_counts():
 
 
 def test_a_zero_feed_through_takes_the_shape_of_two_outputs_and_one_input():
+    """``D`` left out of a 2-output, 1-input system is the ``(2, 1)`` zero matrix."""
     ss = StateSpace([[0.5]], [[1.0]], [[1.0], [2.0]])
     np.testing.assert_array_equal(ss.D, np.zeros((2, 1)))
+
+
+def test_a_system_function_result_becomes_a_flat_float_vector():
+    """``_vector`` turns what a system's function returns into a flat float vector: a
+    column of integers becomes ``[1.0, 2.0]`` of dtype float64, shape ``(2,)``, and a
+    scalar a vector of length 1 (python-control 0.10 flattens its own results, so the
+    reshape guards other versions and systems that override ``output``)."""
+    from toolbox.plants.control_system import _vector
+
+    v = _vector(np.array([[1], [2]]))
+    assert v.dtype == np.float64 and v.shape == (2,)
+    np.testing.assert_array_equal(v, [1.0, 2.0])
+    s = _vector(3)
+    assert s.dtype == np.float64 and s.shape == (1,) and s[0] == 3.0
+
+
+@pytest.mark.parametrize("dt", [1, None], ids=["discrete", "continuous"])
+def test_integer_outputs_of_a_nonlinear_system_are_read_as_floats(dt):
+    """A nonlinear system whose output function returns Python integers: the run's initial
+    output is float64 (the plant's outputs are real numbers whatever the user's function
+    returns), with the values ``[3.0, 6.0]`` per realization, for a discrete system and a
+    continuous (integrated) one."""
+    def out(t, x, u, p):
+        return [3, 6]
+
+    sys = control.NonlinearIOSystem(lambda t, x, u, p: -x, out, states=1, inputs=1, outputs=2, dt=dt or 0)
+    y0 = ControlSystemPlant(sys, x0=[1.0], dt=None if dt else 0.5).start(2).initial_output(0)
+    assert y0.dtype == np.float64
+    np.testing.assert_array_equal(y0, [[3.0, 6.0], [3.0, 6.0]])
