@@ -1,8 +1,10 @@
 """Small direct checks of the constrained step's cvxpy problem (toolbox/controllers/mfac/qp.py).
 
-The channel counts are refused by name; a bound on some inputs only is measured from
-each input's own ``u(t-1)`` (the rows left are offset by their inputs' previous values);
-the law's cvxpy path starts a run with the plant's channel counts.
+The problem's own arguments are refused with their whole messages; a bound on some inputs
+only is measured from each input's own ``u(t-1)`` (the rows left are offset by their inputs'
+previous values), and a soft bound on some outputs only relaxed by each output's own slack
+from its own ``y_hat(t)``; the law builds its QP, bounds and run for the plant's channel
+counts (one channel by default).
 """
 
 import math
