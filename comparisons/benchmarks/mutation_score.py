@@ -348,7 +348,7 @@ TARGETS: dict[str, dict] = {
     ),
     "nmpc_run": dict(  # the NMPC step: parameters, warm start, fallback, clip, records
         path="toolbox/controllers/nmpc/run.py",
-        tests=NMPC_TESTS + NMPC_STATE_TERMS,
+        tests=NMPC_TESTS + NMPC_STATE_TERMS + ["tests/controllers/nmpc/test_nmpc_run_units.py"],
         deselect=NMPC_STATE_TERMS_DESELECT,
     ),
     "nmpc_problem": dict(  # the NLP (multiple / single shooting), cold start, shift indices
