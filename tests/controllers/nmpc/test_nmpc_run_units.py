@@ -132,3 +132,17 @@ def test_a_step_where_every_row_has_non_finite_data_holds_every_row():
     assert (s["solver_status"][2] == SolverStatus.SKIPPED).all() and (s["fallback"][2] == Fallback.HOLD).all()
     assert np.isnan(s["solve_time"][2]).all() and (s["solver_iterations"][2] == -1).all()
     assert (s["solver_method"][2] == SolvedBy.NONE).all()
+
+
+def test_an_integer_input_history_gives_the_same_float_inputs():
+    """u(t-1) is read as floats: with a history of integer zeros the applied input is the float
+    one of the same history in floats (not truncated to an integer), held or solved."""
+    law = NMPCLaw(model=FunctionModel(lambda y, u, xp: 0.8 * y[0] + 0.1 * u[0]), N=2, q=1.0, w=0.1, solver="ipopt")
+    y_hat = np.array([[0.0], [0.0], [0.1], [np.nan]])
+    outs = {}
+    for dtype in (int, float):
+        run = law.start(1, 3)
+        u = np.zeros((5, 1), dtype=dtype)
+        outs[dtype] = [run.step(t, y_hat, np.zeros_like(y_hat), u, np.ones(8)) for t in (2, 3)]
+    np.testing.assert_array_equal(outs[int], outs[float])
+    assert not float(outs[int][0][0]).is_integer() and outs[int][1][0] == 0.0  # a fractional move solved, u(2) held
