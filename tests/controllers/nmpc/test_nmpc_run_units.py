@@ -146,3 +146,24 @@ def test_an_integer_input_history_gives_the_same_float_inputs():
         outs[dtype] = [run.step(t, y_hat, np.zeros_like(y_hat), u, np.ones(8)) for t in (2, 3)]
     np.testing.assert_array_equal(outs[int], outs[float])
     assert not float(outs[int][0][0]).is_integer() and outs[int][1][0] == 0.0  # a fractional move solved, u(2) held
+
+
+def test_a_projected_solution_is_recorded_on_its_own_row_only():
+    """Two rows; after the batched solve row 0's first planned input is set to 5 (above u_max = 1):
+    row 0 applies 1.0 and records PROJECTED, keeping its plan as solved; row 1, inside the bounds,
+    applies its own solution and records NONE."""
+    law = NMPCLaw(model=FunctionModel(lambda y, u, xp: 0.8 * y[0] + 0.1 * u[0]), N=2, q=1.0, w=0.1, u_min=-1.0,
+                  u_max=1.0, solver="sqp")
+    run = law.start(2, 3)
+    solve = run.sv.solve
+
+    def solve_then_break_row_0():
+        solve()
+        run.sv.X[0, 0] = 5.0
+
+    run.sv.solve = solve_then_break_row_0
+    y_hat, u = np.array([[0.0, 0.0], [0.0, 0.0], [0.9, 0.95]]), np.zeros((4, 2))
+    out = run.step(2, y_hat, np.zeros_like(y_hat), u, np.ones(6))
+    assert out[0] == 1.0 and run.plans[0, 0] == 5.0
+    assert -1.0 < out[1] < 1.0 and out[1] == run.plans[1, 0] and out[1] != 0.0
+    np.testing.assert_array_equal(run.signals()["fallback"][2], [Fallback.PROJECTED, Fallback.NONE])
