@@ -167,3 +167,21 @@ def test_a_projected_solution_is_recorded_on_its_own_row_only():
     assert out[0] == 1.0 and run.plans[0, 0] == 5.0
     assert -1.0 < out[1] < 1.0 and out[1] == run.plans[1, 0] and out[1] != 0.0
     np.testing.assert_array_equal(run.signals()["fallback"][2], [Fallback.PROJECTED, Fallback.NONE])
+
+
+def test_a_dense_law_runs_its_condensed_qp_for_the_batch():
+    """solver="dense" on a linear model: the run solves the batch with the condensed QP's batch
+    solver, and each row's applied input is the NLP's optimum (IPOPT at a tight tolerance, to 1e-7),
+    one row inside the bounds and one at u_max."""
+    from toolbox.controllers.nmpc.dense import DenseBatchSolver
+
+    model = FunctionModel(lambda y, u, xp: 0.8 * y[0] + 0.1 * y[1] + 0.5 * u[0], output_lags=2)
+    kw = dict(model=model, N=3, q=1.0, w=0.1, u_min=-1.0, u_max=1.0)
+    dense = NMPCLaw(solver="dense", **kw).start(2, 3)
+    ipopt = NMPCLaw(solver="ipopt", solver_options={"ipopt.tol": 1e-12}, **kw).start(2, 3)
+    assert isinstance(dense.sv, DenseBatchSolver) and dense.sv.B == 2
+    y_hat, u = np.array([[0.0, 0.0], [0.2, -3.0], [0.3, -2.0]]), np.zeros((4, 2))
+    got, expected = (run.step(2, y_hat, np.zeros_like(y_hat), u, np.full(6, 0.5)) for run in (dense, ipopt))
+    np.testing.assert_allclose(got, expected, atol=1e-7)
+    assert abs(got[0]) < 0.9 and got[1] == 1.0  # one row free, one at its bound
+    np.testing.assert_array_equal(dense.signals()["solver_method"][2], [SolvedBy.PRIMARY, SolvedBy.PRIMARY])
