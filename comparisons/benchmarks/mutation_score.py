@@ -342,7 +342,8 @@ TARGETS: dict[str, dict] = {
     # independent references of tests/reference/test_nmpc_reference.py.
     "nmpc": dict(  # NMPCLaw: validation, building the solvers, pickling
         path="toolbox/controllers/nmpc/law.py",
-        tests=NMPC_TESTS + NMPC_STATE_TERMS,
+        tests=NMPC_TESTS + NMPC_STATE_TERMS + ["tests/controllers/nmpc/test_nmpc_law_units.py",
+                                               "tests/controllers/nmpc/test_nmpc_run_units.py"],
         deselect=NMPC_STATE_TERMS_DESELECT,
         skip=["NMPCLaw.__post_init__"],
     ),
