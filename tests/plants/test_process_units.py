@@ -73,8 +73,11 @@ def test_two_inputs_two_outputs_have_their_jacobians_in_the_right_places():
     ([math.inf], [0.4], "invalid x=[inf]: expected 1 finite numbers (the plant's states)"),
     ([1.0], [0.4, 0.1], "invalid u=[0.4, 0.1]: expected 1 finite numbers (the plant's inputs)"),
     ([1.0], [math.nan], "invalid u=[nan]: expected 1 finite numbers (the plant's inputs)"),
+    ([None], [0.4], "invalid x=[None]: expected 1 finite numbers (the plant's states)"),
+    ([1.0], [None], "invalid u=[None]: expected 1 finite numbers (the plant's inputs)"),
 ])
 def test_a_point_of_another_size_or_not_finite_is_named_whole(x, u, message):
+    """The point is read as floats first: a missing value (None) is NaN, refused by the same check."""
     with pytest.raises(ParameterError) as info:
         linearize(_scalar_plant(), x, u)
     assert str(info.value) == message
