@@ -99,3 +99,13 @@ def test_two_states_one_input_one_output_has_a_one_by_one_feedthrough():
     np.testing.assert_array_equal(sys.C, [[0.0, 3.0]])
     np.testing.assert_array_equal(sys.D, [[0.0]])
     assert sys.A[0, 0] == pytest.approx(math.exp(-0.1), rel=1e-12) and sys.A[0, 1] == 0.0
+
+
+def test_an_output_written_with_the_math_namespace_is_traced_with_casadi():
+    """The output is called with CasADi as its namespace, as the rhs is: y = exp(x) (xp.exp) at
+    x = 0.5 gives C = e^0.5; dx/dt = xp.sin(x) + u gives A = cos(0.5) before the hold."""
+    plant = ODEPlant(rhs=lambda x, u, p, xp: [xp.sin(x[0]) + u], output=lambda x, p, xp: xp.exp(x[0]), x0=(0.5,),
+                     dt=0.1)
+    sys = linearize(plant, [0.5], [0.0])
+    np.testing.assert_allclose(sys.C, [[math.exp(0.5)]], rtol=1e-15)
+    np.testing.assert_allclose(sys.A, [[math.exp(math.cos(0.5) * 0.1)]], rtol=1e-12)
