@@ -185,3 +185,33 @@ def test_a_dense_law_runs_its_condensed_qp_for_the_batch():
     np.testing.assert_allclose(got, expected, atol=1e-7)
     assert abs(got[0]) < 0.9 and got[1] == 1.0  # one row free, one at its bound
     np.testing.assert_array_equal(dense.signals()["solver_method"][2], [SolvedBy.PRIMARY, SolvedBy.PRIMARY])
+
+
+class _MapSpy:
+    """A CasADi Function standing in for the primary solve: records how it is mapped."""
+
+    def __init__(self, fn):
+        self.fn, self.maps = fn, []
+
+    def map(self, *args):
+        self.maps.append(args)
+        return self.fn.map(*args)
+
+    def buffer(self):
+        return self.fn.buffer()
+
+
+@pytest.mark.parametrize("threads, batch, expected", [(1, 3, [(3, "serial")]), (2, 3, [(3, "thread", 2)]),
+                                                       (4, 3, [(3, "thread", 3)]), (2, 1, [])])
+def test_the_batch_is_mapped_over_the_laws_threads(threads, batch, expected):
+    """sqp maps its solve over the batch: serially with one thread, with CasADi's thread map over
+    min(threads, B) threads otherwise, and not at all for one realization."""
+    import copy
+
+    from toolbox.controllers.nmpc.run import NMPCRun
+
+    law = NMPCLaw(model=FunctionModel(lambda y, u, xp: 0.8 * y[0] + 0.1 * u[0]), N=2, solver="sqp", threads=threads)
+    solvers = copy.copy(law._solvers)
+    solvers.primary = spy = _MapSpy(law._solvers.primary)
+    NMPCRun(law, solvers, batch, 3)
+    assert spy.maps == expected
