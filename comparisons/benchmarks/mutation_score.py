@@ -353,7 +353,7 @@ TARGETS: dict[str, dict] = {
     ),
     "nmpc_problem": dict(  # the NLP (multiple / single shooting), cold start, shift indices
         path="toolbox/controllers/nmpc/problem.py",
-        tests=NMPC_TESTS + NMPC_STATE_TERMS,
+        tests=NMPC_TESTS + NMPC_STATE_TERMS + ["tests/controllers/nmpc/test_nmpc_problem_units.py"],
         deselect=NMPC_STATE_TERMS_DESELECT,
     ),
     "nmpc_solver": dict(  # IPOPT / SQP / RTI solvers, status map, batched solve
@@ -366,7 +366,7 @@ TARGETS: dict[str, dict] = {
     ),
     "nmpc_statespace": dict(  # state-space models and their extended Kalman filter
         path="toolbox/controllers/nmpc/statespace.py",
-        tests=NMPC_TESTS + NMPC_STATE_TERMS,
+        tests=NMPC_TESTS + NMPC_STATE_TERMS + ["tests/controllers/nmpc/test_nmpc_statespace_units.py"],
         deselect=NMPC_STATE_TERMS_DESELECT,
     ),
     # continuous-time models and the state terms (issue 21): their own test files first

@@ -1,0 +1,79 @@
+"""NMPC's state-space models checked directly (toolbox/controllers/nmpc/statespace.py): what the
+model's functions are called with, the defaults of ``from_ode``'s collocation, the systems
+``from_lti`` refuses, and the measurement noise's checks, each with its whole message.
+
+Every value is exact (a short sum of the given numbers): the expected numbers are written from
+the documented model, not read from the code.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+casadi = pytest.importorskip("casadi")
+
+from toolbox.controllers.nmpc.statespace import StateSpaceModel, trace_rhs, trace_state_space  # noqa: E402
+from toolbox.errors import ParameterError  # noqa: E402
+
+
+def _unpacking_rhs(x, u, xp):  # dx/dt of two states, the two inputs unpacked as the list the docs promise
+    u0, u1 = u
+    return [-x[0] + u0, -2.0 * x[1] + 3.0 * u1]
+
+
+def _unpacking_transition(x, u, xp):
+    u0, u1 = u
+    return [0.5 * x[0] + u0, 0.25 * x[1] + u1]
+
+
+def test_a_two_input_models_functions_get_the_list_of_the_input_channels():
+    """With two inputs the rhs and the transition are called with a list of the channels (a
+    function unpacking it works, as documented), not with one CasADi vector."""
+    model = StateSpaceModel(transition=_unpacking_transition, output=lambda x, xp: [x[0], x[1]], nx=2, n_inputs=2,
+                            n_outputs=2, rhs=_unpacking_rhs, dt=0.1)
+    np.testing.assert_array_equal(np.asarray(trace_rhs(model)([1.0, 2.0], [3.0, 4.0])).ravel(), [2.0, 8.0])
+    f, g = trace_state_space(model)
+    np.testing.assert_array_equal(np.asarray(f([1.0, 2.0], [3.0, 4.0])).ravel(), [3.5, 4.5])
+    np.testing.assert_array_equal(np.asarray(g([1.0, 2.0])).ravel(), [1.0, 2.0])
+
+
+def _decay(x, u, p, xp):
+    return [-p["a"] * x[0] + u]
+
+
+def test_from_ode_collocates_with_two_points_on_one_element_unless_told():
+    """``discretization="radau"`` or ``"legendre"`` alone: degree 2, one finite element per sample
+    (the documented defaults), the plant's dt; ``"rk4"`` does not collocate."""
+    from toolbox.plants import ODEPlant
+
+    plant = ODEPlant(rhs=_decay, output=lambda x, p, xp: x[0], x0=(0.5,), dt=0.2, params=dict(a=2.0))
+    for scheme in ("radau", "legendre"):
+        model = StateSpaceModel.from_ode(plant, discretization=scheme)
+        assert (model.collocation, model.collocation_degree, model.collocation_elements, model.dt) == \
+            (scheme, 2, 1, 0.2)
+        assert model.collocation_scheme.points == 2
+    assert StateSpaceModel.from_ode(plant).collocation_scheme is None
+
+
+def test_from_lti_refuses_a_system_without_a_discrete_timebase_whole():
+    """python-control's unspecified timebase (dt = None) is not a discrete-time system here,
+    and neither is a continuous one (dt = 0)."""
+    import control
+
+    for dt in (None, 0):
+        system = control.ss([[0.5]], [[1.0]], [[1.0]], [[0.0]], dt)
+        with pytest.raises(ParameterError) as info:
+            StateSpaceModel.from_lti(system)
+        assert str(info.value) == ("invalid model.system='StateSpace': expected a discrete-time python-control LTI "
+                                   "system with at least one state")
+    assert StateSpaceModel.from_lti(control.ss([[0.5]], [[1.0]], [[1.0]], [[0.0]], 0.1)).nx == 1
+
+
+def test_a_measurement_noise_of_another_length_than_the_outputs_is_named_whole():
+    """One variance per output channel: three for two outputs is refused, naming the channels."""
+    with pytest.raises(ParameterError) as info:
+        StateSpaceModel(transition=_unpacking_transition, output=lambda x, xp: [x[0], x[1]], nx=2, n_inputs=2,
+                        n_outputs=2, measurement_noise=(1.0, 2.0, 3.0))
+    assert str(info.value) == ("invalid model.measurement_noise=(1.0, 2.0, 3.0): expected a real number or a sequence "
+                               "of 2 (one per output channel), shape (2,); got shape (3,)")
