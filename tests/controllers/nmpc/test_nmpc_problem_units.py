@@ -112,3 +112,38 @@ def test_a_history_models_shooting_rows_read_the_lifted_outputs_of_their_own_sta
     assert _eval(pb, pb.f, z, p)[0] == pytest.approx(expected, rel=1e-13)
     r = _eval(pb, pb.r, z, p)
     np.testing.assert_allclose(r, np.concatenate([math.sqrt(2.0) * (ref - Z), math.sqrt(0.1) * dU]), rtol=1e-14)
+
+
+def _chain(x, u, xp):  # a stable 2-state chain, the input entering the second state
+    return [0.9 * x[0] + 0.2 * x[1], 0.7 * x[1] + u]
+
+
+def _chain_rhs(x, u, xp):  # its continuous-time form for collocation
+    return [-x[0] + x[1], -2.0 * x[1] + u]
+
+
+@pytest.mark.parametrize("scheme", ["radau", "legendre"])
+def test_each_collocation_row_sits_in_the_block_of_its_point_and_state(scheme):
+    """Multiple shooting with two collocation points of two states: g is nx + 2 nx blocks of N
+    rows. Row k of state block i is Z_i(k) - (the state the collocation reaches), so it moves
+    one for one with its own lifted state; row k of block nx + j nx + i is point j's equation
+    of state i, which reads that point's own variable (block nx + j nx + i, stage k) and no
+    variable of a later stage. At an arbitrary point, by the Jacobian."""
+    N, nx = 2, 2
+    model = StateSpaceModel(transition=_chain, output=lambda x, xp: x[0], nx=nx, x0=(0.0, 0.0), rhs=_chain_rhs,
+                            dt=0.1, collocation=scheme, collocation_degree=2)
+    pb = build_problem(model, N=N, q=1.0, w=0.1, u_min=-INF, u_max=INF, du_max=INF, multiple=True)
+    blocks = nx + 2 * nx
+    assert (pb.n_z, pb.n_g) == (blocks, blocks * N)
+    rng = np.random.default_rng(11)
+    z, p = rng.normal(size=pb.n_x), rng.normal(size=pb.n_p)
+    J = np.asarray(casadi.Function("J", [pb.x, pb.p], [casadi.jacobian(pb.g, pb.x)])(z, p))
+    for b in range(blocks):
+        for k in range(N):
+            row, own = J[b * N + k], N + b * N + k  # the inputs' N columns first
+            if b < nx:
+                assert row[own] == 1.0, (b, k)
+            else:
+                assert abs(row[own]) > 1e-6, (b, k)
+            later = [N + c * N + m for c in range(blocks) for m in range(k + 1, N)] + list(range(k + 1, N))
+            np.testing.assert_array_equal(row[later], 0.0, err_msg=f"block {b}, stage {k}")
