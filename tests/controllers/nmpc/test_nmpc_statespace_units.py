@@ -77,3 +77,54 @@ def test_a_measurement_noise_of_another_length_than_the_outputs_is_named_whole()
                         n_outputs=2, measurement_noise=(1.0, 2.0, 3.0))
     assert str(info.value) == ("invalid model.measurement_noise=(1.0, 2.0, 3.0): expected a real number or a sequence "
                                "of 2 (one per output channel), shape (2,); got shape (3,)")
+
+
+def _two_state(**kw):
+    return StateSpaceModel(**(dict(transition=lambda x, u, xp: [0.5 * x[0] + u, 0.25 * x[1] + x[0]],
+                                   output=lambda x, xp: x[1], nx=2) | kw))
+
+
+@pytest.mark.parametrize("kw, message", [
+    (dict(x0=(None, 1.0)), "invalid model.x0=(None, 1.0): expected 2 finite numbers"),
+    (dict(n_inputs=0), "invalid model.n_inputs=0: expected an integer >= 1"),
+    (dict(n_outputs=0), "invalid model.n_outputs=0: expected an integer >= 1"),
+])
+def test_a_missing_initial_state_or_no_channel_is_named_whole(kw, message):
+    """An x0 entry that is no number is a missing value (refused as not finite); a model of no
+    input or no output channel is refused by its field."""
+    with pytest.raises(ParameterError) as info:
+        _two_state(**kw)
+    assert str(info.value) == message
+
+
+def test_a_one_output_model_whose_output_is_a_list_is_refused():
+    """One output: the output function returns a scalar (a sequence only with n_outputs > 1);
+    a one-element list is refused when the model is traced, naming the model."""
+    with pytest.raises(ParameterError) as info:
+        trace_state_space(_two_state(output=lambda x, xp: [x[1]]))
+    assert str(info.value).startswith("invalid model=")
+    f, g = trace_state_space(_two_state())
+    assert float(g([0.3, -0.7])) == -0.7
+
+
+def _scaled_output(x, p, xp):
+    return p["c"] * x[0]
+
+
+def test_from_ode_hands_the_plants_parameters_to_its_output():
+    """The model's output is the plant's output function with the plant's params: y = c x."""
+    from toolbox.plants import ODEPlant
+
+    plant = ODEPlant(rhs=_decay, output=_scaled_output, x0=(0.5,), dt=0.2, params=dict(a=2.0, c=3.0))
+    _, g = trace_state_space(StateSpaceModel.from_ode(plant))
+    assert float(g(0.25)) == 0.75
+
+
+def test_from_lti_passes_the_other_fields_to_the_model():
+    """``from_lti``'s options are the model's fields: the filter's noises and covariance, the delay."""
+    import control
+
+    model = StateSpaceModel.from_lti(control.ss([[0.5]], [[1.0]], [[2.0]], [[0.0]], 0.1), process_noise=0.5,
+                                     measurement_noise=0.2, initial_covariance=3.0, delay=2)
+    assert (model.process_noise, model.measurement_noise, model.initial_covariance, model.delay) == \
+        (0.5, 0.2, 3.0, 2)
