@@ -128,3 +128,28 @@ def test_from_lti_passes_the_other_fields_to_the_model():
                                      measurement_noise=0.2, initial_covariance=3.0, delay=2)
     assert (model.process_noise, model.measurement_noise, model.initial_covariance, model.delay) == \
         (0.5, 0.2, 3.0, 2)
+
+
+def test_from_lti_builds_the_toolboxs_plain_data_systems():
+    """A toolbox StateSpace or TransferFunction (the plain-data forms) is built first: the same
+    model as from the python-control system it stands for."""
+    from toolbox.plants.control_system import StateSpace, TransferFunction
+
+    model = StateSpaceModel.from_lti(StateSpace(A=[[0.5, 0.1], [0.0, 0.8]], B=[[0.0], [1.0]], C=[[1.0, 2.0]],
+                                                dt=0.1))
+    assert (model.nx, model.n_inputs, model.n_outputs) == (2, 1, 1)
+    f, g = trace_state_space(model)
+    np.testing.assert_allclose(np.asarray(f([1.0, -1.0], 0.5)).ravel(), [0.4, -0.3], rtol=1e-15)
+    assert float(g([1.0, -1.0])) == -1.0
+    tf = StateSpaceModel.from_lti(TransferFunction(num=[2.0], den=[1.0, -0.5], dt=0.1))
+    assert (tf.nx, tf.n_inputs, tf.n_outputs) == (1, 1, 1)
+
+
+def test_from_lti_flattens_a_column_x0_before_padding_it_with_the_last_input():
+    """With feed-through the state is [x; u(t-1)]: an x0 given as a column is the plant's state,
+    flattened, followed by u(t-1) = 0."""
+    import control
+
+    model = StateSpaceModel.from_lti(control.ss([[0.5, 0.0], [0.0, 0.2]], [[1.0], [1.0]], [[1.0, 1.0]], [[0.5]], 0.1),
+                                     x0=[[1.0], [-2.0]])
+    assert model.x0 == (1.0, -2.0, 0.0)
