@@ -153,3 +153,21 @@ def test_from_lti_flattens_a_column_x0_before_padding_it_with_the_last_input():
     model = StateSpaceModel.from_lti(control.ss([[0.5, 0.0], [0.0, 0.2]], [[1.0], [1.0]], [[1.0, 1.0]], [[0.5]], 0.1),
                                      x0=[[1.0], [-2.0]])
     assert model.x0 == (1.0, -2.0, 0.0)
+
+
+def test_a_row_with_a_non_finite_input_or_output_keeps_its_estimate_even_when_the_model_saturates_it():
+    """Rows with non-finite data are not filtered, whatever the model makes of the values: a
+    saturating transition turns a NaN input into a finite next state, and the row still keeps
+    its estimate (and reports no innovation); so does a row with a NaN output. A finite row moves."""
+    from toolbox.controllers.nmpc.statespace import KalmanRun
+
+    model = StateSpaceModel(transition=lambda x, u, xp: [0.5 * x[0] + xp.fmax(xp.fmin(u, 1.0), -1.0)],
+                            output=lambda x, xp: x[0], nx=1, x0=(0.2,))
+    kalman = KalmanRun(model, *trace_state_space(model), 3)
+    kalman.correct(np.zeros(3), np.full(3, 0.2))  # the first call: the prior corrected by y = x0
+    before = kalman.x.copy(), kalman.P.copy()
+    kalman.correct(np.array([np.nan, 0.5, 0.5]), np.array([0.4, np.nan, 0.4]))
+    np.testing.assert_array_equal(kalman.x[:2], before[0][:2])
+    np.testing.assert_array_equal(kalman.P[:2], before[1][:2])
+    assert np.isnan(kalman.innovation[:2]).all() and np.isfinite(kalman.innovation[2])
+    assert kalman.x[2, 0] != before[0][2, 0]
