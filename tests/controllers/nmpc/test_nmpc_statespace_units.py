@@ -171,3 +171,26 @@ def test_a_row_with_a_non_finite_input_or_output_keeps_its_estimate_even_when_th
     np.testing.assert_array_equal(kalman.P[:2], before[1][:2])
     assert np.isnan(kalman.innovation[:2]).all() and np.isfinite(kalman.innovation[2])
     assert kalman.x[2, 0] != before[0][2, 0]
+
+
+def _short_rhs(x, u, xp):  # one derivative for two states
+    return [x[0]]
+
+
+def _untraceable_rhs(x, u, xp):
+    return [x[0] / "a", u]
+
+
+@pytest.mark.parametrize("rhs, message", [
+    (_short_rhs, ": expected a function returning 2 derivatives (got shape (1, 1))"),
+    (_untraceable_rhs, ": expected a function CasADi can trace (tracing failed: "),
+])
+def test_a_rejected_rhs_is_shown_in_its_message(rhs, message):
+    """The message of a refused rhs shows the function given (not None)."""
+    model = StateSpaceModel(transition=_unpacking_transition, output=lambda x, xp: x[0], nx=2, n_inputs=2, rhs=rhs,
+                            dt=0.1)
+    with pytest.raises(ParameterError) as info:
+        trace_rhs(model)
+    text = str(info.value)
+    assert text.startswith("invalid model.rhs=<function ") and rhs.__name__ in text.split(":")[0], text
+    assert message in text
