@@ -194,3 +194,51 @@ def test_a_rejected_rhs_is_shown_in_its_message(rhs, message):
     text = str(info.value)
     assert text.startswith("invalid model.rhs=<function ") and rhs.__name__ in text.split(":")[0], text
     assert message in text
+
+
+def _two_state_rhs(x, u, p, xp):
+    return [-x[0] + u, -x[1]]
+
+
+def _ode(output, x0, ny):
+    from toolbox.plants import ODEPlant
+
+    return ODEPlant(rhs=_two_state_rhs, output=output, x0=x0, dt=0.1, ny=ny)
+
+
+_NOT_FULL = ("invalid state_feedback=True: expected False, or a plant whose outputs are its 2 states (ny = 2; "
+             "output(x) = x); e.g. the same ODEPlant with an output function returning the state")
+
+
+@pytest.mark.parametrize("output, x0", [
+    (lambda x, p, xp: [x[1], x[0]], (0.5, 0.5)),  # the states swapped: equal at x0, told apart beside it
+    (lambda x, p, xp: [0.0 * x[0] + 1.0, 0.0 * x[1] - 1.0], (1.0, -1.0)),  # constant outputs, |x0| = 1
+])
+def test_the_full_state_check_tells_outputs_that_equal_the_state_at_x0_only(output, x0):
+    """The second point of the full-state check moves every state away from x0, each by its
+    own amount: swapped outputs with equal states at x0 and constant outputs at |x0| = 1 are
+    refused."""
+    with pytest.raises(ParameterError) as info:
+        StateSpaceModel.from_ode(_ode(output, x0, 2), state_feedback=True)
+    assert str(info.value) == _NOT_FULL
+
+
+def test_a_full_state_model_of_two_states_outputs_both_and_starts_where_told():
+    """State feedback on a two-state plant: the output is the list of both states; ``x0`` given to
+    ``from_ode`` is the filter's start (the plant's otherwise)."""
+    plant = _ode(lambda x, p, xp: [x[0], x[1]], (0.5, -0.25), 2)
+    model = StateSpaceModel.from_ode(plant, state_feedback=True, x0=(0.1, 0.2))
+    assert (model.n_outputs, model.x0) == (2, (0.1, 0.2))
+    np.testing.assert_array_equal(np.asarray(trace_state_space(model)[1]([0.3, -0.7])).ravel(), [0.3, -0.7])
+    assert StateSpaceModel.from_ode(plant, state_feedback=True).x0 == (0.5, -0.25)
+
+
+def test_from_ode_hands_casadi_to_the_plants_output_and_names_a_bad_discretization():
+    """The output function gets ``xp = casadi`` when traced (its functions work); an unknown
+    discretization is refused whole."""
+    plant = _ode(lambda x, p, xp: xp.exp(x[0]), (0.5, -0.25), 1)
+    _, g = trace_state_space(StateSpaceModel.from_ode(plant))
+    assert float(g([0.0, 3.0])) == 1.0
+    with pytest.raises(ParameterError) as info:
+        StateSpaceModel.from_ode(plant, discretization="euler")
+    assert str(info.value) == "invalid discretization='euler': expected one of 'rk4', 'radau', 'legendre'"
