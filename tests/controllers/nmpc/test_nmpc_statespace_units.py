@@ -242,3 +242,13 @@ def test_from_ode_hands_casadi_to_the_plants_output_and_names_a_bad_discretizati
     with pytest.raises(ParameterError) as info:
         StateSpaceModel.from_ode(plant, discretization="euler")
     assert str(info.value) == "invalid discretization='euler': expected one of 'rk4', 'radau', 'legendre'"
+
+
+def test_a_two_output_model_of_three_output_values_is_named_with_its_count():
+    """n_outputs = 2 and an output of three values: the message asks for one value per output."""
+    model = StateSpaceModel(transition=_unpacking_transition, output=lambda x, xp: [x[0], x[1], x[0]], nx=2,
+                            n_inputs=2, n_outputs=2)
+    with pytest.raises(ParameterError) as info:
+        trace_state_space(model)
+    assert str(info.value).startswith("invalid model.output=<function ")
+    assert str(info.value).endswith(": expected 2 values, one per output (n_outputs) (got shape (3, 1))")
