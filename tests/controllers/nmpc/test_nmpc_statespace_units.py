@@ -252,3 +252,26 @@ def test_a_two_output_model_of_three_output_values_is_named_with_its_count():
         trace_state_space(model)
     assert str(info.value).startswith("invalid model.output=<function ")
     assert str(info.value).endswith(": expected 2 values, one per output (n_outputs) (got shape (3, 1))")
+
+
+def _registered_rhs(x, u, xp):
+    return [-x[0] + u]
+
+
+def test_a_registered_rhs_is_resolved_and_an_unknown_scheme_named_at_once():
+    """``rhs`` given by its registered name is stored as the function (and traced); an unknown
+    collocation scheme is refused when the model is made, not when NMPC builds its problem."""
+    import toolbox
+
+    toolbox.register(_registered_rhs, name="_test_statespace_rhs")
+    try:
+        model = StateSpaceModel(transition=lambda x, u, xp: [0.5 * x[0] + u], output=lambda x, xp: x[0], nx=1,
+                                rhs="_test_statespace_rhs", dt=0.1)
+    finally:
+        toolbox.registry.unregister("function", "_test_statespace_rhs")
+    assert model.rhs is _registered_rhs
+    assert float(trace_rhs(model)(2.0, 0.5)) == -1.5
+    with pytest.raises(ParameterError) as info:
+        StateSpaceModel(transition=lambda x, u, xp: [0.5 * x[0] + u], output=lambda x, xp: x[0], nx=1,
+                        rhs=_registered_rhs, dt=0.1, collocation="gauss")
+    assert str(info.value) == "invalid collocation.scheme='gauss': expected one of 'radau', 'legendre'"
