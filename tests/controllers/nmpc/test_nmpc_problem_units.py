@@ -147,3 +147,28 @@ def test_each_collocation_row_sits_in_the_block_of_its_point_and_state(scheme):
                 assert abs(row[own]) > 1e-6, (b, k)
             later = [N + c * N + m for c in range(blocks) for m in range(k + 1, N)] + list(range(k + 1, N))
             np.testing.assert_array_equal(row[later], 0.0, err_msg=f"block {b}, stage {k}")
+
+
+def _two_inputs(x, u, xp):
+    return [0.5 * x[0] + u[0] - 0.5 * u[1]]
+
+
+def test_a_matrix_move_weight_weighs_each_stages_moves_of_both_inputs_together():
+    """w an nu x nu matrix R: the move cost is Σ_k Δu_k' R Δu_k over the stages (Δu_k the two
+    inputs' moves at stage k), and the Gauss-Newton residuals carry it (f = r'r)."""
+    N = 3
+    model = StateSpaceModel(transition=_two_inputs, output=lambda x, xp: x[0], nx=1, n_inputs=2)
+    R = np.array([[0.4, 0.1], [0.1, 0.2]])
+    pb = build_problem(model, N=N, q=0.0, q_x=0.0, q_x_terminal=1.0, w=tuple(map(tuple, R)), u_min=-INF,
+                       u_max=INF, du_max=INF, multiple=False)
+    rng = np.random.default_rng(5)
+    U, u_prev, x0 = rng.normal(size=(N, 2)), np.array([0.3, -0.6]), 0.25
+    x = x0
+    for k in range(N):
+        x = _two_inputs([x], U[k], np)[0]
+    dU = np.diff(np.vstack([u_prev, U]), axis=0)
+    expected = sum(dU[k] @ R @ dU[k] for k in range(N)) + x ** 2  # the terminal state weight on x(N)
+    p = np.concatenate([[x0], u_prev, np.zeros(N)])
+    assert _eval(pb, pb.f, U.T.ravel(), p)[0] == pytest.approx(expected, rel=1e-12)
+    r = _eval(pb, pb.r, U.T.ravel(), p)
+    assert r @ r == pytest.approx(expected, rel=1e-12)
