@@ -172,3 +172,32 @@ def test_a_matrix_move_weight_weighs_each_stages_moves_of_both_inputs_together()
     assert _eval(pb, pb.f, U.T.ravel(), p)[0] == pytest.approx(expected, rel=1e-12)
     r = _eval(pb, pb.r, U.T.ravel(), p)
     assert r @ r == pytest.approx(expected, rel=1e-12)
+
+
+def _three_inputs(x, u, xp):
+    return [0.5 * x[0] + u[0] + 0.2 * u[2], 0.8 * x[1] + u[1]]
+
+
+def test_three_inputs_moves_and_one_weight_per_output():
+    """Three inputs: the Δu rows are one block of N per input, each u_c(k) - u_c(k-1) from that
+    input's u_c(t-1); two outputs weighed one weight each: Σ_c q_c Σ_k (y*_c - y_c)² + w Σ Δu²."""
+    N = 2
+    model = StateSpaceModel(transition=_three_inputs, output=lambda x, xp: [x[0], x[1]], nx=2, n_inputs=3,
+                            n_outputs=2)
+    q = (2.0, 0.5)
+    pb = build_problem(model, N=N, q=q, w=0.1, u_min=-INF, u_max=INF, du_max=1.0, multiple=False)
+    rng = np.random.default_rng(9)
+    U, u_prev, x0, ref = rng.normal(size=(N, 3)), np.array([0.3, -0.6, 0.9]), np.array([0.2, -0.1]), \
+        rng.normal(size=(N, 2))
+    x, ys = x0, []
+    for k in range(N):
+        x = np.array(_three_inputs(x, U[k], np))
+        ys.append(x)
+    dU = np.diff(np.vstack([u_prev, U]), axis=0)  # (N, 3)
+    p = np.concatenate([x0, u_prev, ref.T.ravel()])
+    z = U.T.ravel()
+    assert pb.n_g == 3 * N
+    np.testing.assert_allclose(_eval(pb, pb.g, z, p), dU.T.ravel(), rtol=1e-14, atol=1e-15)
+    e = ref - np.array(ys)
+    expected = sum(q[c] * np.sum(e[:, c] ** 2) for c in range(2)) + 0.1 * np.sum(dU ** 2)
+    assert _eval(pb, pb.f, z, p)[0] == pytest.approx(expected, rel=1e-12)
