@@ -201,3 +201,26 @@ def test_three_inputs_moves_and_one_weight_per_output():
     e = ref - np.array(ys)
     expected = sum(q[c] * np.sum(e[:, c] ** 2) for c in range(2)) + 0.1 * np.sum(dU ** 2)
     assert _eval(pb, pb.f, z, p)[0] == pytest.approx(expected, rel=1e-12)
+
+
+@pytest.mark.parametrize("v", [(1.0, 2.0, 3.0), (0.3, -1.2, 0.7), (2.0, 0.5, -1.5)])
+def test_a_singular_move_weight_gives_finite_residuals_and_its_cost(v):
+    """A rank-one move weight R = v v' is positive semidefinite; eigh computes its zero
+    eigenvalues as ±1e-16, and the residuals' factor clips them at 0 rather than taking the
+    square root of a negative number (NaN residuals): the cost is Σ_k Δu_k' R Δu_k and the
+    Gauss-Newton residuals are finite and carry it."""
+    N = 2
+    model = StateSpaceModel(transition=_three_inputs, output=lambda x, xp: [x[0], x[1]], nx=2, n_inputs=3,
+                            n_outputs=2)
+    R = np.outer(v, v)
+    pb = build_problem(model, N=N, q=0.0, w=tuple(map(tuple, R)), u_min=-INF, u_max=INF, du_max=INF,
+                       multiple=False)
+    rng = np.random.default_rng(11)
+    U, u_prev, x0 = rng.normal(size=(N, 3)), np.array([0.3, -0.6, 0.9]), np.array([0.2, -0.1])
+    dU = np.diff(np.vstack([u_prev, U]), axis=0)
+    expected = sum(dU[k] @ R @ dU[k] for k in range(N))
+    p = np.concatenate([x0, u_prev, np.zeros(2 * N)])
+    r = _eval(pb, pb.r, U.T.ravel(), p)
+    assert np.all(np.isfinite(r))
+    assert r @ r == pytest.approx(expected, rel=1e-12)
+    assert _eval(pb, pb.f, U.T.ravel(), p)[0] == pytest.approx(expected, rel=1e-12)
